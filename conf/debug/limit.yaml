@@ -1,0 +1,10 @@
+# @package _global_
+# a few batches of each loop for a few epochs
+defaults:
+  - default
+
+trainer:
+  max_epochs: 3
+  limit_train_batches: 3
+  limit_val_batches: 2
+  limit_test_batches: 2

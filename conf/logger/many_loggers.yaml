@@ -1,0 +1,4 @@
+# wandb (offline) and a plain CSV side by side
+defaults:
+  - csv
+  - wandb

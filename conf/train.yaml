@@ -1,0 +1,41 @@
+# @package _global_
+# Entry config of `python -m src.train`. Groups compose in this order; later entries override
+# earlier ones, and an `experiment=...` overrides everything above it (lightning-hydra-template).
+
+defaults:
+  - _self_
+  - data: sim_tumrs
+  - model: rsposenet
+  - callbacks: default
+  - logger: wandb # offline by default (logger.wandb.offline=false to sync live)
+  - trainer: default
+  - paths: default
+  - extras: default
+  - hydra: default
+  # a whole experiment of the paper: conf/experiment/*.yaml
+  - experiment: null
+  # hyper-parameter search (Optuna): conf/hparams_search/*.yaml
+  - hparams_search: null
+  # a user's own machine paths, git-ignored: conf/local/default.yaml
+  - optional local: default
+  # debugging presets: conf/debug/{default,fdr,limit,overfit}.yaml
+  - debug: null
+
+# the name of the task; the run folder is logs/<task_name>/runs/<timestamp>
+task_name: train
+
+# free-form tags, also sent to the experiment tracker
+tags: ["dev"]
+
+# train and/or test in this run
+train: true
+test: true
+
+# resume training from this checkpoint (e.g. logs/train/runs/.../checkpoints/last.ckpt)
+ckpt_path: null
+
+# seed of every random number generator (torch, numpy, python); null = not seeded
+seed: 12345
+
+# the metric a sweeper (Optuna, multirun) minimises; returned by `main`
+optimized_metric: val/epe

@@ -1,0 +1,18 @@
+_target_: lightning.pytorch.trainer.Trainer
+
+default_root_dir: ${paths.output_dir}
+
+min_epochs: 1
+max_epochs: 10
+
+accelerator: auto
+devices: 1
+
+# mixed precision for extra speed-up on GPUs; 32-true on CPU
+precision: 32-true
+
+check_val_every_n_epoch: 1
+log_every_n_steps: 10
+
+# set true for bit-exact reproducibility (slower)
+deterministic: false

@@ -1,0 +1,85 @@
+"""Benchmark entry point: ``python -m src.bench target=<name> [target.<option>=...]``.
+
+Each target is ``conf/target/<name>.yaml`` (its options, with ``name: <name>``) and
+``src/benchmarks/<name>.py``, whose ``run(cfg) -> dict`` measures and returns its numbers,
+baselines included, so that every speed claim is a ratio measured in one run. The results print as
+a table and are written to ``bench.json`` in the run folder.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import platform
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+from rich.table import Table
+
+from src.utils import RankedLogger, set_project_root
+
+set_project_root()
+log = RankedLogger(__name__)
+
+
+def flatten(results: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dict -> ``{"a/b/c": value}``."""
+    flat: dict[str, Any] = {}
+    for key, value in results.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, prefix=f"{name}/"))
+        else:
+            flat[name] = value
+    return flat
+
+
+def machine_info() -> dict[str, Any]:
+    """What the numbers were measured on."""
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
+    }
+
+
+def run_benchmark(cfg: DictConfig) -> dict[str, Any]:
+    """Run the target of ``cfg.target`` and return ``{"target", "machine", "results"}``."""
+    name = cfg.target.get("name")
+    if not name:
+        raise ValueError("conf/target/<name>.yaml must set `name: <name>`")
+    try:
+        module = importlib.import_module(f"src.benchmarks.{name}")
+    except ModuleNotFoundError as err:
+        raise ValueError(f"no benchmark module src/benchmarks/{name}.py for target={name}") from err
+    log.info(f"Running benchmark '{name}'")
+    results = module.run(cfg.target)
+    return {"target": name, "machine": machine_info(), "results": results}
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="bench")
+def main(cfg: DictConfig) -> None:
+    """Hydra app of ``python -m src.bench``."""
+    report = run_benchmark(cfg)
+    report["config"] = OmegaConf.to_container(cfg.target, resolve=True)
+    table = Table(title=f"benchmark: {report['target']}")
+    table.add_column("measurement")
+    table.add_column("value", justify="right")
+    for key, value in flatten(report["results"]).items():
+        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+    Console().print(table)
+    out = Path(cfg.paths.output_dir) / "bench.json"
+    out.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    log.info(f"Results written to {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,101 @@
+"""Training entry point: ``python -m src.train [overrides]``.
+
+``train(cfg)`` is a plain function (tests call it with a composed config); ``main`` is the Hydra
+app, which returns the optimised metric so that sweepers (multirun, Optuna) can use it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import hydra
+import lightning as L
+from lightning import Callback, LightningDataModule, LightningModule, Trainer
+from lightning.pytorch.loggers import Logger
+from omegaconf import DictConfig
+
+from src.utils import (
+    RankedLogger,
+    extras,
+    get_metric_value,
+    instantiate_callbacks,
+    instantiate_loggers,
+    log_hyperparameters,
+    set_project_root,
+    task_wrapper,
+    write_metrics_json,
+)
+
+set_project_root()
+log = RankedLogger(__name__)
+
+
+@task_wrapper
+def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Train (and optionally test) the model the config describes.
+
+    Args:
+        cfg: the composed ``train.yaml`` config.
+
+    Returns:
+        ``(metrics, objects)``: every metric logged by fit and test, and the instantiated objects.
+    """
+    if cfg.get("seed") is not None:
+        L.seed_everything(cfg.seed, workers=True)
+
+    log.info(f"Instantiating datamodule <{cfg.data._target_}>")
+    datamodule: LightningDataModule = hydra.utils.instantiate(cfg.data)
+
+    log.info(f"Instantiating model <{cfg.model._target_}>")
+    model: LightningModule = hydra.utils.instantiate(cfg.model)
+
+    callbacks: list[Callback] = instantiate_callbacks(cfg.get("callbacks"))
+    logger: list[Logger] = instantiate_loggers(cfg.get("logger"))
+
+    log.info(f"Instantiating trainer <{cfg.trainer._target_}>")
+    trainer: Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
+
+    objects = {
+        "cfg": cfg,
+        "datamodule": datamodule,
+        "model": model,
+        "callbacks": callbacks,
+        "logger": logger,
+        "trainer": trainer,
+    }
+    if logger:
+        log_hyperparameters(objects)
+
+    if cfg.get("train"):
+        log.info("Starting training")
+        trainer.fit(model=model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    train_metrics = dict(trainer.callback_metrics)
+
+    if cfg.get("test"):
+        log.info("Starting testing")
+        ckpt_path = None
+        if trainer.checkpoint_callback is not None:
+            ckpt_path = trainer.checkpoint_callback.best_model_path or None
+        if ckpt_path is None:
+            log.warning("No best checkpoint found: testing the current weights")
+        trainer.test(model=model, datamodule=datamodule, ckpt_path=ckpt_path)
+        log.info(f"Best checkpoint: {ckpt_path}")
+    test_metrics = dict(trainer.callback_metrics)
+
+    metrics = {**train_metrics, **test_metrics}
+    if trainer.is_global_zero:
+        path = write_metrics_json(metrics, cfg.paths.output_dir)
+        log.info(f"Metrics written to {path}")
+    return metrics, objects
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    """Hydra app of ``python -m src.train``; returns ``cfg.optimized_metric`` for sweepers."""
+    extras(cfg)
+    metrics, _ = train(cfg)
+    return get_metric_value(metrics, cfg.get("optimized_metric"))
+
+
+if __name__ == "__main__":
+    main()

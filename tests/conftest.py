@@ -1,0 +1,66 @@
+"""Shared fixtures: compose the project's Hydra configs the way the entry points do."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, open_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+SHARED_DIR = ROOT.parent / "shared"
+
+# tests never talk to a wandb server, whatever the user's environment says
+os.environ["WANDB_MODE"] = "offline"
+os.environ.setdefault("WANDB_SILENT", "true")
+os.environ.setdefault("PROJECT_ROOT", str(ROOT))
+
+
+def compose_config(
+    config_name: str,
+    overrides: Sequence[str] = (),
+    output_dir: Path | None = None,
+) -> DictConfig:
+    """Compose ``conf/<config_name>.yaml`` with ``overrides`` as Hydra's command line would.
+
+    With ``output_dir`` the run folder (``paths.output_dir``, ``paths.log_dir``) is redirected
+    there and Hydra's runtime config is installed, so ``${hydra:...}`` interpolations resolve and
+    the config can be passed straight to ``train(cfg)`` / ``evaluate(cfg)``.
+    """
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name=config_name, overrides=list(overrides), return_hydra_config=True)
+    if output_dir is not None:
+        output_dir.mkdir(parents=True, exist_ok=True)
+        with open_dict(cfg):
+            cfg.hydra.runtime.output_dir = str(output_dir)
+            cfg.hydra.runtime.cwd = str(ROOT)
+            cfg.paths.output_dir = str(output_dir)
+            cfg.paths.log_dir = str(output_dir / "logs")
+        HydraConfig().set_config(cfg)
+    return cfg
+
+
+@pytest.fixture
+def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
+    """Factory: ``make_config("train", ["trainer=cpu", ...])`` -> a composed, runnable config."""
+
+    def factory(config_name: str = "train", overrides: Sequence[str] = ()) -> DictConfig:
+        return compose_config(config_name, overrides, output_dir=tmp_path / "run")
+
+    yield factory
+    GlobalHydra.instance().clear()
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The read-only ``shared/`` folder beside the checkout (specs, paper)."""
+    if not SHARED_DIR.is_dir():
+        pytest.skip(f"{SHARED_DIR} not present")
+    return SHARED_DIR

@@ -1,0 +1,111 @@
+"""Every config of every group composes; the trainer and loggers instantiate on CPU."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import hydra
+import pytest
+from lightning import Trainer
+from lightning.pytorch.loggers import CSVLogger, WandbLogger
+from omegaconf import OmegaConf
+
+from tests.conftest import CONF_DIR, ROOT, compose_config
+
+# groups selectable from train.yaml / eval.yaml, and their options on disk
+GROUPS = sorted(
+    p.name
+    for p in CONF_DIR.iterdir()
+    if p.is_dir() and p.name not in {"hydra", "local", "target"} and any(p.glob("*.yaml"))
+)
+OPTIONS = [(g, f.stem) for g in GROUPS for f in sorted((CONF_DIR / g).glob("*.yaml"))]
+
+
+def resolve_all(cfg) -> dict:
+    """Resolve every interpolation of the task's config (Hydra's own node aside)."""
+    return {
+        k: OmegaConf.to_container(cfg[k], resolve=True) if OmegaConf.is_config(cfg[k]) else cfg[k]
+        for k in cfg
+        if k != "hydra"
+    }
+
+
+def test_groups_found():
+    for group in ("trainer", "logger", "callbacks", "paths", "extras", "debug"):
+        assert group in GROUPS
+    trainers = {o for g, o in OPTIONS if g == "trainer"}
+    assert {"default", "cpu", "gpu", "ddp", "ddp_sim"} <= trainers
+    assert {"wandb", "csv", "many_loggers"} <= {o for g, o in OPTIONS if g == "logger"}
+    assert {"default", "fdr", "limit", "overfit"} <= {o for g, o in OPTIONS if g == "debug"}
+
+
+@pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_option_composes_into_train(group, option, tmp_path):
+    cfg = compose_config("train", [f"{group}={option}"], output_dir=tmp_path)
+    # every interpolation resolves
+    resolve_all(cfg)
+    assert cfg.task_name in {"train", "debug"} or group == "experiment"
+
+
+@pytest.mark.parametrize("name", ["train", "eval"])
+def test_entry_configs_compose(name, tmp_path):
+    overrides = ["ckpt_path=x.ckpt"] if name == "eval" else []
+    cfg = compose_config(name, overrides, output_dir=tmp_path)
+    resolve_all(cfg)
+    assert cfg.paths.output_dir == str(tmp_path)
+    assert cfg.hydra.run.dir.endswith(cfg.hydra.run.dir.split("/")[-1])
+    assert f"/{name}/runs/" in cfg.hydra.run.dir
+    assert f"/{name}/multiruns/" in cfg.hydra.sweep.dir
+
+
+def test_bench_needs_a_target():
+    with pytest.raises(Exception, match="target"):
+        compose_config("bench")
+
+
+@pytest.mark.parametrize("trainer", ["default", "cpu", "ddp_sim"])
+def test_trainer_instantiates_on_cpu(trainer, tmp_path):
+    cfg = compose_config("train", [f"trainer={trainer}", "trainer.accelerator=cpu"], tmp_path)
+    obj = hydra.utils.instantiate(cfg.trainer, logger=False, enable_progress_bar=False)
+    assert isinstance(obj, Trainer)
+    assert obj.max_epochs == cfg.trainer.max_epochs
+    if trainer == "ddp_sim":
+        assert obj.world_size == 2
+        assert type(obj.strategy).__name__ == "DDPStrategy"
+        assert obj.strategy._start_method == "spawn"
+
+
+def test_loggers_instantiate(tmp_path):
+    from src.utils import instantiate_loggers
+
+    cfg = compose_config("train", ["logger=many_loggers"], output_dir=tmp_path)
+    loggers = instantiate_loggers(cfg.logger)
+    kinds = {type(lg) for lg in loggers}
+    assert kinds == {CSVLogger, WandbLogger}
+    wandb_logger = next(lg for lg in loggers if isinstance(lg, WandbLogger))
+    # offline by default: the run lives under the run folder, no server involved
+    assert cfg.logger.wandb.offline is True
+    run = wandb_logger.experiment
+    try:
+        assert run.settings.mode == "offline"
+        assert Path(run.dir).resolve().is_relative_to(tmp_path.resolve())
+    finally:
+        import wandb
+
+        wandb.finish()
+
+
+def test_train_help_lists_groups():
+    out = subprocess.run(
+        [sys.executable, "-m", "src.train", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    for group in ("trainer:", "logger:", "callbacks:", "debug:", "data:", "model:"):
+        assert group in out.stdout
+    assert "ddp_sim" in out.stdout

@@ -1,0 +1,52 @@
+"""The shared helpers of the entry points."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from src.bench import flatten
+from src.utils import get_metric_value, task_wrapper, write_metrics_json
+
+
+def test_write_metrics_json(tmp_path):
+    path = write_metrics_json(
+        {"test/epe": torch.tensor(1.25), "n": 3, "bad": float("nan"), "vec": torch.ones(2)},
+        tmp_path,
+    )
+    assert path == tmp_path / "metrics.json"
+    data = json.loads(path.read_text())
+    assert data == {"bad": None, "n": 3.0, "test/epe": 1.25}
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_get_metric_value():
+    assert math.isclose(get_metric_value({"val/epe": torch.tensor(0.5)}, "val/epe"), 0.5)
+    assert get_metric_value({}, None) is None
+    with pytest.raises(KeyError, match=r"val/epe.*logged metrics: \['val/loss'\]"):
+        get_metric_value({"val/loss": 1.0}, "val/epe")
+
+
+def test_task_wrapper_reraises_and_closes_wandb(tmp_path, monkeypatch):
+    import wandb
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+
+    @task_wrapper
+    def failing(cfg):
+        wandb.init(dir=str(tmp_path), mode="offline", project="t")
+        assert wandb.run is not None
+        raise RuntimeError("boom")
+
+    cfg = OmegaConf.create({"paths": {"output_dir": str(tmp_path)}})
+    with pytest.raises(RuntimeError, match="boom"):
+        failing(cfg)
+    assert wandb.run is None
+
+
+def test_flatten():
+    assert flatten({"a": {"b": 1, "c": {"d": 2.0}}, "e": "x"}) == {"a/b": 1, "a/c/d": 2.0, "e": "x"}
