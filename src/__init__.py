@@ -1,0 +1,1 @@
+"""IMU-assisted single-view rolling-shutter correction."""

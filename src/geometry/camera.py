@@ -1,0 +1,274 @@
+"""Pinhole and Kalibr-equidistant (OpenCV ``cv2.fisheye``) camera models.
+
+Conventions
+- Pixel coordinates ``(u, v)``: ``u`` = column (x), ``v`` = row (y); pixel centres at integer
+  coordinates (OpenCV's convention). Grids are ``(..., H, W, 2)`` with the last dim ``(u, v)``.
+- Intrinsics are 4-vectors ``(fx, fy, cx, cy)``; ``K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
+- Normalised coordinates are ``(x / z, y / z)`` of a camera-frame point (z forward).
+- Equidistant distortion ``D = (k1, k2, k3, k4)``: with ``r = |(x, y)|`` and ``theta = atan(r)``,
+  ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)`` and the distorted
+  normalised point is ``(x, y) * theta_d / r`` (identical to ``cv2.fisheye`` with zero skew).
+- Batch dims: ``k`` / ``D`` broadcast against the point dims, so for points ``(B, N, 3)`` pass
+  ``k[:, None, :]`` (``(B, 1, 4)``); a single ``(4,)`` vector applies to all points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .checks import check_broadcast, check_intrinsics, check_positive_int, check_tensor
+
+__all__ = [
+    "fisheye_distort_normalized",
+    "fisheye_project",
+    "fisheye_undistort_normalized",
+    "fisheye_unproject",
+    "intrinsics_to_matrix",
+    "matrix_to_intrinsics",
+    "pinhole_project",
+    "pinhole_unproject",
+    "pixel_grid",
+]
+
+# Squared radius below which the distortion scale factors use their first-order Taylor series
+# (the neglected r^4 term is < 1e-19 there); avoids 0/0 and keeps gradients finite at r = 0.
+_SMALL_R2 = 1e-10
+FISHEYE_NEWTON_ITERS = 10  # converges to ~1e-15 rad in float64 over the whole TUM image
+
+
+def intrinsics_to_matrix(k: torch.Tensor) -> torch.Tensor:
+    """``(fx, fy, cx, cy)`` -> ``K``.
+
+    Args:
+        k: ``(..., 4)``, finite, ``fx, fy > 0``.
+
+    Returns:
+        ``(..., 3, 3)``.
+    """
+    check_intrinsics("k", k, fn="intrinsics_to_matrix")
+    fx, fy, cx, cy = k.unbind(-1)
+    o, i = torch.zeros_like(fx), torch.ones_like(fx)
+    return torch.stack([fx, o, cx, o, fy, cy, o, o, i], dim=-1).reshape((*k.shape[:-1], 3, 3))
+
+
+def matrix_to_intrinsics(K: torch.Tensor) -> torch.Tensor:
+    """``K`` -> ``(fx, fy, cx, cy)``.
+
+    Args:
+        K: ``(..., 3, 3)`` with zero skew and last row ``(0, 0, 1)`` (checked to 1e-6), finite.
+
+    Returns:
+        ``(..., 4)``.
+    """
+    fn = "matrix_to_intrinsics"
+    check_tensor("K", K, ("...", 3, 3), finite=True, fn=fn)
+    rest = torch.stack(
+        [K[..., 0, 1], K[..., 1, 0], K[..., 2, 0], K[..., 2, 1], K[..., 2, 2] - 1], -1
+    )
+    if bool((rest.detach().abs() > 1e-6).any()):
+        raise ValueError(
+            f"{fn}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), "
+            f"got off-pattern entries up to {rest.abs().max().item():.3g}"
+        )
+    k = torch.stack([K[..., 0, 0], K[..., 1, 1], K[..., 0, 2], K[..., 1, 2]], dim=-1)
+    check_intrinsics("K", k, fn=fn)
+    return k
+
+
+def pixel_grid(
+    H: int, W: int, dtype: torch.dtype = torch.float32, device: torch.device | str | None = None
+) -> torch.Tensor:
+    """Pixel centres ``(u, v)`` of an ``H x W`` image.
+
+    Returns:
+        ``(H, W, 2)`` with ``grid[v, u] = (u, v)``.
+    """
+    H = check_positive_int("H", H, fn="pixel_grid")
+    W = check_positive_int("W", W, fn="pixel_grid")
+    v, u = torch.meshgrid(
+        torch.arange(H, dtype=dtype, device=device),
+        torch.arange(W, dtype=dtype, device=device),
+        indexing="ij",
+    )
+    return torch.stack([u, v], dim=-1)
+
+
+def pinhole_project(X: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """``u = fx x / z + cx``, ``v = fy y / z + cy`` (no z > 0 test: points behind project too).
+
+    Args:
+        X: ``(..., 3)`` camera-frame points.
+        k: ``(..., 4)`` intrinsics, broadcast against ``X.shape[:-1]`` (see module docstring).
+
+    Returns:
+        ``(..., 2)`` pixels.
+    """
+    fn = "pinhole_project"
+    check_tensor("X", X, ("...", 3), fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    check_broadcast(("X", "k"), (X.shape[:-1], k.shape[:-1]), fn=fn)
+    return X[..., :2] / X[..., 2:] * k[..., :2] + k[..., 2:]
+
+
+def _normalize(uv: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    return (uv - k[..., 2:]) / k[..., :2]
+
+
+def pinhole_unproject(uv: torch.Tensor, depth: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """Back-project pixels at z-depth ``d``: ``X = d K^-1 [u, v, 1]^T`` (so ``X_z == d``).
+
+    Args:
+        uv: ``(..., 2)`` pixels.
+        depth: ``(...)`` z-depths (NaN propagates).
+        k: ``(..., 4)`` intrinsics; ``uv.shape[:-1]``, ``depth.shape``, ``k.shape[:-1]`` broadcast.
+
+    Returns:
+        ``(..., 3)`` camera-frame points.
+    """
+    fn = "pinhole_unproject"
+    check_tensor("uv", uv, ("...", 2), fn=fn)
+    check_tensor("depth", depth, ("...",), fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    check_broadcast(("uv", "depth", "k"), (uv.shape[:-1], depth.shape, k.shape[:-1]), fn=fn)
+    xy = _normalize(uv, k)
+    ray = torch.cat([xy, torch.ones_like(xy[..., :1])], dim=-1)
+    return depth[..., None] * ray
+
+
+def _poly(theta2: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    """``1 + k1 t2 + k2 t2^2 + k3 t2^3 + k4 t2^4``."""
+    k1, k2, k3, k4 = D.unbind(-1)
+    return 1.0 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))
+
+
+def _fisheye_distort(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    r2 = (xy * xy).sum(-1)
+    small = r2 < _SMALL_R2
+    r = torch.where(small, torch.ones_like(r2), r2).sqrt()
+    theta = torch.atan(r)
+    # scale = theta_d / r; near 0: (1 - r^2/3)(1 + k1 r^2) ~ 1 + (k1 - 1/3) r^2
+    scale = torch.where(
+        small, 1.0 + (D[..., 0] - 1.0 / 3.0) * r2, theta / r * _poly(theta * theta, D)
+    )
+    return xy * scale[..., None]
+
+
+def _fisheye_undistort(xy_d: torch.Tensor, D: torch.Tensor, iters: int) -> torch.Tensor:
+    r2 = (xy_d * xy_d).sum(-1)
+    small = r2 < _SMALL_R2
+    theta_d = torch.where(small, torch.ones_like(r2), r2).sqrt()
+    k1, k2, k3, k4 = D.unbind(-1)
+
+    def residual_and_slope(th: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        t2 = th * th
+        f = th * _poly(t2, D) - theta_d
+        fp = 1.0 + t2 * (3.0 * k1 + t2 * (5.0 * k2 + t2 * (7.0 * k3 + t2 * 9.0 * k4)))
+        return f, fp
+
+    # Newton on theta without autograd, then one differentiable step from the converged value:
+    # its derivative is the implicit-function gradient (-df/dparam / f').
+    with torch.no_grad():
+        th = theta_d.detach()
+        for _ in range(iters):
+            f, fp = residual_and_slope(th)
+            th = th - f / fp
+    f, fp = residual_and_slope(th.detach())
+    theta = th.detach() - f / fp
+    valid = torch.isfinite(theta) & (theta >= 0) & (theta < 0.5 * math.pi) & (fp > 0)
+    theta = torch.where(valid, theta, torch.ones_like(theta))  # keeps the graph finite
+    t2 = theta * theta
+    # scale = tan(theta) / theta_d = (tan(theta) / theta) / poly(theta^2) at the root
+    tan_over = torch.where(
+        t2 < _SMALL_R2, 1.0 + t2 / 3.0, torch.tan(theta) / torch.where(t2 < _SMALL_R2, 1.0, theta)
+    )
+    scale = torch.where(small, 1.0 + (1.0 / 3.0 - k1) * r2, tan_over / _poly(t2, D))
+    scale = torch.where(valid | small, scale, torch.full_like(scale, math.nan))
+    return xy_d * scale[..., None]
+
+
+def fisheye_distort_normalized(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    """Undistorted normalised point -> distorted normalised point (equidistant model).
+
+    Args:
+        xy: ``(..., 2)`` undistorted normalised coordinates ``(x/z, y/z)``.
+        D: ``(..., 4)`` = ``(k1, k2, k3, k4)``, finite, broadcast against ``xy.shape[:-1]``.
+
+    Returns:
+        ``(..., 2)`` = ``xy * theta_d / r``.
+    """
+    fn = "fisheye_distort_normalized"
+    check_tensor("xy", xy, ("...", 2), fn=fn)
+    check_tensor("D", D, ("...", 4), finite=True, fn=fn)
+    check_broadcast(("xy", "D"), (xy.shape[:-1], D.shape[:-1]), fn=fn)
+    return _fisheye_distort(xy, D)
+
+
+def fisheye_undistort_normalized(
+    xy_d: torch.Tensor, D: torch.Tensor, iters: int = FISHEYE_NEWTON_ITERS
+) -> torch.Tensor:
+    """Distorted normalised point -> undistorted normalised point.
+
+    Solves ``theta (1 + k1 theta^2 + ... + k4 theta^8) = theta_d = |xy_d|`` for ``theta`` with
+    ``iters`` Newton steps from ``theta = theta_d``; gradients are those of the exact root.
+    Points whose root is not in ``[0, pi/2)`` or where the model is not monotonic give NaN.
+
+    Args:
+        xy_d: ``(..., 2)`` distorted normalised coordinates.
+        D: ``(..., 4)`` distortion, finite, broadcast against ``xy_d.shape[:-1]``.
+        iters: Newton iterations (>= 1).
+
+    Returns:
+        ``(..., 2)`` = ``xy_d * tan(theta) / theta_d``.
+    """
+    fn = "fisheye_undistort_normalized"
+    check_tensor("xy_d", xy_d, ("...", 2), fn=fn)
+    check_tensor("D", D, ("...", 4), finite=True, fn=fn)
+    check_broadcast(("xy_d", "D"), (xy_d.shape[:-1], D.shape[:-1]), fn=fn)
+    iters = check_positive_int("iters", iters, fn=fn)
+    return _fisheye_undistort(xy_d, D, iters)
+
+
+def fisheye_project(X: torch.Tensor, k: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    """Camera-frame point -> distorted pixel (as ``cv2.fisheye.projectPoints``, zero skew).
+
+    Args:
+        X: ``(..., 3)`` camera-frame points (normalised by z; z > 0 expected).
+        k: ``(..., 4)`` intrinsics, broadcast against ``X.shape[:-1]``.
+        D: ``(..., 4)`` distortion, broadcast likewise.
+
+    Returns:
+        ``(..., 2)`` pixels.
+    """
+    fn = "fisheye_project"
+    check_tensor("X", X, ("...", 3), fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    check_tensor("D", D, ("...", 4), finite=True, fn=fn)
+    check_broadcast(("X", "k", "D"), (X.shape[:-1], k.shape[:-1], D.shape[:-1]), fn=fn)
+    xy_d = _fisheye_distort(X[..., :2] / X[..., 2:], D)
+    return xy_d * k[..., :2] + k[..., 2:]
+
+
+def fisheye_unproject(
+    uv: torch.Tensor, k: torch.Tensor, D: torch.Tensor, iters: int = FISHEYE_NEWTON_ITERS
+) -> torch.Tensor:
+    """Distorted pixel -> unit-z ray ``(x, y, 1)`` with ``fisheye_project(ray, k, D) == uv``.
+
+    Args:
+        uv: ``(..., 2)`` pixels.
+        k: ``(..., 4)`` intrinsics, broadcast against ``uv.shape[:-1]``.
+        D: ``(..., 4)`` distortion, broadcast likewise.
+        iters: Newton iterations (see ``fisheye_undistort_normalized``).
+
+    Returns:
+        ``(..., 3)`` rays (NaN where the model has no valid inverse).
+    """
+    fn = "fisheye_unproject"
+    check_tensor("uv", uv, ("...", 2), fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    check_tensor("D", D, ("...", 4), finite=True, fn=fn)
+    check_broadcast(("uv", "k", "D"), (uv.shape[:-1], k.shape[:-1], D.shape[:-1]), fn=fn)
+    iters = check_positive_int("iters", iters, fn=fn)
+    xy = _fisheye_undistort(_normalize(uv, k), D, iters)
+    return torch.cat([xy, torch.ones_like(xy[..., :1])], dim=-1)

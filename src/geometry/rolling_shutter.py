@@ -1,0 +1,256 @@
+"""Rolling-shutter (RS) geometry: per-row poses, RS -> global-shutter (GS1) projection and flow.
+
+Conventions (processed-format spec)
+- ``row_poses[b, r]`` is the pose 6-vector ``(t, axis-angle)`` of
+  ``T_r = T_cam(row 0)^-1 T_cam(row r)``: it maps a point from the camera frame at row ``r``'s
+  capture time into the frame at row 0's time. Row 0 is the identity; GS1 is a global-shutter
+  camera at row 0's pose.
+- The pose of pixel ``(u, v)`` is ``row_poses[b, lut[v, u]]`` (``lut`` = scan line of each pixel, in
+  row-pose units; lens rectification moves pixels off their scan line). ``lut=None`` means
+  ``lut[v, u] = v`` and needs ``R == H``.
+- Projection of an RS pixel (paper Eq. 3/4): ``X = d K^-1 [u, v, 1]^T``, ``x = K (R X + t)``,
+  ``uv_gs = x[:2] / x[2]``; the flow is ``uv_gs - (u, v)``. ``d`` is the z-depth of the pixel in the
+  camera frame of its own row.
+- Depth is not validated: a non-finite depth (NaN = unknown, or inf) gives NaN flow at that pixel
+  only, and does not poison gradients w.r.t. poses and intrinsics (masked internally).
+
+Cost: per row a 3x3 ``M = K R K^-1`` and ``c = K t`` are formed, then gathered per pixel
+(one indexing op) and applied with a few elementwise ops; no loops over rows or pixels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .camera import pixel_grid
+from .checks import (
+    check_index,
+    check_intrinsics,
+    check_positive_int,
+    check_shape,
+    check_tensor,
+)
+from .so3 import _axis_angle_to_matrix
+
+__all__ = [
+    "constant_velocity_row_poses",
+    "gather_row_poses",
+    "rotation_only_flow",
+    "rs_project",
+    "rs_to_gs_flow",
+]
+
+
+def _check_lut(lut: torch.Tensor, B: int, R: int, fn: str) -> tuple[int, int]:
+    """Validate an integer ``(H, W)`` or ``(B, H, W)`` LUT with values in ``[0, R)``; -> (H, W)."""
+    if not isinstance(lut, torch.Tensor) or lut.dim() not in (2, 3):
+        got = tuple(lut.shape) if isinstance(lut, torch.Tensor) else type(lut).__name__
+        raise ValueError(f"{fn}: lut must have shape (H, W) or (B, H, W) with B={B}, got {got}")
+    if lut.dim() == 3:
+        check_shape("lut", lut, ("B", "H", "W"), {"B": B}, fn=fn)
+    check_index("lut", lut, R, fn=fn)
+    return int(lut.shape[-2]), int(lut.shape[-1])
+
+
+def _per_pixel(rows: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
+    """``(B, R, C)`` per row -> ``(B, H, W, C)`` per pixel (``(B, R, 1, C)`` if ``lut`` is None)."""
+    if lut is None:
+        return rows[:, :, None, :]
+    B, C = rows.shape[0], rows.shape[-1]
+    H, W = lut.shape[-2:]
+    flat = lut.long().reshape(-1, H * W)
+    # index_select / gather (not advanced indexing): their backward is much cheaper on CPU.
+    if lut.dim() == 2:
+        return rows.index_select(1, flat[0]).reshape(B, H, W, C)
+    return rows.gather(1, flat[..., None].expand(B, H * W, C)).reshape(B, H, W, C)
+
+
+def _row_maps(rotvec: torch.Tensor, t: torch.Tensor | None, k: torch.Tensor) -> torch.Tensor:
+    """Per row: the columns of ``M = K R K^-1`` and ``c = K t``, packed as ``(B, R, 12)``."""
+    fx, fy, cx, cy = (c[:, None] for c in k.unbind(-1))  # (B, 1)
+    rot = _axis_angle_to_matrix(rotvec)  # (B, R, 3, 3)
+    # K R K^-1 with K^-1 = [[1/fx, 0, -cx/fx], [0, 1/fy, -cy/fy], [0, 0, 1]], written out.
+    kr = torch.stack(
+        [
+            fx[..., None] * rot[..., 0, :] + cx[..., None] * rot[..., 2, :],
+            fy[..., None] * rot[..., 1, :] + cy[..., None] * rot[..., 2, :],
+            rot[..., 2, :],
+        ],
+        dim=-2,
+    )  # K R, (B, R, 3, 3)
+    col0 = kr[..., 0] / fx[..., None]
+    col1 = kr[..., 1] / fy[..., None]
+    col2 = kr[..., 2] - col0 * cx[..., None] - col1 * cy[..., None]
+    if t is None:
+        return torch.cat([col0, col1, col2], dim=-1)
+    c = torch.stack(
+        [fx * t[..., 0] + cx * t[..., 2], fy * t[..., 1] + cy * t[..., 2], t[..., 2]], -1
+    )
+    return torch.cat([col0, col1, col2, c], dim=-1)
+
+
+def _apply_maps(maps: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+    """``M [u, v, 1]^T`` for per-pixel packed maps ``(B, H, W|1, >=9)`` and grid ``(H, W, 2)``."""
+    return maps[..., 0:3] * grid[..., 0:1] + maps[..., 3:6] * grid[..., 1:2] + maps[..., 6:9]
+
+
+def gather_row_poses(
+    row_poses: torch.Tensor, lut: torch.Tensor | None = None, W: int | None = None
+) -> torch.Tensor:
+    """Pose of every pixel: ``out[b, v, u] = row_poses[b, lut[v, u]]``.
+
+    Args:
+        row_poses: ``(B, R, 6)`` row poses, finite.
+        lut: ``(H, W)`` (shared by the batch) or ``(B, H, W)`` integer scan lines in ``[0, R)``;
+            ``None`` means ``lut[v, u] = v`` (then ``H = R`` and ``W`` must be given).
+        W: image width, only used (and required) when ``lut`` is None.
+
+    Returns:
+        ``(B, H, W, 6)``.
+    """
+    fn = "gather_row_poses"
+    dims = check_tensor("row_poses", row_poses, ("B", "R", 6), finite=True, fn=fn)
+    if lut is None:
+        if W is None:
+            raise ValueError(f"{fn}: W must be given when lut is None")
+        W = check_positive_int("W", W, fn=fn)
+        return row_poses[:, :, None, :].expand(dims["B"], dims["R"], W, 6)
+    _check_lut(lut, dims["B"], dims["R"], fn)
+    return _per_pixel(row_poses, lut)
+
+
+def _rs_project(
+    depth: torch.Tensor,
+    row_poses: torch.Tensor,
+    k: torch.Tensor,
+    lut: torch.Tensor | None,
+    fn: str,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    dims = check_tensor("depth", depth, ("B", "H", "W"), fn=fn)
+    check_tensor("row_poses", row_poses, ("B", "R", 6), dims, finite=True, fn=fn)
+    check_shape("k", k, ("B", 4), dims, fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    B, H, W, R = dims["B"], dims["H"], dims["W"], dims["R"]
+    if lut is None:
+        if R != H:
+            raise ValueError(
+                f"{fn}: row_poses must have R == H = {H} rows when lut is None, got R = {R}"
+            )
+    elif _check_lut(lut, B, R, fn) != (H, W):
+        raise ValueError(f"{fn}: lut must have shape (H, W) = {(H, W)}, got {tuple(lut.shape)}")
+
+    maps = _per_pixel(_row_maps(row_poses[..., 3:], row_poses[..., :3], k), lut)
+    grid = pixel_grid(H, W, dtype=depth.dtype, device=depth.device)
+    valid = torch.isfinite(depth)
+    d = torch.where(valid, depth, torch.ones_like(depth))[..., None]
+    x = d * _apply_maps(maps, grid) + maps[..., 9:12]
+    nan = torch.full_like(depth, math.nan)
+    z = torch.where(valid, x[..., 2], nan)
+    uv = torch.where(valid[..., None], x[..., :2] / x[..., 2:], nan[..., None])
+    return uv, z
+
+
+def rs_project(
+    depth: torch.Tensor,
+    row_poses: torch.Tensor,
+    k: torch.Tensor,
+    lut: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Project every RS pixel into GS1 (paper Eq. 3/4, see module Conventions).
+
+    Args:
+        depth: ``(B, H, W)`` z-depth of each RS pixel in its own row's camera frame; NaN = unknown.
+        row_poses: ``(B, R, 6)`` row poses ``(t, axis-angle)``, finite.
+        k: ``(B, 4)`` intrinsics ``(fx, fy, cx, cy)``, finite, ``fx, fy > 0``.
+        lut: ``(H, W)`` or ``(B, H, W)`` integer row index of each pixel in ``[0, R)``, or None
+            (``lut[v, u] = v``, needs ``R == H``).
+
+    Returns:
+        ``uv_gs (B, H, W, 2)``: GS1 pixel of each RS pixel; ``z_gs (B, H, W)``: its depth in GS1.
+        Both NaN where ``depth`` is not finite.
+    """
+    return _rs_project(depth, row_poses, k, lut, "rs_project")
+
+
+def rs_to_gs_flow(
+    depth: torch.Tensor,
+    row_poses: torch.Tensor,
+    k: torch.Tensor,
+    lut: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """RS -> GS1 flow: ``rs_project(...)[0] - (u, v)``; arguments as for ``rs_project``.
+
+    Returns:
+        ``(B, H, W, 2)`` flow ``(du, dv)``; NaN where ``depth`` is not finite.
+    """
+    uv, _ = _rs_project(depth, row_poses, k, lut, "rs_to_gs_flow")
+    return uv - pixel_grid(uv.shape[1], uv.shape[2], dtype=uv.dtype, device=uv.device)
+
+
+def rotation_only_flow(
+    row_rotvec: torch.Tensor,
+    k: torch.Tensor,
+    lut: torch.Tensor | None = None,
+    H: int | None = None,
+    W: int | None = None,
+) -> torch.Tensor:
+    """RS -> GS1 flow of a purely rotating camera: homography ``K R K^-1``, independent of depth.
+
+    Equals ``rs_to_gs_flow`` with zero translations for any depth.
+
+    Args:
+        row_rotvec: ``(B, R, 3)`` axis-angle part of the row poses, finite.
+        k: ``(B, 4)`` intrinsics, finite, ``fx, fy > 0``.
+        lut: ``(H, W)`` or ``(B, H, W)`` integer row index of each pixel, or None
+            (``lut[v, u] = v``).
+        H: image height; with ``lut`` it must match (or be None), without it defaults to ``R``
+            and must equal ``R``.
+        W: image width; with ``lut`` it must match (or be None), without it it is required.
+
+    Returns:
+        ``(B, H, W, 2)``.
+    """
+    fn = "rotation_only_flow"
+    dims = check_tensor("row_rotvec", row_rotvec, ("B", "R", 3), finite=True, fn=fn)
+    check_shape("k", k, ("B", 4), dims, fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    B, R = dims["B"], dims["R"]
+    if lut is None:
+        if W is None:
+            raise ValueError(f"{fn}: W must be given when lut is None")
+        H = R if H is None else H
+        if H != R:
+            raise ValueError(f"{fn}: H must equal R = {R} when lut is None, got H = {H}")
+    else:
+        lut_hw = _check_lut(lut, B, R, fn)
+        if (H is not None and lut_hw[0] != H) or (W is not None and lut_hw[1] != W):
+            raise ValueError(f"{fn}: (H, W) must match lut's {lut_hw}, got {(H, W)}")
+        H, W = lut_hw
+    H = check_positive_int("H", H, fn=fn)
+    W = check_positive_int("W", W, fn=fn)
+    maps = _per_pixel(_row_maps(row_rotvec, None, k), lut)
+    grid = pixel_grid(H, W, dtype=row_rotvec.dtype, device=row_rotvec.device)
+    x = _apply_maps(maps, grid)
+    return x[..., :2] / x[..., 2:] - grid
+
+
+def constant_velocity_row_poses(xi: torch.Tensor, n_rows: int) -> torch.Tensor:
+    """Constant-velocity row poses ``T_v = (v / (n_rows - 1)) * xi`` for ``v = 0 .. n_rows-1``.
+
+    Translation and axis-angle are scaled linearly (the paper's "gt_cv"); row 0 is the identity and
+    the last row is ``xi``.
+
+    Args:
+        xi: ``(B, 6)`` pose of the last row, finite.
+        n_rows: number of rows (>= 2).
+
+    Returns:
+        ``(B, n_rows, 6)``.
+    """
+    fn = "constant_velocity_row_poses"
+    check_tensor("xi", xi, ("B", 6), finite=True, fn=fn)
+    n_rows = check_positive_int("n_rows", n_rows, minimum=2, fn=fn)
+    s = torch.arange(n_rows, dtype=xi.dtype, device=xi.device) / (n_rows - 1)
+    return s[None, :, None] * xi[:, None, :]
