@@ -86,6 +86,19 @@ def test_fisheye_distort_vs_cv2(cam):
 
 
 @pytest.mark.parametrize("cam", ["cam0", "cam1"])
+def test_fisheye_small_radius_branch(cam):
+    # both sides of the Taylor switch at r = 1e-5, compared in relative terms
+    _, D = TUM[cam]
+    direction = np.array([0.6, -0.8])
+    xy = np.outer([1e-7, 0.5e-5, 0.99e-5, 1.01e-5, 2e-5], direction)
+    got = fisheye_distort_normalized(_t(xy), _t(D)).numpy()
+    ref = cv2.fisheye.distortPoints(xy[:, None, :], np.eye(3), np.array(D))[:, 0]
+    np.testing.assert_allclose(got, ref, rtol=1e-14, atol=0)
+    back = fisheye_undistort_normalized(_t(got), _t(D)).numpy()
+    np.testing.assert_allclose(back, xy, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("cam", ["cam0", "cam1"])
 def test_fisheye_undistort_vs_cv2_on_tum_grid(cam):
     k, D = TUM[cam]
     uv = pixel_grid(H_TUM, W_TUM, dtype=F64)[::4, ::4].reshape(-1, 2)  # every 4th pixel

@@ -10,9 +10,14 @@ import torch
 from src.geometry import (
     constant_velocity_row_poses,
     gather_row_poses,
+    pinhole_project,
+    pinhole_unproject,
+    pixel_grid,
+    pose6_to_matrix,
     rotation_only_flow,
     rs_project,
     rs_to_gs_flow,
+    transform_points,
 )
 
 F64 = torch.float64
@@ -217,6 +222,20 @@ def test_gradcheck_rs_to_gs_flow():
     assert torch.autograd.gradcheck(lambda d, p, kk: rs_to_gs_flow(d, p, kk, lut), args)
     rot_args = (_t(poses[..., 3:]).requires_grad_(), args[2])
     assert torch.autograd.gradcheck(lambda r, kk: rotation_only_flow(r, kk, lut), rot_args)
+    lut_b = torch.as_tensor(np.random.default_rng(9).integers(0, R, size=(B, H, W)))
+    assert torch.autograd.gradcheck(lambda d, p, kk: rs_to_gs_flow(d, p, kk, lut_b), args)
+
+
+def test_rs_project_agrees_with_camera_and_se3_functions():
+    # the same projection assembled from pinhole_unproject -> transform_points -> pinhole_project
+    depth, poses, k = _random_case(B=2, H=5, W=6, seed=10, t_scale=0.3, r_scale=0.2)
+    uv, z = rs_project(_t(depth), _t(poses), _t(k))
+    grid = pixel_grid(5, 6, dtype=F64)  # (H, W, 2)
+    X = pinhole_unproject(grid, _t(depth), _t(k)[:, None, None, :])  # (B, H, W, 3)
+    T = pose6_to_matrix(_t(poses))  # (B, H, 4, 4): one transform per row, applied to its W pixels
+    Xg = transform_points(T, X)
+    np.testing.assert_allclose(uv.numpy(), pinhole_project(Xg, _t(k)[:, None, None, :]), atol=1e-10)
+    np.testing.assert_allclose(z.numpy(), Xg[..., 2].numpy(), atol=1e-12)
 
 
 def test_float32_matches_float64():
