@@ -1,0 +1,246 @@
+"""End-point error, Ratio and the paper's Table 2 (EPE / Ratio per test sequence).
+
+Definitions (processed-format spec, paper Eq. 5/6)
+- EPE of one image = mean over the pixels with a finite ground-truth flow of
+  ``||flow_pred - flow_gt||_2``. Pixels where the *prediction* is undefined (a NaN predicted flow,
+  e.g. with ``depth=gt`` at pixels of unknown depth) are left out as well; the share of the
+  ground-truth pixels kept is reported as ``coverage``.
+- A sequence's EPE = mean of its images' EPEs.
+- "Input" EPE = EPE of a zero flow (no correction).
+- Ratio = share of images whose EPE after correction is below their input EPE.
+
+The per-image EPE is ``src.models.metrics.per_image_epe`` (the training metric), with the mask of
+pixels where both flows are finite. Per-image values are kept (``SequenceScores``) so that every
+number of a table can be recomputed from them, and the metric keys written to ``metrics.json``
+follow the training logs: ``test/seq02/epe``, ``test/seq02/ratio``, ``test/seq02/epe_input``;
+every method also appears with its name inside the key: ``test/seq02/<method>/epe``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from src.models.metrics import per_image_epe
+
+__all__ = [
+    "SequenceScores",
+    "epe_per_image",
+    "metric_dict",
+    "ratio",
+    "table_csv",
+    "table_markdown",
+]
+
+
+def epe_per_image(
+    flow_pred: torch.Tensor, flow_gt: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """End-point error of each image of a batch.
+
+    Args:
+        flow_pred: ``(B, H, W, 2)`` predicted RS->GS1 flow; NaN = undefined (pixel left out).
+        flow_gt: ``(B, H, W, 2)`` ground-truth flow; NaN = unknown (pixel left out).
+
+    Returns:
+        ``(epe, coverage)``, both ``(B,)`` float64: the mean end-point error over the pixels where
+        both flows are finite (NaN for an image without such a pixel), and the share of the
+        ground-truth-known pixels where the prediction is finite (NaN without known pixel).
+    """
+    if flow_pred.ndim != 4 or flow_pred.shape[-1] != 2 or flow_pred.shape != flow_gt.shape:
+        raise ValueError(
+            "epe_per_image: flow_pred and flow_gt must both have shape (B, H, W, 2), got "
+            f"{tuple(flow_pred.shape)} and {tuple(flow_gt.shape)}"
+        )
+    pred = flow_pred.to(torch.float64)
+    gt = flow_gt.to(torch.float64)
+    known = torch.isfinite(gt).all(dim=-1)
+    both = known & torch.isfinite(pred).all(dim=-1)
+    epe, n_both = per_image_epe(torch.where(both[..., None], pred, 0.0), gt, both)
+    n_known = known.sum(dim=(1, 2)).to(torch.float64)
+    nan = torch.full_like(n_known, math.nan)
+    epe = torch.where(n_both > 0, epe, nan)
+    coverage = torch.where(n_known > 0, n_both / n_known.clamp_min(1), nan)
+    return epe, coverage
+
+
+def ratio(epe: np.ndarray, input_epe: np.ndarray) -> float:
+    """Share of images whose EPE is below their input EPE (images with a NaN EPE left out).
+
+    Args:
+        epe: ``(n,)`` EPE after correction.
+        input_epe: ``(n,)`` EPE of the zero flow.
+
+    Returns:
+        The share in ``[0, 1]``; NaN if no image has both values.
+    """
+    epe = np.asarray(epe, dtype=np.float64)
+    input_epe = np.asarray(input_epe, dtype=np.float64)
+    if epe.shape != input_epe.shape:
+        raise ValueError(f"ratio: epe {epe.shape} and input_epe {input_epe.shape} differ")
+    ok = np.isfinite(epe) & np.isfinite(input_epe)
+    if not ok.any():
+        return math.nan
+    return float(np.mean(epe[ok] < input_epe[ok]))
+
+
+def _nanmean(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
+@dataclass
+class SequenceScores:
+    """Per-image scores of one test sequence.
+
+    Attributes:
+        seq_id: sequence number N.
+        input_epe: ``(n,)`` EPE of the zero flow per image.
+        epe: method name -> ``(n,)`` EPE per image (insertion order = column order).
+        coverage: method name -> ``(n,)`` share of ground-truth pixels with a defined prediction.
+    """
+
+    seq_id: int
+    input_epe: np.ndarray
+    epe: dict[str, np.ndarray] = field(default_factory=dict)
+    coverage: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.input_epe)
+
+    def summary(self, method: str) -> dict[str, float]:
+        """``{"epe", "ratio", "coverage"}`` of ``method`` on this sequence."""
+        if method not in self.epe:
+            raise KeyError(f"sequence {self.seq_id}: no method {method!r}, have {list(self.epe)}")
+        cov = self.coverage.get(method)
+        return {
+            "epe": _nanmean(self.epe[method]),
+            "ratio": ratio(self.epe[method], self.input_epe),
+            "coverage": _nanmean(cov) if cov is not None else math.nan,
+        }
+
+
+def _methods(scores: Sequence[SequenceScores]) -> list[str]:
+    names: list[str] = []
+    for s in scores:
+        names += [m for m in s.epe if m not in names]
+    return names
+
+
+def metric_dict(scores: Sequence[SequenceScores], prefix: str = "test") -> dict[str, float]:
+    """Flat metrics of a set of sequences (the ``metrics.json`` keys, see module docstring).
+
+    The first method is the primary one (``test/seq02/epe``); every method also appears under its
+    own name (``test/seq02/<method>/epe``). Over all sequences: ``test/epe_input`` and
+    ``test/<method>/epe`` are the means over all images, ``test/<method>/ratio`` the share of all
+    images.
+    """
+    methods = _methods(scores)
+    out: dict[str, float] = {}
+    for s in scores:
+        key = f"{prefix}/seq{s.seq_id:02d}"
+        out[f"{key}/epe_input"] = _nanmean(s.input_epe)
+        out[f"{key}/n_frames"] = float(s.n_frames)
+        for i, m in enumerate(methods):
+            if m not in s.epe:
+                continue
+            summ = s.summary(m)
+            for name, value in summ.items():
+                out[f"{key}/{m}/{name}"] = value
+                if i == 0 and name != "coverage":
+                    out[f"{key}/{name}"] = value
+    if scores:
+        all_input = np.concatenate([s.input_epe for s in scores])
+        out[f"{prefix}/epe_input"] = _nanmean(all_input)
+        for i, m in enumerate(methods):
+            have = [s for s in scores if m in s.epe]
+            epe = np.concatenate([s.epe[m] for s in have])
+            inp = np.concatenate([s.input_epe for s in have])
+            out[f"{prefix}/{m}/epe"] = _nanmean(epe)
+            out[f"{prefix}/{m}/ratio"] = ratio(epe, inp)
+            if i == 0:
+                out[f"{prefix}/epe"] = out[f"{prefix}/{m}/epe"]
+                out[f"{prefix}/ratio"] = out[f"{prefix}/{m}/ratio"]
+    return out
+
+
+def _fmt_epe(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.3f}"
+
+
+def _fmt_ratio(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{100 * x:.1f}%"
+
+
+def _table_rows(
+    scores: Sequence[SequenceScores], labels: Mapping[str, str] | None
+) -> tuple[list[str], list[list[str]], list[list[object]]]:
+    """Header, formatted rows and raw rows of the Table 2 layout."""
+    methods = _methods(scores)
+    labels = dict(labels or {})
+    header = ["Seq.", "", "Input", *[labels.get(m, m) for m in methods]]
+    shown: list[list[str]] = []
+    raw: list[list[object]] = []
+    for s in scores:
+        summ = {m: s.summary(m) for m in methods if m in s.epe}
+        epe = [summ[m]["epe"] if m in summ else math.nan for m in methods]
+        rat = [summ[m]["ratio"] if m in summ else math.nan for m in methods]
+        inp = _nanmean(s.input_epe)
+        best = min((e for e in epe if math.isfinite(e)), default=math.nan)
+        best_r = max((r for r in rat if math.isfinite(r)), default=math.nan)
+        shown.append(
+            [f"{s.seq_id:02d}", "EPE", _fmt_epe(inp)]
+            + [f"**{_fmt_epe(e)}**" if e == best else _fmt_epe(e) for e in epe]
+        )
+        shown.append(
+            ["", "Ratio", "-"]
+            + [f"**{_fmt_ratio(r)}**" if r == best_r else _fmt_ratio(r) for r in rat]
+        )
+        raw.append([s.seq_id, "epe", inp, *epe])
+        raw.append([s.seq_id, "ratio", math.nan, *rat])
+    return header, shown, raw
+
+
+def table_markdown(
+    scores: Sequence[SequenceScores],
+    labels: Mapping[str, str] | None = None,
+    title: str | None = None,
+) -> str:
+    """The paper's Table 2 as Markdown: per sequence an EPE row (px) and a Ratio row (%).
+
+    Columns: ``Seq. | | Input | <method 1> | <method 2> ...``; the best value of a row is bold.
+
+    Args:
+        scores: one entry per test sequence.
+        labels: method name -> column header (default: the name).
+        title: an optional line above the table.
+    """
+    header, rows, _ = _table_rows(scores, labels)
+    lines = [f"{title}\n" if title else ""]
+    lines.append("| " + " | ".join(header) + " |")
+    lines.append("|" + "|".join(["---"] * len(header)) + "|")
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def table_csv(scores: Sequence[SequenceScores]) -> str:
+    """The same table as CSV with plain numbers: ``seq,metric,input,<methods...>`` (ratio 0..1)."""
+    methods = _methods(scores)
+    _, _, raw = _table_rows(scores, None)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["seq", "metric", "input", *methods])
+    for row in raw:
+        writer.writerow(
+            [row[0], row[1]]
+            + ["" if not math.isfinite(float(v)) else f"{float(v):.6g}" for v in row[2:]]
+        )
+    return buf.getvalue()

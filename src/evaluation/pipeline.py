@@ -1,0 +1,259 @@
+"""The full test-time pipeline of paper §4.2 on processed sequences, with reference methods.
+
+Per batch of RS frames: RsDepthNet's depth (or the ground-truth depth with ``depth="gt"``, which
+isolates the pose network), each pose network's row poses -> flow by
+``src.geometry.rs_to_gs_flow``; the references need no training (``src.evaluation.references``):
+``gyro`` (row gyroscope integrated from row 0, rotation-only flow) and ``oracle`` (ground-truth
+row poses with the depth in use). Every flow is scored against the ground-truth flow (EPE per
+image, ``src.evaluation.metrics``); the first method's flow corrects the RS image
+(``src.correction.correct_image``), which is written as PNG and scored by PSNR / SSIM against GS1.
+
+Timings (seconds and frames per stage, the first batch left out as warm-up when there are more):
+``depth_net``, ``<method>/pose_net``, ``<method>/projection``, ``gyro``, ``oracle``, ``correction``.
+
+Conventions: flows ``(B, H, W, 2)`` (du, dv) in pixels, NaN = unknown; networks predict row poses
+scaled by ``POSE_SCALE`` (divided out here); the processed IMU is already in the rectified cam1
+frame (gx, gy, gz, ax, ay, az).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from collections.abc import Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from torchmetrics.functional.image import (
+    peak_signal_noise_ratio,
+    structural_similarity_index_measure,
+)
+from tqdm import tqdm
+
+from src.correction.inverse_warp import correct_image
+from src.data.datamodules.processed import ProcessedFrames
+from src.data.prepare.row_poses import processed_row_delay_s
+from src.data.processed import ProcessedSequence
+from src.data.tumrs import READOUT_S
+from src.evaluation.checkpoints import LoadedModel
+from src.evaluation.figures import save_png
+from src.evaluation.metrics import SequenceScores, epe_per_image
+from src.evaluation.references import gyro_flow
+from src.geometry import rs_to_gs_flow
+from src.models.components.rsposenet import POSE_SCALE, select_imu
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "REFERENCES",
+    "SequenceRun",
+    "StageTimer",
+    "evaluate_sequence",
+    "image_quality",
+    "row_spacing_s",
+]
+
+REFERENCES = ("gyro", "oracle")
+TUM_RAW_HEIGHT = 1024
+
+
+def row_spacing_s(seq: ProcessedSequence) -> float:
+    """Seconds between two processed rows of a sequence.
+
+    From ``prepare_meta.json`` (written by ``python -m src.prepare``): its processed
+    ``row_delay_s`` when present, else ``processed_row_delay_s(raw row delay, H_raw, H)`` with
+    ``H_raw = round(READOUT_S / raw row delay)`` (the reader's default row delay). A folder
+    without the file (e.g. the authors' set) is real TUM-RS data: ``H_raw = 1024`` and the
+    reader's ``READOUT_S / 1024``.
+    """
+    meta_path = seq.cam_dir / "prepare_meta.json"
+    if meta_path.is_file():
+        meta = json.loads(meta_path.read_text())
+        if isinstance(meta.get("row_delay_s"), int | float):
+            return float(meta["row_delay_s"])
+        raw_dt = (meta.get("raw") or {}).get("row_delay_s")
+        if isinstance(raw_dt, int | float) and raw_dt > 0:
+            h_raw = round(READOUT_S / raw_dt)
+            return processed_row_delay_s(raw_dt, h_raw, seq.height)
+        log.warning(f"{meta_path}: no row delay recorded; assuming real TUM-RS timing")
+    return processed_row_delay_s(READOUT_S / TUM_RAW_HEIGHT, TUM_RAW_HEIGHT, seq.height)
+
+
+class StageTimer:
+    """Wall-clock seconds and frames per named stage (CUDA synchronised when on a GPU)."""
+
+    def __init__(self, device: torch.device) -> None:
+        self.device = device
+        self.seconds: dict[str, float] = {}
+        self.frames: dict[str, int] = {}
+        self.enabled = True
+
+    @contextmanager
+    def __call__(self, stage: str, frames: int):
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        t0 = time.perf_counter()
+        yield
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        if self.enabled:
+            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
+            self.frames[stage] = self.frames.get(stage, 0) + frames
+
+    def fps(self) -> dict[str, float]:
+        """Frames per second of every stage."""
+        return {
+            s: self.frames[s] / self.seconds[s] if self.seconds[s] > 0 else math.nan
+            for s in self.seconds
+        }
+
+    def merge(self, other: StageTimer) -> None:
+        for s, v in other.seconds.items():
+            self.seconds[s] = self.seconds.get(s, 0.0) + v
+            self.frames[s] = self.frames.get(s, 0) + other.frames[s]
+
+
+def image_quality(pred: torch.Tensor, target: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """PSNR (dB) and SSIM per image of ``(B, H, W)`` uint8 images (torchmetrics, range [0, 1])."""
+    p = pred.double()[:, None] / 255.0
+    t = target.double()[:, None] / 255.0
+    psnr = peak_signal_noise_ratio(p, t, data_range=1.0, reduction="none", dim=(1, 2, 3))
+    ssim = structural_similarity_index_measure(p, t, data_range=1.0, reduction="none")
+    return psnr.cpu().numpy(), ssim.cpu().numpy()
+
+
+@dataclass
+class SequenceRun:
+    """Results of one sequence: scores, image quality, timings and written images."""
+
+    scores: SequenceScores
+    quality: dict[str, np.ndarray] = field(default_factory=dict)
+    timer: StageTimer | None = None
+    images: list[Path] = field(default_factory=list)
+
+
+def _frames_dataset(seq: ProcessedSequence, cache_dir: str | Path | None) -> ProcessedFrames:
+    pack = seq.pack(cache_dir=cache_dir, progress=False)
+    return ProcessedFrames([seq], [pack], [np.arange(seq.n_frames)], sensors="full", with_gs=True)
+
+
+def evaluate_sequence(
+    seq: ProcessedSequence,
+    out_dir: str | Path,
+    pose_models: Mapping[str, LoadedModel] | None = None,
+    depth_model: LoadedModel | None = None,
+    references: Sequence[str] = REFERENCES,
+    depth: str = "pred",
+    batch_size: int = 8,
+    device: str | torch.device = "cpu",
+    save_images: str = "primary",
+    row_dt: float | None = None,
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> SequenceRun:
+    """Run the pipeline on every frame of one processed sequence.
+
+    Args:
+        seq: the processed sequence.
+        out_dir: run folder; corrected images go to ``corrected/seqNN/<method>/<i>.png``.
+        pose_models: method name -> pose model (first = primary method); may be empty.
+        depth_model: RsDepthNet, required unless ``depth="gt"``.
+        references: any of ``"gyro"``, ``"oracle"``.
+        depth: ``"pred"`` (RsDepthNet) or ``"gt"`` (ground-truth depth: isolates the poses).
+        batch_size: frames per batch.
+        device: torch device of the networks and the geometry.
+        save_images: ``"primary"`` (the first method's corrected images), ``"all"`` or ``"none"``.
+        row_dt: seconds between processed rows (gyro); default :func:`row_spacing_s`.
+        cache_dir: where the sequence's pack files go (default beside the data).
+        progress: show a progress bar.
+
+    Returns:
+        The :class:`SequenceRun`.
+    """
+    pose_models = dict(pose_models or {})
+    unknown = sorted(set(references) - set(REFERENCES))
+    if unknown:
+        raise ValueError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
+    if depth not in ("pred", "gt"):
+        raise ValueError(f"depth must be 'pred' or 'gt', got {depth!r}")
+    if save_images not in ("primary", "all", "none"):
+        raise ValueError(f"save_images must be primary, all or none, got {save_images!r}")
+    if depth == "pred" and depth_model is None and (pose_models or "oracle" in references):
+        raise ValueError("depth=pred needs depth_ckpt=<RsDepthNet checkpoint> (or use depth=gt)")
+    methods = [*pose_models, *references]
+    if not methods:
+        raise ValueError("nothing to evaluate: give a pose checkpoint or a reference method")
+    dev = torch.device(device)
+    dt = row_spacing_s(seq) if row_dt is None else float(row_dt)
+    loader = DataLoader(_frames_dataset(seq, cache_dir), batch_size=batch_size, shuffle=False)
+    out = Path(out_dir)
+    timer = StageTimer(dev)
+    n = seq.n_frames
+    epe = {m: np.full(n, np.nan) for m in methods}
+    cov = {m: np.full(n, np.nan) for m in methods}
+    epe_in = np.full(n, np.nan)
+    quality = {k: np.full(n, np.nan) for k in ("psnr_input", "ssim_input", "psnr", "ssim")}
+    to_save = methods[:1] if save_images == "primary" else methods if save_images == "all" else []
+    written: list[Path] = []
+    bar = tqdm(total=n, desc=f"eval seq{seq.seq_id:02d}", disable=not progress, leave=False)
+    with torch.inference_mode():
+        for b, batch in enumerate(loader):
+            timer.enabled = b > 0 or len(loader) == 1
+            frames = batch["frame"].numpy()
+            B = len(frames)
+            image = batch["image"].to(dev)
+            k = batch["intrinsics"].to(dev)
+            lut = batch["lut"][0].long().to(dev)
+            nan = torch.tensor(math.nan, device=dev)
+            flow_gt = torch.where(batch["flow_mask"][..., None].to(dev), batch["flow"].to(dev), nan)
+            depth_gt = torch.where(batch["depth_mask"].to(dev), batch["depth"].to(dev), nan)
+            if depth_model is not None:
+                with timer("depth_net", B):
+                    depth_pred = depth_model.module(image)
+            depth_used = depth_gt if depth == "gt" else depth_pred
+            flows: dict[str, torch.Tensor] = {}
+            for name, pm in pose_models.items():
+                imu = select_imu(batch["imu"].to(dev), pm.sensors)
+                with timer(f"{name}/pose_net", B):
+                    pred = pm.module(image, imu)
+                with timer(f"{name}/projection", B):
+                    flows[name] = rs_to_gs_flow(depth_used, pred / POSE_SCALE, k, lut)
+            if "gyro" in references:
+                with timer("gyro", B):
+                    flows["gyro"] = gyro_flow(batch["imu"][..., :3].to(dev), dt, k, lut)
+            if "oracle" in references:
+                with timer("oracle", B):
+                    flows["oracle"] = rs_to_gs_flow(depth_used, batch["row_poses"].to(dev), k, lut)
+            zero = torch.zeros_like(flow_gt)
+            epe_in[frames] = epe_per_image(zero, flow_gt)[0].cpu().numpy()
+            for m in methods:
+                e, c = epe_per_image(flows[m], flow_gt)
+                epe[m][frames], cov[m][frames] = e.cpu().numpy(), c.cpu().numpy()
+            rs_u8 = (image[:, 0] * 255).round().to(torch.uint8)
+            gs_u8 = (batch["image_gs"][:, 0].to(dev) * 255).round().to(torch.uint8)
+            q_in = image_quality(rs_u8, gs_u8)
+            quality["psnr_input"][frames], quality["ssim_input"][frames] = q_in
+            for i, m in enumerate(to_save or methods[:1]):
+                if i == 0:
+                    with timer("correction", B):
+                        corrected = correct_image(rs_u8, flows[m])
+                    q = image_quality(corrected, gs_u8)
+                    quality["psnr"][frames], quality["ssim"][frames] = q
+                else:
+                    corrected = correct_image(rs_u8, flows[m])
+                if m in to_save:
+                    folder = out / "corrected" / f"seq{seq.seq_id:02d}" / m
+                    for j, f in enumerate(frames):
+                        written.append(
+                            save_png(folder / f"{int(f):05d}.png", corrected[j].cpu().numpy())
+                        )
+            bar.update(B)
+    bar.close()
+    scores = SequenceScores(seq_id=seq.seq_id, input_epe=epe_in, epe=epe, coverage=cov)
+    return SequenceRun(scores=scores, quality=quality, timer=timer, images=written)
