@@ -1,0 +1,32 @@
+# RsPoseNet (paper §3.2): ResNet body, five PoseConv blocks, 1x1 conv + tanh, two stacked LSTMs
+# (6 units) over the rows fed with each row's IMU. Trained in phases (paper: pose loss 50 epochs at
+# 1e-3, then the EPE loss 50 epochs at 1e-4, starting from the best phase-1 weights).
+_target_: src.models.pose_module.RsPoseLitModule
+
+# IMU input: none | acc | gyr | full (the datamodule serves these channels: data.sensors follows)
+sensors: full
+# resnet34 (paper) | resnet18 (quick runs)
+backbone: resnet34
+# initial backbone weights: a local file (torchvision ResNet state_dict), "imagenet" (torchvision's,
+# where reachable; random init otherwise, said once in the log) or null (random init)
+backbone_weights: imagenet
+
+net:
+  _target_: src.models.components.rsposenet.RsPoseNet
+  backbone: ${..backbone}
+  backbone_weights: ${..backbone_weights}
+  sensors: ${..sensors}
+  # fixed IMU input factors: rad/s as is, m/s^2 divided by g (keeps gravity from saturating the LSTM)
+  gyro_scale: 1.0
+  acc_scale: 0.10194
+
+# training phases, in order; epochs past their sum continue the last phase
+phases:
+  - {loss: pose, epochs: 50, lr: 1.0e-3}
+  - {loss: epe, epochs: 50, lr: 1.0e-4}
+
+weight_decay: 0.0
+# sequence ids of the per-sequence metrics must be below this
+num_groups: 128
+# validation/test examples sent to an image-capable logger (W&B)
+log_images: 4

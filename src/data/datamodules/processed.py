@@ -1,0 +1,392 @@
+"""LightningDataModules on processed sequences (``specs/processed-format.md``).
+
+- :class:`ProcessedDataModule` (``data=tumrs``): any processed folder, the paper's split by default
+  (test sequences 2 and 7; of the other sequences the frames from 45% to 55% validate, the rest
+  train).
+- :class:`SimTumRsDataModule` (``data=sim_tumrs``, the quick start's): the same on simulated
+  sequences, recorded (``src.sim.record_dataset``) and processed
+  (``src.data.prepare.prepare_dataset``)
+  into ``paths.data_dir`` when absent, then reused.
+
+Every folder is validated in ``prepare_data`` / ``setup`` (main process), so a missing or incomplete
+folder is one :class:`~src.data.processed.ProcessedFormatError` naming what is missing and the
+command that makes it, never an error inside a worker. Per-frame files are packed once per
+sequence into memory-mapped ``.npy`` arrays (:meth:`ProcessedSequence.pack`); a sample is a slice.
+
+A sample (dict of tensors; batches add a leading ``B``):
+
+=============  ==================  ==========================================================
+key            shape / dtype       meaning
+=============  ==================  ==========================================================
+image          (1, H, W) float32   RS image in [0, 1]
+imu            (H, C) float32      row IMU channels of ``sensors`` (C = 0, 3 or 6), gx..az order
+row_poses      (H, 6) float32      ground-truth row poses (t, axis-angle), T_v: row v -> row 0
+depth          (H, W) float32      z-depth, 0 where unknown
+depth_mask     (H, W) bool         depth known
+flow           (H, W, 2) float32   RS -> GS1 flow (du, dv), 0 where unknown
+flow_mask      (H, W) bool         flow known
+intrinsics     (4,) float32        fx, fy, cx, cy of the sequence
+lut            (H, W) int16        scan line of each pixel (rows 0..H-1) of the sequence
+seq_id         () int64            sequence number N
+frame          () int64            frame index in the sequence
+image_gs       (1, H, W) float32   GS1 image in [0, 1] (only with ``with_gs``)
+=============  ==================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from torch.utils.data import DataLoader, Dataset
+
+from src.data.processed import (
+    PREPARE_HINT,
+    PackedSequence,
+    ProcessedFormatError,
+    ProcessedSequence,
+    find_processed_sequences,
+    open_processed_sequence,
+)
+from src.models.components.rsposenet import SENSOR_CHANNELS
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ProcessedDataModule", "ProcessedFrames", "SimTumRsDataModule", "split_frames"]
+
+
+def split_frames(
+    seq_ids: Sequence[int],
+    n_frames: dict[int, int],
+    test_seqs: Sequence[int],
+    train_seqs: Sequence[int] | None,
+    val_range: Sequence[float],
+) -> dict[str, list[tuple[int, np.ndarray]]]:
+    """The paper's split: ``{"train", "val", "test"} -> [(seq id, frame indices)]``.
+
+    Test: every frame of ``test_seqs``. Of the other sequences (``train_seqs``, default all but the
+    test ones) the frames ``floor(lo * n) <= i < floor(hi * n)`` with ``(lo, hi) = val_range``
+    validate and the rest train.
+    """
+    lo, hi = (float(x) for x in val_range)
+    if not 0.0 <= lo <= hi <= 1.0:
+        raise ValueError(f"val_range must be 0 <= lo <= hi <= 1, got {list(val_range)}")
+    test = [int(s) for s in test_seqs]
+    missing = [s for s in test if s not in seq_ids]
+    if missing:
+        raise ValueError(
+            f"test_seqs {missing} are not in the processed folder "
+            f"(sequences found: {list(seq_ids)})"
+        )
+    if train_seqs is None:
+        train = [s for s in seq_ids if s not in test]
+    else:
+        train = [int(s) for s in train_seqs]
+        missing = [s for s in train if s not in seq_ids]
+        if missing:
+            raise ValueError(
+                f"train_seqs {missing} are not in the processed folder "
+                f"(sequences found: {list(seq_ids)})"
+            )
+        both = sorted(set(train) & set(test))
+        if both:
+            raise ValueError(f"sequences {both} are in both train_seqs and test_seqs")
+    out: dict[str, list[tuple[int, np.ndarray]]] = {"train": [], "val": [], "test": []}
+    for s in train:
+        idx = np.arange(n_frames[s])
+        a, b = int(np.floor(lo * n_frames[s])), int(np.floor(hi * n_frames[s]))
+        out["val"].append((s, idx[a:b]))
+        out["train"].append((s, np.concatenate([idx[:a], idx[b:]])))
+    out["test"] = [(s, np.arange(n_frames[s])) for s in test]
+    return out
+
+
+class ProcessedFrames(Dataset):
+    """Frames of processed sequences as training samples (keys: module docstring).
+
+    Args:
+        sequences: the opened sequences (same H x W).
+        packs: their pack files, same order.
+        frames: per sequence, the frame indices to serve.
+        sensors: IMU channels to serve (``"none"``, ``"acc"``, ``"gyr"``, ``"full"``).
+        with_gs: also serve the GS1 image (read from its PNG).
+    """
+
+    def __init__(
+        self,
+        sequences: Sequence[ProcessedSequence],
+        packs: Sequence[PackedSequence],
+        frames: Sequence[np.ndarray],
+        sensors: str = "full",
+        with_gs: bool = False,
+    ) -> None:
+        if sensors not in SENSOR_CHANNELS:
+            raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+        sizes = {(s.height, s.width) for s in sequences}
+        if len(sizes) > 1:
+            raise ProcessedFormatError(
+                "sequences of different image sizes cannot share batches: "
+                + ", ".join(f"{s.root} {s.width}x{s.height}" for s in sequences)
+            )
+        self.sequences, self.packs, self.with_gs = list(sequences), list(packs), with_gs
+        channels = list(SENSOR_CHANNELS[sensors])
+        self.index = np.concatenate(
+            [
+                np.stack([np.full(len(f), k), np.asarray(f, dtype=np.int64)], 1)
+                for k, f in enumerate(frames)
+            ]
+            or [np.zeros((0, 2), dtype=np.int64)]
+        ).astype(np.int64)
+        self.imu = [
+            torch.from_numpy(s.row_imu[:, :, channels].astype(np.float32)) for s in sequences
+        ]
+        self.poses = [torch.from_numpy(s.row_poses.astype(np.float32)) for s in sequences]
+        self.intrinsics = [torch.from_numpy(s.intrinsics.astype(np.float32)) for s in sequences]
+        self.luts = [torch.from_numpy(s.lut.astype(np.int16)) for s in sequences]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        k, f = (int(x) for x in self.index[i])
+        pack = self.packs[k]
+        image = torch.from_numpy(np.array(pack.images[f])).float().div_(255.0)[None]
+        depth = torch.from_numpy(np.array(pack.depth[f]))
+        flow = torch.from_numpy(np.array(pack.flow[f]))
+        depth_mask = torch.isfinite(depth)
+        flow_mask = torch.isfinite(flow).all(dim=-1)
+        sample = {
+            "image": image,
+            "imu": self.imu[k][f],
+            "row_poses": self.poses[k][f],
+            "depth": depth.nan_to_num_(0.0, 0.0, 0.0),
+            "depth_mask": depth_mask,
+            "flow": flow.nan_to_num_(0.0, 0.0, 0.0),
+            "flow_mask": flow_mask,
+            "intrinsics": self.intrinsics[k],
+            "lut": self.luts[k],
+            "seq_id": torch.tensor(self.sequences[k].seq_id),
+            "frame": torch.tensor(f),
+        }
+        if self.with_gs:
+            sample["image_gs"] = (
+                torch.from_numpy(self.sequences[k].image_gs(f)).float().div_(255.0)[None]
+            )
+        return sample
+
+
+class ProcessedDataModule(L.LightningDataModule):
+    """DataModule on a processed folder (``data=tumrs``).
+
+    Args:
+        root: the processed folder (holding ``seqN/cam1/...``).
+        sensors: IMU channels in the samples (set from ``model.sensors``).
+        test_seqs: test sequences (paper: 2 and 7).
+        train_seqs: training/validation sequences; None = all the others.
+        val_range: fraction range of each training sequence's frames that validates (paper: the
+            middle 10%, 0.45 to 0.55).
+        batch_size: per process.
+        num_workers: DataLoader worker processes.
+        pin_memory: pin batches (GPU training).
+        cache_dir: where the per-sequence pack files go; None = inside each sequence folder
+            (``seqN/cam1/packed/``). Give a writable folder for a read-only dataset.
+        with_gs: serve the GS1 image in validation/test samples (for image logging).
+        eval_batch_size: batch size of validation and test; None = ``batch_size``.
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike,
+        sensors: str = "full",
+        test_seqs: Sequence[int] = (2, 7),
+        train_seqs: Sequence[int] | None = None,
+        val_range: Sequence[float] = (0.45, 0.55),
+        batch_size: int = 32,
+        num_workers: int = 2,
+        pin_memory: bool = False,
+        cache_dir: str | os.PathLike | None = None,
+        with_gs: bool = False,
+        eval_batch_size: int | None = None,
+    ) -> None:
+        super().__init__()
+        # plain lists in the hyper-parameters (they go into checkpoints)
+        test_seqs = [int(s) for s in test_seqs]
+        train_seqs = None if train_seqs is None else [int(s) for s in train_seqs]
+        val_range = [float(x) for x in val_range]
+        root = str(root)
+        cache_dir = None if cache_dir is None else str(cache_dir)
+        if sensors not in SENSOR_CHANNELS:
+            raise ValueError(
+                f"data.sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}"
+            )
+        self.save_hyperparameters(logger=False)
+        self.root = Path(root)
+        self.splits: dict[str, ProcessedFrames] = {}
+        self.sequences: dict[int, ProcessedSequence] = {}
+
+    # ------------------------------------------------------------------------------ validation
+    @property
+    def required_seqs(self) -> list[int] | None:
+        """Sequences the split needs (None: whatever the folder holds)."""
+        if self.hparams.train_seqs is None:
+            return None
+        return sorted({*map(int, self.hparams.test_seqs), *map(int, self.hparams.train_seqs)})
+
+    def open_sequences(self) -> dict[int, ProcessedSequence]:
+        """Find and validate every sequence of the split (raises ProcessedFormatError)."""
+        found = find_processed_sequences(self.root)
+        needed = self.required_seqs or list(found)
+        absent = [s for s in needed if s not in found]
+        if absent:
+            raise ProcessedFormatError(
+                f"{self.root}: sequences {absent} missing (found {list(found)})\n  ({PREPARE_HINT})"
+            )
+        return {s: open_processed_sequence(found[s]) for s in needed}
+
+    def prepare_data(self) -> None:
+        """Validate the folder and write the pack files once (rank zero only)."""
+        for seq in self.open_sequences().values():
+            seq.pack(self.hparams.cache_dir)
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.splits:
+            return
+        self.sequences = self.open_sequences()
+        ids = list(self.sequences)
+        split = split_frames(
+            ids, {s: q.n_frames for s, q in self.sequences.items()}, self.hparams.test_seqs,
+            self.hparams.train_seqs, self.hparams.val_range,
+        )  # fmt: skip
+        packs = {
+            s: q.pack(self.hparams.cache_dir, progress=False) for s, q in self.sequences.items()
+        }
+        for name, parts in split.items():
+            parts = [(s, f) for s, f in parts if len(f)]
+            self.splits[name] = ProcessedFrames(
+                [self.sequences[s] for s, _ in parts],
+                [packs[s] for s, _ in parts],
+                [f for _, f in parts],
+                sensors=self.hparams.sensors, with_gs=self.hparams.with_gs and name != "train",
+            )  # fmt: skip
+        log.info(
+            f"{self.root}: {len(self.splits['train'])} train, {len(self.splits['val'])} val, "
+            f"{len(self.splits['test'])} test frames "
+            f"(test sequences {list(self.hparams.test_seqs)})"
+        )
+
+    # ----------------------------------------------------------------------------- dataloaders
+    @property
+    def test_seq_ids(self) -> list[int]:
+        return [int(s) for s in self.hparams.test_seqs]
+
+    def _loader(self, name: str, shuffle: bool) -> DataLoader:
+        dataset = self.splits[name]
+        if len(dataset) == 0:
+            raise ProcessedFormatError(
+                f"{self.root}: the {name} split holds no frame "
+                "(check test_seqs / train_seqs / val_range)"
+            )
+        workers = int(self.hparams.num_workers)
+        sampler = None
+        if not shuffle and torch.distributed.is_available() and torch.distributed.is_initialized():
+            # every frame exactly once across processes, so that metrics equal a single process's
+            from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
+
+            sampler = UnrepeatedDistributedSampler(dataset, shuffle=False)
+        batch = (
+            self.hparams.batch_size
+            if shuffle
+            else (self.hparams.eval_batch_size or self.hparams.batch_size)
+        )
+        return DataLoader(
+            dataset,
+            batch_size=int(batch),
+            shuffle=shuffle,
+            sampler=sampler,
+            num_workers=workers,
+            pin_memory=bool(self.hparams.pin_memory),
+            persistent_workers=workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", shuffle=False)
+
+
+def _plain(options: Any) -> dict[str, Any]:
+    """Config options as plain Python (lists as tuples), for functions that expect tuples."""
+    if options is None:
+        return {}
+    if OmegaConf.is_config(options):
+        options = OmegaConf.to_container(options, resolve=True)
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in dict(options).items()}
+
+
+class SimTumRsDataModule(ProcessedDataModule):
+    """:class:`ProcessedDataModule` on simulated TUM-RS-style sequences, made when absent.
+
+    ``prepare_data`` records the raw sequences (``src.sim.record_dataset(raw_dir, **sim)``) and
+    processes them (``src.data.prepare.prepare_dataset(raw_dir, root, **prepare)``) unless the
+    processed folder already holds every sequence of ``sim.seqs`` complete; both steps are
+    resumable, so an interrupted first run picks up where it stopped.
+
+    Args:
+        raw_dir: where the simulated raw recordings go.
+        sim: keyword arguments of ``record_dataset`` (``seqs``, ``frames``, ``seed``, ``preset``,
+            ``raw_resolution``, ...).
+        prepare: keyword arguments of ``prepare_dataset`` (``resolution``, ...).
+        **kwargs: those of :class:`ProcessedDataModule` (``root`` = the processed folder).
+    """
+
+    def __init__(
+        self,
+        raw_dir: str | os.PathLike,
+        sim: dict[str, Any] | None = None,
+        prepare: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        # plain (checkpointed) hyper-parameters
+        raw_dir, sim, prepare = str(raw_dir), _plain(sim), _plain(prepare)
+        kwargs = {
+            k: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v for k, v in kwargs.items()
+        }
+        super().__init__(**kwargs)
+        self.raw_dir = Path(raw_dir)
+        self.sim, self.prepare = sim, prepare
+
+    @property
+    def required_seqs(self) -> list[int] | None:
+        seqs = self.sim.get("seqs")
+        return sorted(int(s) for s in seqs) if seqs is not None else super().required_seqs
+
+    def _complete(self) -> bool:
+        try:
+            self.open_sequences()
+        except ProcessedFormatError:
+            return False
+        return True
+
+    def prepare_data(self) -> None:
+        if not self._complete():
+            from src.data.prepare import prepare_dataset
+            from src.sim import record_dataset
+
+            log.info(
+                f"simulated data not (completely) in {self.root}: "
+                f"recording into {self.raw_dir} and processing"
+            )
+            record_dataset(self.raw_dir, **self.sim)
+            prepare_dataset(self.raw_dir, self.root, **self.prepare)
+        super().prepare_data()

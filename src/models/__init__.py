@@ -1,0 +1,1 @@
+"""Networks, LightningModules, losses and metrics of RS correction."""

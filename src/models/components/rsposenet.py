@@ -1,0 +1,152 @@
+"""RsPoseNet: row-wise poses of a rolling-shutter image from the image and the row IMU.
+
+ResNet body (stride 32) -> five PoseConv blocks (rows doubled, columns halved each: H/32 * 2^5 = H
+rows, one column) -> 1x1 conv + tanh (the image-only pose of each row) -> concatenated with each
+row's IMU vector -> two stacked LSTMs with 6 units over the rows -> one 6-vector per row.
+
+Conventions: the output is the row pose scaled by 10 (``10 * (tx, ty, tz, rx, ry, rz)``, the
+paper's scaling that keeps poses inside tanh's range); divide by 10 for metres / radians. Row pose
+``T_v`` maps a point from the camera frame at row v's time into the frame at row 0's time.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import torch
+from torch import nn
+
+from src.models.components.backbone import ResNetBackbone
+
+__all__ = ["POSE_SCALE", "SENSOR_CHANNELS", "PoseConv", "RsPoseNet", "check_image", "select_imu"]
+
+# the networks predict POSE_SCALE * pose
+POSE_SCALE = 10.0
+
+# IMU channels of the processed row IMU (gx, gy, gz, ax, ay, az) each sensor setting feeds
+SENSOR_CHANNELS: dict[str, tuple[int, ...]] = {
+    "none": (),
+    "acc": (3, 4, 5),
+    "gyr": (0, 1, 2),
+    "full": (0, 1, 2, 3, 4, 5),
+}
+
+
+def select_imu(row_imu: torch.Tensor, sensors: str) -> torch.Tensor:
+    """The channels of ``row_imu (..., 6)`` that ``sensors`` selects: ``(..., C)``, C = 0, 3, 6."""
+    if sensors not in SENSOR_CHANNELS:
+        raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+    return row_imu[..., list(SENSOR_CHANNELS[sensors])]
+
+
+def check_image(fn: str, image: torch.Tensor, multiple: int) -> tuple[int, int]:
+    """Check ``image (B, 1, H, W)`` with H, W divisible by ``multiple``; return (H, W)."""
+    if image.ndim != 4 or image.shape[1] != 1:
+        raise ValueError(f"{fn}: image must have shape (B, 1, H, W), got {tuple(image.shape)}")
+    h, w = image.shape[-2:]
+    if h % multiple or w % multiple:
+        raise ValueError(
+            f"{fn}: image height and width must be divisible by {multiple}, got {h}x{w}"
+        )
+    return h, w
+
+
+class PoseConv(nn.Module):
+    """Conv 3x3 stride (1, 2) + ReLU (columns halved), transposed conv 3x3 stride (2, 1) (rows
+    doubled), batch norm, ReLU. ``(B, C_in, h, w) -> (B, C_out, 2h, ceil(w/2))``."""
+
+    def __init__(self, in_channels: int, out_channels: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(in_channels, out_channels, 3, stride=(1, 2), padding=1)
+        self.deconv = nn.ConvTranspose2d(
+            out_channels,
+            out_channels,
+            3,
+            stride=(2, 1),
+            padding=1,
+            output_padding=(1, 0),
+            bias=False,
+        )
+        self.bn = nn.BatchNorm2d(out_channels)
+        self.relu = nn.ReLU(inplace=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.relu(self.bn(self.deconv(self.relu(self.conv(x)))))
+
+
+class RsPoseNet(nn.Module):
+    """Row-wise RS poses from one image and its row IMU.
+
+    Args:
+        backbone: ``"resnet34"`` (paper) or ``"resnet18"`` (quick runs).
+        backbone_weights: see :class:`ResNetBackbone` (local file, ``"imagenet"`` or ``None``).
+        sensors: IMU input: ``"none"`` (no IMU input at all), ``"acc"``, ``"gyr"`` or ``"full"``.
+        filters: filters of the five PoseConv blocks.
+        lstm_layers: stacked LSTMs (6 units each).
+        gyro_scale, acc_scale: fixed factors applied to the IMU before the LSTM (rad/s and m/s^2
+            are fed as ``gyro_scale * g`` and ``acc_scale * a``; the default 1/9.81 puts gravity at
+            about 1 so that it does not saturate the LSTM gates).
+
+    Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, and ``imu (B, H, C)``
+    with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) ->
+    ``(B, H, 6)`` row poses scaled by :data:`POSE_SCALE`.
+    """
+
+    def __init__(
+        self,
+        backbone: str = "resnet34",
+        backbone_weights: str | None = "imagenet",
+        sensors: str = "full",
+        filters: tuple[int, ...] = (512, 256, 128, 64, 32),
+        lstm_layers: int = 2,
+        gyro_scale: float = 1.0,
+        acc_scale: float = 1.0 / 9.81,
+    ) -> None:
+        super().__init__()
+        if sensors not in SENSOR_CHANNELS:
+            raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+        if len(filters) != 5:
+            raise ValueError(
+                f"filters must list the five PoseConv blocks' widths, got {list(filters)}"
+            )
+        self.sensors = sensors
+        self.imu_channels = len(SENSOR_CHANNELS[sensors])
+        self.backbone = ResNetBackbone(backbone, backbone_weights)
+        widths = [ResNetBackbone.out_channels, *filters]
+        self.pose_convs = nn.Sequential(*(PoseConv(a, b) for a, b in itertools.pairwise(widths)))
+        self.head = nn.Conv2d(filters[-1], 6, 1)
+        self.lstm = nn.LSTM(6 + self.imu_channels, 6, num_layers=lstm_layers, batch_first=True)
+        scale = [gyro_scale if c < 3 else acc_scale for c in SENSOR_CHANNELS[sensors]]
+        self.register_buffer(
+            "imu_scale", torch.tensor(scale, dtype=torch.float32), persistent=False
+        )
+
+    def image_poses(self, image: torch.Tensor) -> torch.Tensor:
+        """The image-only pose of each row (tanh range): ``(B, 1, H, W) -> (B, H, 6)``."""
+        check_image("RsPoseNet", image, 32)
+        x = self.pose_convs(self.backbone(image))
+        x = torch.tanh(self.head(x)).mean(dim=3)  # one column after five blocks (a no-op mean)
+        return x.transpose(1, 2)
+
+    def forward(self, image: torch.Tensor, imu: torch.Tensor | None = None) -> torch.Tensor:
+        """``(B, 1, H, W)``, ``(B, H, C)`` -> ``(B, H, 6)`` row poses scaled by 10."""
+        poses = self.image_poses(image)
+        if self.imu_channels:
+            if (
+                imu is None
+                or imu.ndim != 3
+                or imu.shape[0] != poses.shape[0]
+                or imu.shape[1:]
+                != (
+                    poses.shape[1],
+                    self.imu_channels,
+                )
+            ):
+                got = None if imu is None else tuple(imu.shape)
+                raise ValueError(
+                    f"RsPoseNet(sensors={self.sensors!r}): imu must have shape "
+                    f"{(poses.shape[0], poses.shape[1], self.imu_channels)}, got {got}"
+                )
+            poses = torch.cat([poses, imu.to(poses.dtype) * self.imu_scale], dim=-1)
+        out, _ = self.lstm(poses)
+        return out * POSE_SCALE

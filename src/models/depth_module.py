@@ -1,0 +1,88 @@
+"""LightningModule of RsDepthNet: masked L1 depth loss (paper: 100 epochs, Adam 1e-3, batch 32).
+
+Logged: ``train/loss``, ``val/{loss,abs_rel}``, ``test/{loss,abs_rel}`` where ``loss`` is the mean
+absolute depth error (m) over the pixels with known depth and ``abs_rel`` the mean of
+``|d_pred - d_gt| / d_gt`` over the same pixels.
+
+Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)`` (see
+:mod:`src.data.datamodules`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import lightning as L
+import torch
+from torch import nn
+from torchmetrics import MeanMetric
+
+from src.models.losses import masked_l1
+
+__all__ = ["RsDepthLitModule"]
+
+
+class RsDepthLitModule(L.LightningModule):
+    """Supervised depth training.
+
+    Args:
+        net: ``image (B, 1, H, W) -> depth (B, H, W)`` (:class:`RsDepthNet`).
+        lr: Adam learning rate.
+        weight_decay: Adam weight decay.
+    """
+
+    def __init__(self, net: nn.Module, lr: float = 1e-3, weight_decay: float = 0.0) -> None:
+        super().__init__()
+        self.save_hyperparameters(logger=False, ignore=["net"])
+        self.net = net
+        self.train_loss = MeanMetric()
+        self.metrics = nn.ModuleDict(
+            {
+                f"{stage}_{name}": MeanMetric()
+                for stage in ("val", "test")
+                for name in ("loss", "abs_rel")
+            }
+        )
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        """``(B, 1, H, W)`` -> ``(B, H, W)`` depth."""
+        return self.net(image)
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        return torch.optim.Adam(
+            self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay
+        )
+
+    def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        pred = self(batch["image"])
+        loss = masked_l1(pred, batch["depth"], batch["depth_mask"])
+        b = pred.shape[0]
+        self.train_loss(loss, weight=b)
+        self.log("train/loss_step", loss, on_step=True, on_epoch=False, prog_bar=True, batch_size=b)
+        self.log("train/loss", self.train_loss, on_step=False, on_epoch=True, batch_size=b)
+        return loss
+
+    def _evaluate(self, stage: str, batch: Mapping[str, torch.Tensor]) -> None:
+        pred = self(batch["image"])
+        mask = batch["depth_mask"]
+        n = mask.sum()
+        self.metrics[f"{stage}_loss"](masked_l1(pred, batch["depth"], mask), weight=n)
+        gt = torch.where(mask, batch["depth"], torch.ones_like(pred))
+        rel = torch.where(
+            mask, (pred - gt).abs() / gt.clamp(min=1e-6), torch.zeros_like(pred)
+        ).sum() / n.clamp(min=1)
+        self.metrics[f"{stage}_abs_rel"](rel, weight=n)
+        for name in ("loss", "abs_rel"):
+            self.log(
+                f"{stage}/{name}",
+                self.metrics[f"{stage}_{name}"],
+                on_step=False,
+                on_epoch=True,
+                batch_size=pred.shape[0],
+            )
+
+    def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        self._evaluate("val", batch)
+
+    def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        self._evaluate("test", batch)

@@ -1,0 +1,307 @@
+"""LightningModule of the pose networks (RsPoseNet, VelocityNet): phased training, EPE metrics.
+
+Training follows a list of phases, each ``{loss, epochs, lr}`` with ``loss`` in {"pose", "epe"}
+(paper: pose loss 50 epochs at 1e-3, then EPE loss 50 epochs at 1e-4). At the first epoch of a
+phase the best weights of the previous phase (lowest ``val/epe``) are restored and a fresh Adam
+optimiser is built at the phase's learning rate. The phase state (active phase, best weights and
+score of the running phase) is saved in every checkpoint, so resuming in either phase continues
+where it stopped. Epochs beyond the listed phases continue the last one.
+
+``val/epe`` (GT depth + predicted row poses through the LUT, projected with
+:func:`src.geometry.rs_to_gs_flow`) is logged in every phase, so it can select best checkpoints
+across phases. Logged: ``train/loss``, ``val/{loss,pose_loss,epe,epe_input,ratio}``,
+``test/{pose_loss,epe,epe_input,ratio}`` and ``test/seqNN/{epe,epe_input,ratio}`` per sequence.
+
+Batch (see :mod:`src.data.datamodules`): ``image (B, 1, H, W)``, ``imu (B, H, C)``, ``row_poses
+(B, H, 6)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``, ``flow (B, H, W, 2)``, ``flow_mask
+(B, H, W)``, ``intrinsics (B, 4)``, ``lut (B, H, W)``, ``seq_id (B,)``, optional ``image_gs``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import lightning as L
+import torch
+from omegaconf import OmegaConf
+from torch import nn
+from torchmetrics import MeanMetric
+
+from src.models.losses import epe_loss, pose_loss, predicted_flow
+from src.models.metrics import RsCorrectionMetrics
+from src.models.reporting import log_example_images, report_sequence_table
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Phase", "RsPoseLitModule"]
+
+LOSSES = ("pose", "epe")
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One training phase: ``loss`` ("pose" or "epe") for ``epochs`` epochs at rate ``lr``."""
+
+    loss: str
+    epochs: int
+    lr: float
+
+    def __post_init__(self) -> None:
+        if self.loss not in LOSSES:
+            raise ValueError(f"phase loss must be one of {LOSSES}, got {self.loss!r}")
+        if int(self.epochs) < 1 or float(self.lr) <= 0:
+            raise ValueError(
+                f"phase epochs must be >= 1 and lr > 0, got epochs={self.epochs}, lr={self.lr}"
+            )
+
+
+class RsPoseLitModule(L.LightningModule):
+    """Two-phase (or n-phase) training of a row-pose network.
+
+    Args:
+        net: a network ``(image (B,1,H,W), imu (B,H,C)) -> (B, H, 6)`` row poses scaled by 10
+            (:class:`RsPoseNet` or :class:`VelocityNet`), with a ``sensors`` attribute.
+        phases: list of ``{loss, epochs, lr}``.
+        sensors: the IMU setting of the config (checked against ``net.sensors``); None = net's.
+        backbone, backbone_weights: the net's settings as the config's top level holds them (so
+            that ``model.backbone_weights=path`` reaches the net by interpolation); recorded in
+            the hyper-parameters only.
+        weight_decay: Adam weight decay.
+        num_groups: sequence ids must be below this (per-sequence metric slots).
+        log_images: how many validation/test examples to send to an image-capable logger.
+    """
+
+    def __init__(
+        self,
+        net: nn.Module,
+        phases: Sequence[Mapping[str, Any]] = (
+            {"loss": "pose", "epochs": 50, "lr": 1e-3},
+            {"loss": "epe", "epochs": 50, "lr": 1e-4},
+        ),
+        sensors: str | None = None,
+        backbone: str | None = None,
+        backbone_weights: str | None = None,
+        weight_decay: float = 0.0,
+        num_groups: int = 128,
+        log_images: int = 4,
+    ) -> None:
+        super().__init__()
+        phases = [
+            dict(OmegaConf.to_container(p) if OmegaConf.is_config(p) else p) for p in phases
+        ]  # plain, for checkpoints
+        if sensors is not None and getattr(net, "sensors", sensors) != sensors:
+            raise ValueError(
+                f"model.sensors={sensors!r} but the network was built with sensors={net.sensors!r}"
+            )
+        self.save_hyperparameters(logger=False, ignore=["net"])
+        self.net = net
+        self.phases = [Phase(str(p["loss"]), int(p["epochs"]), float(p["lr"])) for p in phases]
+        if not self.phases:
+            raise ValueError("phases must list at least one phase")
+        self.active_phase = 0
+        self._best_epe = float("inf")  # best val/epe of the running phase
+        self._best_state: dict[str, torch.Tensor] | None = None  # its weights
+        self.train_loss = MeanMetric()
+        self.val_loss, self.val_pose_loss, self.test_pose_loss = (
+            MeanMetric(),
+            MeanMetric(),
+            MeanMetric(),
+        )
+        self.val_metrics = RsCorrectionMetrics(num_groups)
+        self.test_metrics = RsCorrectionMetrics(num_groups)
+        self._examples: dict[str, Any] | None = None
+
+    # ---------------------------------------------------------------------------------- phases
+    def phase_of_epoch(self, epoch: int) -> int:
+        """Index of the phase that epoch ``epoch`` (0-based) belongs to."""
+        end = 0
+        for i, p in enumerate(self.phases):
+            end += p.epochs
+            if epoch < end:
+                return i
+        return len(self.phases) - 1
+
+    @property
+    def phase(self) -> Phase:
+        return self.phases[self.active_phase]
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        return torch.optim.Adam(
+            self.parameters(), lr=self.phase.lr, weight_decay=self.hparams.weight_decay
+        )
+
+    def on_fit_start(self) -> None:
+        total = sum(p.epochs for p in self.phases)
+        if self.trainer.max_epochs not in (None, -1, total):
+            log.warning(
+                f"trainer.max_epochs={self.trainer.max_epochs} but the phases add up to "
+                f"{total} epochs: "
+                + (
+                    "training stops before the last phase ends"
+                    if self.trainer.max_epochs < total
+                    else "the last phase runs longer"
+                )
+            )
+
+    def on_train_epoch_start(self) -> None:
+        target = self.phase_of_epoch(self.current_epoch)
+        if target == self.active_phase:
+            return
+        if self._best_state is not None:
+            self.load_state_dict(self._best_state)
+            log.info(
+                f"phase {target + 1}: restored the best phase-{self.active_phase + 1} weights "
+                f"(val/epe {self._best_epe:.4f})"
+            )
+        else:
+            log.warning(
+                f"phase {target + 1}: no validated phase-{self.active_phase + 1} weights to "
+                "restore; going on from the current ones"
+            )
+        self.active_phase = target
+        self._best_epe, self._best_state = float("inf"), None
+        self.trainer.strategy.setup_optimizers(self.trainer)
+        log.info(
+            f"phase {target + 1}: {self.phase.loss} loss, lr {self.phase.lr:g}, fresh optimiser"
+        )
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["rs_phases"] = {
+            "active_phase": self.active_phase,
+            "best_epe": self._best_epe,
+            "best_state": self._best_state,
+            "phases": [asdict(p) for p in self.phases],
+        }
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        state = checkpoint.get("rs_phases")
+        if state is None:
+            return
+        self.active_phase = min(int(state["active_phase"]), len(self.phases) - 1)
+        self._best_epe = float(state["best_epe"])
+        self._best_state = state["best_state"]
+
+    # ------------------------------------------------------------------------------------ steps
+    def forward(self, image: torch.Tensor, imu: torch.Tensor | None = None) -> torch.Tensor:
+        """``(B, 1, H, W)``, ``(B, H, C)`` -> ``(B, H, 6)`` row poses scaled by 10."""
+        return self.net(image, imu)
+
+    def _epe_loss(self, pred: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        return epe_loss(
+            pred,
+            batch["depth"],
+            batch["depth_mask"],
+            batch["flow"],
+            batch["flow_mask"],
+            batch["intrinsics"],
+            batch["lut"],
+        )
+
+    def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        pred = self(batch["image"], batch["imu"])
+        loss = (
+            pose_loss(pred, batch["row_poses"])
+            if self.phase.loss == "pose"
+            else self._epe_loss(pred, batch)
+        )
+        self.train_loss(loss, weight=pred.shape[0])
+        self.log(
+            "train/loss_step",
+            loss,
+            on_step=True,
+            on_epoch=False,
+            prog_bar=True,
+            batch_size=pred.shape[0],
+        )
+        self.log(
+            "train/loss", self.train_loss, on_step=False, on_epoch=True, batch_size=pred.shape[0]
+        )
+        self.log(
+            "train/phase",
+            float(self.active_phase + 1),
+            on_step=False,
+            on_epoch=True,
+            batch_size=pred.shape[0],
+        )
+        return loss
+
+    def _evaluate(
+        self, batch: Mapping[str, torch.Tensor], metrics: RsCorrectionMetrics
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        pred = self(batch["image"], batch["imu"])
+        flow = predicted_flow(
+            pred, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
+        )
+        metrics.update(
+            flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
+        )
+        return pred, flow
+
+    def _keep_examples(self, batch: Mapping[str, torch.Tensor], flow: torch.Tensor) -> None:
+        n = self.hparams.log_images
+        if n and self._examples is None:
+            self._examples = {
+                k: batch[k][:n].detach().cpu() for k in ("image", "seq_id", "frame") if k in batch
+            }
+            if "image_gs" in batch:
+                self._examples["image_gs"] = batch["image_gs"][:n].detach().cpu()
+            self._examples["flow"] = flow[:n].detach().cpu()
+
+    def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        pred, flow = self._evaluate(batch, self.val_metrics)
+        b = pred.shape[0]
+        ploss = pose_loss(pred, batch["row_poses"])
+        self.val_pose_loss(ploss, weight=b)
+        self.val_loss(ploss if self.phase.loss == "pose" else self._epe_loss(pred, batch), weight=b)
+        self._keep_examples(batch, flow)
+
+    def on_validation_epoch_start(self) -> None:
+        self._examples = None
+
+    def on_validation_epoch_end(self) -> None:
+        res = self.val_metrics.compute()
+        self.val_metrics.reset()
+        self.log_dict(
+            {
+                "val/loss": self.val_loss.compute(),
+                "val/pose_loss": self.val_pose_loss.compute(),
+                **{f"val/{k}": float(res[k]) for k in ("epe", "epe_input", "ratio")},
+            }
+        )
+        self.val_loss.reset()
+        self.val_pose_loss.reset()
+        if self.trainer.sanity_checking:
+            return
+        if self.trainer.state.fn == "fit":
+            epe = float(res["epe"])
+            if epe == epe and epe < self._best_epe:  # not NaN, improved
+                self._best_epe = epe
+                self._best_state = {
+                    k: v.detach().cpu().clone() for k, v in self.state_dict().items()
+                }
+        log_example_images(self, "val", self._examples)
+
+    def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        pred, flow = self._evaluate(batch, self.test_metrics)
+        self.test_pose_loss(pose_loss(pred, batch["row_poses"]), weight=pred.shape[0])
+        self._keep_examples(batch, flow)
+
+    def on_test_epoch_start(self) -> None:
+        self._examples = None
+
+    def on_test_epoch_end(self) -> None:
+        res = self.test_metrics.compute()
+        self.test_metrics.reset()
+        values = {"test/pose_loss": self.test_pose_loss.compute()}
+        self.test_pose_loss.reset()
+        values.update({f"test/{k}": float(res[k]) for k in ("epe", "epe_input", "ratio")})
+        for seq, r in res["groups"].items():
+            values.update(
+                {f"test/seq{seq:02d}/{k}": float(r[k]) for k in ("epe", "epe_input", "ratio")}
+            )
+        self.log_dict(values)
+        report_sequence_table(self, res)
+        log_example_images(self, "test", self._examples)
