@@ -1,0 +1,145 @@
+"""Turn a forward rolling-shutter -> global-shutter flow into a corrected (GS) image.
+
+The forward flow ``F`` says where each RS pixel ``p`` lands in the GS image: ``q = p + F(p)``.
+It is not onto (holes where the scene stretches) and not one-to-one (folds where it shrinks), so
+the corrected image is made by a backward warp with the inverted flow ``G`` (``G(q)`` = where to
+read the RS image, minus ``q``):
+
+1. **Fill** the unknown (NaN) pixels of ``F`` by push-pull interpolation (normalised convolution
+   on an image pyramid: the weighted sums are pooled 2x2 down to one pixel, and each level's
+   estimate is blended into the finer one where the finer level has less than unit weight).
+2. **Invert** by fixed-point iteration ``G(q) <- -F(q + G(q))`` (bilinear resampling of ``F``):
+   where the RS image folds (occlusion) it settles on one of the sources instead of averaging
+   their displacements; where it stretches (holes) it reads the nearest flow, i.e. the hole is
+   filled from its surroundings.
+3. **Resample** the RS image bilinearly at ``q + G(q)``.
+
+Everything is batched tensor code (no per-pixel or per-column loop).
+
+Conventions: flows are ``(B, H, W, 2)`` in pixels, (du, dv) = (column, row) offsets, pixel centres
+at integer coordinates; NaN flow = unknown (filled from the known neighbours).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from src.correction.sampling import inside_image, sample_bilinear
+from src.geometry import pixel_grid
+
+__all__ = ["correct_image", "invert_flow", "push_pull_fill"]
+
+
+def _check_flow(flow: torch.Tensor, fn: str) -> None:
+    if flow.ndim != 4 or flow.shape[-1] != 2:
+        raise ValueError(f"{fn}: flow must have shape (B, H, W, 2), got {tuple(flow.shape)}")
+    if not flow.is_floating_point():
+        raise ValueError(f"{fn}: flow must be a floating-point tensor, got {flow.dtype}")
+
+
+def push_pull_fill(sums: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """Fill a sparse weighted field everywhere by push-pull interpolation.
+
+    Args:
+        sums: ``(B, C, H, W)`` weighted sums of the values (``weight * value`` accumulated).
+        weight: ``(B, 1, H, W)`` non-negative sums of weights; 0 marks a hole.
+
+    Returns:
+        ``(B, C, H, W)`` the field: ``sums / weight`` where ``weight >= 1``, a blend with the
+        coarser level's estimate where ``0 < weight < 1``, the coarser estimate in holes. An image
+        with no weight at all returns zeros.
+    """
+    if sums.ndim != 4 or weight.shape != (sums.shape[0], 1, *sums.shape[2:]):
+        raise ValueError(
+            f"push_pull_fill: sums must be (B, C, H, W) and weight (B, 1, H, W), got "
+            f"{tuple(sums.shape)} and {tuple(weight.shape)}"
+        )
+    pyramid = [(sums, weight)]
+    while max(pyramid[-1][0].shape[-2:]) > 1:
+        s, wt = pyramid[-1]
+        # 2x2 sums (ceil mode keeps the last odd row/column)
+        s = F.avg_pool2d(s, 2, ceil_mode=True) * 4
+        wt = F.avg_pool2d(wt, 2, ceil_mode=True) * 4
+        pyramid.append((s, wt))
+    s, wt = pyramid[-1]
+    field = s / wt.clamp_min(1e-12)
+    for s, wt in reversed(pyramid[:-1]):
+        coarse = F.interpolate(field, size=s.shape[-2:], mode="bilinear", align_corners=False)
+        alpha = wt.clamp(0.0, 1.0)
+        field = alpha * (s / wt.clamp_min(1e-12)) + (1.0 - alpha) * coarse
+    return field
+
+
+def invert_flow(
+    flow: torch.Tensor, iters: int = 6, tol: float = 0.05
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Invert a forward flow by fixed-point iteration, after filling its unknown pixels.
+
+    The backward flow ``G`` solves ``G(q) = -F(q + G(q))`` (the RS pixel ``p = q + G(q)`` lands on
+    ``q``). Starting from ``G = -F``, each iteration resamples ``F`` bilinearly at ``q + G``; the
+    error shrinks by the flow's gradient (a few 1e-2 for rolling-shutter flows) per iteration, so a
+    few iterations reach float precision. NaN (unknown) pixels of ``F`` are filled first by
+    push-pull interpolation of the known ones, so ``G`` is defined everywhere.
+
+    Args:
+        flow: ``(B, H, W, 2)`` forward flow (RS pixel -> GS position minus RS position); NaN =
+            unknown.
+        iters: fixed-point iterations (a fixed count keeps the result deterministic).
+        tol: a GS pixel counts as ``covered`` when ``|q + G(q) + F(q + G(q)) - q| < tol`` px and
+            its source is inside the RS image and has a known flow.
+
+    Returns:
+        ``(inverse, covered)``: ``(B, H, W, 2)`` the backward flow (GS pixel ``q`` reads the RS
+        image at ``q + G(q)``); ``(B, H, W)`` bool (false = filled: no RS pixel with a known flow
+        lands there).
+    """
+    _check_flow(flow, "invert_flow")
+    b, h, w, _ = flow.shape
+    known = torch.isfinite(flow).all(dim=-1)
+    weight = known[:, None].to(flow.dtype)
+    zero = torch.zeros((), dtype=flow.dtype, device=flow.device)
+    sums = torch.where(known[:, None], flow.permute(0, 3, 1, 2), zero)
+    fwd = sums if bool(known.all()) else push_pull_fill(sums, weight)
+    grid = pixel_grid(h, w, dtype=flow.dtype, device=flow.device).expand(b, h, w, 2)
+    inverse = -fwd.permute(0, 2, 3, 1)
+    for _ in range(iters):
+        inverse = -sample_bilinear(fwd, grid + inverse, padding="border").permute(0, 2, 3, 1)
+    src = grid + inverse
+    landed = -sample_bilinear(fwd, src, padding="border").permute(0, 2, 3, 1)
+    residual = (landed - inverse).norm(dim=-1)
+    src_known = sample_bilinear(weight, src)[:, 0] > 0.999
+    covered = (residual < tol) & inside_image(src, h, w) & src_known
+    return inverse.contiguous(), covered
+
+
+def correct_image(image: torch.Tensor, flow: torch.Tensor, iters: int = 6) -> torch.Tensor:
+    """Warp RS images into GS images with their forward RS->GS flows.
+
+    Args:
+        image: ``(B, H, W)`` or ``(B, C, H, W)`` RS images, uint8 or float.
+        flow: ``(B, H, W, 2)`` forward RS->GS flows (NaN = unknown).
+        iters: fixed-point iterations of :func:`invert_flow`.
+
+    Returns:
+        The corrected images, same shape and dtype as ``image`` (uint8 is rounded and clipped).
+        A GS pixel whose source lies outside the RS image is 0.
+    """
+    _check_flow(flow, "correct_image")
+    squeeze = image.ndim == 3
+    img = image[:, None] if squeeze else image
+    if img.ndim != 4 or img.shape[0] != flow.shape[0] or img.shape[-2:] != flow.shape[1:3]:
+        raise ValueError(
+            f"correct_image: image must be (B, H, W) or (B, C, H, W) matching flow "
+            f"{tuple(flow.shape)}, got {tuple(image.shape)}"
+        )
+    inverse, _ = invert_flow(flow, iters=iters)
+    h, w = flow.shape[1:3]
+    src = pixel_grid(h, w, dtype=flow.dtype, device=flow.device) + inverse
+    work_dtype = flow.dtype if not img.is_floating_point() else img.dtype
+    out = sample_bilinear(img.to(work_dtype), src.to(work_dtype))
+    if image.dtype == torch.uint8:
+        out = out.round().clamp(0, 255).to(torch.uint8)
+    else:
+        out = out.to(image.dtype)
+    return out[:, 0] if squeeze else out

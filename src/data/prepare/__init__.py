@@ -1,0 +1,88 @@
+"""Dataset generation (paper §3.1): raw TUM-RS sequences -> the processed training set.
+
+``prepare_dataset`` is the plain entry function (``python -m src.prepare`` and the quick start
+call it); the steps are one module each: ``rectify`` (1), ``row_poses`` (2), ``row_imu`` (3),
+``flow`` (4), ``triangulate`` (5), ``gs_flow`` (6, 8), ``src.correction`` (7), ``writer``;
+``pipeline`` runs them frame by frame and ``verify`` compares the result with simulator truth.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from src.data.prepare.flow import build_flow
+from src.data.prepare.pipeline import (
+    PrepareOptions,
+    SeqSummary,
+    prepare_sequence,
+    progress_bars,
+    summary_table,
+)
+from src.data.tumrs import find_sequences, read_sequence
+
+__all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
+
+
+def prepare_dataset(
+    raw_dir: str | Path,
+    out_dir: str | Path,
+    resolution: tuple[int, int] = (320, 256),
+    seqs: Iterable[int] | None = None,
+    flow: Mapping[str, Any] | None = None,
+    progress: bool = True,
+    **opts: Any,
+) -> dict[int, SeqSummary]:
+    """Process raw TUM-RS sequences into the processed layout (resumable).
+
+    Args:
+        raw_dir: folder holding ``dataset-seq<N>`` folders.
+        out_dir: root of the processed set (``seq<NN>/cam1/...`` is written below it).
+        resolution: output (W, H).
+        seqs: sequence numbers to process (default: every ``dataset-seq*`` found).
+        flow: flow settings ``{method: dis|raft, ...}`` (conf/flow/*.yaml); default DIS.
+        progress: show progress bars and print the closing summary.
+        **opts: :class:`PrepareOptions` fields (consistency_px, min_parallax_deg, ...).
+
+    Returns:
+        Sequence number -> :class:`SeqSummary` (frames read, kept, dropped and why).
+
+    Raises:
+        ValueError: an unknown option, a bad resolution or a sequence not found in ``raw_dir``.
+    """
+    known = {f.name for f in fields(PrepareOptions)}
+    unknown = sorted(set(opts) - known)
+    if unknown:
+        raise ValueError(f"prepare_dataset: unknown option(s) {unknown}; known: {sorted(known)}")
+    options = PrepareOptions(**opts)
+    size = tuple(int(x) for x in resolution)
+    if len(size) != 2 or min(size) < 2:
+        raise ValueError(f"prepare_dataset: resolution must be [W, H], got {resolution!r}")
+    found = find_sequences(raw_dir)
+    wanted = sorted(found) if seqs is None else sorted(int(s) for s in seqs)
+    missing = [s for s in wanted if s not in found]
+    if missing:
+        raise ValueError(
+            f"prepare_dataset: sequence(s) {missing} not found in {raw_dir} "
+            f"(found: {sorted(found)})"
+        )
+    if not wanted:
+        raise ValueError(f"prepare_dataset: no dataset-seq* folder in {raw_dir}")
+    flow_cfg = dict(flow) if flow is not None else {"method": "dis"}
+    estimator = build_flow(flow_cfg)
+    summaries: dict[int, SeqSummary] = {}
+    with progress_bars(progress) as bars:
+        seq_task = bars.add_task("sequences", total=len(wanted))
+        for seq in wanted:
+            raw = read_sequence(found[seq], row_delay_s=options.row_delay_s)
+            summaries[seq] = prepare_sequence(
+                raw, out_dir, size, estimator, flow_cfg, options, bars
+            )
+            bars.advance(seq_task)
+    if progress:
+        Console().print(summary_table(summaries.values()))
+    return summaries

@@ -1,0 +1,410 @@
+"""The processing of one raw sequence into the processed layout (paper §3.1), frame by frame.
+
+Per sequence: rectification (step 1), row times and readout coverage (frames whose readout is not
+covered by mocap and IMU are dropped), row poses (step 2) and row IMU (step 3), written in chunks.
+Then per kept frame: GS0 <-> RS flow (4), consistency filter and triangulation (5), RS -> GS1 flow
+(6), GS1 image (7), constant-velocity flow (8), written atomically. Memory is bounded by one frame
+(plus one chunk of rows), whatever the sequence length.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from src.correction import correct_image
+from src.data.prepare.flow import FlowEstimator, consistency_mask
+from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
+from src.data.prepare.images import read_gray
+from src.data.prepare.rectify import StereoRectification, build_rectification
+from src.data.prepare.row_imu import row_imu
+from src.data.prepare.row_poses import (
+    PoseSpline,
+    coverage_drops,
+    processed_row_delay_s,
+    row_poses,
+    row_times_s,
+)
+from src.data.prepare.triangulate import triangulate_rows
+from src.data.prepare.writer import SequenceWriter
+from src.data.tumrs import RawSequence
+from src.geometry import matrix_to_quaternion_xyzw, pixel_grid, pose6_to_matrix
+
+__all__ = [
+    "FrameProcessor",
+    "PrepareOptions",
+    "SeqSummary",
+    "kept_frames",
+    "prepare_sequence",
+    "progress_bars",
+    "summary_table",
+]
+
+FORMAT_VERSION = 1
+_ROW_CHUNK = 256  # frames per chunk of the row-pose / row-IMU pass
+
+
+@dataclass(frozen=True)
+class PrepareOptions:
+    """Settings of the processing (conf/prepare.yaml).
+
+    Attributes:
+        consistency_px: forward-backward flow consistency threshold (pixels).
+        min_parallax_deg: triangulation rejects rays closer than this angle.
+        balance, fov_scale: ``cv2.fisheye.stereoRectify``'s.
+        max_mocap_gap_s, max_imu_gap_s: a frame whose readout overlaps a longer gap between
+            samples is dropped.
+        row_delay_s: raw row delay override (default: the reader's, READOUT_S / H_raw).
+        max_frames: process only the first ``max_frames`` kept frames (None = all).
+        correction_iters: fixed-point iterations of the flow inversion (GS1 image).
+    """
+
+    consistency_px: float = 1.0
+    min_parallax_deg: float = 0.1
+    balance: float = 0.0
+    fov_scale: float = 1.0
+    max_mocap_gap_s: float = 0.05
+    max_imu_gap_s: float = 0.05
+    row_delay_s: float | None = None
+    max_frames: int | None = None
+    correction_iters: int = 6
+
+
+@dataclass
+class SeqSummary:
+    """Closing summary of one sequence.
+
+    Attributes:
+        seq_id: N.
+        out_dir: the ``seq<NN>`` folder.
+        frames_read: raw frames listed.
+        frames_kept: frames in the processed sequence (``n``).
+        dropped: reason -> count of the frames dropped.
+        frames_written: frames processed in this run.
+        frames_resumed: frames found finished and skipped.
+        depth_valid_share: mean share of pixels with a depth over the frames written in this run.
+        seconds: wall time of this run.
+        step_seconds: wall time per step in this run.
+    """
+
+    seq_id: int
+    out_dir: str
+    frames_read: int
+    frames_kept: int
+    dropped: dict[str, int] = field(default_factory=dict)
+    frames_written: int = 0
+    frames_resumed: int = 0
+    depth_valid_share: float | None = None
+    seconds: float = 0.0
+    step_seconds: dict[str, float] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class FrameResult:
+    """Outputs of one frame (numpy, ready to write)."""
+
+    image: np.ndarray  # (H, W) uint8 rectified RS
+    image_gs: np.ndarray  # (H, W) uint8 GS1
+    depth: np.ndarray  # (H, W) float64, NaN unknown
+    flow: np.ndarray  # (H, W, 2) float64
+    flow_cv: np.ndarray  # (H, W, 2) float64
+    gs0: np.ndarray  # (H, W) uint8 rectified GS0
+
+
+class FrameProcessor:
+    """Steps 4-8 of one frame, with per-step wall-time accounting.
+
+    Args:
+        rect: the rig's rectification.
+        flow: the optical-flow estimator.
+        opts: the options.
+    """
+
+    STEPS = ("rectify", "flow", "triangulate", "gs1_flow", "gs1_image")
+
+    def __init__(self, rect: StereoRectification, flow: FlowEstimator, opts: PrepareOptions):
+        self.rect = rect
+        self.flow = flow
+        self.opts = opts
+        w, h = rect.size
+        self.k_rs = torch.from_numpy(rect.intrinsics)[None]
+        self.k_gs0 = torch.from_numpy(rect.intrinsics_cam0)[None]
+        self.lut = torch.from_numpy(rect.lut)
+        self.T_rig = torch.from_numpy(rect.T_cam0rect_cam1rect)
+        self.valid_rs = torch.from_numpy(rect.valid_cam1)
+        self.valid_gs0 = torch.from_numpy(rect.valid_cam0)
+        self.grid = pixel_grid(h, w, dtype=torch.float64)
+        self.seconds: Counter[str] = Counter()
+        self.on_step: Callable[[str], None] | None = None
+
+    @contextmanager
+    def _timed(self, step: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        yield
+        self.seconds[step] += time.perf_counter() - t0
+        if self.on_step is not None:
+            self.on_step(step)
+
+    def rectify(self, raw_rs: np.ndarray, raw_gs0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step 1 on one frame's raw images: rectified (RS, GS0), ``(H, W)`` uint8 each."""
+        with self._timed("rectify"):
+            return self.rect.rectify(raw_rs, 1), self.rect.rectify(raw_gs0, 0)
+
+    def geometry(
+        self, rs: np.ndarray, forward: np.ndarray, backward: np.ndarray, poses: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Steps 5-8 from the rectified RS image, the flows and the row poses.
+
+        Args:
+            rs: ``(H, W)`` uint8 rectified RS image.
+            forward, backward: ``(H, W, 2)`` flows RS -> GS0 and GS0 -> RS.
+            poses: ``(H, 6)`` row poses of the frame.
+
+        Returns:
+            ``(depth, flow, flow_cv, image_gs)`` numpy: ``(H, W)`` float64, ``(H, W, 2)`` float64
+            twice, ``(H, W)`` uint8.
+        """
+        with self._timed("triangulate"):
+            fw = torch.from_numpy(forward).to(torch.float64)[None]
+            bw = torch.from_numpy(backward).to(torch.float64)[None]
+            keep = consistency_mask(fw, bw, self.opts.consistency_px, self.valid_gs0)
+            keep &= self.valid_rs
+            uv_gs0 = torch.where(keep[..., None], self.grid + fw, float("nan"))
+            pose6 = torch.from_numpy(np.asarray(poses, dtype=np.float64))[None]
+            rows = self.T_rig @ pose6_to_matrix(pose6)  # (1, H, 4, 4)
+            depth = triangulate_rows(
+                uv_gs0, rows, self.k_rs, self.k_gs0, self.lut, self.opts.min_parallax_deg
+            )
+        with self._timed("gs1_flow"):
+            flow = gs1_flow(depth, pose6, self.k_rs, self.lut)
+            flow_cv = constant_velocity_flow(depth, pose6, self.k_rs, self.lut)
+        with self._timed("gs1_image"):
+            image_gs = correct_image(
+                torch.from_numpy(rs)[None], flow.float(), iters=self.opts.correction_iters
+            )
+        return depth[0].numpy(), flow[0].numpy(), flow_cv[0].numpy(), image_gs[0].numpy()
+
+    def __call__(self, raw_rs: np.ndarray, raw_gs0: np.ndarray, poses: np.ndarray) -> FrameResult:
+        """Steps 4-8 of one frame from its raw images and ``(H, 6)`` row poses."""
+        rs, gs0 = self.rectify(raw_rs, raw_gs0)
+        with self._timed("flow"):
+            forward, backward = self.flow.pair(rs, gs0)
+        depth, flow, flow_cv, image_gs = self.geometry(rs, forward, backward, poses)
+        return FrameResult(rs, image_gs, depth, flow, flow_cv, gs0)
+
+
+def progress_bars(enabled: bool = True) -> Progress:
+    """The rich progress display of the pipeline (``enabled=False``: silent)."""
+    return Progress(
+        TextColumn("{task.description:<28}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        disable=not enabled,
+    )
+
+
+def kept_frames(raw: RawSequence, height: int, opts: PrepareOptions) -> tuple[np.ndarray, dict]:
+    """Indices of the raw frames whose readout mocap and IMU cover, and the drop reasons.
+
+    Returns:
+        ``(kept, dropped)``: ``(n,)`` int64 raw indices (after ``opts.max_frames``), and reason ->
+        count.
+    """
+    h_raw = raw.calib.cam1.resolution[1]
+    dt = processed_row_delay_s(raw.row_delay_s, h_raw, height)
+    ref = int(raw.frame_ns[0])
+    start = row_times_s(raw.frame_ns, 1, dt, ref)[:, 0]
+    end = start + (height - 1) * dt
+    mocap_s = (raw.mocap_ns - ref) * 1e-9
+    imu_s = (raw.imu_ns - ref) * 1e-9
+    by_mocap = coverage_drops(start, end, mocap_s, opts.max_mocap_gap_s, "mocap")
+    by_imu = coverage_drops(start, end, imu_s, opts.max_imu_gap_s, "IMU")
+    reasons = [m or i for m, i in zip(by_mocap, by_imu, strict=True)]
+    kept = np.array([j for j, r in enumerate(reasons) if r is None], dtype=np.int64)
+    dropped = dict(Counter(r for r in reasons if r is not None))
+    if opts.max_frames is not None and len(kept) > opts.max_frames:
+        dropped["beyond max_frames"] = len(kept) - int(opts.max_frames)
+        kept = kept[: int(opts.max_frames)]
+    return kept, dropped
+
+
+def _write_rows(
+    raw: RawSequence,
+    rect: StereoRectification,
+    kept: np.ndarray,
+    writer: SequenceWriter,
+    progress: Progress,
+) -> None:
+    """Steps 2-3: row poses, row IMU and first-row world poses of the kept frames, in chunks."""
+    h = rect.size[1]
+    h_raw = raw.calib.cam1.resolution[1]
+    dt = processed_row_delay_s(raw.row_delay_s, h_raw, h)
+    ref = int(raw.frame_ns[0])
+    spline = PoseSpline.fit(raw.mocap_ns, raw.mocap_t, raw.mocap_q_wxyz, ref)
+    T_cam1_imu = np.asarray(raw.calib.cam1.T_cam_imu, dtype=np.float64)
+    R4 = np.eye(4)
+    R4[:3, :3] = rect.R_rect_cam1
+    T_imu_cam1rect = np.linalg.inv(T_cam1_imu) @ R4.T
+    R_cam1rect_imu = rect.R_rect_cam1 @ T_cam1_imu[:3, :3]
+    imu_s = (raw.imu_ns - ref) * 1e-9
+    n = len(kept)
+    poses_out = writer.open_rows("pose_cam1_v1.npy", n, h)
+    imu_out = writer.open_rows("imu_cam1_v1.npy", n, h)
+    world = np.zeros((n, 7))
+    t_poses = progress.add_task("  2 row poses", total=n)
+    t_imu = progress.add_task("  3 row IMU", total=n)
+    for c0 in range(0, n, _ROW_CHUNK):
+        idx = kept[c0 : c0 + _ROW_CHUNK]
+        sl = slice(c0, c0 + len(idx))
+        times = row_times_s(raw.frame_ns[idx], h, dt, ref)
+        pose6, t_w_c0 = row_poses(spline, times, T_imu_cam1rect)
+        poses_out[sl] = pose6
+        world[sl, :3] = t_w_c0[:, :3, 3]
+        world[sl, 3:] = matrix_to_quaternion_xyzw(torch.from_numpy(t_w_c0[:, :3, :3])).numpy()
+        progress.advance(t_poses, len(idx))
+        imu_out[sl] = row_imu(imu_s, raw.gyro, raw.acc, R_cam1rect_imu, times)
+        progress.advance(t_imu, len(idx))
+    for task in (t_poses, t_imu):
+        progress.remove_task(task)
+    writer.commit_rows("pose_cam1_v1.npy", poses_out)
+    writer.commit_rows("imu_cam1_v1.npy", imu_out)
+    writer.write_sequence(rect.camera, rect.lut, kept, world)
+
+
+def prepare_sequence(
+    raw: RawSequence,
+    out_dir: str | Path,
+    size: tuple[int, int],
+    flow: FlowEstimator,
+    flow_config: Mapping[str, Any],
+    opts: PrepareOptions,
+    progress: Progress | None = None,
+) -> SeqSummary:
+    """Process one raw sequence into ``<out_dir>/seq<NN>/cam1`` (resumable).
+
+    Args:
+        raw: the raw sequence (``src.data.tumrs.read_sequence``).
+        out_dir: root of the processed set.
+        size: output (W, H).
+        flow: the flow estimator; ``flow_config`` its settings (recorded in the meta file).
+        opts: the options.
+        progress: a rich Progress to add the bars to (None: no bars).
+
+    Returns:
+        The :class:`SeqSummary` (also written to ``prepare_summary.json``).
+    """
+    t_start = time.perf_counter()
+    progress = progress or progress_bars(False)
+    writer = SequenceWriter(out_dir, raw.seq_id)
+    label = f"seq{raw.seq_id:02d}"
+    w, h = int(size[0]), int(size[1])
+    kept, dropped = kept_frames(raw, h, opts)
+    summary = SeqSummary(
+        seq_id=raw.seq_id,
+        out_dir=str(writer.seq_dir),
+        frames_read=len(raw.frame_ns),
+        frames_kept=len(kept),
+        dropped=dropped,
+    )
+    writer.prepare_folders()
+    writer.check_meta(
+        {
+            "format_version": FORMAT_VERSION,
+            "resolution": [w, h],
+            "options": asdict(opts),
+            "flow": dict(flow_config),
+            "raw": {
+                "frames": len(raw.frame_ns),
+                "first_ns": int(raw.frame_ns[0]),
+                "last_ns": int(raw.frame_ns[-1]),
+                "row_delay_s": raw.row_delay_s,
+            },
+        }
+    )
+    steps = progress.add_task(f"{label} set-up steps 1-3", total=3)
+    t0 = time.perf_counter()
+    rect = build_rectification(raw.calib, (w, h), opts.balance, opts.fov_scale)
+    progress.advance(steps)
+    _write_rows(raw, rect, kept, writer, progress)
+    progress.advance(steps, 2)
+    summary.step_seconds["setup"] = time.perf_counter() - t0
+    poses = np.load(writer.cam_dir / "pose_cam1_v1.npy", mmap_mode="r")
+
+    proc = FrameProcessor(rect, flow, opts)
+    frames = progress.add_task(f"{label} frames", total=len(kept))
+    step_tasks = {
+        s: progress.add_task(f"  {i} {s}", total=len(kept))
+        for i, s in zip((1, 4, 5, 6, 7), FrameProcessor.STEPS, strict=True)
+    }
+    proc.on_step = lambda step: progress.advance(step_tasks[step])
+    shares = []
+    raw_size = tuple(raw.calib.cam1.resolution)
+    for i, j in enumerate(kept):
+        if writer.frame_done(i):
+            summary.frames_resumed += 1
+            progress.advance(frames)
+            for task in step_tasks.values():
+                progress.advance(task)
+            continue
+        raw_rs = read_gray(raw.cam1_images[j], raw_size)
+        raw_gs0 = read_gray(raw.cam0_images[j], tuple(raw.calib.cam0.resolution))
+        result = proc(raw_rs, raw_gs0, poses[i])
+        writer.write_frame(
+            i, result.image, result.image_gs, result.depth, result.flow, result.flow_cv
+        )
+        shares.append(float(np.isfinite(result.depth).mean()))
+        summary.frames_written += 1
+        progress.advance(frames)
+    if shares:
+        summary.depth_valid_share = float(np.mean(shares))
+    for task in (steps, *step_tasks.values()):
+        progress.remove_task(task)
+    summary.step_seconds.update({k: float(v) for k, v in proc.seconds.items()})
+    summary.seconds = time.perf_counter() - t_start
+    writer.write_summary(summary.as_dict())
+    return summary
+
+
+def summary_table(summaries: Iterable[SeqSummary]) -> Table:
+    """The closing summary: one row per sequence (frames read, kept, dropped and why)."""
+    table = Table(title="prepare: summary per sequence")
+    for col in (
+        "seq",
+        "read",
+        "kept",
+        "dropped (why)",
+        "written",
+        "resumed",
+        "depth px",
+        "s/frame",
+    ):
+        table.add_column(col, justify="left" if col.startswith("dropped") else "right")
+    for s in summaries:
+        why = ", ".join(f"{n} {r}" for r, n in sorted(s.dropped.items())) or "-"
+        share = "-" if s.depth_valid_share is None else f"{100 * s.depth_valid_share:.1f}%"
+        per = "-" if not s.frames_written else f"{s.seconds / s.frames_written:.3f}"
+        table.add_row(
+            f"{s.seq_id:02d}",
+            str(s.frames_read),
+            str(s.frames_kept),
+            f"{s.frames_read - s.frames_kept} ({why})" if s.dropped else "0",
+            str(s.frames_written),
+            str(s.frames_resumed),
+            share,
+            per,
+        )
+    return table

@@ -1,0 +1,100 @@
+"""src.correction: sampling, flow inversion, hole filling and image correction vs OpenCV."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from skimage import data as skdata
+
+from src.correction import correct_image, invert_flow, push_pull_fill, sample_bilinear
+
+H, W = 96, 128
+
+
+def affine_flow(A, c):
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    p = np.stack([u, v], -1)
+    return p @ np.asarray(A).T + c - p, p
+
+
+def test_sample_bilinear_matches_cv2_remap():
+    rng = np.random.default_rng(0)
+    img = rng.random((H, W)).astype(np.float32)
+    uv = np.stack([rng.uniform(0, W - 1, (40, 50)), rng.uniform(0, H - 1, (40, 50))], -1).astype(
+        np.float32
+    )
+    ref = cv2.remap(img, uv[..., 0], uv[..., 1], cv2.INTER_LINEAR)
+    out = sample_bilinear(torch.from_numpy(img)[None, None], torch.from_numpy(uv)[None])[0, 0]
+    np.testing.assert_allclose(out.numpy(), ref, atol=2e-3)  # cv2 uses 5-bit fixed-point weights
+
+
+def test_invert_affine_flow():
+    A = np.array([[1.0, 0.03], [0.01, 1.04]])
+    c = np.array([2.3, -1.7])
+    F, p = affine_flow(A, c)
+    G, covered = invert_flow(torch.from_numpy(F)[None])
+    src = (p - c) @ np.linalg.inv(A).T
+    inside = (src[..., 0] > 1) & (src[..., 0] < W - 2) & (src[..., 1] > 1) & (src[..., 1] < H - 2)
+    np.testing.assert_allclose(G[0].numpy()[inside], (src - p)[inside], atol=1e-6)
+    assert covered[0].numpy()[inside].all()
+    assert not covered[0].numpy()[src[..., 1] < -2].any()  # reads above the RS image
+
+
+def test_invert_fills_unknown_pixels():
+    A = np.array([[1.0, 0.02], [0.0, 1.03]])
+    F, p = affine_flow(A, [1.0, 0.5])
+    F[30:45, 40:70] = np.nan
+    G, covered = invert_flow(torch.from_numpy(F)[None])
+    assert torch.isfinite(G).all()
+    src = (p - [1.0, 0.5]) @ np.linalg.inv(A).T
+    hole = (src[..., 0] > 42) & (src[..., 0] < 68) & (src[..., 1] > 32) & (src[..., 1] < 43)
+    assert not covered[0].numpy()[hole].any()
+    # the filled displacement is an interpolation of the smooth surroundings
+    np.testing.assert_allclose(G[0].numpy()[hole], (src - p)[hole], atol=0.3)
+
+
+def test_push_pull_constant_and_empty():
+    rng = np.random.default_rng(1)
+    weight = torch.from_numpy((rng.random((2, 1, 33, 47)) > 0.8).astype(np.float64))
+    sums = weight * torch.tensor([3.0, -2.0], dtype=torch.float64).view(1, 2, 1, 1)
+    out = push_pull_fill(sums, weight)
+    np.testing.assert_allclose(out[:, 0].numpy(), 3.0, rtol=1e-12)
+    np.testing.assert_allclose(out[:, 1].numpy(), -2.0, rtol=1e-12)
+    assert (push_pull_fill(torch.zeros(1, 1, 5, 5), torch.zeros(1, 1, 5, 5)) == 0).all()
+    with pytest.raises(ValueError, match="push_pull_fill"):
+        push_pull_fill(sums, weight[:, :, :3])
+
+
+def test_correct_image_undoes_a_warp():
+    """RS(p) = GS(p + F(p)) made with cv2.remap; correcting RS with F must give GS back."""
+    gs = cv2.resize(skdata.camera(), (W, H), interpolation=cv2.INTER_AREA).astype(np.float32)
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    # a rolling-shutter-like flow: shear and scale growing with the row
+    F = np.stack([1.5 + 0.04 * v + 0.002 * u, -0.5 + 0.03 * v], -1)
+    rs = cv2.remap(
+        gs, (u + F[..., 0]).astype(np.float32), (v + F[..., 1]).astype(np.float32), cv2.INTER_CUBIC
+    )
+    out = correct_image(torch.from_numpy(rs)[None], torch.from_numpy(F).float()[None])[0].numpy()
+    inner = (slice(8, -8), slice(8, -8))
+    err = np.abs(out[inner] - gs[inner])
+    psnr = 10 * np.log10(255.0**2 / np.mean(err**2))
+    assert psnr > 30, psnr
+    uncorrected = 10 * np.log10(255.0**2 / np.mean((rs[inner] - gs[inner]) ** 2))
+    assert psnr > uncorrected + 10
+    # uint8 in -> uint8 out; channels kept
+    out8 = correct_image(
+        torch.from_numpy(rs.astype(np.uint8))[None, None].expand(2, 3, H, W),
+        torch.from_numpy(F).float()[None].expand(2, H, W, 2),
+    )
+    assert out8.dtype == torch.uint8 and out8.shape == (2, 3, H, W)
+
+
+def test_correct_image_errors():
+    with pytest.raises(ValueError, match="flow must have shape"):
+        correct_image(torch.zeros(1, H, W), torch.zeros(1, H, W))
+    with pytest.raises(ValueError, match="matching flow"):
+        correct_image(torch.zeros(1, H, W + 1), torch.zeros(1, H, W, 2))
+    with pytest.raises(ValueError, match="floating-point"):
+        invert_flow(torch.zeros(1, H, W, 2, dtype=torch.int64))
