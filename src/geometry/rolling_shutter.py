@@ -58,13 +58,15 @@ def _per_pixel(rows: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
     """``(B, R, C)`` per row -> ``(B, H, W, C)`` per pixel (``(B, R, 1, C)`` if ``lut`` is None)."""
     if lut is None:
         return rows[:, :, None, :]
-    B, C = rows.shape[0], rows.shape[-1]
+    B, R, C = rows.shape
     H, W = lut.shape[-2:]
-    flat = lut.long().reshape(-1, H * W)
-    # index_select / gather (not advanced indexing): their backward is much cheaper on CPU.
     if lut.dim() == 2:
-        return rows.index_select(1, flat[0]).reshape(B, H, W, C)
-    return rows.gather(1, flat[..., None].expand(B, H * W, C)).reshape(B, H, W, C)
+        return rows.index_select(1, lut.long().reshape(-1)).reshape(B, H, W, C)
+    # one index_select on the flattened (B * R) rows: its backward (index_add) is fast on CPU and
+    # deterministic on CUDA under torch.use_deterministic_algorithms, unlike advanced indexing.
+    offset = torch.arange(B, device=lut.device)[:, None, None] * R
+    flat = (lut.long() + offset).reshape(-1)
+    return rows.reshape(B * R, C).index_select(0, flat).reshape(B, H, W, C)
 
 
 def _row_maps(rotvec: torch.Tensor, t: torch.Tensor | None, k: torch.Tensor) -> torch.Tensor:

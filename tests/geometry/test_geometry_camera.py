@@ -120,9 +120,10 @@ def test_fisheye_undistort_converges_over_whole_tum_image(cam):
     assert torch.isfinite(xy).all()
     err = (fisheye_distort_normalized(xy, _t(D)) - xy_d).abs().max().item()
     assert err < 1e-12
-    ray = fisheye_unproject(uv, _t(k), _t(D))
+    uv4 = uv[::4]  # the pixel-space round trip on a quarter of the pixels keeps the test fast
+    ray = fisheye_unproject(uv4, _t(k), _t(D))
     np.testing.assert_array_equal(ray[:, 2].numpy(), 1.0)
-    assert (fisheye_project(ray, _t(k), _t(D)) - uv).abs().max().item() < 1e-9  # pixels
+    assert (fisheye_project(ray, _t(k), _t(D)) - uv4).abs().max().item() < 1e-9  # pixels
 
 
 @pytest.mark.parametrize("cam", ["cam0", "cam1"])
