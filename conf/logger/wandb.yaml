@@ -1,16 +1,20 @@
 # Weights & Biases. Offline by default (no account or internet needed): runs land in
 # <run folder>/wandb/ and upload later with `wandb sync <run folder>/wandb/offline-run-*`.
 # With an account: logger.wandb.offline=false (after `wandb login`).
+# Every job of a multirun is its own run, grouped by experiment and tagged by sensors, model and
+# data, so the dashboard's ablation view is "group by model.sensors" (or by tag).
 wandb:
   _target_: lightning.pytorch.loggers.wandb.WandbLogger
   name: null # run name; null lets wandb pick one
   save_dir: ${paths.output_dir}
   offline: true
-  id: null # pass the id of a crashed run to continue that same run
+  # continue a crashed run: logger.wandb.id=<its id> ckpt_path=<its last.ckpt>
+  id: null
+  resume: allow
   anonymous: null
   project: imu-rs-correction
   log_model: false
   prefix: ""
-  group: ""
-  tags: ${tags}
+  group: ${hydra:runtime.choices.experiment}
+  tags: ${concat:${tags},['sensors=${oc.select:model.sensors,none}','model=${hydra:runtime.choices.model}','data=${hydra:runtime.choices.data}']}
   job_type: ${task_name}

@@ -3,6 +3,7 @@
 from src.utils.instantiators import instantiate_callbacks, instantiate_loggers
 from src.utils.logging_utils import log_hyperparameters
 from src.utils.pylogger import RankedLogger
+from src.utils.resolvers import register_resolvers
 from src.utils.rich_utils import print_config_tree
 from src.utils.utils import (
     extras,
@@ -12,6 +13,8 @@ from src.utils.utils import (
     write_metrics_json,
 )
 
+register_resolvers()
+
 __all__ = [
     "RankedLogger",
     "extras",
@@ -20,6 +23,7 @@ __all__ = [
     "instantiate_loggers",
     "log_hyperparameters",
     "print_config_tree",
+    "register_resolvers",
     "set_project_root",
     "task_wrapper",
     "write_metrics_json",

@@ -1,0 +1,22 @@
+"""OmegaConf resolvers the configs use; registered when ``src.utils`` is imported."""
+
+from __future__ import annotations
+
+from omegaconf import OmegaConf
+
+
+def concat(*lists) -> list:
+    """``${concat:${tags},[a,b]}`` -> one list with the items of every argument, in order."""
+    out = []
+    for items in lists:
+        if items is None:
+            continue
+        is_list = isinstance(items, list | tuple) or OmegaConf.is_list(items)
+        out.extend(items if is_list else [items])
+    return out
+
+
+def register_resolvers() -> None:
+    """Register the project's resolvers (idempotent)."""
+    if not OmegaConf.has_resolver("concat"):
+        OmegaConf.register_new_resolver("concat", concat)
