@@ -1,0 +1,34 @@
+# Image correction: src.correction.correct_image vs the reference rectification (splat-inverted
+# flow, column-wise interpolation of the holes, cv2.remap), on the ground-truth flows of simulated
+# test frames; PSNR / SSIM against GS1.   python -m src.bench target=rectify [target.device=cuda]
+defaults:
+  # the simulated test data (recorded + processed into paths.data_dir when absent)
+  - /data@data: sim_tumrs
+  - _self_
+
+name: rectify
+
+data:
+  root: ${paths.data_dir}/sim_tumrs/processed_320x256
+  sim:
+    seqs: [2]
+  prepare:
+    resolution: [320, 256]
+    seqs: [2]
+  test_seqs: [2]
+  num_workers: 0
+
+# test sequences (null = data.test_seqs) and frames taken from each (evenly spaced)
+seqs: null
+frames_per_seq: 32
+# torch device of ours (the reference is numpy + OpenCV on the CPU)
+device: cpu
+# frames per correct_image call, and its fixed-point iterations
+batch_size: 8
+iters: 6
+# torch CPU threads of ours (null = torch's default; 1 avoids oversubscription on a busy machine)
+threads: null
+# timed passes over the frames; the fastest counts
+repeats: 3
+# pass criterion: ours >= min_speedup x the reference's frames/s (and PSNR, SSIM >= reference's)
+min_speedup: 5.0

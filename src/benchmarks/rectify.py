@@ -1,0 +1,232 @@
+"""Benchmark ``target=rectify``: image correction of ``src.correction`` vs the reference approach.
+
+Both turn the same forward RS->GS1 flow (the ground-truth flow of simulated test frames) into a
+corrected image, and both are scored against the GS1 image (PSNR and SSIM, torchmetrics):
+
+- **reference** (the paper authors' rectification, reproduced with numpy + OpenCV): the flow is
+  inverted by nearest-pixel splatting (each RS pixel writes ``-F(p)`` into the GS pixel nearest to
+  ``p + F(p)``, later writes win), the holes are filled column by column by linear interpolation
+  over the rows (``np.interp`` per column, as the reference does), and the RS image is resampled
+  with ``cv2.remap`` (bilinear). The paper-facts spec measured 58 frames/s for it at 320 x 256 on a
+  2-core machine.
+- **reference_vectorised**: the same algorithm with the column-wise interpolation vectorised
+  (running maximum / minimum of the known row indices): identical output, shown so that the
+  speed-up is not only the cost of a Python loop over columns.
+- **ours**: ``src.correction.correct_image`` (push-pull fill of unknown flow, fixed-point inversion,
+  bilinear resampling; batched torch on ``device``).
+
+``run(cfg)`` returns frames/s, mean PSNR (dB) and SSIM of each, the speed ratios and the pass
+criteria of the issue (ours >= 5x the reference's frames/s at equal or better PSNR and SSIM).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import cv2
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from src.correction.inverse_warp import correct_image
+from src.data.processed import ProcessedFormatError
+from src.evaluation.pipeline import image_quality
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "fill_columns_loop",
+    "fill_columns_vectorised",
+    "reference_rectify",
+    "run",
+    "splat_inverse_flow",
+]
+
+
+def splat_inverse_flow(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Invert a forward flow by nearest-pixel splatting.
+
+    Args:
+        flow: ``(H, W, 2)`` forward RS->GS flow, NaN = unknown.
+
+    Returns:
+        ``(inverse (H, W, 2) float32, known (H, W) bool)``: at GS pixel ``q`` the value ``-F(p)``
+        of an RS pixel ``p`` whose ``p + F(p)`` rounds to ``q`` (the last one in row-major order),
+        and where such a pixel exists.
+    """
+    h, w = flow.shape[:2]
+    v, u = np.mgrid[0:h, 0:w]
+    qu = np.rint(u + flow[..., 0])
+    qv = np.rint(v + flow[..., 1])
+    ok = np.isfinite(qu) & np.isfinite(qv) & (qu >= 0) & (qu < w) & (qv >= 0) & (qv < h)
+    inv = np.zeros((h, w, 2), np.float32)
+    known = np.zeros((h, w), bool)
+    qi, qj = qv[ok].astype(np.int64), qu[ok].astype(np.int64)
+    inv[qi, qj] = -flow[ok]
+    known[qi, qj] = True
+    return inv, known
+
+
+def fill_columns_loop(inv: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Fill holes column by column with ``np.interp`` over the rows (the reference's loop).
+
+    Args:
+        inv: ``(H, W, 2)`` values, valid where ``known``.
+        known: ``(H, W)`` bool.
+
+    Returns:
+        ``(H, W, 2)``: known values kept; holes linearly interpolated between the nearest known rows
+        above and below (the nearest one beyond the ends); a column without any known pixel is 0.
+    """
+    out = inv.copy()
+    rows = np.arange(inv.shape[0])
+    for j in range(inv.shape[1]):  # per column, as the reference implementation
+        k = known[:, j]
+        if not k.any():
+            out[:, j] = 0.0
+            continue
+        for c in range(2):
+            out[:, j, c] = np.interp(rows, rows[k], inv[k, j, c])
+    return out
+
+
+def fill_columns_vectorised(inv: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """:func:`fill_columns_loop` without the loop: running max / min of the known row indices."""
+    h = inv.shape[0]
+    rows = np.arange(h)[:, None]
+    prev = np.maximum.accumulate(np.where(known, rows, -1), axis=0)
+    nxt = np.minimum.accumulate(np.where(known, rows, h)[::-1], axis=0)[::-1]
+    has_prev, has_next = prev >= 0, nxt < h
+    p = np.where(has_prev, prev, np.where(has_next, nxt, 0))
+    q = np.where(has_next, nxt, p)
+    val_p = np.take_along_axis(inv, p[..., None], axis=0)
+    val_q = np.take_along_axis(inv, q[..., None], axis=0)
+    span = np.maximum(q - p, 1)
+    t = np.where(q > p, (rows - p) / span, 0.0)[..., None]
+    out = (1.0 - t) * val_p + t * val_q
+    out[~(has_prev | has_next)] = 0.0
+    return out.astype(inv.dtype)
+
+
+def reference_rectify(
+    image: np.ndarray,
+    flow: np.ndarray,
+    fill: Callable[[np.ndarray, np.ndarray], np.ndarray] = fill_columns_loop,
+) -> np.ndarray:
+    """The reference rectification of one frame: splat-invert, fill columns, ``cv2.remap``.
+
+    Args:
+        image: ``(H, W)`` uint8 RS image.
+        flow: ``(H, W, 2)`` forward RS->GS flow (NaN = unknown).
+        fill: the column-wise hole filling (:func:`fill_columns_loop` or the vectorised one).
+
+    Returns:
+        ``(H, W)`` uint8 corrected image (0 where the source lies outside the RS image).
+    """
+    h, w = image.shape
+    inv, known = splat_inverse_flow(flow)
+    inv = fill(inv, known)
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    map_x = u + inv[..., 0]
+    map_y = v + inv[..., 1]
+    return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+
+def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """RS images, GS1 images and flows ``(N, H, W)``, ``(N, H, W)``, ``(N, H, W, 2)`` of the
+    test sequences of ``cfg.data`` (made by the simulator + prepare when absent)."""
+    dm = hydra.utils.instantiate(cfg.data)
+    dm.prepare_data()
+    found = dm.open_sequences()
+    seq_ids = [int(s) for s in (cfg.get("seqs") or dm.hparams.test_seqs)]
+    missing = [s for s in seq_ids if s not in found]
+    if missing:
+        raise ProcessedFormatError(
+            f"{dm.root}: rectify benchmark sequences {missing} not found (have {sorted(found)})"
+        )
+    rs, gs, flows, names = [], [], [], []
+    per_seq = int(cfg.frames_per_seq)
+    for s in seq_ids:
+        seq = found[s]
+        idx = np.linspace(0, seq.n_frames - 1, min(per_seq, seq.n_frames)).round().astype(int)
+        for i in np.unique(idx):
+            rs.append(seq.image(int(i)))
+            gs.append(seq.image_gs(int(i)))
+            flows.append(seq.flow(int(i)))
+            names.append(f"seq{s:02d}/{int(i)}")
+    return np.stack(rs), np.stack(gs), np.stack(flows), names
+
+
+def _time_reference(rs, flows, fill, repeats: int) -> tuple[np.ndarray, float]:
+    out = np.stack([reference_rectify(r, f, fill) for r, f in zip(rs, flows, strict=True)])
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for r, f in zip(rs, flows, strict=True):
+            reference_rectify(r, f, fill)
+        best = min(best, time.perf_counter() - t0)
+    return out, len(rs) / best
+
+
+def _time_ours(rs, flows, device: torch.device, batch: int, iters: int, repeats: int):
+    rs_t = torch.from_numpy(rs).to(device)
+    fl_t = torch.from_numpy(flows).to(device)
+
+    def once() -> torch.Tensor:
+        outs = [
+            correct_image(rs_t[i : i + batch], fl_t[i : i + batch], iters=iters)
+            for i in range(0, len(rs), batch)
+        ]
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        return torch.cat(outs)
+
+    with torch.inference_mode():
+        out = once()  # warm-up (and the images scored)
+        best = float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            once()
+            best = min(best, time.perf_counter() - t0)
+    return out.cpu().numpy(), len(rs) / best
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Measure both approaches on the same frames (see module docstring)."""
+    rs, gs, flows, names = _load_frames(cfg)
+    h, w = rs.shape[1:]
+    log.info(f"rectify benchmark: {len(rs)} frames of {w}x{h} ({names[0]} ... {names[-1]})")
+    device = torch.device(cfg.device)
+    repeats = int(cfg.repeats)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+    gs_t = torch.from_numpy(gs)
+    results: dict[str, Any] = {"frames": len(rs), "size": f"{w}x{h}", "device": str(device)}
+    ref_loop, fps_loop = _time_reference(rs, flows, fill_columns_loop, repeats)
+    ref_vec, fps_vec = _time_reference(rs, flows, fill_columns_vectorised, repeats)
+    if not np.array_equal(ref_loop, ref_vec):
+        diff = np.abs(ref_loop.astype(int) - ref_vec.astype(int)).max()
+        log.warning(f"vectorised reference differs from the loop by up to {diff} grey levels")
+    ours, fps_ours = _time_ours(rs, flows, device, int(cfg.batch_size), int(cfg.iters), repeats)
+    psnr_in, ssim_in = image_quality(torch.from_numpy(rs), gs_t)
+    for name, images, fps in (
+        ("reference", ref_loop, fps_loop),
+        ("reference_vectorised", ref_vec, fps_vec),
+        ("ours", ours, fps_ours),
+    ):
+        psnr, ssim = image_quality(torch.from_numpy(images), gs_t)
+        results[name] = {"fps": fps, "psnr": float(psnr.mean()), "ssim": float(ssim.mean())}
+    results["input"] = {"psnr": float(psnr_in.mean()), "ssim": float(ssim_in.mean())}
+    results["speedup_vs_reference"] = fps_ours / fps_loop
+    results["speedup_vs_reference_vectorised"] = fps_ours / fps_vec
+    target = float(cfg.min_speedup)
+    results["pass"] = {
+        f"speed>={target:g}x": bool(fps_ours >= target * fps_loop),
+        "psnr>=reference": bool(results["ours"]["psnr"] >= results["reference"]["psnr"]),
+        "ssim>=reference": bool(results["ours"]["ssim"] >= results["reference"]["ssim"]),
+    }
+    return results
