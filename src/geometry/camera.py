@@ -176,7 +176,9 @@ def _fisheye_undistort(xy_d: torch.Tensor, D: torch.Tensor, iters: int) -> torch
             th = th - f / fp
     f, fp = residual_and_slope(th.detach())
     theta = th.detach() - f / fp
-    valid = torch.isfinite(theta) & (theta >= 0) & (theta < 0.5 * math.pi) & (fp > 0)
+    # converged: Newton is quadratic, so |f| <= sqrt(eps) before the last step means ~eps after it
+    tol = math.sqrt(torch.finfo(theta.dtype).eps) * (1.0 + theta_d.detach())
+    valid = (f.detach().abs() <= tol) & (theta >= 0) & (theta < 0.5 * math.pi) & (fp > 0)
     theta = torch.where(valid, theta, torch.ones_like(theta))  # keeps the graph finite
     t2 = theta * theta
     # scale = tan(theta) / theta_d = (tan(theta) / theta) / poly(theta^2) at the root
@@ -212,7 +214,8 @@ def fisheye_undistort_normalized(
 
     Solves ``theta (1 + k1 theta^2 + ... + k4 theta^8) = theta_d = |xy_d|`` for ``theta`` with
     ``iters`` Newton steps from ``theta = theta_d``; gradients are those of the exact root.
-    Points whose root is not in ``[0, pi/2)`` or where the model is not monotonic give NaN.
+    Points where Newton has not converged, whose root is not in ``[0, pi/2)``, or where the model
+    is not monotonic give NaN.
 
     Args:
         xy_d: ``(..., 2)`` distorted normalised coordinates.

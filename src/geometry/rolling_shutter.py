@@ -60,12 +60,13 @@ def _per_pixel(rows: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
         return rows[:, :, None, :]
     B, R, C = rows.shape
     H, W = lut.shape[-2:]
+    lut = lut.to(device=rows.device, dtype=torch.long)
     if lut.dim() == 2:
-        return rows.index_select(1, lut.long().reshape(-1)).reshape(B, H, W, C)
+        return rows.index_select(1, lut.reshape(-1)).reshape(B, H, W, C)
     # one index_select on the flattened (B * R) rows: its backward (index_add) is fast on CPU and
     # deterministic on CUDA under torch.use_deterministic_algorithms, unlike advanced indexing.
     offset = torch.arange(B, device=lut.device)[:, None, None] * R
-    flat = (lut.long() + offset).reshape(-1)
+    flat = (lut + offset).reshape(-1)
     return rows.reshape(B * R, C).index_select(0, flat).reshape(B, H, W, C)
 
 
@@ -105,8 +106,9 @@ def gather_row_poses(
 
     Args:
         row_poses: ``(B, R, 6)`` row poses, finite.
-        lut: ``(H, W)`` (shared by the batch) or ``(B, H, W)`` integer scan lines in ``[0, R)``;
-            ``None`` means ``lut[v, u] = v`` (then ``H = R`` and ``W`` must be given).
+        lut: ``(H, W)`` (shared by the batch) or ``(B, H, W)`` integer scan lines in ``[0, R)``,
+            on any device (moved to ``row_poses``' device); ``None`` means ``lut[v, u] = v`` (then
+            ``H = R`` and ``W`` must be given; the result is then a broadcast view).
         W: image width, only used (and required) when ``lut`` is None.
 
     Returns:

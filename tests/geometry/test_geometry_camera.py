@@ -153,6 +153,11 @@ def test_fisheye_without_inverse_gives_nan():
     out = fisheye_undistort_normalized(xy_d, D)
     assert torch.isnan(out[0]).all()
     np.testing.assert_allclose(fisheye_distort_normalized(out[1:], D).numpy(), xy_d[1:], atol=1e-15)
+    # near the peak Newton needs several steps; an unconverged answer is NaN, not a wrong point
+    near_peak = _t([[0.5, 0.0]])
+    assert torch.isnan(fisheye_undistort_normalized(near_peak, D, iters=1)).all()
+    ok = fisheye_undistort_normalized(near_peak, D)
+    np.testing.assert_allclose(fisheye_distort_normalized(ok, D).numpy(), near_peak, atol=1e-15)
 
 
 def test_fisheye_gradients():
