@@ -16,6 +16,8 @@ defaults:
   - experiment: null
   # hyper-parameter search (Optuna): conf/hparams_search/*.yaml
   - hparams_search: null
+  # a ready multirun sweep: sweeps/sweep/*.yaml (python -m src.train --multirun sweep=imu_ablation)
+  - sweep: null
   # a user's own machine paths, git-ignored: conf/local/default.yaml
   - optional local: default
   # debugging presets: conf/debug/{default,fdr,limit,overfit}.yaml
@@ -39,3 +41,8 @@ seed: 12345
 
 # the metric a sweeper (Optuna, multirun) minimises; returned by `main`
 optimized_metric: val/epe
+
+hydra:
+  # sweeps/ holds the ready sweep definitions (group `sweep`)
+  searchpath:
+    - file://${oc.env:PROJECT_ROOT,.}/sweeps
