@@ -1,0 +1,1 @@
+"""Data: readers of raw recordings (``tumrs``, ``whu``), the processing steps and DataModules."""

@@ -1,0 +1,222 @@
+"""Reader of WHU-style rolling-shutter VI sequences, driven by a ``WhuLayout``.
+
+``read_sequence(seq_dir, layout)`` returns the RS/GS image paths of every frame, the IMU samples
+(converted to rad/s and m/s^2), the ground-truth poses and the camera calibration. The layout
+(``conf/data/whu.yaml`` key ``layout``) says where each item is and how it is written.
+
+Conventions
+- Timestamps are converted exactly to int64 nanoseconds.
+- The frame stamp is the RS image's first-row time; RS row ``r`` is read at
+  ``frame + r * row_delay_s``; the GS image of a frame is at ``gs_ns`` (first or middle row).
+- ``T_cam_imu`` maps IMU-frame points into the camera; ground-truth poses are ``layout.gt_pose``
+  (quaternion returned scalar first).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from src.data.tumrs.reader import CameraCalib
+from src.data.tumrs.textio import RawFormatError, read_table, time_parser
+from src.data.whu.layout import WhuLayout, load_layout
+
+__all__ = ["WhuFormatError", "WhuSequence", "find_sequences", "read_sequence"]
+
+_MAX_LISTED = 5
+
+
+class WhuFormatError(RawFormatError):
+    """A WHU-style sequence does not match its layout (file, line and what is wrong)."""
+
+
+@dataclass(frozen=True)
+class WhuSequence:
+    """One parsed WHU-style sequence.
+
+    Attributes:
+        root: the sequence folder. layout: the layout used.
+        camera: the camera's calibration (``T_cam_imu`` maps IMU points into it).
+        row_delay_s: seconds per image row.
+        frame_ns: ``(N,)`` int64 first-row times. gs_ns: ``(N,)`` int64 GS image instants.
+        rs_images, gs_images: ``N`` paths each.
+        imu_ns ``(M,)``; gyro ``(M, 3)`` rad/s; acc ``(M, 3)`` m/s^2 (IMU frame, with gravity).
+        gt_ns ``(K,)``; gt_t ``(K, 3)`` m; gt_q_wxyz ``(K, 4)``: ``layout.gt_pose``.
+    """
+
+    root: Path
+    layout: WhuLayout
+    camera: CameraCalib
+    row_delay_s: float
+    frame_ns: np.ndarray
+    gs_ns: np.ndarray
+    rs_images: list[Path]
+    gs_images: list[Path]
+    imu_ns: np.ndarray
+    gyro: np.ndarray
+    acc: np.ndarray
+    gt_ns: np.ndarray
+    gt_t: np.ndarray
+    gt_q_wxyz: np.ndarray
+
+
+def _calib(path: Path, layout: WhuLayout) -> tuple[CameraCalib, float]:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: file not found")
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        raise WhuFormatError(f"{path}{where}: unparsable YAML: {e}") from None
+    if not isinstance(doc, dict):
+        raise WhuFormatError(f"{path}: expected a mapping")
+
+    def get(name: str, shape: tuple[int, ...]) -> np.ndarray:
+        key = layout.calib_key(name)
+        if key not in doc:
+            raise WhuFormatError(f"{path}: key {key!r} ({name}) is missing")
+        try:
+            arr = np.asarray(doc[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            raise WhuFormatError(f"{path}: {key} is not numeric") from None
+        if arr.shape != shape or not np.isfinite(arr).all():
+            raise WhuFormatError(
+                f"{path}: {key} must be finite with shape {shape}, got {arr.shape}"
+            )
+        return arr
+
+    res = get("resolution", (2,))
+    if (res <= 0).any() or (res != np.round(res)).any():
+        raise WhuFormatError(f"{path}: {layout.calib_key('resolution')} must be positive ints")
+    scale = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}[layout.row_delay_unit]
+    row_delay = float(get("row_delay", ())) * scale
+    if not row_delay > 0:
+        raise WhuFormatError(f"{path}: {layout.calib_key('row_delay')} must be > 0")
+    cam = CameraCalib(
+        intrinsics=get("intrinsics", (4,)),
+        distortion=get("distortion", (4,)),
+        resolution=(int(res[0]), int(res[1])),
+        T_cam_imu=get("T_cam_imu", (4, 4)),
+    )
+    return cam, row_delay
+
+
+def _columns(table, columns: tuple[str, ...], names: tuple[str, ...]) -> np.ndarray:
+    """Values of the named columns (the table's ``values`` hold columns 1.. of the file)."""
+    pos = {c: i - 1 for i, c in enumerate(columns) if c != "_"}
+    return np.stack([table.values[:, pos[n]] for n in names], axis=-1)
+
+
+def read_sequence(
+    seq_dir: str | Path, layout: WhuLayout | dict[str, Any] | str | Path | None = None
+) -> WhuSequence:
+    """Read one WHU-style sequence folder.
+
+    Args:
+        seq_dir: the sequence folder.
+        layout: a ``WhuLayout``, a ``layout:`` mapping, a YAML file with a ``layout:`` key, or
+            ``None`` for ``conf/data/whu.yaml``.
+
+    Raises:
+        FileNotFoundError: a missing folder or file (named).
+        WhuFormatError: malformed content (file and line), RS/GS image names that differ or do
+            not match the frame list (the first few listed).
+    """
+    lay = load_layout(layout)
+    root = Path(seq_dir)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: folder not found")
+    camera, row_delay = _calib(root / lay.calib_file, lay)
+    parse = time_parser(lay.time_unit)
+    common = dict(
+        delimiter=lay.split, comment=lay.comment, parse_time=parse, error_cls=WhuFormatError
+    )
+
+    frames_path = root / lay.frames_file
+    frames = read_table(frames_path, 1, **common)
+    imu = read_table(root / lay.imu_file, len(lay.imu_columns), **common)
+    gt = read_table(root / lay.gt_file, len(lay.gt_columns), **common)
+
+    images = {key: _list_images(root / rel, lay, parse) for key, rel in
+              (("rs", lay.rs_images), ("gs", lay.gs_images))}  # fmt: skip
+    only_rs, only_gs = (
+        images["rs"].keys() - images["gs"].keys(),
+        images["gs"].keys() - images["rs"].keys(),
+    )
+    if only_rs or only_gs:
+        raise WhuFormatError(
+            f"{root}: {lay.rs_images} and {lay.gs_images} names differ: only RS: "
+            f"[{_first(images['rs'], only_rs)}]; only GS: [{_first(images['gs'], only_gs)}]"
+        )
+    listed = set(frames.ns.tolist())
+    missing, extra = listed - images["rs"].keys(), images["rs"].keys() - listed
+    if missing or extra:
+        raise WhuFormatError(
+            f"{frames_path}: frames and images differ: listed without image (ns): "
+            f"[{', '.join(str(t) for t in sorted(missing)[:_MAX_LISTED])}]; "
+            f"images not listed: [{_first(images['rs'], extra)}]"
+        )
+    q = _columns(gt, lay.gt_columns, ("qw", "qx", "qy", "qz"))
+    norm = np.linalg.norm(q, axis=1)
+    if (np.abs(norm - 1.0) > 1e-3).any():
+        i = int(np.argmax(np.abs(norm - 1.0) > 1e-3))
+        raise WhuFormatError(f"{root / lay.gt_file}:{gt.lines[i]}: quaternion norm {norm[i]:.6f}")
+    offset = 0.0 if lay.gs_instant == "first_row" else row_delay * (camera.resolution[1] - 1) / 2
+    return WhuSequence(
+        root=root,
+        layout=lay,
+        camera=camera,
+        row_delay_s=row_delay,
+        frame_ns=frames.ns,
+        gs_ns=frames.ns + round(offset * 1e9),
+        rs_images=[images["rs"][int(t)] for t in frames.ns],
+        gs_images=[images["gs"][int(t)] for t in frames.ns],
+        imu_ns=imu.ns,
+        gyro=_columns(imu, lay.imu_columns, ("wx", "wy", "wz")) * lay.gyro_scale,
+        acc=_columns(imu, lay.imu_columns, ("ax", "ay", "az")) * lay.acc_scale,
+        gt_ns=gt.ns,
+        gt_t=_columns(gt, lay.gt_columns, ("tx", "ty", "tz")),
+        gt_q_wxyz=q,
+    )
+
+
+def _list_images(folder: Path, lay: WhuLayout, parse) -> dict[int, Path]:
+    """Images of ``folder`` named by ``lay.image_name``, keyed by their stamp in ns."""
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: image folder not found")
+    prefix, suffix = lay.image_name.split("{stamp}")
+    out: dict[int, Path] = {}
+    for p in folder.iterdir():
+        name = p.name
+        if name.startswith(".") or not (name.startswith(prefix) and name.endswith(suffix)):
+            continue
+        try:
+            out[parse(name[len(prefix) : len(name) - len(suffix)])] = p
+        except ValueError:
+            raise WhuFormatError(f"{p}: image name must be {lay.image_name!r}") from None
+    return out
+
+
+def _first(images: dict[int, Path], keys, n: int = _MAX_LISTED) -> str:
+    items = sorted(keys)
+    more = f" ... (+{len(items) - n} more)" if len(items) > n else ""
+    return ", ".join(images[k].name for k in items[:n]) + more
+
+
+def find_sequences(root: str | Path, layout=None) -> dict[int, Path]:
+    """Sequence folders under ``root`` named by ``layout.seq_dir`` (``N`` = 1..999), by ``N``."""
+    lay = load_layout(layout)
+    root = Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"{root}: folder not found")
+    found = {}
+    for n in range(1, 1000):
+        p = root / lay.seq_dir.format(n=n)
+        if p.is_dir():
+            found[n] = p
+    return found

@@ -1,0 +1,195 @@
+"""Settings of a simulated recording, validated before anything is written.
+
+``SimConfig.from_mapping(d)`` takes the keys of ``conf/simulate.yaml`` (nested ``imu``, ``mocap``,
+``motion`` blocks) and raises ``ValueError`` naming the first invalid field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from src.data.tumrs.reader import READOUT_S
+from src.sim.rig import scaled_rig
+from src.sim.trajectory import PRESETS, MotionSpec
+
+__all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
+
+FORMATS = ("tumrs", "whu")
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """IMU model (BMI160 datasheet defaults, specs/sim-notes.md).
+
+    Noise densities are continuous-time (per sqrt(Hz)): per-sample std = density * sqrt(rate).
+    Biases: a constant offset per sequence (std ``*_bias_init_std``) plus a random walk
+    (``*_bias_rw``, per sqrt(s)). Set everything to 0 for a noise-free IMU.
+    """
+
+    rate_hz: float = 200.0
+    gyro_noise_density: float = 1.2e-4  # rad/s/sqrt(Hz)
+    acc_noise_density: float = 1.8e-3  # m/s^2/sqrt(Hz)
+    gyro_bias_init_std: float = 5e-3  # rad/s
+    acc_bias_init_std: float = 5e-2  # m/s^2
+    gyro_bias_rw: float = 2e-5  # rad/s^2/sqrt(Hz)
+    acc_bias_rw: float = 1e-3  # m/s^3/sqrt(Hz)
+    margin_s: float = 0.5  # IMU samples this long before the first / after the last frame
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Motion capture of ``T_world_imu``.
+
+    Sequences ``N`` with ``N % trim_every == 0`` (0 = never) start ``trim_s`` after the first
+    frame and end ``trim_s`` before the last readout ends (``trim_s`` drawn in ``trim_range_s``,
+    at most a quarter of the recording),
+    so a few frames at both ends lack coverage; the others cover ``margin_s`` beyond both ends.
+    """
+
+    rate_hz: float = 120.0
+    pos_noise_std: float = 1e-3  # m
+    rot_noise_std: float = 2e-3  # rad
+    trim_every: int = 2
+    trim_range_s: tuple[float, float] = (0.03, 0.12)
+    margin_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """One simulated dataset (see ``conf/simulate.yaml`` for the meaning of each field)."""
+
+    out_dir: str = "data/sim_raw"
+    seqs: tuple[int, ...] = (1, 2, 3)
+    frames: int = 120
+    seed: int = 0
+    preset: str = "handheld"
+    raw_resolution: tuple[int, int] = (1280, 1024)
+    format: str = "tumrs"
+    fps: float = 20.0
+    readout_s: float = READOUT_S
+    exposure_ms: float = 1.5
+    supersample_edges: bool = True
+    progress: bool = True
+    threads: int = 1
+    n_boxes: int = 7
+    n_panels: int = 4
+    min_depth_m: float = 0.5
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    mocap: MocapConfig = field(default_factory=MocapConfig)
+    motion: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def row_delay_s(self) -> float:
+        """Seconds per raw row: ``readout_s / H_raw``."""
+        return self.readout_s / self.raw_resolution[1]
+
+    @property
+    def motion_spec(self) -> MotionSpec:
+        """The preset's ``MotionSpec`` with the ``motion`` overrides applied."""
+        return dataclasses.replace(PRESETS[self.preset], **self.motion)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["seqs"] = list(self.seqs)
+        d["raw_resolution"] = list(self.raw_resolution)
+        d["mocap"]["trim_range_s"] = list(self.mocap.trim_range_s)
+        return d
+
+    @classmethod
+    def from_mapping(cls, cfg: Mapping[str, Any]) -> SimConfig:
+        """Build and validate; unknown keys and invalid values raise ValueError naming them."""
+        cfg = {k: v for k, v in dict(cfg).items() if not (k == "readout_s" and v is None)}
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(cfg) - names)
+        if unknown:
+            raise ValueError(f"unknown simulator setting(s) {unknown}; known: {sorted(names)}")
+        sub = {}
+        for key, sub_cls in (("imu", ImuConfig), ("mocap", MocapConfig)):
+            block = dict(cfg.pop(key, None) or {})
+            sub_names = {f.name for f in dataclasses.fields(sub_cls)}
+            bad = sorted(set(block) - sub_names)
+            if bad:
+                raise ValueError(f"unknown setting(s) {[f'{key}.{b}' for b in bad]}")
+            if "trim_range_s" in block:
+                block["trim_range_s"] = tuple(float(x) for x in block["trim_range_s"])
+            sub[key] = sub_cls(**block)
+        if "seqs" in cfg:
+            seqs = cfg["seqs"]
+            cfg["seqs"] = (seqs,) if isinstance(seqs, int) else tuple(seqs)
+        if "raw_resolution" in cfg:
+            cfg["raw_resolution"] = tuple(cfg["raw_resolution"])
+        if "motion" in cfg:
+            cfg["motion"] = dict(cfg["motion"] or {})
+        out = cls(**cfg, **sub)
+        out.validate()
+        return out
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first invalid field."""
+
+        def need(cond: bool, name: str, what: str, value: Any) -> None:
+            if not cond:
+                raise ValueError(f"simulator setting {name} {what}, got {value!r}")
+
+        def positive(name: str, value: Any) -> None:
+            ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+            need(ok, name, "must be a finite number > 0", value)
+
+        def non_negative(name: str, value: Any) -> None:
+            ok = isinstance(value, (int, float)) and math.isfinite(value) and value >= 0
+            need(ok, name, "must be a finite number >= 0", value)
+
+        need(self.preset in PRESETS, "preset", f"must be one of {sorted(PRESETS)}", self.preset)
+        need(self.format in FORMATS, "format", f"must be one of {list(FORMATS)}", self.format)
+        need(
+            len(self.seqs) > 0 and all(isinstance(s, int) and s > 0 for s in self.seqs)
+            and len(set(self.seqs)) == len(self.seqs),
+            "seqs", "must be distinct positive integers", list(self.seqs),
+        )  # fmt: skip
+        need(isinstance(self.frames, int) and self.frames > 0, "frames", "must be an int > 0",
+             self.frames)  # fmt: skip
+        need(isinstance(self.seed, int) and self.seed >= 0, "seed", "must be an int >= 0",
+             self.seed)  # fmt: skip
+        res = self.raw_resolution
+        need(len(res) == 2 and all(isinstance(x, int) for x in res), "raw_resolution",
+             "must be [W, H] integers", list(res))  # fmt: skip
+        scaled_rig(res)  # aspect / size check, message names raw_resolution
+        need(isinstance(self.threads, int) and self.threads >= 1, "threads", "must be an int >= 1",
+             self.threads)  # fmt: skip
+        positive("fps", self.fps)
+        positive("readout_s", self.readout_s)
+        need(self.readout_s < 1.0 / self.fps, "readout_s",
+             f"(one rolling-shutter readout) must be shorter than the frame interval "
+             f"1/fps = {1.0 / self.fps:.6f} s", self.readout_s)  # fmt: skip
+        positive("exposure_ms", self.exposure_ms)
+        non_negative("min_depth_m", self.min_depth_m)
+        need(isinstance(self.n_boxes, int) and self.n_boxes >= 0, "n_boxes", "must be an int >= 0",
+             self.n_boxes)  # fmt: skip
+        need(isinstance(self.n_panels, int) and self.n_panels >= 1, "n_panels",
+             "must be an int >= 1", self.n_panels)  # fmt: skip
+        positive("imu.rate_hz", self.imu.rate_hz)
+        for f in dataclasses.fields(ImuConfig):
+            if f.name != "rate_hz":
+                non_negative(f"imu.{f.name}", getattr(self.imu, f.name))
+        positive("mocap.rate_hz", self.mocap.rate_hz)
+        for name in ("pos_noise_std", "rot_noise_std", "margin_s"):
+            non_negative(f"mocap.{name}", getattr(self.mocap, name))
+        need(isinstance(self.mocap.trim_every, int) and self.mocap.trim_every >= 0,
+             "mocap.trim_every", "must be an int >= 0", self.mocap.trim_every)  # fmt: skip
+        lo, hi = self.mocap.trim_range_s
+        need(0 <= lo <= hi, "mocap.trim_range_s", "must be [lo, hi] with 0 <= lo <= hi",
+             list(self.mocap.trim_range_s))  # fmt: skip
+        spec_fields = {f.name for f in dataclasses.fields(MotionSpec)}
+        bad = sorted(set(self.motion) - spec_fields)
+        need(not bad, "motion", f"keys must be among {sorted(spec_fields)}", bad)
+        spec = self.motion_spec
+        non_negative("motion.rot_rate_rms", spec.rot_rate_rms)
+        non_negative("motion.trans_speed_rms", spec.trans_speed_rms)
+        for name in ("rot_freq_hz", "trans_freq_hz"):
+            band = tuple(getattr(spec, name))
+            need(len(band) == 2 and 0 < band[0] <= band[1], f"motion.{name}",
+                 "must be [lo, hi] with 0 < lo <= hi", list(band))  # fmt: skip

@@ -1,0 +1,335 @@
+"""Record simulated sequences: plan (pure, validated) then write (resumable, atomic).
+
+``record(cfg)`` first plans every sequence (scene, trajectory, sensors; checks any existing
+recording was made with the same settings) and only then writes. Per sequence it writes the truth
+folder ``sim/`` first, then the images of the frames not yet on disk (both cameras; progress bar),
+then the text files of the layout once, atomically. Running it again on a finished or interrupted
+recording completes it without redoing finished frames.
+
+Time base: sequence ``N`` has time origin ``t0 = 1520530000 s + N * 1000 s`` (a whole second) and
+its first frame 1 s later; frame ``k`` is at ``first + round(k * 1e9 / fps)`` ns.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from src.data.tumrs.reader import RigCalib
+from src.data.tumrs.textio import format_time
+from src.data.whu.layout import WhuLayout, load_layout
+from src.geometry import axis_angle_to_matrix
+from src.sim.config import SimConfig
+from src.sim.renderer import Renderer
+from src.sim.rig import scaled_rig
+from src.sim.scene import Scene, generate_scene, sample_room
+from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simulate_mocap
+from src.sim.textures import texture_bank
+from src.sim.trajectory import sample_trajectory
+from src.sim.truth import SimTruth, rig_to_dict
+from src.sim.writers import (
+    camchain_text,
+    gt_csv_text,
+    imu_text,
+    remove_stray_temps,
+    times_text,
+    whu_texts,
+    write_atomic,
+    write_json,
+    write_png,
+)
+
+__all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
+
+_EPOCH_S = 1_520_530_000
+_NS = 1_000_000_000
+# cam0 looking along world +x, level: columns are the camera axes (x right, y down, z forward)
+_R_LOOK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+_STREAM_SCENE, _STREAM_TRAJ, _STREAM_IMU, _STREAM_MOCAP = 0, 1, 2, 3
+# settings that do not change the content of a sequence
+_NOT_CONTENT = ("out_dir", "seqs", "progress", "threads")
+
+
+def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([cfg.seed, seq, stream]))
+
+
+def sequence_dir(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> Path:
+    """``out_dir/dataset-seqN`` (tumrs) or ``out_dir/<layout.seq_dir>`` (whu)."""
+    if cfg.format == "tumrs":
+        return Path(cfg.out_dir) / f"dataset-seq{seq}"
+    return Path(cfg.out_dir) / (layout or WhuLayout()).seq_dir.format(n=seq)
+
+
+@dataclass
+class SequencePlan:
+    """Everything of one sequence, computed before anything is written."""
+
+    seq: int
+    root: Path
+    truth: SimTruth
+    imu: ImuData
+    mocap: MocapData
+    meta: dict[str, Any]
+
+
+def _content_settings(cfg: SimConfig) -> dict[str, Any]:
+    d = cfg.to_dict()
+    for key in _NOT_CONTENT:
+        d.pop(key)
+    return d
+
+
+def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> SequencePlan:
+    """Scene, trajectory, IMU and mocap of sequence ``seq`` (deterministic in seed and seq).
+
+    Raises:
+        ValueError: the sequence folder holds a recording made with other settings.
+    """
+    rig: RigCalib = scaled_rig(cfg.raw_resolution)
+    spec = cfg.motion_spec
+    rng_scene = _rng(cfg, seq, _STREAM_SCENE)
+    room_half, p0, yaw = sample_room(rng_scene)
+    pitch = -rng_scene.uniform(0.0, 0.25)
+    R_world_cam0 = (
+        axis_angle_to_matrix(torch.tensor([0.0, 0.0, yaw], dtype=torch.float64)).numpy()
+        @ _R_LOOK
+        @ axis_angle_to_matrix(torch.tensor([pitch, 0.0, 0.0], dtype=torch.float64)).numpy()
+    )
+    R_base = R_world_cam0 @ rig.cam0.T_cam_imu[:3, :3]
+    t0_ns = (_EPOCH_S + 1000 * seq) * _NS
+    traj = sample_trajectory(_rng(cfg, seq, _STREAM_TRAJ), spec, p0, R_base, t0_ns)
+    lever = max(float(np.linalg.norm(getattr(rig, c).T_cam_imu[:3, 3])) for c in ("cam0", "cam1"))
+    keepout = cfg.min_depth_m + traj.max_excursion() + lever
+    scene: Scene = generate_scene(
+        rng_scene, room_half, p0, yaw, keepout, len(texture_bank()), cfg.n_boxes, cfg.n_panels
+    )
+    first = t0_ns + _NS
+    frame_ns = first + np.round(np.arange(cfg.frames) * (_NS / cfg.fps)).astype(np.int64)
+    readout_ns = round(cfg.readout_s * _NS)
+    last_end = int(frame_ns[-1]) + readout_ns
+
+    imu_ns = sample_times(
+        first - int(cfg.imu.margin_s * _NS), last_end + int(cfg.imu.margin_s * _NS), cfg.imu.rate_hz
+    )
+    imu = simulate_imu(traj, imu_ns, cfg.imu, _rng(cfg, seq, _STREAM_IMU))
+    rng_mocap = _rng(cfg, seq, _STREAM_MOCAP)
+    m = cfg.mocap
+    if m.trim_every and seq % m.trim_every == 0:
+        # trimmed, but never by more than a quarter of the recording at each end
+        span = last_end - first
+        start = first + min(int(rng_mocap.uniform(*m.trim_range_s) * _NS), span // 4)
+        end = last_end - min(int(rng_mocap.uniform(*m.trim_range_s) * _NS), span // 4)
+    else:
+        start, end = first - int(m.margin_s * _NS), last_end + int(m.margin_s * _NS)
+    mocap = simulate_mocap(traj, sample_times(start, end, m.rate_hz), m, rng_mocap)
+
+    meta = {
+        "version": 1,
+        "seq": seq,
+        "format": cfg.format,
+        "settings": _content_settings(cfg),
+        "row_delay_s": cfg.row_delay_s,
+        "readout_s": cfg.readout_s,
+        "frame_ns": frame_ns.tolist(),
+        "mocap_range_ns": [int(mocap.ns[0]), int(mocap.ns[-1])],
+        "gs_instant": "first_row",
+    }
+    if layout is not None:
+        meta["whu_layout"] = layout.to_dict()
+    root = sequence_dir(cfg, seq, layout)
+    meta_path = root / "sim" / "meta.json"
+    if meta_path.is_file():
+        old = json.loads(meta_path.read_text(encoding="utf-8"))
+        if old != json.loads(json.dumps(meta)):
+            diff = sorted(
+                k
+                for k in set(old.get("settings", {})) | set(meta["settings"])
+                if old.get("settings", {}).get(k) != meta["settings"].get(k)
+            ) or sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
+            raise ValueError(
+                f"{root} holds a recording made with other settings (differs in {diff}); "
+                "use another out_dir or delete that folder"
+            )
+    truth = SimTruth(
+        scene, traj, rig, cfg.row_delay_s, frame_ns, imu.ns, imu.bias_gyro, imu.bias_acc, meta
+    )
+    return SequencePlan(seq=seq, root=root, truth=truth, imu=imu, mocap=mocap, meta=meta)
+
+
+def _write_truth(plan: SequencePlan) -> None:
+    sim = plan.root / "sim"
+    sim.mkdir(parents=True, exist_ok=True)
+    t = plan.truth
+    files = {
+        "rig.json": rig_to_dict(t.rig),
+        "scene.json": t.scene.to_dict(),
+        "trajectory.json": t.trajectory.to_dict(),
+    }
+    for name, obj in files.items():
+        if not (sim / name).is_file():
+            write_json(sim / name, obj)
+    if not (sim / "biases.csv").is_file():
+        lines = ["# timestamp[ns],bgx,bgy,bgz[rad/s],bax,bay,baz[m/s^2]"]
+        lines += [
+            ",".join([str(int(n)), *(repr(float(x)) for x in (*g, *a))])
+            for n, g, a in zip(plan.imu.ns, plan.imu.bias_gyro, plan.imu.bias_acc, strict=True)
+        ]
+        write_atomic(sim / "biases.csv", "\n".join(lines) + "\n")
+    # meta.json last: its presence marks a complete truth folder
+    if not (sim / "meta.json").is_file():
+        write_json(sim / "meta.json", plan.meta)
+
+
+def _render_frames(
+    plan: SequencePlan,
+    cfg: SimConfig,
+    targets: dict[str, tuple[Path, str, str]],
+    name: Callable[[int], str] = "{}.png".format,
+) -> None:
+    """Render missing frames. ``targets``: key -> (folder, camera, shutter "gs"|"rs");
+    ``name(ns)`` is the image file name of a frame."""
+    truth = plan.truth
+    for folder, _, _ in targets.values():
+        folder.mkdir(parents=True, exist_ok=True)
+    bank = texture_bank()
+    renderers = {
+        cam: Renderer(truth.scene, bank, getattr(truth.rig, cam), cfg.supersample_edges)
+        for cam in {c for _, c, _ in targets.values()}
+    }
+    todo = [
+        (i, ns)
+        for i, ns in enumerate(truth.frame_ns)
+        if not all((f / name(int(ns))).is_file() for f, _, _ in targets.values())
+    ]
+    bar = tqdm(
+        total=len(truth.frame_ns),
+        initial=len(truth.frame_ns) - len(todo),
+        desc=f"{plan.root.name}",
+        unit="frame",
+        disable=not cfg.progress,
+    )
+    with bar:
+        for _, ns in todo:
+            for folder, cam, shutter in targets.values():
+                path = folder / name(int(ns))
+                if path.is_file():
+                    continue
+                tau = truth.row_tau(int(ns)) if shutter == "rs" else truth.tau(np.int64(ns))
+                T = truth.pose_tau(cam, tau)
+                write_png(path, renderers[cam].render(T[:, :3, :3], T[:, :3, 3]))
+            bar.update(1)
+
+
+def _write_tumrs(plan: SequencePlan, cfg: SimConfig) -> None:
+    dso = plan.root / "dso"
+    _render_frames(
+        plan,
+        cfg,
+        {
+            "cam0": (dso / "cam0" / "images", "cam0", "gs"),
+            "cam1": (dso / "cam1" / "images", "cam1", "rs"),
+        },
+    )
+    texts = {
+        dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig),
+        dso / "imu.txt": lambda: imu_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
+        dso / "gt_imu.csv": lambda: gt_csv_text(plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
+        dso / "cam0" / "times.txt": lambda: times_text(plan.truth.frame_ns, cfg.exposure_ms),
+    }
+    for path, make in texts.items():
+        if not path.is_file():
+            write_atomic(path, make())
+
+
+def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout) -> None:
+    root = plan.root
+    _render_frames(
+        plan,
+        cfg,
+        {
+            "rs": (root / layout.rs_images, "cam1", "rs"),
+            "gs": (root / layout.gs_images, "cam1", "gs"),
+        },
+        name=lambda ns: layout.image_name.format(stamp=format_time(ns, layout.time_unit)),
+    )
+    texts = whu_texts(
+        layout,
+        plan.truth.rig,
+        plan.truth.row_delay_s,
+        plan.truth.frame_ns,
+        (plan.imu.ns, plan.imu.gyro, plan.imu.acc),
+        (plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
+    )
+    for rel, content in texts.items():
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.is_file():
+            write_atomic(path, content)
+
+
+def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
+    """Record every sequence of ``cfg`` (see the module docstring); returns their folders."""
+    if cfg.format == "whu":
+        layout = load_layout(layout)
+    threads = torch.get_num_threads()
+    # many small tensor ops: one thread per process is much faster than two on a busy machine
+    torch.set_num_threads(cfg.threads)
+    try:
+        plans = [
+            plan_sequence(cfg, seq, layout if cfg.format == "whu" else None) for seq in cfg.seqs
+        ]
+        for plan in plans:
+            remove_stray_temps(plan.root)
+            _write_truth(plan)
+            if cfg.format == "tumrs":
+                _write_tumrs(plan, cfg)
+            else:
+                _write_whu(plan, cfg, layout)
+    finally:
+        torch.set_num_threads(threads)
+    return [p.root for p in plans]
+
+
+def record_dataset(
+    out_dir: str | Path,
+    seqs=(1, 2, 3),
+    frames: int = 120,
+    seed: int = 0,
+    preset: str = "handheld",
+    raw_resolution=(640, 512),
+    fmt: str = "tumrs",
+    **overrides: Any,
+) -> list[Path]:
+    """Record (or complete) a simulated dataset; the plain entry point of the quick start.
+
+    Args:
+        out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs) or
+            ``out_dir/<layout.seq_dir>`` (whu).
+        seqs, frames, seed, preset, raw_resolution: as in ``conf/simulate.yaml``.
+        fmt: ``"tumrs"`` or ``"whu"``.
+        **overrides: any other key of ``conf/simulate.yaml`` (``imu={...}``, ``progress=False``...);
+            ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).
+
+    Returns:
+        The sequence folders, in ``seqs`` order. Idempotent: finished frames are not redone.
+    """
+    layout = overrides.pop("layout", None)
+    settings: Mapping[str, Any] = dict(
+        out_dir=str(out_dir),
+        seqs=list(seqs) if not isinstance(seqs, int) else [seqs],
+        frames=frames,
+        seed=seed,
+        preset=preset,
+        raw_resolution=list(raw_resolution),
+        format=fmt,
+        **overrides,
+    )
+    return record(SimConfig.from_mapping(settings), layout)

@@ -1,0 +1,120 @@
+"""Vectorised ray-casting renderer of one fisheye camera (global or rolling shutter).
+
+Every image row has its own pose (a global-shutter image is a rolling-shutter one whose rows share
+one pose), so both shutters run through the same code and a camera held still gives bit-identical
+images. Anti-aliasing: mipmapped trilinear texture filtering everywhere plus 2 x 2 supersampling
+of the pixels on a geometric edge (where the primitive / face changes between neighbours).
+
+Conventions
+- Pixel ``(u, v)`` (column, row) centres at integer coordinates; the ray of a pixel is
+  ``fisheye_unproject(uv)`` (equidistant model of the camera), normalised to unit length.
+- Row poses are ``T_world_cam`` of each row: rotation ``(H, 3, 3)`` and origin ``(H, 3)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from src.data.tumrs.reader import CameraCalib
+from src.geometry import fisheye_unproject, pixel_grid
+from src.sim.scene import Scene
+from src.sim.textures import TEXTURE_SIZE, TextureBank
+
+__all__ = ["Renderer", "camera_rays"]
+
+_SUBPIXEL = ((-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25))
+
+
+def camera_rays(calib: CameraCalib, uv: torch.Tensor) -> torch.Tensor:
+    """Unit camera-frame rays of pixels ``uv`` ``(..., 2)`` -> ``(..., 3)`` (float64 inside)."""
+    k = torch.as_tensor(calib.intrinsics, dtype=torch.float64)
+    D = torch.as_tensor(calib.distortion, dtype=torch.float64)
+    ray = fisheye_unproject(uv.to(torch.float64), k, D)
+    return (ray / ray.norm(dim=-1, keepdim=True)).to(uv.dtype)
+
+
+class Renderer:
+    """Renders 8-bit grayscale images of ``scene`` through camera ``calib``.
+
+    Args:
+        scene: the scene.
+        bank: the texture bank the scene's texture indices refer to.
+        calib: the camera (resolution, intrinsics, fisheye distortion).
+        supersample_edges: 2 x 2 supersampling of edge pixels.
+        dtype: float dtype of the ray casting (float32 is plenty for a few-metre room).
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        bank: TextureBank,
+        calib: CameraCalib,
+        supersample_edges: bool = True,
+        dtype: torch.dtype = torch.float32,
+    ):
+        self.scene, self.bank, self.calib = scene, bank, calib
+        self.supersample_edges = supersample_edges
+        self.dtype = dtype
+        self.width, self.height = calib.resolution
+        grid = pixel_grid(self.height, self.width, dtype=torch.float64)
+        self.rays = camera_rays(calib, grid).to(dtype)  # (H, W, 3)
+        self.pixel_angle = 1.0 / float(np.mean(calib.intrinsics[:2]))
+
+    def _shade(self, origins, dirs, origin_index, pixel_angle: float):
+        t, prim, face = self.scene.cast(origins, dirs, origin_index)
+        tex, u, v, gain, cos_inc, scale = self.scene.surface(
+            origins, dirs, t, prim, face, origin_index
+        )
+        footprint = t * pixel_angle / cos_inc.clamp(min=0.05).sqrt()
+        lod = torch.log2((footprint * TEXTURE_SIZE / scale).clamp(min=1e-6))
+        value = gain * self.bank.sample(tex, u, v, lod)
+        return value, prim * 6 + face
+
+    def render(self, R_rows: torch.Tensor, o_rows: torch.Tensor) -> np.ndarray:
+        """Render one image.
+
+        Args:
+            R_rows: ``(H, 3, 3)`` world <- camera rotation of each row (or ``(3, 3)`` for all).
+            o_rows: ``(H, 3)`` camera centre in the world of each row (or ``(3,)``).
+
+        Returns:
+            ``(H, W)`` uint8 image. Rows sharing one pose (a global shutter, or a rolling shutter
+            held still) take the single-pose path, so both give bit-identical images.
+        """
+        H, W = self.height, self.width
+        R_rows = torch.as_tensor(R_rows).to(self.dtype).expand(H, 3, 3)
+        o_rows = torch.as_tensor(o_rows).to(self.dtype).expand(H, 3)
+        single = bool((R_rows == R_rows[:1]).all() and (o_rows == o_rows[:1]).all())
+        if single:
+            origins, index = o_rows[0], None
+            dirs = self.rays.reshape(-1, 3) @ R_rows[0].T
+        else:
+            origins = o_rows
+            index = torch.arange(H).repeat_interleave(W)
+            dirs = torch.einsum("hij,hwj->hwi", R_rows, self.rays).reshape(-1, 3)
+        value, ident = self._shade(origins, dirs, index, self.pixel_angle)
+        value = value.reshape(H, W)
+        if self.supersample_edges:
+            ident = ident.reshape(H, W)
+            edge = torch.zeros(H, W, dtype=torch.bool)
+            dx = ident[:, 1:] != ident[:, :-1]
+            dy = ident[1:, :] != ident[:-1, :]
+            edge[:, 1:] |= dx
+            edge[:, :-1] |= dx
+            edge[1:, :] |= dy
+            edge[:-1, :] |= dy
+            vv, uu = edge.nonzero(as_tuple=True)
+            if vv.numel():
+                offs = torch.tensor(_SUBPIXEL, dtype=torch.float64)
+                uv = torch.stack([uu, vv], -1).to(torch.float64)[:, None, :] + offs  # (M, 4, 2)
+                rays = camera_rays(self.calib, uv).to(self.dtype).reshape(-1, 3)
+                if single:
+                    sub_dirs, sub_index = rays @ R_rows[0].T, None
+                else:
+                    sub_index = vv.repeat_interleave(len(_SUBPIXEL))
+                    sub_dirs = (R_rows.index_select(0, sub_index) @ rays[:, :, None])[:, :, 0]
+                sub, _ = self._shade(origins, sub_dirs, sub_index, 0.5 * self.pixel_angle)
+                value[vv, uu] = sub.reshape(-1, len(_SUBPIXEL)).mean(-1)
+        img = torch.clamp(value * 255.0 + 0.5, 0.0, 255.0).to(torch.uint8)
+        return img.numpy()

@@ -1,0 +1,185 @@
+"""Texture bank of the simulated room: real photographs and procedural multi-scale patterns.
+
+Every texture is a ``512 x 512`` float32 grayscale image in ``[0.05, 0.95]`` with a full mipmap
+chain; ``TextureBank.sample`` does trilinear (mipmapped) filtering with mirrored repeat, the
+prefilter that keeps distant and oblique surfaces free of aliasing.
+
+Conventions
+- Texture coordinates ``(u, v)`` are in texture widths: ``u = 1`` is one full image width;
+  ``u`` runs along image columns, ``v`` along rows. Outside ``[0, 1)`` the image repeats mirrored.
+- ``lod`` is the mip level: ``log2`` of the pixel footprint in level-0 texels.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import cv2
+import numpy as np
+import torch
+
+__all__ = ["PHOTOS", "TEXTURE_SIZE", "TextureBank", "texture_bank"]
+
+TEXTURE_SIZE = 512
+PHOTOS = (
+    "brick", "grass", "gravel", "camera", "astronaut", "coffee", "chelsea", "rocket", "moon",
+    "coins", "page", "text", "clock", "immunohistochemistry", "retina", "cell",
+)  # fmt: skip
+_PROCEDURAL_SEED = 20260101
+
+
+def _normalise(img: np.ndarray) -> np.ndarray:
+    lo, hi = np.percentile(img, [1.0, 99.0])
+    out = (img.astype(np.float64) - lo) / max(hi - lo, 1e-6)
+    return np.clip(0.05 + 0.9 * out, 0.05, 0.95).astype(np.float32)
+
+
+def _photo(name: str) -> np.ndarray:
+    import skimage.data
+
+    img = getattr(skimage.data, name)()
+    if img.ndim == 3:
+        img = cv2.cvtColor(img[..., :3], cv2.COLOR_RGB2GRAY)
+    h, w = img.shape
+    s = min(h, w)
+    img = img[(h - s) // 2 : (h - s) // 2 + s, (w - s) // 2 : (w - s) // 2 + s]
+    img = cv2.resize(
+        img.astype(np.float32), (TEXTURE_SIZE, TEXTURE_SIZE), interpolation=cv2.INTER_AREA
+    )
+    return _normalise(img)
+
+
+def _fractal(rng: np.random.Generator, beta: float) -> np.ndarray:
+    """Tileable 1/f^beta noise (power spectrum ~ |k|^-2beta)."""
+    n = TEXTURE_SIZE
+    k = np.fft.fftfreq(n)
+    kk = np.sqrt(k[:, None] ** 2 + k[None, :] ** 2)
+    kk[0, 0] = 1.0
+    spec = (rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))) / kk**beta
+    spec[0, 0] = 0.0
+    return np.fft.ifft2(spec).real
+
+
+def _procedural(rng: np.random.Generator) -> list[np.ndarray]:
+    n = TEXTURE_SIZE
+    y, x = np.mgrid[0:n, 0:n].astype(np.float64) / n
+    out = [_normalise(_fractal(rng, 1.0)), _normalise(_fractal(rng, 1.4))]
+    # checkers at two scales, modulated by fine noise
+    c1 = ((np.floor(x * 8) + np.floor(y * 8)) % 2) * 2 - 1
+    c2 = ((np.floor(x * 64) + np.floor(y * 64)) % 2) * 2 - 1
+    out.append(_normalise(c1 + 0.35 * c2 + 0.5 * _normalise(_fractal(rng, 0.8))))
+    # tiles / bricks with random grey levels, mortar lines and grain
+    rows, cols = 16, 8
+    r = np.floor(y * rows)
+    shift = (r % 2) * 0.5 / cols
+    cidx = np.floor((x + shift) * cols) % cols
+    grey = rng.uniform(0.2, 1.0, size=(rows, cols))[r.astype(int), cidx.astype(int)]
+    mortar = (np.minimum((y * rows) % 1, ((x + shift) * cols) % 1) < 0.08).astype(np.float64)
+    out.append(_normalise(grey * (1 - 0.8 * mortar) + 0.15 * _fractal(rng, 0.9)))
+    # wood-like grain: warped stripes
+    warp = _fractal(rng, 1.6)
+    warp /= np.abs(warp).max()
+    out.append(_normalise(np.sin(2 * np.pi * (12 * x + 3 * warp)) + 0.3 * _fractal(rng, 0.7)))
+    # dots of several sizes on a noisy background
+    img = 0.3 * _fractal(rng, 1.2)
+    for period, rad in ((4, 0.3), (16, 0.25), (48, 0.2)):
+        fx, fy = (x * period) % 1 - 0.5, (y * period) % 1 - 0.5
+        img = img + ((fx**2 + fy**2) < rad**2)
+    out.append(_normalise(img))
+    return out
+
+
+class TextureBank:
+    """All textures with their mipmaps packed in one flat float tensor (per dtype).
+
+    Attributes:
+        names: texture names (photos first, then ``procedural_<i>``).
+        n_levels: mip levels (level ``l`` is ``TEXTURE_SIZE >> l`` wide).
+    """
+
+    def __init__(self, images: list[np.ndarray], names: list[str]):
+        self.names = list(names)
+        levels = []
+        stack = np.stack(images).astype(np.float32)  # (T, S, S)
+        while True:
+            levels.append(stack)
+            if stack.shape[-1] == 1:
+                break
+            s = stack.shape[-1] // 2
+            stack = stack.reshape(stack.shape[0], s, 2, s, 2).mean(axis=(2, 4))
+        self.n_levels = len(levels)
+        self._flat = np.concatenate([lv.reshape(-1) for lv in levels])
+        sizes = np.array([lv.shape[-1] for lv in levels], dtype=np.int64)
+        self._sizes = sizes
+        self._offsets = np.concatenate([[0], np.cumsum(len(images) * sizes**2)[:-1]])
+        self._cache: dict[torch.dtype, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def _tensors(self, dtype: torch.dtype):
+        if dtype not in self._cache:
+            self._cache[dtype] = (
+                torch.from_numpy(self._flat).to(dtype),
+                torch.from_numpy(self._sizes),
+                torch.from_numpy(self._offsets),
+            )
+        return self._cache[dtype]
+
+    @staticmethod
+    def _mirror(u: torch.Tensor) -> torch.Tensor:
+        """Mirrored repeat folded into ``[0, 1]`` (period 2)."""
+        w = torch.remainder(u, 2.0)
+        return torch.where(w > 1.0, 2.0 - w, w)
+
+    @staticmethod
+    def _bilinear(flat, tex, um, vm, size, offset) -> torch.Tensor:
+        # after folding into [0, 1], mirrored repeat == clamp-to-edge at texel level
+        x = um * size - 0.5
+        y = vm * size - 0.5
+        x0f, y0f = torch.floor(x), torch.floor(y)
+        ax, ay = x - x0f, y - y0f
+        last = size - 1
+        x0 = x0f.long()
+        y0 = y0f.long()
+        xa, xb = x0.clamp(min=0), torch.minimum(x0 + 1, last)
+        ya, yb = y0.clamp(min=0), torch.minimum(y0 + 1, last)
+        base = offset + tex * size * size
+        ra, rb = base + ya * size, base + yb * size
+        f00, f01 = flat.take(ra + xa), flat.take(ra + xb)
+        f10, f11 = flat.take(rb + xa), flat.take(rb + xb)
+        top = f00 + ax * (f01 - f00)
+        bot = f10 + ax * (f11 - f10)
+        return top + ay * (bot - top)
+
+    def sample(
+        self, tex: torch.Tensor, u: torch.Tensor, v: torch.Tensor, lod: torch.Tensor
+    ) -> torch.Tensor:
+        """Trilinear lookup.
+
+        Args:
+            tex: ``(N,)`` int64 texture indices.
+            u, v: ``(N,)`` texture coordinates (texture widths).
+            lod: ``(N,)`` mip level (clamped to ``[0, n_levels - 1]``).
+
+        Returns:
+            ``(N,)`` intensities in ``[0.05, 0.95]``, dtype of ``u``.
+        """
+        flat, sizes, offsets = self._tensors(u.dtype)
+        lod = lod.clamp(0.0, self.n_levels - 1.0)
+        l0 = torch.floor(lod).long()
+        frac = lod - l0.to(lod.dtype)
+        l1 = torch.clamp(l0 + 1, max=self.n_levels - 1)
+        um, vm = self._mirror(u), self._mirror(v)
+        a = self._bilinear(flat, tex, um, vm, sizes.take(l0), offsets.take(l0))
+        b = self._bilinear(flat, tex, um, vm, sizes.take(l1), offsets.take(l1))
+        return a + frac * (b - a)
+
+
+@functools.cache
+def texture_bank() -> TextureBank:
+    """The fixed bank (photos of ``skimage.data`` + procedural patterns of a fixed seed)."""
+    images = [_photo(n) for n in PHOTOS]
+    procedural = _procedural(np.random.default_rng(_PROCEDURAL_SEED))
+    names = list(PHOTOS) + [f"procedural_{i}" for i in range(len(procedural))]
+    return TextureBank(images + procedural, names)

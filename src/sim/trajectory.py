@@ -1,0 +1,215 @@
+"""Smooth 6-DoF motion of the IMU body: sums of sinusoids (C-infinity, analytic derivatives).
+
+``p(tau) = p0 + sum_k A_k * sin(2 pi f_k tau + phi_k)`` (per world axis) and
+``R(tau) = R_base @ exp(r(tau))`` with ``r(tau)`` (a rotation vector in the IMU frame) a sum of
+sinusoids of the same kind. ``tau`` is seconds since the sequence's time origin ``t0_ns``.
+
+Conventions
+- ``T_world_imu(tau) = [[R, p], [0, 1]]`` maps IMU-frame points into the world; world z is up,
+  gravity is ``(0, 0, -9.81)``.
+- The body angular rate is ``omega = vee(R^T dR/dtau)`` (IMU frame); the specific force is
+  ``R^T (a - g)`` with ``a = d^2 p / dtau^2``: what a noise-free gyroscope / accelerometer reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from src.geometry import axis_angle_to_matrix
+
+__all__ = ["GRAVITY", "PRESETS", "MotionSpec", "SinusoidTrajectory", "sample_trajectory"]
+
+_ARRAY_FIELDS = (
+    "p0", "R_base", "trans_amp", "trans_freq", "trans_phase", "rot_amp", "rot_freq", "rot_phase",
+)  # fmt: skip
+GRAVITY = (0.0, 0.0, -9.81)
+"""Gravity in the world frame (m/s^2)."""
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    """Statistics of a motion preset.
+
+    Attributes:
+        rot_rate_rms: RMS magnitude of the body angular rate (rad/s); 0 = no rotation.
+        trans_speed_rms: RMS speed (m/s); 0 = no translation.
+        rot_freq_hz, trans_freq_hz: frequency band ``(lo, hi)`` of the sinusoids.
+        rot_axis_weights: relative RMS per IMU axis (x, y, z); IMU z is ~ the optical axis.
+        trans_axis_weights: relative RMS per world axis.
+        n_components: sinusoids per axis.
+    """
+
+    rot_rate_rms: float
+    trans_speed_rms: float
+    rot_freq_hz: tuple[float, float] = (0.6, 2.2)
+    trans_freq_hz: tuple[float, float] = (0.25, 1.2)
+    rot_axis_weights: tuple[float, float, float] = (1.0, 1.0, 0.5)
+    trans_axis_weights: tuple[float, float, float] = (1.0, 1.0, 0.7)
+    n_components: int = 4
+
+
+PRESETS: dict[str, MotionSpec] = {
+    # rotation-dominant handheld shaking, tuned to the paper's 5-7 px input EPE at 320 x 256
+    "handheld": MotionSpec(rot_rate_rms=2.0, trans_speed_rms=0.3),
+    "rotation": MotionSpec(rot_rate_rms=2.0, trans_speed_rms=0.0),
+    "translation": MotionSpec(rot_rate_rms=0.0, trans_speed_rms=0.8),
+    "slow": MotionSpec(rot_rate_rms=0.5, trans_speed_rms=0.1),
+    "fast": MotionSpec(rot_rate_rms=3.5, trans_speed_rms=0.6),
+}
+
+
+def _as_tensor(x) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(x, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class SinusoidTrajectory:
+    """``T_world_imu(tau)`` as sums of sinusoids; every array is float64 numpy.
+
+    Attributes:
+        t0_ns: time origin (int ns); ``tau = (t_ns - t0_ns) * 1e-9``.
+        p0: ``(3,)`` mean position (m, world).
+        R_base: ``(3, 3)`` base orientation (world <- IMU).
+        trans_amp, trans_freq, trans_phase: ``(3, K)`` per world axis (m, Hz, rad).
+        rot_amp, rot_freq, rot_phase: ``(3, K)`` rotation-vector components (rad, Hz, rad).
+    """
+
+    t0_ns: int
+    p0: np.ndarray
+    R_base: np.ndarray
+    trans_amp: np.ndarray
+    trans_freq: np.ndarray
+    trans_phase: np.ndarray
+    rot_amp: np.ndarray
+    rot_freq: np.ndarray
+    rot_phase: np.ndarray
+
+    # ---- serialisation -------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """JSON-ready dict (floats written with full precision by ``json``)."""
+        d = {"type": "sum_of_sinusoids", "t0_ns": int(self.t0_ns)}
+        d.update({k: np.asarray(getattr(self, k)).tolist() for k in _ARRAY_FIELDS})
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SinusoidTrajectory:
+        """Inverse of ``to_dict``."""
+        if d.get("type") != "sum_of_sinusoids":
+            raise ValueError(f"trajectory type must be 'sum_of_sinusoids', got {d.get('type')!r}")
+        arrays = {k: np.asarray(d[k], dtype=np.float64) for k in _ARRAY_FIELDS}
+        return cls(t0_ns=int(d["t0_ns"]), **arrays)
+
+    # ---- evaluation (torch float64) ------------------------------------------------------
+    @staticmethod
+    def _series(tau: torch.Tensor, amp, freq, phase, order: int) -> torch.Tensor:
+        """``d^order/dtau^order sum_k A sin(w tau + phi)``: ``(N,)`` -> ``(N, 3)``."""
+        a, w, ph = _as_tensor(amp), 2.0 * np.pi * _as_tensor(freq), _as_tensor(phase)
+        arg = tau[:, None, None] * w + ph  # (N, 3, K)
+        if order == 0:
+            s = torch.sin(arg)
+        elif order == 1:
+            s = w * torch.cos(arg)
+        elif order == 2:
+            s = -(w**2) * torch.sin(arg)
+        else:
+            raise ValueError(f"order must be 0, 1 or 2, got {order}")
+        return (a * s).sum(-1)
+
+    def position(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` seconds -> ``(N, 3)`` IMU position in the world (m)."""
+        return _as_tensor(self.p0) + self._series(
+            tau, self.trans_amp, self.trans_freq, self.trans_phase, 0
+        )
+
+    def velocity(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3)`` world velocity (m/s)."""
+        return self._series(tau, self.trans_amp, self.trans_freq, self.trans_phase, 1)
+
+    def acceleration(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3)`` world acceleration (m/s^2), gravity not included."""
+        return self._series(tau, self.trans_amp, self.trans_freq, self.trans_phase, 2)
+
+    def rotvec(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3)`` the rotation vector ``r(tau)`` (``R = R_base exp(r)``)."""
+        return self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 0)
+
+    def rotation(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3, 3)`` ``R_world_imu``."""
+        return _as_tensor(self.R_base) @ axis_angle_to_matrix(self.rotvec(tau))
+
+    def pose(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 4, 4)`` ``T_world_imu``."""
+        T = torch.zeros(tau.shape[0], 4, 4, dtype=torch.float64)
+        T[:, :3, :3] = self.rotation(tau)
+        T[:, :3, 3] = self.position(tau)
+        T[:, 3, 3] = 1.0
+        return T
+
+    def angular_velocity(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3)`` body angular rate (rad/s, IMU frame) = ``vee(R^T dR/dtau)``.
+
+        ``dR/dtau`` is the exact forward-mode derivative of ``axis_angle_to_matrix`` along
+        ``dr/dtau`` (``R_base`` is constant and cancels in ``R^T dR``).
+        """
+        r = self.rotvec(tau)
+        r_dot = self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 1)
+        E, E_dot = torch.func.jvp(axis_angle_to_matrix, (r,), (r_dot,))
+        W = E.transpose(-1, -2) @ E_dot
+        return 0.5 * torch.stack(
+            [W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], dim=-1
+        )
+
+    def specific_force(self, tau: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` -> ``(N, 3)`` ``R^T (a - g)`` (m/s^2, IMU frame): a noise-free accelerometer."""
+        g = torch.tensor(GRAVITY, dtype=torch.float64)
+        R = self.rotation(tau)
+        return ((self.acceleration(tau) - g)[:, None, :] @ R)[:, 0, :]
+
+    def max_excursion(self) -> float:
+        """Upper bound of ``|p(tau) - p0|`` over all times (m)."""
+        return float(np.linalg.norm(np.abs(self.trans_amp).sum(-1)))
+
+
+def _components(
+    rng: np.random.Generator,
+    rms: float,
+    band: tuple[float, float],
+    weights: tuple[float, float, float],
+    k: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Amplitudes / frequencies / phases ``(3, K)`` whose derivative has RMS magnitude ``rms``."""
+    freq = rng.uniform(band[0], band[1], size=(3, k))
+    raw = rng.uniform(0.5, 1.0, size=(3, k))
+    phase = rng.uniform(0.0, 2.0 * np.pi, size=(3, k))
+    w = np.asarray(weights, dtype=np.float64)
+    axis_rms = rms * w / np.linalg.norm(w)
+    # RMS of d/dt sum_k A_k sin(2 pi f_k t + phi_k) is sqrt(sum_k (2 pi f_k A_k)^2 / 2)
+    c = axis_rms[:, None] * np.sqrt(2.0 / (raw**2).sum(-1, keepdims=True))
+    amp = c * raw / (2.0 * np.pi * freq)
+    return amp, freq, phase
+
+
+def sample_trajectory(
+    rng: np.random.Generator, spec: MotionSpec, p0: np.ndarray, R_base: np.ndarray, t0_ns: int
+) -> SinusoidTrajectory:
+    """Draw a trajectory with the statistics of ``spec`` around ``(p0, R_base)``."""
+    t_amp, t_freq, t_phase = _components(
+        rng, spec.trans_speed_rms, spec.trans_freq_hz, spec.trans_axis_weights, spec.n_components
+    )
+    r_amp, r_freq, r_phase = _components(
+        rng, spec.rot_rate_rms, spec.rot_freq_hz, spec.rot_axis_weights, spec.n_components
+    )
+    return SinusoidTrajectory(
+        t0_ns=int(t0_ns),
+        p0=np.asarray(p0, dtype=np.float64),
+        R_base=np.asarray(R_base, dtype=np.float64),
+        trans_amp=t_amp,
+        trans_freq=t_freq,
+        trans_phase=t_phase,
+        rot_amp=r_amp,
+        rot_freq=r_freq,
+        rot_phase=r_phase,
+    )

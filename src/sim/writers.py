@@ -1,0 +1,185 @@
+"""Atomic file writing and the text files of the TUM-RS and WHU-style layouts.
+
+Every file is written under a temporary name in its final folder (``.<name>.tmp-<pid>``) and then
+``os.replace``-d, so an interrupted job never leaves a half-written file under the final name.
+Floats are written with Python's shortest round-trip repr, so reading them back is exact.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from src.data.tumrs.reader import RigCalib
+from src.data.tumrs.textio import format_time
+from src.data.whu.layout import WhuLayout
+
+__all__ = [
+    "TMP_MARK",
+    "camchain_text",
+    "gt_csv_text",
+    "imu_text",
+    "remove_stray_temps",
+    "times_text",
+    "whu_texts",
+    "write_atomic",
+    "write_json",
+    "write_png",
+]
+
+TMP_MARK = ".tmp-"
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` via a temporary sibling and ``os.replace``."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
+    payload = data.encode("utf-8") if isinstance(data, str) else data
+    with open(tmp, "wb") as f:
+        f.write(payload)
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, obj) -> None:
+    write_atomic(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
+
+
+def write_png(path: Path, img: np.ndarray) -> None:
+    """8-bit grayscale PNG (OpenCV's encoder, as ``cv2.imwrite``), written atomically."""
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise RuntimeError(f"{path}: PNG encoding failed")
+    write_atomic(path, buf.tobytes())
+
+
+def remove_stray_temps(folder: Path) -> int:
+    """Delete temporary files left by an interrupted writer under ``folder``; returns the count."""
+    n = 0
+    if folder.is_dir():
+        for p in folder.rglob(f".*{TMP_MARK}*"):
+            p.unlink()
+            n += 1
+    return n
+
+
+def _row(values) -> str:
+    return " ".join(repr(float(x)) for x in values)
+
+
+def camchain_text(rig: RigCalib) -> str:
+    """Kalibr ``camchain.yaml`` of the rig (specs/tumrs-raw-format.md)."""
+    doc = {}
+    for name, topic in (("cam0", "/cam0/image_raw"), ("cam1", "/cam1/image_raw")):
+        cam = getattr(rig, name)
+        node = {
+            "T_cam_imu": cam.T_cam_imu.tolist(),
+            "cam_overlaps": [1 - int(name[-1])],
+            "camera_model": cam.camera_model,
+            "distortion_coeffs": cam.distortion.tolist(),
+            "distortion_model": cam.distortion_model,
+            "intrinsics": cam.intrinsics.tolist(),
+            "resolution": list(cam.resolution),
+            "rostopic": topic,
+            "timeshift_cam_imu": 0.0,
+        }
+        if name == "cam1":
+            node["T_cn_cnm1"] = rig.T_cn_cnm1.tolist()
+        doc[name] = node
+    return yaml.safe_dump(doc, default_flow_style=None, sort_keys=False, width=200)
+
+
+def imu_text(ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray) -> str:
+    """``imu.txt``: ``ns wx wy wz ax ay az`` (rad/s, m/s^2), one ``#`` header line."""
+    lines = ["# timestamp[ns] wx[rad/s] wy[rad/s] wz[rad/s] ax[m/s^2] ay[m/s^2] az[m/s^2]"]
+    lines += [f"{int(t)} {_row(g)} {_row(a)}" for t, g, a in zip(ns, gyro, acc, strict=True)]
+    return "\n".join(lines) + "\n"
+
+
+def gt_csv_text(ns: np.ndarray, t: np.ndarray, q_wxyz: np.ndarray) -> str:
+    """``gt_imu.csv``: ``ns,tx,ty,tz,qw,qx,qy,qz`` (``T_world_imu``), one ``#`` header line."""
+    lines = ["# timestamp[ns],tx[m],ty[m],tz[m],qw,qx,qy,qz"]
+    lines += [
+        ",".join([str(int(a)), *(repr(float(x)) for x in (*p, *q))])
+        for a, p, q in zip(ns, t, q_wxyz, strict=True)
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def times_text(frame_ns: np.ndarray, exposure_ms: float) -> str:
+    """``cam0/times.txt``: ``<ns> <seconds> <exposure ms>``, one ``#`` header line."""
+    lines = ["# filename timestamp[s] exposure[ms]"]
+    lines += [f"{int(t)} {format_time(int(t), 's')} {exposure_ms!r}" for t in frame_ns]
+    return "\n".join(lines) + "\n"
+
+
+def whu_texts(
+    layout: WhuLayout,
+    rig: RigCalib,
+    row_delay_s: float,
+    frame_ns: np.ndarray,
+    imu: tuple[np.ndarray, np.ndarray, np.ndarray],
+    gt: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> dict[str, str]:
+    """Relative path -> content of the WHU-style text files, following ``layout``.
+
+    ``rig.cam1`` is the camera (its RS and GS images); ``imu = (ns, gyro, acc)`` in rad/s and
+    m/s^2 are converted to the layout's units; ``gt = (ns, t, q_wxyz)`` are ``T_world_imu``.
+    """
+    if layout.gt_pose != "T_world_imu":
+        raise ValueError("whu writer: only layout.gt_pose = T_world_imu is written")
+    sep = " " if layout.split is None else layout.split
+    unit = layout.time_unit
+    frames = [f"{layout.comment} timestamp[{unit}] (first-row time of the RS image)"]
+    frames += [format_time(int(t), unit) for t in frame_ns]
+
+    imu_ns, gyro, acc = imu
+    cols = {
+        "wx": gyro[:, 0] / layout.gyro_scale, "wy": gyro[:, 1] / layout.gyro_scale,
+        "wz": gyro[:, 2] / layout.gyro_scale, "ax": acc[:, 0] / layout.acc_scale,
+        "ay": acc[:, 1] / layout.acc_scale, "az": acc[:, 2] / layout.acc_scale,
+    }  # fmt: skip
+    imu_lines = [f"{layout.comment} " + sep.join(layout.imu_columns)]
+    for i, t in enumerate(imu_ns):
+        imu_lines.append(
+            sep.join(
+                format_time(int(t), unit)
+                if c == "t"
+                else ("0" if c == "_" else repr(float(cols[c][i])))
+                for c in layout.imu_columns
+            )
+        )
+    gt_ns, pos, q = gt
+    gcols = {"tx": pos[:, 0], "ty": pos[:, 1], "tz": pos[:, 2], "qw": q[:, 0], "qx": q[:, 1],
+             "qy": q[:, 2], "qz": q[:, 3]}  # fmt: skip
+    gt_lines = [f"{layout.comment} " + sep.join(layout.gt_columns)]
+    for i, t in enumerate(gt_ns):
+        gt_lines.append(
+            sep.join(
+                format_time(int(t), unit)
+                if c == "t"
+                else ("0" if c == "_" else repr(float(gcols[c][i])))
+                for c in layout.gt_columns
+            )
+        )
+    cam = rig.cam1
+    scale = {"s": 1.0, "ms": 1e3, "us": 1e6, "ns": 1e9}[layout.row_delay_unit]
+    calib = {
+        layout.calib_key("intrinsics"): cam.intrinsics.tolist(),
+        layout.calib_key("distortion"): cam.distortion.tolist(),
+        layout.calib_key("resolution"): list(cam.resolution),
+        layout.calib_key("row_delay"): row_delay_s * scale,
+        layout.calib_key("T_cam_imu"): cam.T_cam_imu.tolist(),
+        "camera_model": "pinhole",
+        "distortion_model": "equidistant",
+    }
+    return {
+        layout.frames_file: "\n".join(frames) + "\n",
+        layout.imu_file: "\n".join(imu_lines) + "\n",
+        layout.gt_file: "\n".join(gt_lines) + "\n",
+        layout.calib_file: yaml.safe_dump(calib, default_flow_style=None, sort_keys=False),
+    }

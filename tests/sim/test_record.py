@@ -1,0 +1,140 @@
+"""Recording: determinism, seeds, resume after interruption, and bad settings."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import TINY, tree_bytes
+
+from src.sim import record_dataset
+from src.sim.writers import TMP_MARK
+
+
+def test_layout_of_a_sequence(tiny_recording: Path):
+    seq = tiny_recording / "dataset-seq1"
+    for rel in ("dso/camchain.yaml", "dso/imu.txt", "dso/gt_imu.csv", "dso/cam0/times.txt"):
+        assert (seq / rel).is_file(), rel
+    for name in ("meta.json", "rig.json", "scene.json", "trajectory.json", "biases.csv"):
+        assert (seq / "sim" / name).is_file(), name
+    cam0 = sorted(p.name for p in (seq / "dso/cam0/images").iterdir())
+    cam1 = sorted(p.name for p in (seq / "dso/cam1/images").iterdir())
+    assert cam0 == cam1 and len(cam0) == 3
+
+
+def test_same_seed_gives_identical_files(tiny_recording: Path, tmp_path: Path):
+    again = tmp_path / "raw"
+    record_dataset(again, seqs=(1, 2), seed=0, **TINY)
+    assert tree_bytes(again) == tree_bytes(tiny_recording)
+
+
+def test_different_seed_gives_other_scene_and_path(tiny_recording: Path, tmp_path: Path):
+    other = record_dataset(tmp_path / "raw", seqs=(1,), seed=1, **TINY)[0]
+    ref = tiny_recording / "dataset-seq1"
+    for name in ("scene.json", "trajectory.json"):
+        a = json.loads((ref / "sim" / name).read_text())
+        b = json.loads((other / "sim" / name).read_text())
+        assert a != b, name
+    img = sorted((ref / "dso/cam1/images").iterdir())[0].name
+    assert (ref / "dso/cam1/images" / img).read_bytes() != (
+        other / "dso/cam1/images" / img
+    ).read_bytes()
+
+
+def test_sequences_differ_within_a_seed(tiny_recording: Path):
+    a = json.loads((tiny_recording / "dataset-seq1/sim/scene.json").read_text())
+    b = json.loads((tiny_recording / "dataset-seq2/sim/scene.json").read_text())
+    assert a != b
+
+
+def test_resume_after_interruption_is_byte_identical(tiny_recording: Path, tmp_path: Path):
+    out = tmp_path / "raw"
+    shutil.copytree(tiny_recording, out)
+    seq = out / "dataset-seq2"
+    frames = sorted((seq / "dso/cam1/images").iterdir())
+    frames[1].unlink()  # one RS image lost
+    sorted((seq / "dso/cam0/images").iterdir())[2].unlink()  # one GS image lost
+    (seq / "dso/imu.txt").unlink()  # text file not written yet
+    (seq / "dso/cam0/times.txt").unlink()
+    stray = seq / "dso/cam1/images" / f".{frames[1].name}{TMP_MARK}12345"
+    stray.write_bytes(b"half a png")  # interrupted mid-write
+    record_dataset(out, seqs=(1, 2), seed=0, **TINY)
+    assert tree_bytes(out) == tree_bytes(tiny_recording)
+    assert not list(out.rglob(f"*{TMP_MARK}*"))
+
+
+def test_rerun_on_finished_recording_writes_nothing(tiny_recording: Path, tmp_path: Path):
+    out = tmp_path / "raw"
+    shutil.copytree(tiny_recording, out)
+    mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    record_dataset(out, seqs=(1, 2), seed=0, **TINY)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == mtimes
+
+
+def test_other_settings_on_existing_recording_fail_before_writing(
+    tiny_recording: Path, tmp_path: Path
+):
+    out = tmp_path / "raw"
+    shutil.copytree(tiny_recording, out)
+    before = tree_bytes(out)
+    with pytest.raises(ValueError, match=r"other settings.*preset"):
+        record_dataset(out, seqs=(1, 2), seed=0, **{**TINY, "preset": "slow"})
+    assert tree_bytes(out) == before
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        (dict(fps=0.0), r"fps must be a finite number > 0"),
+        (dict(fps=-20.0), r"fps must be a finite number > 0"),
+        (dict(imu=dict(rate_hz=0.0)), r"imu\.rate_hz must be a finite number > 0"),
+        (dict(mocap=dict(rate_hz=-120.0)), r"mocap\.rate_hz must be a finite number > 0"),
+        (dict(readout_s=0.06), r"readout_s .*shorter than the frame interval"),
+        (dict(fps=40.0, readout_s=0.03), r"readout_s .*shorter than the frame interval"),
+        (dict(raw_resolution=(640, 480)), r"raw_resolution \[640, 480\] does not match .*5:4"),
+        (dict(preset="jogging"), r"preset must be one of"),
+        (dict(fmt="kitti"), r"format must be one of"),
+        (dict(frames=0), r"frames must be an int > 0"),
+        (dict(seqs=(1, 1)), r"seqs must be distinct positive integers"),
+        (dict(imu=dict(gyro_noise_density=-1.0)), r"imu\.gyro_noise_density must be .* >= 0"),
+        (dict(imu=dict(gyro_noise=1.0)), r"unknown setting.*imu\.gyro_noise"),
+        (dict(motion=dict(spin=1.0)), r"motion keys must be among"),
+        (dict(colour=True), r"unknown simulator setting.*colour"),
+    ],
+)
+def test_bad_settings_fail_before_anything_is_written(tmp_path: Path, overrides, match):
+    out = tmp_path / "raw"
+    kwargs = {**TINY, **overrides}
+    fmt = kwargs.pop("fmt", "tumrs")
+    with pytest.raises(ValueError, match=match):
+        record_dataset(out, fmt=fmt, **kwargs)
+    assert not out.exists()
+
+
+def test_hydra_entry_point(make_config, tmp_path: Path):
+    from src.simulate import simulate
+
+    out = tmp_path / "hydra_raw"
+    cfg = make_config(
+        "simulate",
+        [f"out_dir={out}", "seqs=[3]", "frames=2", "seed=0", "preset=slow",
+         "raw_resolution=[80,64]", "progress=false"],
+    )  # fmt: skip
+    dirs = simulate(cfg)
+    assert dirs == [out / "dataset-seq3"]
+    meta = json.loads((out / "dataset-seq3/sim/meta.json").read_text())
+    assert meta["settings"]["preset"] == "slow"
+    assert meta["settings"]["raw_resolution"] == [80, 64]
+    assert len(list((out / "dataset-seq3/dso/cam1/images").iterdir())) == 2
+
+
+def test_hydra_entry_point_rejects_bad_resolution(make_config, tmp_path: Path):
+    from src.simulate import simulate
+
+    out = tmp_path / "hydra_raw"
+    cfg = make_config("simulate", [f"out_dir={out}", "raw_resolution=[100,100]"])
+    with pytest.raises(ValueError, match="raw_resolution"):
+        simulate(cfg)
+    assert not out.exists()
