@@ -41,5 +41,9 @@ max_imu_gap_s: 0.05
 row_delay_s: null
 # process only the first N kept frames of each sequence (null = all)
 max_frames: null
+# denoising of the mocap samples before the row-pose splines: gcv (smoothing splines, lam by
+# generalised cross-validation), a float lam, or null (interpolate the raw samples like the
+# paper's scripts; mocap noise then dominates the row poses)
+mocap_smoothing: gcv
 # fixed-point iterations of the flow inversion for the GS1 image
 correction_iters: 6

@@ -67,6 +67,9 @@ class PrepareOptions:
         row_delay_s: raw row delay override (default: the reader's, READOUT_S / H_raw).
         max_frames: process only the first ``max_frames`` kept frames (None = all).
         correction_iters: fixed-point iterations of the flow inversion (GS1 image).
+        mocap_smoothing: denoising of the mocap samples before the splines: ``"gcv"``, a
+            smoothing ``lam`` or None (interpolate the raw samples, as the paper's scripts); see
+            :meth:`src.data.prepare.row_poses.PoseSpline.fit`.
     """
 
     consistency_px: float = 1.0
@@ -78,6 +81,7 @@ class PrepareOptions:
     row_delay_s: float | None = None
     max_frames: int | None = None
     correction_iters: int = 6
+    mocap_smoothing: str | float | None = "gcv"
 
 
 @dataclass
@@ -248,13 +252,14 @@ def _write_rows(
     kept: np.ndarray,
     writer: SequenceWriter,
     progress: Progress,
+    opts: PrepareOptions,
 ) -> None:
     """Steps 2-3: row poses, row IMU and first-row world poses of the kept frames, in chunks."""
     h = rect.size[1]
     h_raw = raw.calib.cam1.resolution[1]
     dt = processed_row_delay_s(raw.row_delay_s, h_raw, h)
     ref = int(raw.frame_ns[0])
-    spline = PoseSpline.fit(raw.mocap_ns, raw.mocap_t, raw.mocap_q_wxyz, ref)
+    spline = PoseSpline.fit(raw.mocap_ns, raw.mocap_t, raw.mocap_q_wxyz, ref, opts.mocap_smoothing)
     T_cam1_imu = np.asarray(raw.calib.cam1.T_cam_imu, dtype=np.float64)
     R4 = np.eye(4)
     R4[:3, :3] = rect.R_rect_cam1
@@ -339,7 +344,7 @@ def prepare_sequence(
     t0 = time.perf_counter()
     rect = build_rectification(raw.calib, (w, h), opts.balance, opts.fov_scale)
     progress.advance(steps)
-    _write_rows(raw, rect, kept, writer, progress)
+    _write_rows(raw, rect, kept, writer, progress, opts)
     progress.advance(steps, 2)
     summary.step_seconds["setup"] = time.perf_counter() - t0
     poses = np.load(writer.cam_dir / "pose_cam1_v1.npy", mmap_mode="r")

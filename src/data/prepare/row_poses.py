@@ -5,7 +5,8 @@ Row times (processed-format spec / tumrs-raw-format.md): processed row ``v`` of 
 Times are handled as float64 seconds relative to an integer reference (``ref_ns``), which keeps
 nanosecond resolution for sequences of any length.
 
-The motion-capture poses ``T_world_imu`` are interpolated by a cubic spline per translation axis
+The motion-capture poses ``T_world_imu`` are (optionally, by default) denoised by cubic smoothing
+splines, then interpolated by a cubic spline per translation axis
 (``scipy.interpolate.CubicSpline``) and a rotation spline (``scipy.spatial.transform.
 RotationSpline``), moved to the rectified cam1 frame,
 ``T_world_cam1rect(t) = T_world_imu(t) T_imu_cam1 R_rect^T``, and turned into row poses
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from src.geometry import matrix_to_pose6, se3_compose, se3_inverse
@@ -114,9 +115,27 @@ class PoseSpline:
 
     @classmethod
     def fit(
-        cls, mocap_ns: np.ndarray, t: np.ndarray, q_wxyz: np.ndarray, ref_ns: int
+        cls,
+        mocap_ns: np.ndarray,
+        t: np.ndarray,
+        q_wxyz: np.ndarray,
+        ref_ns: int,
+        smoothing: str | float | None = "gcv",
     ) -> PoseSpline:
-        """Fit to ``(K,)`` int64 times, ``(K, 3)`` translations and ``(K, 4)`` wxyz quaternions."""
+        """Fit to ``(K,)`` int64 times, ``(K, 3)`` translations and ``(K, 4)`` wxyz quaternions.
+
+        Args:
+            mocap_ns, t, q_wxyz: the motion-capture samples of ``T_world_imu``.
+            ref_ns: time origin of the spline's seconds.
+            smoothing: denoising of the samples before interpolation. ``None``: none (the
+                interpolating splines pass through every noisy sample, as the paper's scripts).
+                ``"gcv"`` (default) or a float ``lam``: each translation axis and each component
+                of the sign-aligned quaternion is replaced by a cubic smoothing spline
+                (``scipy.interpolate.make_smoothing_spline``, ``lam`` chosen by generalised
+                cross-validation for ``"gcv"``) evaluated at the sample times, quaternions
+                renormalised. Mocap noise of a few mrad per sample otherwise dominates the row
+                poses: the relative rotation over a 30 ms readout is only ~0.05 rad.
+        """
         s = _seconds(mocap_ns, ref_ns)
         if len(s) < 4:
             raise ValueError(f"PoseSpline.fit: need at least 4 mocap samples, got {len(s)}")
@@ -124,11 +143,26 @@ class PoseSpline:
             raise ValueError("PoseSpline.fit: mocap times must be strictly increasing")
         if not (np.isfinite(t).all() and np.isfinite(q_wxyz).all()):
             raise ValueError("PoseSpline.fit: mocap translation and quaternion must be finite")
-        rot = Rotation.from_quat(np.asarray(q_wxyz, dtype=np.float64), scalar_first=True)
+        t = np.asarray(t, dtype=np.float64)
+        q = np.asarray(q_wxyz, dtype=np.float64) / np.linalg.norm(q_wxyz, axis=1, keepdims=True)
+        if smoothing is not None:
+            if smoothing != "gcv" and not (isinstance(smoothing, float | int) and smoothing > 0):
+                raise ValueError(
+                    f"PoseSpline.fit: smoothing must be None, 'gcv' or a float > 0, got "
+                    f"{smoothing!r}"
+                )
+            lam = None if smoothing == "gcv" else float(smoothing)
+            # one sign per sample so that neighbouring quaternions are close (q and -q agree)
+            flips = np.concatenate([[1.0], np.sign(np.sum(q[1:] * q[:-1], axis=1))])
+            q = q * np.cumprod(np.where(flips == 0, 1.0, flips))[:, None]
+            t = np.stack([make_smoothing_spline(s, t[:, c], lam=lam)(s) for c in range(3)], -1)
+            q = np.stack([make_smoothing_spline(s, q[:, c], lam=lam)(s) for c in range(4)], -1)
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+        rot = Rotation.from_quat(q, scalar_first=True)
         return cls(
             ref_ns=int(ref_ns),
             knots_s=s,
-            translation=CubicSpline(s, np.asarray(t, dtype=np.float64), axis=0),
+            translation=CubicSpline(s, t, axis=0),
             rotation=RotationSpline(s, rot),
         )
 

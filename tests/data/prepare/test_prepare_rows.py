@@ -46,7 +46,7 @@ def test_row_delay_and_times():
 def test_spline_interpolates_smooth_motion():
     ref = 10**18
     ns, trans, q = mocap(ref_ns=ref)
-    spline = PoseSpline.fit(ns, trans, q, ref)
+    spline = PoseSpline.fit(ns, trans, q, ref, smoothing=None)
     t = np.linspace(0.2, 1.8, 337)
     T = spline.matrices(t)
     rot, tr = analytic(t)
@@ -56,6 +56,38 @@ def test_spline_interpolates_smooth_motion():
     # knots are reproduced exactly
     Tk = spline.matrices((ns[10:20] - ref) * 1e-9)
     np.testing.assert_allclose(Tk[:, :3, 3], trans[10:20], atol=1e-12)
+
+
+def relative_rotation_error(spline):
+    """Error of the rotation between two instants 30 ms apart, like one readout."""
+    t0 = np.linspace(0.3, 1.7, 50)
+    t1 = t0 + 0.03
+    r0, r1 = (
+        Rotation.from_matrix(spline.matrices(t0)[:, :3, :3]),
+        Rotation.from_matrix(spline.matrices(t1)[:, :3, :3]),
+    )
+    a0, _ = analytic(t0)
+    a1, _ = analytic(t1)
+    return ((r0.inv() * r1) * (a0.inv() * a1).inv()).magnitude().mean()
+
+
+def test_smoothing_denoises_mocap():
+    ref = 10**18
+    ns, trans, q = mocap(ref_ns=ref)
+    rng = np.random.default_rng(5)
+    noisy = (
+        Rotation.from_quat(q, scalar_first=True)
+        * Rotation.from_rotvec(rng.normal(0, 2e-3, (len(q), 3)))
+    ).as_quat(scalar_first=True)
+    noisy[::7] *= -1  # the sign of a quaternion is arbitrary
+    raw = relative_rotation_error(PoseSpline.fit(ns, trans, noisy, ref, smoothing=None))
+    smooth = relative_rotation_error(PoseSpline.fit(ns, trans, noisy, ref, smoothing="gcv"))
+    assert smooth < raw / 3, (smooth, raw)
+    # noise-free smooth motion stays accurate with smoothing
+    clean = relative_rotation_error(PoseSpline.fit(ns, trans, q, ref, smoothing="gcv"))
+    assert clean < 2e-5
+    with pytest.raises(ValueError, match="smoothing must be"):
+        PoseSpline.fit(ns, trans, q, ref, smoothing="loess")
 
 
 def test_spline_rejects_bad_input():
@@ -71,7 +103,7 @@ def test_spline_rejects_bad_input():
 def test_row_poses_against_scipy():
     ref = 10**18
     ns, trans, q = mocap(ref_ns=ref)
-    spline = PoseSpline.fit(ns, trans, q, ref)
+    spline = PoseSpline.fit(ns, trans, q, ref, smoothing=None)
     rng = np.random.default_rng(1)
     T_ic = np.eye(4)
     T_ic[:3, :3] = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
