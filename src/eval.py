@@ -1,6 +1,17 @@
-"""Evaluation entry point: ``python -m src.eval ckpt_path=<checkpoint> [overrides]``.
+"""Evaluation entry point (paper §4.2-4.4).
 
-``evaluate(cfg)`` is a plain function that tests call with a composed config.
+``python -m src.eval pose_ckpt=<RsPoseNet or VelocityNet ckpt> depth_ckpt=<RsDepthNet ckpt>``
+runs the full test-time pipeline (predicted depth + predicted row poses -> flow via
+``src.geometry.rs_to_gs_flow``) on every test sequence of ``data`` beside the reference methods
+(gyro integration, oracle poses) and writes the paper's Table 2 (``results.md``, ``results.csv``),
+``metrics.json``, frames/s, the corrected GS images and the downstream odometry check into the run
+folder. ``depth=gt`` uses the ground-truth depth (isolates the pose network);
+``compare.<name>=<ckpt>`` adds more pose checkpoints as columns;
+``experiment=generalization_whu`` evaluates on WHU-style sequences (paper §4.4).
+
+Models are rebuilt from their training run's saved config (``.hydra/config.yaml`` beside
+``checkpoints/``), so no training override has to be repeated. ``evaluate(cfg)`` is a plain
+function that tests call with a composed config.
 """
 
 from __future__ import annotations
@@ -8,19 +19,9 @@ from __future__ import annotations
 from typing import Any
 
 import hydra
-from lightning import LightningDataModule, LightningModule, Trainer
-from lightning.pytorch.loggers import Logger
 from omegaconf import DictConfig
 
-from src.utils import (
-    RankedLogger,
-    extras,
-    instantiate_loggers,
-    log_hyperparameters,
-    set_project_root,
-    task_wrapper,
-    write_metrics_json,
-)
+from src.utils import RankedLogger, extras, set_project_root, task_wrapper, write_metrics_json
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -28,39 +29,20 @@ log = RankedLogger(__name__)
 
 @task_wrapper
 def evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Test the checkpoint ``cfg.ckpt_path`` on the datamodule's test split.
+    """Run the evaluation configured by ``conf/eval.yaml``.
 
     Args:
-        cfg: the composed ``eval.yaml`` config.
+        cfg: the composed config.
 
     Returns:
-        ``(metrics, objects)``.
+        ``(metrics, objects)``; the metrics are also written to ``<run folder>/metrics.json``.
     """
-    if not cfg.get("ckpt_path"):
-        raise ValueError(
-            "eval needs a checkpoint: python -m src.eval ckpt_path=<path/to/file.ckpt>"
-        )
-
-    datamodule: LightningDataModule = hydra.utils.instantiate(cfg.data)
-    model: LightningModule = hydra.utils.instantiate(cfg.model)
-    logger: list[Logger] = instantiate_loggers(cfg.get("logger"))
-    trainer: Trainer = hydra.utils.instantiate(cfg.trainer, logger=logger)
-
-    objects = {
-        "cfg": cfg,
-        "datamodule": datamodule,
-        "model": model,
-        "logger": logger,
-        "trainer": trainer,
-    }
-    if logger:
-        log_hyperparameters(objects)
-
-    log.info(f"Testing checkpoint {cfg.ckpt_path}")
-    trainer.test(model=model, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
-    metrics = dict(trainer.callback_metrics)
-    if trainer.is_global_zero:
-        write_metrics_json(metrics, cfg.paths.output_dir)
+    if cfg.get("whu"):
+        from src.evaluation.generalization import run_generalization as task
+    else:
+        from src.evaluation.runner import run_eval as task
+    metrics, objects = task(cfg)
+    write_metrics_json(metrics, cfg.paths.output_dir)
     return metrics, objects
 
 
