@@ -15,7 +15,8 @@ Conventions (processed-format spec)
   only, and does not poison gradients w.r.t. poses and intrinsics (masked internally).
 
 Cost: per row a 3x3 ``M = K R K^-1`` and ``c = K t`` are formed, then gathered per pixel
-(one indexing op) and applied with a few elementwise ops; no loops over rows or pixels.
+(one ``index_select``) as 12 contiguous ``(B, H, W)`` planes and applied with about 20 elementwise
+ops; no loops over rows or pixels.
 """
 
 from __future__ import annotations
@@ -54,24 +55,29 @@ def _check_lut(lut: torch.Tensor, B: int, R: int, fn: str) -> tuple[int, int]:
     return int(lut.shape[-2]), int(lut.shape[-1])
 
 
-def _per_pixel(rows: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
-    """``(B, R, C)`` per row -> ``(B, H, W, C)`` per pixel (``(B, R, 1, C)`` if ``lut`` is None)."""
+def _per_pixel(planes: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
+    """Channel-first per-row values ``(C, B, R)`` -> per pixel ``(C, B, H, W)``.
+
+    With ``lut=None`` the result is ``(C, B, R, 1)`` and broadcasts over the width. Channel-first
+    keeps every channel a contiguous ``(B, H, W)`` plane, so the per-pixel arithmetic and its
+    backward are plain elementwise ops (no strided slices, no zero-filled slice gradients).
+    """
     if lut is None:
-        return rows[:, :, None, :]
-    B, R, C = rows.shape
+        return planes[..., None]
+    C, B, R = planes.shape
     H, W = lut.shape[-2:]
-    lut = lut.to(device=rows.device, dtype=torch.long)
+    lut = lut.to(device=planes.device, dtype=torch.long)
     if lut.dim() == 2:
-        return rows.index_select(1, lut.reshape(-1)).reshape(B, H, W, C)
+        return planes.index_select(2, lut.reshape(-1)).reshape(C, B, H, W)
     # one index_select on the flattened (B * R) rows: its backward (index_add) is fast on CPU and
     # deterministic on CUDA under torch.use_deterministic_algorithms, unlike advanced indexing.
     offset = torch.arange(B, device=lut.device)[:, None, None] * R
     flat = (lut + offset).reshape(-1)
-    return rows.reshape(B * R, C).index_select(0, flat).reshape(B, H, W, C)
+    return planes.reshape(C, B * R).index_select(1, flat).reshape(C, B, H, W)
 
 
 def _row_maps(rotvec: torch.Tensor, t: torch.Tensor | None, k: torch.Tensor) -> torch.Tensor:
-    """Per row: the columns of ``M = K R K^-1`` and ``c = K t``, packed as ``(B, R, 12)``."""
+    """Per row ``M = K R K^-1`` (9, row-major) and ``c = K t`` (3), as planes ``(9|12, B, R)``."""
     fx, fy, cx, cy = (c[:, None] for c in k.unbind(-1))  # (B, 1)
     rot = _axis_angle_to_matrix(rotvec)  # (B, R, 3, 3)
     # K R K^-1 with K^-1 = [[1/fx, 0, -cx/fx], [0, 1/fy, -cy/fy], [0, 0, 1]], written out.
@@ -86,17 +92,26 @@ def _row_maps(rotvec: torch.Tensor, t: torch.Tensor | None, k: torch.Tensor) -> 
     col0 = kr[..., 0] / fx[..., None]
     col1 = kr[..., 1] / fy[..., None]
     col2 = kr[..., 2] - col0 * cx[..., None] - col1 * cy[..., None]
-    if t is None:
-        return torch.cat([col0, col1, col2], dim=-1)
-    c = torch.stack(
-        [fx * t[..., 0] + cx * t[..., 2], fy * t[..., 1] + cy * t[..., 2], t[..., 2]], -1
-    )
-    return torch.cat([col0, col1, col2, c], dim=-1)
+    m = torch.stack([col0, col1, col2], dim=-1).flatten(-2)  # (B, R, 9), m[3 i + j] = M[i, j]
+    if t is not None:
+        c = torch.stack(
+            [fx * t[..., 0] + cx * t[..., 2], fy * t[..., 1] + cy * t[..., 2], t[..., 2]], -1
+        )
+        m = torch.cat([m, c], dim=-1)
+    return m.movedim(-1, 0).contiguous()
 
 
-def _apply_maps(maps: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
-    """``M [u, v, 1]^T`` for per-pixel packed maps ``(B, H, W|1, >=9)`` and grid ``(H, W, 2)``."""
-    return maps[..., 0:3] * grid[..., 0:1] + maps[..., 3:6] * grid[..., 1:2] + maps[..., 6:9]
+def _project_planes(
+    planes: torch.Tensor, grid: torch.Tensor, depth: torch.Tensor | None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``x = d M [u, v, 1]^T + c`` (or ``M [u, v, 1]^T`` without depth) from per-pixel planes
+    ``(9|12, B, H, W|1)`` and grid ``(H, W, 2)``; returns ``(x[:2] / x[2] (B, H, W, 2), x[2])``."""
+    m = planes.unbind(0)
+    u, v = grid.unbind(-1)
+    x = [m[3 * i] * u + m[3 * i + 1] * v + m[3 * i + 2] for i in range(3)]
+    if depth is not None:
+        x = [depth * x[i] + m[9 + i] for i in range(3)]
+    return torch.stack([x[0] / x[2], x[1] / x[2]], dim=-1), x[2]
 
 
 def gather_row_poses(
@@ -122,7 +137,7 @@ def gather_row_poses(
         W = check_positive_int("W", W, fn=fn)
         return row_poses[:, :, None, :].expand(dims["B"], dims["R"], W, 6)
     _check_lut(lut, dims["B"], dims["R"], fn)
-    return _per_pixel(row_poses, lut)
+    return _per_pixel(row_poses.movedim(-1, 0), lut).movedim(0, -1)
 
 
 def _rs_project(
@@ -145,14 +160,13 @@ def _rs_project(
     elif _check_lut(lut, B, R, fn) != (H, W):
         raise ValueError(f"{fn}: lut must have shape (H, W) = {(H, W)}, got {tuple(lut.shape)}")
 
-    maps = _per_pixel(_row_maps(row_poses[..., 3:], row_poses[..., :3], k), lut)
+    planes = _per_pixel(_row_maps(row_poses[..., 3:], row_poses[..., :3], k), lut)
     grid = pixel_grid(H, W, dtype=depth.dtype, device=depth.device)
     valid = torch.isfinite(depth)
-    d = torch.where(valid, depth, torch.ones_like(depth))[..., None]
-    x = d * _apply_maps(maps, grid) + maps[..., 9:12]
+    uv, z = _project_planes(planes, grid, torch.where(valid, depth, torch.ones_like(depth)))
     nan = torch.full_like(depth, math.nan)
-    z = torch.where(valid, x[..., 2], nan)
-    uv = torch.where(valid[..., None], x[..., :2] / x[..., 2:], nan[..., None])
+    z = torch.where(valid, z, nan)
+    uv = torch.where(valid[..., None], uv, nan[..., None])
     return uv, z
 
 
@@ -234,10 +248,10 @@ def rotation_only_flow(
         H, W = lut_hw
     H = check_positive_int("H", H, fn=fn)
     W = check_positive_int("W", W, fn=fn)
-    maps = _per_pixel(_row_maps(row_rotvec, None, k), lut)
+    planes = _per_pixel(_row_maps(row_rotvec, None, k), lut)
     grid = pixel_grid(H, W, dtype=row_rotvec.dtype, device=row_rotvec.device)
-    x = _apply_maps(maps, grid)
-    return x[..., :2] / x[..., 2:] - grid
+    uv, _ = _project_planes(planes, grid, None)
+    return uv - grid
 
 
 def constant_velocity_row_poses(xi: torch.Tensor, n_rows: int) -> torch.Tensor:
