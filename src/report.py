@@ -8,9 +8,10 @@
   and the input EPE as its own column. Jobs of the same column (e.g. seeds) are averaged.
   Written as ``ablation.md``, ``ablation.csv`` and ``ablation.png`` (bar chart of the EPE).
 - **Data-verification table** (paper Table 1), with ``--verify <verify report JSON>`` (written by
-  ``python -m src.prepare`` beside the processed data): EPE of RS (input), GS1 (0 by definition),
-  constant velocity and the prediction (``--eval <eval run folder>``: its ``metrics.json``), and
-  the ATE of the downstream VO per input when ``--odometry <odometry.json>`` is given.
+  ``python -m src.prepare verify=true`` as ``verify_report.json`` in the processed folder): EPE
+  of RS (input), GS1 (0 by definition), constant velocity and the prediction (``--eval <eval run
+  folder>``: its ``metrics.json``), and the ATE of the downstream VO per input when
+  ``--odometry <odometry.json>`` is given.
 
 Everything is read from files; nothing is recomputed.
 """
@@ -250,22 +251,24 @@ def verification_table(
     """Table 1 of the paper: EPE (px) and ATE (m) of RS, GS1, constant-velocity GS1 and prediction.
 
     Args:
-        verify: the processing verify report (``python -m src.prepare``); read per sequence
-            (``seq``) or overall, see ``VERIFY_KEYS``.
+        verify: the processing verify report (``verify_report.json`` of ``python -m src.prepare
+            verify=true``: ``{"seqNN": {...}}``, keys ``VERIFY_KEYS``).
         eval_metrics: ``metrics.json`` of ``python -m src.eval`` (prediction column).
         odometry: ``odometry.json`` of ``python -m src.eval`` (ATE row: rs / gs1 / corrected).
-        seq: the sequence of the table (the paper: 2); None = overall values.
+        seq: the sequence of the table (the paper: 2); None = the report's only sequence.
 
     Returns:
         ``{"EPE (px)": {column: value}, "ATE (m)": {column: value}}`` with the columns
         ``RS``, ``GS1``, ``GS1 const. vel.``, ``GS1 pred``.
     """
-    node = verify
-    if seq is not None:
-        per = verify.get("sequences", verify)
-        node = per.get(f"{seq}", per.get(f"{seq:02d}", per.get(f"seq{seq:02d}")))
-        if node is None:
-            raise ReportError(f"verify report has no sequence {seq}; keys: {sorted(per)}")
+    seqs = sorted(k for k in verify if re.fullmatch(r"seq\d+", k))
+    if seq is None:
+        if len(seqs) != 1:
+            raise ReportError(f"the verify report holds {seqs}: choose one with --seq N")
+        seq = int(seqs[0][3:])
+    node = verify.get(f"seq{seq:02d}")
+    if node is None:
+        raise ReportError(f"the verify report has no sequence {seq} (it holds {seqs})")
     epe = {
         "RS": _get(node, *VERIFY_KEYS["input"]),
         "GS1": 0.0,
@@ -273,11 +276,7 @@ def verification_table(
         "GS1 pred": math.nan,
     }
     if eval_metrics is not None:
-        key = f"test/seq{seq:02d}/epe" if seq is not None else "test/epe"
-        epe["GS1 pred"] = _num_or_nan(eval_metrics.get(key))
-        if not math.isfinite(epe["RS"]):
-            k_in = f"test/seq{seq:02d}/epe_input" if seq is not None else "test/epe_input"
-            epe["RS"] = _num_or_nan(eval_metrics.get(k_in))
+        epe["GS1 pred"] = _num_or_nan(eval_metrics.get(f"test/seq{seq:02d}/epe"))
     ate = dict.fromkeys(epe, math.nan)
     if odometry is not None:
         for col, name in (("RS", "rs"), ("GS1", "gs1"), ("GS1 pred", "corrected")):
@@ -287,17 +286,17 @@ def verification_table(
 
 # the keys of the verify report, in the order tried (a/b = nested)
 VERIFY_KEYS = {
-    "input": ("epe_input", "epe_rs", "rs/epe"),
-    "constant_velocity": ("epe_constant_velocity", "epe_cv", "constant_velocity/epe", "gt_cv/epe"),
+    "input": ("table1_input_epe_px",),
+    "constant_velocity": ("table1_cv_epe_px",),
 }
 
 
-def _verification_markdown(t: dict[str, dict[str, float]], seq: int | None) -> str:
+def _verification_markdown(t: dict[str, dict[str, float]], seq: int) -> str:
     cols = list(t["EPE (px)"])
     lines = ["| Images | " + " | ".join(cols) + " |", "|" + "---|" * (1 + len(cols))]
     for row, vals in t.items():
         lines.append(f"| {row} | " + " | ".join(_f(vals[c]) for c in cols) + " |")
-    what = f"sequence {seq:02d}" if seq is not None else "all test sequences"
+    what = f"sequence {seq:02d}"
     return "\n".join(lines) + f"\n\nData verification ({what}); '-' = not measured.\n"
 
 
@@ -356,6 +355,8 @@ def write_report(
                 raise ReportError(f"{op}: odometry results do not exist")
             od = json.loads(op.read_text())
         vt = verification_table(v, ev, od, seq)
+        if seq is None:
+            seq = int(next(k for k in v if re.fullmatch(r"seq\d+", k))[3:])
         _write(out / "verification.md", _verification_markdown(vt, seq))
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")

@@ -90,10 +90,27 @@ def test_report_errors_name_the_folder(tmp_path: Path):
 
 
 def test_verification_table_reads_eval_and_odometry():
-    verify = {"sequences": {"2": {"epe_input": 5.738, "epe_constant_velocity": 0.228}}}
+    verify = {
+        "seq02": {"table1_input_epe_px": 5.738, "table1_cv_epe_px": 0.228},
+        "seq07": {"table1_input_epe_px": 6.593, "table1_cv_epe_px": 0.3},
+    }
     ev = {"test/seq02/epe": 0.937}
     od = {"rs": {"ate_rmse": 0.269}, "gs1": {"ate_rmse": 0.047}, "corrected": {"ate_rmse": 0.064}}
     t = verification_table(verify, ev, od, seq=2)
     assert t["EPE (px)"] == {"RS": 5.738, "GS1": 0.0, "GS1 const. vel.": 0.228, "GS1 pred": 0.937}
     assert t["ATE (m)"]["RS"] == 0.269 and t["ATE (m)"]["GS1 pred"] == 0.064
     assert t["ATE (m)"]["GS1 const. vel."] != t["ATE (m)"]["GS1 const. vel."]  # NaN: not measured
+    with pytest.raises(ReportError, match="choose one with --seq N"):
+        verification_table(verify)
+    with pytest.raises(ReportError, match="no sequence 3"):
+        verification_table(verify, seq=3)
+
+
+def test_verification_files_from_cli(tmp_path: Path):
+    vp = tmp_path / "verify_report.json"
+    vp.write_text(json.dumps({"seq02": {"table1_input_epe_px": 5.5, "table1_cv_epe_px": 0.25}}))
+    written = main(["--verify", str(vp), "--out", str(tmp_path / "rep")])
+    md = written["verification.md"].read_text().splitlines()
+    assert md[0] == "| Images | RS | GS1 | GS1 const. vel. | GS1 pred |"
+    assert md[2] == "| EPE (px) | 5.500 | 0.000 | 0.250 | - |"
+    assert written["verification.csv"].read_text().splitlines()[1] == "EPE (px),5.5,0,0.25,"
