@@ -35,7 +35,7 @@ __all__ = [
 # Squared radius below which the distortion scale factors use their first-order Taylor series
 # (the neglected r^4 term is < 1e-19 there); avoids 0/0 and keeps gradients finite at r = 0.
 _SMALL_R2 = 1e-10
-FISHEYE_NEWTON_ITERS = 10  # converges to ~1e-15 rad in float64 over the whole TUM image
+FISHEYE_NEWTON_ITERS = 10  # at most; the TUM lenses converge to ~1e-16 rad in 2-3 steps
 
 
 def intrinsics_to_matrix(k: torch.Tensor) -> torch.Tensor:
@@ -169,15 +169,19 @@ def _fisheye_undistort(xy_d: torch.Tensor, D: torch.Tensor, iters: int) -> torch
 
     # Newton on theta without autograd, then one differentiable step from the converged value:
     # its derivative is the implicit-function gradient (-df/dparam / f').
+    eps = torch.finfo(theta_d.dtype).eps
     with torch.no_grad():
         th = theta_d.detach()
+        done_tol = 4.0 * eps * (1.0 + th)
         for _ in range(iters):
             f, fp = residual_and_slope(th)
+            if bool((f.abs() <= done_tol).all()):  # all converged: stop early (one sync per step)
+                break
             th = th - f / fp
     f, fp = residual_and_slope(th.detach())
     theta = th.detach() - f / fp
     # converged: Newton is quadratic, so |f| <= sqrt(eps) before the last step means ~eps after it
-    tol = math.sqrt(torch.finfo(theta.dtype).eps) * (1.0 + theta_d.detach())
+    tol = math.sqrt(eps) * (1.0 + theta_d.detach())
     valid = (f.detach().abs() <= tol) & (theta >= 0) & (theta < 0.5 * math.pi) & (fp > 0)
     theta = torch.where(valid, theta, torch.ones_like(theta))  # keeps the graph finite
     t2 = theta * theta
@@ -213,7 +217,8 @@ def fisheye_undistort_normalized(
     """Distorted normalised point -> undistorted normalised point.
 
     Solves ``theta (1 + k1 theta^2 + ... + k4 theta^8) = theta_d = |xy_d|`` for ``theta`` with
-    ``iters`` Newton steps from ``theta = theta_d``; gradients are those of the exact root.
+    at most ``iters`` Newton steps from ``theta = theta_d`` (fewer once every point has converged
+    to ~4 eps); gradients are those of the exact root.
     Points where Newton has not converged, whose root is not in ``[0, pi/2)``, or where the model
     is not monotonic give NaN.
 
