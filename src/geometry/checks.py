@@ -14,6 +14,7 @@ A shape ``spec`` is a tuple whose entries are
 
 from __future__ import annotations
 
+import operator
 import sys
 from collections.abc import Sequence
 
@@ -140,11 +141,14 @@ def check_index(name: str, idx: torch.Tensor, size: int, *, fn: str | None = Non
 
 
 def check_positive_int(name: str, n: object, *, minimum: int = 1, fn: str | None = None) -> int:
-    """Return ``n`` as int if it is an integer >= ``minimum``, else raise ValueError."""
-    is_int = isinstance(n, int) and not isinstance(n, bool)
-    if not is_int or n < minimum:  # type: ignore[operator]
+    """Return ``n`` as int if it is an integer (Python or numpy) >= ``minimum``, else ValueError."""
+    try:
+        value = None if isinstance(n, bool) else operator.index(n)  # type: ignore[arg-type]
+    except TypeError:
+        value = None
+    if value is None or value < minimum:
         raise ValueError(f"{_caller(fn)}: {name} must be an integer >= {minimum}, got {n!r}")
-    return int(n)  # type: ignore[arg-type]
+    return value
 
 
 def check_tensor(

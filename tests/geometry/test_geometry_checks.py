@@ -3,6 +3,7 @@
 import math
 import re
 
+import numpy as np
 import pytest
 import torch
 
@@ -58,6 +59,15 @@ def test_check_finite_message():
         "f: row_poses must be finite, got 1 non-finite value(s) (first at index (1, 2): nan)"
     )
     check_finite("ok", _z(2, 3), fn="f")
+
+
+def test_sizes_accept_numpy_integers_and_reject_other_types():
+    assert g.pixel_grid(np.int64(2), 3).shape == (2, 3, 2)
+    for bad in (2.0, True, "2"):
+        with pytest.raises(
+            ValueError, match=re.escape(f"pixel_grid: H must be an integer >= 1, got {bad!r}")
+        ):
+            g.pixel_grid(bad, 3)
 
 
 BAD_INPUTS = [
