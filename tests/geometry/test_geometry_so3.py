@@ -214,3 +214,15 @@ def test_gradients_at_exactly_zero_rotation():
         quaternion_wxyz_to_axis_angle, torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=F64)
     )
     np.testing.assert_allclose(j.numpy(), np.hstack([np.zeros((3, 1)), 2 * np.eye(3)]), atol=1e-15)
+
+
+def test_round_trips_over_log_spaced_angles():
+    # 1e-14 .. pi - 1e-9, log-spaced, random axes: every regime of the closed forms and series
+    angles = np.concatenate([np.logspace(-14, 0, 150), np.linspace(1.0, np.pi - 1e-9, 150)])
+    aa = _unit_axes(len(angles), 15) * angles[:, None]
+    rot = axis_angle_to_matrix(_t(aa))
+    np.testing.assert_allclose(rot.numpy(), Rotation.from_rotvec(aa).as_matrix(), atol=2e-15)
+    np.testing.assert_allclose(matrix_to_axis_angle(rot).numpy(), aa, rtol=1e-8, atol=1e-15)
+    q = axis_angle_to_quaternion_wxyz(_t(aa))
+    np.testing.assert_allclose(quaternion_wxyz_to_axis_angle(q).numpy(), aa, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(quaternion_wxyz_to_matrix(q).numpy(), rot.numpy(), atol=2e-15)
