@@ -67,12 +67,11 @@ def _per_pixel(planes: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
     C, B, R = planes.shape
     H, W = lut.shape[-2:]
     lut = lut.to(device=planes.device, dtype=torch.long)
-    if lut.dim() == 2:
-        return planes.index_select(2, lut.reshape(-1)).reshape(C, B, H, W)
-    # one index_select on the flattened (B * R) rows: its backward (index_add) is fast on CPU and
+    # one index_select on the flattened (B * R) rows, also for a shared (H, W) lut (measured faster
+    # than selecting along R per batch item); its backward (index_add) is fast on CPU and
     # deterministic on CUDA under torch.use_deterministic_algorithms, unlike advanced indexing.
     offset = torch.arange(B, device=lut.device)[:, None, None] * R
-    flat = (lut + offset).reshape(-1)
+    flat = (lut + offset).reshape(-1)  # (H, W) lut broadcasts to (B, H, W)
     return planes.reshape(C, B * R).index_select(1, flat).reshape(C, B, H, W)
 
 
