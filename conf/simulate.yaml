@@ -35,7 +35,9 @@ exposure_ms: 1.5
 # 2x2 supersampling of pixels on geometric edges (textures are always mipmapped)
 supersample_edges: true
 progress: true
-# torch threads while rendering (1 is fastest on a busy 2-core machine)
+# rendering processes (frames in parallel) and torch threads in each (1 is fastest on a busy
+# machine); a run with few frames left renders in this process
+workers: 2
 threads: 1
 # scene: boxes and thin panels in the room; objects stay this far from the camera path (m)
 n_boxes: 7

@@ -75,6 +75,7 @@ class SimConfig:
     supersample_edges: bool = True
     progress: bool = True
     threads: int = 1
+    workers: int = 2
     n_boxes: int = 7
     n_panels: int = 4
     min_depth_m: float = 0.5
@@ -160,6 +161,8 @@ class SimConfig:
         scaled_rig(res)  # aspect / size check, message names raw_resolution
         need(isinstance(self.threads, int) and self.threads >= 1, "threads", "must be an int >= 1",
              self.threads)  # fmt: skip
+        need(isinstance(self.workers, int) and self.workers >= 1, "workers", "must be an int >= 1",
+             self.workers)  # fmt: skip
         positive("fps", self.fps)
         positive("readout_s", self.readout_s)
         need(self.readout_s < 1.0 / self.fps, "readout_s",

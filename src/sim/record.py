@@ -6,14 +6,17 @@ folder ``sim/`` first, then the images of the frames not yet on disk (both camer
 then the text files of the layout once, atomically. Running it again on a finished or interrupted
 recording completes it without redoing finished frames.
 
-Time base: sequence ``N`` has time origin ``t0 = 1520530000 s + N * 1000 s`` (a whole second) and
-its first frame 1 s later; frame ``k`` is at ``first + round(k * 1e9 / fps)`` ns.
+Time base: sequence ``N`` has time origin ``t0 = N * 1000 s`` and its first frame 1 s later; frame
+``k`` is at ``first + round(k * 1e9 / fps)`` ns. Small clock values keep float seconds exact to
+~1e-13 s (a 1.5e9 s epoch would leave only ~0.24 us), while the int64 ns names still exceed 2^31.
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing
 from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,13 +51,12 @@ from src.sim.writers import (
 
 __all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
 
-_EPOCH_S = 1_520_530_000
 _NS = 1_000_000_000
 # cam0 looking along world +x, level: columns are the camera axes (x right, y down, z forward)
 _R_LOOK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 _STREAM_SCENE, _STREAM_TRAJ, _STREAM_IMU, _STREAM_MOCAP = 0, 1, 2, 3
 # settings that do not change the content of a sequence
-_NOT_CONTENT = ("out_dir", "seqs", "progress", "threads")
+_NOT_CONTENT = ("out_dir", "seqs", "progress", "threads", "workers")
 
 
 def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
@@ -104,7 +106,7 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
         @ axis_angle_to_matrix(torch.tensor([pitch, 0.0, 0.0], dtype=torch.float64)).numpy()
     )
     R_base = R_world_cam0 @ rig.cam0.T_cam_imu[:3, :3]
-    t0_ns = (_EPOCH_S + 1000 * seq) * _NS
+    t0_ns = 1000 * seq * _NS
     traj = sample_trajectory(_rng(cfg, seq, _STREAM_TRAJ), spec, p0, R_base, t0_ns)
     lever = max(float(np.linalg.norm(getattr(rig, c).T_cam_imu[:3, 3])) for c in ("cam0", "cam1"))
     keepout = cfg.min_depth_m + traj.max_excursion() + lever
@@ -188,55 +190,115 @@ def _write_truth(plan: SequencePlan) -> None:
         write_json(sim / "meta.json", plan.meta)
 
 
+class _FrameRenderer:
+    """Renders and writes the images of frames of one sequence (in this or a worker process)."""
+
+    def __init__(self, truth: SimTruth, supersample_edges: bool):
+        self.truth = truth
+        bank = texture_bank()
+        self.renderers = {
+            cam: Renderer(truth.scene, bank, getattr(truth.rig, cam), supersample_edges)
+            for cam in ("cam0", "cam1")
+        }
+
+    def __call__(self, ns: int, jobs: list[tuple[str, str, str]]) -> int:
+        """``jobs``: ``(png path, camera, "gs" | "rs")`` of frame ``ns``."""
+        truth = self.truth
+        for path, cam, shutter in jobs:
+            tau = truth.row_tau(ns) if shutter == "rs" else truth.tau(np.int64(ns))
+            T = truth.pose_tau(cam, tau)
+            write_png(Path(path), self.renderers[cam].render(T[:, :3, :3], T[:, :3, 3]))
+        return ns
+
+
+_WORKER_STATE: dict[str, Any] = {}
+
+
+def _init_worker(threads: int, supersample_edges: bool) -> None:
+    torch.set_num_threads(threads)
+    _WORKER_STATE.update(supersample_edges=supersample_edges, renderers={})
+
+
+def _work(seq_root: str, ns: int, jobs: list[tuple[str, str, str]]) -> int:
+    """Worker task: the truth is read back from ``seq_root/sim`` (exact JSON round trip)."""
+    cache = _WORKER_STATE["renderers"]
+    if seq_root not in cache:
+        cache.clear()
+        cache[seq_root] = _FrameRenderer(
+            SimTruth.load(seq_root), _WORKER_STATE["supersample_edges"]
+        )
+    return cache[seq_root](ns, jobs)
+
+
+class _Pool:
+    """A lazily started pool of ``workers`` spawned processes (one torch thread each)."""
+
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.executor: ProcessPoolExecutor | None = None
+
+    def get(self) -> ProcessPoolExecutor:
+        if self.executor is None:
+            self.executor = ProcessPoolExecutor(
+                max_workers=self.cfg.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(self.cfg.threads, self.cfg.supersample_edges),
+            )
+        return self.executor
+
+    def close(self) -> None:
+        if self.executor is not None:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+            self.executor = None
+
+
 def _render_frames(
     plan: SequencePlan,
     cfg: SimConfig,
-    targets: dict[str, tuple[Path, str, str]],
+    targets: list[tuple[Path, str, str]],
+    pool: _Pool,
     name: Callable[[int], str] = "{}.png".format,
 ) -> None:
-    """Render missing frames. ``targets``: key -> (folder, camera, shutter "gs"|"rs");
-    ``name(ns)`` is the image file name of a frame."""
+    """Render the missing images of the sequence.
+
+    Args:
+        targets: ``(folder, camera, "gs" | "rs")`` per image stream.
+        pool: worker processes, used when there are at least ``2 * workers`` frames to do.
+        name: image file name of the frame at ``ns``.
+    """
     truth = plan.truth
-    for folder, _, _ in targets.values():
+    for folder, _, _ in targets:
         folder.mkdir(parents=True, exist_ok=True)
-    bank = texture_bank()
-    renderers = {
-        cam: Renderer(truth.scene, bank, getattr(truth.rig, cam), cfg.supersample_edges)
-        for cam in {c for _, c, _ in targets.values()}
-    }
-    todo = [
-        (i, ns)
-        for i, ns in enumerate(truth.frame_ns)
-        if not all((f / name(int(ns))).is_file() for f, _, _ in targets.values())
-    ]
-    bar = tqdm(
-        total=len(truth.frame_ns),
-        initial=len(truth.frame_ns) - len(todo),
-        desc=f"{plan.root.name}",
-        unit="frame",
-        disable=not cfg.progress,
-    )
+    todo = []
+    for ns in truth.frame_ns.tolist():
+        jobs = [(str(f / name(ns)), c, s) for f, c, s in targets if not (f / name(ns)).is_file()]
+        if jobs:
+            todo.append((ns, jobs))
+    n = len(truth.frame_ns)
+    bar = tqdm(total=n, initial=n - len(todo), desc=plan.root.name, unit="frame",
+               disable=not cfg.progress)  # fmt: skip
     with bar:
-        for _, ns in todo:
-            for folder, cam, shutter in targets.values():
-                path = folder / name(int(ns))
-                if path.is_file():
-                    continue
-                tau = truth.row_tau(int(ns)) if shutter == "rs" else truth.tau(np.int64(ns))
-                T = truth.pose_tau(cam, tau)
-                write_png(path, renderers[cam].render(T[:, :3, :3], T[:, :3, 3]))
-            bar.update(1)
+        if cfg.workers > 1 and len(todo) >= 2 * cfg.workers:
+            ex = pool.get()
+            futures = [ex.submit(_work, str(plan.root), ns, jobs) for ns, jobs in todo]
+            for fut in as_completed(futures):
+                fut.result()
+                bar.update(1)
+        elif todo:
+            render = _FrameRenderer(truth, cfg.supersample_edges)
+            for ns, jobs in todo:
+                render(ns, jobs)
+                bar.update(1)
 
 
-def _write_tumrs(plan: SequencePlan, cfg: SimConfig) -> None:
+def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     dso = plan.root / "dso"
     _render_frames(
         plan,
         cfg,
-        {
-            "cam0": (dso / "cam0" / "images", "cam0", "gs"),
-            "cam1": (dso / "cam1" / "images", "cam1", "rs"),
-        },
+        [(dso / "cam0" / "images", "cam0", "gs"), (dso / "cam1" / "images", "cam1", "rs")],
+        pool,
     )
     texts = {
         dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig),
@@ -249,15 +311,13 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig) -> None:
             write_atomic(path, make())
 
 
-def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout) -> None:
+def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout, pool: _Pool) -> None:
     root = plan.root
     _render_frames(
         plan,
         cfg,
-        {
-            "rs": (root / layout.rs_images, "cam1", "rs"),
-            "gs": (root / layout.gs_images, "cam1", "gs"),
-        },
+        [(root / layout.rs_images, "cam1", "rs"), (root / layout.gs_images, "cam1", "gs")],
+        pool,
         name=lambda ns: layout.image_name.format(stamp=format_time(ns, layout.time_unit)),
     )
     texts = whu_texts(
@@ -282,6 +342,7 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
     threads = torch.get_num_threads()
     # many small tensor ops: one thread per process is much faster than two on a busy machine
     torch.set_num_threads(cfg.threads)
+    pool = _Pool(cfg)
     try:
         plans = [
             plan_sequence(cfg, seq, layout if cfg.format == "whu" else None) for seq in cfg.seqs
@@ -290,10 +351,11 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
             remove_stray_temps(plan.root)
             _write_truth(plan)
             if cfg.format == "tumrs":
-                _write_tumrs(plan, cfg)
+                _write_tumrs(plan, cfg, pool)
             else:
-                _write_whu(plan, cfg, layout)
+                _write_whu(plan, cfg, layout, pool)
     finally:
+        pool.close()
         torch.set_num_threads(threads)
     return [p.root for p in plans]
 

@@ -265,3 +265,28 @@ class SimTruth:
         k = torch.from_numpy(cam.intrinsics)
         D = torch.from_numpy(cam.distortion)
         return (fisheye_project(X_gs, k, D) - uv).numpy()
+
+    def input_epe(self, frames=None, stride: int = 4, width: int = 320) -> float:
+        """The "input" EPE of the paper: mean ``|RS -> GS1 flow|`` at ``width``-pixel scale.
+
+        For each frame, the true flow of raw cam1 pixels on a grid (every ``stride`` pixels at the
+        ``width`` scale) is scaled by ``width / W_raw`` and averaged; the result is the mean over
+        frames. (Raw fisheye pixels, not rectified ones: close to the processed EPE, as the
+        distortion is mild.)
+
+        Args:
+            frames: frame indices (default all).
+            stride: grid step in ``width``-scale pixels.
+            width: the processed width the EPE is expressed at (paper: 320).
+        """
+        w_raw, h_raw = self.rig.cam1.resolution
+        s = w_raw / width
+        us = torch.arange(0.0, w_raw, stride * s, dtype=torch.float64)
+        vs = torch.arange(0.0, h_raw, stride * s, dtype=torch.float64)
+        uv = torch.stack(torch.meshgrid(us, vs, indexing="xy"), -1).reshape(-1, 2).numpy()
+        idx = range(len(self.frame_ns)) if frames is None else frames
+        per_frame = [
+            np.nanmean(np.linalg.norm(self.rs_gs1_flow(int(self.frame_ns[i]), uv), axis=-1)) / s
+            for i in idx
+        ]
+        return float(np.mean(per_frame))
