@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import torch
 from evo.core import metrics as evo_metrics
+from evo.core.geometry import GeometryException
 from evo.core.trajectory import PoseTrajectory3D
 
 from src.geometry import matrix_to_axis_angle, quaternion_xyzw_to_matrix, se3_compose, se3_inverse
@@ -65,8 +66,9 @@ def ate_sim3(
         timestamps: ``(n,)`` seconds (only labels here; default ``0..n-1``).
 
     Returns:
-        ``{"rmse", "mean", "max", "scale"}`` (metres of the ground truth; ``scale`` of the
-        alignment).
+        ``{"rmse", "mean", "max", "scale", "sim3"}`` (metres of the ground truth; ``scale`` of
+        the alignment; ``sim3`` 1.0, or 0.0 where the estimate has no extent (every step
+        rotation-only) and only its origin is aligned).
     """
     est = np.asarray(est, dtype=np.float64)
     gt = np.asarray(gt, dtype=np.float64)
@@ -82,7 +84,12 @@ def ate_sim3(
     ref = PoseTrajectory3D(poses_se3=list(gt), timestamps=stamps)
     traj = PoseTrajectory3D(poses_se3=list(est), timestamps=stamps.copy())
     traj = copy.deepcopy(traj)
-    _, _, scale = traj.align(ref, correct_scale=True)
+    try:
+        _, _, scale = traj.align(ref, correct_scale=True)
+        how = 1.0
+    except GeometryException:  # an estimate without extent (every step rotation-only)
+        traj.align_origin(ref)
+        scale, how = 1.0, 0.0
     ape = evo_metrics.APE(evo_metrics.PoseRelation.translation_part)
     ape.process_data((ref, traj))
     stats = ape.get_all_statistics()
@@ -91,6 +98,7 @@ def ate_sim3(
         "mean": float(stats["mean"]),
         "max": float(stats["max"]),
         "scale": float(scale),
+        "sim3": how,
     }
 
 
@@ -132,6 +140,7 @@ def vo_comparison(
             "ate_mean": ate["mean"],
             "ate_max": ate["max"],
             "sim3_scale": ate["scale"],
+            "sim3_aligned": ate["sim3"],
             "rot_err_mean_deg": float(np.mean(rot)),
             "rot_err_median_deg": float(np.median(rot)),
             "rot_err_max_deg": float(np.max(rot)),

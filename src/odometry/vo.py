@@ -5,6 +5,11 @@ two-view pipeline: Shi-Tomasi corners (``cv2.goodFeaturesToTrack``) tracked by p
 Lucas-Kanade with a forward-backward check, the essential matrix by RANSAC
 (``cv2.findEssentialMat``) and the relative pose by ``cv2.recoverPose`` (chirality check).
 
+Too little parallax for the essential matrix (fast rotation with little translation: a rotation
+explains nearly every track, ``rotation_share``) falls back to the rotation-only model: the
+homography of normalised coordinates (RANSAC), projected onto the nearest rotation; that step has
+no translation.
+
 Scale: a monocular pair gives the translation direction only. ``step_lengths`` (e.g. the
 ground-truth distance between the two frames, as in the usual KITTI-style monocular VO
 evaluations) set the length of each step; without them every step has unit length. The same
@@ -67,6 +72,25 @@ def _track(img0: np.ndarray, img1: np.ndarray, max_corners: int) -> tuple[np.nda
     return pts0.reshape(-1, 2)[keep], pts1.reshape(-1, 2)[keep]
 
 
+def _rotation_from_homography(
+    p0: np.ndarray, p1: np.ndarray, K: np.ndarray, ransac_px: float
+) -> tuple[np.ndarray | None, int]:
+    """Rotation ``R`` (``x_1 = R x_0``) of a purely rotating camera from tracked points.
+
+    The homography of normalised coordinates is ``R`` up to scale; the nearest rotation (SVD) is
+    returned with the RANSAC inlier count.
+    """
+    Kinv = np.linalg.inv(K)
+    n0 = cv2.perspectiveTransform(p0.reshape(-1, 1, 2).astype(np.float64), Kinv)
+    n1 = cv2.perspectiveTransform(p1.reshape(-1, 1, 2).astype(np.float64), Kinv)
+    Hn, mask = cv2.findHomography(n0, n1, cv2.RANSAC, ransac_px / K[0, 0])
+    if Hn is None:
+        return None, 0
+    U, _, Vt = np.linalg.svd(Hn)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return R, int(mask.sum())
+
+
 def relative_pose(
     img0: np.ndarray,
     img1: np.ndarray,
@@ -74,6 +98,7 @@ def relative_pose(
     max_corners: int = 1000,
     ransac_px: float = 1.0,
     min_inliers: int = 15,
+    rotation_share: float = 1.0,
 ) -> tuple[np.ndarray | None, int]:
     """Relative pose of two frames: ``rel`` (frame 1 -> frame 0, unit translation) or None.
 
@@ -83,6 +108,8 @@ def relative_pose(
         max_corners: corners detected in ``img0``.
         ransac_px: RANSAC threshold (px, distance to the epipolar line).
         min_inliers: fewer chirality inliers than this = failure.
+        rotation_share: the rotation-only model is kept when its homography inliers reach this
+            share of the essential matrix's chirality inliers.
 
     Returns:
         ``(rel (4, 4) or None, number of inliers)``.
@@ -92,11 +119,17 @@ def relative_pose(
         return None, 0
     K = np.asarray(K, dtype=np.float64)
     E, mask = cv2.findEssentialMat(p0, p1, K, method=cv2.RANSAC, prob=0.999, threshold=ransac_px)
-    if E is None or E.shape != (3, 3):
-        return None, 0
-    n, R, t, mask = cv2.recoverPose(E, p0, p1, K, mask=mask)
-    if n < min_inliers:
-        return None, int(n)
+    n = 0
+    if E is not None and E.shape[0] >= 3:
+        # no distance cut of the chirality check: small baselines put points far away
+        n, R, t, _, _ = cv2.recoverPose(E[:3], p0, p1, K, distanceThresh=1e6, mask=mask)
+    R_h, n_h = _rotation_from_homography(p0, p1, K, ransac_px)
+    if n < min_inliers or (R_h is not None and n_h >= rotation_share * n):
+        # the rotation explains (nearly) every track: too little parallax for the essential
+        # matrix; keep the rotation-only model (no translation for this step)
+        if R_h is None or n_h < min_inliers:
+            return None, int(max(n, n_h))
+        R, t, n = R_h, np.zeros(3), n_h
     T_10 = np.eye(4)
     T_10[:3, :3] = R
     T_10[:3, 3] = t.ravel()
@@ -110,6 +143,7 @@ def monocular_vo(
     max_corners: int = 1000,
     ransac_px: float = 1.0,
     min_inliers: int = 15,
+    rotation_share: float = 1.0,
 ) -> VoResult:
     """Frame-to-frame monocular VO over a sequence of images.
 
@@ -117,7 +151,7 @@ def monocular_vo(
         images: ``n`` ``(H, W)`` uint8 grey images (n >= 2).
         K: ``(3, 3)`` pinhole camera matrix of the images.
         step_lengths: ``(n-1,)`` length of each step (e.g. ground truth), or None for unit steps.
-        max_corners, ransac_px, min_inliers: as for :func:`relative_pose`.
+        max_corners, ransac_px, min_inliers, rotation_share: as for :func:`relative_pose`.
 
     Returns:
         The :class:`VoResult`.
@@ -145,7 +179,7 @@ def monocular_vo(
     inliers = np.zeros(n - 1, dtype=np.int64)
     for i in range(n - 1):  # one loop step per frame pair (the pipeline is sequential)
         rel, inliers[i] = relative_pose(
-            images[i], images[i + 1], K, max_corners, ransac_px, min_inliers
+            images[i], images[i + 1], K, max_corners, ransac_px, min_inliers, rotation_share
         )
         if rel is not None:
             ok[i] = True
