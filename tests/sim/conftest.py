@@ -22,11 +22,22 @@ NOISE_FREE = dict(
 )
 
 
-def tree_bytes(root: Path) -> dict[str, bytes]:
-    """Relative path -> content of every file under ``root``."""
+def _tree_bytes(root: Path) -> dict[str, bytes]:
     return {
         str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
     }
+
+
+@pytest.fixture(scope="session")
+def tree_bytes():
+    """``tree_bytes(root)``: relative path -> content of every file under ``root``."""
+    return _tree_bytes
+
+
+@pytest.fixture(scope="session")
+def tiny() -> dict:
+    """Settings of the tiny recordings (160 x 128, 3 frames, no progress bar)."""
+    return dict(TINY)
 
 
 @pytest.fixture(scope="session")

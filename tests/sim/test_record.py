@@ -7,7 +7,6 @@ import shutil
 from pathlib import Path
 
 import pytest
-from conftest import TINY, tree_bytes
 
 from src.sim import record_dataset
 from src.sim.writers import TMP_MARK
@@ -24,14 +23,14 @@ def test_layout_of_a_sequence(tiny_recording: Path):
     assert cam0 == cam1 and len(cam0) == 3
 
 
-def test_same_seed_gives_identical_files(tiny_recording: Path, tmp_path: Path):
+def test_same_seed_gives_identical_files(tiny_recording: Path, tmp_path: Path, tiny, tree_bytes):
     again = tmp_path / "raw"
-    record_dataset(again, seqs=(1, 2), seed=0, **TINY)
+    record_dataset(again, seqs=(1, 2), seed=0, **tiny)
     assert tree_bytes(again) == tree_bytes(tiny_recording)
 
 
-def test_different_seed_gives_other_scene_and_path(tiny_recording: Path, tmp_path: Path):
-    other = record_dataset(tmp_path / "raw", seqs=(1,), seed=1, **TINY)[0]
+def test_different_seed_gives_other_scene_and_path(tiny_recording: Path, tmp_path: Path, tiny):
+    other = record_dataset(tmp_path / "raw", seqs=(1,), seed=1, **tiny)[0]
     ref = tiny_recording / "dataset-seq1"
     for name in ("scene.json", "trajectory.json"):
         a = json.loads((ref / "sim" / name).read_text())
@@ -49,7 +48,9 @@ def test_sequences_differ_within_a_seed(tiny_recording: Path):
     assert a != b
 
 
-def test_resume_after_interruption_is_byte_identical(tiny_recording: Path, tmp_path: Path):
+def test_resume_after_interruption_is_byte_identical(
+    tiny_recording: Path, tmp_path: Path, tiny, tree_bytes
+):
     out = tmp_path / "raw"
     shutil.copytree(tiny_recording, out)
     seq = out / "dataset-seq2"
@@ -60,27 +61,27 @@ def test_resume_after_interruption_is_byte_identical(tiny_recording: Path, tmp_p
     (seq / "dso/cam0/times.txt").unlink()
     stray = seq / "dso/cam1/images" / f".{frames[1].name}{TMP_MARK}12345"
     stray.write_bytes(b"half a png")  # interrupted mid-write
-    record_dataset(out, seqs=(1, 2), seed=0, **TINY)
+    record_dataset(out, seqs=(1, 2), seed=0, **tiny)
     assert tree_bytes(out) == tree_bytes(tiny_recording)
     assert not list(out.rglob(f"*{TMP_MARK}*"))
 
 
-def test_rerun_on_finished_recording_writes_nothing(tiny_recording: Path, tmp_path: Path):
+def test_rerun_on_finished_recording_writes_nothing(tiny_recording: Path, tmp_path: Path, tiny):
     out = tmp_path / "raw"
     shutil.copytree(tiny_recording, out)
     mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
-    record_dataset(out, seqs=(1, 2), seed=0, **TINY)
+    record_dataset(out, seqs=(1, 2), seed=0, **tiny)
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == mtimes
 
 
 def test_other_settings_on_existing_recording_fail_before_writing(
-    tiny_recording: Path, tmp_path: Path
+    tiny_recording: Path, tmp_path: Path, tiny, tree_bytes
 ):
     out = tmp_path / "raw"
     shutil.copytree(tiny_recording, out)
     before = tree_bytes(out)
     with pytest.raises(ValueError, match=r"other settings.*preset"):
-        record_dataset(out, seqs=(1, 2), seed=0, **{**TINY, "preset": "slow"})
+        record_dataset(out, seqs=(1, 2), seed=0, **{**tiny, "preset": "slow"})
     assert tree_bytes(out) == before
 
 
@@ -104,9 +105,9 @@ def test_other_settings_on_existing_recording_fail_before_writing(
         (dict(colour=True), r"unknown simulator setting.*colour"),
     ],
 )
-def test_bad_settings_fail_before_anything_is_written(tmp_path: Path, overrides, match):
+def test_bad_settings_fail_before_anything_is_written(tmp_path: Path, tiny, overrides, match):
     out = tmp_path / "raw"
-    kwargs = {**TINY, **overrides}
+    kwargs = {**tiny, **overrides}
     fmt = kwargs.pop("fmt", "tumrs")
     with pytest.raises(ValueError, match=match):
         record_dataset(out, fmt=fmt, **kwargs)

@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 import pytest
 import torch
-from conftest import TINY
 
 from src.data.tumrs import read_sequence
 from src.sim import SimTruth, record_dataset
@@ -39,10 +38,10 @@ def test_gs_image_is_cam0_at_frame_time(tiny_recording: Path):
     np.testing.assert_array_equal(cv2.imread(str(seq.cam0_images[1]), cv2.IMREAD_UNCHANGED), ref)
 
 
-def test_camera_held_still_rs_equals_gs(tmp_path: Path):
+def test_camera_held_still_rs_equals_gs(tmp_path: Path, tiny):
     root = record_dataset(
         tmp_path / "raw", seqs=(1,), seed=5, motion=dict(rot_rate_rms=0.0, trans_speed_rms=0.0),
-        **TINY,
+        **tiny,
     )[0]  # fmt: skip
     seq, truth = read_sequence(root), SimTruth.load(root)
     rs = cv2.imread(str(seq.cam1_images[2]), cv2.IMREAD_UNCHANGED)
