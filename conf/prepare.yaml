@@ -23,6 +23,8 @@ seqs: null
 # compare the output with the simulator's exact truth (simulated sequences only) and write
 # verify_report.md / verify_report.json into out_dir
 verify: false
+# frames per sequence that also get PSNR/SSIM of images_gs against a rendered GS1 (slow part)
+verify_image_frames: 2
 # show progress bars and the closing summary
 progress: true
 

@@ -48,7 +48,13 @@ def prepare(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("verify"):
         from src.data.prepare.verify import verify_dataset
 
-        report = verify_dataset(cfg.raw_dir, cfg.out_dir, seqs=list(summaries))
+        report = verify_dataset(
+            cfg.raw_dir,
+            cfg.out_dir,
+            seqs=list(summaries),
+            image_frames=int(cfg.get("verify_image_frames", 2)),
+        )
+        log.info(f"Verification report: {cfg.out_dir}/verify_report.md")
     return {"summaries": {k: v.as_dict() for k, v in summaries.items()}, "verify": report}
 
 

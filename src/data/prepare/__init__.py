@@ -79,9 +79,7 @@ def prepare_dataset(
         seq_task = bars.add_task("sequences", total=len(wanted))
         for seq in wanted:
             raw = read_sequence(found[seq], row_delay_s=options.row_delay_s)
-            summaries[seq] = prepare_sequence(
-                raw, out_dir, size, estimator, flow_cfg, options, bars
-            )
+            summaries[seq] = prepare_sequence(raw, out_dir, size, estimator, options, bars)
             bars.advance(seq_task)
     if progress:
         Console().print(summary_table(summaries.values()))

@@ -35,10 +35,29 @@ _DIS_PRESETS = {
 }
 
 
+_DIS_PARAMS = (
+    "finest_scale",
+    "patch_size",
+    "patch_stride",
+    "gradient_descent_iterations",
+    "variational_refinement_iterations",
+    "variational_refinement_alpha",
+    "variational_refinement_delta",
+    "variational_refinement_gamma",
+    "use_mean_normalization",
+    "use_spatial_propagation",
+)
+
+
 class FlowEstimator(Protocol):
     """What the pipeline needs of a flow method: ``pair(rs, gs0) -> (forward, backward)``."""
 
     name: str
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The settings that decide the output (recorded with the processed set)."""
+        ...
 
     def pair(self, rs: np.ndarray, gs0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Flows RS -> GS0 and GS0 -> RS of two ``(H, W)`` uint8 images, ``(H, W, 2)`` float32."""
@@ -72,6 +91,16 @@ class DISFlow:
             if not hasattr(self._dis, setter):
                 raise ValueError(f"DISFlow: unknown parameter {key!r} (no cv2 DIS {setter})")
             getattr(self._dis, setter)(value)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Method, preset and the effective value of every DIS parameter."""
+        out: dict[str, Any] = {"method": "dis", "preset": self.preset}
+        for key in _DIS_PARAMS:
+            getter = "get" + "".join(part.capitalize() for part in key.split("_"))
+            value = getattr(self._dis, getter)()
+            out[key] = float(value) if isinstance(value, float) else value
+        return out
 
     def flow(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Flow from ``a`` to ``b`` (``(H, W)`` uint8): ``(H, W, 2)`` float32."""
@@ -112,8 +141,15 @@ class RAFTFlow:
         except RuntimeError as err:
             raise ValueError(f"RAFTFlow: {path} is not a {model} state_dict: {err}") from err
         self.net = net.eval().to(device)
+        self.model = model
+        self.weights = str(path.resolve())
         self.iters = int(iters)
         self.device = torch.device(device)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """Model, weights file and iterations (the device does not change the output)."""
+        return {"method": "raft", "model": self.model, "weights": self.weights, "iters": self.iters}
 
     @torch.inference_mode()
     def pair(self, rs: np.ndarray, gs0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -171,7 +207,8 @@ def consistency_mask(
     b, h, w, _ = forward.shape
     target = pixel_grid(h, w, dtype=forward.dtype, device=forward.device) + forward
     back = sample_bilinear(backward.permute(0, 3, 1, 2), target).permute(0, 2, 3, 1)
-    err = (forward + back).norm(dim=-1)
+    loop = forward + back
+    err = torch.hypot(loop[..., 0], loop[..., 1])
     ok = inside_image(target, h, w) & (err < threshold)
     if valid_target is not None:
         vt = valid_target.expand(b, h, w).to(forward.dtype)[:, None]

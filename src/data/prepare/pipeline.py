@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -38,7 +38,12 @@ from src.data.prepare.row_poses import (
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
-from src.geometry import matrix_to_quaternion_xyzw, pixel_grid, pose6_to_matrix
+from src.geometry import (
+    matrix_to_quaternion_xyzw,
+    pinhole_unproject,
+    pixel_grid,
+    pose6_to_matrix,
+)
 
 __all__ = [
     "FrameProcessor",
@@ -151,6 +156,9 @@ class FrameProcessor:
         self.valid_rs = torch.from_numpy(rect.valid_cam1)
         self.valid_gs0 = torch.from_numpy(rect.valid_cam0)
         self.grid = pixel_grid(h, w, dtype=torch.float64)
+        self.rays_rs = pinhole_unproject(
+            self.grid, torch.ones(h, w, dtype=torch.float64), self.k_rs
+        )
         self.seconds: Counter[str] = Counter()
         self.on_step: Callable[[str], None] | None = None
 
@@ -190,7 +198,13 @@ class FrameProcessor:
             pose6 = torch.from_numpy(np.asarray(poses, dtype=np.float64))[None]
             rows = self.T_rig @ pose6_to_matrix(pose6)  # (1, H, 4, 4)
             depth = triangulate_rows(
-                uv_gs0, rows, self.k_rs, self.k_gs0, self.lut, self.opts.min_parallax_deg
+                uv_gs0,
+                rows,
+                self.k_rs,
+                self.k_gs0,
+                self.lut,
+                self.opts.min_parallax_deg,
+                rays_rs=self.rays_rs,
             )
         with self._timed("gs1_flow"):
             flow = gs1_flow(depth, pose6, self.k_rs, self.lut)
@@ -295,7 +309,6 @@ def prepare_sequence(
     out_dir: str | Path,
     size: tuple[int, int],
     flow: FlowEstimator,
-    flow_config: Mapping[str, Any],
     opts: PrepareOptions,
     progress: Progress | None = None,
 ) -> SeqSummary:
@@ -305,7 +318,7 @@ def prepare_sequence(
         raw: the raw sequence (``src.data.tumrs.read_sequence``).
         out_dir: root of the processed set.
         size: output (W, H).
-        flow: the flow estimator; ``flow_config`` its settings (recorded in the meta file).
+        flow: the flow estimator (its ``config`` is recorded in the meta file).
         opts: the options.
         progress: a rich Progress to add the bars to (None: no bars).
 
@@ -331,7 +344,7 @@ def prepare_sequence(
             "format_version": FORMAT_VERSION,
             "resolution": [w, h],
             "options": asdict(opts),
-            "flow": dict(flow_config),
+            "flow": flow.config,
             "raw": {
                 "frames": len(raw.frame_ns),
                 "first_ns": int(raw.frame_ns[0]),

@@ -36,6 +36,7 @@ def triangulate_rows(
     k_gs0: torch.Tensor,
     lut: torch.Tensor,
     min_parallax_deg: float = 0.1,
+    rays_rs: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Z-depth in cam1 of every RS pixel from its GS0 correspondence.
 
@@ -48,6 +49,8 @@ def triangulate_rows(
             cam1 and cam0.
         lut: ``(H, W)`` int64 scan line of each RS pixel, values in ``[0, R)``.
         min_parallax_deg: smallest accepted angle between the RS and GS0 viewing rays.
+        rays_rs: optional ``(H, W, 3)`` precomputed ``K_rs^-1 [u, v, 1]`` of the pixel grid (the
+            same for every frame of a sequence); computed from ``k_rs`` when None.
 
     Returns:
         ``(B, H, W)`` depth (dtype of ``uv_gs0``; pass float64), NaN = unknown.
@@ -74,17 +77,21 @@ def triangulate_rows(
     k_rs = k_rs.to(dtype).expand(b, 4)
     k_gs0 = k_gs0.to(dtype).expand(b, 4)
     ones = torch.ones(b, h, w, dtype=dtype, device=device)
-    grid = pixel_grid(h, w, dtype=dtype, device=device).expand(b, h, w, 2)
-    f = pinhole_unproject(grid, ones, k_rs[:, None, None, :])  # (B,H,W,3), z = 1
+    if rays_rs is None:
+        grid = pixel_grid(h, w, dtype=dtype, device=device).expand(b, h, w, 2)
+        f = pinhole_unproject(grid, ones, k_rs[:, None, None, :])  # (B,H,W,3), z = 1
+    else:
+        f = rays_rs.to(dtype).expand(b, h, w, 3)
     m = pinhole_unproject(uv_gs0, ones, k_gs0[:, None, None, :])  # (B,H,W,3), z = 1
-    rows = row_T_cam0_cam1.to(dtype)[:, lut]  # (B,H,W,4,4)
-    a = torch.einsum("bhwij,bhwj->bhwi", rows[..., :3, :3], f)
-    t = rows[..., :3, 3]
+    rows = row_T_cam0_cam1.to(dtype)
+    rot = rows[:, :, :3, :3][:, lut]  # (B,H,W,3,3)
+    t = rows[:, :, :3, 3][:, lut]  # (B,H,W,3)
+    a = (rot @ f[..., None])[..., 0]
     mx, my = m[..., 0], m[..., 1]
     cx, cy = a[..., 0] - mx * a[..., 2], a[..., 1] - my * a[..., 2]
     ex, ey = t[..., 0] - mx * t[..., 2], t[..., 1] - my * t[..., 2]
     depth = -(cx * ex + cy * ey) / (cx * cx + cy * cy)
-    cos_par = (a * m).sum(-1) / (a.norm(dim=-1) * m.norm(dim=-1))
+    cos_par = (a * m).sum(-1) / ((a * a).sum(-1) * (m * m).sum(-1)).sqrt()
     z_gs0 = depth * a[..., 2] + t[..., 2]
     ok = (
         torch.isfinite(depth)

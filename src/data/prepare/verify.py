@@ -36,6 +36,7 @@ from src.sim.truth import SimTruth
 
 __all__ = ["TARGETS", "truth_frame", "verify_dataset", "verify_sequence"]
 
+_ROW_STEPS = 16
 TARGETS = {
     "gs1_flow_error_mean_px": ("<=", 0.1),
     "depth_rel_error_median": ("<=", 0.05),
@@ -62,11 +63,15 @@ def truth_frame(
     ray_rect = pinhole_unproject(grid, torch.ones(h, w, dtype=torch.float64), k)  # z = 1
     R = torch.from_numpy(rect.R_rect_cam1)
     ray_cam = (ray_rect @ R).reshape(-1, 3)  # R^T applied to each ray
-    t = int(frame_ns) * 1e-9 + rect.raw_row_cam1.reshape(-1) * truth.row_delay_s
+    # pixel times on a 1/16 raw-row grid (< 2 us, far below any effect) so that the poses are
+    # evaluated once per distinct time
+    rows = np.round(rect.raw_row_cam1.reshape(-1) * _ROW_STEPS) / _ROW_STEPS
+    t = int(frame_ns) * 1e-9 + rows * truth.row_delay_s
     z_cam = torch.from_numpy(truth.depth_cam("cam1", t, ray_cam.numpy()))
     depth = z_cam / ray_cam[:, 2]  # z in the rectified frame (ray_rect has unit z)
     X_cam = ray_cam * (z_cam / ray_cam[:, 2])[:, None]
-    T_pix = torch.from_numpy(truth.T_world_cam("cam1", t))  # (N, 4, 4)
+    uniq, inv = np.unique(t, return_inverse=True)
+    T_pix = torch.from_numpy(truth.T_world_cam("cam1", uniq))[torch.from_numpy(inv.reshape(-1))]
     X_world = transform_points(T_pix, X_cam[:, None, :])[:, 0]
     T0 = torch.from_numpy(truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0])
     X_gs = transform_points(torch.linalg.inv(T0), X_world) @ R.T
