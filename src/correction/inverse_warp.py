@@ -107,7 +107,8 @@ def invert_flow(
         inverse = -sample_bilinear(fwd, grid + inverse, padding="border").permute(0, 2, 3, 1)
     src = grid + inverse
     landed = -sample_bilinear(fwd, src, padding="border").permute(0, 2, 3, 1)
-    residual = (landed - inverse).norm(dim=-1)
+    diff = landed - inverse
+    residual = torch.hypot(diff[..., 0], diff[..., 1])  # (norm(dim=-1) is slow on CPU here)
     src_known = sample_bilinear(weight, src)[:, 0] > 0.999
     covered = (residual < tol) & inside_image(src, h, w) & src_known
     return inverse.contiguous(), covered
