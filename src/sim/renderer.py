@@ -58,14 +58,14 @@ class Renderer:
         self.dtype = dtype
         self.width, self.height = calib.resolution
         grid = pixel_grid(self.height, self.width, dtype=torch.float64)
-        self.rays = camera_rays(calib, grid).to(dtype)  # (H, W, 3)
+        rays = camera_rays(calib, grid).to(dtype)  # (H, W, 3)
+        self.rays_t = rays.permute(2, 0, 1).contiguous()  # (3, H, W)
         self.pixel_angle = 1.0 / float(np.mean(calib.intrinsics[:2]))
 
-    def _shade(self, origins, dirs, origin_index, pixel_angle: float):
-        t, prim, face = self.scene.cast(origins, dirs, origin_index)
-        tex, u, v, gain, cos_inc, scale = self.scene.surface(
-            origins, dirs, t, prim, face, origin_index
-        )
+    def _shade(self, origins, dirs_t, group: int, pixel_angle: float):
+        scene = self.scene
+        t, prim, face = scene.cast_soa(origins, dirs_t, group)
+        tex, u, v, gain, cos_inc, scale = scene.surface_soa(origins, dirs_t, t, prim, face, group)
         footprint = t * pixel_angle / cos_inc.clamp(min=0.05).sqrt()
         lod = torch.log2((footprint * TEXTURE_SIZE / scale).clamp(min=1e-6))
         value = gain * self.bank.sample(tex, u, v, lod)
@@ -84,16 +84,15 @@ class Renderer:
         """
         H, W = self.height, self.width
         R_rows = torch.as_tensor(R_rows).to(self.dtype).expand(H, 3, 3)
-        o_rows = torch.as_tensor(o_rows).to(self.dtype).expand(H, 3)
+        o_rows = torch.as_tensor(o_rows).to(self.dtype).expand(H, 3).contiguous()
         single = bool((R_rows == R_rows[:1]).all() and (o_rows == o_rows[:1]).all())
         if single:
-            origins, index = o_rows[0], None
-            dirs = self.rays.reshape(-1, 3) @ R_rows[0].T
+            origins, group = o_rows[0], 1
+            dirs_t = R_rows[0] @ self.rays_t.view(3, -1)
         else:
-            origins = o_rows
-            index = torch.arange(H).repeat_interleave(W)
-            dirs = torch.einsum("hij,hwj->hwi", R_rows, self.rays).reshape(-1, 3)
-        value, ident = self._shade(origins, dirs, index, self.pixel_angle)
+            origins, group = o_rows, W
+            dirs_t = torch.einsum("hij,jhw->ihw", R_rows, self.rays_t).reshape(3, -1)
+        value, ident = self._shade(origins, dirs_t.contiguous(), group, self.pixel_angle)
         value = value.reshape(H, W)
         if self.supersample_edges:
             ident = ident.reshape(H, W)
@@ -106,15 +105,19 @@ class Renderer:
             edge[:-1, :] |= dy
             vv, uu = edge.nonzero(as_tuple=True)
             if vv.numel():
+                k = len(_SUBPIXEL)
                 offs = torch.tensor(_SUBPIXEL, dtype=torch.float64)
                 uv = torch.stack([uu, vv], -1).to(torch.float64)[:, None, :] + offs  # (M, 4, 2)
                 rays = camera_rays(self.calib, uv).to(self.dtype).reshape(-1, 3)
                 if single:
-                    sub_dirs, sub_index = rays @ R_rows[0].T, None
+                    sub_dirs_t, sub_origins = R_rows[0] @ rays.T, origins
                 else:
-                    sub_index = vv.repeat_interleave(len(_SUBPIXEL))
-                    sub_dirs = (R_rows.index_select(0, sub_index) @ rays[:, :, None])[:, :, 0]
-                sub, _ = self._shade(origins, sub_dirs, sub_index, 0.5 * self.pixel_angle)
-                value[vv, uu] = sub.reshape(-1, len(_SUBPIXEL)).mean(-1)
+                    rows = vv.repeat_interleave(k)
+                    sub_dirs_t = (R_rows.index_select(0, rows) @ rays[:, :, None])[:, :, 0].T
+                    sub_origins = o_rows.index_select(0, rows)
+                sub, _ = self._shade(
+                    sub_origins, sub_dirs_t.contiguous(), 1, 0.5 * self.pixel_angle
+                )
+                value[vv, uu] = sub.reshape(-1, k).mean(-1)
         img = torch.clamp(value * 255.0 + 0.5, 0.0, 255.0).to(torch.uint8)
         return img.numpy()

@@ -118,55 +118,47 @@ class Scene:
         return self._cache[dtype]
 
     @staticmethod
-    def _slab(o_l: torch.Tensor, d_l: torch.Tensor, h: torch.Tensor):
-        # 1/0 = inf gives the right slab bounds (the origin is never exactly on a face plane)
-        inv = 1.0 / d_l
-        t1 = (-h - o_l) * inv
-        t2 = (h - o_l) * inv
-        return torch.minimum(t1, t2), torch.maximum(t1, t2)
+    def _origin_rows(o_l: torch.Tensor, group: int, idx: torch.Tensor | None) -> torch.Tensor:
+        """Per-origin local coordinates ``(K, 3)`` -> ``(3, M)`` for the rays ``idx`` (all
+        rays when ``None``, as a ``(3, K, 1)`` view broadcasting against ``(3, K, group)``)."""
+        if idx is None:
+            return o_l.T[:, :, None]
+        rows = idx if group == 1 else torch.div(idx, group, rounding_mode="floor")
+        return o_l.index_select(0, rows).T
 
-    @staticmethod
-    def _per_ray(x: torch.Tensor, origin_index: torch.Tensor | None, idx: torch.Tensor | None):
-        """Rows of the per-origin array ``x`` ``(K, 3)`` (or ``(3,)``) for the rays ``idx``."""
-        if x.ndim == 1:
-            return x
-        if origin_index is not None:
-            idx = origin_index if idx is None else origin_index.index_select(0, idx)
-        return x if idx is None else x.index_select(0, idx)
-
-    def cast(
-        self,
-        origins: torch.Tensor,
-        dirs: torch.Tensor,
-        origin_index: torch.Tensor | None = None,
-    ):
-        """First hit of each ray.
+    def cast_soa(self, origins: torch.Tensor, dirs_t: torch.Tensor, group: int = 1):
+        """First hit of each ray (structure-of-arrays layout, the fast path of the renderer).
 
         Args:
-            origins: ``(3,)`` one origin for all rays, or ``(K, 3)``; world points inside the room.
-            dirs: ``(N, 3)`` unit directions (world).
-            origin_index: ``(N,)`` int64 row of ``origins`` of each ray; ``None`` with ``K == N``
-                means ray ``i`` starts at ``origins[i]``.
+            origins: ``(3,)`` one origin for all rays, or ``(K, 3)``: ray ``i`` starts at
+                ``origins[i // group]`` (``K * group == N``). World points inside the room.
+            dirs_t: ``(3, N)`` unit directions (world), contiguous.
+            group: consecutive rays sharing an origin (an image row of ``W`` rays).
 
         Returns:
             ``(t, prim, face)``: ``(N,)`` distance along the (unit) ray to the first surface,
             ``(N,)`` int64 primitive index, ``(N,)`` int64 face index (module conventions).
         """
-        P = self._tensors(dirs.dtype)
+        P = self._tensors(dirs_t.dtype)
         c, R, h = P["c"], P["R"], P["h"]
-        n = dirs.shape[0]
-        if origins.ndim == 2 and origin_index is None and origins.shape[0] != n:
-            raise ValueError(f"cast: origins {tuple(origins.shape)} do not match dirs ({n}, 3)")
-        # room: exit distance from inside
-        o_l = self._per_ray((origins - c[0]) @ R[0], origin_index, None)
-        d_l = dirs @ R[0]
-        _, tmax = self._slab(o_l, d_l, h[0])
-        t_best, axis = tmax.min(-1)
-        side = torch.gather(d_l, 1, axis[:, None])[:, 0] > 0
-        face = 2 * axis + side.long()
+        n = dirs_t.shape[1]
+        single = origins.ndim == 1
+        if not single and origins.shape[0] * group != n:
+            raise ValueError(
+                f"cast: {origins.shape[0]} origins x group {group} do not match {n} rays"
+            )
+        shape = (3, n) if single else (3, origins.shape[0], group)
+        # room: exit distance from inside, axis by axis
+        d_l = (R[0].T @ dirs_t).view(shape)
+        o_l = (origins - c[0]) @ R[0]
+        o_l = o_l[:, None] if single else self._origin_rows(o_l, group, None)
+        hb = h[0].view(3, *([1] * (len(shape) - 1)))
+        t_far = torch.maximum((-hb - o_l) / d_l, (hb - o_l) / d_l).reshape(3, n)
+        t_best, axis = t_far.min(0)
+        d_l = d_l.reshape(3, n)
+        face = 2 * axis + (torch.gather(d_l, 0, axis[None])[0] > 0).long()
         prim = torch.zeros(n, dtype=torch.int64)
-        dirs_t = dirs.T.contiguous()  # (3, N): fast cone tests (vector @ matrix)
-        if origins.ndim == 1:
+        if single:
             o_ref, spread = origins, 0.0
         else:
             o_ref = origins.mean(0)
@@ -182,23 +174,33 @@ class Scene:
                 idx = torch.arange(n)
             if idx.numel() == 0:
                 continue
-            o_sub = self._per_ray((origins - c[k]) @ R[k], origin_index, idx)
-            d_sub = dirs.index_select(0, idx) @ R[k]
-            tmin, tmax = self._slab(o_sub, d_sub, h[k])
-            t_near, ax = tmin.max(-1)
-            hit = (t_near <= tmax.min(-1).values) & (t_near > _EPS_T)
+            d_sub = R[k].T @ dirs_t.index_select(1, idx)  # (3, M) local directions
+            o_k = (origins - c[k]) @ R[k]
+            o_sub = o_k[:, None] if single else self._origin_rows(o_k, group, idx)
+            hk = h[k][:, None]
+            t1 = (-hk - o_sub) / d_sub  # 1/0 = inf gives the right slab bounds
+            t2 = (hk - o_sub) / d_sub
+            t_near, ax = torch.minimum(t1, t2).max(0)
+            hit = (t_near <= torch.maximum(t1, t2).min(0).values) & (t_near > _EPS_T)
             better = hit & (t_near < t_best.index_select(0, idx))
             j = idx[better]
             t_best.index_copy_(0, j, t_near[better])
             prim.index_fill_(0, j, k)
             ax_b = ax[better]
-            neg = torch.gather(d_sub[better], 1, ax_b[:, None])[:, 0] < 0
+            neg = torch.gather(d_sub[:, better], 0, ax_b[None])[0] < 0
             face.index_copy_(0, j, 2 * ax_b + neg.long())
         return t_best, prim, face
 
+    def cast(self, origins: torch.Tensor, dirs: torch.Tensor):
+        """First hit of each ray: ``origins`` ``(3,)`` or ``(N, 3)``, ``dirs`` ``(N, 3)`` unit.
+
+        Returns ``(t, prim, face)`` as ``cast_soa``.
+        """
+        return self.cast_soa(origins, dirs.T.contiguous(), 1)
+
     def _face_table(self, dtype: torch.dtype) -> torch.Tensor:
-        """``(P * 6, 12)`` per (primitive, face): ``U (3), u0, V (3), v0, normal (3), gain`` with
-        ``u = p . U + u0``, ``v = p . V + v0`` for a world point ``p`` on the face."""
+        """``(12, P * 6)`` per (primitive, face): rows ``U (3), u0, V (3), v0, normal (3), gain``
+        with ``u = p . U + u0``, ``v = p . V + v0`` for a world point ``p`` on the face."""
         key = ("faces", dtype)
         if key not in self._cache:
             rows = []
@@ -214,39 +216,40 @@ class Scene:
                         f, 1
                     ]
                     rows.append([*U, u0, *V, v0, *b.rotation[:, a], b.face_gain[f]])
-            self._cache[key] = torch.tensor(rows, dtype=dtype)
+            self._cache[key] = torch.tensor(rows, dtype=dtype).T.contiguous()
         return self._cache[key]
 
-    def surface(
+    def surface_soa(
         self,
         origins: torch.Tensor,
-        dirs: torch.Tensor,
+        dirs_t: torch.Tensor,
         t: torch.Tensor,
         prim: torch.Tensor,
         face: torch.Tensor,
-        origin_index: torch.Tensor | None = None,
+        group: int = 1,
     ):
-        """Texture lookup parameters of the hit points found by ``cast`` (same arguments).
+        """Texture lookup parameters of the hit points found by ``cast_soa`` (same arguments).
 
         Returns:
             ``(tex, u, v, gain, cos_inc, scale)``, each ``(N,)``: texture index, texture
             coordinates, face gain, ``|cos|`` of the incidence angle, metres per texture width.
         """
-        P = self._tensors(dirs.dtype)
+        P = self._tensors(dirs_t.dtype)
         pf = prim * 6 + face
-        row = self._face_table(dirs.dtype).index_select(0, pf)  # (N, 12)
-        p = self._per_ray(origins, origin_index, None) + t[:, None] * dirs
-        u = (p * row[:, 0:3]).sum(-1) + row[:, 3]
-        v = (p * row[:, 4:7]).sum(-1) + row[:, 7]
-        cos_inc = (dirs * row[:, 8:11]).sum(-1).abs()
-        return (
-            P["tex"].index_select(0, pf),
-            u,
-            v,
-            row[:, 11],
-            cos_inc,
-            P["scale"].index_select(0, pf),
-        )
+        tab = self._face_table(dirs_t.dtype)
+        col = [tab[i].take(pf) for i in range(12)]
+        if origins.ndim == 1:
+            p = [origins[a] + t * dirs_t[a] for a in range(3)]
+        else:
+            k = origins.shape[0]
+            p = [
+                (origins[:, a : a + 1] + (t * dirs_t[a]).view(k, group)).reshape(-1)
+                for a in range(3)
+            ]
+        u = p[0] * col[0] + p[1] * col[1] + p[2] * col[2] + col[3]
+        v = p[0] * col[4] + p[1] * col[5] + p[2] * col[6] + col[7]
+        cos_inc = (dirs_t[0] * col[8] + dirs_t[1] * col[9] + dirs_t[2] * col[10]).abs()
+        return P["tex"].take(pf), u, v, col[11], cos_inc, P["scale"].take(pf)
 
 
 def _yaw(angle: float) -> np.ndarray:

@@ -1,0 +1,68 @@
+"""Simulator benchmark (``python -m src.bench target=sim``): recording speed and input EPE.
+
+Recording speed: frames per second of ``record_dataset`` (both cameras rendered and written as
+PNG, text files included) at each raw resolution, in one process (``threads`` torch threads) and
+with ``workers`` processes; the first frame of each run is a warm-up excluded from the timing.
+Input EPE: mean ``|RS -> GS1 flow|`` at 320 x 256 scale (``SimTruth.input_epe``) per motion preset,
+averaged over ``epe_seqs`` sequences.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from src.sim.config import SimConfig
+from src.sim.record import plan_sequence, record
+from src.sim.textures import texture_bank
+
+__all__ = ["run"]
+
+
+def _fps(resolution, frames: int, workers: int, cfg) -> float:
+    """Frames/s of recording ``frames`` frames after a 1-frame warm-up of the same sequence."""
+    with tempfile.TemporaryDirectory() as tmp:
+        base = dict(
+            seqs=[1], seed=int(cfg.seed), preset=str(cfg.preset), raw_resolution=list(resolution),
+            progress=False, threads=int(cfg.threads), workers=workers,
+        )  # fmt: skip
+        warm = SimConfig.from_mapping({**base, "frames": 1, "out_dir": str(Path(tmp) / "warm")})
+        record(warm)
+        timed = SimConfig.from_mapping({**base, "frames": frames, "out_dir": str(Path(tmp) / "t")})
+        t0 = time.perf_counter()
+        record(timed)
+        return frames / (time.perf_counter() - t0)
+
+
+def run(cfg) -> dict[str, Any]:
+    """Measure; returns ``{"fps": {...}, "input_epe_px": {...}}``."""
+    texture_bank()  # built once per process, not part of a recording's cost
+    out: dict[str, Any] = {"fps": {}, "input_epe_px": {}}
+    frames = int(cfg.frames)
+    for w, h in cfg.resolutions:
+        key = f"{w}x{h}"
+        out["fps"][f"{key}_1proc"] = _fps((w, h), frames, 1, cfg)
+        if int(cfg.workers) > 1:
+            n = max(frames, 4 * int(cfg.workers))
+            out["fps"][f"{key}_{int(cfg.workers)}proc"] = _fps((w, h), n, int(cfg.workers), cfg)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(int(cfg.threads))
+    try:
+        for preset in cfg.epe_presets:
+            sim = SimConfig.from_mapping(
+                dict(preset=str(preset), frames=int(cfg.epe_frames), raw_resolution=[640, 512],
+                     seed=int(cfg.seed))
+            )  # fmt: skip
+            vals = [
+                plan_sequence(sim, seq).truth.input_epe(stride=int(cfg.epe_stride))
+                for seq in range(1, int(cfg.epe_seqs) + 1)
+            ]
+            out["input_epe_px"][str(preset)] = float(np.mean(vals))
+    finally:
+        torch.set_num_threads(threads)
+    return out
