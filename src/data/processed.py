@@ -95,7 +95,8 @@ def _load_npy(path: Path, ndim: int, last: tuple[int, ...] = ()) -> np.ndarray:
     except (ValueError, OSError) as err:
         raise _fail(path, f"not a readable .npy file ({err})") from err
     if arr.ndim != ndim or (last and tuple(arr.shape[-len(last) :]) != last):
-        want = "(" + ", ".join(["*"] * (ndim - len(last)) + [str(s) for s in last]) + ")"
+        dims = ["*"] * (ndim - len(last)) + [str(s) for s in last]
+        want = "(" + ", ".join(dims) + ("," if ndim == 1 else "") + ")"
         raise _fail(path, f"array must have shape {want}, got {tuple(arr.shape)}")
     return arr
 

@@ -6,8 +6,8 @@ axis-angle), the row IMU is the gyroscope ``w`` and a gravity-like accelerometer
 noise. Depth is a smooth random field with NaN holes; the flow is
 :func:`src.geometry.rs_to_gs_flow` of that depth and those row poses through a LUT that bends the
 scan lines like a rectified lens would; the GS1 image is the RS image corrected with that flow
-(:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout by
-:class:`src.data.prepare.writer.SequenceWriter`, so they read back like a prepared set.
+(:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout with
+the prepare step's atomic writers, so they read back like a prepared set.
 
 Conventions: as the processed-format spec (row pose ``T_v`` maps row v's camera frame into row 0's).
 """
@@ -22,7 +22,13 @@ import numpy as np
 import torch
 
 from src.correction.inverse_warp import correct_image
-from src.data.prepare.writer import SequenceWriter
+from src.data.prepare.writer import (
+    save_npy_atomic,
+    save_png_atomic,
+    save_text_atomic,
+    seq_dir_name,
+)
+from src.data.processed import FRAME_DIRS
 from src.geometry import rs_to_gs_flow
 
 __all__ = ["synthetic_lut", "write_synthetic_processed"]
@@ -77,8 +83,9 @@ def write_synthetic_processed(
     t_rows = np.arange(height) * readout_s / height
     out: dict[int, Path] = {}
     for seq in seqs:
-        writer = SequenceWriter(root, seq)
-        writer.prepare_folders()
+        cam = Path(root) / seq_dir_name(seq) / "cam1"
+        for kind in FRAME_DIRS:
+            (cam / kind).mkdir(parents=True, exist_ok=True)
         omega = rng.normal(0, omega_std, (n_frames, 3))
         vel = rng.normal(0, velocity_std, (n_frames, 3))
         poses = np.concatenate(
@@ -86,13 +93,12 @@ def write_synthetic_processed(
         )
         gyro = omega[:, None] + rng.normal(0, 0.01, (n_frames, height, 3))
         acc = np.array([0.0, 9.81, 0.0]) + rng.normal(0, 0.05, (n_frames, height, 3))
-        writer.write_sequence(
-            camera=np.array([*k, -0.05]),
-            lut=lut,
-            row_poses=poses,
-            row_imu=np.concatenate([gyro, acc], -1),
-            frame_index=np.arange(n_frames),
-            T_world_cam1_row0_xyz_qxyzw=np.tile([0, 0, 0, 0, 0, 0, 1.0], (n_frames, 1)),
+        save_npy_atomic(cam / "camera.npy", np.array([*k, -0.05]))
+        save_npy_atomic(cam / "v1_lut.npy", lut)
+        save_npy_atomic(cam / "pose_cam1_v1.npy", poses)
+        save_npy_atomic(cam / "imu_cam1_v1.npy", np.concatenate([gyro, acc], -1))
+        save_text_atomic(
+            cam / "pose_w_cam1.txt", "".join(f"{i},0,0,0,0,0,0,1\n" for i in range(n_frames))
         )
         depth = np.stack([1.0 + 3.0 * _smooth_field(rng, height, width) for _ in range(n_frames)])
         depth[rng.random(depth.shape) < nan_fraction] = np.nan
@@ -108,7 +114,9 @@ def write_synthetic_processed(
         )
         gs = correct_image(torch.from_numpy(images), flow).numpy()
         for i in range(n_frames):
-            flow_i = flow[i].numpy().astype(np.float32)
-            writer.write_frame(i, images[i], gs[i], depth[i].astype(np.float32), flow_i, flow_i)
-        out[int(seq)] = writer.seq_dir
+            save_png_atomic(cam / "images" / f"{i}.png", images[i])
+            save_npy_atomic(cam / "depth" / f"{i}.npy", depth[i].astype(np.float32))
+            save_npy_atomic(cam / "flows_rs2gs" / f"{i}.npy", flow[i].numpy().astype(np.float32))
+            save_png_atomic(cam / "images_gs" / f"{i}.png", gs[i])
+        out[int(seq)] = cam.parent
     return out

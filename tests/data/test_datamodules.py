@@ -1,0 +1,136 @@
+"""DataModules on processed folders: the paper's split, samples, bad folders fail in setup."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from src.data.datamodules import ProcessedDataModule, SimTumRsDataModule, split_frames
+from src.data.processed import ProcessedFormatError, open_processed_sequence
+from tests.models.tiny_data import TINY_FRAMES, write_tiny
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    return write_tiny(tmp_path_factory.mktemp("tiny_dm"))
+
+
+def test_paper_split():
+    n = {1: 100, 2: 40, 3: 57, 7: 10}
+    split = split_frames([1, 2, 3, 7], n, test_seqs=[2, 7], train_seqs=None, val_range=[0.45, 0.55])
+    assert [s for s, _ in split["test"]] == [2, 7]
+    np.testing.assert_array_equal(split["test"][0][1], np.arange(40))
+    val = dict(split["val"])
+    train = dict(split["train"])
+    np.testing.assert_array_equal(val[1], np.arange(45, 55))
+    np.testing.assert_array_equal(val[3], np.arange(25, 31))  # floor(25.65) .. floor(31.35)
+    np.testing.assert_array_equal(train[1], np.r_[0:45, 55:100])
+    for s in (1, 3):  # a partition of the sequence
+        assert sorted([*val[s], *train[s]]) == list(range(n[s]))
+    only = split_frames([1, 2, 3, 7], n, [2], [3], [0.0, 0.2])
+    assert [s for s, _ in only["train"]] == [3] and len(dict(only["val"])[3]) == 11
+    with pytest.raises(ValueError, match=r"test_seqs \[5\] are not in the processed folder"):
+        split_frames([1, 2], {1: 3, 2: 3}, [5], None, [0.45, 0.55])
+    with pytest.raises(ValueError, match=r"sequences \[2\] are in both"):
+        split_frames([1, 2], {1: 3, 2: 3}, [2], [1, 2], [0.45, 0.55])
+    with pytest.raises(ValueError, match="val_range"):
+        split_frames([1, 2], {1: 3, 2: 3}, [2], None, [0.6, 0.5])
+
+
+@pytest.mark.parametrize(
+    ("sensors", "channels"),
+    [("none", []), ("acc", [3, 4, 5]), ("gyr", [0, 1, 2]), ("full", list(range(6)))],
+)
+def test_samples_hold_what_the_files_hold(tiny_root, sensors, channels):
+    dm = ProcessedDataModule(
+        tiny_root, sensors=sensors, test_seqs=[2, 7], batch_size=3, num_workers=0
+    )
+    dm.prepare_data()
+    dm.setup("fit")
+    assert len(dm.splits["test"]) == 2 * TINY_FRAMES
+    # sequence 1 only: floor(4.5)=4 .. floor(5.5)=5 -> one validation frame
+    assert len(dm.splits["val"]) == 1 and len(dm.splits["train"]) == TINY_FRAMES - 1
+    seq = open_processed_sequence(tiny_root / "seq07")
+    ds = dm.splits["test"]
+    sample = ds[TINY_FRAMES + 6]  # sequence 7, frame 6
+    assert int(sample["seq_id"]) == 7 and int(sample["frame"]) == 6
+    h, w = seq.height, seq.width
+    assert sample["image"].shape == (1, h, w) and sample["image"].dtype == torch.float32
+    np.testing.assert_allclose(sample["image"][0].numpy(), seq.image(6) / 255.0, rtol=0, atol=1e-7)
+    assert sample["imu"].shape == (h, len(channels))
+    np.testing.assert_allclose(sample["imu"].numpy(), seq.row_imu[6][:, channels], rtol=1e-6)
+    np.testing.assert_allclose(sample["row_poses"].numpy(), seq.row_poses[6], rtol=1e-6)
+    depth, flow = seq.depth(6), seq.flow(6)
+    np.testing.assert_array_equal(sample["depth_mask"].numpy(), np.isfinite(depth))
+    np.testing.assert_array_equal(sample["flow_mask"].numpy(), np.isfinite(flow).all(-1))
+    np.testing.assert_array_equal(sample["depth"].numpy(), np.nan_to_num(depth, nan=0.0))
+    np.testing.assert_array_equal(sample["flow"].numpy(), np.nan_to_num(flow, nan=0.0))
+    assert not sample["depth_mask"].all()  # the fixture has holes
+    np.testing.assert_allclose(sample["intrinsics"].numpy(), seq.intrinsics, rtol=1e-6)
+    np.testing.assert_array_equal(sample["lut"].numpy(), seq.lut)
+    batch = next(iter(dm.train_dataloader()))
+    assert batch["imu"].shape == (3, h, len(channels)) and batch["lut"].shape == (3, h, w)
+
+
+def test_worker_loading_and_gs_images(tiny_root):
+    dm = ProcessedDataModule(
+        tiny_root, sensors="full", test_seqs=[2], batch_size=4, num_workers=2, with_gs=True
+    )
+    dm.prepare_data()
+    dm.setup("test")
+    batches = list(dm.test_dataloader())
+    assert sum(len(b["frame"]) for b in batches) == TINY_FRAMES
+    seq = open_processed_sequence(tiny_root / "seq02")
+    np.testing.assert_allclose(
+        batches[0]["image_gs"][1, 0].numpy(), seq.image_gs(1) / 255.0, atol=1e-7
+    )
+    assert "image_gs" not in dm.splits["train"][0]
+
+
+def test_missing_sequence_fails_in_setup_with_the_command(tiny_root, tmp_path):
+    root = tmp_path / "proc"
+    shutil.copytree(tiny_root / "seq01", root / "seq01", ignore=shutil.ignore_patterns("packed"))
+    dm = ProcessedDataModule(root, test_seqs=[2, 7], num_workers=2)
+    with pytest.raises(ValueError, match=r"test_seqs \[2, 7\] are not in the processed folder"):
+        dm.setup("fit")
+    dm = ProcessedDataModule(root, test_seqs=[2], train_seqs=[1], num_workers=2)
+    with pytest.raises(ProcessedFormatError, match=r"sequences \[2\] missing") as err:
+        dm.setup("fit")
+    assert "python -m src.prepare raw_dir=" in str(err.value)
+    with pytest.raises(ProcessedFormatError, match="processed folder does not exist"):
+        ProcessedDataModule(tmp_path / "absent").prepare_data()
+
+
+def test_incomplete_sequence_fails_in_setup(tiny_root, tmp_path):
+    root = tmp_path / "proc"
+    for s in ("seq01", "seq02"):
+        shutil.copytree(tiny_root / s, root / s, ignore=shutil.ignore_patterns("packed"))
+    (root / "seq01/cam1/images/3.png").unlink()
+    dm = ProcessedDataModule(root, test_seqs=[2], num_workers=2)
+    with pytest.raises(
+        ProcessedFormatError, match=r"seq01/cam1/images: 1 of 10 frames missing: 3\.png"
+    ):
+        dm.setup("fit")
+
+
+def test_sim_module_reuses_a_complete_folder(tiny_root, monkeypatch):
+    import src.sim
+
+    def _no_recording(*args, **kwargs):
+        raise AssertionError("the simulated data were complete: nothing should be recorded")
+
+    monkeypatch.setattr(src.sim, "record_dataset", _no_recording)
+    dm = SimTumRsDataModule(
+        raw_dir=tiny_root / "raw",
+        sim={"seqs": [1, 2, 7], "frames": 10},
+        root=tiny_root,
+        test_seqs=[2],
+        num_workers=0,
+    )
+    dm.prepare_data()
+    dm.setup("fit")
+    assert len(dm.splits["test"]) == TINY_FRAMES
+    assert dm.hparams.sim == {"seqs": (1, 2, 7), "frames": 10}

@@ -1,0 +1,148 @@
+"""The processed-layout reader: values, folder names, pack cache, errors naming what is wrong."""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+
+import numpy as np
+import pytest
+
+from src.data.processed import (
+    ProcessedFormatError,
+    find_processed_sequences,
+    open_processed_sequence,
+)
+from tests.models.tiny_data import TINY_FRAMES, TINY_SIZE, write_tiny
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    return write_tiny(tmp_path_factory.mktemp("tiny_reader"))
+
+
+@pytest.fixture
+def copy_root(tiny_root, tmp_path):
+    """A private copy of sequence 2 to break."""
+    root = tmp_path / "proc"
+    shutil.copytree(tiny_root / "seq02", root / "seq02", ignore=shutil.ignore_patterns("packed"))
+    return root
+
+
+def test_reads_the_files_back(tiny_root):
+    seq = open_processed_sequence(tiny_root / "seq02")
+    w, h = TINY_SIZE
+    cam = seq.cam_dir
+    assert (seq.seq_id, seq.n_frames, seq.height, seq.width) == (2, TINY_FRAMES, h, w)
+    np.testing.assert_array_equal(seq.camera, np.load(cam / "camera.npy"))
+    np.testing.assert_array_equal(seq.intrinsics, np.load(cam / "camera.npy")[:4])
+    assert seq.lut.dtype == np.int64 and seq.lut.shape == (h, w)
+    assert seq.row_poses.shape == (TINY_FRAMES, h, 6) and seq.row_imu.shape == (TINY_FRAMES, h, 6)
+    np.testing.assert_array_equal(seq.row_poses, np.load(cam / "pose_cam1_v1.npy"))
+    assert seq.pose_w_cam1.shape == (TINY_FRAMES, 8)
+    np.testing.assert_array_equal(seq.pose_w_cam1[:, 0], np.arange(TINY_FRAMES))
+    img = seq.image(3)
+    assert img.dtype == np.uint8 and img.shape == (h, w)
+    assert seq.image_gs(3).shape == (h, w)
+    depth, flow = seq.depth(3), seq.flow(3)
+    assert depth.dtype == np.float32 and flow.shape == (h, w, 2)
+    np.testing.assert_array_equal(flow, np.load(cam / "flows_rs2gs" / "3.npy"))
+    # unknown depth -> unknown flow (NaN) in the fixture
+    np.testing.assert_array_equal(np.isnan(depth), np.isnan(flow).any(-1))
+    with pytest.raises(IndexError, match="out of range"):
+        seq.image(TINY_FRAMES)
+
+
+def test_folder_names_padded_or_not(tiny_root, tmp_path):
+    assert list(find_processed_sequences(tiny_root)) == [1, 2, 7]
+    os.symlink(tiny_root / "seq02", tmp_path / "seq2")
+    assert find_processed_sequences(tmp_path) == {2: tmp_path / "seq2"}
+    assert open_processed_sequence(tmp_path / "seq2").seq_id == 2
+    os.symlink(tiny_root / "seq02", tmp_path / "seq02")
+    with pytest.raises(ProcessedFormatError, match="two folders for sequence 2: seq02 and seq2"):
+        find_processed_sequences(tmp_path)
+
+
+def test_missing_folder_names_the_command(tmp_path):
+    with pytest.raises(ProcessedFormatError, match="does not exist") as err:
+        find_processed_sequences(tmp_path / "nothing")
+    assert "python -m src.prepare raw_dir=" in str(err.value)
+    with pytest.raises(ProcessedFormatError, match="no sequence folder"):
+        find_processed_sequences(tmp_path)
+
+
+def test_missing_frames_are_listed(copy_root):
+    (copy_root / "seq02/cam1/depth/4.npy").unlink()
+    (copy_root / "seq02/cam1/depth/7.npy").unlink()
+    with pytest.raises(
+        ProcessedFormatError, match=r"depth: 2 of 10 frames missing: 4\.npy, 7\.npy"
+    ):
+        open_processed_sequence(copy_root / "seq02")
+
+
+@pytest.mark.parametrize(
+    ("name", "bad", "message"),
+    [
+        ("v1_lut.npy", None, r"v1_lut\.npy: missing file"),
+        (
+            "imu_cam1_v1.npy",
+            np.zeros((3, 64, 6)),
+            r"imu_cam1_v1\.npy: 3 frames, but pose_cam1_v1\.npy has 10",
+        ),
+        (
+            "pose_cam1_v1.npy",
+            np.zeros((10, 32, 6)),
+            r"pose_cam1_v1\.npy: array must have shape \(\*, 64, 6\)",
+        ),
+        ("camera.npy", np.zeros(4), r"camera\.npy: array must have shape \(5,\)"),
+        ("v1_lut.npy", np.full((64, 64), 64), r"scan lines must lie in 0\.\.63"),
+    ],
+)
+def test_bad_arrays_name_the_file(copy_root, name, bad, message):
+    path = copy_root / "seq02/cam1" / name
+    if bad is None:
+        path.unlink()
+    else:
+        np.save(path, bad)
+    with pytest.raises(ProcessedFormatError, match=message):
+        open_processed_sequence(copy_root / "seq02")
+
+
+def test_bad_pose_text_names_the_line(copy_root):
+    path = copy_root / "seq02/cam1/pose_w_cam1.txt"
+    lines = path.read_text().splitlines()
+    lines[4] = "4,0,0,0"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ProcessedFormatError, match=r"pose_w_cam1\.txt:5: must hold 8"):
+        open_processed_sequence(copy_root / "seq02")
+
+
+def test_bad_frame_file_names_it(copy_root):
+    np.save(copy_root / "seq02/cam1/flows_rs2gs/2.npy", np.zeros((64, 64)))
+    seq = open_processed_sequence(copy_root / "seq02")
+    with pytest.raises(ProcessedFormatError, match=r"flows_rs2gs/2\.npy: array must have shape"):
+        seq.flow(2)
+
+
+def test_pack_is_written_once_and_rebuilt_on_change(copy_root, tmp_path):
+    seq = open_processed_sequence(copy_root / "seq02")
+    pack = seq.pack(tmp_path / "cache", progress=False)
+    for i in (0, 9):
+        np.testing.assert_array_equal(pack.images[i], seq.image(i))
+        np.testing.assert_array_equal(pack.depth[i], seq.depth(i))
+        np.testing.assert_array_equal(pack.flow[i], seq.flow(i))
+    assert isinstance(pack.images, np.memmap)
+    stamp = pack.paths["flow"].stat().st_mtime_ns
+    again = seq.pack(tmp_path / "cache", progress=False)
+    assert again.paths["flow"].stat().st_mtime_ns == stamp  # reused
+    # pickling (DataLoader workers, ddp_spawn) sends paths, not mapped arrays
+    clone = pickle.loads(pickle.dumps(pack))
+    assert clone._maps == {}
+    np.testing.assert_array_equal(clone.flow[9], seq.flow(9))
+    # a rewritten source frame invalidates the pack
+    new = np.full((64, 64, 2), 1.5, np.float32)
+    np.save(copy_root / "seq02/cam1/flows_rs2gs/5.npy", new)
+    rebuilt = seq.pack(tmp_path / "cache", progress=False)
+    np.testing.assert_array_equal(rebuilt.flow[5], new)
+    assert not any(p.name.startswith(".") for p in (tmp_path / "cache" / "seq02").iterdir())

@@ -1,0 +1,140 @@
+"""The networks: shapes for any size divisible by 32, IMU handling, constant velocity, weights."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torchvision
+
+from src.geometry import constant_velocity_row_poses
+from src.models.components import RsDepthNet, RsPoseNet, VelocityNet
+from src.models.components.backbone import ResNetBackbone
+
+
+@pytest.fixture(scope="module")
+def nets() -> dict[str, RsPoseNet]:
+    torch.manual_seed(0)
+    return {s: RsPoseNet("resnet18", None, sensors=s).eval() for s in ("none", "gyr", "full")}
+
+
+@pytest.mark.parametrize(("h", "w"), [(64, 64), (96, 160), (128, 96)])
+def test_rsposenet_one_pose_per_row(nets, h, w):
+    image = torch.rand(2, 1, h, w)
+    imu = torch.randn(2, h, 6)
+    with torch.no_grad():
+        out = nets["full"](image, imu)
+    assert out.shape == (2, h, 6)
+    # LSTM output (tanh range) scaled by 10
+    assert out.abs().max() <= 10.0
+
+
+def test_rsposenet_rejects_sizes_not_divisible_by_32(nets):
+    with pytest.raises(ValueError, match="divisible by 32"):
+        nets["none"](torch.rand(1, 1, 64, 70))
+    with pytest.raises(ValueError, match=r"\(B, 1, H, W\)"):
+        nets["none"](torch.rand(1, 3, 64, 64))
+
+
+def test_sensors_none_ignores_the_imu(nets):
+    net = nets["none"]
+    assert net.lstm.input_size == 6
+    image = torch.rand(2, 1, 64, 64)
+    with torch.no_grad():
+        a = net(image, torch.randn(2, 64, 0))
+        b = net(image, None)
+        c = net(image, torch.randn(2, 64, 6) * 100)
+    assert torch.equal(a, b) and torch.equal(a, c)
+
+
+def test_gyr_imu_changes_the_output(nets):
+    net = nets["gyr"]
+    assert net.lstm.input_size == 9
+    image = torch.rand(2, 1, 64, 64)
+    imu = torch.randn(2, 64, 3)
+    with torch.no_grad():
+        a = net(image, imu)
+        b = net(image, imu + 1.0)
+        a2 = net(image, imu.clone())
+    assert torch.equal(a, a2)
+    assert (a - b).abs().max() > 1e-4
+    with pytest.raises(ValueError, match=r"imu must have shape \(2, 64, 3\)"):
+        net(image, torch.randn(2, 64, 6))
+    with pytest.raises(ValueError, match="imu must have shape"):
+        net(image, None)
+
+
+def test_unknown_sensors_rejected():
+    with pytest.raises(ValueError, match="sensors must be one of"):
+        RsPoseNet("resnet18", None, sensors="mag")
+
+
+def test_velocitynet_constant_velocity_rows():
+    torch.manual_seed(0)
+    net = VelocityNet("resnet18", None).eval()
+    image = torch.rand(3, 1, 64, 96)
+    with torch.no_grad():
+        rows = net(image)
+        xi = net.velocity(image)
+    assert rows.shape == (3, 64, 6)
+    torch.testing.assert_close(rows, constant_velocity_row_poses(xi, 64))
+    torch.testing.assert_close(rows[:, 0], torch.zeros(3, 6))
+    torch.testing.assert_close(rows[:, -1], xi)
+    # linear in the row index
+    torch.testing.assert_close(rows[:, 32], xi * 32 / 63)
+
+
+@pytest.mark.parametrize(("h", "w"), [(64, 64), (96, 160)])
+def test_rsdepthnet_full_size_nonnegative(h, w):
+    torch.manual_seed(0)
+    net = RsDepthNet().eval()
+    with torch.no_grad():
+        depth = net(torch.rand(2, 1, h, w))
+        scales = net.forward_multiscale(torch.rand(1, 1, 128, 128))
+    assert depth.shape == (2, h, w)
+    assert (depth >= 0).all()
+    # stride 64 down to stride 2, one prediction per level (coarsest + five decoder levels)
+    assert [s.shape[-1] for s in scales] == [2, 4, 8, 16, 32, 64]
+
+
+def test_backbone_weights_from_a_local_file(tmp_path):
+    torch.manual_seed(1)
+    ref = torchvision.models.resnet18(weights=None)
+    path = tmp_path / "r18.pth"
+    torch.save(ref.state_dict(), path)
+    net = ResNetBackbone("resnet18", str(path))
+    torch.testing.assert_close(net.body[0].weight, ref.conv1.weight)
+    torch.testing.assert_close(net.body[7][1].conv2.weight, ref.layer4[1].conv2.weight)
+    # a Lightning-style checkpoint holding the state dict works too
+    torch.save({"state_dict": ref.state_dict()}, tmp_path / "ckpt.pth")
+    net2 = ResNetBackbone("resnet18", str(tmp_path / "ckpt.pth"))
+    torch.testing.assert_close(net2.body[0].weight, ref.conv1.weight)
+    # ResNet-34 weights do not fit ResNet-18
+    torch.save(torchvision.models.resnet34(weights=None).state_dict(), tmp_path / "r34.pth")
+    with pytest.raises(ValueError, match="do not fit resnet18"):
+        ResNetBackbone("resnet18", str(tmp_path / "r34.pth"))
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        ResNetBackbone("resnet18", str(tmp_path / "absent.pth"))
+
+
+def test_backbone_gray_input_equals_replicated_rgb():
+    torch.manual_seed(2)
+    ref = torchvision.models.resnet18(weights=None).eval()
+    net = ResNetBackbone("resnet18", None).eval()
+    net.load_state_dict({f"body.{k}": v for k, v in _body_state(ref).items()})
+    gray = torch.rand(2, 1, 64, 96)
+    rgb = gray.expand(-1, 3, -1, -1)
+    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
+    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+    body = torch.nn.Sequential(*list(ref.children())[:-2])
+    with torch.no_grad():
+        torch.testing.assert_close(net(gray), body((rgb - mean) / std))
+    assert net(gray).shape == (2, 512, 2, 3)
+
+
+def _body_state(ref: torch.nn.Module) -> dict[str, torch.Tensor]:
+    names = ["conv1", "bn1", "relu", "maxpool", "layer1", "layer2", "layer3", "layer4"]
+    out = {}
+    for i, name in enumerate(names):
+        for k, v in getattr(ref, name).state_dict().items():
+            out[f"{i}.{k}"] = v
+    return out

@@ -1,0 +1,151 @@
+"""Phased training of the pose module: the switch restores the best phase-1 weights at the phase-2
+learning rate with a fresh optimiser; resuming in phase 2 continues phase 2."""
+
+from __future__ import annotations
+
+import lightning as L
+import pytest
+import torch
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
+
+from src.data.datamodules import ProcessedDataModule
+from src.models.components import RsPoseNet
+from src.models.pose_module import RsPoseLitModule
+from tests.models.tiny_data import write_tiny
+
+PHASES = [{"loss": "pose", "epochs": 2, "lr": 1e-3}, {"loss": "epe", "epochs": 2, "lr": 1e-4}]
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    return write_tiny(tmp_path_factory.mktemp("tiny_pose"))
+
+
+def _dm(root) -> ProcessedDataModule:
+    # val_range 0..0.5: 5 validation frames per training sequence, enough for val/epe to vary
+    return ProcessedDataModule(
+        root, sensors="gyr", test_seqs=[2], val_range=[0.0, 0.5], batch_size=4, num_workers=0
+    )
+
+
+def _module(phases=PHASES) -> RsPoseLitModule:
+    torch.manual_seed(0)
+    net = RsPoseNet("resnet18", None, sensors="gyr", filters=(64, 32, 32, 16, 16))
+    return RsPoseLitModule(net, phases=phases, sensors="gyr", log_images=0)
+
+
+def _trainer(tmp_path, max_epochs, callbacks=()) -> L.Trainer:
+    return L.Trainer(
+        default_root_dir=tmp_path,
+        max_epochs=max_epochs,
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[
+            ModelCheckpoint(dirpath=tmp_path / "ckpt", save_top_k=-1, filename="{epoch}"),
+            *callbacks,
+        ],
+    )
+
+
+def _state(module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+class Recorder(Callback):
+    """Weights and val/epe after each validation; weights, lr and optimiser state at each epoch's
+    first batch."""
+
+    def __init__(self) -> None:
+        self.val = {}
+        self.first_batch = {}
+
+    def on_validation_end(self, trainer, pl_module):
+        if not trainer.sanity_checking:
+            self.val[trainer.current_epoch] = (
+                float(trainer.callback_metrics["val/epe"]),
+                _state(pl_module),
+            )
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        if batch_idx == 0:
+            opt = trainer.optimizers[0]
+            self.first_batch[trainer.current_epoch] = {
+                "state": _state(pl_module),
+                "lr": opt.param_groups[0]["lr"],
+                "opt_state": len(opt.state),
+                "phase": pl_module.active_phase,
+            }
+
+
+@pytest.fixture(scope="module")
+def base_run(tiny_root, tmp_path_factory):
+    """Two pose epochs then two EPE epochs, a checkpoint after every epoch."""
+    out = tmp_path_factory.mktemp("base_run")
+    rec = Recorder()
+    _trainer(out, 4, [rec]).fit(_module(), datamodule=_dm(tiny_root))
+    return out, rec
+
+
+def test_phase_switch_restores_best_phase1_weights(base_run):
+    _, rec = base_run
+    assert [rec.first_batch[e]["phase"] for e in range(4)] == [0, 0, 1, 1]
+    assert [rec.first_batch[e]["lr"] for e in range(4)] == [1e-3, 1e-3, 1e-4, 1e-4]
+    # phase 2 starts with a fresh optimiser (no Adam moments yet) ...
+    assert rec.first_batch[2]["opt_state"] == 0
+    assert rec.first_batch[1]["opt_state"] > 0 and rec.first_batch[3]["opt_state"] > 0
+    # ... from the weights of the phase-1 epoch with the lowest val/epe
+    best = min(range(2), key=lambda e: rec.val[e][0])
+    start = rec.first_batch[2]["state"]
+    for k, v in rec.val[best][1].items():
+        torch.testing.assert_close(start[k], v, rtol=0, atol=0, msg=k)
+    if best != 1:  # and not simply the last phase-1 weights
+        last = rec.val[1][1]
+        assert any(not torch.equal(start[k], last[k]) for k in last if last[k].is_floating_point())
+
+
+def test_resume_in_phase2_continues_phase2(tiny_root, base_run, tmp_path):
+    out, _ = base_run
+    ckpt = out / "ckpt" / "epoch=2.ckpt"  # after the first phase-2 epoch
+    saved = torch.load(ckpt, map_location="cpu", weights_only=False)
+    assert saved["rs_phases"]["active_phase"] == 1
+    assert saved["optimizer_states"][0]["param_groups"][0]["lr"] == 1e-4
+
+    rec = Recorder()
+    _trainer(tmp_path, 4, [rec]).fit(_module(), datamodule=_dm(tiny_root), ckpt_path=ckpt)
+    assert list(rec.first_batch) == [3]
+    first = rec.first_batch[3]
+    assert first["phase"] == 1 and first["lr"] == 1e-4
+    # the optimiser state came back (no rebuild), and so did the checkpoint's weights
+    assert first["opt_state"] > 0
+    for k, v in saved["state_dict"].items():
+        torch.testing.assert_close(first["state"][k], v, rtol=0, atol=0, msg=k)
+
+
+def test_resume_at_the_boundary_switches(tiny_root, base_run, tmp_path):
+    out, rec1 = base_run
+    ckpt = out / "ckpt" / "epoch=1.ckpt"  # last phase-1 epoch
+    assert (
+        torch.load(ckpt, map_location="cpu", weights_only=False)["rs_phases"]["active_phase"] == 0
+    )
+
+    rec = Recorder()
+    _trainer(tmp_path, 3, [rec]).fit(_module(), datamodule=_dm(tiny_root), ckpt_path=ckpt)
+    first = rec.first_batch[2]
+    assert first["phase"] == 1 and first["lr"] == 1e-4 and first["opt_state"] == 0
+    best = min(range(2), key=lambda e: rec1.val[e][0])
+    for k, v in rec1.val[best][1].items():
+        torch.testing.assert_close(first["state"][k], v, rtol=0, atol=0, msg=k)
+
+
+def test_phase_validation():
+    with pytest.raises(ValueError, match="phase loss must be one of"):
+        _module([{"loss": "l2", "epochs": 1, "lr": 1e-3}])
+    with pytest.raises(ValueError, match="epochs must be >= 1"):
+        _module([{"loss": "pose", "epochs": 0, "lr": 1e-3}])
+    with pytest.raises(ValueError, match=r"model\.sensors=.full. but the network"):
+        RsPoseLitModule(RsPoseNet("resnet18", None, sensors="gyr"), sensors="full")
+    m = _module()
+    assert [m.phase_of_epoch(e) for e in range(6)] == [0, 0, 1, 1, 1, 1]

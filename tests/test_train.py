@@ -1,0 +1,167 @@
+"""`train(cfg)` end to end: every experiment config on tiny data, DDP = one process, bad folders,
+and the quick start (slow)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import open_dict
+
+from src.data.processed import ProcessedFormatError
+from src.train import train
+from tests.conftest import CONF_DIR, ROOT, compose_config
+from tests.models.tiny_data import write_tiny
+
+EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+POSE_EXPERIMENTS = [e for e in EXPERIMENTS if e != "paper_rsdepthnet"]
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory):
+    return write_tiny(tmp_path_factory.mktemp("tiny_train"))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_torch_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _free_port() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return str(s.getsockname()[1])
+
+
+def _config(tmp_path: Path, overrides: list[str]):
+    cfg = compose_config("train", overrides, output_dir=tmp_path / "run")
+    with open_dict(cfg):
+        del cfg["hydra"]  # as in a real Hydra run: the task config has no hydra node
+    return cfg
+
+
+def _tiny_overrides(experiment: str, root: Path) -> list[str]:
+    out = [
+        f"experiment={experiment}",
+        f"data.root={root}",
+        "data.num_workers=0",
+        "data.batch_size=2",
+        "data.eval_batch_size=32",  # one test batch holds every test frame (fast_dev_run)
+        "logger=csv",
+        "extras.print_config=false",
+        "trainer.accelerator=cpu",
+    ]
+    if experiment != "paper_rsdepthnet":
+        out += ["model.backbone_weights=null", "model.log_images=0"]
+    if experiment not in ("paper_rsposenet", "paper_rsdepthnet"):  # ResNet-34 once is enough
+        out += ["model.backbone=resnet18"]
+    if experiment == "quickstart":  # the simulated module: its sequences are the tiny ones
+        out += ["data.sim.seqs=[1,2,7]"]
+    return out
+
+
+def test_the_default_experiment_is_the_quick_start(tmp_path):
+    cfg = _config(tmp_path, [])
+    assert "quickstart" in cfg.tags
+    assert cfg.data._target_.endswith("SimTumRsDataModule")
+    assert cfg.model.net.backbone == "resnet18"
+    assert [p.loss for p in cfg.model.phases] == ["pose", "epe"]
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_experiment_fast_dev_run(tiny_root, tmp_path, experiment):
+    cfg = _config(tmp_path, [*_tiny_overrides(experiment, tiny_root), "++trainer.fast_dev_run=true"])
+    _, objects = train(cfg)
+    written = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    if experiment == "paper_rsdepthnet":
+        assert {"test/loss", "test/abs_rel"} <= set(written)
+        return
+    test_seqs = list(cfg.data.test_seqs)
+    keys = {"test/epe", "test/epe_input", "test/ratio"}
+    keys |= {f"test/seq{s:02d}/{k}" for s in test_seqs for k in ("epe", "epe_input", "ratio")}
+    assert keys <= set(written)
+    assert written["test/epe_input"] > 0
+    assert objects["model"].net.sensors == cfg.model.sensors
+    # the sensors setting reaches the data: IMU width of the batches
+    sample = objects["datamodule"].splits["test"][0]
+    assert sample["imu"].shape[-1] == {"none": 0, "acc": 3, "gyr": 3, "full": 6}[cfg.model.sensors]
+
+
+def test_paper_settings_are_one_override_away(tmp_path):
+    cfg = _config(tmp_path, ["experiment=paper_rsposenet"])
+    assert cfg.model.net.backbone == "resnet34" and cfg.model.sensors == "full"
+    assert [(p.loss, p.epochs, p.lr) for p in cfg.model.phases] == [
+        ("pose", 50, 1e-3),
+        ("epe", 50, 1e-4),
+    ]
+    assert cfg.trainer.max_epochs == 100 and cfg.data.batch_size == 32
+    assert list(cfg.data.test_seqs) == [2, 7] and list(cfg.data.val_range) == [0.45, 0.55]
+    cfg = _config(tmp_path, ["experiment=paper_ablation_gyr", "data.batch_size=8"])
+    assert (
+        cfg.model.sensors == "gyr" and cfg.model.net.sensors == "gyr" and cfg.data.sensors == "gyr"
+    )
+    assert cfg.data.batch_size == 8
+    assert cfg.callbacks.model_checkpoint.monitor == "val/epe"
+
+
+def test_ddp_two_processes_match_one(tmp_path):
+    # 7 test frames: 4 + 3 over two ranks, batches of 3 -> uneven batches, no frame counted twice
+    root = write_tiny(tmp_path / "data", seqs=(1, 2), n_frames=7)
+    base = [
+        *_tiny_overrides("paper_rsposenet", root),
+        "data.test_seqs=[2]",
+        "train=false",
+        "model.net.backbone=resnet18",
+    ]
+    base += ["data.batch_size=3", "callbacks=none", "logger=[]"]
+    one, _ = train(_config(tmp_path / "one", [*base, "trainer.devices=1"]))
+    os.environ["MASTER_PORT"] = _free_port()
+    two, _ = train(_config(tmp_path / "two", [*base, "trainer=ddp_sim", "trainer.accelerator=cpu"]))
+    for key in ("test/epe", "test/epe_input", "test/ratio", "test/seq02/epe", "test/pose_loss"):
+        assert float(two[key]) == pytest.approx(float(one[key]), rel=1e-5), key
+
+
+def test_bad_folder_is_one_clear_error(tmp_path):
+    cfg = _config(
+        tmp_path, ["experiment=paper_rsposenet", f"data.root={tmp_path / 'nowhere'}", "logger=csv"]
+    )
+    with pytest.raises(ProcessedFormatError, match="processed folder does not exist") as err:
+        train(cfg)
+    assert "python -m src.prepare raw_dir=" in str(err.value)
+
+
+@pytest.mark.slow
+def test_quick_start_end_to_end(tmp_path):
+    """`python -m src.train` from a cold start: data made, two phases, test EPE <= 50% of input."""
+    start = time.time()
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "src.train",
+            f"paths.data_dir={tmp_path / 'data'}",
+            f"paths.log_dir={tmp_path / 'logs'}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
+    assert out.returncode == 0, out.stderr[-4000:]
+    elapsed = time.time() - start
+    (metrics_file,) = (tmp_path / "logs").rglob("metrics.json")
+    metrics = json.loads(metrics_file.read_text())
+    assert metrics["test/epe"] <= 0.5 * metrics["test/epe_input"], metrics
+    assert any(k.startswith("test/seq") for k in metrics)
+    epe, epe_in = metrics["test/epe"], metrics["test/epe_input"]
+    print(f"quick start: {elapsed:.0f} s, test EPE {epe:.3f} px, input EPE {epe_in:.3f} px")
