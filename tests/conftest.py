@@ -12,6 +12,8 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, open_dict
 
+from src.utils import register_resolvers
+
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
 SHARED_DIR = ROOT.parent / "shared"
@@ -20,6 +22,8 @@ SHARED_DIR = ROOT.parent / "shared"
 os.environ["WANDB_MODE"] = "offline"
 os.environ.setdefault("WANDB_SILENT", "true")
 os.environ.setdefault("PROJECT_ROOT", str(ROOT))
+# the resolvers the configs use, as the entry points register them
+register_resolvers()
 
 
 def compose_config(

@@ -14,13 +14,35 @@ from omegaconf import OmegaConf
 
 from tests.conftest import CONF_DIR, ROOT, compose_config
 
-# groups selectable from train.yaml / eval.yaml, and their options on disk
-GROUPS = sorted(
-    p.name
-    for p in CONF_DIR.iterdir()
-    if p.is_dir() and p.name not in {"hydra", "local", "target"} and any(p.glob("*.yaml"))
-)
-OPTIONS = [(g, f.stem) for g in GROUPS for f in sorted((CONF_DIR / g).glob("*.yaml"))]
+ENTRY_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml"))
+
+
+def defaults_groups(config_name: str) -> list[str]:
+    """The config groups named in the defaults list of ``conf/<config_name>.yaml``."""
+    defaults = OmegaConf.load(CONF_DIR / f"{config_name}.yaml").get("defaults", [])
+    groups = []
+    for entry in defaults:
+        if not isinstance(entry, dict) and not OmegaConf.is_dict(entry):
+            continue
+        for key in entry:
+            group = str(key).replace("optional ", "").replace("override ", "").strip()
+            if group not in {"hydra", "local"} and (CONF_DIR / group).is_dir():
+                groups.append(group)
+    return groups
+
+
+# every option of every group, with the entry configs that select from that group
+GROUP_USERS: dict[str, list[str]] = {}
+for _name in ENTRY_CONFIGS:
+    for _group in defaults_groups(_name):
+        GROUP_USERS.setdefault(_group, []).append(_name)
+OPTIONS = [
+    (group, f.stem)
+    for group in sorted(GROUP_USERS)
+    for f in sorted((CONF_DIR / group).glob("*.yaml"))
+]
+REQUIRED = {"eval": ["ckpt_path=x.ckpt"], "bench": ["target=train"]}
+GROUPS = sorted(GROUP_USERS)
 
 
 def resolve_all(cfg) -> dict:
@@ -34,19 +56,38 @@ def resolve_all(cfg) -> dict:
 
 def test_groups_found():
     for group in ("trainer", "logger", "callbacks", "paths", "extras", "debug"):
-        assert group in GROUPS
-    trainers = {o for g, o in OPTIONS if g == "trainer"}
-    assert {"default", "cpu", "gpu", "ddp", "ddp_sim"} <= trainers
-    assert {"wandb", "csv", "many_loggers"} <= {o for g, o in OPTIONS if g == "logger"}
-    assert {"default", "fdr", "limit", "overfit"} <= {o for g, o in OPTIONS if g == "debug"}
+        assert "train" in GROUP_USERS[group]
+    options = set(OPTIONS)
+    assert {("trainer", o) for o in ("default", "cpu", "gpu", "ddp", "ddp_sim")} <= options
+    assert {("logger", o) for o in ("wandb", "csv", "many_loggers")} <= options
+    assert {("debug", o) for o in ("default", "fdr", "limit", "overfit")} <= options
+    # every group folder is reachable from some entry config
+    folders = {p.name for p in CONF_DIR.iterdir() if p.is_dir() and any(p.glob("*.yaml"))}
+    assert folders - {"hydra"} <= set(GROUPS)
+
+
+def _compose_option(name: str, group: str, option: str, tmp_path):
+    overrides = [o for o in REQUIRED.get(name, []) if not o.startswith(f"{group}=")]
+    cfg = compose_config(name, [*overrides, f"{group}={option}"], output_dir=tmp_path)
+    resolve_all(cfg)  # every interpolation resolves
+    assert cfg.hydra.runtime.choices[group] == option
+    return cfg
 
 
 @pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
-def test_every_option_composes_into_train(group, option, tmp_path):
-    cfg = compose_config("train", [f"{group}={option}"], output_dir=tmp_path)
-    # every interpolation resolves
-    resolve_all(cfg)
-    assert cfg.task_name in {"train", "debug"} or group == "experiment"
+def test_every_option_composes(group, option, tmp_path):
+    """Each option composes into every entry config using its group (experiments: into one)."""
+    errors = {}
+    for name in GROUP_USERS[group]:
+        try:
+            _compose_option(name, group, option, tmp_path)
+        except Exception as err:
+            errors[name] = err
+    if group == "experiment":
+        # an experiment is either a training or an evaluation experiment
+        assert len(errors) < len(GROUP_USERS[group]), errors
+    else:
+        assert not errors, errors
 
 
 @pytest.mark.parametrize("name", ["train", "eval"])
@@ -89,7 +130,7 @@ def test_loggers_instantiate(tmp_path):
     assert cfg.logger.wandb.offline is True
     run = wandb_logger.experiment
     try:
-        assert run.settings.mode == "offline"
+        assert run.settings.mode in {"offline", "dryrun"}  # wandb's two names for offline
         assert Path(run.dir).resolve().is_relative_to(tmp_path.resolve())
     finally:
         import wandb

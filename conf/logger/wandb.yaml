@@ -11,7 +11,6 @@ wandb:
   # continue a crashed run: logger.wandb.id=<its id> ckpt_path=<its last.ckpt>
   id: null
   resume: allow
-  anonymous: null
   project: imu-rs-correction
   log_model: false
   prefix: ""
