@@ -167,3 +167,39 @@ def test_bad_checkpoints_and_sequences(runs, tmp_path):
     wide = write_tiny(tmp_path / "wide", size=(96, 64), seqs=(2,))
     with pytest.raises(CheckpointError, match=r"trained on 64x64 images .* eval data has 96x64"):
         evaluate(_eval_cfg(runs, tmp_path, [f"data.root={wide}"]))
+
+
+def test_generalization_whu_with_checkpoints(runs, tmp_path):
+    """experiment=generalization_whu: the checkpoints' training size (64x64) is used."""
+    from src.eval import evaluate
+
+    cfg = compose_config(
+        "eval",
+        [
+            "experiment=generalization_whu",
+            f"pose_ckpt={runs['pose']}",
+            f"depth_ckpt={runs['depth']}",
+            "whu.frames=6",
+            "whu.raw_resolution=[320,256]",
+            f"whu.processed_dir={tmp_path / 'processed'}",
+            f"whu.groups.rotation.root={tmp_path / 'rotation'}",
+            f"whu.groups.translation.root={tmp_path / 'translation'}",
+            "batch_size=4",
+        ],
+        output_dir=tmp_path / "run",
+    )
+    metrics, _ = evaluate(cfg)
+    md = (tmp_path / "run" / "results.md").read_text()
+    assert "images 64x64" in md
+    assert "| Seq. |  | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
+    for group in ("rotation", "translation"):
+        for key in ("epe", "epe_input", "oracle/epe", "quality/psnr", "quality/ssim"):
+            assert np.isfinite(metrics[f"whu/{group}/{key}"]), (group, key)
+    with pytest.raises(EvalError, match=r"trained on 64x64 images but whu\.resolution=\[96, 64\]"):
+        evaluate(
+            compose_config(
+                "eval",
+                [*cfg.hydra.overrides.task, "whu.resolution=[96,64]"],
+                output_dir=tmp_path / "run2",
+            )
+        )

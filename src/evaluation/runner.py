@@ -38,7 +38,15 @@ from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 
 log = logging.getLogger(__name__)
 
-__all__ = ["EvalError", "open_test_sequences", "run_eval", "write_results"]
+__all__ = [
+    "EvalError",
+    "fps_metrics",
+    "load_models",
+    "method_labels",
+    "open_test_sequences",
+    "run_eval",
+    "write_results",
+]
 
 REFERENCE_LABELS = {"gyro": "Gyro integration", "oracle": "Oracle poses"}
 
@@ -76,9 +84,11 @@ def open_test_sequences(cfg: DictConfig) -> dict[int, ProcessedSequence]:
     return seqs
 
 
-def _load_models(
-    cfg: DictConfig, size: tuple[int, int], device: str
+def load_models(
+    cfg: DictConfig, size: tuple[int, int] | None, device: str
 ) -> tuple[dict[str, LoadedModel], LoadedModel | None]:
+    """The pose models (``pose_ckpt`` as ``model``, then ``compare.<name>``) and the depth model
+    (``depth_ckpt``, with ``depth=pred``), checked against the data's image ``size`` (W, H)."""
     pose_ckpt = cfg.get("pose_ckpt") or cfg.get("ckpt_path")
     sensors = cfg.get("sensors")
     pose: dict[str, LoadedModel] = {}
@@ -103,7 +113,8 @@ def _load_models(
     return pose, depth
 
 
-def _labels(pose: Mapping[str, LoadedModel], depth: str) -> dict[str, str]:
+def method_labels(pose: Mapping[str, LoadedModel], depth: str) -> dict[str, str]:
+    """Column header of every method (pose models by their network and IMU setting)."""
     labels = {}
     for name, m in pose.items():
         net = "SMARSC" if m.label == "SMARSC" else f"RsPoseNet ({m.label})"
@@ -114,7 +125,9 @@ def _labels(pose: Mapping[str, LoadedModel], depth: str) -> dict[str, str]:
     return labels
 
 
-def _fps_rows(timer: StageTimer, pose: Mapping[str, LoadedModel]) -> dict[str, float]:
+def fps_metrics(timer: StageTimer, pose: Mapping[str, LoadedModel]) -> dict[str, float]:
+    """``fps/<stage>`` of every timed stage and ``fps/<method>/pipeline`` (depth + pose network
+    + projection) of every pose model."""
     fps = {f"fps/{k}": v for k, v in timer.fps().items()}
     for name in pose:
         stages = [f"{name}/pose_net", f"{name}/projection", "depth_net"]
@@ -233,7 +246,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     seqs = open_test_sequences(cfg)
     first = next(iter(seqs.values()))
     size = (first.width, first.height)
-    pose, depth = _load_models(cfg, size, device)
+    pose, depth = load_models(cfg, size, device)
     references = [str(r) for r in cfg.references]
     if cfg.depth == "gt" and "oracle" in references:
         log.info(
@@ -261,12 +274,12 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         )
         runs.append(run)
         timer.merge(run.timer)
-    labels = _labels(pose, str(cfg.depth))
+    labels = method_labels(pose, str(cfg.depth))
     what = ", ".join(
         f"{k}={cfg.get(k)}" for k in ("pose_ckpt", "depth_ckpt", "depth") if cfg.get(k)
     )
     header = f"# RS correction on {cfg.data.root}\n\n{what or 'references only'}; device {device}"
-    metrics = write_results(out, runs, labels, _fps_rows(timer, pose), header)
+    metrics = write_results(out, runs, labels, fps_metrics(timer, pose), header)
     objects: dict[str, Any] = {"cfg": cfg, "runs": runs, "pose": pose, "depth": depth}
     if cfg.odometry.enabled:
         s = int(cfg.odometry.seq) if cfg.odometry.seq is not None else next(iter(seqs))

@@ -1,0 +1,201 @@
+"""WHU-style sequences (``src.data.whu``) converted to the processed layout, for evaluation.
+
+A WHU-style sequence has one rolling-shutter camera with global-shutter images of the same instants
+(``gs_instant: first_row``: exactly the GS1 image of the processed layout), IMU samples and
+ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequence
+(``specs/processed-format.md``) at the networks' image size, so that the one evaluation pipeline
+(``src.evaluation.pipeline.evaluate_sequence``) runs on it unchanged:
+
+- images: the raw RS and GS images resized and undistorted (equidistant fisheye -> pinhole,
+  ``cv2.fisheye``) with the same resize + remap as ``src.data.prepare.rectify``; the pinhole
+  camera is ``cv2.fisheye.estimateNewCameraMatrixForUndistortRectify`` (``balance``);
+- scan-line LUT: raw row of each undistorted pixel in processed-row units (the prepare step's
+  rule); row times ``t_frame + v * processed_row_delay_s(row_delay, H_raw, H)``;
+- row IMU: ``src.data.prepare.row_imu`` (rotated into the camera frame with ``T_cam_imu``);
+- row poses: the ground-truth poses through ``src.data.prepare.row_poses`` (``PoseSpline``);
+- depth and flow: the simulator's exact truth (``src.data.prepare.verify.truth_frame``) where the
+  sequence has one (``sim/``), else NaN (unknown): then only image metrics exist.
+
+Frames whose readout the IMU or the ground truth does not cover are left out.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from src.data.prepare.rectify import scale_intrinsics
+from src.data.prepare.row_imu import row_imu
+from src.data.prepare.row_poses import (
+    PoseSpline,
+    processed_row_delay_s,
+    row_poses,
+    row_times_s,
+)
+from src.data.prepare.writer import SequenceWriter
+from src.data.processed import ProcessedSequence, open_processed_sequence
+from src.data.tumrs.reader import CameraCalib
+from src.data.whu import read_sequence
+from src.geometry import matrix_to_quaternion_xyzw
+
+log = logging.getLogger(__name__)
+
+__all__ = ["MonoRectification", "build_mono_rectification", "convert_whu_sequence"]
+
+
+@dataclass(frozen=True)
+class MonoRectification:
+    """Undistortion of one fisheye camera to a pinhole camera of ``size`` (W, H).
+
+    Attributes mirror ``src.data.prepare.rectify.StereoRectification`` for the one camera (named
+    cam1 as the network's camera), so the prepare step's truth helpers accept it:
+    ``R_rect_cam1`` is the identity, ``raw_row_cam1`` the exact raw row of each output pixel.
+    """
+
+    size: tuple[int, int]
+    raw_size: tuple[int, int]
+    K: np.ndarray
+    R_rect_cam1: np.ndarray
+    map_cam1: np.ndarray
+    lut: np.ndarray
+    raw_row_cam1: np.ndarray
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """``(4,)`` fx, fy, cx, cy of the pinhole camera."""
+        return np.array([self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2]])
+
+    def rectify(self, image: np.ndarray, cam: int = 1) -> np.ndarray:
+        """Resize a raw image to ``size`` and undistort it (0 outside the raw view)."""
+        w_raw, h_raw = self.raw_size
+        if image.shape[:2] != (h_raw, w_raw):
+            raise ValueError(
+                f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated "
+                f"resolution), got {image.shape}"
+            )
+        w, h = self.size
+        if (w, h) != (w_raw, h_raw):
+            shrink = w < w_raw and h < h_raw
+            image = cv2.resize(
+                image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+            )
+        m = self.map_cam1
+        return cv2.remap(image, m[..., 0], m[..., 1], cv2.INTER_LINEAR, cv2.BORDER_CONSTANT)
+
+
+def build_mono_rectification(
+    cam: CameraCalib, size: tuple[int, int], balance: float = 0.0
+) -> MonoRectification:
+    """Pinhole undistortion of an equidistant camera at ``size`` (W, H)."""
+    if cam.distortion_model != "equidistant":
+        raise ValueError(
+            f"WHU camera: distortion_model must be equidistant, got {cam.distortion_model!r}"
+        )
+    w, h = (int(size[0]), int(size[1]))
+    raw_size = (int(cam.resolution[0]), int(cam.resolution[1]))
+    k = scale_intrinsics(cam.intrinsics, raw_size, (w, h))
+    K = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1.0]])
+    D = np.asarray(cam.distortion, dtype=np.float64).reshape(4, 1)
+    eye = np.eye(3)
+    P = cv2.fisheye.estimateNewCameraMatrixForUndistortRectify(K, D, (w, h), eye, balance=balance)
+    mx, my = cv2.fisheye.initUndistortRectifyMap(K, D, eye, P, (w, h), cv2.CV_32FC1)
+    h_raw = raw_size[1]
+    raw_row = (my.astype(np.float64) + 0.5) * (h_raw / h) - 0.5
+    lut = np.clip(np.rint(raw_row * (h - 1) / (h_raw - 1)), 0, h - 1).astype(np.int64)
+    return MonoRectification(
+        size=(w, h),
+        raw_size=raw_size,
+        K=np.asarray(P, dtype=np.float64),
+        R_rect_cam1=eye,
+        map_cam1=np.stack([mx, my], axis=-1),
+        lut=lut,
+        raw_row_cam1=raw_row,
+    )
+
+
+def convert_whu_sequence(
+    seq_dir: str | Path,
+    out_root: str | Path,
+    seq_id: int,
+    size: tuple[int, int],
+    layout=None,
+    balance: float = 0.0,
+    max_frames: int | None = None,
+) -> ProcessedSequence:
+    """Write one WHU-style sequence as processed sequence ``out_root/seqNN`` (resumable).
+
+    Args:
+        seq_dir: the WHU-style sequence folder.
+        out_root: the processed root to write.
+        seq_id: the processed sequence number.
+        size: (W, H) of the output (the networks' image size).
+        layout: the WHU layout (``src.data.whu.read_sequence``'s argument).
+        balance: ``cv2.fisheye`` balance of the pinhole camera (0 = valid pixels only).
+        max_frames: keep at most this many (covered) frames, evenly spread; None = all.
+
+    Returns:
+        The opened processed sequence.
+    """
+    from src.data.prepare.verify import truth_frame
+    from src.sim.truth import SimTruth
+
+    seq = read_sequence(seq_dir, layout)
+    rect = build_mono_rectification(seq.camera, size, balance)
+    w, h = rect.size
+    dt = processed_row_delay_s(seq.row_delay_s, rect.raw_size[1], h)
+    ref = int(seq.frame_ns[0])
+    start = seq.frame_ns
+    end = start + round(dt * (h - 1) * 1e9)
+    covered = (start >= max(seq.imu_ns[0], seq.gt_ns[0])) & (
+        end <= min(seq.imu_ns[-1], seq.gt_ns[-1])
+    )
+    kept = np.flatnonzero(covered)
+    if max_frames is not None and len(kept) > max_frames:
+        kept = kept[np.unique(np.linspace(0, len(kept) - 1, max_frames).round().astype(int))]
+    if len(kept) == 0:
+        raise ValueError(f"{seq_dir}: no frame whose readout the IMU and ground truth cover")
+    times = row_times_s(seq.frame_ns[kept], h, dt, ref)
+    spline = PoseSpline.fit(seq.gt_ns, seq.gt_t, seq.gt_q_wxyz, ref)
+    T_cam_imu = np.asarray(seq.camera.T_cam_imu, dtype=np.float64)
+    T_imu_cam = np.linalg.inv(T_cam_imu)
+    if seq.layout.gt_pose == "T_world_cam":
+        T_imu_cam = np.eye(4)  # the ground truth is the camera's pose already
+    poses, t_w_c0 = row_poses(spline, times, T_imu_cam)
+    imu = row_imu((seq.imu_ns - ref) * 1e-9, seq.gyro, seq.acc, T_cam_imu[:3, :3], times)
+    writer = SequenceWriter(out_root, seq_id)
+    writer.prepare_folders()
+    for name, arr in (("pose_cam1_v1.npy", poses), ("imu_cam1_v1.npy", imu)):
+        out = writer.open_rows(name, len(kept), h)
+        out[:] = arr
+        writer.commit_rows(name, out)
+    world = np.concatenate(
+        [t_w_c0[:, :3, 3], matrix_to_quaternion_xyzw(torch.from_numpy(t_w_c0[:, :3, :3])).numpy()],
+        axis=1,
+    )
+    writer.write_sequence(np.append(rect.intrinsics, 0.0), rect.lut, kept, world)
+    try:
+        truth = SimTruth.load(seq_dir)
+    except FileNotFoundError:
+        truth = None
+        log.info(f"{seq_dir}: no simulator truth: depth and flow unknown (image metrics only)")
+    nan_depth = np.full((h, w), np.nan, np.float32)
+    nan_flow = np.full((h, w, 2), np.nan, np.float32)
+    for i, j in enumerate(kept):
+        if writer.frame_done(i):
+            continue
+        rs = cv2.imread(str(seq.rs_images[j]), cv2.IMREAD_GRAYSCALE)
+        gs = cv2.imread(str(seq.gs_images[j]), cv2.IMREAD_GRAYSCALE)
+        if rs is None or gs is None:
+            raise FileNotFoundError(f"{seq.rs_images[j]} / {seq.gs_images[j]}: unreadable image")
+        if truth is not None:
+            depth, flow = truth_frame(truth, rect, int(seq.frame_ns[j]))
+            depth, flow = depth.astype(np.float32), flow.astype(np.float32)
+        else:
+            depth, flow = nan_depth, nan_flow
+        writer.write_frame(i, rect.rectify(rs), rect.rectify(gs), depth, flow, flow)
+    return open_processed_sequence(writer.seq_dir)
