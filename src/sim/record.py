@@ -264,7 +264,8 @@ def _render_frames(
 
     Args:
         targets: ``(folder, camera, "gs" | "rs")`` per image stream.
-        pool: worker processes, used when there are at least ``2 * workers`` frames to do.
+        pool: worker processes, used when there are at least ``8 * workers`` frames to do (a
+            worker takes seconds to start).
         name: image file name of the frame at ``ns``.
     """
     truth = plan.truth
@@ -279,7 +280,7 @@ def _render_frames(
     bar = tqdm(total=n, initial=n - len(todo), desc=plan.root.name, unit="frame",
                disable=not cfg.progress)  # fmt: skip
     with bar:
-        if cfg.workers > 1 and len(todo) >= 2 * cfg.workers:
+        if cfg.workers > 1 and len(todo) >= 8 * cfg.workers:
             ex = pool.get()
             futures = [ex.submit(_work, str(plan.root), ns, jobs) for ns, jobs in todo]
             for fut in as_completed(futures):

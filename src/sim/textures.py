@@ -90,11 +90,16 @@ def _procedural(rng: np.random.Generator) -> list[np.ndarray]:
 
 
 class TextureBank:
-    """All textures with their mipmaps packed in one flat float tensor (per dtype).
+    """All textures with their mipmaps packed in one 2-D float32 atlas.
+
+    Level ``l`` of texture ``i`` is a tile of ``S_l + 2`` pixels (``S_l = TEXTURE_SIZE >> l``,
+    a 1-texel edge-replicated border) at column ``i * (S_l + 2)`` of level ``l``'s band of rows;
+    one ``grid_sample`` call then filters any mixture of textures and levels.
 
     Attributes:
         names: texture names (photos first, then ``procedural_<i>``).
-        n_levels: mip levels (level ``l`` is ``TEXTURE_SIZE >> l`` wide).
+        levels: the mip chain, ``levels[l]`` is ``(T, S_l, S_l)`` float32.
+        n_levels: mip levels.
     """
 
     def __init__(self, images: list[np.ndarray], names: list[str]):
@@ -107,24 +112,22 @@ class TextureBank:
                 break
             s = stack.shape[-1] // 2
             stack = stack.reshape(stack.shape[0], s, 2, s, 2).mean(axis=(2, 4))
+        self.levels = levels
         self.n_levels = len(levels)
-        self._flat = np.concatenate([lv.reshape(-1) for lv in levels])
-        sizes = np.array([lv.shape[-1] for lv in levels], dtype=np.int64)
-        self._sizes = sizes
-        self._offsets = np.concatenate([[0], np.cumsum(len(images) * sizes**2)[:-1]])
-        self._cache: dict[torch.dtype, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
+        n = len(images)
+        pads = [lv.shape[-1] + 2 for lv in levels]
+        atlas = np.zeros((sum(pads), n * pads[0]), dtype=np.float32)
+        band = np.concatenate([[0], np.cumsum(pads)[:-1]])
+        for lv, p, y in zip(levels, pads, band, strict=True):
+            tiles = np.pad(lv, ((0, 0), (1, 1), (1, 1)), mode="edge")  # (T, p, p)
+            atlas[y : y + p, : n * p] = tiles.transpose(1, 0, 2).reshape(p, n * p)
+        self._atlas = torch.from_numpy(atlas)[None, None]  # (1, 1, H_atlas, W_atlas)
+        self._size = torch.tensor([lv.shape[-1] for lv in levels], dtype=torch.float64)
+        self._pad = torch.tensor(pads, dtype=torch.float64)
+        self._band = torch.tensor(band, dtype=torch.float64)
 
     def __len__(self) -> int:
         return len(self.names)
-
-    def _tensors(self, dtype: torch.dtype):
-        if dtype not in self._cache:
-            self._cache[dtype] = (
-                torch.from_numpy(self._flat).to(dtype),
-                torch.from_numpy(self._sizes),
-                torch.from_numpy(self._offsets),
-            )
-        return self._cache[dtype]
 
     @staticmethod
     def _mirror(u: torch.Tensor) -> torch.Tensor:
@@ -132,25 +135,21 @@ class TextureBank:
         w = torch.remainder(u, 2.0)
         return torch.where(w > 1.0, 2.0 - w, w)
 
-    @staticmethod
-    def _bilinear(flat, tex, um, vm, size, offset) -> torch.Tensor:
-        # after folding into [0, 1], mirrored repeat == clamp-to-edge at texel level
-        x = um * size - 0.5
-        y = vm * size - 0.5
-        x0f, y0f = torch.floor(x), torch.floor(y)
-        ax, ay = x - x0f, y - y0f
-        last = size - 1
-        x0 = x0f.long()
-        y0 = y0f.long()
-        xa, xb = x0.clamp(min=0), torch.minimum(x0 + 1, last)
-        ya, yb = y0.clamp(min=0), torch.minimum(y0 + 1, last)
-        base = offset + tex * size * size
-        ra, rb = base + ya * size, base + yb * size
-        f00, f01 = flat.take(ra + xa), flat.take(ra + xb)
-        f10, f11 = flat.take(rb + xa), flat.take(rb + xb)
-        top = f00 + ax * (f01 - f00)
-        bot = f10 + ax * (f11 - f10)
-        return top + ay * (bot - top)
+    def _bilinear(self, tex, um, vm, level) -> torch.Tensor:
+        # after folding into [0, 1], mirrored repeat == clamp-to-edge == the tile's border
+        size = self._size.to(um.dtype).take(level)
+        x = tex * self._pad.to(um.dtype).take(level) + 0.5 + um * size
+        y = self._band.to(um.dtype).take(level) + 0.5 + vm * size
+        h, w = self._atlas.shape[-2:]
+        grid = torch.stack([x * (2.0 / (w - 1)) - 1.0, y * (2.0 / (h - 1)) - 1.0], dim=-1)
+        out = torch.nn.functional.grid_sample(
+            self._atlas,
+            grid.to(torch.float32).view(1, 1, -1, 2),
+            mode="bilinear",
+            padding_mode="border",
+            align_corners=True,
+        )
+        return out.view(-1).to(um.dtype)
 
     def sample(
         self, tex: torch.Tensor, u: torch.Tensor, v: torch.Tensor, lod: torch.Tensor
@@ -163,16 +162,16 @@ class TextureBank:
             lod: ``(N,)`` mip level (clamped to ``[0, n_levels - 1]``).
 
         Returns:
-            ``(N,)`` intensities in ``[0.05, 0.95]``, dtype of ``u``.
+            ``(N,)`` intensities in ``[0.05, 0.95]``, dtype of ``u`` (filtered in float32).
         """
-        flat, sizes, offsets = self._tensors(u.dtype)
         lod = lod.clamp(0.0, self.n_levels - 1.0)
         l0 = torch.floor(lod).long()
         frac = lod - l0.to(lod.dtype)
         l1 = torch.clamp(l0 + 1, max=self.n_levels - 1)
         um, vm = self._mirror(u), self._mirror(v)
-        a = self._bilinear(flat, tex, um, vm, sizes.take(l0), offsets.take(l0))
-        b = self._bilinear(flat, tex, um, vm, sizes.take(l1), offsets.take(l1))
+        texf = tex.to(u.dtype)
+        a = self._bilinear(texf, um, vm, l0)
+        b = self._bilinear(texf, um, vm, l1)
         return a + frac * (b - a)
 
 

@@ -84,12 +84,16 @@ def test_texture_bank_sampling():
     bank = texture_bank()
     assert len(bank) >= 20 and "brick" in bank.names
     tex = torch.tensor([0, 3], dtype=torch.int64)
-    lvl0 = torch.from_numpy(bank._flat[: 2 * 512 * 512].reshape(2, 512, 512))
+    lvl0 = torch.from_numpy(bank.levels[0])
     # texel centres at level 0 return the texel
     u = torch.tensor([(10 + 0.5) / 512, (200 + 0.5) / 512], dtype=torch.float64)
     v = torch.tensor([(7 + 0.5) / 512, (300 + 0.5) / 512], dtype=torch.float64)
     got = bank.sample(tex, u, v, torch.zeros(2, dtype=torch.float64))
-    assert got[0] == pytest.approx(float(lvl0[0, 7, 10]), abs=1e-6)
+    assert got[0] == pytest.approx(float(lvl0[0, 7, 10]), abs=1e-3)
+    assert got[1] == pytest.approx(float(lvl0[3, 300, 200]), abs=1e-3)
+    # half-way between two texels: their mean (bilinear)
+    mid = bank.sample(tex[:1], u[:1] + 0.5 / 512, v[:1], torch.zeros(1, dtype=torch.float64))
+    assert float(mid) == pytest.approx(float(lvl0[0, 7, 10:12].mean()), abs=1e-3)
     # mirrored repeat: period 2, symmetric around 1
     u2 = torch.rand(50, dtype=torch.float64)
     v2 = torch.rand(50, dtype=torch.float64)
@@ -100,5 +104,4 @@ def test_texture_bank_sampling():
     torch.testing.assert_close(bank.sample(t2, u2 + 4.0, v2 - 2.0, lod), a)
     # the coarsest level is the texture mean
     top = bank.sample(t2[:1], u2[:1], v2[:1], torch.tensor([99.0], dtype=torch.float64))
-    first = torch.from_numpy(bank._flat[5 * 512 * 512 : 6 * 512 * 512])
-    assert float(top) == pytest.approx(float(first.double().mean()), abs=1e-5)
+    assert float(top) == pytest.approx(float(bank.levels[0][5].astype(np.float64).mean()), abs=1e-5)
