@@ -213,6 +213,7 @@ def evaluate_sequence(
             nan = torch.tensor(math.nan, device=dev)
             flow_gt = torch.where(batch["flow_mask"][..., None].to(dev), batch["flow"].to(dev), nan)
             depth_gt = torch.where(batch["depth_mask"].to(dev), batch["depth"].to(dev), nan)
+            depth_pred = None
             if depth_model is not None:
                 with timer("depth_net", B):
                     depth_pred = depth_model.module(image)

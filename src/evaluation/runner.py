@@ -88,7 +88,10 @@ def load_models(
     cfg: DictConfig, size: tuple[int, int] | None, device: str
 ) -> tuple[dict[str, LoadedModel], LoadedModel | None]:
     """The pose models (``pose_ckpt`` as ``model``, then ``compare.<name>``) and the depth model
-    (``depth_ckpt``, with ``depth=pred``), checked against the data's image ``size`` (W, H)."""
+    (``depth_ckpt``, with ``depth=pred``; required there unless only the depth-free gyro
+    reference runs), checked against the data's image ``size`` (W, H)."""
+    if cfg.depth not in ("pred", "gt"):
+        raise EvalError(f"depth must be pred or gt, got {cfg.depth!r}")
     pose_ckpt = cfg.get("pose_ckpt") or cfg.get("ckpt_path")
     sensors = cfg.get("sensors")
     pose: dict[str, LoadedModel] = {}
@@ -99,7 +102,8 @@ def load_models(
             raise EvalError(f"compare.{name}: the name is taken (model, {', '.join(REFERENCES)})")
         pose[str(name)] = load_checkpoint_model(path, "pose", f"compare.{name}", None, size, device)
     depth = None
-    if cfg.depth == "pred":
+    needs_depth = bool(pose) or "oracle" in cfg.references
+    if cfg.depth == "pred" and (needs_depth or cfg.get("depth_ckpt")):
         if not cfg.get("depth_ckpt"):
             raise EvalError(
                 "depth=pred needs depth_ckpt=<RsDepthNet checkpoint>; or depth=gt to use the "
@@ -108,8 +112,6 @@ def load_models(
         depth = load_checkpoint_model(cfg.depth_ckpt, "depth", "depth_ckpt", None, size, device)
     elif cfg.get("depth_ckpt"):
         log.info("depth=gt: depth_ckpt is not used")
-    elif cfg.depth != "gt":
-        raise EvalError(f"depth must be pred or gt, got {cfg.depth!r}")
     return pose, depth
 
 

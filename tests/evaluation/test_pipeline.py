@@ -72,5 +72,8 @@ def test_bad_arguments_are_named(translation_seq, tmp_path):
     seq = open_processed_sequence(translation_seq[0])
     with pytest.raises(ValueError, match="depth=pred needs depth_ckpt"):
         evaluate_sequence(seq, tmp_path, references=("oracle",), progress=False)
+    # the gyro reference needs no depth at all
+    run = evaluate_sequence(seq, tmp_path, references=("gyro",), save_images="none", progress=False)
+    assert run.images == [] and np.isfinite(run.scores.epe["gyro"]).all()
     with pytest.raises(ValueError, match=r"references: unknown \['smarsc'\]"):
         evaluate_sequence(seq, tmp_path, references=("smarsc",), depth="gt", progress=False)
