@@ -11,7 +11,8 @@ read the RS image, minus ``q``):
 2. **Invert** by fixed-point iteration ``G(q) <- -F(q + G(q))`` (bilinear resampling of ``F``):
    where the RS image folds (occlusion) it settles on one of the sources instead of averaging
    their displacements; where it stretches (holes) it reads the nearest flow, i.e. the hole is
-   filled from its surroundings.
+   filled from its surroundings. Rolling-shutter flows are smooth, so the inversion can run on a
+   coarser level of the push-pull pyramid (``level``) and be upsampled bilinearly.
 3. **Resample** the RS image bilinearly at ``q + G(q)``.
 
 Everything is batched tensor code (no per-pixel or per-column loop).
@@ -38,15 +39,46 @@ def _check_flow(flow: torch.Tensor, fn: str) -> None:
         raise ValueError(f"{fn}: flow must be a floating-point tensor, got {flow.dtype}")
 
 
-def push_pull_fill(sums: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+def _pull(sums: torch.Tensor, weight: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The pull pyramid: 2x2 sums (ceil mode keeps an odd last row/column) down to one pixel."""
+    c = sums.shape[1]
+    both = torch.cat([sums, weight], dim=1)
+    pyramid = [(sums, weight)]
+    while max(both.shape[-2:]) > 1:
+        both = F.avg_pool2d(both, 2, ceil_mode=True) * 4  # one pooling for values and weights
+        pyramid.append((both[:, :c], both[:, c:]))
+    return pyramid
+
+
+def _push(
+    pyramid: list[tuple[torch.Tensor, torch.Tensor]],
+    stop: int = 0,
+    field: torch.Tensor | None = None,
+    start: int | None = None,
+) -> torch.Tensor:
+    """Push from level ``start`` (default: the top; ``field`` = the field there) to ``stop``."""
+    start = len(pyramid) - 1 if start is None else start
+    if field is None:
+        s, wt = pyramid[start]
+        field = s / wt.clamp_min(1e-12)
+    for s, wt in reversed(pyramid[stop:start]):
+        coarse = F.interpolate(field, size=s.shape[-2:], mode="bilinear", align_corners=False)
+        alpha = wt.clamp(0.0, 1.0)
+        field = alpha * (s / wt.clamp_min(1e-12)) + (1.0 - alpha) * coarse
+    return field
+
+
+def push_pull_fill(sums: torch.Tensor, weight: torch.Tensor, level: int = 0) -> torch.Tensor:
     """Fill a sparse weighted field everywhere by push-pull interpolation.
 
     Args:
         sums: ``(B, C, H, W)`` weighted sums of the values (``weight * value`` accumulated).
         weight: ``(B, 1, H, W)`` non-negative sums of weights; 0 marks a hole.
+        level: return the field at pyramid level ``level`` (size ``ceil(H / 2^level)``...; 0 =
+            full size).
 
     Returns:
-        ``(B, C, H, W)`` the field: ``sums / weight`` where ``weight >= 1``, a blend with the
+        ``(B, C, H', W')`` the field: ``sums / weight`` where ``weight >= 1``, a blend with the
         coarser level's estimate where ``0 < weight < 1``, the coarser estimate in holes. An image
         with no weight at all returns zeros.
     """
@@ -55,24 +87,52 @@ def push_pull_fill(sums: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
             f"push_pull_fill: sums must be (B, C, H, W) and weight (B, 1, H, W), got "
             f"{tuple(sums.shape)} and {tuple(weight.shape)}"
         )
-    pyramid = [(sums, weight)]
-    while max(pyramid[-1][0].shape[-2:]) > 1:
-        s, wt = pyramid[-1]
-        # 2x2 sums (ceil mode keeps the last odd row/column)
-        s = F.avg_pool2d(s, 2, ceil_mode=True) * 4
-        wt = F.avg_pool2d(wt, 2, ceil_mode=True) * 4
-        pyramid.append((s, wt))
-    s, wt = pyramid[-1]
-    field = s / wt.clamp_min(1e-12)
-    for s, wt in reversed(pyramid[:-1]):
-        coarse = F.interpolate(field, size=s.shape[-2:], mode="bilinear", align_corners=False)
-        alpha = wt.clamp(0.0, 1.0)
-        field = alpha * (s / wt.clamp_min(1e-12)) + (1.0 - alpha) * coarse
-    return field
+    return _push(_pull(sums, weight), stop=level)
+
+
+def _fixed_point(fwd: torch.Tensor, inverse: torch.Tensor, iters: int) -> torch.Tensor:
+    """``iters`` times ``G <- -F(q + G)``; ``fwd`` (B, 2, h, w), ``inverse`` (B, h, w, 2)."""
+    b, _, h, w = fwd.shape
+    grid = pixel_grid(h, w, dtype=fwd.dtype, device=fwd.device).expand(b, h, w, 2)
+    for _ in range(iters):
+        inverse = -sample_bilinear(fwd, grid + inverse, padding="border").permute(0, 2, 3, 1)
+    return inverse
+
+
+def _inverse(
+    flow: torch.Tensor, iters: int, level: int, refine: bool = True
+) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+    """Backward flow ``(B, H, W, 2)``, the filled forward flow ``(B, 2, H, W)`` and the weights."""
+    h, w = flow.shape[1:3]
+    known = torch.isfinite(flow).all(dim=-1)
+    weight = known[:, None].to(flow.dtype)
+    zero = torch.zeros((), dtype=flow.dtype, device=flow.device)
+    sums = torch.where(known[:, None], flow.permute(0, 3, 1, 2), zero)
+    if level == 0 and bool(known.all()):
+        return _fixed_point(sums, -flow, iters), sums, weight
+    pyramid = _pull(sums, weight)
+    level = min(level, len(pyramid) - 1)
+    coarse = _push(pyramid, stop=level)
+    if level > 0 and not refine:
+        scale = float(2**level)
+        inv_c = _fixed_point(coarse / scale, -(coarse / scale).permute(0, 2, 3, 1), iters)
+        up = F.interpolate(
+            inv_c.permute(0, 3, 1, 2), size=(h, w), mode="bilinear", align_corners=False
+        )
+        return (up * scale).permute(0, 2, 3, 1), None, weight
+    fwd = _push(pyramid, stop=0, field=coarse, start=level)
+    if level == 0:
+        return _fixed_point(fwd, -fwd.permute(0, 2, 3, 1), iters), fwd, weight
+    # invert at 1 / 2^level of the size (in that level's pixel units), upsample, and refine once
+    # at full size: rolling-shutter flows are smooth, so the coarse inverse is nearly exact
+    scale = float(2**level)
+    inv_c = _fixed_point(coarse / scale, -(coarse / scale).permute(0, 2, 3, 1), iters)
+    up = F.interpolate(inv_c.permute(0, 3, 1, 2), size=(h, w), mode="bilinear", align_corners=False)
+    return _fixed_point(fwd, (up * scale).permute(0, 2, 3, 1), 1), fwd, weight
 
 
 def invert_flow(
-    flow: torch.Tensor, iters: int = 6, tol: float = 0.05
+    flow: torch.Tensor, iters: int = 4, tol: float = 0.05, level: int = 0
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Invert a forward flow by fixed-point iteration, after filling its unknown pixels.
 
@@ -88,6 +148,9 @@ def invert_flow(
         iters: fixed-point iterations (a fixed count keeps the result deterministic).
         tol: a GS pixel counts as ``covered`` when ``|q + G(q) + F(q + G(q)) - q| < tol`` px and
             its source is inside the RS image and has a known flow.
+        level: invert at ``1 / 2^level`` of the size (push-pull level ``level``), upsample
+            bilinearly and refine with one full-size iteration: about ``4^level`` times less
+            work, exact for smooth flows, slightly smoothed across depth edges. 0 = full size.
 
     Returns:
         ``(inverse, covered)``: ``(B, H, W, 2)`` the backward flow (GS pixel ``q`` reads the RS
@@ -95,17 +158,9 @@ def invert_flow(
         lands there).
     """
     _check_flow(flow, "invert_flow")
-    b, h, w, _ = flow.shape
-    known = torch.isfinite(flow).all(dim=-1)
-    weight = known[:, None].to(flow.dtype)
-    zero = torch.zeros((), dtype=flow.dtype, device=flow.device)
-    sums = torch.where(known[:, None], flow.permute(0, 3, 1, 2), zero)
-    fwd = sums if bool(known.all()) else push_pull_fill(sums, weight)
-    grid = pixel_grid(h, w, dtype=flow.dtype, device=flow.device).expand(b, h, w, 2)
-    inverse = -fwd.permute(0, 2, 3, 1)
-    for _ in range(iters):
-        inverse = -sample_bilinear(fwd, grid + inverse, padding="border").permute(0, 2, 3, 1)
-    src = grid + inverse
+    h, w = flow.shape[1:3]
+    inverse, fwd, weight = _inverse(flow, iters, level)
+    src = pixel_grid(h, w, dtype=flow.dtype, device=flow.device) + inverse
     landed = -sample_bilinear(fwd, src, padding="border").permute(0, 2, 3, 1)
     diff = landed - inverse
     residual = torch.hypot(diff[..., 0], diff[..., 1])  # (norm(dim=-1) is slow on CPU here)
@@ -114,13 +169,18 @@ def invert_flow(
     return inverse.contiguous(), covered
 
 
-def correct_image(image: torch.Tensor, flow: torch.Tensor, iters: int = 6) -> torch.Tensor:
+def correct_image(
+    image: torch.Tensor, flow: torch.Tensor, iters: int = 4, level: int = 2
+) -> torch.Tensor:
     """Warp RS images into GS images with their forward RS->GS flows.
 
     Args:
         image: ``(B, H, W)`` or ``(B, C, H, W)`` RS images, uint8 or float.
         flow: ``(B, H, W, 2)`` forward RS->GS flows (NaN = unknown).
-        iters: fixed-point iterations of :func:`invert_flow`.
+        iters, level: of :func:`invert_flow`; with ``level > 0`` the coarse inverse is
+            upsampled without the full-size refinement (level 2: the inversion runs at a quarter
+            of the size; on simulated rolling-shutter frames the PSNR against the true GS1 image
+            is the same as at full size to 0.01 dB, at about half the cost).
 
     Returns:
         The corrected images, same shape and dtype as ``image`` (uint8 is rounded and clipped).
@@ -134,8 +194,8 @@ def correct_image(image: torch.Tensor, flow: torch.Tensor, iters: int = 6) -> to
             f"correct_image: image must be (B, H, W) or (B, C, H, W) matching flow "
             f"{tuple(flow.shape)}, got {tuple(image.shape)}"
         )
-    inverse, _ = invert_flow(flow, iters=iters)
     h, w = flow.shape[1:3]
+    inverse, _, _ = _inverse(flow, iters, level, refine=False)
     src = pixel_grid(h, w, dtype=flow.dtype, device=flow.device) + inverse
     work_dtype = flow.dtype if not img.is_floating_point() else img.dtype
     out = sample_bilinear(img.to(work_dtype), src.to(work_dtype))

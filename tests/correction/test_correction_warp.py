@@ -30,14 +30,15 @@ def test_sample_bilinear_matches_cv2_remap():
     np.testing.assert_allclose(out.numpy(), ref, atol=2e-3)  # cv2 uses 5-bit fixed-point weights
 
 
-def test_invert_affine_flow():
+@pytest.mark.parametrize(("level", "atol"), [(0, 1e-6), (2, 5e-3)])
+def test_invert_affine_flow(level, atol):
     A = np.array([[1.0, 0.03], [0.01, 1.04]])
     c = np.array([2.3, -1.7])
     F, p = affine_flow(A, c)
-    G, covered = invert_flow(torch.from_numpy(F)[None])
+    G, covered = invert_flow(torch.from_numpy(F)[None], iters=6, level=level)
     src = (p - c) @ np.linalg.inv(A).T
     inside = (src[..., 0] > 1) & (src[..., 0] < W - 2) & (src[..., 1] > 1) & (src[..., 1] < H - 2)
-    np.testing.assert_allclose(G[0].numpy()[inside], (src - p)[inside], atol=1e-6)
+    np.testing.assert_allclose(G[0].numpy()[inside], (src - p)[inside], atol=atol)
     assert covered[0].numpy()[inside].all()
     assert not covered[0].numpy()[src[..., 1] < -2].any()  # reads above the RS image
 
@@ -67,7 +68,8 @@ def test_push_pull_constant_and_empty():
         push_pull_fill(sums, weight[:, :, :3])
 
 
-def test_correct_image_undoes_a_warp():
+@pytest.mark.parametrize("level", [0, 2])
+def test_correct_image_undoes_a_warp(level):
     """RS(p) = GS(p + F(p)) made with cv2.remap; correcting RS with F must give GS back."""
     gs = cv2.resize(skdata.camera(), (W, H), interpolation=cv2.INTER_AREA).astype(np.float32)
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
@@ -76,7 +78,8 @@ def test_correct_image_undoes_a_warp():
     rs = cv2.remap(
         gs, (u + F[..., 0]).astype(np.float32), (v + F[..., 1]).astype(np.float32), cv2.INTER_CUBIC
     )
-    out = correct_image(torch.from_numpy(rs)[None], torch.from_numpy(F).float()[None])[0].numpy()
+    out = correct_image(torch.from_numpy(rs)[None], torch.from_numpy(F).float()[None], level=level)
+    out = out[0].numpy()
     inner = (slice(8, -8), slice(8, -8))
     err = np.abs(out[inner] - gs[inner])
     psnr = 10 * np.log10(255.0**2 / np.mean(err**2))
