@@ -1,8 +1,9 @@
 """Simulator benchmark (``python -m src.bench target=sim``): recording speed and input EPE.
 
-Recording speed: frames per second of ``record_dataset`` (both cameras rendered and written as
-PNG, text files included) at each raw resolution, in one process (``threads`` torch threads) and
-with ``workers`` processes; the first frame of each run is a warm-up excluded from the timing.
+Recording speed: frames per second of ``record`` (both cameras rendered and written as PNG, text
+files and planning included) at each raw resolution, in one process (``threads`` torch threads;
+wall clock and per CPU second) and with ``workers`` processes (wall clock, worker start-up
+included); a 1-frame recording first warms the caches up.
 Input EPE: mean ``|RS -> GS1 flow|`` at 320 x 256 scale (``SimTruth.input_epe``) per motion preset,
 averaged over ``epe_seqs`` sequences.
 """
@@ -24,8 +25,12 @@ from src.sim.textures import texture_bank
 __all__ = ["run"]
 
 
-def _fps(resolution, frames: int, workers: int, cfg) -> float:
-    """Frames/s of recording ``frames`` frames after a 1-frame warm-up of the same sequence."""
+def _fps(resolution, frames: int, workers: int, cfg) -> tuple[float, float]:
+    """``(wall, cpu)`` frames/s of recording ``frames`` frames after a 1-frame warm-up run.
+
+    ``cpu`` divides by this process's CPU time (meaningful with one process): the rate on a
+    core of its own, whatever else the machine is doing.
+    """
     with tempfile.TemporaryDirectory() as tmp:
         base = dict(
             seqs=[1], seed=int(cfg.seed), preset=str(cfg.preset), raw_resolution=list(resolution),
@@ -34,9 +39,9 @@ def _fps(resolution, frames: int, workers: int, cfg) -> float:
         warm = SimConfig.from_mapping({**base, "frames": 1, "out_dir": str(Path(tmp) / "warm")})
         record(warm)
         timed = SimConfig.from_mapping({**base, "frames": frames, "out_dir": str(Path(tmp) / "t")})
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         record(timed)
-        return frames / (time.perf_counter() - t0)
+        return frames / (time.perf_counter() - t0), frames / (time.process_time() - c0)
 
 
 def run(cfg) -> dict[str, Any]:
@@ -46,10 +51,12 @@ def run(cfg) -> dict[str, Any]:
     frames = int(cfg.frames)
     for w, h in cfg.resolutions:
         key = f"{w}x{h}"
-        out["fps"][f"{key}_1proc"] = _fps((w, h), frames, 1, cfg)
+        wall, cpu = _fps((w, h), frames, 1, cfg)
+        out["fps"][f"{key}_1proc"] = wall
+        out["fps"][f"{key}_1proc_per_cpu_second"] = cpu
         if int(cfg.workers) > 1:
-            n = max(frames, 4 * int(cfg.workers))
-            out["fps"][f"{key}_{int(cfg.workers)}proc"] = _fps((w, h), n, int(cfg.workers), cfg)
+            n = max(frames, 8 * int(cfg.workers))
+            out["fps"][f"{key}_{int(cfg.workers)}proc"] = _fps((w, h), n, int(cfg.workers), cfg)[0]
     threads = torch.get_num_threads()
     torch.set_num_threads(int(cfg.threads))
     try:

@@ -139,3 +139,11 @@ def test_hydra_entry_point_rejects_bad_resolution(make_config, tmp_path: Path):
     with pytest.raises(ValueError, match="raw_resolution"):
         simulate(cfg)
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_worker_processes_write_the_same_bytes(tmp_path: Path, tree_bytes):
+    kwargs = dict(seqs=(2,), seed=0, frames=16, raw_resolution=(80, 64), progress=False)
+    serial = record_dataset(tmp_path / "serial", workers=1, **kwargs)[0]
+    parallel = record_dataset(tmp_path / "parallel", workers=2, **kwargs)[0]
+    assert tree_bytes(parallel) == tree_bytes(serial)

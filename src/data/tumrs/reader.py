@@ -35,6 +35,7 @@ __all__ = [
     "find_sequences",
     "parse_camchain",
     "read_sequence",
+    "seq_id_of",
 ]
 
 RAW_ROW_DELAY_S = 29.4737e-6
