@@ -164,6 +164,17 @@ def test_bad_checkpoints_and_sequences(runs, tmp_path):
         FileNotFoundError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does not exist"
     ):
         evaluate(_eval_cfg(runs, tmp_path, [f"depth_ckpt={tmp_path}/nope.ckpt"]))
+    no_gyro = write_tiny(tmp_path / "no_gyro", seqs=(2,))
+    imu_path = no_gyro / "seq02" / "cam1" / "imu_cam1_v1.npy"
+    imu = np.load(imu_path)
+    imu[..., :3] = 0.0  # a recording without gyroscope
+    np.save(imu_path, imu)
+    with pytest.raises(
+        EvalError,
+        match=r"imu_cam1_v1\.npy: model .* sensors='gyr' \(channels \['gx', 'gy', 'gz'\]\), "
+        r"but they hold only zeros",
+    ):
+        evaluate(_eval_cfg(runs, tmp_path, [f"data.root={no_gyro}"]))
     wide = write_tiny(tmp_path / "wide", size=(96, 64), seqs=(2,))
     with pytest.raises(CheckpointError, match=r"trained on 64x64 images .* eval data has 96x64"):
         evaluate(_eval_cfg(runs, tmp_path, [f"data.root={wide}"]))

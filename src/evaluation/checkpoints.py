@@ -9,7 +9,8 @@ What is checked, each with a message naming the file and what does not match:
 
 - the checkpoint's kind: a depth checkpoint given as ``pose_ckpt`` or the other way round;
 - the IMU sensors: the run config's ``model.sensors``, the checkpoint's ``hyper_parameters`` and the
-  sensors the eval asks for (``sensors=...``, optional);
+  sensors the eval asks for (``sensors=...``, optional); that the data holds those IMU channels is
+  checked by ``src.evaluation.runner.check_imu``;
 - the image size the model was trained on (the run's ``data.prepare.resolution``, or the size of
   its processed training folder when that is on disk) against the eval data.
 """

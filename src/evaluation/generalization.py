@@ -31,7 +31,13 @@ from src.data.whu import find_sequences
 from src.evaluation.figures import edge_overlay, save_png
 from src.evaluation.metrics import metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
-from src.evaluation.runner import EvalError, fps_metrics, load_models, method_labels
+from src.evaluation.runner import (
+    EvalError,
+    check_imu,
+    fps_metrics,
+    load_models,
+    method_labels,
+)
 from src.evaluation.whu import convert_whu_sequence
 
 log = logging.getLogger(__name__)
@@ -153,6 +159,7 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
                 balance=float(cfg.whu.balance),
                 max_frames=cfg.whu.get("max_frames"),
             )
+            check_imu(pose, [proc])
             run = evaluate_sequence(
                 proc,
                 out / "whu" / name,

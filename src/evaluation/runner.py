@@ -19,7 +19,7 @@ import json
 import logging
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
+from src.models.components.rsposenet import SENSOR_CHANNELS
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 
@@ -40,6 +41,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "EvalError",
+    "check_imu",
     "fps_metrics",
     "load_models",
     "method_labels",
@@ -113,6 +115,30 @@ def load_models(
     elif cfg.get("depth_ckpt"):
         log.info("depth=gt: depth_ckpt is not used")
     return pose, depth
+
+
+def check_imu(pose: Mapping[str, LoadedModel], seqs: Iterable[ProcessedSequence]) -> None:
+    """Every pose model's IMU channels must hold data in every sequence (finite, not all zero).
+
+    Raises:
+        EvalError: naming the sequence's IMU file, the model and the channels.
+    """
+    names = ("gx", "gy", "gz", "ax", "ay", "az")
+    for seq in seqs:
+        for key, m in pose.items():
+            ch = list(SENSOR_CHANNELS[m.sensors])
+            if not ch:
+                continue
+            imu = seq.row_imu[..., ch]
+            bad = "non-finite values" if not np.isfinite(imu).all() else None
+            if bad is None and not np.any(imu):
+                bad = "only zeros"
+            if bad:
+                raise EvalError(
+                    f"{seq.cam_dir / 'imu_cam1_v1.npy'}: {key} ({m.ckpt}) was trained with "
+                    f"sensors={m.sensors!r} (channels {[names[c] for c in ch]}), but they hold "
+                    f"{bad} in this data"
+                )
 
 
 def method_labels(pose: Mapping[str, LoadedModel], depth: str) -> dict[str, str]:
@@ -249,6 +275,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     first = next(iter(seqs.values()))
     size = (first.width, first.height)
     pose, depth = load_models(cfg, size, device)
+    check_imu(pose, seqs.values())
     references = [str(r) for r in cfg.references]
     if cfg.depth == "gt" and "oracle" in references:
         log.info(

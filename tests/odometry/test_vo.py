@@ -62,6 +62,9 @@ def test_eval_odometry_on_simulated_sequence(tmp_path):
         assert odo[name]["n_pairs"] == seq.n_frames - 1
         assert metrics[f"odometry/{name}/ate_rmse"] == odo[name]["ate_rmse"]
     assert odo["method"] == "gyro"
+    # GS1 images: the trajectory is recovered (rotations to a fraction of a degree)
+    assert odo["gs1"]["rot_err_median_deg"] < 0.6
+    assert odo["gs1"]["ate_rmse"] < 0.2 * odo["gs1"]["path_length"]
     assert "| gs1 |" in (tmp_path / "eval" / "odometry.md").read_text()
     dso = tmp_path / "eval" / "dso" / "seq01"
     assert len(list((dso / "images").glob("*.png"))) == seq.n_frames
