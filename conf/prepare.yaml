@@ -47,5 +47,9 @@ max_frames: null
 # generalised cross-validation), a float lam, or null (interpolate the raw samples like the
 # paper's scripts; mocap noise then dominates the row poses)
 mocap_smoothing: gcv
+# threads of torch (geometry) and OpenCV (rectification, DIS) during the run; the next frame's
+# flow already runs beside this frame's geometry, so 1 + 1 fills two cores (null = as is)
+torch_threads: 1
+cv2_threads: 1
 # fixed-point iterations of the flow inversion for the GS1 image
-correction_iters: 6
+correction_iters: 4

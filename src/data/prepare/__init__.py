@@ -8,11 +8,14 @@ call it); the steps are one module each: ``rectify`` (1), ``row_poses`` (2), ``r
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+import cv2
+import torch
 from rich.console import Console
 
 from src.data.prepare.flow import build_flow
@@ -26,6 +29,21 @@ from src.data.prepare.pipeline import (
 from src.data.tumrs import find_sequences, read_sequence
 
 __all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
+
+
+@contextmanager
+def _threads(torch_threads: int | None, cv2_threads: int | None) -> Iterator[None]:
+    """Set torch / OpenCV thread counts for the run and restore them afterwards."""
+    old = torch.get_num_threads(), cv2.getNumThreads()
+    if torch_threads:
+        torch.set_num_threads(int(torch_threads))
+    if cv2_threads:
+        cv2.setNumThreads(int(cv2_threads))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old[0])
+        cv2.setNumThreads(old[1])
 
 
 def prepare_dataset(
@@ -75,7 +93,7 @@ def prepare_dataset(
     flow_cfg = dict(flow) if flow is not None else {"method": "dis"}
     estimator = build_flow(flow_cfg)
     summaries: dict[int, SeqSummary] = {}
-    with progress_bars(progress) as bars:
+    with _threads(options.torch_threads, options.cv2_threads), progress_bars(progress) as bars:
         seq_task = bars.add_task("sequences", total=len(wanted))
         for seq in wanted:
             raw = read_sequence(found[seq], row_delay_s=options.row_delay_s)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -56,6 +57,7 @@ __all__ = [
 ]
 
 FORMAT_VERSION = 1
+_NOT_CONTENT = ("torch_threads", "cv2_threads")  # options that do not change the output
 _ROW_CHUNK = 256  # frames per chunk of the row-pose / row-IMU pass
 
 
@@ -75,6 +77,10 @@ class PrepareOptions:
         mocap_smoothing: denoising of the mocap samples before the splines: ``"gcv"``, a
             smoothing ``lam`` or None (interpolate the raw samples, as the paper's scripts); see
             :meth:`src.data.prepare.row_poses.PoseSpline.fit`.
+        torch_threads, cv2_threads: threads of torch (geometry steps) and OpenCV (rectification,
+            DIS flow) while the pipeline runs (None = leave as is). The two stages already run
+            in parallel (the next frame's flow while this frame's geometry), so 1 + 1 uses two
+            cores without oversubscription. They do not change the output.
     """
 
     consistency_px: float = 1.0
@@ -85,8 +91,10 @@ class PrepareOptions:
     max_imu_gap_s: float = 0.05
     row_delay_s: float | None = None
     max_frames: int | None = None
-    correction_iters: int = 6
+    correction_iters: int = 4
     mocap_smoothing: str | float | None = "gcv"
+    torch_threads: int | None = 1
+    cv2_threads: int | None = 1
 
 
 @dataclass
@@ -119,18 +127,6 @@ class SeqSummary:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-
-@dataclass
-class FrameResult:
-    """Outputs of one frame (numpy, ready to write)."""
-
-    image: np.ndarray  # (H, W) uint8 rectified RS
-    image_gs: np.ndarray  # (H, W) uint8 GS1
-    depth: np.ndarray  # (H, W) float64, NaN unknown
-    flow: np.ndarray  # (H, W, 2) float64
-    flow_cv: np.ndarray  # (H, W, 2) float64
-    gs0: np.ndarray  # (H, W) uint8 rectified GS0
 
 
 class FrameProcessor:
@@ -215,13 +211,14 @@ class FrameProcessor:
             )
         return depth[0].numpy(), flow[0].numpy(), flow_cv[0].numpy(), image_gs[0].numpy()
 
-    def __call__(self, raw_rs: np.ndarray, raw_gs0: np.ndarray, poses: np.ndarray) -> FrameResult:
-        """Steps 4-8 of one frame from its raw images and ``(H, 6)`` row poses."""
+    def front(
+        self, raw_rs: np.ndarray, raw_gs0: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Steps 1 and 4 of one frame: rectified RS and GS0 images, flows RS -> GS0 and back."""
         rs, gs0 = self.rectify(raw_rs, raw_gs0)
         with self._timed("flow"):
             forward, backward = self.flow.pair(rs, gs0)
-        depth, flow, flow_cv, image_gs = self.geometry(rs, forward, backward, poses)
-        return FrameResult(rs, image_gs, depth, flow, flow_cv, gs0)
+        return rs, gs0, forward, backward
 
 
 def progress_bars(enabled: bool = True) -> Progress:
@@ -343,7 +340,7 @@ def prepare_sequence(
         {
             "format_version": FORMAT_VERSION,
             "resolution": [w, h],
-            "options": asdict(opts),
+            "options": {k: v for k, v in asdict(opts).items() if k not in _NOT_CONTENT},
             "flow": flow.config,
             "raw": {
                 "frames": len(raw.frame_ns),
@@ -370,23 +367,33 @@ def prepare_sequence(
     }
     proc.on_step = lambda step: progress.advance(step_tasks[step])
     shares = []
-    raw_size = tuple(raw.calib.cam1.resolution)
+    todo = []
     for i, j in enumerate(kept):
         if writer.frame_done(i):
             summary.frames_resumed += 1
             progress.advance(frames)
             for task in step_tasks.values():
                 progress.advance(task)
-            continue
-        raw_rs = read_gray(raw.cam1_images[j], raw_size)
+        else:
+            todo.append((i, int(j)))
+
+    def load(j: int):
+        raw_rs = read_gray(raw.cam1_images[j], tuple(raw.calib.cam1.resolution))
         raw_gs0 = read_gray(raw.cam0_images[j], tuple(raw.calib.cam0.resolution))
-        result = proc(raw_rs, raw_gs0, poses[i])
-        writer.write_frame(
-            i, result.image, result.image_gs, result.depth, result.flow, result.flow_cv
-        )
-        shares.append(float(np.isfinite(result.depth).mean()))
-        summary.frames_written += 1
-        progress.advance(frames)
+        return proc.front(raw_rs, raw_gs0)
+
+    # two stages on two cores: the next frame's reading, rectification and optical flow (OpenCV,
+    # GIL released) run in a worker thread while this thread does the current frame's geometry
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        pending = pool.submit(load, todo[0][1]) if todo else None
+        for k, (i, _) in enumerate(todo):
+            rs, _gs0, forward, backward = pending.result()
+            pending = pool.submit(load, todo[k + 1][1]) if k + 1 < len(todo) else None
+            depth, flow_gs, flow_cv, image_gs = proc.geometry(rs, forward, backward, poses[i])
+            writer.write_frame(i, rs, image_gs, depth, flow_gs, flow_cv)
+            shares.append(float(np.isfinite(depth).mean()))
+            summary.frames_written += 1
+            progress.advance(frames)
     if shares:
         summary.depth_valid_share = float(np.mean(shares))
     for task in (steps, *step_tasks.values()):

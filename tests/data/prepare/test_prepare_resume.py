@@ -43,13 +43,13 @@ def test_interrupted_run_resumes_to_identical_output(
     assert not list(cam.rglob(".*tmp-*"))  # the half-written temp file was removed
 
     processed = []
-    real_call = FrameProcessor.__call__
+    real_front = FrameProcessor.front
 
-    def counting(self, raw_rs, raw_gs0, poses):
+    def counting(self, raw_rs, raw_gs0):
         processed.append(1)
-        return real_call(self, raw_rs, raw_gs0, poses)
+        return real_front(self, raw_rs, raw_gs0)
 
-    monkeypatch.setattr(FrameProcessor, "__call__", counting)
+    monkeypatch.setattr(FrameProcessor, "front", counting)
     summary = prepare_dataset(sim_raw, out, resolution=SIZE, progress=False)[1]
     assert len(processed) == 3  # frames 2, 3, 4 only
     assert summary.frames_resumed == 2 and summary.frames_written == 3
