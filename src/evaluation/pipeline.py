@@ -120,9 +120,12 @@ class StageTimer:
 
 
 def image_quality(pred: torch.Tensor, target: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
-    """PSNR (dB) and SSIM per image of ``(B, H, W)`` uint8 images (torchmetrics, range [0, 1])."""
-    p = pred.double()[:, None] / 255.0
-    t = target.double()[:, None] / 255.0
+    """PSNR (dB) and SSIM per image of ``(B, H, W)`` uint8 images (torchmetrics, range [0, 1]).
+
+    float32 (SSIM's Gaussian filtering in float64 is ~20x slower on a CPU for no visible gain).
+    """
+    p = pred.float()[:, None] / 255.0
+    t = target.float()[:, None] / 255.0
     psnr = peak_signal_noise_ratio(p, t, data_range=1.0, reduction="none", dim=(1, 2, 3))
     ssim = structural_similarity_index_measure(p, t, data_range=1.0, reduction="none")
     return psnr.cpu().numpy(), ssim.cpu().numpy()
