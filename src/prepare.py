@@ -15,6 +15,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.prepare import PrepareOptions, prepare_dataset
+from src.data.prepare.verify import verify_dataset
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
 
 set_project_root()
@@ -46,8 +47,6 @@ def prepare(cfg: DictConfig) -> dict[str, Any]:
     )
     report = None
     if cfg.get("verify"):
-        from src.data.prepare.verify import verify_dataset
-
         report = verify_dataset(
             cfg.raw_dir,
             cfg.out_dir,

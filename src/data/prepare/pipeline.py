@@ -130,7 +130,9 @@ class SeqSummary:
 
 
 class FrameProcessor:
-    """Steps 4-8 of one frame, with per-step wall-time accounting.
+    """Steps 1 and 4-8 of one frame (:meth:`front`: rectification and optical flow;
+    :meth:`geometry`: filter, triangulation, GS1 flow and its CV variant, GS1 image), with per-step
+    wall-time accounting (``seconds``; ``on_step`` is called after each step).
 
     Args:
         rect: the rig's rectification.
