@@ -18,6 +18,10 @@ data:
   test_seqs: [2]
   num_workers: 0
 
+# score against the simulator's true GS1 render (else the processed images_gs, made by ours)
+true_gs1: true
+# border (px) left out of the *_inner scores (image edges lack information for every method)
+margin: 8
 # test sequences (null = data.test_seqs) and frames taken from each (evenly spaced)
 seqs: null
 frames_per_seq: 32

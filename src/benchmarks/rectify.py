@@ -1,7 +1,9 @@
 """Benchmark ``target=rectify``: image correction of ``src.correction`` vs the reference approach.
 
-Both turn the same forward RS->GS1 flow (the ground-truth flow of simulated test frames) into a
-corrected image, and both are scored against the GS1 image (PSNR and SSIM, torchmetrics):
+Both turn the same forward RS->GS1 flow (the processed flow of simulated test frames) into a
+corrected image, and both are scored against the GS1 image (PSNR and SSIM, torchmetrics): the
+simulator's true GS1 render (``true_gs1``; the processed ``images_gs`` were made by
+``src.correction`` itself and would favour it) when the recording's truth is on disk:
 
 - **reference** (the paper authors' rectification, reproduced with numpy + OpenCV): the flow is
   inverted by nearest-pixel splatting (each RS pixel writes ``-F(p)`` into the GS pixel nearest to
@@ -15,15 +17,18 @@ corrected image, and both are scored against the GS1 image (PSNR and SSIM, torch
 - **ours**: ``src.correction.correct_image`` (push-pull fill of unknown flow, fixed-point inversion,
   bilinear resampling; batched torch on ``device``).
 
-``run(cfg)`` returns frames/s, mean PSNR (dB) and SSIM of each, the speed ratios and the pass
-criteria of the issue (ours >= 5x the reference's frames/s at equal or better PSNR and SSIM).
+``run(cfg)`` returns frames/s, mean PSNR (dB) and SSIM of each (whole image, and ``*_inner``
+without a ``margin`` px border), the speed ratios and the pass criteria of the issue (ours >= 5x
+the reference's frames/s at equal or better PSNR and SSIM, whole image).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -136,9 +141,42 @@ def reference_rectify(
     return cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
-def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+def _true_gs1(raw_dir: Path, seq, frames: list[int]) -> np.ndarray | None:
+    """The simulator's true GS1 images of processed frames (global-shutter render at the first
+    row's pose, rectified as the processed images), or None without simulator truth."""
+    from src.data.prepare.rectify import build_rectification
+    from src.data.prepare.verify import truth_gs1_image
+    from src.data.tumrs import find_sequences, read_sequence
+    from src.sim import SimTruth
+    from src.sim.renderer import Renderer
+    from src.sim.textures import texture_bank
+
+    meta_path = seq.cam_dir / "prepare_meta.json"
+    raw_dirs = find_sequences(raw_dir) if Path(raw_dir).is_dir() else {}
+    if not meta_path.is_file() or seq.seq_id not in raw_dirs:
+        return None
+    try:
+        truth = SimTruth.load(raw_dirs[seq.seq_id])
+    except FileNotFoundError:
+        return None
+    meta = json.loads(meta_path.read_text())
+    opts = meta["options"]
+    raw = read_sequence(raw_dirs[seq.seq_id], row_delay_s=opts.get("row_delay_s"))
+    rect = build_rectification(
+        raw.calib, tuple(meta["resolution"]), opts["balance"], opts["fov_scale"]
+    )
+    renderer = Renderer(truth.scene, texture_bank(), truth.rig.cam1)
+    raw_index = seq.pose_w_cam1[:, 0].astype(int)
+    return np.stack(
+        [truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[raw_index[i]])) for i in frames]
+    )
+
+
+def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], str]:
     """RS images, GS1 images and flows ``(N, H, W)``, ``(N, H, W)``, ``(N, H, W, 2)`` of the
-    test sequences of ``cfg.data`` (made by the simulator + prepare when absent)."""
+    test sequences of ``cfg.data`` (made by the simulator + prepare when absent), and which GS1
+    the images are: the simulator's true render (``"true"``) or the processed ``images_gs``
+    (``"processed"``, made by ``src.correction`` itself: biased towards ours)."""
     dm = hydra.utils.instantiate(cfg.data)
     dm.prepare_data()
     found = dm.open_sequences()
@@ -149,16 +187,26 @@ def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, l
             f"{dm.root}: rectify benchmark sequences {missing} not found (have {sorted(found)})"
         )
     rs, gs, flows, names = [], [], [], []
+    kinds = set()
     per_seq = int(cfg.frames_per_seq)
     for s in seq_ids:
         seq = found[s]
         idx = np.linspace(0, seq.n_frames - 1, min(per_seq, seq.n_frames)).round().astype(int)
-        for i in np.unique(idx):
-            rs.append(seq.image(int(i)))
-            gs.append(seq.image_gs(int(i)))
-            flows.append(seq.flow(int(i)))
-            names.append(f"seq{s:02d}/{int(i)}")
-    return np.stack(rs), np.stack(gs), np.stack(flows), names
+        idx = [int(i) for i in np.unique(idx)]
+        true = _true_gs1(Path(cfg.data.raw_dir), seq, idx) if cfg.true_gs1 else None
+        kinds.add("processed" if true is None else "true")
+        for k, i in enumerate(idx):
+            rs.append(seq.image(i))
+            gs.append(seq.image_gs(i) if true is None else true[k])
+            flows.append(seq.flow(i))
+            names.append(f"seq{s:02d}/{i}")
+    kind = kinds.pop() if len(kinds) == 1 else "mixed"
+    if kind != "true":
+        log.warning(
+            "no simulator truth for some frames: scored against the processed GS1 images, which "
+            "src.correction made (biased towards ours)"
+        )
+    return np.stack(rs), np.stack(gs), np.stack(flows), names, kind
 
 
 def _time_reference(rs, flows, fill, repeats: int) -> tuple[np.ndarray, float]:
@@ -197,7 +245,7 @@ def _time_ours(rs, flows, device: torch.device, batch: int, iters: int, repeats:
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Measure both approaches on the same frames (see module docstring)."""
-    rs, gs, flows, names = _load_frames(cfg)
+    rs, gs, flows, names, gs_kind = _load_frames(cfg)
     h, w = rs.shape[1:]
     log.info(f"rectify benchmark: {len(rs)} frames of {w}x{h} ({names[0]} ... {names[-1]})")
     device = torch.device(cfg.device)
@@ -205,22 +253,35 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     gs_t = torch.from_numpy(gs)
-    results: dict[str, Any] = {"frames": len(rs), "size": f"{w}x{h}", "device": str(device)}
+    results: dict[str, Any] = {
+        "frames": len(rs),
+        "size": f"{w}x{h}",
+        "device": str(device),
+        "gs1": gs_kind,
+    }
     ref_loop, fps_loop = _time_reference(rs, flows, fill_columns_loop, repeats)
     ref_vec, fps_vec = _time_reference(rs, flows, fill_columns_vectorised, repeats)
     if not np.array_equal(ref_loop, ref_vec):
         diff = np.abs(ref_loop.astype(int) - ref_vec.astype(int)).max()
         log.warning(f"vectorised reference differs from the loop by up to {diff} grey levels")
     ours, fps_ours = _time_ours(rs, flows, device, int(cfg.batch_size), int(cfg.iters), repeats)
-    psnr_in, ssim_in = image_quality(torch.from_numpy(rs), gs_t)
+    m = int(cfg.margin)
+    inner = (slice(None), slice(m, h - m), slice(m, w - m))
     for name, images, fps in (
+        ("input", rs, None),
         ("reference", ref_loop, fps_loop),
         ("reference_vectorised", ref_vec, fps_vec),
         ("ours", ours, fps_ours),
     ):
         psnr, ssim = image_quality(torch.from_numpy(images), gs_t)
-        results[name] = {"fps": fps, "psnr": float(psnr.mean()), "ssim": float(ssim.mean())}
-    results["input"] = {"psnr": float(psnr_in.mean()), "ssim": float(ssim_in.mean())}
+        psnr_i, ssim_i = image_quality(torch.from_numpy(images[inner].copy()), gs_t[inner])
+        results[name] = {} if fps is None else {"fps": fps}
+        results[name].update(
+            psnr=float(psnr.mean()),
+            ssim=float(ssim.mean()),
+            psnr_inner=float(psnr_i.mean()),
+            ssim_inner=float(ssim_i.mean()),
+        )
     results["speedup_vs_reference"] = fps_ours / fps_loop
     results["speedup_vs_reference_vectorised"] = fps_ours / fps_vec
     target = float(cfg.min_speedup)
