@@ -75,8 +75,17 @@ def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
 
     VelocityNet -> ``SMARSC``; a pose model -> ``SENSOR_LABELS[model.sensors]`` (the override
     ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
-    either -> its ``experiment`` override or the network class name.
+    either -> its ``experiment`` override or the network class name. An eval job
+    (``python -m src.eval``: ``pose_ckpt`` instead of ``model``) is named by the training run
+    config of its pose checkpoint.
     """
+    if "model" not in config and (config.get("pose_ckpt") or config.get("ckpt_path")):
+        ckpt = Path(str(config.get("pose_ckpt") or config.get("ckpt_path")))
+        for parent in ckpt.parents:
+            run_cfg = parent / ".hydra" / "config.yaml"
+            if run_cfg.is_file():
+                return method_label(_read_yaml(run_cfg) or {})
+        raise ReportError(f"pose_ckpt={ckpt}: no training run config (.hydra/config.yaml) above it")
     model = config.get("model") or {}
     net = model.get("net") or {}
     target = str(net.get("_target_", model.get("_target_", "")))

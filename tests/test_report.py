@@ -76,6 +76,21 @@ def test_ablation_table_from_multirun(multirun: Path, capsys):
     assert "| 02 | EPE |" in capsys.readouterr().out
 
 
+def test_eval_jobs_are_named_by_their_pose_checkpoint(tmp_path: Path):
+    train = tmp_path / "train"
+    _job(train, 0, "gyr", {})
+    ckpt = train / "0" / "checkpoints" / "last.ckpt"
+    ckpt.parent.mkdir()
+    ckpt.write_bytes(b"")
+    evals = tmp_path / "eval_multirun"
+    job = evals / "0"
+    (job / ".hydra").mkdir(parents=True)
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"pose_ckpt": str(ckpt)}))
+    (job / "metrics.json").write_text(json.dumps(_metrics(1.0, 0.9, 1.1, 0.8)))
+    main([str(evals)])
+    assert (evals / "ablation.md").read_text().splitlines()[0] == "| Seq. | | Input | Gyr. |"
+
+
 def test_report_errors_name_the_folder(tmp_path: Path):
     with pytest.raises(SystemExit) as err:
         main([str(tmp_path / "nope")])
