@@ -35,9 +35,10 @@ exposure_ms: 1.5
 # 2x2 supersampling of pixels on geometric edges (textures are always mipmapped)
 supersample_edges: true
 progress: true
-# rendering processes (frames in parallel) and torch threads in each (1 is fastest on a busy
-# machine); a run with few frames left renders in this process
-workers: 2
+# rendering processes (frames in parallel; each takes seconds to start, so this pays off on
+# an otherwise idle machine: workers=2 on 2 free cores) and torch threads in each (1 is fastest
+# on a busy machine); fewer than 8 frames per worker left render in this process
+workers: 1
 threads: 1
 # scene: boxes and thin panels in the room; objects stay this far from the camera path (m)
 n_boxes: 7

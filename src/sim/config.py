@@ -75,7 +75,7 @@ class SimConfig:
     supersample_edges: bool = True
     progress: bool = True
     threads: int = 1
-    workers: int = 2
+    workers: int = 1
     n_boxes: int = 7
     n_panels: int = 4
     min_depth_m: float = 0.5

@@ -58,11 +58,35 @@ class Renderer:
         self.dtype = dtype
         self.width, self.height = calib.resolution
         grid = pixel_grid(self.height, self.width, dtype=torch.float64)
-        rays = camera_rays(calib, grid).to(dtype)  # (H, W, 3)
-        self.rays_t = rays.permute(2, 0, 1).contiguous()  # (3, H, W)
+        rays = camera_rays(calib, grid)  # (H, W, 3) float64
+        self.rays_t = rays.to(dtype).permute(2, 0, 1).contiguous()  # (3, H, W)
+        # pixel rays with a 1-pixel border extrapolated linearly, for the sub-pixel samples
+        pad = torch.cat([2 * rays[:1] - rays[1:2], rays, 2 * rays[-1:] - rays[-2:-1]], dim=0)
+        pad = torch.cat([2 * pad[:, :1] - pad[:, 1:2], pad, 2 * pad[:, -1:] - pad[:, -2:-1]], 1)
+        self._rays_pad = pad.reshape(-1, 3)  # ((H + 2) * (W + 2), 3) float64
         self.pixel_angle = 1.0 / float(np.mean(calib.intrinsics[:2]))
 
-    def _shade(self, origins, dirs_t, group: int, pixel_angle: float):
+    def _subpixel_rays(self, uu: torch.Tensor, vv: torch.Tensor) -> torch.Tensor:
+        """Unit rays of the ``_SUBPIXEL`` samples of pixels ``(uu, vv)`` ``(M,)``: ``(M * 4, 3)``.
+
+        Bilinear interpolation of the pixel rays (the fisheye ray field is smooth: the direction
+        error is far below 1e-3 pixel), instead of a Newton inversion per sample.
+        """
+        offs = torch.tensor(_SUBPIXEL, dtype=torch.float64)
+        x = uu.to(torch.float64)[:, None] + 1.0 + offs[:, 0]  # padded coordinates (M, 4)
+        y = vv.to(torch.float64)[:, None] + 1.0 + offs[:, 1]
+        x0, y0 = torch.floor(x), torch.floor(y)
+        fx, fy = (x - x0)[..., None], (y - y0)[..., None]
+        stride = self.width + 2
+        i00 = (y0.long() * stride + x0.long()).reshape(-1)
+        r = self._rays_pad.index_select
+        f = fx.reshape(-1, 1), fy.reshape(-1, 1)
+        top = r(0, i00) * (1 - f[0]) + r(0, i00 + 1) * f[0]
+        bot = r(0, i00 + stride) * (1 - f[0]) + r(0, i00 + stride + 1) * f[0]
+        ray = top * (1 - f[1]) + bot * f[1]
+        return ray / ray.norm(dim=-1, keepdim=True)
+
+    def _shade(self, origins, dirs_t, group, pixel_angle: float):
         scene = self.scene
         t, prim, face = scene.cast_soa(origins, dirs_t, group)
         tex, u, v, gain, cos_inc, scale = scene.surface_soa(origins, dirs_t, t, prim, face, group)
@@ -106,17 +130,18 @@ class Renderer:
             vv, uu = edge.nonzero(as_tuple=True)
             if vv.numel():
                 k = len(_SUBPIXEL)
-                offs = torch.tensor(_SUBPIXEL, dtype=torch.float64)
-                uv = torch.stack([uu, vv], -1).to(torch.float64)[:, None, :] + offs  # (M, 4, 2)
-                rays = camera_rays(self.calib, uv).to(self.dtype).reshape(-1, 3)
+                rays = self._subpixel_rays(uu, vv).to(self.dtype)
                 if single:
-                    sub_dirs_t, sub_origins = R_rows[0] @ rays.T, origins
+                    sub_dirs_t, sub_origins = R_rows[0] @ rays.T, 1
                 else:
                     rows = vv.repeat_interleave(k)
-                    sub_dirs_t = (R_rows.index_select(0, rows) @ rays[:, :, None])[:, :, 0].T
-                    sub_origins = o_rows.index_select(0, rows)
+                    Rs = R_rows.index_select(0, rows)  # (M * 4, 3, 3)
+                    sub_dirs_t = torch.stack(
+                        [(Rs[:, i] * rays).sum(-1) for i in range(3)]
+                    )  # (3, M * 4)
+                    sub_origins = rows
                 sub, _ = self._shade(
-                    sub_origins, sub_dirs_t.contiguous(), 1, 0.5 * self.pixel_angle
+                    origins, sub_dirs_t.contiguous(), sub_origins, 0.5 * self.pixel_angle
                 )
                 value[vv, uu] = sub.reshape(-1, k).mean(-1)
         img = torch.clamp(value * 255.0 + 0.5, 0.0, 255.0).to(torch.uint8)

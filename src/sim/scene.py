@@ -118,22 +118,28 @@ class Scene:
         return self._cache[dtype]
 
     @staticmethod
-    def _origin_rows(o_l: torch.Tensor, group: int, idx: torch.Tensor | None) -> torch.Tensor:
-        """Per-origin local coordinates ``(K, 3)`` -> ``(3, M)`` for the rays ``idx`` (all
-        rays when ``None``, as a ``(3, K, 1)`` view broadcasting against ``(3, K, group)``)."""
-        if idx is None:
+    def _origin_rows(o_l: torch.Tensor, group, idx: torch.Tensor | None) -> torch.Tensor:
+        """Per-origin local coordinates ``(K, 3)`` -> ``(3, M)`` for the rays ``idx`` (all rays
+        when ``None``; with an int ``group`` as a ``(3, K, 1)`` view broadcasting against
+        ``(3, K, group)``)."""
+        if isinstance(group, torch.Tensor):
+            rows = group if idx is None else group.index_select(0, idx)
+        elif idx is None:
             return o_l.T[:, :, None]
-        rows = idx if group == 1 else torch.div(idx, group, rounding_mode="floor")
+        else:
+            rows = idx if group == 1 else torch.div(idx, group, rounding_mode="floor")
         return o_l.index_select(0, rows).T
 
-    def cast_soa(self, origins: torch.Tensor, dirs_t: torch.Tensor, group: int = 1):
+    def cast_soa(self, origins: torch.Tensor, dirs_t: torch.Tensor, group: int | torch.Tensor = 1):
         """First hit of each ray (structure-of-arrays layout, the fast path of the renderer).
 
         Args:
             origins: ``(3,)`` one origin for all rays, or ``(K, 3)``: ray ``i`` starts at
-                ``origins[i // group]`` (``K * group == N``). World points inside the room.
+                ``origins[i // group]`` (``K * group == N``), or at ``origins[group[i]]`` when
+                ``group`` is an ``(N,)`` int64 tensor. World points inside the room.
             dirs_t: ``(3, N)`` unit directions (world), contiguous.
-            group: consecutive rays sharing an origin (an image row of ``W`` rays).
+            group: consecutive rays sharing an origin (an image row of ``W`` rays), or the
+                origin index of every ray.
 
         Returns:
             ``(t, prim, face)``: ``(N,)`` distance along the (unit) ray to the first surface,
@@ -143,11 +149,12 @@ class Scene:
         c, R, h = P["c"], P["R"], P["h"]
         n = dirs_t.shape[1]
         single = origins.ndim == 1
-        if not single and origins.shape[0] * group != n:
+        indexed = isinstance(group, torch.Tensor)
+        if not single and not indexed and origins.shape[0] * group != n:
             raise ValueError(
                 f"cast: {origins.shape[0]} origins x group {group} do not match {n} rays"
             )
-        shape = (3, n) if single else (3, origins.shape[0], group)
+        shape = (3, n) if single or indexed else (3, origins.shape[0], group)
         # room: exit distance from inside, axis by axis
         d_l = (R[0].T @ dirs_t).view(shape)
         o_l = (origins - c[0]) @ R[0]
@@ -226,7 +233,7 @@ class Scene:
         t: torch.Tensor,
         prim: torch.Tensor,
         face: torch.Tensor,
-        group: int = 1,
+        group: int | torch.Tensor = 1,
     ):
         """Texture lookup parameters of the hit points found by ``cast_soa`` (same arguments).
 
@@ -240,6 +247,9 @@ class Scene:
         col = [tab[i].take(pf) for i in range(12)]
         if origins.ndim == 1:
             p = [origins[a] + t * dirs_t[a] for a in range(3)]
+        elif isinstance(group, torch.Tensor):
+            o = origins.index_select(0, group)
+            p = [o[:, a] + t * dirs_t[a] for a in range(3)]
         else:
             k = origins.shape[0]
             p = [
