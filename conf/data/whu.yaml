@@ -1,3 +1,22 @@
+# Test-only DataModule (src.data.datamodules.WhuDataModule): the paper tests TUM-trained networks
+# on WHU without fine-tuning. Each sequence is undistorted to `size` and cached once (row IMU and
+# ground-truth row poses included); WHU has no depth, so EPE metrics are undefined there.
+#   python -m src.eval ckpt_path=<checkpoint> data=whu data.root=<WHU-style root>
+_target_: src.data.datamodules.WhuDataModule
+root: ${paths.data_dir}/whu
+# network input (W, H): the trained model's (320 x 256 paper, 160 x 128 quick start)
+size: [320, 256]
+# IMU channels in the samples: follows the model (none | acc | gyr | full)
+sensors: ${oc.select:model.sensors,none}
+# sequences to test; null = every one found
+seqs: null
+batch_size: 8
+num_workers: 2
+# per-sequence caches; null = <root>/cache
+cache_dir: null
+# smoothing of the ground-truth poses before the row-pose splines (gcv | a float | null)
+smoothing: gcv
+
 # WHU-style rolling-shutter visual-inertial sequences (RS + GS images of the same instants, IMU,
 # ground-truth poses, intrinsics and row delay).
 # `layout:` tells src.data.whu.read_sequence where each item is and how it is written; the
@@ -11,8 +30,9 @@ layout:
   gs_images: gs/images
   # image file name; {stamp} = frame time (RS first row) written in time_unit
   image_name: "{stamp}.png"
-  # one line per frame: its stamp
+  # one line per frame; columns in file order ('t' = the stamp, '_' = ignored column)
   frames_file: frames.txt
+  frames_columns: [t]
   # IMU samples, IMU frame; columns in file order ('_' = ignored column)
   imu_file: imu.txt
   imu_columns: [t, wx, wy, wz, ax, ay, az]

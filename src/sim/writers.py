@@ -135,7 +135,10 @@ def whu_texts(
     sep = " " if layout.split is None else layout.split
     unit = layout.time_unit
     frames = [f"{layout.comment} timestamp[{unit}] (first-row time of the RS image)"]
-    frames += [format_time(int(t), unit) for t in frame_ns]
+    frames += [
+        sep.join(format_time(int(t), unit) if c == "t" else "0" for c in layout.frames_columns)
+        for t in frame_ns
+    ]
 
     imu_ns, gyro, acc = imu
     cols = {

@@ -88,6 +88,7 @@ def read_table(
     parse_time: Callable[[str], int] = parse_int_ns,
     error_cls: type[ValueError] = RawFormatError,
     increasing: bool = True,
+    ignore: tuple[int, ...] = (),
 ) -> Table:
     """Parse a table whose first column is a timestamp and the others floats.
 
@@ -103,6 +104,7 @@ def read_table(
         parse_time: token -> int ns (default: integer nanoseconds).
         error_cls: exception class raised (message ``"<path>:<line>: <what>"``).
         increasing: require strictly increasing timestamps.
+        ignore: 0-based indices of columns that are not parsed (their values are 0).
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
@@ -138,6 +140,8 @@ def read_table(
                 t = parse_time(tokens[0])
             except ValueError as e:
                 raise error_cls(f"{path}:{lineno}: bad timestamp: {e}") from None
+            for i in ignore:
+                tokens[i] = "0"
             try:
                 vals = [float(tok) for tok in tokens[1:]]
             except ValueError as e:

@@ -8,7 +8,7 @@ simulator's ``format=whu`` writer produces:
 <root>/seq01/
   rs/images/<stamp>.png     rolling-shutter images; <stamp> = first-row time
   gs/images/<stamp>.png     global-shutter images of the same camera, same instants, same names
-  frames.txt                one line per frame: <stamp> (first-row time of the RS image)
+  frames.txt                one line per frame: t = <stamp> (first-row time of the RS image)
   imu.txt                   t wx wy wz ax ay az   (IMU frame; rad/s, m/s^2)
   groundtruth.txt           t tx ty tz qx qy qz qw   (T_world_imu)
   calib.yaml                intrinsics, distortion_coeffs, resolution, row_delay, T_cam_imu
@@ -54,6 +54,7 @@ class WhuLayout:
     gs_images: str = "gs/images"
     image_name: str = "{stamp}.png"
     frames_file: str = "frames.txt"
+    frames_columns: tuple[str, ...] = ("t",)
     imu_file: str = "imu.txt"
     imu_columns: tuple[str, ...] = ("t", "wx", "wy", "wz", "ax", "ay", "az")
     gt_file: str = "groundtruth.txt"
@@ -95,6 +96,7 @@ class WhuLayout:
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
+        d["frames_columns"] = list(self.frames_columns)
         d["imu_columns"] = list(self.imu_columns)
         d["gt_columns"] = list(self.gt_columns)
         d["calib_keys"] = dict(self.calib_keys)
@@ -108,7 +110,7 @@ class WhuLayout:
         unknown = sorted(set(m) - names)
         if unknown:
             raise ValueError(f"whu layout: unknown key(s) {unknown}; known: {sorted(names)}")
-        for key in ("imu_columns", "gt_columns"):
+        for key in ("frames_columns", "imu_columns", "gt_columns"):
             if key in m:
                 m[key] = tuple(str(c) for c in m[key])
         if "calib_keys" in m:
@@ -138,7 +140,11 @@ class WhuLayout:
              "must be 'T_world_imu' or 'T_world_cam'")  # fmt: skip
         need(self.image_name.count("{stamp}") == 1, "image_name", "must contain {stamp} once")
         need("{n" in self.seq_dir, "seq_dir", "must contain {n} (the sequence number)")
-        for key, required in (("imu_columns", IMU_COLUMNS), ("gt_columns", GT_COLUMNS)):
+        for key, required in (
+            ("frames_columns", ("t",)),
+            ("imu_columns", IMU_COLUMNS),
+            ("gt_columns", GT_COLUMNS),
+        ):
             cols = getattr(self, key)
             named = [c for c in cols if c != "_"]
             need(sorted(named) == sorted(required) and cols[0] == "t", key,

@@ -138,9 +138,15 @@ def read_sequence(
     )
 
     frames_path = root / lay.frames_file
-    frames = read_table(frames_path, 1, **common)
-    imu = read_table(root / lay.imu_file, len(lay.imu_columns), **common)
-    gt = read_table(root / lay.gt_file, len(lay.gt_columns), **common)
+    tables = {}
+    for key, name, cols in (
+        ("frames", lay.frames_file, lay.frames_columns),
+        ("imu", lay.imu_file, lay.imu_columns),
+        ("gt", lay.gt_file, lay.gt_columns),
+    ):
+        skip = tuple(i for i, c in enumerate(cols) if c == "_")
+        tables[key] = read_table(root / name, len(cols), ignore=skip, **common)
+    frames, imu, gt = tables["frames"], tables["imu"], tables["gt"]
 
     images = {key: _list_images(root / rel, lay, parse) for key, rel in
               (("rs", lay.rs_images), ("gs", lay.gs_images))}  # fmt: skip

@@ -23,6 +23,7 @@ CUSTOM = dict(
     gs_images="cam_gs",
     image_name="frame_{stamp}.png",
     frames_file="times.csv",
+    frames_columns=["t", "_"],
     imu_file="imu0.csv",
     imu_columns=["t", "ax", "ay", "az", "_", "wx", "wy", "wz"],
     gt_file="gt.csv",
@@ -97,6 +98,10 @@ def test_custom_layout_round_trip(tmp_path: Path):
     assert root.name == "sequence_2"
     lines = (root / "imu0.csv").read_text().splitlines()
     assert lines[0].startswith("#") and lines[1].count(",") == 7
+    # an ignored column may hold anything (e.g. a file name)
+    times = root / "times.csv"
+    rows = times.read_text().splitlines()
+    times.write_text("\n".join([rows[0]] + [r.replace(",0", ",img.png") for r in rows[1:]]) + "\n")
     yaml_path = tmp_path / "whu.yaml"
     yaml_path.write_text(yaml.safe_dump({"layout": CUSTOM}))
     seq = read_sequence(root, yaml_path)
