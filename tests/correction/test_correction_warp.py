@@ -101,3 +101,16 @@ def test_correct_image_errors():
         correct_image(torch.zeros(1, H, W + 1), torch.zeros(1, H, W, 2))
     with pytest.raises(ValueError, match="floating-point"):
         invert_flow(torch.zeros(1, H, W, 2, dtype=torch.int64))
+
+
+def test_padding_outside_the_rs_image():
+    """A shift of 3 columns: the first GS columns read beyond the RS image's left edge."""
+    rs = torch.arange(W, dtype=torch.float32).expand(1, H, W).contiguous() + 10
+    flow = torch.zeros(1, H, W, 2)
+    flow[..., 0] = 3.0  # RS pixel u lands at u + 3: GS pixel q reads RS at q - 3
+    border = correct_image(rs, flow, level=0)
+    zeros = correct_image(rs, flow, level=0, padding="zeros")
+    np.testing.assert_allclose(border[0, :, 5:].numpy(), rs[0, :, 2:-3].numpy(), atol=1e-4)
+    np.testing.assert_allclose(zeros[0, :, 5:].numpy(), rs[0, :, 2:-3].numpy(), atol=1e-4)
+    assert (border[0, :, :2] == 10).all()  # the edge pixel
+    assert (zeros[0, :, :2] == 0).all()
