@@ -14,18 +14,30 @@ import hydra
 import lightning as L
 import numpy as np
 import pytest
+import yaml
 from omegaconf import OmegaConf, open_dict
 
 from src.evaluation.checkpoints import CheckpointError
 from src.evaluation.runner import EvalError
-from tests.conftest import compose_config
+from tests.conftest import CONF_DIR, compose_config
 from tests.models.tiny_data import write_tiny
+
+
+def _without_default_experiment() -> list[str]:
+    """``~experiment`` when train.yaml selects an experiment by default (these runs set their own
+    model and data)."""
+    defaults = yaml.safe_load((CONF_DIR / "train.yaml").read_text())["defaults"]
+    chosen = next(
+        (d["experiment"] for d in defaults if isinstance(d, dict) and "experiment" in d), None
+    )
+    return ["~experiment"] if chosen else []
 
 
 def _train_run(root: Path, data_root: Path, model: str, extra: list[str]) -> Path:
     """One training step of ``model`` on ``data_root``; returns the checkpoint path."""
     run = root / model
     overrides = [
+        *_without_default_experiment(),
         "data=tumrs",
         f"data.root={data_root}",
         "data.test_seqs=[2]",
