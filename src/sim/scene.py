@@ -279,7 +279,7 @@ def _faces(rng: np.random.Generator, n_tex: int, scale_range: tuple[float, float
 
 def sample_room(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
     """Room half extents ``(3,)`` (floor at z = 0), mean IMU position ``p0`` and view yaw."""
-    half = np.array([rng.uniform(2.8, 4.0), rng.uniform(2.4, 3.4), rng.uniform(1.3, 1.6)])
+    half = np.array([rng.uniform(3.0, 4.6), rng.uniform(2.5, 3.8), rng.uniform(1.3, 1.6)])
     p0 = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.4, 0.4), rng.uniform(1.2, 1.6)])
     yaw = float(rng.uniform(0.0, 2.0 * np.pi))
     return half, p0, yaw

@@ -53,8 +53,8 @@ class MotionSpec:
 
 PRESETS: dict[str, MotionSpec] = {
     # rotation-dominant handheld shaking, tuned to the paper's 5-7 px input EPE at 320 x 256
-    "handheld": MotionSpec(rot_rate_rms=2.75, trans_speed_rms=0.3),
-    "rotation": MotionSpec(rot_rate_rms=2.75, trans_speed_rms=0.0),
+    "handheld": MotionSpec(rot_rate_rms=2.6, trans_speed_rms=0.3),
+    "rotation": MotionSpec(rot_rate_rms=2.6, trans_speed_rms=0.0),
     "translation": MotionSpec(rot_rate_rms=0.0, trans_speed_rms=0.8),
     "slow": MotionSpec(rot_rate_rms=0.6, trans_speed_rms=0.1),
     "fast": MotionSpec(rot_rate_rms=4.5, trans_speed_rms=0.6),
