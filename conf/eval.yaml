@@ -24,7 +24,7 @@ ckpt_path: null
 depth_ckpt: null
 # pred: RsDepthNet's depth (the full pipeline) | gt: ground-truth depth (isolates the pose network)
 depth: pred
-# more pose checkpoints side by side, e.g. compare: {smarsc: <VelocityNet ckpt>}
+# more pose checkpoints side by side (table columns), e.g. +compare.smarsc=<VelocityNet ckpt>
 compare: {}
 # reference methods that need no training: gyro (row gyroscope integrated from row 0,
 # rotation-only flow) and oracle (ground-truth row poses with the depth in use)

@@ -6,7 +6,7 @@ runs the full test-time pipeline (predicted depth + predicted row poses -> flow 
 (gyro integration, oracle poses) and writes the paper's Table 2 (``results.md``, ``results.csv``),
 ``metrics.json``, frames/s, the corrected GS images and the downstream odometry check into the run
 folder. ``depth=gt`` uses the ground-truth depth (isolates the pose network);
-``compare.<name>=<ckpt>`` adds more pose checkpoints as columns;
+``+compare.<name>=<ckpt>`` adds more pose checkpoints as columns;
 ``experiment=generalization_whu`` evaluates on WHU-style sequences (paper §4.4).
 
 Models are rebuilt from their training run's saved config (``.hydra/config.yaml`` beside
