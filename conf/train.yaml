@@ -12,8 +12,9 @@ defaults:
   - paths: default
   - extras: default
   - hydra: default
-  # a whole experiment of the paper: conf/experiment/*.yaml
-  - experiment: null
+  # a whole experiment: conf/experiment/*.yaml; the default is the CPU quick start
+  # (experiment=paper_rsposenet etc. for the paper's settings)
+  - experiment: quickstart
   # hyper-parameter search (Optuna): conf/hparams_search/*.yaml
   - hparams_search: null
   # a ready multirun sweep: sweeps/sweep/*.yaml (python -m src.train --multirun sweep=imu_ablation)
@@ -38,6 +39,10 @@ ckpt_path: null
 
 # seed of every random number generator (torch, numpy, python); null = not seeded
 seed: 12345
+
+# torch CPU threads of the training process (torch.set_num_threads); null = torch's default (one
+# per core). On a busy shared machine one thread can be several times faster than two.
+torch_threads: null
 
 # the metric a sweeper (Optuna, multirun) minimises; returned by `main`
 optimized_metric: val/epe

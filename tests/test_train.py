@@ -80,7 +80,8 @@ def test_the_default_experiment_is_the_quick_start(tmp_path):
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_experiment_fast_dev_run(tiny_root, tmp_path, experiment):
-    cfg = _config(tmp_path, [*_tiny_overrides(experiment, tiny_root), "++trainer.fast_dev_run=true"])
+    overrides = [*_tiny_overrides(experiment, tiny_root), "++trainer.fast_dev_run=true"]
+    cfg = _config(tmp_path, overrides)
     _, objects = train(cfg)
     written = json.loads((tmp_path / "run" / "metrics.json").read_text())
     if experiment == "paper_rsdepthnet":

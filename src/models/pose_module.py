@@ -26,6 +26,7 @@ from typing import Any
 
 import lightning as L
 import torch
+from lightning.pytorch.utilities import rank_zero_info
 from omegaconf import OmegaConf
 from torch import nn
 from torchmetrics import MeanMetric
@@ -275,6 +276,11 @@ class RsPoseLitModule(L.LightningModule):
         self.val_pose_loss.reset()
         if self.trainer.sanity_checking:
             return
+        rank_zero_info(
+            f"epoch {self.current_epoch} (phase {self.active_phase + 1}, {self.phase.loss} loss): "
+            f"val/epe {res['epe']:.3f} px (input {res['epe_input']:.3f} px), "
+            f"ratio {100 * res['ratio']:.1f}%"
+        )
         if self.trainer.state.fn == "fit":
             epe = float(res["epe"])
             if epe == epe and epe < self._best_epe:  # not NaN, improved

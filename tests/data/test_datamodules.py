@@ -134,3 +134,32 @@ def test_sim_module_reuses_a_complete_folder(tiny_root, monkeypatch):
     dm.setup("fit")
     assert len(dm.splits["test"]) == TINY_FRAMES
     assert dm.hparams.sim == {"seqs": (1, 2, 7), "frames": 10}
+
+
+def test_whu_test_module_on_a_simulated_recording(tmp_path):
+    from src.data.datamodules import WhuDataModule
+    from src.sim import record_dataset
+
+    record_dataset(
+        tmp_path / "whu", seqs=(1,), frames=6, raw_resolution=(160, 128), fmt="whu", progress=False
+    )
+    dm = WhuDataModule(tmp_path / "whu", size=(64, 64), sensors="gyr", batch_size=6, num_workers=0)
+    dm.prepare_data()
+    stamp = dm._cache_path(1).stat().st_mtime_ns
+    dm.prepare_data()  # cached: not rebuilt
+    assert dm._cache_path(1).stat().st_mtime_ns == stamp
+    dm.setup("test")
+    (batch,) = list(dm.test_dataloader())
+    assert batch["image"].shape == (6, 1, 64, 64) and batch["image_gs"].shape == (6, 1, 64, 64)
+    assert batch["imu"].shape == (6, 64, 3) and batch["row_poses"].shape == (6, 64, 6)
+    assert not batch["flow_mask"].any() and not batch["depth_mask"].any()  # WHU has no depth
+    torch.testing.assert_close(batch["row_poses"][:, 0], torch.zeros(6, 6), atol=1e-6, rtol=0)
+    # ground-truth rotation over the readout ~ gyro (camera frame) x readout time (~30 ms)
+    readout = 1024 * 29.4737e-6
+    rot_last = batch["row_poses"][:, -1, 3:]
+    expected = batch["imu"].mean(1) * readout
+    assert (rot_last - expected).norm(dim=-1).max() < 0.15 * expected.norm(dim=-1).max() + 1e-3
+    with pytest.raises(ValueError, match="test-only"):
+        dm.setup("fit")
+    with pytest.raises(FileNotFoundError, match="WHU dataset root does not exist"):
+        WhuDataModule(tmp_path / "nowhere").prepare_data()

@@ -6,5 +6,13 @@ from src.data.datamodules.processed import (
     SimTumRsDataModule,
     split_frames,
 )
+from src.data.datamodules.whu import WhuDataModule, WhuFrames
 
-__all__ = ["ProcessedDataModule", "ProcessedFrames", "SimTumRsDataModule", "split_frames"]
+__all__ = [
+    "ProcessedDataModule",
+    "ProcessedFrames",
+    "SimTumRsDataModule",
+    "WhuDataModule",
+    "WhuFrames",
+    "split_frames",
+]
