@@ -108,11 +108,16 @@ def _eval_cfg(runs, tmp_path, extra=()):
 def test_eval_writes_table_metrics_images(runs, tmp_path):
     from src.eval import evaluate
 
-    cfg = _eval_cfg(runs, tmp_path)
+    cfg = _eval_cfg(runs, tmp_path, [f"+compare.again={runs['pose']}"])
     metrics, _ = evaluate(cfg)
     out = Path(cfg.paths.output_dir)
     md = (out / "results.md").read_text()
-    assert "| Seq. |  | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
+    assert (
+        "| Seq. |  | Input | RsPoseNet (Gyr.) | again: RsPoseNet (Gyr.) | Gyro integration "
+        "| Oracle poses |" in md
+    )
+    # the same checkpoint twice: the same numbers
+    assert metrics["test/seq02/again/epe"] == pytest.approx(metrics["test/seq02/epe"])
     assert "| 02 | EPE |" in md and "| depth_net |" in md and "| correction |" in md
     saved = json.loads((out / "metrics.json").read_text())
     for key in (
@@ -128,7 +133,7 @@ def test_eval_writes_table_metrics_images(runs, tmp_path):
         assert saved[key] is not None and np.isfinite(saved[key]), key
     assert saved["test/seq02/epe"] == pytest.approx(metrics["test/seq02/epe"])
     csv = (out / "results.csv").read_text().splitlines()
-    assert csv[0] == "seq,metric,input,model,gyro,oracle"
+    assert csv[0] == "seq,metric,input,model,again,gyro,oracle"
     pngs = sorted((out / "corrected" / "seq02" / "model").glob("*.png"))
     assert len(pngs) == 10
 
@@ -214,7 +219,12 @@ def test_generalization_whu_with_checkpoints(runs, tmp_path):
     metrics, _ = evaluate(cfg)
     md = (tmp_path / "run" / "results.md").read_text()
     assert "images 64x64" in md
-    assert "| Seq. |  | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
+    assert (
+        "| Seq. |  | Input | RsPoseNet (Gyr.) | again: RsPoseNet (Gyr.) | Gyro integration "
+        "| Oracle poses |" in md
+    )
+    # the same checkpoint twice: the same numbers
+    assert metrics["test/seq02/again/epe"] == pytest.approx(metrics["test/seq02/epe"])
     for group in ("rotation", "translation"):
         for key in ("epe", "epe_input", "oracle/epe", "quality/psnr", "quality/ssim"):
             assert np.isfinite(metrics[f"whu/{group}/{key}"]), (group, key)
