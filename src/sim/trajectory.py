@@ -151,12 +151,13 @@ class SinusoidTrajectory:
     def angular_velocity(self, tau: torch.Tensor) -> torch.Tensor:
         """``(N,)`` -> ``(N, 3)`` body angular rate (rad/s, IMU frame) = ``vee(R^T dR/dtau)``.
 
-        ``dR/dtau`` is the exact forward-mode derivative of ``axis_angle_to_matrix`` along
-        ``dr/dtau`` (``R_base`` is constant and cancels in ``R^T dR``).
+        ``dR/dtau`` is the exact derivative (autograd Jacobian-vector product) of
+        ``axis_angle_to_matrix`` along ``dr/dtau`` (``R_base`` is constant and cancels in
+        ``R^T dR``).
         """
         r = self.rotvec(tau)
         r_dot = self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 1)
-        E, E_dot = torch.func.jvp(axis_angle_to_matrix, (r,), (r_dot,))
+        E, E_dot = torch.autograd.functional.jvp(axis_angle_to_matrix, (r,), (r_dot,))
         W = E.transpose(-1, -2) @ E_dot
         return 0.5 * torch.stack(
             [W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], dim=-1
