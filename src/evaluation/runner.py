@@ -33,6 +33,7 @@ from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
+from src.geometry import intrinsics_to_matrix
 from src.models.components.rsposenet import SENSOR_CHANNELS
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
@@ -231,13 +232,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     }
     gt = gt_poses_from_table(seq.pose_w_cam1[idx])
     stamps = seq.pose_w_cam1[idx, 0] / float(cfg.odometry.frame_rate)
-    K = np.array(
-        [
-            [seq.intrinsics[0], 0, seq.intrinsics[2]],
-            [0, seq.intrinsics[1], seq.intrinsics[3]],
-            [0, 0, 1],
-        ]
-    )
+    K = intrinsics_to_matrix(torch.from_numpy(seq.intrinsics)).numpy()
     res = vo_comparison(inputs, K, gt, stamps, use_gt_scale=bool(cfg.odometry.gt_scale))
     result = {"seq": seq.seq_id, "method": method, "frames": idx.tolist(), **res}
     _write_text(out / "odometry.json", json.dumps(result, indent=2) + "\n")

@@ -41,7 +41,7 @@ from src.data.prepare.writer import SequenceWriter
 from src.data.processed import ProcessedSequence, open_processed_sequence
 from src.data.tumrs.reader import CameraCalib
 from src.data.whu import read_sequence
-from src.geometry import matrix_to_quaternion_xyzw
+from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +99,7 @@ def build_mono_rectification(
     w, h = (int(size[0]), int(size[1]))
     raw_size = (int(cam.resolution[0]), int(cam.resolution[1]))
     k = scale_intrinsics(cam.intrinsics, raw_size, (w, h))
-    K = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1.0]])
+    K = intrinsics_to_matrix(torch.from_numpy(k)).numpy()
     D = np.asarray(cam.distortion, dtype=np.float64).reshape(4, 1)
     eye = np.eye(3)
     P = cv2.fisheye.estimateNewCameraMatrixForUndistortRectify(K, D, (w, h), eye, balance=balance)
