@@ -61,8 +61,11 @@ def test_resume_after_interruption_is_byte_identical(
     (seq / "dso/cam0/times.txt").unlink()
     stray = seq / "dso/cam1/images" / f".{frames[1].name}{TMP_MARK}12345"
     stray.write_bytes(b"half a png")  # interrupted mid-write
+    kept = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
     record_dataset(out, seqs=(1, 2), seed=0, **tiny)
     assert tree_bytes(out) == tree_bytes(tiny_recording)
+    # finished frames were not redone
+    assert {p: p.stat().st_mtime_ns for p in kept} == kept
     assert not list(out.rglob(f"*{TMP_MARK}*"))
 
 
