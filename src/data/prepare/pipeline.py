@@ -140,7 +140,7 @@ class FrameProcessor:
         opts: the options.
     """
 
-    STEPS = ("rectify", "flow", "triangulate", "gs1_flow", "gs1_image")
+    STEPS = ("rectify", "flow", "triangulate", "gs1_flow", "gs1_image", "cv_flow")
 
     def __init__(self, rect: StereoRectification, flow: FlowEstimator, opts: PrepareOptions):
         self.rect = rect
@@ -188,11 +188,12 @@ class FrameProcessor:
             twice, ``(H, W)`` uint8.
         """
         with self._timed("triangulate"):
-            fw = torch.from_numpy(forward).to(torch.float64)[None]
-            bw = torch.from_numpy(backward).to(torch.float64)[None]
+            # the filter in the flows' float32, the triangulation in float64
+            fw = torch.from_numpy(forward)[None]
+            bw = torch.from_numpy(backward)[None]
             keep = consistency_mask(fw, bw, self.opts.consistency_px, self.valid_gs0)
             keep &= self.valid_rs
-            uv_gs0 = torch.where(keep[..., None], self.grid + fw, float("nan"))
+            uv_gs0 = torch.where(keep[..., None], self.grid + fw.to(torch.float64), float("nan"))
             pose6 = torch.from_numpy(np.asarray(poses, dtype=np.float64))[None]
             rows = self.T_rig @ pose6_to_matrix(pose6)  # (1, H, 4, 4)
             depth = triangulate_rows(
@@ -206,6 +207,7 @@ class FrameProcessor:
             )
         with self._timed("gs1_flow"):
             flow = gs1_flow(depth, pose6, self.k_rs, self.lut)
+        with self._timed("cv_flow"):
             flow_cv = constant_velocity_flow(depth, pose6, self.k_rs, self.lut)
         with self._timed("gs1_image"):
             image_gs = correct_image(
@@ -365,7 +367,7 @@ def prepare_sequence(
     frames = progress.add_task(f"{label} frames", total=len(kept))
     step_tasks = {
         s: progress.add_task(f"  {i} {s}", total=len(kept))
-        for i, s in zip((1, 4, 5, 6, 7), FrameProcessor.STEPS, strict=True)
+        for i, s in zip((1, 4, 5, 6, 7, 8), FrameProcessor.STEPS, strict=True)
     }
     proc.on_step = lambda step: progress.advance(step_tasks[step])
     shares = []

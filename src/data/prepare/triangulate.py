@@ -83,16 +83,25 @@ def triangulate_rows(
     else:
         f = rays_rs.to(dtype).expand(b, h, w, 3)
     m = pinhole_unproject(uv_gs0, ones, k_gs0[:, None, None, :])  # (B,H,W,3), z = 1
-    rows = row_T_cam0_cam1.to(dtype)
-    rot = rows[:, :, :3, :3][:, lut]  # (B,H,W,3,3)
-    t = rows[:, :, :3, 3][:, lut]  # (B,H,W,3)
-    a = (rot @ f[..., None])[..., 0]
-    mx, my = m[..., 0], m[..., 1]
-    cx, cy = a[..., 0] - mx * a[..., 2], a[..., 1] - my * a[..., 2]
-    ex, ey = t[..., 0] - mx * t[..., 2], t[..., 1] - my * t[..., 2]
+    # everything below on contiguous (B, H, W) planes: 3-vector ops on a last dim of size 3 are
+    # several times slower on a CPU
+    fx, fy = f[..., 0].contiguous(), f[..., 1].contiguous()
+    mx, my = m[..., 0].contiguous(), m[..., 1].contiguous()
+    rows = row_T_cam0_cam1.to(dtype)[:, :, :3, :].reshape(b, -1, 12)
+    # per pixel [R | t] of its scan line, row-major: planes r00 r01 r02 tx r10 ... r22 tz
+    # (gathering whole rows along dim 1 and transposing once is the fast way on a CPU)
+    pp = rows.index_select(1, lut.reshape(-1)).transpose(1, 2).contiguous().view(b, 12, h, w)
+    ax = pp[:, 0] * fx + pp[:, 1] * fy + pp[:, 2]  # a = R_l f, f = (fx, fy, 1)
+    ay = pp[:, 4] * fx + pp[:, 5] * fy + pp[:, 6]
+    az = pp[:, 8] * fx + pp[:, 9] * fy + pp[:, 10]
+    tx, ty, tz = pp[:, 3], pp[:, 7], pp[:, 11]
+    cx, cy = ax - mx * az, ay - my * az
+    ex, ey = tx - mx * tz, ty - my * tz
     depth = -(cx * ex + cy * ey) / (cx * cx + cy * cy)
-    cos_par = (a * m).sum(-1) / ((a * a).sum(-1) * (m * m).sum(-1)).sqrt()
-    z_gs0 = depth * a[..., 2] + t[..., 2]
+    cos_par = (ax * mx + ay * my + az) / (
+        (ax * ax + ay * ay + az * az) * (mx * mx + my * my + 1.0)
+    ).sqrt()
+    z_gs0 = depth * az + tz
     ok = (
         torch.isfinite(depth)
         & (cos_par < math.cos(math.radians(min_parallax_deg)))
