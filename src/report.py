@@ -288,7 +288,13 @@ def verification_table(
         epe["GS1 pred"] = _num_or_nan(eval_metrics.get(f"test/seq{seq:02d}/epe"))
     ate = dict.fromkeys(epe, math.nan)
     if odometry is not None:
-        for col, name in (("RS", "rs"), ("GS1", "gs1"), ("GS1 pred", "corrected")):
+        cols = (
+            ("RS", "rs"),
+            ("GS1", "gs1"),
+            ("GS1 const. vel.", "gs1_cv"),
+            ("GS1 pred", "corrected"),
+        )
+        for col, name in cols:
             ate[col] = _get(odometry, f"{name}/ate_rmse")
     return {"EPE (px)": epe, "ATE (m)": ate}
 

@@ -115,6 +115,8 @@ def test_verification_table_reads_eval_and_odometry():
     assert t["EPE (px)"] == {"RS": 5.738, "GS1": 0.0, "GS1 const. vel.": 0.228, "GS1 pred": 0.937}
     assert t["ATE (m)"]["RS"] == 0.269 and t["ATE (m)"]["GS1 pred"] == 0.064
     assert t["ATE (m)"]["GS1 const. vel."] != t["ATE (m)"]["GS1 const. vel."]  # NaN: not measured
+    od["gs1_cv"] = {"ate_rmse": 0.157}
+    assert verification_table(verify, ev, od, seq=2)["ATE (m)"]["GS1 const. vel."] == 0.157
     with pytest.raises(ReportError, match="choose one with --seq N"):
         verification_table(verify)
     with pytest.raises(ReportError, match="no sequence 3"):

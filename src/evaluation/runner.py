@@ -9,8 +9,10 @@ Writes into the run folder:
   ``src.evaluation.metrics``, plus ``fps/...`` and ``quality/...``);
 - ``corrected/seqNN/<method>/<i>.png``: the corrected GS images;
 - with ``odometry.enabled``: ``odometry.json`` / ``odometry.md`` (monocular VO on RS, corrected
-  and GS1 images of one test sequence, ATE after Sim(3) alignment and per-pair rotation errors)
-  and ``dso/seqNN/`` (the corrected sequence in DSO's layout).
+  and GS1 images of one test sequence, and on ``gs1_cv``, the RS images corrected with the
+  constant-velocity flow ``flows_rs2gs_cv`` where the processed folder has it; ATE after Sim(3)
+  alignment and per-pair rotation errors) and ``dso/seqNN/`` (the corrected sequence in DSO's
+  layout).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
+from src.correction.inverse_warp import correct_image
 from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
@@ -230,6 +233,12 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
         "corrected": corrected,
         "gs1": [seq.image_gs(int(i)) for i in idx],
     }
+    cv_dir = seq.cam_dir / "flows_rs2gs_cv"
+    if cv_dir.is_dir() and all((cv_dir / f"{i}.npy").is_file() for i in idx):
+        # paper Table 1's "GS1 gt_cv": RS images corrected with the constant-velocity flow
+        flows = torch.from_numpy(np.stack([np.load(cv_dir / f"{i}.npy") for i in idx]))
+        rs = torch.from_numpy(np.stack(inputs["rs"]))
+        inputs["gs1_cv"] = list(correct_image(rs, flows.float()).numpy())
     gt = gt_poses_from_table(seq.pose_w_cam1[idx])
     stamps = seq.pose_w_cam1[idx, 0] / float(cfg.odometry.frame_rate)
     K = intrinsics_to_matrix(torch.from_numpy(seq.intrinsics)).numpy()
@@ -310,7 +319,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         if s not in seqs:
             raise EvalError(f"odometry.seq={s} is not a test sequence ({sorted(seqs)})")
         odo = _odometry(cfg, seqs[s], runs[list(seqs).index(s)], out)
-        for name in ("rs", "corrected", "gs1"):
+        for name in (k for k in ("rs", "corrected", "gs1", "gs1_cv") if k in odo):
             metrics[f"odometry/{name}/ate_rmse"] = odo[name]["ate_rmse"]
             metrics[f"odometry/{name}/rot_err_mean_deg"] = odo[name]["rot_err_mean_deg"]
         objects["odometry"] = odo

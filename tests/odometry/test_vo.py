@@ -56,7 +56,7 @@ def test_eval_odometry_on_simulated_sequence(tmp_path):
     metrics, _ = evaluate(cfg)
     odo = json.loads((tmp_path / "eval" / "odometry.json").read_text())
     print({k: {m: round(v, 4) for m, v in odo[k].items()} for k in ("rs", "corrected", "gs1")})
-    for name in ("rs", "corrected", "gs1"):
+    for name in ("rs", "corrected", "gs1", "gs1_cv"):
         for key in ("ate_rmse", "rot_err_mean_deg", "rot_err_median_deg"):
             assert math.isfinite(odo[name][key]), (name, key)
         assert odo[name]["n_pairs"] == seq.n_frames - 1
