@@ -1,0 +1,253 @@
+"""Benchmark ``target=prepare``: speed and memory of the dataset generation (src.data.prepare).
+
+Measured on simulated sequences (recorded into ``cfg.raw_dir`` when absent) processed to 320 x 256:
+
+- **geometry steps** per frame (bidirectional filter + triangulation, GS1 flow, GS1 image) on the
+  frames' real DIS flows, wall and CPU time, with 1 and 2 torch threads. Baseline: the authors'
+  per-pixel Python loops, ~4 s per frame on a 2-core machine (specs/paper-facts.md; not re-run).
+- **whole pipeline** frames/s (reading, rectification, optical flow, steps 5-8, writing) of
+  ``prepare_dataset`` in a fresh process (its two-stage pipeline: the next frame's flow in a
+  worker thread beside this frame's geometry; ``torch_threads`` / ``cv2_threads`` each).
+- **peak memory** of that process (peak RSS and the tracemalloc peak of Python allocations) for
+  two sequence lengths: streaming frame by frame, it must not grow with the length.
+- **image correction** (step 7): ``src.correction.correct_image`` against the reference approach
+  (the paper authors' rectification: nearest-pixel splatting of the inverted flow, column-wise
+  linear interpolation of the holes, ``cv2.remap``; implemented in ``src.benchmarks.rectify`` and
+  imported from there), frames/s ratio and PSNR / SSIM against the *true* GS1 image rendered by the
+  simulator (global shutter at the first row's pose, rectified like the pipeline's images).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from src.benchmarks.rectify import fill_columns_loop, fill_columns_vectorised, reference_rectify
+from src.correction import correct_image
+from src.data.prepare.flow import build_flow
+from src.data.prepare.images import read_gray
+from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
+from src.data.prepare.rectify import build_rectification
+from src.data.prepare.verify import truth_gs1_image
+from src.data.tumrs import read_sequence
+from src.evaluation.pipeline import image_quality
+from src.sim import SimTruth, record_dataset
+from src.sim.renderer import Renderer
+from src.sim.textures import texture_bank
+
+__all__ = ["run"]
+
+AUTHORS_GEOMETRY_S_PER_FRAME = 4.0  # specs/paper-facts.md: 0.88 s + 2.34 s + the flow check loop
+
+# one prepare run in a fresh process; prints its timings and peak memory as JSON
+_CHILD = """
+import json, resource, sys, time, tracemalloc
+tracemalloc.start()
+from src.data.prepare import prepare_dataset
+t0, c0 = time.perf_counter(), time.process_time()
+s = prepare_dataset(sys.argv[1], sys.argv[2], resolution=(320, 256), progress=False,
+                    torch_threads=int(sys.argv[3]), cv2_threads=int(sys.argv[4]))
+wall = time.perf_counter() - t0
+cpu = time.process_time() - c0
+cur, peak = tracemalloc.get_traced_memory()
+s = next(iter(s.values()))
+frame_s = s.seconds - s.step_seconds.get("setup", 0.0)
+print(json.dumps({
+    "frames": s.frames_written,
+    "wall_s": wall,
+    "frames_per_s": s.frames_written / frame_s,
+    "cpu_ms_per_frame_all_threads": 1e3 * cpu / s.frames_written,
+    "step_ms_per_frame": {k: 1e3 * v / s.frames_written for k, v in s.step_seconds.items()
+                          if k != "setup"},
+    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    "tracemalloc_peak_mb": peak / 2**20,
+}))
+"""
+
+
+def _recording(root: Path, frames: int, cfg) -> Path:
+    """A simulated recording of ``frames`` frames (made once; idempotent)."""
+    record_dataset(
+        root,
+        seqs=(1,),
+        frames=frames,
+        seed=int(cfg.seed),
+        raw_resolution=tuple(cfg.raw_resolution),
+        progress=False,
+        workers=int(cfg.record_workers),
+    )
+    return root
+
+
+def _child_run(raw: Path, out: Path, torch_threads: int, cv2_threads: int) -> dict[str, Any]:
+    res = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(raw), str(out), str(torch_threads), str(cv2_threads)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if res.returncode != 0:
+        raise RuntimeError(f"prepare benchmark child failed:\n{res.stderr[-4000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _geometry_timing(proc: FrameProcessor, inputs, threads: int, repeats: int) -> dict[str, Any]:
+    torch.set_num_threads(threads)
+    for rs, fw, bw, poses in inputs[:2]:  # warm-up
+        proc.geometry(rs, fw, bw, poses)
+    proc.seconds.clear()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for _ in range(repeats):
+        for rs, fw, bw, poses in inputs:
+            proc.geometry(rs, fw, bw, poses)
+    n = repeats * len(inputs)
+    wall = (time.perf_counter() - wall0) / n
+    cpu = (time.process_time() - cpu0) / n
+    steps = {k: 1e3 * v / n for k, v in proc.seconds.items()}
+    return {
+        # the issue's geometry steps: filter + triangulation, GS1 flow, GS1 image (not step 8)
+        "geometry_ms_per_frame_wall": sum(v for k, v in steps.items() if k != "cv_flow"),
+        "all_steps_5_to_8_ms_per_frame_wall": 1e3 * wall,
+        "all_steps_5_to_8_ms_per_frame_cpu": 1e3 * cpu,
+        "step_ms_wall": steps,
+    }
+
+
+def run(cfg) -> dict[str, Any]:
+    """Measure (see module docstring); returns the numbers and the pass criteria."""
+    root = Path(cfg.raw_dir)
+    lengths = sorted(int(x) for x in cfg.lengths)
+    raws = {n: _recording(root / f"len{n}", n, cfg) for n in lengths}
+    threads = int(cfg.threads)
+    results: dict[str, Any] = {
+        "raw_resolution": "x".join(str(x) for x in cfg.raw_resolution),
+        "size": "320x256",
+        "cpu_count": os.cpu_count(),
+        "load_average_1min_at_start": os.getloadavg()[0],
+    }
+
+    # whole pipeline and memory, fresh processes, two sequence lengths
+    Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cfg.out_dir) as tmp:
+        return _measure(cfg, raws, lengths, threads, Path(tmp), results)
+
+
+def _measure(cfg, raws, lengths, threads, out_root: Path, results: dict) -> dict[str, Any]:
+    longest = raws[lengths[-1]]
+    pipeline = {}
+    for n, raw in raws.items():
+        pipeline[f"{n}_frames"] = _child_run(
+            raw, out_root / f"len{n}", int(cfg.torch_threads), int(cfg.cv2_threads)
+        )
+    results["pipeline"] = pipeline
+    first, last = pipeline[f"{lengths[0]}_frames"], pipeline[f"{lengths[-1]}_frames"]
+    results["memory_growth_mb"] = {
+        "peak_rss": last["peak_rss_mb"] - first["peak_rss_mb"],
+        "tracemalloc_peak": last["tracemalloc_peak_mb"] - first["tracemalloc_peak_mb"],
+    }
+
+    # geometry steps on real frames (flows computed once, outside the timing)
+    raw = read_sequence(longest / "dataset-seq1")
+    rect = build_rectification(raw.calib, (320, 256))
+    proc = FrameProcessor(rect, build_flow({"method": "dis"}), PrepareOptions())
+    out_long = out_root / f"len{lengths[-1]}"
+    poses = np.load(out_long / "seq01" / "cam1" / "pose_cam1_v1.npy")
+    k = min(int(cfg.geometry_frames), len(raw.frame_ns))
+    size = tuple(raw.calib.cam1.resolution)
+    inputs, rs_imgs = [], []
+    for i in range(k):
+        rs, gs0 = proc.rectify(
+            read_gray(raw.cam1_images[i], size), read_gray(raw.cam0_images[i], size)
+        )
+        fw, bw = proc.flow.pair(rs, gs0)
+        inputs.append((rs, fw, bw, poses[i]))
+        rs_imgs.append(rs)
+    geometry = {
+        f"{t}_threads": _geometry_timing(proc, inputs, t, int(cfg.repeats))
+        for t in sorted({1, threads})
+    }
+    results["geometry"] = geometry
+    best = min(g["geometry_ms_per_frame_wall"] for g in geometry.values())
+    results["geometry_speedup_vs_authors"] = AUTHORS_GEOMETRY_S_PER_FRAME * 1e3 / best
+
+    # image correction vs the reference, scored against the rendered GS1 truth
+    torch.set_num_threads(1)
+    truth = SimTruth.load(longest / "dataset-seq1")
+    renderer = Renderer(truth.scene, texture_bank(), truth.rig.cam1)
+    m = min(int(cfg.correction_frames), k)
+    gs_true = np.stack(
+        [truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[i])) for i in range(m)]
+    )
+    flows = np.stack(
+        [np.load(out_long / "seq01" / "cam1" / "flows_rs2gs" / f"{i}.npy") for i in range(m)]
+    )
+    rs = np.stack(rs_imgs[:m])
+    corr: dict[str, Any] = {"frames": m}
+    reps = int(cfg.repeats)
+
+    def fps_of(fn) -> tuple[float, np.ndarray]:
+        out = fn()
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        return m * reps / (time.perf_counter() - t0), out
+
+    fps_ref, img_ref = fps_of(
+        lambda: np.stack(
+            [reference_rectify(r, f, fill_columns_loop) for r, f in zip(rs, flows, strict=True)]
+        )
+    )
+    fps_vec, img_vec = fps_of(
+        lambda: np.stack(
+            [
+                reference_rectify(r, f, fill_columns_vectorised)
+                for r, f in zip(rs, flows, strict=True)
+            ]
+        )
+    )
+    rs_t, fl_t = torch.from_numpy(rs), torch.from_numpy(flows)
+    batch = int(cfg.correction_batch)
+
+    def ours() -> np.ndarray:
+        with torch.inference_mode():
+            outs = [
+                correct_image(rs_t[i : i + batch], fl_t[i : i + batch]) for i in range(0, m, batch)
+            ]
+        return torch.cat(outs).numpy()
+
+    fps_ours, img_ours = fps_of(ours)
+    gs_t = torch.from_numpy(gs_true)
+    for name, images, fps in (
+        ("reference_authors (splat + column interp + remap)", img_ref, fps_ref),
+        ("reference_vectorised", img_vec, fps_vec),
+        ("ours (src.correction)", img_ours, fps_ours),
+        ("input RS (no correction)", rs, float("nan")),
+    ):
+        psnr, ssim = image_quality(torch.from_numpy(np.ascontiguousarray(images)), gs_t)
+        corr[name] = {"fps": fps, "psnr_db": float(psnr.mean()), "ssim": float(ssim.mean())}
+    corr["speedup_vs_reference"] = fps_ours / fps_ref
+    corr["speedup_vs_reference_vectorised"] = fps_ours / fps_vec
+    results["correction"] = corr
+
+    ref = corr["reference_authors (splat + column interp + remap)"]
+    ok = corr["ours (src.correction)"]
+    results["targets"] = {
+        "geometry<=30ms/frame": bool(best <= 30.0),
+        "pipeline>=10fps": bool(last["frames_per_s"] >= 10.0),
+        "memory_flat(<20MB growth)": bool(results["memory_growth_mb"]["peak_rss"] < 20.0),
+        "correction>=5x reference": bool(corr["speedup_vs_reference"] >= 5.0),
+        "correction psnr>=reference": bool(ok["psnr_db"] >= ref["psnr_db"]),
+        "correction ssim>=reference": bool(ok["ssim"] >= ref["ssim"]),
+    }
+    cv2.setNumThreads(-1)
+    return results
