@@ -30,7 +30,13 @@ from src.report import method_label
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CheckpointError", "LoadedModel", "load_checkpoint_model", "run_dir_of"]
+__all__ = [
+    "CheckpointError",
+    "LoadedModel",
+    "load_checkpoint_model",
+    "run_dir_of",
+    "safe_load_checkpoint",
+]
 
 POSE_TARGET = "src.models.pose_module.RsPoseLitModule"
 DEPTH_TARGET = "src.models.depth_module.RsDepthLitModule"
@@ -78,18 +84,20 @@ def run_dir_of(ckpt: Path) -> Path:
     )
 
 
-def _safe_load(ckpt: Path) -> dict[str, Any]:
-    """``torch.load(weights_only=True)``, allowing the OmegaConf containers of hyper-parameters."""
+def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
+    """``torch.load(weights_only=True)``, allowing OmegaConf containers in the hyper-parameters
+    (a LightningModule that saves Hydra's DictConfig / ListConfig arguments as they are)."""
+    from collections import defaultdict
+
     from omegaconf import ListConfig
     from omegaconf.base import ContainerMetadata, Metadata
     from omegaconf.nodes import AnyNode
 
-    safe = [DictConfig, ListConfig, ContainerMetadata, Metadata, AnyNode, Any, dict, list, int]
+    safe = [DictConfig, ListConfig, ContainerMetadata, Metadata, AnyNode, Any, defaultdict]
+    safe += [dict, list, int]
     try:
         with torch.serialization.safe_globals(safe):
             data = torch.load(ckpt, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise
     except Exception as err:  # unpickling refusals and corrupt files
         raise CheckpointError(
             f"{ckpt}: cannot be read as a weights-only checkpoint ({err})"
@@ -154,7 +162,7 @@ def load_checkpoint_model(
             f"{arg}={ckpt} is a {target} checkpoint{hint} (model._target_ in {cfg_path}); "
             f"{arg} needs {_KIND_NAMES[kind]} checkpoint ({KINDS[kind]})"
         )
-    data = _safe_load(ckpt)
+    data = safe_load_checkpoint(ckpt)
     hp = dict(data.get("hyper_parameters") or {})
     cfg_sensors = str(OmegaConf.select(cfg, "model.sensors", default="none"))
     ck_sensors = hp.get("sensors", cfg_sensors)
