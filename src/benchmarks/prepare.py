@@ -66,7 +66,7 @@ print(json.dumps({
     "frames": s.frames_written,
     "wall_s": wall,
     "frames_per_s": s.frames_written / frame_s,
-    "cpu_ms_per_frame_all_threads": 1e3 * cpu / s.frames_written,
+    "cpu_ms_per_frame_incl_startup": 1e3 * cpu / s.frames_written,
     "step_ms_per_frame": {k: 1e3 * v / s.frames_written for k, v in s.step_seconds.items()
                           if k != "setup"},
     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
