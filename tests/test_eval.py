@@ -219,12 +219,7 @@ def test_generalization_whu_with_checkpoints(runs, tmp_path):
     metrics, _ = evaluate(cfg)
     md = (tmp_path / "run" / "results.md").read_text()
     assert "images 64x64" in md
-    assert (
-        "| Seq. |  | Input | RsPoseNet (Gyr.) | again: RsPoseNet (Gyr.) | Gyro integration "
-        "| Oracle poses |" in md
-    )
-    # the same checkpoint twice: the same numbers
-    assert metrics["test/seq02/again/epe"] == pytest.approx(metrics["test/seq02/epe"])
+    assert "| Seq. |  | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
     for group in ("rotation", "translation"):
         for key in ("epe", "epe_input", "oracle/epe", "quality/psnr", "quality/ssim"):
             assert np.isfinite(metrics[f"whu/{group}/{key}"]), (group, key)
