@@ -64,7 +64,26 @@ class Renderer:
         pad = torch.cat([2 * rays[:1] - rays[1:2], rays, 2 * rays[-1:] - rays[-2:-1]], dim=0)
         pad = torch.cat([2 * pad[:, :1] - pad[:, 1:2], pad, 2 * pad[:, -1:] - pad[:, -2:-1]], 1)
         self._rays_pad = pad.reshape(-1, 3)  # ((H + 2) * (W + 2), 3) float64
+        self._tiles = self._make_tiles(rays)
         self.pixel_angle = 1.0 / float(np.mean(calib.intrinsics[:2]))
+
+    def _make_tiles(self, rays: torch.Tensor):
+        """Tiles of pixels (up to 16 x 16) for culling: the unit axis of each tile's rays in
+        the camera frame ``(T, 3)``, the largest angle of a ray from it ``(T,)`` and the ray
+        indices of each tile ``(T, P)`` (row-major pixel indices)."""
+        H, W = self.height, self.width
+        th = max(d for d in range(1, 17) if H % d == 0)
+        tw = max(d for d in range(1, 17) if W % d == 0)
+        r = rays.reshape(H // th, th, W // tw, tw, 3).permute(0, 2, 1, 3, 4).reshape(-1, th * tw, 3)
+        axes = r.mean(1)
+        axes = axes / axes.norm(dim=-1, keepdim=True)
+        cos = (r * axes[:, None, :]).sum(-1).clamp(max=1.0)
+        half = torch.acos(cos).amax(1) + 1e-6
+        ty, tx = torch.meshgrid(torch.arange(H // th), torch.arange(W // tw), indexing="ij")
+        base = (ty * th * W + tx * tw).reshape(-1, 1)
+        dy, dx = torch.meshgrid(torch.arange(th), torch.arange(tw), indexing="ij")
+        index = base + (dy * W + dx).reshape(1, -1)
+        return axes.to(self.dtype), half.to(self.dtype), index
 
     def _subpixel_rays(self, uu: torch.Tensor, vv: torch.Tensor) -> torch.Tensor:
         """Unit rays of the ``_SUBPIXEL`` samples of pixels ``(uu, vv)`` ``(M,)``: ``(M * 4, 3)``.
@@ -86,9 +105,9 @@ class Renderer:
         ray = top * (1 - f[1]) + bot * f[1]
         return ray / ray.norm(dim=-1, keepdim=True)
 
-    def _shade(self, origins, dirs_t, group, pixel_angle: float):
+    def _shade(self, origins, dirs_t, group, pixel_angle: float, tiles=None):
         scene = self.scene
-        t, prim, face = scene.cast_soa(origins, dirs_t, group)
+        t, prim, face = scene.cast_soa(origins, dirs_t, group, tiles)
         tex, u, v, gain, cos_inc, scale = scene.surface_soa(origins, dirs_t, t, prim, face, group)
         footprint = t * pixel_angle / cos_inc.clamp(min=0.05).sqrt()
         lod = torch.log2((footprint * TEXTURE_SIZE / scale).clamp(min=1e-6))
@@ -110,13 +129,21 @@ class Renderer:
         R_rows = torch.as_tensor(R_rows).to(self.dtype).expand(H, 3, 3)
         o_rows = torch.as_tensor(o_rows).to(self.dtype).expand(H, 3).contiguous()
         single = bool((R_rows == R_rows[:1]).all() and (o_rows == o_rows[:1]).all())
+        axes, half, index = self._tiles
         if single:
             origins, group = o_rows[0], 1
             dirs_t = R_rows[0] @ self.rays_t.view(3, -1)
+            tiles = (axes @ R_rows[0].T, half, index)
         else:
             origins, group = o_rows, W
             dirs_t = torch.einsum("hij,jhw->ihw", R_rows, self.rays_t).reshape(3, -1)
-        value, ident = self._shade(origins, dirs_t.contiguous(), group, self.pixel_angle)
+            # tile axes at the middle row's rotation, widened by the largest rotation from it
+            R_mid = R_rows[H // 2]
+            rel = torch.einsum("ji,hjk->hik", R_mid, R_rows)  # R_mid^T R_row
+            tr = rel.diagonal(dim1=-2, dim2=-1).sum(-1)
+            spin = float(torch.acos(((tr - 1.0) / 2.0).clamp(-1.0, 1.0)).max()) + 1e-6
+            tiles = (axes @ R_mid.T, half + spin, index)
+        value, ident = self._shade(origins, dirs_t.contiguous(), group, self.pixel_angle, tiles)
         value = value.reshape(H, W)
         if self.supersample_edges:
             ident = ident.reshape(H, W)

@@ -16,6 +16,7 @@ Conventions
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -130,7 +131,13 @@ class Scene:
             rows = idx if group == 1 else torch.div(idx, group, rounding_mode="floor")
         return o_l.index_select(0, rows).T
 
-    def cast_soa(self, origins: torch.Tensor, dirs_t: torch.Tensor, group: int | torch.Tensor = 1):
+    def cast_soa(
+        self,
+        origins: torch.Tensor,
+        dirs_t: torch.Tensor,
+        group: int | torch.Tensor = 1,
+        tiles: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    ):
         """First hit of each ray (structure-of-arrays layout, the fast path of the renderer).
 
         Args:
@@ -140,6 +147,9 @@ class Scene:
             dirs_t: ``(3, N)`` unit directions (world), contiguous.
             group: consecutive rays sharing an origin (an image row of ``W`` rays), or the
                 origin index of every ray.
+            tiles: optional ``(axes (T, 3), half_angles (T,), rays (T, P))``: every ray lies
+                within ``half_angles[i]`` of the unit direction ``axes[i]`` for the rays
+                ``rays[i]`` (indices) of tile ``i``; the objects are then culled per tile.
 
         Returns:
             ``(t, prim, face)``: ``(N,)`` distance along the (unit) ray to the first surface,
@@ -174,11 +184,16 @@ class Scene:
             w = c[k] - o_ref
             dist = float(w.norm())
             r = P["radius"][k] + spread
-            if dist > r:  # conservative cone around the bounding sphere (inflated by the spread)
+            if dist <= r:
+                idx = torch.arange(n)
+            elif tiles is not None:  # tiles whose cone meets the bounding sphere's cone
+                axes, half, rays = tiles
+                reach = (math.asin(r / dist) + half).clamp(max=math.pi)
+                cand = ((axes @ (w / dist)) >= torch.cos(reach)).nonzero()[:, 0]
+                idx = rays.index_select(0, cand).reshape(-1)
+            else:  # conservative cone around the bounding sphere (inflated by the spread)
                 cos_a = (1.0 - (r / dist) ** 2) ** 0.5
                 idx = (((w / dist) @ dirs_t) >= cos_a).nonzero()[:, 0]
-            else:
-                idx = torch.arange(n)
             if idx.numel() == 0:
                 continue
             d_sub = R[k].T @ dirs_t.index_select(1, idx)  # (3, M) local directions
