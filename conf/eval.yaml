@@ -52,7 +52,9 @@ odometry:
   frame_rate: 20.0
   # give each VO step the ground-truth length (monocular scale); false = unit steps
   gt_scale: true
-  # write the corrected sequence in DSO's layout to dso/seqNN/
+  # write the corrected sequence in DSO's layout to dso/seqNN/, intrinsics in pixels or (true)
+  # relative to the image size (both formats of DSO's camera.txt)
   dso_export: true
+  dso_relative_intrinsics: false
 
 seed: 12345

@@ -266,6 +266,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
             seq.pose_w_cam1[:, 0] / float(cfg.odometry.frame_rate),
             seq.intrinsics,
             (seq.width, seq.height),
+            relative=bool(cfg.odometry.get("dso_relative_intrinsics", False)),
         )
     return result
 
