@@ -43,10 +43,11 @@ max_imu_gap_s: 0.05
 row_delay_s: null
 # process only the first N kept frames of each sequence (null = all)
 max_frames: null
-# denoising of the mocap samples before the row-pose splines: gcv (smoothing splines, lam by
-# generalised cross-validation), a float lam, or null (interpolate the raw samples like the
-# paper's scripts; mocap noise then dominates the row poses)
-mocap_smoothing: gcv
+# denoising of the mocap samples before the row-pose splines (cubic smoothing splines): a float
+# lam (3e-5: chosen on simulated handheld sequences), gcv (lam by generalised cross-validation,
+# adapts to the noise, ~60x slower), or null (interpolate the raw samples like the paper's
+# scripts; mocap noise then dominates the row poses: 0.64 px GS1-flow error instead of 0.08)
+mocap_smoothing: 3.0e-5
 # threads of torch (geometry) and OpenCV (rectification, DIS) during the run; the next frame's
 # flow already runs beside this frame's geometry, so 1 + 1 fills two cores (null = as is)
 torch_threads: 1

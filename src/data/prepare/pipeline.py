@@ -74,9 +74,12 @@ class PrepareOptions:
         row_delay_s: raw row delay override (default: the reader's, READOUT_S / H_raw).
         max_frames: process only the first ``max_frames`` kept frames (None = all).
         correction_iters: fixed-point iterations of the flow inversion (GS1 image).
-        mocap_smoothing: denoising of the mocap samples before the splines: ``"gcv"``, a
-            smoothing ``lam`` or None (interpolate the raw samples, as the paper's scripts); see
-            :meth:`src.data.prepare.row_poses.PoseSpline.fit`.
+        mocap_smoothing: denoising of the mocap samples before the splines: a smoothing
+            ``lam`` (default 3e-5, chosen on simulated handheld sequences: GS1-flow error
+            0.076-0.099 px against 0.095-0.133 px with ``"gcv"`` and 0.64 px without smoothing),
+            ``"gcv"`` (lam by generalised cross-validation per component; adapts to the noise,
+            ~60x slower: ~8 s per component per 100 s of mocap) or None (interpolate the raw
+            samples, as the paper's scripts); see :meth:`src.data.prepare.row_poses.PoseSpline.fit`.
         torch_threads, cv2_threads: threads of torch (geometry steps) and OpenCV (rectification,
             DIS flow) while the pipeline runs (None = leave as is). The two stages already run
             in parallel (the next frame's flow while this frame's geometry), so 1 + 1 uses two
@@ -92,7 +95,7 @@ class PrepareOptions:
     row_delay_s: float | None = None
     max_frames: int | None = None
     correction_iters: int = 4
-    mocap_smoothing: str | float | None = "gcv"
+    mocap_smoothing: str | float | None = 3e-5
     torch_threads: int | None = 1
     cv2_threads: int | None = 1
 

@@ -120,7 +120,7 @@ class PoseSpline:
         t: np.ndarray,
         q_wxyz: np.ndarray,
         ref_ns: int,
-        smoothing: str | float | None = "gcv",
+        smoothing: str | float | None = 3e-5,
     ) -> PoseSpline:
         """Fit to ``(K,)`` int64 times, ``(K, 3)`` translations and ``(K, 4)`` wxyz quaternions.
 
@@ -129,8 +129,8 @@ class PoseSpline:
             ref_ns: time origin of the spline's seconds.
             smoothing: denoising of the samples before interpolation. ``None``: none (the
                 interpolating splines pass through every noisy sample, as the paper's scripts).
-                ``"gcv"`` (default) or a float ``lam``: each translation axis and each component
-                of the sign-aligned quaternion is replaced by a cubic smoothing spline
+                A float ``lam`` (default 3e-5) or ``"gcv"``: each translation axis and each
+                component of the sign-aligned quaternion is replaced by a cubic smoothing spline
                 (``scipy.interpolate.make_smoothing_spline``, ``lam`` chosen by generalised
                 cross-validation for ``"gcv"``) evaluated at the sample times, quaternions
                 renormalised. Mocap noise of a few mrad per sample otherwise dominates the row

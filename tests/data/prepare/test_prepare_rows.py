@@ -71,7 +71,8 @@ def relative_rotation_error(spline):
     return ((r0.inv() * r1) * (a0.inv() * a1).inv()).magnitude().mean()
 
 
-def test_smoothing_denoises_mocap():
+@pytest.mark.parametrize("smoothing", ["gcv", 3e-5])
+def test_smoothing_denoises_mocap(smoothing):
     ref = 10**18
     ns, trans, q = mocap(ref_ns=ref)
     rng = np.random.default_rng(5)
@@ -81,10 +82,10 @@ def test_smoothing_denoises_mocap():
     ).as_quat(scalar_first=True)
     noisy[::7] *= -1  # the sign of a quaternion is arbitrary
     raw = relative_rotation_error(PoseSpline.fit(ns, trans, noisy, ref, smoothing=None))
-    smooth = relative_rotation_error(PoseSpline.fit(ns, trans, noisy, ref, smoothing="gcv"))
+    smooth = relative_rotation_error(PoseSpline.fit(ns, trans, noisy, ref, smoothing=smoothing))
     assert smooth < raw / 3, (smooth, raw)
     # noise-free smooth motion stays accurate with smoothing
-    clean = relative_rotation_error(PoseSpline.fit(ns, trans, q, ref, smoothing="gcv"))
+    clean = relative_rotation_error(PoseSpline.fit(ns, trans, q, ref, smoothing=smoothing))
     assert clean < 2e-5
     with pytest.raises(ValueError, match="smoothing must be"):
         PoseSpline.fit(ns, trans, q, ref, smoothing="loess")
