@@ -1,6 +1,7 @@
 # The quick start's data: simulated TUM-RS-style sequences, recorded and processed into
-# paths.data_dir on first use (src.sim.record_dataset, src.data.prepare.prepare_dataset), then reused.
-# Size chosen for a 2-core CPU: processed 160x128 (the paper's 320x256 halved).
+# paths.data_dir on first use (src.sim.record_dataset, src.data.prepare.prepare_dataset), then
+# reused. Sized for a 2-core CPU (about 3 minutes): 3 sequences x 48 frames recorded at 320 x 256
+# and processed at 160 x 128 (the paper's 320 x 256 halved).
 defaults:
   - tumrs
   - _self_
@@ -12,12 +13,16 @@ root: ${paths.data_dir}/sim_tumrs/processed_160x128
 # record_dataset(raw_dir, **sim)
 sim:
   seqs: [1, 2, 3]
-  frames: 120
+  frames: 48
   seed: 0
   preset: handheld
-  raw_resolution: [640, 512]
+  raw_resolution: [320, 256]
+  progress: true
 # prepare_dataset(raw_dir, root, **prepare)
 prepare:
   resolution: [160, 128]
+  # fixed-point iterations of the GS1 image (for viewing only; training does not read it)
+  correction_iters: 2
 test_seqs: [2]
-batch_size: 16
+batch_size: 4
+num_workers: 0

@@ -19,6 +19,10 @@ net:
   # fixed IMU input factors: rad/s as is, m/s^2 divided by g (keeps gravity from saturating the LSTM)
   gyro_scale: 1.0
   acc_scale: 0.10194
+  # initial forget-gate bias of the LSTMs (1.0 = Keras' unit_forget_bias, as the authors' code)
+  lstm_forget_bias: 1.0
+  # factor on the LSTMs' initial weights (1.0 = PyTorch's default init)
+  lstm_init_scale: 1.0
 
 # training phases, in order; epochs past their sum continue the last phase
 phases:

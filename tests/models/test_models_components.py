@@ -138,3 +138,20 @@ def _body_state(ref: torch.nn.Module) -> dict[str, torch.Tensor]:
         for k, v in getattr(ref, name).state_dict().items():
             out[f"{i}.{k}"] = v
     return out
+
+
+def test_lstm_initialisation():
+    torch.manual_seed(3)
+    ref = RsPoseNet("resnet18", None, sensors="gyr")
+    torch.manual_seed(3)
+    net = RsPoseNet("resnet18", None, sensors="gyr", lstm_forget_bias=5.0, lstm_init_scale=0.03)
+    for name, p in net.lstm.named_parameters():
+        if name.startswith("weight"):
+            torch.testing.assert_close(p, 0.03 * dict(ref.lstm.named_parameters())[name])
+        elif name.startswith("bias_ih"):  # gates (input, forget, cell, output), 6 units each
+            assert p[6:12].tolist() == [5.0] * 6
+            assert p[:6].abs().sum() == 0 and p[12:].abs().sum() == 0
+        else:
+            assert p.abs().sum() == 0
+    # Keras-like default: forget bias 1, other biases 0
+    assert ref.lstm.bias_ih_l1[6:12].tolist() == [1.0] * 6 and ref.lstm.bias_hh_l1.abs().sum() == 0

@@ -86,6 +86,13 @@ class RsPoseNet(nn.Module):
         gyro_scale, acc_scale: fixed factors applied to the IMU before the LSTM (rad/s and m/s^2
             are fed as ``gyro_scale * g`` and ``acc_scale * a``; the default 1/9.81 puts gravity at
             about 1 so that it does not saturate the LSTM gates).
+        lstm_forget_bias: initial forget-gate bias of the LSTMs (the other biases start at 0).
+            1.0 is Keras' ``unit_forget_bias`` (the authors' Keras implementation); a larger
+            value starts the LSTMs closer to integrators over the rows (faster short trainings).
+        lstm_init_scale: factor on the LSTMs' initial weights (PyTorch's uniform init). The
+            target pose changes by ~1e-3 per row, so small initial weights (e.g. 0.03) start the
+            row-wise integration near zero instead of spending the first hundreds of steps
+            shrinking it; 1.0 = PyTorch's default.
 
     Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, and ``imu (B, H, C)``
     with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) ->
@@ -101,6 +108,8 @@ class RsPoseNet(nn.Module):
         lstm_layers: int = 2,
         gyro_scale: float = 1.0,
         acc_scale: float = 1.0 / 9.81,
+        lstm_forget_bias: float = 1.0,
+        lstm_init_scale: float = 1.0,
     ) -> None:
         super().__init__()
         if sensors not in SENSOR_CHANNELS:
@@ -116,6 +125,14 @@ class RsPoseNet(nn.Module):
         self.pose_convs = nn.Sequential(*(PoseConv(a, b) for a, b in itertools.pairwise(widths)))
         self.head = nn.Conv2d(filters[-1], 6, 1)
         self.lstm = nn.LSTM(6 + self.imu_channels, 6, num_layers=lstm_layers, batch_first=True)
+        with torch.no_grad():  # gate order (input, forget, cell, output); bias = b_ih + b_hh
+            for name, param in self.lstm.named_parameters():
+                if name.startswith("weight"):
+                    param.mul_(lstm_init_scale)
+                else:
+                    param.zero_()
+                    if name.startswith("bias_ih"):
+                        param[6:12] = lstm_forget_bias
         scale = [gyro_scale if c < 3 else acc_scale for c in SENSOR_CHANNELS[sensors]]
         self.register_buffer(
             "imu_scale", torch.tensor(scale, dtype=torch.float32), persistent=False
