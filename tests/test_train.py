@@ -20,8 +20,12 @@ from src.train import train
 from tests.conftest import CONF_DIR, ROOT, compose_config
 from tests.models.tiny_data import write_tiny
 
-EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
-POSE_EXPERIMENTS = [e for e in EXPERIMENTS if e != "paper_rsdepthnet"]
+# the training experiments (the group also holds evaluation ones, e.g. generalization_whu)
+EXPERIMENTS = sorted(
+    p.stem
+    for p in (CONF_DIR / "experiment").glob("*.yaml")
+    if p.stem == "quickstart" or p.stem.startswith("paper_")
+)
 
 
 @pytest.fixture(scope="module")

@@ -18,4 +18,4 @@ pin_memory: false
 # where the one-time per-sequence pack files (memory-mapped .npy) go; null = seqN/cam1/packed/
 cache_dir: null
 # serve the GS1 images in validation/test batches (image logging to W&B)
-with_gs: false
+with_gs: true

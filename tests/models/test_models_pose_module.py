@@ -3,6 +3,8 @@ learning rate with a fresh optimiser; resuming in phase 2 continues phase 2."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import lightning as L
 import pytest
 import torch
@@ -149,3 +151,31 @@ def test_phase_validation():
         RsPoseLitModule(RsPoseNet("resnet18", None, sensors="gyr"), sensors="full")
     m = _module()
     assert [m.phase_of_epoch(e) for e in range(6)] == [0, 0, 1, 1, 1, 1]
+
+
+def test_examples_and_table_go_to_wandb_and_csv_gets_scalars(tiny_root, tmp_path):
+    import wandb
+    from lightning.pytorch.loggers import CSVLogger, WandbLogger
+
+    wb = WandbLogger(save_dir=str(tmp_path), offline=True, project="test")
+    csv = CSVLogger(str(tmp_path), name="csv")
+    module = _module()
+    module.hparams.log_images = 2
+    dm = ProcessedDataModule(
+        tiny_root, sensors="gyr", test_seqs=[2], batch_size=4, num_workers=0, with_gs=True
+    )
+    trainer = L.Trainer(
+        default_root_dir=tmp_path, accelerator="cpu", logger=[csv, wb], enable_progress_bar=False
+    )
+    try:
+        trainer.test(module, datamodule=dm)
+        run_dir = Path(wb.experiment.dir)
+    finally:
+        wandb.finish()
+    media = {p.name.split("_")[0] for p in (run_dir / "media" / "images" / "test").glob("*.png")}
+    assert media == {"rs", "corrected", "gs1"}
+    assert list((run_dir / "media" / "table" / "test").glob("per_sequence*.table.json"))
+    rows = (tmp_path / "test_per_sequence.md").read_text().splitlines()
+    assert rows[2].startswith("| 02 | 10 |") and rows[3].startswith("| all | 10 |")
+    header = (Path(csv.log_dir) / "metrics.csv").read_text().splitlines()[0]
+    assert "test/seq02/epe" in header and "test/epe_input" in header
