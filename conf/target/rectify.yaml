@@ -30,8 +30,9 @@ device: cpu
 # frames per correct_image call, and its fixed-point iterations
 batch_size: 8
 iters: 6
-# torch CPU threads of ours (null = torch's default; 1 avoids oversubscription on a busy machine)
-threads: null
+# CPU threads of torch (ours) and OpenCV (the reference), null = their defaults. One thread: on
+# the shared 2-core machine two threads made ours up to 18x slower (oversubscription)
+threads: 1
 # timed passes over the frames; the fastest counts
 repeats: 3
 # pass criterion: ours >= min_speedup x the reference's frames/s (and PSNR, SSIM >= reference's)

@@ -251,7 +251,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     device = torch.device(cfg.device)
     repeats = int(cfg.repeats)
     if cfg.get("threads"):
+        # the same CPU threads for both: torch (ours) and OpenCV (the reference's remap)
         torch.set_num_threads(int(cfg.threads))
+        cv2.setNumThreads(int(cfg.threads))
     gs_t = torch.from_numpy(gs)
     results: dict[str, Any] = {
         "frames": len(rs),
