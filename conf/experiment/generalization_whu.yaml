@@ -26,8 +26,9 @@ whu:
   # where the converted (processed-layout) sequences go, and their pack files
   processed_dir: ${paths.data_dir}/sim_whu/processed
   cache_dir: null
-  # frames shown per sequence in the Fig. 8 figure
+  # frames shown per sequence in the Fig. 8 figure, and the cv2.Canny thresholds of its edges
   figure_frames: 3
+  canny: [120, 240]
   # motion groups: sequences of each (WHU-style folders) and the simulator preset that makes them
   groups:
     rotation:

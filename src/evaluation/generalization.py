@@ -46,12 +46,16 @@ __all__ = ["fig8", "run_generalization"]
 
 
 def fig8(
-    rs: list[np.ndarray], corrected: list[np.ndarray], gs: list[np.ndarray], gap: int = 4
+    rs: list[np.ndarray],
+    corrected: list[np.ndarray],
+    gs: list[np.ndarray],
+    gap: int = 4,
+    canny: tuple[int, int] = (50, 150),
 ) -> np.ndarray:
     """Paper Fig. 8: RS images (top row) and corrected images (bottom row), each with the GS
-    image's edges in red. Returns a BGR ``uint8`` image."""
-    top = [edge_overlay(r, g) for r, g in zip(rs, gs, strict=True)]
-    bottom = [edge_overlay(c, g) for c, g in zip(corrected, gs, strict=True)]
+    image's edges (``cv2.Canny`` thresholds ``canny``) in red. Returns a BGR ``uint8`` image."""
+    top = [edge_overlay(r, g, *canny) for r, g in zip(rs, gs, strict=True)]
+    bottom = [edge_overlay(c, g, *canny) for c, g in zip(corrected, gs, strict=True)]
     sep = np.full((rs[0].shape[0], gap, 3), 255, np.uint8)
 
     def row(images: list[np.ndarray]) -> np.ndarray:
@@ -175,7 +179,13 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
             timer.merge(run.timer)
             runs.append(run)
             if run.images:
-                _figure(out / f"fig8_{name}_seq{s:02d}.png", proc, run, int(cfg.whu.figure_frames))
+                _figure(
+                    out / f"fig8_{name}_seq{s:02d}.png",
+                    proc,
+                    run,
+                    int(cfg.whu.figure_frames),
+                    tuple(int(t) for t in cfg.whu.canny),
+                )
         runs_all[name] = runs
         m = metric_dict([r.scores for r in runs], prefix=f"whu/{name}")
         metrics.update(m)
@@ -205,10 +215,10 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
     return metrics, {"cfg": cfg, "runs": runs_all, "pose": pose, "depth": depth}
 
 
-def _figure(path: Path, seq, run: SequenceRun, n: int) -> None:
+def _figure(path: Path, seq, run: SequenceRun, n: int, canny: tuple[int, int]) -> None:
     folder = run.images[0].parent
     idx = np.unique(np.linspace(0, seq.n_frames - 1, min(n, seq.n_frames)).round().astype(int))
     rs = [seq.image(int(i)) for i in idx]
     gs = [seq.image_gs(int(i)) for i in idx]
     corrected = [cv2.imread(str(folder / f"{int(i):05d}.png"), cv2.IMREAD_GRAYSCALE) for i in idx]
-    save_png(path, fig8(rs, corrected, gs))
+    save_png(path, fig8(rs, corrected, gs, canny=canny))
