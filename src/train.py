@@ -19,6 +19,7 @@ from src.utils import (
     RankedLogger,
     extras,
     get_metric_value,
+    hydra_ddp,
     instantiate_callbacks,
     instantiate_loggers,
     log_hyperparameters,
@@ -95,8 +96,11 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 def main(cfg: DictConfig) -> float | None:
     """Hydra app of ``python -m src.train``; returns ``cfg.optimized_metric`` for sweepers."""
+    # DDP ranks of a multirun job start that job only, not the whole sweep again
+    hydra_ddp.install()
     extras(cfg)
-    metrics, _ = train(cfg)
+    with hydra_ddp.job_scope():
+        metrics, _ = train(cfg)
     return get_metric_value(metrics, cfg.get("optimized_metric"))
 
 
