@@ -68,3 +68,15 @@ def shared_dir() -> Path:
     if not SHARED_DIR.is_dir():
         pytest.skip(f"{SHARED_DIR} not present")
     return SHARED_DIR
+
+
+@pytest.fixture(scope="session")
+def tiny_multirun(tmp_path_factory) -> Path:
+    """A real 2-job multirun (``model.sensors=none,full``, wandb offline) on tiny data."""
+    from tests.models.tiny_data import write_tiny
+    from tests.tiny_runs import run_train, tiny_args
+
+    root = write_tiny(tmp_path_factory.mktemp("tiny_multirun_data"), seqs=(1, 2), n_frames=8)
+    sweep = tmp_path_factory.mktemp("tiny_multirun") / "sweep"
+    run_train(["--multirun", "model.sensors=none,full", "logger=wandb", *tiny_args(root, sweep)])
+    return sweep

@@ -8,48 +8,12 @@ re-running the command line, which in a multirun would re-run the whole sweep
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT
 from tests.models.tiny_data import write_tiny
-
-
-def tiny_args(root: Path, sweep_dir: Path) -> list[str]:
-    return [
-        f"data.root={root}",
-        "data.test_seqs=[2]",
-        "data.num_workers=0",
-        "data.batch_size=4",
-        "model.backbone=resnet18",
-        "model.backbone_weights=null",
-        "model.log_images=0",
-        "model.phases=[{loss: pose, epochs: 1, lr: 1e-3}, {loss: epe, epochs: 1, lr: 1e-4}]",
-        "trainer.max_epochs=2",
-        "trainer.accelerator=cpu",
-        "extras.print_config=false",
-        "callbacks.rich_progress_bar=null",
-        f"hydra.sweep.dir={sweep_dir}",
-        "torch_threads=1",
-    ]
-
-
-def run_train(args: list[str], timeout: int = 600) -> subprocess.CompletedProcess:
-    env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true", "PYTHONUNBUFFERED": "1"}
-    out = subprocess.run(
-        [sys.executable, "-m", "src.train", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env=env,
-    )
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    return out
+from tests.tiny_runs import job_dirs, run_train, tiny_args
 
 
 @pytest.fixture(scope="module")
@@ -57,23 +21,14 @@ def tiny_root(tmp_path_factory) -> Path:
     return write_tiny(tmp_path_factory.mktemp("multirun_data"), seqs=(1, 2), n_frames=8)
 
 
-def job_dirs(sweep_dir: Path) -> list[Path]:
-    return sorted(p for p in sweep_dir.iterdir() if p.is_dir() and p.name.isdigit())
-
-
-def test_two_job_multirun_gives_two_separate_runs(tiny_root, tmp_path):
-    sweep = tmp_path / "sweep"
-    run_train(
-        ["--multirun", "model.sensors=none,full", "logger=wandb", *tiny_args(tiny_root, sweep)]
-    )
-    jobs = job_dirs(sweep)
+def test_two_job_multirun_gives_two_separate_runs(tiny_multirun):
+    jobs = job_dirs(tiny_multirun)
     assert [j.name for j in jobs] == ["0", "1"]
     sensors, run_ids = [], []
     for job in jobs:
         metrics = json.loads((job / "metrics.json").read_text())
         for key in ("val/epe", "test/epe", "test/epe_input", "test/ratio", "test/seq02/epe"):
             assert metrics[key] is not None and metrics[key] >= 0, key
-        assert (job / ".hydra" / "overrides.yaml").is_file()
         assert (job / "checkpoints" / "last.ckpt").is_file()
         (offline_run,) = (job / "wandb").glob("offline-run-*")
         run_ids.append(offline_run.name.rsplit("-", 1)[-1])

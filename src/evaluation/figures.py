@@ -1,7 +1,8 @@
 """Figures of the evaluation: the ablation bar chart and the Fig. 8 style edge overlay.
 
-matplotlib runs with the non-interactive Agg backend; every figure is written to a temporary
-name and renamed (an interrupted job leaves no half-written PNG).
+Figures are drawn on ``matplotlib.figure.Figure`` objects (no pyplot state, and the backend a
+notebook or a user chose is left alone); every figure is written to a temporary name and renamed
+(an interrupted job leaves no half-written PNG).
 """
 
 from __future__ import annotations
@@ -12,11 +13,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import cv2
-import matplotlib
 import numpy as np
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 
 __all__ = ["bar_chart", "edge_overlay", "save_png"]
 
@@ -55,7 +53,8 @@ def bar_chart(
     n_groups, n_series = len(groups), max(len(series), 1)
     width = 0.8 / n_series
     x = np.arange(n_groups)
-    fig, ax = plt.subplots(figsize=(max(4.0, 1.6 * n_groups * n_series / 2 + 2), 3.6))
+    fig = Figure(figsize=(max(4.0, 1.6 * n_groups * n_series / 2 + 2), 3.6))
+    ax = fig.subplots()
     for i, (label, values) in enumerate(series.items()):
         vals = np.array(
             [v if v is not None and math.isfinite(v) else np.nan for v in values], float
@@ -82,7 +81,6 @@ def bar_chart(
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
     fig.savefig(tmp, dpi=120)
-    plt.close(fig)
     os.replace(tmp, path)
     return path
 
