@@ -150,3 +150,22 @@ def test_train_help_lists_groups():
     for group in ("trainer:", "logger:", "callbacks:", "debug:", "data:", "model:"):
         assert group in out.stdout
     assert "ddp_sim" in out.stdout
+
+
+def test_wandb_run_continues_under_a_given_id(tmp_path):
+    """`logger.wandb.id=<id>` (resume=allow) reopens that run id instead of starting a new one."""
+    import wandb
+
+    from src.utils import instantiate_loggers
+
+    ids = []
+    for attempt in ("first", "resumed"):
+        cfg = compose_config(
+            "train", ["logger=wandb", "logger.wandb.id=crashed0run"], output_dir=tmp_path / attempt
+        )
+        (logger,) = instantiate_loggers(cfg.logger)
+        try:
+            ids.append(logger.experiment.id)
+        finally:
+            wandb.finish()
+    assert ids == ["crashed0run", "crashed0run"]
