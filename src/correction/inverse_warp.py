@@ -39,11 +39,21 @@ def _check_flow(flow: torch.Tensor, fn: str) -> None:
         raise ValueError(f"{fn}: flow must be a floating-point tensor, got {flow.dtype}")
 
 
-def _pull(sums: torch.Tensor, weight: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """The pull pyramid: 2x2 sums (ceil mode keeps an odd last row/column) down to one pixel."""
+def _pull(
+    sums: torch.Tensor, weight: torch.Tensor, first: int = 0
+) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The pull pyramid: 2x2 sums (ceil mode keeps an odd last row/column) down to one pixel.
+
+    With ``first > 0`` the list starts at level ``first`` (one ``2^first`` pooling of the full
+    size instead of ``first`` passes; the finer levels are not needed there), so its index ``i``
+    is level ``first + i``.
+    """
     c = sums.shape[1]
     both = torch.cat([sums, weight], dim=1)
-    pyramid = [(sums, weight)]
+    if first > 0:
+        k = 2**first
+        both = F.avg_pool2d(both, k, ceil_mode=True) * (k * k)
+    pyramid = [(both[:, :c], both[:, c:])]
     while max(both.shape[-2:]) > 1:
         both = F.avg_pool2d(both, 2, ceil_mode=True) * 4  # one pooling for values and weights
         pyramid.append((both[:, :c], both[:, c:]))
@@ -104,22 +114,23 @@ def _inverse(
 ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
     """Backward flow ``(B, H, W, 2)``, the filled forward flow ``(B, 2, H, W)`` and the weights."""
     h, w = flow.shape[1:3]
-    known = torch.isfinite(flow).all(dim=-1)
-    weight = known[:, None].to(flow.dtype)
-    zero = torch.zeros((), dtype=flow.dtype, device=flow.device)
-    sums = torch.where(known[:, None], flow.permute(0, 3, 1, 2), zero)
-    if level == 0 and bool(known.all()):
-        return _fixed_point(sums, -flow, iters), sums, weight
-    pyramid = _pull(sums, weight)
-    level = min(level, len(pyramid) - 1)
-    coarse = _push(pyramid, stop=level)
+    fl = flow.permute(0, 3, 1, 2)
+    weight = torch.isfinite(fl).all(dim=1, keepdim=True).to(flow.dtype)
+    sums = torch.nan_to_num(fl, nan=0.0, posinf=0.0, neginf=0.0) * weight
+    level = min(level, (max(h, w) - 1).bit_length())  # the top of the pyramid is one pixel
     if level > 0 and not refine:
+        # only the levels from `level` up are used: pool straight to it
+        coarse = _push(_pull(sums, weight, first=level), stop=0)
         scale = float(2**level)
         inv_c = _fixed_point(coarse / scale, -(coarse / scale).permute(0, 2, 3, 1), iters)
         up = F.interpolate(
             inv_c.permute(0, 3, 1, 2), size=(h, w), mode="bilinear", align_corners=False
         )
         return (up * scale).permute(0, 2, 3, 1), None, weight
+    if level == 0 and bool((weight > 0).all()):
+        return _fixed_point(sums, -flow, iters), sums, weight
+    pyramid = _pull(sums, weight)
+    coarse = _push(pyramid, stop=level)
     fwd = _push(pyramid, stop=0, field=coarse, start=level)
     if level == 0:
         return _fixed_point(fwd, -fwd.permute(0, 2, 3, 1), iters), fwd, weight
