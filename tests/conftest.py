@@ -51,6 +51,18 @@ def compose_config(
     return cfg
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread():
+    """One torch thread for the suite: its many small tensor ops run faster than with two
+    threads on a 2-core machine (several times faster when the machine is busy)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture
 def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
     """Factory: ``make_config("train", ["trainer=cpu", ...])`` -> a composed, runnable config."""

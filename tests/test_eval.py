@@ -14,7 +14,6 @@ import hydra
 import lightning as L
 import numpy as np
 import pytest
-import torch
 import yaml
 from omegaconf import OmegaConf, open_dict
 
@@ -22,16 +21,6 @@ from src.evaluation.checkpoints import CheckpointError
 from src.evaluation.runner import EvalError
 from tests.conftest import CONF_DIR, compose_config
 from tests.models.tiny_data import write_tiny
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One torch thread: many small tensor ops run several times faster than with two threads on a
-    busy 2-core machine; restored afterwards."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def _without_default_experiment() -> list[str]:

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import pytest
-import torch
 from omegaconf import open_dict
 
 from src.data.processed import ProcessedFormatError
@@ -31,14 +30,6 @@ EXPERIMENTS = sorted(
 @pytest.fixture(scope="module")
 def tiny_root(tmp_path_factory):
     return write_tiny(tmp_path_factory.mktemp("tiny_train"))
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _one_torch_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _free_port() -> str:

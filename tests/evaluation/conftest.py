@@ -11,23 +11,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import torch
 
 from src.data.prepare.writer import SequenceWriter
 
 W, H = 12, 8
 FX, FY, CX, CY = 10.0, 11.0, 5.5, 3.5
 DEPTH = 2.0
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """One torch thread: many small tensor ops run several times faster than with two threads on a
-    busy 2-core machine; restored afterwards."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def reference_flow(row_poses: np.ndarray, depth: np.ndarray) -> np.ndarray:
