@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 import torch
 
-from src.data.prepare.rectify import scale_intrinsics
+from src.data.prepare.rectify import remap_raw, scale_intrinsics
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import (
     PoseSpline,
@@ -72,20 +72,7 @@ class MonoRectification:
 
     def rectify(self, image: np.ndarray, cam: int = 1) -> np.ndarray:
         """Resize a raw image to ``size`` and undistort it (0 outside the raw view)."""
-        w_raw, h_raw = self.raw_size
-        if image.shape[:2] != (h_raw, w_raw):
-            raise ValueError(
-                f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated "
-                f"resolution), got {image.shape}"
-            )
-        w, h = self.size
-        if (w, h) != (w_raw, h_raw):
-            shrink = w < w_raw and h < h_raw
-            image = cv2.resize(
-                image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-            )
-        m = self.map_cam1
-        return cv2.remap(image, m[..., 0], m[..., 1], cv2.INTER_LINEAR, cv2.BORDER_CONSTANT)
+        return remap_raw(image, self.raw_size, self.size, self.map_cam1)
 
 
 def build_mono_rectification(

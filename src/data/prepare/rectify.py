@@ -100,22 +100,37 @@ class StereoRectification:
         """
         if cam not in (0, 1):
             raise ValueError(f"rectify: cam must be 0 or 1, got {cam!r}")
-        w_raw, h_raw = self.raw_size
-        if image.shape[:2] != (h_raw, w_raw):
-            raise ValueError(
-                f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated resolution), "
-                f"got {image.shape}"
-            )
-        w, h = self.size
-        if (w, h) != (w_raw, h_raw):
-            shrink = w < w_raw and h < h_raw
-            image = cv2.resize(
-                image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-            )
-        m = self.map_cam0 if cam == 0 else self.map_cam1
-        return cv2.remap(
-            image, m[..., 0], m[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+        return remap_raw(image, self.raw_size, self.size, self.map_cam0 if cam == 0 else self.map_cam1)
+
+
+def remap_raw(
+    image: np.ndarray, raw_size: tuple[int, int], size: tuple[int, int], maps: np.ndarray
+) -> np.ndarray:
+    """Resize a raw image from its calibrated ``raw_size`` (W, H) to ``size`` and remap it.
+
+    Args:
+        image: ``(H_raw, W_raw)`` raw image (any dtype ``cv2.remap`` takes).
+        raw_size, size: (W, H) of the raw image and of the output.
+        maps: ``(H, W, 2)`` float32 source coordinates in the resized raw image.
+
+    Returns:
+        ``(H, W)`` image of the same dtype; pixels whose source is outside the raw view are 0.
+    """
+    w_raw, h_raw = raw_size
+    if image.shape[:2] != (h_raw, w_raw):
+        raise ValueError(
+            f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated resolution), "
+            f"got {image.shape}"
         )
+    w, h = size
+    if (w, h) != (w_raw, h_raw):
+        shrink = w < w_raw and h < h_raw
+        image = cv2.resize(
+            image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+        )
+    return cv2.remap(
+        image, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
 
 
 def build_rectification(
