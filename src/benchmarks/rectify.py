@@ -32,14 +32,13 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import hydra
 import numpy as np
 import torch
 from omegaconf import DictConfig
 
 from src.correction.inverse_warp import correct_image
-from src.data.processed import ProcessedFormatError
 from src.evaluation.pipeline import image_quality
+from src.evaluation.runner import open_test_sequences
 
 log = logging.getLogger(__name__)
 
@@ -177,20 +176,10 @@ def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, l
     test sequences of ``cfg.data`` (made by the simulator + prepare when absent), and which GS1
     the images are: the simulator's true render (``"true"``) or the processed ``images_gs``
     (``"processed"``, made by ``src.correction`` itself: biased towards ours)."""
-    dm = hydra.utils.instantiate(cfg.data)
-    dm.prepare_data()
-    found = dm.open_sequences()
-    seq_ids = [int(s) for s in (cfg.get("seqs") or dm.hparams.test_seqs)]
-    missing = [s for s in seq_ids if s not in found]
-    if missing:
-        raise ProcessedFormatError(
-            f"{dm.root}: rectify benchmark sequences {missing} not found (have {sorted(found)})"
-        )
     rs, gs, flows, names = [], [], [], []
     kinds = set()
     per_seq = int(cfg.frames_per_seq)
-    for s in seq_ids:
-        seq = found[s]
+    for s, seq in open_test_sequences(cfg).items():
         idx = np.linspace(0, seq.n_frames - 1, min(per_seq, seq.n_frames)).round().astype(int)
         idx = [int(i) for i in np.unique(idx)]
         true = _true_gs1(Path(cfg.data.raw_dir), seq, idx) if cfg.true_gs1 else None

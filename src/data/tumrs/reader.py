@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from src.data.tumrs.textio import RawFormatError, read_table
+from src.data.tumrs.textio import RawFormatError, load_yaml, read_table
 
 __all__ = [
     "RAW_ROW_DELAY_S",
@@ -164,14 +164,7 @@ def parse_camchain(path: str | Path) -> RigCalib:
         RawFormatError: YAML syntax error (with its line) or a missing / malformed key.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: file not found")
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark is not None else ""
-        raise RawFormatError(f"{path}{where}: unparsable YAML: {e}") from None
+    doc = load_yaml(path)
     if not isinstance(doc, dict):
         raise RawFormatError(f"{path}: expected a mapping with cam0 and cam1")
     cam0 = _camera(path, "cam0", doc.get("cam0"))

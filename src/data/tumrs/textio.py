@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 from dataclasses import dataclass
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 __all__ = ["RawFormatError", "Table", "format_time", "parse_int_ns", "read_table", "time_parser"]
 
@@ -178,3 +180,20 @@ def format_time(ns: int, unit: str) -> str:
     sign = "-" if ns < 0 else ""
     whole, frac = divmod(abs(ns), scale)
     return f"{sign}{whole}.{frac:0{digits}d}"
+
+
+def load_yaml(path: Path, error: type[ValueError] = RawFormatError) -> Any:
+    """Parse a YAML file; a syntax error raises ``error`` naming the file and line.
+
+    Raises:
+        FileNotFoundError: no such file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: file not found")
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark is not None else ""
+        raise error(f"{path}{where}: unparsable YAML: {e}") from None

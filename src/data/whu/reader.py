@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from src.data.tumrs.reader import CameraCalib
-from src.data.tumrs.textio import RawFormatError, read_table, time_parser
+from src.data.tumrs.textio import RawFormatError, load_yaml, read_table, time_parser
 from src.data.whu.layout import WhuLayout, load_layout
 
 __all__ = ["WhuFormatError", "WhuSequence", "find_sequences", "read_sequence"]
@@ -65,14 +65,7 @@ class WhuSequence:
 
 
 def _calib(path: Path, layout: WhuLayout) -> tuple[CameraCalib, float]:
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: file not found")
-    try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark is not None else ""
-        raise WhuFormatError(f"{path}{where}: unparsable YAML: {e}") from None
+    doc = load_yaml(path, WhuFormatError)
     if not isinstance(doc, dict):
         raise WhuFormatError(f"{path}: expected a mapping")
 
