@@ -198,38 +198,37 @@ def _load_frames(cfg: DictConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, l
     return np.stack(rs), np.stack(gs), np.stack(flows), names, kind
 
 
-def _time_reference(rs, flows, fill, repeats: int) -> tuple[np.ndarray, float]:
-    out = np.stack([reference_rectify(r, f, fill) for r, f in zip(rs, flows, strict=True)])
-    best = float("inf")
+def _interleaved_fps(passes: dict[str, Callable[[], Any]], frames: int, repeats: int):
+    """Frames/s of each pass (the fastest of ``repeats`` timings): the passes take turns within
+    every repeat, so that a slow spell of the shared machine hits all of them alike."""
+    best = dict.fromkeys(passes, float("inf"))
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for r, f in zip(rs, flows, strict=True):
-            reference_rectify(r, f, fill)
-        best = min(best, time.perf_counter() - t0)
-    return out, len(rs) / best
+        for name, once in passes.items():
+            t0 = time.perf_counter()
+            once()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return {name: frames / t for name, t in best.items()}
 
 
-def _time_ours(rs, flows, device: torch.device, batch: int, iters: int, repeats: int):
+def _reference_pass(rs, flows, fill) -> Callable[[], np.ndarray]:
+    return lambda: np.stack([reference_rectify(r, f, fill) for r, f in zip(rs, flows, strict=True)])
+
+
+def _ours_pass(rs, flows, device: torch.device, batch: int, iters: int):
     rs_t = torch.from_numpy(rs).to(device)
     fl_t = torch.from_numpy(flows).to(device)
 
-    def once() -> torch.Tensor:
+    @torch.inference_mode()
+    def once() -> np.ndarray:
         outs = [
             correct_image(rs_t[i : i + batch], fl_t[i : i + batch], iters=iters)
             for i in range(0, len(rs), batch)
         ]
         if device.type == "cuda":
             torch.cuda.synchronize(device)
-        return torch.cat(outs)
+        return torch.cat(outs).cpu().numpy()
 
-    with torch.inference_mode():
-        out = once()  # warm-up (and the images scored)
-        best = float("inf")
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            once()
-            best = min(best, time.perf_counter() - t0)
-    return out.cpu().numpy(), len(rs) / best
+    return once
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -250,12 +249,18 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "device": str(device),
         "gs1": gs_kind,
     }
-    ref_loop, fps_loop = _time_reference(rs, flows, fill_columns_loop, repeats)
-    ref_vec, fps_vec = _time_reference(rs, flows, fill_columns_vectorised, repeats)
+    passes = {
+        "reference": _reference_pass(rs, flows, fill_columns_loop),
+        "reference_vectorised": _reference_pass(rs, flows, fill_columns_vectorised),
+        "ours": _ours_pass(rs, flows, device, int(cfg.batch_size), int(cfg.iters)),
+    }
+    outputs = {name: once() for name, once in passes.items()}  # warm-up, and the images scored
+    rates = _interleaved_fps(passes, len(rs), repeats)
+    ref_loop, ref_vec, ours = (outputs[k] for k in passes)
+    fps_loop, fps_vec, fps_ours = (rates[k] for k in passes)
     if not np.array_equal(ref_loop, ref_vec):
         diff = np.abs(ref_loop.astype(int) - ref_vec.astype(int)).max()
         log.warning(f"vectorised reference differs from the loop by up to {diff} grey levels")
-    ours, fps_ours = _time_ours(rs, flows, device, int(cfg.batch_size), int(cfg.iters), repeats)
     m = int(cfg.margin)
     inner = (slice(None), slice(m, h - m), slice(m, w - m))
     for name, images, fps in (

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ["inside_image", "sample_bilinear"]
+__all__ = ["inside_image", "pixel_to_grid", "sample_bilinear"]
 
 
 def inside_image(uv: torch.Tensor, height: int, width: int) -> torch.Tensor:
@@ -26,6 +26,20 @@ def inside_image(uv: torch.Tensor, height: int, width: int) -> torch.Tensor:
     """
     u, v = uv[..., 0], uv[..., 1]
     return (u >= 0) & (u <= width - 1) & (v >= 0) & (v <= height - 1)
+
+
+def pixel_to_grid(uv: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """Pixel coordinates -> ``grid_sample``'s normalised coordinates (``align_corners=True``).
+
+    Args:
+        uv: ``(..., 2)`` pixel coordinates (u, v) into an ``height x width`` image.
+
+    Returns:
+        ``(..., 2)``: ``-1`` at the first pixel centre, ``+1`` at the last (an axis of size 1 maps
+        its only centre to ``-1``).
+    """
+    scale = uv.new_tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)])
+    return uv * scale - 1.0
 
 
 def sample_bilinear(image: torch.Tensor, uv: torch.Tensor, padding: str = "zeros") -> torch.Tensor:
@@ -48,7 +62,5 @@ def sample_bilinear(image: torch.Tensor, uv: torch.Tensor, padding: str = "zeros
             f"sample_bilinear: uv must have shape (B, h, w, 2) with B={image.shape[0]}, "
             f"got {tuple(uv.shape)}"
         )
-    height, width = image.shape[-2:]
-    scale = uv.new_tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)])
-    grid = (uv * scale - 1.0).to(image.dtype)
+    grid = pixel_to_grid(uv, *image.shape[-2:]).to(image.dtype)
     return F.grid_sample(image, grid, mode="bilinear", padding_mode=padding, align_corners=True)

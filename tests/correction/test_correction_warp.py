@@ -103,14 +103,40 @@ def test_correct_image_errors():
         invert_flow(torch.zeros(1, H, W, 2, dtype=torch.int64))
 
 
-def test_padding_outside_the_rs_image():
-    """A shift of 3 columns: the first GS columns read beyond the RS image's left edge."""
-    rs = torch.arange(W, dtype=torch.float32).expand(1, H, W).contiguous() + 10
-    flow = torch.zeros(1, H, W, 2)
+@pytest.mark.parametrize("level", [0, 2])
+@pytest.mark.parametrize("width", [W, W + 3])
+def test_padding_outside_the_rs_image(level, width):
+    """A shift of 3 columns: the first GS columns read beyond the RS image's left edge (also with
+    a width that is no multiple of the inversion's blocks)."""
+    rs = torch.arange(width, dtype=torch.float32).expand(1, H, width).contiguous() + 10
+    flow = torch.zeros(1, H, width, 2)
     flow[..., 0] = 3.0  # RS pixel u lands at u + 3: GS pixel q reads RS at q - 3
-    border = correct_image(rs, flow, level=0)
-    zeros = correct_image(rs, flow, level=0, padding="zeros")
+    border = correct_image(rs, flow, level=level)
+    zeros = correct_image(rs, flow, level=level, padding="zeros")
     np.testing.assert_allclose(border[0, :, 5:].numpy(), rs[0, :, 2:-3].numpy(), atol=1e-4)
     np.testing.assert_allclose(zeros[0, :, 5:].numpy(), rs[0, :, 2:-3].numpy(), atol=1e-4)
     assert (border[0, :, :2] == 10).all()  # the edge pixel
     assert (zeros[0, :, :2] == 0).all()
+
+
+@pytest.mark.parametrize(("h", "w"), [(H, W), (H + 1, W - 5)])
+def test_correct_image_unknown_flow_and_odd_sizes(h, w):
+    """An affine flow with a hole of unknown (NaN) flow: level 2 (block sums with incomplete last
+    blocks, inversion at the nodes) gives the exact backward warp like level 0."""
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    p = np.stack([u, v], -1)
+    A, c = np.array([[1.0, 0.02], [0.01, 1.03]]), np.array([1.0, 0.5])
+    F = p @ A.T + c - p
+    F[30:45, 40:70] = np.nan
+    src = (p - c) @ np.linalg.inv(A).T  # where GS pixel q reads the RS image
+    rs = torch.from_numpy(np.sin(u / 7.0) + np.cos(v / 5.0)).float()[None]  # RS(p) = f(p)
+    expect = np.sin(src[..., 0] / 7.0) + np.cos(src[..., 1] / 5.0)
+    hole = (src[..., 0] > 38) & (src[..., 0] < 72) & (src[..., 1] > 28) & (src[..., 1] < 47)
+    inner = np.zeros((h, w), bool)
+    inner[4:-4, 4:-4] = True
+    for level in (0, 2):
+        out = correct_image(rs, torch.from_numpy(F).float()[None], level=level)[0].numpy()
+        # bilinear resampling of f errs by <= (f_uu + f_vv) / 8 = (1/49 + 1/25) / 8 = 0.0075
+        np.testing.assert_allclose(out[inner & ~hole], expect[inner & ~hole], atol=8e-3)
+        # in the hole the flow is a push-pull interpolation (<= 0.3 px off) and |grad f| <= 0.35
+        np.testing.assert_allclose(out[hole], expect[hole], atol=0.1)
