@@ -1,21 +1,26 @@
 # Test-only DataModule (src.data.datamodules.WhuDataModule): the paper tests TUM-trained networks
-# on WHU without fine-tuning. Each sequence is undistorted to `size` and cached once (row IMU and
-# ground-truth row poses included); WHU has no depth, so EPE metrics are undefined there.
-#   python -m src.eval ckpt_path=<checkpoint> data=whu data.root=<WHU-style root>
+# on WHU without fine-tuning. Each sequence of raw_dir is converted once into the processed layout
+# at `size` under `root` (undistorted images, LUT, row IMU, ground-truth row poses; the simulator's
+# depth and flow where the recording has them, else unknown: no EPE on real WHU data).
+#   python -m src.train experiment=<the checkpoint's> data=whu data.size=[W,H] train=false \
+#     ckpt_path=<checkpoint>
 _target_: src.data.datamodules.WhuDataModule
-root: ${paths.data_dir}/whu
+raw_dir: ${paths.data_dir}/whu
+root: ${paths.data_dir}/whu_processed/${data.size[0]}x${data.size[1]}
 # network input (W, H): the trained model's (320 x 256 paper, 160 x 128 quick start)
 size: [320, 256]
 # IMU channels in the samples: follows the model (none | acc | gyr | full)
 sensors: ${oc.select:model.sensors,none}
 # sequences to test; null = every one found
 seqs: null
+# cv2.fisheye balance of the pinhole camera the images are undistorted to (0 = valid pixels only)
+balance: 0.0
+# at most this many frames per sequence (evenly spread); null = all
+max_frames: null
 batch_size: 8
 num_workers: 2
-# per-sequence caches; null = <root>/cache
+# pack files of the converted sequences; null = inside each sequence folder
 cache_dir: null
-# smoothing of the ground-truth poses before the row-pose splines (gcv | a float | null)
-smoothing: gcv
 
 # WHU-style rolling-shutter visual-inertial sequences (RS + GS images of the same instants, IMU,
 # ground-truth poses, intrinsics and row delay).

@@ -4,7 +4,7 @@
 trained-on-TUM checkpoints run on WHU-style sequences, grouped by motion (``whu.groups``: e.g.
 rotation-dominant and pure-translation sequences, simulated with ``src.sim`` presets ``rotation``
 and ``translation`` when absent and ``whu.simulate`` is on). Each sequence is converted to the
-processed layout at the networks' image size (``src.evaluation.whu``) and evaluated by the one
+processed layout at the networks' image size (``src.data.whu.convert``) and evaluated by the one
 pipeline (``src.evaluation.pipeline``): PSNR / SSIM of the corrected images against the GS
 images, EPE where the sequence has a ground-truth flow (simulator truth), per group.
 
@@ -28,6 +28,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.whu import find_sequences
+from src.data.whu.convert import convert_whu_sequence
 from src.evaluation.figures import edge_overlay, save_png
 from src.evaluation.metrics import metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
@@ -38,7 +39,6 @@ from src.evaluation.runner import (
     load_models,
     method_labels,
 )
-from src.evaluation.whu import convert_whu_sequence
 
 log = logging.getLogger(__name__)
 

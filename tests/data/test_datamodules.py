@@ -137,29 +137,46 @@ def test_sim_module_reuses_a_complete_folder(tiny_root, monkeypatch):
 
 
 def test_whu_test_module_on_a_simulated_recording(tmp_path):
+    import json
+
     from src.data.datamodules import WhuDataModule
+    from src.data.whu.convert import convert_whu_sequence
     from src.sim import record_dataset
 
     record_dataset(
         tmp_path / "whu", seqs=(1,), frames=6, raw_resolution=(160, 128), fmt="whu", progress=False
     )
-    dm = WhuDataModule(tmp_path / "whu", size=(64, 64), sensors="gyr", batch_size=6, num_workers=0)
+    root = tmp_path / "whu_processed"
+    dm = WhuDataModule(
+        tmp_path / "whu", root, size=(64, 64), sensors="gyr", batch_size=6, num_workers=0
+    )
     dm.prepare_data()
-    stamp = dm._cache_path(1).stat().st_mtime_ns
-    dm.prepare_data()  # cached: not rebuilt
-    assert dm._cache_path(1).stat().st_mtime_ns == stamp
+    image0 = root / "seq01" / "cam1" / "images" / "0.png"
+    stamp = image0.stat().st_mtime_ns
+    dm.prepare_data()  # converted already: no frame rewritten
+    assert image0.stat().st_mtime_ns == stamp
     dm.setup("test")
     (batch,) = list(dm.test_dataloader())
     assert batch["image"].shape == (6, 1, 64, 64) and batch["image_gs"].shape == (6, 1, 64, 64)
     assert batch["imu"].shape == (6, 64, 3) and batch["row_poses"].shape == (6, 64, 6)
-    assert not batch["flow_mask"].any() and not batch["depth_mask"].any()  # WHU has no depth
+    # the simulated recording has exact depth and flow (real WHU data has none)
+    assert batch["flow_mask"].float().mean() > 0.5 and batch["depth_mask"].float().mean() > 0.5
     torch.testing.assert_close(batch["row_poses"][:, 0], torch.zeros(6, 6), atol=1e-6, rtol=0)
     # ground-truth rotation over the readout ~ gyro (camera frame) x readout time (~30 ms)
     readout = 1024 * 29.4737e-6
     rot_last = batch["row_poses"][:, -1, 3:]
     expected = batch["imu"].mean(1) * readout
     assert (rot_last - expected).norm(dim=-1).max() < 0.15 * expected.norm(dim=-1).max() + 1e-3
+    # the processed row delay is recorded for the evaluation: 128 raw rows over 64 processed ones
+    meta = json.loads((root / "seq01" / "cam1" / "prepare_meta.json").read_text())
+    assert meta["row_delay_s"] == pytest.approx(meta["raw"]["row_delay_s"] * 127 / 63, rel=1e-9)
+    # another conversion setting into the same folder is refused; nothing is rewritten
+    with pytest.raises(ValueError, match="prepare_meta.json.*balance"):
+        convert_whu_sequence(tmp_path / "whu" / "seq01", root, 1, (64, 64), balance=0.5)
+    assert image0.stat().st_mtime_ns == stamp
     with pytest.raises(ValueError, match="test-only"):
         dm.setup("fit")
     with pytest.raises(FileNotFoundError, match="WHU dataset root does not exist"):
-        WhuDataModule(tmp_path / "nowhere").prepare_data()
+        WhuDataModule(tmp_path / "nowhere", root).prepare_data()
+    with pytest.raises(FileNotFoundError, match=r"sequences \[4\] missing"):
+        WhuDataModule(tmp_path / "whu", root, seqs=[4]).prepare_data()

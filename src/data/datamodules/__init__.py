@@ -6,13 +6,12 @@ from src.data.datamodules.processed import (
     SimTumRsDataModule,
     split_frames,
 )
-from src.data.datamodules.whu import WhuDataModule, WhuFrames
+from src.data.datamodules.whu import WhuDataModule
 
 __all__ = [
     "ProcessedDataModule",
     "ProcessedFrames",
     "SimTumRsDataModule",
     "WhuDataModule",
-    "WhuFrames",
     "split_frames",
 ]

@@ -1,10 +1,11 @@
-"""WHU-style sequences (``src.data.whu``) converted to the processed layout, for evaluation.
+"""WHU-style sequences (``src.data.whu``) converted to the processed layout.
 
 A WHU-style sequence has one rolling-shutter camera with global-shutter images of the same instants
 (``gs_instant: first_row``: exactly the GS1 image of the processed layout), IMU samples and
 ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequence
-(``specs/processed-format.md``) at the networks' image size, so that the one evaluation pipeline
-(``src.evaluation.pipeline.evaluate_sequence``) runs on it unchanged:
+(``specs/processed-format.md``) at the networks' image size, so that the test-only DataModule
+(``data=whu``, :class:`src.data.datamodules.WhuDataModule`) and the evaluation pipeline
+(``python -m src.eval experiment=generalization_whu``) read it like any processed sequence:
 
 - images: the raw RS and GS images resized and undistorted (equidistant fisheye -> pinhole,
   ``cv2.fisheye``) with the same resize + remap as ``src.data.prepare.rectify``; the pinhole
@@ -16,11 +17,14 @@ ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequen
 - depth and flow: the simulator's exact truth (``src.data.prepare.verify.truth_frame``) where the
   sequence has one (``sim/``), else NaN (unknown): then only image metrics exist.
 
-Frames whose readout the IMU or the ground truth does not cover are left out.
+Frames whose readout the IMU or the ground truth does not cover are left out. The settings and
+the processed row delay are recorded in ``cam1/prepare_meta.json`` (the evaluation reads the row
+delay there); a folder converted with other settings is refused, never mixed.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -127,6 +131,9 @@ def convert_whu_sequence(
 
     Returns:
         The opened processed sequence.
+
+    Raises:
+        ValueError: ``out_root/seqNN`` was converted with other settings (naming them).
     """
     from src.data.prepare.verify import truth_frame
     from src.sim.truth import SimTruth
@@ -156,6 +163,18 @@ def convert_whu_sequence(
     imu = row_imu((seq.imu_ns - ref) * 1e-9, seq.gyro, seq.acc, T_cam_imu[:3, :3], times)
     writer = SequenceWriter(out_root, seq_id)
     writer.prepare_folders()
+    writer.check_meta(
+        {
+            "source": "whu",
+            "seq_dir": str(Path(seq_dir).resolve()),
+            "layout": dataclasses.asdict(seq.layout),
+            "resolution": [w, h],
+            "balance": float(balance),
+            "max_frames": max_frames,
+            "row_delay_s": dt,
+            "raw": {"row_delay_s": seq.row_delay_s, "resolution": list(rect.raw_size)},
+        }
+    )
     for name, arr in (("pose_cam1_v1.npy", poses), ("imu_cam1_v1.npy", imu)):
         out = writer.open_rows(name, len(kept), h)
         out[:] = arr
