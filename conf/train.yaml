@@ -34,7 +34,8 @@ tags: ["dev"]
 train: true
 test: true
 
-# resume training from this checkpoint (e.g. logs/train/runs/.../checkpoints/last.ckpt)
+# resume training from this checkpoint (e.g. logs/train/runs/.../checkpoints/last.ckpt); with
+# train=false, the checkpoint that is tested (e.g. on WHU: data=whu)
 ckpt_path: null
 
 # seed of every random number generator (torch, numpy, python); null = not seeded

@@ -78,12 +78,14 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     if cfg.get("test"):
         log.info("Starting testing")
         ckpt_path = None
-        if trainer.checkpoint_callback is not None:
+        if not cfg.get("train"):
+            ckpt_path = cfg.get("ckpt_path")  # test a trained checkpoint (e.g. data=whu)
+        elif trainer.checkpoint_callback is not None:
             ckpt_path = trainer.checkpoint_callback.best_model_path or None
         if ckpt_path is None:
             log.warning("No best checkpoint found: testing the current weights")
         trainer.test(model=model, datamodule=datamodule, ckpt_path=ckpt_path)
-        log.info(f"Best checkpoint: {ckpt_path}")
+        log.info(f"Tested checkpoint: {ckpt_path}")
     test_metrics = dict(trainer.callback_metrics)
 
     metrics = {**train_metrics, **test_metrics}
@@ -101,7 +103,8 @@ def main(cfg: DictConfig) -> float | None:
     extras(cfg)
     with hydra_ddp.job_scope():
         metrics, _ = train(cfg)
-    return get_metric_value(metrics, cfg.get("optimized_metric"))
+    # the metric a sweeper optimises is a training one: a test-only run (train=false) returns none
+    return get_metric_value(metrics, cfg.get("optimized_metric")) if cfg.get("train") else None
 
 
 if __name__ == "__main__":

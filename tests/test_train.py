@@ -161,3 +161,50 @@ def test_quick_start_end_to_end(tmp_path):
     assert any(k.startswith("test/seq") for k in metrics)
     epe, epe_in = metrics["test/epe"], metrics["test/epe_input"]
     print(f"quick start: {elapsed:.0f} s, test EPE {epe:.3f} px, input EPE {epe_in:.3f} px")
+
+
+def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
+    """``train=false ckpt_path=<ckpt> data=whu``: the checkpoint's weights, tested on WHU-style
+    sequences (converted on the fly) with the training entry point."""
+    import torch
+
+    from src.sim import record_dataset
+
+    overrides = _tiny_overrides("quickstart", tiny_root)
+    overrides += ["trainer.max_epochs=1", "++trainer.limit_train_batches=2", "test=false"]
+    _, objects = train(_config(tmp_path / "fit", overrides))
+    ckpt = objects["trainer"].checkpoint_callback.best_model_path
+    assert ckpt and Path(ckpt).is_file()
+    record_dataset(
+        tmp_path / "whu", seqs=(1,), frames=4, raw_resolution=(160, 128), fmt="whu", progress=False
+    )
+    whu = [o for o in overrides if not o.startswith(("data.", "trainer.", "++trainer", "test="))]
+    whu += [
+        "data=whu",
+        f"data.raw_dir={tmp_path / 'whu'}",
+        f"data.root={tmp_path / 'whu_processed'}",
+        "data.size=[64,64]",
+        "data.num_workers=0",
+        "train=false",
+        f"ckpt_path={ckpt}",
+    ]
+    _, objects = train(_config(tmp_path / "test", whu))
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)["state_dict"]
+    for name, value in objects["model"].state_dict().items():
+        torch.testing.assert_close(value, state[name], rtol=0, atol=0, msg=name)
+    written = json.loads((tmp_path / "test" / "run" / "metrics.json").read_text())
+    # the simulated WHU recording has exact flow: the EPE metrics exist
+    assert written["test/seq01/epe_input"] > 0 and written["test/seq01/epe"] > 0
+    # the same from the command line (no training metric to return to a sweeper)
+    cli = [o for o in whu if not o.startswith(("logger=", "extras."))]
+    run_dir = tmp_path / "cli"
+    res = subprocess.run(
+        [sys.executable, "-m", "src.train", *cli, "logger=csv", f"hydra.run.dir={run_dir}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    again = json.loads((run_dir / "metrics.json").read_text())
+    assert again["test/seq01/epe"] == pytest.approx(written["test/seq01/epe"], rel=1e-5)
