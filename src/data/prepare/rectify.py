@@ -24,7 +24,13 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["StereoRectification", "build_rectification", "scale_intrinsics"]
+__all__ = [
+    "StereoRectification",
+    "build_rectification",
+    "remap_raw",
+    "scale_intrinsics",
+    "scan_line_lut",
+]
 
 
 def scale_intrinsics(intrinsics: np.ndarray, raw_size: tuple[int, int], size: tuple[int, int]):
@@ -133,6 +139,24 @@ def remap_raw(
     )
 
 
+def scan_line_lut(map_y: np.ndarray, raw_height: int) -> tuple[np.ndarray, np.ndarray]:
+    """The scan line of every output pixel (module docstring).
+
+    Args:
+        map_y: ``(H, W)`` row in the *resized* raw image that each output pixel reads (the y
+            ``cv2.remap`` map).
+        raw_height: rows of the raw image.
+
+    Returns:
+        ``(raw_row (H, W) float64, lut (H, W) int64)``: the exact raw row, and the LUT in
+        processed-row units.
+    """
+    h = map_y.shape[0]
+    raw_row = (map_y.astype(np.float64) + 0.5) * (raw_height / h) - 0.5
+    lut = np.clip(np.rint(raw_row * (h - 1) / (raw_height - 1)), 0, h - 1).astype(np.int64)
+    return raw_row, lut
+
+
 def build_rectification(
     calib, size: tuple[int, int], balance: float = 0.0, fov_scale: float = 1.0
 ) -> StereoRectification:
@@ -189,9 +213,7 @@ def build_rectification(
     t_rig = np.eye(4)
     t_rig[:3, :3] = r1 @ t_c0_c1[:3, :3] @ r2.T
     t_rig[:3, 3] = r1 @ t_c0_c1[:3, 3]
-    h_raw = raw_size[1]
-    raw_row = (maps[1][..., 1].astype(np.float64) + 0.5) * (h_raw / h) - 0.5
-    lut = np.clip(np.rint(raw_row * (h - 1) / (h_raw - 1)), 0, h - 1).astype(np.int64)
+    raw_row, lut = scan_line_lut(maps[1][..., 1], raw_size[1])
     return StereoRectification(
         size=(w, h),
         raw_size=raw_size,

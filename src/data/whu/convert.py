@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 import torch
 
-from src.data.prepare.rectify import remap_raw, scale_intrinsics
+from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import (
     PoseSpline,
@@ -95,9 +95,7 @@ def build_mono_rectification(
     eye = np.eye(3)
     P = cv2.fisheye.estimateNewCameraMatrixForUndistortRectify(K, D, (w, h), eye, balance=balance)
     mx, my = cv2.fisheye.initUndistortRectifyMap(K, D, eye, P, (w, h), cv2.CV_32FC1)
-    h_raw = raw_size[1]
-    raw_row = (my.astype(np.float64) + 0.5) * (h_raw / h) - 0.5
-    lut = np.clip(np.rint(raw_row * (h - 1) / (h_raw - 1)), 0, h - 1).astype(np.int64)
+    raw_row, lut = scan_line_lut(my, raw_size[1])
     return MonoRectification(
         size=(w, h),
         raw_size=raw_size,
