@@ -75,6 +75,26 @@ def test_samples_hold_what_the_files_hold(tiny_root, sensors, channels):
     assert batch["imu"].shape == (3, h, len(channels)) and batch["lut"].shape == (3, h, w)
 
 
+def test_eval_loaders_under_ddp_leave_no_process_without_frames(tiny_root, monkeypatch, caplog):
+    """Validation/test frames go once each to the processes; a split with fewer frames than
+    processes falls back to Lightning's padding sampler (an empty process would crash)."""
+    from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
+
+    dm = ProcessedDataModule(tiny_root, test_seqs=[2, 7], batch_size=3, num_workers=0)
+    dm.setup("fit")
+    assert len(dm.splits["val"]) == 1 and len(dm.splits["test"]) == 2 * TINY_FRAMES
+    monkeypatch.setattr(torch.distributed, "is_initialized", lambda: True)
+    monkeypatch.setattr(torch.distributed, "get_world_size", lambda group=None: 2)
+    monkeypatch.setattr(torch.distributed, "get_rank", lambda group=None: 1)
+    test = dm.test_dataloader()
+    assert isinstance(test.sampler, UnrepeatedDistributedSampler)
+    assert list(test.sampler) == list(range(1, 2 * TINY_FRAMES, 2))  # rank 1's half
+    with caplog.at_level("WARNING"):
+        val = dm.val_dataloader()
+    assert not isinstance(val.sampler, UnrepeatedDistributedSampler)
+    assert "the val split has 1 frames for 2 processes" in caplog.text
+
+
 def test_worker_loading_and_gs_images(tiny_root):
     dm = ProcessedDataModule(
         tiny_root, sensors="full", test_seqs=[2], batch_size=4, num_workers=2, with_gs=True

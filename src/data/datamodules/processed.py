@@ -296,10 +296,17 @@ class ProcessedDataModule(L.LightningDataModule):
         workers = int(self.hparams.num_workers)
         sampler = None
         if not shuffle and torch.distributed.is_available() and torch.distributed.is_initialized():
-            # every frame exactly once across processes, so that metrics equal a single process's
-            from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
+            world = torch.distributed.get_world_size()
+            if len(dataset) >= world:
+                # every frame exactly once across processes: metrics equal a single process's
+                from lightning.pytorch.overrides.distributed import UnrepeatedDistributedSampler
 
-            sampler = UnrepeatedDistributedSampler(dataset, shuffle=False)
+                sampler = UnrepeatedDistributedSampler(dataset, shuffle=False)
+            else:  # a process without frames would stall the others: Lightning's padding sampler
+                log.warning(
+                    f"{self.root}: the {name} split has {len(dataset)} frames for {world} "
+                    "processes: some frames count twice in its metrics"
+                )
         batch = (
             self.hparams.batch_size
             if shuffle
