@@ -78,23 +78,22 @@ def split_frames(
     lo, hi = (float(x) for x in val_range)
     if not 0.0 <= lo <= hi <= 1.0:
         raise ValueError(f"val_range must be 0 <= lo <= hi <= 1, got {list(val_range)}")
-    test = [int(s) for s in test_seqs]
-    missing = [s for s in test if s not in seq_ids]
-    if missing:
-        raise ValueError(
-            f"test_seqs {missing} are not in the processed folder "
-            f"(sequences found: {list(seq_ids)})"
-        )
+
+    def present(name: str, seqs: Sequence[int]) -> list[int]:
+        seqs = [int(s) for s in seqs]
+        missing = [s for s in seqs if s not in seq_ids]
+        if missing:
+            raise ValueError(
+                f"{name} {missing} are not in the processed folder "
+                f"(sequences found: {list(seq_ids)})"
+            )
+        return seqs
+
+    test = present("test_seqs", test_seqs)
     if train_seqs is None:
         train = [s for s in seq_ids if s not in test]
     else:
-        train = [int(s) for s in train_seqs]
-        missing = [s for s in train if s not in seq_ids]
-        if missing:
-            raise ValueError(
-                f"train_seqs {missing} are not in the processed folder "
-                f"(sequences found: {list(seq_ids)})"
-            )
+        train = present("train_seqs", train_seqs)
         both = sorted(set(train) & set(test))
         if both:
             raise ValueError(f"sequences {both} are in both train_seqs and test_seqs")
