@@ -50,3 +50,24 @@ def test_task_wrapper_reraises_and_closes_wandb(tmp_path, monkeypatch):
 
 def test_flatten():
     assert flatten({"a": {"b": 1, "c": {"d": 2.0}}, "e": "x"}) == {"a/b": 1, "a/c/d": 2.0, "e": "x"}
+
+
+def test_report_user_errors_prints_one_line_and_exits_2(capsys):
+    from src.utils.errors import USER_ERROR_EXIT, UserError, report_user_errors
+
+    @report_user_errors
+    def bad():
+        raise UserError("data/x.yaml:3: row_delay_s must be > 0")
+
+    with pytest.raises(SystemExit) as info:
+        bad()
+    assert info.value.code == USER_ERROR_EXIT == 2
+    err = capsys.readouterr().err
+    assert err == "error: data/x.yaml:3: row_delay_s must be > 0\n"
+
+    @report_user_errors
+    def bug():
+        raise KeyError("not a user error")
+
+    with pytest.raises(KeyError):  # a bug keeps its traceback
+        bug()

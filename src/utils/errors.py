@@ -1,0 +1,49 @@
+"""Known user errors and how entry points report them.
+
+A *known user error* is a bad input the user can fix: a missing or malformed file or folder, a
+checkpoint of the wrong kind, an invalid setting. Such errors derive from :class:`UserError`
+(a ``ValueError``, so existing ``except ValueError`` code keeps working) and carry a message that
+names the file (and line, where there is one) and what is wrong.
+
+Entry points wrap their task in :func:`report_user_errors`: a :class:`UserError` is printed as
+``error: <message>`` on stderr, without a Python traceback, and the process exits with
+:data:`USER_ERROR_EXIT` (2). Every other exception is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+__all__ = ["USER_ERROR_EXIT", "UserError", "report_user_errors"]
+
+USER_ERROR_EXIT = 2
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class UserError(ValueError):
+    """A bad input the user can fix; the message names the file or setting and what is wrong."""
+
+
+def report_user_errors(func: F) -> F:
+    """Decorate an entry point's main: a :class:`UserError` exits with code 2 and one message.
+
+    Put it *below* ``@hydra.main`` so that the error is reported before Hydra prints a traceback::
+
+        @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
+        @report_user_errors
+        def main(cfg): ...
+    """
+
+    @functools.wraps(func)
+    def wrap(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except UserError as err:
+            print(f"error: {err}", file=sys.stderr, flush=True)
+            raise SystemExit(USER_ERROR_EXIT) from None
+
+    return wrap  # type: ignore[return-value]
