@@ -1,30 +1,38 @@
-"""Shared helpers of the entry points: config instantiation, logging, the task wrapper."""
+"""Shared helpers of the entry points: config instantiation, logging, the task wrapper.
 
-from src.utils.instantiators import instantiate_callbacks, instantiate_loggers
-from src.utils.logging_utils import log_hyperparameters
-from src.utils.pylogger import RankedLogger
+The names below are imported on first use (PEP 562), so that the lower layers can use the light
+modules of this package (``src.utils.errors``, ``src.utils.io``, ``src.utils.tables``) without
+importing Lightning.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from src.utils.resolvers import register_resolvers
-from src.utils.rich_utils import print_config_tree
-from src.utils.utils import (
-    extras,
-    get_metric_value,
-    set_project_root,
-    task_wrapper,
-    write_metrics_json,
-)
 
 register_resolvers()
 
-__all__ = [
-    "RankedLogger",
-    "extras",
-    "get_metric_value",
-    "instantiate_callbacks",
-    "instantiate_loggers",
-    "log_hyperparameters",
-    "print_config_tree",
-    "register_resolvers",
-    "set_project_root",
-    "task_wrapper",
-    "write_metrics_json",
-]
+_LAZY = {
+    "RankedLogger": "src.utils.pylogger",
+    "extras": "src.utils.utils",
+    "get_metric_value": "src.utils.utils",
+    "instantiate_callbacks": "src.utils.instantiators",
+    "instantiate_loggers": "src.utils.instantiators",
+    "log_hyperparameters": "src.utils.logging_utils",
+    "print_config_tree": "src.utils.rich_utils",
+    "set_project_root": "src.utils.utils",
+    "task_wrapper": "src.utils.utils",
+    "write_metrics_json": "src.utils.utils",
+}
+
+__all__ = [*sorted(_LAZY), "register_resolvers"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'src.utils' has no attribute {name!r}")
