@@ -27,6 +27,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.report import method_label
+from src.utils.errors import InputNotFoundError
 
 log = logging.getLogger(__name__)
 
@@ -150,7 +151,7 @@ def load_checkpoint_model(
         raise ValueError(f"kind must be one of {list(KINDS)}, got {kind!r}")
     ckpt = Path(ckpt).expanduser()
     if not ckpt.is_file():
-        raise FileNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")
+        raise InputNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")
     run_dir = run_dir_of(ckpt.resolve())
     cfg_path = run_dir / ".hydra" / "config.yaml"
     cfg = OmegaConf.load(cfg_path)

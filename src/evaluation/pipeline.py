@@ -38,15 +38,14 @@ from tqdm import tqdm
 
 from src.correction.inverse_warp import correct_image
 from src.data.datamodules.processed import ProcessedFrames
-from src.data.prepare.row_poses import processed_row_delay_s
 from src.data.processed import ProcessedSequence
-from src.data.tumrs import READOUT_S
 from src.evaluation.checkpoints import LoadedModel
 from src.evaluation.figures import save_png
 from src.evaluation.metrics import SequenceScores, epe_per_image
 from src.evaluation.references import gyro_flow
+from src.formats.processed import POSE_SCALE, select_imu
+from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, processed_row_delay_s
 from src.geometry import rs_to_gs_flow
-from src.models.components.rsposenet import POSE_SCALE, select_imu
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +59,7 @@ __all__ = [
 ]
 
 REFERENCES = ("gyro", "oracle")
-TUM_RAW_HEIGHT = 1024
+TUM_RAW_HEIGHT = TUM_RAW_RESOLUTION[1]
 
 
 def row_spacing_s(seq: ProcessedSequence) -> float:
@@ -79,10 +78,10 @@ def row_spacing_s(seq: ProcessedSequence) -> float:
             return float(meta["row_delay_s"])
         raw_dt = (meta.get("raw") or {}).get("row_delay_s")
         if isinstance(raw_dt, int | float) and raw_dt > 0:
-            h_raw = round(READOUT_S / raw_dt)
+            h_raw = round(TUM_READOUT_S / raw_dt)
             return processed_row_delay_s(raw_dt, h_raw, seq.height)
         log.warning(f"{meta_path}: no row delay recorded; assuming real TUM-RS timing")
-    return processed_row_delay_s(READOUT_S / TUM_RAW_HEIGHT, TUM_RAW_HEIGHT, seq.height)
+    return processed_row_delay_s(TUM_READOUT_S / TUM_RAW_HEIGHT, TUM_RAW_HEIGHT, seq.height)
 
 
 class StageTimer:

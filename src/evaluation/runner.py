@@ -36,8 +36,8 @@ from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
+from src.formats.processed import SENSOR_CHANNELS
 from src.geometry import intrinsics_to_matrix
-from src.models.components.rsposenet import SENSOR_CHANNELS
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 

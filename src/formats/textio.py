@@ -1,25 +1,28 @@
 """Strict line-by-line parsing of the small text tables of raw recordings (IMU, poses, frame lists).
 
 Every error names the file and the 1-based line number. Shared by the TUM-RS and the WHU-style
-readers (``src.data.tumrs.reader``, ``src.data.whu.reader``).
+readers (``src.data.tumrs.reader``, ``src.data.whu.reader``) and the simulator's writers
+(:func:`format_time` is the exact inverse of :func:`time_parser`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 from dataclasses import dataclass
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
+from src.utils.errors import InputNotFoundError, UserError
+
 __all__ = ["RawFormatError", "Table", "format_time", "parse_int_ns", "read_table", "time_parser"]
 
 
-class RawFormatError(ValueError):
+class RawFormatError(UserError):
     """A raw recording is malformed; the message names the file (and line) and what is wrong."""
 
 
@@ -114,7 +117,7 @@ def read_table(
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: file not found")
+        raise InputNotFoundError(f"{path}: file not found")
     ns: list[int] = []
     rows: list[list[float]] = []
     lines: list[int] = []
@@ -190,7 +193,7 @@ def load_yaml(path: Path, error: type[ValueError] = RawFormatError) -> Any:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: file not found")
+        raise InputNotFoundError(f"{path}: file not found")
     try:
         return yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as e:

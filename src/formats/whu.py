@@ -25,6 +25,8 @@ from typing import Any
 
 import yaml
 
+from src.utils.errors import InputNotFoundError
+
 __all__ = [
     "GT_COLUMNS",
     "IMU_COLUMNS",
@@ -154,7 +156,7 @@ class WhuLayout:
 
 def default_layout_path() -> Path:
     """``conf/data/whu.yaml`` of this checkout."""
-    return Path(__file__).resolve().parents[3] / "conf" / "data" / "whu.yaml"
+    return Path(__file__).resolve().parents[2] / "conf" / "data" / "whu.yaml"
 
 
 def load_layout(source: str | Path | Mapping[str, Any] | WhuLayout | None = None) -> WhuLayout:
@@ -164,7 +166,7 @@ def load_layout(source: str | Path | Mapping[str, Any] | WhuLayout | None = None
     if source is None or isinstance(source, (str, Path)):
         path = Path(source) if source is not None else default_layout_path()
         if not path.is_file():
-            raise FileNotFoundError(f"{path}: layout file not found")
+            raise InputNotFoundError(f"{path}: layout file not found")
         doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
         if "layout" not in doc:
             raise ValueError(f"{path}: no `layout:` block")

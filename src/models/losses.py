@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import torch
 
+from src.formats.processed import POSE_SCALE
 from src.geometry import rs_to_gs_flow
-from src.models.components.rsposenet import POSE_SCALE
 
 __all__ = ["endpoint_error", "epe_loss", "masked_l1", "pose_loss", "predicted_flow"]
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from src.data.tumrs.reader import READOUT_S
+from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, raw_row_delay_s
 from src.sim.rig import scaled_rig
 from src.sim.trajectory import PRESETS, MotionSpec
 
@@ -67,10 +67,10 @@ class SimConfig:
     frames: int = 120
     seed: int = 0
     preset: str = "handheld"
-    raw_resolution: tuple[int, int] = (1280, 1024)
+    raw_resolution: tuple[int, int] = TUM_RAW_RESOLUTION
     format: str = "tumrs"
     fps: float = 20.0
-    readout_s: float = READOUT_S
+    readout_s: float = TUM_READOUT_S
     exposure_ms: float = 1.5
     supersample_edges: bool = True
     progress: bool = True
@@ -85,8 +85,8 @@ class SimConfig:
 
     @property
     def row_delay_s(self) -> float:
-        """Seconds per raw row: ``readout_s / H_raw``."""
-        return self.readout_s / self.raw_resolution[1]
+        """Seconds per raw row (:func:`src.formats.sensor.raw_row_delay_s`)."""
+        return raw_row_delay_s(self.raw_resolution[1], self.readout_s)
 
     @property
     def motion_spec(self) -> MotionSpec:

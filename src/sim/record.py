@@ -25,9 +25,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from src.data.tumrs.reader import RigCalib
-from src.data.tumrs.textio import format_time
-from src.data.whu.layout import WhuLayout, load_layout
+from src.formats.sensor import RigCalib
+from src.formats.textio import format_time
+from src.formats.whu import WhuLayout, load_layout
 from src.geometry import axis_angle_to_matrix
 from src.sim.config import SimConfig
 from src.sim.renderer import Renderer

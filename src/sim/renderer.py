@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from src.data.tumrs.reader import CameraCalib
+from src.formats.sensor import CameraCalib
 from src.geometry import fisheye_unproject, pixel_grid
 from src.sim.scene import Scene
 from src.sim.textures import TEXTURE_SIZE, TextureBank

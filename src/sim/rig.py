@@ -1,4 +1,4 @@
-"""The simulated rig: the real TUM-RS calibration (specs/tumrs-raw-format.md), scaled to any size.
+"""The simulated rig: the real TUM-RS calibration (``docs/formats.md``), scaled to any size.
 
 Conventions
 - ``T_cam_imu`` maps IMU-frame points into the camera frame; ``T_world_cam = T_world_imu @
@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from src.data.tumrs.reader import CameraCalib, RigCalib
+from src.formats.sensor import TUM_RAW_RESOLUTION, CameraCalib, RigCalib
 
-__all__ = ["TUM_RESOLUTION", "scaled_rig", "tum_rig"]
-
-TUM_RESOLUTION = (1280, 1024)
+__all__ = ["scaled_rig", "tum_rig"]
 
 _CAM0_K = [743.4286936207343, 743.5545205462922, 618.7186883884866, 506.7275058699658]
 _CAM0_D = [
@@ -52,13 +50,13 @@ def tum_rig() -> RigCalib:
         cam0=CameraCalib(
             intrinsics=np.array(_CAM0_K),
             distortion=np.array(_CAM0_D),
-            resolution=TUM_RESOLUTION,
+            resolution=TUM_RAW_RESOLUTION,
             T_cam_imu=np.array(_CAM0_T_CAM_IMU),
         ),
         cam1=CameraCalib(
             intrinsics=np.array(_CAM1_K),
             distortion=np.array(_CAM1_D),
-            resolution=TUM_RESOLUTION,
+            resolution=TUM_RAW_RESOLUTION,
             T_cam_imu=np.array(_CAM1_T_CAM_IMU),
         ),
         T_cn_cnm1=np.array(_T_CN_CNM1),
@@ -86,13 +84,14 @@ def scaled_rig(resolution: tuple[int, int]) -> RigCalib:
     w, h = (int(x) for x in resolution)
     if w < 2 or h < 2:
         raise ValueError(f"raw_resolution must be [W, H] with W, H >= 2, got {list(resolution)}")
-    if w * TUM_RESOLUTION[1] != h * TUM_RESOLUTION[0]:
+    if w * TUM_RAW_RESOLUTION[1] != h * TUM_RAW_RESOLUTION[0]:
         raise ValueError(
-            f"raw_resolution {list(resolution)} does not match the rig's aspect 1280:1024 (5:4); "
+            f"raw_resolution {list(resolution)} does not match the rig's aspect "
+            f"{TUM_RAW_RESOLUTION[0]}:{TUM_RAW_RESOLUTION[1]} (5:4); "
             "use e.g. [640, 512] or [320, 256]"
         )
     rig = tum_rig()
-    if (w, h) == TUM_RESOLUTION:
+    if (w, h) == TUM_RAW_RESOLUTION:
         return rig
     return RigCalib(
         cam0=_scale_camera(rig.cam0, (w, h)),

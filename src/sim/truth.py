@@ -11,7 +11,8 @@ Conventions
 - ``T_world_imu`` maps IMU-frame points into the world; ``T_world_cam = T_world_imu @
   inv(T_cam_imu)`` (camera frame: x right, y down, z forward). World z is up, gravity
   ``(0, 0, -9.81)``.
-- cam1 raw row ``r`` of frame ``i`` is read at ``frame_ns[i] * 1e-9 + r * row_delay_s``;
+- cam1 raw row ``r`` of frame ``i`` is read at ``frame_ns[i] * 1e-9 + r * row_delay_s``
+  (:func:`src.formats.sensor.row_time_s`);
   cam0 is exposed at ``frame_ns[i]``.
 - Returned arrays are float64 numpy.
 """
@@ -24,12 +25,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from src.data.tumrs.reader import CameraCalib, RigCalib
-from src.data.tumrs.textio import read_table
+from src.formats.sensor import CameraCalib, RigCalib, row_time_s
+from src.formats.textio import read_table
 from src.geometry import fisheye_project, se3_inverse, transform_points
 from src.sim.renderer import camera_rays
 from src.sim.scene import Scene
 from src.sim.trajectory import SinusoidTrajectory
+from src.utils.errors import InputNotFoundError
 
 __all__ = ["SimTruth", "rig_from_dict", "rig_to_dict"]
 
@@ -108,7 +110,7 @@ class SimTruth:
         files = {n: sim / n for n in ("meta.json", "rig.json", "scene.json", "trajectory.json")}
         for path in [*files.values(), sim / "biases.csv"]:
             if not path.is_file():
-                raise FileNotFoundError(f"{path}: file not found (not a simulated sequence?)")
+                raise InputNotFoundError(f"{path}: file not found (not a simulated sequence?)")
         doc = {n: json.loads(p.read_text(encoding="utf-8")) for n, p in files.items()}
         bias = read_table(sim / "biases.csv", 7, delimiter=",")
         meta = doc["meta.json"]
@@ -140,7 +142,7 @@ class SimTruth:
         """``(H,)`` seconds since ``t0`` at which each raw cam1 row of a frame is read."""
         h = self.rig.cam1.resolution[1]
         t = (int(frame_ns) - self.trajectory.t0_ns) * 1e-9
-        return t + torch.arange(h, dtype=torch.float64) * self.row_delay_s
+        return row_time_s(t, torch.arange(h, dtype=torch.float64), self.row_delay_s)
 
     def row_times(self, frame_ns: int) -> np.ndarray:
         """``(H,)`` absolute seconds of each raw cam1 row of the frame starting at ``frame_ns``."""

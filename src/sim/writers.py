@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 import yaml
 
-from src.data.tumrs.reader import RigCalib
-from src.data.tumrs.textio import format_time
-from src.data.whu.layout import WhuLayout
+from src.formats.sensor import RigCalib
+from src.formats.textio import format_time
+from src.formats.whu import WhuLayout
 
 __all__ = [
     "TMP_MARK",

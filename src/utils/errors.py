@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["USER_ERROR_EXIT", "UserError", "report_user_errors"]
+__all__ = ["USER_ERROR_EXIT", "InputNotFoundError", "UserError", "report_user_errors"]
 
 USER_ERROR_EXIT = 2
 
@@ -26,6 +26,13 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 class UserError(ValueError):
     """A bad input the user can fix; the message names the file or setting and what is wrong."""
+
+
+class InputNotFoundError(UserError, FileNotFoundError):
+    """A file or folder the run needs does not exist; the message names it (and how to make it).
+
+    Also a ``FileNotFoundError``, so code that tolerates a missing optional file keeps working.
+    """
 
 
 def report_user_errors(func: F) -> F:

@@ -8,11 +8,11 @@ import cv2
 import numpy as np
 import pytest
 
-from src.data.prepare.row_poses import processed_row_delay_s
 from src.data.processed import open_processed_sequence
-from src.data.tumrs import READOUT_S
 from src.evaluation.metrics import metric_dict
 from src.evaluation.pipeline import evaluate_sequence, row_spacing_s
+from src.formats.sensor import TUM_READOUT_S as READOUT_S
+from src.formats.sensor import processed_row_delay_s
 from tests.evaluation.conftest import H, write_sequence
 
 

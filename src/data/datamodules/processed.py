@@ -1,4 +1,4 @@
-"""LightningDataModules on processed sequences (``specs/processed-format.md``).
+"""LightningDataModules on processed sequences (``docs/formats.md``).
 
 - :class:`ProcessedDataModule` (``data=tumrs``): any processed folder, the paper's split by default
   (test sequences 2 and 7; of the other sequences the frames from 45% to 55% validate, the rest
@@ -55,7 +55,7 @@ from src.data.processed import (
     find_processed_sequences,
     open_processed_sequence,
 )
-from src.models.components.rsposenet import SENSOR_CHANNELS
+from src.formats.processed import SENSOR_CHANNELS, check_sensors
 
 log = logging.getLogger(__name__)
 
@@ -126,8 +126,7 @@ class ProcessedFrames(Dataset):
         sensors: str = "full",
         with_gs: bool = False,
     ) -> None:
-        if sensors not in SENSOR_CHANNELS:
-            raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+        check_sensors(sensors)
         sizes = {(s.height, s.width) for s in sequences}
         if len(sizes) > 1:
             raise ProcessedFormatError(
@@ -221,10 +220,7 @@ class ProcessedDataModule(L.LightningDataModule):
         val_range = [float(x) for x in val_range]
         root = str(root)
         cache_dir = None if cache_dir is None else str(cache_dir)
-        if sensors not in SENSOR_CHANNELS:
-            raise ValueError(
-                f"data.sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}"
-            )
+        check_sensors(sensors, "data.sensors")
         self.save_hyperparameters(logger=False)
         self.root = Path(root)
         self.splits: dict[str, ProcessedFrames] = {}

@@ -30,10 +30,11 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from src.utils.errors import InputNotFoundError
 from src.data.datamodules.processed import ProcessedDataModule
 from src.data.whu import find_sequences
 from src.data.whu.convert import convert_whu_sequence
-from src.data.whu.layout import load_layout
+from src.formats.whu import load_layout
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +82,7 @@ class WhuDataModule(ProcessedDataModule):
     def raw_sequences(self) -> dict[int, Path]:
         """The WHU-style sequence folders to test, by number."""
         if not self.raw_dir.is_dir():
-            raise FileNotFoundError(
+            raise InputNotFoundError(
                 f"{self.raw_dir}: WHU dataset root does not exist (a simulated one: "
                 f"python -m src.simulate format=whu out_dir={self.raw_dir})"
             )
@@ -89,7 +90,7 @@ class WhuDataModule(ProcessedDataModule):
         wanted = self.hparams.seqs or list(found)
         missing = [s for s in wanted if s not in found]
         if not found or missing:
-            raise FileNotFoundError(
+            raise InputNotFoundError(
                 f"{self.raw_dir}: sequences {missing or 'none'} missing "
                 f"(folders {self.layout.seq_dir!r})"
             )

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from src.utils.errors import InputNotFoundError
 from src.correction.sampling import inside_image, sample_bilinear
 from src.geometry import pixel_grid
 
@@ -131,7 +132,7 @@ class RAFTFlow:
             raise ValueError(f"RAFTFlow: model must be raft_small or raft_large, got {model!r}")
         path = Path(weights) if weights else None
         if path is None or not path.is_file():
-            raise FileNotFoundError(
+            raise InputNotFoundError(
                 f"RAFTFlow: weights file {weights!r} not found (flow.weights=<state_dict.pth>)"
             )
         net = getattr(optical_flow, model)(weights=None, progress=False)

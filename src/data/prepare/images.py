@@ -7,6 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from src.utils.errors import InputNotFoundError
+
 __all__ = ["ImageReadError", "read_gray"]
 
 
@@ -30,7 +32,7 @@ def read_gray(path: str | Path, size: tuple[int, int]) -> np.ndarray:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: image file not found")
+        raise InputNotFoundError(f"{path}: image file not found")
     data = np.fromfile(path, dtype=np.uint8)
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if image is None:

@@ -29,16 +29,11 @@ from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.rectify import StereoRectification, build_rectification
 from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import (
-    PoseSpline,
-    coverage_drops,
-    processed_row_delay_s,
-    row_poses,
-    row_times_s,
-)
+from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
+from src.formats.sensor import processed_row_delay_s
 from src.geometry import (
     matrix_to_quaternion_xyzw,
     pinhole_unproject,
@@ -71,7 +66,8 @@ class PrepareOptions:
         balance, fov_scale: ``cv2.fisheye.stereoRectify``'s.
         max_mocap_gap_s, max_imu_gap_s: a frame whose readout overlaps a longer gap between
             samples is dropped.
-        row_delay_s: raw row delay override (default: the reader's, READOUT_S / H_raw).
+        row_delay_s: raw row delay override (default: the reader's,
+            :func:`src.formats.sensor.raw_row_delay_s`).
         max_frames: process only the first ``max_frames`` kept frames (None = all).
         correction_iters: fixed-point iterations of the flow inversion (GS1 image).
         mocap_smoothing: denoising of the mocap samples before the splines: a smoothing

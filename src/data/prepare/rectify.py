@@ -160,7 +160,7 @@ def scan_line_lut(map_y: np.ndarray, raw_height: int) -> tuple[np.ndarray, np.nd
 def build_rectification(
     calib, size: tuple[int, int], balance: float = 0.0, fov_scale: float = 1.0
 ) -> StereoRectification:
-    """Rectify a rig (``src.data.tumrs.RigCalib``: cam0, cam1, T_cn_cnm1) to ``size`` (W, H).
+    """Rectify a rig (``src.formats.sensor.RigCalib``: cam0, cam1, T_cn_cnm1) to ``size`` (W, H).
 
     Args:
         calib: the rig calibration; both cameras must share one raw resolution and use the

@@ -1,7 +1,8 @@
 """Step 2: row times, readout coverage and row-wise poses of the rectified cam1.
 
-Row times (processed-format spec / tumrs-raw-format.md): processed row ``v`` of a frame is read at
-``t_frame + v * row_delay_raw * (H_raw - 1) / (H - 1)`` (row 0 at the frame's file-name time).
+Row times (``docs/conventions.md``): processed row ``v`` of a frame is read at
+``t_frame + v * row_delay_raw * (H_raw - 1) / (H - 1)`` (row 0 at the frame's file-name time;
+:func:`src.formats.sensor.processed_row_delay_s`, :func:`src.formats.sensor.row_time_s`).
 Times are handled as float64 seconds relative to an integer reference (``ref_ns``), which keeps
 nanosecond resolution for sequences of any length.
 
@@ -23,20 +24,15 @@ import torch
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from src.formats.sensor import row_time_s
 from src.geometry import matrix_to_pose6, se3_compose, se3_inverse
 
 __all__ = [
     "PoseSpline",
     "coverage_drops",
-    "processed_row_delay_s",
     "row_poses",
     "row_times_s",
 ]
-
-
-def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) -> float:
-    """Time between two processed rows: ``row_delay_raw * (H_raw - 1) / (H - 1)`` (seconds)."""
-    return float(row_delay_raw_s) * (raw_height - 1) / (height - 1)
 
 
 def row_times_s(frame_ns: np.ndarray, height: int, row_delay_s: float, ref_ns: int) -> np.ndarray:
@@ -45,14 +41,14 @@ def row_times_s(frame_ns: np.ndarray, height: int, row_delay_s: float, ref_ns: i
     Args:
         frame_ns: ``(n,)`` int64 frame times (first row).
         height: processed rows H.
-        row_delay_s: processed row delay (:func:`processed_row_delay_s`).
+        row_delay_s: processed row delay (:func:`src.formats.sensor.processed_row_delay_s`).
         ref_ns: integer time origin.
 
     Returns:
         ``(n, H)`` float64 seconds since ``ref_ns``.
     """
     start = (np.asarray(frame_ns, dtype=np.int64) - np.int64(ref_ns)).astype(np.float64) * 1e-9
-    return start[:, None] + np.arange(height, dtype=np.float64)[None, :] * row_delay_s
+    return row_time_s(start[:, None], np.arange(height, dtype=np.float64)[None, :], row_delay_s)
 
 
 def _seconds(ns: np.ndarray, ref_ns: int) -> np.ndarray:

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
+from src.utils.errors import InputNotFoundError
 from src.data.prepare.rectify import StereoRectification, build_rectification
 from src.data.prepare.writer import save_text_atomic, seq_dir_name
 from src.data.tumrs import find_sequences, read_sequence
@@ -116,7 +117,7 @@ def verify_sequence(
     cam_dir = Path(processed_seq_dir) / "cam1"
     meta_path = cam_dir / "prepare_meta.json"
     if not meta_path.is_file():
-        raise FileNotFoundError(f"{meta_path}: not found (not made by src.prepare?)")
+        raise InputNotFoundError(f"{meta_path}: not found (not made by src.prepare?)")
     meta = json.loads(meta_path.read_text())
     raw = read_sequence(raw_seq_dir, row_delay_s=meta["options"]["row_delay_s"])
     truth = SimTruth.load(raw_seq_dir)

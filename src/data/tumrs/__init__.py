@@ -1,24 +1,19 @@
-"""Raw TUM rolling-shutter recordings (the "dso" export): reader and calibration types."""
+"""Raw TUM rolling-shutter recordings (the "dso" export): the reader.
+
+The calibration types and the sensor's facts are in :mod:`src.formats.sensor`.
+"""
 
 from src.data.tumrs.reader import (
-    RAW_ROW_DELAY_S,
-    READOUT_S,
-    CameraCalib,
     RawFormatError,
     RawSequence,
-    RigCalib,
     find_sequences,
     parse_camchain,
     read_sequence,
 )
 
 __all__ = [
-    "RAW_ROW_DELAY_S",
-    "READOUT_S",
-    "CameraCalib",
     "RawFormatError",
     "RawSequence",
-    "RigCalib",
     "find_sequences",
     "parse_camchain",
     "read_sequence",

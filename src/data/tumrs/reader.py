@@ -1,4 +1,4 @@
-"""Reader of the raw TUM rolling-shutter "dso" export (layout: specs/tumrs-raw-format.md).
+"""Reader of the raw TUM rolling-shutter "dso" export (layout: ``docs/formats.md``).
 
 ``read_sequence(".../dataset-seqN")`` parses ``dso/camchain.yaml``, ``dso/imu.txt``,
 ``dso/gt_imu.csv``, ``dso/cam0/times.txt`` and lists ``dso/cam{0,1}/images/<ns>.png`` into typed
@@ -9,7 +9,7 @@ have a non-``#`` header line, extra Kalibr keys are ignored.
 Conventions
 - All timestamps are int64 nanoseconds. A frame's file name ``<ns>`` is the time of cam1's first
   row; cam0 (global shutter) is exposed at that time; cam1 row ``r`` is read at
-  ``ns * 1e-9 + r * row_delay_s``.
+  ``ns * 1e-9 + r * row_delay_s`` (:func:`src.formats.sensor.row_time_s`).
 - ``T_cam_imu`` maps IMU-frame points into the camera frame; ``T_cn_cnm1`` maps cam0 points into
   cam1. Mocap poses are ``T_world_imu`` (quaternion scalar first).
 """
@@ -21,60 +21,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from src.data.tumrs.textio import RawFormatError, load_yaml, read_table
+from src.formats.sensor import CameraCalib, RigCalib, raw_row_delay_s
+from src.formats.textio import RawFormatError, load_yaml, read_table
+from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
-    "RAW_ROW_DELAY_S",
-    "READOUT_S",
-    "CameraCalib",
     "RawFormatError",
     "RawSequence",
-    "RigCalib",
     "find_sequences",
     "parse_camchain",
     "read_sequence",
     "seq_id_of",
 ]
 
-RAW_ROW_DELAY_S = 29.4737e-6
-"""Row delay of the real TUM-RS cam1 at 1024 rows (seconds per raw row)."""
-READOUT_S = 1024 * RAW_ROW_DELAY_S
-"""Readout time of one rolling-shutter image (~30.18 ms); row delay = READOUT_S / H_raw."""
-
 _SEQ_RE = re.compile(r"^dataset-seq(\d+)$")
 _MAX_LISTED = 5
-
-
-@dataclass(frozen=True)
-class CameraCalib:
-    """Kalibr calibration of one camera.
-
-    Attributes:
-        intrinsics: ``(4,)`` fx, fy, cx, cy in raw pixels (pixel centres at integer coordinates).
-        distortion: ``(4,)`` k1..k4 of the equidistant (OpenCV fisheye) model.
-        resolution: ``(W, H)``.
-        T_cam_imu: ``(4, 4)`` maps IMU-frame points into this camera's frame.
-        camera_model: ``"pinhole"``.
-        distortion_model: ``"equidistant"``.
-    """
-
-    intrinsics: np.ndarray
-    distortion: np.ndarray
-    resolution: tuple[int, int]
-    T_cam_imu: np.ndarray
-    camera_model: str = "pinhole"
-    distortion_model: str = "equidistant"
-
-
-@dataclass(frozen=True)
-class RigCalib:
-    """Both cameras; ``T_cn_cnm1`` ``(4, 4)`` maps cam0 points into cam1."""
-
-    cam0: CameraCalib
-    cam1: CameraCalib
-    T_cn_cnm1: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -180,7 +142,7 @@ def parse_camchain(path: str | Path) -> RigCalib:
 
 def _list_images(folder: Path) -> dict[int, Path]:
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: image folder not found")
+        raise InputNotFoundError(f"{folder}: image folder not found")
     out: dict[int, Path] = {}
     for p in folder.iterdir():
         if p.suffix.lower() != ".png" or p.name.startswith("."):
@@ -210,7 +172,8 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
 
     Args:
         seq_dir: path of ``dataset-seqN``.
-        row_delay_s: seconds per raw cam1 row; default ``READOUT_S / H_raw`` (the real sensor's
+        row_delay_s: seconds per raw cam1 row; default
+            :func:`src.formats.sensor.raw_row_delay_s` of the raw height (the real sensor's
             readout kept at any raw size, as the simulator does).
 
     Raises:
@@ -222,7 +185,7 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
     seq_id = seq_id_of(root)
     dso = root / "dso"
     if not dso.is_dir():
-        raise FileNotFoundError(f"{dso}: folder not found")
+        raise InputNotFoundError(f"{dso}: folder not found")
     calib = parse_camchain(dso / "camchain.yaml")
 
     times_path = dso / "cam0" / "times.txt"
@@ -271,9 +234,9 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
             f"{dso / 'gt_imu.csv'}:{gt.lines[i]}: quaternion norm {norm[i]:.6f} is not 1"
         )
     if row_delay_s is None:
-        row_delay_s = READOUT_S / calib.cam1.resolution[1]
+        row_delay_s = raw_row_delay_s(calib.cam1.resolution[1])
     if not row_delay_s > 0:
-        raise ValueError(f"row_delay_s must be > 0, got {row_delay_s}")
+        raise UserError(f"row_delay_s must be > 0, got {row_delay_s}")
     return RawSequence(
         root=root,
         seq_id=seq_id,
@@ -300,7 +263,7 @@ def find_sequences(raw_dir: str | Path) -> dict[int, Path]:
     """
     raw_dir = Path(raw_dir)
     if not raw_dir.is_dir():
-        raise FileNotFoundError(f"{raw_dir}: folder not found")
+        raise InputNotFoundError(f"{raw_dir}: folder not found")
     found = {}
     for p in raw_dir.iterdir():
         m = _SEQ_RE.match(p.name)

@@ -1,6 +1,6 @@
 """WHU-style rolling-shutter VI sequences: a layout-driven reader (layout in conf/data/whu.yaml)."""
 
-from src.data.whu.layout import WhuLayout, load_layout
+from src.formats.whu import WhuLayout, load_layout
 from src.data.whu.reader import WhuFormatError, WhuSequence, find_sequences, read_sequence
 
 __all__ = [

@@ -33,17 +33,13 @@ import cv2
 import numpy as np
 import torch
 
+from src.utils.errors import InputNotFoundError
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import (
-    PoseSpline,
-    processed_row_delay_s,
-    row_poses,
-    row_times_s,
-)
+from src.data.prepare.row_poses import PoseSpline, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
 from src.data.processed import ProcessedSequence, open_processed_sequence
-from src.data.tumrs.reader import CameraCalib
+from src.formats.sensor import CameraCalib, processed_row_delay_s
 from src.data.whu import read_sequence
 from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
 
@@ -195,7 +191,7 @@ def convert_whu_sequence(
         rs = cv2.imread(str(seq.rs_images[j]), cv2.IMREAD_GRAYSCALE)
         gs = cv2.imread(str(seq.gs_images[j]), cv2.IMREAD_GRAYSCALE)
         if rs is None or gs is None:
-            raise FileNotFoundError(f"{seq.rs_images[j]} / {seq.gs_images[j]}: unreadable image")
+            raise InputNotFoundError(f"{seq.rs_images[j]} / {seq.gs_images[j]}: unreadable image")
         if truth is not None:
             depth, flow = truth_frame(truth, rect, int(seq.frame_ns[j]))
             depth, flow = depth.astype(np.float32), flow.astype(np.float32)

@@ -21,9 +21,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from src.data.tumrs.reader import CameraCalib
-from src.data.tumrs.textio import RawFormatError, load_yaml, read_table, time_parser
-from src.data.whu.layout import WhuLayout, load_layout
+from src.utils.errors import InputNotFoundError
+from src.formats.sensor import CameraCalib
+from src.formats.textio import RawFormatError, load_yaml, read_table, time_parser
+from src.formats.whu import WhuLayout, load_layout
 
 __all__ = ["WhuFormatError", "WhuSequence", "find_sequences", "read_sequence"]
 
@@ -123,7 +124,7 @@ def read_sequence(
     lay = load_layout(layout)
     root = Path(seq_dir)
     if not root.is_dir():
-        raise FileNotFoundError(f"{root}: folder not found")
+        raise InputNotFoundError(f"{root}: folder not found")
     camera, row_delay = _calib(root / lay.calib_file, lay)
     parse = time_parser(lay.time_unit)
     common = dict(
@@ -187,7 +188,7 @@ def read_sequence(
 def _list_images(folder: Path, lay: WhuLayout, parse) -> dict[int, Path]:
     """Images of ``folder`` named by ``lay.image_name``, keyed by their stamp in ns."""
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder}: image folder not found")
+        raise InputNotFoundError(f"{folder}: image folder not found")
     prefix, suffix = lay.image_name.split("{stamp}")
     out: dict[int, Path] = {}
     for p in folder.iterdir():
@@ -212,7 +213,7 @@ def find_sequences(root: str | Path, layout=None) -> dict[int, Path]:
     lay = load_layout(layout)
     root = Path(root)
     if not root.is_dir():
-        raise FileNotFoundError(f"{root}: folder not found")
+        raise InputNotFoundError(f"{root}: folder not found")
     found = {}
     for n in range(1, 1000):
         p = root / lay.seq_dir.format(n=n)

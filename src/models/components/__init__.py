@@ -2,11 +2,10 @@
 
 from src.models.components.backbone import ResNetBackbone
 from src.models.components.rsdepthnet import RsDepthNet
-from src.models.components.rsposenet import SENSOR_CHANNELS, PoseConv, RsPoseNet
+from src.models.components.rsposenet import PoseConv, RsPoseNet
 from src.models.components.velocitynet import VelocityNet
 
 __all__ = [
-    "SENSOR_CHANNELS",
     "PoseConv",
     "ResNetBackbone",
     "RsDepthNet",

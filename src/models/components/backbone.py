@@ -14,6 +14,8 @@ import torch
 import torchvision
 from torch import nn
 
+from src.utils.errors import InputNotFoundError
+
 log = logging.getLogger(__name__)
 
 _TORCHVISION_WEIGHTS = {"resnet18": "ResNet18_Weights", "resnet34": "ResNet34_Weights"}
@@ -87,7 +89,7 @@ class ResNetBackbone(nn.Module):
         else:
             path = Path(weights)
             if not path.is_file():
-                raise FileNotFoundError(f"backbone_weights: no such file {path}")
+                raise InputNotFoundError(f"backbone_weights: no such file {path}")
             state = torch.load(path, map_location="cpu", weights_only=True)
             if isinstance(state, dict) and "state_dict" in state:
                 state = state["state_dict"]

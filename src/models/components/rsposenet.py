@@ -16,27 +16,10 @@ import itertools
 import torch
 from torch import nn
 
+from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS, check_sensors
 from src.models.components.backbone import ResNetBackbone
 
-__all__ = ["POSE_SCALE", "SENSOR_CHANNELS", "PoseConv", "RsPoseNet", "check_image", "select_imu"]
-
-# the networks predict POSE_SCALE * pose
-POSE_SCALE = 10.0
-
-# IMU channels of the processed row IMU (gx, gy, gz, ax, ay, az) each sensor setting feeds
-SENSOR_CHANNELS: dict[str, tuple[int, ...]] = {
-    "none": (),
-    "acc": (3, 4, 5),
-    "gyr": (0, 1, 2),
-    "full": (0, 1, 2, 3, 4, 5),
-}
-
-
-def select_imu(row_imu: torch.Tensor, sensors: str) -> torch.Tensor:
-    """The channels of ``row_imu (..., 6)`` that ``sensors`` selects: ``(..., C)``, C = 0, 3, 6."""
-    if sensors not in SENSOR_CHANNELS:
-        raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
-    return row_imu[..., list(SENSOR_CHANNELS[sensors])]
+__all__ = ["PoseConv", "RsPoseNet", "check_image"]
 
 
 def check_image(fn: str, image: torch.Tensor, multiple: int) -> tuple[int, int]:
@@ -96,7 +79,7 @@ class RsPoseNet(nn.Module):
 
     Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, and ``imu (B, H, C)``
     with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) ->
-    ``(B, H, 6)`` row poses scaled by :data:`POSE_SCALE`.
+    ``(B, H, 6)`` row poses scaled by :data:`src.formats.processed.POSE_SCALE`.
     """
 
     def __init__(
@@ -112,8 +95,7 @@ class RsPoseNet(nn.Module):
         lstm_init_scale: float = 1.0,
     ) -> None:
         super().__init__()
-        if sensors not in SENSOR_CHANNELS:
-            raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+        check_sensors(sensors)
         if len(filters) != 5:
             raise ValueError(
                 f"filters must list the five PoseConv blocks' widths, got {list(filters)}"

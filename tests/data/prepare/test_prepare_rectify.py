@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from src.data.prepare.rectify import build_rectification, scale_intrinsics
-from src.data.tumrs import CameraCalib, RigCalib
+from src.formats.sensor import CameraCalib, RigCalib
 
 # specs/tumrs-raw-format.md
 K0 = [743.4286936207343, 743.5545205462922, 618.7186883884866, 506.7275058699658]

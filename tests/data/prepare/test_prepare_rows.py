@@ -8,13 +8,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import (
-    PoseSpline,
-    coverage_drops,
-    processed_row_delay_s,
-    row_poses,
-    row_times_s,
-)
+from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
+from src.formats.sensor import processed_row_delay_s
 
 AXIS = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 

@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from scipy.spatial.transform import Rotation
 
 from src.data.prepare.rectify import build_rectification
-from src.data.prepare.row_poses import processed_row_delay_s
+from src.formats.sensor import processed_row_delay_s
 from src.data.prepare.verify import verify_sequence
 from src.data.tumrs import read_sequence
 from src.prepare import prepare

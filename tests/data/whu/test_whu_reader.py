@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from src.data.whu import WhuFormatError, WhuLayout, find_sequences, load_layout, read_sequence
-from src.data.whu.layout import default_layout_path
+from src.formats.whu import default_layout_path
 from src.sim import SimTruth, record_dataset
 from src.sim.config import SimConfig
 from src.sim.record import plan_sequence
