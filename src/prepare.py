@@ -15,7 +15,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.prepare import PrepareOptions, prepare_dataset
-from src.data.prepare.verify import verify_dataset
+from src.evaluation.verify import verify_dataset
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
 
 set_project_root()

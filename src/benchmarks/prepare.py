@@ -38,12 +38,12 @@ from src.data.prepare.flow import build_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.prepare.rectify import build_rectification
-from src.data.prepare.verify import truth_gs1_image
 from src.data.tumrs import read_sequence
 from src.evaluation.pipeline import image_quality
 from src.sim import SimTruth, record_dataset
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
+from src.sim.truth import truth_gs1_image
 
 __all__ = ["run"]
 

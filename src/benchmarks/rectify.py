@@ -144,11 +144,11 @@ def _true_gs1(raw_dir: Path, seq, frames: list[int]) -> np.ndarray | None:
     """The simulator's true GS1 images of processed frames (global-shutter render at the first
     row's pose, rectified as the processed images), or None without simulator truth."""
     from src.data.prepare.rectify import build_rectification
-    from src.data.prepare.verify import truth_gs1_image
     from src.data.tumrs import find_sequences, read_sequence
     from src.sim import SimTruth
     from src.sim.renderer import Renderer
     from src.sim.textures import texture_bank
+    from src.sim.truth import truth_gs1_image
 
     meta_path = seq.cam_dir / "prepare_meta.json"
     raw_dirs = find_sequences(raw_dir) if Path(raw_dir).is_dir() else {}

@@ -26,12 +26,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from torchmetrics.functional.image import (
+    peak_signal_noise_ratio,
+    structural_similarity_index_measure,
+)
 
 from src.models.metrics import per_image_epe
 
 __all__ = [
     "SequenceScores",
     "epe_per_image",
+    "image_quality",
     "metric_dict",
     "ratio",
     "table_csv",
@@ -68,6 +73,18 @@ def epe_per_image(
     epe = torch.where(n_both > 0, epe, nan)
     coverage = torch.where(n_known > 0, n_both / n_known.clamp_min(1), nan)
     return epe, coverage
+
+
+def image_quality(pred: torch.Tensor, target: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """PSNR (dB) and SSIM per image of ``(B, H, W)`` uint8 images (torchmetrics, range [0, 1]).
+
+    float32 (SSIM's Gaussian filtering in float64 is ~20x slower on a CPU for no visible gain).
+    """
+    p = pred.float()[:, None] / 255.0
+    t = target.float()[:, None] / 255.0
+    psnr = peak_signal_noise_ratio(p, t, data_range=1.0, reduction="none", dim=(1, 2, 3))
+    ssim = structural_similarity_index_measure(p, t, data_range=1.0, reduction="none")
+    return psnr.cpu().numpy(), ssim.cpu().numpy()
 
 
 def ratio(epe: np.ndarray, input_epe: np.ndarray) -> float:

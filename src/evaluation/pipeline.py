@@ -30,10 +30,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
-from torchmetrics.functional.image import (
-    peak_signal_noise_ratio,
-    structural_similarity_index_measure,
-)
 from tqdm import tqdm
 
 from src.correction.inverse_warp import correct_image
@@ -41,7 +37,7 @@ from src.data.datamodules.processed import ProcessedFrames
 from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel
 from src.evaluation.figures import save_png
-from src.evaluation.metrics import SequenceScores, epe_per_image
+from src.evaluation.metrics import SequenceScores, epe_per_image, image_quality
 from src.evaluation.references import gyro_flow
 from src.formats.processed import POSE_SCALE, select_imu
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, processed_row_delay_s
@@ -116,18 +112,6 @@ class StageTimer:
         for s, v in other.seconds.items():
             self.seconds[s] = self.seconds.get(s, 0.0) + v
             self.frames[s] = self.frames.get(s, 0) + other.frames[s]
-
-
-def image_quality(pred: torch.Tensor, target: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
-    """PSNR (dB) and SSIM per image of ``(B, H, W)`` uint8 images (torchmetrics, range [0, 1]).
-
-    float32 (SSIM's Gaussian filtering in float64 is ~20x slower on a CPU for no visible gain).
-    """
-    p = pred.float()[:, None] / 255.0
-    t = target.float()[:, None] / 255.0
-    psnr = peak_signal_noise_ratio(p, t, data_range=1.0, reduction="none", dim=(1, 2, 3))
-    ssim = structural_similarity_index_measure(p, t, data_range=1.0, reduction="none")
-    return psnr.cpu().numpy(), ssim.cpu().numpy()
 
 
 @dataclass

@@ -21,19 +21,34 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import torch
 
 from src.formats.sensor import CameraCalib, RigCalib, row_time_s
 from src.formats.textio import read_table
-from src.geometry import fisheye_project, se3_inverse, transform_points
-from src.sim.renderer import camera_rays
+from src.geometry import (
+    fisheye_project,
+    pinhole_project,
+    pinhole_unproject,
+    pixel_grid,
+    se3_inverse,
+    transform_points,
+)
+from src.sim.renderer import Renderer, camera_rays
 from src.sim.scene import Scene
 from src.sim.trajectory import SinusoidTrajectory
 from src.utils.errors import InputNotFoundError
 
-__all__ = ["SimTruth", "rig_from_dict", "rig_to_dict"]
+__all__ = [
+    "RectifiedCam1",
+    "SimTruth",
+    "rig_from_dict",
+    "rig_to_dict",
+    "truth_frame",
+    "truth_gs1_image",
+]
 
 CAMS = ("cam0", "cam1")
 
@@ -300,3 +315,75 @@ class SimTruth:
             for i in idx
         ]
         return float(np.mean(per_frame))
+
+
+# ------------------------------------------------------------------ truth of processed frames
+_ROW_STEPS = 16
+
+
+class RectifiedCam1(Protocol):
+    """What the truth helpers need of a rectification of cam1 (the stereo rectification of
+    ``src.data.prepare.rectify`` or the WHU undistortion of ``src.data.whu.convert``)."""
+
+    size: tuple[int, int]
+    R_rect_cam1: np.ndarray
+    raw_row_cam1: np.ndarray
+
+    @property
+    def intrinsics(self) -> np.ndarray: ...
+
+    def rectify(self, image: np.ndarray, cam: int) -> np.ndarray: ...
+
+
+def truth_frame(
+    truth: SimTruth, rect: RectifiedCam1, frame_ns: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact z-depth and RS -> GS1 flow of every rectified cam1 pixel of one frame.
+
+    The ray ``R_rect^T K^-1 [u, v, 1]`` of pixel ``(u, v)`` is cast into the scene from the true
+    cam1 pose at the pixel's exact raw-row time (``t_frame + raw_row * row_delay``, the unrounded
+    raw row of the rectification map, on a 1/16-row grid: < 2 us); the hit point projected into
+    the rectified cam1 at the frame time (GS1) gives the flow. No optical flow, spline or LUT
+    rounding is involved.
+
+    Args:
+        truth: the sequence's truth.
+        rect: the rectification the processed set was made with.
+        frame_ns: the frame's time (first row).
+
+    Returns:
+        ``(depth (H, W), flow (H, W, 2))`` float64 in the rectified cam1 frame.
+    """
+    w, h = rect.size
+    k = torch.from_numpy(rect.intrinsics)
+    grid = pixel_grid(h, w, dtype=torch.float64)
+    ray_rect = pinhole_unproject(grid, torch.ones(h, w, dtype=torch.float64), k)  # z = 1
+    R = torch.from_numpy(rect.R_rect_cam1)
+    ray_cam = (ray_rect @ R).reshape(-1, 3)  # R^T applied to each ray
+    # evaluate the poses once per distinct time
+    rows = np.round(rect.raw_row_cam1.reshape(-1) * _ROW_STEPS) / _ROW_STEPS
+    t = row_time_s(int(frame_ns) * 1e-9, rows, truth.row_delay_s)
+    z_cam = torch.from_numpy(truth.depth_cam("cam1", t, ray_cam.numpy()))
+    depth = z_cam / ray_cam[:, 2]  # z in the rectified frame (ray_rect has unit z)
+    X_cam = ray_cam * (z_cam / ray_cam[:, 2])[:, None]
+    uniq, inv = np.unique(t, return_inverse=True)
+    T_pix = torch.from_numpy(truth.T_world_cam("cam1", uniq))[torch.from_numpy(inv.reshape(-1))]
+    X_world = transform_points(T_pix, X_cam[:, None, :])[:, 0]
+    T0 = torch.from_numpy(truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0])
+    X_gs = transform_points(torch.linalg.inv(T0), X_world) @ R.T
+    uv = pinhole_project(X_gs, k)
+    flow = uv.reshape(h, w, 2) - grid
+    return depth.reshape(h, w).numpy(), flow.numpy()
+
+
+def truth_gs1_image(
+    truth: SimTruth, rect: RectifiedCam1, renderer: Renderer, frame_ns: int
+) -> np.ndarray:
+    """The true GS1 image: a global-shutter cam1 render at the frame time, rectified.
+
+    Args:
+        renderer: a :class:`~src.sim.renderer.Renderer` of ``truth``'s scene through cam1.
+    """
+    T0 = truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0]
+    raw = renderer.render(torch.from_numpy(T0[:3, :3]), torch.from_numpy(T0[:3, 3]))
+    return rect.rectify(raw, 1)

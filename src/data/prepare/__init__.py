@@ -3,7 +3,8 @@
 ``prepare_dataset`` is the plain entry function (``python -m src.prepare`` and the quick start
 call it); the steps are one module each: ``rectify`` (1), ``row_poses`` (2), ``row_imu`` (3),
 ``flow`` (4), ``triangulate`` (5), ``gs_flow`` (6, 8), ``src.correction`` (7), ``writer``;
-``pipeline`` runs them frame by frame and ``verify`` compares the result with simulator truth.
+``pipeline`` runs them frame by frame; ``src.evaluation.verify`` compares the result with the
+simulator's truth.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequen
   rule); row times ``t_frame + v * processed_row_delay_s(row_delay, H_raw, H)``;
 - row IMU: ``src.data.prepare.row_imu`` (rotated into the camera frame with ``T_cam_imu``);
 - row poses: the ground-truth poses through ``src.data.prepare.row_poses`` (``PoseSpline``);
-- depth and flow: the simulator's exact truth (``src.data.prepare.verify.truth_frame``) where the
+- depth and flow: the simulator's exact truth (``src.sim.truth.truth_frame``) where the
   sequence has one (``sim/``), else NaN (unknown): then only image metrics exist.
 
 Frames whose readout the IMU or the ground truth does not cover are left out. The settings and
@@ -53,7 +53,8 @@ class MonoRectification:
     """Undistortion of one fisheye camera to a pinhole camera of ``size`` (W, H).
 
     Attributes mirror ``src.data.prepare.rectify.StereoRectification`` for the one camera (named
-    cam1 as the network's camera), so the prepare step's truth helpers accept it:
+    cam1 as the network's camera), so the simulator's truth helpers accept it
+    (:class:`src.sim.truth.RectifiedCam1`):
     ``R_rect_cam1`` is the identity, ``raw_row_cam1`` the exact raw row of each output pixel.
     """
 
@@ -129,8 +130,7 @@ def convert_whu_sequence(
     Raises:
         ValueError: ``out_root/seqNN`` was converted with other settings (naming them).
     """
-    from src.data.prepare.verify import truth_frame
-    from src.sim.truth import SimTruth
+    from src.sim.truth import SimTruth, truth_frame
 
     seq = read_sequence(seq_dir, layout)
     rect = build_mono_rectification(seq.camera, size, balance)

@@ -7,15 +7,23 @@ import json
 import cv2
 import numpy as np
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from scipy.spatial.transform import Rotation
+from torchmetrics.functional.image import (
+    peak_signal_noise_ratio,
+    structural_similarity_index_measure,
+)
 
 from src.data.prepare.rectify import build_rectification
 from src.formats.sensor import processed_row_delay_s
-from src.data.prepare.verify import verify_sequence
+from src.evaluation.verify import IMAGE_MARGIN, TARGETS, verify_sequence
 from src.data.tumrs import read_sequence
 from src.prepare import prepare
 from src.sim import SimTruth
+from src.sim.renderer import Renderer
+from src.sim.textures import texture_bank
+from src.sim.truth import truth_gs1_image
 from src.utils.utils import PROJECT_ROOT
 
 SIZE = (320, 256)
@@ -109,17 +117,30 @@ def test_row_imu_against_truth(seq):
 
 
 def test_depth_flow_and_images_against_truth(seq, sim_raw, sim_processed):
-    """Steps 4-7 via the verification: depth, GS1 flow, pixels with truth, GS1 image."""
+    """Steps 4-7 via the verification: depth, GS1 flow, pixels with truth, GS1 image, each at
+    the verification's target."""
     report = verify_sequence(sim_raw / "dataset-seq1", sim_processed / "seq01", image_frames=1)
     assert report["frames"] == 5
-    assert report["depth_rel_error_median"] < 0.05
-    assert report["gs1_flow_error_mean_px"] < 0.2
-    assert report["gt_pixel_share"] > 0.6
+    assert report["depth_rel_error_median"] <= TARGETS["depth_rel_error_median"][1]
+    assert report["gs1_flow_error_mean_px"] <= TARGETS["gs1_flow_error_mean_px"][1] == 0.1
+    assert report["gt_pixel_share"] >= TARGETS["gt_pixel_share"][1]
     # the motion is the paper's size: several pixels of RS distortion
     assert 3.0 < report["table1_input_epe_exact_px"] < 12.0
     assert report["images"]["psnr_gs1"] > 28.0
     assert report["images"]["psnr_gs1"] > report["images"]["psnr_rs_input"] + 10
     assert report["images"]["ssim_gs1"] > 0.9
+    # the image metrics are the evaluation's (torchmetrics), so verify and eval numbers compare
+    raw, truth, rect, cam = seq
+    renderer = Renderer(truth.scene, texture_bank(), truth.rig.cam1)
+    gt = truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[0]))
+    ours = cv2.imread(str(cam / "images_gs" / "0.png"), cv2.IMREAD_GRAYSCALE)
+    m = (slice(IMAGE_MARGIN, -IMAGE_MARGIN),) * 2
+    t = torch.from_numpy(gt[m])[None] / 255.0
+    p = torch.from_numpy(ours[m])[None] / 255.0
+    ssim = structural_similarity_index_measure(p[None], t[None], data_range=1.0)
+    psnr = peak_signal_noise_ratio(p, t, data_range=1.0)
+    assert report["images"]["ssim_gs1"] == pytest.approx(float(ssim), abs=1e-5)
+    assert report["images"]["psnr_gs1"] == pytest.approx(float(psnr), abs=1e-3)
 
 
 def test_constant_velocity_variant(seq):

@@ -6,7 +6,9 @@ cast into the simulated scene from the true cam1 pose at the pixel's exact raw-r
 (``t_frame + raw_row * row_delay``, the unrounded raw row of the rectification map), which gives
 the true z-depth; the hit point projected into the rectified cam1 at the frame time (GS1) gives the
 true RS -> GS1 flow. A few frames also get the true GS1 image (rendered global-shutter at the
-first row's pose, rectified like the pipeline's images) for PSNR / SSIM of ``images_gs``.
+first row's pose, rectified like the pipeline's images) for PSNR / SSIM of ``images_gs``, measured
+as the evaluation measures them (:func:`src.evaluation.metrics.image_quality`). The truth helpers
+are the simulator's (:func:`src.sim.truth.truth_frame`, :func:`src.sim.truth.truth_gs1_image`).
 
 The report (``verify_report.md`` + ``verify_report.json`` in the processed root) gives per
 sequence: depth relative error (median, mean), GS1-flow error vs the exact flow (mean, p95), share
@@ -24,70 +26,25 @@ from typing import Any
 import cv2
 import numpy as np
 import torch
-from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
-from src.utils.errors import InputNotFoundError
-from src.data.prepare.rectify import StereoRectification, build_rectification
+from src.data.prepare.rectify import build_rectification
 from src.data.prepare.writer import save_text_atomic, seq_dir_name
 from src.data.tumrs import find_sequences, read_sequence
-from src.geometry import pinhole_project, pinhole_unproject, pixel_grid, transform_points
+from src.evaluation.metrics import image_quality
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
-from src.sim.truth import SimTruth
+from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
+from src.utils.errors import InputNotFoundError
 
-__all__ = ["TARGETS", "truth_frame", "verify_dataset", "verify_sequence"]
+__all__ = ["IMAGE_MARGIN", "TARGETS", "verify_dataset", "verify_sequence"]
 
-_ROW_STEPS = 16
+IMAGE_MARGIN = 8
+"""Border (px) left out of the PSNR / SSIM of the GS1 images (no truth at the rectified edge)."""
 TARGETS = {
     "gs1_flow_error_mean_px": ("<=", 0.1),
     "depth_rel_error_median": ("<=", 0.05),
     "gt_pixel_share": (">=", 0.60),
 }
-
-
-def truth_frame(
-    truth: SimTruth, rect: StereoRectification, frame_ns: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Exact z-depth and RS -> GS1 flow of every rectified cam1 pixel of one frame.
-
-    Args:
-        truth: the sequence's truth.
-        rect: the rectification the processed set was made with.
-        frame_ns: the frame's time (first row).
-
-    Returns:
-        ``(depth (H, W), flow (H, W, 2))`` float64 in the rectified cam1 frame.
-    """
-    w, h = rect.size
-    k = torch.from_numpy(rect.intrinsics)
-    grid = pixel_grid(h, w, dtype=torch.float64)
-    ray_rect = pinhole_unproject(grid, torch.ones(h, w, dtype=torch.float64), k)  # z = 1
-    R = torch.from_numpy(rect.R_rect_cam1)
-    ray_cam = (ray_rect @ R).reshape(-1, 3)  # R^T applied to each ray
-    # pixel times on a 1/16 raw-row grid (< 2 us, far below any effect) so that the poses are
-    # evaluated once per distinct time
-    rows = np.round(rect.raw_row_cam1.reshape(-1) * _ROW_STEPS) / _ROW_STEPS
-    t = int(frame_ns) * 1e-9 + rows * truth.row_delay_s
-    z_cam = torch.from_numpy(truth.depth_cam("cam1", t, ray_cam.numpy()))
-    depth = z_cam / ray_cam[:, 2]  # z in the rectified frame (ray_rect has unit z)
-    X_cam = ray_cam * (z_cam / ray_cam[:, 2])[:, None]
-    uniq, inv = np.unique(t, return_inverse=True)
-    T_pix = torch.from_numpy(truth.T_world_cam("cam1", uniq))[torch.from_numpy(inv.reshape(-1))]
-    X_world = transform_points(T_pix, X_cam[:, None, :])[:, 0]
-    T0 = torch.from_numpy(truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0])
-    X_gs = transform_points(torch.linalg.inv(T0), X_world) @ R.T
-    uv = pinhole_project(X_gs, k)
-    flow = uv.reshape(h, w, 2) - grid
-    return depth.reshape(h, w).numpy(), flow.numpy()
-
-
-def truth_gs1_image(
-    truth: SimTruth, rect: StereoRectification, renderer: Renderer, frame_ns: int
-) -> np.ndarray:
-    """The true GS1 image: a global-shutter cam1 render at the frame time, rectified."""
-    T0 = truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0]
-    raw = renderer.render(torch.from_numpy(T0[:3, :3]), torch.from_numpy(T0[:3, 3]))
-    return rect.rectify(raw, 1)
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:
@@ -146,18 +103,18 @@ def verify_sequence(
     images: dict[str, Any] = {}
     if image_frames > 0 and n:
         renderer = Renderer(truth.scene, texture_bank(), truth.rig.cam1)
-        psnr, ssim, psnr_rs, ssim_rs = [], [], [], []
+        gts, ours, rss = [], [], []
         for i in np.unique(np.linspace(0, n - 1, min(image_frames, n)).round().astype(int)):
-            gt = truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[frame_index[i]]))
-            ours = cv2.imread(str(cam_dir / "images_gs" / f"{i}.png"), cv2.IMREAD_GRAYSCALE)
-            rs = cv2.imread(str(cam_dir / "images" / f"{i}.png"), cv2.IMREAD_GRAYSCALE)
-            m = (slice(8, -8), slice(8, -8))
-            psnr.append(peak_signal_noise_ratio(gt[m], ours[m], data_range=255))
-            ssim.append(structural_similarity(gt[m], ours[m], data_range=255))
-            psnr_rs.append(peak_signal_noise_ratio(gt[m], rs[m], data_range=255))
-            ssim_rs.append(structural_similarity(gt[m], rs[m], data_range=255))
+            gts.append(truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[frame_index[i]])))
+            ours.append(cv2.imread(str(cam_dir / "images_gs" / f"{i}.png"), cv2.IMREAD_GRAYSCALE))
+            rss.append(cv2.imread(str(cam_dir / "images" / f"{i}.png"), cv2.IMREAD_GRAYSCALE))
+        m = (slice(None), slice(IMAGE_MARGIN, -IMAGE_MARGIN), slice(IMAGE_MARGIN, -IMAGE_MARGIN))
+        gt = torch.from_numpy(np.stack(gts))[m]
+        # the evaluation's PSNR / SSIM (torchmetrics), so that the numbers compare with src.eval's
+        psnr, ssim = image_quality(torch.from_numpy(np.stack(ours))[m], gt)
+        psnr_rs, ssim_rs = image_quality(torch.from_numpy(np.stack(rss))[m], gt)
         images = {
-            "frames": len(psnr),
+            "frames": len(gts),
             "psnr_gs1": float(np.mean(psnr)),
             "ssim_gs1": float(np.mean(ssim)),
             "psnr_rs_input": float(np.mean(psnr_rs)),
