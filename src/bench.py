@@ -9,7 +9,6 @@ a table and are written to ``bench.json`` in the run folder.
 from __future__ import annotations
 
 import importlib
-import json
 import os
 import platform
 from collections.abc import Mapping
@@ -23,6 +22,7 @@ from rich.console import Console
 from rich.table import Table
 
 from src.utils import RankedLogger, set_project_root
+from src.utils.io import save_json_atomic
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -77,7 +77,7 @@ def main(cfg: DictConfig) -> None:
         table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
     Console().print(table)
     out = Path(cfg.paths.output_dir) / "bench.json"
-    out.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    save_json_atomic(out, report, default=str)
     log.info(f"Results written to {out}")
 
 

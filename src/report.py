@@ -23,7 +23,6 @@ import csv
 import io
 import json
 import math
-import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,6 +32,7 @@ from typing import Any
 import yaml
 
 from src.evaluation.figures import bar_chart
+from src.utils.io import save_text_atomic
 
 __all__ = [
     "Job",
@@ -316,9 +316,7 @@ def _verification_markdown(t: dict[str, dict[str, float]], seq: int) -> str:
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    save_text_atomic(path, text)
 
 
 def write_report(

@@ -21,7 +21,7 @@ def test_write_metrics_json(tmp_path):
     assert path == tmp_path / "metrics.json"
     data = json.loads(path.read_text())
     assert data == {"bad": None, "n": 3.0, "test/epe": 1.25}
-    assert not list(tmp_path.glob("*.tmp"))
+    assert [p.name for p in tmp_path.iterdir()] == ["metrics.json"]  # no temporary file left
 
 
 def test_get_metric_value():

@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from tqdm import tqdm
+from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
 __all__ = [
     "FRAME_DIRS",
@@ -305,9 +306,8 @@ class ProcessedSequence:
             "depth": ((n, h, w), np.float32),
             "flow": ((n, h, w, 2), np.float32),
         }
-        tmp = {
-            k: packed.paths[k].with_name(f".{packed.paths[k].name}.tmp{os.getpid()}") for k in specs
-        }
+        remove_stray_temps(folder, recursive=False)
+        tmp = {k: temp_path(packed.paths[k]) for k in specs}
         arrays = {
             k: np.lib.format.open_memmap(tmp[k], mode="w+", dtype=dt, shape=sh)
             for k, (sh, dt) in specs.items()
@@ -323,13 +323,8 @@ class ProcessedSequence:
             del arr
             os.replace(tmp[k], packed.paths[k])
         arrays.clear()
-        meta_tmp = meta_path.with_name(f".meta.json.tmp{os.getpid()}")
-        meta_tmp.write_text(
-            json.dumps(
-                {"signature": signature, "version": PACK_VERSION, "n": n, "height": h, "width": w}
-            )
-        )
-        os.replace(meta_tmp, meta_path)
+        meta = {"signature": signature, "version": PACK_VERSION, "n": n, "height": h, "width": w}
+        save_json_atomic(meta_path, meta)
         return packed
 
     def __repr__(self) -> str:

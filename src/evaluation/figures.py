@@ -8,13 +8,14 @@ notebook or a user chose is left alone); every figure is written to a temporary 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 from matplotlib.figure import Figure
+
+from src.utils.io import atomic_path, save_png_atomic
 
 __all__ = ["bar_chart", "edge_overlay", "save_png"]
 
@@ -23,11 +24,7 @@ def save_png(path: str | Path, image: np.ndarray) -> Path:
     """Write an 8-bit grey ``(H, W)`` or BGR ``(H, W, 3)`` image atomically (temp name + rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    if not cv2.imwrite(str(tmp), image):
-        raise OSError(f"could not write {tmp}")
-    os.replace(tmp, path)
-    return path
+    return save_png_atomic(path, image)
 
 
 def bar_chart(
@@ -79,9 +76,8 @@ def bar_chart(
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=120)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".") or "png")
     return path
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,7 @@ from src.evaluation.runner import (
     load_models,
     method_labels,
 )
+from src.utils.io import save_text_atomic
 
 log = logging.getLogger(__name__)
 
@@ -105,12 +105,6 @@ def _safe_find(root: Path) -> dict[int, Path]:
         return find_sequences(root, None)
     except (FileNotFoundError, ValueError):
         return {}
-
-
-def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
@@ -210,8 +204,8 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
         else:
             md += ["No ground-truth flow in these sequences: EPE not available.", ""]
     metrics.update(fps_metrics(timer, pose))
-    _write(out / "results.md", "\n".join(md))
-    _write(out / "results.csv", "".join(csv_parts))
+    save_text_atomic(out / "results.md", "\n".join(md))
+    save_text_atomic(out / "results.csv", "".join(csv_parts))
     return metrics, {"cfg": cfg, "runs": runs_all, "pose": pose, "depth": depth}
 
 

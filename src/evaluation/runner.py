@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -40,6 +39,7 @@ from src.formats.processed import SENSOR_CHANNELS
 from src.geometry import intrinsics_to_matrix
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
+from src.utils.io import save_text_atomic
 
 log = logging.getLogger(__name__)
 
@@ -59,12 +59,6 @@ REFERENCE_LABELS = {"gyro": "Gyro integration", "oracle": "Oracle poses"}
 
 class EvalError(ValueError):
     """The eval cannot run as configured; the message names the setting and what is wrong."""
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def open_test_sequences(cfg: DictConfig) -> dict[int, ProcessedSequence]:
@@ -212,8 +206,8 @@ def write_results(
         md += ["| stage | frames/s |", "|---|---|"]
         md += [f"| {k[4:]} | {v:.2f} |" for k, v in sorted(fps.items())]
         md.append("")
-    _write_text(out / "results.md", "\n".join(md))
-    _write_text(out / "results.csv", table_csv(scores))
+    save_text_atomic(out / "results.md", "\n".join(md))
+    save_text_atomic(out / "results.csv", table_csv(scores))
     return metrics
 
 
@@ -244,7 +238,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     K = intrinsics_to_matrix(torch.from_numpy(seq.intrinsics)).numpy()
     res = vo_comparison(inputs, K, gt, stamps, use_gt_scale=bool(cfg.odometry.gt_scale))
     result = {"seq": seq.seq_id, "method": method, "frames": idx.tolist(), **res}
-    _write_text(out / "odometry.json", json.dumps(result, indent=2) + "\n")
+    save_text_atomic(out / "odometry.json", json.dumps(result, indent=2) + "\n")
     lines = [
         f"Monocular VO on seq{seq.seq_id:02d} ({len(idx)} frames; corrected = {method}):",
         "",
@@ -256,7 +250,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
             f"| {name} | {r['ate_rmse']:.4f} | {r['rot_err_mean_deg']:.3f} | "
             f"{r['rot_err_median_deg']:.3f} | {int(r['pairs_ok'])}/{int(r['n_pairs'])} |"
         )
-    _write_text(out / "odometry.md", "\n".join(lines) + "\n")
+    save_text_atomic(out / "odometry.md", "\n".join(lines) + "\n")
     if cfg.odometry.dso_export:
         all_idx = np.arange(seq.n_frames)
         images = (cv2.imread(str(folder / f"{i:05d}.png"), cv2.IMREAD_UNCHANGED) for i in all_idx)

@@ -28,13 +28,14 @@ import numpy as np
 import torch
 
 from src.data.prepare.rectify import build_rectification
-from src.data.prepare.writer import save_text_atomic, seq_dir_name
+from src.data.prepare.writer import seq_dir_name
 from src.data.tumrs import find_sequences, read_sequence
 from src.evaluation.metrics import image_quality
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
 from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
 from src.utils.errors import InputNotFoundError
+from src.utils.io import save_text_atomic
 
 __all__ = ["IMAGE_MARGIN", "TARGETS", "verify_dataset", "verify_sequence"]
 

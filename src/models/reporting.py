@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from src.correction.inverse_warp import correct_image
+from src.utils.io import save_text_atomic
 
 log = logging.getLogger(__name__)
 
@@ -61,7 +62,7 @@ def report_sequence_table(
     ]
     out = Path(module.trainer.default_root_dir) / "test_per_sequence.md"
     try:
-        out.write_text("\n".join(md) + "\n")
+        save_text_atomic(out, "\n".join(md) + "\n")
     except OSError as err:
         log.warning(f"could not write {out}: {err}")
     for lg in module.loggers:

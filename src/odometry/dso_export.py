@@ -25,12 +25,12 @@ leaves a half-written file; finished frames are not rewritten (resumable).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable
 from pathlib import Path
 
-import cv2
 import numpy as np
+
+from src.utils.io import save_png_atomic, save_text_atomic
 
 __all__ = ["export_dso_sequence", "read_dso_camera"]
 
@@ -38,12 +38,6 @@ DSO_COMMAND = (
     "dso_dataset files={out}/images calib={out}/camera.txt mode=1 preset=0 nogui=1 "
     "nolog=0 # mode=1: no photometric calibration"
 )
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def export_dso_sequence(
@@ -100,13 +94,10 @@ def export_dso_sequence(
         path = img_dir / f"{i:05d}.png"
         if path.is_file():
             continue
-        tmp = img_dir / f".{i:05d}.tmp.png"
-        if not cv2.imwrite(str(tmp), img):
-            raise OSError(f"export_dso_sequence: could not write {tmp}")
-        os.replace(tmp, path)
+        save_png_atomic(path, img)
     if n != len(stamps):
         raise ValueError(f"export_dso_sequence: {n} images but {len(stamps)} timestamps")
-    _write_text(
+    save_text_atomic(
         out / "times.txt",
         "".join(
             f"{i:05d} {t:.9f} {e:.6f}\n" for i, (t, e) in enumerate(zip(stamps, expo, strict=True))
@@ -116,11 +107,11 @@ def export_dso_sequence(
         fx, fy, cx, cy = k[0] / W, k[1] / H, (k[2] + 0.5) / W, (k[3] + 0.5) / H
     else:
         fx, fy, cx, cy = k
-    _write_text(
+    save_text_atomic(
         out / "camera.txt",
         f"Pinhole {fx:.10g} {fy:.10g} {cx:.10g} {cy:.10g} 0\n{W} {H}\nnone\n{W} {H}\n",
     )
-    _write_text(
+    save_text_atomic(
         out / "README.txt",
         "DSO (https://github.com/JakobEngel/dso) input exported by src.odometry.dso_export.\n"
         f"Run: {DSO_COMMAND.format(out=out.resolve())}\n",

@@ -37,17 +37,8 @@ from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simu
 from src.sim.textures import texture_bank
 from src.sim.trajectory import sample_trajectory
 from src.sim.truth import SimTruth, rig_to_dict
-from src.sim.writers import (
-    camchain_text,
-    gt_csv_text,
-    imu_text,
-    remove_stray_temps,
-    times_text,
-    whu_texts,
-    write_atomic,
-    write_json,
-    write_png,
-)
+from src.sim.writers import camchain_text, gt_csv_text, imu_text, times_text, whu_texts
+from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
 
 __all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
 
@@ -177,17 +168,17 @@ def _write_truth(plan: SequencePlan) -> None:
     }
     for name, obj in files.items():
         if not (sim / name).is_file():
-            write_json(sim / name, obj)
+            save_json_atomic(sim / name, obj, indent=1, sort_keys=True)
     if not (sim / "biases.csv").is_file():
         lines = ["# timestamp[ns],bgx,bgy,bgz[rad/s],bax,bay,baz[m/s^2]"]
         lines += [
             ",".join([str(int(n)), *(repr(float(x)) for x in (*g, *a))])
             for n, g, a in zip(plan.imu.ns, plan.imu.bias_gyro, plan.imu.bias_acc, strict=True)
         ]
-        write_atomic(sim / "biases.csv", "\n".join(lines) + "\n")
+        atomic_write(sim / "biases.csv", "\n".join(lines) + "\n")
     # meta.json last: its presence marks a complete truth folder
     if not (sim / "meta.json").is_file():
-        write_json(sim / "meta.json", plan.meta)
+        save_json_atomic(sim / "meta.json", plan.meta, indent=1, sort_keys=True)
 
 
 class _FrameRenderer:
@@ -207,7 +198,7 @@ class _FrameRenderer:
         for path, cam, shutter in jobs:
             tau = truth.row_tau(ns) if shutter == "rs" else truth.tau(np.int64(ns))
             T = truth.pose_tau(cam, tau)
-            write_png(Path(path), self.renderers[cam].render(T[:, :3, :3], T[:, :3, 3]))
+            save_png_atomic(Path(path), self.renderers[cam].render(T[:, :3, :3], T[:, :3, 3]))
         return ns
 
 
@@ -309,7 +300,7 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     }
     for path, make in texts.items():
         if not path.is_file():
-            write_atomic(path, make())
+            atomic_write(path, make())
 
 
 def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout, pool: _Pool) -> None:
@@ -333,7 +324,7 @@ def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout, pool: _Poo
         path = root / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.is_file():
-            write_atomic(path, content)
+            atomic_write(path, content)
 
 
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:

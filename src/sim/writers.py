@@ -1,17 +1,11 @@
-"""Atomic file writing and the text files of the TUM-RS and WHU-style layouts.
+"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``).
 
-Every file is written under a temporary name in its final folder (``.<name>.tmp-<pid>``) and then
-``os.replace``-d, so an interrupted job never leaves a half-written file under the final name.
-Floats are written with Python's shortest round-trip repr, so reading them back is exact.
+Floats are written with Python's shortest round-trip repr, so reading them back is exact. Files
+are written with the project's atomic writer (:mod:`src.utils.io`).
 """
 
 from __future__ import annotations
 
-import json
-import os
-from pathlib import Path
-
-import cv2
 import numpy as np
 import yaml
 
@@ -19,52 +13,7 @@ from src.formats.sensor import RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout
 
-__all__ = [
-    "TMP_MARK",
-    "camchain_text",
-    "gt_csv_text",
-    "imu_text",
-    "remove_stray_temps",
-    "times_text",
-    "whu_texts",
-    "write_atomic",
-    "write_json",
-    "write_png",
-]
-
-TMP_MARK = ".tmp-"
-
-
-def write_atomic(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` via a temporary sibling and ``os.replace``."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
-    payload = data.encode("utf-8") if isinstance(data, str) else data
-    with open(tmp, "wb") as f:
-        f.write(payload)
-    os.replace(tmp, path)
-
-
-def write_json(path: Path, obj) -> None:
-    write_atomic(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")
-
-
-def write_png(path: Path, img: np.ndarray) -> None:
-    """8-bit grayscale PNG (OpenCV's encoder, as ``cv2.imwrite``), written atomically."""
-    ok, buf = cv2.imencode(".png", img)
-    if not ok:
-        raise RuntimeError(f"{path}: PNG encoding failed")
-    write_atomic(path, buf.tobytes())
-
-
-def remove_stray_temps(folder: Path) -> int:
-    """Delete temporary files left by an interrupted writer under ``folder``; returns the count."""
-    n = 0
-    if folder.is_dir():
-        for p in folder.rglob(f".*{TMP_MARK}*"):
-            p.unlink()
-            n += 1
-    return n
+__all__ = ["camchain_text", "gt_csv_text", "imu_text", "times_text", "whu_texts"]
 
 
 def _row(values) -> str:
@@ -72,7 +21,7 @@ def _row(values) -> str:
 
 
 def camchain_text(rig: RigCalib) -> str:
-    """Kalibr ``camchain.yaml`` of the rig (specs/tumrs-raw-format.md)."""
+    """Kalibr ``camchain.yaml`` of the rig (``docs/formats.md``)."""
     doc = {}
     for name, topic in (("cam0", "/cam0/image_raw"), ("cam1", "/cam1/image_raw")):
         cam = getattr(rig, name)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import json
 import math
 import os
 import warnings
@@ -14,6 +13,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from src.utils.io import save_json_atomic
 from src.utils.pylogger import RankedLogger
 from src.utils.rich_utils import print_config_tree
 
@@ -100,10 +100,7 @@ def write_metrics_json(metrics: Mapping[str, Any], output_dir: str | Path) -> Pa
         clean[name] = number if math.isfinite(number) else None
     path = Path(output_dir) / "metrics.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(clean, indent=2) + "\n")
-    os.replace(tmp, path)
-    return path
+    return save_json_atomic(path, clean)
 
 
 def get_metric_value(metric_dict: Mapping[str, Any], metric_name: str | None) -> float | None:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from src.sim import record_dataset
-from src.sim.writers import TMP_MARK
+from src.utils.io import TMP_MARK, temp_path
 
 
 def test_layout_of_a_sequence(tiny_recording: Path):
@@ -59,7 +59,7 @@ def test_resume_after_interruption_is_byte_identical(
     sorted((seq / "dso/cam0/images").iterdir())[2].unlink()  # one GS image lost
     (seq / "dso/imu.txt").unlink()  # text file not written yet
     (seq / "dso/cam0/times.txt").unlink()
-    stray = seq / "dso/cam1/images" / f".{frames[1].name}{TMP_MARK}12345"
+    stray = temp_path(frames[1])
     stray.write_bytes(b"half a png")  # interrupted mid-write
     kept = {p: p.stat().st_mtime_ns for p in out.rglob("*.png")}
     record_dataset(out, seqs=(1, 2), seed=0, **tiny)

@@ -7,7 +7,7 @@ noise. Depth is a smooth random field with NaN holes; the flow is
 :func:`src.geometry.rs_to_gs_flow` of that depth and those row poses through a LUT that bends the
 scan lines like a rectified lens would; the GS1 image is the RS image corrected with that flow
 (:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout with
-the prepare step's atomic writers, so they read back like a prepared set.
+the project's atomic writers (``src.utils.io``), so they read back like a prepared set.
 
 Conventions: as the processed-format spec (row pose ``T_v`` maps row v's camera frame into row 0's).
 """
@@ -22,14 +22,10 @@ import numpy as np
 import torch
 
 from src.correction.inverse_warp import correct_image
-from src.data.prepare.writer import (
-    save_npy_atomic,
-    save_png_atomic,
-    save_text_atomic,
-    seq_dir_name,
-)
+from src.data.prepare.writer import seq_dir_name
 from src.data.processed import FRAME_DIRS
 from src.geometry import rs_to_gs_flow
+from src.utils.io import save_npy_atomic, save_png_atomic, save_text_atomic
 
 __all__ = ["synthetic_lut", "write_synthetic_processed"]
 

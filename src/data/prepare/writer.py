@@ -1,7 +1,7 @@
-"""Writer of the processed layout (specs/processed-format.md), atomic and resumable.
+"""Writer of the processed layout (``docs/formats.md``), atomic and resumable.
 
-Every file is written to a temporary name in its final folder and renamed with ``os.replace``,
-so an interrupted job never leaves a half-written file. A frame is finished when all its files
+Every file is written with the project's atomic writer (:mod:`src.utils.io`: a temporary name in
+its final folder, renamed into place), so an interrupted job never leaves a half-written file. A frame is finished when all its files
 exist (``images_gs`` is written last); a rerun skips finished frames and redoes any other.
 
 Layout written (``<out>/seq<NN>/cam1/``): the spec's files plus the extras
@@ -17,22 +17,20 @@ from __future__ import annotations
 import io
 import json
 import os
-from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-import cv2
 import numpy as np
 
-__all__ = [
-    "FRAME_FILES",
-    "SequenceWriter",
-    "atomic_write",
-    "save_npy_atomic",
-    "save_png_atomic",
-    "save_text_atomic",
-    "seq_dir_name",
-]
+from src.utils.io import (
+    remove_stray_temps,
+    save_npy_atomic,
+    save_png_atomic,
+    save_text_atomic,
+    temp_path,
+)
+
+__all__ = ["FRAME_FILES", "SequenceWriter", "seq_dir_name"]
 
 # per-frame folders and the suffix of their files; images_gs is written last (completion marker)
 FRAME_FILES: dict[str, str] = {
@@ -42,43 +40,11 @@ FRAME_FILES: dict[str, str] = {
     "flows_rs2gs_cv": ".npy",
     "images_gs": ".png",
 }
-_TMP_MARK = ".tmp-"
 
 
 def seq_dir_name(seq_id: int) -> str:
     """Folder name of a processed sequence: ``seq01``, ``seq02``, ... (data_api.md decision)."""
     return f"seq{int(seq_id):02d}"
-
-
-def atomic_write(path: Path, write: Callable[[IO[bytes]], None]) -> None:
-    """Write ``path`` through a temporary file in the same folder, then rename it into place."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}{_TMP_MARK}{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def save_npy_atomic(path: Path, array: np.ndarray) -> None:
-    """``np.save`` to ``path`` atomically (the name is kept as given, no ``.npy`` appended)."""
-    atomic_write(path, lambda f: np.save(f, np.ascontiguousarray(array), allow_pickle=False))
-
-
-def save_png_atomic(path: Path, image: np.ndarray) -> None:
-    """Encode ``image`` (H, W) uint8 as PNG and write it atomically."""
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:
-        raise ValueError(f"save_png_atomic: cv2 could not encode an image of shape {image.shape}")
-    atomic_write(path, lambda f: f.write(buf.tobytes()))
-
-
-def save_text_atomic(path: Path, text: str) -> None:
-    """Write UTF-8 text atomically."""
-    atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
 class SequenceWriter:
@@ -102,8 +68,7 @@ class SequenceWriter:
         for kind in FRAME_FILES:
             (self.cam_dir / kind).mkdir(parents=True, exist_ok=True)
         for folder in [self.cam_dir, *(self.cam_dir / k for k in FRAME_FILES)]:
-            for stale in folder.glob(f".*{_TMP_MARK}*"):
-                stale.unlink(missing_ok=True)
+            remove_stray_temps(folder, recursive=False)
 
     def check_meta(self, meta: dict[str, Any]) -> bool:
         """Record the run's settings, or check them against an earlier run's.
@@ -134,7 +99,7 @@ class SequenceWriter:
         return all(self.path(kind, i).is_file() for kind in FRAME_FILES)
 
     def _tmp(self, name: str) -> Path:
-        return self.cam_dir / f".{name}{_TMP_MARK}{os.getpid()}"
+        return temp_path(self.cam_dir / name)
 
     def open_rows(self, name: str, n: int, height: int) -> np.memmap:
         """A ``(n, H, 6)`` float32 ``.npy`` array on disk under a temporary name, filled in chunks

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from src.data.prepare.images import ImageReadError, read_gray
-from src.data.prepare.writer import SequenceWriter, save_npy_atomic, save_png_atomic
+from src.data.prepare.writer import SequenceWriter
+from src.utils.io import save_npy_atomic, save_png_atomic, temp_path
 
 
 def test_atomic_write_keeps_old_file_on_failure(tmp_path):
@@ -24,7 +25,7 @@ def test_frame_done_and_meta(tmp_path):
     w = SequenceWriter(tmp_path, 3)
     assert w.cam_dir == tmp_path / "seq03" / "cam1"
     w.prepare_folders()
-    stale = w.cam_dir / "depth" / ".0.npy.tmp-999"
+    stale = temp_path(w.cam_dir / "depth" / "0.npy")
     stale.write_bytes(b"half")
     w.prepare_folders()
     assert not stale.exists()
