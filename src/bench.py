@@ -19,10 +19,10 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
-from rich.table import Table
 
 from src.utils import RankedLogger, set_project_root
 from src.utils.io import save_json_atomic
+from src.utils.tables import rich_table
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -70,12 +70,13 @@ def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.bench``."""
     report = run_benchmark(cfg)
     report["config"] = OmegaConf.to_container(cfg.target, resolve=True)
-    table = Table(title=f"benchmark: {report['target']}")
-    table.add_column("measurement")
-    table.add_column("value", justify="right")
-    for key, value in flatten(report["results"]).items():
-        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
-    Console().print(table)
+    rows = [
+        [key, f"{value:.4g}" if isinstance(value, float) else str(value)]
+        for key, value in flatten(report["results"]).items()
+    ]
+    Console().print(
+        rich_table(["measurement", "value"], rows, title=f"benchmark: {report['target']}", left=[0])
+    )
     out = Path(cfg.paths.output_dir) / "bench.json"
     save_json_atomic(out, report, default=str)
     log.info(f"Results written to {out}")

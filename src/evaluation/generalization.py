@@ -39,6 +39,7 @@ from src.evaluation.runner import (
     method_labels,
 )
 from src.utils.io import save_text_atomic
+from src.utils.tables import fmt, markdown_table
 
 log = logging.getLogger(__name__)
 
@@ -192,11 +193,13 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
         md += [
             f"## {name} ({', '.join(f'seq{s:02d}' for s in seqs)})",
             "",
-            "| | PSNR (dB) | SSIM |",
-            "|---|---|---|",
-            f"| RS input | {q['psnr_input']:.2f} | {q['ssim_input']:.4f} |",
-            f"| corrected | {q['psnr']:.2f} | {q['ssim']:.4f} |",
-            "",
+            markdown_table(
+                ["", "PSNR (dB)", "SSIM"],
+                [
+                    ["RS input", fmt(q["psnr_input"], 2), fmt(q["ssim_input"], 4)],
+                    ["corrected", fmt(q["psnr"], 2), fmt(q["ssim"], 4)],
+                ],
+            ),
         ]
         if has_truth:
             md += [table_markdown([r.scores for r in runs], labels), ""]

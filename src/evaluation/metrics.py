@@ -18,8 +18,6 @@ every method also appears with its name inside the key: ``test/seq02/<method>/ep
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -32,6 +30,7 @@ from torchmetrics.functional.image import (
 )
 
 from src.models.metrics import per_image_epe
+from src.utils.tables import csv_table, fmt_pct, markdown_table
 
 __all__ = [
     "SequenceScores",
@@ -39,6 +38,7 @@ __all__ = [
     "image_quality",
     "metric_dict",
     "ratio",
+    "table2_layout",
     "table_csv",
     "table_markdown",
 ]
@@ -189,41 +189,54 @@ def metric_dict(scores: Sequence[SequenceScores], prefix: str = "test") -> dict[
     return out
 
 
-def _fmt_epe(x: float) -> str:
-    return "-" if not math.isfinite(x) else f"{x:.3f}"
+def table2_layout(
+    columns: Sequence[str],
+    sequences: Sequence[int],
+    input_epe: Mapping[int, float],
+    epe: Mapping[str, Mapping[int, float]],
+    ratio_: Mapping[str, Mapping[int, float]],
+) -> tuple[list[str], list[list[object]], set[tuple[int, int]]]:
+    """The paper's Table 2 layout: per sequence an EPE row (px) and a Ratio row (%).
+
+    Header ``Seq. | | Input | <columns...>``; the best EPE (lowest) and Ratio (highest) of a row
+    are marked bold. Used by the evaluation's ``results.md`` and the sweep report alike.
+
+    Args:
+        columns: column names, in order.
+        sequences: sequence numbers, in order.
+        input_epe: sequence -> input EPE.
+        epe, ratio_: column -> sequence -> value (missing = NaN).
+
+    Returns:
+        ``(header, rows, bold)`` for :func:`src.utils.tables.markdown_table` (ratios as
+        percentages).
+    """
+    header = ["Seq.", "", "Input", *columns]
+    rows: list[list[object]] = []
+    bold: set[tuple[int, int]] = set()
+    for n in sequences:
+        e = [float(epe.get(c, {}).get(n, math.nan)) for c in columns]
+        r = [float(ratio_.get(c, {}).get(n, math.nan)) for c in columns]
+        for values, pick in ((e, min), (r, max)):
+            finite = [v for v in values if math.isfinite(v)]
+            if finite:
+                best = pick(finite)
+                bold |= {(len(rows), 3 + j) for j, v in enumerate(values) if v == best}
+            rows.append(
+                [f"{n:02d}", "EPE", float(input_epe.get(n, math.nan)), *e]
+                if values is e
+                else ["", "Ratio", "-", *(fmt_pct(v) for v in r)]
+            )
+    return header, rows, bold
 
 
-def _fmt_ratio(x: float) -> str:
-    return "-" if not math.isfinite(x) else f"{100 * x:.1f}%"
-
-
-def _table_rows(
-    scores: Sequence[SequenceScores], labels: Mapping[str, str] | None
-) -> tuple[list[str], list[list[str]], list[list[object]]]:
-    """Header, formatted rows and raw rows of the Table 2 layout."""
+def _summaries(scores: Sequence[SequenceScores]):
     methods = _methods(scores)
-    labels = dict(labels or {})
-    header = ["Seq.", "", "Input", *[labels.get(m, m) for m in methods]]
-    shown: list[list[str]] = []
-    raw: list[list[object]] = []
-    for s in scores:
-        summ = {m: s.summary(m) for m in methods if m in s.epe}
-        epe = [summ[m]["epe"] if m in summ else math.nan for m in methods]
-        rat = [summ[m]["ratio"] if m in summ else math.nan for m in methods]
-        inp = _nanmean(s.input_epe)
-        best = min((e for e in epe if math.isfinite(e)), default=math.nan)
-        best_r = max((r for r in rat if math.isfinite(r)), default=math.nan)
-        shown.append(
-            [f"{s.seq_id:02d}", "EPE", _fmt_epe(inp)]
-            + [f"**{_fmt_epe(e)}**" if e == best else _fmt_epe(e) for e in epe]
-        )
-        shown.append(
-            ["", "Ratio", "-"]
-            + [f"**{_fmt_ratio(r)}**" if r == best_r else _fmt_ratio(r) for r in rat]
-        )
-        raw.append([s.seq_id, "epe", inp, *epe])
-        raw.append([s.seq_id, "ratio", math.nan, *rat])
-    return header, shown, raw
+    summ = {s.seq_id: {m: s.summary(m) for m in methods if m in s.epe} for s in scores}
+    epe = {m: {n: summ[n][m]["epe"] for n in summ if m in summ[n]} for m in methods}
+    rat = {m: {n: summ[n][m]["ratio"] for n in summ if m in summ[n]} for m in methods}
+    inp = {s.seq_id: _nanmean(s.input_epe) for s in scores}
+    return methods, [s.seq_id for s in scores], inp, epe, rat
 
 
 def table_markdown(
@@ -231,33 +244,32 @@ def table_markdown(
     labels: Mapping[str, str] | None = None,
     title: str | None = None,
 ) -> str:
-    """The paper's Table 2 as Markdown: per sequence an EPE row (px) and a Ratio row (%).
-
-    Columns: ``Seq. | | Input | <method 1> | <method 2> ...``; the best value of a row is bold.
+    """The paper's Table 2 as Markdown (:func:`table2_layout`) of one set of test sequences.
 
     Args:
         scores: one entry per test sequence.
         labels: method name -> column header (default: the name).
         title: an optional line above the table.
     """
-    header, rows, _ = _table_rows(scores, labels)
-    lines = [f"{title}\n" if title else ""]
-    lines.append("| " + " | ".join(header) + " |")
-    lines.append("|" + "|".join(["---"] * len(header)) + "|")
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines).lstrip("\n") + "\n"
+    methods, seqs, inp, epe, rat = _summaries(scores)
+    labels = dict(labels or {})
+    cols = [labels.get(m, m) for m in methods]
+    header, rows, bold = table2_layout(
+        cols,
+        seqs,
+        inp,
+        {labels.get(m, m): v for m, v in epe.items()},
+        {labels.get(m, m): v for m, v in rat.items()},
+    )
+    table = markdown_table(header, rows, bold)
+    return f"{title}\n\n{table}" if title else table
 
 
 def table_csv(scores: Sequence[SequenceScores]) -> str:
     """The same table as CSV with plain numbers: ``seq,metric,input,<methods...>`` (ratio 0..1)."""
-    methods = _methods(scores)
-    _, _, raw = _table_rows(scores, None)
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["seq", "metric", "input", *methods])
-    for row in raw:
-        writer.writerow(
-            [row[0], row[1]]
-            + ["" if not math.isfinite(float(v)) else f"{float(v):.6g}" for v in row[2:]]
-        )
-    return buf.getvalue()
+    methods, seqs, inp, epe, rat = _summaries(scores)
+    rows = []
+    for n in seqs:
+        rows.append([n, "epe", inp[n], *(epe[m].get(n, math.nan) for m in methods)])
+        rows.append([n, "ratio", math.nan, *(rat[m].get(n, math.nan) for m in methods)])
+    return csv_table(["seq", "metric", "input", *methods], rows)

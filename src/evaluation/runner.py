@@ -40,6 +40,7 @@ from src.geometry import intrinsics_to_matrix
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 from src.utils.io import save_text_atomic
+from src.utils.tables import fmt, markdown_table
 
 log = logging.getLogger(__name__)
 
@@ -191,21 +192,20 @@ def write_results(
         md += [
             f"Corrected images ({labels.get(first, first)}) vs GS1:",
             "",
-            "| Seq. | PSNR input (dB) | PSNR corrected (dB) | SSIM input | SSIM corrected |",
-            "|---|---|---|---|---|",
         ]
+        rows = []
         for r in runs:
             q = {k: metrics[f"quality/seq{r.scores.seq_id:02d}/{k}"] for k in r.quality}
-            md.append(
-                f"| {r.scores.seq_id:02d} | {q['psnr_input']:.2f} | {q['psnr']:.2f} | "
-                f"{q['ssim_input']:.4f} | {q['ssim']:.4f} |"
-            )
-        md.append("")
+            rows.append(
+                [f"{r.scores.seq_id:02d}", fmt(q["psnr_input"], 2), fmt(q["psnr"], 2),
+                 fmt(q["ssim_input"], 4), fmt(q["ssim"], 4)]
+            )  # fmt: skip
+        header = ["Seq.", "PSNR input (dB)", "PSNR corrected (dB)", "SSIM input", "SSIM corrected"]
+        md += [markdown_table(header, rows)]
     fps = {k: v for k, v in extra.items() if k.startswith("fps/")}
     if fps:
-        md += ["| stage | frames/s |", "|---|---|"]
-        md += [f"| {k[4:]} | {v:.2f} |" for k, v in sorted(fps.items())]
-        md.append("")
+        rows = [[k[4:], v] for k, v in sorted(fps.items())]
+        md += [markdown_table(["stage", "frames/s"], rows, digits=2)]
     save_text_atomic(out / "results.md", "\n".join(md))
     save_text_atomic(out / "results.csv", table_csv(scores))
     return metrics
@@ -242,15 +242,15 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     lines = [
         f"Monocular VO on seq{seq.seq_id:02d} ({len(idx)} frames; corrected = {method}):",
         "",
-        "| input | ATE RMSE (m) | rot. err. mean (deg) | rot. err. median (deg) | pairs ok |",
-        "|---|---|---|---|---|",
     ]
-    for name, r in res.items():
-        lines.append(
-            f"| {name} | {r['ate_rmse']:.4f} | {r['rot_err_mean_deg']:.3f} | "
-            f"{r['rot_err_median_deg']:.3f} | {int(r['pairs_ok'])}/{int(r['n_pairs'])} |"
-        )
-    save_text_atomic(out / "odometry.md", "\n".join(lines) + "\n")
+    header = ["input", "ATE RMSE (m)", "rot. err. mean (deg)", "rot. err. median (deg)", "pairs ok"]
+    rows = [
+        [name, fmt(r["ate_rmse"], 4), r["rot_err_mean_deg"], r["rot_err_median_deg"],
+         f"{int(r['pairs_ok'])}/{int(r['n_pairs'])}"]
+        for name, r in res.items()
+    ]  # fmt: skip
+    lines.append(markdown_table(header, rows))
+    save_text_atomic(out / "odometry.md", "\n".join(lines))
     if cfg.odometry.dso_export:
         all_idx = np.arange(seq.n_frames)
         images = (cv2.imread(str(folder / f"{i:05d}.png"), cv2.IMREAD_UNCHANGED) for i in all_idx)

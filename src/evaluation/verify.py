@@ -36,6 +36,7 @@ from src.sim.textures import texture_bank
 from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
 from src.utils.errors import InputNotFoundError
 from src.utils.io import save_text_atomic
+from src.utils.tables import markdown_table
 
 __all__ = ["IMAGE_MARGIN", "TARGETS", "verify_dataset", "verify_sequence"]
 
@@ -168,14 +169,12 @@ def report_markdown(results: dict[int, dict[str, Any]]) -> str:
         ("CV flow error vs exact, mean (px)", "cv_flow_error_vs_exact_mean_px", "{:.3f}"),
     ]
     seqs = sorted(results)
-    lines.append("| quantity | " + " | ".join(f"seq{s:02d}" for s in seqs) + " | target |")
-    lines.append("|---|" + "---|" * len(seqs) + "---|")
-    for label, key, fmt in rows:
-        vals = [fmt.format(results[s][key]) for s in seqs]
+    table = []
+    for label, key, f in rows:
         verdict = ""
         if key in TARGETS:
             verdict = ", ".join(f"seq{s:02d} {_verdict(key, results[s][key])}" for s in seqs)
-        lines.append(f"| {label} | " + " | ".join(vals) + f" | {verdict} |")
+        table.append([label, *(f.format(results[s][key]) for s in seqs), verdict])
     img_rows = [
         ("GS1 image PSNR vs rendered GS1 (dB)", "psnr_gs1"),
         ("GS1 image SSIM", "ssim_gs1"),
@@ -187,8 +186,10 @@ def report_markdown(results: dict[int, dict[str, Any]]) -> str:
             vals = [
                 f"{results[s]['images'][key]:.3f}" if results[s]["images"] else "-" for s in seqs
             ]
-            lines.append(f"| {label} | " + " | ".join(vals) + " | |")
-    return "\n".join(lines) + "\n"
+            table.append([label, *vals, ""])
+    header = ["quantity", *(f"seq{s:02d}" for s in seqs), "target"]
+    lines.append(markdown_table(header, table))
+    return "\n".join(lines)
 
 
 def verify_dataset(

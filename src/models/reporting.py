@@ -16,10 +16,10 @@ import lightning as L
 import torch
 from lightning.pytorch.loggers import WandbLogger
 from rich.console import Console
-from rich.table import Table
 
 from src.correction.inverse_warp import correct_image
 from src.utils.io import save_text_atomic
+from src.utils.tables import fmt, fmt_pct, markdown_table, rich_table
 
 log = logging.getLogger(__name__)
 
@@ -28,17 +28,11 @@ __all__ = ["format_sequence_table", "log_example_images", "report_sequence_table
 
 def format_sequence_table(res: dict) -> list[list[str]]:
     """Rows ``[sequence, frames, input EPE, EPE, Ratio]`` of ``RsCorrectionMetrics.compute()``,
-    one per sequence then ``all``."""
+    one per sequence then ``all`` (cells formatted by :mod:`src.utils.tables`)."""
     rows = []
     for name, r in [*((f"{g:02d}", r) for g, r in res["groups"].items()), ("all", res)]:
         rows.append(
-            [
-                name,
-                str(r["images"]),
-                f"{r['epe_input']:.3f}",
-                f"{r['epe']:.3f}",
-                f"{100 * r['ratio']:.1f}%",
-            ]
+            [name, str(r["images"]), fmt(r["epe_input"]), fmt(r["epe"]), fmt_pct(r["ratio"])]
         )
     return rows
 
@@ -51,18 +45,10 @@ def report_sequence_table(
         return
     header = ["sequence", "frames", "input EPE (px)", "EPE (px)", "Ratio"]
     rows = format_sequence_table(res)
-    table = Table(title=title)
-    for h in header:
-        table.add_column(h, justify="right")
-    for row in rows:
-        table.add_row(*row)
-    Console().print(table)
-    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + [
-        "| " + " | ".join(r) + " |" for r in rows
-    ]
+    Console().print(rich_table(header, rows, title=title))
     out = Path(module.trainer.default_root_dir) / "test_per_sequence.md"
     try:
-        save_text_atomic(out, "\n".join(md) + "\n")
+        save_text_atomic(out, markdown_table(header, rows))
     except OSError as err:
         log.warning(f"could not write {out}: {err}")
     for lg in module.loggers:

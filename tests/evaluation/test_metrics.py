@@ -60,7 +60,12 @@ def test_metric_dict_keys_and_values():
     assert m["test/seq02/epe"] == 4.0 and m["test/seq02/model/epe"] == 4.0
     assert m["test/seq02/ratio"] == 0.5
     assert m["test/seq02/gyro/epe"] == 2.0 and m["test/seq02/gyro/ratio"] == 1.0
-    assert "test/seq02/gyro" not in m  # only the primary method gets the short keys
+    # only the primary method gets the short keys; every method its own
+    per_method = [
+        f"test/seq02/{m}/{k}" for m in ("model", "gyro") for k in ("epe", "ratio", "coverage")
+    ]
+    short = ["test/seq02/epe_input", "test/seq02/n_frames", "test/seq02/epe", "test/seq02/ratio"]
+    assert sorted(k for k in m if k.startswith("test/seq02/")) == sorted(short + per_method)
     assert m["test/seq07/ratio"] == 1.0
     assert m["test/epe_input"] == pytest.approx(4.0)  # over all 3 images
     assert m["test/epe"] == pytest.approx(3.0)

@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 import torch
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-from rich.table import Table
 
 from src.correction import correct_image
 from src.data.prepare.flow import FlowEstimator, consistency_mask
@@ -34,6 +33,7 @@ from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
 from src.formats.sensor import processed_row_delay_s
+from src.utils.tables import rich_table
 from src.geometry import (
     matrix_to_quaternion_xyzw,
     pinhole_unproject,
@@ -407,32 +407,24 @@ def prepare_sequence(
     return summary
 
 
-def summary_table(summaries: Iterable[SeqSummary]) -> Table:
+def summary_table(summaries: Iterable[SeqSummary]):
     """The closing summary: one row per sequence (frames read, kept, dropped and why)."""
-    table = Table(title="prepare: summary per sequence")
-    for col in (
-        "seq",
-        "read",
-        "kept",
-        "dropped (why)",
-        "written",
-        "resumed",
-        "depth px",
-        "s/frame",
-    ):
-        table.add_column(col, justify="left" if col.startswith("dropped") else "right")
+    header = ["seq", "read", "kept", "dropped (why)", "written", "resumed", "depth px", "s/frame"]
+    rows = []
     for s in summaries:
         why = ", ".join(f"{n} {r}" for r, n in sorted(s.dropped.items())) or "-"
         share = "-" if s.depth_valid_share is None else f"{100 * s.depth_valid_share:.1f}%"
         per = "-" if not s.frames_written else f"{s.seconds / s.frames_written:.3f}"
-        table.add_row(
-            f"{s.seq_id:02d}",
-            str(s.frames_read),
-            str(s.frames_kept),
-            f"{s.frames_read - s.frames_kept} ({why})" if s.dropped else "0",
-            str(s.frames_written),
-            str(s.frames_resumed),
-            share,
-            per,
+        rows.append(
+            [
+                f"{s.seq_id:02d}",
+                str(s.frames_read),
+                str(s.frames_kept),
+                f"{s.frames_read - s.frames_kept} ({why})" if s.dropped else "0",
+                str(s.frames_written),
+                str(s.frames_resumed),
+                share,
+                per,
+            ]
         )
-    return table
+    return rich_table(header, rows, title="prepare: summary per sequence", left=[3])
