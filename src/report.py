@@ -29,9 +29,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from src.evaluation.figures import bar_chart
+from src.evaluation.labels import COLUMN_ORDER, ReportError, method_label, read_yaml
 from src.utils.io import save_text_atomic
 
 __all__ = [
@@ -39,18 +38,11 @@ __all__ = [
     "ablation_table",
     "find_jobs",
     "main",
-    "method_label",
     "verification_table",
     "write_report",
 ]
 
-SENSOR_LABELS = {"none": "None", "acc": "Acc.", "gyr": "Gyr.", "full": "Full"}
-COLUMN_ORDER = ["SMARSC", "None", "Acc.", "Gyr.", "Full"]
 _SEQ_KEY = re.compile(r"^test/seq(\d+)/(epe|ratio|epe_input)$")
-
-
-class ReportError(ValueError):
-    """A run folder cannot be reported; the message names the folder or file."""
 
 
 @dataclass(frozen=True)
@@ -61,49 +53,6 @@ class Job:
     label: str
     metrics: dict[str, float | None]
     config: dict[str, Any]
-
-
-def _read_yaml(path: Path) -> Any:
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ReportError(f"{path}: not valid YAML ({err})") from err
-
-
-def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
-    """Column name of a job from its composed config (``.hydra/config.yaml``) and overrides.
-
-    VelocityNet -> ``SMARSC``; a pose model -> ``SENSOR_LABELS[model.sensors]`` (the override
-    ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
-    either -> its ``experiment`` override or the network class name. An eval job
-    (``python -m src.eval``: ``pose_ckpt`` instead of ``model``) is named by the training run
-    config of its pose checkpoint.
-    """
-    if "model" not in config and (config.get("pose_ckpt") or config.get("ckpt_path")):
-        ckpt = Path(str(config.get("pose_ckpt") or config.get("ckpt_path")))
-        for parent in ckpt.parents:
-            run_cfg = parent / ".hydra" / "config.yaml"
-            if run_cfg.is_file():
-                return method_label(_read_yaml(run_cfg) or {})
-        raise ReportError(f"pose_ckpt={ckpt}: no training run config (.hydra/config.yaml) above it")
-    model = config.get("model") or {}
-    net = model.get("net") or {}
-    target = str(net.get("_target_", model.get("_target_", "")))
-    if "VelocityNet" in target:
-        return "SMARSC"
-    sensors = model.get("sensors", net.get("sensors"))
-    for ov in overrides:
-        key, _, value = ov.lstrip("+~").partition("=")
-        if key in ("model.sensors", "model.net.sensors"):
-            sensors = value
-    if sensors is not None:
-        if str(sensors) not in SENSOR_LABELS:
-            raise ReportError(f"model.sensors={sensors!r} is not one of {list(SENSOR_LABELS)}")
-        return SENSOR_LABELS[str(sensors)]
-    for ov in overrides:
-        if ov.startswith("experiment="):
-            return ov.split("=", 1)[1]
-    return target.rsplit(".", 1)[-1] or "model"
 
 
 def find_jobs(folder: str | Path) -> list[Job]:
@@ -125,9 +74,9 @@ def find_jobs(folder: str | Path) -> list[Job]:
             metrics = json.loads(metrics_path.read_text())
         except json.JSONDecodeError as err:
             raise ReportError(f"{metrics_path}: not valid JSON ({err})") from err
-        cfg = _read_yaml(cfg_path) or {}
+        cfg = read_yaml(cfg_path) or {}
         ov_path = job / ".hydra" / "overrides.yaml"
-        overrides = (_read_yaml(ov_path) or []) if ov_path.is_file() else []
+        overrides = (read_yaml(ov_path) or []) if ov_path.is_file() else []
         try:
             label = method_label(cfg, overrides)
         except ReportError as err:

@@ -9,7 +9,8 @@ import cv2
 import pytest
 import yaml
 
-from src.report import ReportError, main, method_label, verification_table
+from src.evaluation.labels import ReportError, method_label
+from src.report import main, verification_table
 
 POSE = "src.models.pose_module.RsPoseLitModule"
 

@@ -26,7 +26,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.report import method_label
+from src.evaluation.labels import method_label
 from src.utils.errors import InputNotFoundError
 
 log = logging.getLogger(__name__)

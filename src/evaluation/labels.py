@@ -1,0 +1,69 @@
+"""Column names of runs in the paper's tables (SMARSC, None, Acc., Gyr., Full).
+
+Used by the evaluation (a loaded checkpoint's label) and by the sweep report (``src.report``), so
+that both name a model the same way; library code, so that the evaluation never imports the report
+entry point.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from src.utils.errors import UserError
+
+__all__ = ["COLUMN_ORDER", "SENSOR_LABELS", "ReportError", "method_label", "read_yaml"]
+
+SENSOR_LABELS = {"none": "None", "acc": "Acc.", "gyr": "Gyr.", "full": "Full"}
+COLUMN_ORDER = ["SMARSC", "None", "Acc.", "Gyr.", "Full"]
+
+
+class ReportError(UserError):
+    """A run folder cannot be reported; the message names the folder or file."""
+
+
+def read_yaml(path: Path) -> Any:
+    """A run's YAML file (``.hydra/config.yaml``, ``overrides.yaml``); ReportError if unparsable."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ReportError(f"{path}: not valid YAML ({err})") from err
+
+
+def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
+    """Column name of a job from its composed config (``.hydra/config.yaml``) and overrides.
+
+    VelocityNet -> ``SMARSC``; a pose model -> ``SENSOR_LABELS[model.sensors]`` (the override
+    ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
+    either -> its ``experiment`` override or the network class name. An eval job
+    (``python -m src.eval``: ``pose_ckpt`` instead of ``model``) is named by the training run
+    config of its pose checkpoint.
+    """
+    if "model" not in config and (config.get("pose_ckpt") or config.get("ckpt_path")):
+        ckpt = Path(str(config.get("pose_ckpt") or config.get("ckpt_path")))
+        for parent in ckpt.parents:
+            run_cfg = parent / ".hydra" / "config.yaml"
+            if run_cfg.is_file():
+                return method_label(read_yaml(run_cfg) or {})
+        raise ReportError(f"pose_ckpt={ckpt}: no training run config (.hydra/config.yaml) above it")
+    model = config.get("model") or {}
+    net = model.get("net") or {}
+    target = str(net.get("_target_", model.get("_target_", "")))
+    if "VelocityNet" in target:
+        return "SMARSC"
+    sensors = model.get("sensors", net.get("sensors"))
+    for ov in overrides:
+        key, _, value = ov.lstrip("+~").partition("=")
+        if key in ("model.sensors", "model.net.sensors"):
+            sensors = value
+    if sensors is not None:
+        if str(sensors) not in SENSOR_LABELS:
+            raise ReportError(f"model.sensors={sensors!r} is not one of {list(SENSOR_LABELS)}")
+        return SENSOR_LABELS[str(sensors)]
+    for ov in overrides:
+        if ov.startswith("experiment="):
+            return ov.split("=", 1)[1]
+    return target.rsplit(".", 1)[-1] or "model"
