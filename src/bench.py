@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from src.utils import RankedLogger, set_project_root
+from src.utils.errors import UserError, report_user_errors
 from src.utils.io import save_json_atomic
 from src.utils.tables import rich_table
 
@@ -55,17 +56,18 @@ def run_benchmark(cfg: DictConfig) -> dict[str, Any]:
     """Run the target of ``cfg.target`` and return ``{"target", "machine", "results"}``."""
     name = cfg.target.get("name")
     if not name:
-        raise ValueError("conf/target/<name>.yaml must set `name: <name>`")
+        raise UserError("conf/target/<name>.yaml must set `name: <name>`")
     try:
         module = importlib.import_module(f"src.benchmarks.{name}")
     except ModuleNotFoundError as err:
-        raise ValueError(f"no benchmark module src/benchmarks/{name}.py for target={name}") from err
+        raise UserError(f"no benchmark module src/benchmarks/{name}.py for target={name}") from err
     log.info(f"Running benchmark '{name}'")
     results = module.run(cfg.target)
     return {"target": name, "machine": machine_info(), "results": results}
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench")
+@report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.bench``."""
     report = run_benchmark(cfg)

@@ -22,6 +22,7 @@ import hydra
 from omegaconf import DictConfig
 
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper, write_metrics_json
+from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -47,6 +48,7 @@ def evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="eval")
+@report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.eval``."""
     extras(cfg)

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from src.data.prepare import PrepareOptions, prepare_dataset
 from src.evaluation.verify import verify_dataset
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
+from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -58,6 +59,7 @@ def prepare(cfg: DictConfig) -> dict[str, Any]:
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="prepare")
+@report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.prepare``."""
     extras(cfg)

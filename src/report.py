@@ -31,6 +31,7 @@ from typing import Any
 
 from src.evaluation.figures import bar_chart
 from src.evaluation.labels import COLUMN_ORDER, ReportError, method_label, read_yaml
+from src.utils.errors import report_user_errors
 from src.utils.io import save_text_atomic
 
 __all__ = [
@@ -283,11 +284,13 @@ def write_report(
     """
     if multirun is None and verify is None:
         raise ReportError("give a multirun folder and/or --verify <verify report JSON>")
+    # read and check everything before making the output folder
+    table = ablation_table(find_jobs(multirun)) if multirun is not None else None
     out = Path(out_dir or multirun or Path(verify).parent)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
-    if multirun is not None:
-        t = ablation_table(find_jobs(multirun))
+    if table is not None:
+        t = table
         _write(out / "ablation.md", _ablation_markdown(t))
         _write(out / "ablation.csv", _ablation_csv(t))
         written["ablation.md"], written["ablation.csv"] = out / "ablation.md", out / "ablation.csv"
@@ -334,6 +337,7 @@ def write_report(
     return written
 
 
+@report_user_errors
 def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     """CLI of ``python -m src.report``."""
     p = argparse.ArgumentParser(prog="python -m src.report", description=__doc__.split("\n\n")[0])
@@ -344,12 +348,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     p.add_argument("--odometry", help="odometry.json of an eval run")
     p.add_argument("--seq", type=int, default=None, help="sequence of the verification table")
     args = p.parse_args(argv)
-    try:
-        written = write_report(
-            args.multirun, args.out, args.verify, args.eval_run, args.odometry, args.seq
-        )
-    except ReportError as err:
-        p.exit(2, f"error: {err}\n")
+    written = write_report(
+        args.multirun, args.out, args.verify, args.eval_run, args.odometry, args.seq
+    )
     for name, path in written.items():
         print(f"{name}: {path}")
     for name in ("ablation.md", "verification.md"):

@@ -15,6 +15,7 @@ from omegaconf import DictConfig, OmegaConf
 from src.sim.config import SimConfig
 from src.sim.record import record
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
+from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -50,6 +51,7 @@ def simulate(cfg: DictConfig) -> list[Path]:
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="simulate")
+@report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.simulate``."""
     extras(cfg)

@@ -27,6 +27,7 @@ from src.utils import (
     task_wrapper,
     write_metrics_json,
 )
+from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -96,6 +97,7 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+@report_user_errors
 def main(cfg: DictConfig) -> float | None:
     """Hydra app of ``python -m src.train``; returns ``cfg.optimized_metric`` for sweepers."""
     # DDP ranks of a multirun job start that job only, not the whole sweep again

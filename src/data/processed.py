@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from tqdm import tqdm
+from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
 __all__ = [
@@ -56,12 +57,12 @@ PACK_VERSION = 1
 _SEQ_RE = re.compile(r"^seq(\d+)$")
 
 
-class ProcessedFormatError(ValueError):
+class ProcessedFormatError(UserError):
     """A processed folder is missing, incomplete or malformed; the message names the file."""
 
 
 def _fail(path: Path | str, what: str) -> ProcessedFormatError:
-    return ProcessedFormatError(f"{path}: {what}\n  ({PREPARE_HINT})")
+    return ProcessedFormatError(f"{path}: {what} ({PREPARE_HINT})")
 
 
 def find_processed_sequences(root: str | Path) -> dict[int, Path]:

@@ -27,7 +27,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.evaluation.labels import method_label
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ KINDS = {"pose": POSE_TARGET, "depth": DEPTH_TARGET}
 _KIND_NAMES = {"pose": "an RsPoseNet or VelocityNet", "depth": "an RsDepthNet"}
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError):
     """A checkpoint cannot be used as asked; the message names the file and the mismatch."""
 
 

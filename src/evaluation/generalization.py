@@ -38,6 +38,7 @@ from src.evaluation.runner import (
     load_models,
     method_labels,
 )
+from src.formats.processed import check_size
 from src.utils.io import save_text_atomic
 from src.utils.tables import fmt, markdown_table
 
@@ -124,7 +125,7 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
                 "known here: set whu.resolution=[W,H]"
             )
         size = trained[0]
-    size = (int(size[0]), int(size[1]))
+    size = check_size(size, "whu.resolution")
     for m in models:
         if m.train_size is not None and tuple(m.train_size) != size:
             raise EvalError(

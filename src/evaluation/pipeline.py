@@ -42,6 +42,7 @@ from src.evaluation.references import gyro_flow
 from src.formats.processed import POSE_SCALE, select_imu
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, processed_row_delay_s
 from src.geometry import rs_to_gs_flow
+from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -165,16 +166,16 @@ def evaluate_sequence(
     pose_models = dict(pose_models or {})
     unknown = sorted(set(references) - set(REFERENCES))
     if unknown:
-        raise ValueError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
+        raise UserError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
     if depth not in ("pred", "gt"):
-        raise ValueError(f"depth must be 'pred' or 'gt', got {depth!r}")
+        raise UserError(f"depth must be 'pred' or 'gt', got {depth!r}")
     if save_images not in ("primary", "all", "none"):
-        raise ValueError(f"save_images must be primary, all or none, got {save_images!r}")
+        raise UserError(f"save_images must be primary, all or none, got {save_images!r}")
     if depth == "pred" and depth_model is None and (pose_models or "oracle" in references):
-        raise ValueError("depth=pred needs depth_ckpt=<RsDepthNet checkpoint> (or use depth=gt)")
+        raise UserError("depth=pred needs depth_ckpt=<RsDepthNet checkpoint> (or use depth=gt)")
     methods = [*pose_models, *references]
     if not methods:
-        raise ValueError("nothing to evaluate: give a pose checkpoint or a reference method")
+        raise UserError("nothing to evaluate: give a pose checkpoint or a reference method")
     dev = torch.device(device)
     dt = row_spacing_s(seq) if row_dt is None else float(row_dt)
     loader = DataLoader(_frames_dataset(seq, cache_dir), batch_size=batch_size, shuffle=False)

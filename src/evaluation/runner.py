@@ -39,6 +39,7 @@ from src.formats.processed import SENSOR_CHANNELS
 from src.geometry import intrinsics_to_matrix
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
+from src.utils.errors import UserError
 from src.utils.io import save_text_atomic
 from src.utils.tables import fmt, markdown_table
 
@@ -58,7 +59,7 @@ __all__ = [
 REFERENCE_LABELS = {"gyro": "Gyro integration", "oracle": "Oracle poses"}
 
 
-class EvalError(ValueError):
+class EvalError(UserError):
     """The eval cannot run as configured; the message names the setting and what is wrong."""
 
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
     "GT_COLUMNS",
@@ -111,7 +111,7 @@ class WhuLayout:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(m) - names)
         if unknown:
-            raise ValueError(f"whu layout: unknown key(s) {unknown}; known: {sorted(names)}")
+            raise UserError(f"whu layout: unknown key(s) {unknown}; known: {sorted(names)}")
         for key in ("frames_columns", "imu_columns", "gt_columns"):
             if key in m:
                 m[key] = tuple(str(c) for c in m[key])
@@ -119,7 +119,7 @@ class WhuLayout:
             merged = dict(cls.calib_keys)
             extra = sorted(set(m["calib_keys"]) - set(merged))
             if extra:
-                raise ValueError(f"whu layout: unknown calib_keys {extra}; known: {sorted(merged)}")
+                raise UserError(f"whu layout: unknown calib_keys {extra}; known: {sorted(merged)}")
             merged.update({str(k): str(v) for k, v in dict(m["calib_keys"]).items()})
             m["calib_keys"] = tuple(merged.items())
         out = cls(**m)
@@ -129,7 +129,7 @@ class WhuLayout:
     def validate(self) -> None:
         def need(cond: bool, key: str, what: str) -> None:
             if not cond:
-                raise ValueError(f"whu layout: {key} {what}, got {getattr(self, key)!r}")
+                raise UserError(f"whu layout: {key} {what}, got {getattr(self, key)!r}")
 
         need(self.time_unit in _TIME_UNITS, "time_unit", f"must be one of {list(_TIME_UNITS)}")
         need(self.row_delay_unit in _TIME_UNITS, "row_delay_unit",
@@ -169,6 +169,6 @@ def load_layout(source: str | Path | Mapping[str, Any] | WhuLayout | None = None
             raise InputNotFoundError(f"{path}: layout file not found")
         doc = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
         if "layout" not in doc:
-            raise ValueError(f"{path}: no `layout:` block")
+            raise UserError(f"{path}: no `layout:` block")
         return WhuLayout.from_mapping(doc["layout"] or {})
     return WhuLayout.from_mapping(source)

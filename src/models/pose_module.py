@@ -34,6 +34,7 @@ from torchmetrics import MeanMetric
 from src.models.losses import epe_loss, pose_loss, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.models.reporting import log_example_images, report_sequence_table
+from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -52,9 +53,9 @@ class Phase:
 
     def __post_init__(self) -> None:
         if self.loss not in LOSSES:
-            raise ValueError(f"phase loss must be one of {LOSSES}, got {self.loss!r}")
+            raise UserError(f"phase loss must be one of {LOSSES}, got {self.loss!r}")
         if int(self.epochs) < 1 or float(self.lr) <= 0:
-            raise ValueError(
+            raise UserError(
                 f"phase epochs must be >= 1 and lr > 0, got epochs={self.epochs}, lr={self.lr}"
             )
 

@@ -15,6 +15,7 @@ from typing import Any
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, raw_row_delay_s
 from src.sim.rig import scaled_rig
 from src.sim.trajectory import PRESETS, MotionSpec
+from src.utils.errors import UserError
 
 __all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
 
@@ -107,14 +108,14 @@ class SimConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(cfg) - names)
         if unknown:
-            raise ValueError(f"unknown simulator setting(s) {unknown}; known: {sorted(names)}")
+            raise UserError(f"unknown simulator setting(s) {unknown}; known: {sorted(names)}")
         sub = {}
         for key, sub_cls in (("imu", ImuConfig), ("mocap", MocapConfig)):
             block = dict(cfg.pop(key, None) or {})
             sub_names = {f.name for f in dataclasses.fields(sub_cls)}
             bad = sorted(set(block) - sub_names)
             if bad:
-                raise ValueError(f"unknown setting(s) {[f'{key}.{b}' for b in bad]}")
+                raise UserError(f"unknown setting(s) {[f'{key}.{b}' for b in bad]}")
             if "trim_range_s" in block:
                 block["trim_range_s"] = tuple(float(x) for x in block["trim_range_s"])
             sub[key] = sub_cls(**block)
@@ -134,7 +135,7 @@ class SimConfig:
 
         def need(cond: bool, name: str, what: str, value: Any) -> None:
             if not cond:
-                raise ValueError(f"simulator setting {name} {what}, got {value!r}")
+                raise UserError(f"simulator setting {name} {what}, got {value!r}")
 
         def positive(name: str, value: Any) -> None:
             ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0

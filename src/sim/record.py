@@ -38,6 +38,7 @@ from src.sim.textures import texture_bank
 from src.sim.trajectory import sample_trajectory
 from src.sim.truth import SimTruth, rig_to_dict
 from src.sim.writers import camchain_text, gt_csv_text, imu_text, times_text, whu_texts
+from src.utils.errors import UserError
 from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
 
 __all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
@@ -147,7 +148,7 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
                 for k in set(old.get("settings", {})) | set(meta["settings"])
                 if old.get("settings", {}).get(k) != meta["settings"].get(k)
             ) or sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
-            raise ValueError(
+            raise UserError(
                 f"{root} holds a recording made with other settings (differs in {diff}); "
                 "use another out_dir or delete that folder"
             )

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from src.formats.sensor import TUM_RAW_RESOLUTION, CameraCalib, RigCalib
+from src.utils.errors import UserError
 
 __all__ = ["scaled_rig", "tum_rig"]
 
@@ -83,9 +84,9 @@ def scaled_rig(resolution: tuple[int, int]) -> RigCalib:
     """
     w, h = (int(x) for x in resolution)
     if w < 2 or h < 2:
-        raise ValueError(f"raw_resolution must be [W, H] with W, H >= 2, got {list(resolution)}")
+        raise UserError(f"raw_resolution must be [W, H] with W, H >= 2, got {list(resolution)}")
     if w * TUM_RAW_RESOLUTION[1] != h * TUM_RAW_RESOLUTION[0]:
-        raise ValueError(
+        raise UserError(
             f"raw_resolution {list(resolution)} does not match the rig's aspect "
             f"{TUM_RAW_RESOLUTION[0]}:{TUM_RAW_RESOLUTION[1]} (5:4); "
             "use e.g. [640, 512] or [320, 256]"

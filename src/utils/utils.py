@@ -13,6 +13,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from src.utils.errors import find_user_error
 from src.utils.io import save_json_atomic
 from src.utils.pylogger import RankedLogger
 from src.utils.rich_utils import print_config_tree
@@ -53,15 +54,21 @@ def task_wrapper(task_func: Callable) -> Callable:
     """Wrap a task function so that failures are logged and the wandb run always closes.
 
     Closing the wandb run after every task makes each job of a Hydra multirun its own wandb run,
-    also when a job fails (the failure is re-raised so sweepers see it).
+    also when a job fails (the failure is re-raised so sweepers see it). A known user error
+    (:class:`src.utils.errors.UserError`) is logged as one line; any other failure with its
+    traceback.
     """
 
     @functools.wraps(task_func)
     def wrap(cfg: DictConfig) -> Any:
         try:
             return task_func(cfg=cfg)
-        except Exception:
-            log.exception("Task failed")
+        except Exception as err:
+            user = find_user_error(err)
+            if user is None:
+                log.exception("Task failed")
+            else:  # a bad input, not a bug: one line, no traceback (src.utils.errors)
+                log.error(f"Task failed: {user}")
             raise
         finally:
             out = cfg.get("paths", {}).get("output_dir")

@@ -47,6 +47,7 @@ import torch
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader, Dataset
 
+from src.utils.errors import UserError
 from src.data.processed import (
     PREPARE_HINT,
     PackedSequence,
@@ -77,13 +78,13 @@ def split_frames(
     """
     lo, hi = (float(x) for x in val_range)
     if not 0.0 <= lo <= hi <= 1.0:
-        raise ValueError(f"val_range must be 0 <= lo <= hi <= 1, got {list(val_range)}")
+        raise UserError(f"val_range must be 0 <= lo <= hi <= 1, got {list(val_range)}")
 
     def present(name: str, seqs: Sequence[int]) -> list[int]:
         seqs = [int(s) for s in seqs]
         missing = [s for s in seqs if s not in seq_ids]
         if missing:
-            raise ValueError(
+            raise UserError(
                 f"{name} {missing} are not in the processed folder "
                 f"(sequences found: {list(seq_ids)})"
             )
@@ -96,7 +97,7 @@ def split_frames(
         train = present("train_seqs", train_seqs)
         both = sorted(set(train) & set(test))
         if both:
-            raise ValueError(f"sequences {both} are in both train_seqs and test_seqs")
+            raise UserError(f"sequences {both} are in both train_seqs and test_seqs")
     out: dict[str, list[tuple[int, np.ndarray]]] = {"train": [], "val": [], "test": []}
     for s in train:
         idx = np.arange(n_frames[s])
@@ -241,7 +242,7 @@ class ProcessedDataModule(L.LightningDataModule):
         absent = [s for s in needed if s not in found]
         if absent:
             raise ProcessedFormatError(
-                f"{self.root}: sequences {absent} missing (found {list(found)})\n  ({PREPARE_HINT})"
+                f"{self.root}: sequences {absent} missing (found {list(found)}) ({PREPARE_HINT})"
             )
         return {s: open_processed_sequence(found[s]) for s in needed}
 

@@ -30,10 +30,11 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 from src.data.datamodules.processed import ProcessedDataModule
 from src.data.whu import find_sequences
 from src.data.whu.convert import convert_whu_sequence
+from src.formats.processed import check_size
 from src.formats.whu import load_layout
 
 log = logging.getLogger(__name__)
@@ -69,12 +70,12 @@ class WhuDataModule(ProcessedDataModule):
     ) -> None:
         # plain (checkpointed) hyper-parameters
         layout = OmegaConf.to_container(layout) if OmegaConf.is_config(layout) else layout
-        raw_dir, size = str(raw_dir), [int(x) for x in size]
+        raw_dir, size = str(raw_dir), list(check_size(size, "data.size"))
         seqs = None if seqs is None else [int(s) for s in seqs]
         max_frames = None if max_frames is None else int(max_frames)
         for fixed in ("test_seqs", "train_seqs", "with_gs"):
             if fixed in kwargs:
-                raise ValueError(f"data=whu: {fixed} is fixed (a test-only module); use seqs")
+                raise UserError(f"data=whu: {fixed} is fixed (a test-only module); use seqs")
         super().__init__(root=root, test_seqs=seqs or [], train_seqs=[], with_gs=True, **kwargs)
         self.raw_dir = Path(raw_dir)
         self.layout = load_layout(layout)
@@ -117,7 +118,7 @@ class WhuDataModule(ProcessedDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         if stage in ("fit", "validate"):
-            raise ValueError(
+            raise UserError(
                 "data=whu is a test-only module (the paper tests TUM-trained networks on WHU): "
                 "python -m src.train experiment=<the checkpoint's> data=whu train=false "
                 "ckpt_path=<checkpoint>"

@@ -19,6 +19,7 @@ import cv2
 import torch
 from rich.console import Console
 
+from src.utils.errors import UserError
 from src.data.prepare.flow import build_flow
 from src.data.prepare.pipeline import (
     PrepareOptions,
@@ -28,6 +29,7 @@ from src.data.prepare.pipeline import (
     summary_table,
 )
 from src.data.tumrs import find_sequences, read_sequence
+from src.formats.processed import check_size
 
 __all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
 
@@ -61,7 +63,7 @@ def prepare_dataset(
     Args:
         raw_dir: folder holding ``dataset-seq<N>`` folders.
         out_dir: root of the processed set (``seq<NN>/cam1/...`` is written below it).
-        resolution: output (W, H).
+        resolution: output (W, H), multiples of 32 (:data:`src.formats.processed.SIZE_MULTIPLE`).
         seqs: sequence numbers to process (default: every ``dataset-seq*`` found).
         flow: flow settings ``{method: dis|raft, ...}`` (conf/flow/*.yaml); default DIS.
         progress: show progress bars and print the closing summary.
@@ -73,24 +75,23 @@ def prepare_dataset(
     Raises:
         ValueError: an unknown option, a bad resolution or a sequence not found in ``raw_dir``.
     """
+    # every setting is checked before any work: the networks take multiples of 32 only
+    size = check_size(resolution, "resolution")
     known = {f.name for f in fields(PrepareOptions)}
     unknown = sorted(set(opts) - known)
     if unknown:
-        raise ValueError(f"prepare_dataset: unknown option(s) {unknown}; known: {sorted(known)}")
+        raise UserError(f"prepare_dataset: unknown option(s) {unknown}; known: {sorted(known)}")
     options = PrepareOptions(**opts)
-    size = tuple(int(x) for x in resolution)
-    if len(size) != 2 or min(size) < 2:
-        raise ValueError(f"prepare_dataset: resolution must be [W, H], got {resolution!r}")
     found = find_sequences(raw_dir)
     wanted = sorted(found) if seqs is None else sorted(int(s) for s in seqs)
     missing = [s for s in wanted if s not in found]
     if missing:
-        raise ValueError(
+        raise UserError(
             f"prepare_dataset: sequence(s) {missing} not found in {raw_dir} "
             f"(found: {sorted(found)})"
         )
     if not wanted:
-        raise ValueError(f"prepare_dataset: no dataset-seq* folder in {raw_dir}")
+        raise UserError(f"prepare_dataset: no dataset-seq* folder in {raw_dir}")
     flow_cfg = dict(flow) if flow is not None else {"method": "dis"}
     estimator = build_flow(flow_cfg)
     summaries: dict[int, SeqSummary] = {}

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 from src.correction.sampling import inside_image, sample_bilinear
 from src.geometry import pixel_grid
 
@@ -81,7 +81,7 @@ class DISFlow:
 
     def __init__(self, preset: str = "medium", **params: Any) -> None:
         if preset not in _DIS_PRESETS:
-            raise ValueError(
+            raise UserError(
                 f"DISFlow: preset must be one of {sorted(_DIS_PRESETS)}, got {preset!r}"
             )
         self.preset = preset
@@ -90,7 +90,7 @@ class DISFlow:
         for key, value in self.params.items():
             setter = "set" + "".join(part.capitalize() for part in key.split("_"))
             if not hasattr(self._dis, setter):
-                raise ValueError(f"DISFlow: unknown parameter {key!r} (no cv2 DIS {setter})")
+                raise UserError(f"DISFlow: unknown parameter {key!r} (no cv2 DIS {setter})")
             getattr(self._dis, setter)(value)
 
     @property
@@ -129,7 +129,7 @@ class RAFTFlow:
         from torchvision.models import optical_flow
 
         if model not in ("raft_small", "raft_large"):
-            raise ValueError(f"RAFTFlow: model must be raft_small or raft_large, got {model!r}")
+            raise UserError(f"RAFTFlow: model must be raft_small or raft_large, got {model!r}")
         path = Path(weights) if weights else None
         if path is None or not path.is_file():
             raise InputNotFoundError(
@@ -140,7 +140,7 @@ class RAFTFlow:
         try:
             net.load_state_dict(state)
         except RuntimeError as err:
-            raise ValueError(f"RAFTFlow: {path} is not a {model} state_dict: {err}") from err
+            raise UserError(f"RAFTFlow: {path} is not a {model} state_dict: {err}") from err
         self.net = net.eval().to(device)
         self.model = model
         self.weights = str(path.resolve())
@@ -176,7 +176,7 @@ def build_flow(cfg: Mapping[str, Any]) -> FlowEstimator:
         return DISFlow(**params)
     if method == "raft":
         return RAFTFlow(**params)
-    raise ValueError(f"build_flow: flow.method must be 'dis' or 'raft', got {method!r}")
+    raise UserError(f"build_flow: flow.method must be 'dis' or 'raft', got {method!r}")
 
 
 def consistency_mask(

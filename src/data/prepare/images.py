@@ -7,12 +7,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = ["ImageReadError", "read_gray"]
 
 
-class ImageReadError(ValueError):
+class ImageReadError(UserError):
     """A raw image is corrupt, unreadable or of the wrong size; the message names the file."""
 
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from src.utils.errors import UserError
+
 __all__ = [
     "StereoRectification",
     "build_rectification",
@@ -124,7 +126,7 @@ def remap_raw(
     """
     w_raw, h_raw = raw_size
     if image.shape[:2] != (h_raw, w_raw):
-        raise ValueError(
+        raise UserError(
             f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated resolution), "
             f"got {image.shape}"
         )
@@ -178,12 +180,12 @@ def build_rectification(
     raw_size = tuple(int(x) for x in cams[0].resolution)
     for name, cam in zip(("cam0", "cam1"), cams, strict=True):
         if tuple(int(x) for x in cam.resolution) != raw_size:
-            raise ValueError(
+            raise UserError(
                 f"build_rectification: cam0 and cam1 must share one resolution, got "
                 f"{cams[0].resolution} and {cams[1].resolution}"
             )
         if cam.distortion_model != "equidistant":
-            raise ValueError(
+            raise UserError(
                 f"build_rectification: {name} distortion_model must be 'equidistant', "
                 f"got {cam.distortion_model!r}"
             )

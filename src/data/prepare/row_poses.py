@@ -24,6 +24,7 @@ import torch
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, RotationSpline
 
+from src.utils.errors import UserError
 from src.formats.sensor import row_time_s
 from src.geometry import matrix_to_pose6, se3_compose, se3_inverse
 
@@ -134,9 +135,9 @@ class PoseSpline:
         """
         s = _seconds(mocap_ns, ref_ns)
         if len(s) < 4:
-            raise ValueError(f"PoseSpline.fit: need at least 4 mocap samples, got {len(s)}")
+            raise UserError(f"PoseSpline.fit: need at least 4 mocap samples, got {len(s)}")
         if not np.all(np.diff(s) > 0):
-            raise ValueError("PoseSpline.fit: mocap times must be strictly increasing")
+            raise UserError("PoseSpline.fit: mocap times must be strictly increasing")
         if not (np.isfinite(t).all() and np.isfinite(q_wxyz).all()):
             raise ValueError("PoseSpline.fit: mocap translation and quaternion must be finite")
         t = np.asarray(t, dtype=np.float64)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from src.utils.errors import UserError
 from src.utils.io import (
     remove_stray_temps,
     save_npy_atomic,
@@ -86,7 +87,7 @@ class SequenceWriter:
             if old != meta:
                 diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
                 details = "; ".join(f"{k}: {old.get(k)!r} -> {meta.get(k)!r}" for k in diff)
-                raise ValueError(
+                raise UserError(
                     f"{path}: this folder was prepared with other settings ({details}); "
                     "use another out_dir or delete the folder"
                 )

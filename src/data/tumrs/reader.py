@@ -163,7 +163,7 @@ def seq_id_of(seq_dir: Path) -> int:
     """``N`` of a ``dataset-seqN`` folder name; ValueError naming the path otherwise."""
     m = _SEQ_RE.match(seq_dir.name)
     if m is None:
-        raise ValueError(f"{seq_dir}: folder name must be dataset-seq<N>")
+        raise UserError(f"{seq_dir}: folder name must be dataset-seq<N>")
     return int(m.group(1))
 
 

@@ -33,12 +33,13 @@ import cv2
 import numpy as np
 import torch
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
 from src.data.processed import ProcessedSequence, open_processed_sequence
+from src.formats.processed import check_size
 from src.formats.sensor import CameraCalib, processed_row_delay_s
 from src.data.whu import read_sequence
 from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
@@ -81,7 +82,7 @@ def build_mono_rectification(
 ) -> MonoRectification:
     """Pinhole undistortion of an equidistant camera at ``size`` (W, H)."""
     if cam.distortion_model != "equidistant":
-        raise ValueError(
+        raise UserError(
             f"WHU camera: distortion_model must be equidistant, got {cam.distortion_model!r}"
         )
     w, h = (int(size[0]), int(size[1]))
@@ -119,7 +120,7 @@ def convert_whu_sequence(
         seq_dir: the WHU-style sequence folder.
         out_root: the processed root to write.
         seq_id: the processed sequence number.
-        size: (W, H) of the output (the networks' image size).
+        size: (W, H) of the output (the networks' image size: multiples of 32).
         layout: the WHU layout (``src.data.whu.read_sequence``'s argument).
         balance: ``cv2.fisheye`` balance of the pinhole camera (0 = valid pixels only).
         max_frames: keep at most this many (covered) frames, evenly spread; None = all.
@@ -132,6 +133,7 @@ def convert_whu_sequence(
     """
     from src.sim.truth import SimTruth, truth_frame
 
+    size = check_size(size, "size")
     seq = read_sequence(seq_dir, layout)
     rect = build_mono_rectification(seq.camera, size, balance)
     w, h = rect.size
@@ -146,7 +148,7 @@ def convert_whu_sequence(
     if max_frames is not None and len(kept) > max_frames:
         kept = kept[np.unique(np.linspace(0, len(kept) - 1, max_frames).round().astype(int))]
     if len(kept) == 0:
-        raise ValueError(f"{seq_dir}: no frame whose readout the IMU and ground truth cover")
+        raise UserError(f"{seq_dir}: no frame whose readout the IMU and ground truth cover")
     times = row_times_s(seq.frame_ns[kept], h, dt, ref)
     spline = PoseSpline.fit(seq.gt_ns, seq.gt_t, seq.gt_q_wxyz, ref)
     T_cam_imu = np.asarray(seq.camera.T_cam_imu, dtype=np.float64)

@@ -14,7 +14,7 @@ import torch
 import torchvision
 from torch import nn
 
-from src.utils.errors import InputNotFoundError
+from src.utils.errors import InputNotFoundError, UserError
 
 log = logging.getLogger(__name__)
 
@@ -49,9 +49,7 @@ class ResNetBackbone(nn.Module):
     def __init__(self, name: str = "resnet34", weights: str | None = "imagenet") -> None:
         super().__init__()
         if name not in _TORCHVISION_WEIGHTS:
-            raise ValueError(
-                f"backbone must be one of {sorted(_TORCHVISION_WEIGHTS)}, got {name!r}"
-            )
+            raise UserError(f"backbone must be one of {sorted(_TORCHVISION_WEIGHTS)}, got {name!r}")
         net = getattr(torchvision.models, name)(weights=None)
         self._load(net, name, weights)
         self.body = nn.Sequential(
@@ -97,7 +95,7 @@ class ResNetBackbone(nn.Module):
         missing, unexpected = net.load_state_dict(state, strict=False)
         missing = [k for k in missing if not k.startswith("fc.")]
         if missing or unexpected:
-            raise ValueError(
+            raise UserError(
                 f"backbone_weights {weights!r} do not fit {name}: "
                 f"missing {missing[:5]}, unexpected {unexpected[:5]}"
             )
