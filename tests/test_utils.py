@@ -71,3 +71,51 @@ def test_report_user_errors_prints_one_line_and_exits_2(capsys):
 
     with pytest.raises(KeyError):  # a bug keeps its traceback
         bug()
+
+
+def test_user_error_found_behind_hydra_instantiate(capsys):
+    """Hydra's instantiate re-raises a constructor's error as InstantiationException ``from`` it:
+    still a known user error, reported as one line."""
+    import hydra
+
+    from src.utils.errors import UserError, find_user_error, report_user_errors
+
+    @report_user_errors
+    def main():
+        hydra.utils.instantiate({"_target_": "src.formats.processed.check_size", "size": [33, 32]})
+
+    with pytest.raises(SystemExit) as info:
+        main()
+    assert info.value.code == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("error: resolution=[33, 32]: width and height must")
+    try:
+        raise RuntimeError("wrapper") from KeyError("a bug")
+    except RuntimeError as e:
+        assert find_user_error(e) is None
+    assert isinstance(find_user_error(UserError("x")), UserError)
+
+
+def test_task_wrapper_logs_a_user_error_without_traceback(tmp_path, caplog):
+    from src.utils.errors import UserError
+
+    @task_wrapper
+    def bad(cfg):
+        raise UserError("data.root=/nope: processed folder does not exist")
+
+    @task_wrapper
+    def bug(cfg):
+        raise KeyError("a bug")
+
+    cfg = OmegaConf.create({"paths": {"output_dir": str(tmp_path)}})
+    with caplog.at_level("ERROR"), pytest.raises(UserError):
+        bad(cfg)
+    failed = [r for r in caplog.records if r.levelname == "ERROR"]
+    assert [r.getMessage() for r in failed] == [
+        "Task failed: data.root=/nope: processed folder does not exist"
+    ]
+    assert failed[0].exc_info is None
+    caplog.clear()
+    with caplog.at_level("ERROR"), pytest.raises(KeyError):
+        bug(cfg)
+    assert [r.exc_info is not None for r in caplog.records if r.levelname == "ERROR"] == [True]

@@ -154,3 +154,13 @@ def test_frames_without_mocap_or_imu_are_dropped(raw_copy, tmp_path):
         "2.npy",
     ]
     assert np.load(out / "seq01" / "cam1" / "pose_cam1_v1.npy").shape[0] == 3
+
+
+@pytest.mark.parametrize("resolution", [(300, 256), (320, 250), (0, 256)])
+def test_resolution_not_a_multiple_of_32_is_refused_before_any_work(raw_copy, tmp_path, resolution):
+    from src.utils.errors import UserError
+
+    out = tmp_path / "out"
+    with pytest.raises(UserError, match=r"resolution=\[\d+, \d+\]: .* multiples of 32"):
+        prepare_dataset(raw_copy, out, resolution=resolution, progress=False)
+    assert not out.exists()
