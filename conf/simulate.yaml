@@ -1,10 +1,18 @@
 # @package _global_
 # Entry config of `python -m src.simulate out_dir=data/sim_raw seqs=[1,2,3] frames=120 seed=0
 # preset=handheld raw_resolution=[1280,1024]`: simulated TUM-RS-style recordings
-# (specs/tumrs-raw-format.md) plus the exact truth in dataset-seqN/sim/ (src.sim.SimTruth).
+# (docs/formats.md) plus the exact truth in dataset-seqN/sim/ (src.sim.SimTruth).
 # Invalid settings fail before anything is written; a rerun completes an interrupted recording.
+#
+# Every field of src.sim.config.SimConfig (src/sim/config.py: defaults and meanings there,
+# composed in as `sim_config`) is a key of this config, e.g. frames=40 preset=rotation
+# raw_resolution=[640,512] format=whu readout_s=0.02 workers=2 imu.gyro_noise_density=0
+# mocap.rate_hz=240 motion.rot_rate_rms=1.5.
 
 defaults:
+  # the simulator's settings with their defaults, from src.sim.config.SimConfig (stored in
+  # Hydra's ConfigStore by src/simulate.py: one home for each default)
+  - sim_config
   - _self_
   - paths: default
   - extras: default
@@ -15,57 +23,3 @@ task_name: simulate
 
 # root folder: dataset-seq<N>/dso/... (format=tumrs) or <layout.seq_dir>/... (format=whu)
 out_dir: ${paths.data_dir}/sim_raw
-# sequence numbers (each has its own scene and path, deterministic in seed and N)
-seqs: [1, 2, 3]
-# frames per sequence (20 Hz)
-frames: 120
-seed: 0
-# motion: handheld (rotation-dominant shaking) | rotation | translation | slow | fast
-preset: handheld
-# raw size [W, H] of both cameras; aspect 5:4 (the TUM rig is 1280 x 1024); intrinsics scale
-raw_resolution: [1280, 1024]
-# tumrs (dataset-seqN/dso/) | whu (layout of conf/data/whu.yaml `layout:`)
-format: tumrs
-# frame rate (Hz) and rolling-shutter readout of one image (s; row delay = readout_s / H);
-# null = the TUM sensor's 1024 x 29.4737 us (~30.18 ms) at every raw size
-fps: 20.0
-readout_s: null
-# exposure written to times.txt (ms); no motion blur is rendered
-exposure_ms: 1.5
-# 2x2 supersampling of pixels on geometric edges (textures are always mipmapped)
-supersample_edges: true
-progress: true
-# rendering processes (frames in parallel; each takes seconds to start, so this pays off on
-# an otherwise idle machine: workers=2 on 2 free cores) and torch threads in each (1 is fastest
-# on a busy machine); fewer than 8 frames per worker left render in this process
-workers: 1
-threads: 1
-# scene: boxes and thin panels in the room; objects stay this far from the camera path (m)
-n_boxes: 7
-n_panels: 4
-min_depth_m: 0.5
-
-# IMU (BMI160 datasheet figures); set the noise and bias entries to 0 for a perfect IMU
-imu:
-  rate_hz: 200.0
-  gyro_noise_density: 1.2e-4 # rad/s/sqrt(Hz)
-  acc_noise_density: 1.8e-3 # m/s^2/sqrt(Hz)
-  gyro_bias_init_std: 5.0e-3 # rad/s, constant offset per sequence
-  acc_bias_init_std: 5.0e-2 # m/s^2
-  gyro_bias_rw: 2.0e-5 # rad/s^2/sqrt(Hz), random walk
-  acc_bias_rw: 1.0e-3 # m/s^3/sqrt(Hz)
-  margin_s: 0.5 # samples before the first / after the last frame
-
-# motion capture of T_world_imu
-mocap:
-  rate_hz: 120.0
-  pos_noise_std: 1.0e-3 # m
-  rot_noise_std: 2.0e-3 # rad
-  # sequences N with N % trim_every == 0 start/end trim_range_s inside the frames (0 = never)
-  trim_every: 2
-  trim_range_s: [0.03, 0.12]
-  margin_s: 0.5
-
-# overrides of the preset's motion statistics (src.sim.trajectory.MotionSpec), e.g.
-# motion: {rot_rate_rms: 1.5, trans_speed_rms: 0.2}
-motion: {}

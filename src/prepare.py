@@ -8,10 +8,11 @@ app.
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import asdict, fields
 from typing import Any
 
 import hydra
+from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.prepare import PrepareOptions, prepare_dataset
@@ -21,6 +22,8 @@ from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
+# conf/prepare.yaml composes the processing options' defaults from their one home
+ConfigStore.instance().store(name="prepare_options", node=asdict(PrepareOptions()))
 
 
 @task_wrapper

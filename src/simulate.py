@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import hydra
+from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from src.sim.config import SimConfig
@@ -19,6 +20,8 @@ from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
+# conf/simulate.yaml composes the simulator's defaults from their one home
+ConfigStore.instance().store(name="sim_config", node=SimConfig().to_dict())
 
 _NOT_SIM = ("paths", "extras", "hydra", "task_name", "local")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -38,6 +40,9 @@ def compose_config(
     the config can be passed straight to ``train(cfg)`` / ``evaluate(cfg)``.
     """
     GlobalHydra.instance().clear()
+    # the entry point registers the defaults its config composes from (Hydra's ConfigStore)
+    if importlib.util.find_spec(f"src.{config_name}") is not None:
+        importlib.import_module(f"src.{config_name}")
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name=config_name, overrides=list(overrides), return_hydra_config=True)
     if output_dir is not None:

@@ -71,6 +71,17 @@ def test_the_default_experiment_is_the_quick_start(tmp_path):
     assert cfg.data._target_.endswith("SimTumRsDataModule")
     assert cfg.model.net.backbone == "resnet18"
     assert [p.loss for p in cfg.model.phases] == ["pose", "epe"]
+    assert cfg.trainer.max_epochs == 30  # 20 + 10, derived from the phases
+
+
+def test_max_epochs_follows_the_phases(tmp_path):
+    phases = "model.phases=[{loss: pose, epochs: 3, lr: 1e-3}, {loss: epe, epochs: 4, lr: 1e-4}]"
+    assert _config(tmp_path, [phases]).trainer.max_epochs == 7
+    assert _config(tmp_path, ["model.phases.0.epochs=5"]).trainer.max_epochs == 15
+    assert _config(tmp_path, ["experiment=paper_smarsc"]).trainer.max_epochs == 100
+    depth = _config(tmp_path, ["experiment=paper_rsdepthnet"])
+    assert depth.trainer.max_epochs == 100  # no phases: typed in the experiment
+    assert _config(tmp_path, [phases, "trainer.max_epochs=2"]).trainer.max_epochs == 2
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
@@ -100,7 +111,7 @@ def test_paper_settings_are_one_override_away(tmp_path):
         ("pose", 50, 1e-3),
         ("epe", 50, 1e-4),
     ]
-    assert cfg.trainer.max_epochs == 100 and cfg.data.batch_size == 32
+    assert cfg.trainer.max_epochs == 100 and cfg.data.batch_size == 32  # derived: 50 + 50
     assert list(cfg.data.test_seqs) == [2, 7] and list(cfg.data.val_range) == [0.45, 0.55]
     cfg = _config(tmp_path, ["experiment=paper_ablation_gyr", "data.batch_size=8"])
     assert (

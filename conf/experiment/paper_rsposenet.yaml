@@ -9,16 +9,11 @@ defaults:
 
 tags: ["paper", "rsposenet", "full"]
 
+# the paper's schedule is conf/model/rsposenet.yaml's `phases` (trainer.max_epochs follows)
 model:
   sensors: full
   backbone: resnet34
   backbone_weights: imagenet
-  phases:
-    - {loss: pose, epochs: 50, lr: 1.0e-3}
-    - {loss: epe, epochs: 50, lr: 1.0e-4}
-
-trainer:
-  max_epochs: 100
 
 data:
   batch_size: 32

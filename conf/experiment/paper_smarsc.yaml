@@ -7,12 +7,6 @@ defaults:
 
 tags: ["paper", "smarsc"]
 
-model:
-  phases:
-    - {loss: epe, epochs: 100, lr: 1.0e-4}
-
-trainer:
-  max_epochs: 100
-
+# the schedule is conf/model/velocitynet.yaml's `phases` (trainer.max_epochs follows)
 data:
   batch_size: 32

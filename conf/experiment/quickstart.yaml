@@ -32,7 +32,6 @@ model:
     - {loss: epe, epochs: 10, lr: 1.0e-4}
 
 trainer:
-  max_epochs: 30
   gradient_clip_val: 1.0
   log_every_n_steps: 5
 

@@ -30,5 +30,6 @@ hydra:
     params:
       model.phases.0.lr: tag(log, interval(1e-4, 3e-3))
       model.phases.1.lr: tag(log, interval(1e-5, 1e-3))
-      # the epoch phase 1 hands over at; phase 2 runs until trainer.max_epochs
+      # the epoch phase 1 hands over at; phase 2 keeps its length (trainer.max_epochs follows
+      # model.phases)
       model.phases.0.epochs: range(2, 10)

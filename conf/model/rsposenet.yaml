@@ -16,9 +16,8 @@ net:
   backbone: ${..backbone}
   backbone_weights: ${..backbone_weights}
   sensors: ${..sensors}
-  # fixed IMU input factors: rad/s as is, m/s^2 divided by g (keeps gravity from saturating the LSTM)
-  gyro_scale: 1.0
-  acc_scale: 0.10194
+  # the fixed IMU input factors are RsPoseNet's (gyro_scale 1, acc_scale 1/9.81: keeps gravity
+  # from saturating the LSTM); ++model.net.acc_scale=<f> changes one
   # initial forget-gate bias of the LSTMs (1.0 = Keras' unit_forget_bias, as the authors' code)
   lstm_forget_bias: 1.0
   # factor on the LSTMs' initial weights (1.0 = PyTorch's default init)

@@ -3,7 +3,8 @@ _target_: lightning.pytorch.trainer.Trainer
 default_root_dir: ${paths.output_dir}
 
 min_epochs: 1
-max_epochs: 10
+# the sum of model.phases' epochs (pose models); 10 for a model without phases (RsDepthNet)
+max_epochs: ${phase_epochs:${oc.select:model.phases,null},10}
 
 accelerator: auto
 devices: 1

@@ -66,7 +66,7 @@ class RsPoseLitModule(L.LightningModule):
     Args:
         net: a network ``(image (B,1,H,W), imu (B,H,C)) -> (B, H, 6)`` row poses scaled by 10
             (:class:`RsPoseNet` or :class:`VelocityNet`), with a ``sensors`` attribute.
-        phases: list of ``{loss, epochs, lr}``.
+        phases: list of ``{loss, epochs, lr}`` (the paper's: conf/model/rsposenet.yaml).
         sensors: the IMU setting of the config (checked against ``net.sensors``); None = net's.
         backbone, backbone_weights: the net's settings as the config's top level holds them (so
             that ``model.backbone_weights=path`` reaches the net by interpolation); recorded in
@@ -79,10 +79,7 @@ class RsPoseLitModule(L.LightningModule):
     def __init__(
         self,
         net: nn.Module,
-        phases: Sequence[Mapping[str, Any]] = (
-            {"loss": "pose", "epochs": 50, "lr": 1e-3},
-            {"loss": "epe", "epochs": 50, "lr": 1e-4},
-        ),
+        phases: Sequence[Mapping[str, Any]],
         sensors: str | None = None,
         backbone: str | None = None,
         backbone_weights: str | None = None,

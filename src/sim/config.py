@@ -1,7 +1,8 @@
 """Settings of a simulated recording, validated before anything is written.
 
 ``SimConfig.from_mapping(d)`` takes the keys of ``conf/simulate.yaml`` (nested ``imu``, ``mocap``,
-``motion`` blocks) and raises ``ValueError`` naming the first invalid field.
+``motion`` blocks) and raises a :class:`~src.utils.errors.UserError` naming the first invalid
+field. The dataclass defaults are the one home of the simulator's defaults.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ FORMATS = ("tumrs", "whu")
 
 @dataclass(frozen=True)
 class ImuConfig:
-    """IMU model (BMI160 datasheet defaults, specs/sim-notes.md).
+    """IMU model (BMI160 datasheet defaults, ``docs/simulator.md``).
 
     Noise densities are continuous-time (per sqrt(Hz)): per-sample std = density * sqrt(rate).
     Biases: a constant offset per sequence (std ``*_bias_init_std``) plus a random walk
@@ -61,7 +62,38 @@ class MocapConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """One simulated dataset (see ``conf/simulate.yaml`` for the meaning of each field)."""
+    """One simulated dataset; these defaults are ``python -m src.simulate``'s (conf/simulate.yaml
+    composes them in).
+
+    Attributes:
+        out_dir: root folder: ``dataset-seq<N>/dso/...`` (``format=tumrs``) or
+            ``<layout.seq_dir>/...`` (``format=whu``).
+        seqs: sequence numbers (each has its own scene and path, deterministic in seed and N).
+        frames: frames per sequence (at ``fps``).
+        seed: random seed.
+        preset: motion: handheld (rotation-dominant shaking) | rotation | translation | slow |
+            fast (:data:`src.sim.trajectory.PRESETS`).
+        raw_resolution: raw ``[W, H]`` of both cameras; aspect 5:4 (the TUM rig's
+            :data:`src.formats.sensor.TUM_RAW_RESOLUTION`); intrinsics scale with it.
+        format: ``tumrs`` (``dataset-seqN/dso/``) or ``whu`` (the layout of conf/data/whu.yaml).
+        fps: frame rate (Hz).
+        readout_s: rolling-shutter readout of one image (s); row delay = readout_s / H
+            (:func:`src.formats.sensor.raw_row_delay_s`); the default is the TUM sensor's
+            readout, kept at every raw size. ``null`` in a config = the default.
+        exposure_ms: exposure written to times.txt (no motion blur is rendered).
+        supersample_edges: 2x2 supersampling of pixels on geometric edges (textures are always
+            mipmapped).
+        progress: show progress bars.
+        threads: torch threads in each rendering process (1 is fastest on a busy machine).
+        workers: rendering processes (frames in parallel; each takes seconds to start, so this
+            pays off on an otherwise idle machine); fewer than 8 frames per worker render here.
+        n_boxes, n_panels: boxes and thin panels in the room.
+        min_depth_m: objects stay this far from the camera path (m).
+        imu: :class:`ImuConfig` (BMI160 datasheet figures).
+        mocap: :class:`MocapConfig` (motion capture of ``T_world_imu``).
+        motion: overrides of the preset's statistics (:class:`src.sim.trajectory.MotionSpec`
+            fields), e.g. ``{rot_rate_rms: 1.5, trans_speed_rms: 0.2}``.
+    """
 
     out_dir: str = "data/sim_raw"
     seqs: tuple[int, ...] = (1, 2, 3)

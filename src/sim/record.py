@@ -368,9 +368,10 @@ def record_dataset(
     Args:
         out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs) or
             ``out_dir/<layout.seq_dir>`` (whu).
-        seqs, frames, seed, preset, raw_resolution: as in ``conf/simulate.yaml``.
+        seqs, frames, seed, preset, raw_resolution: as in :class:`~src.sim.config.SimConfig`.
         fmt: ``"tumrs"`` or ``"whu"``.
-        **overrides: any other key of ``conf/simulate.yaml`` (``imu={...}``, ``progress=False``...);
+        **overrides: any other field of :class:`~src.sim.config.SimConfig` (``imu={...}``,
+            ``progress=False``...);
             ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).
 
     Returns:

@@ -16,7 +16,18 @@ def concat(*lists) -> list:
     return out
 
 
+def phase_epochs(phases, default=None):
+    """``${phase_epochs:${oc.select:model.phases,null},10}`` -> the epochs of all training phases
+    (so that ``trainer.max_epochs`` is derived from ``model.phases``, never typed twice), or
+    ``default`` for a model without phases."""
+    if phases is None:
+        return default
+    return sum(int(p["epochs"]) for p in phases)
+
+
 def register_resolvers() -> None:
     """Register the project's resolvers (idempotent)."""
     if not OmegaConf.has_resolver("concat"):
         OmegaConf.register_new_resolver("concat", concat)
+    if not OmegaConf.has_resolver("phase_epochs"):
+        OmegaConf.register_new_resolver("phase_epochs", phase_epochs)

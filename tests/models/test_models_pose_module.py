@@ -148,7 +148,7 @@ def test_phase_validation():
     with pytest.raises(ValueError, match="epochs must be >= 1"):
         _module([{"loss": "pose", "epochs": 0, "lr": 1e-3}])
     with pytest.raises(ValueError, match=r"model\.sensors=.full. but the network"):
-        RsPoseLitModule(RsPoseNet("resnet18", None, sensors="gyr"), sensors="full")
+        RsPoseLitModule(RsPoseNet("resnet18", None, sensors="gyr"), PHASES, sensors="full")
     m = _module()
     assert [m.phase_of_epoch(e) for e in range(6)] == [0, 0, 1, 1, 1, 1]
 
