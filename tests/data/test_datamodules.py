@@ -187,6 +187,21 @@ def test_whu_test_module_on_a_simulated_recording(tmp_path):
     rot_last = batch["row_poses"][:, -1, 3:]
     expected = batch["imu"].mean(1) * readout
     assert (rot_last - expected).norm(dim=-1).max() < 0.15 * expected.norm(dim=-1).max() + 1e-3
+    # flows_rs2gs_cv is the constant-velocity variant (the odometry's gs1_cv), not the exact flow:
+    # equal on the first scan line (identity pose), different inside the readout
+    cam = root / "seq01" / "cam1"
+    lut = np.load(cam / "v1_lut.npy")
+    for i in range(6):
+        flow = np.load(cam / "flows_rs2gs" / f"{i}.npy")
+        cv = np.load(cam / "flows_rs2gs_cv" / f"{i}.npy")
+        both = np.isfinite(flow).all(-1)
+        assert np.array_equal(both, np.isfinite(cv).all(-1))
+        first = both & (lut == 0)
+        assert first.sum() > 10
+        np.testing.assert_allclose(cv[first], 0.0, atol=1e-5)
+        mid = both & (lut == 32)
+        assert np.linalg.norm(cv[mid] - flow[mid], axis=-1).mean() > 1e-3
+        assert np.linalg.norm(cv[mid] - flow[mid], axis=-1).mean() < 0.5 * np.abs(flow[mid]).max()
     # the processed row delay is recorded for the evaluation: 128 raw rows over 64 processed ones
     meta = json.loads((root / "seq01" / "cam1" / "prepare_meta.json").read_text())
     assert meta["row_delay_s"] == pytest.approx(meta["raw"]["row_delay_s"] * 127 / 63, rel=1e-9)

@@ -15,7 +15,10 @@ ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequen
 - row IMU: ``src.data.prepare.row_imu`` (rotated into the camera frame with ``T_cam_imu``);
 - row poses: the ground-truth poses through ``src.data.prepare.row_poses`` (``PoseSpline``);
 - depth and flow: the simulator's exact truth (``src.sim.truth.truth_frame``) where the
-  sequence has one (``sim/``), else NaN (unknown): then only image metrics exist.
+  sequence has one (``sim/``), else NaN (unknown): then only image metrics exist;
+- ``flows_rs2gs_cv``: the constant-velocity variant of that flow (the same depth projected with
+  the constant-velocity row poses, ``src.data.prepare.gs_flow.constant_velocity_flow``, as the
+  prepare step makes it), NaN where the depth is unknown.
 
 Frames whose readout the IMU or the ground truth does not cover are left out. The settings and
 the processed row delay are recorded in ``cam1/prepare_meta.json`` (the evaluation reads the row
@@ -34,6 +37,7 @@ import numpy as np
 import torch
 
 from src.utils.errors import InputNotFoundError, UserError
+from src.data.prepare.gs_flow import constant_velocity_flow
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, row_poses, row_times_s
@@ -185,6 +189,8 @@ def convert_whu_sequence(
     except FileNotFoundError:
         truth = None
         log.info(f"{seq_dir}: no simulator truth: depth and flow unknown (image metrics only)")
+    k_rect = torch.from_numpy(rect.intrinsics)[None]
+    lut = torch.from_numpy(rect.lut)
     nan_depth = np.full((h, w), np.nan, np.float32)
     nan_flow = np.full((h, w, 2), np.nan, np.float32)
     for i, j in enumerate(kept):
@@ -196,8 +202,16 @@ def convert_whu_sequence(
             raise InputNotFoundError(f"{seq.rs_images[j]} / {seq.gs_images[j]}: unreadable image")
         if truth is not None:
             depth, flow = truth_frame(truth, rect, int(seq.frame_ns[j]))
+            # the constant-velocity variant (the paper's gt_cv) of the same depth, as prepare's
+            flow_cv = constant_velocity_flow(
+                torch.from_numpy(depth)[None],
+                torch.from_numpy(np.asarray(poses[i], dtype=np.float64))[None],
+                k_rect,
+                lut,
+            )[0].numpy()
             depth, flow = depth.astype(np.float32), flow.astype(np.float32)
+            flow_cv = flow_cv.astype(np.float32)
         else:
-            depth, flow = nan_depth, nan_flow
-        writer.write_frame(i, rect.rectify(rs), rect.rectify(gs), depth, flow, flow)
+            depth, flow, flow_cv = nan_depth, nan_flow, nan_flow
+        writer.write_frame(i, rect.rectify(rs), rect.rectify(gs), depth, flow, flow_cv)
     return open_processed_sequence(writer.seq_dir)
