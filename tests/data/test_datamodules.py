@@ -187,21 +187,23 @@ def test_whu_test_module_on_a_simulated_recording(tmp_path):
     rot_last = batch["row_poses"][:, -1, 3:]
     expected = batch["imu"].mean(1) * readout
     assert (rot_last - expected).norm(dim=-1).max() < 0.15 * expected.norm(dim=-1).max() + 1e-3
-    # flows_rs2gs_cv is the constant-velocity variant (the odometry's gs1_cv), not the exact flow:
-    # equal on the first scan line (identity pose), different inside the readout
+    # flows_rs2gs_cv is the constant-velocity variant (the odometry's gs1_cv): the depth projected
+    # with T_v = (v / (H - 1)) xi_last, not a copy of the exact flow
+    from src.geometry import constant_velocity_row_poses, rs_to_gs_flow
+
     cam = root / "seq01" / "cam1"
-    lut = np.load(cam / "v1_lut.npy")
+    lut = torch.from_numpy(np.load(cam / "v1_lut.npy"))
+    k = torch.from_numpy(np.load(cam / "camera.npy")[:4])[None]
+    poses = torch.from_numpy(np.load(cam / "pose_cam1_v1.npy").astype(np.float64))
     for i in range(6):
         flow = np.load(cam / "flows_rs2gs" / f"{i}.npy")
         cv = np.load(cam / "flows_rs2gs_cv" / f"{i}.npy")
+        depth = torch.from_numpy(np.load(cam / "depth" / f"{i}.npy").astype(np.float64))[None]
+        expected = rs_to_gs_flow(depth, constant_velocity_row_poses(poses[i : i + 1, -1], 64), k, lut)
+        np.testing.assert_allclose(cv, expected[0].numpy(), atol=1e-4, equal_nan=True)
         both = np.isfinite(flow).all(-1)
-        assert np.array_equal(both, np.isfinite(cv).all(-1))
-        first = both & (lut == 0)
-        assert first.sum() > 10
-        np.testing.assert_allclose(cv[first], 0.0, atol=1e-5)
-        mid = both & (lut == 32)
-        assert np.linalg.norm(cv[mid] - flow[mid], axis=-1).mean() > 1e-3
-        assert np.linalg.norm(cv[mid] - flow[mid], axis=-1).mean() < 0.5 * np.abs(flow[mid]).max()
+        assert both.mean() > 0.5
+        assert np.linalg.norm(cv[both] - flow[both], axis=-1).mean() > 1e-3
     # the processed row delay is recorded for the evaluation: 128 raw rows over 64 processed ones
     meta = json.loads((root / "seq01" / "cam1" / "prepare_meta.json").read_text())
     assert meta["row_delay_s"] == pytest.approx(meta["raw"]["row_delay_s"] * 127 / 63, rel=1e-9)
