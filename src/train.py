@@ -13,7 +13,7 @@ import lightning as L
 import torch
 from lightning import Callback, LightningDataModule, LightningModule, Trainer
 from lightning.pytorch.loggers import Logger
-from omegaconf import DictConfig
+from omegaconf import DictConfig, open_dict
 
 from src.utils import (
     RankedLogger,
@@ -51,6 +51,10 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     log.info(f"Instantiating datamodule <{cfg.data._target_}>")
     datamodule: LightningDataModule = hydra.utils.instantiate(cfg.data)
 
+    if not cfg.get("train") and cfg.get("ckpt_path") and "backbone_weights" in cfg.model:
+        # testing a checkpoint: its weights replace the initial ones, so none are fetched
+        with open_dict(cfg):
+            cfg.model.backbone_weights = "random"
     log.info(f"Instantiating model <{cfg.model._target_}>")
     model: LightningModule = hydra.utils.instantiate(cfg.model)
 

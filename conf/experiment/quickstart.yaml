@@ -24,6 +24,9 @@ torch_threads: 1
 
 model:
   backbone: resnet18
+  # ImageNet weights where reachable, random init otherwise (said once); the paper's experiments
+  # insist on ImageNet (model.backbone_weights=random to train them from scratch on purpose)
+  backbone_weights: imagenet_or_random
   net:
     lstm_forget_bias: 5.0
     lstm_init_scale: 0.03

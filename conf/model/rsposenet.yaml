@@ -7,8 +7,8 @@ _target_: src.models.pose_module.RsPoseLitModule
 sensors: full
 # resnet34 (paper) | resnet18 (quick runs)
 backbone: resnet34
-# initial backbone weights: a local file (torchvision ResNet state_dict), "imagenet" (torchvision's,
-# where reachable; random init otherwise, said once in the log) or null (random init)
+# initial backbone weights: "imagenet" (torchvision's; the run stops with a message when they are
+# not reachable), a local file (torchvision ResNet state_dict), "random", or "imagenet_or_random"
 backbone_weights: imagenet
 
 net:

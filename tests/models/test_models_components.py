@@ -116,6 +116,37 @@ def test_backbone_weights_from_a_local_file(tmp_path):
         ResNetBackbone("resnet18", str(tmp_path / "absent.pth"))
 
 
+def test_unreachable_imagenet_weights_stop_a_paper_run(tmp_path, monkeypatch, caplog):
+    """``imagenet`` (the paper experiments) refuses to start from random weights; only
+    ``random`` or the quick start's ``imagenet_or_random`` train without them."""
+    import urllib.error
+
+    import hydra
+    from torchvision.models import _api
+
+    from src.utils.errors import UserError, find_user_error
+    from tests.conftest import compose_config
+
+    def offline(*args, **kwargs):  # the network: unreachable, as on an offline machine
+        raise urllib.error.URLError("no route to host")
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path))  # and nothing in the torch hub cache
+    monkeypatch.setattr(_api, "load_state_dict_from_url", offline)
+    with pytest.raises(UserError, match=r"imagenet: .* not reachable .* model.backbone_weights=random"):
+        ResNetBackbone("resnet18", "imagenet")
+    with caplog.at_level("WARNING"):
+        ResNetBackbone("resnet34", "imagenet_or_random")
+    assert "ImageNet weights not reachable" in caplog.text
+    ResNetBackbone("resnet18", "random")
+    for exp in ("paper_rsposenet", "paper_smarsc", "paper_ablation_gyr"):
+        cfg = compose_config("train", [f"experiment={exp}", "model.backbone=resnet18"])
+        assert cfg.model.backbone_weights == "imagenet"
+        with pytest.raises(Exception) as info:
+            hydra.utils.instantiate(cfg.model)
+        assert "backbone_weights=random" in str(find_user_error(info.value))
+    assert compose_config("train", []).model.backbone_weights == "imagenet_or_random"
+
+
 def test_backbone_gray_input_equals_replicated_rgb():
     torch.manual_seed(2)
     ref = torchvision.models.resnet18(weights=None).eval()

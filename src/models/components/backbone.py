@@ -19,6 +19,8 @@ from src.utils.errors import InputNotFoundError, UserError
 log = logging.getLogger(__name__)
 
 _TORCHVISION_WEIGHTS = {"resnet18": "ResNet18_Weights", "resnet34": "ResNet34_Weights"}
+WEIGHTS = ("imagenet", "imagenet_or_random", "random", None, "<file>")
+"""The accepted ``backbone_weights``."""
 _SAID: set[str] = set()
 
 
@@ -34,11 +36,13 @@ class ResNetBackbone(nn.Module):
 
     Args:
         name: ``"resnet18"`` or ``"resnet34"``.
-        weights: where the initial weights come from: a path to a local file (a torchvision
-            ResNet ``state_dict``, or a checkpoint holding one under ``"state_dict"``; ``fc.*``
-            keys are ignored), ``"imagenet"`` for torchvision's ImageNet weights (downloaded into
-            the torch hub cache where reachable, random init otherwise), or ``None`` for random
-            init.
+        weights: where the initial weights come from (:data:`WEIGHTS`): a path to a local file (a
+            torchvision ResNet ``state_dict``, or a checkpoint holding one under
+            ``"state_dict"``; ``fc.*`` keys are ignored); ``"imagenet"`` for torchvision's
+            ImageNet weights (downloaded into the torch hub cache), refused with a message when
+            they are not reachable; ``"imagenet_or_random"``: ImageNet where reachable, else
+            random init, said once (the quick start's choice); ``"random"`` or ``None`` for
+            random init (``None``: the weights come from elsewhere, e.g. a checkpoint).
 
     Input ``(B, 1, H, W)`` float in [0, 1]; output ``(B, 512, H/32, W/32)``.
     """
@@ -71,17 +75,26 @@ class ResNetBackbone(nn.Module):
 
     @staticmethod
     def _load(net: nn.Module, name: str, weights: str | None) -> None:
-        if weights is None:
-            _say_once(f"{name}: random initialisation (no backbone weights given)")
+        if weights is None or weights == "random":
+            _say_once(f"{name}: random initialisation (backbone_weights={weights})")
             return
-        if weights == "imagenet":
+        if weights in ("imagenet", "imagenet_or_random"):
             enum = getattr(torchvision.models, _TORCHVISION_WEIGHTS[name]).IMAGENET1K_V1
             try:
                 state = enum.get_state_dict(progress=False)
-            except Exception as err:  # no network, no cache: say so and go on from random init
+            except Exception as err:  # no network and not in the torch hub cache
+                why = f"{type(err).__name__}: {err}"
+                if weights == "imagenet":
+                    raise UserError(
+                        f"backbone_weights=imagenet: torchvision's ImageNet weights of {name} are "
+                        f"not reachable ({why}; url {enum.url}). Put the file into the torch hub "
+                        "cache (torch.hub.get_dir()/checkpoints), pass it with "
+                        "model.backbone_weights=<file>, or start from random weights on purpose "
+                        "with model.backbone_weights=random"
+                    ) from err
                 _say_once(
-                    f"{name}: ImageNet weights not reachable ({type(err).__name__}: {err}); "
-                    "random initialisation"
+                    f"{name}: ImageNet weights not reachable ({why}); random initialisation "
+                    "(backbone_weights=imagenet_or_random)"
                 )
                 return
         else:
