@@ -132,7 +132,9 @@ def test_unreachable_imagenet_weights_stop_a_paper_run(tmp_path, monkeypatch, ca
 
     monkeypatch.setenv("TORCH_HOME", str(tmp_path))  # and nothing in the torch hub cache
     monkeypatch.setattr(_api, "load_state_dict_from_url", offline)
-    with pytest.raises(UserError, match=r"imagenet: .* not reachable .* model.backbone_weights=random"):
+    with pytest.raises(
+        UserError, match=r"imagenet: .* not reachable .* model.backbone_weights=random"
+    ):
         ResNetBackbone("resnet18", "imagenet")
     with caplog.at_level("WARNING"):
         ResNetBackbone("resnet34", "imagenet_or_random")
