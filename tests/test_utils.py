@@ -119,3 +119,24 @@ def test_task_wrapper_logs_a_user_error_without_traceback(tmp_path, caplog):
     with caplog.at_level("ERROR"), pytest.raises(KeyError):
         bug(cfg)
     assert [r.exc_info is not None for r in caplog.records if r.levelname == "ERROR"] == [True]
+
+
+def test_hydra_ddp_patches_only_the_function_it_knows(caplog):
+    import types
+
+    from lightning.fabric.strategies.launchers import subprocess_script as fabric_launcher
+
+    from src.utils import hydra_ddp
+
+    assert hydra_ddp.install() is True  # the installed Lightning: patched
+    assert fabric_launcher._hydra_subprocess_cmd is hydra_ddp.hydra_job_command
+    gone = types.ModuleType("launcher_without_it")
+    changed = types.ModuleType("launcher_changed")
+    changed._hydra_subprocess_cmd = lambda local_rank, world: None
+    for module, why in ((gone, "has no _hydra_subprocess_cmd"), (changed, "takes ['local_rank'")):
+        with caplog.at_level("WARNING"):
+            assert hydra_ddp.install([fabric_launcher, module]) is False
+        assert why in caplog.text and "DDP inside a Hydra multirun is not supported" in caplog.text
+        caplog.clear()
+    assert not hasattr(gone, "_hydra_subprocess_cmd")  # nothing patched
+    assert changed._hydra_subprocess_cmd is not hydra_ddp.hydra_job_command
