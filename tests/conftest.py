@@ -18,7 +18,6 @@ from src.utils import register_resolvers
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
-SHARED_DIR = ROOT.parent / "shared"
 
 # tests never talk to a wandb server, whatever the user's environment says
 os.environ["WANDB_MODE"] = "offline"
@@ -77,14 +76,6 @@ def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
 
     yield factory
     GlobalHydra.instance().clear()
-
-
-@pytest.fixture(scope="session")
-def shared_dir() -> Path:
-    """The read-only ``shared/`` folder beside the checkout (specs, paper)."""
-    if not SHARED_DIR.is_dir():
-        pytest.skip(f"{SHARED_DIR} not present")
-    return SHARED_DIR
 
 
 @pytest.fixture(scope="session")
