@@ -8,12 +8,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import nbformat
+import numpy as np
 import pytest
 import yaml
 from nbclient import NotebookClient
 
 from src.data.prepare import prepare_dataset
+from src.data.processed import find_processed_sequences, open_processed_sequence
 from src.sim import record_dataset
 from tests.conftest import ROOT
 
@@ -110,4 +113,15 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
     epe_none = json.loads((tiny_multirun / "0" / "metrics.json").read_text())["test/epe"]
     assert f"None  0: test/epe = {epe_none}" in text
     err = re.search(r"mean \|image - GS1\|: RS ([\d.]+), corrected ([\d.]+)", text)
-    assert err is not None and float(err.group(1)) >= 0 and float(err.group(2)) >= 0
+    assert err is not None
+    # the printed errors are those of one of the evaluation's corrected frames, recomputed here
+    seq = open_processed_sequence(find_processed_sequences(_data_root(tiny_multirun / "0"))[2])
+    pairs = set()
+    for png in sorted((eval_dir / "corrected" / "seq02").glob("*/*.png")):
+        i = int(png.stem)
+        gs1 = seq.image_gs(i).astype(float)
+        corrected = cv2.imread(str(png), cv2.IMREAD_UNCHANGED).astype(float)
+        rs = np.abs(seq.image(i) - gs1).mean()
+        pairs.add((f"{rs:.2f}", f"{np.abs(corrected - gs1).mean():.2f}"))
+    assert (err.group(1), err.group(2)) in pairs, (err.groups(), sorted(pairs))
+    assert float(err.group(1)) > 0.5  # the RS frame differs visibly from its GS1 image
