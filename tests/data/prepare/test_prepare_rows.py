@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
-from src.formats.sensor import processed_row_delay_s
+from src.formats.sensor import processed_row_delay_s, raw_row_delay_s, row_time_s
 
 AXIS = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 
@@ -31,6 +31,11 @@ def test_row_delay_and_times():
     # spec: one processed row at 256 rows spans 29.4737 us * 1023 / 255
     dt = processed_row_delay_s(29.4737e-6, 1024, 256)
     assert dt == pytest.approx(29.4737e-6 * 1023 / 255, rel=1e-15)
+    assert processed_row_delay_s(29.4737e-6, 1024, 128) == pytest.approx(237.4141e-6, rel=1e-6)
+    # the readout kept at other raw sizes: 512 rows are read twice as slowly each
+    assert raw_row_delay_s(512) == pytest.approx(58.9474e-6, rel=1e-12)
+    assert raw_row_delay_s(1024) == pytest.approx(29.4737e-6, rel=1e-12)
+    assert row_time_s(2.0, 3, 0.5) == 3.5
     frames = np.array([10**18 + 5, 10**18 + 50_000_005], dtype=np.int64)
     t = row_times_s(frames, 256, dt, ref_ns=10**18)
     assert t.shape == (2, 256)

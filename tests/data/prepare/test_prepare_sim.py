@@ -16,7 +16,6 @@ from torchmetrics.functional.image import (
 )
 
 from src.data.prepare.rectify import build_rectification
-from src.formats.sensor import processed_row_delay_s
 from src.evaluation.verify import IMAGE_MARGIN, TARGETS, verify_sequence
 from src.data.tumrs import read_sequence
 from src.prepare import prepare
@@ -39,7 +38,11 @@ def seq(sim_raw, sim_processed):
 
 
 def row_times(raw, frame):
-    dt = processed_row_delay_s(raw.row_delay_s, raw.calib.cam1.resolution[1], SIZE[1])
+    """Hand-derived: the simulator keeps the TUM sensor's readout (1024 rows x 29.4737 us) at its
+    256 raw rows, and the 256 processed rows are those raw rows (row v at v * (255 / 255) raw
+    row delays after the frame time)."""
+    assert raw.calib.cam1.resolution[1] == SIZE[1] == 256
+    dt = 1024 * 29.4737e-6 / 256
     return raw.frame_ns[frame] * 1e-9 + np.arange(SIZE[1]) * dt
 
 
