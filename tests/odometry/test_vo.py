@@ -13,6 +13,8 @@ from tests.conftest import compose_config
 from tests.evaluation.sim_data import simulated_sequence
 
 MOTION = {"rot_rate_rms": 0.8, "trans_speed_rms": 0.8}  # enough parallax for two-view geometry
+# rotation-dominant (the handheld preset's 2.6 rad/s), with the parallax two-view geometry needs
+ROTATION_DOMINANT = {"rot_rate_rms": 2.6, "trans_speed_rms": 0.8}
 
 
 def _K(seq) -> np.ndarray:
@@ -36,10 +38,13 @@ def test_ate_sim3_is_invariant_to_similarity():
 
 
 def test_eval_odometry_on_simulated_sequence(tmp_path):
-    """src.eval with the gyro reference as the correcting method, odometry + DSO export on."""
+    """src.eval with the gyro reference as the correcting method, odometry + DSO export on: on a
+    rotation-dominant sequence the corrected images give better VO rotations than the RS ones
+    (the paper's claim; measured seeds 0 / 1: mean error 1.64 / 1.81 deg on RS, 0.71 / 0.66 deg
+    corrected, 0.64 / 0.90 deg on GS1)."""
     from src.eval import evaluate
 
-    seq = simulated_sequence(tmp_path / "sim", frames=16, motion=MOTION)
+    seq = simulated_sequence(tmp_path / "sim", frames=16, motion=ROTATION_DOMINANT)
     cfg = compose_config(
         "eval",
         [
@@ -62,6 +67,10 @@ def test_eval_odometry_on_simulated_sequence(tmp_path):
         assert odo[name]["n_pairs"] == seq.n_frames - 1
         assert metrics[f"odometry/{name}/ate_rmse"] == odo[name]["ate_rmse"]
     assert odo["method"] == "gyro"
+    # correcting the RS images removes most of the VO's rotation error
+    assert odo["corrected"]["rot_err_mean_deg"] < 0.6 * odo["rs"]["rot_err_mean_deg"]
+    assert odo["corrected"]["rot_err_median_deg"] < 0.6 * odo["rs"]["rot_err_median_deg"]
+    assert odo["rs"]["rot_err_mean_deg"] > 1.0  # the RS distortion hurts the VO
     # GS1 images: the trajectory is recovered (rotations to a fraction of a degree)
     assert odo["gs1"]["rot_err_median_deg"] < 0.6
     assert odo["gs1"]["ate_rmse"] < 0.2 * odo["gs1"]["path_length"]
