@@ -17,6 +17,8 @@ cv2_threads: 1
 threads: 2
 # frames of the geometry-step timing and of the correction comparison; timed repetitions
 geometry_frames: 8
+# frames of the per-pixel (authors'-style) baseline of the geometry steps, timed in the same run
+authors_frames: 2
 correction_frames: 8
 correction_batch: 8
 repeats: 3

@@ -3,8 +3,12 @@
 Measured on simulated sequences (recorded into ``cfg.raw_dir`` when absent) processed to 320 x 256:
 
 - **geometry steps** per frame (bidirectional filter + triangulation, GS1 flow, GS1 image) on the
-  frames' real DIS flows, wall and CPU time, with 1 and 2 torch threads. Baseline: the authors'
-  per-pixel Python loops, ~4 s per frame on a 2-core machine (specs/paper-facts.md; not re-run).
+  frames' real DIS flows, wall and CPU time, with 1 and 2 torch threads. Baseline, measured in
+  the same run on ``authors_frames`` of the same frames: :func:`authors_style_geometry`, the
+  same three computations (bidirectional check, triangulation, RS -> GS1 flow) written as the
+  authors' scripts write them, one Python loop iteration per pixel (their cost: ~4 s per frame,
+  ``docs/paper.md``); its outputs are compared with ours (``agreement``), so the ratio compares
+  the same work.
 - **whole pipeline** frames/s (reading, rectification, optical flow, steps 5-8, writing) of
   ``prepare_dataset`` in a fresh process (its two-stage pipeline: the next frame's flow in a
   worker thread beside this frame's geometry; ``torch_threads`` / ``cv2_threads`` each).
@@ -20,6 +24,7 @@ Measured on simulated sequences (recorded into ``cfg.raw_dir`` when absent) proc
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -40,6 +45,7 @@ from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.prepare.rectify import build_rectification
 from src.data.tumrs import read_sequence
 from src.evaluation.pipeline import image_quality
+from src.geometry import pose6_to_matrix
 from src.sim import SimTruth, record_dataset
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
@@ -47,7 +53,101 @@ from src.sim.truth import truth_gs1_image
 
 __all__ = ["run"]
 
-AUTHORS_GEOMETRY_S_PER_FRAME = 4.0  # specs/paper-facts.md: 0.88 s + 2.34 s + the flow check loop
+
+def authors_style_geometry(
+    proc: FrameProcessor, forward: np.ndarray, backward: np.ndarray, poses: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 5-6 of one frame with a Python loop over the pixels (the authors' scripts' way).
+
+    The same computation as :meth:`src.data.prepare.pipeline.FrameProcessor.geometry`'s filter,
+    triangulation and GS1 flow (the bidirectional check with bilinear reads, the DLT depth along
+    each pixel's scan-line pose, the projection into GS1), one pixel at a time with small numpy
+    operations: the per-pixel baseline the speed ratio is measured against.
+
+    Args:
+        proc: the frame processor (rectification, intrinsics, LUT, validity masks).
+        forward, backward: ``(H, W, 2)`` flows RS -> GS0 and GS0 -> RS.
+        poses: ``(H, 6)`` row poses of the frame.
+
+    Returns:
+        ``(depth (H, W), flow (H, W, 2))`` float64, NaN = unknown.
+    """
+    h, w = proc.lut.shape
+    forward, backward = np.asarray(forward, np.float64), np.asarray(backward, np.float64)
+    lut = proc.lut.numpy()
+    valid_rs, valid_gs0 = proc.valid_rs.numpy(), proc.valid_gs0.numpy()
+    fx, fy, cx, cy = proc.k_rs[0].numpy()
+    gx, gy, gcx, gcy = proc.k_gs0[0].numpy()
+    rows = (proc.T_rig @ pose6_to_matrix(torch.from_numpy(np.asarray(poses, np.float64)))).numpy()
+    row_poses = pose6_to_matrix(torch.from_numpy(np.asarray(poses, np.float64))).numpy()
+    cos_min = math.cos(math.radians(proc.opts.min_parallax_deg))
+    thr = proc.opts.consistency_px
+    depth = np.full((h, w), np.nan)
+    flow = np.full((h, w, 2), np.nan)
+
+    def bilinear(img, u, v):
+        u0, v0 = min(int(u), w - 2), min(int(v), h - 2)
+        a, b = u - u0, v - v0
+        return (
+            (1 - a) * (1 - b) * img[v0, u0] + a * (1 - b) * img[v0, u0 + 1]
+            + (1 - a) * b * img[v0 + 1, u0] + a * b * img[v0 + 1, u0 + 1]
+        )  # fmt: skip
+
+    for v in range(h):
+        for u in range(w):
+            if not valid_rs[v, u]:
+                continue
+            du, dv = forward[v, u]
+            u0, v0 = u + du, v + dv
+            if not (0 <= u0 <= w - 1 and 0 <= v0 <= h - 1):
+                continue
+            bu, bv = bilinear(backward, u0, v0)
+            if math.hypot(du + bu, dv + bv) >= thr or bilinear(valid_gs0 * 1.0, u0, v0) <= 0.999:
+                continue
+            T = rows[lut[v, u]]
+            f = np.array([(u - cx) / fx, (v - cy) / fy, 1.0])
+            m = np.array([(u0 - gcx) / gx, (v0 - gcy) / gy, 1.0])
+            a = T[:3, :3] @ f
+            t = T[:3, 3]
+            c = np.array([a[0] - m[0] * a[2], a[1] - m[1] * a[2]])
+            e = np.array([t[0] - m[0] * t[2], t[1] - m[1] * t[2]])
+            d = -np.dot(c, e) / np.dot(c, c)
+            cos_par = np.dot(a, m) / math.sqrt(np.dot(a, a) * np.dot(m, m))
+            if not (math.isfinite(d) and cos_par < cos_min and d > 0 and d * a[2] + t[2] > 0):
+                continue
+            depth[v, u] = d
+            P = row_poses[lut[v, u]]
+            x = P[:3, :3] @ (d * f) + P[:3, 3]
+            flow[v, u] = (fx * x[0] / x[2] + cx - u, fy * x[1] / x[2] + cy - v)
+    return depth, flow
+
+
+def _authors_style_timing(proc: FrameProcessor, inputs, frames: int) -> dict[str, Any]:
+    """Per-pixel baseline vs ours (filter + triangulation + GS1 flow) on the same frames."""
+    inputs = inputs[:frames]
+    t0 = time.perf_counter()
+    theirs = [authors_style_geometry(proc, fw, bw, poses) for _, fw, bw, poses in inputs]
+    base_s = (time.perf_counter() - t0) / len(inputs)
+    torch.set_num_threads(1)
+    proc.seconds.clear()
+    ours = [proc.geometry(rs, fw, bw, poses) for rs, fw, bw, poses in inputs]
+    ours_s = (proc.seconds["triangulate"] + proc.seconds["gs1_flow"]) / len(inputs)
+    agree, known = 0, 0
+    for (d_a, f_a), (d_o, f_o, _, _) in zip(theirs, ours, strict=True):
+        both = np.isfinite(d_a) & np.isfinite(d_o)
+        known += int((np.isfinite(d_a) | np.isfinite(d_o)).sum())
+        close = np.abs(d_a[both] - d_o[both]) <= 1e-6 * d_o[both]
+        close &= np.linalg.norm(f_a[both] - f_o[both], axis=-1) <= 1e-6
+        agree += int(close.sum())
+    return {
+        "frames": len(inputs),
+        "authors_style_s_per_frame": base_s,
+        "ours_ms_per_frame": 1e3 * ours_s,
+        "speedup": base_s / ours_s,
+        # share of the pixels with a depth in either result where both agree (1e-6)
+        "agreement": agree / max(known, 1),
+    }
+
 
 # one prepare run in a fresh process; prints its timings and peak memory as JSON
 _CHILD = """
@@ -178,7 +278,10 @@ def _measure(cfg, raws, lengths, threads, out_root: Path, results: dict) -> dict
     }
     results["geometry"] = geometry
     best = min(g["geometry_ms_per_frame_wall"] for g in geometry.values())
-    results["geometry_speedup_vs_authors"] = AUTHORS_GEOMETRY_S_PER_FRAME * 1e3 / best
+    # the per-pixel baseline, measured now on the same frames (1 torch thread for ours)
+    results["geometry_vs_authors_style"] = _authors_style_timing(
+        proc, inputs, int(cfg.authors_frames)
+    )
 
     # image correction vs the reference, scored against the rendered GS1 truth
     torch.set_num_threads(1)
