@@ -1,4 +1,4 @@
-# A processed folder (specs/processed-format.md: seqN/cam1/...), e.g. the authors' published set
+# A processed folder (docs/formats.md: seqN/cam1/...), e.g. the authors' published set
 # or the output of `python -m src.prepare raw_dir=<raw TUM-RS> out_dir=<folder>`.
 # The paper's split: test sequences 2 and 7; of the others, frames 45%..55% validate.
 _target_: src.data.datamodules.ProcessedDataModule

@@ -1,4 +1,4 @@
-"""Reader of the processed training set (layout: ``specs/processed-format.md``).
+"""Reader of the processed training set (layout: ``docs/formats.md``).
 
 One sequence folder ``<root>/seqN`` (``seq2`` and ``seq02`` both accepted) holds ``cam1/`` with
 per-frame images, GS1 images, depth and flow files plus per-sequence arrays. A folder written by the

@@ -228,14 +228,6 @@ class SimTruth:
         t, _, _ = self.scene.cast(o, d)
         return t.numpy()
 
-    def depth_of_rays(self, origins_world, dirs_world) -> np.ndarray:
-        """``cast`` under the name of notes/data_api.md."""
-        return self.cast(origins_world, dirs_world)
-
-    def pose_world_cam(self, cam: str, t) -> np.ndarray:
-        """``T_world_cam`` under the name of notes/data_api.md."""
-        return self.T_world_cam(cam, t)
-
     def depth_cam(self, cam: str, t, rays_cam) -> np.ndarray:
         """Exact z-depth of rays given in the camera frame at per-ray times.
 

@@ -19,7 +19,7 @@ from src.geometry import (
 
 F64 = torch.float64
 H_TUM, W_TUM = 1024, 1280
-# Kalibr camchain of the TUM-RS dataset (shared/specs/tumrs-raw-format.md): intrinsics, distortion
+# Kalibr camchain of the TUM-RS dataset (docs/formats.md; src/sim/rig.py): intrinsics, distortion
 TUM = {
     "cam0": (
         [743.4286936207343, 743.5545205462922, 618.7186883884866, 506.7275058699658],

@@ -13,8 +13,10 @@ Conventions
   cam1 frame in metres (``X_cam1rect = X_cam0rect + (tx, 0, 0)``; about -0.109 on the TUM rig).
 - Intrinsics scaling with pixel centres at integer coordinates: ``c' = (c + 0.5) s - 0.5``,
   ``f' = f s`` with ``s = W / W_raw`` (columns) or ``H / H_raw`` (rows).
-- The scan-line LUT (spec): raw row of each rectified cam1 pixel, in processed-row units
-  ``round(raw_row (H - 1) / (H_raw - 1))``, clipped to ``[0, H - 1]``.
+- The scan-line LUT (``docs/conventions.md``): raw row of each rectified cam1 pixel, in
+  processed-row units ``round(raw_row (H - 1) / (H_raw - 1))``, clipped to ``[0, H - 1]``: the
+  processed row nearest in time (the authors' scripts floor ``raw_row H / H_raw`` instead,
+  ``docs/authors-differences.md``).
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ FRAME_FILES: dict[str, str] = {
 
 
 def seq_dir_name(seq_id: int) -> str:
-    """Folder name of a processed sequence: ``seq01``, ``seq02``, ... (data_api.md decision)."""
+    """Folder name of a processed sequence: ``seq01``, ``seq02``, ... (``docs/formats.md``)."""
     return f"seq{int(seq_id):02d}"
 
 

@@ -3,7 +3,7 @@
 A WHU-style sequence has one rolling-shutter camera with global-shutter images of the same instants
 (``gs_instant: first_row``: exactly the GS1 image of the processed layout), IMU samples and
 ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequence
-(``specs/processed-format.md``) at the networks' image size, so that the test-only DataModule
+(``docs/formats.md``) at the networks' image size, so that the test-only DataModule
 (``data=whu``, :class:`src.data.datamodules.WhuDataModule`) and the evaluation pipeline
 (``python -m src.eval experiment=generalization_whu``) read it like any processed sequence:
 

@@ -1,4 +1,4 @@
-"""The authors' processed layout, written by hand from specs/processed-format.md (not by this
+"""The authors' processed layout, written by hand from docs/formats.md (not by this
 pipeline), reads exactly like the pipeline's output through the project's processed reader."""
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ import pytest
 from src.data.prepare.rectify import build_rectification, scale_intrinsics
 from src.formats.sensor import CameraCalib, RigCalib
 
-# specs/tumrs-raw-format.md
+# the real TUM-RS calibration (docs/formats.md)
 K0 = [743.4286936207343, 743.5545205462922, 618.7186883884866, 506.7275058699658]
 D0 = [0.023584346301328347, -0.006764098468377487, 0.010259071387776937, -0.0037561745737771414]
 K1 = [739.1654756101043, 739.1438452683457, 625.826167006398, 517.3370973594253]
