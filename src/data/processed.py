@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import re
 from functools import cached_property
@@ -30,6 +31,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 from tqdm import tqdm
+
+from src.data.prepare.row_poses import processed_row_delay_s
+from src.data.tumrs.reader import RAW_ROW_DELAY_S, TUM_RAW_HEIGHT
 
 __all__ = [
     "FRAME_DIRS",
@@ -51,6 +55,7 @@ FRAME_DIRS = {
 PREPARE_HINT = (
     "make it with: python -m src.prepare raw_dir=<raw TUM-RS folder> out_dir=<processed folder>"
 )
+_log = logging.getLogger(__name__)
 PACK_VERSION = 1
 _SEQ_RE = re.compile(r"^seq(\d+)$")
 
@@ -210,6 +215,40 @@ class ProcessedSequence:
     @cached_property
     def row_imu(self) -> np.ndarray:
         return np.asarray(np.load(self.cam_dir / "imu_cam1_v1.npy"), dtype=np.float64)
+
+    @cached_property
+    def row_delay_s(self) -> float:
+        """Seconds between two processed rows (row ``v`` is read at ``t_frame + v * row_delay_s``).
+
+        Read from ``cam1/prepare_meta.json`` (key ``row_delay_s``), which ``python -m src.prepare``,
+        the WHU conversion and the synthetic sets write. A folder without that file is the
+        authors' processed TUM-RS set: their scripts time rows by the real sensor's
+        ``RAW_ROW_DELAY_S * (1024 - 1) / (H - 1)``; that is used and said once in the log.
+
+        Raises:
+            ProcessedFormatError: the meta file exists but holds no valid ``row_delay_s`` (a
+                folder prepared before the key was recorded: rerun the same prepare command,
+                which adds it without touching the frames).
+        """
+        path = self.cam_dir / "prepare_meta.json"
+        if not path.is_file():
+            _log.info(
+                f"{self.cam_dir}: no prepare_meta.json (the authors' layout): rows timed as the "
+                f"real TUM-RS sensor's ({TUM_RAW_HEIGHT} raw rows of {RAW_ROW_DELAY_S * 1e6:.4f} us)"
+            )
+            return processed_row_delay_s(RAW_ROW_DELAY_S, TUM_RAW_HEIGHT, self.height)
+        try:
+            meta = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise _fail(path, f"not valid JSON ({err})") from err
+        value = meta.get("row_delay_s")
+        if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0:
+            raise _fail(
+                path,
+                f"no valid row_delay_s (seconds between processed rows), got {value!r}; a folder "
+                "prepared before it was recorded: rerun the same prepare command to add it",
+            )
+        return float(value)
 
     @cached_property
     def pose_w_cam1(self) -> np.ndarray:

@@ -18,7 +18,6 @@ frame (gx, gy, gz, ax, ay, az).
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -38,9 +37,7 @@ from tqdm import tqdm
 
 from src.correction.inverse_warp import correct_image
 from src.data.datamodules.processed import ProcessedFrames
-from src.data.prepare.row_poses import processed_row_delay_s
 from src.data.processed import ProcessedSequence
-from src.data.tumrs import READOUT_S
 from src.evaluation.checkpoints import LoadedModel
 from src.evaluation.figures import save_png
 from src.evaluation.metrics import SequenceScores, epe_per_image
@@ -56,33 +53,9 @@ __all__ = [
     "StageTimer",
     "evaluate_sequence",
     "image_quality",
-    "row_spacing_s",
 ]
 
 REFERENCES = ("gyro", "oracle")
-TUM_RAW_HEIGHT = 1024
-
-
-def row_spacing_s(seq: ProcessedSequence) -> float:
-    """Seconds between two processed rows of a sequence.
-
-    From ``prepare_meta.json`` (written by ``python -m src.prepare``): its processed
-    ``row_delay_s`` when present, else ``processed_row_delay_s(raw row delay, H_raw, H)`` with
-    ``H_raw = round(READOUT_S / raw row delay)`` (the reader's default row delay). A folder
-    without the file (e.g. the authors' set) is real TUM-RS data: ``H_raw = 1024`` and the
-    reader's ``READOUT_S / 1024``.
-    """
-    meta_path = seq.cam_dir / "prepare_meta.json"
-    if meta_path.is_file():
-        meta = json.loads(meta_path.read_text())
-        if isinstance(meta.get("row_delay_s"), int | float):
-            return float(meta["row_delay_s"])
-        raw_dt = (meta.get("raw") or {}).get("row_delay_s")
-        if isinstance(raw_dt, int | float) and raw_dt > 0:
-            h_raw = round(READOUT_S / raw_dt)
-            return processed_row_delay_s(raw_dt, h_raw, seq.height)
-        log.warning(f"{meta_path}: no row delay recorded; assuming real TUM-RS timing")
-    return processed_row_delay_s(READOUT_S / TUM_RAW_HEIGHT, TUM_RAW_HEIGHT, seq.height)
 
 
 class StageTimer:
@@ -172,7 +145,8 @@ def evaluate_sequence(
         batch_size: frames per batch.
         device: torch device of the networks and the geometry.
         save_images: ``"primary"`` (the first method's corrected images), ``"all"`` or ``"none"``.
-        row_dt: seconds between processed rows (gyro); default :func:`row_spacing_s`.
+        row_dt: seconds between processed rows (gyro, gyro-prior networks); default the
+            sequence's own (``ProcessedSequence.row_delay_s``).
         cache_dir: where the sequence's pack files go (default beside the data).
         progress: show a progress bar.
 
@@ -193,7 +167,7 @@ def evaluate_sequence(
     if not methods:
         raise ValueError("nothing to evaluate: give a pose checkpoint or a reference method")
     dev = torch.device(device)
-    dt = row_spacing_s(seq) if row_dt is None else float(row_dt)
+    dt = seq.row_delay_s if row_dt is None else float(row_dt)
     loader = DataLoader(_frames_dataset(seq, cache_dir), batch_size=batch_size, shuffle=False)
     out = Path(out_dir)
     timer = StageTimer(dev)
@@ -225,7 +199,7 @@ def evaluate_sequence(
             for name, pm in pose_models.items():
                 imu = select_imu(batch["imu"].to(dev), pm.sensors)
                 with timer(f"{name}/pose_net", B):
-                    pred = pm.module(image, imu)
+                    pred = pm.module(image, imu, torch.full((B,), dt, device=dev))
                 with timer(f"{name}/projection", B):
                     flows[name] = rs_to_gs_flow(depth_used, pred / POSE_SCALE, k, lut)
             if "gyro" in references:

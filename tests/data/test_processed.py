@@ -146,3 +146,23 @@ def test_pack_is_written_once_and_rebuilt_on_change(copy_root, tmp_path):
     rebuilt = seq.pack(tmp_path / "cache", progress=False)
     np.testing.assert_array_equal(rebuilt.flow[5], new)
     assert not any(p.name.startswith(".") for p in (tmp_path / "cache" / "seq02").iterdir())
+
+
+def test_row_delay_from_prepare_meta_or_the_authors_timing(copy_root):
+    import json
+
+    seq = open_processed_sequence(copy_root / "seq02")
+    h = seq.height
+    meta = seq.cam_dir / "prepare_meta.json"
+    assert seq.row_delay_s == pytest.approx(0.030 / (h - 1), rel=1e-12)  # synthetic: 30 ms readout
+    meta.write_text(json.dumps({"row_delay_s": 1.5e-4}))
+    assert open_processed_sequence(copy_root / "seq02").row_delay_s == 1.5e-4
+    # the authors' set has no meta file: their scripts' TUM-RS timing, 29.4737 us x 1023 / (H - 1)
+    meta.unlink()
+    assert open_processed_sequence(copy_root / "seq02").row_delay_s == pytest.approx(
+        29.4737e-6 * 1023 / (h - 1), rel=1e-12
+    )
+    # a meta file without the key (an old cache) is refused with the way out, never guessed
+    meta.write_text(json.dumps({"raw": {"row_delay_s": 3e-5}}))
+    with pytest.raises(ProcessedFormatError, match=r"prepare_meta.json: no valid row_delay_s.*rerun"):
+        _ = open_processed_sequence(copy_root / "seq02").row_delay_s

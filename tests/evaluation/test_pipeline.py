@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import json
-
 import cv2
 import numpy as np
 import pytest
 
-from src.data.prepare.row_poses import processed_row_delay_s
 from src.data.processed import open_processed_sequence
-from src.data.tumrs import READOUT_S
 from src.evaluation.metrics import metric_dict
-from src.evaluation.pipeline import evaluate_sequence, row_spacing_s
+from src.evaluation.pipeline import evaluate_sequence
 from tests.evaluation.conftest import H, write_sequence
 
 
@@ -56,16 +52,6 @@ def test_gyro_reference_exact_on_rotation_only(tmp_path):
     )
     assert run.scores.input_epe.min() > 0.1
     np.testing.assert_allclose(run.scores.epe["gyro"], 0.0, atol=2e-4)
-
-
-def test_row_spacing_from_prepare_meta(translation_seq):
-    path, _, _ = translation_seq
-    seq = open_processed_sequence(path)
-    raw_dt = READOUT_S / 512
-    (seq.cam_dir / "prepare_meta.json").write_text(json.dumps({"raw": {"row_delay_s": raw_dt}}))
-    assert row_spacing_s(seq) == pytest.approx(processed_row_delay_s(raw_dt, 512, H), rel=1e-12)
-    (seq.cam_dir / "prepare_meta.json").unlink()
-    assert row_spacing_s(seq) == pytest.approx(READOUT_S / 1024 * 1023 / (H - 1), rel=1e-12)
 
 
 def test_bad_arguments_are_named(translation_seq, tmp_path):

@@ -1,7 +1,8 @@
 """Small geometry-consistent processed sequences, made in seconds (tests, benchmarks, smoke runs).
 
 Each frame gets a constant angular velocity ``w`` and linear velocity ``c`` (random per frame); row
-``v`` is read at ``t_v = v * readout_s / H`` and its pose is ``(c t_v, w t_v)`` (translation,
+``v`` is read at ``t_v = v * readout_s / (H - 1)`` (``readout_s`` from the first to the last row;
+the row spacing is recorded in ``cam1/prepare_meta.json`` as ``row_delay_s``) and its pose is ``(c t_v, w t_v)`` (translation,
 axis-angle), the row IMU is the gyroscope ``w`` and a gravity-like accelerometer, both with a little
 noise. Depth is a smooth random field with NaN holes; the flow is
 :func:`src.geometry.rs_to_gs_flow` of that depth and those row poses through a LUT that bends the
@@ -14,6 +15,7 @@ Conventions: as the processed-format spec (row pose ``T_v`` maps row v's camera 
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -80,7 +82,8 @@ def write_synthetic_processed(
     fx = fy = 0.8 * width
     k = np.array([fx, fy, (width - 1) / 2, (height - 1) / 2])
     lut = synthetic_lut(height, width)
-    t_rows = np.arange(height) * readout_s / height
+    row_delay_s = readout_s / (height - 1)
+    t_rows = np.arange(height) * row_delay_s
     out: dict[int, Path] = {}
     for seq in seqs:
         cam = Path(root) / seq_dir_name(seq) / "cam1"
@@ -93,6 +96,8 @@ def write_synthetic_processed(
         )
         gyro = omega[:, None] + rng.normal(0, 0.01, (n_frames, height, 3))
         acc = np.array([0.0, 9.81, 0.0]) + rng.normal(0, 0.05, (n_frames, height, 3))
+        meta = {"source": "synthetic", "seed": seed, "row_delay_s": row_delay_s}
+        save_text_atomic(cam / "prepare_meta.json", json.dumps(meta, indent=2) + "\n")
         save_npy_atomic(cam / "camera.npy", np.array([*k, -0.05]))
         save_npy_atomic(cam / "v1_lut.npy", lut)
         save_npy_atomic(cam / "pose_cam1_v1.npy", poses)

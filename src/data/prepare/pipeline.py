@@ -347,6 +347,8 @@ def prepare_sequence(
         {
             "format_version": FORMAT_VERSION,
             "resolution": [w, h],
+            # seconds between processed rows, read by every consumer (ProcessedSequence.row_delay_s)
+            "row_delay_s": processed_row_delay_s(raw.row_delay_s, raw.calib.cam1.resolution[1], h),
             "options": {k: v for k, v in asdict(opts).items() if k not in _NOT_CONTENT},
             "flow": flow.config,
             "raw": {

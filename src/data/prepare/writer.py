@@ -105,8 +105,14 @@ class SequenceWriter:
             for stale in folder.glob(f".*{_TMP_MARK}*"):
                 stale.unlink(missing_ok=True)
 
-    def check_meta(self, meta: dict[str, Any]) -> bool:
+    def check_meta(self, meta: dict[str, Any], derived: tuple[str, ...] = ("row_delay_s",)) -> bool:
         """Record the run's settings, or check them against an earlier run's.
+
+        Args:
+            meta: the settings (JSON-serialisable).
+            derived: keys computed from the other settings (e.g. the processed ``row_delay_s``):
+                an earlier run's file that lacks them but agrees on everything else is the same
+                run recorded before those keys existed; it is completed in place.
 
         Returns:
             True when the folder already held a run with the same settings (resume).
@@ -118,6 +124,10 @@ class SequenceWriter:
         meta = json.loads(json.dumps(meta, sort_keys=True, default=str))
         if path.is_file():
             old = json.loads(path.read_text())
+            missing = [k for k in derived if k in meta and k not in old]
+            if missing and old == {k: v for k, v in meta.items() if k not in missing}:
+                save_text_atomic(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+                return True
             if old != meta:
                 diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
                 details = "; ".join(f"{k}: {old.get(k)!r} -> {meta.get(k)!r}" for k in diff)

@@ -28,6 +28,7 @@ from src.data.tumrs.textio import RawFormatError, load_yaml, read_table
 __all__ = [
     "RAW_ROW_DELAY_S",
     "READOUT_S",
+    "TUM_RAW_HEIGHT",
     "CameraCalib",
     "RawFormatError",
     "RawSequence",
@@ -40,7 +41,9 @@ __all__ = [
 
 RAW_ROW_DELAY_S = 29.4737e-6
 """Row delay of the real TUM-RS cam1 at 1024 rows (seconds per raw row)."""
-READOUT_S = 1024 * RAW_ROW_DELAY_S
+TUM_RAW_HEIGHT = 1024
+"""Rows of the real TUM-RS cam1 image."""
+READOUT_S = TUM_RAW_HEIGHT * RAW_ROW_DELAY_S
 """Readout time of one rolling-shutter image (~30.18 ms); row delay = READOUT_S / H_raw."""
 
 _SEQ_RE = re.compile(r"^dataset-seq(\d+)$")

@@ -41,6 +41,12 @@ def test_frame_done_and_meta(tmp_path):
     ):
         w.check_meta({"a": 1, "b": [3]})
     assert json.loads((w.cam_dir / "prepare_meta.json").read_text()) == meta
+    # a folder recorded before the derived row_delay_s existed is completed in place (resume)...
+    assert w.check_meta({**meta, "row_delay_s": 1e-4}) is True
+    assert json.loads((w.cam_dir / "prepare_meta.json").read_text())["row_delay_s"] == 1e-4
+    # ... but a different derived value is a different run
+    with pytest.raises(ValueError, match=r"other settings \(row_delay_s: 0.0001 -> 0.0002"):
+        w.check_meta({**meta, "row_delay_s": 2e-4})
 
 
 def test_rows_and_sequence_files(tmp_path):
