@@ -23,6 +23,9 @@ net:
   lstm_forget_bias: 1.0
   # factor on the LSTMs' initial weights (1.0 = PyTorch's default init)
   lstm_init_scale: 1.0
+  # not in the paper (default off): each row's rotation = the integrated gyroscope composed with a
+  # learned residual that starts at zero (needs sensors gyr or full); translation stays learned
+  gyro_prior: false
 
 # training phases, in order; epochs past their sum continue the last phase
 phases:

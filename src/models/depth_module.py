@@ -2,9 +2,14 @@
 
 Logged: ``train/loss``, ``val/{loss,abs_rel}``, ``test/{loss,abs_rel}`` where ``loss`` is the mean
 absolute depth error (m) over the pixels with known depth and ``abs_rel`` the mean of
-``|d_pred - d_gt| / d_gt`` over the same pixels.
+``|d_pred - d_gt| / d_gt`` over the same pixels. The test also logs the *oracle* of the full
+pipeline: the ground-truth row poses projected with the predicted depth, scored against the
+ground-truth flow (what the depth errors alone cost in EPE, as the ``oracle`` reference of
+``python -m src.eval``): ``test/oracle/{epe,epe_input,ratio}`` and
+``test/seqNN/oracle/{epe,epe_input,ratio}``.
 
-Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)`` (see
+Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``; for the
+oracle also ``row_poses``, ``flow``, ``flow_mask``, ``intrinsics``, ``lut``, ``seq_id`` (see
 :mod:`src.data.datamodules`).
 """
 
@@ -17,7 +22,9 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from src.models.losses import masked_l1
+from src.models.components.rsposenet import POSE_SCALE
+from src.models.losses import masked_l1, predicted_flow
+from src.models.metrics import RsCorrectionMetrics
 
 __all__ = ["RsDepthLitModule"]
 
@@ -29,9 +36,12 @@ class RsDepthLitModule(L.LightningModule):
         net: ``image (B, 1, H, W) -> depth (B, H, W)`` (:class:`RsDepthNet`).
         lr: Adam learning rate.
         weight_decay: Adam weight decay.
+        num_groups: sequence ids of the per-sequence oracle metrics must be below this.
     """
 
-    def __init__(self, net: nn.Module, lr: float = 1e-3, weight_decay: float = 0.0) -> None:
+    def __init__(
+        self, net: nn.Module, lr: float = 1e-3, weight_decay: float = 0.0, num_groups: int = 128
+    ) -> None:
         super().__init__()
         self.save_hyperparameters(logger=False, ignore=["net"])
         self.net = net
@@ -43,6 +53,7 @@ class RsDepthLitModule(L.LightningModule):
                 for name in ("loss", "abs_rel")
             }
         )
+        self.test_oracle = RsCorrectionMetrics(num_groups)
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """``(B, 1, H, W)`` -> ``(B, H, W)`` depth."""
@@ -62,7 +73,7 @@ class RsDepthLitModule(L.LightningModule):
         self.log("train/loss", self.train_loss, on_step=False, on_epoch=True, batch_size=b)
         return loss
 
-    def _evaluate(self, stage: str, batch: Mapping[str, torch.Tensor]) -> None:
+    def _evaluate(self, stage: str, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         pred = self(batch["image"])
         mask = batch["depth_mask"]
         n = mask.sum()
@@ -80,9 +91,26 @@ class RsDepthLitModule(L.LightningModule):
                 on_epoch=True,
                 batch_size=pred.shape[0],
             )
+        return pred
 
     def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
         self._evaluate("val", batch)
 
     def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
-        self._evaluate("test", batch)
+        pred = self._evaluate("test", batch)
+        if "row_poses" in batch:
+            poses = batch["row_poses"].to(pred.dtype) * POSE_SCALE
+            ok = torch.ones_like(batch["depth_mask"])  # every pixel has a predicted depth
+            flow = predicted_flow(poses, pred, ok, batch["intrinsics"], batch["lut"])
+            self.test_oracle.update(flow, batch["flow"], batch["flow_mask"], batch["seq_id"])
+
+    def on_test_epoch_end(self) -> None:
+        res = self.test_oracle.compute()
+        self.test_oracle.reset()
+        if not res["images"]:
+            return
+        keys = ("epe", "epe_input", "ratio")
+        values = {f"test/oracle/{k}": float(res[k]) for k in keys}
+        for seq, r in res["groups"].items():
+            values.update({f"test/seq{seq:02d}/oracle/{k}": float(r[k]) for k in keys})
+        self.log_dict(values)

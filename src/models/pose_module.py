@@ -10,7 +10,10 @@ where it stopped. Epochs beyond the listed phases continue the last one.
 ``val/epe`` (GT depth + predicted row poses through the LUT, projected with
 :func:`src.geometry.rs_to_gs_flow`) is logged in every phase, so it can select best checkpoints
 across phases. Logged: ``train/loss``, ``val/{loss,pose_loss,epe,epe_input,ratio}``,
-``test/{pose_loss,epe,epe_input,ratio}`` and ``test/seqNN/{epe,epe_input,ratio}`` per sequence.
+``test/{pose_loss,epe,epe_input,ratio}`` and ``test/seqNN/{epe,epe_input,ratio}`` per sequence,
+and the gyro-integration reference on the same frames and pixels (row gyroscope integrated from
+row 0, :mod:`src.geometry.imu`; no learning): ``test/gyro_integration/{epe,ratio}`` and
+``test/seqNN/gyro_integration/{epe,ratio}``.
 
 Batch (see :mod:`src.data.datamodules`): ``image (B, 1, H, W)``, ``imu (B, H, C)``, ``row_poses
 (B, H, 6)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``, ``flow (B, H, W, 2)``, ``flow_mask
@@ -31,6 +34,8 @@ from omegaconf import OmegaConf
 from torch import nn
 from torchmetrics import MeanMetric
 
+from src.geometry.imu import gyro_row_rotations
+from src.models.components.rsposenet import POSE_SCALE
 from src.models.losses import epe_loss, pose_loss, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.models.reporting import log_example_images, report_sequence_table
@@ -113,6 +118,8 @@ class RsPoseLitModule(L.LightningModule):
         )
         self.val_metrics = RsCorrectionMetrics(num_groups)
         self.test_metrics = RsCorrectionMetrics(num_groups)
+        # the gyro-integration reference on the same test frames and pixels (no learning)
+        self.test_gyro_metrics = RsCorrectionMetrics(num_groups)
         self._examples: dict[str, Any] | None = None
 
     # ---------------------------------------------------------------------------------- phases
@@ -186,8 +193,18 @@ class RsPoseLitModule(L.LightningModule):
         self._best_state = state["best_state"]
 
     # ------------------------------------------------------------------------------------ steps
-    def forward(self, image: torch.Tensor, imu: torch.Tensor | None = None) -> torch.Tensor:
-        """``(B, 1, H, W)``, ``(B, H, C)`` -> ``(B, H, 6)`` row poses scaled by 10."""
+    def forward(
+        self,
+        image: torch.Tensor,
+        imu: torch.Tensor | None = None,
+        row_dt: torch.Tensor | float | None = None,
+    ) -> torch.Tensor:
+        """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10.
+
+        ``row_dt`` (seconds between rows) reaches the network only when it integrates the
+        gyroscope (RsPoseNet's ``gyro_prior``)."""
+        if getattr(self.net, "gyro_prior", False):
+            return self.net(image, imu, row_dt)
         return self.net(image, imu)
 
     def _epe_loss(self, pred: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
@@ -202,7 +219,7 @@ class RsPoseLitModule(L.LightningModule):
         )
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        pred = self(batch["image"], batch["imu"])
+        pred = self(batch["image"], batch["imu"], batch.get("row_dt"))
         loss = (
             pose_loss(pred, batch["row_poses"])
             if self.phase.loss == "pose"
@@ -232,7 +249,7 @@ class RsPoseLitModule(L.LightningModule):
     def _evaluate(
         self, batch: Mapping[str, torch.Tensor], metrics: RsCorrectionMetrics
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        pred = self(batch["image"], batch["imu"])
+        pred = self(batch["image"], batch["imu"], batch.get("row_dt"))
         flow = predicted_flow(
             pred, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
         )
@@ -294,6 +311,15 @@ class RsPoseLitModule(L.LightningModule):
         pred, flow = self._evaluate(batch, self.test_metrics)
         self.test_pose_loss(pose_loss(pred, batch["row_poses"]), weight=pred.shape[0])
         self._keep_examples(batch, flow)
+        if "gyro" in batch and "row_dt" in batch:
+            rot = gyro_row_rotations(batch["gyro"].double(), batch["row_dt"].double())
+            gyro_poses = torch.cat([torch.zeros_like(rot), rot], -1).to(pred.dtype) * POSE_SCALE
+            gyro_flow = predicted_flow(
+                gyro_poses, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
+            )  # no translation: the depth does not matter
+            self.test_gyro_metrics.update(
+                gyro_flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
+            )
 
     def on_test_epoch_start(self) -> None:
         self._examples = None
@@ -308,6 +334,17 @@ class RsPoseLitModule(L.LightningModule):
             values.update(
                 {f"test/seq{seq:02d}/{k}": float(r[k]) for k in ("epe", "epe_input", "ratio")}
             )
+        gyro = self.test_gyro_metrics.compute()
+        self.test_gyro_metrics.reset()
+        if gyro["images"]:
+            values.update({f"test/gyro_integration/{k}": float(gyro[k]) for k in ("epe", "ratio")})
+            for seq, r in gyro["groups"].items():
+                values.update(
+                    {
+                        f"test/seq{seq:02d}/gyro_integration/{k}": float(r[k])
+                        for k in ("epe", "ratio")
+                    }
+                )
         self.log_dict(values)
         report_sequence_table(self, res)
         log_example_images(self, "test", self._examples)

@@ -179,3 +179,43 @@ def test_examples_and_table_go_to_wandb_and_csv_gets_scalars(tiny_root, tmp_path
     assert rows[2].startswith("| 02 | 10 |") and rows[3].startswith("| all | 10 |")
     header = (Path(csv.log_dir) / "metrics.csv").read_text().splitlines()[0]
     assert "test/seq02/epe" in header and "test/epe_input" in header
+
+
+def test_test_metrics_hold_the_gyro_and_oracle_references_of_the_eval(tiny_root, tmp_path):
+    """The gyro-integration row of every pose test and the oracle row of every depth test equal
+    src.eval's references on the same frames (another code path: NaN masks, epe_per_image)."""
+    from types import SimpleNamespace
+
+    from src.data.processed import open_processed_sequence
+    from src.evaluation.pipeline import evaluate_sequence
+    from src.models.depth_module import RsDepthLitModule
+
+    class ImageDepth(torch.nn.Module):  # a positive depth map that depends on the image
+        def forward(self, image):
+            return 1.0 + 3.0 * image[:, 0]
+
+    trainer = L.Trainer(
+        default_root_dir=tmp_path, accelerator="cpu", devices=1, logger=False,
+        enable_progress_bar=False, enable_model_summary=False,
+    )  # fmt: skip
+    pose = trainer.test(_module(), datamodule=_dm(tiny_root), verbose=False)[0]
+    depth_module = RsDepthLitModule(ImageDepth()).eval()
+    depth = trainer.test(depth_module, datamodule=_dm(tiny_root), verbose=False)[0]
+    seq = open_processed_sequence(tiny_root / "seq02")
+    run = evaluate_sequence(
+        seq, tmp_path / "eval", references=("gyro",), depth="gt", save_images="none",
+        progress=False,
+    )  # fmt: skip
+    gyro_epe = float(run.scores.epe["gyro"].mean())
+    assert pose["test/seq02/gyro_integration/epe"] == pytest.approx(gyro_epe, rel=1e-5)
+    assert pose["test/gyro_integration/epe"] < 0.5 * pose["test/seq02/epe_input"]
+    loaded = SimpleNamespace(module=depth_module)
+    run = evaluate_sequence(
+        seq, tmp_path / "eval2", depth_model=loaded, references=("oracle",), save_images="none",
+        progress=False,
+    )  # fmt: skip
+    oracle_epe = float(run.scores.epe["oracle"].mean())
+    assert depth["test/seq02/oracle/epe"] == pytest.approx(oracle_epe, rel=1e-4)
+    assert depth["test/seq02/oracle/epe_input"] == pytest.approx(
+        pose["test/seq02/epe_input"], rel=1e-4
+    )

@@ -4,6 +4,12 @@ ResNet body (stride 32) -> five PoseConv blocks (rows doubled, columns halved ea
 rows, one column) -> 1x1 conv + tanh (the image-only pose of each row) -> concatenated with each
 row's IMU vector -> two stacked LSTMs with 6 units over the rows -> one 6-vector per row.
 
+With ``gyro_prior=True`` (default off: the paper's model) each row's rotation is the gyroscope
+integrated from row 0 (:func:`src.geometry.imu.gyro_row_rotation_matrices`, the same integration as
+the evaluation's gyro reference) composed with a learned residual rotation, ``R_v = R_gyro,v
+exp(r_v)``; the translation stays learned. The residual head (a 6x6 linear layer after the LSTMs)
+starts at zero, so an untrained model predicts exactly the gyro reference's row poses.
+
 Conventions: the output is the row pose scaled by 10 (``10 * (tx, ty, tz, rx, ry, rz)``, the
 paper's scaling that keeps poses inside tanh's range); divide by 10 for metres / radians. Row pose
 ``T_v`` maps a point from the camera frame at row v's time into the frame at row 0's time.
@@ -16,6 +22,8 @@ import itertools
 import torch
 from torch import nn
 
+from src.geometry import axis_angle_to_matrix, matrix_to_axis_angle
+from src.geometry.imu import gyro_row_rotation_matrices
 from src.models.components.backbone import ResNetBackbone
 
 __all__ = ["POSE_SCALE", "SENSOR_CHANNELS", "PoseConv", "RsPoseNet", "check_image", "select_imu"]
@@ -93,10 +101,13 @@ class RsPoseNet(nn.Module):
             target pose changes by ~1e-3 per row, so small initial weights (e.g. 0.03) start the
             row-wise integration near zero instead of spending the first hundreds of steps
             shrinking it; 1.0 = PyTorch's default.
+        gyro_prior: rotation = integrated gyroscope composed with a learned residual (module
+            docstring); needs the gyroscope (``sensors`` "gyr" or "full") and ``row_dt``.
 
-    Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, and ``imu (B, H, C)``
-    with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) ->
-    ``(B, H, 6)`` row poses scaled by :data:`POSE_SCALE`.
+    Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, ``imu (B, H, C)``
+    with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) and, for
+    the gyro prior, ``row_dt (B,)`` seconds between rows -> ``(B, H, 6)`` row poses scaled by
+    :data:`POSE_SCALE`.
     """
 
     def __init__(
@@ -110,15 +121,22 @@ class RsPoseNet(nn.Module):
         acc_scale: float = 1.0 / 9.81,
         lstm_forget_bias: float = 1.0,
         lstm_init_scale: float = 1.0,
+        gyro_prior: bool = False,
     ) -> None:
         super().__init__()
         if sensors not in SENSOR_CHANNELS:
             raise ValueError(f"sensors must be one of {list(SENSOR_CHANNELS)}, got {sensors!r}")
+        if gyro_prior and sensors not in ("gyr", "full"):
+            raise ValueError(
+                f"gyro_prior=True integrates the gyroscope: it needs sensors 'gyr' or 'full', "
+                f"got sensors={sensors!r}"
+            )
         if len(filters) != 5:
             raise ValueError(
                 f"filters must list the five PoseConv blocks' widths, got {list(filters)}"
             )
         self.sensors = sensors
+        self.gyro_prior = bool(gyro_prior)
         self.imu_channels = len(SENSOR_CHANNELS[sensors])
         self.backbone = ResNetBackbone(backbone, backbone_weights)
         widths = [ResNetBackbone.out_channels, *filters]
@@ -133,6 +151,11 @@ class RsPoseNet(nn.Module):
                     param.zero_()
                     if name.startswith("bias_ih"):
                         param[6:12] = lstm_forget_bias
+        # the gyro prior's residual head: zero at the start, so the untrained model is the prior
+        self.residual_head = nn.Linear(6, 6) if self.gyro_prior else None
+        if self.residual_head is not None:
+            nn.init.zeros_(self.residual_head.weight)
+            nn.init.zeros_(self.residual_head.bias)
         scale = [gyro_scale if c < 3 else acc_scale for c in SENSOR_CHANNELS[sensors]]
         self.register_buffer(
             "imu_scale", torch.tensor(scale, dtype=torch.float32), persistent=False
@@ -145,19 +168,20 @@ class RsPoseNet(nn.Module):
         x = torch.tanh(self.head(x)).mean(dim=3)  # one column after five blocks (a no-op mean)
         return x.transpose(1, 2)
 
-    def forward(self, image: torch.Tensor, imu: torch.Tensor | None = None) -> torch.Tensor:
-        """``(B, 1, H, W)``, ``(B, H, C)`` -> ``(B, H, 6)`` row poses scaled by 10."""
+    def forward(
+        self,
+        image: torch.Tensor,
+        imu: torch.Tensor | None = None,
+        row_dt: torch.Tensor | float | None = None,
+    ) -> torch.Tensor:
+        """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10."""
         poses = self.image_poses(image)
         if self.imu_channels:
             if (
                 imu is None
                 or imu.ndim != 3
                 or imu.shape[0] != poses.shape[0]
-                or imu.shape[1:]
-                != (
-                    poses.shape[1],
-                    self.imu_channels,
-                )
+                or imu.shape[1:] != (poses.shape[1], self.imu_channels)
             ):
                 got = None if imu is None else tuple(imu.shape)
                 raise ValueError(
@@ -166,4 +190,12 @@ class RsPoseNet(nn.Module):
                 )
             poses = torch.cat([poses, imu.to(poses.dtype) * self.imu_scale], dim=-1)
         out, _ = self.lstm(poses)
-        return out * POSE_SCALE
+        if self.residual_head is None:
+            return out * POSE_SCALE
+        if row_dt is None:
+            raise ValueError("RsPoseNet(gyro_prior=True): row_dt (seconds between rows) is needed")
+        res = self.residual_head(out)  # (B, H, 6) translation and residual rotation, scaled by 10
+        gyro = imu[..., :3].to(res.dtype)  # the gyroscope channels come first (gyr and full)
+        r_gyro = gyro_row_rotation_matrices(gyro, row_dt)
+        rot = matrix_to_axis_angle(r_gyro @ axis_angle_to_matrix(res[..., 3:] / POSE_SCALE))
+        return torch.cat([res[..., :3], rot * POSE_SCALE], dim=-1)
