@@ -55,6 +55,15 @@ imu:
   gyro_bias_rw: 2.0e-5 # rad/s^2/sqrt(Hz), random walk
   acc_bias_rw: 1.0e-3 # m/s^3/sqrt(Hz)
   margin_s: 0.5 # samples before the first / after the last frame
+  # calibration errors of a real rig (0 = perfectly calibrated; src.sim.config.ImuConfig):
+  # camera-IMU clock offset, Kalibr's timeshift_cam_imu (t_imu = t_cam + shift; e.g. 0.003), and
+  # whether camchain.yaml states it (false: it says 0, the offset is unknown to the user)
+  time_offset_s: 0.0
+  time_offset_known: false
+  # gyroscope scale-factor error per axis (fractional, e.g. 0.005 = 0.5%) and the axis-angle of
+  # a small rotation between the body axes and the gyro's sensing axes (rad); a number = all axes
+  gyro_scale_error: [0.0, 0.0, 0.0]
+  gyro_misalignment_rad: [0.0, 0.0, 0.0]
 
 # motion capture of T_world_imu
 mocap:

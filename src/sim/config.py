@@ -19,6 +19,7 @@ from src.sim.trajectory import PRESETS, MotionSpec
 __all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
 
 FORMATS = ("tumrs", "whu")
+_IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,18 @@ class ImuConfig:
     Noise densities are continuous-time (per sqrt(Hz)): per-sample std = density * sqrt(rate).
     Biases: a constant offset per sequence (std ``*_bias_init_std``) plus a random walk
     (``*_bias_rw``, per sqrt(s)). Set everything to 0 for a noise-free IMU.
+
+    Calibration errors of a real rig (all 0 / false by default, i.e. a perfectly calibrated IMU):
+
+    - ``time_offset_s``: the camera-IMU clock offset, Kalibr's ``timeshift_cam_imu``
+      (``t_imu = t_cam + shift``): a sample taken at camera time ``t`` is stamped ``t + shift``
+      in ``imu.txt``. ``time_offset_known``: whether the written ``camchain.yaml`` states it
+      (true) or says 0 as an uncalibrated rig would (false).
+    - ``gyro_scale_error``: per-axis fractional scale-factor error ``s`` (e.g. 0.005 = 0.5%).
+    - ``gyro_misalignment_rad``: axis-angle of a small fixed rotation ``M`` between the IMU body
+      axes (those of ``T_cam_imu``) and the gyroscope's sensing axes.
+
+    The gyroscope reads ``diag(1 + s) M omega + b_g + n_g``; the accelerometer has no such errors.
     """
 
     rate_hz: float = 200.0
@@ -38,6 +51,10 @@ class ImuConfig:
     gyro_bias_rw: float = 2e-5  # rad/s^2/sqrt(Hz)
     acc_bias_rw: float = 1e-3  # m/s^3/sqrt(Hz)
     margin_s: float = 0.5  # IMU samples this long before the first / after the last frame
+    time_offset_s: float = 0.0  # s, timeshift_cam_imu (t_imu = t_cam + shift)
+    time_offset_known: bool = False  # camchain.yaml states the offset (else 0.0)
+    gyro_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fractional, per axis
+    gyro_misalignment_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-angle
 
 
 @dataclass(frozen=True)
@@ -98,6 +115,8 @@ class SimConfig:
         d["seqs"] = list(self.seqs)
         d["raw_resolution"] = list(self.raw_resolution)
         d["mocap"]["trim_range_s"] = list(self.mocap.trim_range_s)
+        for name in _IMU_VECTORS:
+            d["imu"][name] = list(getattr(self.imu, name))
         return d
 
     @classmethod
@@ -117,6 +136,10 @@ class SimConfig:
                 raise ValueError(f"unknown setting(s) {[f'{key}.{b}' for b in bad]}")
             if "trim_range_s" in block:
                 block["trim_range_s"] = tuple(float(x) for x in block["trim_range_s"])
+            for vec in ("gyro_scale_error", "gyro_misalignment_rad"):
+                if vec in block:
+                    v = block[vec]
+                    block[vec] = (v,) * 3 if isinstance(v, int | float) else tuple(v)
             sub[key] = sub_cls(**block)
         if "seqs" in cfg:
             seqs = cfg["seqs"]
@@ -175,9 +198,21 @@ class SimConfig:
         need(isinstance(self.n_panels, int) and self.n_panels >= 1, "n_panels",
              "must be an int >= 1", self.n_panels)  # fmt: skip
         positive("imu.rate_hz", self.imu.rate_hz)
+        imu_special = {"rate_hz", "time_offset_s", "time_offset_known", *_IMU_VECTORS}
         for f in dataclasses.fields(ImuConfig):
-            if f.name != "rate_hz":
+            if f.name not in imu_special:
                 non_negative(f"imu.{f.name}", getattr(self.imu, f.name))
+        off = self.imu.time_offset_s
+        ok = isinstance(off, int | float) and not isinstance(off, bool) and math.isfinite(off)
+        need(ok and abs(off) < 1.0, "imu.time_offset_s", "must be seconds with |offset| < 1", off)
+        known = self.imu.time_offset_known
+        need(isinstance(known, bool), "imu.time_offset_known", "must be true or false", known)
+        for name in _IMU_VECTORS:
+            v = getattr(self.imu, name)
+            ok = len(v) == 3 and all(
+                isinstance(x, int | float) and math.isfinite(x) and abs(x) < 0.5 for x in v
+            )
+            need(ok, f"imu.{name}", "must be 3 finite numbers (or one) below 0.5 in size", list(v))
         positive("mocap.rate_hz", self.mocap.rate_hz)
         for name in ("pos_noise_std", "rot_noise_std", "margin_s"):
             non_negative(f"mocap.{name}", getattr(self.mocap, name))

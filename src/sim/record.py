@@ -86,6 +86,12 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
     d = cfg.to_dict()
     for key in _NOT_CONTENT:
         d.pop(key)
+    # the IMU calibration errors are recorded only when set, so recordings made before they
+    # existed (all at their defaults) stay the same recording
+    default = SimConfig().to_dict()["imu"]
+    for key in ("time_offset_s", "time_offset_known", "gyro_scale_error", "gyro_misalignment_rad"):
+        if d["imu"][key] == default[key]:
+            d["imu"].pop(key)
     return d
 
 
@@ -302,7 +308,9 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
         pool,
     )
     texts = {
-        dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig),
+        dso / "camchain.yaml": lambda: camchain_text(
+            plan.truth.rig, cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
+        ),
         dso / "imu.txt": lambda: imu_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
         dso / "gt_imu.csv": lambda: gt_csv_text(plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
         dso / "cam0" / "times.txt": lambda: times_text(plan.truth.frame_ns, cfg.exposure_ms),

@@ -1,8 +1,11 @@
 """Sensor models of the simulated rig: IMU (gyroscope + accelerometer) and motion capture.
 
 Conventions
-- IMU readings are in the IMU frame: ``gyro = omega + b_g + n_g`` (rad/s),
+- IMU readings are in the IMU frame: ``gyro = diag(1 + s) M omega + b_g + n_g`` (rad/s; scale
+  error ``s`` and misalignment ``M`` are identity by default, see ``ImuConfig``),
   ``acc = R^T (a - g) + b_a + n_a`` (m/s^2, specific force, gravity ``(0, 0, -9.81)``).
+- IMU stamps are in the IMU clock: the sample stamped ``ns`` was taken at camera (and mocap) time
+  ``ns - time_offset_s`` (Kalibr's ``t_imu = t_cam + timeshift_cam_imu``).
 - Motion capture records ``T_world_imu`` (position, quaternion scalar first) with small noise:
   ``p + n_p`` and ``R exp(n_r)`` (rotation noise in the body frame).
 """
@@ -52,9 +55,12 @@ class MocapData:
 def simulate_imu(
     traj: SinusoidTrajectory, ns: np.ndarray, cfg: ImuConfig, rng: np.random.Generator
 ) -> ImuData:
-    """IMU readings at ``ns`` (int64) with white noise and a drifting bias (see module doc)."""
-    tau = torch.from_numpy((ns - traj.t0_ns).astype(np.float64) * 1e-9)
+    """IMU readings stamped ``ns`` (int64, IMU clock) with white noise, a drifting bias and the
+    calibration errors of ``cfg`` (see module doc)."""
+    tau = torch.from_numpy((ns - traj.t0_ns).astype(np.float64) * 1e-9 - cfg.time_offset_s)
     omega = traj.angular_velocity(tau).numpy()
+    mis = axis_angle_to_matrix(torch.tensor(cfg.gyro_misalignment_rad, dtype=torch.float64))
+    omega = (omega @ mis.numpy().T) * (1.0 + np.asarray(cfg.gyro_scale_error, dtype=np.float64))
     force = traj.specific_force(tau).numpy()
     m = ns.shape[0]
     dt = 1.0 / cfg.rate_hz

@@ -71,8 +71,9 @@ def _row(values) -> str:
     return " ".join(repr(float(x)) for x in values)
 
 
-def camchain_text(rig: RigCalib) -> str:
-    """Kalibr ``camchain.yaml`` of the rig (specs/tumrs-raw-format.md)."""
+def camchain_text(rig: RigCalib, timeshift_cam_imu: float = 0.0) -> str:
+    """Kalibr ``camchain.yaml`` of the rig (specs/tumrs-raw-format.md), stating
+    ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``) for both cameras."""
     doc = {}
     for name, topic in (("cam0", "/cam0/image_raw"), ("cam1", "/cam1/image_raw")):
         cam = getattr(rig, name)
@@ -85,7 +86,7 @@ def camchain_text(rig: RigCalib) -> str:
             "intrinsics": cam.intrinsics.tolist(),
             "resolution": list(cam.resolution),
             "rostopic": topic,
-            "timeshift_cam_imu": 0.0,
+            "timeshift_cam_imu": float(timeshift_cam_imu),
         }
         if name == "cam1":
             node["T_cn_cnm1"] = rig.T_cn_cnm1.tolist()

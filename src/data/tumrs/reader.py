@@ -61,6 +61,7 @@ class CameraCalib:
         T_cam_imu: ``(4, 4)`` maps IMU-frame points into this camera's frame.
         camera_model: ``"pinhole"``.
         distortion_model: ``"equidistant"``.
+        timeshift_cam_imu: seconds, ``t_imu = t_cam + shift`` (Kalibr; 0 when absent).
     """
 
     intrinsics: np.ndarray
@@ -69,6 +70,7 @@ class CameraCalib:
     T_cam_imu: np.ndarray
     camera_model: str = "pinhole"
     distortion_model: str = "equidistant"
+    timeshift_cam_imu: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -91,8 +93,8 @@ class RawSequence:
         frame_ns: ``(N,)`` int64 frame times (= file names, = cam1 first-row time).
         exposure_ms: ``(N,)`` float64, or ``None`` when ``times.txt`` has 2 columns.
         cam0_images, cam1_images: ``N`` paths each, in ``frame_ns`` order.
-        imu_ns: ``(M,)`` int64; gyro ``(M, 3)`` rad/s; acc ``(M, 3)`` m/s^2 (specific force),
-            both in the IMU frame.
+        imu_ns: ``(M,)`` int64 in the camera clock (``timeshift_cam_imu`` applied); gyro
+            ``(M, 3)`` rad/s; acc ``(M, 3)`` m/s^2 (specific force), both in the IMU frame.
         mocap_ns: ``(K,)`` int64; mocap_t ``(K, 3)`` m; mocap_q_wxyz ``(K, 4)``: ``T_world_imu``.
         row_delay_s: seconds per raw cam1 row.
     """
@@ -149,6 +151,9 @@ def _camera(path: Path, name: str, node) -> CameraCalib:
     T = _matrix(path, f"{name}.T_cam_imu", node["T_cam_imu"], (4, 4))
     if not np.allclose(T[3], [0, 0, 0, 1]):
         raise RawFormatError(f"{path}: {name}.T_cam_imu last row must be [0, 0, 0, 1]")
+    shift = node.get("timeshift_cam_imu", 0.0)
+    if isinstance(shift, bool) or not isinstance(shift, int | float) or not np.isfinite(shift):
+        raise RawFormatError(f"{path}: {name}.timeshift_cam_imu must be seconds, got {shift!r}")
     return CameraCalib(
         intrinsics=_matrix(path, f"{name}.intrinsics", node["intrinsics"], (4,)),
         distortion=_matrix(path, f"{name}.distortion_coeffs", node["distortion_coeffs"], (4,)),
@@ -156,6 +161,7 @@ def _camera(path: Path, name: str, node) -> CameraCalib:
         T_cam_imu=T,
         camera_model=model,
         distortion_model=dist_model,
+        timeshift_cam_imu=float(shift),
     )
 
 
@@ -285,7 +291,7 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
         exposure_ms=exposure,
         cam0_images=[imgs0[int(t)] for t in frame_ns],
         cam1_images=[imgs1[int(t)] for t in frame_ns],
-        imu_ns=imu.ns,
+        imu_ns=imu.ns - np.int64(round(calib.cam1.timeshift_cam_imu * 1e9)),
         gyro=imu.values[:, 0:3].copy(),
         acc=imu.values[:, 3:6].copy(),
         mocap_ns=gt.ns,
