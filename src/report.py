@@ -13,6 +13,17 @@
   folder>``: its ``metrics.json``), and the ATE of the downstream VO per input when
   ``--odometry <odometry.json>`` is given.
 
+- **Simulated Table 2** (``--table2``; sweep: ``python -m src.train --multirun sweep=sim_table2``):
+  per test sequence the mean and spread over seeds of EPE and Ratio of every method (SMARSC, None,
+  Acc., Gyr., Full, the gyro-prior RsPoseNet), of gyro integration (logged by every pose job's
+  test on the same frames) and of the oracle (ground-truth poses with the predicted depth, logged
+  by the RsDepthNet job's test); the wall time, commit and machine of every job (its
+  ``run_info.json``); the sweep's command. Written as ``sim_table2.md``, ``sim_table2.csv`` (one
+  row per method, sequence and seed, with the job's exact overrides: ``python -m src.train
+  <overrides>`` reproduces the row) and ``sim_table2.png``. ``--curve <multirun>`` adds the EPE of
+  jobs that differ in ``data.train_frames`` (a learning curve), ``--realistic <multirun>`` the
+  gyro prior against gyro integration on a recording with IMU calibration errors.
+
 Everything is read from files; nothing is recomputed.
 """
 
@@ -40,8 +51,10 @@ __all__ = [
     "find_jobs",
     "main",
     "method_label",
+    "table2_rows",
     "verification_table",
     "write_report",
+    "write_table2",
 ]
 
 SENSOR_LABELS = {"none": "None", "acc": "Acc.", "gyr": "Gyr.", "full": "Full"}
@@ -233,6 +246,363 @@ def _num(x: float) -> str:
     return "" if x is None or not math.isfinite(x) else f"{x:.6g}"
 
 
+# -------------------------------------------------------------------------- simulated Table 2
+TABLE2_METHODS = ("smarsc", "none", "acc", "gyr", "full", "gyro_prior")
+TABLE2_REFERENCES = ("gyro_integration", "oracle")
+TABLE2_LABELS = {
+    "smarsc": "SMARSC",
+    "none": "None",
+    "acc": "Acc.",
+    "gyr": "Gyr.",
+    "full": "Full",
+    "gyro_prior": "Gyro prior",
+    "gyro_integration": "Gyro integration",
+    "oracle": "Oracle",
+}
+TABLE2_COLUMNS = ("method", "seq", "seed", "epe", "epe_input", "ratio", "overrides")
+
+
+def _job_overrides(job: Job) -> list[str]:
+    path = job.folder / ".hydra" / "overrides.yaml"
+    return [str(o) for o in (_read_yaml(path) or [])] if path.is_file() else []
+
+
+def _run_info(job: Job) -> dict[str, Any]:
+    path = job.folder / "run_info.json"
+    if not path.is_file():
+        return {}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ReportError(f"{path}: not valid JSON ({err})") from err
+
+
+def table2_method(config: dict[str, Any]) -> str:
+    """``smarsc``, ``none``, ``acc``, ``gyr``, ``full``, ``gyro_prior`` or ``depth`` (the RsDepthNet
+    job of the oracle) of a training job's composed config."""
+    model = config.get("model")
+    if not isinstance(model, dict):
+        raise ReportError("not a training job (its config has no model)")
+    net = model.get("net") or {}
+    target = f"{model.get('_target_', '')} {net.get('_target_', '')}"
+    if "RsDepthLitModule" in target:
+        return "depth"
+    if "VelocityNet" in target:
+        return "smarsc"
+    if net.get("gyro_prior"):
+        return "gyro_prior"
+    sensors = str(model.get("sensors", net.get("sensors")))
+    if sensors not in SENSOR_LABELS:
+        raise ReportError(f"model.sensors={sensors!r} is not one of {list(SENSOR_LABELS)}")
+    return sensors
+
+
+def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """One row per (method, test sequence, seed): ``TABLE2_COLUMNS`` (epe, epe_input in px).
+
+    Methods from the pose jobs' ``test/seqNN/{epe,epe_input,ratio}``; ``gyro_integration`` from
+    ``test/seqNN/gyro_integration/*`` of one pose job per seed (the same frames in every pose job:
+    the gyro-prior job's, else the first in method order); ``oracle`` from the RsDepthNet job's
+    ``test/seqNN/oracle/*``.
+    """
+    rows: list[dict[str, Any]] = []
+    gyro_source: dict[int, tuple[int, Job]] = {}
+    for job in jobs:
+        try:
+            method = table2_method(job.config)
+        except ReportError as err:
+            raise ReportError(f"{job.folder}: {err}") from err
+        seed = job.config.get("seed")
+        if seed is None:
+            raise ReportError(f"{job.folder}: the job has no seed (seed=null)")
+        overrides = " ".join(_job_overrides(job))
+        seqs = sorted(
+            {int(m.group(1)) for k in job.metrics if (m := _SEQ_KEY.match(k))}
+            | {int(m.group(1)) for k in job.metrics if (m := re.match(r"^test/seq(\d+)/", k))}
+        )
+        if not seqs:
+            raise ReportError(f"{job.folder}: no per-sequence test metrics (test/seqNN/...)")
+
+        def add(name: str, prefix: str, n: int, job=job, seed=seed, overrides=overrides) -> None:
+            epe = job.metrics.get(f"test/seq{n:02d}/{prefix}epe")
+            if epe is None:
+                return
+            rows.append(
+                {
+                    "method": name,
+                    "seq": n,
+                    "seed": int(seed),
+                    "epe": float(epe),
+                    "epe_input": _num_or_nan(job.metrics.get(f"test/seq{n:02d}/{prefix}epe_input")
+                                            or job.metrics.get(f"test/seq{n:02d}/epe_input")),
+                    "ratio": _num_or_nan(job.metrics.get(f"test/seq{n:02d}/{prefix}ratio")),
+                    "overrides": overrides,
+                }
+            )  # fmt: skip
+
+        if method == "depth":
+            for n in seqs:
+                add("oracle", "oracle/", n)
+            continue
+        for n in seqs:
+            add(method, "", n)
+        rank = 0 if method == "gyro_prior" else 1 + TABLE2_METHODS.index(method)
+        if any(f"test/seq{n:02d}/gyro_integration/epe" in job.metrics for n in seqs) and (
+            int(seed) not in gyro_source or rank < gyro_source[int(seed)][0]
+        ):
+            gyro_source[int(seed)] = (rank, job)
+    for seed, (_, job) in sorted(gyro_source.items()):
+        overrides = " ".join(_job_overrides(job))
+        for n in sorted({r["seq"] for r in rows}):
+            epe = job.metrics.get(f"test/seq{n:02d}/gyro_integration/epe")
+            if epe is not None:
+                rows.append(
+                    {
+                        "method": "gyro_integration", "seq": n, "seed": seed, "epe": float(epe),
+                        "epe_input": _num_or_nan(job.metrics.get(f"test/seq{n:02d}/epe_input")),
+                        "ratio": _num_or_nan(
+                            job.metrics.get(f"test/seq{n:02d}/gyro_integration/ratio")
+                        ),
+                        "overrides": overrides,
+                    }
+                )  # fmt: skip
+    order = {m: i for i, m in enumerate((*TABLE2_METHODS, *TABLE2_REFERENCES))}
+    rows.sort(key=lambda r: (order[r["method"]], r["seq"], r["seed"]))
+    return rows
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float, float, int]:
+    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    if not vals:
+        return math.nan, math.nan, 0
+    mean = sum(vals) / len(vals)
+    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)) if len(vals) > 1 else 0.0
+    return mean, std, len(vals)
+
+
+def _pm(values: Sequence[float], pct: bool = False) -> str:
+    mean, std, n = _mean_std(values)
+    if n == 0:
+        return "-"
+    scale, fmt = (100.0, "{:.1f}%") if pct else (1.0, "{:.3f}")
+    text = fmt.format(scale * mean)
+    return text if n == 1 else f"{text} ± {fmt.format(scale * std).rstrip('%')}"
+
+
+def _table2_grid(rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> list[str]:
+    """Markdown lines: one block per test sequence, rows EPE and Ratio (mean ± std over seeds)."""
+    seqs = sorted({r["seq"] for r in rows})
+    cols = [m for m in methods if any(r["method"] == m for r in rows)]
+    lines = [
+        "| Seq. | | Input | " + " | ".join(TABLE2_LABELS[m] for m in cols) + " |",
+        "|" + "---|" * (3 + len(cols)),
+    ]
+    for n in seqs:
+        mine = [r for r in rows if r["seq"] == n]
+        inputs = {r["seed"]: r["epe_input"] for r in mine if r["method"] in TABLE2_METHODS}
+        if not inputs:
+            inputs = {r["seed"]: r["epe_input"] for r in mine}
+        epe = {m: [r["epe"] for r in mine if r["method"] == m] for m in cols}
+        ratio = {m: [r["ratio"] for r in mine if r["method"] == m] for m in cols}
+        learned = [m for m in cols if m in TABLE2_METHODS]
+        best = min(learned, key=lambda m: _mean_std(epe[m])[0], default=None)
+        cells = [f"**{_pm(epe[m])}**" if m == best else _pm(epe[m]) for m in cols]
+        lines.append(
+            f"| {n:02d} | EPE | {_pm(list(inputs.values()))} | " + " | ".join(cells) + " |"
+        )
+        lines.append("| | Ratio | - | " + " | ".join(_pm(ratio[m], True) for m in cols) + " |")
+    return lines
+
+
+def _goal_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The gyro prior's goal, checked per sequence and seed: EPE <= gyro integration and <= Full."""
+    out = []
+    ok_all = True
+    for n in sorted({r["seq"] for r in rows}):
+        for seed in sorted({r["seed"] for r in rows}):
+            mine = {r["method"]: r["epe"] for r in rows if (r["seq"], r["seed"]) == (n, seed)}
+            get = {m: mine.get(m) for m in ("gyro_prior", "gyro_integration", "full")}
+            if get["gyro_prior"] is None:
+                continue
+            vs = []
+            for ref in ("gyro_integration", "full"):
+                if get[ref] is None:
+                    vs.append(f"{TABLE2_LABELS[ref]} not measured")
+                    ok_all = False
+                    continue
+                ok = get["gyro_prior"] <= get[ref]
+                ok_all &= ok
+                vs.append(f"{'<=' if ok else '>'} {TABLE2_LABELS[ref]} {get[ref]:.3f}")
+            out.append(
+                f"- seq {n:02d}, seed {seed}: gyro prior {get['gyro_prior']:.3f} " + ", ".join(vs)
+            )
+    head = "**met**" if ok_all and out else "**missed**"
+    goal = "gyro prior EPE <= gyro integration and <= Full, both sequences, every seed"
+    return [
+        f"Goal ({goal}): {head}",
+        "",
+        *out,
+    ]
+
+
+def _sweep_command(folder: Path) -> str | None:
+    path = folder / "multirun.yaml"
+    if not path.is_file():
+        return None
+    doc = _read_yaml(path) or {}
+    task = ((doc.get("hydra") or {}).get("overrides") or {}).get("task") or []
+    return "python -m src.train --multirun " + " ".join(str(t) for t in task)
+
+
+def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
+    infos = [_run_info(j) for j in jobs]
+    commits = sorted({i.get("git_commit") or "unknown" for i in infos})
+    dirty = sorted({str(j.folder.relative_to(folder)) for j, i in zip(jobs, infos, strict=True)
+                    if i.get("git_dirty")})  # fmt: skip
+    machines = sorted(
+        {
+            f"{m.get('cpu')}, {m.get('cores')} cores, torch {m.get('torch')}"
+            f" ({m.get('torch_threads')} thread(s)), {m.get('platform')}"
+            for i in infos
+            if (m := i.get("machine"))
+        }
+    )
+    lines = [f"- Sweep folder: `{folder}`"]
+    cmd = _sweep_command(folder)
+    lines.append(f"- Sweep command: `{cmd}`" if cmd else "- Sweep command: not recorded")
+    lines.append(f"- Commit(s) of the jobs: {', '.join(f'`{c}`' for c in commits)}")
+    if dirty:
+        lines.append(f"- Jobs run with uncommitted changes: {', '.join(dirty)}")
+    lines.append(f"- Machine: {'; '.join(machines) if machines else 'not recorded'}")
+    return lines
+
+
+def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
+    lines = ["| job | method | seed | wall time (min) |", "|---|---|---|---|"]
+    total = 0.0
+    for job in sorted(jobs, key=lambda j: str(j.folder)):
+        wall = _run_info(job).get("wall_s")
+        total += float(wall or 0.0)
+        label = TABLE2_LABELS.get(table2_method(job.config), "RsDepthNet (oracle)")
+        lines.append(
+            f"| {job.folder.relative_to(folder)} | {label} | {job.config.get('seed')} | "
+            f"{'-' if wall is None else f'{wall / 60:.1f}'} |"
+        )
+    starts = [i["started"] for j in jobs if (i := _run_info(j)).get("started")]
+    ends = [i["finished"] for j in jobs if (i := _run_info(j)).get("finished")]
+    lines += ["", f"Sum of the job wall times: {total / 60:.1f} min"]
+    if starts and ends:
+        lines[-1] += f" (first job started {min(starts)}, last finished {max(ends)})."
+    return lines
+
+
+def _curve_lines(folder: Path, main_rows: Sequence[dict[str, Any]]) -> list[str]:
+    jobs = find_jobs(folder)
+    points: dict[int, dict[int, list[float]]] = {}
+    for job in jobs:
+        frames = job.metrics.get("data/train_frames")
+        if frames is None:
+            raise ReportError(f"{job.folder}: metrics.json has no data/train_frames")
+        for r in table2_rows([job]):
+            if r["method"] == table2_method(job.config):
+                points.setdefault(int(frames), {}).setdefault(r["seq"], []).append(r["epe"])
+    seqs = sorted({n for p in points.values() for n in p})
+    methods = sorted({TABLE2_LABELS[table2_method(j.config)] for j in jobs})
+    lines = [
+        f"Learning curve of {', '.join(methods)} (`{folder}`; "
+        f"command `{_sweep_command(folder) or 'not recorded'}`):",
+        "",
+        "| training frames | " + " | ".join(f"EPE seq {n:02d}" for n in seqs) + " |",
+        "|" + "---|" * (1 + len(seqs)),
+    ]
+    for frames in sorted(points):
+        lines.append(
+            f"| {frames} | " + " | ".join(_pm(points[frames].get(n, [])) for n in seqs) + " |"
+        )
+    return lines
+
+
+def write_table2(
+    multirun: str | Path,
+    out_dir: str | Path | None = None,
+    curve: str | Path | None = None,
+    realistic: str | Path | None = None,
+) -> dict[str, Path]:
+    """Write ``sim_table2.md``, ``sim_table2.csv`` and ``sim_table2.png`` from a sweep folder.
+
+    Returns:
+        name -> written path.
+    """
+    folder = Path(multirun)
+    jobs = find_jobs(folder)
+    rows = table2_rows(jobs)
+    out = Path(out_dir or folder)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(TABLE2_COLUMNS)
+    for r in rows:
+        w.writerow([r["method"], r["seq"], r["seed"], _num(r["epe"]), _num(r["epe_input"]),
+                    _num(r["ratio"]), r["overrides"]])  # fmt: skip
+    _write(out / "sim_table2.csv", buf.getvalue())
+    seeds = sorted({r["seed"] for r in rows})
+    md = [
+        "# Table 2 on simulated TUM-like data",
+        "",
+        "Written by `python -m src.report <sweep folder> --table2` from the sweep's files; EPE in",
+        "pixels at the processed size, with the ground-truth depth (paper Eq. 5: it isolates the",
+        "pose network), mean ± standard deviation over the seeds "
+        f"({', '.join(map(str, seeds))}); Ratio = share of test images whose EPE is below their",
+        "input EPE. Gyro integration: the row gyroscope integrated from row 0 (no learning).",
+        "Oracle: the ground-truth row poses with RsDepthNet's predicted depth (what the depth",
+        "errors alone cost). Bold: the best learned method.",
+        "",
+        *_provenance(jobs, folder),
+        "",
+        *_table2_grid(rows, (*TABLE2_METHODS, *TABLE2_REFERENCES)),
+        "",
+        *_goal_lines(rows),
+        "",
+    ]
+    if curve is not None:
+        md += ["## Data size", "", *_curve_lines(Path(curve), rows), ""]
+    if realistic is not None:
+        rjobs = find_jobs(realistic)
+        rrows = table2_rows(rjobs)
+        md += [
+            "## With IMU calibration errors",
+            "",
+            *_provenance(rjobs, Path(realistic)),
+            "",
+            *_table2_grid(rrows, (*TABLE2_METHODS, *TABLE2_REFERENCES)),
+            "",
+            *_goal_lines(rrows),
+            "",
+        ]
+    md += ["## Wall time per job", "", *_wall_lines(jobs, folder), ""]
+    _write(out / "sim_table2.md", "\n".join(md))
+    methods = [
+        m for m in (*TABLE2_METHODS, *TABLE2_REFERENCES) if any(r["method"] == m for r in rows)
+    ]
+    seqs = sorted({r["seq"] for r in rows})
+    stats = {
+        m: [_mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (m, n)]) for n in seqs]
+        for m in methods
+    }
+    inputs = [_mean_std([r["epe_input"] for r in rows if r["seq"] == n])[0] for n in seqs]
+    png = bar_chart(
+        out / "sim_table2.png",
+        [f"seq {n:02d}" for n in seqs],
+        {TABLE2_LABELS[m]: [s[0] for s in stats[m]] for m in methods},
+        ylabel="EPE (px)",
+        title=f"Simulated Table 2: EPE per test sequence (mean ± std over {len(seeds)} seeds)",
+        reference=inputs,
+        errors={TABLE2_LABELS[m]: [s[1] for s in stats[m]] for m in methods},
+    )
+    return {"sim_table2.md": out / "sim_table2.md", "sim_table2.csv": out / "sim_table2.csv",
+            "sim_table2.png": png}  # fmt: skip
+
+
 # ------------------------------------------------------------------------ data verification
 def _get(d: dict[str, Any], *paths: str) -> float:
     """First numeric value found at one of the ``a/b/c`` key paths of a nested dict, else NaN."""
@@ -396,16 +766,30 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     p.add_argument("--eval", dest="eval_run", help="eval run folder (or its metrics.json)")
     p.add_argument("--odometry", help="odometry.json of an eval run")
     p.add_argument("--seq", type=int, default=None, help="sequence of the verification table")
+    p.add_argument(
+        "--table2",
+        action="store_true",
+        help="the simulated Table 2 (sim_table2.md/csv/png) of a sweep=sim_table2 multirun",
+    )
+    p.add_argument("--curve", help="with --table2: multirun of a data.train_frames learning curve")
+    p.add_argument(
+        "--realistic", help="with --table2: multirun of the gyro prior on IMU calibration errors"
+    )
     args = p.parse_args(argv)
     try:
-        written = write_report(
-            args.multirun, args.out, args.verify, args.eval_run, args.odometry, args.seq
-        )
+        if args.table2:
+            if args.multirun is None:
+                raise ReportError("--table2 needs the sweep folder")
+            written = write_table2(args.multirun, args.out, args.curve, args.realistic)
+        else:
+            written = write_report(
+                args.multirun, args.out, args.verify, args.eval_run, args.odometry, args.seq
+            )
     except ReportError as err:
         p.exit(2, f"error: {err}\n")
     for name, path in written.items():
         print(f"{name}: {path}")
-    for name in ("ablation.md", "verification.md"):
+    for name in ("ablation.md", "verification.md", "sim_table2.md"):
         if name in written:
             print(written[name].read_text())
     return written

@@ -6,6 +6,7 @@ app, which returns the optimised metric so that sweepers (multirun, Optuna) can 
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import hydra
@@ -26,6 +27,7 @@ from src.utils import (
     set_project_root,
     task_wrapper,
     write_metrics_json,
+    write_run_info,
 )
 
 set_project_root()
@@ -39,9 +41,12 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     Args:
         cfg: the composed ``train.yaml`` config.
 
+    Writes ``metrics.json`` and ``run_info.json`` (commit, machine, wall time) to the run folder.
+
     Returns:
         ``(metrics, objects)``: every metric logged by fit and test, and the instantiated objects.
     """
+    started = time.time()
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
     if cfg.get("torch_threads"):
@@ -89,9 +94,13 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     test_metrics = dict(trainer.callback_metrics)
 
     metrics = {**train_metrics, **test_metrics}
+    splits = getattr(datamodule, "splits", None) or {}
+    if "train" in splits:  # the data size of the run (learning curves over data.train_frames)
+        metrics["data/train_frames"] = len(splits["train"])
     if trainer.is_global_zero:
         path = write_metrics_json(metrics, cfg.paths.output_dir)
         log.info(f"Metrics written to {path}")
+        write_run_info(cfg.paths.output_dir, started, time.time())
     return metrics, objects
 
 

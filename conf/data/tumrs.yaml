@@ -13,6 +13,8 @@ val_range: [0.45, 0.55]
 batch_size: 32
 # validation/test batch size; null = batch_size
 eval_batch_size: null
+# keep at most this many training frames, evenly spread (learning curves); null = all
+train_frames: null
 num_workers: 2
 pin_memory: false
 # where the one-time per-sequence pack files (memory-mapped .npy) go; null = seqN/cam1/packed/

@@ -38,6 +38,7 @@ def bar_chart(
     title: str | None = None,
     reference: Sequence[float] | None = None,
     reference_label: str = "Input",
+    errors: Mapping[str, Sequence[float]] | None = None,
 ) -> Path:
     """Grouped bar chart (one group per sequence, one bar per method), written as PNG.
 
@@ -49,6 +50,8 @@ def bar_chart(
         title: figure title.
         reference: optional one value per group drawn as a dashed line (e.g. the input EPE).
         reference_label: legend label of ``reference``.
+        errors: optional method label -> one error-bar half length per group (e.g. the std over
+            seeds; NaN = none).
     """
     n_groups, n_series = len(groups), max(len(series), 1)
     width = 0.8 / n_series
@@ -59,7 +62,10 @@ def bar_chart(
         vals = np.array(
             [v if v is not None and math.isfinite(v) else np.nan for v in values], float
         )
-        bars = ax.bar(x - 0.4 + width * (i + 0.5), vals, width, label=label)
+        err = None
+        if errors is not None and label in errors:
+            err = np.array([e if e is not None and math.isfinite(e) else 0.0 for e in errors[label]])
+        bars = ax.bar(x - 0.4 + width * (i + 0.5), vals, width, label=label, yerr=err, capsize=2)
         ax.bar_label(bars, fmt="%.2f", fontsize=7)
     if reference is not None:
         for j, ref in enumerate(reference):

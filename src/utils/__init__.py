@@ -11,6 +11,7 @@ from src.utils.utils import (
     set_project_root,
     task_wrapper,
     write_metrics_json,
+    write_run_info,
 )
 
 register_resolvers()
@@ -27,4 +28,5 @@ __all__ = [
     "set_project_root",
     "task_wrapper",
     "write_metrics_json",
+    "write_run_info",
 ]

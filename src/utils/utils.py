@@ -6,6 +6,10 @@ import functools
 import json
 import math
 import os
+import platform
+import subprocess
+import sys
+import time
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -99,10 +103,69 @@ def write_metrics_json(metrics: Mapping[str, Any], output_dir: str | Path) -> Pa
             continue
         clean[name] = number if math.isfinite(number) else None
     path = Path(output_dir) / "metrics.json"
+    _write_text_atomic(path, json.dumps(clean, indent=2) + "\n")
+    return path
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(clean, indent=2) + "\n")
+    tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", *args], cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def machine_info() -> dict[str, Any]:
+    """What ran a job: host, CPU model and cores, platform, Python, torch and its threads."""
+    cpu = platform.processor() or None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "host": platform.node(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
+    }
+
+
+def write_run_info(output_dir: str | Path, started: float, finished: float) -> Path:
+    """Write ``<output_dir>/run_info.json``: the git commit (and whether the tree had
+    uncommitted changes), the machine (:func:`machine_info`), the command line, and the start, end
+    and wall time (s) of the job (``time.time()`` values), atomically.
+
+    Returns:
+        The path of the written file.
+    """
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    info = {
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": None if status is None else bool(status),
+        "machine": machine_info(),
+        "argv": sys.argv,
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(finished)),
+        "wall_s": round(finished - started, 3),
+    }
+    path = Path(output_dir) / "run_info.json"
+    _write_text_atomic(path, json.dumps(info, indent=2) + "\n")
     return path
 
 

@@ -61,7 +61,13 @@ from src.models.components.rsposenet import SENSOR_CHANNELS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ProcessedDataModule", "ProcessedFrames", "SimTumRsDataModule", "split_frames"]
+__all__ = [
+    "ProcessedDataModule",
+    "ProcessedFrames",
+    "SimTumRsDataModule",
+    "split_frames",
+    "subsample_frames",
+]
 
 
 def split_frames(
@@ -106,6 +112,24 @@ def split_frames(
         out["val"].append((s, idx[a:b]))
         out["train"].append((s, np.concatenate([idx[:a], idx[b:]])))
     out["test"] = [(s, np.arange(n_frames[s])) for s in test]
+    return out
+
+
+def subsample_frames(
+    parts: Sequence[tuple[int, np.ndarray]], n: int
+) -> list[tuple[int, np.ndarray]]:
+    """At most ``n`` of the frames of ``[(seq id, frame indices)]``, evenly spread over their
+    concatenation (deterministic; the order of the parts is kept)."""
+    sizes = [len(f) for _, f in parts]
+    total = sum(sizes)
+    if n >= total:
+        return [(s, np.asarray(f)) for s, f in parts]
+    keep = np.unique(np.linspace(0, total - 1, n).round().astype(np.int64))
+    out, start = [], 0
+    for (s, f), size in zip(parts, sizes, strict=True):
+        mine = keep[(keep >= start) & (keep < start + size)] - start
+        out.append((s, np.asarray(f)[mine]))
+        start += size
     return out
 
 
@@ -204,6 +228,8 @@ class ProcessedDataModule(L.LightningDataModule):
             (``seqN/cam1/packed/``). Give a writable folder for a read-only dataset.
         with_gs: serve the GS1 image in validation/test samples (for image logging).
         eval_batch_size: batch size of validation and test; None = ``batch_size``.
+        train_frames: keep at most this many training frames, evenly spread over the training
+            split (learning curves over the data size); None = all.
     """
 
     def __init__(
@@ -219,8 +245,12 @@ class ProcessedDataModule(L.LightningDataModule):
         cache_dir: str | os.PathLike | None = None,
         with_gs: bool = False,
         eval_batch_size: int | None = None,
+        train_frames: int | None = None,
     ) -> None:
         super().__init__()
+        if train_frames is not None and (isinstance(train_frames, bool) or int(train_frames) < 1):
+            raise ValueError(f"data.train_frames must be a positive int or null, got {train_frames!r}")
+        train_frames = None if train_frames is None else int(train_frames)
         # plain lists in the hyper-parameters (they go into checkpoints)
         test_seqs = [int(s) for s in test_seqs]
         train_seqs = None if train_seqs is None else [int(s) for s in train_seqs]
@@ -269,6 +299,8 @@ class ProcessedDataModule(L.LightningDataModule):
             ids, {s: q.n_frames for s, q in self.sequences.items()}, self.hparams.test_seqs,
             self.hparams.train_seqs, self.hparams.val_range,
         )  # fmt: skip
+        if self.hparams.train_frames is not None:
+            split["train"] = subsample_frames(split["train"], self.hparams.train_frames)
         packs = {
             s: q.pack(self.hparams.cache_dir, progress=False) for s, q in self.sequences.items()
         }
