@@ -64,7 +64,7 @@ def bar_chart(
         )
         err = None
         if errors is not None and label in errors:
-            err = np.array([e if e is not None and math.isfinite(e) else 0.0 for e in errors[label]])
+            err = np.nan_to_num(np.array(errors[label], dtype=float), nan=0.0)
         bars = ax.bar(x - 0.4 + width * (i + 0.5), vals, width, label=label, yerr=err, capsize=2)
         ax.bar_label(bars, fmt="%.2f", fontsize=7)
     if reference is not None:
