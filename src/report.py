@@ -19,10 +19,11 @@
   test on the same frames) and of the oracle (ground-truth poses with the predicted depth, logged
   by the RsDepthNet job's test); the wall time, commit and machine of every job (its
   ``run_info.json``); the sweep's command. Written as ``sim_table2.md``, ``sim_table2.csv`` (one
-  row per method, sequence and seed, with the job's exact overrides: ``python -m src.train
-  <overrides>`` reproduces the row) and ``sim_table2.png``. ``--curve <multirun>`` adds the EPE of
-  jobs that differ in ``data.train_frames`` (a learning curve), ``--realistic <multirun>`` the
-  gyro prior against gyro integration on a recording with IMU calibration errors.
+  row per method, sequence and seed, with the job's exact overrides quoted for a shell:
+  ``python -m src.train <overrides>`` reproduces the row) and ``sim_table2.png``.
+  ``--curve <multirun>`` adds the EPE of jobs that differ in ``data.train_frames`` (a learning
+  curve), ``--realistic <multirun>`` the gyro prior against gyro integration on a recording with
+  IMU calibration errors.
 
 Everything is read from files; nothing is recomputed.
 """
@@ -36,6 +37,7 @@ import json
 import math
 import os
 import re
+import shlex
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -315,7 +317,7 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
         seed = job.config.get("seed")
         if seed is None:
             raise ReportError(f"{job.folder}: the job has no seed (seed=null)")
-        overrides = " ".join(_job_overrides(job))
+        overrides = shlex.join(_job_overrides(job))
         seqs = sorted(
             {int(m.group(1)) for k in job.metrics if (m := _SEQ_KEY.match(k))}
             | {int(m.group(1)) for k in job.metrics if (m := re.match(r"^test/seq(\d+)/", k))}
@@ -352,7 +354,7 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
         ):
             gyro_source[int(seed)] = (rank, job)
     for seed, (_, job) in sorted(gyro_source.items()):
-        overrides = " ".join(_job_overrides(job))
+        overrides = shlex.join(_job_overrides(job))
         for n in sorted({r["seq"] for r in rows}):
             epe = job.metrics.get(f"test/seq{n:02d}/gyro_integration/epe")
             if epe is not None:

@@ -131,3 +131,67 @@ def test_verification_files_from_cli(tmp_path: Path):
     assert md[0] == "| Images | RS | GS1 | GS1 const. vel. | GS1 pred |"
     assert md[2] == "| EPE (px) | 5.500 | 0.000 | 0.250 | - |"
     assert written["verification.csv"].read_text().splitlines()[1] == "EPE (px),5.5,0,0.25,"
+
+
+# ------------------------------------------------------------------------- simulated Table 2
+def _read_csv(path: Path) -> list[dict[str, str]]:
+    import csv
+
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_table2_from_a_real_two_job_sweep(tiny_multirun, tmp_path):
+    """CSV rows and Markdown numbers of `--table2` are the jobs' own metrics.json values."""
+    written = main([str(tiny_multirun), "--table2", "--out", str(tmp_path)])
+    rows = _read_csv(written["sim_table2.csv"])
+    assert list(rows[0]) == ["method", "seq", "seed", "epe", "epe_input", "ratio", "overrides"]
+    assert [(r["method"], r["seq"], r["seed"]) for r in rows] == [
+        ("none", "2", "12345"),
+        ("full", "2", "12345"),
+        ("gyro_integration", "2", "12345"),
+    ]
+    jobs = {r["method"]: r for r in rows}
+    m_none = json.loads((tiny_multirun / "0" / "metrics.json").read_text())
+    m_full = json.loads((tiny_multirun / "1" / "metrics.json").read_text())
+    assert float(jobs["none"]["epe"]) == pytest.approx(m_none["test/seq02/epe"], rel=1e-5)
+    assert float(jobs["full"]["ratio"]) == pytest.approx(m_full["test/seq02/ratio"], rel=1e-5)
+    # gyro integration: the same frames in every pose job; taken from the first (None)
+    assert float(jobs["gyro_integration"]["epe"]) == pytest.approx(
+        m_full["test/seq02/gyro_integration/epe"], rel=1e-5
+    )
+    assert m_none["test/seq02/gyro_integration/epe"] == m_full["test/seq02/gyro_integration/epe"]
+    assert "model.sensors=none" in jobs["none"]["overrides"]
+    assert "'data.test_seqs=[2]'" in jobs["none"]["overrides"]  # quoted for a shell
+    md = written["sim_table2.md"].read_text()
+    assert f"| 02 | EPE | {m_none['test/seq02/epe_input']:.3f} |" in md
+    assert f"{m_full['test/seq02/epe']:.3f}" in md and f"{m_none['test/seq02/epe']:.3f}" in md
+    assert "Gyro integration" in md and "wall time" in md
+    assert "Commit(s) of the jobs: `" in md and "unknown" not in md.split("Commit(s)")[1][:60]
+    img = cv2.imread(str(written["sim_table2.png"]))
+    assert img is not None and img.shape[0] > 100
+
+
+def test_table2_refuses_a_folder_that_is_not_a_training_sweep(multirun, tmp_path):
+    # a job without a seed in its config is not a Table 2 job
+    with pytest.raises(ReportError, match=r"the job has no seed"):
+        from src.report import write_table2
+
+        write_table2(multirun, tmp_path)
+
+
+@pytest.mark.slow
+def test_table2_overrides_replay_the_row(tiny_multirun, tmp_path):
+    """`python -m src.train <overrides>` of a CSV row reproduces its EPE."""
+    import shlex
+
+    from tests.tiny_runs import run_train
+
+    rows = _read_csv(
+        main([str(tiny_multirun), "--table2", "--out", str(tmp_path)])["sim_table2.csv"]
+    )
+    row = next(r for r in rows if r["method"] == "full")
+    run = tmp_path / "replay"
+    run_train([*shlex.split(row["overrides"]), f"hydra.run.dir={run}"])
+    replay = json.loads((run / "metrics.json").read_text())
+    assert replay["test/seq02/epe"] == pytest.approx(float(row["epe"]), rel=1e-4)

@@ -204,3 +204,18 @@ def test_whu_test_module_on_a_simulated_recording(tmp_path):
         WhuDataModule(tmp_path / "nowhere", root).prepare_data()
     with pytest.raises(FileNotFoundError, match=r"sequences \[4\] missing"):
         WhuDataModule(tmp_path / "whu", root, seqs=[4]).prepare_data()
+
+
+def test_train_frames_keeps_an_even_subset(tiny_root):
+    from src.data.datamodules.processed import subsample_frames
+
+    parts = [(1, np.arange(10)), (3, np.arange(100, 104))]
+    out = subsample_frames(parts, 5)  # indices 0, 3, 6, 10, 13 of the 14 frames
+    assert [(s, f.tolist()) for s, f in out] == [(1, [0, 3, 6]), (3, [100, 103])]
+    everything = subsample_frames(parts, 99)
+    assert [(s, f.tolist()) for s, f in everything] == [(s, f.tolist()) for s, f in parts]
+    dm = ProcessedDataModule(tiny_root, sensors="gyr", test_seqs=[2], batch_size=2, train_frames=7)
+    dm.setup("fit")
+    assert len(dm.splits["train"]) == 7
+    with pytest.raises(ValueError, match="data.train_frames must be a positive int"):
+        ProcessedDataModule(tiny_root, train_frames=0)
