@@ -438,13 +438,60 @@ def _goal_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
             out.append(
                 f"- seq {n:02d}, seed {seed}: gyro prior {get['gyro_prior']:.3f} " + ", ".join(vs)
             )
-    head = "**met**" if ok_all and out else "**missed**"
     goal = "gyro prior EPE <= gyro integration and <= Full, both sequences, every seed"
+    if not out:
+        return [f"Goal ({goal}): not measured (no gyro-prior job)"]
+    head = "**met**" if ok_all else "**missed**"
     return [
         f"Goal ({goal}): {head}",
         "",
         *out,
     ]
+
+
+def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Measured statements of the table: each method against the input EPE and gyro integration
+    (means over seeds and test sequences, from the rows only)."""
+
+    def mean(method: str, key: str = "epe") -> float:
+        return _mean_std([r[key] for r in rows if r["method"] == method])[0]
+
+    def seqs_where(method: str, better_than: str) -> list[str]:
+        out = []
+        for n in sorted({r["seq"] for r in rows}):
+            a = _mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (method, n)])[0]
+            b = _mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (better_than, n)])[
+                0
+            ]
+            if math.isfinite(a) and math.isfinite(b) and a < b:
+                out.append(f"{n:02d}")
+        return out
+
+    inp = _mean_std([r["epe_input"] for r in rows if r["method"] in TABLE2_METHODS])[0]
+    gyro = mean("gyro_integration")
+    lines = [f"Means over the seeds and both test sequences; input EPE {inp:.3f} px."]
+    for m in TABLE2_METHODS:
+        e = mean(m)
+        if not math.isfinite(e):
+            continue
+        text = (
+            f"- {TABLE2_LABELS[m]}: EPE {e:.3f} px = {100 * e / inp:.1f}% of the input, "
+            f"Ratio {100 * mean(m, 'ratio'):.1f}%"
+        )
+        if math.isfinite(gyro):
+            better = seqs_where(m, "gyro_integration")
+            text += (
+                f"; {e / gyro:.2f}x the EPE of gyro integration ({gyro:.3f} px), better than it "
+                f"on {'sequence(s) ' + ', '.join(better) if better else 'no test sequence'}"
+            )
+        lines.append(text + ".")
+    oracle = mean("oracle")
+    if math.isfinite(oracle):
+        lines.append(
+            f"- Oracle (ground-truth poses, predicted depth): {oracle:.3f} px: what RsDepthNet's "
+            "depth errors alone cost the full pipeline with perfect poses."
+        )
+    return lines
 
 
 def _sweep_command(folder: Path) -> str | None:
@@ -498,29 +545,31 @@ def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
     return lines
 
 
-def _curve_lines(folder: Path, main_rows: Sequence[dict[str, Any]]) -> list[str]:
+def _curve_lines(folder: Path, main_jobs: Sequence[Job]) -> list[str]:
+    """The EPE per training-set size of the curve's method: its jobs plus the main sweep's jobs of
+    the same method (the full set)."""
     jobs = find_jobs(folder)
+    methods = {table2_method(j.config) for j in jobs}
     points: dict[int, dict[int, list[float]]] = {}
-    for job in jobs:
+    for job in [*jobs, *(j for j in main_jobs if table2_method(j.config) in methods)]:
         frames = job.metrics.get("data/train_frames")
         if frames is None:
             raise ReportError(f"{job.folder}: metrics.json has no data/train_frames")
         for r in table2_rows([job]):
-            if r["method"] == table2_method(job.config):
+            if r["method"] in methods:
                 points.setdefault(int(frames), {}).setdefault(r["seq"], []).append(r["epe"])
     seqs = sorted({n for p in points.values() for n in p})
-    methods = sorted({TABLE2_LABELS[table2_method(j.config)] for j in jobs})
     lines = [
-        f"Learning curve of {', '.join(methods)} (`{folder}`; "
-        f"command `{_sweep_command(folder) or 'not recorded'}`):",
+        f"Learning curve of {', '.join(TABLE2_LABELS[m] for m in sorted(methods))} over the "
+        f"number of training frames (`{folder}`, command "
+        f"`{_sweep_command(folder) or 'not recorded'}`; the largest set is the main sweep's):",
         "",
         "| training frames | " + " | ".join(f"EPE seq {n:02d}" for n in seqs) + " |",
         "|" + "---|" * (1 + len(seqs)),
     ]
     for frames in sorted(points):
-        lines.append(
-            f"| {frames} | " + " | ".join(_pm(points[frames].get(n, [])) for n in seqs) + " |"
-        )
+        cells = " | ".join(_pm(points[frames].get(n, [])) for n in seqs)
+        lines.append(f"| {frames} | {cells} |")
     return lines
 
 
@@ -565,9 +614,13 @@ def write_table2(
         "",
         *_goal_lines(rows),
         "",
+        "## Findings (measured)",
+        "",
+        *_findings(rows),
+        "",
     ]
     if curve is not None:
-        md += ["## Data size", "", *_curve_lines(Path(curve), rows), ""]
+        md += ["## Data size", "", *_curve_lines(Path(curve), jobs), ""]
     if realistic is not None:
         rjobs = find_jobs(realistic)
         rrows = table2_rows(rjobs)

@@ -195,3 +195,38 @@ def test_table2_overrides_replay_the_row(tiny_multirun, tmp_path):
     run_train([*shlex.split(row["overrides"]), f"hydra.run.dir={run}"])
     replay = json.loads((run / "metrics.json").read_text())
     assert replay["test/seq02/epe"] == pytest.approx(float(row["epe"]), rel=1e-4)
+
+
+def _table2_job(root: Path, num: int, sensors: str, seed: int, epe: float, frames: int) -> None:
+    job = root / str(num)
+    (job / ".hydra").mkdir(parents=True)
+    model = {"_target_": POSE, "sensors": sensors, "net": {"_target_": "x.RsPoseNet"}}
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"model": model, "seed": seed}))
+    (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([f"seed={seed}"]))
+    metrics = {
+        "test/seq02/epe": epe,
+        "test/seq02/epe_input": 3.0,
+        "test/seq02/ratio": 0.5,
+        "test/seq02/gyro_integration/epe": 0.2,
+        "test/seq02/gyro_integration/ratio": 1.0,
+        "data/train_frames": frames,
+    }
+    (job / "metrics.json").write_text(json.dumps(metrics))
+
+
+def test_table2_curve_and_findings(tmp_path):
+    from src.report import write_table2
+
+    main_sweep, curve = tmp_path / "main", tmp_path / "curve"
+    _table2_job(main_sweep, 0, "none", 1, 2.0, 300)
+    _table2_job(main_sweep, 1, "none", 2, 2.4, 300)
+    _table2_job(main_sweep, 2, "gyr", 1, 0.3, 300)
+    _table2_job(curve, 0, "none", 1, 2.9, 40)
+    _table2_job(curve, 1, "none", 1, 2.5, 80)
+    md = write_table2(main_sweep, tmp_path / "out", curve=curve)["sim_table2.md"].read_text()
+    # mean +- sample std over the seeds: (2.0, 2.4) -> 2.200 +- 0.283
+    assert "| 02 | EPE | 3.000 ± 0.000 | 2.200 ± 0.283 | **0.300** | 0.200 ± 0.000 |" in md
+    assert "| 40 | 2.900 |" in md and "| 80 | 2.500 |" in md and "| 300 | 2.200 ± 0.283 |" in md
+    assert "- None: EPE 2.200 px = 73.3% of the input" in md
+    assert "11.00x the EPE of gyro integration (0.200 px), better than it on no test sequence" in md
+    assert "not measured (no gyro-prior job)" in md  # nothing is claimed
