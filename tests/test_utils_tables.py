@@ -23,6 +23,7 @@ def test_markdown_and_csv_of_the_same_cells():
     assert csv_table(header, [["02", 5, np.float32(1.25), ""], ["07", 3, math.nan, "x"]]) == (
         "seq,n,epe,ratio\n02,5,1.25,\n07,3,,x\n"
     )
+    assert markdown_table(["a", ""], [["", "x"]]).splitlines()[::2] == ["| a | |", "| | x |"]
     with pytest.raises(ValueError, match="row 0 has 1 cells, header 4"):
         markdown_table(header, [["only one"]])
 

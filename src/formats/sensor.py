@@ -51,6 +51,7 @@ class CameraCalib:
         T_cam_imu: ``(4, 4)`` maps IMU-frame points into this camera's frame.
         camera_model: ``"pinhole"``.
         distortion_model: ``"equidistant"``.
+        timeshift_cam_imu: seconds, ``t_imu = t_cam + shift`` (Kalibr; 0 when absent).
     """
 
     intrinsics: np.ndarray
@@ -59,6 +60,7 @@ class CameraCalib:
     T_cam_imu: np.ndarray
     camera_model: str = "pinhole"
     distortion_model: str = "equidistant"
+    timeshift_cam_imu: float = 0.0
 
 
 @dataclass(frozen=True)

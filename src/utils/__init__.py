@@ -25,6 +25,7 @@ _LAZY = {
     "set_project_root": "src.utils.utils",
     "task_wrapper": "src.utils.utils",
     "write_metrics_json": "src.utils.utils",
+    "write_run_info": "src.utils.utils",
 }
 
 __all__ = [*sorted(_LAZY), "register_resolvers"]

@@ -82,14 +82,18 @@ def markdown_table(
     """
     header = list(header)
     strong = set(bold)
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "|" + "|".join(f" {c} " if c else " " for c in cells) + "|"
+
+    lines = [line(header), "|" + "---|" * len(header)]
     for i, row in enumerate(rows):
         row = list(row)
         if len(row) != len(header):
             raise ValueError(f"markdown_table: row {i} has {len(row)} cells, header {len(header)}")
         cells = [fmt(c, digits) for c in row]
         cells = [f"**{c}**" if (i, j) in strong and c != "-" else c for j, c in enumerate(cells)]
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(line(cells))
     return "\n".join(lines) + "\n"
 
 

@@ -76,9 +76,9 @@ def test_metric_dict_keys_and_values():
 def test_table_markdown_layout_and_csv():
     md = table_markdown(_scores(), labels={"model": "Ours", "gyro": "Gyro"})
     lines = md.strip().splitlines()
-    assert lines[0] == "| Seq. |  | Input | Ours | Gyro |"
+    assert lines[0] == "| Seq. | | Input | Ours | Gyro |"
     assert lines[2] == "| 02 | EPE | 5.000 | 4.000 | **2.000** |"
-    assert lines[3] == "|  | Ratio | - | 50.0% | **100.0%** |"
+    assert lines[3] == "| | Ratio | - | 50.0% | **100.0%** |"
     assert lines[4] == "| 07 | EPE | 2.000 | **1.000** | 3.000 |"
     csv = table_csv(_scores()).splitlines()
     assert csv[0] == "seq,metric,input,model,gyro"
