@@ -18,7 +18,7 @@ tags: ["sim_table2"]
 
 torch_threads: 1
 
+# trainer.max_epochs follows the methods' model.phases (10 epochs)
 trainer:
-  max_epochs: 10
   gradient_clip_val: 1.0
   log_every_n_steps: 10
