@@ -11,7 +11,6 @@ from .camera import (
     fisheye_undistort_normalized,
     fisheye_unproject,
     intrinsics_to_matrix,
-    matrix_to_intrinsics,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
@@ -19,7 +18,6 @@ from .camera import (
 from .checks import check_finite, check_shape, check_tensor
 from .rolling_shutter import (
     constant_velocity_row_poses,
-    gather_row_poses,
     rotation_only_flow,
     rs_project,
     rs_to_gs_flow,
@@ -35,21 +33,17 @@ from .se3 import (
 )
 from .so3 import (
     axis_angle_to_matrix,
-    axis_angle_to_quaternion_wxyz,
     matrix_to_axis_angle,
     matrix_to_quaternion_wxyz,
     matrix_to_quaternion_xyzw,
     quaternion_wxyz_to_axis_angle,
     quaternion_wxyz_to_matrix,
-    quaternion_wxyz_to_xyzw,
     quaternion_xyzw_to_matrix,
-    quaternion_xyzw_to_wxyz,
     skew,
 )
 
 __all__ = [
     "axis_angle_to_matrix",
-    "axis_angle_to_quaternion_wxyz",
     "check_finite",
     "check_shape",
     "check_tensor",
@@ -58,10 +52,8 @@ __all__ = [
     "fisheye_project",
     "fisheye_undistort_normalized",
     "fisheye_unproject",
-    "gather_row_poses",
     "intrinsics_to_matrix",
     "matrix_to_axis_angle",
-    "matrix_to_intrinsics",
     "matrix_to_pose6",
     "matrix_to_quaternion_wxyz",
     "matrix_to_quaternion_xyzw",
@@ -73,9 +65,7 @@ __all__ = [
     "pose6_to_matrix",
     "quaternion_wxyz_to_axis_angle",
     "quaternion_wxyz_to_matrix",
-    "quaternion_wxyz_to_xyzw",
     "quaternion_xyzw_to_matrix",
-    "quaternion_xyzw_to_wxyz",
     "rotation_only_flow",
     "rs_project",
     "rs_to_gs_flow",

@@ -26,7 +26,6 @@ __all__ = [
     "fisheye_undistort_normalized",
     "fisheye_unproject",
     "intrinsics_to_matrix",
-    "matrix_to_intrinsics",
     "pinhole_project",
     "pinhole_unproject",
     "pixel_grid",
@@ -51,30 +50,6 @@ def intrinsics_to_matrix(k: torch.Tensor) -> torch.Tensor:
     fx, fy, cx, cy = k.unbind(-1)
     o, i = torch.zeros_like(fx), torch.ones_like(fx)
     return torch.stack([fx, o, cx, o, fy, cy, o, o, i], dim=-1).reshape((*k.shape[:-1], 3, 3))
-
-
-def matrix_to_intrinsics(K: torch.Tensor) -> torch.Tensor:
-    """``K`` -> ``(fx, fy, cx, cy)``.
-
-    Args:
-        K: ``(..., 3, 3)`` with zero skew and last row ``(0, 0, 1)`` (checked to 1e-6), finite.
-
-    Returns:
-        ``(..., 4)``.
-    """
-    fn = "matrix_to_intrinsics"
-    check_tensor("K", K, ("...", 3, 3), finite=True, fn=fn)
-    rest = torch.stack(
-        [K[..., 0, 1], K[..., 1, 0], K[..., 2, 0], K[..., 2, 1], K[..., 2, 2] - 1], -1
-    )
-    if bool((rest.detach().abs() > 1e-6).any()):
-        raise ValueError(
-            f"{fn}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), "
-            f"got off-pattern entries up to {rest.abs().max().item():.3g}"
-        )
-    k = torch.stack([K[..., 0, 0], K[..., 1, 1], K[..., 0, 2], K[..., 1, 2]], dim=-1)
-    check_intrinsics("K", k, fn=fn)
-    return k
 
 
 def pixel_grid(

@@ -37,7 +37,6 @@ from .so3 import _axis_angle_to_matrix
 
 __all__ = [
     "constant_velocity_row_poses",
-    "gather_row_poses",
     "rotation_only_flow",
     "rs_project",
     "rs_to_gs_flow",
@@ -111,32 +110,6 @@ def _project_planes(
     if depth is not None:
         x = [depth * x[i] + m[9 + i] for i in range(3)]
     return torch.stack([x[0] / x[2], x[1] / x[2]], dim=-1), x[2]
-
-
-def gather_row_poses(
-    row_poses: torch.Tensor, lut: torch.Tensor | None = None, W: int | None = None
-) -> torch.Tensor:
-    """Pose of every pixel: ``out[b, v, u] = row_poses[b, lut[v, u]]``.
-
-    Args:
-        row_poses: ``(B, R, 6)`` row poses, finite.
-        lut: ``(H, W)`` (shared by the batch) or ``(B, H, W)`` integer scan lines in ``[0, R)``,
-            on any device (moved to ``row_poses``' device); ``None`` means ``lut[v, u] = v`` (then
-            ``H = R`` and ``W`` must be given; the result is then a broadcast view).
-        W: image width, only used (and required) when ``lut`` is None.
-
-    Returns:
-        ``(B, H, W, 6)``.
-    """
-    fn = "gather_row_poses"
-    dims = check_tensor("row_poses", row_poses, ("B", "R", 6), finite=True, fn=fn)
-    if lut is None:
-        if W is None:
-            raise ValueError(f"{fn}: W must be given when lut is None")
-        W = check_positive_int("W", W, fn=fn)
-        return row_poses[:, :, None, :].expand(dims["B"], dims["R"], W, 6)
-    _check_lut(lut, dims["B"], dims["R"], fn)
-    return _per_pixel(row_poses.movedim(-1, 0), lut).movedim(0, -1)
 
 
 def _rs_project(

@@ -22,15 +22,12 @@ from .checks import check_tensor
 
 __all__ = [
     "axis_angle_to_matrix",
-    "axis_angle_to_quaternion_wxyz",
     "matrix_to_axis_angle",
     "matrix_to_quaternion_wxyz",
     "matrix_to_quaternion_xyzw",
     "quaternion_wxyz_to_axis_angle",
     "quaternion_wxyz_to_matrix",
-    "quaternion_wxyz_to_xyzw",
     "quaternion_xyzw_to_matrix",
-    "quaternion_xyzw_to_wxyz",
     "skew",
 ]
 
@@ -158,18 +155,6 @@ def _quaternion_wxyz_to_axis_angle(q: torch.Tensor) -> torch.Tensor:
     return v * factor[..., None]
 
 
-def _axis_angle_to_quaternion_wxyz(aa: torch.Tensor) -> torch.Tensor:
-    theta2 = (aa * aa).sum(-1)
-    small = theta2 < _SMALL_ANGLE2
-    theta = torch.where(small, torch.ones_like(theta2), theta2).sqrt()
-    half = 0.5 * theta
-    # sin(t/2)/t, Taylor 1/2 - t^2/48 + t^4/3840
-    s = torch.where(small, 0.5 - theta2 / 48.0 * (1.0 - theta2 / 80.0), torch.sin(half) / theta)
-    w = torch.where(small, 1.0 - theta2 / 8.0 * (1.0 - theta2 / 48.0), torch.cos(half))
-    q = torch.cat([w[..., None], aa * s[..., None]], dim=-1)
-    return torch.where(q[..., :1] < 0, -q, q)
-
-
 def _check_quaternion(name: str, q: torch.Tensor, fn: str) -> None:
     check_tensor(name, q, ("...", 4), finite=True, fn=fn)
     if bool((q.detach().norm(dim=-1) == 0).any()):
@@ -218,18 +203,6 @@ def matrix_to_quaternion_wxyz(rot: torch.Tensor) -> torch.Tensor:
     return _matrix_to_quaternion_wxyz(rot)
 
 
-def quaternion_wxyz_to_xyzw(q: torch.Tensor) -> torch.Tensor:
-    """Reorder ``(..., 4)`` quaternions from scalar-first to scalar-last (no normalisation)."""
-    check_tensor("q", q, ("...", 4), fn="quaternion_wxyz_to_xyzw")
-    return torch.roll(q, -1, dims=-1)
-
-
-def quaternion_xyzw_to_wxyz(q: torch.Tensor) -> torch.Tensor:
-    """Reorder ``(..., 4)`` quaternions from scalar-last to scalar-first (no normalisation)."""
-    check_tensor("q", q, ("...", 4), fn="quaternion_xyzw_to_wxyz")
-    return torch.roll(q, 1, dims=-1)
-
-
 def quaternion_xyzw_to_matrix(q: torch.Tensor) -> torch.Tensor:
     """Quaternion ``(x, y, z, w)`` (scipy's ``as_quat()`` order; normalised here) -> matrix.
 
@@ -267,16 +240,3 @@ def quaternion_wxyz_to_axis_angle(q: torch.Tensor) -> torch.Tensor:
     """
     _check_quaternion("q", q, "quaternion_wxyz_to_axis_angle")
     return _quaternion_wxyz_to_axis_angle(q)
-
-
-def axis_angle_to_quaternion_wxyz(aa: torch.Tensor) -> torch.Tensor:
-    """Rotation vector -> unit quaternion ``(w, x, y, z)`` with ``w >= 0``.
-
-    Args:
-        aa: ``(..., 3)`` rotation vectors, finite.
-
-    Returns:
-        ``(..., 4)``.
-    """
-    check_tensor("aa", aa, ("...", 3), finite=True, fn="axis_angle_to_quaternion_wxyz")
-    return _axis_angle_to_quaternion_wxyz(aa)

@@ -11,7 +11,6 @@ from src.geometry import (
     fisheye_undistort_normalized,
     fisheye_unproject,
     intrinsics_to_matrix,
-    matrix_to_intrinsics,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
@@ -41,15 +40,11 @@ def _K(k):
     return np.array([[k[0], 0.0, k[2]], [0.0, k[1], k[3]], [0.0, 0.0, 1.0]])
 
 
-def test_intrinsics_matrix_round_trip():
+def test_intrinsics_matrix():
     k = _t([[700.0, 710.0, 320.5, 240.25], [300.0, 300.0, 160.0, 128.0]])
     K = intrinsics_to_matrix(k)
     np.testing.assert_array_equal(K[0].numpy(), _K(k[0].numpy()))
-    np.testing.assert_array_equal(matrix_to_intrinsics(K).numpy(), k.numpy())
-    skewed = K.clone()
-    skewed[0, 0, 1] = 0.5
-    with pytest.raises(ValueError, match=r"matrix_to_intrinsics: K must be \[\[fx, 0, cx\]"):
-        matrix_to_intrinsics(skewed)
+    np.testing.assert_array_equal(K[1].numpy(), _K(k[1].numpy()))
 
 
 def test_pixel_grid_is_u_column_v_row():

@@ -195,10 +195,9 @@ BAD_INPUTS = [
         "rs_to_gs_flow: lut must have shape (B, H, W) with B=1, got (2, 3, 4)",
     ),
     (
-        lambda: g.gather_row_poses(_z(1, 3, 6), torch.zeros(3, dtype=torch.long)),
-        "gather_row_poses: lut must have shape (H, W) or (B, H, W) with B=1, got (3,)",
+        lambda: g.rs_to_gs_flow(_z(1, 3, 4), _z(1, 3, 6), K1, torch.zeros(3, dtype=torch.long)),
+        "rs_to_gs_flow: lut must have shape (H, W) or (B, H, W) with B=1, got (3,)",
     ),
-    (lambda: g.gather_row_poses(_z(1, 3, 6)), "gather_row_poses: W must be given when lut is None"),
     (
         lambda: g.rotation_only_flow(_z(1, 3, 3), K1),
         "rotation_only_flow: W must be given when lut is None",

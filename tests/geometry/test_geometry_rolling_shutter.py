@@ -9,7 +9,6 @@ import torch
 
 from src.geometry import (
     constant_velocity_row_poses,
-    gather_row_poses,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
@@ -140,18 +139,11 @@ def test_lut_gathering_uses_row_poses_at_lut():
     v, u = np.meshgrid(np.arange(H), np.arange(W), indexing="ij")
     lut = (v + u) % R  # differs from the identity lut[v, u] = v
     assert not np.array_equal(lut, np.broadcast_to(np.arange(H)[:, None], (H, W)))
-    got = gather_row_poses(_t(poses), torch.as_tensor(lut)).numpy()
-    assert got.shape == (B, H, W, 6)
-    np.testing.assert_array_equal(got[1, 3, 4], poses[1, lut[3, 4]])  # lut[3, 4] = 0
-    np.testing.assert_array_equal(got[0, 4, 5], poses[0, 2])  # (4 + 5) % 7
-    np.testing.assert_array_equal(got, poses[:, lut])
     flow = rs_to_gs_flow(_t(depth), _t(poses), _t(k), torch.as_tensor(lut)).numpy()
     np.testing.assert_allclose(flow, _np_rs_flow(depth, poses, k, lut), atol=1e-10)
 
     # a different lut per batch item, int32
     lut_b = np.stack([(2 * v + u + b) % R for b in range(B)]).astype(np.int32)
-    got_b = gather_row_poses(_t(poses), torch.as_tensor(lut_b)).numpy()
-    np.testing.assert_array_equal(got_b[1], poses[1][lut_b[1]])
     flow_b = rs_to_gs_flow(_t(depth), _t(poses), _t(k), torch.as_tensor(lut_b)).numpy()
     np.testing.assert_allclose(flow_b, _np_rs_flow(depth, poses, k, lut_b), atol=1e-10)
     rot = rotation_only_flow(_t(poses[..., 3:]), _t(k), torch.as_tensor(lut_b)).numpy()
@@ -166,8 +158,6 @@ def test_identity_lut_equals_no_lut():
     a = rs_to_gs_flow(_t(depth), _t(poses), _t(k), lut)
     b = rs_to_gs_flow(_t(depth), _t(poses), _t(k))
     np.testing.assert_array_equal(a.numpy(), b.numpy())
-    g = gather_row_poses(_t(poses), None, W=7)
-    np.testing.assert_array_equal(g.numpy(), gather_row_poses(_t(poses), lut).numpy())
 
 
 def test_constant_velocity_row_poses_exact():

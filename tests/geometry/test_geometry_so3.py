@@ -8,15 +8,12 @@ from scipy.spatial.transform import Rotation
 
 from src.geometry import (
     axis_angle_to_matrix,
-    axis_angle_to_quaternion_wxyz,
     matrix_to_axis_angle,
     matrix_to_quaternion_wxyz,
     matrix_to_quaternion_xyzw,
     quaternion_wxyz_to_axis_angle,
     quaternion_wxyz_to_matrix,
-    quaternion_wxyz_to_xyzw,
     quaternion_xyzw_to_matrix,
-    quaternion_xyzw_to_wxyz,
     skew,
 )
 
@@ -149,18 +146,9 @@ def test_quaternion_to_matrix_vs_scipy_unnormalised_and_negative_w():
 
 def test_quaternion_axis_angle_vs_scipy():
     aa = np.concatenate([_random_rotvecs(seed=10), _special_rotvecs()[:-1]])
-    q = axis_angle_to_quaternion_wxyz(_t(aa)).numpy()
-    np.testing.assert_allclose(
-        q, Rotation.from_rotvec(aa).as_quat(canonical=True, scalar_first=True), atol=1e-15
-    )
+    q = Rotation.from_rotvec(aa).as_quat(canonical=True, scalar_first=True)
     back = quaternion_wxyz_to_axis_angle(_t(-3.0 * q)).numpy()  # scaled and sign-flipped
     np.testing.assert_allclose(back, aa, rtol=1e-9, atol=1e-15)
-
-
-def test_quaternion_reorder():
-    q = _t([[1.0, 2.0, 3.0, 4.0]])
-    np.testing.assert_array_equal(quaternion_wxyz_to_xyzw(q).numpy(), [[2.0, 3.0, 4.0, 1.0]])
-    np.testing.assert_array_equal(quaternion_xyzw_to_wxyz(q).numpy(), [[4.0, 1.0, 2.0, 3.0]])
 
 
 def test_quaternion_matrix_round_trip():
@@ -204,10 +192,7 @@ def test_gradients_at_exactly_zero_rotation():
             jac2[i].numpy(), 0.5 * skew(torch.eye(3, dtype=F64)[i]).numpy(), atol=1e-15
         )
 
-    for fn in (
-        axis_angle_to_quaternion_wxyz,
-        lambda a: matrix_to_axis_angle(axis_angle_to_matrix(a)),
-    ):
+    for fn in (lambda a: matrix_to_axis_angle(axis_angle_to_matrix(a)),):
         j = torch.autograd.functional.jacobian(fn, zero)
         assert torch.isfinite(j).all()
     j = torch.autograd.functional.jacobian(
@@ -223,6 +208,6 @@ def test_round_trips_over_log_spaced_angles():
     rot = axis_angle_to_matrix(_t(aa))
     np.testing.assert_allclose(rot.numpy(), Rotation.from_rotvec(aa).as_matrix(), atol=2e-15)
     np.testing.assert_allclose(matrix_to_axis_angle(rot).numpy(), aa, rtol=1e-8, atol=1e-15)
-    q = axis_angle_to_quaternion_wxyz(_t(aa))
-    np.testing.assert_allclose(quaternion_wxyz_to_axis_angle(q).numpy(), aa, rtol=1e-12, atol=0)
+    q = _t(Rotation.from_rotvec(aa).as_quat(canonical=True, scalar_first=True))
+    np.testing.assert_allclose(quaternion_wxyz_to_axis_angle(q).numpy(), aa, rtol=1e-10, atol=0)
     np.testing.assert_allclose(quaternion_wxyz_to_matrix(q).numpy(), rot.numpy(), atol=2e-15)
