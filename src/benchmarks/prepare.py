@@ -16,9 +16,10 @@ Measured on simulated sequences (recorded into ``cfg.raw_dir`` when absent) proc
   two sequence lengths: streaming frame by frame, it must not grow with the length.
 - **image correction** (step 7): ``src.correction.correct_image`` against the reference approach
   (the paper authors' rectification: nearest-pixel splatting of the inverted flow, column-wise
-  linear interpolation of the holes, ``cv2.remap``; implemented in ``src.benchmarks.rectify`` and
-  imported from there), frames/s ratio and PSNR / SSIM against the *true* GS1 image rendered by the
-  simulator (global shutter at the first row's pose, rectified like the pipeline's images).
+  linear interpolation of the holes, ``cv2.remap``;
+  :func:`src.evaluation.references.reference_rectify`), frames/s ratio and PSNR / SSIM against
+  the *true* GS1 image rendered by the simulator (global shutter at the first row's pose,
+  rectified like the pipeline's images).
 """
 
 from __future__ import annotations
@@ -37,7 +38,6 @@ import cv2
 import numpy as np
 import torch
 
-from src.benchmarks.rectify import fill_columns_loop, fill_columns_vectorised, reference_rectify
 from src.correction import correct_image
 from src.data.prepare.flow import build_flow
 from src.data.prepare.images import read_gray
@@ -45,6 +45,7 @@ from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.prepare.rectify import build_rectification
 from src.data.tumrs import read_sequence
 from src.evaluation.pipeline import image_quality
+from src.evaluation.references import fill_columns_loop, fill_columns_vectorised, reference_rectify
 from src.geometry import pose6_to_matrix
 from src.sim import SimTruth, record_dataset
 from src.sim.renderer import Renderer

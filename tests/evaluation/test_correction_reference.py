@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import torch
 
-from src.benchmarks.rectify import (
+from src.correction.inverse_warp import correct_image
+from src.evaluation.references import (
     fill_columns_loop,
     fill_columns_vectorised,
     reference_rectify,
     splat_inverse_flow,
 )
-from src.correction.inverse_warp import correct_image
 
 H, W = 48, 64
 A = 0.06  # horizontal shift per row (px): a rolling-shutter-like shear
