@@ -521,7 +521,7 @@ def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
     lines.append(f"- Sweep command: `{cmd}`" if cmd else "- Sweep command: not recorded")
     lines.append(f"- Commit(s) of the jobs: {', '.join(f'`{c}`' for c in commits)}")
     if dirty:
-        lines.append(f"- Jobs run with uncommitted changes: {', '.join(dirty)}")
+        lines.append(f"- Job folders run with uncommitted changes: {', '.join(dirty)}")
     lines.append(f"- Machine: {'; '.join(machines) if machines else 'not recorded'}")
     return lines
 

@@ -29,9 +29,11 @@ from src.utils import (
     write_metrics_json,
     write_run_info,
 )
+from src.utils.utils import code_version
 
 set_project_root()
 log = RankedLogger(__name__)
+code_version()  # the commit of the code this process runs (recorded in every run_info.json)
 
 
 @task_wrapper

@@ -71,3 +71,24 @@ def test_report_user_errors_prints_one_line_and_exits_2(capsys):
 
     with pytest.raises(KeyError):  # a bug keeps its traceback
         bug()
+
+
+def test_run_info_records_the_code_machine_and_times(tmp_path, monkeypatch):
+    import subprocess
+
+    from src.utils import utils
+
+    utils.code_version.cache_clear()
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=utils.PROJECT_ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    first = utils.code_version()
+    # the version is read once: a later change of the checkout does not alter what a job records
+    monkeypatch.setattr(utils, "_git", lambda *a: "0" * 40)
+    path = utils.write_run_info(tmp_path, 100.0, 160.5)
+    info = json.loads(path.read_text())
+    assert info["git_commit"] == first["git_commit"] == head and len(head) == 40
+    assert isinstance(info["git_dirty"], bool)
+    assert info["wall_s"] == 60.5 and info["machine"]["cores"] >= 1
+    assert info["machine"]["torch"] == torch.__version__
+    utils.code_version.cache_clear()

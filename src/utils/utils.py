@@ -146,18 +146,28 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+@functools.cache
+def code_version() -> dict[str, Any]:
+    """The git commit of the checkout and whether tracked files had uncommitted changes, read on
+    the first call and then kept: entry points call it when they are imported, so that every job of
+    a long multirun records the code it runs, even if the checkout moves on meanwhile."""
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {
+        "git_commit": _git("rev-parse", "HEAD"),
+        "git_dirty": None if status is None else bool(status),
+    }
+
+
 def write_run_info(output_dir: str | Path, started: float, finished: float) -> Path:
-    """Write ``<output_dir>/run_info.json``: the git commit (and whether the tree had
-    uncommitted changes), the machine (:func:`machine_info`), the command line, and the start, end
-    and wall time (s) of the job (``time.time()`` values), atomically.
+    """Write ``<output_dir>/run_info.json``: the code (:func:`code_version`), the machine
+    (:func:`machine_info`), the command line, and the start, end and wall time (s) of the job
+    (``time.time()`` values), atomically.
 
     Returns:
         The path of the written file.
     """
-    status = _git("status", "--porcelain", "--untracked-files=no")
     info = {
-        "git_commit": _git("rev-parse", "HEAD"),
-        "git_dirty": None if status is None else bool(status),
+        **code_version(),
         "machine": machine_info(),
         "argv": sys.argv,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
