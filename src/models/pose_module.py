@@ -12,8 +12,8 @@ where it stopped. Epochs beyond the listed phases continue the last one.
 across phases. Logged: ``train/loss``, ``val/{loss,pose_loss,epe,epe_input,ratio}``,
 ``test/{pose_loss,epe,epe_input,ratio}`` and ``test/seqNN/{epe,epe_input,ratio}`` per sequence,
 and the gyro-integration reference on the same frames and pixels (row gyroscope integrated from
-row 0, :mod:`src.geometry.imu`; no learning): ``test/gyro_integration/{epe,ratio}`` and
-``test/seqNN/gyro_integration/{epe,ratio}``.
+row 0, :mod:`src.geometry.imu`; no learning): ``val/gyro_integration/epe``,
+``test/gyro_integration/{epe,ratio}`` and ``test/seqNN/gyro_integration/{epe,ratio}``.
 
 Batch (see :mod:`src.data.datamodules`): ``image (B, 1, H, W)``, ``imu (B, H, C)``, ``row_poses
 (B, H, 6)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``, ``flow (B, H, W, 2)``, ``flow_mask
@@ -118,7 +118,8 @@ class RsPoseLitModule(L.LightningModule):
         )
         self.val_metrics = RsCorrectionMetrics(num_groups)
         self.test_metrics = RsCorrectionMetrics(num_groups)
-        # the gyro-integration reference on the same test frames and pixels (no learning)
+        # the gyro-integration reference on the same frames and pixels (no learning)
+        self.val_gyro_metrics = RsCorrectionMetrics(num_groups)
         self.test_gyro_metrics = RsCorrectionMetrics(num_groups)
         self._examples: dict[str, Any] | None = None
 
@@ -258,6 +259,22 @@ class RsPoseLitModule(L.LightningModule):
         )
         return pred, flow
 
+    @staticmethod
+    def _update_gyro_reference(
+        batch: Mapping[str, torch.Tensor], metrics: RsCorrectionMetrics
+    ) -> None:
+        """Score the gyro-integration reference on the batch (when it holds the gyroscope)."""
+        if "gyro" not in batch or "row_dt" not in batch:
+            return
+        rot = gyro_row_rotations(batch["gyro"].double(), batch["row_dt"].double())
+        poses = torch.cat([torch.zeros_like(rot), rot], -1).to(batch["depth"].dtype) * POSE_SCALE
+        flow = predicted_flow(
+            poses, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
+        )  # no translation: the depth does not matter
+        metrics.update(
+            flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
+        )
+
     def _keep_examples(self, batch: Mapping[str, torch.Tensor], flow: torch.Tensor) -> None:
         n = self.hparams.log_images
         if n and self._examples is None:
@@ -275,6 +292,7 @@ class RsPoseLitModule(L.LightningModule):
         self.val_pose_loss(ploss, weight=b)
         self.val_loss(ploss if self.phase.loss == "pose" else self._epe_loss(pred, batch), weight=b)
         self._keep_examples(batch, flow)
+        self._update_gyro_reference(batch, self.val_gyro_metrics)
 
     def on_validation_epoch_start(self) -> None:
         self._examples = None
@@ -282,11 +300,14 @@ class RsPoseLitModule(L.LightningModule):
     def on_validation_epoch_end(self) -> None:
         res = self.val_metrics.compute()
         self.val_metrics.reset()
+        gyro = self.val_gyro_metrics.compute()
+        self.val_gyro_metrics.reset()
         self.log_dict(
             {
                 "val/loss": self.val_loss.compute(),
                 "val/pose_loss": self.val_pose_loss.compute(),
                 **{f"val/{k}": float(res[k]) for k in ("epe", "epe_input", "ratio")},
+                **({"val/gyro_integration/epe": float(gyro["epe"])} if gyro["images"] else {}),
             }
         )
         self.val_loss.reset()
@@ -295,8 +316,9 @@ class RsPoseLitModule(L.LightningModule):
             return
         rank_zero_info(
             f"epoch {self.current_epoch} (phase {self.active_phase + 1}, {self.phase.loss} loss): "
-            f"val/epe {res['epe']:.3f} px (input {res['epe_input']:.3f} px), "
-            f"ratio {100 * res['ratio']:.1f}%"
+            f"val/epe {res['epe']:.3f} px (input {res['epe_input']:.3f} px"
+            + (f", gyro integration {gyro['epe']:.3f} px" if gyro["images"] else "")
+            + f"), ratio {100 * res['ratio']:.1f}%"
         )
         if self.trainer.state.fn == "fit":
             epe = float(res["epe"])
@@ -311,15 +333,7 @@ class RsPoseLitModule(L.LightningModule):
         pred, flow = self._evaluate(batch, self.test_metrics)
         self.test_pose_loss(pose_loss(pred, batch["row_poses"]), weight=pred.shape[0])
         self._keep_examples(batch, flow)
-        if "gyro" in batch and "row_dt" in batch:
-            rot = gyro_row_rotations(batch["gyro"].double(), batch["row_dt"].double())
-            gyro_poses = torch.cat([torch.zeros_like(rot), rot], -1).to(pred.dtype) * POSE_SCALE
-            gyro_flow = predicted_flow(
-                gyro_poses, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
-            )  # no translation: the depth does not matter
-            self.test_gyro_metrics.update(
-                gyro_flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
-            )
+        self._update_gyro_reference(batch, self.test_gyro_metrics)
 
     def on_test_epoch_start(self) -> None:
         self._examples = None

@@ -199,6 +199,8 @@ def test_test_metrics_hold_the_gyro_and_oracle_references_of_the_eval(tiny_root,
         enable_progress_bar=False, enable_model_summary=False,
     )  # fmt: skip
     pose = trainer.test(_module(), datamodule=_dm(tiny_root), verbose=False)[0]
+    val = trainer.validate(_module(), datamodule=_dm(tiny_root), verbose=False)[0]
+    assert 0 < val["val/gyro_integration/epe"] < 0.5 * val["val/epe_input"]
     depth_module = RsDepthLitModule(ImageDepth()).eval()
     depth = trainer.test(depth_module, datamodule=_dm(tiny_root), verbose=False)[0]
     seq = open_processed_sequence(tiny_root / "seq02")
