@@ -113,7 +113,7 @@ def test_eval_writes_table_metrics_images(runs, tmp_path):
     out = Path(cfg.paths.output_dir)
     md = (out / "results.md").read_text()
     assert (
-        "| Seq. |  | Input | RsPoseNet (Gyr.) | again: RsPoseNet (Gyr.) | Gyro integration "
+        "| Seq. | | Input | RsPoseNet (Gyr.) | again: RsPoseNet (Gyr.) | Gyro integration "
         "| Oracle poses |" in md
     )
     # the same checkpoint twice: the same numbers
@@ -219,7 +219,7 @@ def test_generalization_whu_with_checkpoints(runs, tmp_path):
     metrics, _ = evaluate(cfg)
     md = (tmp_path / "run" / "results.md").read_text()
     assert "images 64x64" in md
-    assert "| Seq. |  | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
+    assert "| Seq. | | Input | RsPoseNet (Gyr.) | Gyro integration | Oracle poses |" in md
     for group in ("rotation", "translation"):
         for key in ("epe", "epe_input", "oracle/epe", "quality/psnr", "quality/ssim"):
             assert np.isfinite(metrics[f"whu/{group}/{key}"]), (group, key)

@@ -140,7 +140,13 @@ def test_ddp_two_processes_match_one(tmp_path):
 
 def test_bad_folder_is_one_clear_error(tmp_path):
     cfg = _config(
-        tmp_path, ["experiment=paper_rsposenet", f"data.root={tmp_path / 'nowhere'}", "logger=csv"]
+        tmp_path,
+        [
+            "experiment=paper_rsposenet",
+            f"data.root={tmp_path / 'nowhere'}",
+            "logger=csv",
+            "model.backbone_weights=random",  # ImageNet is not reachable offline
+        ],
     )
     with pytest.raises(ProcessedFormatError, match="processed folder does not exist") as err:
         train(cfg)

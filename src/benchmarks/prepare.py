@@ -62,8 +62,8 @@ def authors_style_geometry(
 
     The same computation as :meth:`src.data.prepare.pipeline.FrameProcessor.geometry`'s filter,
     triangulation and GS1 flow (the bidirectional check with bilinear reads, the DLT depth along
-    each pixel's scan-line pose, the projection into GS1), one pixel at a time with small numpy
-    operations: the per-pixel baseline the speed ratio is measured against.
+    each pixel's scan-line pose, the projection into GS1), one pixel at a time in plain Python
+    arithmetic: the per-pixel baseline the speed ratio is measured against.
 
     Args:
         proc: the frame processor (rectification, intrinsics, LUT, validity masks).
@@ -74,13 +74,18 @@ def authors_style_geometry(
         ``(depth (H, W), flow (H, W, 2))`` float64, NaN = unknown.
     """
     h, w = proc.lut.shape
-    forward, backward = np.asarray(forward, np.float64), np.asarray(backward, np.float64)
-    lut = proc.lut.numpy()
-    valid_rs, valid_gs0 = proc.valid_rs.numpy(), proc.valid_gs0.numpy()
-    fx, fy, cx, cy = proc.k_rs[0].numpy()
-    gx, gy, gcx, gcy = proc.k_gs0[0].numpy()
-    rows = (proc.T_rig @ pose6_to_matrix(torch.from_numpy(np.asarray(poses, np.float64)))).numpy()
-    row_poses = pose6_to_matrix(torch.from_numpy(np.asarray(poses, np.float64))).numpy()
+    # plain Python numbers per pixel (lists, floats): the lean form of a per-pixel loop, so that
+    # the ratio is not flattered by slow small-array numpy calls
+    fw = np.asarray(forward, np.float64).tolist()
+    bw = np.asarray(backward, np.float64).tolist()
+    lut = proc.lut.numpy().tolist()
+    valid_rs = proc.valid_rs.numpy().tolist()
+    valid_gs0 = proc.valid_gs0.numpy().astype(np.float64).tolist()
+    fx, fy, cx, cy = proc.k_rs[0].tolist()
+    gx, gy, gcx, gcy = proc.k_gs0[0].tolist()
+    pose4 = pose6_to_matrix(torch.from_numpy(np.asarray(poses, np.float64)))
+    rows = (proc.T_rig @ pose4)[:, :3, :].reshape(-1, 12).tolist()  # rig x row pose, [R | t]
+    row_poses = pose4[:, :3, :].reshape(-1, 12).tolist()
     cos_min = math.cos(math.radians(proc.opts.min_parallax_deg))
     thr = proc.opts.consistency_px
     depth = np.full((h, w), np.nan)
@@ -89,37 +94,57 @@ def authors_style_geometry(
     def bilinear(img, u, v):
         u0, v0 = min(int(u), w - 2), min(int(v), h - 2)
         a, b = u - u0, v - v0
+        r0, r1 = img[v0], img[v0 + 1]
         return (
-            (1 - a) * (1 - b) * img[v0, u0] + a * (1 - b) * img[v0, u0 + 1]
-            + (1 - a) * b * img[v0 + 1, u0] + a * b * img[v0 + 1, u0 + 1]
-        )  # fmt: skip
+            (1 - a) * (1 - b),
+            a * (1 - b),
+            (1 - a) * b,
+            a * b,
+            r0[u0],
+            r0[u0 + 1],
+            r1[u0],
+            r1[u0 + 1],
+        )
 
     for v in range(h):
         for u in range(w):
-            if not valid_rs[v, u]:
+            if not valid_rs[v][u]:
                 continue
-            du, dv = forward[v, u]
+            du, dv = fw[v][u]
             u0, v0 = u + du, v + dv
             if not (0 <= u0 <= w - 1 and 0 <= v0 <= h - 1):
                 continue
-            bu, bv = bilinear(backward, u0, v0)
-            if math.hypot(du + bu, dv + bv) >= thr or bilinear(valid_gs0 * 1.0, u0, v0) <= 0.999:
+            w00, w01, w10, w11, p00, p01, p10, p11 = bilinear(bw, u0, v0)
+            bu = w00 * p00[0] + w01 * p01[0] + w10 * p10[0] + w11 * p11[0]
+            bv = w00 * p00[1] + w01 * p01[1] + w10 * p10[1] + w11 * p11[1]
+            if math.hypot(du + bu, dv + bv) >= thr:
                 continue
-            T = rows[lut[v, u]]
-            f = np.array([(u - cx) / fx, (v - cy) / fy, 1.0])
-            m = np.array([(u0 - gcx) / gx, (v0 - gcy) / gy, 1.0])
-            a = T[:3, :3] @ f
-            t = T[:3, 3]
-            c = np.array([a[0] - m[0] * a[2], a[1] - m[1] * a[2]])
-            e = np.array([t[0] - m[0] * t[2], t[1] - m[1] * t[2]])
-            d = -np.dot(c, e) / np.dot(c, c)
-            cos_par = np.dot(a, m) / math.sqrt(np.dot(a, a) * np.dot(m, m))
-            if not (math.isfinite(d) and cos_par < cos_min and d > 0 and d * a[2] + t[2] > 0):
+            w00, w01, w10, w11, g00, g01, g10, g11 = bilinear(valid_gs0, u0, v0)
+            if w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11 <= 0.999:
+                continue
+            r00, r01, r02, tx, r10, r11, r12, ty, r20, r21, r22, tz = rows[lut[v][u]]
+            f0, f1 = (u - cx) / fx, (v - cy) / fy  # f = K_rs^-1 [u, v, 1], z = 1
+            m0, m1 = (u0 - gcx) / gx, (v0 - gcy) / gy
+            a0 = r00 * f0 + r01 * f1 + r02
+            a1 = r10 * f0 + r11 * f1 + r12
+            a2 = r20 * f0 + r21 * f1 + r22
+            c0, c1 = a0 - m0 * a2, a1 - m1 * a2
+            e0, e1 = tx - m0 * tz, ty - m1 * tz
+            cc = c0 * c0 + c1 * c1
+            if cc == 0.0:
+                continue
+            d = -(c0 * e0 + c1 * e1) / cc
+            cos_par = (a0 * m0 + a1 * m1 + a2) / math.sqrt(
+                (a0 * a0 + a1 * a1 + a2 * a2) * (m0 * m0 + m1 * m1 + 1.0)
+            )
+            if not (math.isfinite(d) and cos_par < cos_min and d > 0 and d * a2 + tz > 0):
                 continue
             depth[v, u] = d
-            P = row_poses[lut[v, u]]
-            x = P[:3, :3] @ (d * f) + P[:3, 3]
-            flow[v, u] = (fx * x[0] / x[2] + cx - u, fy * x[1] / x[2] + cy - v)
+            q00, q01, q02, qx, q10, q11, q12, qy, q20, q21, q22, qz = row_poses[lut[v][u]]
+            x0 = d * (q00 * f0 + q01 * f1 + q02) + qx
+            x1 = d * (q10 * f0 + q11 * f1 + q12) + qy
+            x2 = d * (q20 * f0 + q21 * f1 + q22) + qz
+            flow[v, u] = (fx * x0 / x2 + cx - u, fy * x1 / x2 + cy - v)
     return depth, flow
 
 
