@@ -3,7 +3,7 @@
 Each command runs as a real subprocess on real bad input (a missing folder or checkpoint, an
 invalid setting; malformed raw files are covered in-process by tests/data/prepare and
 tests/data/tumrs). The processes start together and run side by side, so
-the whole check costs about one process start.
+the whole check costs about one process start; all but the report's are marked slow.
 """
 
 from __future__ import annotations
@@ -57,23 +57,23 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
     }  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def results(tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, str, Path]]:
-    tmp = tmp_path_factory.mktemp("entry_errors")
+def _run(tmp: Path, names) -> dict[str, tuple[subprocess.CompletedProcess, str, Path]]:
+    """Start the named cases side by side; wait for all."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "HYDRA_FULL_ERROR": "0"}
+    cases = _cases(tmp)
     procs = {
         name: (
             subprocess.Popen(
-                [sys.executable, "-m", *args],
+                [sys.executable, "-m", *cases[name][0]],
                 cwd=ROOT,
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 text=True,
             ),
-            pattern,
+            cases[name][1],
         )
-        for name, (args, pattern) in _cases(tmp).items()
+        for name in names
     }
     out = {}
     for name, (proc, pattern) in procs.items():
@@ -83,12 +83,17 @@ def results(tmp_path_factory) -> dict[str, tuple[subprocess.CompletedProcess, st
     return out
 
 
-@pytest.mark.parametrize(
-    "name",
-    ["train", "eval", "prepare_resolution", "simulate", "report", "bench"],
-)
-def test_user_error_is_one_line_without_traceback(results, name):
-    res, pattern, _ = results[name]
+# the entry points that start Lightning, Hydra and torch take ~10 s each (more on a busy machine):
+# together they are a slow test; the report (argparse) keeps the check in the fast suite
+HEAVY = ["train", "eval", "prepare_resolution", "simulate", "bench"]
+
+
+@pytest.fixture(scope="module")
+def heavy(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("entry_errors"), HEAVY)
+
+
+def _check(res: subprocess.CompletedProcess, pattern: str) -> None:
     assert res.returncode == USER_ERROR_EXIT, (res.returncode, res.stderr[-3000:])
     errors = [line for line in res.stderr.splitlines() if line.startswith("error: ")]
     assert len(errors) == 1, res.stderr[-3000:]
@@ -96,8 +101,21 @@ def test_user_error_is_one_line_without_traceback(results, name):
     assert "Traceback" not in res.stderr + res.stdout
 
 
-def test_nothing_was_made_before_the_refusal(results):
-    tmp = results["prepare_resolution"][2]
+def test_report_user_error_is_one_line_without_traceback(tmp_path):
+    res, pattern, tmp = _run(tmp_path, ["report"])["report"]
+    _check(res, pattern)
+    assert not (tmp / "no_multirun").exists()  # the report makes no folder it cannot fill
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", HEAVY)
+def test_user_error_is_one_line_without_traceback(heavy, name):
+    res, pattern, _ = heavy[name]
+    _check(res, pattern)
+
+
+@pytest.mark.slow
+def test_nothing_was_made_before_the_refusal(heavy):
+    tmp = heavy["prepare_resolution"][2]
     assert not (tmp / "processed").exists()  # resolution refused before any work
     assert not (tmp / "sim").exists()  # simulator settings refused before anything is written
-    assert not (tmp / "no_multirun").exists()  # the report makes no folder it cannot fill
