@@ -28,7 +28,8 @@ frames_per_seq: 32
 # torch device of ours (the reference is numpy + OpenCV on the CPU)
 device: cpu
 # frames per correct_image call, and its fixed-point iterations (4: its default, as used by
-# src.prepare and src.eval; PSNR is the same to 0.003 dB from 2 iterations on)
+# src.prepare and src.eval: 99 % of the nodes within 0.004 px of the converged inverse; PSNR is
+# the same to 0.005 dB from 2 iterations on)
 batch_size: 8
 iters: 4
 # CPU threads of torch (ours) and OpenCV (the reference), null = their defaults. One thread: on
@@ -36,5 +37,6 @@ iters: 4
 threads: 1
 # timed passes over the frames (the three methods take turns in each); the fastest counts
 repeats: 5
-# pass criterion: ours >= min_speedup x the reference's frames/s (and PSNR, SSIM >= reference's)
-min_speedup: 5.0
+# pass criterion: ours >= min_speedup x the reference's frames/s (and PSNR, SSIM >= reference's);
+# 10: the target of issue 11
+min_speedup: 10.0

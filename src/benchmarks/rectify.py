@@ -14,12 +14,13 @@ simulator's true GS1 render (``true_gs1``; the processed ``images_gs`` were made
 - **reference_vectorised**: the same algorithm with the column-wise interpolation vectorised
   (running maximum / minimum of the known row indices): identical output, shown so that the
   speed-up is not only the cost of a Python loop over columns.
-- **ours**: ``src.correction.correct_image`` (push-pull fill of unknown flow, fixed-point inversion,
-  bilinear resampling; batched torch on ``device``).
+- **ours**: ``src.correction.correct_image`` (block means of the flow, push-pull fill of the empty
+  blocks, fixed-point inversion at nodes 4 px apart, bilinear upsampling and resampling; batched
+  torch on ``device``).
 
 ``run(cfg)`` returns frames/s, mean PSNR (dB) and SSIM of each (whole image, and ``*_inner``
-without a ``margin`` px border), the speed ratios and the pass criteria of the issue (ours >= 5x
-the reference's frames/s at equal or better PSNR and SSIM, whole image).
+without a ``margin`` px border), the speed ratios and the pass criteria of the issue (ours >=
+``min_speedup`` x the reference's frames/s at equal or better PSNR and SSIM, whole image).
 """
 
 from __future__ import annotations

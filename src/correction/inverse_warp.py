@@ -2,20 +2,31 @@
 
 The forward flow ``F`` says where each RS pixel ``p`` lands in the GS image: ``q = p + F(p)``.
 It is not onto (holes where the scene stretches) and not one-to-one (folds where it shrinks), so
-the corrected image is made by a backward warp with the inverted flow ``G`` (``G(q)`` = where to
-read the RS image, minus ``q``):
+the corrected image is made by a backward warp: GS pixel ``q`` reads the RS image at ``S(q)``,
+the solution of ``S + F(S) = q``. Rolling-shutter flows are smooth, so ``S`` is solved at nodes
+``k = 2^level`` pixels apart and interpolated in between:
 
-1. **Fill** the unknown (NaN) pixels of ``F`` by push-pull interpolation (normalised convolution
-   on an image pyramid: the weighted sums are pooled 2x2 down to one pixel, and each level's
-   estimate is blended into the finer one where the finer level has less than unit weight).
-2. **Invert** by fixed-point iteration ``G(q) <- -F(q + G(q))`` (bilinear resampling of ``F``):
-   where the RS image folds (occlusion) it settles on one of the sources instead of averaging
-   their displacements; where it stretches (holes) it reads the nearest flow, i.e. the hole is
-   filled from its surroundings. Rolling-shutter flows are smooth, so the inversion can run on
-   ``2^level``-pixel blocks, at nodes whose bilinear upsampling reproduces the pixel grid exactly.
-3. **Resample** the RS image bilinearly at ``q + G(q)``.
+1. **Block means** of ``F`` over ``k x k`` blocks, unknown values (NaN or inf) left out per
+   component: one plain sum over the full-size flow (its block rows, then a matrix product for
+   the columns); the few blocks that hold an unknown value come out NaN and are summed again
+   exactly, value by value, from their pixels.
+2. **Fill** the blocks without any known value by push-pull interpolation (sums and counts are
+   summed 2 x 2 up a pyramid until no block is empty; each level's mean is pushed down into the
+   empty blocks of the finer one).
+3. **Invert** by fixed-point iteration ``S <- q - F(S)`` (bilinear resampling of the block field)
+   at the nodes: where the RS image folds (occlusion) it settles on one of the sources instead of
+   averaging their displacements; where it stretches (holes) it reads the nearest flow, i.e. the
+   hole is filled from its surroundings.
+4. **Upsample** ``S`` from the nodes to every pixel: linear along the rows (on the small field),
+   then one broadcast ``lerp`` between node rows with the weights ``r / k``, which writes the
+   full-size result once. The nodes lie on the pixels ``k i`` (the last one on the last pixel,
+   its value carried on to ``k i``), so the bilinear upsampling reproduces an affine ``S``
+   exactly and the corner nodes sit on the corner pixels.
+5. **Resample** the RS image bilinearly at ``S(q)`` (``grid_sample``).
 
-Everything is batched tensor code (no per-pixel or per-column loop).
+Full-size work: one read of the flow, the upsampling's write and the resampling. Everything is
+batched tensor code (no per-pixel or per-column loop) and differentiable with respect to a float
+image and the flow.
 
 Conventions: flows are ``(B, H, W, 2)`` in pixels, (du, dv) = (column, row) offsets, pixel centres
 at integer coordinates; NaN flow = unknown (filled from the known neighbours).
@@ -23,206 +34,183 @@ at integer coordinates; NaN flow = unknown (filled from the known neighbours).
 
 from __future__ import annotations
 
+import math
+from functools import lru_cache
+from typing import NamedTuple
+
 import torch
 import torch.nn.functional as F
 
-from src.correction.sampling import inside_image, pixel_to_grid, sample_bilinear
-from src.geometry import pixel_grid
+from src.correction.sampling import pixel_to_grid
 
-__all__ = ["correct_image", "invert_flow", "push_pull_fill"]
+__all__ = ["correct_image"]
 
-
-def _check_flow(flow: torch.Tensor, fn: str) -> None:
-    if flow.ndim != 4 or flow.shape[-1] != 2:
-        raise ValueError(f"{fn}: flow must have shape (B, H, W, 2), got {tuple(flow.shape)}")
-    if not flow.is_floating_point():
-        raise ValueError(f"{fn}: flow must be a floating-point tensor, got {flow.dtype}")
+# pixels per chunk of the full-size part on the CPU (see correct_image): ~17 bytes each (grid,
+# float image, output), so two 320x256 frames or twelve 160x128 frames
+_CHUNK_PIXELS = 1 << 18
 
 
-def _pull(sums: torch.Tensor, weight: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """The pull pyramid: 2x2 sums (ceil mode keeps an odd last row/column) down to one pixel."""
-    c = sums.shape[1]
-    both = torch.cat([sums, weight], dim=1)
-    pyramid = [(both[:, :c], both[:, c:])]
-    while max(both.shape[-2:]) > 1:
-        both = F.avg_pool2d(both, 2, ceil_mode=True) * 4  # one pooling for values and weights
-        pyramid.append((both[:, :c], both[:, c:]))
-    return pyramid
+class _Plan(NamedTuple):
+    """The constants of one image size, block size, dtype and device (see :func:`_plan`)."""
+
+    k: int
+    pick: torch.Tensor  # (2 k, 2): sums the k (du, dv) pairs of a block row
+    start: torch.Tensor  # (nh, nw, 2): the nodes in the block field's normalised coordinates
+    neg_scale: torch.Tensor  # (1, 2, 1, 1): minus pixels -> block field's normalised units
+    base: torch.Tensor  # (2, nh, nw): the nodes in the image's normalised coordinates
+    ratio: torch.Tensor  # (2, 1, 1): block field's normalised units -> the image's
+    stretch: tuple[float, float]  # (rows, columns), see _node_positions
+    weights: torch.Tensor  # (k, 1): r / k, the upsampling's weights within a node interval
 
 
-def _push(pyramid: list[tuple[torch.Tensor, torch.Tensor]], stop: int = 0) -> torch.Tensor:
-    """Push the pull pyramid's estimate from its top (one pixel) down to level ``stop``."""
-    s, wt = pyramid[-1]
-    field = s / wt.clamp_min(1e-12)
-    for s, wt in reversed(pyramid[stop:-1]):
-        coarse = F.interpolate(field, size=s.shape[-2:], mode="bilinear", align_corners=False)
-        alpha = wt.clamp(0.0, 1.0)
-        field = alpha * (s / wt.clamp_min(1e-12)) + (1.0 - alpha) * coarse
+def _node_positions(n: int, k: int) -> tuple[torch.Tensor, float]:
+    """Node positions along an axis of ``n`` pixels: ``k i`` for ``i = 0 ... m - 2`` and the last
+    pixel ``n - 1``, ``m = (n - 1) // k + 2`` (so ``k (m - 1) > n - 1``: the intervals of the
+    regular nodes cover every pixel), and the factor ``k / (n - 1 - k (m - 2))`` that carries the
+    last node's value on to the regular position ``k (m - 1)`` by linear extrapolation (1 where
+    the last pixel is the node ``k (m - 2)`` itself: the last node then serves no pixel and stays
+    at ``k (m - 1)``)."""
+    m = (n - 1) // k + 2
+    pos = torch.arange(m, dtype=torch.float64) * k
+    gap = n - 1 - k * (m - 2)
+    if gap == 0:
+        return pos, 1.0
+    pos[-1] = n - 1
+    return pos, k / gap
+
+
+@lru_cache(maxsize=32)
+def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _Plan:
+    """The node grid and the other constants of ``h x w`` images and ``k x k`` blocks (cached:
+    building them costs more tensor operations than the inversion itself)."""
+    # normal tensors even when called under inference mode (they may later meet autograd)
+    with torch.inference_mode(False), torch.no_grad():
+        hb, wb = -(-h // k), -(-w // k)
+        (v, stretch_v), (u, stretch_u) = _node_positions(h, k), _node_positions(w, k)
+        nodes = torch.stack(torch.meshgrid(u, v, indexing="xy"), dim=-1)  # (nh, nw, 2): (u, v)
+        one = nodes.new_ones(2)
+        # pixels -> normalised coordinates of the block field, block centres at k i + (k - 1) / 2
+        scale = (pixel_to_grid(one, hb, wb) + 1.0) / k
+        image_scale = pixel_to_grid(one, h, w) + 1.0
+        kw = {"dtype": dtype, "device": device}
+        return _Plan(
+            k=k,
+            pick=torch.eye(2, **kw).repeat(k, 1),
+            start=pixel_to_grid((nodes - (k - 1) / 2) / k, hb, wb).to(**kw),
+            neg_scale=(-scale).view(1, 2, 1, 1).to(**kw),
+            base=pixel_to_grid(nodes, h, w).permute(2, 0, 1).contiguous().to(**kw),
+            ratio=(image_scale / scale).view(2, 1, 1).to(**kw),
+            stretch=(stretch_v, stretch_u),
+            weights=(torch.arange(k, dtype=torch.float64) / k).view(k, 1).to(**kw),
+        )
+
+
+def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Tensor:
+    """Sums and counts of the finite flow values over ``k x k`` blocks, per component.
+
+    Returns:
+        ``(B, 4, ceil(H / k), ceil(W / k))`` channels-first: the sums of (du, dv), then their
+        counts; blocks of the last row and column are completed with unknown pixels (an image
+        size that is no multiple of ``k`` costs one padded copy of the flow).
+    """
+    b, h, w, _ = flow.shape
+    k = plan.k
+    hb, wb = -(-h // k), -(-w // k)
+    if (hb * k, wb * k) != (h, w):
+        flow = F.pad(flow, (0, 0, 0, wb * k - w, 0, hb * k - h), value=math.nan)
+    blocks = flow.reshape(b, hb, k, wb, k, 2)  # a view of a contiguous flow
+    # plain sums: the block rows over the full-size flow, then the columns by a matrix product
+    # (on the CPU faster than strided additions or a reduction over a middle axis of these
+    # two-channel fields). A block with an unknown value comes out NaN (the product spreads it
+    # to both components; an inf gives inf or NaN)
+    sums = blocks.sum(2).reshape(b, hb, wb, 2 * k) @ plan.pick
+    both = torch.cat([sums, torch.full_like(sums, k * k)], dim=-1)  # (B, hb, wb, 4)
+    idx = torch.isnan(sums.sum(-1) * 0.0).nonzero(as_tuple=True)  # inf * 0 is NaN too
+    if idx[0].numel():
+        pixels = blocks[idx[0], idx[1], :, idx[2]]  # (n, k, k, 2) values of those blocks
+        ones = pixels.detach().clamp(1.0, 1.0)  # 1, NaN kept (detached: clamp passes 1.0's grad)
+        exact = torch.cat([pixels.nansum((1, 2)), ones.nansum((1, 2))], dim=-1)
+        both = both.index_put(idx, exact)
+    if check and not math.isfinite(float(both.detach().sum())):
+        # an inf flow value (nansum leaves out only NaN; clamp made it 1): unknown as well.
+        # Rare, so this second pass costs nothing in the usual case
+        flow = flow.masked_fill(~torch.isfinite(flow), math.nan)
+        return _block_sums(flow, plan, check=False)
+    return both.permute(0, 3, 1, 2).contiguous()
+
+
+def _fill(both: torch.Tensor) -> torch.Tensor:
+    """Push-pull fill: ``(B, 2C, h, w)`` block sums and counts -> ``(B, C, h, w)`` block means.
+
+    A block with a known value keeps its mean (counts are whole numbers, so the blend weight
+    ``clamp(count, 0, 1)`` is 0 or 1); an empty block takes the bilinearly upsampled field of the
+    next coarser level, whose blocks sum 2 x 2 blocks (ceil mode keeps an odd last row/column).
+    The pyramid stops at the first level without an empty block: the levels above it could
+    change nothing. A field with no known value at all is 0.
+    """
+    c = both.shape[1] // 2
+    levels = [both]
+    while max(both.shape[-2:]) > 1 and float(both[:, c:].detach().min()) < 1.0:
+        both = F.avg_pool2d(both, 2, ceil_mode=True, divisor_override=1)  # 2 x 2 sums
+        levels.append(both)
+    field = both[:, :c] / both[:, c:].clamp_min(1.0)
+    for fine in reversed(levels[:-1]):
+        coarse = F.interpolate(field, size=fine.shape[-2:], mode="bilinear", align_corners=False)
+        s, n = fine[:, :c], fine[:, c:]
+        field = torch.lerp(coarse, s / n.clamp_min(1.0), n.clamp(0.0, 1.0))
     return field
 
 
-def push_pull_fill(sums: torch.Tensor, weight: torch.Tensor, level: int = 0) -> torch.Tensor:
-    """Fill a sparse weighted field everywhere by push-pull interpolation.
+def _stretch_last(x: torch.Tensor, dim: int, factor: float) -> torch.Tensor:
+    """Extrapolate the last entry along ``dim`` from the last two by ``factor`` (see
+    :func:`_node_positions`)."""
+    if factor == 1.0:
+        return x
+    m = x.shape[dim]
+    last = torch.lerp(x.narrow(dim, m - 2, 1), x.narrow(dim, m - 1, 1), factor)
+    return torch.cat([x.narrow(dim, 0, m - 1), last], dim)
 
-    Args:
-        sums: ``(B, C, H, W)`` weighted sums of the values (``weight * value`` accumulated).
-        weight: ``(B, 1, H, W)`` non-negative sums of weights; 0 marks a hole.
-        level: return the field at pyramid level ``level`` (size ``ceil(H / 2^level)``...; 0 =
-            full size).
+
+def _source_nodes(flow: torch.Tensor, iters: int, plan: _Plan) -> torch.Tensor:
+    """Where the GS image reads the RS image, at the regular nodes ``(k j, k i)``.
+
+    The fixed point ``S <- q - F(S)`` runs in ``grid_sample``'s normalised coordinates of the
+    block field (two tensor operations per iteration), starting from ``S = q``: the first
+    iteration gives the usual start ``S = q - F(q)``, so ``iters + 1`` resamplings in all. The
+    last node row and column are solved on the last pixels and carried on to the regular grid.
 
     Returns:
-        ``(B, C, H', W')`` the field: ``sums / weight`` where ``weight >= 1``, a blend with the
-        coarser level's estimate where ``0 < weight < 1``, the coarser estimate in holes. An image
-        with no weight at all returns zeros.
+        ``(B, 2, nh, nw)`` channels-first: ``S`` in ``grid_sample``'s normalised coordinates of
+        the ``H x W`` image (``-1`` and ``+1`` at the first and last pixel centres).
     """
-    if sums.ndim != 4 or weight.shape != (sums.shape[0], 1, *sums.shape[2:]):
-        raise ValueError(
-            f"push_pull_fill: sums must be (B, C, H, W) and weight (B, 1, H, W), got "
-            f"{tuple(sums.shape)} and {tuple(weight.shape)}"
-        )
-    return _push(_pull(sums, weight), stop=level)
-
-
-def _fixed_point(
-    fwd: torch.Tensor, inverse: torch.Tensor, iters: int, grid: torch.Tensor | None = None
-) -> torch.Tensor:
-    """``iters`` times ``G <- -F(q + G)``; ``fwd`` (B, 2, h, w), ``inverse`` (B, h', w', 2) at the
-    points ``q`` = ``grid`` (h', w', 2) in ``fwd``'s pixel coordinates (default: its pixels).
-
-    Iterates in ``grid_sample``'s normalised coordinates (two tensor operations per iteration).
-    """
-    b, _, h, w = fwd.shape
-    if grid is None:
-        grid = pixel_grid(h, w, dtype=fwd.dtype, device=fwd.device)
-    scale = pixel_to_grid(grid.new_ones(2), h, w) + 1.0  # pixels -> normalised units
-    neg_fwd = fwd * -scale.view(1, 2, 1, 1)
-    base = pixel_to_grid(grid, h, w).expand(b, *grid.shape[-3:])
-    inverse = inverse * scale
+    neg_fwd = _fill(_block_sums(flow, plan)) * plan.neg_scale
+    start = plan.start.expand(flow.shape[0], *plan.start.shape)
+    step = F.grid_sample(neg_fwd, start, padding_mode="border", align_corners=True)
     for _ in range(iters):
-        inverse = F.grid_sample(
-            neg_fwd, base + inverse, mode="bilinear", padding_mode="border", align_corners=True
-        ).permute(0, 2, 3, 1)
-    return inverse / scale
+        grid = start + step.permute(0, 2, 3, 1)
+        step = F.grid_sample(neg_fwd, grid, padding_mode="border", align_corners=True)
+    src = torch.addcmul(plan.base, step, plan.ratio)  # S = q + step / scale, normalised
+    return _stretch_last(_stretch_last(src, 2, plan.stretch[0]), 3, plan.stretch[1])
 
 
-def _block_sum(x: torch.Tensor, k: int, pad_value: float) -> torch.Tensor:
-    """``(B, H, W, C)`` -> ``(B, ceil(H / k), ceil(W / k), C)`` sums over ``k x k`` blocks.
-
-    The last blocks are completed with ``pad_value``. Written as ``k - 1`` in-place additions of
-    strided views per axis: on the CPU several times faster than ``avg_pool2d`` or ``sum`` over
-    the block axes for these few-channel, channels-last fields.
-    """
-    b, h, w, c = x.shape
-    hp, wp = -(-h // k) * k, -(-w // k) * k
-    if (hp, wp) != (h, w):
-        x = F.pad(x, (0, 0, 0, wp - w, 0, hp - h), value=pad_value)
-    rows = x.reshape(b, hp // k, k, wp * c)
-    acc = rows[:, :, 0].clone()
-    for i in range(1, k):
-        acc += rows[:, :, i]
-    cols = acc.view(b, hp // k, wp // k, k, c)
-    out = cols[:, :, :, 0].clone()
-    for i in range(1, k):
-        out += cols[:, :, :, i]
-    return out
+def _node_rows(nodes: torch.Tensor, plan: _Plan) -> torch.Tensor:
+    """``(B, C, nh, nw)`` values at the nodes ``(k j, k i)`` -> ``(B, C, nh, 1, (nw - 1) k + 1)``:
+    linear along the node rows (on the small field; :func:`_upsample_rows` does the rest)."""
+    b, c, nh, nw = nodes.shape
+    wide = (nw - 1) * plan.k + 1
+    rows = F.interpolate(nodes.reshape(b, c * nh, nw), size=wide, mode="linear", align_corners=True)
+    return rows.view(b, c, nh, 1, wide)
 
 
-def _source_nodes(flow: torch.Tensor, iters: int, level: int) -> torch.Tensor:
-    """Where the GS image reads the RS image, at nodes about ``2^level`` px apart.
-
-    The forward flow is box-summed over ``2^level`` blocks (unknown pixels left out, per
-    component), filled by push-pull and inverted by fixed-point iteration at ``(h', w')`` nodes
-    spanning the image from its first to its last pixel centre, so that bilinear upsampling with
-    ``align_corners=True`` (:func:`_upsample_nodes`) reproduces the pixel grid exactly and the
-    only full-size work is the block sums and that upsampling.
-
-    Returns:
-        ``(B, h', w', 2)`` RS pixel coordinates ``q + G(q)`` of the nodes ``q``.
-    """
-    b, h, w, _ = flow.shape
-    k = 2 ** min(level, (max(h, w) - 1).bit_length())  # no block beyond the image's size
-    sums = _block_sum(torch.nan_to_num(flow, nan=0.0, posinf=0.0, neginf=0.0), k, 0.0)
-    unknown = _block_sum(torch.nan_to_num_(flow * 0.0, nan=1.0), k, 1.0)  # inf * 0 is NaN too
-    # (channels-first contiguous copies of these small fields: bilinear upsampling and pooling of
-    # channels-last tensors take a several times slower path on the CPU)
-    sums = sums.permute(0, 3, 1, 2).contiguous()
-    weight = (k * k - unknown).permute(0, 3, 1, 2).contiguous()
-    fwd = _push(_pull(sums, weight)) / k  # in block units
-    nh, nw = -(-(h - 1) // k) + 1, -(-(w - 1) // k) + 1
-    kw = {"dtype": flow.dtype, "device": flow.device}
-    v, u = torch.meshgrid(
-        torch.linspace(0, h - 1, nh, **kw), torch.linspace(0, w - 1, nw, **kw), indexing="ij"
-    )
-    nodes = torch.stack([u, v], dim=-1)
-    # block i holds the pixels k i ... k i + k - 1 (centre k i + (k - 1) / 2); from G = 0 the
-    # first iteration gives the usual start G = -F
-    start = torch.zeros(b, nh, nw, 2, **kw)
-    inverse = _fixed_point(fwd, start, iters + 1, grid=(nodes - (k - 1) / 2) / k)
-    return nodes + k * inverse
-
-
-def _upsample_nodes(nodes: torch.Tensor, h: int, w: int) -> torch.Tensor:
-    """``(B, h', w', C)`` node values -> ``(B, h, w, C)`` (bilinear, corner nodes on corners)."""
-    x = nodes.permute(0, 3, 1, 2).contiguous()  # (see the note in _source_nodes)
-    return F.interpolate(x, size=(h, w), mode="bilinear", align_corners=True).permute(0, 2, 3, 1)
-
-
-def _inverse(
-    flow: torch.Tensor, iters: int, level: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Backward flow ``(B, H, W, 2)``, the filled forward flow ``(B, 2, H, W)`` and the weights."""
-    h, w = flow.shape[1:3]
-    fl = flow.permute(0, 3, 1, 2)
-    weight = torch.isfinite(fl).all(dim=1, keepdim=True).to(flow.dtype)
-    sums = torch.nan_to_num(fl, nan=0.0, posinf=0.0, neginf=0.0) * weight
-    if level == 0 and bool((weight > 0).all()):
-        return _fixed_point(sums, -flow, iters), sums, weight
-    fwd = _push(_pull(sums, weight))
-    if level == 0:
-        return _fixed_point(fwd, -fwd.permute(0, 2, 3, 1), iters), fwd, weight
-    # invert at the nodes, upsample and refine once at full size: rolling-shutter flows are
-    # smooth, so the coarse inverse is nearly exact
-    grid = pixel_grid(h, w, dtype=flow.dtype, device=flow.device)
-    start = _upsample_nodes(_source_nodes(flow, iters, level), h, w) - grid
-    return _fixed_point(fwd, start, 1, grid=grid), fwd, weight
-
-
-def invert_flow(
-    flow: torch.Tensor, iters: int = 4, tol: float = 0.05, level: int = 0
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Invert a forward flow by fixed-point iteration, after filling its unknown pixels.
-
-    The backward flow ``G`` solves ``G(q) = -F(q + G(q))`` (the RS pixel ``p = q + G(q)`` lands on
-    ``q``). Starting from ``G = -F``, each iteration resamples ``F`` bilinearly at ``q + G``; the
-    error shrinks by the flow's gradient (a few 1e-2 for rolling-shutter flows) per iteration, so a
-    few iterations reach float precision. NaN (unknown) pixels of ``F`` are filled first by
-    push-pull interpolation of the known ones, so ``G`` is defined everywhere.
-
-    Args:
-        flow: ``(B, H, W, 2)`` forward flow (RS pixel -> GS position minus RS position); NaN =
-            unknown.
-        iters: fixed-point iterations (a fixed count keeps the result deterministic).
-        tol: a GS pixel counts as ``covered`` when ``|q + G(q) + F(q + G(q)) - q| < tol`` px and
-            its source is inside the RS image and has a known flow.
-        level: invert at ``1 / 2^level`` of the size (push-pull level ``level``), upsample
-            bilinearly and refine with one full-size iteration: about ``4^level`` times less
-            work, exact for smooth flows, slightly smoothed across depth edges. 0 = full size.
-
-    Returns:
-        ``(inverse, covered)``: ``(B, H, W, 2)`` the backward flow (GS pixel ``q`` reads the RS
-        image at ``q + G(q)``); ``(B, H, W)`` bool (false = filled: no RS pixel with a known flow
-        lands there).
-    """
-    _check_flow(flow, "invert_flow")
-    h, w = flow.shape[1:3]
-    inverse, fwd, weight = _inverse(flow, iters, level)
-    src = pixel_grid(h, w, dtype=flow.dtype, device=flow.device) + inverse
-    landed = -sample_bilinear(fwd, src, padding="border").permute(0, 2, 3, 1)
-    diff = landed - inverse
-    residual = torch.hypot(diff[..., 0], diff[..., 1])  # (norm(dim=-1) is slow on CPU here)
-    src_known = sample_bilinear(weight, src)[:, 0] > 0.999
-    covered = (residual < tol) & inside_image(src, h, w) & src_known
-    return inverse.contiguous(), covered
+def _upsample_rows(rows: torch.Tensor, plan: _Plan, h: int, w: int) -> torch.Tensor:
+    """:func:`_node_rows`' result -> ``(B, h, w, C)``, bilinear from the nodes: a single
+    broadcast ``lerp`` between consecutive node rows, which writes the full-size result once.
+    It is a channels-last view of a channels-first tensor (``grid_sample`` reads it as fast as
+    a contiguous grid)."""
+    b, c, nh, _, wide = rows.shape
+    t = plan.weights.to(rows.dtype)
+    full = torch.lerp(rows[:, :, :-1], rows[:, :, 1:], t)  # (B, C, nh - 1, k, wide)
+    return full.view(b, c, (nh - 1) * plan.k, wide)[:, :, :h, :w].permute(0, 2, 3, 1)
 
 
 def correct_image(
@@ -236,21 +224,32 @@ def correct_image(
 
     Args:
         image: ``(B, H, W)`` or ``(B, C, H, W)`` RS images, uint8 or float.
-        flow: ``(B, H, W, 2)`` forward RS->GS flows (NaN = unknown).
-        iters, level: of :func:`invert_flow`; with ``level > 0`` the coarse inverse is
-            upsampled without the full-size refinement. On 32 simulated 320x256 frames, against
-            the true GS1 image, levels 0, 1, 2 give the same PSNR / SSIM (29.26 dB / 0.953) at
-            9.3, 2.7 and 1.4 ms per frame (batches of 8, one CPU thread), level 3 0.006 dB less
-            at 1.0 ms; from 2 iterations on the PSNR is the same to 0.01 dB.
+        flow: ``(B, H, W, 2)`` forward RS->GS flows (NaN = unknown, filled from the known
+            neighbours; inf counts as unknown too).
+        iters: fixed-point iterations of the inversion after the start ``S = q - F(q)`` (a fixed
+            count keeps the result deterministic). The error shrinks by the flow's gradient per
+            iteration; on 32 simulated 320x256 frames (``python -m src.bench target=rectify``)
+            99 % of the nodes are within 0.12 / 0.004 px of the converged inverse after 2 / 4
+            iterations (the rest: folds, where the iteration alternates between two sources).
+        level: the inversion's nodes are ``2^level`` px apart (0 = every pixel). On those frames
+            levels 0, 1, 2 give the same PSNR / SSIM against the true GS1 image (29.26 dB /
+            0.953); level 3 0.007 dB and 0.0002 less.
         padding: what a GS pixel whose source lies outside the RS image reads: ``"border"``
             (the nearest edge pixel: closer to the unseen content than black; 27.1 vs 22.4 dB
             PSNR against the true GS1 on 8 simulated frames) or ``"zeros"``.
 
     Returns:
-        The corrected images, same shape and dtype as ``image`` (uint8 is rounded and clipped).
+        The corrected images, same shape and dtype as ``image`` (uint8 is rounded half up).
         Pixels whose source lies outside the RS image follow ``padding``.
     """
-    _check_flow(flow, "correct_image")
+    if flow.ndim != 4 or flow.shape[-1] != 2:
+        raise ValueError(
+            f"correct_image: flow must have shape (B, H, W, 2), got {tuple(flow.shape)}"
+        )
+    if not flow.is_floating_point():
+        raise ValueError(f"correct_image: flow must be a floating-point tensor, got {flow.dtype}")
+    if level < 0 or iters < 0:
+        raise ValueError(f"correct_image: level and iters must be >= 0, got {level} and {iters}")
     squeeze = image.ndim == 3
     img = image[:, None] if squeeze else image
     if img.ndim != 4 or img.shape[0] != flow.shape[0] or img.shape[-2:] != flow.shape[1:3]:
@@ -260,13 +259,25 @@ def correct_image(
         )
     work_dtype = flow.dtype if not img.is_floating_point() else img.dtype
     h, w = flow.shape[1:3]
-    grid = _upsample_nodes(pixel_to_grid(_source_nodes(flow, iters, level), h, w), h, w)
-    grid = grid.to(work_dtype)
-    out = F.grid_sample(
-        img.to(work_dtype), grid, mode="bilinear", padding_mode=padding, align_corners=True
-    )
-    if image.dtype == torch.uint8:
-        out = out.round_().clamp_(0, 255).to(torch.uint8)
-    else:
-        out = out.to(image.dtype)
+    k = 2 ** min(level, max(h, w).bit_length())  # no block beyond the image's size
+    plan = _plan(h, w, k, flow.dtype, flow.device)
+    rows = _node_rows(_source_nodes(flow, iters, plan), plan).to(work_dtype)
+    # uint8 is rounded half up by truncating value + 0.5: bilinear weights are convex, so the
+    # values lie in [0.5, 255.5] (up to float error). With border padding the weights sum to 1
+    # and the 0.5 is added to the image beforehand (one full-size pass less)
+    early = image.dtype == torch.uint8 and padding == "border"
+    # the full-size part (upsampling, resampling, conversion) a few frames at a time on the CPU:
+    # their temporaries then stay in the core's cache, and small allocations are reused instead
+    # of being fetched from (and returned to) the system on every call, each page a fault
+    chunk = max(1, _CHUNK_PIXELS // (h * w)) if flow.device.type == "cpu" else len(flow)
+    outs = []
+    for i in range(0, len(flow), chunk):
+        grid = _upsample_rows(rows[i : i + chunk], plan, h, w)
+        part = img[i : i + chunk]
+        part = (torch.add(part, 0.5) if early else part).to(work_dtype)
+        out = F.grid_sample(part, grid, mode="bilinear", padding_mode=padding, align_corners=True)
+        if image.dtype == torch.uint8:
+            out = (out if early else out.add_(0.5)).to(torch.uint8)
+        outs.append(out.to(image.dtype))
+    out = outs[0] if len(outs) == 1 else torch.cat(outs)
     return out[:, 0] if squeeze else out

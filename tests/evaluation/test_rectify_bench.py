@@ -35,4 +35,4 @@ def test_rectify_benchmark_runs_both_and_scores_true_gs1(tmp_path):
         assert res[name]["ssim_inner"] > res["input"]["ssim_inner"]
     assert res["reference"]["psnr"] == res["reference_vectorised"]["psnr"]
     assert np.isclose(res["speedup_vs_reference"], res["ours"]["fps"] / res["reference"]["fps"])
-    assert set(res["pass"]) == {"speed>=5x", "psnr>=reference", "ssim>=reference"}
+    assert set(res["pass"]) == {"speed>=10x", "psnr>=reference", "ssim>=reference"}
