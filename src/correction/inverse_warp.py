@@ -7,9 +7,8 @@ the solution of ``S + F(S) = q``. Rolling-shutter flows are smooth, so ``S`` is 
 ``k = 2^level`` pixels apart and interpolated in between:
 
 1. **Block means** of ``F`` over ``k x k`` blocks, unknown values (NaN or inf) left out per
-   component: one plain sum over the full-size flow (its block rows, then a matrix product for
-   the columns); the few blocks that hold an unknown value come out NaN and are summed again
-   exactly, value by value, from their pixels.
+   component: NaN-skipping sums of the values and of their counts over the block rows of the
+   full-size flow, then a matrix product for the block columns on the 4x smaller result.
 2. **Fill** the blocks without any known value by push-pull interpolation (sums and counts are
    summed 2 x 2 up a pyramid until no block is empty; each level's mean is pushed down into the
    empty blocks of the finer one).
@@ -24,9 +23,9 @@ the solution of ``S + F(S) = q``. Rolling-shutter flows are smooth, so ``S`` is 
    exactly and the corner nodes sit on the corner pixels.
 5. **Resample** the RS image bilinearly at ``S(q)`` (``grid_sample``).
 
-Full-size work: one read of the flow, the upsampling's write and the resampling. Everything is
-batched tensor code (no per-pixel or per-column loop) and differentiable with respect to a float
-image and the flow.
+Full-size work: the block sums, the upsampling's write and the resampling, on the CPU a few
+frames at a time (``_chunk``). Everything is batched tensor code (no per-pixel or per-column
+loop) and differentiable with respect to a float image and the flow.
 
 Conventions: flows are ``(B, H, W, 2)`` in pixels, (du, dv) = (column, row) offsets, pixel centres
 at integer coordinates; NaN flow = unknown (filled from the known neighbours).
@@ -45,9 +44,18 @@ from src.correction.sampling import pixel_to_grid
 
 __all__ = ["correct_image"]
 
-# pixels per chunk of the full-size part on the CPU (see correct_image): ~17 bytes each (grid,
-# float image, output), so two 320x256 frames or twelve 160x128 frames
+# pixels per chunk of the full-size work on the CPU (see _chunk): ~17 bytes each (the grid, the
+# float image, the output; or the flow's counts), so two 320x256 frames or twelve 160x128 ones
 _CHUNK_PIXELS = 1 << 18
+
+
+def _chunk(flow: torch.Tensor) -> int:
+    """Frames per chunk of the full-size work: a few on the CPU (their temporaries then stay in
+    the core's cache, and these small allocations are reused instead of being fetched from and
+    returned to the system on every call, each page a fault), all of them on a GPU."""
+    if flow.device.type != "cpu":
+        return max(1, len(flow))
+    return max(1, _CHUNK_PIXELS // (flow.shape[1] * flow.shape[2]))
 
 
 class _Plan(NamedTuple):
@@ -55,7 +63,7 @@ class _Plan(NamedTuple):
 
     k: int
     pick: torch.Tensor  # (2 k, 2): sums the k (du, dv) pairs of a block row
-    start: torch.Tensor  # (nh, nw, 2): the nodes in the block field's normalised coordinates
+    start: torch.Tensor  # (2, nh, nw): the nodes in the block field's normalised coordinates
     neg_scale: torch.Tensor  # (1, 2, 1, 1): minus pixels -> block field's normalised units
     base: torch.Tensor  # (2, nh, nw): the nodes in the image's normalised coordinates
     ratio: torch.Tensor  # (2, 1, 1): block field's normalised units -> the image's
@@ -96,7 +104,10 @@ def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _
         return _Plan(
             k=k,
             pick=torch.eye(2, **kw).repeat(k, 1),
-            start=pixel_to_grid((nodes - (k - 1) / 2) / k, hb, wb).to(**kw),
+            start=pixel_to_grid((nodes - (k - 1) / 2) / k, hb, wb)
+            .permute(2, 0, 1)
+            .contiguous()
+            .to(**kw),
             neg_scale=(-scale).view(1, 2, 1, 1).to(**kw),
             base=pixel_to_grid(nodes, h, w).permute(2, 0, 1).contiguous().to(**kw),
             ratio=(image_scale / scale).view(2, 1, 1).to(**kw),
@@ -105,32 +116,45 @@ def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _
         )
 
 
+def _sum_rows(x: torch.Tensor, k: int) -> torch.Tensor:
+    """``(B, H, W, C)`` -> ``(B, ceil(H / k), W, C)``: NaN-skipping sums over ``k`` rows (the
+    last rows of an ``H`` that is no multiple of ``k`` form a shorter block)."""
+    b, h, w, c = x.shape
+    hk = h // k * k
+    if hk == h:
+        return x.reshape(b, h // k, k, w * c).nansum(2).view(b, -1, w, c)  # a view of x
+    out = x[:, :hk].reshape(b, h // k, k, w * c).nansum(2)
+    out = torch.cat([out, x[:, hk:].reshape(b, 1, h - hk, w * c).nansum(2)], 1)
+    return out.view(b, -1, w, c)
+
+
 def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Tensor:
     """Sums and counts of the finite flow values over ``k x k`` blocks, per component.
 
+    The rows of each block are summed on the full-size flow (``nansum``: NaN left out; the
+    counts from ``clamp(1, 1)``, which keeps NaN, a few frames at a time, see :func:`_chunk`);
+    its columns on the 4x smaller results by a matrix product (on the CPU faster than strided
+    additions or a reduction over a middle axis of these two-channel fields).
+
     Returns:
         ``(B, 4, ceil(H / k), ceil(W / k))`` channels-first: the sums of (du, dv), then their
-        counts; blocks of the last row and column are completed with unknown pixels (an image
-        size that is no multiple of ``k`` costs one padded copy of the flow).
+        counts; blocks of the last row and column are completed with unknown pixels.
     """
-    b, h, w, _ = flow.shape
+    b, _, w, _ = flow.shape
     k = plan.k
-    hb, wb = -(-h // k), -(-w // k)
-    if (hb * k, wb * k) != (h, w):
-        flow = F.pad(flow, (0, 0, 0, wb * k - w, 0, hb * k - h), value=math.nan)
-    blocks = flow.reshape(b, hb, k, wb, k, 2)  # a view of a contiguous flow
-    # plain sums: the block rows over the full-size flow, then the columns by a matrix product
-    # (on the CPU faster than strided additions or a reduction over a middle axis of these
-    # two-channel fields). A block with an unknown value comes out NaN (the product spreads it
-    # to both components; an inf gives inf or NaN)
-    sums = blocks.sum(2).reshape(b, hb, wb, 2 * k) @ plan.pick
-    both = torch.cat([sums, torch.full_like(sums, k * k)], dim=-1)  # (B, hb, wb, 4)
-    idx = torch.isnan(sums.sum(-1) * 0.0).nonzero(as_tuple=True)  # inf * 0 is NaN too
-    if idx[0].numel():
-        pixels = blocks[idx[0], idx[1], :, idx[2]]  # (n, k, k, 2) values of those blocks
-        ones = pixels.detach().clamp(1.0, 1.0)  # 1, NaN kept (detached: clamp passes 1.0's grad)
-        exact = torch.cat([pixels.nansum((1, 2)), ones.nansum((1, 2))], dim=-1)
-        both = both.index_put(idx, exact)
+    wb = -(-w // k)
+
+    def columns(rows: list[torch.Tensor]) -> torch.Tensor:  # (n, hb, W, 2) -> (B, hb, wb, 2)
+        x = rows[0] if len(rows) == 1 else torch.cat(rows)
+        if wb * k != w:
+            x = F.pad(x, (0, 0, 0, wb * k - w))
+        return x.reshape(b, x.shape[1], wb, 2 * k) @ plan.pick
+
+    counts, chunk = [], _chunk(flow)
+    with torch.no_grad():  # (clamp would pass the gradient of a 1.0)
+        for i in range(0, b, chunk):  # (chunks: the only full-size temporary)
+            counts.append(_sum_rows(flow[i : i + chunk].clamp(1.0, 1.0), k))  # NaN kept
+    both = torch.cat([columns([_sum_rows(flow, k)]), columns(counts)], dim=-1)  # (B, hb, wb, 4)
     if check and not math.isfinite(float(both.detach().sum())):
         # an inf flow value (nansum leaves out only NaN; clamp made it 1): unknown as well.
         # Rare, so this second pass costs nothing in the usual case
@@ -144,14 +168,20 @@ def _fill(both: torch.Tensor) -> torch.Tensor:
 
     A block with a known value keeps its mean (counts are whole numbers, so the blend weight
     ``clamp(count, 0, 1)`` is 0 or 1); an empty block takes the bilinearly upsampled field of the
-    next coarser level, whose blocks sum 2 x 2 blocks (ceil mode keeps an odd last row/column).
-    The pyramid stops at the first level without an empty block: the levels above it could
-    change nothing. A field with no known value at all is 0.
+    next coarser level, whose blocks sum 2 x 2 blocks (an odd last row/column is completed with
+    empty blocks). The pyramid stops at the first level without an empty block: the levels above
+    it could change nothing. A field with no known value at all is 0.
     """
     c = both.shape[1] // 2
     levels = [both]
     while max(both.shape[-2:]) > 1 and float(both[:, c:].detach().min()) < 1.0:
-        both = F.avg_pool2d(both, 2, ceil_mode=True, divisor_override=1)  # 2 x 2 sums
+        h, w = both.shape[-2:]
+        if h % 2 or w % 2:
+            both = F.pad(both, (0, w % 2, 0, h % 2))
+        # 2 x 2 sums as two additions of strided views: on the CPU several times faster than
+        # avg_pool2d (ceil_mode, divisor_override) on these small fields
+        pairs = both[..., 0::2, :] + both[..., 1::2, :]
+        both = pairs[..., 0::2] + pairs[..., 1::2]
         levels.append(both)
     field = both[:, :c] / both[:, c:].clamp_min(1.0)
     for fine in reversed(levels[:-1]):
@@ -168,7 +198,8 @@ def _stretch_last(x: torch.Tensor, dim: int, factor: float) -> torch.Tensor:
         return x
     m = x.shape[dim]
     last = torch.lerp(x.narrow(dim, m - 2, 1), x.narrow(dim, m - 1, 1), factor)
-    return torch.cat([x.narrow(dim, 0, m - 1), last], dim)
+    x.narrow(dim, m - 1, 1).copy_(last)  # in place: x is a fresh result of the caller
+    return x
 
 
 def _source_nodes(flow: torch.Tensor, iters: int, plan: _Plan) -> torch.Tensor:
@@ -184,10 +215,12 @@ def _source_nodes(flow: torch.Tensor, iters: int, plan: _Plan) -> torch.Tensor:
         the ``H x W`` image (``-1`` and ``+1`` at the first and last pixel centres).
     """
     neg_fwd = _fill(_block_sums(flow, plan)) * plan.neg_scale
-    start = plan.start.expand(flow.shape[0], *plan.start.shape)
+    # the grids are channels-last views of channels-first sums (a contiguous addition;
+    # grid_sample reads such a view as fast as a contiguous grid)
+    start = plan.start.permute(1, 2, 0).expand(flow.shape[0], -1, -1, -1)
     step = F.grid_sample(neg_fwd, start, padding_mode="border", align_corners=True)
     for _ in range(iters):
-        grid = start + step.permute(0, 2, 3, 1)
+        grid = (plan.start + step).permute(0, 2, 3, 1)
         step = F.grid_sample(neg_fwd, grid, padding_mode="border", align_corners=True)
     src = torch.addcmul(plan.base, step, plan.ratio)  # S = q + step / scale, normalised
     return _stretch_last(_stretch_last(src, 2, plan.stretch[0]), 3, plan.stretch[1])
@@ -262,22 +295,16 @@ def correct_image(
     k = 2 ** min(level, max(h, w).bit_length())  # no block beyond the image's size
     plan = _plan(h, w, k, flow.dtype, flow.device)
     rows = _node_rows(_source_nodes(flow, iters, plan), plan).to(work_dtype)
-    # uint8 is rounded half up by truncating value + 0.5: bilinear weights are convex, so the
-    # values lie in [0.5, 255.5] (up to float error). With border padding the weights sum to 1
-    # and the 0.5 is added to the image beforehand (one full-size pass less)
-    early = image.dtype == torch.uint8 and padding == "border"
-    # the full-size part (upsampling, resampling, conversion) a few frames at a time on the CPU:
-    # their temporaries then stay in the core's cache, and small allocations are reused instead
-    # of being fetched from (and returned to) the system on every call, each page a fault
-    chunk = max(1, _CHUNK_PIXELS // (h * w)) if flow.device.type == "cpu" else len(flow)
+    chunk = _chunk(flow)  # the full-size part a few frames at a time on the CPU
     outs = []
     for i in range(0, len(flow), chunk):
         grid = _upsample_rows(rows[i : i + chunk], plan, h, w)
-        part = img[i : i + chunk]
-        part = (torch.add(part, 0.5) if early else part).to(work_dtype)
+        part = img[i : i + chunk].to(work_dtype)
         out = F.grid_sample(part, grid, mode="bilinear", padding_mode=padding, align_corners=True)
         if image.dtype == torch.uint8:
-            out = (out if early else out.add_(0.5)).to(torch.uint8)
+            # rounded half up by truncating value + 0.5: bilinear weights are convex, so the
+            # values lie in [0, 255] up to float error
+            out = out.add_(0.5).to(torch.uint8)
         outs.append(out.to(image.dtype))
     out = outs[0] if len(outs) == 1 else torch.cat(outs)
     return out[:, 0] if squeeze else out
