@@ -45,8 +45,9 @@ from src.correction.sampling import pixel_to_grid
 __all__ = ["correct_image"]
 
 # pixels per chunk of the full-size work on the CPU (see _chunk): ~17 bytes each (the grid, the
-# float image, the output; or the flow's counts), so two 320x256 frames or twelve 160x128 ones
-_CHUNK_PIXELS = 1 << 18
+# float image, the output; or the flow's counts), so one 320x256 frame or six 160x128 ones (on
+# the 2-core machine of the benchmarks one frame was ~15 % faster than three, ~45 % than eight)
+_CHUNK_PIXELS = 1 << 17
 
 
 def _chunk(flow: torch.Tensor) -> int:
@@ -116,16 +117,17 @@ def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _
         )
 
 
-def _sum_rows(x: torch.Tensor, k: int) -> torch.Tensor:
-    """``(B, H, W, C)`` -> ``(B, ceil(H / k), W, C)``: NaN-skipping sums over ``k`` rows (the
-    last rows of an ``H`` that is no multiple of ``k`` form a shorter block)."""
+def _sum_rows(x: torch.Tensor, k: int, out: torch.Tensor | None = None) -> torch.Tensor:
+    """``(B, H, W, C)`` -> ``(B, ceil(H / k), W * C)``: NaN-skipping sums over ``k`` rows (the
+    last rows of an ``H`` that is no multiple of ``k`` form a shorter block), into ``out`` if
+    given (no autograd then)."""
     b, h, w, c = x.shape
     hk = h // k * k
     if hk == h:
-        return x.reshape(b, h // k, k, w * c).nansum(2).view(b, -1, w, c)  # a view of x
-    out = x[:, :hk].reshape(b, h // k, k, w * c).nansum(2)
-    out = torch.cat([out, x[:, hk:].reshape(b, 1, h - hk, w * c).nansum(2)], 1)
-    return out.view(b, -1, w, c)
+        return torch.nansum(x.reshape(b, h // k, k, w * c), 2, out=out)  # a view of x
+    rows = [x[:, :hk].reshape(b, h // k, k, w * c).nansum(2)]
+    rows.append(x[:, hk:].reshape(b, 1, h - hk, w * c).nansum(2))
+    return torch.cat(rows, 1, out=out)
 
 
 def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Tensor:
@@ -140,21 +142,21 @@ def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Te
         ``(B, 4, ceil(H / k), ceil(W / k))`` channels-first: the sums of (du, dv), then their
         counts; blocks of the last row and column are completed with unknown pixels.
     """
-    b, _, w, _ = flow.shape
+    b, h, w, _ = flow.shape
     k = plan.k
-    wb = -(-w // k)
+    hb, wb = -(-h // k), -(-w // k)
 
-    def columns(rows: list[torch.Tensor]) -> torch.Tensor:  # (n, hb, W, 2) -> (B, hb, wb, 2)
-        x = rows[0] if len(rows) == 1 else torch.cat(rows)
+    def columns(rows: torch.Tensor) -> torch.Tensor:  # (B, hb, W * 2) -> (B, hb, wb, 2)
         if wb * k != w:
-            x = F.pad(x, (0, 0, 0, wb * k - w))
-        return x.reshape(b, x.shape[1], wb, 2 * k) @ plan.pick
+            rows = F.pad(rows, (0, 2 * (wb * k - w)))
+        return rows.view(b, hb, wb, 2 * k) @ plan.pick
 
-    counts, chunk = [], _chunk(flow)
+    chunk = _chunk(flow)
+    counts = flow.new_empty(b, hb, 2 * w)
     with torch.no_grad():  # (clamp would pass the gradient of a 1.0)
-        for i in range(0, b, chunk):  # (chunks: the only full-size temporary)
-            counts.append(_sum_rows(flow[i : i + chunk].clamp(1.0, 1.0), k))  # NaN kept
-    both = torch.cat([columns([_sum_rows(flow, k)]), columns(counts)], dim=-1)  # (B, hb, wb, 4)
+        for i in range(0, b, chunk):  # (in chunks: the only full-size temporary)
+            _sum_rows(flow[i : i + chunk].clamp(1.0, 1.0), k, out=counts[i : i + chunk])
+    both = torch.cat([columns(_sum_rows(flow, k)), columns(counts)], dim=-1)  # (B, hb, wb, 4)
     if check and not math.isfinite(float(both.detach().sum())):
         # an inf flow value (nansum leaves out only NaN; clamp made it 1): unknown as well.
         # Rare, so this second pass costs nothing in the usual case
