@@ -228,24 +228,25 @@ def _source_nodes(flow: torch.Tensor, iters: int, plan: _Plan) -> torch.Tensor:
     return _stretch_last(_stretch_last(src, 2, plan.stretch[0]), 3, plan.stretch[1])
 
 
-def _node_rows(nodes: torch.Tensor, plan: _Plan) -> torch.Tensor:
-    """``(B, C, nh, nw)`` values at the nodes ``(k j, k i)`` -> ``(B, C, nh, 1, (nw - 1) k + 1)``:
-    linear along the node rows (on the small field; :func:`_upsample_rows` does the rest)."""
+def _node_rows(nodes: torch.Tensor, plan: _Plan, w: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(B, C, nh, nw)`` values at the nodes ``(k j, k i)`` -> linear along the node rows (on
+    the small field) to the ``w`` pixel columns: the node rows ``0 ... nh - 2`` and ``1 ... nh -
+    1`` as ``(B, C, nh - 1, 1, w)`` views, for :func:`_upsample_rows`."""
     b, c, nh, nw = nodes.shape
     wide = (nw - 1) * plan.k + 1
     rows = F.interpolate(nodes.reshape(b, c * nh, nw), size=wide, mode="linear", align_corners=True)
-    return rows.view(b, c, nh, 1, wide)
+    rows = rows.view(b, c, nh, 1, wide)[..., :w]
+    return rows[:, :, :-1], rows[:, :, 1:]
 
 
-def _upsample_rows(rows: torch.Tensor, plan: _Plan, h: int, w: int) -> torch.Tensor:
+def _upsample_rows(lo: torch.Tensor, hi: torch.Tensor, plan: _Plan, h: int) -> torch.Tensor:
     """:func:`_node_rows`' result -> ``(B, h, w, C)``, bilinear from the nodes: a single
     broadcast ``lerp`` between consecutive node rows, which writes the full-size result once.
     It is a channels-last view of a channels-first tensor (``grid_sample`` reads it as fast as
     a contiguous grid)."""
-    b, c, nh, _, wide = rows.shape
-    t = plan.weights.to(rows.dtype)
-    full = torch.lerp(rows[:, :, :-1], rows[:, :, 1:], t)  # (B, C, nh - 1, k, wide)
-    return full.view(b, c, (nh - 1) * plan.k, wide)[:, :, :h, :w].permute(0, 2, 3, 1)
+    b, c, m, _, w = lo.shape
+    full = torch.lerp(lo, hi, plan.weights.to(lo.dtype)).view(b, c, m * plan.k, w)
+    return (full if m * plan.k == h else full[:, :, :h]).permute(0, 2, 3, 1)
 
 
 def correct_image(
@@ -296,17 +297,24 @@ def correct_image(
     h, w = flow.shape[1:3]
     k = 2 ** min(level, max(h, w).bit_length())  # no block beyond the image's size
     plan = _plan(h, w, k, flow.dtype, flow.device)
-    rows = _node_rows(_source_nodes(flow, iters, plan), plan).to(work_dtype)
-    chunk = _chunk(flow)  # the full-size part a few frames at a time on the CPU
+    lo, hi = _node_rows(_source_nodes(flow, iters, plan).to(work_dtype), plan, w)
+    # the full-size part a few frames at a time on the CPU (see _chunk); uint8 results go
+    # straight into the output (rounded half up: the copy truncates value + 0.5, and bilinear
+    # weights are convex, so the values lie in [0, 255] up to float error)
+    chunk = _chunk(flow)
+    u8 = image.dtype == torch.uint8
+    result = torch.empty(img.shape, dtype=torch.uint8, device=img.device) if u8 else None
     outs = []
     for i in range(0, len(flow), chunk):
-        grid = _upsample_rows(rows[i : i + chunk], plan, h, w)
-        part = img[i : i + chunk].to(work_dtype)
-        out = F.grid_sample(part, grid, mode="bilinear", padding_mode=padding, align_corners=True)
-        if image.dtype == torch.uint8:
-            # rounded half up by truncating value + 0.5: bilinear weights are convex, so the
-            # values lie in [0, 255] up to float error
-            out = out.add_(0.5).to(torch.uint8)
-        outs.append(out.to(image.dtype))
-    out = outs[0] if len(outs) == 1 else torch.cat(outs)
-    return out[:, 0] if squeeze else out
+        j = slice(i, i + chunk)
+        grid = _upsample_rows(lo[j], hi[j], plan, h)
+        out = F.grid_sample(
+            img[j].to(work_dtype), grid, mode="bilinear", padding_mode=padding, align_corners=True
+        )
+        if u8:
+            result[j].copy_(out.add_(0.5))
+        else:
+            outs.append(out)
+    if not u8:
+        result = outs[0] if len(outs) == 1 else torch.cat(outs)
+    return result[:, 0] if squeeze else result
