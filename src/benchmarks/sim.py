@@ -59,17 +59,20 @@ def run(cfg) -> dict[str, Any]:
             out["fps"][f"{key}_{int(cfg.workers)}proc"] = _fps((w, h), n, int(cfg.workers), cfg)[0]
     threads = torch.get_num_threads()
     torch.set_num_threads(int(cfg.threads))
-    try:
-        for preset in cfg.epe_presets:
-            sim = SimConfig.from_mapping(
-                dict(preset=str(preset), frames=int(cfg.epe_frames), raw_resolution=[640, 512],
-                     seed=int(cfg.seed))
-            )  # fmt: skip
-            vals = [
-                plan_sequence(sim, seq).truth.input_epe(stride=int(cfg.epe_stride))
-                for seq in range(1, int(cfg.epe_seqs) + 1)
-            ]
-            out["input_epe_px"][str(preset)] = float(np.mean(vals))
-    finally:
-        torch.set_num_threads(threads)
+    # planning checks any recording already in out_dir: plan in a folder of the benchmark's own,
+    # never in the simulator's default (data/sim_raw may hold a recording made otherwise)
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            for preset in cfg.epe_presets:
+                sim = SimConfig.from_mapping(
+                    dict(preset=str(preset), frames=int(cfg.epe_frames), raw_resolution=[640, 512],
+                         seed=int(cfg.seed), out_dir=str(Path(tmp) / str(preset)))
+                )  # fmt: skip
+                vals = [
+                    plan_sequence(sim, seq).truth.input_epe(stride=int(cfg.epe_stride))
+                    for seq in range(1, int(cfg.epe_seqs) + 1)
+                ]
+                out["input_epe_px"][str(preset)] = float(np.mean(vals))
+        finally:
+            torch.set_num_threads(threads)
     return out
