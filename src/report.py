@@ -140,9 +140,22 @@ def find_jobs(folder: str | Path) -> list[Job]:
     return jobs
 
 
+def _finite(values: Sequence[float | None]) -> list[float]:
+    return [float(v) for v in values if v is not None and math.isfinite(float(v))]
+
+
 def _mean(values: Sequence[float | None]) -> float:
-    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    vals = _finite(values)
     return sum(vals) / len(vals) if vals else math.nan
+
+
+def _std(values: Sequence[float | None]) -> float:
+    """Sample standard deviation (n - 1); NaN below two values."""
+    vals = _finite(values)
+    if len(vals) < 2:
+        return math.nan
+    m = sum(vals) / len(vals)
+    return math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
 
 
 def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
@@ -150,7 +163,9 @@ def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
 
     Returns:
         ``{"columns": [labels], "runs": {label: n jobs}, "sequences": [N...],
-        "input": {N: epe}, "epe": {label: {N: epe}}, "ratio": {label: {N: ratio}}}``.
+        "input": {N: epe}, "epe": {label: {N: epe}}, "ratio": {label: {N: ratio}}}``: the means
+        over a column's jobs, and ``"epe_std"`` / ``"ratio_std"`` (same layout) their sample
+        standard deviations (NaN for a column of one job).
     """
     by_label: dict[str, list[Job]] = {}
     for job in jobs:
@@ -183,6 +198,11 @@ def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
             for c in columns
         },
     }
+    # spread over the jobs of a column (seeds): NaN where a column has one job
+    for name in ("epe", "ratio"):
+        table[f"{name}_std"] = {
+            c: {n: _std([val(j, n, name) for j in by_label[c]]) for n in sequences} for c in columns
+        }
     return table
 
 
@@ -198,6 +218,12 @@ def _ablation_markdown(t: dict[str, Any]) -> str:
         "| Seq. | | Input | " + " | ".join(cols) + " |",
         "|" + "---|" * (3 + len(cols)),
     ]
+
+    def cell(name: str, c: str, n: int, best: float, pct: bool = False) -> str:
+        mean, std = t[name][c][n], t[f"{name}_std"][c][n]
+        text = f"**{_f(mean, pct)}**" if mean == best else _f(mean, pct)
+        return text + (f" ± {_f(std, pct)}" if math.isfinite(std) else "")
+
     for n in t["sequences"]:
         epe = [t["epe"][c][n] for c in cols]
         rat = [t["ratio"][c][n] for c in cols]
@@ -205,16 +231,23 @@ def _ablation_markdown(t: dict[str, Any]) -> str:
         best_r = max((r for r in rat if math.isfinite(r)), default=math.nan)
         lines.append(
             f"| {n:02d} | EPE | {_f(t['input'][n])} | "
-            + " | ".join(f"**{_f(e)}**" if e == best else _f(e) for e in epe)
+            + " | ".join(cell("epe", c, n, best) for c in cols)
             + " |"
         )
         lines.append(
-            "| | Ratio | - | "
-            + " | ".join(f"**{_f(r, True)}**" if r == best_r else _f(r, True) for r in rat)
-            + " |"
+            "| | Ratio | - | " + " | ".join(cell("ratio", c, n, best_r, True) for c in cols) + " |"
         )
     runs = ", ".join(f"{c}: {k}" for c, k in t["runs"].items())
-    return "\n".join(lines) + f"\n\nEPE in pixels; jobs per column: {runs}.\n"
+    spread = (
+        " A column of several jobs (e.g. seeds) shows mean ± sample standard deviation."
+        if any(k > 1 for k in t["runs"].values())
+        else ""
+    )
+    return (
+        "\n".join(lines)
+        + "\n\nEPE in pixels; Ratio = share of test images whose EPE is below their input EPE;"
+        + f" jobs per column: {runs}.{spread}\n"
+    )
 
 
 def _ablation_csv(t: dict[str, Any]) -> str:

@@ -64,13 +64,19 @@ def test_ablation_table_from_multirun(multirun: Path, capsys):
     written = main([str(multirun)])
     md = (multirun / "ablation.md").read_text().splitlines()
     assert md[0] == "| Seq. | | Input | SMARSC | None | Acc. | Gyr. | Full |"
-    assert md[2] == "| 02 | EPE | 5.738 | 2.599 | 2.327 | 2.939 | 0.977 | **0.939** |"
-    assert md[3] == "| | Ratio | - | 90.4% | 93.1% | 90.4% | **100.0%** | 99.3% |"
-    assert md[4] == "| 07 | EPE | 6.593 | 2.267 | 1.802 | 1.958 | 0.896 | **0.748** |"
-    assert "Full: 2" in md[-1]
+    # Full has two jobs (seeds): mean ± sample standard deviation
+    assert md[2] == "| 02 | EPE | 5.738 | 2.599 | 2.327 | 2.939 | 0.977 | **0.939** ± 0.003 |"
+    assert md[3] == "| | Ratio | - | 90.4% | 93.1% | 90.4% | **100.0%** | 99.3% ± 0.0% |"
+    assert md[4] == "| 07 | EPE | 6.593 | 2.267 | 1.802 | 1.958 | 0.896 | **0.748** ± 0.003 |"
+    assert "Full: 2" in md[-1] and "mean ± sample standard deviation" in md[-1]
     csv = (multirun / "ablation.csv").read_text().splitlines()
     assert csv[0] == "seq,metric,input,SMARSC,None,Acc.,Gyr.,Full"
     assert csv[1] == "02,epe,5.738,2.599,2.327,2.939,0.977,0.939"
+    from src.report import ablation_table, find_jobs
+
+    t = ablation_table(find_jobs(multirun))
+    assert t["epe_std"]["Full"][7] == pytest.approx(0.004 / 2**0.5)  # |0.746 - 0.750| / sqrt(2)
+    assert t["epe_std"]["Gyr."][2] != t["epe_std"]["Gyr."][2]  # one job: NaN, not 0
     img = cv2.imread(str(written["ablation.png"]))
     assert img is not None and img.shape[0] > 100
     assert "| 02 | EPE |" in capsys.readouterr().out
