@@ -42,6 +42,8 @@ TARGETS = {
     "depth_rel_error_median": ("<=", 0.05),
     "gt_pixel_share": (">=", 0.60),
 }
+# the processed size (W, H) the targets are set for: the paper's
+TARGET_RESOLUTION = (320, 256)
 
 
 def truth_frame(
@@ -167,6 +169,7 @@ def verify_sequence(
     c = _stats(np.concatenate(cv_err_true) if cv_err_true else np.zeros(0))
     return {
         "frames": n,
+        "resolution": [int(w), int(h)],
         "depth_rel_error_median": d["median"],
         "depth_rel_error_mean": d["mean"],
         "gs1_flow_error_mean_px": f["mean"],
@@ -229,6 +232,17 @@ def report_markdown(results: dict[int, dict[str, Any]]) -> str:
                 f"{results[s]['images'][key]:.3f}" if results[s]["images"] else "-" for s in seqs
             ]
             lines.append(f"| {label} | " + " | ".join(vals) + " | |")
+    sizes = sorted({tuple(results[s].get("resolution", TARGET_RESOLUTION)) for s in seqs})
+    if any(size != TARGET_RESOLUTION for size in sizes):
+        tw, th = TARGET_RESOLUTION
+        lines += [
+            "",
+            f"The targets are set for {tw} x {th} images; these are "
+            + ", ".join(f"{w} x {h}" for w, h in sizes)
+            + ". Triangulated depth gets coarser with the pixels (its relative error grows at a "
+            "smaller size) while the flow error in pixels shrinks, so a MISSED here compares "
+            f"against a {tw} x {th} target and is no fault by itself (README: checking the data).",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -163,4 +163,11 @@ def test_verify_command_writes_the_report(sim_raw, sim_processed):
     md = (sim_processed / "verify_report.md").read_text()
     assert "GS1-flow error vs exact, mean (px)" in md and "seq01" in md
     data = json.loads((sim_processed / "verify_report.json").read_text())
-    assert data["seq01"]["frames"] == 5
+    assert data["seq01"]["frames"] == 5 and data["seq01"]["resolution"] == [320, 256]
+    # the targets are the paper's size's: a report at another size says so
+    from src.data.prepare.verify import report_markdown
+
+    assert "The targets are set for" not in md
+    small = {1: {**result["verify"][1], "resolution": [160, 128]}}
+    note = report_markdown(small).splitlines()[-1]
+    assert note.startswith("The targets are set for 320 x 256 images; these are 160 x 128.")
