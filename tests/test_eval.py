@@ -67,6 +67,8 @@ def _train_run(root: Path, data_root: Path, model: str, extra: list[str]) -> Pat
     trainer.fit(module, datamodule=dm)
     ckpt = run / "checkpoints" / "last.ckpt"
     trainer.save_checkpoint(ckpt)
+    # the best checkpoint of a training run holds the weights only (conf/callbacks/default.yaml)
+    trainer.save_checkpoint(run / "checkpoints" / "best.ckpt", weights_only=True)
     return ckpt
 
 
@@ -136,6 +138,27 @@ def test_eval_writes_table_metrics_images(runs, tmp_path):
     assert csv[0] == "seq,metric,input,model,again,gyro,oracle"
     pngs = sorted((out / "corrected" / "seq02" / "model").glob("*.png"))
     assert len(pngs) == 10
+    # named as the processed frames they correct (images/<frame>.png)
+    frames = {p.name for p in (runs["data"] / "seq02" / "cam1" / "images").glob("*.png")}
+    assert {p.name for p in pngs} == frames
+
+
+def test_eval_loads_weights_only_best_checkpoints(runs, tmp_path):
+    """checkpoints/best.ckpt (weights and hyper-parameters, no optimiser state) evaluates as the
+    full checkpoint of the same weights does."""
+    import torch
+
+    from src.eval import evaluate
+
+    best = {k: runs[k].with_name("best.ckpt") for k in ("pose", "depth")}
+    for path in best.values():
+        assert "optimizer_states" not in torch.load(path, map_location="cpu", weights_only=False)
+    extra = ["references=[]", "save_images=none"]
+    full, _ = evaluate(_eval_cfg(runs, tmp_path / "full", extra))
+    ckpts = [f"pose_ckpt={best['pose']}", f"depth_ckpt={best['depth']}"]
+    light, _ = evaluate(_eval_cfg(runs, tmp_path / "best", [*extra, *ckpts]))
+    assert light["test/seq02/epe"] == pytest.approx(full["test/seq02/epe"], rel=1e-6)
+    assert light["test/seq02/epe_input"] == pytest.approx(full["test/seq02/epe_input"], rel=1e-6)
 
 
 def test_eval_gt_depth_matches_training_metric(runs, tmp_path):

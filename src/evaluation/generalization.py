@@ -31,7 +31,13 @@ from src.data.whu import find_sequences
 from src.data.whu.convert import convert_whu_sequence
 from src.evaluation.figures import edge_overlay, save_png
 from src.evaluation.metrics import metric_dict, table_csv, table_markdown
-from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
+from src.evaluation.pipeline import (
+    REFERENCES,
+    SequenceRun,
+    StageTimer,
+    corrected_path,
+    evaluate_sequence,
+)
 from src.evaluation.runner import (
     EvalError,
     check_imu,
@@ -220,5 +226,5 @@ def _figure(path: Path, seq, run: SequenceRun, n: int, canny: tuple[int, int]) -
     idx = np.unique(np.linspace(0, seq.n_frames - 1, min(n, seq.n_frames)).round().astype(int))
     rs = [seq.image(int(i)) for i in idx]
     gs = [seq.image_gs(int(i)) for i in idx]
-    corrected = [cv2.imread(str(folder / f"{int(i):05d}.png"), cv2.IMREAD_GRAYSCALE) for i in idx]
+    corrected = [cv2.imread(str(corrected_path(folder, i)), cv2.IMREAD_GRAYSCALE) for i in idx]
     save_png(path, fig8(rs, corrected, gs, canny=canny))

@@ -54,6 +54,7 @@ __all__ = [
     "REFERENCES",
     "SequenceRun",
     "StageTimer",
+    "corrected_path",
     "evaluate_sequence",
     "image_quality",
     "row_spacing_s",
@@ -61,6 +62,12 @@ __all__ = [
 
 REFERENCES = ("gyro", "oracle")
 TUM_RAW_HEIGHT = 1024
+
+
+def corrected_path(folder: Path, frame: int) -> Path:
+    """The corrected image of processed frame ``frame`` in ``folder``: ``<frame>.png``, named as
+    the processed layout names the frame's RS image (``images/<frame>.png``)."""
+    return Path(folder) / f"{int(frame)}.png"
 
 
 def row_spacing_s(seq: ProcessedSequence) -> float:
@@ -255,7 +262,7 @@ def evaluate_sequence(
                     folder = out / "corrected" / f"seq{seq.seq_id:02d}" / m
                     for j, f in enumerate(frames):
                         written.append(
-                            save_png(folder / f"{int(f):05d}.png", corrected[j].cpu().numpy())
+                            save_png(corrected_path(folder, f), corrected[j].cpu().numpy())
                         )
             bar.update(B)
     bar.close()

@@ -35,7 +35,13 @@ from src.correction.inverse_warp import correct_image
 from src.data.processed import ProcessedSequence
 from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
-from src.evaluation.pipeline import REFERENCES, SequenceRun, StageTimer, evaluate_sequence
+from src.evaluation.pipeline import (
+    REFERENCES,
+    SequenceRun,
+    StageTimer,
+    corrected_path,
+    evaluate_sequence,
+)
 from src.geometry import intrinsics_to_matrix
 from src.models.components.rsposenet import SENSOR_CHANNELS
 from src.odometry.dso_export import export_dso_sequence
@@ -227,7 +233,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     idx = np.arange(0, n, int(cfg.odometry.stride))
     if len(idx) < 3:
         raise EvalError(f"odometry: {len(idx)} frames of seq{seq.seq_id:02d}, need >= 3")
-    corrected = [cv2.imread(str(folder / f"{i:05d}.png"), cv2.IMREAD_UNCHANGED) for i in idx]
+    corrected = [cv2.imread(str(corrected_path(folder, i)), cv2.IMREAD_UNCHANGED) for i in idx]
     inputs = {
         "rs": [seq.image(int(i)) for i in idx],
         "corrected": corrected,
@@ -259,7 +265,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     _write_text(out / "odometry.md", "\n".join(lines) + "\n")
     if cfg.odometry.dso_export:
         all_idx = np.arange(seq.n_frames)
-        images = (cv2.imread(str(folder / f"{i:05d}.png"), cv2.IMREAD_UNCHANGED) for i in all_idx)
+        images = (cv2.imread(str(corrected_path(folder, i)), cv2.IMREAD_UNCHANGED) for i in all_idx)
         export_dso_sequence(
             out / "dso" / f"seq{seq.seq_id:02d}",
             images,

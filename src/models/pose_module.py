@@ -4,8 +4,9 @@ Training follows a list of phases, each ``{loss, epochs, lr}`` with ``loss`` in 
 (paper: pose loss 50 epochs at 1e-3, then EPE loss 50 epochs at 1e-4). At the first epoch of a
 phase the best weights of the previous phase (lowest ``val/epe``) are restored and a fresh Adam
 optimiser is built at the phase's learning rate. The phase state (active phase, best weights and
-score of the running phase) is saved in every checkpoint, so resuming in either phase continues
-where it stopped. Epochs beyond the listed phases continue the last one.
+score of the running phase) is saved in every resumable checkpoint, so resuming in either phase
+continues where it stopped (:meth:`RsPoseLitModule.on_save_checkpoint`). Epochs beyond the listed
+phases continue the last one.
 
 ``val/epe`` (GT depth + predicted row poses through the LUT, projected with
 :func:`src.geometry.rs_to_gs_flow`) is logged in every phase, so it can select best checkpoints
@@ -170,10 +171,25 @@ class RsPoseLitModule(L.LightningModule):
         )
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Store the phase state; the running phase's best weights only where they are needed.
+
+        Those weights are what the next phase starts from, so a resumable checkpoint (one with
+        ``optimizer_states``) needs them, unless they are the checkpoint's own weights (the
+        epoch just validated was the phase's best): then ``best_state`` is ``"state_dict"``
+        instead of a second copy. A weights-only checkpoint (the best one, for evaluation)
+        cannot resume training and stores none.
+        """
+        best: dict[str, torch.Tensor] | str | None = None
+        if "optimizer_states" in checkpoint and self._best_state is not None:
+            weights = checkpoint["state_dict"]
+            same = self._best_state.keys() == weights.keys() and all(
+                torch.equal(v, weights[k].detach().cpu()) for k, v in self._best_state.items()
+            )
+            best = "state_dict" if same else self._best_state
         checkpoint["rs_phases"] = {
             "active_phase": self.active_phase,
             "best_epe": self._best_epe,
-            "best_state": self._best_state,
+            "best_state": best,
             "phases": [asdict(p) for p in self.phases],
         }
 
@@ -183,7 +199,10 @@ class RsPoseLitModule(L.LightningModule):
             return
         self.active_phase = min(int(state["active_phase"]), len(self.phases) - 1)
         self._best_epe = float(state["best_epe"])
-        self._best_state = state["best_state"]
+        best = state.get("best_state")
+        if best == "state_dict":  # the best weights were the checkpoint's own
+            best = {k: v.detach().cpu().clone() for k, v in checkpoint["state_dict"].items()}
+        self._best_state = best
 
     # ------------------------------------------------------------------------------------ steps
     def forward(self, image: torch.Tensor, imu: torch.Tensor | None = None) -> torch.Tensor:

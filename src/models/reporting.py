@@ -22,7 +22,12 @@ from src.correction.inverse_warp import correct_image
 
 log = logging.getLogger(__name__)
 
-__all__ = ["format_sequence_table", "log_example_images", "report_sequence_table"]
+__all__ = ["RATIO_NOTE", "format_sequence_table", "log_example_images", "report_sequence_table"]
+
+RATIO_NOTE = (
+    "EPE: mean end-point error of the RS -> GS1 flow (px); input EPE: that of the uncorrected "
+    "image; Ratio: share of frames whose EPE is below their input EPE."
+)
 
 
 def format_sequence_table(res: dict) -> list[list[str]]:
@@ -50,7 +55,7 @@ def report_sequence_table(
         return
     header = ["sequence", "frames", "input EPE (px)", "EPE (px)", "Ratio"]
     rows = format_sequence_table(res)
-    table = Table(title=title)
+    table = Table(title=title, caption=RATIO_NOTE)
     for h in header:
         table.add_column(h, justify="right")
     for row in rows:
@@ -61,7 +66,7 @@ def report_sequence_table(
     ]
     out = Path(module.trainer.default_root_dir) / "test_per_sequence.md"
     try:
-        out.write_text("\n".join(md) + "\n")
+        out.write_text("\n".join(md) + f"\n\n{RATIO_NOTE}\n")
     except OSError as err:
         log.warning(f"could not write {out}: {err}")
     for lg in module.loggers:

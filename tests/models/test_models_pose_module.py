@@ -142,6 +142,45 @@ def test_resume_at_the_boundary_switches(tiny_root, base_run, tmp_path):
         torch.testing.assert_close(first["state"][k], v, rtol=0, atol=0, msg=k)
 
 
+def test_checkpoints_hold_the_best_weights_once(base_run):
+    """A resumable checkpoint stores the running phase's best weights only when they differ from
+    its own weights; otherwise it says "state_dict" (no second copy)."""
+    out, rec = base_run
+    for epoch in range(4):
+        saved = torch.load(out / "ckpt" / f"epoch={epoch}.ckpt", map_location="cpu")
+        best = saved["rs_phases"]["best_state"]
+        start = 0 if epoch < 2 else 2  # the phase-2 switch starts a new best
+        best_epoch = min(range(start, epoch + 1), key=lambda e: rec.val[e][0])
+        if best_epoch == epoch:
+            assert best == "state_dict", epoch
+        else:
+            for k, v in rec.val[best_epoch][1].items():
+                torch.testing.assert_close(best[k], v, rtol=0, atol=0, msg=k)
+
+
+def test_best_state_round_trip_and_weights_only():
+    module = _module()
+    weights = _state(module)
+    other = {k: v + 1 if v.is_floating_point() else v for k, v in weights.items()}
+    for best, stored in ((other, dict), (weights, str), (None, type(None))):
+        module._best_state = best
+        ckpt = {"state_dict": module.state_dict(), "optimizer_states": [{}]}
+        module.on_save_checkpoint(ckpt)
+        assert isinstance(ckpt["rs_phases"]["best_state"], stored)
+        fresh = _module()
+        fresh.on_load_checkpoint(ckpt)
+        if best is None:
+            assert fresh._best_state is None
+        else:
+            for k, v in best.items():
+                torch.testing.assert_close(fresh._best_state[k], v, rtol=0, atol=0, msg=k)
+    # a weights-only checkpoint (no optimiser state) cannot resume: no best weights in it
+    module._best_state = other
+    ckpt = {"state_dict": module.state_dict()}
+    module.on_save_checkpoint(ckpt)
+    assert ckpt["rs_phases"]["best_state"] is None
+
+
 def test_phase_validation():
     with pytest.raises(ValueError, match="phase loss must be one of"):
         _module([{"loss": "l2", "epochs": 1, "lr": 1e-3}])
@@ -177,5 +216,6 @@ def test_examples_and_table_go_to_wandb_and_csv_gets_scalars(tiny_root, tmp_path
     assert list((run_dir / "media" / "table" / "test").glob("per_sequence*.table.json"))
     rows = (tmp_path / "test_per_sequence.md").read_text().splitlines()
     assert rows[2].startswith("| 02 | 10 |") and rows[3].startswith("| all | 10 |")
+    assert rows[-1].endswith("Ratio: share of frames whose EPE is below their input EPE.")
     header = (Path(csv.log_dir) / "metrics.csv").read_text().splitlines()[0]
     assert "test/seq02/epe" in header and "test/epe_input" in header
