@@ -6,20 +6,23 @@ app, which returns the optimised metric so that sweepers (multirun, Optuna) can 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import hydra
 import lightning as L
 import torch
+from hydra.core.hydra_config import HydraConfig
 from lightning import Callback, LightningDataModule, LightningModule, Trainer
 from lightning.pytorch.loggers import Logger
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from src.utils import (
     RankedLogger,
     extras,
     get_metric_value,
     hydra_ddp,
+    instantiate,
     instantiate_callbacks,
     instantiate_loggers,
     log_hyperparameters,
@@ -27,9 +30,37 @@ from src.utils import (
     task_wrapper,
     write_metrics_json,
 )
+from src.utils.errors import UserError, report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
+
+
+def check_runnable(cfg: DictConfig) -> None:
+    """Refuse, before anything is built, a config that ``src.train`` cannot run as asked.
+
+    Raises:
+        UserError: an evaluation-only experiment (``eval_only: true``, e.g.
+            ``experiment=generalization_whu``), or training resumed from a weights-only
+            checkpoint (``checkpoints/best.ckpt``: no optimiser state to resume).
+    """
+    if cfg.get("eval_only"):
+        name = OmegaConf.select(cfg, "hydra.runtime.choices.experiment", default=None)
+        if name is None and HydraConfig.initialized():
+            name = HydraConfig.get().runtime.choices.get("experiment")
+        raise UserError(
+            f"experiment={name or '<this experiment>'} is an evaluation experiment: it trains "
+            f"nothing. Run it with: python -m src.eval experiment={name or '<name>'} "
+            "pose_ckpt=<ckpt> depth_ckpt=<ckpt>"
+        )
+    ckpt = cfg.get("ckpt_path")
+    if cfg.get("train") and ckpt and Path(str(ckpt)).is_file():
+        data = torch.load(str(ckpt), map_location="cpu", mmap=True, weights_only=False)
+        if "optimizer_states" not in data:
+            raise UserError(
+                f"ckpt_path={ckpt} holds weights only (a best checkpoint): training cannot resume "
+                "from it. Resume from <run>/checkpoints/last.ckpt, or test it with train=false"
+            )
 
 
 @task_wrapper
@@ -42,22 +73,23 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     Returns:
         ``(metrics, objects)``: every metric logged by fit and test, and the instantiated objects.
     """
+    check_runnable(cfg)
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
     if cfg.get("torch_threads"):
         torch.set_num_threads(int(cfg.torch_threads))
 
     log.info(f"Instantiating datamodule <{cfg.data._target_}>")
-    datamodule: LightningDataModule = hydra.utils.instantiate(cfg.data)
+    datamodule: LightningDataModule = instantiate(cfg.data)
 
     log.info(f"Instantiating model <{cfg.model._target_}>")
-    model: LightningModule = hydra.utils.instantiate(cfg.model)
+    model: LightningModule = instantiate(cfg.model)
 
     callbacks: list[Callback] = instantiate_callbacks(cfg.get("callbacks"))
     logger: list[Logger] = instantiate_loggers(cfg.get("logger"))
 
     log.info(f"Instantiating trainer <{cfg.trainer._target_}>")
-    trainer: Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
+    trainer: Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
 
     objects = {
         "cfg": cfg,
@@ -96,10 +128,12 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
+@report_user_errors
 def main(cfg: DictConfig) -> float | None:
     """Hydra app of ``python -m src.train``; returns ``cfg.optimized_metric`` for sweepers."""
     # DDP ranks of a multirun job start that job only, not the whole sweep again
     hydra_ddp.install()
+    check_runnable(cfg)  # before the task wrapper: a refusal is one line, not a failed task
     extras(cfg)
     with hydra_ddp.job_scope():
         metrics, _ = train(cfg)

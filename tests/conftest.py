@@ -51,6 +51,26 @@ def compose_config(
     return cfg
 
 
+def run_app(app: str, args: Sequence[str], monkeypatch: pytest.MonkeyPatch) -> int:
+    """``python -m src.<app> <args>`` in this process, Hydra's command line included (``--help``,
+    ``--cfg job``, overrides); returns the exit code (0 when ``main`` returns)."""
+    import importlib
+    import sys
+
+    module = importlib.import_module(f"src.{app}")
+    # Hydra finds conf/ relative to the entry point's file, as under `python -m`
+    monkeypatch.setenv("HYDRA_MAIN_MODULE", "__main__")
+    monkeypatch.setattr(sys, "argv", [f"{app}.py", *args])
+    GlobalHydra.instance().clear()
+    try:
+        module.main()
+    except SystemExit as exit_:
+        return exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
+    finally:
+        GlobalHydra.instance().clear()
+    return 0
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _one_torch_thread():
     """One torch thread for the suite: its many small tensor ops run faster than with two

@@ -16,7 +16,7 @@ from omegaconf import open_dict
 
 from src.data.processed import ProcessedFormatError
 from src.train import train
-from tests.conftest import CONF_DIR, ROOT, compose_config
+from tests.conftest import CONF_DIR, ROOT, compose_config, run_app
 from tests.models.tiny_data import write_tiny
 
 # the training experiments (the group also holds evaluation ones, e.g. generalization_whu)
@@ -136,6 +136,38 @@ def test_bad_folder_is_one_clear_error(tmp_path):
     assert "python -m src.prepare raw_dir=" in str(err.value)
 
 
+def test_a_mistyped_data_root_is_an_error_not_a_fresh_simulation(tmp_path):
+    """With the default (simulated) data, a data.root outside the simulated-data folder that does
+    not exist is refused by name; nothing is recorded."""
+    import hydra
+
+    data_dir = tmp_path / "data"
+    typo = tmp_path / "datasets" / "tumrs_procesed"
+    cfg = _config(tmp_path, [f"paths.data_dir={data_dir}", f"data.root={typo}"])
+    assert cfg.data.sim_dir == f"{data_dir}/sim_tumrs"
+    dm = hydra.utils.instantiate(cfg.data)
+    with pytest.raises(ProcessedFormatError, match=rf"data.root={typo} does not exist") as err:
+        dm.prepare_data()
+    assert f"made only inside {data_dir}/sim_tumrs" in str(err.value)
+    assert not data_dir.exists() and not typo.exists()
+
+
+def test_an_evaluation_experiment_is_refused(tmp_path, monkeypatch, capsys):
+    """experiment=generalization_whu trains nothing: src.train refuses it and names src.eval."""
+    from src.utils.errors import USER_ERROR_EXIT, UserError
+
+    cfg = _config(tmp_path, ["experiment=generalization_whu"])
+    with pytest.raises(UserError, match=r"evaluation experiment.*python -m src\.eval"):
+        train(cfg)
+    run_dir = tmp_path / "cli"
+    args = ["experiment=generalization_whu", f"hydra.run.dir={run_dir}"]
+    assert run_app("train", args, monkeypatch) == USER_ERROR_EXIT
+    err = capsys.readouterr().err
+    assert err.startswith("error: experiment=generalization_whu is an evaluation experiment")
+    assert "python -m src.eval experiment=generalization_whu pose_ckpt=" in err
+    assert not (run_dir / "checkpoints").exists()
+
+
 @pytest.mark.slow
 def test_quick_start_end_to_end(tmp_path):
     """`python -m src.train` from a cold start: data made, two phases, test EPE <= 50% of input."""
@@ -174,7 +206,19 @@ def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
     overrides += ["trainer.max_epochs=1", "++trainer.limit_train_batches=2", "test=false"]
     _, objects = train(_config(tmp_path / "fit", overrides))
     ckpt = objects["trainer"].checkpoint_callback.best_model_path
-    assert ckpt and Path(ckpt).is_file()
+    assert ckpt and Path(ckpt).name == "best.ckpt" and Path(ckpt).is_file()
+    # the best checkpoint holds the weights only; last.ckpt can resume (optimiser state)
+    last = Path(ckpt).with_name("last.ckpt")
+    best_data = torch.load(ckpt, map_location="cpu", weights_only=False)
+    last_data = torch.load(last, map_location="cpu", weights_only=False)
+    assert "optimizer_states" not in best_data and best_data["rs_phases"]["best_state"] is None
+    assert "optimizer_states" in last_data and last_data["optimizer_states"][0]["state"]
+    assert Path(ckpt).stat().st_size < 0.5 * last.stat().st_size
+    # training cannot resume from weights only: refused by name before anything is built
+    from src.utils.errors import UserError
+
+    with pytest.raises(UserError, match=r"holds weights only .* Resume from .*last\.ckpt"):
+        train(_config(tmp_path / "resume", [*overrides, f"ckpt_path={ckpt}"]))
     record_dataset(
         tmp_path / "whu", seqs=(1,), frames=4, raw_resolution=(160, 128), fmt="whu", progress=False
     )

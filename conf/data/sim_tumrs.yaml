@@ -8,8 +8,11 @@ defaults:
 
 _target_: src.data.datamodules.SimTumRsDataModule
 
-raw_dir: ${paths.data_dir}/sim_tumrs/raw
-root: ${paths.data_dir}/sim_tumrs/processed_160x128
+# the project's simulated-data folder: data are recorded and processed only for a root inside it;
+# any other root must exist (a mistyped path is an error, never a fresh simulated set)
+sim_dir: ${paths.data_dir}/sim_tumrs
+raw_dir: ${.sim_dir}/raw
+root: ${.sim_dir}/processed_160x128
 # record_dataset(raw_dir, **sim)
 sim:
   seqs: [1, 2, 3]

@@ -6,6 +6,9 @@
 # Real WHU data: whu.simulate=false whu.groups.<name>.root=<folder> (layout: conf/data/whu.yaml).
 
 task_name: eval_whu
+# an evaluation experiment: `python -m src.train experiment=generalization_whu` refuses it (and
+# train's --help leaves it out)
+eval_only: true
 tags: ["paper", "generalization", "whu"]
 
 whu:

@@ -3,10 +3,10 @@
 root_dir: ${oc.env:PROJECT_ROOT,.}
 
 # datasets: simulated raw recordings and processed training sets (git-ignored)
-data_dir: ${paths.root_dir}/data/
+data_dir: ${paths.root_dir}/data
 
 # every run's folder lives below this (git-ignored)
-log_dir: ${paths.root_dir}/logs/
+log_dir: ${paths.root_dir}/logs
 
 # this run's folder, made by Hydra (checkpoints, metrics.json, logs, config)
 output_dir: ${hydra:runtime.output_dir}

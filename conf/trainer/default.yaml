@@ -16,3 +16,12 @@ log_every_n_steps: 10
 
 # set true for bit-exact reproducibility (slower)
 deterministic: false
+
+# often-set Trainer options, at Lightning's defaults, so that `trainer.<key>=...` needs no `+`
+# (any other Trainer argument: `+trainer.<key>=...`; a misspelled one is named with the closest)
+gradient_clip_val: null
+accumulate_grad_batches: 1
+fast_dev_run: false
+limit_train_batches: null
+limit_val_batches: null
+limit_test_batches: null

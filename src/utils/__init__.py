@@ -1,6 +1,6 @@
 """Shared helpers of the entry points: config instantiation, logging, the task wrapper."""
 
-from src.utils.instantiators import instantiate_callbacks, instantiate_loggers
+from src.utils.instantiators import instantiate, instantiate_callbacks, instantiate_loggers
 from src.utils.logging_utils import log_hyperparameters
 from src.utils.pylogger import RankedLogger
 from src.utils.resolvers import register_resolvers
@@ -19,6 +19,7 @@ __all__ = [
     "RankedLogger",
     "extras",
     "get_metric_value",
+    "instantiate",
     "instantiate_callbacks",
     "instantiate_loggers",
     "log_hyperparameters",

@@ -85,7 +85,8 @@ def split_frames(
         if missing:
             raise ValueError(
                 f"{name} {missing} are not in the processed folder "
-                f"(sequences found: {list(seq_ids)})"
+                f"(sequences found: {list(seq_ids)}); choose some of those with "
+                f"data.{name}=[...] (the paper's split tests on 2 and 7)"
             )
         return seqs
 
@@ -346,13 +347,18 @@ class SimTumRsDataModule(ProcessedDataModule):
     ``prepare_data`` records the raw sequences (``src.sim.record_dataset(raw_dir, **sim)``) and
     processes them (``src.data.prepare.prepare_dataset(raw_dir, root, **prepare)``) unless the
     processed folder already holds every sequence of ``sim.seqs`` complete; both steps are
-    resumable, so an interrupted first run picks up where it stopped.
+    resumable, so an interrupted first run picks up where it stopped. Only a ``root`` inside
+    ``sim_dir`` (the project's simulated-data folder) is made this way: anywhere else an absent or
+    incomplete ``root`` is an error naming it (a mistyped path to a real processed set must not
+    train on fresh simulated data).
 
     Args:
         raw_dir: where the simulated raw recordings go.
         sim: keyword arguments of ``record_dataset`` (``seqs``, ``frames``, ``seed``, ``preset``,
             ``raw_resolution``, ...).
         prepare: keyword arguments of ``prepare_dataset`` (``resolution``, ...).
+        sim_dir: the folder simulated data may be made in (``root`` must lie inside it); None =
+            the folder holding ``raw_dir``.
         **kwargs: those of :class:`ProcessedDataModule` (``root`` = the processed folder).
     """
 
@@ -361,15 +367,17 @@ class SimTumRsDataModule(ProcessedDataModule):
         raw_dir: str | os.PathLike,
         sim: dict[str, Any] | None = None,
         prepare: dict[str, Any] | None = None,
+        sim_dir: str | os.PathLike | None = None,
         **kwargs: Any,
     ) -> None:
         # plain (checkpointed) hyper-parameters
         raw_dir, sim, prepare = str(raw_dir), _plain(sim), _plain(prepare)
+        sim_dir = str(Path(raw_dir).parent if sim_dir is None else sim_dir)
         kwargs = {
             k: OmegaConf.to_container(v) if OmegaConf.is_config(v) else v for k, v in kwargs.items()
         }
         super().__init__(**kwargs)
-        self.raw_dir = Path(raw_dir)
+        self.raw_dir, self.sim_dir = Path(raw_dir), Path(sim_dir)
         self.sim, self.prepare = sim, prepare
 
     @property
@@ -386,6 +394,14 @@ class SimTumRsDataModule(ProcessedDataModule):
 
     def prepare_data(self) -> None:
         if not self._complete():
+            if not self.root.resolve().is_relative_to(self.sim_dir.resolve()):
+                what = "is incomplete" if self.root.exists() else "does not exist"
+                raise ProcessedFormatError(
+                    f"data.root={self.root} {what}, and simulated data are made only inside "
+                    f"{self.sim_dir} (data.sim_dir). For a processed folder of your own check the "
+                    "path (data=tumrs data.root=<folder>)\n  "
+                    f"({PREPARE_HINT})"
+                )
             from src.data.prepare import prepare_dataset
             from src.sim import record_dataset
 
