@@ -12,23 +12,15 @@ from lightning import Trainer
 from lightning.pytorch.loggers import CSVLogger, WandbLogger
 from omegaconf import OmegaConf
 
+from src.utils.app_help import defaults_groups as app_defaults_groups
 from tests.conftest import CONF_DIR, ROOT, compose_config
 
 ENTRY_CONFIGS = sorted(p.stem for p in CONF_DIR.glob("*.yaml"))
 
 
 def defaults_groups(config_name: str) -> list[str]:
-    """The config groups named in the defaults list of ``conf/<config_name>.yaml``."""
-    defaults = OmegaConf.load(CONF_DIR / f"{config_name}.yaml").get("defaults", [])
-    groups = []
-    for entry in defaults:
-        if not isinstance(entry, dict) and not OmegaConf.is_dict(entry):
-            continue
-        for key in entry:
-            group = str(key).replace("optional ", "").replace("override ", "").strip()
-            if group not in {"hydra", "local"} and (CONF_DIR / group).is_dir():
-                groups.append(group)
-    return groups
+    """The config groups under conf/ named in the defaults list of ``conf/<config_name>.yaml``."""
+    return [g for g in app_defaults_groups(config_name) if g != "local" and (CONF_DIR / g).is_dir()]
 
 
 # every option of every group, with the entry configs that select from that group

@@ -13,3 +13,19 @@ job_logging:
     file:
       # the log file of a run sits in its own folder
       filename: ${hydra.runtime.output_dir}/${task_name}.log
+
+# --help lists the groups this app uses (src/utils/app_help.py), not every group under conf/
+help:
+  template: |
+    ${hydra.help.header}
+    == Configuration groups ==
+    Compose your configuration from those groups (group=option)
+
+    ${app_config_groups:}
+
+    == Config ==
+    Override anything in the config (foo.bar=value)
+
+    $CONFIG
+
+    ${hydra.help.footer}

@@ -16,7 +16,17 @@ def concat(*lists) -> list:
     return out
 
 
+def app_config_groups() -> str:
+    """``${app_config_groups:}`` (help template): the groups of the running app and their options
+    (:func:`src.utils.app_help.app_config_groups`)."""
+    from src.utils.app_help import app_config_groups as groups
+
+    return groups()
+
+
 def register_resolvers() -> None:
     """Register the project's resolvers (idempotent)."""
     if not OmegaConf.has_resolver("concat"):
         OmegaConf.register_new_resolver("concat", concat)
+    if not OmegaConf.has_resolver("app_config_groups"):
+        OmegaConf.register_new_resolver("app_config_groups", app_config_groups)
