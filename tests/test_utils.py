@@ -71,3 +71,22 @@ def test_report_user_errors_prints_one_line_and_exits_2(capsys):
 
     with pytest.raises(KeyError):  # a bug keeps its traceback
         bug()
+
+
+def test_a_misspelled_option_names_the_closest(tmp_path):
+    """Hydra's hint for a key not in the config is `+key=value`; a misspelled key given so is an
+    error naming the config key and the closest options, not a TypeError inside Lightning."""
+    from src.utils import instantiate
+    from src.utils.errors import UserError
+    from tests.conftest import compose_config
+
+    cfg = compose_config("train", ["trainer.gradient_clip_val=1.0", "+trainer.gradient_clip=1"])
+    assert cfg.trainer.gradient_clip_val == 1.0  # an option of the config: no `+` needed
+    with pytest.raises(UserError, match=r"^trainer\.gradient_clip: .*Trainer takes no option") as e:
+        instantiate(cfg.trainer, logger=False)
+    assert "did you mean trainer.gradient_clip_val" in str(e.value)
+    cfg = compose_config("train", ["+model.net.lstm_forgetbias=2"])
+    with pytest.raises(UserError, match=r"did you mean model\.net\.lstm_forget_bias\?"):
+        instantiate(cfg.model)
+    with pytest.raises(UserError, match=r"model\.net\.zzz: .* it takes: backbone, "):
+        instantiate(compose_config("train", ["+model.net.zzz=1"]).model)

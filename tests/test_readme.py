@@ -1,0 +1,358 @@
+"""README.md is a contract: its walk-through runs verbatim, and every other command composes.
+
+- ``test_walkthrough_runs_verbatim`` (slow; CI runs it): the bash block after
+  ``<!-- walkthrough -->`` runs as written, in a fresh copy of the repository, and leaves what the
+  README says it leaves.
+- ``test_readme_command_composes``: every other ``python -m src.<app> ...`` command of the README
+  (code blocks and inline code) goes through the app's own command line with ``--cfg job``
+  (placeholders such as ``<ckpt>`` or ``...`` filled with test paths; a ``--multirun`` sweep is
+  composed once per swept value), so a README command that stops composing fails the suite.
+  ``src.report`` (no Hydra) runs for real on a small fake multirun folder.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from src.utils.app_help import defaults_groups
+from tests.conftest import ROOT, compose_config, run_app
+
+README = ROOT / "README.md"
+MARK = "<!-- walkthrough -->"
+HYDRA_APPS = ("train", "eval", "simulate", "prepare", "bench")
+# the walk-through's time budget on a 2-core machine (README: "in a few minutes")
+WALKTHROUGH_BUDGET_S = 300
+
+
+def walkthrough_block(text: str) -> str:
+    """The bash code blocks between the walk-through marker and the next heading."""
+    lines = text[text.index(MARK) + len(MARK) :].splitlines()
+    blocks, current, fenced = [], None, False
+    for line in lines:
+        if line.startswith("```"):
+            fenced = not fenced
+            if fenced and line.strip() == "```bash":
+                current = []
+            elif not fenced and current is not None:
+                blocks.append("\n".join(current))
+                current = None
+            continue
+        if not fenced and line.startswith("#"):
+            break
+        if fenced and current is not None:
+            current.append(line)
+    if not blocks:
+        raise AssertionError(f"README.md: no bash block after {MARK}")
+    return "\n".join(blocks) + "\n"
+
+
+def readme_commands(text: str) -> list[str]:
+    """Every ``python -m src.<app> ...`` command outside the walk-through, as one line each."""
+    start = text.index(MARK)
+    end = start + len(MARK) + len(walkthrough_block(text))
+    text = text[:start] + text[text.index("\n#", end) :]
+    commands = []
+    # code blocks: one command per line (after `&&`), comments dropped by shlex later
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            if "python -m src." in line:
+                commands.append(line[line.index("python -m src.") :])
+    # inline code, possibly wrapped over two lines; `\|` is a table's escaped `|`
+    for code in re.findall(r"`(python -m src\.[^`]+)`", re.sub(r"```.*?```", "", text, flags=re.S)):
+        code = " ".join(code.replace("\\|", "|").split())
+        # `target=a|b|c`: one command per alternative
+        alt = re.search(r"(\S+=)(\w+(?:\|\w+)+)", code)
+        if alt:
+            commands += [
+                code.replace(alt.group(0), alt.group(1) + v) for v in alt.group(2).split("|")
+            ]
+        else:
+            commands.append(code)
+    return list(dict.fromkeys(commands))  # each once, in order
+
+
+@pytest.fixture(scope="module")
+def test_paths(tmp_path_factory) -> dict[str, str]:
+    """Files the placeholders point at: a checkpoint path, a processed folder with a verify
+    report, a finished fake multirun and an eval run folder (for src.report)."""
+    root = tmp_path_factory.mktemp("readme")
+    processed = root / "processed"
+    processed.mkdir()
+    (processed / "verify_report.json").write_text(
+        json.dumps({f"seq{n:02d}": {"table1_input_epe_px": 5.0, "table1_cv_epe_px": 0.2}
+                    for n in (1, 2)})
+    )  # fmt: skip
+    multirun = root / "multiruns" / "2026-01-01_00-00-00"
+    for num, sensors in enumerate(("none", "full")):
+        job = multirun / str(num)
+        (job / ".hydra").mkdir(parents=True)
+        net = {"_target_": "src.models.components.rsposenet.RsPoseNet"}
+        model = {"_target_": "src.models.pose_module.RsPoseLitModule", "sensors": sensors}
+        (job / ".hydra" / "config.yaml").write_text(
+            yaml.safe_dump({"model": {**model, "net": net}})
+        )
+        (job / "metrics.json").write_text(
+            json.dumps({"test/seq02/epe": 1.0 + num, "test/seq02/ratio": 0.9,
+                        "test/seq02/epe_input": 5.0})
+        )  # fmt: skip
+    eval_run = root / "eval"
+    eval_run.mkdir()
+    (eval_run / "metrics.json").write_text(json.dumps({"test/seq02/epe": 0.5}))
+    (eval_run / "odometry.json").write_text(json.dumps({"rs": {"ate_rmse": 0.1}}))
+    return {
+        "ckpt": str(root / "run" / "checkpoints" / "best.ckpt"),
+        "processed": str(processed),
+        "multirun": str(multirun),
+        "eval": str(eval_run),
+        "file": str(root / "weights.pth"),
+        "dir": str(root / "folder"),
+    }
+
+
+def fill(token: str, paths: dict[str, str]) -> str:
+    """A command-line token with its placeholder (``<...>``, or ``...`` as a value) filled."""
+    key, eq, value = token.partition("=")
+    if not eq:
+        key, value = "", token
+    if value.endswith("verify_report.json"):  # a report to read: the test's
+        new = str(Path(paths["processed"]) / "verify_report.json")
+        return f"{key}={new}" if eq else new
+    if "<" not in value and value != "...":
+        return token
+    name = re.search(r"<([^>]*)>", value).group(1) if "<" in value else ""
+    if "ckpt" in key or "ckpt" in name:
+        new = paths["ckpt"]
+    elif name == "time":
+        new = paths["multirun"]
+    elif name == "eval_run_folder":
+        new = paths["eval"]
+    elif name == "its_odometry.json":
+        new = str(Path(paths["eval"]) / "odometry.json")
+    elif key.endswith(("root", "raw_dir", "out_dir")) or "folder" in name or name == "out":
+        new = paths["processed"] if key.endswith("root") else paths["dir"]
+    elif name == "file":
+        new = paths["file"]
+    elif name == "p":
+        new = "gpu"
+    elif name in ("id", "run_id"):
+        new = "run0id"
+    else:
+        raise AssertionError(f"README placeholder {token!r}: no test value for it (add one)")
+    return f"{key}={new}" if eq else new
+
+
+def split_command(command: str, paths: dict[str, str]) -> tuple[str, list[list[str]]]:
+    """``(app, [args of each job])``: placeholders filled, ``--multirun`` sweeps expanded."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    # a placeholder is one word: `<processed folder>` -> `<processed_folder>`
+    command = re.sub(r"<[^>]*>", lambda m: m.group(0).replace(" ", "_"), command)
+    words = shlex.split(command, comments=True)
+    assert words[:2] == ["python", "-m"] and words[2].startswith("src."), command
+    app, args = words[2][len("src.") :], [fill(w, paths) for w in words[3:]]
+    if app not in HYDRA_APPS or "--multirun" not in args:
+        return app, [args]
+    args = [a for a in args if a != "--multirun"]
+    choices = []
+    for arg, parsed in zip(args, OverridesParser.create().parse_overrides(args), strict=True):
+        if parsed.is_sweep_override():
+            choices.append(
+                [f"{parsed.get_key_element()}={v}" for v in parsed.sweep_string_iterator()]
+            )
+        else:
+            choices.append([arg])
+    return app, [list(job) for job in itertools.product(*choices)]
+
+
+COMMANDS = readme_commands(README.read_text())
+
+
+def test_readme_commands_found():
+    """The extraction sees the README's commands (a broken regex must not pass vacuously)."""
+    apps = {c.split()[2] for c in COMMANDS}
+    assert {
+        "src.train",
+        "src.eval",
+        "src.simulate",
+        "src.prepare",
+        "src.bench",
+        "src.report",
+    } <= apps
+    assert len(COMMANDS) >= 25
+    assert any("hydra/launcher=slurm" in c for c in COMMANDS)
+    assert not any("logs/walkthrough" in c for c in COMMANDS)  # the walk-through runs instead
+
+
+@pytest.mark.parametrize("command", COMMANDS, ids=range(len(COMMANDS)))
+def test_readme_command_composes(command, test_paths, monkeypatch, capsys, tmp_path):
+    app, jobs = split_command(command, test_paths)
+    if app == "report":
+        from src.report import main
+
+        (args,) = jobs
+        if not any(a == "--out" for a in args):
+            args += ["--out", str(tmp_path / "report")]
+        written = main(args)
+        assert written and all(Path(p).is_file() for p in written.values())
+        return
+    groups = set(defaults_groups(app))  # `group=option` picks a file: not a config value
+    for args in jobs:
+        shown = ["--help"] if "--help" in args else ["--cfg", "job"]
+        args = [a for a in args if a != "--help"]
+        code = run_app(app, [*args, *shown], monkeypatch)
+        out = capsys.readouterr()
+        assert code == 0, f"{command}\n  -> {' '.join(args)}\n{out.out[-2000:]}{out.err[-2000:]}"
+        if shown == ["--cfg", "job"]:
+            cfg = yaml.safe_load(out.out)
+            for arg in args:  # every plain override reached the config
+                key, eq, value = arg.partition("=")
+                if eq and key not in groups and not key.startswith(("hydra", "+", "~")):
+                    node = cfg
+                    for part in key.split("."):
+                        node = node[part]
+                    if not isinstance(node, dict | list) and "," not in value:
+                        assert str(node) == value or yaml.safe_load(value) == node, (arg, node)
+        else:
+            assert "== Configuration groups ==" in out.out
+
+
+def test_the_slurm_line_asks_for_one_task_per_device(test_paths, monkeypatch):
+    """The README's SLURM line: SLURM's tasks per node and nodes match Lightning's devices and
+    nodes (Lightning checks them with the variables SLURM sets from the submission)."""
+    from lightning.fabric.plugins.environments import SLURMEnvironment
+    from omegaconf import OmegaConf
+
+    (line,) = [c for c in COMMANDS if "hydra/launcher=slurm" in c]
+    _, jobs = split_command(line, test_paths)
+    for args in jobs:
+        cfg = compose_config("train", args)
+        launcher = OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
+        assert launcher["_target_"].endswith("SlurmLauncher")
+        devices, nodes = int(cfg.trainer.devices), int(cfg.trainer.get("num_nodes", 1))
+        assert devices == 4 and launcher["tasks_per_node"] == devices
+        assert launcher["gpus_per_node"] == devices and launcher["nodes"] == nodes
+        monkeypatch.setenv("SLURM_NTASKS_PER_NODE", str(launcher["tasks_per_node"]))
+        monkeypatch.setenv("SLURM_NNODES", str(launcher["nodes"]))
+        monkeypatch.setenv("SLURM_JOB_NAME", "imu_ablation")  # not an interactive session
+        SLURMEnvironment().validate_settings(num_devices=devices, num_nodes=nodes)
+        # what the README's line lacked before: submitit's default of one task per node
+        monkeypatch.setenv("SLURM_NTASKS_PER_NODE", "1")
+        with pytest.raises(ValueError, match="does not match"):
+            SLURMEnvironment().validate_settings(num_devices=devices, num_nodes=nodes)
+
+
+def test_debug_presets_do_what_the_readme_says():
+    text = README.read_text()
+    assert "`logs/debug/runs/<time>/`" in text and "no logger and no callbacks" in text
+    for preset in ("fdr", "limit", "overfit"):
+        cfg = compose_config("train", [f"debug={preset}"])
+        assert cfg.task_name == "debug" and cfg.logger is None and cfg.callbacks is None
+        assert cfg.trainer.accelerator == "cpu" and cfg.trainer.devices == 1
+        assert cfg.data.num_workers == 0 and cfg.trainer.detect_anomaly is True
+        assert "/debug/runs/" in cfg.hydra.run.dir
+
+
+def test_help_lists_the_apps_own_groups(monkeypatch, capsys):
+    """--help of train lists sweep and hydra/launcher and no evaluation experiment; simulate and
+    prepare list no training groups; eval lists the evaluation experiments."""
+
+    def groups(app: str) -> dict[str, list[str]]:
+        assert run_app(app, ["--help"], monkeypatch) == 0
+        text = capsys.readouterr().out
+        body = text.split("== Configuration groups ==")[1].split("== Config ==")[0]
+        return {
+            k.strip(): [o.strip() for o in v.split(",")]
+            for k, _, v in (line.partition(":") for line in body.splitlines()[2:] if ":" in line)
+        }
+
+    train = groups("train")
+    assert "imu_ablation" in train["sweep"] and "seed_study" in train["sweep"]
+    assert {"slurm", "submitit_slurm", "basic"} <= set(train["hydra/launcher"])
+    assert "paper_rsposenet" in train["experiment"]
+    assert "generalization_whu" not in train["experiment"]
+    for app in ("simulate", "prepare"):
+        listed = groups(app)
+        assert not {"model", "trainer", "callbacks", "logger", "experiment", "data"} & set(listed)
+        assert "paths" in listed and "hydra/launcher" in listed
+    assert groups("prepare")["flow"] == ["dis", "raft"]
+    assert groups("eval")["experiment"] == ["generalization_whu"]
+
+
+def test_no_double_slash_in_paths():
+    """paths.data_dir / log_dir join without `//` (it showed in results.md headers)."""
+    cfg = compose_config("train", [])
+    from omegaconf import OmegaConf
+
+    for key in ("data_dir", "log_dir"):
+        assert "//" not in OmegaConf.select(cfg, f"paths.{key}")
+    assert "//" not in str(cfg.data.root) and "//" not in str(cfg.data.raw_dir)
+
+
+def _copy_repo(dest: Path) -> None:
+    """The repository's files (tracked, and new ones not ignored): what a fresh clone holds."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT, capture_output=True, check=True,
+    ).stdout.decode().split("\0")  # fmt: skip
+    for rel in filter(None, listed):
+        src = ROOT / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+
+
+@pytest.mark.slow
+def test_walkthrough_runs_verbatim(tmp_path):
+    """The README's walk-through, pasted into bash in a fresh copy of the repository."""
+    block = walkthrough_block(README.read_text())
+    lines = [line for line in block.splitlines() if line.strip()]
+    assert all(line.startswith(("python -m src.", "rm -rf logs/walkthrough")) for line in lines)
+    repo = tmp_path / "repo"
+    _copy_repo(repo)
+    env = {k: v for k, v in os.environ.items() if k != "PROJECT_ROOT"}  # the copy's own root
+    env.update(
+        PATH=f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}",
+        WANDB_MODE="offline",
+        PYTHONUNBUFFERED="1",
+    )
+    start = time.perf_counter()
+    out = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", block],
+        cwd=repo, env=env, capture_output=True, text=True, timeout=1800,
+    )  # fmt: skip
+    elapsed = time.perf_counter() - start
+    assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-4000:]
+    print(f"walk-through: {elapsed:.0f} s wall, load average {os.getloadavg()}")
+    w = repo / "logs" / "walkthrough"
+    for name in ("raw/dataset-seq2/dso/cam1/images", "processed/seq02/cam1/images"):
+        assert any((w / name).iterdir()), name
+    assert (w / "processed" / "verify_report.md").is_file()
+    for run in ("pose", "depth"):
+        assert (w / run / "checkpoints" / "best.ckpt").is_file()
+        # callbacks.last_checkpoint=null: no resumable checkpoint
+        assert not (w / run / "checkpoints" / "last.ckpt").exists()
+    pose = json.loads((w / "pose" / "metrics.json").read_text())
+    assert pose["test/seq02/epe"] < pose["test/seq02/epe_input"], pose  # it learned something
+    evaluation = json.loads((w / "eval" / "metrics.json").read_text())
+    assert evaluation["test/seq02/epe_input"] > 0
+    corrected = {p.name for p in (w / "eval" / "corrected" / "seq02").glob("*/*.png")}
+    assert corrected and corrected <= {
+        p.name for p in (w / "processed/seq02/cam1/images").iterdir()
+    }
+    for name in ("ablation.md", "ablation.png", "verification.md"):
+        assert (w / "report" / name).is_file(), name
+    assert "GS1 pred" in (w / "report" / "verification.md").read_text()
+    if os.getloadavg()[0] < 1.5:  # an idle machine: the README's "few minutes" must hold
+        assert elapsed <= WALKTHROUGH_BUDGET_S, f"{elapsed:.0f} s"
