@@ -6,6 +6,7 @@ app, which returns the optimised metric so that sweepers (multirun, Optuna) can 
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
@@ -29,11 +30,14 @@ from src.utils import (
     set_project_root,
     task_wrapper,
     write_metrics_json,
+    write_run_info,
 )
 from src.utils.errors import UserError, report_user_errors
+from src.utils.utils import code_version
 
 set_project_root()
 log = RankedLogger(__name__)
+code_version()  # the commit of the code this process runs (recorded in every run_info.json)
 
 
 def check_runnable(cfg: DictConfig) -> None:
@@ -70,10 +74,13 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     Args:
         cfg: the composed ``train.yaml`` config.
 
+    Writes ``metrics.json`` and ``run_info.json`` (commit, machine, wall time) to the run folder.
+
     Returns:
         ``(metrics, objects)``: every metric logged by fit and test, and the instantiated objects.
     """
     check_runnable(cfg)
+    started = time.time()
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
     if cfg.get("torch_threads"):
@@ -121,9 +128,13 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     test_metrics = dict(trainer.callback_metrics)
 
     metrics = {**train_metrics, **test_metrics}
+    splits = getattr(datamodule, "splits", None) or {}
+    if "train" in splits:  # the data size of the run (learning curves over data.train_frames)
+        metrics["data/train_frames"] = len(splits["train"])
     if trainer.is_global_zero:
         path = write_metrics_json(metrics, cfg.paths.output_dir)
         log.info(f"Metrics written to {path}")
+        write_run_info(cfg.paths.output_dir, started, time.time())
     return metrics, objects
 
 

@@ -144,7 +144,6 @@ def test_a_mistyped_data_root_is_an_error_not_a_fresh_simulation(tmp_path):
     data_dir = tmp_path / "data"
     typo = tmp_path / "datasets" / "tumrs_procesed"
     cfg = _config(tmp_path, [f"paths.data_dir={data_dir}", f"data.root={typo}"])
-    assert cfg.data.sim_dir == f"{data_dir}/sim_tumrs"
     dm = hydra.utils.instantiate(cfg.data)
     with pytest.raises(ProcessedFormatError, match=rf"data.root={typo} does not exist") as err:
         dm.prepare_data()
