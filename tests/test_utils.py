@@ -80,16 +80,19 @@ def test_a_misspelled_option_names_the_closest(tmp_path):
     from src.utils.errors import UserError
     from tests.conftest import compose_config
 
-    cfg = compose_config("train", ["trainer.gradient_clip_val=1.0", "+trainer.gradient_clip=1"])
+    def compose(overrides):
+        return compose_config("train", overrides, output_dir=tmp_path)
+
+    cfg = compose(["trainer.gradient_clip_val=1.0", "+trainer.gradient_clip=1"])
     assert cfg.trainer.gradient_clip_val == 1.0  # an option of the config: no `+` needed
     with pytest.raises(UserError, match=r"^trainer\.gradient_clip: .*Trainer takes no option") as e:
         instantiate(cfg.trainer, logger=False)
     assert "did you mean trainer.gradient_clip_val" in str(e.value)
-    cfg = compose_config("train", ["+model.net.lstm_forgetbias=2"])
+    cfg = compose(["+model.net.lstm_forgetbias=2"])
     with pytest.raises(UserError, match=r"did you mean model\.net\.lstm_forget_bias\?"):
         instantiate(cfg.model)
     with pytest.raises(UserError, match=r"model\.net\.zzz: .* it takes: backbone, "):
-        instantiate(compose_config("train", ["+model.net.zzz=1"]).model)
+        instantiate(compose(["+model.net.zzz=1"]).model)
 
 
 def test_run_info_records_the_code_machine_and_times(tmp_path, monkeypatch):
