@@ -76,7 +76,8 @@ def _data_root(job: Path) -> str:
 
 def test_results(tiny_multirun, tmp_path, monkeypatch):
     """02_results on a real 2-job multirun and a real evaluation of its first job."""
-    (ckpt,) = (tiny_multirun / "0" / "checkpoints").glob("epoch_*.ckpt")
+    ckpt = tiny_multirun / "0" / "checkpoints" / "best.ckpt"  # weights only
+    assert ckpt.is_file()
     eval_dir = tmp_path / "eval"
     out = subprocess.run(
         [

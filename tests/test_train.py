@@ -161,7 +161,8 @@ def test_an_evaluation_experiment_is_refused(tmp_path, monkeypatch, capsys):
     run_dir = tmp_path / "cli"
     args = ["experiment=generalization_whu", f"hydra.run.dir={run_dir}"]
     assert run_app("train", args, monkeypatch) == USER_ERROR_EXIT
-    err = capsys.readouterr().err
+    # one `error:` line (earlier tests' logging handlers may write to this stream too)
+    (err,) = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("error: ")]
     assert err.startswith("error: experiment=generalization_whu is an evaluation experiment")
     assert "python -m src.eval experiment=generalization_whu pose_ckpt=" in err
     assert not (run_dir / "checkpoints").exists()
