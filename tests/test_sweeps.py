@@ -66,8 +66,8 @@ def test_hydra_sweep_composes(path, tmp_path):
         cfg = compose_config("train", [f"sweep={path.stem}", *overrides], output_dir=tmp_path)
         for item in overrides:
             key, value = item.split("=", 1)
-            if key == "experiment":
-                assert cfg.hydra.runtime.choices.experiment == value
+            if key in cfg.hydra.runtime.choices:  # a group (experiment=..., data=...)
+                assert cfg.hydra.runtime.choices[key] == value
             else:
                 assert str(OmegaConf.select(cfg, key)) == value
         # the sweep's own parameters reach Hydra's sweeper
@@ -98,8 +98,8 @@ def test_wandb_sweep_composes(path, tmp_path):
         cfg = compose_config("train", overrides, output_dir=tmp_path)
         for item in overrides:
             key, value = item.split("=", 1)
-            if key == "experiment":
-                assert cfg.hydra.runtime.choices.experiment == value
+            if key in cfg.hydra.runtime.choices:  # a group (experiment=..., data=...)
+                assert cfg.hydra.runtime.choices[key] == value
             else:
                 assert str(OmegaConf.select(cfg, key)).lower() == value.lower()
 
