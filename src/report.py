@@ -45,7 +45,7 @@ from src.evaluation.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, meth
 from src.evaluation.metrics import table2_layout
 from src.utils.errors import report_user_errors
 from src.utils.io import save_text_atomic
-from src.utils.tables import csv_table, fmt, markdown_table
+from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table
 
 __all__ = [
     "Job",
@@ -106,8 +106,13 @@ def find_jobs(folder: str | Path) -> list[Job]:
 
 
 def _mean(values: Sequence[float | None]) -> float:
-    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
-    return sum(vals) / len(vals) if vals else math.nan
+    return _mean_std(values)[0]
+
+
+def _std(values: Sequence[float | None]) -> float:
+    """Sample standard deviation (n - 1); NaN below two values."""
+    _, std, n = _mean_std(values)
+    return std if n > 1 else math.nan
 
 
 def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
@@ -115,7 +120,9 @@ def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
 
     Returns:
         ``{"columns": [labels], "runs": {label: n jobs}, "sequences": [N...],
-        "input": {N: epe}, "epe": {label: {N: epe}}, "ratio": {label: {N: ratio}}}``.
+        "input": {N: epe}, "epe": {label: {N: epe}}, "ratio": {label: {N: ratio}}}``: the means
+        over a column's jobs, and ``"epe_std"`` / ``"ratio_std"`` (same layout) their sample
+        standard deviations (NaN for a column of one job).
     """
     by_label: dict[str, list[Job]] = {}
     for job in jobs:
@@ -148,15 +155,36 @@ def ablation_table(jobs: Sequence[Job]) -> dict[str, Any]:
             for c in columns
         },
     }
+    # spread over the jobs of a column (seeds): NaN where a column has one job
+    for name in ("epe", "ratio"):
+        table[f"{name}_std"] = {
+            c: {n: _std([val(j, n, name) for j in by_label[c]]) for n in sequences} for c in columns
+        }
     return table
 
 
 def _ablation_markdown(t: dict[str, Any]) -> str:
-    header, rows, bold = table2_layout(
-        t["columns"], t["sequences"], t["input"], t["epe"], t["ratio"]
-    )
+    cols = list(t["columns"])
+    header, rows, bold = table2_layout(cols, t["sequences"], t["input"], t["epe"], t["ratio"])
+    for i, n in enumerate(t["sequences"]):  # mean ± sample std where a column has several jobs
+        for j, c in enumerate(cols):
+            if t["runs"][c] < 2:
+                continue
+            for row, name, pct in ((2 * i, "epe", False), (2 * i + 1, "ratio", True)):
+                mean, std = t[name][c][n], t[f"{name}_std"][c][n]
+                if math.isfinite(std):
+                    text = fmt_pct(mean) if pct else fmt(mean)
+                    rows[row][3 + j] = f"{text} ± {(fmt_pct(std) if pct else fmt(std)).rstrip('%')}"
     runs = ", ".join(f"{c}: {k}" for c, k in t["runs"].items())
-    return markdown_table(header, rows, bold) + f"\nEPE in pixels; jobs per column: {runs}.\n"
+    spread = (
+        " A column of several jobs (e.g. seeds) shows mean ± sample standard deviation."
+        if any(k > 1 for k in t["runs"].values())
+        else ""
+    )
+    return markdown_table(header, rows, bold) + (
+        "\nEPE in pixels; Ratio = share of test images whose EPE is below their input EPE;"
+        f" jobs per column: {runs}.{spread}\n"
+    )
 
 
 def _ablation_csv(t: dict[str, Any]) -> str:
@@ -292,7 +320,7 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     return rows
 
 
-def _mean_std(values: Sequence[float]) -> tuple[float, float, int]:
+def _mean_std(values: Sequence[float | None]) -> tuple[float, float, int]:
     vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not vals:
         return math.nan, math.nan, 0

@@ -10,6 +10,10 @@ _target_: src.data.datamodules.SimTumRsDataModule
 
 raw_dir: ${paths.data_dir}/sim_tumrs/raw
 root: ${paths.data_dir}/sim_tumrs/processed_160x128
+# the simulated-data folder: data are recorded and processed only for a root inside it (any other
+# root must exist: a mistyped path is an error, never a fresh simulated set); null = the folder
+# holding raw_dir (here data/sim_tumrs)
+sim_dir: null
 # record_dataset(raw_dir, **sim)
 sim:
   seqs: [1, 2, 3]

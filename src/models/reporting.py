@@ -23,7 +23,12 @@ from src.utils.tables import fmt, fmt_pct, markdown_table, rich_table
 
 log = logging.getLogger(__name__)
 
-__all__ = ["format_sequence_table", "log_example_images", "report_sequence_table"]
+__all__ = ["RATIO_NOTE", "format_sequence_table", "log_example_images", "report_sequence_table"]
+
+RATIO_NOTE = (
+    "EPE: mean end-point error of the RS -> GS1 flow (px); input EPE: that of the uncorrected "
+    "image; Ratio: share of frames whose EPE is below their input EPE."
+)
 
 
 def format_sequence_table(res: dict) -> list[list[str]]:
@@ -46,9 +51,10 @@ def report_sequence_table(
     header = ["sequence", "frames", "input EPE (px)", "EPE (px)", "Ratio"]
     rows = format_sequence_table(res)
     Console().print(rich_table(header, rows, title=title))
+    Console().print(RATIO_NOTE)
     out = Path(module.trainer.default_root_dir) / "test_per_sequence.md"
     try:
-        save_text_atomic(out, markdown_table(header, rows))
+        save_text_atomic(out, markdown_table(header, rows) + f"\n{RATIO_NOTE}\n")
     except OSError as err:
         log.warning(f"could not write {out}: {err}")
     for lg in module.loggers:

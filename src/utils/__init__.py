@@ -18,6 +18,7 @@ _LAZY = {
     "RankedLogger": "src.utils.pylogger",
     "extras": "src.utils.utils",
     "get_metric_value": "src.utils.utils",
+    "instantiate": "src.utils.instantiators",
     "instantiate_callbacks": "src.utils.instantiators",
     "instantiate_loggers": "src.utils.instantiators",
     "log_hyperparameters": "src.utils.logging_utils",

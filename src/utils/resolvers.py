@@ -25,9 +25,19 @@ def phase_epochs(phases, default=None):
     return sum(int(p["epochs"]) for p in phases)
 
 
+def app_config_groups() -> str:
+    """``${app_config_groups:}`` (help template): the groups of the running app and their options
+    (:func:`src.utils.app_help.app_config_groups`)."""
+    from src.utils.app_help import app_config_groups as groups
+
+    return groups()
+
+
 def register_resolvers() -> None:
     """Register the project's resolvers (idempotent)."""
     if not OmegaConf.has_resolver("concat"):
         OmegaConf.register_new_resolver("concat", concat)
     if not OmegaConf.has_resolver("phase_epochs"):
         OmegaConf.register_new_resolver("phase_epochs", phase_epochs)
+    if not OmegaConf.has_resolver("app_config_groups"):
+        OmegaConf.register_new_resolver("app_config_groups", app_config_groups)
