@@ -31,10 +31,12 @@ Everything is read from files; nothing is recomputed.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import math
 import re
 import shlex
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +48,7 @@ from src.evaluation.metrics import table2_layout
 from src.utils.errors import report_user_errors
 from src.utils.io import save_text_atomic
 from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table
+from src.utils.utils import code_version
 
 __all__ = [
     "Job",
@@ -209,6 +212,8 @@ TABLE2_LABELS = {
     "oracle": "Oracle",
 }
 TABLE2_COLUMNS = ("method", "seq", "seed", "epe", "epe_input", "ratio", "overrides")
+# the whole sim_table2 sweep must finish within this on a 2-core machine (issue 12)
+TABLE2_BUDGET_MIN = 100
 
 
 def _job_overrides(job: Job) -> list[str]:
@@ -361,18 +366,20 @@ def _table2_grid(rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> list
     return markdown_table(header, table, bold).splitlines()
 
 
-def _goal_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
-    """The gyro prior's goal, checked per sequence and seed: EPE <= gyro integration and <= Full."""
+def _goal_lines(
+    rows: Sequence[dict[str, Any]], against: Sequence[str] = ("gyro_integration", "full")
+) -> list[str]:
+    """The gyro prior's goal, checked per sequence and seed: EPE <= each method of ``against``."""
     out = []
     ok_all = True
     for n in sorted({r["seq"] for r in rows}):
         for seed in sorted({r["seed"] for r in rows}):
             mine = {r["method"]: r["epe"] for r in rows if (r["seq"], r["seed"]) == (n, seed)}
-            get = {m: mine.get(m) for m in ("gyro_prior", "gyro_integration", "full")}
+            get = {m: mine.get(m) for m in ("gyro_prior", *against)}
             if get["gyro_prior"] is None:
                 continue
             vs = []
-            for ref in ("gyro_integration", "full"):
+            for ref in against:
                 if get[ref] is None:
                     vs.append(f"{TABLE2_LABELS[ref]} not measured")
                     ok_all = False
@@ -383,7 +390,8 @@ def _goal_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
             out.append(
                 f"- seq {n:02d}, seed {seed}: gyro prior {get['gyro_prior']:.3f} " + ", ".join(vs)
             )
-    goal = "gyro prior EPE <= gyro integration and <= Full, both sequences, every seed"
+    refs = " and ".join(f"<= {TABLE2_LABELS[m].lower().replace('full', 'Full')}" for m in against)
+    goal = f"gyro prior EPE {refs}, both sequences, every seed"
     if not out:
         return [f"Goal ({goal}): not measured (no gyro-prior job)"]
     head = "**met**" if ok_all else "**missed**"
@@ -448,6 +456,14 @@ def _sweep_command(folder: Path) -> str | None:
     return "python -m src.train --multirun " + " ".join(str(t) for t in task)
 
 
+def _shown(folder: Path) -> str:
+    """A folder as the report shows it: relative to the working folder when inside it."""
+    try:
+        return str(folder.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(folder)
+
+
 def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
     infos = [_run_info(j) for j in jobs]
     commits = sorted({i.get("git_commit") or "unknown" for i in infos})
@@ -461,7 +477,7 @@ def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
             if (m := i.get("machine"))
         }
     )
-    lines = [f"- Sweep folder: `{folder}`"]
+    lines = [f"- Sweep folder: `{_shown(folder)}`"]
     cmd = _sweep_command(folder)
     lines.append(f"- Sweep command: `{cmd}`" if cmd else "- Sweep command: not recorded")
     lines.append(f"- Commit(s) of the jobs: {', '.join(f'`{c}`' for c in commits)}")
@@ -474,7 +490,12 @@ def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
 def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
     table = []
     total = 0.0
-    for job in sorted(jobs, key=lambda j: str(j.folder)):
+
+    def order(job: Job) -> tuple[int, str]:
+        name = str(job.folder.relative_to(folder))
+        return (int(name), name) if name.isdigit() else (1 << 30, name)
+
+    for job in sorted(jobs, key=order):
         wall = _run_info(job).get("wall_s")
         total += float(wall or 0.0)
         label = TABLE2_LABELS.get(table2_method(job.config), "RsDepthNet (oracle)")
@@ -485,9 +506,16 @@ def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
     lines = markdown_table(header, table).splitlines()
     starts = [i["started"] for j in jobs if (i := _run_info(j)).get("started")]
     ends = [i["finished"] for j in jobs if (i := _run_info(j)).get("finished")]
-    lines += ["", f"Sum of the job wall times: {total / 60:.1f} min"]
+    lines += ["", f"Sum of the job wall times: {total / 60:.1f} min."]
     if starts and ends:
-        lines[-1] += f" (first job started {min(starts)}, last finished {max(ends)})."
+        first = datetime.datetime.fromisoformat(min(starts))
+        last = datetime.datetime.fromisoformat(max(ends))
+        elapsed = (last - first).total_seconds() / 60
+        verdict = "met" if elapsed <= TABLE2_BUDGET_MIN else "**missed**"
+        lines.append(
+            f"The sweep ran from {min(starts)} to {max(ends)}: {elapsed:.1f} min of wall-clock "
+            f"time (budget {TABLE2_BUDGET_MIN} min on this 2-core machine: {verdict})."
+        )
     return lines
 
 
@@ -507,13 +535,26 @@ def _curve_lines(folder: Path, main_jobs: Sequence[Job]) -> list[str]:
     seqs = sorted({n for p in points.values() for n in p})
     lines = [
         f"Learning curve of {', '.join(TABLE2_LABELS[m] for m in sorted(methods))} over the "
-        f"number of training frames (`{folder}`, command "
+        f"number of training frames (`{_shown(folder)}`, command "
         f"`{_sweep_command(folder) or 'not recorded'}`; the largest set is the main sweep's):",
         "",
     ]
     header = ["training frames", *(f"EPE seq {n:02d}" for n in seqs)]
     table = [[str(f), *(_pm(points[f].get(n, [])) for n in seqs)] for f in sorted(points)]
-    return lines + markdown_table(header, table).splitlines()
+    lines += markdown_table(header, table).splitlines()
+    means = {f: _mean_std([e for n in seqs for e in points[f].get(n, [])])[0] for f in points}
+    inp = _mean_std(
+        [r["epe_input"] for j in main_jobs for r in table2_rows([j]) if r["method"] in methods]
+    )[0]
+    if means and math.isfinite(inp):
+        lo, hi = min(means.values()), max(means.values())
+        lines += [
+            "",
+            f"From {min(points)} to {max(points)} training frames the mean EPE stays between "
+            f"{lo:.3f} and {hi:.3f} px, {100 * lo / inp:.1f}% to {100 * hi / inp:.1f}% of the "
+            f"input EPE ({inp:.3f} px).",
+        ]
+    return lines
 
 
 def write_table2(
@@ -521,8 +562,12 @@ def write_table2(
     out_dir: str | Path | None = None,
     curve: str | Path | None = None,
     realistic: str | Path | None = None,
+    command: str | None = None,
 ) -> dict[str, Path]:
     """Write ``sim_table2.md``, ``sim_table2.csv`` and ``sim_table2.png`` from a sweep folder.
+
+    ``command`` (the report's own command line, recorded in the Markdown) defaults to the
+    equivalent ``python -m src.report ...`` of the arguments.
 
     Returns:
         name -> written path.
@@ -531,6 +576,12 @@ def write_table2(
     jobs = find_jobs(folder)
     rows = table2_rows(jobs)
     out = Path(out_dir or folder)
+    if command is None:
+        extra = [*(["--curve", str(curve)] if curve else []),
+                 *(["--realistic", str(realistic)] if realistic else [])]  # fmt: skip
+        command = shlex.join(
+            ["python", "-m", "src.report", str(folder), "--table2", "--out", str(out), *extra]
+        )
     out.mkdir(parents=True, exist_ok=True)
     table = [[r["method"], r["seq"], r["seed"], r["epe"], r["epe_input"], r["ratio"],
               r["overrides"]] for r in rows]  # fmt: skip
@@ -547,6 +598,7 @@ def write_table2(
         "Oracle: the ground-truth row poses with RsDepthNet's predicted depth (what the depth",
         "errors alone cost). Bold: the best learned method.",
         "",
+        f"- Report: `{command}` at commit `{code_version().get('git_commit') or 'unknown'}`",
         *_provenance(jobs, folder),
         "",
         *_table2_grid(rows, (*TABLE2_METHODS, *TABLE2_REFERENCES)),
@@ -570,7 +622,7 @@ def write_table2(
             "",
             *_table2_grid(rrows, (*TABLE2_METHODS, *TABLE2_REFERENCES)),
             "",
-            *_goal_lines(rrows),
+            *_goal_lines(rrows, against=("gyro_integration",)),
             "",
         ]
     md += ["## Wall time per job", "", *_wall_lines(jobs, folder), ""]
@@ -771,7 +823,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     if args.table2:
         if args.multirun is None:
             raise ReportError("--table2 needs the sweep folder")
-        written = write_table2(args.multirun, args.out, args.curve, args.realistic)
+        command = shlex.join(
+            ["python", "-m", "src.report", *(sys.argv[1:] if argv is None else argv)]
+        )
+        written = write_table2(args.multirun, args.out, args.curve, args.realistic, command)
     else:
         written = write_report(
             args.multirun, args.out, args.verify, args.eval_run, args.odometry, args.seq

@@ -66,9 +66,9 @@ def test_ablation_table_from_multirun(multirun: Path, capsys):
     md = (multirun / "ablation.md").read_text().splitlines()
     assert md[0] == "| Seq. | | Input | SMARSC | None | Acc. | Gyr. | Full |"
     # Full has two jobs (seeds): mean ± sample standard deviation
-    assert md[2] == "| 02 | EPE | 5.738 | 2.599 | 2.327 | 2.939 | 0.977 | **0.939** ± 0.003 |"
+    assert md[2] == "| 02 | EPE | 5.738 | 2.599 | 2.327 | 2.939 | 0.977 | **0.939 ± 0.003** |"
     assert md[3] == "| | Ratio | - | 90.4% | 93.1% | 90.4% | **100.0%** | 99.3% ± 0.0 |"
-    assert md[4] == "| 07 | EPE | 6.593 | 2.267 | 1.802 | 1.958 | 0.896 | **0.748** ± 0.003 |"
+    assert md[4] == "| 07 | EPE | 6.593 | 2.267 | 1.802 | 1.958 | 0.896 | **0.748 ± 0.003** |"
     assert "Full: 2" in md[-1] and "mean ± sample standard deviation" in md[-1]
     csv = (multirun / "ablation.csv").read_text().splitlines()
     assert csv[0] == "seq,metric,input,SMARSC,None,Acc.,Gyr.,Full"
@@ -234,6 +234,8 @@ def test_table2_curve_and_findings(tmp_path):
     # mean +- sample std over the seeds: (2.0, 2.4) -> 2.200 +- 0.283
     assert "| 02 | EPE | 3.000 ± 0.000 | 2.200 ± 0.283 | **0.300** | 0.200 ± 0.000 |" in md
     assert "| 40 | 2.900 |" in md and "| 80 | 2.500 |" in md and "| 300 | 2.200 ± 0.283 |" in md
+    assert "From 40 to 300 training frames the mean EPE stays between 2.200 and 2.900 px, " in md
+    assert "73.3% to 96.7% of the input EPE (3.000 px)" in md
     assert "- None: EPE 2.200 px = 73.3% of the input" in md
     assert "11.00x the EPE of gyro integration (0.200 px), better than it on no test sequence" in md
     assert "not measured (no gyro-prior job)" in md  # nothing is claimed
