@@ -178,7 +178,7 @@ def test_bad_checkpoints_and_sequences(runs, tmp_path):
     with pytest.raises(EvalError, match=r"test sequence\(s\) \[5\] not in"):
         evaluate(_eval_cfg(runs, tmp_path, ["seqs=[5]"]))
     with pytest.raises(
-        FileNotFoundError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does not exist"
+        CheckpointError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does not exist"
     ):
         evaluate(_eval_cfg(runs, tmp_path, [f"depth_ckpt={tmp_path}/nope.ckpt"]))
     no_gyro = write_tiny(tmp_path / "no_gyro", seqs=(2,))

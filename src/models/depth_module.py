@@ -11,6 +11,7 @@ Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import lightning as L
 import torch
@@ -18,6 +19,7 @@ from torch import nn
 from torchmetrics import MeanMetric
 
 from src.models.losses import masked_l1
+from src.models.spec import add_model_spec
 
 __all__ = ["RsDepthLitModule"]
 
@@ -47,6 +49,9 @@ class RsDepthLitModule(L.LightningModule):
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """``(B, 1, H, W)`` -> ``(B, H, W)`` depth."""
         return self.net(image)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        add_model_spec(self, checkpoint)  # the checkpoint rebuilds its model on its own
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(

@@ -34,6 +34,7 @@ from torchmetrics import MeanMetric
 from src.models.losses import epe_loss, pose_loss, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.models.reporting import log_example_images, report_sequence_table
+from src.models.spec import add_model_spec
 
 log = logging.getLogger(__name__)
 
@@ -170,6 +171,7 @@ class RsPoseLitModule(L.LightningModule):
         )
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        add_model_spec(self, checkpoint)  # the checkpoint rebuilds its model on its own
         checkpoint["rs_phases"] = {
             "active_phase": self.active_phase,
             "best_epe": self._best_epe,

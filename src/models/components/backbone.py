@@ -8,6 +8,8 @@ ImageNet weights apply unchanged. The pooling and classifier are dropped: featur
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -20,11 +22,29 @@ _TORCHVISION_WEIGHTS = {"resnet18": "ResNet18_Weights", "resnet34": "ResNet34_We
 _SAID: set[str] = set()
 
 
+_WEIGHTS_FOLLOW = [0]  # > 0 inside weights_follow(): the caller loads trained weights next
+
+
 def _say_once(msg: str) -> None:
     """Log ``msg`` once per process (networks are built several times in a run: train, test)."""
     if msg not in _SAID:
         _SAID.add(msg)
         log.warning(msg)
+
+
+@contextmanager
+def weights_follow() -> Iterator[None]:
+    """Build backbones without initial weights and without saying so: trained weights follow.
+
+    For rebuilding a network from a checkpoint (``src.evaluation.checkpoints``): its initial
+    weights do not matter, so neither the "random initialisation" nor the "ImageNet weights not
+    reachable" message applies. Build with ``backbone_weights=None`` inside this context.
+    """
+    _WEIGHTS_FOLLOW[0] += 1
+    try:
+        yield
+    finally:
+        _WEIGHTS_FOLLOW[0] -= 1
 
 
 class ResNetBackbone(nn.Module):
@@ -72,7 +92,8 @@ class ResNetBackbone(nn.Module):
     @staticmethod
     def _load(net: nn.Module, name: str, weights: str | None) -> None:
         if weights is None:
-            _say_once(f"{name}: random initialisation (no backbone weights given)")
+            if not _WEIGHTS_FOLLOW[0]:
+                _say_once(f"{name}: random initialisation (no backbone weights given)")
             return
         if weights == "imagenet":
             enum = getattr(torchvision.models, _TORCHVISION_WEIGHTS[name]).IMAGENET1K_V1

@@ -17,6 +17,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from src.models.spec import recorded_init
+
 __all__ = ["RsDepthNet"]
 
 
@@ -53,6 +55,7 @@ class _UpLevel(nn.Module):
         return feat, self.pred(feat)
 
 
+@recorded_init
 class RsDepthNet(nn.Module):
     """Depth of every pixel of an RS image.
 

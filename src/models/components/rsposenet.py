@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from src.models.components.backbone import ResNetBackbone
+from src.models.spec import recorded_init
 
 __all__ = ["POSE_SCALE", "SENSOR_CHANNELS", "PoseConv", "RsPoseNet", "check_image", "select_imu"]
 
@@ -74,6 +75,7 @@ class PoseConv(nn.Module):
         return self.relu(self.bn(self.deconv(self.relu(self.conv(x)))))
 
 
+@recorded_init
 class RsPoseNet(nn.Module):
     """Row-wise RS poses from one image and its row IMU.
 

@@ -17,10 +17,12 @@ from torch import nn
 from src.geometry import constant_velocity_row_poses
 from src.models.components.backbone import ResNetBackbone
 from src.models.components.rsposenet import check_image
+from src.models.spec import recorded_init
 
 __all__ = ["VelocityNet"]
 
 
+@recorded_init
 class VelocityNet(nn.Module):
     """Constant-velocity row poses from one image (no IMU).
 

@@ -1,0 +1,193 @@
+"""Export of the networks to ONNX and TorchScript, with what a runtime needs to use them.
+
+An exported file holds one network (RsPoseNet, VelocityNet or RsDepthNet) with a dynamic batch
+dimension and fixed image size, plus a JSON metadata record (:data:`META_KEY`): the network's
+kind, constructor arguments, IMU sensors and input camera (the model spec of its checkpoint,
+``src.models.spec``). ONNX keeps it in the model's ``metadata_props``, TorchScript in an extra
+file of the archive, so ``src.correct backend=onnx|torchscript`` needs nothing but the file.
+
+Inputs and outputs (float32):
+
+- pose networks: ``image (B, 1, H, W)`` in [0, 1], ``imu (B, H, C)`` (C = the sensors' channels,
+  absent for ``sensors="none"`` and VelocityNet) and, for a gyro-prior RsPoseNet, ``row_dt (B,)``
+  seconds between rows -> ``poses (B, H, 6)``, the network's raw output (row poses scaled by
+  ``POSE_SCALE``);
+- RsDepthNet: ``image (B, 1, H, W)`` -> ``depth (B, H, W)``.
+
+ONNX opset: the newest the installed ``onnx`` package defines that the chosen exporter writes
+(``opset=None``), or the one asked for.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from src.models.components.rsposenet import SENSOR_CHANNELS
+
+__all__ = [
+    "EXPORT_VERSION",
+    "META_KEY",
+    "default_opset",
+    "export_inputs",
+    "export_onnx",
+    "export_torchscript",
+    "read_onnx_meta",
+    "read_torchscript",
+]
+
+META_KEY = "rs_correction"
+EXPORT_VERSION = 1
+
+
+def uses_gyro_prior(net_args: Mapping[str, Any] | None) -> bool:
+    """Whether a pose network of these constructor arguments needs ``row_dt``."""
+    return bool((net_args or {}).get("gyro_prior", False))
+
+
+def export_inputs(meta: Mapping[str, Any], batch: int = 1) -> dict[str, torch.Tensor]:
+    """Example inputs (name -> tensor) of an exported network described by ``meta``."""
+    cam = meta["input"]
+    h, w = int(cam["height"]), int(cam["width"])
+    gen = torch.Generator().manual_seed(0)
+    inputs = {"image": torch.rand(batch, 1, h, w, generator=gen)}
+    if meta["kind"] == "pose":
+        channels = len(SENSOR_CHANNELS[str(meta["sensors"])])
+        if channels:
+            inputs["imu"] = 0.1 * torch.randn(batch, h, channels, generator=gen)
+        if uses_gyro_prior(meta.get("net")):
+            inputs["row_dt"] = torch.full((batch,), float(cam.get("row_delay_s") or 1e-4))
+    return inputs
+
+
+class _Wrapped(nn.Module):
+    """The network with the exported call signature (named inputs in a fixed order)."""
+
+    def __init__(self, net: nn.Module, names: list[str]) -> None:
+        super().__init__()
+        self.net = net
+        self.names = names
+
+    def forward(self, *args: torch.Tensor) -> torch.Tensor:
+        given = dict(zip(self.names, args, strict=True))
+        if "row_dt" in given:
+            return self.net(given["image"], given.get("imu"), row_dt=given["row_dt"])
+        if "imu" in given:
+            return self.net(given["image"], given["imu"])
+        return self.net(given["image"])
+
+
+def default_opset(dynamo: bool) -> int:
+    """The newest ONNX opset that both the installed ``onnx`` and torch's exporter support."""
+    import onnx
+    import torch.onnx._constants as constants
+
+    limit = constants.ONNX_MAX_OPSET if dynamo else constants.ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET
+    return int(min(onnx.defs.onnx_opset_version(), limit))
+
+
+def export_onnx(
+    net: nn.Module,
+    meta: Mapping[str, Any],
+    out: str | Path,
+    opset: int | None = None,
+    dynamo: bool = False,
+) -> dict[str, Any]:
+    """Write ``net`` as ONNX (dynamic batch) with ``meta`` in its metadata; returns the meta
+    written (with ``opset`` and ``format``).
+
+    Args:
+        net: the network, in eval mode on the CPU.
+        meta: ``kind``, ``net``, ``sensors``, ``input`` (the camera) and anything else to record.
+        out: the ``.onnx`` file (written under a temporary name, then renamed).
+        opset: ONNX opset, None = :func:`default_opset`.
+        dynamo: use torch's ``torch.export``-based exporter (slower to export; the default is the
+            TorchScript-based one).
+    """
+    import onnx
+
+    from src.sim.writers import write_atomic
+
+    out = Path(out)
+    opset = default_opset(dynamo) if opset is None else int(opset)
+    inputs = export_inputs(meta, batch=2)
+    names = list(inputs)
+    output = "poses" if meta["kind"] == "pose" else "depth"
+    wrapped = _Wrapped(net.eval(), names).eval()
+    tmp = out.with_name(f".{out.name}.export")
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # tracer and deprecation chatter of torch.onnx
+        if dynamo:
+            batch = torch.export.Dim("batch")
+            torch.onnx.export(
+                wrapped, tuple(inputs.values()), str(tmp), input_names=names,
+                output_names=[output], opset_version=opset, dynamo=True,
+                dynamic_shapes=tuple({0: batch} for _ in names), verbose=False,
+            )  # fmt: skip
+        else:
+            axes = {n: {0: "batch"} for n in [*names, output]}
+            torch.onnx.export(
+                wrapped, tuple(inputs.values()), str(tmp), input_names=names,
+                output_names=[output], opset_version=opset, dynamo=False, dynamic_axes=axes,
+            )  # fmt: skip
+    model = onnx.load(str(tmp), load_external_data=True)
+    tmp.unlink()
+    for extra in out.parent.glob(f".{out.name}.export*"):
+        extra.unlink()
+    written = {**dict(meta), "format": "onnx", "opset": opset, "version": EXPORT_VERSION}
+    written["inputs"] = names
+    entry = model.metadata_props.add()
+    entry.key, entry.value = META_KEY, json.dumps(written, sort_keys=True)
+    write_atomic(out, model.SerializeToString())
+    return written
+
+
+def export_torchscript(net: nn.Module, meta: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
+    """Write ``net`` as a traced TorchScript archive with ``meta`` as the extra file
+    ``<META_KEY>.json``; returns the meta written. (torch marks TorchScript deprecated in favour
+    of ``torch.export``; it still loads with plain ``torch.jit.load`` and no project code.)"""
+    import io
+
+    from src.sim.writers import write_atomic
+
+    out = Path(out)
+    inputs = export_inputs(meta, batch=2)
+    wrapped = _Wrapped(net.eval(), list(inputs)).eval()
+    written = {**dict(meta), "format": "torchscript", "version": EXPORT_VERSION}
+    written["inputs"] = list(inputs)
+    buf = io.BytesIO()
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")
+        traced = torch.jit.trace(wrapped, tuple(inputs.values()), check_trace=False)
+        torch.jit.save(traced, buf, _extra_files={f"{META_KEY}.json": json.dumps(written)})
+    write_atomic(out, buf.getvalue())
+    return written
+
+
+def read_onnx_meta(path: str | Path) -> dict[str, Any] | None:
+    """The metadata record of an exported ONNX file, or None when it has none."""
+    import onnx
+
+    model = onnx.load(str(path), load_external_data=False)
+    for entry in model.metadata_props:
+        if entry.key == META_KEY:
+            return json.loads(entry.value)
+    return None
+
+
+def read_torchscript(
+    path: str | Path, device: str | torch.device = "cpu"
+) -> tuple[torch.jit.ScriptModule, dict[str, Any] | None]:
+    """An exported TorchScript archive and its metadata record (None when it has none)."""
+    extra = {f"{META_KEY}.json": ""}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        module = torch.jit.load(str(path), map_location=device, _extra_files=extra)
+    raw = extra[f"{META_KEY}.json"]
+    return module.eval(), (json.loads(raw) if raw else None)
