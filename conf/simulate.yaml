@@ -13,7 +13,8 @@ defaults:
 
 task_name: simulate
 
-# root folder: dataset-seq<N>/dso/... (format=tumrs) or <layout.seq_dir>/... (format=whu)
+# root folder: dataset-seq<N>/dso/... (format=tumrs), dataset-seq<N>/mav0/... (format=euroc) or
+# <layout.seq_dir>/... (format=whu)
 out_dir: ${paths.data_dir}/sim_raw
 # sequence numbers (each has its own scene and path, deterministic in seed and N)
 seqs: [1, 2, 3]
@@ -24,7 +25,8 @@ seed: 0
 preset: handheld
 # raw size [W, H] of both cameras; aspect 5:4 (the TUM rig is 1280 x 1024); intrinsics scale
 raw_resolution: [1280, 1024]
-# tumrs (dataset-seqN/dso/) | whu (layout of conf/data/whu.yaml `layout:`)
+# tumrs (dataset-seqN/dso/) | euroc (dataset-seqN/mav0/ + camchain-imucam.yaml: the RS camera as
+# cam0, with its Kalibr line_delay) | whu (layout of conf/data/whu.yaml `layout:`)
 format: tumrs
 # frame rate (Hz) and rolling-shutter readout of one image (s; row delay = readout_s / H);
 # null = the TUM sensor's 1024 x 29.4737 us (~30.18 ms) at every raw size

@@ -18,7 +18,7 @@ from src.sim.trajectory import PRESETS, MotionSpec
 
 __all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
 
-FORMATS = ("tumrs", "whu")
+FORMATS = ("tumrs", "whu", "euroc")
 
 
 @dataclass(frozen=True)

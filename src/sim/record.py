@@ -25,7 +25,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from src.data.tumrs.reader import RigCalib
+from src.data.euroc.kalibr import camchain_block, kalibr_camchain_text
+from src.data.euroc.writer import images_csv_text, imu_csv_text, sensor_yaml_text
+from src.data.recording import RsCamera
+from src.data.tumrs.reader import CameraCalib, RigCalib
 from src.data.tumrs.textio import format_time
 from src.data.whu.layout import WhuLayout, load_layout
 from src.geometry import axis_angle_to_matrix
@@ -49,7 +52,15 @@ from src.sim.writers import (
     write_png,
 )
 
-__all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
+__all__ = [
+    "EUROC_CAMERAS",
+    "SequencePlan",
+    "euroc_camera",
+    "plan_sequence",
+    "record",
+    "record_dataset",
+    "sequence_dir",
+]
 
 _NS = 1_000_000_000
 # cam0 looking along world +x, level: columns are the camera axes (x right, y down, z forward)
@@ -57,6 +68,8 @@ _R_LOOK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 _STREAM_SCENE, _STREAM_TRAJ, _STREAM_IMU, _STREAM_MOCAP = 0, 1, 2, 3
 # settings that do not change the content of a sequence
 _NOT_CONTENT = ("out_dir", "seqs", "progress", "threads", "workers")
+# format=euroc: the EuRoC camera folder -> the simulated camera it records
+EUROC_CAMERAS = {"cam0": "cam1"}
 
 
 def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
@@ -64,8 +77,8 @@ def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
 
 
 def sequence_dir(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> Path:
-    """``out_dir/dataset-seqN`` (tumrs) or ``out_dir/<layout.seq_dir>`` (whu)."""
-    if cfg.format == "tumrs":
+    """``out_dir/dataset-seqN`` (tumrs, euroc) or ``out_dir/<layout.seq_dir>`` (whu)."""
+    if cfg.format in ("tumrs", "euroc"):
         return Path(cfg.out_dir) / f"dataset-seq{seq}"
     return Path(cfg.out_dir) / (layout or WhuLayout()).seq_dir.format(n=seq)
 
@@ -146,6 +159,8 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     }
     if layout is not None:
         meta["whu_layout"] = layout.to_dict()
+    if cfg.format == "euroc":
+        meta["euroc_cameras"] = dict(EUROC_CAMERAS)
     root = sequence_dir(cfg, seq, layout)
     meta_path = root / "sim" / "meta.json"
     if meta_path.is_file():
@@ -336,6 +351,42 @@ def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout, pool: _Poo
             write_atomic(path, content)
 
 
+def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
+    """EuRoC / ASL layout: the RS camera (the rig's cam1) as ``mav0/cam0``, the IMU as
+    ``mav0/imu0``, a Kalibr ``camchain-imucam.yaml`` with its ``line_delay``."""
+    mav0 = plan.root / "mav0"
+    _render_frames(plan, cfg, [(mav0 / "cam0" / "data", "cam1", "rs")], pool)
+    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s)
+    texts = {
+        mav0 / "cam0" / "data.csv": lambda: images_csv_text(plan.truth.frame_ns),
+        mav0 / "cam0" / "sensor.yaml": lambda: sensor_yaml_text(
+            camera, cfg.fps, "simulated rolling-shutter camera (src.simulate format=euroc)"
+        ),
+        mav0 / "imu0" / "data.csv": lambda: imu_csv_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
+        plan.root / "camchain-imucam.yaml": lambda: kalibr_camchain_text(
+            {"cam0": camchain_block(camera, "/cam0/image_raw")}
+        ),
+    }
+    for path, make in texts.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.is_file():
+            write_atomic(path, make())
+
+
+def euroc_camera(cam: CameraCalib, row_delay_s: float) -> RsCamera:
+    """The simulated RS camera as written to the EuRoC camchain (equidistant lens)."""
+    return RsCamera(
+        intrinsics=np.asarray(cam.intrinsics, dtype=np.float64),
+        distortion_model="equidistant",
+        distortion=np.asarray(cam.distortion, dtype=np.float64),
+        resolution=tuple(cam.resolution),
+        T_cam_imu=np.asarray(cam.T_cam_imu, dtype=np.float64),
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=float(row_delay_s),
+        source=Path("camchain-imucam.yaml"),
+    )
+
+
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
     """Record every sequence of ``cfg`` (see the module docstring); returns their folders."""
     if cfg.format == "whu":
@@ -353,6 +404,8 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
             _write_truth(plan)
             if cfg.format == "tumrs":
                 _write_tumrs(plan, cfg, pool)
+            elif cfg.format == "euroc":
+                _write_euroc(plan, cfg, pool)
             else:
                 _write_whu(plan, cfg, layout, pool)
     finally:
@@ -374,10 +427,10 @@ def record_dataset(
     """Record (or complete) a simulated dataset; the plain entry point of the quick start.
 
     Args:
-        out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs) or
+        out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs, euroc) or
             ``out_dir/<layout.seq_dir>`` (whu).
         seqs, frames, seed, preset, raw_resolution: as in ``conf/simulate.yaml``.
-        fmt: ``"tumrs"`` or ``"whu"``.
+        fmt: ``"tumrs"``, ``"whu"`` or ``"euroc"``.
         **overrides: any other key of ``conf/simulate.yaml`` (``imu={...}``, ``progress=False``...);
             ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).
 

@@ -1,0 +1,248 @@
+"""A user's rolling-shutter recording, whatever its layout: frames, IMU and the RS camera.
+
+``open_recording(path, format="auto")`` reads one of the layouts below into a
+:class:`Recording`; nothing else is needed to correct it (no global-shutter images, no motion
+capture, no depth):
+
+- ``tumrs``: a TUM-RS ``dso/`` export (``dso/camchain.yaml``, ``dso/cam1/images/<ns>.png``,
+  ``dso/imu.txt``; ``cam0``, ``gt_imu.csv`` may be absent), reader ``src.data.tumrs.recording``;
+- ``euroc``: the EuRoC / ASL layout (``mav0/cam0/data/*.png``, ``mav0/cam0/data.csv``,
+  ``mav0/imu0/data.csv``) with a Kalibr camchain YAML, reader ``src.data.euroc.reader``;
+- ``whu``: a WHU-style sequence described by a ``WhuLayout`` (``conf/data/whu.yaml``), reader
+  ``src.data.whu.recording``.
+
+Conventions
+- Timestamps are int64 nanoseconds of the camera's clock (images) or the IMU's clock (IMU
+  samples); Kalibr's ``timeshift_cam_imu`` relates them: ``t_imu = t_cam + shift``.
+- A frame's stamp is the capture time of one row, ``stamp_row``: ``first`` (row 0; TUM-RS,
+  EuRoC/Kalibr and WHU-style recordings), ``middle`` (row ``(H - 1) / 2``) or ``exposure_start``
+  (the start of row 0's exposure: row 0 is captured half an exposure later). Row ``r`` of the raw
+  image is captured ``r * row_delay_s`` after row 0.
+- ``RsCamera.T_cam_imu`` maps IMU-frame points into the camera frame; gyroscope and accelerometer
+  are in the IMU frame (rad/s, m/s^2 with gravity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from src.utils.errors import UserError
+
+__all__ = [
+    "DISTORTION_MODELS",
+    "FORMATS",
+    "STAMP_ROWS",
+    "ImuSamples",
+    "Recording",
+    "RecordingError",
+    "RsCamera",
+    "detect_format",
+    "open_recording",
+]
+
+FORMATS = ("tumrs", "euroc", "whu")
+STAMP_ROWS = ("first", "middle", "exposure_start")
+DISTORTION_MODELS = {"radtan": (4, 5), "equidistant": (4,), "none": (0,)}
+
+
+class RecordingError(UserError):
+    """A recording cannot be read or used as asked; the message names the file (and line)."""
+
+
+@dataclass(frozen=True)
+class RsCamera:
+    """The rolling-shutter camera of a recording (the Kalibr model, OpenCV conventions).
+
+    Attributes:
+        intrinsics: ``(4,)`` fx, fy, cx, cy in pixels (pixel centres at integer coordinates).
+        distortion_model: ``"radtan"`` (OpenCV's k1, k2, p1, p2[, k3]), ``"equidistant"``
+            (OpenCV fisheye k1..k4) or ``"none"``.
+        distortion: the coefficients of that model.
+        resolution: ``(W, H)`` of the raw images.
+        T_cam_imu: ``(4, 4)`` maps IMU-frame points into the camera frame, or None when the
+            calibration has no camera-IMU part.
+        timeshift_cam_imu_s: ``t_imu = t_cam + shift`` (seconds).
+        row_delay_s: seconds between the capture of two consecutive raw rows, or None (unknown).
+        source: the calibration file.
+        row_delay_source: where ``row_delay_s`` came from (a key of ``source``, a sensor default
+            or an override), for the summary.
+    """
+
+    intrinsics: np.ndarray
+    distortion_model: str
+    distortion: np.ndarray
+    resolution: tuple[int, int]
+    T_cam_imu: np.ndarray | None
+    timeshift_cam_imu_s: float
+    row_delay_s: float | None
+    source: Path
+    row_delay_source: str = "calibration"
+
+    def with_overrides(
+        self,
+        row_delay_s: float | None = None,
+        readout_s: float | None = None,
+        timeshift_cam_imu_s: float | None = None,
+    ) -> RsCamera:
+        """The camera with a row delay / readout (``readout_s / (H - 1)``) / time shift given by
+        the user instead of the calibration's (None keeps the calibration's)."""
+        cam = self
+        if row_delay_s is not None and readout_s is not None:
+            raise RecordingError("give row_delay_s or readout_s, not both")
+        h = self.resolution[1]
+        if readout_s is not None:
+            row_delay_s, what = float(readout_s) / (h - 1), f"readout_s={readout_s} override"
+        else:
+            what = f"row_delay_s={row_delay_s} override"
+        if row_delay_s is not None:
+            if not (np.isfinite(row_delay_s) and row_delay_s > 0):
+                raise RecordingError(f"{what}: the row delay must be a number > 0")
+            cam = replace(cam, row_delay_s=float(row_delay_s), row_delay_source=what)
+        if timeshift_cam_imu_s is not None:
+            if not np.isfinite(timeshift_cam_imu_s):
+                raise RecordingError(f"timeshift_cam_imu={timeshift_cam_imu_s} must be finite")
+            cam = replace(cam, timeshift_cam_imu_s=float(timeshift_cam_imu_s))
+        return cam
+
+
+@dataclass(frozen=True)
+class ImuSamples:
+    """IMU samples on the IMU's clock: ``ns (M,)`` int64, ``gyro``/``acc`` ``(M, 3)`` float64
+    (rad/s, m/s^2, IMU frame); ``source`` is the file."""
+
+    ns: np.ndarray
+    gyro: np.ndarray
+    acc: np.ndarray
+    source: Path
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One recording (see the module docstring for the conventions).
+
+    Attributes:
+        root: the folder given.
+        format: ``"tumrs"``, ``"euroc"`` or ``"whu"``.
+        camera: the RS camera.
+        camera_name: its name in the layout (``cam1`` of a TUM-RS export, ``cam0`` of EuRoC).
+        frame_ns: ``(N,)`` int64 strictly increasing frame stamps.
+        images: ``N`` image paths, in ``frame_ns`` order.
+        imu: the IMU samples, or None when the recording has none.
+        exposure_ms: ``(N,)`` exposure times, or None (unknown).
+        stamp_row: the layout's stamp convention (one of :data:`STAMP_ROWS`).
+        frames_source: the file (or folder) that lists the frames, for messages.
+        truth: the simulator's truth folder (``<sequence>/sim``) when present, else None; the
+            correction never reads it (only ``score=true`` does).
+    """
+
+    root: Path
+    format: str
+    camera: RsCamera
+    camera_name: str
+    frame_ns: np.ndarray
+    images: list[Path]
+    imu: ImuSamples | None
+    exposure_ms: np.ndarray | None
+    stamp_row: str
+    frames_source: Path
+    truth: Path | None = None
+
+    def __len__(self) -> int:
+        return len(self.frame_ns)
+
+
+def check_camera_model(path: Path, name: str, model: str, coeffs: np.ndarray) -> None:
+    """Raise :class:`RecordingError` unless ``model`` with ``coeffs`` is one OpenCV undistorts."""
+    if model not in DISTORTION_MODELS:
+        raise RecordingError(
+            f"{path}: {name} distortion model {model!r} is not supported; OpenCV undistorts "
+            f"{sorted(DISTORTION_MODELS)} (Kalibr's pinhole-radtan and pinhole-equi)"
+        )
+    if len(coeffs) not in DISTORTION_MODELS[model]:
+        want = " or ".join(str(n) for n in DISTORTION_MODELS[model])
+        raise RecordingError(
+            f"{path}: {name} {model} distortion needs {want} coefficients, got {len(coeffs)}"
+        )
+
+
+def detect_format(path: Path, whu_layout=None) -> str:
+    """The layout of ``path`` (one of :data:`FORMATS`).
+
+    Raises:
+        RecordingError: no layout matches, naming what was looked for.
+    """
+    path = Path(path)
+    if not path.is_dir():
+        raise RecordingError(f"input={path}: folder not found")
+    if (path / "dso" / "camchain.yaml").is_file() or (
+        path.name == "dso" and (path / "camchain.yaml").is_file()
+    ):
+        return "tumrs"
+    if (path / "mav0").is_dir() or path.name == "mav0":
+        return "euroc"
+    from src.data.whu.layout import load_layout
+
+    lay = load_layout(whu_layout)
+    if (path / lay.calib_file).is_file() and (path / lay.frames_file).is_file():
+        return "whu"
+    raise RecordingError(
+        f"input={path}: unknown recording layout; looked for dso/camchain.yaml (TUM-RS dso "
+        f"export), mav0/ (EuRoC / ASL), {lay.calib_file} + {lay.frames_file} (WHU-style, the "
+        "layout of conf/data/whu.yaml); give format=tumrs|euroc|whu to get that reader's message"
+    )
+
+
+def open_recording(
+    path: str | Path,
+    format: str = "auto",
+    calib: str | Path | None = None,
+    camera: str = "cam0",
+    row_delay_s: float | None = None,
+    readout_s: float | None = None,
+    timeshift_cam_imu_s: float | None = None,
+    whu_layout=None,
+) -> Recording:
+    """Read a recording of any supported layout.
+
+    Args:
+        path: the recording folder (``dataset-seqN`` or its ``dso``; a folder holding ``mav0``
+            or ``mav0`` itself; a WHU-style sequence folder).
+        format: one of :data:`FORMATS` or ``"auto"`` (:func:`detect_format`).
+        calib: EuRoC only: the Kalibr camchain YAML (default: the one ``*camchain*.yaml`` in the
+            sequence folder or in ``mav0``).
+        camera: EuRoC only: the camera (``cam0``: ``mav0/cam0`` and the camchain's ``cam0``).
+        row_delay_s, readout_s, timeshift_cam_imu_s: overrides of the calibration's
+            (:meth:`RsCamera.with_overrides`).
+        whu_layout: WHU only: a ``WhuLayout`` / mapping / YAML path (default conf/data/whu.yaml).
+
+    Raises:
+        RecordingError: an unknown layout, a missing or malformed file (named, with its line),
+            unknown row delay.
+    """
+    path = Path(path).expanduser()
+    fmt = detect_format(path, whu_layout) if format == "auto" else format
+    if fmt == "tumrs":
+        from src.data.tumrs.recording import read_tumrs_recording
+
+        rec = read_tumrs_recording(path)
+    elif fmt == "euroc":
+        from src.data.euroc.reader import read_euroc_recording
+
+        rec = read_euroc_recording(path, calib=calib, camera=camera)
+    elif fmt == "whu":
+        from src.data.whu.recording import read_whu_recording
+
+        rec = read_whu_recording(path, whu_layout)
+    else:
+        raise RecordingError(f"format must be auto or one of {list(FORMATS)}, got {format!r}")
+    cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s)
+    if cam.row_delay_s is None:
+        raise RecordingError(
+            f"{cam.source}: no rolling-shutter row delay: add line_delay (s per row), "
+            "row_delay_s or readout_s (s for the whole image) to the camera, or give "
+            "row_delay_s=... / readout_s=... (Kalibr's rolling-shutter calibration reports it)"
+        )
+    return replace(rec, camera=cam)

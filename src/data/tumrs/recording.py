@@ -1,0 +1,115 @@
+"""A TUM-RS ``dso/`` export read as a recording to correct (no GS camera, no mocap needed).
+
+Needs ``dso/camchain.yaml`` (its ``cam1`` block: the rolling-shutter camera) and
+``dso/cam1/images/<ns>.png``; ``dso/imu.txt`` when the method uses the IMU. ``dso/cam0/times.txt``
+(or ``dso/cam1/times.txt``), when present, must list exactly the cam1 images and gives their
+exposure times; ``cam0/images`` and ``gt_imu.csv`` are not read. The readout is the camchain's
+``line_delay`` / ``row_delay_s`` / ``readout_s`` when it has one, else the TUM-RS sensor's
+(``src.data.tumrs.READOUT_S`` over the raw rows, as the dataset's own reader assumes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from src.data.euroc.kalibr import camera_from_camchain, read_camchain
+from src.data.recording import ImuSamples, Recording, RecordingError
+from src.data.tumrs.reader import READOUT_S, _first
+from src.data.tumrs.textio import read_table
+
+__all__ = ["dso_paths", "read_tumrs_recording"]
+
+
+def dso_paths(path: str | Path) -> tuple[Path, Path]:
+    """``(sequence folder, dso folder)`` of ``dataset-seqN`` or of its ``dso``."""
+    path = Path(path)
+    if (path / "dso").is_dir():
+        return path, path / "dso"
+    if path.name == "dso" and path.is_dir():
+        return path.parent, path
+    raise RecordingError(f"input={path}: no dso/ folder (TUM-RS layout: dataset-seqN/dso/...)")
+
+
+def _images(folder: Path) -> dict[int, Path]:
+    if not folder.is_dir():
+        raise RecordingError(f"{folder}: image folder not found")
+    out: dict[int, Path] = {}
+    for p in folder.iterdir():
+        if p.suffix.lower() != ".png" or p.name.startswith("."):
+            continue
+        if not p.stem.isdigit():
+            raise RecordingError(f"{p}: image name must be <integer ns>.png")
+        out[int(p.stem)] = p
+    if not out:
+        raise RecordingError(f"{folder}: no <ns>.png image")
+    return out
+
+
+def _times(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """``times.txt`` with 3 columns (ns, s, exposure ms) or 2 (ns, s)."""
+    try:
+        table = read_table(path, 3, error_cls=RecordingError)
+        return table.ns, table.values[:, 1].copy()
+    except RecordingError as e3:
+        try:
+            return read_table(path, 2, error_cls=RecordingError).ns, None
+        except RecordingError:
+            raise e3 from None
+
+
+def read_tumrs_recording(path: str | Path) -> Recording:
+    """Read the RS camera stream of a TUM-RS ``dso/`` export (see the module docstring).
+
+    Raises:
+        RecordingError: missing folders or files, malformed content (file:line), a frame list
+            that differs from the images.
+    """
+    seq, dso = dso_paths(path)
+    calib = dso / "camchain.yaml"
+    cam = camera_from_camchain(calib, read_camchain(calib), "cam1")
+    if cam.row_delay_s is None:  # the TUM-RS sensor's readout, kept at any raw size
+        cam = replace(
+            cam,
+            row_delay_s=READOUT_S / cam.resolution[1],
+            row_delay_source=f"the TUM-RS sensor's readout ({READOUT_S * 1e3:.2f} ms)",
+        )
+    images = _images(dso / "cam1" / "images")
+    frame_ns = np.array(sorted(images), dtype=np.int64)
+    exposure = None
+    frames_source = dso / "cam1" / "images"
+    for times_path in (dso / "cam1" / "times.txt", dso / "cam0" / "times.txt"):
+        if times_path.is_file():
+            listed, exposure = _times(times_path)
+            missing, extra = (
+                set(listed.tolist()) - images.keys(),
+                images.keys() - set(listed.tolist()),
+            )
+            if missing or extra:
+                raise RecordingError(
+                    f"{times_path}: frames and cam1 images differ: listed without image: "
+                    f"[{_first(missing)}]; images not listed: [{_first(extra)}]"
+                )
+            frame_ns, frames_source = listed, times_path
+            break
+    imu_path = dso / "imu.txt"
+    imu = None
+    if imu_path.is_file():
+        table = read_table(imu_path, 7, error_cls=RecordingError)
+        imu = ImuSamples(table.ns, table.values[:, :3].copy(), table.values[:, 3:].copy(), imu_path)
+    truth = seq / "sim"
+    return Recording(
+        root=seq,
+        format="tumrs",
+        camera=cam,
+        camera_name="cam1",
+        frame_ns=frame_ns,
+        images=[images[int(t)] for t in frame_ns],
+        imu=imu,
+        exposure_ms=exposure,
+        stamp_row="first",
+        frames_source=frames_source,
+        truth=truth if (truth / "meta.json").is_file() else None,
+    )
