@@ -1,0 +1,236 @@
+"""The networks of ``src.correct`` behind one call, from a checkpoint or an exported file.
+
+``load_network(path, kind)`` returns a :class:`Network` whatever the file: a Lightning checkpoint
+(``backend=torch``, rebuilt by ``src.evaluation.checkpoints``), an ONNX file (``backend=onnx``,
+run by onnxruntime) or a TorchScript archive (``backend=torchscript``), both written by
+``python -m src.export`` with their metadata. Calling it returns row poses in metres / radians
+(the networks' ``POSE_SCALE`` divided out) or depth in metres.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model
+from src.models.components.rsposenet import POSE_SCALE, SENSOR_CHANNELS
+from src.models.export import read_onnx_meta, read_torchscript, uses_gyro_prior
+
+__all__ = ["BACKENDS", "Network", "backend_of", "load_network"]
+
+BACKENDS = ("torch", "onnx", "torchscript")
+_SUFFIX = {".ckpt": "torch", ".onnx": "onnx", ".pt": "torchscript", ".ts": "torchscript"}
+_KIND_NAMES = {"pose": "a pose network (RsPoseNet or VelocityNet)", "depth": "an RsDepthNet"}
+
+
+def backend_of(path: Path, backend: str) -> str:
+    """The backend of ``path``: ``backend`` itself, or from the file suffix for ``"auto"``."""
+    if backend == "auto":
+        if path.suffix not in _SUFFIX:
+            raise CheckpointError(
+                f"{path}: cannot tell the backend from the suffix {path.suffix!r} "
+                f"(.ckpt torch, .onnx onnx, .pt torchscript); give backend=..."
+            )
+        return _SUFFIX[path.suffix]
+    if backend not in BACKENDS:
+        raise CheckpointError(f"backend must be auto or one of {list(BACKENDS)}, got {backend!r}")
+    return backend
+
+
+@dataclass
+class Network:
+    """One network ready to run.
+
+    Attributes:
+        kind: ``"pose"`` or ``"depth"``.
+        path: the file.
+        backend: one of :data:`BACKENDS`.
+        sensors: IMU channels a pose network takes (``"none"`` for depth / VelocityNet).
+        camera: its input camera (``width``, ``height``, ``intrinsics``, ``row_delay_s``) or None.
+        net_args: the network's constructor arguments (``_target_`` included).
+        label: the method's name (``Full``, ``SMARSC``, ``RsDepthNet``...).
+        gyro_prior: the pose network takes ``row_dt``.
+    """
+
+    kind: str
+    path: Path
+    backend: str
+    sensors: str
+    camera: dict[str, Any] | None
+    net_args: dict[str, Any]
+    label: str
+    gyro_prior: bool = False
+    _run: Any = field(default=None, repr=False)
+
+    @property
+    def is_velocity(self) -> bool:
+        """A VelocityNet (the SMARSC baseline)."""
+        return "VelocityNet" in str(self.net_args.get("_target_", ""))
+
+    def __call__(
+        self,
+        image: torch.Tensor,
+        imu: torch.Tensor | None = None,
+        row_dt: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """``image (B, 1, H, W)`` in [0, 1] (and ``imu (B, H, 6)`` rotated into the camera,
+        ``row_dt (B,)``) -> poses ``(B, H, 6)`` (m, rad) or depth ``(B, H, W)`` (m), float32."""
+        inputs = {"image": image.float()}
+        if self.kind == "pose":
+            channels = list(SENSOR_CHANNELS[self.sensors])
+            if channels:
+                if imu is None:
+                    raise ValueError(f"{self.path}: sensors={self.sensors!r} needs the row IMU")
+                inputs["imu"] = imu[..., channels].float()
+            if self.gyro_prior:
+                if row_dt is None:
+                    raise ValueError(f"{self.path}: a gyro-prior network needs row_dt")
+                inputs["row_dt"] = row_dt.float()
+        out = self._run(inputs).float()
+        return out / POSE_SCALE if self.kind == "pose" else out
+
+
+def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str | None):
+    net = module.net if hasattr(module, "net") else module
+    net.eval().to(device)
+    dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(autocast or "")
+
+    def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        args = {k: v.to(device) for k, v in inputs.items()}
+        ctx = (
+            torch.autocast(device.type, dtype=dtype)
+            if dtype is not None
+            else contextlib.nullcontext()
+        )
+        with torch.inference_mode(), ctx:
+            if "row_dt" in args:
+                return net(args["image"], args.get("imu"), row_dt=args["row_dt"]).float()
+            if "imu" in args:
+                return net(args["image"], args["imu"]).float()
+            return net(args["image"]) if not hasattr(net, "sensors") else net(args["image"], None)
+
+    return run
+
+
+def _onnx_runner(path: Path, device: torch.device, threads: int | None):
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    if threads:
+        opts.intra_op_num_threads = int(threads)
+        opts.inter_op_num_threads = 1
+    providers = ["CPUExecutionProvider"]
+    if device.type == "cuda":
+        if "CUDAExecutionProvider" not in ort.get_available_providers():
+            raise CheckpointError(
+                f"{path}: device=cuda but this onnxruntime has no CUDAExecutionProvider "
+                "(install onnxruntime-gpu)"
+            )
+        providers.insert(0, "CUDAExecutionProvider")
+    session = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
+    names = [i.name for i in session.get_inputs()]
+
+    def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        feed = {n: np.ascontiguousarray(inputs[n].cpu().numpy(), dtype=np.float32) for n in names}
+        return torch.from_numpy(session.run(None, feed)[0]).to(device)
+
+    return run, names
+
+
+def _torchscript_runner(module: torch.jit.ScriptModule, names: list[str], device: torch.device):
+    def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        with torch.inference_mode():
+            return module(*(inputs[n].to(device) for n in names)).float()
+
+    return run
+
+
+def _check_meta(path: Path, meta: dict[str, Any] | None, kind: str, arg: str) -> dict[str, Any]:
+    if meta is None:
+        raise CheckpointError(
+            f"{arg}={path}: no rs_correction metadata in the file; export it with "
+            "python -m src.export ckpt=<checkpoint> format=onnx|torchscript out=<file>"
+        )
+    if meta.get("kind") != kind:
+        raise CheckpointError(
+            f"{arg}={path} is an exported {meta.get('kind')} network; {arg} needs "
+            f"{_KIND_NAMES[kind]}"
+        )
+    return meta
+
+
+def load_network(
+    path: str | Path,
+    kind: str,
+    arg: str,
+    backend: str = "auto",
+    device: str | torch.device = "cpu",
+    autocast: str | None = None,
+    threads: int | None = None,
+) -> Network:
+    """Load a network of ``kind`` (``"pose"`` or ``"depth"``) from ``path``.
+
+    Args:
+        path: a ``.ckpt``, ``.onnx`` or TorchScript ``.pt`` file.
+        kind: what ``arg`` needs.
+        arg: the setting it came from (``pose_ckpt``), for messages.
+        backend: ``auto`` (from the suffix) or one of :data:`BACKENDS`.
+        device: torch device (torch, TorchScript) / execution provider (onnx).
+        autocast: ``bf16`` / ``fp16`` autocast of the torch backend, or None.
+        threads: onnxruntime intra-op threads (torch uses ``torch.set_num_threads``).
+
+    Raises:
+        CheckpointError: a missing file, a file of the wrong kind or without metadata.
+    """
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise CheckpointError(f"{arg}={path}: file does not exist")
+    backend = backend_of(path, backend)
+    dev = torch.device(device)
+    if backend == "torch":
+        if path.suffix in (".onnx", ".pt", ".ts"):
+            raise CheckpointError(f"{arg}={path}: backend=torch needs a .ckpt checkpoint")
+        loaded = load_checkpoint_model(path, kind, arg, device=dev)
+        net_args = dict(loaded.net_args or {})
+        return Network(
+            kind=kind,
+            path=path,
+            backend=backend,
+            sensors=loaded.sensors,
+            camera=loaded.camera,
+            net_args=net_args,
+            label=loaded.label,
+            gyro_prior=uses_gyro_prior(net_args),
+            _run=_torch_runner(loaded.module, dev, autocast),
+        )
+    if backend == "onnx":
+        try:
+            meta = read_onnx_meta(path)
+        except Exception as err:  # not an ONNX protobuf
+            raise CheckpointError(f"{arg}={path}: not a readable ONNX file ({err})") from err
+        meta = _check_meta(path, meta, kind, arg)
+        run, _ = _onnx_runner(path, dev, threads)
+    else:
+        try:
+            module, meta = read_torchscript(path, dev)
+        except RuntimeError as err:
+            raise CheckpointError(f"{arg}={path}: not a TorchScript archive ({err})") from err
+        meta = _check_meta(path, meta, kind, arg)
+        names = list(meta.get("inputs") or ["image"])
+        run = _torchscript_runner(module, names, dev)
+    return Network(
+        kind=kind,
+        path=path,
+        backend=backend,
+        sensors=str(meta.get("sensors", "none")),
+        camera=meta.get("input"),
+        net_args=dict(meta.get("net") or {}),
+        label=str(meta.get("label", kind)),
+        gyro_prior=uses_gyro_prior(meta.get("net")),
+        _run=run,
+    )

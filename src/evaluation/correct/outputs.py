@@ -1,0 +1,152 @@
+"""What ``src.correct`` writes besides the frames: the output camera, the frame times, the side by
+side video and the corrected sequence in the layouts SLAM systems read.
+
+- ``camera.yaml``: the output pinhole camera as a Kalibr camchain block (``cam0``: intrinsics,
+  resolution, no distortion, the input's ``T_cam_imu``; a global-shutter camera now, so no
+  ``line_delay``); the IMU time shift is 0 because the exports below move the IMU to the camera's
+  clock;
+- ``times.txt``: ``<ns> <seconds>`` of every corrected frame (its reference row's capture time,
+  camera clock), one ``#`` header line;
+- ``video.mp4`` (``video=true``): RS input | corrected, side by side;
+- ``export=euroc``: ``euroc/mav0/cam0/data/<ns>.png`` + ``data.csv`` + ``sensor.yaml``,
+  ``euroc/mav0/imu0/data.csv`` (the recording's IMU, stamps moved to the camera clock,
+  ``t_cam = t_imu - timeshift_cam_imu``) and ``euroc/camchain-imucam.yaml`` (= ``camera.yaml``):
+  ready for VINS-Mono / ORB-SLAM3 / OKVIS;
+- ``export=dso``: ``dso/images``, ``dso/times.txt``, ``dso/camera.txt``
+  (``src.odometry.dso_export``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Iterator, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from src.data.euroc.kalibr import camchain_block, kalibr_camchain_text
+from src.data.euroc.writer import images_csv_text, imu_csv_text, sensor_yaml_text
+from src.data.recording import Recording, RsCamera
+from src.data.tumrs.textio import format_time
+from src.data.undistort import Undistortion
+from src.evaluation.correct.pipeline import FrameResult
+from src.odometry.dso_export import export_dso_sequence
+from src.sim.writers import write_atomic
+
+__all__ = [
+    "EXPORTS",
+    "SideBySideVideo",
+    "export_dso",
+    "export_euroc",
+    "output_camera",
+    "write_camera_yaml",
+    "write_times",
+]
+
+EXPORTS = ("euroc", "dso")
+
+
+def output_camera(rec: Recording, undist: Undistortion) -> RsCamera:
+    """The corrected frames' camera: pinhole, no distortion, a global shutter, on the camera's
+    clock (``timeshift 0``: the exports put the IMU on that clock)."""
+    return replace(
+        rec.camera,
+        intrinsics=np.asarray(undist.intrinsics, dtype=np.float64),
+        distortion_model="none",
+        distortion=np.zeros(0),
+        resolution=tuple(undist.size),
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=None,
+    )
+
+
+def write_camera_yaml(path: Path, camera: RsCamera) -> None:
+    """``camera.yaml``: a Kalibr camchain with the one block ``cam0``."""
+    write_atomic(path, kalibr_camchain_text({"cam0": camchain_block(camera)}))
+
+
+def write_times(path: Path, out_ns: Sequence[int]) -> None:
+    """``times.txt``: ``<ns> <seconds>`` per corrected frame."""
+    lines = ["# timestamp[ns] timestamp[s] (capture time of the reference row, camera clock)"]
+    lines += [f"{int(t)} {format_time(int(t), 's')}" for t in out_ns]
+    write_atomic(path, "\n".join(lines) + "\n")
+
+
+class SideBySideVideo:
+    """An MP4 (``mp4v``) of RS input | corrected, written under a temporary name and renamed by
+    :meth:`close` (an interrupted run leaves no half-written video)."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
+        self.path = Path(path)
+        self.tmp = self.path.with_name(f".{self.path.stem}.tmp{os.getpid()}{self.path.suffix}")
+        w, h = size
+        self.writer = cv2.VideoWriter(
+            str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (2 * w, h)
+        )
+        if not self.writer.isOpened():
+            raise RuntimeError(f"{self.tmp}: OpenCV cannot write MP4 (mp4v) here")
+        self.frames = 0
+
+    def __call__(self, frame: FrameResult) -> None:
+        pair = np.concatenate([frame.rs, frame.corrected], axis=1)
+        self.writer.write(cv2.cvtColor(pair, cv2.COLOR_GRAY2BGR))
+        self.frames += 1
+
+    def close(self) -> Path:
+        self.writer.release()
+        os.replace(self.tmp, self.path)
+        return self.path
+
+
+def _frames(frames_dir: Path, out_ns: Sequence[int]) -> Iterator[np.ndarray]:
+    for t in out_ns:
+        image = cv2.imread(str(frames_dir / f"{int(t)}.png"), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise FileNotFoundError(f"{frames_dir / f'{int(t)}.png'}: corrected frame missing")
+        yield image
+
+
+def export_dso(out_dir: Path, out_ns: Sequence[int], undist: Undistortion) -> Path:
+    """The corrected frames in DSO's layout under ``out_dir/dso``."""
+    stamps = (np.asarray(out_ns, dtype=np.int64) - int(out_ns[0])).astype(np.float64) * 1e-9
+    stamps += int(out_ns[0]) * 1e-9
+    return export_dso_sequence(
+        out_dir / "dso", _frames(out_dir / "frames", out_ns), stamps, undist.intrinsics, undist.size
+    )
+
+
+def export_euroc(
+    out_dir: Path, out_ns: Sequence[int], rec: Recording, camera: RsCamera, fps: float
+) -> Path:
+    """The corrected frames, the IMU (on the camera clock) and the calibration in the EuRoC /
+    ASL layout under ``out_dir/euroc`` (module docstring). Frames are hard links of
+    ``frames/<ns>.png`` where the file system allows, else copies."""
+    root = out_dir / "euroc"
+    cam_dir = root / "mav0" / "cam0"
+    data = cam_dir / "data"
+    data.mkdir(parents=True, exist_ok=True)
+    for t in out_ns:
+        src, dst = out_dir / "frames" / f"{int(t)}.png", data / f"{int(t)}.png"
+        if dst.is_file():
+            continue
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copyfile(src, dst)
+    write_atomic(cam_dir / "data.csv", images_csv_text(np.asarray(out_ns, dtype=np.int64)))
+    write_atomic(
+        cam_dir / "sensor.yaml",
+        sensor_yaml_text(camera, fps, "rolling-shutter frames corrected by src.correct"),
+    )
+    if rec.imu is not None:
+        shift_ns = round(rec.camera.timeshift_cam_imu_s * 1e9)
+        imu_dir = root / "mav0" / "imu0"
+        imu_dir.mkdir(parents=True, exist_ok=True)
+        write_atomic(
+            imu_dir / "data.csv", imu_csv_text(rec.imu.ns - shift_ns, rec.imu.gyro, rec.imu.acc)
+        )
+    write_camera_yaml(root / "camchain-imucam.yaml", camera)
+    return root

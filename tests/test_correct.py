@@ -1,0 +1,450 @@
+"""``python -m src.correct`` on tiny recordings of the simulator in each layout (TUM-RS ``dso/``,
+EuRoC / ASL + Kalibr, WHU-style): readers, the gyro and network methods, resume, outputs, score
+against the simulator's truth, and every bad input the issue lists.
+
+Recordings are 160 x 128 raw, 4-6 frames of the handheld preset (seconds to record).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from src.correct import correct
+from src.data.euroc.kalibr import camera_from_camchain, read_camchain
+from src.data.recording import RecordingError, RsCamera, open_recording
+from src.data.undistort import build_undistortion, first_row_offset_s
+from src.evaluation.checkpoints import CheckpointError, save_checkpoint
+from src.evaluation.correct.pipeline import CorrectError
+from src.odometry.dso_export import read_dso_camera
+from src.sim import record_dataset
+from tests.conftest import ROOT, compose_config
+
+RAW = (160, 128)
+
+
+def _record(root: Path, fmt: str, frames: int = 4, seed: int = 11, **kw) -> Path:
+    return record_dataset(
+        root,
+        seqs=(1,),
+        frames=frames,
+        seed=seed,
+        raw_resolution=RAW,
+        fmt=fmt,
+        progress=False,
+        **kw,
+    )[0]
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("recordings")
+    return {
+        "euroc": _record(base / "euroc", "euroc", frames=6),
+        "tumrs": _record(base / "tumrs", "tumrs"),
+        "whu": _record(base / "whu", "whu"),
+    }
+
+
+@pytest.fixture
+def euroc(recordings, tmp_path) -> Path:
+    """A private copy of the EuRoC recording (tests that damage it)."""
+    dst = tmp_path / "euroc_copy" / recordings["euroc"].name
+    shutil.copytree(recordings["euroc"], dst)
+    return dst
+
+
+def run(tmp_path: Path, overrides: list[str]) -> dict:
+    cfg = compose_config(
+        "correct",
+        ["progress=false", "extras.print_config=false", *overrides],
+        output_dir=tmp_path / "hydra",
+    )
+    return correct(cfg)
+
+
+# ---------------------------------------------------------------------------------- readers
+def test_each_layout_is_detected_and_read(recordings):
+    for fmt, path in recordings.items():
+        rec = open_recording(path)
+        meta = json.loads((path / "sim" / "meta.json").read_text())
+        assert rec.format == fmt and len(rec) == len(meta["frame_ns"])
+        np.testing.assert_array_equal(rec.frame_ns, meta["frame_ns"])
+        assert rec.camera.resolution == RAW and rec.camera.distortion_model == "equidistant"
+        assert rec.camera.row_delay_s == pytest.approx(meta["row_delay_s"], rel=1e-12)
+        assert rec.imu is not None and rec.imu.gyro.shape[1] == 3
+        assert rec.truth == path / "sim" and all(p.is_file() for p in rec.images)
+        assert rec.stamp_row == "first"
+    # the EuRoC camchain carries the Kalibr line delay; the TUM-RS one the sensor default
+    assert "line_delay" in open_recording(recordings["euroc"]).camera.row_delay_source
+    assert "TUM-RS sensor" in open_recording(recordings["tumrs"]).camera.row_delay_source
+
+
+def test_unknown_layout_and_missing_readout(tmp_path, euroc):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RecordingError, match=r"unknown recording layout; looked for dso/camchain"):
+        open_recording(tmp_path / "empty")
+    chain = euroc / "camchain-imucam.yaml"
+    doc = yaml.safe_load(chain.read_text())
+    del doc["cam0"]["line_delay"]
+    chain.write_text(yaml.safe_dump(doc))
+    with pytest.raises(
+        RecordingError, match=r"camchain-imucam\.yaml: no rolling-shutter row delay"
+    ):
+        open_recording(euroc)
+    rec = open_recording(euroc, readout_s=0.03)
+    assert rec.camera.row_delay_s == pytest.approx(0.03 / (RAW[1] - 1))
+    doc["cam0"]["camera_model"] = "omni"
+    chain.write_text(yaml.safe_dump(doc))
+    with pytest.raises(RecordingError, match=r"cam0\.camera_model 'omni' is not supported"):
+        open_recording(euroc, row_delay_s=1e-4)
+
+
+def test_radtan_undistortion_matches_opencv_points():
+    """Each output pixel reads the raw pixel its ray projects to (cv2.projectPoints, radtan)."""
+    k = np.array([120.0, 118.0, 81.0, 62.0])
+    coeffs = np.array([-0.28, 0.07, 2e-4, -1e-4])
+    cam = RsCamera(k, "radtan", coeffs, (160, 128), np.eye(4), 0.0, 1e-4, Path("c.yaml"))
+    und = build_undistortion(cam, (160, 128))
+    v, u = np.mgrid[8:120:16, 8:152:16]
+    fx, fy, cx, cy = und.intrinsics
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones(u.shape)], -1).reshape(-1, 1, 3)
+    K = np.array([[k[0], 0, k[2]], [0, k[1], k[3]], [0, 0, 1.0]])
+    raw, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, coeffs)
+    np.testing.assert_allclose(und.maps[v, u].reshape(-1, 2), raw.reshape(-1, 2), atol=2e-3)
+    # the LUT: output rows of the raw row each pixel reads
+    assert und.lut.min() >= 0 and und.lut.max() <= 127
+    np.testing.assert_array_equal(und.lut[v, u], np.clip(np.rint(und.raw_row[v, u]), 0, 127))
+
+
+def test_stamp_conventions():
+    assert first_row_offset_s("first", 1e-4, 101) == 0.0
+    assert first_row_offset_s("middle", 1e-4, 101) == pytest.approx(-5e-3)
+    assert first_row_offset_s("exposure_start", 1e-4, 101, 2.0) == pytest.approx(1e-3)
+    with pytest.raises(RecordingError, match="stamp_row=exposure_start needs the exposure"):
+        first_row_offset_s("exposure_start", 1e-4, 101)
+
+
+# ------------------------------------------------------------------------------ gyro + score
+@pytest.mark.parametrize("fmt", ["euroc", "tumrs", "whu"])
+def test_gyro_correction_of_each_layout_scores_better(recordings, tmp_path, fmt):
+    out = tmp_path / "out"
+    s = run(tmp_path, [f"input={recordings[fmt]}", f"out_dir={out}", "method=gyro", "score=true"])
+    n = len(open_recording(recordings[fmt]))
+    assert s["frames_written"] == n and s["frames_skipped"] == [] and s["format"] == fmt
+    score = s["score"]
+    assert set(score) >= {
+        "psnr_input",
+        "psnr_corrected",
+        "ssim_input",
+        "ssim_corrected",
+        "epe_input",
+        "epe_corrected",
+    }
+    assert score["psnr_corrected"] > score["psnr_input"] + 3.0
+    assert score["ssim_corrected"] > score["ssim_input"]
+    assert score["epe_corrected"] < 0.25 * score["epe_input"]
+    assert len(s["frames"]) == n and all(f["psnr_corrected"] > f["psnr_input"] for f in s["frames"])
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved["score"] == pytest.approx(score) and saved["method"] == "gyro"
+    assert set(saved["fps"]) >= {"read", "undistort", "imu", "projection", "correction", "write"}
+    frames = sorted((out / "frames").glob("*.png"))
+    assert len(frames) == n and cv2.imread(str(frames[0]), 0).shape == (RAW[1], RAW[0])
+    # camera.yaml is a Kalibr block of the output pinhole camera; times.txt one line per frame
+    cam = camera_from_camchain(out / "camera.yaml", read_camchain(out / "camera.yaml"), "cam0")
+    assert cam.distortion_model == "none" and cam.resolution == RAW and cam.row_delay_s is None
+    np.testing.assert_allclose(cam.intrinsics, saved["camera"]["intrinsics"])
+    times = [ln.split() for ln in (out / "times.txt").read_text().splitlines()[1:]]
+    assert [f"{t[0]}.png" for t in times] == [p.name for p in frames]
+
+
+def test_middle_reference_row(recordings, tmp_path):
+    """ref_row=middle: frames stamped half a readout later, still as good against the truth at
+    that time."""
+    s = run(
+        tmp_path,
+        [
+            f"input={recordings['tumrs']}",
+            f"out_dir={tmp_path / 'o'}",
+            "ref_row=middle",
+            "score=true",
+            "max_frames=2",
+        ],
+    )
+    rec = open_recording(recordings["tumrs"])
+    dt = s["timing"]["output_row_dt_s"]
+    stamps = [int(p.stem) for p in sorted((tmp_path / "o" / "frames").glob("*.png"))]
+    assert stamps == [int(t) + round((RAW[1] - 1) // 2 * dt * 1e9) for t in rec.frame_ns[:2]]
+    assert s["score"]["psnr_corrected"] > s["score"]["psnr_input"] + 3.0
+
+
+# ------------------------------------------------------------------------------------ resume
+def test_resume_skips_written_frames_and_truth_is_never_read(euroc, tmp_path):
+    out = tmp_path / "a"
+    first = run(tmp_path, [f"input={euroc}", f"out_dir={out}"])
+    frames = sorted((out / "frames").glob("*.png"))
+    original = {p.name: p.read_bytes() for p in frames}
+    frames[2].unlink()
+    (out / "frames" / f".{frames[3].name}.tmp-99").write_bytes(b"half a png")  # interrupted
+    again = run(tmp_path, [f"input={euroc}", f"out_dir={out}"])
+    assert first["frames_written"] == 6
+    assert again["frames_written"] == 1 and again["frames_resumed"] == 5
+    assert {p.name: p.read_bytes() for p in (out / "frames").glob("*.png")} == original
+    assert not list((out / "frames").glob(".*"))
+    # the same frames, byte for byte, without the simulator's truth folder
+    shutil.move(euroc / "sim", tmp_path / "sim_away")
+    run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'b'}"])
+    assert {p.name: p.read_bytes() for p in (tmp_path / "b" / "frames").glob("*.png")} == original
+    with pytest.raises(RecordingError, match=r"holds no simulator truth"):
+        run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'c'}", "score=true"])
+    with pytest.raises(CorrectError, match=r"other settings \(differs in \['ref_row'\]"):
+        run(tmp_path, [f"input={euroc}", f"out_dir={out}", "ref_row=middle"])
+
+
+def test_frames_without_imu_coverage_are_skipped(euroc, tmp_path):
+    imu = euroc / "mav0" / "imu0" / "data.csv"
+    lines = imu.read_text().splitlines()
+    rec = open_recording(euroc)
+    cut = int(rec.frame_ns[3])  # IMU ends inside the 4th frame's readout... well before the 5th
+    kept = [ln for ln in lines if ln.startswith("#") or int(ln.split(",")[0]) < cut + 5_000_000]
+    imu.write_text("\n".join(kept) + "\n")
+    s = run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}"])
+    assert s["frames_written"] == 3
+    assert [f["stamp_ns"] for f in s["frames_skipped"]] == [int(t) for t in rec.frame_ns[3:]]
+    assert {f["reason"] for f in s["frames_skipped"]} == {"IMU does not cover the readout"}
+
+
+# -------------------------------------------------------------------------------- bad inputs
+def _edit_line(path: Path, index: int, make) -> int:
+    lines = path.read_text().splitlines()
+    data = [i for i, ln in enumerate(lines) if not ln.startswith("#")]
+    lines[data[index]] = make(lines, data[index])
+    path.write_text("\n".join(lines) + "\n")
+    return data[index] + 1  # 1-based line number
+
+
+def test_bad_imu_and_frame_lists_name_file_and_line(euroc, tmp_path):
+    imu = euroc / "mav0" / "imu0" / "data.csv"
+    good = imu.read_text()
+    line = _edit_line(imu, 10, lambda ls, i: ls[i - 2])  # a duplicate / unsorted timestamp
+    with pytest.raises(RecordingError, match=rf"imu0/data\.csv:{line}: timestamp .* not after"):
+        open_recording(euroc)
+    imu.write_text(good)
+    line = _edit_line(
+        imu, 7, lambda ls, i: ",".join([ls[i].split(",")[0], "nan", *ls[i].split(",")[2:]])
+    )
+    with pytest.raises(RecordingError, match=rf"imu0/data\.csv:{line}: column 2 is not finite"):
+        open_recording(euroc)
+    imu.write_text(good)
+    csv = euroc / "mav0" / "cam0" / "data.csv"
+    line = _edit_line(csv, 2, lambda ls, i: ls[i - 1])
+    with pytest.raises(RecordingError, match=rf"cam0/data\.csv:{line}: timestamp .* not after"):
+        open_recording(euroc)
+
+
+def test_image_size_differs_from_calibration(euroc, tmp_path):
+    first = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))[0]
+    cv2.imwrite(str(first), np.zeros((64, 80), np.uint8))
+    with pytest.raises(
+        CorrectError, match=rf"{first.name}: image is 80x64, the calibration says 160x128"
+    ):
+        run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}"])
+    assert not (tmp_path / "o" / "frames").exists() or not list(
+        (tmp_path / "o" / "frames").iterdir()
+    )
+
+
+def test_user_error_is_one_line_without_traceback(tmp_path, capfd):
+    """The entry point's wrapper (``report_user_errors``): exit 2, one ``error:`` line."""
+    from src.utils.errors import report_user_errors
+
+    cfg = compose_config(
+        "correct", [f"input={tmp_path}", f"out_dir={tmp_path / 'o'}"], output_dir=tmp_path / "h"
+    )
+    with pytest.raises(SystemExit) as exit_info:
+        report_user_errors(correct)(cfg)
+    assert exit_info.value.code == 2
+    err = capfd.readouterr().err
+    assert err.count("error:") == 1 and "unknown recording layout" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_cli_user_error_is_one_line_without_traceback(tmp_path):
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "src.correct",
+            f"input={tmp_path}",
+            f"out_dir={tmp_path / 'o'}",
+            f"hydra.run.dir={tmp_path / 'h'}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 2, out.stderr[-2000:]
+    lines = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "unknown recording layout" in lines[0]
+    assert "Traceback" not in out.stderr
+
+
+# -------------------------------------------------------------------------- network methods
+@pytest.fixture(scope="module")
+def random_ckpts(tmp_path_factory, recordings) -> dict[str, Path]:
+    """Random-weight checkpoints (ResNet-18) whose input camera is the gyro output camera."""
+    from src.models.components.rsdepthnet import RsDepthNet
+    from src.models.components.rsposenet import RsPoseNet
+    from src.models.components.velocitynet import VelocityNet
+    from src.models.depth_module import RsDepthLitModule
+    from src.models.pose_module import RsPoseLitModule
+
+    base = tmp_path_factory.mktemp("ckpts")
+    rec = open_recording(recordings["euroc"])
+    und = build_undistortion(rec.camera, RAW)
+    cam = {
+        "width": RAW[0],
+        "height": RAW[1],
+        "intrinsics": und.intrinsics.tolist(),
+        "row_delay_s": und.row_dt,
+    }
+    torch.manual_seed(0)
+    nets = {
+        "pose": RsPoseLitModule(RsPoseNet("resnet18", None, "full", lstm_init_scale=0.03)),
+        "smarsc": RsPoseLitModule(VelocityNet("resnet18", None), sensors="none"),
+        "depth": RsDepthLitModule(RsDepthNet()),
+    }
+    return {k: save_checkpoint(base / f"{k}.ckpt", m, cam) for k, m in nets.items()}
+
+
+def test_network_and_smarsc_methods_run(recordings, random_ckpts, tmp_path):
+    rec = recordings["euroc"]
+    s = run(
+        tmp_path,
+        [
+            f"input={rec}",
+            f"out_dir={tmp_path / 'n'}",
+            "method=network",
+            f"pose_ckpt={random_ckpts['pose']}",
+            f"depth_ckpt={random_ckpts['depth']}",
+            "max_frames=2",
+            "batch_size=2",
+        ],
+    )
+    assert s["frames_written"] == 2 and s["labels"] == {"pose": "Full", "depth": "RsDepthNet"}
+    assert s["camera"]["chosen_by"].startswith("the training camera of pose.ckpt")
+    assert set(s["fps"]) >= {"depth_net", "pose_net", "projection", "correction", "total"}
+    s = run(
+        tmp_path,
+        [
+            f"input={rec}",
+            f"out_dir={tmp_path / 's'}",
+            "method=smarsc",
+            f"pose_ckpt={random_ckpts['smarsc']}",
+            f"depth_ckpt={random_ckpts['depth']}",
+            "max_frames=1",
+        ],
+    )
+    assert s["frames_written"] == 1 and s["labels"]["pose"] == "SMARSC"
+    with pytest.raises(CorrectError, match=r"method=smarsc needs a VelocityNet checkpoint"):
+        run(
+            tmp_path,
+            [
+                f"input={rec}",
+                f"out_dir={tmp_path / 'x'}",
+                "method=smarsc",
+                f"pose_ckpt={random_ckpts['pose']}",
+                f"depth_ckpt={random_ckpts['depth']}",
+            ],
+        )
+    with pytest.raises(CorrectError, match=r"VelocityNet \(SMARSC\) checkpoint: use method=smarsc"):
+        run(
+            tmp_path,
+            [
+                f"input={rec}",
+                f"out_dir={tmp_path / 'x'}",
+                "method=network",
+                f"pose_ckpt={random_ckpts['smarsc']}",
+                f"depth_ckpt={random_ckpts['depth']}",
+            ],
+        )
+    with pytest.raises(CheckpointError, match=r"pose_ckpt=.*depth\.ckpt is a .*RsDepthLitModule"):
+        run(
+            tmp_path,
+            [
+                f"input={rec}",
+                f"out_dir={tmp_path / 'x'}",
+                "method=network",
+                f"pose_ckpt={random_ckpts['depth']}",
+                f"depth_ckpt={random_ckpts['depth']}",
+            ],
+        )
+
+
+def test_checkpoint_sensors_the_recording_lacks(euroc, random_ckpts, tmp_path):
+    shutil.rmtree(euroc / "mav0" / "imu0")
+    with pytest.raises(
+        CorrectError, match=r"sensors='full'\) needs IMU samples, and the recording has none"
+    ):
+        run(
+            tmp_path,
+            [
+                f"input={euroc}",
+                f"out_dir={tmp_path / 'o'}",
+                "method=network",
+                f"pose_ckpt={random_ckpts['pose']}",
+                f"depth_ckpt={random_ckpts['depth']}",
+            ],
+        )
+    with pytest.raises(CorrectError, match=r"method=gyro needs IMU samples"):
+        run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}"])
+    # VelocityNet needs no IMU: it runs
+    s = run(
+        tmp_path,
+        [
+            f"input={euroc}",
+            f"out_dir={tmp_path / 's'}",
+            "method=smarsc",
+            f"pose_ckpt={random_ckpts['smarsc']}",
+            f"depth_ckpt={random_ckpts['depth']}",
+            "max_frames=1",
+        ],
+    )
+    assert s["frames_written"] == 1
+
+
+# --------------------------------------------------------------------------- video, exports
+def test_video_and_slam_exports(recordings, tmp_path):
+    out = tmp_path / "o"
+    s = run(
+        tmp_path,
+        [f"input={recordings['euroc']}", f"out_dir={out}", "video=true", "export=[euroc,dso]"],
+    )
+    cap = cv2.VideoCapture(str(out / "video.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 6
+    assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 2 * RAW[0]
+    cap.release()
+    # the EuRoC export reads back as a (global-shutter, pinhole) EuRoC recording
+    exported = open_recording(out / "euroc", row_delay_s=1e-9)
+    src = open_recording(recordings["euroc"])
+    assert exported.format == "euroc" and len(exported) == 6
+    assert exported.camera.distortion_model == "none" and exported.camera.timeshift_cam_imu_s == 0
+    np.testing.assert_allclose(exported.camera.intrinsics, s["camera"]["intrinsics"])
+    np.testing.assert_array_equal(exported.imu.ns, src.imu.ns)  # shift 0 here
+    assert (
+        out / "euroc" / "mav0" / "cam0" / "data" / f"{exported.frame_ns[0]}.png"
+    ).read_bytes() == (out / "frames" / f"{exported.frame_ns[0]}.png").read_bytes()
+    k, size, mode = read_dso_camera(out / "dso" / "camera.txt")
+    np.testing.assert_allclose(k, s["camera"]["intrinsics"], rtol=1e-8)
+    assert size == RAW and mode == "none" and len(list((out / "dso" / "images").glob("*.png"))) == 6
