@@ -1,0 +1,151 @@
+"""``python -m src.export``: ONNX and TorchScript files of RsPoseNet and RsDepthNet that give the
+PyTorch numbers on real simulated input (a rendered RS frame resampled to the network camera and
+the recording's own row IMU), and that ``src.correct`` runs in place of the checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from src.correct import correct
+from src.data.prepare.images import read_gray
+from src.data.prepare.row_imu import row_imu
+from src.data.recording import open_recording
+from src.data.undistort import build_undistortion
+from src.evaluation.checkpoints import CheckpointError, save_checkpoint
+from src.evaluation.correct.backends import load_network
+from src.evaluation.export import ExportError
+from src.export import export
+from src.models.export import default_opset, read_onnx_meta
+from src.sim import record_dataset
+from tests.conftest import compose_config
+
+RAW = (160, 128)
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    """A simulated EuRoC recording, random-weight checkpoints on its camera, and real inputs."""
+    from src.models.components.rsdepthnet import RsDepthNet
+    from src.models.components.rsposenet import RsPoseNet
+    from src.models.depth_module import RsDepthLitModule
+    from src.models.pose_module import RsPoseLitModule
+
+    base = tmp_path_factory.mktemp("export")
+    seq = record_dataset(
+        base / "raw", seqs=(1,), frames=3, seed=3, raw_resolution=RAW, fmt="euroc", progress=False
+    )[0]
+    rec = open_recording(seq)
+    und = build_undistortion(rec.camera, RAW)
+    cam = {
+        "width": RAW[0],
+        "height": RAW[1],
+        "intrinsics": und.intrinsics.tolist(),
+        "row_delay_s": und.row_dt,
+    }
+    torch.manual_seed(0)
+    pose = RsPoseLitModule(RsPoseNet("resnet18", None, "full", lstm_init_scale=0.03))
+    ckpts = {
+        "pose": save_checkpoint(base / "pose.ckpt", pose, cam),
+        "depth": save_checkpoint(base / "depth.ckpt", RsDepthLitModule(RsDepthNet()), cam),
+    }
+    images = np.stack([und.apply(read_gray(p, RAW)) for p in rec.images[:2]])
+    ref = int(rec.frame_ns[0])
+    t0 = (rec.frame_ns[:2] - ref) * 1e-9
+    times = t0[:, None] + np.arange(RAW[1]) * und.row_dt
+    imu_s = (rec.imu.ns - ref) * 1e-9
+    imu = row_imu(imu_s, rec.imu.gyro, rec.imu.acc, rec.camera.T_cam_imu[:3, :3], times)
+    inputs = (
+        torch.from_numpy(images)[:, None].float() / 255.0,
+        torch.from_numpy(imu).float(),
+        torch.full((2,), und.row_dt),
+    )
+    return {"base": base, "seq": seq, "ckpts": ckpts, "inputs": inputs}
+
+
+def _export(tmp_path, ckpt, fmt, out, extra=()):
+    cfg = compose_config(
+        "export",
+        [f"ckpt={ckpt}", f"format={fmt}", f"out={out}", "extras.print_config=false", *extra],
+        output_dir=tmp_path / "hydra",
+    )
+    return export(cfg)
+
+
+@pytest.fixture(scope="module")
+def exported(setup):
+    """Both networks in both formats, by the entry point (which also checks parity itself)."""
+    out = {}
+    for kind in ("pose", "depth"):
+        for fmt, suffix in (("onnx", ".onnx"), ("torchscript", ".pt")):
+            path = setup["base"] / f"{kind}{suffix}"
+            out[kind, fmt] = (path, _export(setup["base"], setup["ckpts"][kind], fmt, path))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["pose", "depth"])
+def test_exports_match_pytorch_on_simulated_input(setup, exported, kind):
+    ref = load_network(setup["ckpts"][kind], kind, "ckpt", backend="torch")
+    expected = ref(*setup["inputs"])
+    assert torch.isfinite(expected).all() and expected.abs().max() > 0
+    for fmt in ("onnx", "torchscript"):
+        path, written = exported[kind, fmt]
+        assert written["kind"] == kind and written["input"]["width"] == RAW[0]
+        assert written["max_abs_diff"] <= 1e-4
+        net = load_network(path, kind, f"{kind}_ckpt")
+        assert net.backend == fmt and net.sensors == ref.sensors and net.camera == ref.camera
+        got = net(*setup["inputs"])
+        diff = float((got - expected).abs().max())
+        assert got.shape == expected.shape and diff <= 1e-4, (kind, fmt, diff)
+        # a batch size other than the exported example's
+        one = net(*(x[:1] for x in setup["inputs"]))
+        assert float((one - expected[:1]).abs().max()) <= 1e-4
+    path = exported[kind, "onnx"][0]
+    meta = read_onnx_meta(path)
+    assert meta["opset"] == default_opset(False)
+    model = onnx.load(str(path))
+    assert model.opset_import[0].version == meta["opset"]
+    assert model.graph.input[0].type.tensor_type.shape.dim[0].dim_param == "batch"
+
+
+def test_correct_runs_exported_networks(setup, exported, tmp_path):
+    pose, depth = exported["pose", "onnx"][0], exported["depth", "torchscript"][0]
+    common = [f"input={setup['seq']}", "method=network", "progress=false", "max_frames=2"]
+    cfg = compose_config(
+        "correct",
+        [*common, f"out_dir={tmp_path / 'o'}", f"pose_ckpt={pose}", f"depth_ckpt={depth}"],
+        output_dir=tmp_path / "h",
+    )
+    s = correct(cfg)
+    assert s["backend"] == "onnx" and s["frames_written"] == 2
+    assert s["camera"]["chosen_by"] == "the training camera of pose.onnx"
+    with pytest.raises(CheckpointError, match=r"depth_ckpt=.*pose\.onnx is an exported pose"):
+        correct(
+            compose_config(
+                "correct",
+                [*common, f"out_dir={tmp_path / 'x'}", f"pose_ckpt={pose}", f"depth_ckpt={pose}"],
+                output_dir=tmp_path / "h2",
+            )
+        )
+
+
+def test_bad_export_settings(setup, tmp_path):
+    with pytest.raises(ExportError, match=r"format must be one of \['onnx', 'torchscript'\]"):
+        _export(tmp_path, setup["ckpts"]["depth"], "tflite", tmp_path / "d.x")
+    with pytest.raises(CheckpointError, match=r"ckpt=.*nope\.ckpt: checkpoint file does not exist"):
+        _export(tmp_path, tmp_path / "nope.ckpt", "onnx", tmp_path / "d.onnx")
+    data = torch.load(setup["ckpts"]["depth"], weights_only=False)
+    data["hyper_parameters"]["model_spec"]["input"] = None
+    torch.save(data, tmp_path / "nocam.ckpt")
+    with pytest.raises(ExportError, match=r"records no input camera"):
+        _export(tmp_path, tmp_path / "nocam.ckpt", "onnx", tmp_path / "d.onnx")
+
+
+@pytest.mark.slow
+def test_dynamo_exporter(setup, tmp_path):
+    written = _export(
+        tmp_path, setup["ckpts"]["pose"], "onnx", tmp_path / "p.onnx", ["dynamo=true"]
+    )
+    assert written["max_abs_diff"] <= 1e-4 and written["opset"] == default_opset(True)
