@@ -1,0 +1,140 @@
+"""Benchmark ``target=correct``: end-to-end frames/s of ``python -m src.correct``, per stage.
+
+On a simulated EuRoC recording (``raw_dir``, recorded when absent) at the network size ``size``:
+
+- ``torch``: ``method=network`` with random-weight checkpoints (ResNet-34 RsPoseNet with the full
+  IMU + RsDepthNet) in PyTorch;
+- ``onnx``: the same networks exported by ``src.evaluation.export`` and run by onnxruntime;
+- ``gyro``: ``method=gyro`` (no network).
+
+Each run goes through the real pipeline (``src.evaluation.correct.pipeline.correct_recording``:
+reading and PNG writing in worker threads, the rest in the main thread) into a fresh folder, after
+an untimed warm-up run of ``warmup_frames`` frames. ``<run>/fps/<stage>`` are frames per second of
+each stage's own work, ``<run>/fps/total`` frames over the wall time of the run. The baseline,
+measured in the same run: ``networks_alone`` (RsDepthNet and RsPoseNet forward passes on
+in-memory batches of ``alone_batch``, PyTorch); ``<run>/x_networks_alone`` is the end-to-end rate
+over the two networks' combined rate ``1 / (1 / depth + 1 / pose)``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from src.data.recording import open_recording
+from src.data.undistort import build_undistortion
+from src.evaluation.checkpoints import save_checkpoint
+from src.evaluation.correct.backends import load_network
+from src.evaluation.correct.pipeline import CorrectOptions, correct_recording
+from src.evaluation.export import export_checkpoint
+from src.models.components.rsdepthnet import RsDepthNet
+from src.models.components.rsposenet import RsPoseNet
+from src.models.depth_module import RsDepthLitModule
+from src.models.pose_module import RsPoseLitModule
+from src.sim import record_dataset
+
+__all__ = ["networks_alone", "run"]
+
+
+def networks_alone(
+    depth: torch.nn.Module, pose: torch.nn.Module, size: tuple[int, int], batch: int,
+    batches: int, device: torch.device,
+) -> dict[str, float]:  # fmt: skip
+    """Images/s of each network's forward pass alone (one warm-up batch first)."""
+    w, h = size
+    g = torch.Generator().manual_seed(0)
+    image = torch.rand(batch, 1, h, w, generator=g).to(device)
+    imu = (0.1 * torch.randn(batch, h, 6, generator=g)).to(device)
+    out = {}
+    for name, call in (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu))):
+        with torch.inference_mode():
+            call()
+            if device.type == "cuda":
+                torch.cuda.synchronize(device)
+            t0 = time.perf_counter()
+            for _ in range(batches):
+                call()
+            if device.type == "cuda":
+                torch.cuda.synchronize(device)
+        out[name] = batch * batches / (time.perf_counter() - t0)
+    out["combined"] = 1.0 / (1.0 / out["depth_net"] + 1.0 / out["pose_net"])
+    return out
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Measure (see the module docstring); returns the numbers, baseline and goals included."""
+    sim = OmegaConf.to_container(cfg.sim, resolve=True)
+    raw = Path(cfg.raw_dir)
+    seq = record_dataset(raw, seqs=(1,), fmt="euroc", progress=False, **sim)[0]
+    rec = open_recording(seq)
+    size = (int(cfg.size[0]), int(cfg.size[1]))
+    und = build_undistortion(rec.camera, size)
+    dev = torch.device(cfg.device)
+    threads = torch.get_num_threads()
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+    results: dict[str, Any] = {
+        "size": f"{size[0]}x{size[1]}",
+        "frames": len(rec),
+        "raw_resolution": f"{rec.camera.resolution[0]}x{rec.camera.resolution[1]}",
+        "backbone": cfg.backbone,
+        "threads": torch.get_num_threads(),
+        "device": str(dev),
+    }
+    work = Path(tempfile.mkdtemp(prefix="bench_correct_"))
+    try:
+        cam = {"width": size[0], "height": size[1], "intrinsics": und.intrinsics.tolist(),
+               "row_delay_s": und.row_dt}  # fmt: skip
+        torch.manual_seed(0)
+        pose_m = RsPoseLitModule(RsPoseNet(str(cfg.backbone), None, "full"))
+        depth_m = RsDepthLitModule(RsDepthNet())
+        ckpts = {
+            "pose": save_checkpoint(work / "pose.ckpt", pose_m, cam),
+            "depth": save_checkpoint(work / "depth.ckpt", depth_m, cam),
+        }
+        alone = networks_alone(
+            depth_m.net.eval().to(dev), pose_m.net.eval().to(dev), size, int(cfg.alone_batch),
+            int(cfg.alone_batches), dev,
+        )  # fmt: skip
+        results["networks_alone"] = alone
+        runs = list(cfg.runs)
+        if "onnx" in runs:
+            for kind in ("pose", "depth"):
+                export_checkpoint(ckpts[kind], "onnx", work / f"{kind}.onnx")
+        for name in runs:
+            method = "gyro" if name == "gyro" else "network"
+            nets: dict[str, Any] = {}
+            if method == "network":
+                files = ckpts if name == "torch" else {k: work / f"{k}.onnx" for k in ckpts}
+                nets = {
+                    kind: load_network(files[kind], kind, f"{kind}_ckpt", device=dev,
+                                       autocast=cfg.get("autocast"), threads=cfg.get("threads"))
+                    for kind in ("pose", "depth")
+                }  # fmt: skip
+            base = dict(method=method, batch_size=int(cfg.batch_size), device=str(dev),
+                        progress=False)  # fmt: skip
+            warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
+            correct_recording(rec, work / f"{name}_warm", und, warm, **nets)
+            summary = correct_recording(rec, work / name, und, CorrectOptions(**base), **nets)
+            fps = summary["fps"]
+            results[name] = {
+                "fps": fps,
+                "frames": summary["frames_written"],
+                "x_networks_alone": fps["total"] / alone["combined"],
+                "goal_fps": float(cfg.goals[name]),
+                "meets_goal": bool(fps["total"] >= float(cfg.goals[name])),
+            }
+        if "torch" in results and "onnx" in results:
+            results["onnx_x_torch"] = (
+                results["onnx"]["fps"]["total"] / results["torch"]["fps"]["total"]
+            )
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        torch.set_num_threads(threads)
+    return results
