@@ -16,14 +16,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import torch
 import yaml
 
+from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
 from src.data.euroc.kalibr import camera_from_camchain, read_camchain
 from src.data.recording import RecordingError, RsCamera, open_recording
 from src.data.undistort import build_undistortion, first_row_offset_s
-from src.evaluation.checkpoints import CheckpointError, save_checkpoint
+from src.evaluation.checkpoints import CheckpointError
 from src.evaluation.correct.pipeline import CorrectError
 from src.odometry.dso_export import read_dso_camera
 from src.sim import record_dataset
@@ -87,6 +87,18 @@ def test_each_layout_is_detected_and_read(recordings):
     # the EuRoC camchain carries the Kalibr line delay; the TUM-RS one the sensor default
     assert "line_delay" in open_recording(recordings["euroc"]).camera.row_delay_source
     assert "TUM-RS sensor" in open_recording(recordings["tumrs"]).camera.row_delay_source
+
+
+def test_tumrs_export_without_gs_camera_and_mocap(recordings, tmp_path):
+    dst = tmp_path / recordings["tumrs"].name
+    shutil.copytree(recordings["tumrs"], dst)
+    full = open_recording(dst)
+    assert full.exposure_ms is not None and full.frames_source.name == "times.txt"
+    shutil.rmtree(dst / "dso" / "cam0")  # cam0 images and times.txt
+    (dst / "dso" / "gt_imu.csv").unlink()
+    rec = open_recording(dst / "dso")
+    assert rec.format == "tumrs" and rec.root == dst and rec.exposure_ms is None
+    np.testing.assert_array_equal(rec.frame_ns, full.frame_ns)
 
 
 def test_unknown_layout_and_missing_readout(tmp_path, euroc):
@@ -252,15 +264,18 @@ def test_bad_imu_and_frame_lists_name_file_and_line(euroc, tmp_path):
 
 
 def test_image_size_differs_from_calibration(euroc, tmp_path):
-    first = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))[0]
-    cv2.imwrite(str(first), np.zeros((64, 80), np.uint8))
-    with pytest.raises(
-        CorrectError, match=rf"{first.name}: image is 80x64, the calibration says 160x128"
-    ):
+    images = sorted((euroc / "mav0" / "cam0" / "data").glob("*.png"))
+    good = images[0].read_bytes()
+    cv2.imwrite(str(images[0]), np.zeros((64, 80), np.uint8))
+    with pytest.raises(CorrectError, match=rf"{images[0].name}: image is 80x64, the calibration"):
         run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}"])
-    assert not (tmp_path / "o" / "frames").exists() or not list(
-        (tmp_path / "o" / "frames").iterdir()
-    )
+    assert not list((tmp_path / "o").rglob("*.png"))  # refused before anything is written
+    # a bad frame later in the run: the error names it, the frames before it stay written
+    images[0].write_bytes(good)
+    images[4].write_bytes(b"not a png")
+    with pytest.raises(CorrectError, match=rf"{images[4].name}: cannot be decoded"):
+        run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}", "batch_size=1"])
+    assert len(list((tmp_path / "o" / "frames").glob("*.png"))) == 4
 
 
 def test_user_error_is_one_line_without_traceback(tmp_path, capfd):
@@ -304,28 +319,9 @@ def test_cli_user_error_is_one_line_without_traceback(tmp_path):
 @pytest.fixture(scope="module")
 def random_ckpts(tmp_path_factory, recordings) -> dict[str, Path]:
     """Random-weight checkpoints (ResNet-18) whose input camera is the gyro output camera."""
-    from src.models.components.rsdepthnet import RsDepthNet
-    from src.models.components.rsposenet import RsPoseNet
-    from src.models.components.velocitynet import VelocityNet
-    from src.models.depth_module import RsDepthLitModule
-    from src.models.pose_module import RsPoseLitModule
-
+    und = build_undistortion(open_recording(recordings["euroc"]).camera, RAW)
     base = tmp_path_factory.mktemp("ckpts")
-    rec = open_recording(recordings["euroc"])
-    und = build_undistortion(rec.camera, RAW)
-    cam = {
-        "width": RAW[0],
-        "height": RAW[1],
-        "intrinsics": und.intrinsics.tolist(),
-        "row_delay_s": und.row_dt,
-    }
-    torch.manual_seed(0)
-    nets = {
-        "pose": RsPoseLitModule(RsPoseNet("resnet18", None, "full", lstm_init_scale=0.03)),
-        "smarsc": RsPoseLitModule(VelocityNet("resnet18", None), sensors="none"),
-        "depth": RsDepthLitModule(RsDepthNet()),
-    }
-    return {k: save_checkpoint(base / f"{k}.ckpt", m, cam) for k, m in nets.items()}
+    return random_checkpoints(base, und.camera_spec(), "resnet18", velocity=True)
 
 
 def test_network_and_smarsc_methods_run(recordings, random_ckpts, tmp_path):

@@ -9,70 +9,29 @@ from __future__ import annotations
 
 import logging
 import shutil
-from pathlib import Path
 
-import hydra
-import lightning as L
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 
 from src.data.processed import open_processed_sequence
 from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model, save_checkpoint
 from src.models.spec import SPEC_KEY
-from tests.conftest import compose_config
 from tests.models.tiny_data import write_tiny
-
-
-def _fit_one_step(run: Path, data: Path, model: str, extra: list[str]) -> Path:
-    cfg = compose_config(
-        "train",
-        [
-            "~experiment",
-            "data=tumrs",
-            f"data.root={data}",
-            "data.test_seqs=[2]",
-            "data.num_workers=0",
-            "data.batch_size=4",
-            f"model={model}",
-            *extra,
-        ],
-        output_dir=run,
-    )
-    (run / ".hydra").mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
-    L.seed_everything(0)
-    module = hydra.utils.instantiate(cfg.model)
-    trainer = L.Trainer(
-        default_root_dir=run,
-        max_epochs=1,
-        limit_train_batches=1,
-        limit_val_batches=1,
-        accelerator="cpu",
-        logger=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        enable_checkpointing=False,
-        num_sanity_val_steps=0,
-    )
-    trainer.fit(module, datamodule=hydra.utils.instantiate(cfg.data))
-    ckpt = run / "checkpoints" / "last.ckpt"
-    trainer.save_checkpoint(ckpt)
-    return ckpt
+from tests.test_eval import _train_run
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     base = tmp_path_factory.mktemp("spec_runs")
     data = write_tiny(base / "tiny", seqs=(1, 2))
-    pose = _fit_one_step(
-        base / "pose",
+    pose = _train_run(
+        base,
         data,
         "rsposenet",
         ["model.backbone=resnet18", "model.backbone_weights=null", "model.sensors=gyr"],
     )
-    depth = _fit_one_step(base / "depth", data, "rsdepthnet", [])
+    depth = _train_run(base, data, "rsdepthnet", [])
     return {"data": data, "pose": pose, "depth": depth, "base": base}
 
 

@@ -9,12 +9,13 @@ import onnx
 import pytest
 import torch
 
+from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
 from src.data.prepare.images import read_gray
 from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import CheckpointError, save_checkpoint
+from src.evaluation.checkpoints import CheckpointError
 from src.evaluation.correct.backends import load_network
 from src.evaluation.export import ExportError
 from src.export import export
@@ -28,29 +29,13 @@ RAW = (160, 128)
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     """A simulated EuRoC recording, random-weight checkpoints on its camera, and real inputs."""
-    from src.models.components.rsdepthnet import RsDepthNet
-    from src.models.components.rsposenet import RsPoseNet
-    from src.models.depth_module import RsDepthLitModule
-    from src.models.pose_module import RsPoseLitModule
-
     base = tmp_path_factory.mktemp("export")
     seq = record_dataset(
         base / "raw", seqs=(1,), frames=3, seed=3, raw_resolution=RAW, fmt="euroc", progress=False
     )[0]
     rec = open_recording(seq)
     und = build_undistortion(rec.camera, RAW)
-    cam = {
-        "width": RAW[0],
-        "height": RAW[1],
-        "intrinsics": und.intrinsics.tolist(),
-        "row_delay_s": und.row_dt,
-    }
-    torch.manual_seed(0)
-    pose = RsPoseLitModule(RsPoseNet("resnet18", None, "full", lstm_init_scale=0.03))
-    ckpts = {
-        "pose": save_checkpoint(base / "pose.ckpt", pose, cam),
-        "depth": save_checkpoint(base / "depth.ckpt", RsDepthLitModule(RsDepthNet()), cam),
-    }
+    ckpts = random_checkpoints(base, und.camera_spec(), "resnet18")
     images = np.stack([und.apply(read_gray(p, RAW)) for p in rec.images[:2]])
     ref = int(rec.frame_ns[0])
     t0 = (rec.frame_ns[:2] - ref) * 1e-9

@@ -35,11 +35,27 @@ from src.evaluation.correct.pipeline import CorrectOptions, correct_recording
 from src.evaluation.export import export_checkpoint
 from src.models.components.rsdepthnet import RsDepthNet
 from src.models.components.rsposenet import RsPoseNet
+from src.models.components.velocitynet import VelocityNet
 from src.models.depth_module import RsDepthLitModule
 from src.models.pose_module import RsPoseLitModule
 from src.sim import record_dataset
 
-__all__ = ["networks_alone", "run"]
+__all__ = ["networks_alone", "random_checkpoints", "run"]
+
+
+def random_checkpoints(
+    folder: Path, camera: dict[str, Any], backbone: str, velocity: bool = False
+) -> dict[str, Path]:
+    """Random-weight checkpoints (``pose``: RsPoseNet with the full IMU, ``depth``: RsDepthNet,
+    and with ``velocity`` ``smarsc``: VelocityNet) whose input camera is ``camera``."""
+    torch.manual_seed(0)
+    modules = {
+        "pose": RsPoseLitModule(RsPoseNet(backbone, None, "full", lstm_init_scale=0.03)),
+        "depth": RsDepthLitModule(RsDepthNet()),
+    }
+    if velocity:
+        modules["smarsc"] = RsPoseLitModule(VelocityNet(backbone, None), sensors="none")
+    return {k: save_checkpoint(folder / f"{k}.ckpt", m, camera) for k, m in modules.items()}
 
 
 def networks_alone(
@@ -89,19 +105,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     }
     work = Path(tempfile.mkdtemp(prefix="bench_correct_"))
     try:
-        cam = {"width": size[0], "height": size[1], "intrinsics": und.intrinsics.tolist(),
-               "row_delay_s": und.row_dt}  # fmt: skip
-        torch.manual_seed(0)
-        pose_m = RsPoseLitModule(RsPoseNet(str(cfg.backbone), None, "full"))
-        depth_m = RsDepthLitModule(RsDepthNet())
-        ckpts = {
-            "pose": save_checkpoint(work / "pose.ckpt", pose_m, cam),
-            "depth": save_checkpoint(work / "depth.ckpt", depth_m, cam),
-        }
+        ckpts = random_checkpoints(work, und.camera_spec(), str(cfg.backbone))
+        nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
         alone = networks_alone(
-            depth_m.net.eval().to(dev), pose_m.net.eval().to(dev), size, int(cfg.alone_batch),
-            int(cfg.alone_batches), dev,
-        )  # fmt: skip
+            nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches), dev
+        )
         results["networks_alone"] = alone
         runs = list(cfg.runs)
         if "onnx" in runs:

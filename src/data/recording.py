@@ -39,8 +39,11 @@ __all__ = [
     "Recording",
     "RecordingError",
     "RsCamera",
+    "camera_from_calib",
     "detect_format",
     "open_recording",
+    "split_root",
+    "truth_dir",
 ]
 
 FORMATS = ("tumrs", "euroc", "whu")
@@ -152,6 +155,41 @@ class Recording:
 
     def __len__(self) -> int:
         return len(self.frame_ns)
+
+
+def split_root(path: Path, folder: str, layout: str) -> tuple[Path, Path]:
+    """``(sequence folder, its folder)`` of a sequence folder holding ``folder`` or of
+    ``folder`` itself (``dataset-seqN`` / ``dso``, ``<seq>`` / ``mav0``)."""
+    path = Path(path)
+    if (path / folder).is_dir():
+        return path, path / folder
+    if path.name == folder and path.is_dir():
+        return path.parent, path
+    raise RecordingError(f"input={path}: no {folder}/ folder ({layout})")
+
+
+def truth_dir(root: Path) -> Path | None:
+    """``root/sim`` when it holds the simulator's truth (``meta.json``), else None."""
+    sim = Path(root) / "sim"
+    return sim if (sim / "meta.json").is_file() else None
+
+
+def camera_from_calib(
+    calib, row_delay_s: float | None, source: Path, row_delay_source: str
+) -> RsCamera:
+    """The ``RsCamera`` of an equidistant ``src.data.tumrs.CameraCalib`` (the simulator's and the
+    WHU-style calibration)."""
+    return RsCamera(
+        intrinsics=np.asarray(calib.intrinsics, dtype=np.float64),
+        distortion_model="equidistant",
+        distortion=np.asarray(calib.distortion, dtype=np.float64),
+        resolution=(int(calib.resolution[0]), int(calib.resolution[1])),
+        T_cam_imu=np.asarray(calib.T_cam_imu, dtype=np.float64),
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=None if row_delay_s is None else float(row_delay_s),
+        source=Path(source),
+        row_delay_source=row_delay_source,
+    )
 
 
 def check_camera_model(path: Path, name: str, model: str, coeffs: np.ndarray) -> None:

@@ -85,6 +85,16 @@ class Undistortion:
         """``(H_raw, W_raw)`` raw image -> ``(H, W)`` output image (0 outside the raw view)."""
         return remap_raw(image, self.camera.resolution, self.size, self.maps)
 
+    def camera_spec(self) -> dict[str, object]:
+        """The output camera as a network's input camera (``src.models.spec``): ``width``,
+        ``height``, ``intrinsics``, ``row_delay_s`` (seconds between output rows)."""
+        return {
+            "width": int(self.size[0]),
+            "height": int(self.size[1]),
+            "intrinsics": [float(x) for x in self.intrinsics],
+            "row_delay_s": float(self.row_dt),
+        }
+
     @property
     def coverage(self) -> float:
         """Share of the output pixels that the raw view covers."""

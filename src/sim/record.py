@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from src.data.euroc.kalibr import camchain_block, kalibr_camchain_text
 from src.data.euroc.writer import images_csv_text, imu_csv_text, sensor_yaml_text
-from src.data.recording import RsCamera
+from src.data.recording import RsCamera, camera_from_calib
 from src.data.tumrs.reader import CameraCalib, RigCalib
 from src.data.tumrs.textio import format_time
 from src.data.whu.layout import WhuLayout, load_layout
@@ -375,16 +375,7 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
 
 def euroc_camera(cam: CameraCalib, row_delay_s: float) -> RsCamera:
     """The simulated RS camera as written to the EuRoC camchain (equidistant lens)."""
-    return RsCamera(
-        intrinsics=np.asarray(cam.intrinsics, dtype=np.float64),
-        distortion_model="equidistant",
-        distortion=np.asarray(cam.distortion, dtype=np.float64),
-        resolution=tuple(cam.resolution),
-        T_cam_imu=np.asarray(cam.T_cam_imu, dtype=np.float64),
-        timeshift_cam_imu_s=0.0,
-        row_delay_s=float(row_delay_s),
-        source=Path("camchain-imucam.yaml"),
-    )
+    return camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")
 
 
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:

@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from src.data.recording import RecordingError, RsCamera, check_camera_model
-from src.data.tumrs.textio import load_yaml
+from src.data.tumrs.textio import load_yaml, numeric_array
 
 __all__ = [
     "READOUT_KEYS",
@@ -48,15 +48,7 @@ def read_camchain(path: str | Path) -> dict[str, Any]:
 
 
 def _array(path: Path, key: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise RecordingError(f"{path}: {key} is not numeric: {value!r}") from None
-    if arr.shape != shape:
-        raise RecordingError(f"{path}: {key} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise RecordingError(f"{path}: {key} has non-finite values")
-    return arr
+    return numeric_array(path, key, value, shape, RecordingError)
 
 
 def _seconds(path: Path, key: str, value: Any, positive: bool) -> float:

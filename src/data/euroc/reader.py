@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from src.data.euroc.kalibr import camera_from_camchain, read_camchain
-from src.data.recording import ImuSamples, Recording, RecordingError
+from src.data.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
 from src.data.tumrs.textio import read_table
 
 __all__ = ["euroc_paths", "find_camchain", "read_euroc_imu", "read_euroc_recording"]
@@ -30,12 +30,7 @@ _MAX_LISTED = 5
 
 def euroc_paths(path: str | Path) -> tuple[Path, Path]:
     """``(sequence folder, mav0 folder)`` of a sequence folder or of its ``mav0``."""
-    path = Path(path)
-    if (path / "mav0").is_dir():
-        return path, path / "mav0"
-    if path.name == "mav0" and path.is_dir():
-        return path.parent, path
-    raise RecordingError(f"input={path}: no mav0/ folder (EuRoC / ASL layout: <seq>/mav0/cam0/...)")
+    return split_root(Path(path), "mav0", "EuRoC / ASL layout: <seq>/mav0/cam0/...")
 
 
 def find_camchain(seq: Path, mav0: Path) -> Path:
@@ -109,7 +104,6 @@ def read_euroc_recording(
     cam = camera_from_camchain(calib_path, read_camchain(calib_path), camera)
     imu_csv = mav0 / imu / "data.csv"
     samples = read_euroc_imu(imu_csv) if imu_csv.is_file() else None
-    truth = seq / "sim"
     return Recording(
         root=seq,
         format="euroc",
@@ -121,5 +115,5 @@ def read_euroc_recording(
         exposure_ms=None,
         stamp_row="first",
         frames_source=csv,
-        truth=truth if (truth / "meta.json").is_file() else None,
+        truth=truth_dir(seq),
     )

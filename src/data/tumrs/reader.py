@@ -21,9 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from src.data.tumrs.textio import RawFormatError, load_yaml, read_table
+from src.data.tumrs.textio import RawFormatError, load_yaml, numeric_array, read_table
 
 __all__ = [
     "RAW_ROW_DELAY_S",
@@ -111,15 +110,7 @@ class RawSequence:
 
 
 def _matrix(path: Path, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise RawFormatError(f"{path}: {key} is not numeric: {value!r}") from None
-    if arr.shape != shape:
-        raise RawFormatError(f"{path}: {key} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise RawFormatError(f"{path}: {key} has non-finite values")
-    return arr
+    return numeric_array(path, key, value, shape, RawFormatError)
 
 
 def _camera(path: Path, name: str, node) -> CameraCalib:

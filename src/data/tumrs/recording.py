@@ -16,33 +16,23 @@ from pathlib import Path
 import numpy as np
 
 from src.data.euroc.kalibr import camera_from_camchain, read_camchain
-from src.data.recording import ImuSamples, Recording, RecordingError
-from src.data.tumrs.reader import READOUT_S, _first
-from src.data.tumrs.textio import read_table
+from src.data.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
+from src.data.tumrs.reader import READOUT_S, _first, _list_images
+from src.data.tumrs.textio import RawFormatError, read_table
 
 __all__ = ["dso_paths", "read_tumrs_recording"]
 
 
 def dso_paths(path: str | Path) -> tuple[Path, Path]:
     """``(sequence folder, dso folder)`` of ``dataset-seqN`` or of its ``dso``."""
-    path = Path(path)
-    if (path / "dso").is_dir():
-        return path, path / "dso"
-    if path.name == "dso" and path.is_dir():
-        return path.parent, path
-    raise RecordingError(f"input={path}: no dso/ folder (TUM-RS layout: dataset-seqN/dso/...)")
+    return split_root(Path(path), "dso", "TUM-RS layout: dataset-seqN/dso/...")
 
 
 def _images(folder: Path) -> dict[int, Path]:
-    if not folder.is_dir():
-        raise RecordingError(f"{folder}: image folder not found")
-    out: dict[int, Path] = {}
-    for p in folder.iterdir():
-        if p.suffix.lower() != ".png" or p.name.startswith("."):
-            continue
-        if not p.stem.isdigit():
-            raise RecordingError(f"{p}: image name must be <integer ns>.png")
-        out[int(p.stem)] = p
+    try:
+        out = _list_images(folder)
+    except (RawFormatError, FileNotFoundError) as err:
+        raise RecordingError(str(err)) from None
     if not out:
         raise RecordingError(f"{folder}: no <ns>.png image")
     return out
@@ -99,7 +89,6 @@ def read_tumrs_recording(path: str | Path) -> Recording:
     if imu_path.is_file():
         table = read_table(imu_path, 7, error_cls=RecordingError)
         imu = ImuSamples(table.ns, table.values[:, :3].copy(), table.values[:, 3:].copy(), imu_path)
-    truth = seq / "sim"
     return Recording(
         root=seq,
         format="tumrs",
@@ -111,5 +100,5 @@ def read_tumrs_recording(path: str | Path) -> Recording:
         exposure_ms=exposure,
         stamp_row="first",
         frames_source=frames_source,
-        truth=truth if (truth / "meta.json").is_file() else None,
+        truth=truth_dir(seq),
     )

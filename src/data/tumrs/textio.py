@@ -8,15 +8,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 from dataclasses import dataclass
 from decimal import Decimal, InvalidOperation
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
-__all__ = ["RawFormatError", "Table", "format_time", "parse_int_ns", "read_table", "time_parser"]
+__all__ = [
+    "RawFormatError",
+    "Table",
+    "format_time",
+    "numeric_array",
+    "parse_int_ns",
+    "read_table",
+    "time_parser",
+]
 
 
 class RawFormatError(ValueError):
@@ -197,3 +205,23 @@ def load_yaml(path: Path, error: type[ValueError] = RawFormatError) -> Any:
         mark = getattr(e, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         raise error(f"{path}{where}: unparsable YAML: {e}") from None
+
+
+def numeric_array(
+    path: Path,
+    key: str,
+    value: Any,
+    shape: tuple[int, ...],
+    error: type[ValueError] = RawFormatError,
+) -> np.ndarray:
+    """``value`` (a parsed YAML entry ``key`` of ``path``) as a finite float64 array of ``shape``;
+    ``error`` naming the file and key otherwise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise error(f"{path}: {key} is not numeric: {value!r}") from None
+    if arr.shape != shape:
+        raise error(f"{path}: {key} must have shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise error(f"{path}: {key} has non-finite values")
+    return arr

@@ -9,9 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from src.data.recording import ImuSamples, Recording, RecordingError, RsCamera
+from src.data.recording import (
+    ImuSamples,
+    Recording,
+    RecordingError,
+    camera_from_calib,
+    truth_dir,
+)
 from src.data.tumrs.textio import RawFormatError, read_table, time_parser
 from src.data.whu.layout import load_layout
 from src.data.whu.reader import _calib, _columns, _list_images
@@ -60,18 +64,9 @@ def read_whu_recording(path: str | Path, layout=None) -> Recording:
             f"{frames_path}: {len(missing)} listed frames have no image in "
             f"{root / lay.rs_images} (ns: {shown})"
         )
-    cam = RsCamera(
-        intrinsics=np.asarray(camera.intrinsics, dtype=np.float64),
-        distortion_model="equidistant",
-        distortion=np.asarray(camera.distortion, dtype=np.float64),
-        resolution=tuple(camera.resolution),
-        T_cam_imu=np.asarray(camera.T_cam_imu, dtype=np.float64),
-        timeshift_cam_imu_s=0.0,
-        row_delay_s=row_delay,
-        source=calib_path,
-        row_delay_source=f"{lay.calib_key('row_delay')} in {lay.calib_file}",
+    cam = camera_from_calib(
+        camera, row_delay, calib_path, f"{lay.calib_key('row_delay')} in {lay.calib_file}"
     )
-    truth = root / "sim"
     return Recording(
         root=root,
         format="whu",
@@ -83,5 +78,5 @@ def read_whu_recording(path: str | Path, layout=None) -> Recording:
         exposure_ms=None,
         stamp_row="first",
         frames_source=frames_path,
-        truth=truth if (truth / "meta.json").is_file() else None,
+        truth=truth_dir(root),
     )
