@@ -17,7 +17,7 @@ import json
 import multiprocessing
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -99,6 +99,12 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
     d = cfg.to_dict()
     for key in _NOT_CONTENT:
         d.pop(key)
+    # the IMU calibration errors are recorded only when set, so recordings made before they
+    # existed (all at their defaults) stay the same recording
+    default = SimConfig().to_dict()["imu"]
+    for key in ("time_offset_s", "time_offset_known", "gyro_scale_error", "gyro_misalignment_rad"):
+        if d["imu"][key] == default[key]:
+            d["imu"].pop(key)
     return d
 
 
@@ -317,7 +323,9 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
         pool,
     )
     texts = {
-        dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig),
+        dso / "camchain.yaml": lambda: camchain_text(
+            plan.truth.rig, cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
+        ),
         dso / "imu.txt": lambda: imu_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
         dso / "gt_imu.csv": lambda: gt_csv_text(plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
         dso / "cam0" / "times.txt": lambda: times_text(plan.truth.frame_ns, cfg.exposure_ms),
@@ -356,7 +364,8 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     ``mav0/imu0``, a Kalibr ``camchain-imucam.yaml`` with its ``line_delay``."""
     mav0 = plan.root / "mav0"
     _render_frames(plan, cfg, [(mav0 / "cam0" / "data", "cam1", "rs")], pool)
-    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s)
+    shift = cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
+    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, shift)
     texts = {
         mav0 / "cam0" / "data.csv": lambda: images_csv_text(plan.truth.frame_ns),
         mav0 / "cam0" / "sensor.yaml": lambda: sensor_yaml_text(
@@ -373,9 +382,11 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
             write_atomic(path, make())
 
 
-def euroc_camera(cam: CameraCalib, row_delay_s: float) -> RsCamera:
-    """The simulated RS camera as written to the EuRoC camchain (equidistant lens)."""
-    return camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")
+def euroc_camera(cam: CameraCalib, row_delay_s: float, timeshift_cam_imu: float = 0.0) -> RsCamera:
+    """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
+    ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0)."""
+    camera = camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")
+    return replace(camera, timeshift_cam_imu_s=float(timeshift_cam_imu))
 
 
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:

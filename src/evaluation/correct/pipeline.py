@@ -4,7 +4,7 @@ Per frame: read the raw RS image, resample it to the output pinhole camera
 (``src.data.undistort``), give every output row its capture time, then
 
 - ``gyro``: integrate the gyroscope (rotated into the camera, camera-IMU time shift applied) from
-  the reference row over the row times (``src.evaluation.references.gyro_row_rotations``) and
+  the reference row over the row times (``src.geometry.imu.gyro_row_rotations``) and
   warp with the rotation-only flow (``src.geometry.rotation_only_flow``): no network, no depth;
 - ``network`` / ``smarsc``: RsDepthNet's depth and RsPoseNet's (or VelocityNet's) row poses, fed
   with the recording's own IMU at the row times, projected to the reference row
@@ -48,8 +48,8 @@ from src.data.prepare.row_poses import coverage_drops
 from src.data.recording import STAMP_ROWS, Recording
 from src.data.undistort import Undistortion, first_row_offset_s
 from src.evaluation.correct.backends import Network
-from src.evaluation.references import gyro_row_rotations
 from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
+from src.geometry.imu import gyro_row_rotations
 from src.sim.writers import remove_stray_temps, write_atomic, write_json
 from src.utils.errors import UserError
 
