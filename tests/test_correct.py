@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
 import yaml
 
 from src.benchmarks.correct import random_checkpoints
@@ -23,7 +24,7 @@ from src.correct import correct
 from src.data.euroc.kalibr import camera_from_camchain, read_camchain
 from src.data.recording import RecordingError, RsCamera, open_recording
 from src.data.undistort import build_undistortion, first_row_offset_s
-from src.evaluation.checkpoints import CheckpointError
+from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.evaluation.correct.pipeline import CorrectError
 from src.odometry.dso_export import read_dso_camera
 from src.sim import record_dataset
@@ -444,3 +445,71 @@ def test_video_and_slam_exports(recordings, tmp_path):
     k, size, mode = read_dso_camera(out / "dso" / "camera.txt")
     np.testing.assert_allclose(k, s["camera"]["intrinsics"], rtol=1e-8)
     assert size == RAW and mode == "none" and len(list((out / "dso" / "images").glob("*.png"))) == 6
+
+
+# ------------------------------------------------------------------------ time offset, prior
+NOISE_FREE_IMU = {
+    "gyro_noise_density": 0.0,
+    "acc_noise_density": 0.0,
+    "gyro_bias_init_std": 0.0,
+    "acc_bias_init_std": 0.0,
+    "gyro_bias_rw": 0.0,
+    "acc_bias_rw": 0.0,
+}
+
+
+def test_camera_imu_time_offset_given_scores_better(tmp_path):
+    """A recording whose IMU clock runs 5 ms ahead (camchain says 0): corrected with the offset
+    given, the gyro correction is closer to the truth than with the offset ignored."""
+    seq = _record(
+        tmp_path / "raw", "euroc", frames=4, seed=5, preset="fast",
+        imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": False},
+    )  # fmt: skip
+    assert open_recording(seq).camera.timeshift_cam_imu_s == 0.0
+    common = [f"input={seq}", "score=true"]
+    ignored = run(tmp_path, [*common, f"out_dir={tmp_path / 'ignored'}"])["score"]
+    given = run(tmp_path, [*common, f"out_dir={tmp_path / 'given'}", "timeshift_cam_imu=0.005"])
+    given = given["score"]
+    assert given["epe_corrected"] < 0.9 * ignored["epe_corrected"]  # measured: 0.169 vs 0.204 px
+    assert given["psnr_corrected"] > ignored["psnr_corrected"]
+    # a camchain that states the offset gives the same frames as the override
+    known = _record(
+        tmp_path / "raw_known", "euroc", frames=4, seed=5, preset="fast",
+        imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": True},
+    )  # fmt: skip
+    assert open_recording(known).camera.timeshift_cam_imu_s == 0.005
+    stated = run(tmp_path, [f"input={known}", f"out_dir={tmp_path / 'stated'}"])
+    assert [p.read_bytes() for p in sorted((tmp_path / "stated" / "frames").glob("*.png"))] == [
+        p.read_bytes() for p in sorted((tmp_path / "given" / "frames").glob("*.png"))
+    ]
+    assert stated["timing"]["timeshift_cam_imu_s"] == 0.005
+
+
+def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_path):
+    """RsPoseNet(gyro_prior=True) starts as the gyro reference (zero residual and translation):
+    through method=network (row_dt passed, constant depth) it gives method=gyro's frames."""
+    from src.models.components.rsdepthnet import RsDepthNet
+    from src.models.components.rsposenet import RsPoseNet
+    from src.models.depth_module import RsDepthLitModule
+    from src.models.pose_module import RsPoseLitModule
+
+    rec = recordings["euroc"]
+    und = build_undistortion(open_recording(rec).camera, RAW)
+    cam = und.camera_spec()
+    pose = RsPoseLitModule(RsPoseNet("resnet18", None, "full", gyro_prior=True))
+    depth = RsDepthLitModule(RsDepthNet())
+    with torch.no_grad():  # a depth network that says 2 m everywhere
+        last = depth.net.levels[-1].pred[0]
+        last.weight.zero_()
+        last.bias.fill_(2.0)
+    ckpts = {k: save_checkpoint(tmp_path / f"{k}.ckpt", m, cam) for k, m in
+             (("pose", pose), ("depth", depth))}  # fmt: skip
+    net = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'net'}", "method=network",
+                         f"pose_ckpt={ckpts['pose']}", f"depth_ckpt={ckpts['depth']}"])  # fmt: skip
+    gyro = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'gyro'}"])
+    assert net["labels"]["pose"] == "Full" and gyro["camera"]["intrinsics"] == cam["intrinsics"]
+    for a, b in zip(sorted((tmp_path / "net" / "frames").glob("*.png")),
+                    sorted((tmp_path / "gyro" / "frames").glob("*.png")), strict=True):  # fmt: skip
+        assert a.name == b.name
+        diff = np.abs(cv2.imread(str(a), 0).astype(int) - cv2.imread(str(b), 0).astype(int))
+        assert diff.max() <= 2 and diff.mean() < 0.05

@@ -15,7 +15,7 @@ from src.data.prepare.images import read_gray
 from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import CheckpointError
+from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.evaluation.correct.backends import load_network
 from src.evaluation.export import ExportError
 from src.export import export
@@ -93,6 +93,28 @@ def test_exports_match_pytorch_on_simulated_input(setup, exported, kind):
     model = onnx.load(str(path))
     assert model.opset_import[0].version == meta["opset"]
     assert model.graph.input[0].type.tensor_type.shape.dim[0].dim_param == "batch"
+
+
+def test_gyro_prior_network_exports_with_row_dt(setup, tmp_path):
+    """A gyro-prior RsPoseNet takes row_dt: the ONNX file has that input and gives PyTorch's
+    poses (after a training step, so that the residual is not zero)."""
+    from src.models.components.rsposenet import RsPoseNet
+    from src.models.pose_module import RsPoseLitModule
+
+    torch.manual_seed(1)
+    module = RsPoseLitModule(RsPoseNet("resnet18", None, "gyr", gyro_prior=True))
+    with torch.no_grad():
+        for p in module.net.residual_head.parameters():
+            p.normal_(0.0, 0.1)
+    cam = load_network(setup["ckpts"]["pose"], "pose", "ckpt").camera
+    ckpt = save_checkpoint(tmp_path / "prior.ckpt", module, cam)
+    written = _export(tmp_path, ckpt, "onnx", tmp_path / "prior.onnx")
+    assert written["inputs"] == ["image", "imu", "row_dt"] and written["max_abs_diff"] <= 1e-4
+    ref = load_network(ckpt, "pose", "ckpt")
+    net = load_network(tmp_path / "prior.onnx", "pose", "pose_ckpt")
+    assert net.gyro_prior and ref.gyro_prior
+    diff = float((net(*setup["inputs"]) - ref(*setup["inputs"])).abs().max())
+    assert diff <= 1e-4
 
 
 def test_correct_runs_exported_networks(setup, exported, tmp_path):
