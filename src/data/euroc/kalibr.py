@@ -1,5 +1,5 @@
 """Kalibr camchain YAML (``camchain-imucam.yaml``): one camera block read into an ``RsCamera``,
-and written back (facts: specs/euroc-kalibr.md).
+and written back.
 
 A camera block ``camN:`` holds ``camera_model`` (``pinhole``), ``intrinsics`` ``[fu, fv, pu, pv]``,
 ``distortion_model`` (``radtan`` ``[k1, k2, r1, r2]`` or ``equidistant`` ``[k1, k2, k3, k4]``),

@@ -1,4 +1,4 @@
-"""Reader of EuRoC / ASL recordings with a Kalibr camchain (facts: specs/euroc-kalibr.md).
+"""Reader of EuRoC / ASL recordings with a Kalibr camchain.
 
 ```
 <sequence>/mav0/cam0/data/<ns>.png       images; data.csv lists "<ns>,<ns>.png" per frame

@@ -34,7 +34,7 @@ from src.data.tumrs.textio import format_time
 from src.data.undistort import Undistortion
 from src.evaluation.correct.pipeline import FrameResult
 from src.odometry.dso_export import export_dso_sequence
-from src.sim.writers import write_atomic
+from src.sim.writers import TMP_MARK, write_atomic
 
 __all__ = [
     "EXPORTS",
@@ -81,7 +81,9 @@ class SideBySideVideo:
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
         self.path = Path(path)
-        self.tmp = self.path.with_name(f".{self.path.stem}.tmp{os.getpid()}{self.path.suffix}")
+        # a temporary name that remove_stray_temps finds, with the suffix OpenCV needs
+        stem, suffix = self.path.stem, self.path.suffix
+        self.tmp = self.path.with_name(f".{stem}{TMP_MARK}{os.getpid()}{suffix}")
         w, h = size
         self.writer = cv2.VideoWriter(
             str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (2 * w, h)
