@@ -462,9 +462,13 @@ def test_camera_imu_time_offset_given_scores_better(tmp_path):
     """A recording whose IMU clock runs 5 ms ahead (camchain says 0): corrected with the offset
     given, the gyro correction is closer to the truth than with the offset ignored."""
     seq = _record(
-        tmp_path / "raw", "euroc", frames=4, seed=5, preset="fast",
+        tmp_path / "raw",
+        "euroc",
+        frames=4,
+        seed=5,
+        preset="fast",
         imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": False},
-    )  # fmt: skip
+    )
     assert open_recording(seq).camera.timeshift_cam_imu_s == 0.0
     common = [f"input={seq}", "score=true"]
     ignored = run(tmp_path, [*common, f"out_dir={tmp_path / 'ignored'}"])["score"]
@@ -474,9 +478,13 @@ def test_camera_imu_time_offset_given_scores_better(tmp_path):
     assert given["psnr_corrected"] > ignored["psnr_corrected"]
     # a camchain that states the offset gives the same frames as the override
     known = _record(
-        tmp_path / "raw_known", "euroc", frames=4, seed=5, preset="fast",
+        tmp_path / "raw_known",
+        "euroc",
+        frames=4,
+        seed=5,
+        preset="fast",
         imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": True},
-    )  # fmt: skip
+    )
     assert open_recording(known).camera.timeshift_cam_imu_s == 0.005
     stated = run(tmp_path, [f"input={known}", f"out_dir={tmp_path / 'stated'}"])
     assert [p.read_bytes() for p in sorted((tmp_path / "stated" / "frames").glob("*.png"))] == [
@@ -502,14 +510,29 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
         last = depth.net.levels[-1].pred[0]
         last.weight.zero_()
         last.bias.fill_(2.0)
-    ckpts = {k: save_checkpoint(tmp_path / f"{k}.ckpt", m, cam) for k, m in
-             (("pose", pose), ("depth", depth))}  # fmt: skip
-    net = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'net'}", "method=network",
-                         f"pose_ckpt={ckpts['pose']}", f"depth_ckpt={ckpts['depth']}"])  # fmt: skip
+    ckpts = {
+        k: save_checkpoint(tmp_path / f"{k}.ckpt", m, cam)
+        for k, m in (("pose", pose), ("depth", depth))
+    }
+    net = run(
+        tmp_path,
+        [
+            f"input={rec}",
+            f"out_dir={tmp_path / 'net'}",
+            "method=network",
+            f"pose_ckpt={ckpts['pose']}",
+            f"depth_ckpt={ckpts['depth']}",
+            "score=true",
+        ],
+    )
+    assert net["score"]["psnr_corrected"] > net["score"]["psnr_input"] + 3.0
     gyro = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'gyro'}"])
     assert net["labels"]["pose"] == "Full" and gyro["camera"]["intrinsics"] == cam["intrinsics"]
-    for a, b in zip(sorted((tmp_path / "net" / "frames").glob("*.png")),
-                    sorted((tmp_path / "gyro" / "frames").glob("*.png")), strict=True):  # fmt: skip
+    for a, b in zip(
+        sorted((tmp_path / "net" / "frames").glob("*.png")),
+        sorted((tmp_path / "gyro" / "frames").glob("*.png")),
+        strict=True,
+    ):
         assert a.name == b.name
         diff = np.abs(cv2.imread(str(a), 0).astype(int) - cv2.imread(str(b), 0).astype(int))
         assert diff.max() <= 2 and diff.mean() < 0.05
