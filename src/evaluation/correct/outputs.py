@@ -76,28 +76,34 @@ def write_times(path: Path, out_ns: Sequence[int]) -> None:
 
 
 class SideBySideVideo:
-    """An MP4 (``mp4v``) of RS input | corrected, written under a temporary name and renamed by
-    :meth:`close` (an interrupted run leaves no half-written video)."""
+    """An MP4 (``mp4v``) of RS input | corrected, written under a temporary name (opened at the
+    first frame, after the run has swept stray temporary files) and renamed by :meth:`close`:
+    an interrupted run leaves no half-written video."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
         self.path = Path(path)
         # a temporary name that remove_stray_temps finds, with the suffix OpenCV needs
         stem, suffix = self.path.stem, self.path.suffix
         self.tmp = self.path.with_name(f".{stem}{TMP_MARK}{os.getpid()}{suffix}")
-        w, h = size
-        self.writer = cv2.VideoWriter(
-            str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (2 * w, h)
-        )
-        if not self.writer.isOpened():
-            raise RuntimeError(f"{self.tmp}: OpenCV cannot write MP4 (mp4v) here")
+        self.size, self.fps = size, float(fps)
+        self.writer: cv2.VideoWriter | None = None
         self.frames = 0
 
     def __call__(self, frame: FrameResult) -> None:
+        if self.writer is None:
+            w, h = self.size
+            fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+            self.writer = cv2.VideoWriter(str(self.tmp), fourcc, self.fps, (2 * w, h))
+            if not self.writer.isOpened():
+                raise RuntimeError(f"{self.tmp}: OpenCV cannot write MP4 (mp4v) here")
         pair = np.concatenate([frame.rs, frame.corrected], axis=1)
         self.writer.write(cv2.cvtColor(pair, cv2.COLOR_GRAY2BGR))
         self.frames += 1
 
-    def close(self) -> Path:
+    def close(self) -> Path | None:
+        """Finish the file; None when no frame came."""
+        if self.writer is None:
+            return None
         self.writer.release()
         os.replace(self.tmp, self.path)
         return self.path

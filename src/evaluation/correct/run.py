@@ -257,8 +257,8 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
     write_camera_yaml(out / "camera.yaml", cam_out)
     write_times(out / "times.txt", result["out_ns"])
     written: dict[str, str] = {}
-    if video is not None:
-        written["video"] = str(video.close())
+    if video is not None and (path := video.close()) is not None:
+        written["video"] = str(path)
     if "euroc" in exports and result["out_ns"]:
         written["euroc"] = str(export_euroc(out, result["out_ns"], rec, cam_out, _frame_rate(rec)))
     if "dso" in exports and result["out_ns"]:
