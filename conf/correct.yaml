@@ -38,7 +38,8 @@ backend: auto
 # (torch backend on CUDA)
 device: cpu
 autocast: null
-# CPU threads of torch and onnxruntime (null = their defaults)
+# CPU threads of torch and onnxruntime (null = their defaults: one per core); on a machine busy
+# with other jobs 1 can be many times faster (python -m src.bench target=correct target.threads=1)
 threads: null
 
 # timing. The frame stamp is the capture time of: first (row 0: TUM-RS, EuRoC/Kalibr, WHU) |

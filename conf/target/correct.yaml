@@ -16,7 +16,8 @@ sim:
 # network input / output camera (W, H) and the networks
 size: [320, 256]
 backbone: resnet34
-# torch / onnxruntime CPU threads (the issue's measurement: 2)
+# torch / onnxruntime CPU threads (the issue's measurement: 2). On a busy shared 2-core machine
+# one thread is far faster (measured there: gyro 89.6 frames/s with 1 thread, 3.1 with 2)
 threads: 2
 batch_size: 4
 # torch | onnx | gyro runs, in this order
