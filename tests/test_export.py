@@ -156,3 +156,7 @@ def test_dynamo_exporter(setup, tmp_path):
         tmp_path, setup["ckpts"]["pose"], "onnx", tmp_path / "p.onnx", ["dynamo=true"]
     )
     assert written["max_abs_diff"] <= 1e-4 and written["opset"] == default_opset(True)
+    ref = load_network(setup["ckpts"]["pose"], "pose", "ckpt")
+    net = load_network(tmp_path / "p.onnx", "pose", "pose_ckpt")
+    one = [x[:1] for x in setup["inputs"]]  # another batch size than the export's example
+    assert float((net(*one) - ref(*one)).abs().max()) <= 1e-4

@@ -124,11 +124,11 @@ def export_onnx(
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # tracer and deprecation chatter of torch.onnx
         if dynamo:
-            batch = torch.export.Dim("batch")
+            batch = torch.export.Dim("batch")  # one entry: the wrapper's *args
             torch.onnx.export(
                 wrapped, tuple(inputs.values()), str(tmp), input_names=names,
                 output_names=[output], opset_version=opset, dynamo=True,
-                dynamic_shapes=tuple({0: batch} for _ in names), verbose=False,
+                dynamic_shapes=(tuple({0: batch} for _ in names),), verbose=False,
             )  # fmt: skip
         else:
             axes = {n: {0: "batch"} for n in [*names, output]}
