@@ -134,3 +134,32 @@ def test_save_checkpoint_without_trainer(tmp_path):
     torch.testing.assert_close(_outputs(again.eval(), "depth"), _outputs(module, "depth"))
     with pytest.raises(CheckpointError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does"):
         load_checkpoint_model(tmp_path / "nope.ckpt", "depth", "depth_ckpt")
+
+
+def test_eval_runs_checkpoints_without_hydra_folder(trained, tmp_path):
+    from src.eval import evaluate
+    from tests.conftest import compose_config
+
+    alone = {}
+    for kind in ("pose", "depth"):
+        alone[kind] = tmp_path / "moved" / f"{kind}.ckpt"
+        alone[kind].parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(trained[kind], alone[kind])
+    cfg = compose_config(
+        "eval",
+        [
+            "data=tumrs",
+            f"data.root={trained['data']}",
+            "data.test_seqs=[2]",
+            "data.num_workers=0",
+            f"pose_ckpt={alone['pose']}",
+            f"depth_ckpt={alone['depth']}",
+            "references=[gyro]",
+            "odometry.enabled=false",
+            "batch_size=4",
+        ],
+        output_dir=tmp_path / "eval",
+    )
+    metrics, _ = evaluate(cfg)
+    assert np.isfinite(metrics["test/seq02/epe"]) and np.isfinite(metrics["test/seq02/gyro/epe"])
+    assert "RsPoseNet (Gyr.)" in (tmp_path / "eval" / "results.md").read_text()
