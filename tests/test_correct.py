@@ -29,6 +29,7 @@ from src.evaluation.correct.pipeline import CorrectError
 from src.odometry.dso_export import read_dso_camera
 from src.sim import record_dataset
 from tests.conftest import ROOT, compose_config
+from tests.evaluation.sim_data import NOISE_FREE_IMU
 
 RAW = (160, 128)
 
@@ -448,16 +449,6 @@ def test_video_and_slam_exports(recordings, tmp_path):
 
 
 # ------------------------------------------------------------------------ time offset, prior
-NOISE_FREE_IMU = {
-    "gyro_noise_density": 0.0,
-    "acc_noise_density": 0.0,
-    "gyro_bias_init_std": 0.0,
-    "acc_bias_init_std": 0.0,
-    "gyro_bias_rw": 0.0,
-    "acc_bias_rw": 0.0,
-}
-
-
 def test_camera_imu_time_offset_given_scores_better(tmp_path):
     """A recording whose IMU clock runs 5 ms ahead (camchain says 0): corrected with the offset
     given, the gyro correction is closer to the truth than with the offset ignored."""
