@@ -21,5 +21,6 @@ defaults:
 
 task_name: simulate
 
-# root folder: dataset-seq<N>/dso/... (format=tumrs) or <layout.seq_dir>/... (format=whu)
+# root folder: dataset-seq<N>/dso/... (format=tumrs), dataset-seq<N>/mav0/... (format=euroc) or
+# <layout.seq_dir>/... (format=whu)
 out_dir: ${paths.data_dir}/sim_raw

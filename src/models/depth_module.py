@@ -16,6 +16,7 @@ oracle also ``row_poses``, ``flow``, ``flow_mask``, ``intrinsics``, ``lut``, ``s
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import lightning as L
 import torch
@@ -25,6 +26,7 @@ from torchmetrics import MeanMetric
 from src.formats.processed import POSE_SCALE
 from src.models.losses import masked_l1, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
+from src.models.spec import add_model_spec
 
 __all__ = ["RsDepthLitModule"]
 
@@ -58,6 +60,9 @@ class RsDepthLitModule(L.LightningModule):
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         """``(B, 1, H, W)`` -> ``(B, H, W)`` depth."""
         return self.net(image)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        add_model_spec(self, checkpoint)  # the checkpoint rebuilds its model on its own
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(

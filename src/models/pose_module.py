@@ -40,6 +40,7 @@ from src.geometry.imu import gyro_row_rotations
 from src.models.losses import epe_loss, pose_loss, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.models.reporting import log_example_images, report_sequence_table
+from src.models.spec import add_model_spec
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -185,6 +186,7 @@ class RsPoseLitModule(L.LightningModule):
         instead of a second copy. A weights-only checkpoint (the best one, for evaluation)
         cannot resume training and stores none.
         """
+        add_model_spec(self, checkpoint)  # the checkpoint rebuilds its model on its own
         best: dict[str, torch.Tensor] | str | None = None
         if "optimizer_states" in checkpoint and self._best_state is not None:
             weights = checkpoint["state_dict"]

@@ -20,7 +20,7 @@ from src.utils.errors import UserError
 
 __all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
 
-FORMATS = ("tumrs", "whu")
+FORMATS = ("tumrs", "whu", "euroc")
 _IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
 
 

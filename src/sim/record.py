@@ -17,7 +17,7 @@ import json
 import multiprocessing
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from src.formats.sensor import RigCalib
+from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
+from src.formats.kalibr import camchain_block, kalibr_camchain_text
+from src.formats.recording import RsCamera, camera_from_calib
+from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout, load_layout
 from src.geometry import axis_angle_to_matrix
@@ -41,7 +44,15 @@ from src.sim.writers import camchain_text, gt_csv_text, imu_text, times_text, wh
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
 
-__all__ = ["SequencePlan", "plan_sequence", "record", "record_dataset", "sequence_dir"]
+__all__ = [
+    "EUROC_CAMERAS",
+    "SequencePlan",
+    "euroc_camera",
+    "plan_sequence",
+    "record",
+    "record_dataset",
+    "sequence_dir",
+]
 
 _NS = 1_000_000_000
 # cam0 looking along world +x, level: columns are the camera axes (x right, y down, z forward)
@@ -49,6 +60,8 @@ _R_LOOK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 _STREAM_SCENE, _STREAM_TRAJ, _STREAM_IMU, _STREAM_MOCAP = 0, 1, 2, 3
 # settings that do not change the content of a sequence
 _NOT_CONTENT = ("out_dir", "seqs", "progress", "threads", "workers")
+# format=euroc: the EuRoC camera folder -> the simulated camera it records
+EUROC_CAMERAS = {"cam0": "cam1"}
 
 
 def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
@@ -56,8 +69,8 @@ def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
 
 
 def sequence_dir(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> Path:
-    """``out_dir/dataset-seqN`` (tumrs) or ``out_dir/<layout.seq_dir>`` (whu)."""
-    if cfg.format == "tumrs":
+    """``out_dir/dataset-seqN`` (tumrs, euroc) or ``out_dir/<layout.seq_dir>`` (whu)."""
+    if cfg.format in ("tumrs", "euroc"):
         return Path(cfg.out_dir) / f"dataset-seq{seq}"
     return Path(cfg.out_dir) / (layout or WhuLayout()).seq_dir.format(n=seq)
 
@@ -144,6 +157,8 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     }
     if layout is not None:
         meta["whu_layout"] = layout.to_dict()
+    if cfg.format == "euroc":
+        meta["euroc_cameras"] = dict(EUROC_CAMERAS)
     root = sequence_dir(cfg, seq, layout)
     meta_path = root / "sim" / "meta.json"
     if meta_path.is_file():
@@ -336,6 +351,36 @@ def _write_whu(plan: SequencePlan, cfg: SimConfig, layout: WhuLayout, pool: _Poo
             atomic_write(path, content)
 
 
+def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
+    """EuRoC / ASL layout: the RS camera (the rig's cam1) as ``mav0/cam0``, the IMU as
+    ``mav0/imu0``, a Kalibr ``camchain-imucam.yaml`` with its ``line_delay``."""
+    mav0 = plan.root / "mav0"
+    _render_frames(plan, cfg, [(mav0 / "cam0" / "data", "cam1", "rs")], pool)
+    shift = cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
+    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, shift)
+    texts = {
+        mav0 / "cam0" / "data.csv": lambda: images_csv_text(plan.truth.frame_ns),
+        mav0 / "cam0" / "sensor.yaml": lambda: sensor_yaml_text(
+            camera, cfg.fps, "simulated rolling-shutter camera (src.simulate format=euroc)"
+        ),
+        mav0 / "imu0" / "data.csv": lambda: imu_csv_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
+        plan.root / "camchain-imucam.yaml": lambda: kalibr_camchain_text(
+            {"cam0": camchain_block(camera, "/cam0/image_raw")}
+        ),
+    }
+    for path, make in texts.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.is_file():
+            atomic_write(path, make())
+
+
+def euroc_camera(cam: CameraCalib, row_delay_s: float, timeshift_cam_imu: float = 0.0) -> RsCamera:
+    """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
+    ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0)."""
+    camera = camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")
+    return replace(camera, timeshift_cam_imu_s=float(timeshift_cam_imu))
+
+
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
     """Record every sequence of ``cfg`` (see the module docstring); returns their folders."""
     if cfg.format == "whu":
@@ -353,6 +398,8 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
             _write_truth(plan)
             if cfg.format == "tumrs":
                 _write_tumrs(plan, cfg, pool)
+            elif cfg.format == "euroc":
+                _write_euroc(plan, cfg, pool)
             else:
                 _write_whu(plan, cfg, layout, pool)
     finally:
@@ -374,10 +421,10 @@ def record_dataset(
     """Record (or complete) a simulated dataset; the plain entry point of the quick start.
 
     Args:
-        out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs) or
+        out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs, euroc) or
             ``out_dir/<layout.seq_dir>`` (whu).
         seqs, frames, seed, preset, raw_resolution: as in :class:`~src.sim.config.SimConfig`.
-        fmt: ``"tumrs"`` or ``"whu"``.
+        fmt: ``"tumrs"``, ``"whu"`` or ``"euroc"``.
         **overrides: any other field of :class:`~src.sim.config.SimConfig` (``imu={...}``,
             ``progress=False``...);
             ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from src.formats.sensor import CameraCalib, RigCalib, raw_row_delay_s
-from src.formats.textio import RawFormatError, load_yaml, read_table
+from src.formats.textio import RawFormatError, load_yaml, numeric_array, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
@@ -73,15 +73,7 @@ class RawSequence:
 
 
 def _matrix(path: Path, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise RawFormatError(f"{path}: {key} is not numeric: {value!r}") from None
-    if arr.shape != shape:
-        raise RawFormatError(f"{path}: {key} must have shape {shape}, got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise RawFormatError(f"{path}: {key} has non-finite values")
-    return arr
+    return numeric_array(path, key, value, shape, RawFormatError)
 
 
 def _camera(path: Path, name: str, node) -> CameraCalib:

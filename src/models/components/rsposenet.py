@@ -26,6 +26,7 @@ from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS, check_sensors
 from src.geometry import axis_angle_to_matrix, matrix_to_axis_angle
 from src.geometry.imu import gyro_row_rotation_matrices
 from src.models.components.backbone import ResNetBackbone
+from src.models.spec import recorded_init
 from src.utils.errors import UserError
 
 __all__ = ["PoseConv", "RsPoseNet", "check_image"]
@@ -66,6 +67,7 @@ class PoseConv(nn.Module):
         return self.relu(self.bn(self.deconv(self.relu(self.conv(x)))))
 
 
+@recorded_init
 class RsPoseNet(nn.Module):
     """Row-wise RS poses from one image and its row IMU.
 

@@ -1,0 +1,204 @@
+"""A user's rolling-shutter recording, whatever its layout: frames, IMU and the RS camera (the
+types; ``src.data.recording.open_recording(path, format="auto")`` reads one of the layouts below
+into a :class:`Recording`). Nothing else is needed to correct it (no global-shutter images, no
+motion capture, no depth):
+
+- ``tumrs``: a TUM-RS ``dso/`` export (``dso/camchain.yaml``, ``dso/cam1/images/<ns>.png``,
+  ``dso/imu.txt``; ``cam0``, ``gt_imu.csv`` may be absent), reader ``src.data.tumrs.recording``;
+- ``euroc``: the EuRoC / ASL layout (``mav0/cam0/data/*.png``, ``mav0/cam0/data.csv``,
+  ``mav0/imu0/data.csv``) with a Kalibr camchain YAML, reader ``src.data.euroc.reader``;
+- ``whu``: a WHU-style sequence described by a ``WhuLayout`` (``conf/data/whu.yaml``), reader
+  ``src.data.whu.recording``.
+
+Conventions
+- Timestamps are int64 nanoseconds of the camera's clock (images) or the IMU's clock (IMU
+  samples); Kalibr's ``timeshift_cam_imu`` relates them: ``t_imu = t_cam + shift``.
+- A frame's stamp is the capture time of one row, ``stamp_row``: ``first`` (row 0; TUM-RS,
+  EuRoC/Kalibr and WHU-style recordings), ``middle`` (row ``(H - 1) / 2``) or ``exposure_start``
+  (the start of row 0's exposure: row 0 is captured half an exposure later). Row ``r`` of the raw
+  image is captured ``r * row_delay_s`` after row 0.
+- ``RsCamera.T_cam_imu`` maps IMU-frame points into the camera frame; gyroscope and accelerometer
+  are in the IMU frame (rad/s, m/s^2 with gravity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from src.utils.errors import UserError
+
+__all__ = [
+    "DISTORTION_MODELS",
+    "FORMATS",
+    "STAMP_ROWS",
+    "ImuSamples",
+    "Recording",
+    "RecordingError",
+    "RsCamera",
+    "camera_from_calib",
+    "check_camera_model",
+    "split_root",
+    "truth_dir",
+]
+
+FORMATS = ("tumrs", "euroc", "whu")
+STAMP_ROWS = ("first", "middle", "exposure_start")
+DISTORTION_MODELS = {"radtan": (4, 5), "equidistant": (4,), "none": (0,)}
+
+
+class RecordingError(UserError):
+    """A recording cannot be read or used as asked; the message names the file (and line)."""
+
+
+@dataclass(frozen=True)
+class RsCamera:
+    """The rolling-shutter camera of a recording (the Kalibr model, OpenCV conventions).
+
+    Attributes:
+        intrinsics: ``(4,)`` fx, fy, cx, cy in pixels (pixel centres at integer coordinates).
+        distortion_model: ``"radtan"`` (OpenCV's k1, k2, p1, p2[, k3]), ``"equidistant"``
+            (OpenCV fisheye k1..k4) or ``"none"``.
+        distortion: the coefficients of that model.
+        resolution: ``(W, H)`` of the raw images.
+        T_cam_imu: ``(4, 4)`` maps IMU-frame points into the camera frame, or None when the
+            calibration has no camera-IMU part.
+        timeshift_cam_imu_s: ``t_imu = t_cam + shift`` (seconds).
+        row_delay_s: seconds between the capture of two consecutive raw rows, or None (unknown).
+        source: the calibration file.
+        row_delay_source: where ``row_delay_s`` came from (a key of ``source``, a sensor default
+            or an override), for the summary.
+    """
+
+    intrinsics: np.ndarray
+    distortion_model: str
+    distortion: np.ndarray
+    resolution: tuple[int, int]
+    T_cam_imu: np.ndarray | None
+    timeshift_cam_imu_s: float
+    row_delay_s: float | None
+    source: Path
+    row_delay_source: str = "calibration"
+
+    def with_overrides(
+        self,
+        row_delay_s: float | None = None,
+        readout_s: float | None = None,
+        timeshift_cam_imu_s: float | None = None,
+    ) -> RsCamera:
+        """The camera with a row delay / readout (``readout_s / (H - 1)``) / time shift given by
+        the user instead of the calibration's (None keeps the calibration's)."""
+        cam = self
+        if row_delay_s is not None and readout_s is not None:
+            raise RecordingError("give row_delay_s or readout_s, not both")
+        h = self.resolution[1]
+        if readout_s is not None:
+            row_delay_s, what = float(readout_s) / (h - 1), f"readout_s={readout_s} override"
+        else:
+            what = f"row_delay_s={row_delay_s} override"
+        if row_delay_s is not None:
+            if not (np.isfinite(row_delay_s) and row_delay_s > 0):
+                raise RecordingError(f"{what}: the row delay must be a number > 0")
+            cam = replace(cam, row_delay_s=float(row_delay_s), row_delay_source=what)
+        if timeshift_cam_imu_s is not None:
+            if not np.isfinite(timeshift_cam_imu_s):
+                raise RecordingError(f"timeshift_cam_imu={timeshift_cam_imu_s} must be finite")
+            cam = replace(cam, timeshift_cam_imu_s=float(timeshift_cam_imu_s))
+        return cam
+
+
+@dataclass(frozen=True)
+class ImuSamples:
+    """IMU samples on the IMU's clock: ``ns (M,)`` int64, ``gyro``/``acc`` ``(M, 3)`` float64
+    (rad/s, m/s^2, IMU frame); ``source`` is the file."""
+
+    ns: np.ndarray
+    gyro: np.ndarray
+    acc: np.ndarray
+    source: Path
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One recording (see the module docstring for the conventions).
+
+    Attributes:
+        root: the folder given.
+        format: ``"tumrs"``, ``"euroc"`` or ``"whu"``.
+        camera: the RS camera.
+        camera_name: its name in the layout (``cam1`` of a TUM-RS export, ``cam0`` of EuRoC).
+        frame_ns: ``(N,)`` int64 strictly increasing frame stamps.
+        images: ``N`` image paths, in ``frame_ns`` order.
+        imu: the IMU samples, or None when the recording has none.
+        exposure_ms: ``(N,)`` exposure times, or None (unknown).
+        stamp_row: the layout's stamp convention (one of :data:`STAMP_ROWS`).
+        frames_source: the file (or folder) that lists the frames, for messages.
+        truth: the simulator's truth folder (``<sequence>/sim``) when present, else None; the
+            correction never reads it (only ``score=true`` does).
+    """
+
+    root: Path
+    format: str
+    camera: RsCamera
+    camera_name: str
+    frame_ns: np.ndarray
+    images: list[Path]
+    imu: ImuSamples | None
+    exposure_ms: np.ndarray | None
+    stamp_row: str
+    frames_source: Path
+    truth: Path | None = None
+
+    def __len__(self) -> int:
+        return len(self.frame_ns)
+
+
+def split_root(path: Path, folder: str, layout: str) -> tuple[Path, Path]:
+    """``(sequence folder, its folder)`` of a sequence folder holding ``folder`` or of
+    ``folder`` itself (``dataset-seqN`` / ``dso``, ``<seq>`` / ``mav0``)."""
+    path = Path(path)
+    if (path / folder).is_dir():
+        return path, path / folder
+    if path.name == folder and path.is_dir():
+        return path.parent, path
+    raise RecordingError(f"input={path}: no {folder}/ folder ({layout})")
+
+
+def truth_dir(root: Path) -> Path | None:
+    """``root/sim`` when it holds the simulator's truth (``meta.json``), else None."""
+    sim = Path(root) / "sim"
+    return sim if (sim / "meta.json").is_file() else None
+
+
+def camera_from_calib(
+    calib, row_delay_s: float | None, source: Path, row_delay_source: str
+) -> RsCamera:
+    """The ``RsCamera`` of an equidistant ``src.data.tumrs.CameraCalib`` (the simulator's and the
+    WHU-style calibration)."""
+    return RsCamera(
+        intrinsics=np.asarray(calib.intrinsics, dtype=np.float64),
+        distortion_model="equidistant",
+        distortion=np.asarray(calib.distortion, dtype=np.float64),
+        resolution=(int(calib.resolution[0]), int(calib.resolution[1])),
+        T_cam_imu=np.asarray(calib.T_cam_imu, dtype=np.float64),
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=None if row_delay_s is None else float(row_delay_s),
+        source=Path(source),
+        row_delay_source=row_delay_source,
+    )
+
+
+def check_camera_model(path: Path, name: str, model: str, coeffs: np.ndarray) -> None:
+    """Raise :class:`RecordingError` unless ``model`` with ``coeffs`` is one OpenCV undistorts."""
+    if model not in DISTORTION_MODELS:
+        raise RecordingError(
+            f"{path}: {name} distortion model {model!r} is not supported; OpenCV undistorts "
+            f"{sorted(DISTORTION_MODELS)} (Kalibr's pinhole-radtan and pinhole-equi)"
+        )
+    if len(coeffs) not in DISTORTION_MODELS[model]:
+        want = " or ".join(str(n) for n in DISTORTION_MODELS[model])
+        raise RecordingError(
+            f"{path}: {name} {model} distortion needs {want} coefficients, got {len(coeffs)}"
+        )
