@@ -68,6 +68,24 @@ def test_inverse_of_an_affine_flow_is_exact(level, h, w):
     assert 1e-4 < err1 < 0.05
 
 
+@pytest.mark.parametrize("level", [2, 3])
+def test_the_edge_pixels_are_solved_themselves(level):
+    """The first and last pixel rows / columns are nodes of the inversion (not interpolated
+    from a node beyond the image): under a shear their source is the fixed point there, with the
+    flow held constant beyond the outer block centres, (k - 1) / 2 px inside the edges."""
+    k, a = 2**level, 0.06
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    first, last = (k - 1) / 2, H - 1 - (k - 1) / 2  # outer block centres
+    # (the source map reads the coordinate images with border padding: clipped to the image)
+    rows = source_map(np.stack([a * v, 0 * v], -1), level=level)  # RS pixel (u, v) -> (u + a v, v)
+    np.testing.assert_allclose(rows[0, :, 0], np.clip(u[0] - a * first, 0, W - 1), atol=1e-6)
+    np.testing.assert_allclose(rows[-1, :, 0], np.clip(u[-1] - a * last, 0, W - 1), atol=1e-6)
+    last = W - 1 - (k - 1) / 2
+    cols = source_map(np.stack([0 * u, a * u], -1), level=level)
+    np.testing.assert_allclose(cols[:, 0, 1], np.clip(v[:, 0] - a * first, 0, H - 1), atol=1e-6)
+    np.testing.assert_allclose(cols[:, -1, 1], np.clip(v[:, -1] - a * last, 0, H - 1), atol=1e-6)
+
+
 @pytest.mark.parametrize("level", [0, 2])
 def test_unknown_flow_is_filled_from_its_surroundings(level):
     A = np.array([[1.0, 0.02], [0.0, 1.03]])
@@ -140,6 +158,7 @@ def test_correct_image_is_differentiable(level):
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     F = np.stack([0.8137 + 0.0531 * v, -0.3269 + 0.0217 * u], -1)
     F[4:7, 5:9] = np.nan
+    F[10, 2] = 1.0  # exactly 1: counting the known values must not pass it a gradient
     flow = torch.from_numpy(F)[None].requires_grad_(True)
     img = torch.from_numpy(np.sin(u / 3.0) + np.cos(v / 2.0))[None].requires_grad_(True)
     weights = torch.from_numpy(rng.random((1, h, w)))
@@ -161,6 +180,28 @@ def test_correct_image_is_differentiable(level):
         ) / (2 * eps)
     analytic = (img.grad * d_img).sum() + (flow.grad.nan_to_num() * d_flow).sum()
     np.testing.assert_allclose(float(analytic), float(fd), rtol=1e-6)
+
+
+def test_a_batch_equals_its_frames_one_by_one():
+    """Frames of 320x256 go through the full-size part one at a time on the CPU: a batch of
+    different frames gives each frame's own result (float and uint8)."""
+    rng = np.random.default_rng(5)
+    h, w = 256, 320
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    flows = np.stack(
+        [np.stack([a + 0.02 * v, b - 0.01 * u], -1) for a, b in rng.normal(0, 3, (3, 2))]
+    )
+    flows[1, 100:140, 50:90] = np.nan
+    flow = torch.from_numpy(flows.astype(np.float32))
+    img = torch.from_numpy(rng.random((3, 2, h, w)).astype(np.float32))
+    batch = correct_image(img, flow)
+    for i in range(3):
+        torch.testing.assert_close(batch[i : i + 1], correct_image(img[i : i + 1], flow[i : i + 1]))
+    img8 = (img * 255).round().to(torch.uint8)
+    batch8 = correct_image(img8, flow)
+    for i in range(3):
+        assert torch.equal(batch8[i : i + 1], correct_image(img8[i : i + 1], flow[i : i + 1]))
+    assert not torch.equal(batch8[0], batch8[1])
 
 
 def test_correct_image_errors():
