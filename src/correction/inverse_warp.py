@@ -37,6 +37,7 @@ import math
 from functools import lru_cache
 from typing import NamedTuple
 
+import cv2
 import torch
 import torch.nn.functional as F
 
@@ -63,7 +64,7 @@ class _Plan(NamedTuple):
     """The constants of one image size, block size, dtype and device (see :func:`_plan`)."""
 
     k: int
-    pick: torch.Tensor  # (2 k, 2): sums the k (du, dv) pairs of a block row
+    pick: torch.Tensor  # (2, 2 k): sums the k (du, dv) pairs of a block row
     start: torch.Tensor  # (2, nh, nw): the nodes in the block field's normalised coordinates
     neg_scale: torch.Tensor  # (1, 2, 1, 1): minus pixels -> block field's normalised units
     base: torch.Tensor  # (2, nh, nw): the nodes in the image's normalised coordinates
@@ -104,7 +105,7 @@ def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _
         kw = {"dtype": dtype, "device": device}
         return _Plan(
             k=k,
-            pick=torch.eye(2, **kw).repeat(k, 1),
+            pick=torch.eye(2, **kw).repeat(1, k),
             start=pixel_to_grid((nodes - (k - 1) / 2) / k, hb, wb)
             .permute(2, 0, 1)
             .contiguous()
@@ -146,23 +147,25 @@ def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Te
     k = plan.k
     hb, wb = -(-h // k), -(-w // k)
 
-    def columns(rows: torch.Tensor) -> torch.Tensor:  # (B, hb, W * 2) -> (B, hb, wb, 2)
+    def columns(rows: torch.Tensor) -> torch.Tensor:  # (B, hb, W * 2) -> (2, B * hb * wb)
         if wb * k != w:
             rows = F.pad(rows, (0, 2 * (wb * k - w)))
-        return rows.view(b, hb, wb, 2 * k) @ plan.pick
+        # (2, 2 k) @ (2 k, B hb wb): the long axis last suits the matrix product, and its result
+        # is channels-first
+        return plan.pick @ rows.view(-1, 2 * k).T
 
     chunk = _chunk(flow)
     counts = flow.new_empty(b, hb, 2 * w)
     with torch.no_grad():  # (clamp would pass the gradient of a 1.0)
         for i in range(0, b, chunk):  # (in chunks: the only full-size temporary)
             _sum_rows(flow[i : i + chunk].clamp(1.0, 1.0), k, out=counts[i : i + chunk])
-    both = torch.cat([columns(_sum_rows(flow, k)), columns(counts)], dim=-1)  # (B, hb, wb, 4)
+    both = torch.cat([columns(_sum_rows(flow, k)), columns(counts)])  # (4, B hb wb)
     if check and not math.isfinite(float(both.detach().sum())):
         # an inf flow value (nansum leaves out only NaN; clamp made it 1): unknown as well.
         # Rare, so this second pass costs nothing in the usual case
         flow = flow.masked_fill(~torch.isfinite(flow), math.nan)
         return _block_sums(flow, plan, check=False)
-    return both.permute(0, 3, 1, 2).contiguous()
+    return both.view(4, b, hb, wb).transpose(0, 1).contiguous()
 
 
 def _fill(both: torch.Tensor) -> torch.Tensor:
@@ -275,7 +278,7 @@ def correct_image(
             PSNR against the true GS1 on 8 simulated frames) or ``"zeros"``.
 
     Returns:
-        The corrected images, same shape and dtype as ``image`` (uint8 is rounded half up).
+        The corrected images, same shape and dtype as ``image`` (uint8 is rounded to nearest).
         Pixels whose source lies outside the RS image follow ``padding``.
     """
     if flow.ndim != 4 or flow.shape[-1] != 2:
@@ -299,8 +302,9 @@ def correct_image(
     plan = _plan(h, w, k, flow.dtype, flow.device)
     lo, hi = _node_rows(_source_nodes(flow, iters, plan).to(work_dtype), plan, w)
     # the full-size part a few frames at a time on the CPU (see _chunk); uint8 results go
-    # straight into the output (rounded half up: the copy truncates value + 0.5, and bilinear
-    # weights are convex, so the values lie in [0, 255] up to float error)
+    # straight into the output, rounded to nearest (bilinear weights are convex, so the values
+    # lie in [0, 255] up to float error); on the CPU by OpenCV's conversion, 3x faster than
+    # torch's (an integer result has no gradient anyway)
     chunk = _chunk(flow)
     u8 = image.dtype == torch.uint8
     result = torch.empty(img.shape, dtype=torch.uint8, device=img.device) if u8 else None
@@ -311,10 +315,15 @@ def correct_image(
         out = F.grid_sample(
             img[j].to(work_dtype), grid, mode="bilinear", padding_mode=padding, align_corners=True
         )
-        if u8:
-            result[j].copy_(out.add_(0.5))
-        else:
+        if not u8:
             outs.append(out)
+        elif out.device.type == "cpu":
+            rows = out.shape[0] * out.shape[1] * h
+            cv2.convertScaleAbs(
+                out.detach().numpy().reshape(rows, w), dst=result[j].numpy().reshape(rows, w)
+            )
+        else:
+            result[j].copy_(out.add_(0.5))  # truncation of value + 0.5
     if not u8:
         result = outs[0] if len(outs) == 1 else torch.cat(outs)
     return result[:, 0] if squeeze else result
