@@ -11,7 +11,7 @@ of the row poses.
 
 Row times: output row ``v`` (of ``H``) stands for the capture time ``t0 + v * row_dt`` with
 ``row_dt = row_delay * (H_raw - 1) / (H - 1)``
-(``src.data.prepare.row_poses.processed_row_delay_s``) and ``t0`` the capture time of raw row 0,
+(``src.formats.sensor.processed_row_delay_s``) and ``t0`` the capture time of raw row 0,
 so ``H`` rows span the raw readout, as in the training set.
 """
 
@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
-from src.data.prepare.row_poses import processed_row_delay_s
+from src.formats.sensor import processed_row_delay_s
 from src.formats.recording import RecordingError, RsCamera
 
 __all__ = ["Undistortion", "build_undistortion", "default_intrinsics", "first_row_offset_s"]
