@@ -32,6 +32,8 @@ from src.sim import record_dataset
 from tests.conftest import ROOT, compose_config
 from tests.evaluation.sim_data import NOISE_FREE_IMU
 
+UNTRAINED = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # phases of a never-trained module
+
 RAW = (160, 128)
 
 
@@ -496,7 +498,7 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
     rec = recordings["euroc"]
     und = build_undistortion(open_recording(rec).camera, RAW)
     cam = und.camera_spec()
-    pose = RsPoseLitModule(RsPoseNet("resnet18", None, "full", gyro_prior=True))
+    pose = RsPoseLitModule(RsPoseNet("resnet18", None, "full", gyro_prior=True), UNTRAINED)
     depth = RsDepthLitModule(RsDepthNet())
     with torch.no_grad():  # a depth network that says 2 m everywhere
         last = depth.net.levels[-1].pred[0]

@@ -17,6 +17,7 @@ import torch
 from src.data.processed import open_processed_sequence
 from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model, save_checkpoint
 from src.models.spec import SPEC_KEY
+from src.utils.errors import InputNotFoundError
 from tests.models.tiny_data import write_tiny
 from tests.test_eval import _train_run
 
@@ -132,7 +133,7 @@ def test_save_checkpoint_without_trainer(tmp_path):
     # Lightning's own loader takes it too (the network passed in)
     again = RsDepthLitModule.load_from_checkpoint(path, net=RsDepthNet(), map_location="cpu")
     torch.testing.assert_close(_outputs(again.eval(), "depth"), _outputs(module, "depth"))
-    with pytest.raises(CheckpointError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does"):
+    with pytest.raises(InputNotFoundError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does"):
         load_checkpoint_model(tmp_path / "nope.ckpt", "depth", "depth_ckpt")
 
 

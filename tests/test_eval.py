@@ -19,6 +19,7 @@ from omegaconf import OmegaConf, open_dict
 
 from src.evaluation.checkpoints import CheckpointError
 from src.evaluation.runner import EvalError
+from src.utils.errors import InputNotFoundError
 from tests.conftest import CONF_DIR, compose_config
 from tests.models.tiny_data import write_tiny
 
@@ -201,7 +202,7 @@ def test_bad_checkpoints_and_sequences(runs, tmp_path):
     with pytest.raises(EvalError, match=r"test sequence\(s\) \[5\] not in"):
         evaluate(_eval_cfg(runs, tmp_path, ["seqs=[5]"]))
     with pytest.raises(
-        CheckpointError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does not exist"
+        InputNotFoundError, match=r"depth_ckpt=.*nope\.ckpt: checkpoint file does not exist"
     ):
         evaluate(_eval_cfg(runs, tmp_path, [f"depth_ckpt={tmp_path}/nope.ckpt"]))
     no_gyro = write_tiny(tmp_path / "no_gyro", seqs=(2,))

@@ -23,6 +23,8 @@ from src.models.export import default_opset, read_onnx_meta
 from src.sim import record_dataset
 from tests.conftest import compose_config
 
+UNTRAINED = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # phases of a never-trained module
+
 RAW = (160, 128)
 
 
@@ -102,7 +104,7 @@ def test_gyro_prior_network_exports_with_row_dt(setup, tmp_path):
     from src.models.pose_module import RsPoseLitModule
 
     torch.manual_seed(1)
-    module = RsPoseLitModule(RsPoseNet("resnet18", None, "gyr", gyro_prior=True))
+    module = RsPoseLitModule(RsPoseNet("resnet18", None, "gyr", gyro_prior=True), UNTRAINED)
     with torch.no_grad():
         for p in module.net.residual_head.parameters():
             p.normal_(0.0, 0.1)

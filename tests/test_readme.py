@@ -31,7 +31,7 @@ from tests.conftest import ROOT, compose_config, run_app
 
 README = ROOT / "README.md"
 MARK = "<!-- walkthrough -->"
-HYDRA_APPS = ("train", "eval", "simulate", "prepare", "bench")
+HYDRA_APPS = ("train", "eval", "simulate", "prepare", "bench", "correct", "export")
 # the walk-through's time budget on a 2-core machine (README: "in a few minutes")
 WALKTHROUGH_BUDGET_S = 300
 
@@ -140,7 +140,9 @@ def fill(token: str, paths: dict[str, str]) -> str:
         new = paths["eval"]
     elif name == "its_odometry.json":
         new = str(Path(paths["eval"]) / "odometry.json")
-    elif key.endswith(("root", "raw_dir", "out_dir")) or "folder" in name or name == "out":
+    elif key == "input" and name in ("recording", "seq"):  # a recording to correct
+        new = paths["dir"]
+    elif key.endswith(("root", "raw_dir", "out_dir")) or "folder" in name or name in ("out", "dir"):
         new = paths["processed"] if key.endswith("root") else paths["dir"]
     elif name == "file":
         new = paths["file"]
@@ -189,6 +191,8 @@ def test_readme_commands_found():
         "src.prepare",
         "src.bench",
         "src.report",
+        "src.correct",
+        "src.export",
     } <= apps
     assert len(COMMANDS) >= 25
     assert any("hydra/launcher=slurm" in c for c in COMMANDS)
@@ -354,5 +358,12 @@ def test_walkthrough_runs_verbatim(tmp_path):
     for name in ("ablation.md", "ablation.png", "verification.md"):
         assert (w / "report" / name).is_file(), name
     assert "GS1 pred" in (w / "report" / "verification.md").read_text()
+    # src.correct on the raw recording: every frame written (or skipped with a reason), scored
+    summary = json.loads((w / "corrected" / "summary.json").read_text())
+    raw_frames = len(list((w / "raw/dataset-seq2/dso/cam1/images").iterdir()))
+    assert summary["frames_written"] + len(summary["frames_skipped"]) == raw_frames, summary
+    assert len(list((w / "corrected" / "frames").glob("*.png"))) == summary["frames_written"] > 0
+    score = summary["score"]
+    assert score["epe_corrected"] < score["epe_input"], score  # the trained networks help
     if os.getloadavg()[0] < 1.5:  # an idle machine: the README's "few minutes" must hold
         assert elapsed <= WALKTHROUGH_BUDGET_S, f"{elapsed:.0f} s"

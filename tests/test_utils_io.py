@@ -38,6 +38,11 @@ def test_temp_name_keeps_the_suffix_and_is_cleaned(tmp_path):
     assert remove_stray_temps(tmp_path) == 1
     assert sorted(p.name for p in tmp_path.rglob("*")) == [".keep.txt", "chart.png", "sub"]
     assert remove_stray_temps(tmp_path / "missing") == 0
+    # a writer that needs the suffix (OpenCV's VideoWriter) gets a name the cleanup finds too
+    video = temp_path(tmp_path / "video.mp4", keep_suffix=True)
+    assert video.name == f".video.tmp-{os.getpid()}.mp4"
+    video.write_bytes(b"half")
+    assert remove_stray_temps(tmp_path) == 1 and not video.exists()
 
 
 def test_failure_keeps_the_old_file_and_leaves_no_temp(tmp_path):

@@ -49,12 +49,13 @@ def random_checkpoints(
     """Random-weight checkpoints (``pose``: RsPoseNet with the full IMU, ``depth``: RsDepthNet,
     and with ``velocity`` ``smarsc``: VelocityNet) whose input camera is ``camera``."""
     torch.manual_seed(0)
+    phases = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # never trained: hyper-parameters only
     modules = {
-        "pose": RsPoseLitModule(RsPoseNet(backbone, None, "full", lstm_init_scale=0.03)),
+        "pose": RsPoseLitModule(RsPoseNet(backbone, None, "full", lstm_init_scale=0.03), phases),
         "depth": RsDepthLitModule(RsDepthNet()),
     }
     if velocity:
-        modules["smarsc"] = RsPoseLitModule(VelocityNet(backbone, None), sensors="none")
+        modules["smarsc"] = RsPoseLitModule(VelocityNet(backbone, None), phases, sensors="none")
     return {k: save_checkpoint(folder / f"{k}.ckpt", m, camera) for k, m in modules.items()}
 
 

@@ -219,8 +219,9 @@ def load_checkpoint_model(
         device: where to put the model.
 
     Raises:
-        CheckpointError: no such file; wrong kind, sensors or image size; unreadable file; no
-            model spec and no run config.
+        InputNotFoundError: no such file.
+        CheckpointError: wrong kind, sensors or image size; unreadable file; no model spec and
+            no run config.
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {list(KINDS)}, got {kind!r}")

@@ -36,9 +36,13 @@ TMP_MARK = ".tmp-"
 _TMP_GLOB = f".*{TMP_MARK}*"
 
 
-def temp_path(path: str | Path) -> Path:
-    """The temporary sibling ``path`` is written under: ``.<name>.tmp-<pid>``."""
+def temp_path(path: str | Path, keep_suffix: bool = False) -> Path:
+    """The temporary sibling ``path`` is written under: ``.<name>.tmp-<pid>``, or with
+    ``keep_suffix`` ``.<stem>.tmp-<pid><suffix>`` (for writers that pick the format by suffix,
+    e.g. OpenCV's VideoWriter); :func:`remove_stray_temps` finds both."""
     path = Path(path)
+    if keep_suffix:
+        return path.with_name(f".{path.stem}{TMP_MARK}{os.getpid()}{path.suffix}")
     return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}")
 
 

@@ -34,7 +34,7 @@ from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import Recording, RsCamera
 from src.formats.textio import format_time
 from src.odometry.dso_export import export_dso_sequence
-from src.utils.io import TMP_MARK, atomic_write
+from src.utils.io import atomic_write, temp_path
 
 __all__ = [
     "EXPORTS",
@@ -82,9 +82,7 @@ class SideBySideVideo:
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
         self.path = Path(path)
-        # a temporary name that remove_stray_temps finds, with the suffix OpenCV needs
-        stem, suffix = self.path.stem, self.path.suffix
-        self.tmp = self.path.with_name(f".{stem}{TMP_MARK}{os.getpid()}{suffix}")
+        self.tmp = temp_path(self.path, keep_suffix=True)  # OpenCV picks the format by suffix
         self.size, self.fps = size, float(fps)
         self.writer: cv2.VideoWriter | None = None
         self.frames = 0

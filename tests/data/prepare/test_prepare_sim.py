@@ -189,7 +189,7 @@ def test_verify_command_writes_the_report(sim_raw, sim_processed):
     data = json.loads((sim_processed / "verify_report.json").read_text())
     assert data["seq01"]["frames"] == 5 and data["seq01"]["resolution"] == [320, 256]
     # the targets are the paper's size's: a report at another size says so
-    from src.data.prepare.verify import report_markdown
+    from src.evaluation.verify import report_markdown
 
     assert "The targets are set for" not in md
     small = {1: {**result["verify"][1], "resolution": [160, 128]}}
