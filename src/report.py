@@ -557,6 +557,28 @@ def _curve_lines(folder: Path, main_jobs: Sequence[Job]) -> list[str]:
     return lines
 
 
+def _not_varied(jobs: Sequence[Job]) -> list[str]:
+    """What every pose job of the sweep shares (so its effect on the table is not measured):
+    the backbone and its initialisation, and the image size."""
+    pose = [j for j in jobs if "backbone" in (j.config.get("model") or {})]
+    backbones = {
+        (j.config["model"]["backbone"], j.config["model"].get("backbone_weights")) for j in pose
+    }
+    sizes = {
+        tuple(((j.config.get("data") or {}).get("prepare") or {}).get("resolution") or ())
+        for j in pose
+    }
+    if len(backbones) != 1 or len(sizes) != 1 or not next(iter(sizes)):
+        return []
+    (name, weights), ((w, h),) = next(iter(backbones)), sizes
+    init = "random weights" if weights in (None, "random") else f"weights {weights!r}"
+    return [
+        f"- Not varied in this sweep, so not measured: every pose network is a {name} from {init} "
+        f"and sees {w} x {h} images; how much ImageNet weights or a larger resolution would help "
+        "None and Acc. is open."
+    ]
+
+
 def write_table2(
     multirun: str | Path,
     out_dir: str | Path | None = None,
@@ -608,6 +630,7 @@ def write_table2(
         "## Findings (measured)",
         "",
         *_findings(rows),
+        *_not_varied(jobs),
         "",
     ]
     if curve is not None:

@@ -207,8 +207,11 @@ def test_table2_overrides_replay_the_row(tiny_multirun, tmp_path):
 def _table2_job(root: Path, num: int, sensors: str, seed: int, epe: float, frames: int) -> None:
     job = root / str(num)
     (job / ".hydra").mkdir(parents=True)
-    model = {"_target_": POSE, "sensors": sensors, "net": {"_target_": "x.RsPoseNet"}}
-    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump({"model": model, "seed": seed}))
+    model = {"_target_": POSE, "sensors": sensors, "net": {"_target_": "x.RsPoseNet"},
+             "backbone": "resnet18", "backbone_weights": None}  # fmt: skip
+    data = {"prepare": {"resolution": [160, 128]}}
+    config = {"model": model, "data": data, "seed": seed}
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
     (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([f"seed={seed}"]))
     metrics = {
         "test/seq02/epe": epe,
@@ -239,3 +242,5 @@ def test_table2_curve_and_findings(tmp_path):
     assert "- None: EPE 2.200 px = 73.3% of the input" in md
     assert "11.00x the EPE of gyro integration (0.200 px), better than it on no test sequence" in md
     assert "not measured (no gyro-prior job)" in md  # nothing is claimed
+    # what the sweep holds fixed is named as not measured
+    assert "every pose network is a resnet18 from random weights and sees 160 x 128 images" in md
