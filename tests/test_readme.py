@@ -367,3 +367,16 @@ def test_walkthrough_runs_verbatim(tmp_path):
     assert score["epe_corrected"] < score["epe_input"], score  # the trained networks help
     if os.getloadavg()[0] < 1.5:  # an idle machine: the README's "few minutes" must hold
         assert elapsed <= WALKTHROUGH_BUDGET_S, f"{elapsed:.0f} s"
+
+
+def test_results_section_numbers_come_from_the_results_file():
+    """Every headline number in the README's Results section is one the report wrote."""
+    text = README.read_text()
+    section = text[text.index("\n## Results\n") :]
+    section = section[: section.index("\n## ", 1)]
+    results = (ROOT / "docs" / "results" / "sim_table2.md").read_text()
+    numbers = re.findall(r"\d+\.\d{3}", section)
+    assert len(numbers) >= 16, numbers  # the table's 16 values, at least
+    assert [n for n in numbers if n not in results] == []
+    minutes = re.search(r"\((\d+\.\d) min on", section).group(1)
+    assert f"{minutes} min of wall-clock time" in results
