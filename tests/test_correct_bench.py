@@ -18,7 +18,8 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             "target.sim.raw_resolution=[160,128]",
             "target.size=[64,64]",
             "target.backbone=resnet18",
-            "target.threads=1",
+            "target.threads=2",
+            "target.gyro_threads=1",
             "target.batch_size=2",
             "target.warmup_frames=1",
             "target.alone_batch=2",
@@ -42,6 +43,8 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             res[name]["fps"]["total"] / res["networks_alone"]["combined"]
         )
     assert "depth_net" not in res["gyro"]["fps"]
+    # the network runs take `threads`, the gyro run `gyro_threads`
+    assert (res["torch"]["threads"], res["onnx"]["threads"], res["gyro"]["threads"]) == (2, 2, 1)
     assert res["onnx_x_torch"] == pytest.approx(
         res["onnx"]["fps"]["total"] / res["torch"]["fps"]["total"]
     )

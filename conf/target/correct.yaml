@@ -16,9 +16,14 @@ sim:
 # network input / output camera (W, H) and the networks
 size: [320, 256]
 backbone: resnet34
-# torch / onnxruntime CPU threads (the issue's measurement: 2). On a busy shared 2-core machine
-# one thread is far faster (measured there: gyro 89.6 frames/s with 1 thread, 3.1 with 2)
+# torch / onnxruntime CPU threads of the network runs (the issue's measurement: 2). On a busy
+# shared 2-core machine one thread is far faster (measured there: gyro 89.6 frames/s with 1
+# thread, 3.1 with 2)
 threads: 2
+# torch threads of the gyro run: 1, what src.correct uses for method=gyro unless threads is set
+# (its tensor work is small; reading and PNG writing run in their own threads). Measured on the
+# idle 2-core machine: 137 frames/s with 1, 87-93 with 2
+gyro_threads: 1
 batch_size: 4
 # torch | onnx | gyro runs, in this order
 runs: [torch, onnx, gyro]

@@ -5,7 +5,8 @@ On a simulated EuRoC recording (``raw_dir``, recorded when absent) at the networ
 - ``torch``: ``method=network`` with random-weight checkpoints (ResNet-34 RsPoseNet with the full
   IMU + RsDepthNet) in PyTorch;
 - ``onnx``: the same networks exported by ``src.evaluation.export`` and run by onnxruntime;
-- ``gyro``: ``method=gyro`` (no network).
+- ``gyro``: ``method=gyro`` (no network), with ``gyro_threads`` torch threads (1: what
+  ``src.correct`` uses for that method unless ``threads`` is set).
 
 Each run goes through the real pipeline (``src.evaluation.correct.pipeline.correct_recording``:
 reading and PNG writing in worker threads, the rest in the main thread) into a fresh folder, after
@@ -96,6 +97,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     threads = torch.get_num_threads()
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
+    run_threads = torch.get_num_threads()
     results: dict[str, Any] = {
         "size": f"{size[0]}x{size[1]}",
         "frames": len(rec),
@@ -118,6 +120,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 export_checkpoint(ckpts[kind], "onnx", work / f"{kind}.onnx")
         for name in runs:
             method = "gyro" if name == "gyro" else "network"
+            torch.set_num_threads(int(cfg.gyro_threads if method == "gyro" else run_threads))
             nets: dict[str, Any] = {}
             if method == "network":
                 files = ckpts if name == "torch" else {k: work / f"{k}.onnx" for k in ckpts}
@@ -135,6 +138,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             results[name] = {
                 "fps": fps,
                 "frames": summary["frames_written"],
+                "threads": torch.get_num_threads(),
                 "x_networks_alone": fps["total"] / alone["combined"],
                 "goal_fps": float(cfg.goals[name]),
                 "meets_goal": bool(fps["total"] >= float(cfg.goals[name])),

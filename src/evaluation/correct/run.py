@@ -181,6 +181,11 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
     opts.validate()
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
+    elif opts.method == "gyro":
+        # its tensor work is small; the reading and PNG-writing threads need the other cores
+        # (python -m src.bench target=correct on 2 cores: 137 frames/s with 1 thread, 87 with 2)
+        torch.set_num_threads(1)
+        log.info("method=gyro: 1 torch thread (threads=null; set threads=N to change it)")
     rec = open_recording(
         cfg.input,
         format=str(cfg.get("format", "auto")),
