@@ -7,8 +7,9 @@ the solution of ``S + F(S) = q``. Rolling-shutter flows are smooth, so ``S`` is 
 ``k = 2^level`` pixels apart and interpolated in between:
 
 1. **Block means** of ``F`` over ``k x k`` blocks, unknown values (NaN or inf) left out per
-   component: NaN-skipping sums of the values and of their counts over the block rows of the
-   full-size flow, then a matrix product for the block columns on the 4x smaller result.
+   component: sums over the block rows of the full-size flow, then a matrix product for the
+   block columns on the 4x smaller result; where the flow holds unknown values, NaN-skipping
+   sums of the values and of their counts.
 2. **Fill** the blocks without any known value by push-pull interpolation (sums and counts are
    summed 2 x 2 up a pyramid until no block is empty; each level's mean is pushed down into the
    empty blocks of the finer one).
@@ -38,6 +39,7 @@ from functools import lru_cache
 from typing import NamedTuple
 
 import cv2
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -46,7 +48,7 @@ from src.correction.sampling import pixel_to_grid
 __all__ = ["correct_image"]
 
 # pixels per chunk of the full-size work on the CPU (see _chunk): ~17 bytes each (the grid, the
-# float image, the output; or the flow's counts), so one 320x256 frame or six 160x128 ones (on
+# float image, the output), so one 320x256 frame or six 160x128 ones (on
 # the 2-core machine of the benchmarks one frame was ~15 % faster than three, ~45 % than eight)
 _CHUNK_PIXELS = 1 << 17
 
@@ -71,6 +73,7 @@ class _Plan(NamedTuple):
     ratio: torch.Tensor  # (2, 1, 1): block field's normalised units -> the image's
     stretch: tuple[float, float]  # (rows, columns), see _node_positions
     weights: torch.Tensor  # (k, 1): r / k, the upsampling's weights within a node interval
+    counts: torch.Tensor  # (2, 1, hb, wb): pixels per block (of a flow without unknown values)
 
 
 def _node_positions(n: int, k: int) -> tuple[torch.Tensor, float]:
@@ -115,29 +118,56 @@ def _plan(h: int, w: int, k: int, dtype: torch.dtype, device: torch.device) -> _
             ratio=(image_scale / scale).view(2, 1, 1).to(**kw),
             stretch=(stretch_v, stretch_u),
             weights=(torch.arange(k, dtype=torch.float64) / k).view(k, 1).to(**kw),
+            counts=_block_pixels(h, hb, k)[:, None]
+            .mul(_block_pixels(w, wb, k)[None])
+            .expand(2, 1, hb, wb)
+            .contiguous()
+            .to(**kw),
         )
 
 
-def _sum_rows(x: torch.Tensor, k: int, out: torch.Tensor | None = None) -> torch.Tensor:
-    """``(B, H, W, C)`` -> ``(B, ceil(H / k), W * C)``: NaN-skipping sums over ``k`` rows (the
-    last rows of an ``H`` that is no multiple of ``k`` form a shorter block), into ``out`` if
-    given (no autograd then)."""
+def _block_pixels(n: int, nb: int, k: int) -> torch.Tensor:
+    """``(nb,)`` pixels of each ``k``-pixel block along an axis of ``n`` pixels (the last block
+    of an ``n`` that is no multiple of ``k`` is shorter)."""
+    return (n - torch.arange(nb, dtype=torch.float64) * k).clamp(max=k)
+
+
+def _sum_rows(x: torch.Tensor, k: int, skip_nan: bool = True) -> torch.Tensor:
+    """``(B, H, W, C)`` -> ``(B, ceil(H / k), W * C)``: sums over ``k`` rows, NaN-skipping with
+    ``skip_nan`` (the last rows of an ``H`` that is no multiple of ``k`` form a shorter
+    block)."""
     b, h, w, c = x.shape
     hk = h // k * k
+    add = torch.nansum if skip_nan else torch.sum
     if hk == h:
-        return torch.nansum(x.reshape(b, h // k, k, w * c), 2, out=out)  # a view of x
-    rows = [x[:, :hk].reshape(b, h // k, k, w * c).nansum(2)]
-    rows.append(x[:, hk:].reshape(b, 1, h - hk, w * c).nansum(2))
-    return torch.cat(rows, 1, out=out)
+        return add(x.reshape(b, h // k, k, w * c), 2)  # a view of x
+    rows = [add(x[:, :hk].reshape(b, h // k, k, w * c), 2)]
+    rows.append(add(x[:, hk:].reshape(b, 1, h - hk, w * c), 2))
+    return torch.cat(rows, 1)
+
+
+def _known_rows(nan: np.ndarray, k: int) -> np.ndarray:
+    """``(B, H, W, C)`` NaN mask -> ``(B, ceil(H / k), W * C)`` known values per block row."""
+    b, h, w, c = nan.shape
+    m = nan.view(np.uint8).reshape(b, h, w * c)
+    hk = h // k * k
+    dt = np.uint8 if k < 256 else np.int32
+    parts = [k - m[:, :hk].reshape(b, h // k, k, w * c).sum(2, dtype=dt)]
+    if hk < h:
+        parts.append((h - hk) - m[:, hk:].sum(1, keepdims=True, dtype=dt))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, 1)
 
 
 def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Tensor:
     """Sums and counts of the finite flow values over ``k x k`` blocks, per component.
 
-    The rows of each block are summed on the full-size flow (``nansum``: NaN left out; the
-    counts from ``clamp(1, 1)``, which keeps NaN, a few frames at a time, see :func:`_chunk`);
-    its columns on the 4x smaller results by a matrix product (on the CPU faster than strided
-    additions or a reduction over a middle axis of these two-channel fields).
+    The rows of each block are summed on the full-size flow, its columns on the 4x smaller
+    results by a matrix product (on the CPU faster than strided additions or a reduction over a
+    middle axis of these two-channel fields). Unknown values are left out by ``nansum`` and
+    counted: on the CPU from NumPy's NaN mask (``np.isnan`` is ~4x faster than ``torch.isnan``
+    there; a flow without NaN takes plain sums and the blocks' pixel counts), elsewhere by
+    ``clamp(1, 1)``, which keeps NaN. An inf makes a sum non-finite: the flow is then summed
+    again with its infs made NaN (rare, so the check costs nothing in the usual case).
 
     Returns:
         ``(B, 4, ceil(H / k), ceil(W / k))`` channels-first: the sums of (du, dv), then their
@@ -154,15 +184,20 @@ def _block_sums(flow: torch.Tensor, plan: _Plan, check: bool = True) -> torch.Te
         # is channels-first
         return plan.pick @ rows.view(-1, 2 * k).T
 
-    chunk = _chunk(flow)
-    counts = flow.new_empty(b, hb, 2 * w)
-    with torch.no_grad():  # (clamp would pass the gradient of a 1.0)
-        for i in range(0, b, chunk):  # (in chunks: the only full-size temporary)
-            _sum_rows(flow[i : i + chunk].clamp(1.0, 1.0), k, out=counts[i : i + chunk])
-    both = torch.cat([columns(_sum_rows(flow, k)), columns(counts)])  # (4, B hb wb)
-    if check and not math.isfinite(float(both.detach().sum())):
-        # an inf flow value (nansum leaves out only NaN; clamp made it 1): unknown as well.
-        # Rare, so this second pass costs nothing in the usual case
+    if flow.device.type == "cpu":
+        nan = np.isnan(flow.detach().numpy())
+        if nan.any():
+            sums = columns(_sum_rows(flow, k))
+            counts = columns(torch.from_numpy(_known_rows(nan, k)).to(flow.dtype))
+        else:
+            sums = columns(_sum_rows(flow, k, skip_nan=False))
+            counts = plan.counts.expand(-1, b, -1, -1).reshape(2, -1)
+    else:
+        sums = columns(_sum_rows(flow, k))
+        with torch.no_grad():  # (clamp would pass the gradient of a 1.0)
+            counts = columns(_sum_rows(flow.clamp(1.0, 1.0), k))
+    both = torch.cat([sums, counts])  # (4, B hb wb)
+    if check and not math.isfinite(float(sums.detach().sum())):
         flow = flow.masked_fill(~torch.isfinite(flow), math.nan)
         return _block_sums(flow, plan, check=False)
     return both.view(4, b, hb, wb).transpose(0, 1).contiguous()

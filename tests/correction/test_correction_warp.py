@@ -148,16 +148,19 @@ def test_correct_image_undoes_a_warp(level):
         assert float(diff.max()) <= 0.5 + 1e-3
 
 
+@pytest.mark.parametrize("unknown", [True, False], ids=["with_nan", "all_known"])
 @pytest.mark.parametrize("level", [1, 2])
-def test_correct_image_is_differentiable(level):
-    """Gradients reach the image and the flow, and match finite differences (float64). (Flow
-    coefficients that put no sample exactly on a pixel centre, where bilinear sampling has a
-    kink and a central difference averages its two one-sided slopes.)"""
+def test_correct_image_is_differentiable(level, unknown):
+    """Gradients reach the image and the flow, and match finite differences (float64), with
+    unknown flow values and without (the block sums' two paths). (Flow coefficients that put no
+    sample exactly on a pixel centre, where bilinear sampling has a kink and a central
+    difference averages its two one-sided slopes.)"""
     rng = np.random.default_rng(3)
     h, w = 14, 19  # no multiple of the blocks
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     F = np.stack([0.8137 + 0.0531 * v, -0.3269 + 0.0217 * u], -1)
-    F[4:7, 5:9] = np.nan
+    if unknown:
+        F[4:7, 5:9] = np.nan
     F[10, 2] = 1.0  # exactly 1: counting the known values must not pass it a gradient
     flow = torch.from_numpy(F)[None].requires_grad_(True)
     img = torch.from_numpy(np.sin(u / 3.0) + np.cos(v / 2.0))[None].requires_grad_(True)
@@ -169,7 +172,7 @@ def test_correct_image_is_differentiable(level):
     loss(img, flow).backward()
     assert torch.isfinite(flow.grad).all() and float(flow.grad.abs().sum()) > 0
     assert float(img.grad.abs().sum()) > 0
-    assert (flow.grad[0, 4:7, 5:9] == 0).all()  # unknown values do not count
+    assert (flow.grad[0, 4:7, 5:9] == 0).all() == unknown  # unknown values do not count
     d_img = torch.from_numpy(rng.normal(size=(1, h, w)))
     d_flow = torch.from_numpy(rng.normal(size=(1, h, w, 2))) * torch.isfinite(flow).detach()
     eps = 1e-6
@@ -255,3 +258,25 @@ def test_correct_image_unknown_flow_and_odd_sizes(h, w):
         np.testing.assert_allclose(out[inner & ~hole], expect[inner & ~hole], atol=8e-3)
         # in the hole the flow is a push-pull interpolation (<= 0.3 px off) and |grad f| <= 0.35
         np.testing.assert_allclose(out[hole], expect[hole], atol=0.1)
+
+
+@pytest.mark.parametrize(("h", "w"), [(16, 20), (15, 22)])
+def test_block_sums_of_a_known_flow_count_every_pixel(h, w):
+    """A flow without unknown values takes the plain-sum path; its sums and counts equal the
+    NaN-skipping path's (forced by one NaN in a block of its own) everywhere else."""
+    from src.correction.inverse_warp import _block_sums, _plan
+
+    rng = np.random.default_rng(5)
+    flow = torch.from_numpy(rng.normal(size=(2, h, w, 2)))
+    plan = _plan(h, w, 4, flow.dtype, flow.device)
+    fast = _block_sums(flow, plan)
+    holed = flow.clone()
+    holed[1, 0, 0, 0] = np.nan
+    slow = _block_sums(holed, plan)
+    assert slow[1, 2, 0, 0] == 15 and slow[1, 0, 0, 0] == pytest.approx(
+        float(flow[1, :4, :4, 0].sum() - flow[1, 0, 0, 0])
+    )
+    slow[1, 2, 0, 0], slow[1, 0, 0, 0] = fast[1, 2, 0, 0], fast[1, 0, 0, 0]
+    torch.testing.assert_close(fast, slow)
+    # the counts of the last, shorter blocks
+    assert fast[0, 2, -1, -1] == ((h - 1) % 4 + 1) * ((w - 1) % 4 + 1)
