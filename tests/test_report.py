@@ -111,6 +111,15 @@ def test_report_errors_name_the_folder(tmp_path: Path):
         method_label({"model": {"sensors": "both"}})
 
 
+def test_a_gyro_prior_model_has_its_own_label():
+    prior = {"model": {"sensors": "full", "net": {"gyro_prior": True}}}
+    assert method_label(prior) == "Gyro prior"
+    assert (
+        method_label({"model": {"sensors": "gyr"}}, ["model.net.gyro_prior=true"]) == "Gyro prior"
+    )
+    assert method_label(prior, ["model.net.gyro_prior=false"]) == "Full"
+
+
 def test_verification_table_reads_eval_and_odometry():
     verify = {
         "seq02": {"table1_input_epe_px": 5.738, "table1_cv_epe_px": 0.228},

@@ -18,7 +18,7 @@ from src.utils.errors import UserError
 __all__ = ["COLUMN_ORDER", "SENSOR_LABELS", "ReportError", "method_label", "read_yaml"]
 
 SENSOR_LABELS = {"none": "None", "acc": "Acc.", "gyr": "Gyr.", "full": "Full"}
-COLUMN_ORDER = ["SMARSC", "None", "Acc.", "Gyr.", "Full"]
+COLUMN_ORDER = ["SMARSC", "None", "Acc.", "Gyr.", "Full", "Gyro prior"]
 
 
 class ReportError(UserError):
@@ -36,7 +36,8 @@ def read_yaml(path: Path) -> Any:
 def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     """Column name of a job from its composed config (``.hydra/config.yaml``) and overrides.
 
-    VelocityNet -> ``SMARSC``; a pose model -> ``SENSOR_LABELS[model.sensors]`` (the override
+    VelocityNet -> ``SMARSC``; an RsPoseNet with ``gyro_prior`` -> ``Gyro prior``; a pose model
+    -> ``SENSOR_LABELS[model.sensors]`` (the override
     ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
     either -> its ``experiment`` override or the network class name. An eval job
     (``python -m src.eval``: ``pose_ckpt`` instead of ``model``) is named by the training run
@@ -54,6 +55,13 @@ def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     target = str(net.get("_target_", model.get("_target_", "")))
     if "VelocityNet" in target:
         return "SMARSC"
+    prior = net.get("gyro_prior")
+    for ov in overrides:
+        key, _, value = ov.lstrip("+~").partition("=")
+        if key == "model.net.gyro_prior":
+            prior = value
+    if str(prior).lower() == "true":
+        return "Gyro prior"
     sensors = model.get("sensors", net.get("sensors"))
     for ov in overrides:
         key, _, value = ov.lstrip("+~").partition("=")
