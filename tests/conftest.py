@@ -59,6 +59,7 @@ def run_app(app: str, args: Sequence[str], monkeypatch: pytest.MonkeyPatch) -> i
     """``python -m src.<app> <args>`` in this process, Hydra's command line included (``--help``,
     ``--cfg job``, overrides); returns the exit code (0 when ``main`` returns)."""
     import importlib
+    import logging
     import sys
 
     module = importlib.import_module(f"src.{app}")
@@ -66,12 +67,20 @@ def run_app(app: str, args: Sequence[str], monkeypatch: pytest.MonkeyPatch) -> i
     monkeypatch.setenv("HYDRA_MAIN_MODULE", "__main__")
     monkeypatch.setattr(sys, "argv", [f"{app}.py", *args])
     GlobalHydra.instance().clear()
+    # Hydra's job logging adds handlers on the test's (captured, later closed) stderr: removed
+    # afterwards, so that a later test's log line does not hit a closed stream
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
     try:
         module.main()
     except SystemExit as exit_:
         return exit_.code if isinstance(exit_.code, int) else int(exit_.code is not None)
     finally:
         GlobalHydra.instance().clear()
+        for handler in [h for h in root.handlers if h not in handlers]:
+            root.removeHandler(handler)
+            handler.close()
+        root.setLevel(level)
     return 0
 
 

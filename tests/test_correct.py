@@ -521,7 +521,8 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
     )
     assert net["score"]["psnr_corrected"] > net["score"]["psnr_input"] + 3.0
     gyro = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'gyro'}"])
-    assert net["labels"]["pose"] == "Full" and gyro["camera"]["intrinsics"] == cam["intrinsics"]
+    assert net["labels"]["pose"] == "Gyro prior"
+    assert gyro["camera"]["intrinsics"] == cam["intrinsics"]
     for a, b in zip(
         sorted((tmp_path / "net" / "frames").glob("*.png")),
         sorted((tmp_path / "gyro" / "frames").glob("*.png")),
