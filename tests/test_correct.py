@@ -25,6 +25,7 @@ from src.data.recording import open_recording
 from src.data.undistort import build_undistortion, first_row_offset_s
 from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.evaluation.correct.pipeline import CorrectError
+from src.evaluation.correct.score import SCORE_KEYS
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import RecordingError, RsCamera
 from src.odometry.dso_export import read_dso_camera
@@ -159,14 +160,7 @@ def test_gyro_correction_of_each_layout_scores_better(recordings, tmp_path, fmt)
     n = len(open_recording(recordings[fmt]))
     assert s["frames_written"] == n and s["frames_skipped"] == [] and s["format"] == fmt
     score = s["score"]
-    assert set(score) >= {
-        "psnr_input",
-        "psnr_corrected",
-        "ssim_input",
-        "ssim_corrected",
-        "epe_input",
-        "epe_corrected",
-    }
+    assert set(score) >= set(SCORE_KEYS)  # the keys the issue names
     assert score["psnr_corrected"] > score["psnr_input"] + 3.0
     assert score["ssim_corrected"] > score["ssim_input"]
     assert score["epe_corrected"] < 0.25 * score["epe_input"]
@@ -455,14 +449,12 @@ def test_video_and_slam_exports(recordings, tmp_path):
 def test_camera_imu_time_offset_given_scores_better(tmp_path):
     """A recording whose IMU clock runs 5 ms ahead (camchain says 0): corrected with the offset
     given, the gyro correction is closer to the truth than with the offset ignored."""
-    seq = _record(
-        tmp_path / "raw",
-        "euroc",
-        frames=4,
-        seed=5,
-        preset="fast",
-        imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": False},
-    )
+
+    def offset_recording(folder: Path, known: bool) -> Path:
+        imu = {**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": known}
+        return _record(folder, "euroc", frames=4, seed=5, preset="fast", imu=imu)
+
+    seq = offset_recording(tmp_path / "raw", known=False)
     assert open_recording(seq).camera.timeshift_cam_imu_s == 0.0
     common = [f"input={seq}", "score=true"]
     ignored = run(tmp_path, [*common, f"out_dir={tmp_path / 'ignored'}"])["score"]
@@ -471,14 +463,7 @@ def test_camera_imu_time_offset_given_scores_better(tmp_path):
     assert given["epe_corrected"] < 0.9 * ignored["epe_corrected"]  # measured: 0.169 vs 0.204 px
     assert given["psnr_corrected"] > ignored["psnr_corrected"]
     # a camchain that states the offset gives the same frames as the override
-    known = _record(
-        tmp_path / "raw_known",
-        "euroc",
-        frames=4,
-        seed=5,
-        preset="fast",
-        imu={**NOISE_FREE_IMU, "time_offset_s": 0.005, "time_offset_known": True},
-    )
+    known = offset_recording(tmp_path / "raw_known", known=True)
     assert open_recording(known).camera.timeshift_cam_imu_s == 0.005
     stated = run(tmp_path, [f"input={known}", f"out_dir={tmp_path / 'stated'}"])
     assert [p.read_bytes() for p in sorted((tmp_path / "stated" / "frames").glob("*.png"))] == [

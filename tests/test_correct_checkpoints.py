@@ -18,22 +18,12 @@ from src.data.processed import open_processed_sequence
 from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model, save_checkpoint
 from src.models.spec import SPEC_KEY
 from src.utils.errors import InputNotFoundError
-from tests.models.tiny_data import write_tiny
-from tests.test_eval import _train_run
+from tests.test_eval import trained_runs
 
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    base = tmp_path_factory.mktemp("spec_runs")
-    data = write_tiny(base / "tiny", seqs=(1, 2))
-    pose = _train_run(
-        base,
-        data,
-        "rsposenet",
-        ["model.backbone=resnet18", "model.backbone_weights=null", "model.sensors=gyr"],
-    )
-    depth = _train_run(base, data, "rsdepthnet", [])
-    return {"data": data, "pose": pose, "depth": depth, "base": base}
+    return trained_runs(tmp_path_factory.mktemp("spec_runs"), seqs=(1, 2))
 
 
 def _outputs(module: torch.nn.Module, kind: str) -> torch.Tensor:

@@ -73,10 +73,10 @@ def _train_run(root: Path, data_root: Path, model: str, extra: list[str]) -> Pat
     return ckpt
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    base = tmp_path_factory.mktemp("eval_runs")
-    data = write_tiny(base / "tiny")
+def trained_runs(base: Path, **tiny) -> dict[str, Path]:
+    """A tiny processed set in ``base`` (``write_tiny(**tiny)``) and one-step RsPoseNet
+    (ResNet-18, gyroscope) and RsDepthNet runs on it: their ``last.ckpt`` files."""
+    data = write_tiny(base / "tiny", **tiny)
     pose = _train_run(
         base,
         data,
@@ -85,6 +85,11 @@ def runs(tmp_path_factory):
     )
     depth = _train_run(base, data, "rsdepthnet", [])
     return {"data": data, "pose": pose, "depth": depth, "base": base}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    return trained_runs(tmp_path_factory.mktemp("eval_runs"))
 
 
 def _eval_cfg(runs, tmp_path, extra=()):
