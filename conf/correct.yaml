@@ -38,8 +38,9 @@ backend: auto
 # (torch backend on CUDA)
 device: cpu
 autocast: null
-# CPU threads of torch and onnxruntime (null = their defaults: one per core); on a machine busy
-# with other jobs 1 can be many times faster (python -m src.bench target=correct target.threads=1)
+# CPU threads of torch and onnxruntime (null = their defaults, one per core; method=gyro: 1 torch
+# thread, as its image reading and writing threads need the other cores); on a machine busy with
+# other jobs 1 can be many times faster (python -m src.bench target=correct target.threads=1)
 threads: null
 
 # timing. The frame stamp is the capture time of: first (row 0: TUM-RS, EuRoC/Kalibr, WHU) |
