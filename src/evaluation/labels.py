@@ -55,18 +55,14 @@ def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     target = str(net.get("_target_", model.get("_target_", "")))
     if "VelocityNet" in target:
         return "SMARSC"
-    prior = net.get("gyro_prior")
-    for ov in overrides:
-        key, _, value = ov.lstrip("+~").partition("=")
-        if key == "model.net.gyro_prior":
-            prior = value
-    if str(prior).lower() == "true":
+    given = [ov.lstrip("+~").partition("=")[::2] for ov in overrides]
+
+    def last(keys: tuple[str, ...], default: Any) -> Any:  # the last override of keys wins
+        return next((v for k, v in reversed(given) if k in keys), default)
+
+    if str(last(("model.net.gyro_prior",), net.get("gyro_prior"))).lower() == "true":
         return "Gyro prior"
-    sensors = model.get("sensors", net.get("sensors"))
-    for ov in overrides:
-        key, _, value = ov.lstrip("+~").partition("=")
-        if key in ("model.sensors", "model.net.sensors"):
-            sensors = value
+    sensors = last(("model.sensors", "model.net.sensors"), model.get("sensors", net.get("sensors")))
     if sensors is not None:
         if str(sensors) not in SENSOR_LABELS:
             raise ReportError(f"model.sensors={sensors!r} is not one of {list(SENSOR_LABELS)}")
