@@ -9,14 +9,11 @@ a table and are written to ``bench.json`` in the run folder.
 from __future__ import annotations
 
 import importlib
-import os
-import platform
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import hydra
-import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
@@ -24,6 +21,7 @@ from src.utils import RankedLogger, set_project_root
 from src.utils.errors import UserError, report_user_errors
 from src.utils.io import save_json_atomic
 from src.utils.tables import rich_table
+from src.utils.utils import machine_info
 
 set_project_root()
 log = RankedLogger(__name__)
@@ -39,17 +37,6 @@ def flatten(results: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
         else:
             flat[name] = value
     return flat
-
-
-def machine_info() -> dict[str, Any]:
-    """What the numbers were measured on."""
-    return {
-        "python": platform.python_version(),
-        "torch": torch.__version__,
-        "cpu_count": os.cpu_count(),
-        "torch_threads": torch.get_num_threads(),
-        "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
-    }
 
 
 def run_benchmark(cfg: DictConfig) -> dict[str, Any]:

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import io
 import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -327,7 +326,5 @@ def save_checkpoint(
         "pytorch-lightning_version": L.__version__,
     }
 
-    buf = io.BytesIO()
-    torch.save(data, buf)
-    atomic_write(path, buf.getvalue())
+    atomic_write(path, lambda f: torch.save(data, f))
     return path

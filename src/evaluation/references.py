@@ -17,8 +17,9 @@ authors' image rectification.
   (:func:`fill_columns_loop`, as they do; :func:`fill_columns_vectorised`: the same without the
   loop), and the RS image is resampled with ``cv2.remap`` (:func:`reference_rectify`).
 
-The integration itself (trapezoidal rule from row 0, conventions) is
-:mod:`src.geometry.imu`, shared with the gyro prior of RsPoseNet.
+The gyro reference's flow (:func:`src.geometry.imu.gyro_flow`) and the integration itself
+(trapezoidal rule from row 0, conventions) are in :mod:`src.geometry.imu`, shared with the gyro
+prior of RsPoseNet and the training-time gyro reference of the pose module.
 """
 
 from __future__ import annotations
@@ -27,43 +28,13 @@ from collections.abc import Callable
 
 import cv2
 import numpy as np
-import torch
-
-from src.geometry import rotation_only_flow
-from src.geometry.imu import gyro_row_rotations
 
 __all__ = [
     "fill_columns_loop",
     "fill_columns_vectorised",
-    "gyro_flow",
-    "gyro_row_rotations",
     "reference_rectify",
     "splat_inverse_flow",
 ]
-
-
-def gyro_flow(
-    gyro: torch.Tensor,
-    row_dt: float | torch.Tensor,
-    k: torch.Tensor,
-    lut: torch.Tensor | None = None,
-    width: int | None = None,
-) -> torch.Tensor:
-    """RS->GS1 flow of the gyro-integration reference (depth-independent).
-
-    Args:
-        gyro: ``(B, R, 3)`` row gyroscope in the camera frame (rad/s).
-        row_dt: seconds between rows (float or ``(B,)``).
-        k: ``(B, 4)`` intrinsics.
-        lut: ``(H, W)`` or ``(B, H, W)`` scan line of each pixel, or None (``lut[v, u] = v``, then
-            ``width`` is required).
-        width: image width when ``lut`` is None.
-
-    Returns:
-        ``(B, H, W, 2)``.
-    """
-    rot = gyro_row_rotations(gyro, row_dt)
-    return rotation_only_flow(rot, k, lut=lut, W=width if lut is None else None)
 
 
 def splat_inverse_flow(flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

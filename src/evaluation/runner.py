@@ -17,7 +17,6 @@ Writes into the run folder:
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from collections.abc import Iterable, Mapping
@@ -46,7 +45,7 @@ from src.geometry import intrinsics_to_matrix
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 from src.utils.errors import UserError
-from src.utils.io import save_text_atomic
+from src.utils.io import save_json_atomic, save_text_atomic
 from src.utils.tables import fmt, markdown_table
 
 log = logging.getLogger(__name__)
@@ -245,7 +244,7 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
     K = intrinsics_to_matrix(torch.from_numpy(seq.intrinsics)).numpy()
     res = vo_comparison(inputs, K, gt, stamps, use_gt_scale=bool(cfg.odometry.gt_scale))
     result = {"seq": seq.seq_id, "method": method, "frames": idx.tolist(), **res}
-    save_text_atomic(out / "odometry.json", json.dumps(result, indent=2) + "\n")
+    save_json_atomic(out / "odometry.json", result)
     lines = [
         f"Monocular VO on seq{seq.seq_id:02d} ({len(idx)} frames; corrected = {method}):",
         "",

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import torch
 
+from .rolling_shutter import rotation_only_flow
 from .so3 import axis_angle_to_matrix, matrix_to_axis_angle
 
-__all__ = ["gyro_row_rotation_matrices", "gyro_row_rotations", "prefix_matmul"]
+__all__ = ["gyro_flow", "gyro_row_rotation_matrices", "gyro_row_rotations", "prefix_matmul"]
 
 
 def prefix_matmul(mats: torch.Tensor) -> torch.Tensor:
@@ -97,3 +98,27 @@ def gyro_row_rotations(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torc
     rot = gyro_row_rotation_matrices(gyro, row_dt)
     zero = torch.zeros_like(gyro[:, :1])
     return torch.cat([zero, matrix_to_axis_angle(rot[:, 1:])], dim=1)
+
+
+def gyro_flow(
+    gyro: torch.Tensor,
+    row_dt: float | torch.Tensor,
+    k: torch.Tensor,
+    lut: torch.Tensor | None = None,
+    width: int | None = None,
+) -> torch.Tensor:
+    """RS->GS1 flow of the gyro-integration reference (depth-independent).
+
+    Args:
+        gyro: ``(B, R, 3)`` row gyroscope in the camera frame (rad/s).
+        row_dt: seconds between rows (float or ``(B,)``).
+        k: ``(B, 4)`` intrinsics.
+        lut: ``(H, W)`` or ``(B, H, W)`` scan line of each pixel, or None (``lut[v, u] = v``, then
+            ``width`` is required).
+        width: image width when ``lut`` is None.
+
+    Returns:
+        ``(B, H, W, 2)``.
+    """
+    rot = gyro_row_rotations(gyro, row_dt)
+    return rotation_only_flow(rot, k, lut=lut, W=width if lut is None else None)

@@ -35,8 +35,7 @@ from omegaconf import OmegaConf
 from torch import nn
 from torchmetrics import MeanMetric
 
-from src.formats.processed import POSE_SCALE
-from src.geometry.imu import gyro_row_rotations
+from src.geometry.imu import gyro_flow
 from src.models.losses import epe_loss, pose_loss, predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.models.reporting import log_example_images, report_sequence_table
@@ -285,11 +284,12 @@ class RsPoseLitModule(L.LightningModule):
         """Score the gyro-integration reference on the batch (when it holds the gyroscope)."""
         if "gyro" not in batch or "row_dt" not in batch:
             return
-        rot = gyro_row_rotations(batch["gyro"].double(), batch["row_dt"].double())
-        poses = torch.cat([torch.zeros_like(rot), rot], -1).to(batch["depth"].dtype) * POSE_SCALE
-        flow = predicted_flow(
-            poses, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
-        )  # no translation: the depth does not matter
+        flow = gyro_flow(
+            batch["gyro"].double(),
+            batch["row_dt"].double(),
+            batch["intrinsics"].double(),
+            lut=batch["lut"],
+        ).to(batch["depth"].dtype)  # the eval's gyro reference (depth-independent)
         metrics.update(
             flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
         )

@@ -195,8 +195,8 @@ def test_lstm_initialisation():
 def test_gyro_prior_untrained_equals_the_gyro_reference(sensors, dtype, tol):
     """Exact in float64; float32 rounds pixel coordinates of ~100 px at ~1e-5 px."""
     from src.data.datamodules.synthetic import synthetic_lut
-    from src.evaluation.references import gyro_flow
     from src.geometry import rs_to_gs_flow
+    from src.geometry.imu import gyro_flow
 
     torch.manual_seed(1)
     net = RsPoseNet("resnet18", None, sensors=sensors, gyro_prior=True).eval().to(dtype)

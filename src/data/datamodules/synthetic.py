@@ -28,7 +28,7 @@ from src.data.prepare.writer import seq_dir_name
 from src.data.processed import FRAME_DIRS
 from src.formats.sensor import row_time_s
 from src.geometry import rs_to_gs_flow
-from src.utils.io import save_npy_atomic, save_png_atomic, save_text_atomic
+from src.utils.io import save_json_atomic, save_npy_atomic, save_png_atomic, save_text_atomic
 
 __all__ = ["synthetic_lut", "write_synthetic_processed"]
 
@@ -94,7 +94,7 @@ def write_synthetic_processed(
         gyro = omega[:, None] + rng.normal(0, 0.01, (n_frames, height, 3))
         acc = np.array([0.0, 9.81, 0.0]) + rng.normal(0, 0.05, (n_frames, height, 3))
         meta = {"source": "synthetic", "seed": seed, "row_delay_s": row_delay_s}
-        save_text_atomic(cam / "prepare_meta.json", json.dumps(meta, indent=2) + "\n")
+        save_json_atomic(cam / "prepare_meta.json", meta)
         save_npy_atomic(cam / "camera.npy", np.array([*k, -0.05]))
         save_npy_atomic(cam / "v1_lut.npy", lut)
         save_npy_atomic(cam / "pose_cam1_v1.npy", poses)

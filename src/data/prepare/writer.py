@@ -25,6 +25,7 @@ import numpy as np
 from src.utils.errors import UserError
 from src.utils.io import (
     remove_stray_temps,
+    save_json_atomic,
     save_npy_atomic,
     save_png_atomic,
     save_text_atomic,
@@ -92,7 +93,7 @@ class SequenceWriter:
             old = json.loads(path.read_text())
             missing = [k for k in derived if k in meta and k not in old]
             if missing and old == {k: v for k, v in meta.items() if k not in missing}:
-                save_text_atomic(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+                save_json_atomic(path, meta, sort_keys=True)
                 return True
             if old != meta:
                 diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
@@ -102,7 +103,7 @@ class SequenceWriter:
                     "use another out_dir or delete the folder"
                 )
             return True
-        save_text_atomic(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        save_json_atomic(path, meta, sort_keys=True)
         return False
 
     def frame_done(self, i: int) -> bool:
@@ -166,5 +167,4 @@ class SequenceWriter:
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Write ``prepare_summary.json``."""
-        text = json.dumps(summary, indent=2, sort_keys=True, default=str) + "\n"
-        save_text_atomic(self.cam_dir / "prepare_summary.json", text)
+        save_json_atomic(self.cam_dir / "prepare_summary.json", summary, sort_keys=True, default=str)

@@ -36,7 +36,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -51,7 +50,7 @@ from src.formats.recording import STAMP_ROWS, Recording
 from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
 from src.utils.errors import UserError
-from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic
+from src.utils.io import remove_stray_temps, save_json_atomic, save_png_atomic
 
 log = logging.getLogger(__name__)
 
@@ -270,13 +269,6 @@ def _check_settings(out: Path, settings: dict[str, Any]) -> None:
         save_json_atomic(path, settings, indent=1, sort_keys=True)
 
 
-def _png_bytes(image: np.ndarray, path: Path) -> bytes:
-    ok, buf = cv2.imencode(".png", image)
-    if not ok:
-        raise RuntimeError(f"{path}: PNG encoding failed")
-    return buf.tobytes()
-
-
 def correct_recording(
     rec: Recording,
     out_dir: str | Path,
@@ -338,7 +330,8 @@ def correct_recording(
         cam = rec.camera
         R = np.asarray(cam.T_cam_imu, dtype=np.float64)[:3, :3]
         imu_s = (rec.imu.ns - plan.ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
-        imu_samples = (imu_s, rec.imu.gyro, rec.imu.acc, R)
+        # rotated into the camera once (row_imu then applies the identity)
+        imu_samples = (imu_s, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, np.eye(3))
     timer = _Timer(dev)
     callbacks = list(on_frame or [])
     todo = [i for i in np.nonzero(plan.keep)[0].tolist()]
@@ -362,7 +355,7 @@ def correct_recording(
 
     def store(i: int, image: np.ndarray) -> None:
         with timer("write", 1):
-            atomic_write(paths[i], _png_bytes(image, paths[i]))
+            save_png_atomic(paths[i], image)
 
     written = 0
     bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
