@@ -23,17 +23,25 @@ import cv2
 import numpy as np
 
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
-from src.formats.sensor import processed_row_delay_s
+from src.formats.sensor import CameraCalib, processed_row_delay_s
 from src.formats.recording import RecordingError, RsCamera
 
-__all__ = ["Undistortion", "build_undistortion", "default_intrinsics", "first_row_offset_s"]
+__all__ = [
+    "Undistortion",
+    "build_undistortion",
+    "default_intrinsics",
+    "first_row_offset_s",
+    "undistort_maps",
+]
 
 
 def _k(k: np.ndarray) -> np.ndarray:
     return np.array([[k[0], 0.0, k[2]], [0.0, k[1], k[3]], [0.0, 0.0, 1.0]], dtype=np.float64)
 
 
-def default_intrinsics(camera: RsCamera, size: tuple[int, int], balance: float = 0.0) -> np.ndarray:
+def default_intrinsics(
+    camera: RsCamera | CameraCalib, size: tuple[int, int], balance: float = 0.0
+) -> np.ndarray:
     """OpenCV's pinhole camera for undistorting ``camera`` to ``size`` (W, H).
 
     ``balance`` 0 keeps valid pixels only, 1 the whole raw view
@@ -127,6 +135,31 @@ def build_undistortion(
     )
     if not (np.isfinite(k_out).all() and k_out[0] > 0 and k_out[1] > 0):
         raise RecordingError(f"intrinsics must be finite [fx, fy, cx, cy], fx, fy > 0: {k_out}")
+    maps, valid, raw_row, lut = undistort_maps(camera, (w, h), k_out)
+    return Undistortion(
+        camera=camera,
+        size=(w, h),
+        intrinsics=k_out,
+        maps=maps,
+        valid=valid,
+        raw_row=raw_row,
+        lut=lut,
+        row_dt=processed_row_delay_s(camera.row_delay_s, camera.resolution[1], h),
+    )
+
+
+def undistort_maps(
+    camera: RsCamera | CameraCalib, size: tuple[int, int], k_out: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """OpenCV's maps from the pinhole camera ``k_out`` (fx, fy, cx, cy) of ``size`` (W, H) into
+    ``camera`` resized to ``size`` (any camera with ``intrinsics``, ``distortion_model``,
+    ``distortion`` and ``resolution``; no rotation).
+
+    Returns:
+        ``maps`` ``(H, W, 2)`` float32, ``valid`` ``(H, W)`` bool, ``raw_row`` ``(H, W)`` and
+        ``lut`` ``(H, W)`` (see :class:`Undistortion`).
+    """
+    w, h = size
     K = _k(scale_intrinsics(camera.intrinsics, camera.resolution, (w, h)))
     D = np.asarray(camera.distortion, dtype=np.float64)
     P = _k(k_out)
@@ -142,16 +175,7 @@ def build_undistortion(
     )
     h_raw = camera.resolution[1]
     raw_row, lut = scan_line_lut(np.where(np.isfinite(my), my, 0.0).astype(np.float32), h_raw)
-    return Undistortion(
-        camera=camera,
-        size=(w, h),
-        intrinsics=k_out,
-        maps=np.stack([mx, my], axis=-1).astype(np.float32),
-        valid=valid,
-        raw_row=raw_row,
-        lut=lut,
-        row_dt=processed_row_delay_s(camera.row_delay_s, h_raw, h),
-    )
+    return np.stack([mx, my], axis=-1).astype(np.float32), valid, raw_row, lut
 
 
 def first_row_offset_s(

@@ -42,6 +42,7 @@ from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
+from src.data.undistort import default_intrinsics, undistort_maps
 from src.data.processed import ProcessedSequence, open_processed_sequence
 from src.formats.processed import check_size
 from src.formats.sensor import CameraCalib, processed_row_delay_s
@@ -90,20 +91,14 @@ def build_mono_rectification(
             f"WHU camera: distortion_model must be equidistant, got {cam.distortion_model!r}"
         )
     w, h = (int(size[0]), int(size[1]))
-    raw_size = (int(cam.resolution[0]), int(cam.resolution[1]))
-    k = scale_intrinsics(cam.intrinsics, raw_size, (w, h))
-    K = intrinsics_to_matrix(torch.from_numpy(k)).numpy()
-    D = np.asarray(cam.distortion, dtype=np.float64).reshape(4, 1)
-    eye = np.eye(3)
-    P = cv2.fisheye.estimateNewCameraMatrixForUndistortRectify(K, D, (w, h), eye, balance=balance)
-    mx, my = cv2.fisheye.initUndistortRectifyMap(K, D, eye, P, (w, h), cv2.CV_32FC1)
-    raw_row, lut = scan_line_lut(my, raw_size[1])
+    k_out = default_intrinsics(cam, (w, h), balance)
+    maps, _, raw_row, lut = undistort_maps(cam, (w, h), k_out)
     return MonoRectification(
         size=(w, h),
-        raw_size=raw_size,
-        K=np.asarray(P, dtype=np.float64),
-        R_rect_cam1=eye,
-        map_cam1=np.stack([mx, my], axis=-1),
+        raw_size=(int(cam.resolution[0]), int(cam.resolution[1])),
+        K=intrinsics_to_matrix(torch.from_numpy(k_out)).numpy(),
+        R_rect_cam1=np.eye(3),
+        map_cam1=maps,
         lut=lut,
         raw_row_cam1=raw_row,
     )
