@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from src.formats.sensor import span_row_delay_s
 from src.utils.errors import UserError
 
 __all__ = [
@@ -95,7 +96,7 @@ class RsCamera:
             raise RecordingError("give row_delay_s or readout_s, not both")
         h = self.resolution[1]
         if readout_s is not None:
-            row_delay_s, what = float(readout_s) / (h - 1), f"readout_s={readout_s} override"
+            row_delay_s, what = span_row_delay_s(readout_s, h), f"readout_s={readout_s} override"
         else:
             what = f"row_delay_s={row_delay_s} override"
         if row_delay_s is not None:

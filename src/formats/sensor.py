@@ -30,6 +30,7 @@ __all__ = [
     "processed_row_delay_s",
     "raw_row_delay_s",
     "row_time_s",
+    "span_row_delay_s",
 ]
 
 TUM_RAW_RESOLUTION: tuple[int, int] = (1280, 1024)
@@ -83,6 +84,14 @@ def raw_row_delay_s(raw_height: int, readout_s: float = TUM_READOUT_S) -> float:
             f"raw_row_delay_s: raw_height and readout_s must be > 0, got {raw_height}, {readout_s}"
         )
     return float(readout_s) / int(raw_height)
+
+
+def span_row_delay_s(readout_s: float, rows: int) -> float:
+    """Seconds per row of a readout that spans the first to the last of ``rows`` rows (Kalibr's
+    ``readout_s = line_delay * (rows - 1)``): ``readout_s / (rows - 1)``. (The simulator's and the
+    TUM sensor's readout covers ``rows`` row periods instead: :func:`raw_row_delay_s`.) The
+    caller validates ``readout_s``."""
+    return float(readout_s) / (int(rows) - 1)
 
 
 def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) -> float:
