@@ -17,7 +17,6 @@ correction itself never reads it. Per corrected frame:
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
@@ -87,7 +86,7 @@ class TruthScorer:
                 "recording of python -m src.simulate can be scored"
             )
         self.truth = SimTruth.load(rec.root)
-        meta = json.loads((rec.truth / "meta.json").read_text(encoding="utf-8"))
+        meta = self.truth.meta  # sim/meta.json, read by SimTruth.load
         self.cam = _truth_camera(rec, meta)
         calib = getattr(self.truth.rig, self.cam)
         if tuple(calib.resolution) != tuple(rec.camera.resolution):
@@ -108,7 +107,8 @@ class TruthScorer:
             [(grid[:, 0] - k[2]) / k[0], (grid[:, 1] - k[3]) / k[1], torch.ones(h * w)], -1
         )
         self.grid = grid.numpy()
-        self.rays = rays.double()
+        rays = rays.double()
+        self.unit = rays / rays.norm(dim=-1, keepdim=True)  # unit rays of the output pixels
         self.raw_row = torch.from_numpy(undist.raw_row.reshape(-1))
         self.frames: list[dict[str, Any]] = []
 
@@ -119,8 +119,7 @@ class TruthScorer:
         tau_px = t0 * 1e-9 + frame.row0_s + self.raw_row * self.row_delay  # (H*W,)
         uniq, inv = torch.unique(tau_px, return_inverse=True)
         T = truth.pose_tau(self.cam, uniq)[inv]  # (N, 4, 4) T_world_cam at each pixel's time
-        unit = self.rays / self.rays.norm(dim=-1, keepdim=True)
-        dirs = (T[:, :3, :3] @ unit[:, :, None])[:, :, 0]
+        dirs = (T[:, :3, :3] @ self.unit[:, :, None])[:, :, 0]
         origins = T[:, :3, 3].contiguous()
         dist, _, _ = truth.scene.cast(origins, dirs)
         X = origins + dist[:, None] * dirs
