@@ -203,14 +203,12 @@ TABLE2_METHODS = ("smarsc", "none", "acc", "gyr", "full", "gyro_prior")
 TABLE2_REFERENCES = ("gyro_integration", "oracle")
 TABLE2_LABELS = {
     "smarsc": "SMARSC",
-    "none": "None",
-    "acc": "Acc.",
-    "gyr": "Gyr.",
-    "full": "Full",
+    **SENSOR_LABELS,
     "gyro_prior": "Gyro prior",
     "gyro_integration": "Gyro integration",
     "oracle": "Oracle",
 }
+_TABLE2_KEYS = {label: key for key, label in TABLE2_LABELS.items()}
 TABLE2_COLUMNS = ("method", "seq", "seed", "epe", "epe_input", "ratio", "overrides")
 # the whole sim_table2 sweep must finish within this on a 2-core machine (issue 12)
 TABLE2_BUDGET_MIN = 100
@@ -238,17 +236,13 @@ def table2_method(config: dict[str, Any]) -> str:
     if not isinstance(model, dict):
         raise ReportError("not a training job (its config has no model)")
     net = model.get("net") or {}
-    target = f"{model.get('_target_', '')} {net.get('_target_', '')}"
-    if "RsDepthLitModule" in target:
+    if "RsDepthLitModule" in f"{model.get('_target_', '')} {net.get('_target_', '')}":
         return "depth"
-    if "VelocityNet" in target:
-        return "smarsc"
-    if net.get("gyro_prior"):
-        return "gyro_prior"
-    sensors = str(model.get("sensors", net.get("sensors")))
-    if sensors not in SENSOR_LABELS:
-        raise ReportError(f"model.sensors={sensors!r} is not one of {list(SENSOR_LABELS)}")
-    return sensors
+    label = method_label(config)  # the labels of the other reports and of src.eval
+    if label not in _TABLE2_KEYS:
+        sensors = model.get("sensors", net.get("sensors"))
+        raise ReportError(f"model.sensors={str(sensors)!r} is not one of {list(SENSOR_LABELS)}")
+    return _TABLE2_KEYS[label]
 
 
 def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
