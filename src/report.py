@@ -38,7 +38,7 @@ import re
 import shlex
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,8 @@ class Job:
     label: str
     metrics: dict[str, float | None]
     config: dict[str, Any]
+    overrides: tuple[str, ...] = ()  # .hydra/overrides.yaml
+    run_info: dict[str, Any] = field(default_factory=dict)  # run_info.json, {} when absent
 
 
 def find_jobs(folder: str | Path) -> list[Job]:
@@ -100,7 +102,16 @@ def find_jobs(folder: str | Path) -> list[Job]:
             label = method_label(cfg, overrides)
         except ReportError as err:
             raise ReportError(f"{cfg_path}: {err}") from err
-        jobs.append(Job(folder=job, label=label, metrics=metrics, config=cfg))
+        jobs.append(
+            Job(
+                folder=job,
+                label=label,
+                metrics=metrics,
+                config=cfg,
+                overrides=tuple(str(o) for o in overrides),
+                run_info=_read_run_info(job / "run_info.json"),
+            )
+        )
     if not jobs:
         raise ReportError(
             f"{root}: no finished job (a folder with metrics.json and .hydra/config.yaml) below it"
@@ -214,13 +225,7 @@ TABLE2_COLUMNS = ("method", "seq", "seed", "epe", "epe_input", "ratio", "overrid
 TABLE2_BUDGET_MIN = 100
 
 
-def _job_overrides(job: Job) -> list[str]:
-    path = job.folder / ".hydra" / "overrides.yaml"
-    return [str(o) for o in (read_yaml(path) or [])] if path.is_file() else []
-
-
-def _run_info(job: Job) -> dict[str, Any]:
-    path = job.folder / "run_info.json"
+def _read_run_info(path: Path) -> dict[str, Any]:
     if not path.is_file():
         return {}
     try:
@@ -263,7 +268,7 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
         seed = job.config.get("seed")
         if seed is None:
             raise ReportError(f"{job.folder}: the job has no seed (seed=null)")
-        overrides = shlex.join(_job_overrides(job))
+        overrides = shlex.join(job.overrides)
         seqs = sorted(
             {int(m.group(1)) for k in job.metrics if (m := _SEQ_KEY.match(k))}
             | {int(m.group(1)) for k in job.metrics if (m := re.match(r"^test/seq(\d+)/", k))}
@@ -300,7 +305,7 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
         ):
             gyro_source[int(seed)] = (rank, job)
     for seed, (_, job) in sorted(gyro_source.items()):
-        overrides = shlex.join(_job_overrides(job))
+        overrides = shlex.join(job.overrides)
         for n in sorted({r["seq"] for r in rows}):
             epe = job.metrics.get(f"test/seq{n:02d}/gyro_integration/epe")
             if epe is not None:
@@ -459,7 +464,7 @@ def _shown(folder: Path) -> str:
 
 
 def _provenance(jobs: Sequence[Job], folder: Path) -> list[str]:
-    infos = [_run_info(j) for j in jobs]
+    infos = [j.run_info for j in jobs]
     commits = sorted({i.get("git_commit") or "unknown" for i in infos})
     dirty = sorted({str(j.folder.relative_to(folder)) for j, i in zip(jobs, infos, strict=True)
                     if i.get("git_dirty")})  # fmt: skip
@@ -490,7 +495,7 @@ def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
         return (int(name), name) if name.isdigit() else (1 << 30, name)
 
     for job in sorted(jobs, key=order):
-        wall = _run_info(job).get("wall_s")
+        wall = job.run_info.get("wall_s")
         total += float(wall or 0.0)
         label = TABLE2_LABELS.get(table2_method(job.config), "RsDepthNet (oracle)")
         minutes = None if wall is None else wall / 60
@@ -498,8 +503,8 @@ def _wall_lines(jobs: Sequence[Job], folder: Path) -> list[str]:
                       fmt(minutes, 1)])  # fmt: skip
     header = ["job", "method", "seed", "wall time (min)"]
     lines = markdown_table(header, table).splitlines()
-    starts = [i["started"] for j in jobs if (i := _run_info(j)).get("started")]
-    ends = [i["finished"] for j in jobs if (i := _run_info(j)).get("finished")]
+    starts = [j.run_info["started"] for j in jobs if j.run_info.get("started")]
+    ends = [j.run_info["finished"] for j in jobs if j.run_info.get("finished")]
     lines += ["", f"Sum of the job wall times: {total / 60:.1f} min."]
     if starts and ends:
         first = datetime.datetime.fromisoformat(min(starts))
