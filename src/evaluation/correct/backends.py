@@ -107,12 +107,8 @@ def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str |
             if dtype is not None
             else contextlib.nullcontext()
         )
-        with torch.inference_mode(), ctx:
-            if "row_dt" in args:
-                return net(args["image"], args.get("imu"), row_dt=args["row_dt"]).float()
-            if "imu" in args:
-                return net(args["image"], args["imu"]).float()
-            return net(args["image"]) if not hasattr(net, "sensors") else net(args["image"], None)
+        with torch.inference_mode(), ctx:  # the inputs the network takes (Network.__call__)
+            return net(**args).float()
 
     return run
 
