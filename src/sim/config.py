@@ -18,10 +18,12 @@ from src.sim.rig import scaled_rig
 from src.sim.trajectory import PRESETS, MotionSpec
 from src.utils.errors import UserError
 
-__all__ = ["FORMATS", "ImuConfig", "MocapConfig", "SimConfig"]
+__all__ = ["FORMATS", "IMU_CALIBRATION_ERRORS", "ImuConfig", "MocapConfig", "SimConfig"]
 
 FORMATS = ("tumrs", "whu", "euroc")
 _IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
+# the IMU calibration errors (all 0 / unknown by default)
+IMU_CALIBRATION_ERRORS = ("time_offset_s", "time_offset_known", *_IMU_VECTORS)
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,12 @@ class ImuConfig:
     time_offset_known: bool = False  # camchain.yaml states the offset (else 0.0)
     gyro_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fractional, per axis
     gyro_misalignment_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # axis-angle
+
+    @property
+    def stated_time_offset_s(self) -> float:
+        """The camera-IMU offset the written calibration states: the true one when it is
+        known, else 0."""
+        return self.time_offset_s if self.time_offset_known else 0.0
 
 
 @dataclass(frozen=True)
@@ -169,7 +177,7 @@ class SimConfig:
                 raise UserError(f"unknown setting(s) {[f'{key}.{b}' for b in bad]}")
             if "trim_range_s" in block:
                 block["trim_range_s"] = tuple(float(x) for x in block["trim_range_s"])
-            for vec in ("gyro_scale_error", "gyro_misalignment_rad"):
+            for vec in _IMU_VECTORS:
                 if vec in block:
                     v = block[vec]
                     block[vec] = (v,) * 3 if isinstance(v, int | float) else tuple(v)
@@ -231,7 +239,7 @@ class SimConfig:
         need(isinstance(self.n_panels, int) and self.n_panels >= 1, "n_panels",
              "must be an int >= 1", self.n_panels)  # fmt: skip
         positive("imu.rate_hz", self.imu.rate_hz)
-        imu_special = {"rate_hz", "time_offset_s", "time_offset_known", *_IMU_VECTORS}
+        imu_special = {"rate_hz", *IMU_CALIBRATION_ERRORS}
         for f in dataclasses.fields(ImuConfig):
             if f.name not in imu_special:
                 non_negative(f"imu.{f.name}", getattr(self.imu, f.name))

@@ -32,7 +32,7 @@ from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout, load_layout
 from src.geometry import axis_angle_to_matrix
-from src.sim.config import SimConfig
+from src.sim.config import IMU_CALIBRATION_ERRORS, SimConfig
 from src.sim.renderer import Renderer
 from src.sim.rig import scaled_rig
 from src.sim.scene import Scene, generate_scene, sample_room
@@ -94,7 +94,7 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
     # the IMU calibration errors are recorded only when set, so recordings made before they
     # existed (all at their defaults) stay the same recording
     default = SimConfig().to_dict()["imu"]
-    for key in ("time_offset_s", "time_offset_known", "gyro_scale_error", "gyro_misalignment_rad"):
+    for key in IMU_CALIBRATION_ERRORS:
         if d["imu"][key] == default[key]:
             d["imu"].pop(key)
     return d
@@ -315,9 +315,7 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
         pool,
     )
     texts = {
-        dso / "camchain.yaml": lambda: camchain_text(
-            plan.truth.rig, cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
-        ),
+        dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig, cfg.imu.stated_time_offset_s),
         dso / "imu.txt": lambda: imu_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
         dso / "gt_imu.csv": lambda: gt_csv_text(plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
         dso / "cam0" / "times.txt": lambda: times_text(plan.truth.frame_ns, cfg.exposure_ms),
@@ -356,8 +354,7 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     ``mav0/imu0``, a Kalibr ``camchain-imucam.yaml`` with its ``line_delay``."""
     mav0 = plan.root / "mav0"
     _render_frames(plan, cfg, [(mav0 / "cam0" / "data", "cam1", "rs")], pool)
-    shift = cfg.imu.time_offset_s if cfg.imu.time_offset_known else 0.0
-    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, shift)
+    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, cfg.imu.stated_time_offset_s)
     texts = {
         mav0 / "cam0" / "data.csv": lambda: images_csv_text(plan.truth.frame_ns),
         mav0 / "cam0" / "sensor.yaml": lambda: sensor_yaml_text(
