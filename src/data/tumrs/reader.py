@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from src.formats.sensor import CameraCalib, RigCalib, raw_row_delay_s
-from src.formats.textio import RawFormatError, load_yaml, numeric_array, read_table
+from src.formats.textio import RawFormatError, Table, load_yaml, numeric_array, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
@@ -32,6 +32,7 @@ __all__ = [
     "find_sequences",
     "parse_camchain",
     "read_sequence",
+    "read_times",
     "seq_id_of",
 ]
 
@@ -136,6 +137,21 @@ def parse_camchain(path: str | Path) -> RigCalib:
     )
 
 
+def read_times(
+    path: Path, error_cls: type[ValueError] = RawFormatError
+) -> tuple[Table, np.ndarray | None]:
+    """``times.txt`` with 3 columns (ns, s, exposure ms) or 2 (ns, s): the table and the
+    exposures (None with 2 columns); a file that is neither gets the 3-column error."""
+    try:
+        table = read_table(path, 3, error_cls=error_cls)
+        return table, table.values[:, 1].copy()
+    except error_cls as e3:
+        try:
+            return read_table(path, 2, error_cls=error_cls), None
+        except error_cls:
+            raise e3 from None
+
+
 def _list_images(folder: Path) -> dict[int, Path]:
     if not folder.is_dir():
         raise InputNotFoundError(f"{folder}: image folder not found")
@@ -185,15 +201,7 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
     calib = parse_camchain(dso / "camchain.yaml")
 
     times_path = dso / "cam0" / "times.txt"
-    try:
-        times = read_table(times_path, 3)
-        exposure = times.values[:, 1].copy()
-    except RawFormatError as e3:
-        try:
-            times = read_table(times_path, 2)
-        except RawFormatError:
-            raise e3 from None
-        exposure = None
+    times, exposure = read_times(times_path)
     frame_ns = times.ns
     # the seconds column must agree with the file name (to float precision)
     bad = np.abs(times.values[:, 0] - frame_ns * 1e-9) > 1e-3

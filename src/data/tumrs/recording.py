@@ -17,7 +17,7 @@ import numpy as np
 
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
-from src.data.tumrs.reader import _first, _list_images
+from src.data.tumrs.reader import _first, _list_images, read_times
 from src.formats.sensor import TUM_READOUT_S, raw_row_delay_s
 from src.formats.textio import RawFormatError, read_table
 
@@ -37,18 +37,6 @@ def _images(folder: Path) -> dict[int, Path]:
     if not out:
         raise RecordingError(f"{folder}: no <ns>.png image")
     return out
-
-
-def _times(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """``times.txt`` with 3 columns (ns, s, exposure ms) or 2 (ns, s)."""
-    try:
-        table = read_table(path, 3, error_cls=RecordingError)
-        return table.ns, table.values[:, 1].copy()
-    except RecordingError as e3:
-        try:
-            return read_table(path, 2, error_cls=RecordingError).ns, None
-        except RecordingError:
-            raise e3 from None
 
 
 def read_tumrs_recording(path: str | Path) -> Recording:
@@ -73,7 +61,8 @@ def read_tumrs_recording(path: str | Path) -> Recording:
     frames_source = dso / "cam1" / "images"
     for times_path in (dso / "cam1" / "times.txt", dso / "cam0" / "times.txt"):
         if times_path.is_file():
-            listed, exposure = _times(times_path)
+            table, exposure = read_times(times_path, RecordingError)
+            listed = table.ns
             missing, extra = (
                 set(listed.tolist()) - images.keys(),
                 images.keys() - set(listed.tolist()),
