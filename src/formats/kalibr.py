@@ -66,14 +66,9 @@ def camera_from_camchain(
     path: str | Path,
     doc: Mapping[str, Any],
     name: str,
-    default_row_delay: float | None = None,
-    default_source: str = "",
 ) -> RsCamera:
-    """The ``RsCamera`` of block ``name`` of a camchain ``doc`` read from ``path``.
-
-    Args:
-        default_row_delay, default_source: the row delay when the block has none of
-            :data:`READOUT_KEYS` (e.g. a sensor's known value), and where it comes from.
+    """The ``RsCamera`` of block ``name`` of a camchain ``doc`` read from ``path``; its row delay
+    is None when the block has none of :data:`READOUT_KEYS` (the caller may know the sensor's).
 
     Raises:
         RecordingError: a missing block or key, a malformed value, a camera model OpenCV cannot
@@ -120,7 +115,7 @@ def camera_from_camchain(
     given = [key for key in READOUT_KEYS if key in node]
     if len(given) > 1:
         raise RecordingError(f"{path}: {name} gives {given}; give one readout key only")
-    row_delay, source = default_row_delay, default_source
+    row_delay, source = None, ""
     if given:
         key = given[0]
         value = _seconds(path, f"{name}.{key}", node[key], True)
