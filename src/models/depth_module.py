@@ -25,7 +25,7 @@ from torchmetrics import MeanMetric
 
 from src.formats.processed import POSE_SCALE
 from src.models.losses import masked_l1, predicted_flow
-from src.models.metrics import RsCorrectionMetrics
+from src.models.metrics import RsCorrectionMetrics, metric_values
 from src.models.spec import add_model_spec
 
 __all__ = ["RsDepthLitModule"]
@@ -114,8 +114,4 @@ class RsDepthLitModule(L.LightningModule):
         self.test_oracle.reset()
         if not res["images"]:
             return
-        keys = ("epe", "epe_input", "ratio")
-        values = {f"test/oracle/{k}": float(res[k]) for k in keys}
-        for seq, r in res["groups"].items():
-            values.update({f"test/seq{seq:02d}/oracle/{k}": float(r[k]) for k in keys})
-        self.log_dict(values)
+        self.log_dict(metric_values(res, "test", "oracle"))

@@ -17,7 +17,7 @@ from torchmetrics import Metric
 
 from src.models.losses import endpoint_error
 
-__all__ = ["RsCorrectionMetrics", "per_image_epe"]
+__all__ = ["RsCorrectionMetrics", "metric_values", "per_image_epe"]
 
 
 def per_image_epe(
@@ -122,3 +122,15 @@ class RsCorrectionMetrics(Metric):
             for g in torch.nonzero(self.images > 0).flatten().tolist()
         }
         return out
+
+
+def metric_values(
+    res: dict, stage: str, name: str = "", keys: tuple[str, ...] = ("epe", "epe_input", "ratio")
+) -> dict[str, float]:
+    """:meth:`RsCorrectionMetrics.compute` results as logged values: ``<stage>/[<name>/]<key>``
+    overall and ``<stage>/seqNN/[<name>/]<key>`` per sequence."""
+    prefix = f"{name}/" if name else ""
+    out = {f"{stage}/{prefix}{k}": float(res[k]) for k in keys}
+    for seq, r in res["groups"].items():
+        out.update({f"{stage}/seq{seq:02d}/{prefix}{k}": float(r[k]) for k in keys})
+    return out

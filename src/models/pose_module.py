@@ -37,7 +37,7 @@ from torchmetrics import MeanMetric
 
 from src.geometry.imu import gyro_flow
 from src.models.losses import epe_loss, pose_loss, predicted_flow
-from src.models.metrics import RsCorrectionMetrics
+from src.models.metrics import RsCorrectionMetrics, metric_values
 from src.models.reporting import log_example_images, report_sequence_table
 from src.models.spec import add_model_spec
 from src.utils.errors import UserError
@@ -362,22 +362,11 @@ class RsPoseLitModule(L.LightningModule):
         self.test_metrics.reset()
         values = {"test/pose_loss": self.test_pose_loss.compute()}
         self.test_pose_loss.reset()
-        values.update({f"test/{k}": float(res[k]) for k in ("epe", "epe_input", "ratio")})
-        for seq, r in res["groups"].items():
-            values.update(
-                {f"test/seq{seq:02d}/{k}": float(r[k]) for k in ("epe", "epe_input", "ratio")}
-            )
+        values.update(metric_values(res, "test"))
         gyro = self.test_gyro_metrics.compute()
         self.test_gyro_metrics.reset()
         if gyro["images"]:
-            values.update({f"test/gyro_integration/{k}": float(gyro[k]) for k in ("epe", "ratio")})
-            for seq, r in gyro["groups"].items():
-                values.update(
-                    {
-                        f"test/seq{seq:02d}/gyro_integration/{k}": float(r[k])
-                        for k in ("epe", "ratio")
-                    }
-                )
+            values.update(metric_values(gyro, "test", "gyro_integration", ("epe", "ratio")))
         self.log_dict(values)
         report_sequence_table(self, res)
         log_example_images(self, "test", self._examples)
