@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
-from src.formats.sensor import CameraCalib, processed_row_delay_s
+from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
 from src.formats.recording import RecordingError, RsCamera
 
 __all__ = [
@@ -187,7 +187,7 @@ def first_row_offset_s(
     if stamp_row == "first":
         return 0.0
     if stamp_row == "middle":
-        return -0.5 * (raw_height - 1) * row_delay_s
+        return -row_time_s(0.0, 0.5 * (raw_height - 1), row_delay_s)
     if stamp_row == "exposure_start":
         if exposure_ms is None or not np.isfinite(exposure_ms):
             raise RecordingError(

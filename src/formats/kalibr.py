@@ -19,7 +19,7 @@ import numpy as np
 import yaml
 
 from src.formats.recording import RecordingError, RsCamera, check_camera_model
-from src.formats.sensor import span_row_delay_s
+from src.formats.sensor import line_delay_s
 from src.formats.textio import load_yaml, numeric_array
 
 __all__ = [
@@ -119,7 +119,7 @@ def camera_from_camchain(
     if given:
         key = given[0]
         value = _seconds(path, f"{name}.{key}", node[key], True)
-        row_delay = span_row_delay_s(value, res[1]) if key == "readout_s" else value
+        row_delay = line_delay_s(value, res[1]) if key == "readout_s" else value
         source = f"{name}.{key} in {path.name}"
     return RsCamera(
         intrinsics=k,

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from src.formats.sensor import span_row_delay_s
+from src.formats.sensor import line_delay_s
 from src.utils.errors import UserError
 
 __all__ = [
@@ -96,7 +96,10 @@ class RsCamera:
             raise RecordingError("give row_delay_s or readout_s, not both")
         h = self.resolution[1]
         if readout_s is not None:
-            row_delay_s, what = span_row_delay_s(readout_s, h), f"readout_s={readout_s} override"
+            what = f"readout_s={readout_s} override"
+            if not (np.isfinite(readout_s) and readout_s > 0):
+                raise RecordingError(f"{what}: the readout must be a number > 0")
+            row_delay_s = line_delay_s(readout_s, h)
         else:
             what = f"row_delay_s={row_delay_s} override"
         if row_delay_s is not None:

@@ -4,8 +4,9 @@ Everything that decides *when* a row was read lives here (``docs/conventions.md`
 
 - raw row ``r`` of a frame is read at ``t_frame + r * row_delay`` (:func:`row_time_s`), ``t_frame``
   being the frame's file-name time (the first row);
-- a sensor's raw row delay is its readout divided by its raw rows (:func:`raw_row_delay_s`); the
-  simulator keeps the real sensor's readout at every raw size;
+- the **readout** of a frame is the time from the capture of its first row to that of its last:
+  ``readout = line_delay * (H - 1)`` (:func:`line_delay_s`, :func:`readout_time_s`), as Kalibr,
+  Gyroflow and VINS mean it; the simulator keeps the real sensor's readout at every raw size;
 - processed row ``v`` (of ``H`` rows, resized from ``H_raw``) is read at
   ``t_frame + v * processed_row_delay_s(row_delay, H_raw, H)``, i.e. the first and the last
   processed rows keep the first and the last raw rows' times (:func:`processed_row_delay_s`).
@@ -27,18 +28,19 @@ __all__ = [
     "TUM_READOUT_S",
     "CameraCalib",
     "RigCalib",
+    "line_delay_s",
     "processed_row_delay_s",
-    "raw_row_delay_s",
+    "readout_time_s",
     "row_time_s",
-    "span_row_delay_s",
 ]
 
 TUM_RAW_RESOLUTION: tuple[int, int] = (1280, 1024)
 """(W, H) of both cameras of the TUM-RS rig."""
 TUM_RAW_ROW_DELAY_S = 29.4737e-6
 """Row delay of the real TUM-RS cam1 (seconds per raw row at its 1024 rows)."""
-TUM_READOUT_S = TUM_RAW_RESOLUTION[1] * TUM_RAW_ROW_DELAY_S
-"""Readout time of one TUM-RS rolling-shutter image (~30.18 ms)."""
+TUM_READOUT_S = (TUM_RAW_RESOLUTION[1] - 1) * TUM_RAW_ROW_DELAY_S
+"""Readout time of one TUM-RS rolling-shutter image, first row to last (1023 x 29.4737 us =
+30.15 ms)."""
 
 
 @dataclass(frozen=True)
@@ -73,25 +75,26 @@ class RigCalib:
     T_cn_cnm1: np.ndarray
 
 
-def raw_row_delay_s(raw_height: int, readout_s: float = TUM_READOUT_S) -> float:
-    """Seconds per raw row of a sensor of ``raw_height`` rows: ``readout_s / raw_height``.
+def line_delay_s(readout_s: float, rows: int) -> float:
+    """Seconds between the captures of two consecutive rows of a sensor of ``rows`` rows whose
+    readout (first row to last) takes ``readout_s``: ``readout_s / (rows - 1)``.
 
-    The default readout is the TUM-RS sensor's, so a smaller simulated sensor reads its rows in
-    the same total time as the real one.
+    The project's one readout rule (Kalibr's ``line_delay``, Gyroflow's ``frame_readout_time``).
+
+    Raises:
+        ValueError: ``rows < 2`` or a readout that is not a finite number > 0.
     """
-    if not raw_height > 0 or not readout_s > 0:
+    if int(rows) < 2 or not (np.isfinite(readout_s) and readout_s > 0):
         raise ValueError(
-            f"raw_row_delay_s: raw_height and readout_s must be > 0, got {raw_height}, {readout_s}"
+            f"line_delay_s: needs rows >= 2 and a readout > 0 s, got {rows} rows, {readout_s} s"
         )
-    return float(readout_s) / int(raw_height)
-
-
-def span_row_delay_s(readout_s: float, rows: int) -> float:
-    """Seconds per row of a readout that spans the first to the last of ``rows`` rows (Kalibr's
-    ``readout_s = line_delay * (rows - 1)``): ``readout_s / (rows - 1)``. (The simulator's and the
-    TUM sensor's readout covers ``rows`` row periods instead: :func:`raw_row_delay_s`.) The
-    caller validates ``readout_s``."""
     return float(readout_s) / (int(rows) - 1)
+
+
+def readout_time_s(line_delay: float, rows: int) -> float:
+    """The readout (first row's capture to last row's) of ``rows`` rows ``line_delay`` seconds
+    apart: ``line_delay * (rows - 1)`` (the inverse of :func:`line_delay_s`)."""
+    return float(line_delay) * (int(rows) - 1)
 
 
 def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) -> float:

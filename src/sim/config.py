@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, raw_row_delay_s
+from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
 from src.sim.rig import scaled_rig
 from src.sim.trajectory import PRESETS, MotionSpec
 from src.utils.errors import UserError
@@ -102,9 +102,9 @@ class SimConfig:
             :data:`src.formats.sensor.TUM_RAW_RESOLUTION`); intrinsics scale with it.
         format: ``tumrs`` (``dataset-seqN/dso/``) or ``whu`` (the layout of conf/data/whu.yaml).
         fps: frame rate (Hz).
-        readout_s: rolling-shutter readout of one image (s); row delay = readout_s / H
-            (:func:`src.formats.sensor.raw_row_delay_s`); the default is the TUM sensor's
-            readout, kept at every raw size. ``null`` in a config = the default.
+        readout_s: rolling-shutter readout of one image, first row to last (s); row delay =
+            readout_s / (H - 1) (:func:`src.formats.sensor.line_delay_s`); the default is the
+            TUM sensor's readout, kept at every raw size. ``null`` in a config = the default.
         exposure_ms: exposure written to times.txt (no motion blur is rendered).
         supersample_edges: 2x2 supersampling of pixels on geometric edges (textures are always
             mipmapped).
@@ -143,8 +143,8 @@ class SimConfig:
 
     @property
     def row_delay_s(self) -> float:
-        """Seconds per raw row (:func:`src.formats.sensor.raw_row_delay_s`)."""
-        return raw_row_delay_s(self.raw_resolution[1], self.readout_s)
+        """Seconds per raw row (:func:`src.formats.sensor.line_delay_s`)."""
+        return line_delay_s(self.readout_s, self.raw_resolution[1])
 
     @property
     def motion_spec(self) -> MotionSpec:

@@ -26,7 +26,7 @@ import torch
 from src.correction.inverse_warp import correct_image
 from src.data.prepare.writer import seq_dir_name
 from src.data.processed import FRAME_DIRS
-from src.formats.sensor import row_time_s, span_row_delay_s
+from src.formats.sensor import line_delay_s, row_time_s
 from src.geometry import rs_to_gs_flow
 from src.utils.io import save_json_atomic, save_npy_atomic, save_png_atomic, save_text_atomic
 
@@ -79,7 +79,7 @@ def write_synthetic_processed(
     fx = fy = 0.8 * width
     k = np.array([fx, fy, (width - 1) / 2, (height - 1) / 2])
     lut = synthetic_lut(height, width)
-    row_delay_s = span_row_delay_s(readout_s, height)
+    row_delay_s = line_delay_s(readout_s, height)
     t_rows = row_time_s(0.0, np.arange(height), row_delay_s)
     out: dict[int, Path] = {}
     for seq in seqs:

@@ -32,7 +32,7 @@ from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, ro
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
-from src.formats.sensor import processed_row_delay_s
+from src.formats.sensor import processed_row_delay_s, row_time_s
 from src.utils.tables import rich_table
 from src.geometry import (
     matrix_to_quaternion_xyzw,
@@ -67,7 +67,7 @@ class PrepareOptions:
         max_mocap_gap_s, max_imu_gap_s: a frame whose readout overlaps a longer gap between
             samples is dropped.
         row_delay_s: raw row delay override (default: the reader's,
-            :func:`src.formats.sensor.raw_row_delay_s`).
+            :func:`src.formats.sensor.line_delay_s`).
         max_frames: process only the first ``max_frames`` kept frames (None = all).
         correction_iters: fixed-point iterations of the flow inversion (GS1 image).
         mocap_smoothing: denoising of the mocap samples before the splines: a smoothing
@@ -246,7 +246,7 @@ def kept_frames(raw: RawSequence, height: int, opts: PrepareOptions) -> tuple[np
     dt = processed_row_delay_s(raw.row_delay_s, h_raw, height)
     ref = int(raw.frame_ns[0])
     start = row_times_s(raw.frame_ns, 1, dt, ref)[:, 0]
-    end = start + (height - 1) * dt
+    end = row_time_s(start, height - 1, dt)
     mocap_s = (raw.mocap_ns - ref) * 1e-9
     imu_s = (raw.imu_ns - ref) * 1e-9
     by_mocap = coverage_drops(start, end, mocap_s, opts.max_mocap_gap_s, "mocap")

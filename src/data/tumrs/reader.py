@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from src.formats.sensor import CameraCalib, RigCalib, raw_row_delay_s
+from src.formats.sensor import TUM_READOUT_S, CameraCalib, RigCalib, line_delay_s
 from src.formats.textio import RawFormatError, Table, load_yaml, numeric_array, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
@@ -185,8 +185,8 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
     Args:
         seq_dir: path of ``dataset-seqN``.
         row_delay_s: seconds per raw cam1 row; default
-            :func:`src.formats.sensor.raw_row_delay_s` of the raw height (the real sensor's
-            readout kept at any raw size, as the simulator does).
+            :func:`src.formats.sensor.line_delay_s` of the TUM sensor's readout over the raw
+            rows (the real sensor's readout kept at any raw size, as the simulator does).
 
     Raises:
         FileNotFoundError: a missing folder or file (named).
@@ -238,7 +238,7 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
             f"{dso / 'gt_imu.csv'}:{gt.lines[i]}: quaternion norm {norm[i]:.6f} is not 1"
         )
     if row_delay_s is None:
-        row_delay_s = raw_row_delay_s(calib.cam1.resolution[1])
+        row_delay_s = line_delay_s(TUM_READOUT_S, calib.cam1.resolution[1])
     if not row_delay_s > 0:
         raise UserError(f"row_delay_s must be > 0, got {row_delay_s}")
     return RawSequence(

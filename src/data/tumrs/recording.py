@@ -5,7 +5,7 @@ Needs ``dso/camchain.yaml`` (its ``cam1`` block: the rolling-shutter camera) and
 (or ``dso/cam1/times.txt``), when present, must list exactly the cam1 images and gives their
 exposure times; ``cam0/images`` and ``gt_imu.csv`` are not read. The readout is the camchain's
 ``line_delay`` / ``row_delay_s`` / ``readout_s`` when it has one, else the TUM-RS sensor's
-(``src.formats.sensor.TUM_READOUT_S`` over the raw rows, as the dataset's own reader assumes).
+(``src.formats.sensor.TUM_READOUT_S`` from the first raw row to the last).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
 from src.data.tumrs.reader import _first, _list_images, read_times
-from src.formats.sensor import TUM_READOUT_S, raw_row_delay_s
+from src.formats.sensor import TUM_READOUT_S, line_delay_s
 from src.formats.textio import RawFormatError, read_table
 
 __all__ = ["dso_paths", "read_tumrs_recording"]
@@ -52,7 +52,7 @@ def read_tumrs_recording(path: str | Path) -> Recording:
     if cam.row_delay_s is None:  # the TUM-RS sensor's readout, kept at any raw size
         cam = replace(
             cam,
-            row_delay_s=raw_row_delay_s(cam.resolution[1]),
+            row_delay_s=line_delay_s(TUM_READOUT_S, cam.resolution[1]),
             row_delay_source=f"the TUM-RS sensor's readout ({TUM_READOUT_S * 1e3:.2f} ms)",
         )
     images = _images(dso / "cam1" / "images")

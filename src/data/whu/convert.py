@@ -45,7 +45,7 @@ from src.data.prepare.writer import SequenceWriter
 from src.data.undistort import default_intrinsics, undistort_maps
 from src.data.processed import ProcessedSequence, open_processed_sequence
 from src.formats.processed import check_size
-from src.formats.sensor import CameraCalib, processed_row_delay_s
+from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
 from src.data.whu import read_sequence
 from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
 
@@ -139,7 +139,7 @@ def convert_whu_sequence(
     dt = processed_row_delay_s(seq.row_delay_s, rect.raw_size[1], h)
     ref = int(seq.frame_ns[0])
     start = seq.frame_ns
-    end = start + round(dt * (h - 1) * 1e9)
+    end = start + round(row_time_s(0.0, h - 1, dt) * 1e9)
     covered = (start >= max(seq.imu_ns[0], seq.gt_ns[0])) & (
         end <= min(seq.imu_ns[-1], seq.gt_ns[-1])
     )

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from src.utils.errors import InputNotFoundError
-from src.formats.sensor import CameraCalib
+from src.formats.sensor import CameraCalib, row_time_s
 from src.formats.textio import RawFormatError, load_yaml, read_table, time_parser
 from src.formats.whu import WhuLayout, load_layout
 
@@ -166,7 +166,8 @@ def read_sequence(
     if (np.abs(norm - 1.0) > 1e-3).any():
         i = int(np.argmax(np.abs(norm - 1.0) > 1e-3))
         raise WhuFormatError(f"{root / lay.gt_file}:{gt.lines[i]}: quaternion norm {norm[i]:.6f}")
-    offset = 0.0 if lay.gs_instant == "first_row" else row_delay * (camera.resolution[1] - 1) / 2
+    mid_row = (camera.resolution[1] - 1) / 2
+    offset = 0.0 if lay.gs_instant == "first_row" else row_time_s(0.0, mid_row, row_delay)
     return WhuSequence(
         root=root,
         layout=lay,

@@ -9,7 +9,13 @@ from scipy.spatial.transform import Rotation
 
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
-from src.formats.sensor import processed_row_delay_s, raw_row_delay_s, row_time_s
+from src.formats.sensor import (
+    TUM_READOUT_S,
+    line_delay_s,
+    processed_row_delay_s,
+    readout_time_s,
+    row_time_s,
+)
 
 AXIS = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 
@@ -32,9 +38,14 @@ def test_row_delay_and_times():
     dt = processed_row_delay_s(29.4737e-6, 1024, 256)
     assert dt == pytest.approx(29.4737e-6 * 1023 / 255, rel=1e-15)
     assert processed_row_delay_s(29.4737e-6, 1024, 128) == pytest.approx(237.4141e-6, rel=1e-6)
-    # the readout kept at other raw sizes: 512 rows are read twice as slowly each
-    assert raw_row_delay_s(512) == pytest.approx(58.9474e-6, rel=1e-12)
-    assert raw_row_delay_s(1024) == pytest.approx(29.4737e-6, rel=1e-12)
+    # the readout (first row to last) kept at other raw sizes: 512 rows span it in 511 steps
+    assert TUM_READOUT_S == pytest.approx(1023 * 29.4737e-6, rel=1e-15)
+    assert line_delay_s(TUM_READOUT_S, 512) == pytest.approx(1023 / 511 * 29.4737e-6, rel=1e-12)
+    assert line_delay_s(TUM_READOUT_S, 1024) == pytest.approx(29.4737e-6, rel=1e-12)
+    assert readout_time_s(line_delay_s(0.02, 480), 480) == pytest.approx(0.02, rel=1e-15)
+    for bad in ((0.02, 1), (0.0, 480), (float("nan"), 480)):
+        with pytest.raises(ValueError, match="line_delay_s"):
+            line_delay_s(*bad)
     assert row_time_s(2.0, 3, 0.5) == 3.5
     frames = np.array([10**18 + 5, 10**18 + 50_000_005], dtype=np.int64)
     t = row_times_s(frames, 256, dt, ref_ns=10**18)
@@ -158,3 +169,43 @@ def test_row_imu_rotates_and_interpolates():
     np.testing.assert_allclose(out[..., 3:], a_t @ R.T, atol=1e-12)
     with pytest.raises(ValueError, match="outside the IMU samples"):
         row_imu(imu_s, gyro, acc, R, np.array([[1.5]]))
+
+
+def test_one_readout_meaning_in_simulator_correct_and_datamodule(tmp_path):
+    """readout_s=X gives one row delay in src.simulate, src.correct's override, a camchain's
+    readout_s key and the synthetic DataModule (docs/conventions.md, "The readout rule")."""
+    from pathlib import Path
+
+    from src.data.datamodules.synthetic import write_synthetic_processed
+    from src.data.processed import ProcessedSequence
+    from src.formats.kalibr import camera_from_camchain
+    from src.formats.recording import RsCamera
+    from src.sim.config import SimConfig
+
+    readout, (w, h) = 0.02, (320, 256)
+    want = readout / (h - 1)
+    assert SimConfig(raw_resolution=(w, h), readout_s=readout).row_delay_s == want
+    cam = RsCamera(
+        intrinsics=np.array([200.0, 200.0, 159.5, 127.5]),
+        distortion_model="none",
+        distortion=np.zeros(0),
+        resolution=(w, h),
+        T_cam_imu=np.eye(4),
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=None,
+        source=Path("x.yaml"),
+    )
+    assert cam.with_overrides(readout_s=readout).row_delay_s == want
+    node = {
+        "camera_model": "pinhole",
+        "intrinsics": [200.0, 200.0, 159.5, 127.5],
+        "distortion_model": "radtan",
+        "distortion_coeffs": [0.0, 0.0, 0.0, 0.0],
+        "resolution": [w, h],
+        "readout_s": readout,
+    }
+    assert camera_from_camchain(tmp_path / "c.yaml", {"cam0": node}, "cam0").row_delay_s == want
+    seq = write_synthetic_processed(
+        tmp_path / "p", seqs=(1,), n_frames=1, size=(32, 24), readout_s=readout
+    )
+    assert ProcessedSequence(seq[1]).row_delay_s == pytest.approx(readout / 23, rel=1e-15)

@@ -36,7 +36,7 @@ def test_round_trip_is_exact(recorded_seq: Path, tumrs_settings: dict):
         assert got.resolution == (160, 128)
         assert (got.camera_model, got.distortion_model) == ("pinhole", "equidistant")
     np.testing.assert_array_equal(seq.calib.T_cn_cnm1, rig.T_cn_cnm1)
-    assert seq.row_delay_s == TUM_READOUT_S / 128
+    assert seq.row_delay_s == TUM_READOUT_S / 127
     assert [p.name for p in seq.cam0_images] == [f"{t}.png" for t in seq.frame_ns]
     assert [p.parent.parent.name for p in seq.cam1_images] == ["cam1"] * 3
     assert seq.gyro.dtype == np.float64 and seq.imu_ns.dtype == np.int64
