@@ -23,7 +23,7 @@ set_project_root()
 
 def correct(cfg: DictConfig) -> dict[str, Any]:
     """Run the correction ``cfg`` (the composed ``correct.yaml``) describes; returns the summary."""
-    from src.evaluation.correct.run import run_correct
+    from src.inference.run import run_correct
 
     return run_correct(cfg)
 

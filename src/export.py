@@ -24,7 +24,7 @@ set_project_root()
 def export(cfg: DictConfig) -> dict[str, Any]:
     """Export the checkpoint ``cfg.ckpt`` (composed ``export.yaml``); returns the metadata written
     with ``max_abs_diff`` (exported vs PyTorch on the example input)."""
-    from src.evaluation.export import run_export
+    from src.inference.model_export import run_export
 
     return run_export(cfg)
 

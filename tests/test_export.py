@@ -16,9 +16,9 @@ from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import CheckpointError, save_checkpoint
-from src.evaluation.correct.backends import load_network
-from src.evaluation.export import ExportError
 from src.export import export
+from src.inference.backends import load_network
+from src.inference.model_export import ExportError
 from src.models.export import default_opset, read_onnx_meta
 from src.sim import record_dataset
 from tests.conftest import compose_config

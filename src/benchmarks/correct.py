@@ -4,11 +4,11 @@ On a simulated EuRoC recording (``raw_dir``, recorded when absent) at the networ
 
 - ``torch``: ``method=network`` with random-weight checkpoints (ResNet-34 RsPoseNet with the full
   IMU + RsDepthNet) in PyTorch;
-- ``onnx``: the same networks exported by ``src.evaluation.export`` and run by onnxruntime;
+- ``onnx``: the same networks exported by ``src.inference.model_export`` and run by onnxruntime;
 - ``gyro``: ``method=gyro`` (no network), with ``gyro_threads`` torch threads (1: what
   ``src.correct`` uses for that method unless ``threads`` is set).
 
-Each run goes through the real pipeline (``src.evaluation.correct.pipeline.correct_recording``:
+Each run goes through the real pipeline (``src.inference.stream.correct_recording``:
 reading and PNG writing in worker threads, the rest in the main thread) into a fresh folder, after
 an untimed warm-up run of ``warmup_frames`` frames. ``<run>/fps/<stage>`` are frames per second of
 each stage's own work, ``<run>/fps/total`` frames over the wall time of the run. The baseline,
@@ -31,9 +31,9 @@ from omegaconf import DictConfig, OmegaConf
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import save_checkpoint
-from src.evaluation.correct.backends import load_network
-from src.evaluation.correct.pipeline import CorrectOptions, correct_recording
-from src.evaluation.export import export_checkpoint
+from src.inference.backends import load_network
+from src.inference.model_export import export_checkpoint
+from src.inference.stream import CorrectOptions, correct_recording
 from src.models.components.rsdepthnet import RsDepthNet
 from src.models.components.rsposenet import RsPoseNet
 from src.models.components.velocitynet import VelocityNet

@@ -22,7 +22,7 @@ from src.evaluation.checkpoints import (
     load_checkpoint_model,
     safe_load_checkpoint,
 )
-from src.evaluation.correct.backends import load_network
+from src.inference.backends import load_network
 from src.models.export import export_inputs, export_onnx, export_torchscript
 from src.models.spec import SPEC_KEY
 from src.utils.errors import UserError

@@ -28,11 +28,11 @@ import cv2
 import numpy as np
 
 from src.data.undistort import Undistortion
-from src.evaluation.correct.pipeline import FrameResult
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import Recording, RsCamera
 from src.formats.textio import format_time
+from src.inference.stream import FrameResult
 from src.odometry.dso_export import export_dso_sequence
 from src.utils.io import atomic_write, temp_path
 

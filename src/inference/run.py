@@ -1,9 +1,9 @@
 """The task behind ``python -m src.correct``: a configured correction run, start to end.
 
 Opens the recording (any layout, ``src.data.recording``), loads the networks (checkpoint or
-exported file, ``src.evaluation.correct.backends``), fixes the output camera (the networks' input
+exported file, ``src.inference.backends``), fixes the output camera (the networks' input
 camera, or an OpenCV undistortion of the user's camera for ``method=gyro``), corrects every frame
-(``src.evaluation.correct.pipeline``) and writes the outputs (``src.evaluation.correct.outputs``)
+(``src.inference.stream``) and writes the outputs (``src.inference.outputs``)
 and ``summary.json``.
 """
 
@@ -22,8 +22,9 @@ from omegaconf import DictConfig, OmegaConf
 from src.data.prepare.images import ImageReadError, read_gray
 from src.data.recording import open_recording
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
-from src.evaluation.correct.backends import Network, load_network
-from src.evaluation.correct.outputs import (
+from src.formats.recording import Recording
+from src.inference.backends import Network, load_network
+from src.inference.outputs import (
     EXPORTS,
     SideBySideVideo,
     export_dso,
@@ -32,8 +33,7 @@ from src.evaluation.correct.outputs import (
     write_camera_yaml,
     write_times,
 )
-from src.evaluation.correct.pipeline import CorrectError, CorrectOptions, correct_recording
-from src.formats.recording import Recording
+from src.inference.stream import CorrectError, CorrectOptions, correct_recording
 from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
@@ -249,8 +249,8 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
         callbacks.append(video)
     scorer = None
     if cfg.get("score"):
-        from src.evaluation.correct.pipeline import frame_plan
-        from src.evaluation.correct.score import TruthScorer
+        from src.inference.score import TruthScorer
+        from src.inference.stream import frame_plan
 
         ref_ns = frame_plan(rec, undist, opts, needs_imu=False).ref_ns
         scorer = TruthScorer(rec, undist, ref_ns)

@@ -25,9 +25,9 @@ import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
 from src.data.undistort import Undistortion
-from src.evaluation.correct.pipeline import FrameResult
 from src.formats.recording import Recording, RecordingError
 from src.geometry import pixel_grid
+from src.inference.stream import FrameResult
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
 from src.sim.truth import SimTruth

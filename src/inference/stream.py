@@ -19,7 +19,7 @@ Frames stream through in batches (reading and writing in worker threads), so mem
 a few batches. Every PNG is written under a temporary name and renamed; a rerun skips the frames
 already written (and refuses an ``out_dir`` written with other settings). A frame whose readout
 the IMU does not cover is skipped with its reason. The correction never reads the simulator's
-truth (``score=true`` reads it afterwards, ``src.evaluation.correct.score``).
+truth (``score=true`` reads it afterwards, ``src.inference.score``).
 """
 
 from __future__ import annotations
@@ -45,10 +45,11 @@ from src.data.prepare.images import ImageReadError, read_gray
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
-from src.evaluation.correct.backends import Network
 from src.formats.recording import STAMP_ROWS, Recording
+from src.formats.sensor import row_time_s
 from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
+from src.inference.backends import Network
 from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_json_atomic, save_png_atomic
 
@@ -182,13 +183,13 @@ def frame_plan(
     row0 = stamps + offsets
     h = undist.size[1]
     ref_index = 0 if opts.ref_row == "first" else (h - 1) // 2
-    out_ns = rec.frame_ns[:n] + np.rint((offsets + ref_index * undist.row_dt) * 1e9).astype(
+    out_ns = rec.frame_ns[:n] + np.rint(row_time_s(offsets, ref_index, undist.row_dt) * 1e9).astype(
         np.int64
     )
     reasons: list[str | None] = [None] * n
     if needs_imu:
         imu_s = (rec.imu.ns - ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
-        end = row0 + (h - 1) * undist.row_dt
+        end = row_time_s(row0, h - 1, undist.row_dt)
         reasons = coverage_drops(row0, end, imu_s, opts.max_imu_gap_s, "IMU")
     keep = np.array([r is None for r in reasons], dtype=bool)
     skipped = [{"stamp_ns": int(rec.frame_ns[i]), "reason": r} for i, r in enumerate(reasons) if r]
