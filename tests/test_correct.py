@@ -26,6 +26,7 @@ from src.data.undistort import build_undistortion, first_row_offset_s
 from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import RecordingError, RsCamera
+from src.formats.sensor import TUM_READOUT_S
 from src.inference.score import SCORE_KEYS
 from src.inference.stream import CorrectError
 from src.odometry.dso_export import read_dso_camera
@@ -90,9 +91,24 @@ def test_each_layout_is_detected_and_read(recordings):
         assert rec.imu is not None and rec.imu.gyro.shape[1] == 3
         assert rec.truth == path / "sim" and all(p.is_file() for p in rec.images)
         assert rec.stamp_row == "first"
-    # the EuRoC camchain carries the Kalibr line delay; the TUM-RS one the sensor default
+    # both simulated camchains carry the Kalibr line delay (the TUM-RS one in its cam1 block)
     assert "line_delay" in open_recording(recordings["euroc"]).camera.row_delay_source
-    assert "TUM-RS sensor" in open_recording(recordings["tumrs"]).camera.row_delay_source
+    assert open_recording(recordings["tumrs"]).camera.row_delay_source == (
+        "cam1.line_delay in camchain.yaml"
+    )
+
+
+def test_tumrs_camchain_without_readout_gets_the_sensor_default(recordings, tmp_path):
+    """The real TUM-RS camchain states no readout: the sensor's 30.15 ms over the raw rows."""
+    dst = tmp_path / recordings["tumrs"].name
+    shutil.copytree(recordings["tumrs"], dst)
+    chain = dst / "dso" / "camchain.yaml"
+    doc = yaml.safe_load(chain.read_text())
+    del doc["cam1"]["line_delay"]
+    chain.write_text(yaml.safe_dump(doc))
+    cam = open_recording(dst).camera
+    assert "TUM-RS sensor" in cam.row_delay_source
+    assert cam.row_delay_s == TUM_READOUT_S / (RAW[1] - 1)
 
 
 def test_tumrs_export_without_gs_camera_and_mocap(recordings, tmp_path):

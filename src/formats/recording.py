@@ -179,15 +179,15 @@ def truth_dir(root: Path) -> Path | None:
 def camera_from_calib(
     calib, row_delay_s: float | None, source: Path, row_delay_source: str
 ) -> RsCamera:
-    """The ``RsCamera`` of an equidistant ``src.data.tumrs.CameraCalib`` (the simulator's and the
-    WHU-style calibration)."""
+    """The ``RsCamera`` of a ``src.formats.sensor.CameraCalib`` (the simulator's, the WHU-style
+    and the stereo rig's calibration)."""
     return RsCamera(
         intrinsics=np.asarray(calib.intrinsics, dtype=np.float64),
-        distortion_model="equidistant",
+        distortion_model=str(calib.distortion_model),
         distortion=np.asarray(calib.distortion, dtype=np.float64),
         resolution=(int(calib.resolution[0]), int(calib.resolution[1])),
         T_cam_imu=np.asarray(calib.T_cam_imu, dtype=np.float64),
-        timeshift_cam_imu_s=0.0,
+        timeshift_cam_imu_s=float(calib.timeshift_cam_imu),
         row_delay_s=None if row_delay_s is None else float(row_delay_s),
         source=Path(source),
         row_delay_source=row_delay_source,

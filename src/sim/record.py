@@ -26,7 +26,7 @@ import torch
 from tqdm import tqdm
 
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
-from src.formats.kalibr import camchain_block, kalibr_camchain_text
+from src.formats.kalibr import camchain_block, kalibr_camchain_text, rig_camchain_text
 from src.formats.recording import RsCamera, camera_from_calib
 from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
@@ -40,7 +40,7 @@ from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simu
 from src.sim.textures import texture_bank
 from src.sim.trajectory import sample_trajectory
 from src.sim.truth import SimTruth, rig_to_dict
-from src.sim.writers import camchain_text, gt_csv_text, imu_text, times_text, whu_texts
+from src.sim.writers import gt_csv_text, imu_text, times_text, whu_texts
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
 
@@ -315,7 +315,9 @@ def _write_tumrs(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
         pool,
     )
     texts = {
-        dso / "camchain.yaml": lambda: camchain_text(plan.truth.rig, cfg.imu.stated_time_offset_s),
+        dso / "camchain.yaml": lambda: rig_camchain_text(
+            plan.truth.rig, plan.truth.row_delay_s, cfg.imu.stated_time_offset_s
+        ),
         dso / "imu.txt": lambda: imu_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc),
         dso / "gt_imu.csv": lambda: gt_csv_text(plan.mocap.ns, plan.mocap.t, plan.mocap.q_wxyz),
         dso / "cam0" / "times.txt": lambda: times_text(plan.truth.frame_ns, cfg.exposure_ms),

@@ -1,7 +1,8 @@
 """The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``).
 
 Floats are written with Python's shortest round-trip repr, so reading them back is exact. Files
-are written with the project's atomic writer (:mod:`src.utils.io`).
+are written with the project's atomic writer (:mod:`src.utils.io`). The Kalibr camchain is written
+by the project's one camchain writer, :func:`src.formats.kalibr.rig_camchain_text`.
 """
 
 from __future__ import annotations
@@ -13,34 +14,11 @@ from src.formats.sensor import RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout
 
-__all__ = ["camchain_text", "gt_csv_text", "imu_text", "times_text", "whu_texts"]
+__all__ = ["gt_csv_text", "imu_text", "times_text", "whu_texts"]
 
 
 def _row(values) -> str:
     return " ".join(repr(float(x)) for x in values)
-
-
-def camchain_text(rig: RigCalib, timeshift_cam_imu: float = 0.0) -> str:
-    """Kalibr ``camchain.yaml`` of the rig (``docs/formats.md``), stating
-    ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``) for both cameras."""
-    doc = {}
-    for name, topic in (("cam0", "/cam0/image_raw"), ("cam1", "/cam1/image_raw")):
-        cam = getattr(rig, name)
-        node = {
-            "T_cam_imu": cam.T_cam_imu.tolist(),
-            "cam_overlaps": [1 - int(name[-1])],
-            "camera_model": cam.camera_model,
-            "distortion_coeffs": cam.distortion.tolist(),
-            "distortion_model": cam.distortion_model,
-            "intrinsics": cam.intrinsics.tolist(),
-            "resolution": list(cam.resolution),
-            "rostopic": topic,
-            "timeshift_cam_imu": float(timeshift_cam_imu),
-        }
-        if name == "cam1":
-            node["T_cn_cnm1"] = rig.T_cn_cnm1.tolist()
-        doc[name] = node
-    return yaml.safe_dump(doc, default_flow_style=None, sort_keys=False, width=200)
 
 
 def imu_text(ns: np.ndarray, gyro: np.ndarray, acc: np.ndarray) -> str:

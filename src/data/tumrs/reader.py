@@ -1,8 +1,10 @@
 """Reader of the raw TUM rolling-shutter "dso" export (layout: ``docs/formats.md``).
 
-``read_sequence(".../dataset-seqN")`` parses ``dso/camchain.yaml``, ``dso/imu.txt``,
-``dso/gt_imu.csv``, ``dso/cam0/times.txt`` and lists ``dso/cam{0,1}/images/<ns>.png`` into typed
-numpy arrays. Strict where the layout is confirmed, lenient where the spec says unconfirmed:
+``read_sequence(".../dataset-seqN")`` parses ``dso/camchain.yaml`` (with the project's one
+camchain reader, :mod:`src.formats.kalibr`), ``dso/imu.txt``, ``dso/gt_imu.csv``,
+``dso/cam0/times.txt`` and lists ``dso/cam{0,1}/images/<ns>.png`` into typed numpy arrays; its
+parts (:func:`tumrs_camera`, :func:`list_images`, :func:`read_frame_list`) also read the export as
+a recording to correct (``src.data.tumrs.recording``). Strict where the layout is confirmed, lenient where the spec says unconfirmed:
 ``times.txt`` may have 2 or 3 columns, header/comment lines start with ``#``, ``gt_imu.csv`` may
 have a non-``#`` header line, extra Kalibr keys are ignored.
 
@@ -17,23 +19,27 @@ Conventions
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from src.formats.sensor import TUM_READOUT_S, CameraCalib, RigCalib, line_delay_s
-from src.formats.textio import RawFormatError, Table, load_yaml, numeric_array, read_table
+from src.formats.kalibr import rig_from_camchain
+from src.formats.recording import RsCamera
+from src.formats.sensor import TUM_READOUT_S, RigCalib, line_delay_s
+from src.formats.textio import RawFormatError, Table, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
     "RawFormatError",
     "RawSequence",
     "find_sequences",
-    "parse_camchain",
+    "list_images",
+    "read_frame_list",
     "read_sequence",
     "read_times",
     "seq_id_of",
+    "tumrs_camera",
 ]
 
 _SEQ_RE = re.compile(r"^dataset-seq(\d+)$")
@@ -54,7 +60,8 @@ class RawSequence:
         imu_ns: ``(M,)`` int64 in the camera clock (``timeshift_cam_imu`` applied); gyro
             ``(M, 3)`` rad/s; acc ``(M, 3)`` m/s^2 (specific force), both in the IMU frame.
         mocap_ns: ``(K,)`` int64; mocap_t ``(K, 3)`` m; mocap_q_wxyz ``(K, 4)``: ``T_world_imu``.
-        row_delay_s: seconds per raw cam1 row.
+        row_delay_s: seconds per raw cam1 row (:func:`tumrs_camera`).
+        row_delay_source: where it came from (an override, a camchain key, the sensor's).
     """
 
     root: Path
@@ -71,70 +78,27 @@ class RawSequence:
     mocap_t: np.ndarray
     mocap_q_wxyz: np.ndarray
     row_delay_s: float
+    row_delay_source: str = ""
 
 
-def _matrix(path: Path, key: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    return numeric_array(path, key, value, shape, RawFormatError)
-
-
-def _camera(path: Path, name: str, node) -> CameraCalib:
-    if not isinstance(node, dict):
-        raise RawFormatError(f"{path}: missing camera block {name!r}")
-    for key in ("intrinsics", "distortion_coeffs", "resolution", "T_cam_imu"):
-        if key not in node:
-            raise RawFormatError(f"{path}: {name}.{key} is missing")
-    model = node.get("camera_model", "pinhole")
-    dist_model = node.get("distortion_model", "equidistant")
-    if model != "pinhole":
-        raise RawFormatError(f"{path}: {name}.camera_model must be 'pinhole', got {model!r}")
-    if dist_model != "equidistant":
-        raise RawFormatError(
-            f"{path}: {name}.distortion_model must be 'equidistant', got {dist_model!r}"
-        )
-    res = node["resolution"]
-    if (
-        not isinstance(res, list)
-        or len(res) != 2
-        or not all(isinstance(r, int) and r > 0 for r in res)
-    ):
-        raise RawFormatError(f"{path}: {name}.resolution must be [W, H] positive ints, got {res!r}")
-    T = _matrix(path, f"{name}.T_cam_imu", node["T_cam_imu"], (4, 4))
-    if not np.allclose(T[3], [0, 0, 0, 1]):
-        raise RawFormatError(f"{path}: {name}.T_cam_imu last row must be [0, 0, 0, 1]")
-    shift = node.get("timeshift_cam_imu", 0.0)
-    if isinstance(shift, bool) or not isinstance(shift, int | float) or not np.isfinite(shift):
-        raise RawFormatError(f"{path}: {name}.timeshift_cam_imu must be seconds, got {shift!r}")
-    return CameraCalib(
-        intrinsics=_matrix(path, f"{name}.intrinsics", node["intrinsics"], (4,)),
-        distortion=_matrix(path, f"{name}.distortion_coeffs", node["distortion_coeffs"], (4,)),
-        resolution=(int(res[0]), int(res[1])),
-        T_cam_imu=T,
-        camera_model=model,
-        distortion_model=dist_model,
-        timeshift_cam_imu=float(shift),
-    )
-
-
-def parse_camchain(path: str | Path) -> RigCalib:
-    """Parse a Kalibr ``camchain.yaml`` with ``cam0`` (GS) and ``cam1`` (RS, with ``T_cn_cnm1``).
+def tumrs_camera(cam: RsCamera, row_delay_s: float | None = None) -> RsCamera:
+    """The rolling-shutter ``cam1`` of a TUM-RS camchain with its row delay, by the one rule of
+    ``src.prepare`` and ``src.correct``: ``row_delay_s`` when given (an override), else the
+    camchain's ``line_delay`` / ``row_delay_s`` / ``readout_s``
+    (:func:`src.formats.kalibr.camera_from_camchain`), else the TUM-RS sensor's readout over the
+    raw rows (:data:`src.formats.sensor.TUM_READOUT_S`, kept at any raw size as the simulator
+    does; the real dataset's camchain states none).
 
     Raises:
-        FileNotFoundError: no such file.
-        RawFormatError: YAML syntax error (with its line) or a missing / malformed key.
+        RecordingError: an override that is not a number > 0.
     """
-    path = Path(path)
-    doc = load_yaml(path)
-    if not isinstance(doc, dict):
-        raise RawFormatError(f"{path}: expected a mapping with cam0 and cam1")
-    cam0 = _camera(path, "cam0", doc.get("cam0"))
-    cam1 = _camera(path, "cam1", doc.get("cam1"))
-    if "T_cn_cnm1" not in doc["cam1"]:
-        raise RawFormatError(f"{path}: cam1.T_cn_cnm1 is missing")
-    return RigCalib(
-        cam0=cam0,
-        cam1=cam1,
-        T_cn_cnm1=_matrix(path, "cam1.T_cn_cnm1", doc["cam1"]["T_cn_cnm1"], (4, 4)),
-    )
+    if cam.row_delay_s is None:
+        cam = replace(
+            cam,
+            row_delay_s=line_delay_s(TUM_READOUT_S, cam.resolution[1]),
+            row_delay_source=f"the TUM-RS sensor's readout ({TUM_READOUT_S * 1e3:.2f} ms)",
+        )
+    return cam.with_overrides(row_delay_s=row_delay_s)
 
 
 def read_times(
@@ -152,7 +116,13 @@ def read_times(
             raise e3 from None
 
 
-def _list_images(folder: Path) -> dict[int, Path]:
+def list_images(folder: Path, error: type[ValueError] = RawFormatError) -> dict[int, Path]:
+    """The ``<ns>.png`` images of ``folder``, by their stamp.
+
+    Raises:
+        InputNotFoundError: no such folder.
+        error: a PNG not named by an integer.
+    """
     if not folder.is_dir():
         raise InputNotFoundError(f"{folder}: image folder not found")
     out: dict[int, Path] = {}
@@ -160,7 +130,7 @@ def _list_images(folder: Path) -> dict[int, Path]:
         if p.suffix.lower() != ".png" or p.name.startswith("."):
             continue
         if not p.stem.isdigit():
-            raise RawFormatError(f"{p}: image name must be <integer ns>.png")
+            raise error(f"{p}: image name must be <integer ns>.png")
         out[int(p.stem)] = p
     return out
 
@@ -169,6 +139,40 @@ def _first(names, n: int = _MAX_LISTED) -> str:
     items = sorted(names)
     more = f" ... (+{len(items) - n} more)" if len(items) > n else ""
     return ", ".join(f"{x}.png" for x in items[:n]) + more
+
+
+def read_frame_list(
+    times_path: Path,
+    images: dict[int, Path],
+    what: str = "images",
+    error: type[ValueError] = RawFormatError,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The frames of a ``times.txt`` (:func:`read_times`) that lists exactly ``images``
+    (:func:`list_images`): ``(frame_ns, exposure_ms or None)``.
+
+    Raises:
+        error: malformed lines, a seconds column that disagrees with the file name, frames
+            listed without image or images not listed (the first few named; ``what`` says which
+            images).
+    """
+    times, exposure = read_times(times_path, error)
+    frame_ns = times.ns
+    # the seconds column must agree with the file name (to float precision)
+    bad = np.abs(times.values[:, 0] - frame_ns * 1e-9) > 1e-3
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise error(
+            f"{times_path}:{times.lines[i]}: seconds {times.values[i, 0]!r} disagree with "
+            f"file name {frame_ns[i]}"
+        )
+    listed = set(frame_ns.tolist())
+    missing, extra = listed - images.keys(), images.keys() - listed
+    if missing or extra:
+        raise error(
+            f"{times_path}: frames and {what} differ: listed without image: [{_first(missing)}]; "
+            f"images not listed: [{_first(extra)}]"
+        )
+    return frame_ns, exposure
 
 
 def seq_id_of(seq_dir: Path) -> int:
@@ -184,9 +188,8 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
 
     Args:
         seq_dir: path of ``dataset-seqN``.
-        row_delay_s: seconds per raw cam1 row; default
-            :func:`src.formats.sensor.line_delay_s` of the TUM sensor's readout over the raw
-            rows (the real sensor's readout kept at any raw size, as the simulator does).
+        row_delay_s: seconds per raw cam1 row, an override of the camchain's (None: the rule
+            of :func:`tumrs_camera`, the same as ``src.correct``'s).
 
     Raises:
         FileNotFoundError: a missing folder or file (named).
@@ -198,35 +201,17 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
     dso = root / "dso"
     if not dso.is_dir():
         raise InputNotFoundError(f"{dso}: folder not found")
-    calib = parse_camchain(dso / "camchain.yaml")
-
-    times_path = dso / "cam0" / "times.txt"
-    times, exposure = read_times(times_path)
-    frame_ns = times.ns
-    # the seconds column must agree with the file name (to float precision)
-    bad = np.abs(times.values[:, 0] - frame_ns * 1e-9) > 1e-3
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise RawFormatError(
-            f"{times_path}:{times.lines[i]}: seconds {times.values[i, 0]!r} disagree with "
-            f"file name {frame_ns[i]}"
-        )
-
-    imgs0 = _list_images(dso / "cam0" / "images")
-    imgs1 = _list_images(dso / "cam1" / "images")
+    calib, cam1 = rig_from_camchain(dso / "camchain.yaml", RawFormatError)
+    cam1 = tumrs_camera(cam1, row_delay_s)
+    imgs0 = list_images(dso / "cam0" / "images")
+    imgs1 = list_images(dso / "cam1" / "images")
     only0, only1 = imgs0.keys() - imgs1.keys(), imgs1.keys() - imgs0.keys()
     if only0 or only1:
         raise RawFormatError(
             f"{dso}: cam0/images and cam1/images names differ: "
             f"only in cam0: [{_first(only0)}]; only in cam1: [{_first(only1)}]"
         )
-    listed = set(frame_ns.tolist())
-    missing, extra = listed - imgs0.keys(), imgs0.keys() - listed
-    if missing or extra:
-        raise RawFormatError(
-            f"{times_path}: frames and images differ: listed without image: [{_first(missing)}]; "
-            f"images not listed: [{_first(extra)}]"
-        )
+    frame_ns, exposure = read_frame_list(dso / "cam0" / "times.txt", imgs0)
 
     imu = read_table(dso / "imu.txt", 7)
     gt = read_table(dso / "gt_imu.csv", 8, delimiter=",")
@@ -237,10 +222,6 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
         raise RawFormatError(
             f"{dso / 'gt_imu.csv'}:{gt.lines[i]}: quaternion norm {norm[i]:.6f} is not 1"
         )
-    if row_delay_s is None:
-        row_delay_s = line_delay_s(TUM_READOUT_S, calib.cam1.resolution[1])
-    if not row_delay_s > 0:
-        raise UserError(f"row_delay_s must be > 0, got {row_delay_s}")
     return RawSequence(
         root=root,
         seq_id=seq_id,
@@ -255,7 +236,8 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
         mocap_ns=gt.ns,
         mocap_t=gt.values[:, 0:3].copy(),
         mocap_q_wxyz=q.copy(),
-        row_delay_s=float(row_delay_s),
+        row_delay_s=float(cam1.row_delay_s),
+        row_delay_source=cam1.row_delay_source,
     )
 
 

@@ -3,23 +3,22 @@
 Needs ``dso/camchain.yaml`` (its ``cam1`` block: the rolling-shutter camera) and
 ``dso/cam1/images/<ns>.png``; ``dso/imu.txt`` when the method uses the IMU. ``dso/cam0/times.txt``
 (or ``dso/cam1/times.txt``), when present, must list exactly the cam1 images and gives their
-exposure times; ``cam0/images`` and ``gt_imu.csv`` are not read. The readout is the camchain's
-``line_delay`` / ``row_delay_s`` / ``readout_s`` when it has one, else the TUM-RS sensor's
-(``src.formats.sensor.TUM_READOUT_S`` from the first raw row to the last).
+exposure times; ``cam0/images`` and ``gt_imu.csv`` are not read. The parts are those of the
+processing's reader (``src.data.tumrs.reader``), so both time a recording alike: the readout is
+the camchain's ``line_delay`` / ``row_delay_s`` / ``readout_s`` when it has one, else the TUM-RS
+sensor's (:func:`src.data.tumrs.reader.tumrs_camera`).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from src.data.tumrs.reader import list_images, read_frame_list, tumrs_camera
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
-from src.data.tumrs.reader import _first, _list_images, read_times
-from src.formats.sensor import TUM_READOUT_S, line_delay_s
-from src.formats.textio import RawFormatError, read_table
+from src.formats.textio import read_table
 
 __all__ = ["dso_paths", "read_tumrs_recording"]
 
@@ -27,16 +26,6 @@ __all__ = ["dso_paths", "read_tumrs_recording"]
 def dso_paths(path: str | Path) -> tuple[Path, Path]:
     """``(sequence folder, dso folder)`` of ``dataset-seqN`` or of its ``dso``."""
     return split_root(Path(path), "dso", "TUM-RS layout: dataset-seqN/dso/...")
-
-
-def _images(folder: Path) -> dict[int, Path]:
-    try:
-        out = _list_images(folder)
-    except (RawFormatError, FileNotFoundError) as err:
-        raise RecordingError(str(err)) from None
-    if not out:
-        raise RecordingError(f"{folder}: no <ns>.png image")
-    return out
 
 
 def read_tumrs_recording(path: str | Path) -> Recording:
@@ -48,31 +37,21 @@ def read_tumrs_recording(path: str | Path) -> Recording:
     """
     seq, dso = dso_paths(path)
     calib = dso / "camchain.yaml"
-    cam = camera_from_camchain(calib, read_camchain(calib), "cam1")
-    if cam.row_delay_s is None:  # the TUM-RS sensor's readout, kept at any raw size
-        cam = replace(
-            cam,
-            row_delay_s=line_delay_s(TUM_READOUT_S, cam.resolution[1]),
-            row_delay_source=f"the TUM-RS sensor's readout ({TUM_READOUT_S * 1e3:.2f} ms)",
-        )
-    images = _images(dso / "cam1" / "images")
+    cam = tumrs_camera(camera_from_camchain(calib, read_camchain(calib), "cam1"))
+    folder = dso / "cam1" / "images"
+    try:
+        images = list_images(folder, RecordingError)
+    except FileNotFoundError as err:
+        raise RecordingError(str(err)) from None
+    if not images:
+        raise RecordingError(f"{folder}: no <ns>.png image")
     frame_ns = np.array(sorted(images), dtype=np.int64)
     exposure = None
-    frames_source = dso / "cam1" / "images"
+    frames_source = folder
     for times_path in (dso / "cam1" / "times.txt", dso / "cam0" / "times.txt"):
         if times_path.is_file():
-            table, exposure = read_times(times_path, RecordingError)
-            listed = table.ns
-            missing, extra = (
-                set(listed.tolist()) - images.keys(),
-                images.keys() - set(listed.tolist()),
-            )
-            if missing or extra:
-                raise RecordingError(
-                    f"{times_path}: frames and cam1 images differ: listed without image: "
-                    f"[{_first(missing)}]; images not listed: [{_first(extra)}]"
-                )
-            frame_ns, frames_source = listed, times_path
+            frame_ns, exposure = read_frame_list(times_path, images, "cam1 images", RecordingError)
+            frames_source = times_path
             break
     imu_path = dso / "imu.txt"
     imu = None
