@@ -43,9 +43,11 @@ from src.data.prepare.flow import build_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.prepare.rectify import build_rectification
+from src.data.processed import open_processed_sequence
 from src.data.tumrs import read_sequence
 from src.evaluation.pipeline import image_quality
 from src.evaluation.references import fill_columns_loop, fill_columns_vectorised, reference_rectify
+from src.formats.processed import seq_dir_name
 from src.geometry import pose6_to_matrix
 from src.sim import SimTruth, record_dataset
 from src.sim.renderer import Renderer
@@ -286,8 +288,8 @@ def _measure(cfg, raws, lengths, threads, out_root: Path, results: dict) -> dict
     raw = read_sequence(longest / "dataset-seq1")
     rect = build_rectification(raw.calib, (320, 256))
     proc = FrameProcessor(rect, build_flow({"method": "dis"}), PrepareOptions())
-    out_long = out_root / f"len{lengths[-1]}"
-    poses = np.load(out_long / "seq01" / "cam1" / "pose_cam1_v1.npy")
+    processed = open_processed_sequence(out_root / f"len{lengths[-1]}" / seq_dir_name(1))
+    poses = np.load(processed.file("row_poses"))
     k = min(int(cfg.geometry_frames), len(raw.frame_ns))
     size = tuple(raw.calib.cam1.resolution)
     inputs, rs_imgs = [], []
@@ -317,9 +319,7 @@ def _measure(cfg, raws, lengths, threads, out_root: Path, results: dict) -> dict
     gs_true = np.stack(
         [truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[i])) for i in range(m)]
     )
-    flows = np.stack(
-        [np.load(out_long / "seq01" / "cam1" / "flows_rs2gs" / f"{i}.npy") for i in range(m)]
-    )
+    flows = np.stack([processed.flow(i) for i in range(m)])
     rs = np.stack(rs_imgs[:m])
     corr: dict[str, Any] = {"frames": m}
     reps = int(cfg.repeats)

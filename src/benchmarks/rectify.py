@@ -26,7 +26,6 @@ without a ``margin`` px border), the speed ratios and the pass criteria of the i
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from collections.abc import Callable
@@ -58,15 +57,14 @@ def _true_gs1(raw_dir: Path, seq, frames: list[int]) -> np.ndarray | None:
     from src.sim.textures import texture_bank
     from src.sim.truth import truth_gs1_image
 
-    meta_path = seq.cam_dir / "prepare_meta.json"
+    meta = seq.meta
     raw_dirs = find_sequences(raw_dir) if Path(raw_dir).is_dir() else {}
-    if not meta_path.is_file() or seq.seq_id not in raw_dirs:
+    if meta is None or seq.seq_id not in raw_dirs:
         return None
     try:
         truth = SimTruth.load(raw_dirs[seq.seq_id])
     except FileNotFoundError:
         return None
-    meta = json.loads(meta_path.read_text())
     opts = meta["options"]
     raw = read_sequence(raw_dirs[seq.seq_id], row_delay_s=opts.get("row_delay_s"))
     rect = build_rectification(

@@ -24,7 +24,6 @@ import hashlib
 import json
 import logging
 import os
-import re
 from functools import cached_property
 from pathlib import Path
 
@@ -34,10 +33,20 @@ from tqdm import tqdm
 from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
+from src.formats.processed import (
+    CAM_DIR,
+    FRAME_FILES,
+    META_FILE,
+    PACK_DIR,
+    SEQ_DIR_RE,
+    SEQUENCE_FILES,
+    SPEC_FRAME_KINDS,
+    LayoutFile,
+    frame_file,
+)
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_RAW_ROW_DELAY_S, processed_row_delay_s
 
 __all__ = [
-    "FRAME_DIRS",
     "PREPARE_HINT",
     "PackedSequence",
     "ProcessedFormatError",
@@ -46,19 +55,11 @@ __all__ = [
     "open_processed_sequence",
 ]
 
-# per-frame folders below seqN/cam1/ and their file suffix
-FRAME_DIRS = {
-    "images": ".png",
-    "images_gs": ".png",
-    "depth": ".npy",
-    "flows_rs2gs": ".npy",
-}
 PREPARE_HINT = (
     "make it with: python -m src.prepare raw_dir=<raw TUM-RS folder> out_dir=<processed folder>"
 )
 _log = logging.getLogger(__name__)
 PACK_VERSION = 1
-_SEQ_RE = re.compile(r"^seq(\d+)$")
 
 
 class ProcessedFormatError(UserError):
@@ -81,7 +82,7 @@ def find_processed_sequences(root: str | Path) -> dict[int, Path]:
         raise _fail(root, "processed folder does not exist")
     found: dict[int, Path] = {}
     for child in sorted(root.iterdir()):
-        m = _SEQ_RE.match(child.name)
+        m = SEQ_DIR_RE.match(child.name)
         if not m or not child.is_dir():
             continue
         n = int(m.group(1))
@@ -93,17 +94,20 @@ def find_processed_sequences(root: str | Path) -> dict[int, Path]:
     return dict(sorted(found.items()))
 
 
-def _load_npy(path: Path, ndim: int, last: tuple[int, ...] = ()) -> np.ndarray:
+def _load_npy(path: Path, spec: LayoutFile, dims: dict[str, int] | None = None) -> np.ndarray:
+    """``path`` memory-mapped, checked against the layout's ``spec.shape`` (the fixed sizes and
+    the ``dims`` given, e.g. ``{"H": 64, "W": 80}``; other named dimensions are free)."""
     if not path.is_file():
         raise _fail(path, "missing file")
     try:
         arr = np.load(path, mmap_mode="r")
     except (ValueError, OSError) as err:
         raise _fail(path, f"not a readable .npy file ({err})") from err
-    if arr.ndim != ndim or (last and tuple(arr.shape[-len(last) :]) != last):
-        dims = ["*"] * (ndim - len(last)) + [str(s) for s in last]
-        want = "(" + ", ".join(dims) + ("," if ndim == 1 else "") + ")"
-        raise _fail(path, f"array must have shape {want}, got {tuple(arr.shape)}")
+    want = [d if isinstance(d, int) else (dims or {}).get(d) for d in spec.shape]
+    if arr.ndim != len(want) or any(w is not None and s != w for s, w in zip(arr.shape, want)):
+        shown = ", ".join("*" if w is None else str(w) for w in want)
+        shown = f"({shown}{',' if len(want) == 1 else ''})"
+        raise _fail(path, f"array must have shape {shown}, got {tuple(arr.shape)}")
     return arr
 
 
@@ -126,38 +130,39 @@ class ProcessedSequence:
         pose_w_cam1: (n, 8) float64: original frame index, tx, ty, tz, qx, qy, qz, qw.
     """
 
-    def __init__(self, seq_dir: str | Path, require: tuple[str, ...] = tuple(FRAME_DIRS)) -> None:
+    def __init__(self, seq_dir: str | Path, require: tuple[str, ...] = SPEC_FRAME_KINDS) -> None:
         self.root = Path(seq_dir)
-        m = _SEQ_RE.match(self.root.name)
+        m = SEQ_DIR_RE.match(self.root.name)
         if not m:
             raise _fail(self.root, "a sequence folder must be named seqN (e.g. seq02)")
         self.seq_id = int(m.group(1))
-        self.cam_dir = self.root / "cam1"
+        self.cam_dir = self.root / CAM_DIR
         if not self.cam_dir.is_dir():
             raise _fail(self.cam_dir, "missing folder")
-        unknown = set(require) - set(FRAME_DIRS)
+        unknown = set(require) - set(FRAME_FILES)
         if unknown:
             raise ValueError(
-                f"require: unknown per-frame folders {sorted(unknown)}, known: {list(FRAME_DIRS)}"
+                f"require: unknown per-frame folders {sorted(unknown)}, known: {list(FRAME_FILES)}"
             )
-        lut = _load_npy(self.cam_dir / "v1_lut.npy", 2)
+        lut = _load_npy(self.file("lut"), SEQUENCE_FILES["lut"])
         self.height, self.width = (int(s) for s in lut.shape)
-        poses = _load_npy(self.cam_dir / "pose_cam1_v1.npy", 3, (self.height, 6))
+        dims = {"H": self.height, "W": self.width}
+        poses = _load_npy(self.file("row_poses"), SEQUENCE_FILES["row_poses"], dims)
         self.n_frames = int(poses.shape[0])
         if self.n_frames == 0:
-            raise _fail(self.cam_dir / "pose_cam1_v1.npy", "holds no frame (n = 0)")
-        imu = _load_npy(self.cam_dir / "imu_cam1_v1.npy", 3, (self.height, 6))
+            raise _fail(self.file("row_poses"), "holds no frame (n = 0)")
+        imu = _load_npy(self.file("row_imu"), SEQUENCE_FILES["row_imu"], dims)
         if imu.shape[0] != self.n_frames:
             raise _fail(
-                self.cam_dir / "imu_cam1_v1.npy",
-                f"{imu.shape[0]} frames, but pose_cam1_v1.npy has {self.n_frames}",
+                self.file("row_imu"),
+                f"{imu.shape[0]} frames, but {self.file('row_poses').name} has {self.n_frames}",
             )
-        _load_npy(self.cam_dir / "camera.npy", 1, (5,))
+        _load_npy(self.file("camera"), SEQUENCE_FILES["camera"])
         self._check_pose_txt()
         lut_min, lut_max = int(np.min(lut)), int(np.max(lut))
         if lut_min < 0 or lut_max >= self.height:
             raise _fail(
-                self.cam_dir / "v1_lut.npy",
+                self.file("lut"),
                 f"scan lines must lie in 0..{self.height - 1}, got {lut_min}..{lut_max}",
             )
         self.required = tuple(require)
@@ -166,23 +171,27 @@ class ProcessedSequence:
 
     # ----------------------------------------------------------------------------- validation
     def _check_pose_txt(self) -> None:
-        path = self.cam_dir / "pose_w_cam1.txt"
+        path = self.file("pose_table")
+        columns = SEQUENCE_FILES["pose_table"].shape[1]
         if not path.is_file():
             raise _fail(path, "missing file")
         lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
         if len(lines) != self.n_frames:
             raise _fail(
-                path, f"{len(lines)} lines, but pose_cam1_v1.npy has {self.n_frames} frames"
+                path,
+                f"{len(lines)} lines, but {self.file('row_poses').name} has {self.n_frames} frames",
             )
         for i, line in enumerate(lines, start=1):
-            if len(line.split(",")) != 8:
-                raise _fail(f"{path}:{i}", f"must hold 8 comma-separated values, got {line!r}")
+            if len(line.split(",")) != columns:
+                raise _fail(
+                    f"{path}:{i}", f"must hold {columns} comma-separated values, got {line!r}"
+                )
 
     def _check_frame_dir(self, name: str) -> None:
         folder = self.cam_dir / name
         if not folder.is_dir():
             raise _fail(folder, "missing folder")
-        suffix = FRAME_DIRS[name]
+        suffix = FRAME_FILES[name].name
         present = {p.name for p in os.scandir(folder)}
         missing = [i for i in range(self.n_frames) if f"{i}{suffix}" not in present]
         if missing:
@@ -191,15 +200,24 @@ class ProcessedSequence:
             raise _fail(folder, f"{len(missing)} of {self.n_frames} frames missing: {shown}{more}")
 
     def frame_path(self, kind: str, i: int) -> Path:
-        """Path of frame ``i``'s file in per-frame folder ``kind`` (a key of ``FRAME_DIRS``)."""
+        """Path of frame ``i``'s file of ``kind`` (a key of
+        :data:`src.formats.processed.FRAME_FILES`)."""
         if not 0 <= i < self.n_frames:
             raise IndexError(f"{self.root}: frame {i} out of range 0..{self.n_frames - 1}")
-        return self.cam_dir / kind / f"{i}{FRAME_DIRS[kind]}"
+        return self.cam_dir / frame_file(kind, i)
+
+    def file(self, role: str) -> Path:
+        """Path of a per-sequence file (a key of :data:`src.formats.processed.SEQUENCE_FILES`)."""
+        return self.cam_dir / SEQUENCE_FILES[role].name
+
+    def has_frames(self, kind: str) -> bool:
+        """Whether every frame has its file of ``kind`` (e.g. the optional ``flows_rs2gs_cv``)."""
+        return all(self.frame_path(kind, i).is_file() for i in range(self.n_frames))
 
     # ----------------------------------------------------------------------- per-sequence data
     @cached_property
     def camera(self) -> np.ndarray:
-        return np.asarray(np.load(self.cam_dir / "camera.npy"), dtype=np.float64)
+        return np.asarray(np.load(self.file("camera")), dtype=np.float64)
 
     @property
     def intrinsics(self) -> np.ndarray:
@@ -207,15 +225,15 @@ class ProcessedSequence:
 
     @cached_property
     def lut(self) -> np.ndarray:
-        return np.asarray(np.load(self.cam_dir / "v1_lut.npy"), dtype=np.int64)
+        return np.asarray(np.load(self.file("lut")), dtype=np.int64)
 
     @cached_property
     def row_poses(self) -> np.ndarray:
-        return np.asarray(np.load(self.cam_dir / "pose_cam1_v1.npy"), dtype=np.float64)
+        return np.asarray(np.load(self.file("row_poses")), dtype=np.float64)
 
     @cached_property
     def row_imu(self) -> np.ndarray:
-        return np.asarray(np.load(self.cam_dir / "imu_cam1_v1.npy"), dtype=np.float64)
+        return np.asarray(np.load(self.file("row_imu")), dtype=np.float64)
 
     @cached_property
     def row_delay_s(self) -> float:
@@ -232,30 +250,45 @@ class ProcessedSequence:
                 folder prepared before the key was recorded: rerun the same prepare command,
                 which adds it without touching the frames).
         """
-        path = self.cam_dir / "prepare_meta.json"
-        if not path.is_file():
+        meta = self.meta
+        if meta is None:
             _log.info(
                 f"{self.cam_dir}: no prepare_meta.json (the authors' layout): rows timed as the "
                 f"real TUM-RS sensor's ({TUM_RAW_RESOLUTION[1]} raw rows of "
                 f"{TUM_RAW_ROW_DELAY_S * 1e6:.4f} us)"
             )
             return processed_row_delay_s(TUM_RAW_ROW_DELAY_S, TUM_RAW_RESOLUTION[1], self.height)
-        try:
-            meta = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise _fail(path, f"not valid JSON ({err})") from err
         value = meta.get("row_delay_s")
         if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0:
             raise _fail(
-                path,
+                self.cam_dir / META_FILE,
                 f"no valid row_delay_s (seconds between processed rows), got {value!r}; a folder "
                 "prepared before it was recorded: rerun the same prepare command to add it",
             )
         return float(value)
 
     @cached_property
+    def meta(self) -> dict | None:
+        """``cam1/prepare_meta.json`` (the settings the sequence was made with), or None for a
+        folder without one (the authors' layout).
+
+        Raises:
+            ProcessedFormatError: the file is not a JSON object.
+        """
+        path = self.cam_dir / META_FILE
+        if not path.is_file():
+            return None
+        try:
+            meta = json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise _fail(path, f"not valid JSON ({err})") from err
+        if not isinstance(meta, dict):
+            raise _fail(path, f"must hold a JSON object, got {type(meta).__name__}")
+        return meta
+
+    @cached_property
     def pose_w_cam1(self) -> np.ndarray:
-        path = self.cam_dir / "pose_w_cam1.txt"
+        path = self.file("pose_table")
         try:
             return np.loadtxt(path, delimiter=",", dtype=np.float64, ndmin=2)
         except ValueError as err:
@@ -281,14 +314,9 @@ class ProcessedSequence:
             )
         return img
 
-    def _read_npy(self, kind: str, i: int, last: tuple[int, ...]) -> np.ndarray:
+    def _read_npy(self, kind: str, i: int) -> np.ndarray:
         path = self.frame_path(kind, i)
-        arr = _load_npy(path, 2 + len(last), last)
-        if arr.shape[:2] != (self.height, self.width):
-            raise _fail(
-                path,
-                f"array must have shape {(self.height, self.width, *last)}, got {tuple(arr.shape)}",
-            )
+        arr = _load_npy(path, FRAME_FILES[kind], {"H": self.height, "W": self.width})
         return np.asarray(arr, dtype=np.float32)
 
     def image(self, i: int) -> np.ndarray:
@@ -301,11 +329,16 @@ class ProcessedSequence:
 
     def depth(self, i: int) -> np.ndarray:
         """Depth of frame ``i``: (H, W) float32 z-depth of each RS pixel, NaN = unknown."""
-        return self._read_npy("depth", i, ())
+        return self._read_npy("depth", i)
 
     def flow(self, i: int) -> np.ndarray:
         """RS-to-GS1 flow of frame ``i``: (H, W, 2) float32 (du, dv), NaN = unknown."""
-        return self._read_npy("flows_rs2gs", i, (2,))
+        return self._read_npy("flows_rs2gs", i)
+
+    def flow_cv(self, i: int) -> np.ndarray:
+        """Constant-velocity RS-to-GS1 flow of frame ``i`` (the project's ``flows_rs2gs_cv``, absent
+        from the authors' layout): (H, W, 2) float32 (du, dv), NaN = unknown."""
+        return self._read_npy("flows_rs2gs_cv", i)
 
     # ------------------------------------------------------------------------------ pack cache
     def _source_signature(self) -> str:
@@ -329,7 +362,7 @@ class ProcessedSequence:
             the :class:`PackedSequence` of the pack files (opened lazily, picklable).
         """
         folder = (
-            Path(cache_dir) / self.root.name if cache_dir is not None else self.cam_dir / "packed"
+            Path(cache_dir) / self.root.name if cache_dir is not None else self.cam_dir / PACK_DIR
         )
         packed = PackedSequence(folder, self.n_frames, self.height, self.width)
         signature = self._source_signature()
@@ -402,7 +435,7 @@ class PackedSequence:
 
 
 def open_processed_sequence(
-    seq_dir: str | Path, require: tuple[str, ...] = tuple(FRAME_DIRS)
+    seq_dir: str | Path, require: tuple[str, ...] = SPEC_FRAME_KINDS
 ) -> ProcessedSequence:
     """Open and validate one sequence folder ``<root>/seqN``.
 

@@ -140,7 +140,7 @@ def check_imu(pose: Mapping[str, LoadedModel], seqs: Iterable[ProcessedSequence]
                 bad = "only zeros"
             if bad:
                 raise EvalError(
-                    f"{seq.cam_dir / 'imu_cam1_v1.npy'}: {key} ({m.ckpt}) was trained with "
+                    f"{seq.file('row_imu')}: {key} ({m.ckpt}) was trained with "
                     f"sensors={m.sensors!r} (channels {[names[c] for c in ch]}), but they hold "
                     f"{bad} in this data"
                 )
@@ -233,10 +233,9 @@ def _odometry(cfg: DictConfig, seq: ProcessedSequence, run: SequenceRun, out: Pa
         "corrected": corrected,
         "gs1": [seq.image_gs(int(i)) for i in idx],
     }
-    cv_dir = seq.cam_dir / "flows_rs2gs_cv"
-    if cv_dir.is_dir() and all((cv_dir / f"{i}.npy").is_file() for i in idx):
+    if all(seq.frame_path("flows_rs2gs_cv", int(i)).is_file() for i in idx):
         # paper Table 1's "GS1 gt_cv": RS images corrected with the constant-velocity flow
-        flows = torch.from_numpy(np.stack([np.load(cv_dir / f"{i}.npy") for i in idx]))
+        flows = torch.from_numpy(np.stack([seq.flow_cv(int(i)) for i in idx]))
         rs = torch.from_numpy(np.stack(inputs["rs"]))
         inputs["gs1_cv"] = list(correct_image(rs, flows.float()).numpy())
     gt = gt_poses_from_table(seq.pose_w_cam1[idx])

@@ -23,14 +23,14 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import torch
 
 from src.data.prepare.rectify import build_rectification
-from src.data.prepare.writer import seq_dir_name
+from src.data.processed import open_processed_sequence
 from src.data.tumrs import find_sequences, read_sequence
 from src.evaluation.metrics import image_quality
+from src.formats.processed import SPEC_FRAME_KINDS, seq_dir_name
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
 from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
@@ -75,25 +75,24 @@ def verify_sequence(
     Returns:
         The measured numbers (see module docstring), JSON-ready.
     """
-    cam_dir = Path(processed_seq_dir) / "cam1"
-    meta_path = cam_dir / "prepare_meta.json"
-    if not meta_path.is_file():
-        raise InputNotFoundError(f"{meta_path}: not found (not made by src.prepare?)")
-    meta = json.loads(meta_path.read_text())
+    seq = open_processed_sequence(processed_seq_dir, (*SPEC_FRAME_KINDS, "flows_rs2gs_cv"))
+    meta = seq.meta
+    if meta is None:
+        raise InputNotFoundError(f"{seq.cam_dir}: no prepare_meta.json (not made by src.prepare?)")
     raw = read_sequence(raw_seq_dir, row_delay_s=meta["options"]["row_delay_s"])
     truth = SimTruth.load(raw_seq_dir)
     w, h = meta["resolution"]
     rect = build_rectification(
         raw.calib, (w, h), meta["options"]["balance"], meta["options"]["fov_scale"]
     )
-    frame_index = np.loadtxt(cam_dir / "pose_w_cam1.txt", delimiter=",", ndmin=2)[:, 0].astype(int)
+    frame_index = seq.pose_w_cam1[:, 0].astype(int)
     n = len(frame_index)
     depth_rel, flow_err, cv_err_true = [], [], []
     input_epe, input_epe_true, cv_epe, shares = [], [], [], []
     for i, j in enumerate(frame_index):
-        depth = np.load(cam_dir / "depth" / f"{i}.npy").astype(np.float64)
-        flow = np.load(cam_dir / "flows_rs2gs" / f"{i}.npy").astype(np.float64)
-        flow_cv = np.load(cam_dir / "flows_rs2gs_cv" / f"{i}.npy").astype(np.float64)
+        depth = seq.depth(i).astype(np.float64)
+        flow = seq.flow(i).astype(np.float64)
+        flow_cv = seq.flow_cv(i).astype(np.float64)
         d_true, f_true = truth_frame(truth, rect, int(raw.frame_ns[j]))
         known = np.isfinite(depth) & np.isfinite(d_true) & (d_true > 0)
         shares.append(float(known.mean()))
@@ -110,8 +109,8 @@ def verify_sequence(
         gts, ours, rss = [], [], []
         for i in np.unique(np.linspace(0, n - 1, min(image_frames, n)).round().astype(int)):
             gts.append(truth_gs1_image(truth, rect, renderer, int(raw.frame_ns[frame_index[i]])))
-            ours.append(cv2.imread(str(cam_dir / "images_gs" / f"{i}.png"), cv2.IMREAD_GRAYSCALE))
-            rss.append(cv2.imread(str(cam_dir / "images" / f"{i}.png"), cv2.IMREAD_GRAYSCALE))
+            ours.append(seq.image_gs(int(i)))
+            rss.append(seq.image(int(i)))
         m = (slice(None), slice(IMAGE_MARGIN, -IMAGE_MARGIN), slice(IMAGE_MARGIN, -IMAGE_MARGIN))
         gt = torch.from_numpy(np.stack(gts))[m]
         # the evaluation's PSNR / SSIM (torchmetrics), so that the numbers compare with src.eval's

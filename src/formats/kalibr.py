@@ -30,7 +30,7 @@ import yaml
 
 from src.formats.recording import RecordingError, RsCamera, camera_from_calib, check_camera_model
 from src.formats.sensor import CameraCalib, RigCalib, line_delay_s
-from src.formats.textio import load_yaml, numeric_array
+from src.formats.textio import load_yaml, numeric_array, rigid_transform
 
 __all__ = [
     "READOUT_KEYS",
@@ -69,17 +69,6 @@ def _seconds(path: Path, key: str, value: Any, positive: bool, error: _Error) ->
             f"got {value!r}"
         )
     return out
-
-
-def _rigid(path: Path, key: str, value: Any, error: _Error) -> np.ndarray:
-    T = numeric_array(path, key, value, (4, 4), error)
-    if not np.allclose(T[3], [0, 0, 0, 1]) or not np.allclose(
-        T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6
-    ):
-        raise error(
-            f"{path}: {key} must be a rigid transform (orthonormal rotation, last row [0, 0, 0, 1])"
-        )
-    return T
 
 
 def camera_from_camchain(
@@ -133,7 +122,7 @@ def camera_from_camchain(
         raise error(f"{path}: {name}.intrinsics fu, fv must be > 0, got {k.tolist()}")
     T = None
     if "T_cam_imu" in node:
-        T = _rigid(path, f"{name}.T_cam_imu", node["T_cam_imu"], error)
+        T = rigid_transform(path, f"{name}.T_cam_imu", node["T_cam_imu"], error)
     shift = node.get("timeshift_cam_imu", 0.0)
     shift = _seconds(path, f"{name}.timeshift_cam_imu", shift, False, error)
     given = [key for key in READOUT_KEYS if key in node]
@@ -176,7 +165,9 @@ def _calib(path: Path, name: str, cam: RsCamera, error: _Error) -> CameraCalib:
     )
 
 
-def rig_from_camchain(path: str | Path, error: _Error = RecordingError) -> tuple[RigCalib, RsCamera]:
+def rig_from_camchain(
+    path: str | Path, error: _Error = RecordingError
+) -> tuple[RigCalib, RsCamera]:
     """The stereo rig of a camchain with ``cam0`` (global shutter) and ``cam1`` (rolling shutter,
     with ``T_cn_cnm1``), and ``cam1`` as an ``RsCamera`` (its row delay None when the file states
     none: :func:`src.data.tumrs.reader.tumrs_camera` adds the TUM-RS sensor's).
@@ -192,7 +183,7 @@ def rig_from_camchain(path: str | Path, error: _Error = RecordingError) -> tuple
     calibs = {n: _calib(path, n, cam, error) for n, cam in cams.items()}
     if "T_cn_cnm1" not in doc["cam1"]:
         raise error(f"{path}: cam1.T_cn_cnm1 is missing")
-    T_cn_cnm1 = _rigid(path, "cam1.T_cn_cnm1", doc["cam1"]["T_cn_cnm1"], error)
+    T_cn_cnm1 = rigid_transform(path, "cam1.T_cn_cnm1", doc["cam1"]["T_cn_cnm1"], error)
     return RigCalib(**calibs, T_cn_cnm1=T_cn_cnm1), cams["cam1"]
 
 
@@ -222,7 +213,9 @@ def kalibr_camchain_text(blocks: Mapping[str, Mapping[str, Any]]) -> str:
     )
 
 
-def rig_camchain_text(rig: RigCalib, row_delay_s: float | None, timeshift_cam_imu: float = 0.0) -> str:
+def rig_camchain_text(
+    rig: RigCalib, row_delay_s: float | None, timeshift_cam_imu: float = 0.0
+) -> str:
     """The camchain of a stereo rig (the TUM-RS ``dso/camchain.yaml``): ``cam0`` and ``cam1``
     (with ``T_cn_cnm1`` and, when known, its ``line_delay``), both stating ``timeshift_cam_imu``
     (s, ``t_imu = t_cam + shift``); :func:`rig_from_camchain` reads it back exactly."""

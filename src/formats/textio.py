@@ -26,6 +26,7 @@ __all__ = [
     "numeric_array",
     "parse_int_ns",
     "read_table",
+    "rigid_transform",
     "time_parser",
 ]
 
@@ -228,3 +229,18 @@ def numeric_array(
     if not np.isfinite(arr).all():
         raise error(f"{path}: {key} has non-finite values")
     return arr
+
+
+def rigid_transform(
+    path: Path, key: str, value: Any, error: type[ValueError] = RawFormatError
+) -> np.ndarray:
+    """``value`` (entry ``key`` of ``path``) as a rigid 4 x 4 transform: an orthonormal rotation
+    (to 1e-6) and the last row ``[0, 0, 0, 1]``; ``error`` naming the file and key otherwise."""
+    T = numeric_array(path, key, value, (4, 4), error)
+    if not np.allclose(T[3], [0, 0, 0, 1]) or not np.allclose(
+        T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6
+    ):
+        raise error(
+            f"{path}: {key} must be a rigid transform (orthonormal rotation, last row [0, 0, 0, 1])"
+        )
+    return T

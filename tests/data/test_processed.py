@@ -166,3 +166,51 @@ def test_row_delay_from_prepare_meta_or_the_authors_timing(copy_root):
     meta.write_text(json.dumps({"raw": {"row_delay_s": 3e-5}}))
     with pytest.raises(ProcessedFormatError, match=r"prepare_meta.json: no valid row_delay_s.*rerun"):
         _ = open_processed_sequence(copy_root / "seq02").row_delay_s
+
+
+def test_every_writer_writes_the_one_layout(tiny_root, tmp_path):
+    """The synthetic sets (written through SequenceWriter) hold exactly the files of
+    src.formats.processed, in its shapes, and docs/formats.md lists the same names."""
+    from pathlib import Path
+
+    from src.data.prepare.writer import SequenceWriter
+    from src.formats.processed import (
+        CAM_DIR,
+        FRAME_FILES,
+        META_FILE,
+        SEQUENCE_FILES,
+        SPEC_FRAME_KINDS,
+        frame_file,
+    )
+
+    w, h = TINY_SIZE
+    dims = {"n": TINY_FRAMES, "H": h, "W": w}
+    cam = tiny_root / "seq02" / CAM_DIR
+    want = {META_FILE, *(f.name for f in SEQUENCE_FILES.values())}
+    want |= {frame_file(k, i) for k in SPEC_FRAME_KINDS for i in range(TINY_FRAMES)}
+    got = {
+        str(p.relative_to(cam))
+        for p in cam.rglob("*")
+        if p.is_file() and "packed" not in p.relative_to(cam).parts
+    }
+    assert got == want
+    for role, spec in SEQUENCE_FILES.items():
+        if spec.dtype != "text":
+            shape = tuple(d if isinstance(d, int) else dims[d] for d in spec.shape)
+            assert np.load(cam / spec.name).shape == shape, role
+    seq = open_processed_sequence(tiny_root / "seq02")
+    assert seq.flow(0).shape == (h, w, FRAME_FILES["flows_rs2gs"].shape[-1])
+    assert not seq.has_frames("flows_rs2gs_cv")  # the synthetic sets have only the spec's kinds
+    with pytest.raises(ProcessedFormatError, match=r"flows_rs2gs_cv: missing folder"):
+        open_processed_sequence(tiny_root / "seq02", (*SPEC_FRAME_KINDS, "flows_rs2gs_cv"))
+    with pytest.raises(ValueError, match="must hold images_gs"):
+        SequenceWriter(tmp_path, 1, kinds=("images", "depth"))
+    # the docs' listing of seqN/cam1/ names the same files
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "formats.md").read_text()
+    listed = set()
+    for line in docs.splitlines():
+        if line.startswith(f"seqN/{CAM_DIR}/"):
+            listed.add(line.split()[0].removeprefix(f"seqN/{CAM_DIR}/"))
+    assert listed == {f.name for f in SEQUENCE_FILES.values()} | {
+        f"{k}/<i>{FRAME_FILES[k].name}" for k in SPEC_FRAME_KINDS
+    }

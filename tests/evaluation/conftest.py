@@ -52,13 +52,13 @@ def write_sequence(
     n = len(row_poses)
     writer = SequenceWriter(root, seq_id)
     writer.prepare_folders()
-    poses = writer.open_rows("pose_cam1_v1.npy", n, H)
+    poses = writer.open_rows("row_poses", n, H)
     poses[:] = row_poses
-    writer.commit_rows("pose_cam1_v1.npy", poses)
-    imu = writer.open_rows("imu_cam1_v1.npy", n, H)
+    writer.commit_rows("row_poses", poses)
+    imu = writer.open_rows("row_imu", n, H)
     imu[..., :3] = gyro
     imu[..., 3:] = [0.0, 9.81, 0.0]
-    writer.commit_rows("imu_cam1_v1.npy", imu)
+    writer.commit_rows("row_imu", imu)
     lut = np.repeat(np.arange(H)[:, None], W, 1)
     world = np.tile([0, 0, 0, 0, 0, 0, 1.0], (n, 1))
     world[:, 0] = np.arange(n) * 0.1

@@ -7,15 +7,15 @@ axis-angle), the row IMU is the gyroscope ``w`` and a gravity-like accelerometer
 noise. Depth is a smooth random field with NaN holes; the flow is
 :func:`src.geometry.rs_to_gs_flow` of that depth and those row poses through a LUT that bends the
 scan lines like a rectified lens would; the GS1 image is the RS image corrected with that flow
-(:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout with
-the project's atomic writers (``src.utils.io``), so they read back like a prepared set.
+(:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout by
+its writer (:class:`src.data.prepare.writer.SequenceWriter`, the spec's four per-frame kinds), so
+they read back like a prepared set.
 
 Conventions: as the processed-format spec (row pose ``T_v`` maps row v's camera frame into row 0's).
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -24,11 +24,10 @@ import numpy as np
 import torch
 
 from src.correction.inverse_warp import correct_image
-from src.data.prepare.writer import seq_dir_name
-from src.data.processed import FRAME_DIRS
+from src.data.prepare.writer import SequenceWriter
+from src.formats.processed import SPEC_FRAME_KINDS
 from src.formats.sensor import line_delay_s, row_time_s
 from src.geometry import rs_to_gs_flow
-from src.utils.io import save_json_atomic, save_npy_atomic, save_png_atomic, save_text_atomic
 
 __all__ = ["synthetic_lut", "write_synthetic_processed"]
 
@@ -83,9 +82,8 @@ def write_synthetic_processed(
     t_rows = row_time_s(0.0, np.arange(height), row_delay_s)
     out: dict[int, Path] = {}
     for seq in seqs:
-        cam = Path(root) / seq_dir_name(seq) / "cam1"
-        for kind in FRAME_DIRS:
-            (cam / kind).mkdir(parents=True, exist_ok=True)
+        writer = SequenceWriter(root, seq, kinds=SPEC_FRAME_KINDS)
+        writer.prepare_folders()
         omega = rng.normal(0, omega_std, (n_frames, 3))
         vel = rng.normal(0, velocity_std, (n_frames, 3))
         poses = np.concatenate(
@@ -93,15 +91,11 @@ def write_synthetic_processed(
         )
         gyro = omega[:, None] + rng.normal(0, 0.01, (n_frames, height, 3))
         acc = np.array([0.0, 9.81, 0.0]) + rng.normal(0, 0.05, (n_frames, height, 3))
-        meta = {"source": "synthetic", "seed": seed, "row_delay_s": row_delay_s}
-        save_json_atomic(cam / "prepare_meta.json", meta)
-        save_npy_atomic(cam / "camera.npy", np.array([*k, -0.05]))
-        save_npy_atomic(cam / "v1_lut.npy", lut)
-        save_npy_atomic(cam / "pose_cam1_v1.npy", poses)
-        save_npy_atomic(cam / "imu_cam1_v1.npy", np.concatenate([gyro, acc], -1))
-        save_text_atomic(
-            cam / "pose_w_cam1.txt", "".join(f"{i},0,0,0,0,0,0,1\n" for i in range(n_frames))
-        )
+        writer.write_meta({"source": "synthetic", "seed": seed, "row_delay_s": row_delay_s})
+        world = np.tile([0.0, 0, 0, 0, 0, 0, 1], (n_frames, 1))  # T_world_cam1 = identity
+        writer.write_sequence(np.array([*k, -0.05]), lut, np.arange(n_frames), world)
+        writer.write_rows("row_poses", poses)
+        writer.write_rows("row_imu", np.concatenate([gyro, acc], -1))
         depth = np.stack([1.0 + 3.0 * _smooth_field(rng, height, width) for _ in range(n_frames)])
         depth[rng.random(depth.shape) < nan_fraction] = np.nan
         k_t = torch.from_numpy(np.tile(k, (n_frames, 1)))
@@ -116,9 +110,6 @@ def write_synthetic_processed(
         )
         gs = correct_image(torch.from_numpy(images), flow).numpy()
         for i in range(n_frames):
-            save_png_atomic(cam / "images" / f"{i}.png", images[i])
-            save_npy_atomic(cam / "depth" / f"{i}.npy", depth[i].astype(np.float32))
-            save_npy_atomic(cam / "flows_rs2gs" / f"{i}.npy", flow[i].numpy().astype(np.float32))
-            save_png_atomic(cam / "images_gs" / f"{i}.png", gs[i])
-        out[int(seq)] = cam.parent
+            writer.write_frame(i, images[i], gs[i], depth[i], flow[i].numpy())
+        out[int(seq)] = writer.seq_dir
     return out

@@ -28,11 +28,11 @@ from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.rectify import StereoRectification, build_rectification
 from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
+from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
-from src.formats.sensor import processed_row_delay_s, row_time_s
+from src.formats.sensor import processed_row_delay_s
 from src.utils.tables import rich_table
 from src.geometry import (
     matrix_to_quaternion_xyzw,
@@ -244,14 +244,8 @@ def kept_frames(raw: RawSequence, height: int, opts: PrepareOptions) -> tuple[np
     """
     h_raw = raw.calib.cam1.resolution[1]
     dt = processed_row_delay_s(raw.row_delay_s, h_raw, height)
-    ref = int(raw.frame_ns[0])
-    start = row_times_s(raw.frame_ns, 1, dt, ref)[:, 0]
-    end = row_time_s(start, height - 1, dt)
-    mocap_s = (raw.mocap_ns - ref) * 1e-9
-    imu_s = (raw.imu_ns - ref) * 1e-9
-    by_mocap = coverage_drops(start, end, mocap_s, opts.max_mocap_gap_s, "mocap")
-    by_imu = coverage_drops(start, end, imu_s, opts.max_imu_gap_s, "IMU")
-    reasons = [m or i for m, i in zip(by_mocap, by_imu, strict=True)]
+    sensors = {"mocap": (raw.mocap_ns, opts.max_mocap_gap_s), "IMU": (raw.imu_ns, opts.max_imu_gap_s)}
+    reasons = readout_drops(raw.frame_ns, height, dt, int(raw.frame_ns[0]), sensors)
     kept = np.array([j for j, r in enumerate(reasons) if r is None], dtype=np.int64)
     dropped = dict(Counter(r for r in reasons if r is not None))
     if opts.max_frames is not None and len(kept) > opts.max_frames:
@@ -281,8 +275,8 @@ def _write_rows(
     R_cam1rect_imu = rect.R_rect_cam1 @ T_cam1_imu[:3, :3]
     imu_s = (raw.imu_ns - ref) * 1e-9
     n = len(kept)
-    poses_out = writer.open_rows("pose_cam1_v1.npy", n, h)
-    imu_out = writer.open_rows("imu_cam1_v1.npy", n, h)
+    poses_out = writer.open_rows("row_poses", n, h)
+    imu_out = writer.open_rows("row_imu", n, h)
     world = np.zeros((n, 7))
     t_poses = progress.add_task("  2 row poses", total=n)
     t_imu = progress.add_task("  3 row IMU", total=n)
@@ -299,8 +293,8 @@ def _write_rows(
         progress.advance(t_imu, len(idx))
     for task in (t_poses, t_imu):
         progress.remove_task(task)
-    writer.commit_rows("pose_cam1_v1.npy", poses_out)
-    writer.commit_rows("imu_cam1_v1.npy", imu_out)
+    writer.commit_rows("row_poses", poses_out)
+    writer.commit_rows("row_imu", imu_out)
     writer.write_sequence(rect.camera, rect.lut, kept, world)
 
 
@@ -362,7 +356,7 @@ def prepare_sequence(
     _write_rows(raw, rect, kept, writer, progress, opts)
     progress.advance(steps, 2)
     summary.step_seconds["setup"] = time.perf_counter() - t0
-    poses = np.load(writer.cam_dir / "pose_cam1_v1.npy", mmap_mode="r")
+    poses = np.load(writer.file("row_poses"), mmap_mode="r")
 
     proc = FrameProcessor(rect, flow, opts)
     frames = progress.add_task(f"{label} frames", total=len(kept))

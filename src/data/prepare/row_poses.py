@@ -17,6 +17,7 @@ row-0 camera frame; row 0 is the identity).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,7 @@ from src.geometry import matrix_to_pose6, se3_compose, se3_inverse
 __all__ = [
     "PoseSpline",
     "coverage_drops",
+    "readout_drops",
     "row_poses",
     "row_times_s",
 ]
@@ -91,6 +93,34 @@ def coverage_drops(
         reasons[i] = f"{source} does not cover the readout"
     for i in np.nonzero(gap_hit & ~outside)[0]:
         reasons[i] = f"{source} gap > {max_gap_s * 1e3:g} ms in the readout"
+    return reasons
+
+
+def readout_drops(
+    frame_ns: np.ndarray,
+    height: int,
+    row_delay_s: float,
+    ref_ns: int,
+    sensors: Mapping[str, tuple[np.ndarray, float]],
+) -> list[str | None]:
+    """Why each frame is dropped (None = kept): its readout, processed row 0 to ``height - 1``
+    (:func:`row_times_s`), not covered by one of ``sensors`` (:func:`coverage_drops`, gaps
+    included); the first sensor that fails names the reason. Used by ``src.prepare`` and the
+    WHU conversion.
+
+    Args:
+        frame_ns: ``(n,)`` int64 frame times (first row).
+        height, row_delay_s: processed rows and their delay.
+        ref_ns: integer time origin.
+        sensors: name -> ``(sample ns (M,) int64 on the camera clock, longest tolerated gap s)``.
+    """
+    start = row_times_s(frame_ns, 1, row_delay_s, ref_ns)[:, 0]
+    end = row_time_s(start, height - 1, row_delay_s)
+    reasons: list[str | None] = [None] * len(start)
+    for name, (sample_ns, max_gap_s) in sensors.items():
+        sample_s = (np.asarray(sample_ns, dtype=np.int64) - np.int64(ref_ns)) * 1e-9
+        for i, why in enumerate(coverage_drops(start, end, sample_s, max_gap_s, name)):
+            reasons[i] = reasons[i] or why
     return reasons
 
 

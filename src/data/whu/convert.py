@@ -20,7 +20,8 @@ ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequen
   the constant-velocity row poses, ``src.data.prepare.gs_flow.constant_velocity_flow``, as the
   prepare step makes it), NaN where the depth is unknown.
 
-Frames whose readout the IMU or the ground truth does not cover are left out. The settings and
+Frames whose readout the IMU or the ground truth does not cover (gaps included, as in
+``src.prepare``) are left out. The settings and
 the processed row delay are recorded in ``cam1/prepare_meta.json`` (the evaluation reads the row
 delay there); a folder converted with other settings is refused, never mixed.
 """
@@ -40,12 +41,12 @@ from src.utils.errors import InputNotFoundError, UserError
 from src.data.prepare.gs_flow import constant_velocity_flow
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import PoseSpline, row_poses, row_times_s
+from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
 from src.data.undistort import default_intrinsics, undistort_maps
 from src.data.processed import ProcessedSequence, open_processed_sequence
 from src.formats.processed import check_size
-from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
+from src.formats.sensor import CameraCalib, processed_row_delay_s
 from src.data.whu import read_sequence
 from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
 
@@ -112,6 +113,8 @@ def convert_whu_sequence(
     layout=None,
     balance: float = 0.0,
     max_frames: int | None = None,
+    max_imu_gap_s: float = 0.05,
+    max_gt_gap_s: float = 0.05,
 ) -> ProcessedSequence:
     """Write one WHU-style sequence as processed sequence ``out_root/seqNN`` (resumable).
 
@@ -123,6 +126,9 @@ def convert_whu_sequence(
         layout: the WHU layout (``src.data.whu.read_sequence``'s argument).
         balance: ``cv2.fisheye`` balance of the pinhole camera (0 = valid pixels only).
         max_frames: keep at most this many (covered) frames, evenly spread; None = all.
+        max_imu_gap_s, max_gt_gap_s: a frame whose readout overlaps a longer gap between IMU /
+            ground-truth samples is left out (the rule of ``src.prepare``,
+            :func:`src.data.prepare.row_poses.readout_drops`).
 
     Returns:
         The opened processed sequence.
@@ -138,12 +144,9 @@ def convert_whu_sequence(
     w, h = rect.size
     dt = processed_row_delay_s(seq.row_delay_s, rect.raw_size[1], h)
     ref = int(seq.frame_ns[0])
-    start = seq.frame_ns
-    end = start + round(row_time_s(0.0, h - 1, dt) * 1e9)
-    covered = (start >= max(seq.imu_ns[0], seq.gt_ns[0])) & (
-        end <= min(seq.imu_ns[-1], seq.gt_ns[-1])
-    )
-    kept = np.flatnonzero(covered)
+    sensors = {"IMU": (seq.imu_ns, max_imu_gap_s), "ground truth": (seq.gt_ns, max_gt_gap_s)}
+    reasons = readout_drops(seq.frame_ns, h, dt, ref, sensors)
+    kept = np.array([j for j, r in enumerate(reasons) if r is None], dtype=np.int64)
     if max_frames is not None and len(kept) > max_frames:
         kept = kept[np.unique(np.linspace(0, len(kept) - 1, max_frames).round().astype(int))]
     if len(kept) == 0:
@@ -166,14 +169,16 @@ def convert_whu_sequence(
             "resolution": [w, h],
             "balance": float(balance),
             "max_frames": max_frames,
+            "max_imu_gap_s": float(max_imu_gap_s),
+            "max_gt_gap_s": float(max_gt_gap_s),
             "row_delay_s": dt,
             "raw": {"row_delay_s": seq.row_delay_s, "resolution": list(rect.raw_size)},
         }
     )
-    for name, arr in (("pose_cam1_v1.npy", poses), ("imu_cam1_v1.npy", imu)):
-        out = writer.open_rows(name, len(kept), h)
+    for role, arr in (("row_poses", poses), ("row_imu", imu)):
+        out = writer.open_rows(role, len(kept), h)
         out[:] = arr
-        writer.commit_rows(name, out)
+        writer.commit_rows(role, out)
     world = np.concatenate(
         [t_w_c0[:, :3, 3], matrix_to_quaternion_xyzw(torch.from_numpy(t_w_c0[:, :3, :3])).numpy()],
         axis=1,

@@ -19,14 +19,30 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from src.utils.errors import InputNotFoundError
 from src.formats.sensor import CameraCalib, row_time_s
-from src.formats.textio import RawFormatError, load_yaml, read_table, time_parser
+from src.formats.textio import (
+    RawFormatError,
+    Table,
+    load_yaml,
+    read_table,
+    rigid_transform,
+    time_parser,
+)
 from src.formats.whu import WhuLayout, load_layout
+from src.utils.errors import InputNotFoundError
 
-__all__ = ["WhuFormatError", "WhuSequence", "find_sequences", "read_sequence"]
+__all__ = [
+    "WhuFormatError",
+    "WhuSequence",
+    "check_frames_listed",
+    "find_sequences",
+    "imu_of",
+    "list_images",
+    "read_calib",
+    "read_layout_table",
+    "read_sequence",
+]
 
 _MAX_LISTED = 5
 
@@ -65,37 +81,45 @@ class WhuSequence:
     gt_q_wxyz: np.ndarray
 
 
-def _calib(path: Path, layout: WhuLayout) -> tuple[CameraCalib, float]:
-    doc = load_yaml(path, WhuFormatError)
+def read_calib(
+    path: Path, layout: WhuLayout, error: type[ValueError] = WhuFormatError
+) -> tuple[CameraCalib, float]:
+    """The camera (equidistant lens) and the row delay (s) of a layout's calibration file.
+
+    Raises:
+        InputNotFoundError: no such file.
+        error: a missing or malformed key (named with the layout's key and what it means), a
+            row delay that is not > 0, a ``T_cam_imu`` that is not rigid.
+    """
+    doc = load_yaml(path, error)
     if not isinstance(doc, dict):
-        raise WhuFormatError(f"{path}: expected a mapping")
+        raise error(f"{path}: expected a mapping")
 
     def get(name: str, shape: tuple[int, ...]) -> np.ndarray:
         key = layout.calib_key(name)
         if key not in doc:
-            raise WhuFormatError(f"{path}: key {key!r} ({name}) is missing")
+            raise error(f"{path}: key {key!r} ({name}) is missing")
         try:
             arr = np.asarray(doc[key], dtype=np.float64)
         except (TypeError, ValueError):
-            raise WhuFormatError(f"{path}: {key} is not numeric") from None
+            raise error(f"{path}: {key} is not numeric") from None
         if arr.shape != shape or not np.isfinite(arr).all():
-            raise WhuFormatError(
-                f"{path}: {key} must be finite with shape {shape}, got {arr.shape}"
-            )
+            raise error(f"{path}: {key} must be finite with shape {shape}, got {arr.shape}")
         return arr
 
     res = get("resolution", (2,))
-    if (res <= 0).any() or (res != np.round(res)).any():
-        raise WhuFormatError(f"{path}: {layout.calib_key('resolution')} must be positive ints")
+    if (res <= 1).any() or (res != np.round(res)).any():
+        raise error(f"{path}: {layout.calib_key('resolution')} must be integers > 1")
     scale = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}[layout.row_delay_unit]
     row_delay = float(get("row_delay", ())) * scale
     if not row_delay > 0:
-        raise WhuFormatError(f"{path}: {layout.calib_key('row_delay')} must be > 0")
+        raise error(f"{path}: {layout.calib_key('row_delay')} must be > 0")
+    key = layout.calib_key("T_cam_imu")
     cam = CameraCalib(
         intrinsics=get("intrinsics", (4,)),
         distortion=get("distortion", (4,)),
         resolution=(int(res[0]), int(res[1])),
-        T_cam_imu=get("T_cam_imu", (4, 4)),
+        T_cam_imu=rigid_transform(path, key, get("T_cam_imu", (4, 4)), error),
     )
     return cam, row_delay
 
@@ -104,6 +128,40 @@ def _columns(table, columns: tuple[str, ...], names: tuple[str, ...]) -> np.ndar
     """Values of the named columns (the table's ``values`` hold columns 1.. of the file)."""
     pos = {c: i - 1 for i, c in enumerate(columns) if c != "_"}
     return np.stack([table.values[:, pos[n]] for n in names], axis=-1)
+
+
+def read_layout_table(
+    root: Path, layout: WhuLayout, which: str, error: type[ValueError] = WhuFormatError
+) -> Table:
+    """The layout's ``frames``, ``imu`` or ``gt`` table of sequence ``root`` (its columns, time
+    unit, separator and comment character; ``_`` columns skipped).
+
+    Raises:
+        InputNotFoundError: no such file.
+        error: a malformed line (file and line).
+    """
+    name, cols = {
+        "frames": (layout.frames_file, layout.frames_columns),
+        "imu": (layout.imu_file, layout.imu_columns),
+        "gt": (layout.gt_file, layout.gt_columns),
+    }[which]
+    skip = tuple(i for i, c in enumerate(cols) if c == "_")
+    return read_table(
+        root / name,
+        len(cols),
+        ignore=skip,
+        delimiter=layout.split,
+        comment=layout.comment,
+        parse_time=time_parser(layout.time_unit),
+        error_cls=error,
+    )
+
+
+def imu_of(table: Table, layout: WhuLayout) -> tuple[np.ndarray, np.ndarray]:
+    """``(gyro, acc)`` of an IMU table in rad/s and m/s^2 (the layout's scales applied)."""
+    gyro = _columns(table, layout.imu_columns, ("wx", "wy", "wz")) * layout.gyro_scale
+    acc = _columns(table, layout.imu_columns, ("ax", "ay", "az")) * layout.acc_scale
+    return gyro, acc
 
 
 def read_sequence(
@@ -125,24 +183,9 @@ def read_sequence(
     root = Path(seq_dir)
     if not root.is_dir():
         raise InputNotFoundError(f"{root}: folder not found")
-    camera, row_delay = _calib(root / lay.calib_file, lay)
-    parse = time_parser(lay.time_unit)
-    common = dict(
-        delimiter=lay.split, comment=lay.comment, parse_time=parse, error_cls=WhuFormatError
-    )
-
-    frames_path = root / lay.frames_file
-    tables = {}
-    for key, name, cols in (
-        ("frames", lay.frames_file, lay.frames_columns),
-        ("imu", lay.imu_file, lay.imu_columns),
-        ("gt", lay.gt_file, lay.gt_columns),
-    ):
-        skip = tuple(i for i, c in enumerate(cols) if c == "_")
-        tables[key] = read_table(root / name, len(cols), ignore=skip, **common)
-    frames, imu, gt = tables["frames"], tables["imu"], tables["gt"]
-
-    images = {key: _list_images(root / rel, lay, parse) for key, rel in
+    camera, row_delay = read_calib(root / lay.calib_file, lay)
+    frames, imu, gt = (read_layout_table(root, lay, k) for k in ("frames", "imu", "gt"))
+    images = {key: list_images(root / rel, lay) for key, rel in
               (("rs", lay.rs_images), ("gs", lay.gs_images))}  # fmt: skip
     only_rs, only_gs = (
         images["rs"].keys() - images["gs"].keys(),
@@ -153,14 +196,7 @@ def read_sequence(
             f"{root}: {lay.rs_images} and {lay.gs_images} names differ: only RS: "
             f"[{_first(images['rs'], only_rs)}]; only GS: [{_first(images['gs'], only_gs)}]"
         )
-    listed = set(frames.ns.tolist())
-    missing, extra = listed - images["rs"].keys(), images["rs"].keys() - listed
-    if missing or extra:
-        raise WhuFormatError(
-            f"{frames_path}: frames and images differ: listed without image (ns): "
-            f"[{', '.join(str(t) for t in sorted(missing)[:_MAX_LISTED])}]; "
-            f"images not listed: [{_first(images['rs'], extra)}]"
-        )
+    check_frames_listed(root, lay, frames, images["rs"])
     q = _columns(gt, lay.gt_columns, ("qw", "qx", "qy", "qz"))
     norm = np.linalg.norm(q, axis=1)
     if (np.abs(norm - 1.0) > 1e-3).any():
@@ -168,6 +204,7 @@ def read_sequence(
         raise WhuFormatError(f"{root / lay.gt_file}:{gt.lines[i]}: quaternion norm {norm[i]:.6f}")
     mid_row = (camera.resolution[1] - 1) / 2
     offset = 0.0 if lay.gs_instant == "first_row" else row_time_s(0.0, mid_row, row_delay)
+    gyro, acc = imu_of(imu, lay)
     return WhuSequence(
         root=root,
         layout=lay,
@@ -178,18 +215,46 @@ def read_sequence(
         rs_images=[images["rs"][int(t)] for t in frames.ns],
         gs_images=[images["gs"][int(t)] for t in frames.ns],
         imu_ns=imu.ns,
-        gyro=_columns(imu, lay.imu_columns, ("wx", "wy", "wz")) * lay.gyro_scale,
-        acc=_columns(imu, lay.imu_columns, ("ax", "ay", "az")) * lay.acc_scale,
+        gyro=gyro,
+        acc=acc,
         gt_ns=gt.ns,
         gt_t=_columns(gt, lay.gt_columns, ("tx", "ty", "tz")),
         gt_q_wxyz=q,
     )
 
 
-def _list_images(folder: Path, lay: WhuLayout, parse) -> dict[int, Path]:
-    """Images of ``folder`` named by ``lay.image_name``, keyed by their stamp in ns."""
+def check_frames_listed(
+    root: Path,
+    layout: WhuLayout,
+    frames: Table,
+    images: dict[int, Path],
+    error: type[ValueError] = WhuFormatError,
+    extra_ok: bool = False,
+) -> None:
+    """Raise ``error`` unless the frame list and the RS images name the same stamps (images not
+    listed are allowed with ``extra_ok``); the first few of each side are named."""
+    listed = set(frames.ns.tolist())
+    missing, extra = listed - images.keys(), images.keys() - listed
+    if missing or (extra and not extra_ok):
+        raise error(
+            f"{root / layout.frames_file}: frames and images differ: listed without image (ns): "
+            f"[{', '.join(str(t) for t in sorted(missing)[:_MAX_LISTED])}]; "
+            f"images not listed: [{_first(images, set() if extra_ok else extra)}]"
+        )
+
+
+def list_images(
+    folder: Path, lay: WhuLayout, error: type[ValueError] = WhuFormatError
+) -> dict[int, Path]:
+    """Images of ``folder`` named by ``lay.image_name``, keyed by their stamp in ns.
+
+    Raises:
+        InputNotFoundError: no such folder.
+        error: an image whose name does not parse.
+    """
     if not folder.is_dir():
         raise InputNotFoundError(f"{folder}: image folder not found")
+    parse = time_parser(lay.time_unit)
     prefix, suffix = lay.image_name.split("{stamp}")
     out: dict[int, Path] = {}
     for p in folder.iterdir():
@@ -199,7 +264,7 @@ def _list_images(folder: Path, lay: WhuLayout, parse) -> dict[int, Path]:
         try:
             out[parse(name[len(prefix) : len(name) - len(suffix)])] = p
         except ValueError:
-            raise WhuFormatError(f"{p}: image name must be {lay.image_name!r}") from None
+            raise error(f"{p}: image name must be {lay.image_name!r}") from None
     return out
 
 

@@ -53,10 +53,10 @@ def test_frame_done_and_meta(tmp_path):
 def test_rows_and_sequence_files(tmp_path):
     w = SequenceWriter(tmp_path, 1)
     w.prepare_folders()
-    rows = w.open_rows("pose_cam1_v1.npy", 3, 4)
+    rows = w.open_rows("row_poses", 3, 4)
     rows[:] = np.arange(72).reshape(3, 4, 6)
     assert not (w.cam_dir / "pose_cam1_v1.npy").exists()
-    w.commit_rows("pose_cam1_v1.npy", rows)
+    w.commit_rows("row_poses", rows)
     np.testing.assert_array_equal(
         np.load(w.cam_dir / "pose_cam1_v1.npy"), np.arange(72).reshape(3, 4, 6)
     )

@@ -153,3 +153,58 @@ def test_bad_input(whu_default: Path, tmp_path: Path):
 def test_bad_layouts(block, match):
     with pytest.raises(ValueError, match=match):
         WhuLayout.from_mapping(block)
+
+
+def test_recording_reader_reads_the_processing_readers_parts(whu_default: Path, tmp_path: Path):
+    """src.correct's WHU recording and the processing's reader read one sequence alike, and
+    refuse the same bad calibration (a T_cam_imu that is not rigid)."""
+    from src.data.recording import open_recording
+    from src.formats.recording import RecordingError
+
+    seq, rec = read_sequence(whu_default), open_recording(whu_default, format="whu")
+    np.testing.assert_array_equal(rec.frame_ns, seq.frame_ns)
+    assert rec.images == seq.rs_images
+    np.testing.assert_array_equal(rec.imu.ns, seq.imu_ns)
+    np.testing.assert_array_equal(rec.imu.gyro, seq.gyro)
+    np.testing.assert_array_equal(rec.imu.acc, seq.acc)
+    assert rec.camera.row_delay_s == seq.row_delay_s
+    np.testing.assert_array_equal(rec.camera.intrinsics, seq.camera.intrinsics)
+    np.testing.assert_array_equal(rec.camera.T_cam_imu, seq.camera.T_cam_imu)
+    root = tmp_path / "seq02"
+    shutil.copytree(whu_default, root)
+    calib = yaml.safe_load((root / "calib.yaml").read_text())
+    calib["T_cam_imu"][0][0] = 2.0
+    (root / "calib.yaml").write_text(yaml.safe_dump(calib))
+    with pytest.raises(WhuFormatError, match=r"T_cam_imu must be a rigid transform"):
+        read_sequence(root)
+    with pytest.raises(RecordingError, match=r"T_cam_imu must be a rigid transform"):
+        open_recording(root, format="whu")
+
+
+def test_conversion_drops_a_frame_whose_readout_overlaps_an_imu_gap(tmp_path: Path):
+    """The WHU conversion's coverage is gap-aware, as src.prepare's: IMU samples removed around
+    frame 3's readout (a 60 ms gap, longer than max_imu_gap_s = 50 ms) drop frame 3 only."""
+    import json
+
+    from src.data.whu.convert import convert_whu_sequence
+    from src.data.whu.reader import read_layout_table
+
+    root = record_dataset(
+        tmp_path / "raw", fmt="whu", seqs=[1], frames=6, seed=5, raw_resolution=[160, 128],
+        progress=False,
+    )[0]  # fmt: skip
+    frames = read_sequence(root).frame_ns
+    imu_path = root / "imu.txt"
+    table = read_layout_table(root, WhuLayout(), "imu")
+    t3 = int(frames[3])
+    gone = set(table.lines[(table.ns > t3 - 15_000_000) & (table.ns < t3 + 45_000_000)].tolist())
+    lines = imu_path.read_text().splitlines()
+    imu_path.write_text("\n".join(x for i, x in enumerate(lines, 1) if i not in gone) + "\n")
+    out = convert_whu_sequence(root, tmp_path / "p", 1, (64, 64))
+    kept = np.loadtxt(out.cam_dir / "pose_w_cam1.txt", delimiter=",", ndmin=2)[:, 0]
+    np.testing.assert_array_equal(kept, [0, 1, 2, 4, 5])
+    meta = json.loads((out.cam_dir / "prepare_meta.json").read_text())
+    assert meta["max_imu_gap_s"] == 0.05
+    # a longer tolerated gap keeps it (into another folder: the settings differ)
+    out = convert_whu_sequence(root, tmp_path / "q", 1, (64, 64), max_imu_gap_s=0.1)
+    assert out.n_frames == 6
