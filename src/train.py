@@ -59,8 +59,9 @@ def check_runnable(cfg: DictConfig) -> None:
         )
     ckpt = cfg.get("ckpt_path")
     if cfg.get("train") and ckpt and Path(str(ckpt)).is_file():
-        data = torch.load(str(ckpt), map_location="cpu", mmap=True, weights_only=False)
-        if "optimizer_states" not in data:
+        from src.evaluation.checkpoints import read_checkpoint  # weights only: no code runs
+
+        if not read_checkpoint(ckpt, "ckpt_path").resumable:
             raise UserError(
                 f"ckpt_path={ckpt} holds weights only (a best checkpoint): training cannot resume "
                 "from it. Resume from <run>/checkpoints/last.ckpt, or test it with train=false"

@@ -15,7 +15,12 @@ import pytest
 import torch
 
 from src.data.processed import open_processed_sequence
-from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model, save_checkpoint
+from src.evaluation.checkpoints import (
+    CheckpointError,
+    load_checkpoint_model,
+    safe_load_checkpoint,
+    save_checkpoint,
+)
 from src.models.spec import SPEC_KEY
 from src.utils.errors import InputNotFoundError
 from tests.test_eval import trained_runs
@@ -36,7 +41,7 @@ def _outputs(module: torch.nn.Module, kind: str) -> torch.Tensor:
 
 
 def test_spec_in_lightning_checkpoint(trained):
-    data = torch.load(trained["pose"], map_location="cpu", weights_only=False)
+    data = safe_load_checkpoint(trained["pose"])
     spec = data["hyper_parameters"][SPEC_KEY]
     seq = open_processed_sequence(trained["data"] / "seq01", require=())
     assert spec["module"] == "src.models.pose_module.RsPoseLitModule"
@@ -45,7 +50,7 @@ def test_spec_in_lightning_checkpoint(trained):
     assert spec["net"]["filters"] == [512, 256, 128, 64, 32]
     assert spec["input"]["width"] == 64 and spec["input"]["height"] == 64
     np.testing.assert_allclose(spec["input"]["intrinsics"], seq.intrinsics, rtol=1e-12)
-    depth = torch.load(trained["depth"], map_location="cpu", weights_only=False)
+    depth = safe_load_checkpoint(trained["depth"])
     assert depth["hyper_parameters"][SPEC_KEY]["net"] == {
         "_target_": "src.models.components.rsdepthnet.RsDepthNet",
         "in_channels": 1,
@@ -88,7 +93,7 @@ def test_checkpoint_loads_without_hydra_folder(trained, tmp_path, caplog, monkey
 
 def test_old_checkpoint_without_spec_loads_from_run_config(trained, tmp_path):
     """A checkpoint of the layout before the spec: rebuilt from .hydra, camera from its data."""
-    data = torch.load(trained["pose"], map_location="cpu", weights_only=False)
+    data = safe_load_checkpoint(trained["pose"])
     del data["hyper_parameters"][SPEC_KEY]
     run = tmp_path / "old_run"
     shutil.copytree(trained["pose"].parents[1] / ".hydra", run / ".hydra")

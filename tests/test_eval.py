@@ -17,7 +17,7 @@ import pytest
 import yaml
 from omegaconf import OmegaConf, open_dict
 
-from src.evaluation.checkpoints import CheckpointError
+from src.evaluation.checkpoints import CheckpointError, safe_load_checkpoint
 from src.evaluation.runner import EvalError
 from src.utils.errors import InputNotFoundError
 from tests.conftest import CONF_DIR, compose_config
@@ -152,13 +152,12 @@ def test_eval_writes_table_metrics_images(runs, tmp_path):
 def test_eval_loads_weights_only_best_checkpoints(runs, tmp_path):
     """checkpoints/best.ckpt (weights and hyper-parameters, no optimiser state) evaluates as the
     full checkpoint of the same weights does."""
-    import torch
 
     from src.eval import evaluate
 
     best = {k: runs[k].with_name("best.ckpt") for k in ("pose", "depth")}
     for path in best.values():
-        assert "optimizer_states" not in torch.load(path, map_location="cpu", weights_only=False)
+        assert "optimizer_states" not in safe_load_checkpoint(path)
     extra = ["references=[]", "save_images=none"]
     full, _ = evaluate(_eval_cfg(runs, tmp_path / "full", extra))
     ckpts = [f"pose_ckpt={best['pose']}", f"depth_ckpt={best['depth']}"]

@@ -15,7 +15,7 @@ from src.data.prepare.images import read_gray
 from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import CheckpointError, save_checkpoint
+from src.evaluation.checkpoints import CheckpointError, safe_load_checkpoint, save_checkpoint
 from src.export import export
 from src.inference.backends import load_network
 from src.inference.model_export import ExportError
@@ -140,12 +140,29 @@ def test_correct_runs_exported_networks(setup, exported, tmp_path):
         )
 
 
+def test_export_reads_the_checkpoint_once(setup, tmp_path, monkeypatch):
+    """src.export reads its checkpoint once (weights only): the kind, the export and the parity
+    check share that read."""
+    reads = []
+    load = torch.load
+
+    def counted(f, *args, **kwargs):
+        reads.append((str(f), kwargs.get("weights_only")))
+        return load(f, *args, **kwargs)
+
+    monkeypatch.setattr(torch, "load", counted)
+    ckpt = setup["ckpts"]["depth"]
+    written = _export(tmp_path, ckpt, "torchscript", tmp_path / "d.pt")
+    assert written["max_abs_diff"] <= 1e-5
+    assert [r for r in reads if r[0] == str(ckpt)] == [(str(ckpt), True)]
+
+
 def test_bad_export_settings(setup, tmp_path):
     with pytest.raises(ExportError, match=r"format must be one of \['onnx', 'torchscript'\]"):
         _export(tmp_path, setup["ckpts"]["depth"], "tflite", tmp_path / "d.x")
     with pytest.raises(CheckpointError, match=r"ckpt=.*nope\.ckpt: checkpoint file does not exist"):
         _export(tmp_path, tmp_path / "nope.ckpt", "onnx", tmp_path / "d.onnx")
-    data = torch.load(setup["ckpts"]["depth"], weights_only=False)
+    data = safe_load_checkpoint(setup["ckpts"]["depth"])
     data["hyper_parameters"]["model_spec"]["input"] = None
     torch.save(data, tmp_path / "nocam.ckpt")
     with pytest.raises(ExportError, match=r"records no input camera"):

@@ -15,6 +15,7 @@ import pytest
 from omegaconf import open_dict
 
 from src.data.processed import ProcessedFormatError
+from src.evaluation.checkpoints import safe_load_checkpoint
 from src.train import train
 from tests.conftest import CONF_DIR, ROOT, compose_config, run_app
 from tests.models.tiny_data import write_tiny
@@ -226,11 +227,16 @@ def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
     assert ckpt and Path(ckpt).name == "best.ckpt" and Path(ckpt).is_file()
     # the best checkpoint holds the weights only; last.ckpt can resume (optimiser state)
     last = Path(ckpt).with_name("last.ckpt")
-    best_data = torch.load(ckpt, map_location="cpu", weights_only=False)
-    last_data = torch.load(last, map_location="cpu", weights_only=False)
+    best_data = safe_load_checkpoint(ckpt)
+    last_data = safe_load_checkpoint(last)
     assert "optimizer_states" not in best_data and best_data["rs_phases"]["best_state"] is None
     assert "optimizer_states" in last_data and last_data["optimizer_states"][0]["state"]
     assert Path(ckpt).stat().st_size < 0.5 * last.stat().st_size
+    # ... and the one checkpoint reader tells them apart with weights_only=True
+    from src.evaluation.checkpoints import read_checkpoint
+
+    assert read_checkpoint(last).resumable and not read_checkpoint(ckpt).resumable
+    assert read_checkpoint(last).kind == read_checkpoint(ckpt).kind == "pose"
     # training cannot resume from weights only: refused by name before anything is built
     from src.utils.errors import UserError
 
@@ -250,7 +256,7 @@ def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
         f"ckpt_path={ckpt}",
     ]
     _, objects = train(_config(tmp_path / "test", whu))
-    state = torch.load(ckpt, map_location="cpu", weights_only=False)["state_dict"]
+    state = safe_load_checkpoint(ckpt)["state_dict"]
     for name, value in objects["model"].state_dict().items():
         torch.testing.assert_close(value, state[name], rtol=0, atol=0, msg=name)
     written = json.loads((tmp_path / "test" / "run" / "metrics.json").read_text())

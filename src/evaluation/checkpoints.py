@@ -47,8 +47,10 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "CheckpointError",
+    "CheckpointFile",
     "LoadedModel",
     "load_checkpoint_model",
+    "read_checkpoint",
     "run_dir_of",
     "safe_load_checkpoint",
     "save_checkpoint",
@@ -115,7 +117,12 @@ def run_dir_of(ckpt: Path) -> Path:
 
 def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
     """``torch.load(weights_only=True)``, allowing OmegaConf containers in the hyper-parameters
-    (a LightningModule that saves Hydra's DictConfig / ListConfig arguments as they are)."""
+    (a LightningModule that saves Hydra's DictConfig / ListConfig arguments as they are); the
+    tensors are memory-mapped (a resumable ``last.ckpt`` is read without copying it).
+
+    Raises:
+        CheckpointError: an object outside the allow-list, a corrupt file, no ``state_dict``.
+    """
     from collections import defaultdict
 
     from omegaconf import ListConfig
@@ -126,7 +133,7 @@ def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
     safe += [dict, list, int]
     try:
         with torch.serialization.safe_globals(safe):
-            data = torch.load(ckpt, map_location="cpu", weights_only=True)
+            data = torch.load(ckpt, map_location="cpu", weights_only=True, mmap=True)
     except Exception as err:  # unpickling refusals and corrupt files
         raise CheckpointError(
             f"{ckpt}: cannot be read as a weights-only checkpoint ({err})"
@@ -134,6 +141,78 @@ def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
     if not isinstance(data, dict) or "state_dict" not in data:
         raise CheckpointError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
     return data
+
+
+@dataclass(frozen=True)
+class CheckpointFile:
+    """A checkpoint read once (:func:`read_checkpoint`): its data and what it holds.
+
+    Attributes:
+        path: the file.
+        data: its content (weights only: no code ran while reading it).
+        target: the LightningModule class (from the model spec, or from the run's config for a
+            checkpoint saved before the spec existed), or None when neither says.
+        kind: ``"pose"`` or ``"depth"`` (:data:`KINDS`), or None for another class.
+        spec: the model spec (``src.models.spec``), or None (an older checkpoint).
+        run_dir, run_config, run_config_path: the training run folder and its composed config
+            (older checkpoints only; None otherwise, or when no ``.hydra/`` is above the file:
+            then ``target`` and ``kind`` are None and :func:`load_checkpoint_model` refuses it).
+    """
+
+    path: Path
+    data: dict[str, Any]
+    target: str | None
+    kind: str | None
+    spec: dict[str, Any] | None = None
+    run_dir: Path | None = None
+    run_config: DictConfig | None = None
+    run_config_path: Path | None = None
+
+    @property
+    def where(self) -> str:
+        """Where the model class was read (for messages)."""
+        return "its model spec" if self.spec is not None else str(self.run_config_path)
+
+    @property
+    def resumable(self) -> bool:
+        """Whether training can resume from it (it holds the optimiser states)."""
+        return "optimizer_states" in self.data
+
+
+def read_checkpoint(ckpt: str | Path, arg: str = "ckpt") -> CheckpointFile:
+    """Read a checkpoint once, weights only, with its kind: the project's one checkpoint
+    reader (``src.eval``, ``src.correct``, ``src.export``, ``src.train``'s resume check).
+
+    Args:
+        ckpt: the ``.ckpt`` file.
+        arg: the setting it came from (``pose_ckpt``), for messages.
+
+    Raises:
+        InputNotFoundError: no such file.
+        CheckpointError: unreadable as a weights-only Lightning checkpoint.
+    """
+    ckpt = Path(ckpt).expanduser()
+    if not ckpt.is_file():
+        raise InputNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")
+    data = safe_load_checkpoint(ckpt)
+    spec = (data.get("hyper_parameters") or {}).get(SPEC_KEY)
+    run_dir = cfg = cfg_path = None
+    if spec is not None:
+        spec = plain(spec)
+        target = spec.get("module")
+    else:
+        target = None
+        try:
+            run_dir = run_dir_of(ckpt.resolve())
+        except CheckpointError:
+            run_dir = None  # load_checkpoint_model says so; a resume check needs no model
+        if run_dir is not None:
+            cfg_path = run_dir / ".hydra" / "config.yaml"
+            cfg = OmegaConf.load(cfg_path)
+            target = OmegaConf.select(cfg, "model._target_", default=None)
+    target = None if target is None else str(target)
+    kind = next((k for k, t in KINDS.items() if t == target), None)
+    return CheckpointFile(ckpt, data, target, kind, spec, run_dir, cfg, cfg_path)
 
 
 def _train_camera(cfg: DictConfig) -> tuple[tuple[int, int] | None, dict[str, Any] | None]:
@@ -200,8 +279,8 @@ def _build_from_spec(
 
 
 def load_checkpoint_model(
-    ckpt: str | Path,
-    kind: str,
+    ckpt: str | Path | CheckpointFile,
+    kind: str | None,
     arg: str,
     sensors: str | None = None,
     image_size: tuple[int, int] | None = None,
@@ -210,8 +289,8 @@ def load_checkpoint_model(
     """Rebuild and load a checkpoint, checking that it is what the caller expects.
 
     Args:
-        ckpt: the ``.ckpt`` file.
-        kind: ``"pose"`` or ``"depth"``.
+        ckpt: the ``.ckpt`` file, or a :class:`CheckpointFile` already read (not read again).
+        kind: ``"pose"`` or ``"depth"``, or None (the checkpoint's own, either of the two).
         arg: the config key it came from (``pose_ckpt``), used in messages.
         sensors: the IMU setting asked for, or None (take the checkpoint's).
         image_size: ``(W, H)`` of the eval data, or None (no check).
@@ -222,29 +301,28 @@ def load_checkpoint_model(
         CheckpointError: wrong kind, sensors or image size; unreadable file; no model spec and
             no run config.
     """
-    if kind not in KINDS:
+    if kind is not None and kind not in KINDS:
         raise ValueError(f"kind must be one of {list(KINDS)}, got {kind!r}")
-    ckpt = Path(ckpt).expanduser()
-    if not ckpt.is_file():
-        raise InputNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")
-    data = safe_load_checkpoint(ckpt)
-    hp = dict(data.get("hyper_parameters") or {})
-    spec = hp.pop(SPEC_KEY, None)
-    if spec is not None:
-        spec = plain(spec)
-        target, where, run_dir = str(spec.get("module")), "its model spec", None
-    else:
-        run_dir = run_dir_of(ckpt.resolve())
-        cfg_path = run_dir / ".hydra" / "config.yaml"
-        cfg = OmegaConf.load(cfg_path)
-        target, where = OmegaConf.select(cfg, "model._target_", default=None), str(cfg_path)
+    file = ckpt if isinstance(ckpt, CheckpointFile) else read_checkpoint(ckpt, arg)
+    if file.spec is None and file.run_dir is None:
+        run_dir_of(file.path.resolve())  # raises: neither a model spec nor a run config
+    ckpt, data, target, where = file.path, file.data, file.target, file.where
+    if kind is None:
+        if file.kind is None:
+            raise CheckpointError(
+                f"{arg}={ckpt}: a {target} checkpoint ({where}), not a pose or depth network"
+            )
+        kind = file.kind
     if target != KINDS[kind]:
-        other = next((k for k, t in KINDS.items() if t == target), None)
+        other = file.kind
         hint = f" (a {other} checkpoint: give it as {other}_ckpt=...)" if other else ""
         raise CheckpointError(
             f"{arg}={ckpt} is a {target} checkpoint{hint} (model class in {where}); "
             f"{arg} needs {_KIND_NAMES[kind]} checkpoint ({KINDS[kind]})"
         )
+    hp = dict(data.get("hyper_parameters") or {})
+    hp.pop(SPEC_KEY, None)
+    spec, run_dir, cfg, cfg_path = file.spec, file.run_dir, file.run_config, file.run_config_path
     if spec is not None:
         module, net_args = _build_from_spec(arg, ckpt, spec, hp)
         model_sensors = str(getattr(module.net, "sensors", "none")) if kind == "pose" else "none"

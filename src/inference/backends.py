@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from src.evaluation.checkpoints import CheckpointError, load_checkpoint_model
+from src.evaluation.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS
 from src.models.export import read_onnx_meta, read_torchscript, uses_gyro_prior
 
-__all__ = ["BACKENDS", "Network", "backend_of", "load_network"]
+__all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
 
 BACKENDS = ("torch", "onnx", "torchscript")
 _SUFFIX = {".ckpt": "torch", ".onnx": "onnx", ".pt": "torchscript", ".ts": "torchscript"}
@@ -160,6 +160,26 @@ def _check_meta(path: Path, meta: dict[str, Any] | None, kind: str, arg: str) ->
     return meta
 
 
+def torch_network(
+    loaded: LoadedModel, device: str | torch.device = "cpu", autocast: str | None = None
+) -> Network:
+    """The :class:`Network` (``backend=torch``) of a checkpoint already rebuilt by
+    ``src.evaluation.checkpoints.load_checkpoint_model`` (not read again)."""
+    dev = torch.device(device)
+    net_args = dict(loaded.net_args or {})
+    return Network(
+        kind=loaded.kind,
+        path=loaded.ckpt,
+        backend="torch",
+        sensors=loaded.sensors,
+        camera=loaded.camera,
+        net_args=net_args,
+        label=loaded.label,
+        gyro_prior=uses_gyro_prior(net_args),
+        _run=_torch_runner(loaded.module, dev, autocast),
+    )
+
+
 def load_network(
     path: str | Path,
     kind: str,
@@ -191,19 +211,7 @@ def load_network(
     if backend == "torch":
         if path.suffix in (".onnx", ".pt", ".ts"):
             raise CheckpointError(f"{arg}={path}: backend=torch needs a .ckpt checkpoint")
-        loaded = load_checkpoint_model(path, kind, arg, device=dev)
-        net_args = dict(loaded.net_args or {})
-        return Network(
-            kind=kind,
-            path=path,
-            backend=backend,
-            sensors=loaded.sensors,
-            camera=loaded.camera,
-            net_args=net_args,
-            label=loaded.label,
-            gyro_prior=uses_gyro_prior(net_args),
-            _run=_torch_runner(loaded.module, dev, autocast),
-        )
+        return torch_network(load_checkpoint_model(path, kind, arg, device=dev), dev, autocast)
     if backend == "onnx":
         try:
             meta = read_onnx_meta(path)

@@ -1,7 +1,8 @@
 """The task behind ``python -m src.export``: checkpoint -> ONNX / TorchScript file, checked.
 
-The checkpoint is rebuilt on its own (``src.evaluation.checkpoints``); its kind (pose or depth)
-is read from it. The export needs the network's input camera (its image size); a checkpoint that
+The checkpoint is read once (``src.evaluation.checkpoints.read_checkpoint``, weights only) and
+rebuilt on its own; its kind (pose or depth) is read from it, and the parity check runs that same
+model. The export needs the network's input camera (its image size); a checkpoint that
 records none is refused. After writing, the file is run by onnxruntime / ``torch.jit`` on an
 example input and compared with the PyTorch network (``max_abs_diff``, poses in m / rad).
 """
@@ -15,16 +16,9 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
-from src.evaluation.checkpoints import (
-    DEPTH_TARGET,
-    POSE_TARGET,
-    CheckpointError,
-    load_checkpoint_model,
-    safe_load_checkpoint,
-)
-from src.inference.backends import load_network
+from src.evaluation.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
+from src.inference.backends import load_network, torch_network
 from src.models.export import export_inputs, export_onnx, export_torchscript
-from src.models.spec import SPEC_KEY
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -38,34 +32,29 @@ class ExportError(UserError):
     """The export cannot run as configured; the message names the setting."""
 
 
-def _kind_of(ckpt: Path) -> str:
-    data = safe_load_checkpoint(ckpt)
-    spec = (data.get("hyper_parameters") or {}).get(SPEC_KEY)
-    target = (spec or {}).get("module")
-    if target is None:
-        from omegaconf import OmegaConf
-
-        from src.evaluation.checkpoints import run_dir_of
-
-        cfg = OmegaConf.load(run_dir_of(ckpt.resolve()) / ".hydra" / "config.yaml")
-        target = OmegaConf.select(cfg, "model._target_", default=None)
-    kinds = {POSE_TARGET: "pose", DEPTH_TARGET: "depth"}
-    if target not in kinds:
-        raise CheckpointError(f"ckpt={ckpt}: a {target} checkpoint, not a pose or depth network")
-    return kinds[target]
+def _load(ckpt: Path) -> LoadedModel:
+    """The checkpoint rebuilt once (read by ``src.evaluation.checkpoints.read_checkpoint``,
+    weights only; its kind is the checkpoint's own)."""
+    if not ckpt.is_file():
+        raise CheckpointError(f"ckpt={ckpt}: checkpoint file does not exist")
+    return load_checkpoint_model(ckpt, None, "ckpt")
 
 
 def export_checkpoint(
-    ckpt: str | Path, fmt: str, out: str | Path, opset: int | None = None, dynamo: bool = False
+    ckpt: str | Path,
+    fmt: str,
+    out: str | Path,
+    opset: int | None = None,
+    dynamo: bool = False,
+    loaded: LoadedModel | None = None,
 ) -> dict[str, Any]:
-    """Export ``ckpt`` as ``fmt`` (``onnx`` / ``torchscript``) to ``out``; returns the metadata."""
+    """Export ``ckpt`` as ``fmt`` (``onnx`` / ``torchscript``) to ``out``; returns the metadata.
+    ``loaded``: the checkpoint already rebuilt (:func:`load_checkpoint_model`; not read again)."""
     ckpt = Path(ckpt).expanduser()
     if fmt not in FORMATS:
         raise ExportError(f"format must be one of {list(FORMATS)}, got {fmt!r}")
-    if not ckpt.is_file():
-        raise CheckpointError(f"ckpt={ckpt}: checkpoint file does not exist")
-    kind = _kind_of(ckpt)
-    loaded = load_checkpoint_model(ckpt, kind, "ckpt")
+    loaded = loaded or _load(ckpt)
+    kind = loaded.kind
     if loaded.camera is None:
         raise ExportError(
             f"ckpt={ckpt}: the checkpoint records no input camera (image size); re-save it from "
@@ -89,10 +78,16 @@ def export_checkpoint(
     return written
 
 
-def parity(ckpt: str | Path, exported: str | Path, kind: str, batch: int = 2) -> float:
-    """Largest absolute difference between the exported file and the PyTorch network on one
-    example input (poses in m / rad, depth in m)."""
-    ref = load_network(ckpt, kind, "ckpt", backend="torch")
+def parity(
+    ckpt: str | Path | LoadedModel, exported: str | Path, kind: str, batch: int = 2
+) -> float:
+    """Largest absolute difference between the exported file and the PyTorch network (the
+    checkpoint, or the model already rebuilt from it) on one example input (poses in m / rad,
+    depth in m)."""
+    if isinstance(ckpt, LoadedModel):
+        ref = torch_network(ckpt)
+    else:
+        ref = load_network(ckpt, kind, "ckpt", backend="torch")
     other = load_network(exported, kind, "out")
     inputs = export_inputs({"kind": kind, "input": ref.camera, "sensors": ref.sensors,
                             "net": ref.net_args}, batch=batch)  # fmt: skip
@@ -116,8 +111,10 @@ def run_export(cfg: DictConfig) -> dict[str, Any]:
         raise ExportError(f"format must be one of {list(FORMATS)}, got {fmt!r}")
     ckpt = Path(cfg.ckpt).expanduser()
     out = Path(cfg.out).expanduser() if cfg.get("out") else ckpt.with_suffix(FORMATS[fmt])
-    written = export_checkpoint(ckpt, fmt, out, cfg.get("opset"), bool(cfg.get("dynamo", False)))
-    diff = parity(ckpt, out, written["kind"], int(cfg.get("check_batch", 2)))
+    loaded = _load(ckpt)  # the one read of the checkpoint: export and parity share it
+    opset, dynamo = cfg.get("opset"), bool(cfg.get("dynamo", False))
+    written = export_checkpoint(ckpt, fmt, out, opset, dynamo, loaded=loaded)
+    diff = parity(loaded, out, written["kind"], int(cfg.get("check_batch", 2)))
     opset = f", opset {written['opset']}" if "opset" in written else ""
     log.info(
         f"{out}: {written['label']} ({written['kind']}) as {fmt}{opset}, input "

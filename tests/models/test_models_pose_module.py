@@ -11,6 +11,7 @@ import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
 from src.data.datamodules import ProcessedDataModule
+from src.evaluation.checkpoints import safe_load_checkpoint
 from src.models.components import RsPoseNet
 from src.models.pose_module import RsPoseLitModule
 from tests.models.tiny_data import write_tiny
@@ -111,7 +112,7 @@ def test_phase_switch_restores_best_phase1_weights(base_run):
 def test_resume_in_phase2_continues_phase2(tiny_root, base_run, tmp_path):
     out, _ = base_run
     ckpt = out / "ckpt" / "epoch=2.ckpt"  # after the first phase-2 epoch
-    saved = torch.load(ckpt, map_location="cpu", weights_only=False)
+    saved = safe_load_checkpoint(ckpt)
     assert saved["rs_phases"]["active_phase"] == 1
     assert saved["optimizer_states"][0]["param_groups"][0]["lr"] == 1e-4
 
@@ -129,9 +130,7 @@ def test_resume_in_phase2_continues_phase2(tiny_root, base_run, tmp_path):
 def test_resume_at_the_boundary_switches(tiny_root, base_run, tmp_path):
     out, rec1 = base_run
     ckpt = out / "ckpt" / "epoch=1.ckpt"  # last phase-1 epoch
-    assert (
-        torch.load(ckpt, map_location="cpu", weights_only=False)["rs_phases"]["active_phase"] == 0
-    )
+    assert safe_load_checkpoint(ckpt)["rs_phases"]["active_phase"] == 0
 
     rec = Recorder()
     _trainer(tmp_path, 3, [rec]).fit(_module(), datamodule=_dm(tiny_root), ckpt_path=ckpt)
@@ -147,7 +146,7 @@ def test_checkpoints_hold_the_best_weights_once(base_run):
     its own weights; otherwise it says "state_dict" (no second copy)."""
     out, rec = base_run
     for epoch in range(4):
-        saved = torch.load(out / "ckpt" / f"epoch={epoch}.ckpt", map_location="cpu")
+        saved = safe_load_checkpoint(out / "ckpt" / f"epoch={epoch}.ckpt")
         best = saved["rs_phases"]["best_state"]
         start = 0 if epoch < 2 else 2  # the phase-2 switch starts a new best
         best_epoch = min(range(start, epoch + 1), key=lambda e: rec.val[e][0])
