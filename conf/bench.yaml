@@ -3,9 +3,10 @@
 # and runs src/benchmarks/<name>.py. Results print as a table and land in bench.json in the run
 # folder.
 
+# target: null, so that `python -m src.bench --help` works without one (the run then asks for it)
 defaults:
   - _self_
-  - target: ???
+  - target: null
   - paths: default
   - extras: default
   - hydra: default

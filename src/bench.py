@@ -41,6 +41,11 @@ def flatten(results: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def run_benchmark(cfg: DictConfig) -> dict[str, Any]:
     """Run the target of ``cfg.target`` and return ``{"target", "machine", "results"}``."""
+    if cfg.get("target") is None:
+        targets = sorted(
+            p.stem for p in (Path(__file__).parents[1] / "conf" / "target").glob("*.yaml")
+        )
+        raise UserError(f"give target=<name>, one of {targets} (python -m src.bench --help)")
     name = cfg.target.get("name")
     if not name:
         raise UserError("conf/target/<name>.yaml must set `name: <name>`")

@@ -94,8 +94,14 @@ def test_entry_configs_compose(name, tmp_path):
 
 
 def test_bench_needs_a_target():
-    with pytest.raises(Exception, match="target"):
-        compose_config("bench")
+    """The bench config composes without a target (its --help works); running it asks for one."""
+    from src.bench import run_benchmark
+    from src.utils.errors import UserError
+
+    cfg = compose_config("bench")
+    assert cfg.get("target") is None
+    with pytest.raises(UserError, match=r"give target=<name>, one of \['correct', 'prepare'"):
+        run_benchmark(cfg)
 
 
 @pytest.mark.parametrize("trainer", ["default", "cpu", "ddp_sim"])

@@ -459,6 +459,10 @@ def test_video_and_slam_exports(recordings, tmp_path):
     k, size, mode = read_dso_camera(out / "dso" / "camera.txt")
     np.testing.assert_allclose(k, s["camera"]["intrinsics"], rtol=1e-8)
     assert size == RAW and mode == "none" and len(list((out / "dso" / "images").glob("*.png"))) == 6
+    # the DSO frames are the corrected PNG files themselves (linked, not encoded again)
+    for i, t in enumerate(exported.frame_ns):
+        dso_frame = out / "dso" / "images" / f"{i:05d}.png"
+        assert dso_frame.read_bytes() == (out / "frames" / f"{t}.png").read_bytes()
 
 
 # ------------------------------------------------------------------------ time offset, prior

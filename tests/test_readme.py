@@ -292,6 +292,21 @@ def test_help_lists_the_apps_own_groups(monkeypatch, capsys):
         assert "paths" in listed and "hydra/launcher" in listed
     assert groups("prepare")["flow"] == ["dis", "raft"]
     assert groups("eval")["experiment"] == ["generalization_whu"]
+    # src.bench needs no target for its help; a run without one asks for it by name
+    assert groups("bench")["target"] == ["correct", "prepare", "rectify", "sim", "train"]
+    assert run_app("bench", [], monkeypatch) == 2
+    assert "error: give target=<name>, one of ['correct'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("app", ["train", "eval", "prepare", "simulate", "correct", "export"])
+def test_cfg_job_resolve_prints_the_resolved_config(app, monkeypatch, capsys):
+    """``--cfg job --resolve`` works for every app (a resolver's list, e.g. the W&B tags, can be
+    stored back into the config)."""
+    assert run_app(app, ["--cfg", "job", "--resolve"], monkeypatch) == 0
+    out = capsys.readouterr().out
+    assert "${" not in out and "task_name:" in out
+    if app == "train":
+        assert "- sensors=full" in out  # ${concat:${tags},[...]} resolved
 
 
 def test_no_double_slash_in_paths():

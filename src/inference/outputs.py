@@ -19,8 +19,7 @@ side video and the corrected sequence in the layouts SLAM systems read.
 from __future__ import annotations
 
 import os
-import shutil
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from src.formats.recording import Recording, RsCamera
 from src.formats.textio import format_time
 from src.inference.stream import FrameResult
 from src.odometry.dso_export import export_dso_sequence
-from src.utils.io import atomic_write, temp_path
+from src.utils.io import atomic_write, link_or_copy, temp_path
 
 __all__ = [
     "EXPORTS",
@@ -107,21 +106,12 @@ class SideBySideVideo:
         return self.path
 
 
-def _frames(frames_dir: Path, out_ns: Sequence[int]) -> Iterator[np.ndarray]:
-    for t in out_ns:
-        image = cv2.imread(str(frames_dir / f"{int(t)}.png"), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            raise FileNotFoundError(f"{frames_dir / f'{int(t)}.png'}: corrected frame missing")
-        yield image
-
-
 def export_dso(out_dir: Path, out_ns: Sequence[int], undist: Undistortion) -> Path:
     """The corrected frames in DSO's layout under ``out_dir/dso``."""
     stamps = (np.asarray(out_ns, dtype=np.int64) - int(out_ns[0])).astype(np.float64) * 1e-9
     stamps += int(out_ns[0]) * 1e-9
-    return export_dso_sequence(
-        out_dir / "dso", _frames(out_dir / "frames", out_ns), stamps, undist.intrinsics, undist.size
-    )
+    frames = [out_dir / "frames" / f"{int(t)}.png" for t in out_ns]  # linked, not re-encoded
+    return export_dso_sequence(out_dir / "dso", frames, stamps, undist.intrinsics, undist.size)
 
 
 def export_euroc(
@@ -136,12 +126,8 @@ def export_euroc(
     data.mkdir(parents=True, exist_ok=True)
     for t in out_ns:
         src, dst = out_dir / "frames" / f"{int(t)}.png", data / f"{int(t)}.png"
-        if dst.is_file():
-            continue
-        try:
-            os.link(src, dst)
-        except OSError:
-            shutil.copyfile(src, dst)
+        if not dst.is_file():
+            link_or_copy(src, dst)
     atomic_write(cam_dir / "data.csv", images_csv_text(np.asarray(out_ns, dtype=np.int64)))
     atomic_write(
         cam_dir / "sensor.yaml",

@@ -108,6 +108,9 @@ class RsPoseLitModule(L.LightningModule):
             raise ValueError("phases must list at least one phase")
         self.active_phase = 0
         self._best_epe = float("inf")  # best val/epe of the running phase
+        # the validation gyro reference of this fit: data only (no weights), so computed on the
+        # first full validation epoch and reused (None until then)
+        self._val_gyro: dict[str, Any] | None = None
         self._best_state: dict[str, torch.Tensor] | None = None  # its weights
         self.train_loss = MeanMetric()
         self.val_loss, self.val_pose_loss, self.test_pose_loss = (
@@ -142,6 +145,7 @@ class RsPoseLitModule(L.LightningModule):
         )
 
     def on_fit_start(self) -> None:
+        self._val_gyro = None
         total = sum(p.epochs for p in self.phases)
         if self.trainer.max_epochs not in (None, -1, total):
             log.warning(
@@ -311,7 +315,13 @@ class RsPoseLitModule(L.LightningModule):
         self.val_pose_loss(ploss, weight=b)
         self.val_loss(ploss if self.phase.loss == "pose" else self._epe_loss(pred, batch), weight=b)
         self._keep_examples(batch, flow)
-        self._update_gyro_reference(batch, self.val_gyro_metrics)
+        if self._cached_val_gyro() is None:  # once per fit: it does not change with the weights
+            self._update_gyro_reference(batch, self.val_gyro_metrics)
+
+    def _cached_val_gyro(self) -> dict[str, Any] | None:
+        """The validation gyro reference of this fit's first full validation, or None (not yet,
+        or a validation outside a fit)."""
+        return self._val_gyro if self.trainer.state.fn == "fit" else None
 
     def on_validation_epoch_start(self) -> None:
         self._examples = None
@@ -319,8 +329,12 @@ class RsPoseLitModule(L.LightningModule):
     def on_validation_epoch_end(self) -> None:
         res = self.val_metrics.compute()
         self.val_metrics.reset()
-        gyro = self.val_gyro_metrics.compute()
-        self.val_gyro_metrics.reset()
+        gyro = self._cached_val_gyro()
+        if gyro is None:
+            gyro = self.val_gyro_metrics.compute()
+            self.val_gyro_metrics.reset()
+            if self.trainer.state.fn == "fit" and not self.trainer.sanity_checking:
+                self._val_gyro = gyro  # a full validation set: the same in every later epoch
         self.log_dict(
             {
                 "val/loss": self.val_loss.compute(),

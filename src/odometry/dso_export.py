@@ -20,7 +20,8 @@ line ``none`` keeps the images as they are (already rectified pinhole images); `
 make DSO crop to the valid area of an undistortion.
 
 Writers write each file under a temporary name and rename it, so an interrupted export never
-leaves a half-written file; finished frames are not rewritten (resumable).
+leaves a half-written file; finished frames are not rewritten (resumable). A frame given as a PNG
+file is linked (or copied) as it is, never decoded and encoded again; its header is checked.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from src.utils.io import save_png_atomic, save_text_atomic
+from src.utils.io import link_or_copy, save_png_atomic, save_text_atomic
 
 __all__ = ["export_dso_sequence", "read_dso_camera"]
 
@@ -40,9 +41,22 @@ DSO_COMMAND = (
 )
 
 
+def _png_header(path: Path) -> tuple[tuple[int, int], str]:
+    """``(H, W)`` and the Pillow mode of a PNG file, from its header (the pixels stay encoded)."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            if img.format != "PNG":
+                raise ValueError(f"{path}: not a PNG file ({img.format})")
+            return (img.height, img.width), img.mode
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: frame file missing") from None
+
+
 def export_dso_sequence(
     out_dir: str | Path,
-    images: Iterable[np.ndarray],
+    images: Iterable[np.ndarray | Path],
     timestamps_s: np.ndarray,
     intrinsics: np.ndarray,
     size: tuple[int, int],
@@ -53,7 +67,8 @@ def export_dso_sequence(
 
     Args:
         out_dir: target folder (created).
-        images: ``n`` ``(H, W)`` uint8 grey images (any iterable; consumed once).
+        images: ``n`` ``(H, W)`` uint8 grey images, or the 8-bit grey PNG files holding them
+            (linked as they are; any iterable, consumed once).
         timestamps_s: ``(n,)`` frame times in seconds.
         intrinsics: ``(4,)`` pinhole ``fx, fy, cx, cy`` in pixels (OpenCV convention).
         size: ``(W, H)`` of the images.
@@ -86,15 +101,22 @@ def export_dso_sequence(
         i = n - 1
         if i >= len(stamps):
             raise ValueError(f"export_dso_sequence: more images than the {len(stamps)} timestamps")
-        if img.shape != (H, W) or img.dtype != np.uint8:
+        if isinstance(img, str | Path):
+            shape, kind = _png_header(Path(img))
+        else:
+            shape, kind = img.shape, str(img.dtype)
+        if shape != (H, W) or kind not in ("uint8", "L"):
             raise ValueError(
-                f"export_dso_sequence: image {i} must be ({H}, {W}) uint8, "
-                f"got {img.shape} {img.dtype}"
+                f"export_dso_sequence: image {i}{f' ({img})' if isinstance(img, Path) else ''} "
+                f"must be ({H}, {W}) uint8 grey, got {shape} {kind}"
             )
         path = img_dir / f"{i:05d}.png"
         if path.is_file():
             continue
-        save_png_atomic(path, img)
+        if isinstance(img, str | Path):
+            link_or_copy(img, path)
+        else:
+            save_png_atomic(path, img)
     if n != len(stamps):
         raise ValueError(f"export_dso_sequence: {n} images but {len(stamps)} timestamps")
     save_text_atomic(

@@ -24,6 +24,7 @@ __all__ = [
     "TMP_MARK",
     "atomic_path",
     "atomic_write",
+    "link_or_copy",
     "remove_stray_temps",
     "save_json_atomic",
     "save_npy_atomic",
@@ -105,6 +106,20 @@ def save_png_atomic(path: str | Path, image: np.ndarray) -> Path:
     if not ok:
         raise ValueError(f"{path}: OpenCV could not encode an image of shape {image.shape}")
     return atomic_write(path, buf.tobytes())
+
+
+def link_or_copy(src: str | Path, dst: str | Path) -> Path:
+    """``dst`` as a hard link of ``src`` where the file system allows, else a copy (written under
+    a temporary name and renamed, as every writer here); the bytes are never decoded."""
+    import shutil
+
+    dst = Path(dst)
+    with atomic_path(dst) as tmp:
+        try:
+            os.link(src, tmp)
+        except OSError:
+            shutil.copyfile(src, tmp)
+    return dst
 
 
 def remove_stray_temps(folder: str | Path, recursive: bool = True) -> int:

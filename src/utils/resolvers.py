@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
-from omegaconf import OmegaConf
+from omegaconf import ListConfig, OmegaConf
 
 
-def concat(*lists) -> list:
-    """``${concat:${tags},[a,b]}`` -> one list with the items of every argument, in order."""
+def concat(*lists) -> ListConfig:
+    """``${concat:${tags},[a,b]}`` -> one list with the items of every argument, in order (a
+    ``ListConfig``: a plain list cannot be stored back by ``OmegaConf.resolve``, which
+    ``--cfg job --resolve`` runs)."""
     out = []
     for items in lists:
         if items is None:
             continue
         is_list = isinstance(items, list | tuple) or OmegaConf.is_list(items)
         out.extend(items if is_list else [items])
-    return out
+    return OmegaConf.create(out)
 
 
 def phase_epochs(phases, default=None):

@@ -260,3 +260,35 @@ def test_test_metrics_hold_the_gyro_and_oracle_references_of_the_eval(tiny_root,
     assert depth["test/seq02/oracle/epe_input"] == pytest.approx(
         pose["test/seq02/epe_input"], rel=1e-4
     )
+
+
+def test_validation_gyro_reference_is_scored_once_per_fit(tiny_root, tmp_path, monkeypatch):
+    """The gyro-integration reference of the validation set depends on the data only: it is
+    computed on the first full validation (after the sanity check) and logged unchanged after."""
+    import src.models.pose_module as pm
+
+    calls = []
+    real = pm.gyro_flow
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pm, "gyro_flow", counted)
+
+    class Logged(Callback):
+        def __init__(self):
+            self.values = []
+
+        def on_validation_end(self, trainer, pl_module):
+            if not trainer.sanity_checking:
+                self.values.append(float(trainer.callback_metrics["val/gyro_integration/epe"]))
+
+    logged = Logged()
+    dm = _dm(tiny_root)
+    phases = [{"loss": "pose", "epochs": 3, "lr": 1e-3}]
+    _trainer(tmp_path, 3, [logged]).fit(_module(phases), datamodule=dm)
+    val_batches = len(dm.val_dataloader())
+    sanity = min(2, val_batches)  # Lightning's num_sanity_val_steps
+    assert len(calls) == sanity + val_batches  # not sanity + 3 x val_batches
+    assert len(logged.values) == 3 and len(set(logged.values)) == 1 and logged.values[0] > 0

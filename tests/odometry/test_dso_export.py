@@ -44,3 +44,36 @@ def test_export_rejects_bad_input(tmp_path):
         export_dso_sequence(tmp_path / "a", [img, img], np.zeros(3), np.ones(4), (10, 8))
     with pytest.raises(ValueError, match=r"image 0 must be \(8, 10\) uint8"):
         export_dso_sequence(tmp_path / "b", [img.T], np.zeros(1), np.ones(4), (10, 8))
+
+
+def test_png_frames_are_linked_not_encoded_again(tmp_path):
+    """Frames given as PNG files (src.correct's frames/) reach DSO's layout byte for byte, in
+    their (any) PNG encoding; a file of another size or a colour one is refused by name."""
+    rng = np.random.default_rng(1)
+    src = tmp_path / "frames"
+    src.mkdir()
+    paths = []
+    for i in range(2):
+        paths.append(src / f"{i}.png")
+        # an encoding DSO's writer would not choose (no compression): a re-encode changes bytes
+        cv2.imwrite(
+            str(paths[-1]),
+            rng.integers(0, 256, (8, 10), np.uint8),
+            [cv2.IMWRITE_PNG_COMPRESSION, 0],
+        )
+    out = export_dso_sequence(
+        tmp_path / "dso", paths, np.array([0.0, 0.05]), np.array([9.0, 9, 4.5, 3.5]), (10, 8)
+    )
+    for i, p in enumerate(paths):
+        assert (out / "images" / f"{i:05d}.png").read_bytes() == p.read_bytes()
+    colour = tmp_path / "c.png"
+    cv2.imwrite(str(colour), np.zeros((8, 10, 3), np.uint8))
+    with pytest.raises(ValueError, match=r"image 0 \(.*c\.png\) must be \(8, 10\) uint8 grey"):
+        export_dso_sequence(
+            tmp_path / "x", [colour], np.zeros(1), np.array([9.0, 9, 4.5, 3.5]), (10, 8)
+        )
+    with pytest.raises(ValueError, match=r"must be \(8, 10\) uint8 grey, got \(8, 9\)"):
+        cv2.imwrite(str(colour), np.zeros((8, 9), np.uint8))
+        export_dso_sequence(
+            tmp_path / "y", [colour], np.zeros(1), np.array([9.0, 9, 4.5, 3.5]), (10, 8)
+        )
