@@ -4,8 +4,11 @@ pipeline, checkpoint loading, WHU-style generalisation and figures.
 - ``metrics``: EPE / Ratio definitions, ``metrics.json`` keys, the Table 2 layout.
 - ``references``: gyro integration (rotation-only row poses from the row gyroscope).
 - ``pipeline``: one processed sequence through depth + pose networks and references, scored.
-- ``checkpoints``: a LightningModule rebuilt from its run's saved config, weights-only loading.
+- ``checkpoints``: the one checkpoint reader (weights only) and a LightningModule rebuilt from
+  its model spec (or its run's saved config).
 - ``runner``: ``python -m src.eval`` (tables, images, odometry check, DSO export).
 - ``whu`` / ``generalization``: WHU-style sequences in the processed layout; paper §4.4.
 - ``figures``: ablation bar chart, Fig. 8 edge overlays.
+- ``report``: the paper tables of finished runs (ablation, Table 1, simulated Table 2), the
+  library of ``python -m src.report``.
 """
