@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -88,9 +89,11 @@ def test_entry_configs_compose(name, tmp_path):
     cfg = compose_config(name, overrides, output_dir=tmp_path)
     resolve_all(cfg)
     assert cfg.paths.output_dir == str(tmp_path)
-    assert cfg.hydra.run.dir.endswith(cfg.hydra.run.dir.split("/")[-1])
-    assert f"/{name}/runs/" in cfg.hydra.run.dir
-    assert f"/{name}/multiruns/" in cfg.hydra.sweep.dir
+    # logs/<task>/runs/<date>_<time> and logs/<task>/multiruns/<date>_<time>/<job number>
+    stamp = r"\d{4}-\d{2}-\d{2}_\d{2}-\d{2}-\d{2}"
+    log_dir = re.escape(str(tmp_path / "logs"))
+    assert re.fullmatch(rf"{log_dir}/{name}/runs/{stamp}", cfg.hydra.run.dir), cfg.hydra.run.dir
+    assert re.fullmatch(rf"{log_dir}/{name}/multiruns/{stamp}", cfg.hydra.sweep.dir)
 
 
 def test_bench_needs_a_target():

@@ -13,15 +13,26 @@ from tests.conftest import compose_config
 
 
 def test_fig8_layout_and_red_edges():
-    rng = np.random.default_rng(0)
-    gs = [np.zeros((20, 30), np.uint8) for _ in range(2)]
-    for g in gs:
-        g[5:15, 10:20] = 200  # a square: Canny edges on its border
-    rs = [rng.integers(0, 50, (20, 30), dtype=np.uint8) for _ in range(2)]
-    img = fig8(rs, rs, gs, gap=4)
-    assert img.shape == (2 * 20 + 4, 2 * 30 + 4, 3)
-    red = (img[..., 2] == 255) & (img[..., 0] == 0) & (img[..., 1] == 0)
-    assert red[:20, :30].sum() > 20 and red[:20, 30:34].sum() == 0  # white separator column
+    """Top row: the RS images, bottom row: the corrected ones, each column with its own GS
+    image's Canny edges in red; white separators. Every input differs, so a swapped panel, row
+    or edge map fails."""
+    h, w, gap = 20, 30, 4
+    gs = [np.zeros((h, w), np.uint8) for _ in range(2)]
+    gs[0][5:15, 4:12] = 200  # a square on the left: Canny edges on its border
+    gs[1][3:10, 16:27] = 200  # another one, on the right
+    rs = [np.full((h, w), 10 + i, np.uint8) for i in range(2)]
+    corrected = [np.full((h, w), 100 + i, np.uint8) for i in range(2)]
+    img = fig8(rs, corrected, gs, gap=gap)
+    assert img.shape == (2 * h + gap, 2 * w + gap, 3) and img.dtype == np.uint8
+    red = np.array([0, 0, 255], np.uint8)
+    for r, row in enumerate((rs, corrected)):
+        for c in range(2):
+            panel = img[r * (h + gap) : r * (h + gap) + h, c * (w + gap) : c * (w + gap) + w]
+            edges = cv2.Canny(gs[c], 50, 150) > 0  # the reference, computed independently
+            assert edges.sum() > 20
+            np.testing.assert_array_equal(panel[edges], np.broadcast_to(red, (edges.sum(), 3)))
+            np.testing.assert_array_equal(panel[~edges], np.full(((~edges).sum(), 3), row[c][0, 0]))
+    assert (img[:, w : w + gap] == 255).all() and (img[h : h + gap] == 255).all()
 
 
 @pytest.fixture(scope="module")

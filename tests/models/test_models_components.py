@@ -26,6 +26,15 @@ def test_rsposenet_one_pose_per_row(nets, h, w):
     assert out.shape == (2, h, 6)
     # LSTM output (tanh range) scaled by 10
     assert out.abs().max() <= 10.0
+    # one pose per row, in row order: the LSTM runs down the rows, so the IMU of row k moves the
+    # poses of rows k.. and none above; the other image of the batch is untouched
+    k = h // 2
+    bumped = imu.clone()
+    bumped[0, k] += 1.0
+    with torch.no_grad():
+        moved = (nets["full"](image, bumped) - out).abs().amax(-1)
+    assert moved[0, :k].max() == 0 and moved[0, k] > 1e-4 and moved[0, k:].min() > 0
+    assert moved[1].max() == 0
 
 
 def test_rsposenet_rejects_sizes_not_divisible_by_32(nets):
@@ -91,9 +100,19 @@ def test_rsdepthnet_full_size_nonnegative(h, w):
         depth = net(torch.rand(2, 1, h, w))
         scales = net.forward_multiscale(torch.rand(1, 1, 128, 128))
     assert depth.shape == (2, h, w)
-    assert (depth >= 0).all()
+    assert (depth >= 0).all() and depth.max() > 0 and depth.std() > 0  # ReLU output, not dead
     # stride 64 down to stride 2, one prediction per level (coarsest + five decoder levels)
     assert [s.shape[-1] for s in scales] == [2, 4, 8, 16, 32, 64]
+    # full size: pixel (v, u) of the output is the depth of input pixel (v, u) (the padding to a
+    # multiple of 64 goes right and down, and is cropped off); each image of a batch on its own
+    image = torch.rand(2, 1, h, w)
+    pad = (0, -w % 64, 0, -h % 64)
+    with torch.no_grad():
+        depth = net(image)
+        padded = net(torch.nn.functional.pad(image, pad, mode="replicate"))
+        first = net(image[:1])
+    torch.testing.assert_close(padded[:, :h, :w], depth, rtol=0, atol=1e-6)
+    torch.testing.assert_close(first, depth[:1], rtol=0, atol=1e-6)
 
 
 def test_backbone_weights_from_a_local_file(tmp_path):

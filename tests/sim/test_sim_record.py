@@ -13,14 +13,43 @@ from src.utils.io import TMP_MARK, temp_path
 
 
 def test_layout_of_a_sequence(tiny_recording: Path):
+    """The TUM-RS files of docs/formats.md and nothing else, read with independent parsers: the
+    frame times of the time base (sequence N: N * 1000 s + 1 s, then 1 / fps apart), the same
+    names in both cameras and times.txt, 160 x 128 grey images, the IMU at its rate, the mocap
+    rows, and a camchain stating the truth's row delay."""
+    import cv2
+    import numpy as np
+    import yaml
+
     seq = tiny_recording / "dataset-seq1"
-    for rel in ("dso/camchain.yaml", "dso/imu.txt", "dso/gt_imu.csv", "dso/cam0/times.txt"):
-        assert (seq / rel).is_file(), rel
-    for name in ("meta.json", "rig.json", "scene.json", "trajectory.json", "biases.csv"):
-        assert (seq / "sim" / name).is_file(), name
-    cam0 = sorted(p.name for p in (seq / "dso/cam0/images").iterdir())
-    cam1 = sorted(p.name for p in (seq / "dso/cam1/images").iterdir())
-    assert cam0 == cam1 and len(cam0) == 3
+    meta = json.loads((seq / "sim" / "meta.json").read_text())
+    frame_ns = [1_001_000_000_000 + round(k * 1e9 / 20.0) for k in range(3)]
+    assert meta["frame_ns"] == frame_ns
+    names = [f"{t}.png" for t in frame_ns]
+    files = {str(p.relative_to(seq)) for p in seq.rglob("*") if p.is_file()}
+    texts = {"dso/camchain.yaml", "dso/imu.txt", "dso/gt_imu.csv", "dso/cam0/times.txt"}
+    truth = {f"sim/{n}" for n in ("meta.json", "rig.json", "scene.json", "trajectory.json")}
+    images = {f"dso/{cam}/images/{n}" for cam in ("cam0", "cam1") for n in names}
+    assert files == texts | truth | images | {"sim/biases.csv"}
+    for rel in sorted(images):
+        img = cv2.imread(str(seq / rel), cv2.IMREAD_UNCHANGED)
+        assert img.shape == (128, 160) and img.dtype == np.uint8 and img.std() > 1, rel
+    times = np.loadtxt(seq / "dso/cam0/times.txt", comments="#", dtype=str)
+    assert times[:, 0].tolist() == [str(t) for t in frame_ns]
+    np.testing.assert_allclose(times[:, 1].astype(float), np.array(frame_ns) * 1e-9, atol=1e-9)
+    imu = np.loadtxt(seq / "dso/imu.txt", comments="#")
+    assert imu.shape[1] == 7 and np.all(np.diff(imu[:, 0]) > 0)
+    np.testing.assert_allclose(
+        np.diff(imu[:, 0]), 1e9 / meta["settings"]["imu"]["rate_hz"], rtol=1e-6
+    )
+    assert imu[0, 0] <= frame_ns[0] and imu[-1, 0] >= frame_ns[-1] + meta["readout_s"] * 1e9
+    gt = np.loadtxt(seq / "dso/gt_imu.csv", delimiter=",", comments="#")
+    assert gt.shape[1] == 8
+    np.testing.assert_allclose(np.linalg.norm(gt[:, 4:], axis=1), 1.0, atol=1e-9)
+    chain = yaml.safe_load((seq / "dso/camchain.yaml").read_text())
+    assert chain["cam0"]["resolution"] == chain["cam1"]["resolution"] == [160, 128]
+    assert chain["cam1"]["line_delay"] == meta["row_delay_s"] and "line_delay" not in chain["cam0"]
+    assert np.asarray(chain["cam1"]["T_cn_cnm1"]).shape == (4, 4)
 
 
 def test_same_seed_gives_identical_files(tiny_recording: Path, tmp_path: Path, tiny, tree_bytes):

@@ -105,8 +105,12 @@ def test_other_settings_are_refused(sim_raw, sim_processed, tmp_path, checksums)
     out = tmp_path / "out"
     shutil.copytree(sim_processed, out)
     before = checksums(out)
+    # the one differing setting is named with both values, and nothing else differs
     with pytest.raises(
-        ValueError, match=r"other settings \(options\.consistency_px|consistency_px"
+        ValueError,
+        match=r"seq01/cam1/prepare_meta\.json: this folder was prepared with other settings "
+        r"\(options: \{[^}]*'consistency_px': 1\.0[^}]*\} -> \{[^}]*'consistency_px': 0\.5[^}]*\}\); "
+        r"use another out_dir",
     ):
         run(sim_raw, out, consistency_px=0.5)
     assert checksums(out) == before
