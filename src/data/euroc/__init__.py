@@ -1,17 +1,6 @@
-"""EuRoC / ASL recordings with a Kalibr camchain: reader, camchain parsing and writing."""
+"""EuRoC / ASL recordings with a Kalibr camchain: the reader (the camchain itself is read and
+written by :mod:`src.formats.kalibr`, the project's one camchain reader and writer)."""
 
-from src.formats.kalibr import (
-    camchain_block,
-    camera_from_camchain,
-    kalibr_camchain_text,
-    read_camchain,
-)
 from src.data.euroc.reader import read_euroc_recording
 
-__all__ = [
-    "camchain_block",
-    "camera_from_camchain",
-    "kalibr_camchain_text",
-    "read_camchain",
-    "read_euroc_recording",
-]
+__all__ = ["read_euroc_recording"]
