@@ -1,32 +1,9 @@
 """Paper tables from finished runs: ``python -m src.report <multirun folder> [options]``.
 
-- **Ablation table** (paper Table 2b, IMU ablation; SMARSC and the references as extra columns when
-  present): every job folder below the multirun folder that holds ``metrics.json`` and
-  ``.hydra/config.yaml`` is one column, named by its model (VelocityNet = SMARSC, RsPoseNet by
-  ``model.sensors``: none / acc / gyr / full -> None / Acc. / Gyr. / Full). Rows: EPE and Ratio
-  per test sequence (keys ``test/seqNN/epe``, ``test/seqNN/ratio``, ``test/seqNN/epe_input``),
-  and the input EPE as its own column. Jobs of the same column (e.g. seeds) are averaged.
-  Written as ``ablation.md``, ``ablation.csv`` and ``ablation.png`` (bar chart of the EPE).
-- **Data-verification table** (paper Table 1), with ``--verify <verify report JSON>`` (written by
-  ``python -m src.prepare verify=true`` as ``verify_report.json`` in the processed folder): EPE
-  of RS (input), GS1 (0 by definition), constant velocity and the prediction (``--eval <eval run
-  folder>``: its ``metrics.json``), and the ATE of the downstream VO per input when
-  ``--odometry <odometry.json>`` is given.
-
-- **Simulated Table 2** (``--table2``; sweep: ``python -m src.train --multirun sweep=sim_table2``):
-  per test sequence the mean and spread over seeds of EPE and Ratio of every method (SMARSC, None,
-  Acc., Gyr., Full, the gyro-prior RsPoseNet), of gyro integration (logged by every pose job's
-  test on the same frames) and of the oracle (ground-truth poses with the predicted depth, logged
-  by the RsDepthNet job's test); the wall time, commit and machine of every job (its
-  ``run_info.json``); the sweep's command. Written as ``sim_table2.md``, ``sim_table2.csv`` (one
-  row per method, sequence and seed, with the job's exact overrides quoted for a shell:
-  ``python -m src.train <overrides>`` reproduces the row) and ``sim_table2.png``.
-  ``--curve <multirun>`` adds the EPE of jobs that differ in ``data.train_frames`` (a learning
-  curve), ``--realistic <multirun>`` the gyro prior against gyro integration on a recording with
-  IMU calibration errors.
-
-Everything is read from files; nothing is recomputed. The tables are made by
-:mod:`src.evaluation.report`; this module is the command line only.
+The command line only: the ablation table (a multirun folder), the data-verification table
+(``--verify``, with ``--eval`` / ``--odometry``) and the simulated Table 2 (``--table2``, with
+``--curve`` / ``--realistic``) are made by :mod:`src.evaluation.report`, whose docstring says what
+each holds. Everything is read from files; nothing is recomputed.
 """
 
 from __future__ import annotations
