@@ -5,6 +5,7 @@
 # data, so the dashboard's ablation view is "group by model.sensors" (or by tag).
 wandb:
   _target_: lightning.pytorch.loggers.wandb.WandbLogger
+  _convert_: all # plain lists and dicts for wandb (the tags below are a config list)
   name: null # run name; null lets wandb pick one
   save_dir: ${paths.output_dir}
   offline: true
