@@ -13,12 +13,12 @@ defaults:
 
 task_name: correct
 
-# the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL) or a WHU-style
-# sequence folder
+# the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL), a WHU-style
+# sequence folder, a video file, a ROS bag (.bag file, ROS 2 bag folder, .db3, .mcap)
 input: null
 # where frames/<ns>.png, camera.yaml, times.txt, summary.json go
 out_dir: null
-# auto | tumrs | euroc | whu
+# auto | tumrs | euroc | whu | video | gcsv | rosbag1 | rosbag2 | mcap
 format: auto
 # EuRoC: the Kalibr camchain (null = the one *camchain*.yaml in the sequence folder or mav0/) and
 # the camera (mav0/<camera>/ and the camchain block of the same name)
@@ -26,6 +26,21 @@ calib: null
 camera: cam0
 # WHU-style: the layout (a YAML file with a layout: block; null = conf/data/whu.yaml)
 whu_layout: null
+# videos (format=video: an MP4 / MOV with the gyro in its metadata, GoPro; format=gcsv: any video
+# with a Gyroflow .gcsv log, default <video stem>.gcsv beside it): the Gyroflow lens profile JSON,
+# the .gcsv, the IMU axes -> camera axes (3 letters, e.g. YxZ; null = the camera model's, see
+# docs/formats.md), correct a video the camera stabilised (refused by default)
+lens: null
+gyro_log: null
+imu_orientation: null
+allow_stabilized: false
+# ROS bags (rosbag1 .bag, rosbag2 sqlite3, mcap): the topics (null = the only one of its kind)
+image_topic: null
+imu_topic: null
+camera_info_topic: null
+# camera-IMU transform (4 x 4 or 3 x 3, IMU points into the camera) replacing the calibration's
+# (a bag calibrated by its CameraInfo needs it)
+T_cam_imu: null
 
 # gyro: integrated gyroscope, rotation-only warp (no checkpoint, no depth)
 # network: RsDepthNet + RsPoseNet with the recording's IMU | smarsc: RsDepthNet + VelocityNet
@@ -74,7 +89,9 @@ max_frames: null
 # side by side MP4 (RS | corrected) as out_dir/video.mp4
 video: false
 # also write the corrected sequence for SLAM: euroc (out_dir/euroc: mav0/ + camchain, the IMU
-# copied on the camera clock) | dso (out_dir/dso) | [euroc, dso] | null
+# copied on the camera clock) | dso (out_dir/dso) | rosbag (a bag of the input's kind with every
+# input topic and <image_topic>/rs_corrected) | rosbag1 | rosbag2 | mcap | video (an H.264
+# out_dir/corrected.mp4) | a list of them | null
 export: null
 # simulated recordings only: PSNR / SSIM / EPE against the simulator's truth in summary.json
 score: false

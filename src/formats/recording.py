@@ -8,7 +8,16 @@ motion capture, no depth):
 - ``euroc``: the EuRoC / ASL layout (``mav0/cam0/data/*.png``, ``mav0/cam0/data.csv``,
   ``mav0/imu0/data.csv``) with a Kalibr camchain YAML, reader ``src.data.euroc.reader``;
 - ``whu``: a WHU-style sequence described by a ``WhuLayout`` (``conf/data/whu.yaml``), reader
-  ``src.data.whu.recording``.
+  ``src.data.whu.recording``;
+- ``video``: an MP4 / MOV with the gyroscope in its metadata (GoPro GPMF, read by Gyroflow's
+  ``telemetry-parser``), reader ``src.data.video.recording``;
+- ``gcsv``: any video with a Gyroflow ``.gcsv`` gyro log beside it, reader
+  ``src.data.video.recording``;
+- ``rosbag1``, ``rosbag2``, ``mcap``: a ROS 1 ``.bag``, a ROS 2 bag (sqlite3 ``.db3``) or an MCAP
+  file (read with ``rosbags``), reader ``src.data.rosbag.reader``.
+
+Frames are read with :meth:`Recording.read_frame` (image files, video decoding or bag
+messages, whatever the layout: its :class:`FrameSource`).
 
 Conventions
 - Timestamps are int64 nanoseconds of the camera's clock (images) or the IMU's clock (IMU
@@ -23,8 +32,9 @@ Conventions
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,9 +42,11 @@ from src.formats.sensor import line_delay_s
 from src.utils.errors import UserError
 
 __all__ = [
+    "BAG_FORMATS",
     "DISTORTION_MODELS",
     "FORMATS",
     "STAMP_ROWS",
+    "FrameSource",
     "ImuSamples",
     "Recording",
     "RecordingError",
@@ -45,13 +57,27 @@ __all__ = [
     "truth_dir",
 ]
 
-FORMATS = ("tumrs", "euroc", "whu")
+BAG_FORMATS = ("rosbag1", "rosbag2", "mcap")
+FORMATS = ("tumrs", "euroc", "whu", "video", "gcsv", *BAG_FORMATS)
 STAMP_ROWS = ("first", "middle", "exposure_start")
 DISTORTION_MODELS = {"radtan": (4, 5), "equidistant": (4,), "none": (0,)}
 
 
 class RecordingError(UserError):
     """A recording cannot be read or used as asked; the message names the file (and line)."""
+
+
+class FrameSource(Protocol):
+    """Where a recording's frames come from (image files, a video, bag messages).
+
+    ``read(i)`` returns frame ``i`` as an ``(H, W)`` uint8 grey image at the camera's resolution,
+    or raises ``src.data.prepare.images.ImageReadError`` (or a subclass) naming the file and the
+    frame; reading the frames in order must be cheap (each video frame is decoded once).
+    """
+
+    def read(self, i: int) -> np.ndarray: ...
+
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -130,17 +156,22 @@ class Recording:
 
     Attributes:
         root: the folder given.
-        format: ``"tumrs"``, ``"euroc"`` or ``"whu"``.
+        format: one of :data:`FORMATS`.
         camera: the RS camera.
         camera_name: its name in the layout (``cam1`` of a TUM-RS export, ``cam0`` of EuRoC).
         frame_ns: ``(N,)`` int64 strictly increasing frame stamps.
-        images: ``N`` image paths, in ``frame_ns`` order.
+        images: ``N`` image paths, in ``frame_ns`` order (empty for a video or a bag: their
+            frames are read through ``frames``).
         imu: the IMU samples, or None when the recording has none.
         exposure_ms: ``(N,)`` exposure times, or None (unknown).
         stamp_row: the layout's stamp convention (one of :data:`STAMP_ROWS`).
         frames_source: the file (or folder) that lists the frames, for messages.
         truth: the simulator's truth folder (``<sequence>/sim``) when present, else None; the
             correction never reads it (only ``score=true`` does).
+        frames: the frame source behind :meth:`read_frame` (``src.data.recording.open_recording``
+            gives the folder layouts one reading ``images``).
+        info: what the reader found and decided, for the log and ``summary.json`` (the camera
+            model, where the readout and the IMU axes came from, gaps between frames...).
     """
 
     root: Path
@@ -154,9 +185,25 @@ class Recording:
     stamp_row: str
     frames_source: Path
     truth: Path | None = None
+    frames: FrameSource | None = None
+    info: dict[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.frame_ns)
+
+    def read_frame(self, i: int) -> np.ndarray:
+        """Frame ``i`` as an ``(H, W)`` uint8 grey image (the :class:`FrameSource` contract)."""
+        if self.frames is None:
+            raise RecordingError(
+                f"{self.root}: the recording has no frame source (open it with "
+                "src.data.recording.open_recording)"
+            )
+        return self.frames.read(int(i))
+
+    def close(self) -> None:
+        """Release the frame source's files (a video or a bag kept open for reading)."""
+        if self.frames is not None:
+            self.frames.close()
 
 
 def split_root(path: Path, folder: str, layout: str) -> tuple[Path, Path]:

@@ -32,6 +32,7 @@ from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import Recording, RsCamera
 from src.formats.textio import format_time
+from src.inference.file_exports import FILE_EXPORTS
 from src.inference.stream import FrameResult
 from src.odometry.dso_export import export_dso_sequence
 from src.utils.io import atomic_write, temp_path
@@ -46,7 +47,7 @@ __all__ = [
     "write_times",
 ]
 
-EXPORTS = ("euroc", "dso")
+EXPORTS = ("euroc", "dso", *FILE_EXPORTS)
 
 
 def output_camera(rec: Recording, undist: Undistortion) -> RsCamera:

@@ -19,11 +19,12 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.data.prepare.images import ImageReadError, read_gray
+from src.data.prepare.images import ImageReadError
 from src.data.recording import open_recording
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
 from src.formats.recording import Recording
 from src.inference.backends import Network, load_network
+from src.inference.file_exports import export_files, file_options
 from src.inference.outputs import (
     EXPORTS,
     SideBySideVideo,
@@ -145,7 +146,7 @@ def _describe_camera(rec: Recording, undist: Undistortion, why: str, fixed: bool
 
 def _check_first_image(rec: Recording) -> None:
     try:
-        read_gray(rec.images[0], tuple(rec.camera.resolution))
+        rec.read_frame(0)
     except (ImageReadError, FileNotFoundError) as err:
         raise CorrectError(f"{err} ({rec.camera.source})") from None
 
@@ -195,6 +196,7 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
         readout_s=cfg.get("readout_s"),
         timeshift_cam_imu_s=cfg.get("timeshift_cam_imu"),
         whu_layout=_plain(cfg.get("whu_layout")),
+        **file_options(cfg),
     )
     log.info(
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
@@ -269,6 +271,7 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
         written["euroc"] = str(export_euroc(out, result["out_ns"], rec, cam_out, _frame_rate(rec)))
     if "dso" in exports and result["out_ns"]:
         written["dso"] = str(export_dso(out, result["out_ns"], undist))
+    written.update(export_files(exports, out, result, rec, cam_out, _frame_rate(rec)))
     summary = {
         "input": str(rec.root),
         "format": rec.format,
@@ -292,12 +295,15 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             "ref_row": opts.ref_row,
             "row_delay_s": rec.camera.row_delay_s,
             "row_delay_source": rec.camera.row_delay_source,
+            "readout_s": rec.camera.row_delay_s * (rec.camera.resolution[1] - 1),
             "output_row_dt_s": undist.row_dt,
             "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
             "training_row_dt_s": trained_dt,
         },
         "outputs": written,
+        "input_info": rec.info,
     }
+    rec.close()
     if scorer is not None:
         summary["score"] = scorer.summary()
         summary["frames"] = scorer.frames

@@ -41,7 +41,7 @@ import torch
 from tqdm import tqdm
 
 from src.correction import correct_image
-from src.data.prepare.images import ImageReadError, read_gray
+from src.data.prepare.images import ImageReadError
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
@@ -340,14 +340,13 @@ def correct_recording(
     done = {i for i in todo if paths[i].is_file()}
     work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
     batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
-    raw_size = tuple(rec.camera.resolution)
 
     def load(batch: list[int]) -> list[np.ndarray]:
         images = []
         for i in batch:
             with timer("read", 1):
                 try:
-                    raw = read_gray(rec.images[i], raw_size)
+                    raw = rec.read_frame(i)
                 except (ImageReadError, FileNotFoundError) as err:
                     raise CorrectError(str(err)) from None
             with timer("undistort", 1):

@@ -1,0 +1,273 @@
+"""A video file read as a recording to correct: an MP4 / MOV with the gyroscope embedded in its
+metadata (``format=video``: GoPro GPMF through telemetry-parser), or any video with a Gyroflow
+``.gcsv`` log (``format=gcsv``: ``<video stem>.gcsv`` beside it, or ``gyro_log=<file>``).
+
+- **Frames**: PyAV (``src.data.video.frames``), each stamped with its presentation time (ns,
+  the video's clock); gaps in the presentation times (dropped frames) are kept as they are and
+  reported (``Recording.info["frame_gaps"]``).
+- **IMU**: telemetry-parser's samples (``src.data.video.telemetry``) on the same clock, in the
+  camera's normalised axes; ``T_cam_imu`` is the rotation of the camera model's orientation
+  (``src.formats.imu_orientation``; a model not in that table needs ``imu_orientation=``), no
+  lever arm. The camera-IMU time offset is unknown and taken as 0 unless ``timeshift_cam_imu=``
+  says otherwise (the log says so).
+- **Timing**: a frame's presentation time is taken as the start of its first row's exposure
+  when the file lists exposures (GoPro SHUT: ``stamp_row=exposure_start``, each row timed at the
+  middle of its exposure), else as its first row's capture (``first``). The readout is the
+  file's (GoPro SROT, a gcsv's ``frame_readout_time``), else the lens profile's
+  ``frame_readout_time`` (of the mode the profile was calibrated in: said loudly), else unknown
+  (``src.data.recording.open_recording`` then asks for it). A readout direction other than top
+  to bottom is refused.
+- **Lens**: ``lens=<Gyroflow lens profile>`` (``src.formats.lens_profile``) scaled to the video's
+  size, or ``calib=<Kalibr camchain>`` (block ``camera``, its resolution the video's).
+- **Stabilised video**: a file recorded with in-camera stabilisation (GoPro ``EISE=Y``, ``EISA``
+  other than ``N``) has already been warped: refused unless ``allow_stabilized=true``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from src.data.prepare.rectify import scale_intrinsics
+from src.data.video.frames import VideoFrames, frame_gaps, index_video
+from src.data.video.telemetry import Telemetry, read_telemetry
+from src.formats.imu_orientation import (
+    CAMERA_IMU_ORIENTATIONS,
+    GYROFLOW_AXES,
+    orientation_matrix,
+)
+from src.formats.kalibr import camera_from_camchain, read_camchain
+from src.formats.lens_profile import check_aspect, read_lens_profile
+from src.formats.recording import ImuSamples, Recording, RecordingError, RsCamera, truth_dir
+from src.formats.sensor import line_delay_s
+
+log = logging.getLogger(__name__)
+
+__all__ = ["VIDEO_SUFFIXES", "find_gyro_log", "read_video_recording"]
+
+VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v", ".mkv", ".avi", ".360", ".insv", ".lrv")
+_NOT_STABILIZED = ("N", "NA", "N/A", "OFF", "")
+
+
+def find_gyro_log(video: Path) -> Path | None:
+    """``<video stem>.gcsv`` beside the video (Gyroflow's sidecar convention), or None."""
+    for cand in (video.with_suffix(".gcsv"), video.with_suffix(".GCSV")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _stabilized(tel: Telemetry) -> str | None:
+    """What says the video was stabilised in the camera, or None."""
+    eise = tel.stabilization.get("EISE")
+    if eise is not None and eise.upper() == "Y":
+        return "EISE=Y"
+    eisa = tel.stabilization.get("EISA")
+    if eisa is not None and eisa.upper() not in _NOT_STABILIZED:
+        return f"EISA={eisa}"
+    return None
+
+
+def _orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tuple[np.ndarray, str]:
+    if override:
+        return orientation_matrix(override), f"imu_orientation={override}"
+    if gcsv:
+        return orientation_matrix(GYROFLOW_AXES), (
+            f"Gyroflow's axes ({GYROFLOW_AXES}) after the log's own orientation"
+        )
+    key = (tel.camera, tel.model)
+    if key not in CAMERA_IMU_ORIENTATIONS:
+        known = ", ".join(f"{c} {m}" for c, m in CAMERA_IMU_ORIENTATIONS)
+        raise RecordingError(
+            f"{tel.path}: the IMU axes of a {tel.camera} {tel.model} are not known to this "
+            f"project (measured: {known}); give imu_orientation=<3 letters> (e.g. YxZ: camera "
+            "x = +Y, y = -X, z = +Z of telemetry-parser's axes; docs/formats.md)"
+        )
+    spec = CAMERA_IMU_ORIENTATIONS[key]
+    return orientation_matrix(spec), f"the {tel.camera} {tel.model} row of the axis table ({spec})"
+
+
+def _camera(
+    path: Path,
+    size: tuple[int, int],
+    lens: str | Path | None,
+    calib: str | Path | None,
+    camera: str,
+) -> tuple[RsCamera, Any]:
+    """The RS camera at the video's size, and the lens profile (or None)."""
+    if lens and calib:
+        raise RecordingError("give lens=<Gyroflow lens profile> or calib=<Kalibr camchain>, not both")
+    if calib:
+        cpath = Path(calib).expanduser()
+        cam = camera_from_camchain(cpath, read_camchain(cpath), camera)
+        if tuple(cam.resolution) != tuple(size):
+            raise RecordingError(
+                f"{cpath}: {camera}.resolution {list(cam.resolution)} is not the video's "
+                f"{size[0]}x{size[1]} ({path})"
+            )
+        return cam, None
+    if not lens:
+        raise RecordingError(
+            f"{path}: a video has no lens calibration; give lens=<Gyroflow lens profile JSON> "
+            "(github.com/gyroflow/lens_profiles) or calib=<Kalibr camchain>"
+        )
+    profile = read_lens_profile(lens)
+    check_aspect(profile, size, path)
+    cam = RsCamera(
+        intrinsics=scale_intrinsics(profile.intrinsics, profile.size, size),
+        distortion_model=profile.distortion_model,
+        distortion=profile.distortion,
+        resolution=(int(size[0]), int(size[1])),
+        T_cam_imu=None,
+        timeshift_cam_imu_s=0.0,
+        row_delay_s=None,
+        source=profile.path,
+        row_delay_source="",
+    )
+    return cam, profile
+
+
+def read_video_recording(
+    path: str | Path,
+    lens: str | Path | None = None,
+    calib: str | Path | None = None,
+    camera: str = "cam0",
+    gyro_log: str | Path | None = None,
+    imu_orientation: str | None = None,
+    allow_stabilized: bool = False,
+) -> Recording:
+    """Read a video with embedded telemetry or with a ``.gcsv`` log (module docstring).
+
+    Args:
+        path: the video file.
+        lens: a Gyroflow lens profile JSON.
+        calib: a Kalibr camchain instead of ``lens`` (block ``camera``).
+        gyro_log: a Gyroflow ``.gcsv`` (default: ``<stem>.gcsv`` beside the video, if any;
+            else the video's own telemetry).
+        imu_orientation: the IMU axes -> camera axes (``src.formats.imu_orientation``), instead
+            of the camera model's.
+        allow_stabilized: correct a video the camera stabilised (warned, not refused).
+
+    Raises:
+        RecordingError: an unreadable or truncated video, no gyroscope, an unknown camera model,
+            a stabilised video, a lens profile of another aspect ratio, a readout direction
+            other than top to bottom, IMU sample times that go backwards.
+    """
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise RecordingError(f"input={path}: video file not found")
+    index = index_video(path)
+    log_path = Path(gyro_log).expanduser() if gyro_log else find_gyro_log(path)
+    gcsv = log_path is not None
+    if gcsv and not log_path.is_file():
+        raise RecordingError(f"gyro_log={log_path}: file not found")
+    tel = read_telemetry(log_path if gcsv else path)
+    info: dict[str, Any] = {
+        "video": str(path),
+        "codec": index.codec,
+        "frame_rate": index.rate,
+        "telemetry": str(tel.path),
+        "camera_model": f"{tel.camera} {tel.model}".strip(),
+    }
+    why = _stabilized(tel)
+    info["stabilization"] = dict(tel.stabilization) or "not stated by the file"
+    if why is not None:
+        if not allow_stabilized:
+            raise RecordingError(
+                f"{tel.path}: recorded with in-camera stabilisation ({why}): the frames are "
+                "already warped, so the gyroscope no longer describes them; record with "
+                "stabilisation off, or give allow_stabilized=true to correct it anyway"
+            )
+        log.warning(f"{tel.path}: stabilised in the camera ({why}); corrected anyway "
+                    "(allow_stabilized=true): expect a wrong correction")  # fmt: skip
+    elif not tel.stabilization and not gcsv:
+        log.warning(
+            f"{tel.path}: the file does not say whether the camera stabilised it; a "
+            "stabilised video cannot be corrected with its gyroscope"
+        )
+    if tel.readout_direction != "top_to_bottom":
+        raise RecordingError(
+            f"{tel.path}: frame_readout_direction is {tel.readout_direction.replace('_', ' ')}; "
+            "only a top-to-bottom readout is supported (rotate the video so that it reads top "
+            "to bottom)"
+        )
+    cam, profile = _camera(path, index.size, lens, calib, camera)
+    if cam.T_cam_imu is not None and not imu_orientation:
+        T = np.asarray(cam.T_cam_imu, dtype=np.float64)
+        orient_source = f"{camera}.T_cam_imu in {cam.source.name}"
+    else:
+        R, orient_source = _orientation(tel, gcsv, imu_orientation)
+        T = np.eye(4)
+        T[:3, :3] = R
+    shift = cam.timeshift_cam_imu_s
+    h = index.size[1]
+    row_delay, readout_source = cam.row_delay_s, cam.row_delay_source
+    if row_delay is None and tel.readout_s:
+        row_delay = line_delay_s(tel.readout_s, h)
+        what = "frame_readout_time" if gcsv else "SROT"
+        readout_source = f"{what} {tel.readout_s * 1e3:.3f} ms in {tel.path.name}"
+    if row_delay is None and profile is not None and profile.readout_s:
+        row_delay = line_delay_s(profile.readout_s, h)
+        readout_source = (
+            f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the lens profile "
+            f"{profile.path.name} (calibrated in {profile.describe()}; this video's mode may "
+            "read out differently)"
+        )
+        log.warning(
+            f"{path}: the file states no readout; using the lens profile's frame_readout_time "
+            f"{profile.readout_s * 1e3:.3f} ms, measured in the mode {profile.describe()}, "
+            "which may not be this video's (readout_s=... overrides it)"
+        )
+    cam = replace(cam, T_cam_imu=T, row_delay_s=row_delay, row_delay_source=readout_source,
+                  timeshift_cam_imu_s=shift)  # fmt: skip
+    info["imu_axes"] = orient_source
+    info["readout_source"] = readout_source or None
+    if profile is not None:
+        info["lens_profile"] = {"file": str(profile.path), "calibrated": profile.describe()}
+    if shift == 0.0:
+        info["timeshift_cam_imu"] = "unknown: 0 assumed (timeshift_cam_imu=... sets it)"
+    n = len(index.frame_ns)
+    exposure_ms, stamp_row = None, "first"
+    if tel.exposure_s is not None and len(tel.exposure_s):
+        e = np.asarray(tel.exposure_s, dtype=np.float64) * 1e3
+        if len(e) < n:
+            info["exposure_note"] = (
+                f"{len(e)} exposures for {n} frames: the last {n - len(e)} take the last one"
+            )
+            e = np.concatenate([e, np.full(n - len(e), e[-1])])
+        exposure_ms, stamp_row = e[:n], "exposure_start"
+        info["frame_time"] = "presentation time = start of row 0's exposure (GoPro SHUT)"
+    else:
+        info["frame_time"] = "presentation time = capture of row 0 (the file lists no exposure)"
+    gaps = frame_gaps(index.frame_ns, index.rate)
+    info["frame_gaps"] = gaps
+    if gaps:
+        missing = sum(g["missing_frames"] for g in gaps)
+        log.warning(
+            f"{path}: {len(gaps)} gaps in the frame times (about {missing} dropped frames, the "
+            f"first after frame {gaps[0]['after_frame']}: {gaps[0]['gap_s'] * 1e3:.1f} ms); the "
+            "frames are corrected at their own times"
+        )
+    acc = tel.acc if tel.acc is not None else np.zeros_like(tel.gyro)
+    if tel.acc is None:
+        info["accelerometer"] = "none in the file (zeros)"
+    imu = ImuSamples(ns=tel.ns, gyro=tel.gyro, acc=acc, source=tel.path)
+    return Recording(
+        root=path,
+        format="gcsv" if gcsv else "video",
+        camera=cam,
+        camera_name=path.stem,
+        frame_ns=index.frame_ns,
+        images=[],
+        imu=imu,
+        exposure_ms=exposure_ms,
+        stamp_row=stamp_row,
+        frames_source=path,
+        truth=truth_dir(path.parent),
+        frames=VideoFrames(index),
+        info=info,
+    )

@@ -1,0 +1,74 @@
+"""The hooks of ``src.correct`` for camera files: the options of the video / bag readers
+(:func:`file_options`, passed on to ``src.data.recording.open_recording``) and the exports that
+write files of those kinds (:func:`export_files`: ``export=rosbag|rosbag1|rosbag2|mcap``,
+``src.inference.bag_export``; ``export=video``, ``src.inference.video_export``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from src.formats.recording import Recording, RsCamera
+from src.inference.bag_export import BAG_EXPORTS, export_rosbag
+from src.inference.video_export import export_video
+
+__all__ = ["FILE_EXPORTS", "FILE_OPTIONS", "export_files", "file_options"]
+
+FILE_EXPORTS = (*BAG_EXPORTS, "video")
+FILE_OPTIONS = (
+    "lens",
+    "gyro_log",
+    "imu_orientation",
+    "allow_stabilized",
+    "image_topic",
+    "imu_topic",
+    "camera_info_topic",
+    "T_cam_imu",
+)
+
+
+def file_options(cfg: Any) -> dict[str, Any]:
+    """The reader options of :data:`FILE_OPTIONS` set in ``cfg`` (conf/correct.yaml)."""
+    out = {}
+    for key in FILE_OPTIONS:
+        value = cfg.get(key)
+        if OmegaConf.is_config(value):
+            value = OmegaConf.to_container(value, resolve=True)
+        if value is not None:
+            out[key] = bool(value) if key == "allow_stabilized" else value
+    return out
+
+
+def export_files(
+    exports: list[str],
+    out: Path,
+    result: dict[str, Any],
+    rec: Recording,
+    camera: RsCamera,
+    fps: float,
+) -> dict[str, str]:
+    """Write the file exports asked for; returns ``{export: path}``. The time each takes goes
+    into ``result["seconds"]`` and its frames/s into ``result["fps"]`` (``encode`` for the MP4,
+    ``bag_write`` for a bag; the decoding of a video input is the ``read`` stage)."""
+    written: dict[str, str] = {}
+    out_ns = result["out_ns"]
+    if not out_ns:
+        return written
+    for name in exports:
+        if name not in FILE_EXPORTS:
+            continue
+        stage = "encode" if name == "video" else "bag_write"
+        t0 = time.perf_counter()
+        if name == "video":
+            path = export_video(out, out_ns, fps)
+        else:
+            path = export_rosbag(out, out_ns, rec, camera, name)
+        seconds = time.perf_counter() - t0
+        written[name] = str(path)
+        result["seconds"][stage] = result["seconds"].get(stage, 0.0) + seconds
+        result["fps"][stage] = len(out_ns) / result["seconds"][stage]
+    return written
