@@ -21,6 +21,7 @@ defaults:
 
 task_name: simulate
 
-# root folder: dataset-seq<N>/dso/... (format=tumrs), dataset-seq<N>/mav0/... (format=euroc) or
-# <layout.seq_dir>/... (format=whu)
+# root folder: dataset-seq<N>/dso/... (format=tumrs), dataset-seq<N>/mav0/... (format=euroc),
+# <layout.seq_dir>/... (format=whu) or a ROS bag dataset-seq<N>/seq<N>.bag (format=rosbag1) /
+# dataset-seq<N>/seq<N>/ (format=rosbag2 sqlite3 | mcap) with camchain-imucam.yaml beside it
 out_dir: ${paths.data_dir}/sim_raw

@@ -85,7 +85,7 @@ class TruthScorer:
                 f"score=true: {rec.root} holds no simulator truth (sim/meta.json); only a "
                 "recording of python -m src.simulate can be scored"
             )
-        self.truth = SimTruth.load(rec.root)
+        self.truth = SimTruth.load(rec.truth.parent)
         meta = self.truth.meta  # sim/meta.json, read by SimTruth.load
         self.cam = _truth_camera(rec, meta)
         calib = getattr(self.truth.rig, self.cam)

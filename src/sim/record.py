@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import shutil
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
@@ -28,6 +29,7 @@ from tqdm import tqdm
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import RsCamera, camera_from_calib
+from src.formats.rosbag import BAG_KINDS
 from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout, load_layout
@@ -40,13 +42,22 @@ from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simu
 from src.sim.textures import texture_bank
 from src.sim.trajectory import sample_trajectory
 from src.sim.truth import SimTruth, rig_to_dict
-from src.sim.writers import camchain_text, gt_csv_text, imu_text, times_text, whu_texts
+from src.sim.writers import (
+    BAG_TOPICS,
+    camchain_text,
+    gt_csv_text,
+    imu_text,
+    times_text,
+    whu_texts,
+    write_sim_bag,
+)
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
 
 __all__ = [
     "EUROC_CAMERAS",
     "SequencePlan",
+    "bag_path",
     "euroc_camera",
     "plan_sequence",
     "record",
@@ -69,8 +80,8 @@ def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
 
 
 def sequence_dir(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> Path:
-    """``out_dir/dataset-seqN`` (tumrs, euroc) or ``out_dir/<layout.seq_dir>`` (whu)."""
-    if cfg.format in ("tumrs", "euroc"):
+    """``out_dir/dataset-seqN`` (tumrs, euroc, the bags) or ``out_dir/<layout.seq_dir>`` (whu)."""
+    if cfg.format != "whu":
         return Path(cfg.out_dir) / f"dataset-seq{seq}"
     return Path(cfg.out_dir) / (layout or WhuLayout()).seq_dir.format(n=seq)
 
@@ -159,6 +170,8 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
         meta["whu_layout"] = layout.to_dict()
     if cfg.format == "euroc":
         meta["euroc_cameras"] = dict(EUROC_CAMERAS)
+    if cfg.format in BAG_KINDS:
+        meta["bag_topics"] = dict(BAG_TOPICS)
     root = sequence_dir(cfg, seq, layout)
     meta_path = root / "sim" / "meta.json"
     if meta_path.is_file():
@@ -371,6 +384,35 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
             atomic_write(path, make())
 
 
+def bag_path(root: Path, seq: int, kind: str) -> Path:
+    """The bag of sequence ``seq`` in its folder ``root``: ``seqN.bag`` (ROS 1) or the ROS 2 bag
+    folder ``seqN``."""
+    return root / (f"seq{seq}.bag" if kind == "rosbag1" else f"seq{seq}")
+
+
+def _write_bag(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
+    """A ROS bag (``src.sim.writers.write_sim_bag``) of the RS camera (the rig's cam1) and the
+    IMU, and a Kalibr ``camchain-imucam.yaml`` beside it (``line_delay``, ``T_cam_imu``, topic
+    ``/cam0/image_raw``). The frames are rendered into ``.render/`` first (resumable), packed
+    into the bag (written under a temporary name) and deleted."""
+    root = plan.root
+    bag = bag_path(root, plan.seq, cfg.format)
+    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, cfg.imu.stated_time_offset_s)
+    chain = root / "camchain-imucam.yaml"
+    if not chain.is_file():
+        atomic_write(
+            chain, kalibr_camchain_text({"cam0": camchain_block(camera, BAG_TOPICS["image"])})
+        )
+    if bag.exists():
+        return
+    staging = root / ".render"
+    _render_frames(plan, cfg, [(staging, "cam1", "rs")], pool)
+    images = [staging / f"{int(t)}.png" for t in plan.truth.frame_ns]
+    write_sim_bag(bag, cfg.format, plan.truth.frame_ns, images,
+                  (plan.imu.ns, plan.imu.gyro, plan.imu.acc), camera)  # fmt: skip
+    shutil.rmtree(staging, ignore_errors=True)
+
+
 def euroc_camera(cam: CameraCalib, row_delay_s: float, timeshift_cam_imu: float = 0.0) -> RsCamera:
     """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
     ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0)."""
@@ -397,6 +439,8 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
                 _write_tumrs(plan, cfg, pool)
             elif cfg.format == "euroc":
                 _write_euroc(plan, cfg, pool)
+            elif cfg.format in BAG_KINDS:
+                _write_bag(plan, cfg, pool)
             else:
                 _write_whu(plan, cfg, layout, pool)
     finally:
@@ -421,7 +465,7 @@ def record_dataset(
         out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs, euroc) or
             ``out_dir/<layout.seq_dir>`` (whu).
         seqs, frames, seed, preset, raw_resolution: as in :class:`~src.sim.config.SimConfig`.
-        fmt: ``"tumrs"``, ``"whu"`` or ``"euroc"``.
+        fmt: ``"tumrs"``, ``"whu"``, ``"euroc"``, ``"rosbag1"``, ``"rosbag2"`` or ``"mcap"``.
         **overrides: any other field of :class:`~src.sim.config.SimConfig` (``imu={...}``,
             ``progress=False``...);
             ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).

@@ -1,4 +1,5 @@
-"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``).
+"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``), and the ROS bags of
+``format=rosbag1|rosbag2|mcap`` (:func:`write_sim_bag`).
 
 Floats are written with Python's shortest round-trip repr, so reading them back is exact. Files
 are written with the project's atomic writer (:mod:`src.utils.io`).
@@ -6,14 +7,39 @@ are written with the project's atomic writer (:mod:`src.utils.io`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
 import numpy as np
 import yaml
 
+from src.formats.recording import RsCamera
+from src.formats.rosbag import (
+    CAMERA_INFO,
+    IMAGE,
+    IMU,
+    BagWriter,
+    camera_info_msg,
+    image_msg,
+    imu_msg,
+)
 from src.formats.sensor import RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout
 
-__all__ = ["camchain_text", "gt_csv_text", "imu_text", "times_text", "whu_texts"]
+__all__ = [
+    "BAG_TOPICS",
+    "camchain_text",
+    "gt_csv_text",
+    "imu_text",
+    "times_text",
+    "whu_texts",
+    "write_sim_bag",
+]
+
+BAG_TOPICS = {"image": "/cam0/image_raw", "camera_info": "/cam0/camera_info", "imu": "/imu0"}
+"""The topics of a simulated bag (the RS camera, its CameraInfo, the IMU)."""
 
 
 def _row(values) -> str:
@@ -136,3 +162,40 @@ def whu_texts(
         layout.gt_file: "\n".join(gt_lines) + "\n",
         layout.calib_file: yaml.safe_dump(calib, default_flow_style=None, sort_keys=False),
     }
+
+
+def write_sim_bag(
+    path: Path,
+    kind: str,
+    frame_ns: np.ndarray,
+    images: Sequence[Path],
+    imu: tuple[np.ndarray, np.ndarray, np.ndarray],
+    camera: RsCamera,
+) -> Path:
+    """A bag of ``kind`` (``src.formats.rosbag.BAG_KINDS``) at ``path``: the RS frames (the PNG
+    files ``images``) as ``mono8`` ``Image`` messages on ``/cam0/image_raw`` with their
+    ``CameraInfo`` (the equidistant lens) on ``/cam0/camera_info``, and ``imu = (ns, gyro, acc)``
+    (rad/s, m/s^2, IMU frame) as ``Imu`` messages on ``/imu0``; header stamps and bag times are
+    the sample times, all messages written in time order (images before IMU at equal times)."""
+    events = [(int(t), 0, i) for i, t in enumerate(frame_ns)]
+    events += [(int(t), 1, i) for i, t in enumerate(imu[0])]
+    events.sort()
+    with BagWriter(path, kind) as w:
+        c_img = w.connection(BAG_TOPICS["image"], IMAGE)
+        c_info = w.connection(BAG_TOPICS["camera_info"], CAMERA_INFO)
+        c_imu = w.connection(BAG_TOPICS["imu"], IMU)
+        for t, what, i in events:
+            if what == 0:
+                image = cv2.imread(str(images[i]), cv2.IMREAD_GRAYSCALE)
+                if image is None:
+                    raise FileNotFoundError(f"{images[i]}: rendered frame missing")
+                w.write(c_img, t, image_msg(w.ts, kind, image, t, "cam0", i), IMAGE)
+                info = camera_info_msg(
+                    w.ts, kind, camera.intrinsics, camera.distortion_model, camera.distortion,
+                    camera.resolution, t, "cam0", i,
+                )  # fmt: skip
+                w.write(c_info, t, info, CAMERA_INFO)
+            else:
+                msg = imu_msg(w.ts, kind, t, imu[1][i], imu[2][i], "imu0", i)
+                w.write(c_imu, t, msg, IMU)
+    return path
