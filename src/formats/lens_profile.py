@@ -28,7 +28,13 @@ import numpy as np
 
 from src.formats.recording import RecordingError, check_camera_model
 
-__all__ = ["MAX_ASPECT_MISMATCH", "LensProfile", "check_aspect", "read_lens_profile"]
+__all__ = [
+    "MAX_ASPECT_MISMATCH",
+    "LensProfile",
+    "check_aspect",
+    "lens_profile_doc",
+    "read_lens_profile",
+]
 
 MAX_ASPECT_MISMATCH = 0.01
 """Largest relative difference between the aspect ratios of a video and its lens profile."""
@@ -157,3 +163,30 @@ def check_aspect(profile: LensProfile, size: tuple[int, int], what: Path) -> Non
             f"{100 * abs(a / b - 1):.1f}% off, more than {100 * MAX_ASPECT_MISMATCH:.0f}%): the "
             "profile is of another sensor mode; use a profile of this mode"
         )
+
+
+def lens_profile_doc(
+    name: str,
+    size: tuple[int, int],
+    intrinsics: np.ndarray,
+    distortion: np.ndarray,
+    readout_s: float | None,
+    fps: float,
+) -> dict:
+    """A Gyroflow lens profile (the keys :func:`read_lens_profile` reads) of an equidistant
+    (OpenCV fisheye) lens calibrated at ``size``."""
+    fx, fy, cx, cy = (float(x) for x in intrinsics)
+    return {
+        "name": name,
+        "calib_dimension": {"w": int(size[0]), "h": int(size[1])},
+        "orig_dimension": {"w": int(size[0]), "h": int(size[1])},
+        "frame_readout_time": None if readout_s is None else float(readout_s) * 1e3,
+        "fps": float(fps),
+        "input_horizontal_stretch": 1.0,
+        "use_opencv_fisheye": True,
+        "fisheye_params": {
+            "camera_matrix": [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]],
+            "distortion_coeffs": [float(x) for x in distortion],
+        },
+        "use_opencv_standard": False,
+    }

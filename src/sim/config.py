@@ -20,7 +20,7 @@ from src.utils.errors import UserError
 
 __all__ = ["FORMATS", "IMU_CALIBRATION_ERRORS", "ImuConfig", "MocapConfig", "SimConfig"]
 
-FORMATS = ("tumrs", "whu", "euroc", "rosbag1", "rosbag2", "mcap")
+FORMATS = ("tumrs", "whu", "euroc", "rosbag1", "rosbag2", "mcap", "gcsv")
 _IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
 # the IMU calibration errors (all 0 / unknown by default)
 IMU_CALIBRATION_ERRORS = ("time_offset_s", "time_offset_known", *_IMU_VECTORS)
@@ -103,7 +103,8 @@ class SimConfig:
         format: ``tumrs`` (``dataset-seqN/dso/``), ``whu`` (the layout of conf/data/whu.yaml),
             ``euroc`` (``dataset-seqN/mav0/``) or a ROS bag (``rosbag1``: ``dataset-seqN/seqN.bag``,
             ``rosbag2`` / ``mcap``: the bag folder ``dataset-seqN/seqN/``) with a Kalibr
-            ``camchain-imucam.yaml`` beside it.
+            ``camchain-imucam.yaml`` beside it, or ``gcsv``: a video ``dataset-seqN/seqN.mp4``
+            with its Gyroflow log ``seqN.gcsv`` and lens profile ``lens.json``.
         fps: frame rate (Hz).
         readout_s: rolling-shutter readout of one image, first row to last (s); row delay =
             readout_s / (H - 1) (:func:`src.formats.sensor.line_delay_s`); the default is the

@@ -27,7 +27,10 @@ import torch
 from tqdm import tqdm
 
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
+from src.formats.gcsv import gcsv_text
+from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
 from src.formats.kalibr import camchain_block, kalibr_camchain_text
+from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import RsCamera, camera_from_calib
 from src.formats.rosbag import BAG_KINDS
 from src.formats.sensor import CameraCalib, RigCalib
@@ -50,6 +53,7 @@ from src.sim.writers import (
     times_text,
     whu_texts,
     write_sim_bag,
+    write_sim_video,
 )
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, remove_stray_temps, save_json_atomic, save_png_atomic
@@ -413,6 +417,38 @@ def _write_bag(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     shutil.rmtree(staging, ignore_errors=True)
 
 
+def _write_gcsv(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
+    """A video with a Gyroflow log: ``seqN.mp4`` (lossless H.264 of the RS camera, the rig's
+    cam1, presented at the frame stamps: ``src.sim.writers.write_sim_video``), ``seqN.gcsv`` (the
+    IMU rotated into Gyroflow's axes, ``orientation`` XYZ, the readout as
+    ``frame_readout_time``; the camera's lever arm is dropped, as a log of a camera's own
+    gyro has none) and ``lens.json`` (a Gyroflow lens profile of cam1's equidistant lens)."""
+    root = plan.root
+    truth = plan.truth
+    cam = truth.rig.cam1
+    video, log_path, lens = (
+        root / f"seq{plan.seq}.mp4",
+        root / f"seq{plan.seq}.gcsv",
+        root / "lens.json",
+    )
+    if not lens.is_file():
+        doc = lens_profile_doc(f"src.simulate seq{plan.seq}", cam.resolution, cam.intrinsics,
+                               cam.distortion, cfg.readout_s, cfg.fps)  # fmt: skip
+        save_json_atomic(lens, doc, indent=1)
+    if not log_path.is_file():
+        # the log holds the gyro in Gyroflow's axes: camera = R_g @ log = R_cam_imu @ imu
+        R = orientation_matrix(GYROFLOW_AXES).T @ cam.T_cam_imu[:3, :3]
+        text = gcsv_text(plan.imu.ns, plan.imu.gyro @ R.T, plan.imu.acc @ R.T, cfg.readout_s)
+        atomic_write(log_path, text)
+    if video.is_file():
+        return
+    staging = root / ".render"
+    _render_frames(plan, cfg, [(staging, "cam1", "rs")], pool)
+    images = [staging / f"{int(t)}.png" for t in truth.frame_ns]
+    write_sim_video(video, truth.frame_ns, images, cfg.fps)
+    shutil.rmtree(staging, ignore_errors=True)
+
+
 def euroc_camera(cam: CameraCalib, row_delay_s: float, timeshift_cam_imu: float = 0.0) -> RsCamera:
     """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
     ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0)."""
@@ -441,6 +477,8 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
                 _write_euroc(plan, cfg, pool)
             elif cfg.format in BAG_KINDS:
                 _write_bag(plan, cfg, pool)
+            elif cfg.format == "gcsv":
+                _write_gcsv(plan, cfg, pool)
             else:
                 _write_whu(plan, cfg, layout, pool)
     finally:
@@ -465,7 +503,8 @@ def record_dataset(
         out_dir: root folder; sequences go to ``out_dir/dataset-seqN`` (tumrs, euroc) or
             ``out_dir/<layout.seq_dir>`` (whu).
         seqs, frames, seed, preset, raw_resolution: as in :class:`~src.sim.config.SimConfig`.
-        fmt: ``"tumrs"``, ``"whu"``, ``"euroc"``, ``"rosbag1"``, ``"rosbag2"`` or ``"mcap"``.
+        fmt: ``"tumrs"``, ``"whu"``, ``"euroc"``, ``"rosbag1"``, ``"rosbag2"``, ``"mcap"`` or
+            ``"gcsv"``.
         **overrides: any other field of :class:`~src.sim.config.SimConfig` (``imu={...}``,
             ``progress=False``...);
             ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).

@@ -1,5 +1,6 @@
-"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``), and the ROS bags of
-``format=rosbag1|rosbag2|mcap`` (:func:`write_sim_bag`).
+"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``), the ROS bags of
+``format=rosbag1|rosbag2|mcap`` (:func:`write_sim_bag`) and the video of ``format=gcsv``
+(:func:`write_sim_video`).
 
 Floats are written with Python's shortest round-trip repr, so reading them back is exact. Files
 are written with the project's atomic writer (:mod:`src.utils.io`).
@@ -8,8 +9,10 @@ are written with the project's atomic writer (:mod:`src.utils.io`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from fractions import Fraction
 from pathlib import Path
 
+import av
 import cv2
 import numpy as np
 import yaml
@@ -36,6 +39,7 @@ __all__ = [
     "times_text",
     "whu_texts",
     "write_sim_bag",
+    "write_sim_video",
 ]
 
 BAG_TOPICS = {"image": "/cam0/image_raw", "camera_info": "/cam0/camera_info", "imu": "/imu0"}
@@ -198,4 +202,38 @@ def write_sim_bag(
             else:
                 msg = imu_msg(w.ts, kind, t, imu[1][i], imu[2][i], "imu0", i)
                 w.write(c_imu, t, msg, IMU)
+    return path
+
+
+def write_sim_video(path: Path, frame_ns: np.ndarray, images: Sequence[Path], fps: float) -> Path:
+    """A lossless H.264 MP4 (``qp`` 0, full-range ``yuvj420p``: its luma is the grey image, bit
+    for bit) of the PNG frames ``images``, each presented at its stamp ``frame_ns`` (a 1 ns time
+    base: the video's clock is the recording's). Written under a temporary name."""
+    from src.utils.io import temp_path
+
+    path = Path(path)
+    tmp = temp_path(path, keep_suffix=True)
+    clock = Fraction(1, 1_000_000_000)
+    try:
+        with av.open(str(tmp), mode="w", format="mp4") as container:
+            stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+            stream.pix_fmt = "yuvj420p"
+            stream.time_base = clock
+            stream.options = {"qp": "0", "preset": "veryfast"}
+            for t, image_path in zip(frame_ns, images, strict=True):
+                image = cv2.imread(str(image_path), cv2.IMREAD_GRAYSCALE)
+                if image is None:
+                    raise FileNotFoundError(f"{image_path}: rendered frame missing")
+                if not stream.codec_context.is_open:
+                    stream.width, stream.height = image.shape[1], image.shape[0]
+                frame = av.VideoFrame.from_ndarray(image, format="gray").reformat(format="yuvj420p")
+                frame.pts, frame.time_base = int(t), clock
+                for packet in stream.encode(frame):
+                    container.mux(packet)
+            for packet in stream.encode():
+                container.mux(packet)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path

@@ -4,8 +4,10 @@ carries, read with Gyroflow's ``telemetry-parser`` (never parsed by hand here).
 What telemetry-parser 0.3 gives (measured on ../shared/data/real/karma.mp4 and on ``.gcsv`` files
 written by ``src.formats.gcsv``; tests/data/test_video.py):
 
-- ``Parser(path).normalized_imu()``: one dict per sample, ``timestamp_ms`` (ms on the video's
-  clock, 0 = the start of the file), ``gyro`` in **deg/s** (not rad/s), ``accl`` in m/s^2 (or
+- ``Parser(path).normalized_imu()``: one dict per sample, ``timestamp_ms`` (ms from the first
+  sample; for an MP4 that is the video's clock, 0 = the start of the file; a gcsv's own times
+  ``t x tscale`` are restored from the parsed samples, as the format asks for the video's time
+  source), ``gyro`` in **deg/s** (not rad/s), ``accl`` in m/s^2 (or
   None where the accelerometer, sampled at a lower rate, has no sample), in the camera's
   normalised axes (the file's own orientation applied where it states one, e.g. a ``.gcsv``'s
   ``orientation``); ``src.formats.imu_orientation`` maps them onto the camera frame;
@@ -90,6 +92,16 @@ def _find(blocks: list[dict], key: str) -> list[Any]:
     return out
 
 
+def _log_start_ms(blocks: list[dict]) -> float | None:
+    """A log's own time of its first gyro sample (a gcsv's first ``t`` x ``tscale``, ms), or None
+    when the samples carry no time of their own (GoPro: times from the MP4 track)."""
+    for block in blocks:
+        data = (block.get("Gyroscope") or {}).get("Data")
+        if isinstance(data, list) and data and isinstance(data[0], dict) and "t" in data[0]:
+            return float(data[0]["t"]) * 1e3
+    return None
+
+
 def _parse(path: Path) -> tuple[telemetry_parser.Parser, list[dict], list[dict]]:
     try:
         parser = telemetry_parser.Parser(str(path))
@@ -122,6 +134,9 @@ def read_telemetry(path: str | Path) -> Telemetry:
             "give a Gyroflow .gcsv log with gyro_log=<file.gcsv>"
         )
     t_ms = np.array([float(s["timestamp_ms"]) for s in rows], dtype=np.float64)
+    start = _log_start_ms(blocks)
+    if start is not None:
+        t_ms += start - t_ms[0]
     gyro = np.deg2rad(np.array([s["gyro"] for s in rows], dtype=np.float64))
     bad = np.nonzero(np.diff(t_ms) <= 0)[0]
     if bad.size:

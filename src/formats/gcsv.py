@@ -1,0 +1,48 @@
+"""Gyroflow ``.gcsv`` gyro logs (docs.gyroflow.xyz, "GCSV format"): written here, read by
+telemetry-parser (``src.data.video.telemetry``).
+
+A log starts with ``GYROFLOW IMU LOG``, then ``key,value`` header lines (``version``, ``id``,
+``orientation``, ``vendor``, ``frame_readout_time`` in ms, ``frame_readout_direction`` 0..3,
+``tscale`` s per time unit, ``gscale`` rad/s per gyro unit, ``ascale`` g per accelerometer unit),
+then the column line ``t,gx,gy,gz,ax,ay,az`` and one sample per line. ``orientation`` maps the
+sensor's axes onto Gyroflow's (three letters, lower case negated: ``src.formats.imu_orientation``);
+telemetry-parser applies it, so the samples it returns are in Gyroflow's axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["G", "gcsv_text"]
+
+G = 9.80665
+"""m/s^2 per g (the unit of a gcsv accelerometer column times ``ascale``)."""
+
+
+def gcsv_text(
+    t_ns: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    readout_s: float | None,
+    orientation: str = "XYZ",
+    logger_id: str = "src_simulate",
+    vendor: str = "simulator",
+) -> str:
+    """A ``.gcsv`` of samples at ``t_ns`` (integer ns on the video's clock), ``gyro`` (rad/s) and
+    ``acc`` (m/s^2) in the sensor axes ``orientation`` maps onto Gyroflow's; times in ns
+    (``tscale`` 1e-9), rates and accelerations as exact floats (``gscale`` 1, ``ascale`` 1)."""
+    lines = [
+        "GYROFLOW IMU LOG",
+        "version,1.3",
+        f"id,{logger_id}",
+        f"orientation,{orientation}",
+        f"vendor,{vendor}",
+    ]
+    if readout_s is not None:
+        lines += [f"frame_readout_time,{readout_s * 1e3!r}", "frame_readout_direction,0"]
+    lines += ["tscale,0.000000001", "gscale,1.0", "ascale,1.0", "t,gx,gy,gz,ax,ay,az"]
+    ns = np.asarray(t_ns, dtype=np.int64)
+    a_g = np.asarray(acc, dtype=np.float64) / G
+    for t, g, a in zip(ns, np.asarray(gyro, dtype=np.float64), a_g, strict=True):
+        lines.append(",".join([str(int(t)), *(repr(float(x)) for x in (*g, *a))]))
+    return "\n".join(lines) + "\n"
