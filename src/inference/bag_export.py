@@ -13,8 +13,8 @@ robot stack can replay.
   (``sensor_msgs/Imu``, stamps moved to the camera clock, ``t_cam = t_imu - timeshift_cam_imu``)
   and the corrected frames on ``/cam0/image_raw/rs_corrected`` (+ ``camera_info``).
 
-Written to ``<out_dir>/rosbag/<name>`` (``<name>.bag`` for ROS 1, a bag folder ``<name>``
-otherwise) under a temporary name and renamed when complete (``src.formats.rosbag.BagWriter``).
+Written to ``<out_dir>/rosbag/`` as ``<name>.bag`` (ROS 1) or a bag folder ``<name>`` (ROS 2 of
+the input's kind; ``<name>_rosbag2`` / ``<name>_mcap`` otherwise), ``<name>`` the input bag's, under a temporary name and renamed when complete (``src.formats.rosbag.BagWriter``).
 """
 
 from __future__ import annotations
@@ -119,7 +119,10 @@ def export_rosbag(
     kind = _kind(rec, export)
     root = Path(out_dir) / "rosbag"
     name = _name(rec)
-    target = root / (f"{name}.bag" if is_ros1(kind) else name)
+    if is_ros1(kind):
+        target = root / f"{name}.bag"
+    else:  # rosbag2 and mcap are both folders: the kind in the name unless it is the input's
+        target = root / (name if kind == rec.format else f"{name}_{kind}")
     for stray in root.glob(f".{target.name}.tmp-*") if root.is_dir() else []:
         shutil.rmtree(stray, ignore_errors=True)  # left by an interrupted run
     if rec.format in BAG_FORMATS:
