@@ -255,8 +255,8 @@ def open_recording(
     if cam.row_delay_s is None:
         rec.close()
         raise RecordingError(
-            f"{cam.source}: no rolling-shutter row delay (readout) for {rec.root}: give readout_s=<s, first "
-            "row to last> (or row_delay_s=<s per row>), a lens profile with a "
+            f"{cam.source}: no rolling-shutter row delay (readout) for {rec.root}: give "
+            "readout_s=<s, first row to last> (or row_delay_s=<s per row>), a lens profile with a "
             "frame_readout_time (lens=<Gyroflow lens JSON>, videos), or a Kalibr camchain "
             "with line_delay (calib=<camchain-imucam.yaml>; Kalibr's rolling-shutter "
             "calibration reports it)"

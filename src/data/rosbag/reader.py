@@ -87,7 +87,9 @@ def _listing(topics: dict[str, tuple[str, int]]) -> str:
 def _pick(path: Path, topics: dict, want: Sequence[str], given: str | None, key: str) -> str:
     if given:
         if given not in topics:
-            raise RecordingError(f"{path}: no topic {given} ({key}=); the bag has: {_listing(topics)}")
+            raise RecordingError(
+                f"{path}: no topic {given} ({key}=); the bag has: {_listing(topics)}"
+            )
         if topics[given][0] not in want:
             raise RecordingError(
                 f"{path}: {key}={given} is a {topics[given][0]} topic, not {' / '.join(want)}"
@@ -135,8 +137,9 @@ def _read_imu(path: Path, reader: AnyReader, topic: str) -> ImuSamples:
     return ImuSamples(ns=t, gyro=g.reshape(-1, 3), acc=a.reshape(-1, 3), source=path)
 
 
-def _index_images(path: Path, reader: AnyReader, topic: str) -> tuple[np.ndarray, np.ndarray,
-                                                                       tuple[int, int], str]:
+def _index_images(
+    path: Path, reader: AnyReader, topic: str
+) -> tuple[np.ndarray, np.ndarray, tuple[int, int], str]:
     """Header stamps and bag times of the frames, the first frame's size, its frame_id."""
     conns = [c for c in reader.connections if c.topic == topic]
     stamps, times, size, frame_id = [], [], None, ""

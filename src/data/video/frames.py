@@ -24,7 +24,7 @@ import numpy as np
 from src.data.frames import FrameReadError
 from src.formats.recording import RecordingError
 
-__all__ = ["VideoIndex", "VideoFrames", "frame_gaps", "index_video", "luma"]
+__all__ = ["VideoFrames", "VideoIndex", "frame_gaps", "index_video", "luma"]
 
 # a step between frames larger than this many nominal frame intervals counts as dropped frames
 _GAP_FACTOR = 1.5
@@ -68,7 +68,8 @@ def _open(path: Path) -> av.container.InputContainer:
         raise RecordingError(f"{path}: video file not found") from None
     except av.error.FFmpegError as err:
         raise RecordingError(
-            f"{path}: cannot be read as a video ({err.strerror or err}; a truncated or corrupt file?)"
+            f"{path}: cannot be read as a video ({err.strerror or err}; a truncated or corrupt "
+            "file?)"
         ) from None
 
 
@@ -132,18 +133,20 @@ def index_video(path: str | Path) -> VideoIndex:
 
 def frame_gaps(frame_ns: np.ndarray, rate: float) -> list[dict[str, float | int]]:
     """Gaps in the presentation times: steps longer than 1.5 nominal frame intervals (dropped
-    frames), each as ``{"after_frame", "gap_s", "missing_frames"}``."""
-    if len(frame_ns) < 2 or rate <= 0:
+    frames), each as ``{"after_frame", "gap_s", "missing_frames"}``. The nominal interval is the
+    median step (a container's average rate counts the gaps in; ``rate`` is not used for it), the
+    shortest one with fewer than five steps."""
+    if len(frame_ns) < 2:
         return []
     step = np.diff(frame_ns).astype(np.float64) * 1e-9
-    nominal = 1.0 / rate
+    nominal = float(np.median(step) if len(step) >= 5 else step.min())
     out = []
     for i in np.nonzero(step > _GAP_FACTOR * nominal)[0]:
         out.append(
             {
                 "after_frame": int(i),
                 "gap_s": float(step[i]),
-                "missing_frames": int(round(step[i] / nominal)) - 1,
+                "missing_frames": round(step[i] / nominal) - 1,
             }
         )
     return out
@@ -152,9 +155,7 @@ def frame_gaps(frame_ns: np.ndarray, rate: float) -> list[dict[str, float | int]
 def luma(frame: av.VideoFrame) -> np.ndarray:
     """The ``(H, W)`` uint8 full-range grey image of a decoded frame (module docstring)."""
     name = frame.format.name
-    if name.startswith(("yuv", "yuvj", "nv12", "nv21", "gray")) and not name.endswith(
-        ("le", "be")
-    ):
+    if name.startswith(("yuv", "yuvj", "nv12", "nv21", "gray")) and not name.endswith(("le", "be")):
         plane = frame.planes[0]
         y = np.frombuffer(plane, np.uint8).reshape(frame.height, plane.line_size)[:, : frame.width]
         limited = not name.startswith(("yuvj", "gray")) and frame.color_range != 2  # 2: JPEG
@@ -163,7 +164,8 @@ def luma(frame: av.VideoFrame) -> np.ndarray:
 
 
 class VideoFrames:
-    """Decode the frames of an indexed video on demand (a :class:`~src.formats.recording.FrameSource`).
+    """Decode the frames of an indexed video on demand (a
+    :class:`~src.formats.recording.FrameSource`).
 
     ``read(i)`` returns frame ``i`` (presentation order) as ``(H, W)`` uint8 grey; frames read
     in order are decoded once. Thread-safe (one decoder, a lock).
@@ -207,7 +209,9 @@ class VideoFrames:
                     frame = next(self._frames)
                 except StopIteration:
                     self._frames = None
-                    raise self._error(i, "is missing: the video ends before it (truncated?)")
+                    raise self._error(
+                        i, "is missing: the video ends before it (truncated?)"
+                    ) from None
                 except av.error.FFmpegError as err:
                     self._frames = None
                     raise self._error(i, f"cannot be decoded ({err.strerror or err})") from None

@@ -47,7 +47,14 @@ from src.formats.sensor import line_delay_s
 
 log = logging.getLogger(__name__)
 
-__all__ = ["VIDEO_SUFFIXES", "find_gyro_log", "read_video_recording"]
+__all__ = [
+    "VIDEO_SUFFIXES",
+    "camera_orientation",
+    "check_stabilization",
+    "find_gyro_log",
+    "read_video_recording",
+    "stabilized",
+]
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v", ".mkv", ".avi", ".360", ".insv", ".lrv")
 _NOT_STABILIZED = ("N", "NA", "N/A", "OFF", "")
@@ -61,7 +68,32 @@ def find_gyro_log(video: Path) -> Path | None:
     return None
 
 
-def _stabilized(tel: Telemetry) -> str | None:
+def check_stabilization(tel: Telemetry, allow: bool, gcsv: bool = False) -> Any:
+    """Refuse a video the camera stabilised (:func:`stabilized`) unless ``allow``; returns the
+    flags found (or a note that the file states none), for ``Recording.info``.
+
+    Raises:
+        RecordingError: stabilised and not ``allow``.
+    """
+    why = stabilized(tel)
+    if why is not None:
+        if not allow:
+            raise RecordingError(
+                f"{tel.path}: recorded with in-camera stabilisation ({why}): the frames are "
+                "already warped, so the gyroscope no longer describes them; record with "
+                "stabilisation off, or give allow_stabilized=true to correct it anyway"
+            )
+        log.warning(f"{tel.path}: stabilised in the camera ({why}); corrected anyway "
+                    "(allow_stabilized=true): expect a wrong correction")  # fmt: skip
+    elif not tel.stabilization and not gcsv:
+        log.warning(
+            f"{tel.path}: the file does not say whether the camera stabilised it; a "
+            "stabilised video cannot be corrected with its gyroscope"
+        )
+    return dict(tel.stabilization) or "not stated by the file"
+
+
+def stabilized(tel: Telemetry) -> str | None:
     """What says the video was stabilised in the camera, or None."""
     eise = tel.stabilization.get("EISE")
     if eise is not None and eise.upper() == "Y":
@@ -72,7 +104,13 @@ def _stabilized(tel: Telemetry) -> str | None:
     return None
 
 
-def _orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tuple[np.ndarray, str]:
+def camera_orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tuple[np.ndarray, str]:
+    """``(R, where it came from)`` with ``camera = R @ imu`` for the samples of ``tel``: the
+    override, Gyroflow's axes for a ``.gcsv``, else the camera model's row of the axis table.
+
+    Raises:
+        RecordingError: a model not in the table and no override (the message names it).
+    """
     if override:
         return orientation_matrix(override), f"imu_orientation={override}"
     if gcsv:
@@ -100,7 +138,9 @@ def _camera(
 ) -> tuple[RsCamera, Any]:
     """The RS camera at the video's size, and the lens profile (or None)."""
     if lens and calib:
-        raise RecordingError("give lens=<Gyroflow lens profile> or calib=<Kalibr camchain>, not both")
+        raise RecordingError(
+            "give lens=<Gyroflow lens profile> or calib=<Kalibr camchain>, not both"
+        )
     if calib:
         cpath = Path(calib).expanduser()
         cam = camera_from_camchain(cpath, read_camchain(cpath), camera)
@@ -173,22 +213,7 @@ def read_video_recording(
         "telemetry": str(tel.path),
         "camera_model": f"{tel.camera} {tel.model}".strip(),
     }
-    why = _stabilized(tel)
-    info["stabilization"] = dict(tel.stabilization) or "not stated by the file"
-    if why is not None:
-        if not allow_stabilized:
-            raise RecordingError(
-                f"{tel.path}: recorded with in-camera stabilisation ({why}): the frames are "
-                "already warped, so the gyroscope no longer describes them; record with "
-                "stabilisation off, or give allow_stabilized=true to correct it anyway"
-            )
-        log.warning(f"{tel.path}: stabilised in the camera ({why}); corrected anyway "
-                    "(allow_stabilized=true): expect a wrong correction")  # fmt: skip
-    elif not tel.stabilization and not gcsv:
-        log.warning(
-            f"{tel.path}: the file does not say whether the camera stabilised it; a "
-            "stabilised video cannot be corrected with its gyroscope"
-        )
+    info["stabilization"] = check_stabilization(tel, allow_stabilized, gcsv)
     if tel.readout_direction != "top_to_bottom":
         raise RecordingError(
             f"{tel.path}: frame_readout_direction is {tel.readout_direction.replace('_', ' ')}; "
@@ -200,7 +225,7 @@ def read_video_recording(
         T = np.asarray(cam.T_cam_imu, dtype=np.float64)
         orient_source = f"{camera}.T_cam_imu in {cam.source.name}"
     else:
-        R, orient_source = _orientation(tel, gcsv, imu_orientation)
+        R, orient_source = camera_orientation(tel, gcsv, imu_orientation)
         T = np.eye(4)
         T[:3, :3] = R
     shift = cam.timeshift_cam_imu_s
