@@ -205,8 +205,8 @@ def test_simulated_video_with_gcsv_corrects_to_the_euroc_frames(sims, tmp_path):
     assert rec.format == "gcsv" and rec.stamp_row == "first" and rec.truth == seq / "sim"
     np.testing.assert_array_equal(rec.frame_ns, ref.frame_ns)  # the video's clock
     np.testing.assert_array_equal(rec.imu.ns, ref.imu.ns)  # the log's own times
-    np.testing.assert_allclose(rec.imu.gyro @ rec.camera.T_cam_imu[:3, :3].T,
-                               ref.imu.gyro @ ref.camera.T_cam_imu[:3, :3].T, atol=1e-12)  # fmt: skip
+    w_rec = rec.imu.gyro @ rec.camera.T_cam_imu[:3, :3].T  # in the camera
+    np.testing.assert_allclose(w_rec, ref.imu.gyro @ ref.camera.T_cam_imu[:3, :3].T, atol=1e-12)
     assert rec.camera.row_delay_s == pytest.approx(ref.camera.row_delay_s, rel=1e-12)
     assert rec.camera.row_delay_source == "frame_readout_time 30.152 ms in seq1.gcsv"
     for i in range(len(rec)):
@@ -374,8 +374,9 @@ def test_bad_video_inputs(sims, tmp_path):
             r"row to last> \(or row_delay_s=<s per row>\), a lens profile with a "
             r"frame_readout_time \(lens=<Gyroflow lens JSON>, videos\), or a Kalibr camchain "
             r"with line_delay \(calib=")  # fmt: skip
-    s = run(tmp_path, [f"input={seq / 'seq1.mp4'}", f"lens={tmp_path / 'lens_noreadout.json'}",
-                       f"out_dir={tmp_path / 'r'}", "method=gyro", "readout_s=0.030151595099999998"])  # fmt: skip
+    no_readout = tmp_path / "lens_noreadout.json"
+    args = [f"input={seq / 'seq1.mp4'}", f"lens={no_readout}", f"out_dir={tmp_path / 'r'}"]
+    s = run(tmp_path, [*args, "method=gyro", "readout_s=0.0301516"])
     assert s["frames_written"] == 4 and s["timing"]["row_delay_source"].startswith("readout_s=")
 
 

@@ -14,7 +14,8 @@ robot stack can replay.
   and the corrected frames on ``/cam0/image_raw/rs_corrected`` (+ ``camera_info``).
 
 Written to ``<out_dir>/rosbag/`` as ``<name>.bag`` (ROS 1) or a bag folder ``<name>`` (ROS 2 of
-the input's kind; ``<name>_rosbag2`` / ``<name>_mcap`` otherwise), ``<name>`` the input bag's, under a temporary name and renamed when complete (``src.formats.rosbag.BagWriter``).
+the input's kind; ``<name>_rosbag2`` / ``<name>_mcap`` otherwise), ``<name>`` the input bag's,
+under a temporary name and renamed when complete (``src.formats.rosbag.BagWriter``).
 """
 
 from __future__ import annotations
