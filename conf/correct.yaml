@@ -21,7 +21,8 @@ out_dir: null
 # auto | tumrs | euroc | whu | video | gcsv | rosbag1 | rosbag2 | mcap
 format: auto
 # EuRoC: the Kalibr camchain (null = the one *camchain*.yaml in the sequence folder or mav0/) and
-# the camera (mav0/<camera>/ and the camchain block of the same name)
+# the camera (mav0/<camera>/ and the camchain block of the same name); a bag: the camchain (null =
+# the one beside the bag, else its CameraInfo); a video: a camchain instead of lens=
 calib: null
 camera: cam0
 # WHU-style: the layout (a YAML file with a layout: block; null = conf/data/whu.yaml)
