@@ -21,6 +21,7 @@ import numpy as np
 from src.data.frames import ImageFiles
 from src.formats.recording import BAG_FORMATS, FORMATS, Recording, RecordingError
 from src.formats.rosbag import bag_kind
+from src.formats.sensor import readout_time_s
 
 log = logging.getLogger(__name__)
 
@@ -247,7 +248,7 @@ def open_recording(
     if stated is not None and cam.row_delay_s != stated and rec.camera.row_delay_source:
         log.warning(
             f"{cam.row_delay_source} replaces the readout of {rec.camera.row_delay_source} "
-            f"({stated * (cam.resolution[1] - 1) * 1e3:.3f} ms)"
+            f"({readout_time_s(stated, cam.resolution[1]) * 1e3:.3f} ms)"
         )
     if T_cam_imu is not None:
         cam = replace(cam, T_cam_imu=parse_T_cam_imu(T_cam_imu))

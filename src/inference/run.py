@@ -23,6 +23,7 @@ from src.data.prepare.images import ImageReadError
 from src.data.recording import open_recording
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
 from src.formats.recording import Recording
+from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, load_network
 from src.inference.file_exports import export_files, file_options
 from src.inference.outputs import (
@@ -295,7 +296,7 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             "ref_row": opts.ref_row,
             "row_delay_s": rec.camera.row_delay_s,
             "row_delay_source": rec.camera.row_delay_source,
-            "readout_s": rec.camera.row_delay_s * (rec.camera.resolution[1] - 1),
+            "readout_s": readout_time_s(rec.camera.row_delay_s, rec.camera.resolution[1]),
             "output_row_dt_s": undist.row_dt,
             "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
             "training_row_dt_s": trained_dt,
