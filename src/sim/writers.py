@@ -1,4 +1,6 @@
-"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``).
+"""The text files of the TUM-RS and WHU-style layouts (``docs/formats.md``), the ROS bags of
+``format=rosbag1|rosbag2|mcap`` (:func:`write_sim_bag`) and the video of ``format=gcsv``
+(:func:`write_sim_video`).
 
 Floats are written with Python's shortest round-trip repr, so reading them back is exact. Files
 are written with the project's atomic writer (:mod:`src.utils.io`). The Kalibr camchain is written
@@ -7,14 +9,41 @@ by the project's one camchain writer, :func:`src.formats.kalibr.rig_camchain_tex
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import cv2
 import numpy as np
 import yaml
 
+from src.formats.recording import RsCamera
+from src.formats.rosbag import (
+    CAMERA_INFO,
+    IMAGE,
+    IMU,
+    BagWriter,
+    camera_info_msg,
+    image_msg,
+    imu_msg,
+)
 from src.formats.sensor import RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout
 
-__all__ = ["gt_csv_text", "imu_text", "times_text", "whu_texts"]
+__all__ = [
+    "BAG_TOPICS",
+    "gt_csv_text",
+    "imu_text",
+    "times_text",
+    "whu_texts",
+    "write_sim_bag",
+    "write_sim_video",
+]
+
+BAG_TOPICS = {"image": "/cam0/image_raw", "camera_info": "/cam0/camera_info", "imu": "/imu0"}
+"""The topics of a simulated bag (the RS camera, its CameraInfo, the IMU)."""
 
 
 def _row(values) -> str:
@@ -114,3 +143,74 @@ def whu_texts(
         layout.gt_file: "\n".join(gt_lines) + "\n",
         layout.calib_file: yaml.safe_dump(calib, default_flow_style=None, sort_keys=False),
     }
+
+
+def write_sim_bag(
+    path: Path,
+    kind: str,
+    frame_ns: np.ndarray,
+    images: Sequence[Path],
+    imu: tuple[np.ndarray, np.ndarray, np.ndarray],
+    camera: RsCamera,
+) -> Path:
+    """A bag of ``kind`` (``src.formats.rosbag.BAG_KINDS``) at ``path``: the RS frames (the PNG
+    files ``images``) as ``mono8`` ``Image`` messages on ``/cam0/image_raw`` with their
+    ``CameraInfo`` (the equidistant lens) on ``/cam0/camera_info``, and ``imu = (ns, gyro, acc)``
+    (rad/s, m/s^2, IMU frame) as ``Imu`` messages on ``/imu0``; header stamps and bag times are
+    the sample times, all messages written in time order (images before IMU at equal times)."""
+    events = [(int(t), 0, i) for i, t in enumerate(frame_ns)]
+    events += [(int(t), 1, i) for i, t in enumerate(imu[0])]
+    events.sort()
+    with BagWriter(path, kind) as w:
+        c_img = w.connection(BAG_TOPICS["image"], IMAGE)
+        c_info = w.connection(BAG_TOPICS["camera_info"], CAMERA_INFO)
+        c_imu = w.connection(BAG_TOPICS["imu"], IMU)
+        for t, what, i in events:
+            if what == 0:
+                image = cv2.imread(str(images[i]), cv2.IMREAD_GRAYSCALE)
+                if image is None:
+                    raise FileNotFoundError(f"{images[i]}: rendered frame missing")
+                w.write(c_img, t, image_msg(w.ts, kind, image, t, "cam0", i), IMAGE)
+                info = camera_info_msg(
+                    w.ts, kind, camera.intrinsics, camera.distortion_model, camera.distortion,
+                    camera.resolution, t, "cam0", i,
+                )  # fmt: skip
+                w.write(c_info, t, info, CAMERA_INFO)
+            else:
+                msg = imu_msg(w.ts, kind, t, imu[1][i], imu[2][i], "imu0", i)
+                w.write(c_imu, t, msg, IMU)
+    return path
+
+
+def write_sim_video(path: Path, frame_ns: np.ndarray, images: Sequence[Path], fps: float) -> Path:
+    """A lossless H.264 MP4 (``qp`` 0, full-range ``yuvj420p``: its luma is the grey image, bit
+    for bit) of the PNG frames ``images``, each presented at its stamp ``frame_ns`` (a 1 ns time
+    base: the video's clock is the recording's). Written under a temporary name."""
+    from src.utils.io import temp_path
+
+    path = Path(path)
+    tmp = temp_path(path, keep_suffix=True)
+    clock = Fraction(1, 1_000_000_000)
+    try:
+        with av.open(str(tmp), mode="w", format="mp4") as container:
+            stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+            stream.pix_fmt = "yuvj420p"
+            stream.time_base = clock
+            stream.options = {"qp": "0", "preset": "veryfast"}
+            for t, image_path in zip(frame_ns, images, strict=True):
+                image = cv2.imread(str(image_path), cv2.IMREAD_GRAYSCALE)
+                if image is None:
+                    raise FileNotFoundError(f"{image_path}: rendered frame missing")
+                if not stream.codec_context.is_open:
+                    stream.width, stream.height = image.shape[1], image.shape[0]
+                frame = av.VideoFrame.from_ndarray(image, format="gray").reformat(format="yuvj420p")
+                frame.pts, frame.time_base = int(t), clock
+                for packet in stream.encode(frame):
+                    container.mux(packet)
+            for packet in stream.encode():
+                container.mux(packet)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
