@@ -30,8 +30,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 from tqdm import tqdm
-from src.utils.errors import UserError
-from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
 from src.formats.processed import (
     CAM_DIR,
@@ -45,6 +43,8 @@ from src.formats.processed import (
     frame_file,
 )
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_RAW_ROW_DELAY_S, processed_row_delay_s
+from src.utils.errors import UserError
+from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
 __all__ = [
     "PREPARE_HINT",
@@ -104,7 +104,9 @@ def _load_npy(path: Path, spec: LayoutFile, dims: dict[str, int] | None = None) 
     except (ValueError, OSError) as err:
         raise _fail(path, f"not a readable .npy file ({err})") from err
     want = [d if isinstance(d, int) else (dims or {}).get(d) for d in spec.shape]
-    if arr.ndim != len(want) or any(w is not None and s != w for s, w in zip(arr.shape, want)):
+    if arr.ndim != len(want) or any(
+        w is not None and s != w for s, w in zip(arr.shape, want, strict=True)
+    ):
         shown = ", ".join("*" if w is None else str(w) for w in want)
         shown = f"({shown}{',' if len(want) == 1 else ''})"
         raise _fail(path, f"array must have shape {shown}, got {tuple(arr.shape)}")

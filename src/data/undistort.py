@@ -23,8 +23,8 @@ import cv2
 import numpy as np
 
 from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
-from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
 from src.formats.recording import RecordingError, RsCamera
+from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
 
 __all__ = [
     "Undistortion",

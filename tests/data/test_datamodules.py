@@ -203,7 +203,9 @@ def test_whu_test_module_on_a_simulated_recording(tmp_path):
         flow = np.load(cam / "flows_rs2gs" / f"{i}.npy")
         cv = np.load(cam / "flows_rs2gs_cv" / f"{i}.npy")
         depth = torch.from_numpy(np.load(cam / "depth" / f"{i}.npy").astype(np.float64))[None]
-        expected = rs_to_gs_flow(depth, constant_velocity_row_poses(poses[i : i + 1, -1], 64), k, lut)
+        expected = rs_to_gs_flow(
+            depth, constant_velocity_row_poses(poses[i : i + 1, -1], 64), k, lut
+        )
         np.testing.assert_allclose(cv, expected[0].numpy(), atol=1e-4, equal_nan=True)
         both = np.isfinite(flow).all(-1)
         assert both.mean() > 0.5
@@ -212,7 +214,7 @@ def test_whu_test_module_on_a_simulated_recording(tmp_path):
     meta = json.loads((root / "seq01" / "cam1" / "prepare_meta.json").read_text())
     assert meta["row_delay_s"] == pytest.approx(meta["raw"]["row_delay_s"] * 127 / 63, rel=1e-9)
     # another conversion setting into the same folder is refused; nothing is rewritten
-    with pytest.raises(ValueError, match="prepare_meta.json.*balance"):
+    with pytest.raises(ValueError, match=r"prepare_meta\.json.*balance"):
         convert_whu_sequence(tmp_path / "whu" / "seq01", root, 1, (64, 64), balance=0.5)
     assert image0.stat().st_mtime_ns == stamp
     with pytest.raises(ValueError, match="test-only"):
@@ -234,5 +236,5 @@ def test_train_frames_keeps_an_even_subset(tiny_root):
     dm = ProcessedDataModule(tiny_root, sensors="gyr", test_seqs=[2], batch_size=2, train_frames=7)
     dm.setup("fit")
     assert len(dm.splits["train"]) == 7
-    with pytest.raises(ValueError, match="data.train_frames must be a positive int"):
+    with pytest.raises(ValueError, match=r"data\.train_frames must be a positive int"):
         ProcessedDataModule(tiny_root, train_frames=0)

@@ -164,7 +164,9 @@ def test_row_delay_from_prepare_meta_or_the_authors_timing(copy_root):
     )
     # a meta file without the key (an old cache) is refused with the way out, never guessed
     meta.write_text(json.dumps({"raw": {"row_delay_s": 3e-5}}))
-    with pytest.raises(ProcessedFormatError, match=r"prepare_meta.json: no valid row_delay_s.*rerun"):
+    with pytest.raises(
+        ProcessedFormatError, match=r"prepare_meta.json: no valid row_delay_s.*rerun"
+    ):
         _ = open_processed_sequence(copy_root / "seq02").row_delay_s
 
 

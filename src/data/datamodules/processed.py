@@ -49,7 +49,6 @@ import torch
 from omegaconf import OmegaConf
 from torch.utils.data import DataLoader, Dataset
 
-from src.utils.errors import UserError
 from src.data.processed import (
     PREPARE_HINT,
     PackedSequence,
@@ -59,6 +58,7 @@ from src.data.processed import (
     open_processed_sequence,
 )
 from src.formats.processed import SENSOR_CHANNELS, check_sensors
+from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
 
@@ -250,7 +250,9 @@ class ProcessedDataModule(L.LightningDataModule):
     ) -> None:
         super().__init__()
         if train_frames is not None and (isinstance(train_frames, bool) or int(train_frames) < 1):
-            raise ValueError(f"data.train_frames must be a positive int or null, got {train_frames!r}")
+            raise ValueError(
+                f"data.train_frames must be a positive int or null, got {train_frames!r}"
+            )
         train_frames = None if train_frames is None else int(train_frames)
         # plain lists in the hyper-parameters (they go into checkpoints)
         test_seqs = [int(s) for s in test_seqs]

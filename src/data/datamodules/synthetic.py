@@ -2,9 +2,9 @@
 
 Each frame gets a constant angular velocity ``w`` and linear velocity ``c`` (random per frame); row
 ``v`` is read at ``t_v = v * readout_s / (H - 1)`` (``readout_s`` from the first to the last row;
-the row spacing is recorded in ``cam1/prepare_meta.json`` as ``row_delay_s``) and its pose is ``(c t_v, w t_v)`` (translation,
-axis-angle), the row IMU is the gyroscope ``w`` and a gravity-like accelerometer, both with a little
-noise. Depth is a smooth random field with NaN holes; the flow is
+the row spacing is recorded in ``cam1/prepare_meta.json`` as ``row_delay_s``) and its pose is
+``(c t_v, w t_v)`` (translation, axis-angle), the row IMU is the gyroscope ``w`` and a gravity-like
+accelerometer, both with a little noise. Depth is a smooth random field with NaN holes; the flow is
 :func:`src.geometry.rs_to_gs_flow` of that depth and those row poses through a LUT that bends the
 scan lines like a rectified lens would; the GS1 image is the RS image corrected with that flow
 (:func:`src.correction.inverse_warp.correct_image`). Files are written in the processed layout by

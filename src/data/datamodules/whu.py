@@ -30,12 +30,12 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from src.utils.errors import InputNotFoundError, UserError
 from src.data.datamodules.processed import ProcessedDataModule
 from src.data.whu import find_sequences
 from src.data.whu.convert import convert_whu_sequence
 from src.formats.processed import check_size
 from src.formats.whu import load_layout
+from src.utils.errors import InputNotFoundError, UserError
 
 log = logging.getLogger(__name__)
 

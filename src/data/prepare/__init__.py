@@ -19,7 +19,6 @@ import cv2
 import torch
 from rich.console import Console
 
-from src.utils.errors import UserError
 from src.data.prepare.flow import build_flow
 from src.data.prepare.pipeline import (
     PrepareOptions,
@@ -30,6 +29,7 @@ from src.data.prepare.pipeline import (
 )
 from src.data.tumrs import find_sequences, read_sequence
 from src.formats.processed import check_size
+from src.utils.errors import UserError
 
 __all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
 

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from src.utils.errors import InputNotFoundError, UserError
 from src.correction.sampling import inside_image, sample_bilinear
 from src.geometry import pixel_grid
+from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = ["DISFlow", "FlowEstimator", "RAFTFlow", "build_flow", "consistency_mask"]
 

@@ -33,13 +33,13 @@ from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
 from src.data.tumrs import RawSequence
 from src.formats.sensor import processed_row_delay_s
-from src.utils.tables import rich_table
 from src.geometry import (
     matrix_to_quaternion_xyzw,
     pinhole_unproject,
     pixel_grid,
     pose6_to_matrix,
 )
+from src.utils.tables import rich_table
 
 __all__ = [
     "FrameProcessor",
@@ -244,7 +244,10 @@ def kept_frames(raw: RawSequence, height: int, opts: PrepareOptions) -> tuple[np
     """
     h_raw = raw.calib.cam1.resolution[1]
     dt = processed_row_delay_s(raw.row_delay_s, h_raw, height)
-    sensors = {"mocap": (raw.mocap_ns, opts.max_mocap_gap_s), "IMU": (raw.imu_ns, opts.max_imu_gap_s)}
+    sensors = {
+        "mocap": (raw.mocap_ns, opts.max_mocap_gap_s),
+        "IMU": (raw.imu_ns, opts.max_imu_gap_s),
+    }
     reasons = readout_drops(raw.frame_ns, height, dt, int(raw.frame_ns[0]), sensors)
     kept = np.array([j for j, r in enumerate(reasons) if r is None], dtype=np.int64)
     dropped = dict(Counter(r for r in reasons if r is not None))

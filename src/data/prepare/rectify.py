@@ -110,7 +110,9 @@ class StereoRectification:
         """
         if cam not in (0, 1):
             raise ValueError(f"rectify: cam must be 0 or 1, got {cam!r}")
-        return remap_raw(image, self.raw_size, self.size, self.map_cam0 if cam == 0 else self.map_cam1)
+        return remap_raw(
+            image, self.raw_size, self.size, self.map_cam0 if cam == 0 else self.map_cam1
+        )
 
 
 def remap_raw(

@@ -25,9 +25,9 @@ import torch
 from scipy.interpolate import CubicSpline, make_smoothing_spline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from src.utils.errors import UserError
 from src.formats.sensor import row_time_s
 from src.geometry import matrix_to_pose6, se3_compose, se3_inverse
+from src.utils.errors import UserError
 
 __all__ = [
     "PoseSpline",

@@ -1,8 +1,9 @@
 """Writer of the processed layout (``docs/formats.md``), atomic and resumable.
 
-Every file is written with the project's atomic writer (:mod:`src.utils.io`: a temporary name in
-its final folder, renamed into place), so an interrupted job never leaves a half-written file. A frame is finished when all its files
-exist (``images_gs`` is written last); a rerun skips finished frames and redoes any other.
+Every file is written with the project's atomic writer (:mod:`src.utils.io`: a temporary name in its
+final folder, renamed into place), so an interrupted job never leaves a half-written file. A frame
+is finished when all its files exist (``images_gs`` is written last); a rerun skips finished frames
+and redoes any other.
 
 Layout written (``<out>/seq<NN>/cam1/``, names and shapes from :mod:`src.formats.processed`): the
 spec's files plus the extras

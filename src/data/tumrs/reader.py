@@ -2,11 +2,11 @@
 
 ``read_sequence(".../dataset-seqN")`` parses ``dso/camchain.yaml`` (with the project's one
 camchain reader, :mod:`src.formats.kalibr`), ``dso/imu.txt``, ``dso/gt_imu.csv``,
-``dso/cam0/times.txt`` and lists ``dso/cam{0,1}/images/<ns>.png`` into typed numpy arrays; its
-parts (:func:`tumrs_camera`, :func:`list_images`, :func:`read_frame_list`) also read the export as
-a recording to correct (``src.data.tumrs.recording``). Strict where the layout is confirmed, lenient where the spec says unconfirmed:
-``times.txt`` may have 2 or 3 columns, header/comment lines start with ``#``, ``gt_imu.csv`` may
-have a non-``#`` header line, extra Kalibr keys are ignored.
+``dso/cam0/times.txt`` and lists ``dso/cam{0,1}/images/<ns>.png`` into typed numpy arrays; its parts
+(:func:`tumrs_camera`, :func:`list_images`, :func:`read_frame_list`) also read the export as a
+recording to correct (``src.data.tumrs.recording``). Strict where the layout is confirmed, lenient
+where the spec says unconfirmed: ``times.txt`` may have 2 or 3 columns, header/comment lines start
+with ``#``, ``gt_imu.csv`` may have a non-``#`` header line, extra Kalibr keys are ignored.
 
 Conventions
 - All timestamps are int64 nanoseconds. A frame's file name ``<ns>`` is the time of cam1's first

@@ -1,7 +1,7 @@
 """WHU-style rolling-shutter VI sequences: a layout-driven reader (layout in conf/data/whu.yaml)."""
 
-from src.formats.whu import WhuLayout, load_layout
 from src.data.whu.reader import WhuFormatError, WhuSequence, find_sequences, read_sequence
+from src.formats.whu import WhuLayout, load_layout
 
 __all__ = [
     "WhuFormatError",

@@ -37,18 +37,18 @@ import cv2
 import numpy as np
 import torch
 
-from src.utils.errors import InputNotFoundError, UserError
 from src.data.prepare.gs_flow import constant_velocity_flow
-from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
+from src.data.prepare.rectify import remap_raw
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
-from src.data.undistort import default_intrinsics, undistort_maps
 from src.data.processed import ProcessedSequence, open_processed_sequence
+from src.data.undistort import default_intrinsics, undistort_maps
+from src.data.whu import read_sequence
 from src.formats.processed import check_size
 from src.formats.sensor import CameraCalib, processed_row_delay_s
-from src.data.whu import read_sequence
 from src.geometry import intrinsics_to_matrix, matrix_to_quaternion_xyzw
+from src.utils.errors import InputNotFoundError, UserError
 
 log = logging.getLogger(__name__)
 

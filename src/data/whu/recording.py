@@ -17,7 +17,13 @@ from src.data.whu.reader import (
     read_calib,
     read_layout_table,
 )
-from src.formats.recording import ImuSamples, Recording, RecordingError, camera_from_calib, truth_dir
+from src.formats.recording import (
+    ImuSamples,
+    Recording,
+    RecordingError,
+    camera_from_calib,
+    truth_dir,
+)
 from src.formats.whu import load_layout
 
 __all__ = ["read_whu_recording"]

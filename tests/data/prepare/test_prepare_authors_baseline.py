@@ -18,7 +18,9 @@ def test_per_pixel_baseline_matches_the_vectorised_steps(sim_raw):
         build_rectification(raw.calib, (64, 64)), build_flow({"method": "dis"}), PrepareOptions()
     )
     size = tuple(raw.calib.cam1.resolution)
-    rs, _, fw, bw = proc.front(read_gray(raw.cam1_images[2], size), read_gray(raw.cam0_images[2], size))
+    rs, _, fw, bw = proc.front(
+        read_gray(raw.cam1_images[2], size), read_gray(raw.cam0_images[2], size)
+    )
     v = np.arange(64)[:, None] / 63.0  # a plausible readout motion: 0.03 rad and 1 cm
     poses = np.concatenate([v * [0.01, 0.0, 0.002], v * [0.005, 0.03, -0.01]], axis=1)
     depth, flow, _, _ = proc.geometry(rs, fw, bw, poses)

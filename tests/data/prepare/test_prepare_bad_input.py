@@ -109,7 +109,8 @@ def test_other_settings_are_refused(sim_raw, sim_processed, tmp_path, checksums)
     with pytest.raises(
         ValueError,
         match=r"seq01/cam1/prepare_meta\.json: this folder was prepared with other settings "
-        r"\(options: \{[^}]*'consistency_px': 1\.0[^}]*\} -> \{[^}]*'consistency_px': 0\.5[^}]*\}\); "
+        r"\(options: \{[^}]*'consistency_px': 1\.0[^}]*\} -> "
+        r"\{[^}]*'consistency_px': 0\.5[^}]*\}\); "
         r"use another out_dir",
     ):
         run(sim_raw, out, consistency_px=0.5)

@@ -39,7 +39,7 @@ def test_row_delay_and_times():
     assert dt == pytest.approx(29.4737e-6 * 1023 / 255, rel=1e-15)
     assert processed_row_delay_s(29.4737e-6, 1024, 128) == pytest.approx(237.4141e-6, rel=1e-6)
     # the readout (first row to last) kept at other raw sizes: 512 rows span it in 511 steps
-    assert TUM_READOUT_S == pytest.approx(1023 * 29.4737e-6, rel=1e-15)
+    assert pytest.approx(1023 * 29.4737e-6, rel=1e-15) == TUM_READOUT_S
     assert line_delay_s(TUM_READOUT_S, 512) == pytest.approx(1023 / 511 * 29.4737e-6, rel=1e-12)
     assert line_delay_s(TUM_READOUT_S, 1024) == pytest.approx(29.4737e-6, rel=1e-12)
     assert readout_time_s(line_delay_s(0.02, 480), 480) == pytest.approx(0.02, rel=1e-15)

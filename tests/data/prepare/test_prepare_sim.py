@@ -16,8 +16,8 @@ from torchmetrics.functional.image import (
 )
 
 from src.data.prepare.rectify import build_rectification
-from src.evaluation.verify import IMAGE_MARGIN, TARGETS, verify_sequence
 from src.data.tumrs import read_sequence
+from src.evaluation.verify import IMAGE_MARGIN, TARGETS, verify_sequence
 from src.prepare import prepare
 from src.sim import SimTruth
 from src.sim.renderer import Renderer

@@ -130,7 +130,9 @@ def test_rig_camchain_round_trip(tmp_path: Path):
         np.testing.assert_array_equal(a.T_cam_imu, b.T_cam_imu)
         assert a.resolution == b.resolution and a.timeshift_cam_imu == -0.003
     np.testing.assert_array_equal(got.T_cn_cnm1, rig.T_cn_cnm1)
-    assert cam1.row_delay_s == 1.25e-4 and cam1.row_delay_source == "cam1.line_delay in camchain.yaml"
+    assert (
+        cam1.row_delay_s == 1.25e-4 and cam1.row_delay_source == "cam1.line_delay in camchain.yaml"
+    )
     assert "line_delay" not in yaml.safe_load(path.read_text())["cam0"]  # global shutter
     np.testing.assert_array_equal(
         build_rectification(got, (64, 64)).camera, build_rectification(rig, (64, 64)).camera
