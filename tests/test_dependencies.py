@@ -39,3 +39,43 @@ def test_floors_cover_the_apis_in_use():
     for package, version, api in NEEDS:
         if re.search(re.escape(api), source):
             assert floors[package] >= Version(version), (package, str(floors[package]), api)
+
+
+def _top_level_imports() -> dict[str, str]:
+    """Third-party top-level module -> a ``file:line`` of src/ importing it."""
+    import ast
+    import sys
+
+    found: dict[str, str] = {}
+    for path in sorted((ROOT / "src").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.split(".")[0]
+                if top not in ("src", "__future__", "__main__") and top not in sys.stdlib_module_names:
+                    found.setdefault(top, f"{path.relative_to(ROOT)}:{node.lineno}")
+    return found
+
+
+def test_every_imported_package_is_a_declared_dependency():
+    """A package src/ imports is in pyproject.toml's dependencies (a fresh venv installs only
+    those), not only present by hand or through another package."""
+    from importlib.metadata import packages_distributions
+
+    from packaging.utils import canonicalize_name
+
+    tomllib = pytest.importorskip("tomllib")
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    declared = {canonicalize_name(Requirement(d).name) for d in deps}
+    dists = packages_distributions()
+    missing = {
+        module: where
+        for module, where in _top_level_imports().items()
+        if not {canonicalize_name(d) for d in dists.get(module, [module])} & declared
+    }
+    assert missing == {}
