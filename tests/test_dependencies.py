@@ -57,7 +57,8 @@ def _top_level_imports() -> dict[str, str]:
                 continue
             for name in names:
                 top = name.split(".")[0]
-                if top not in ("src", "__future__", "__main__") and top not in sys.stdlib_module_names:
+                own = ("src", "__future__", "__main__")
+                if top not in own and top not in sys.stdlib_module_names:
                     found.setdefault(top, f"{path.relative_to(ROOT)}:{node.lineno}")
     return found
 
