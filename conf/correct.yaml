@@ -2,9 +2,13 @@
 # Entry config of `python -m src.correct input=<recording> out_dir=<dir> method=gyro` (or
 # method=network pose_ckpt=<ckpt> depth_ckpt=<ckpt>, method=smarsc with a VelocityNet checkpoint):
 # corrects the rolling-shutter frames of a recording without ground truth. A rerun into the same
-# out_dir skips the frames already written.
+# out_dir skips the frames already written, and refuses frames made from other settings, inputs
+# or networks (overwrite=true redoes them); one run at a time holds out_dir (a lock).
 
 defaults:
+  # the stream's options with their defaults, from src.inference.stream.CorrectOptions (stored
+  # in Hydra's ConfigStore by src/correct.py: one home for each default)
+  - correct_options
   - _self_
   - paths: default
   - extras: default
@@ -16,8 +20,11 @@ task_name: correct
 # the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL) or a WHU-style
 # sequence folder
 input: null
-# where frames/<ns>.png, camera.yaml, times.txt, summary.json go
+# where frames/<ns>.png, camera.yaml, times.txt, summary.json, settings.json go
 out_dir: null
+# delete what an earlier run wrote into out_dir (frames, exports, video, summary) and start
+# afresh; false: resume, refusing frames made from other settings or inputs
+overwrite: false
 # auto | tumrs | euroc | whu
 format: auto
 # EuRoC: the Kalibr camchain (null = the one *camchain*.yaml in the sequence folder or mav0/) and
@@ -27,30 +34,18 @@ camera: cam0
 # WHU-style: the layout (a YAML file with a layout: block; null = conf/data/whu.yaml)
 whu_layout: null
 
-# gyro: integrated gyroscope, rotation-only warp (no checkpoint, no depth)
-# network: RsDepthNet + RsPoseNet with the recording's IMU | smarsc: RsDepthNet + VelocityNet
-method: gyro
+# the networks of method=network|smarsc: checkpoints or exports (.onnx, TorchScript .pt)
 pose_ckpt: null
 depth_ckpt: null
 # auto (from the file: .ckpt torch, .onnx onnx, .pt torchscript) | torch | onnx | torchscript
 backend: auto
-# torch device of the networks, the projection and the correction; autocast: null | bf16 | fp16
-# (torch backend on CUDA)
-device: cpu
+# autocast of the torch backend on CUDA: null | bf16 | fp16
 autocast: null
-# CPU threads of torch and onnxruntime (null = their defaults, one per core; method=gyro: 1 torch
-# thread, as its image reading and writing threads need the other cores); on a machine busy with
-# other jobs 1 can be many times faster (python -m src.bench target=correct target.threads=1)
+# CPU threads of torch and onnxruntime; null = src.inference.run.default_threads (measured by
+# python -m src.bench target=threads: 1 for method=gyro, one core less than the machine for the
+# networks)
 threads: null
 
-# timing. The frame stamp is the capture time of: first (row 0: TUM-RS, EuRoC/Kalibr, WHU) |
-# middle (the middle row) | exposure_start (start of row 0's exposure); null = the layout's default
-stamp_row: null
-# exposure (ms) of every frame for stamp_row=exposure_start when the recording lists none
-exposure_ms: null
-# the corrected frame is a global-shutter image at the capture time of row 0 (first) or of the
-# middle row (middle); it is named and stamped with that time
-ref_row: first
 # overrides of the calibration: seconds between two raw rows, or the whole readout
 # (= row delay x (rows - 1)); Kalibr's timeshift_cam_imu (t_imu = t_cam + shift, seconds)
 row_delay_s: null
@@ -64,13 +59,6 @@ size: null
 intrinsics: null
 balance: 0.0
 
-# frames per batch, fixed-point iterations of the flow inversion, largest IMU gap in a readout
-batch_size: 4
-iters: 4
-max_imu_gap_s: 0.05
-# correct only the first N frames (null = all)
-max_frames: null
-
 # side by side MP4 (RS | corrected) as out_dir/video.mp4
 video: false
 # also write the corrected sequence for SLAM: euroc (out_dir/euroc: mav0/ + camchain, the IMU
@@ -78,4 +66,9 @@ video: false
 export: null
 # simulated recordings only: PSNR / SSIM / EPE against the simulator's truth in summary.json
 score: false
-progress: true
+
+# --- the stream's options ---
+# Every field of src.inference.stream.CorrectOptions (defaults and meanings there, composed in as
+# `correct_options`) is a key of this config: method=gyro|network|smarsc, stamp_row, ref_row,
+# batch_size, iters, max_imu_gap_s, device, exposure_ms, max_frames, progress,
+# on_bad_frame=skip|stop (a frame whose image cannot be read), min_written=<share of the frames>

@@ -10,15 +10,20 @@ README section "Correct your own recording". ``correct(cfg)`` is the plain task 
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from typing import Any
 
 import hydra
+from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+from src.inference.stream import CorrectOptions
 from src.utils import extras, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
+# conf/correct.yaml composes the stream's options with their defaults from their one home
+ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions()))
 
 
 def correct(cfg: DictConfig) -> dict[str, Any]:

@@ -26,6 +26,7 @@ from src.data.undistort import build_undistortion, first_row_offset_s
 from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import RecordingError, RsCamera
+from src.inference.outdir import OutDirError
 from src.inference.score import SCORE_KEYS
 from src.inference.stream import CorrectError
 from src.odometry.dso_export import read_dso_camera
@@ -217,7 +218,7 @@ def test_resume_skips_written_frames_and_truth_is_never_read(euroc, tmp_path):
     assert {p.name: p.read_bytes() for p in (tmp_path / "b" / "frames").glob("*.png")} == original
     with pytest.raises(RecordingError, match=r"holds no simulator truth"):
         run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'c'}", "score=true"])
-    with pytest.raises(CorrectError, match=r"other settings \(differs in \['ref_row'\]"):
+    with pytest.raises(OutDirError, match=r"other settings: an option changed \(options\.ref_row;"):
         run(tmp_path, [f"input={euroc}", f"out_dir={out}", "ref_row=middle"])
 
 
@@ -232,6 +233,7 @@ def test_frames_without_imu_coverage_are_skipped(euroc, tmp_path):
     assert s["frames_written"] == 3
     assert [f["stamp_ns"] for f in s["frames_skipped"]] == [int(t) for t in rec.frame_ns[3:]]
     assert {f["reason"] for f in s["frames_skipped"]} == {"IMU does not cover the readout"}
+    assert {f["cause"] for f in s["frames_skipped"]} == {"imu"} and s["status"] == "complete"
 
 
 # -------------------------------------------------------------------------------- bad inputs
@@ -269,12 +271,13 @@ def test_image_size_differs_from_calibration(euroc, tmp_path):
     with pytest.raises(CorrectError, match=rf"{images[0].name}: image is 80x64, the calibration"):
         run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}"])
     assert not list((tmp_path / "o").rglob("*.png"))  # refused before anything is written
-    # a bad frame later in the run: the error names it, the frames before it stay written
+    # a bad frame later in the run is skipped with its reason (tests/test_correct_faults.py)
     images[0].write_bytes(good)
     images[4].write_bytes(b"not a png")
-    with pytest.raises(CorrectError, match=rf"{images[4].name}: cannot be decoded"):
-        run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}", "batch_size=1"])
-    assert len(list((tmp_path / "o" / "frames").glob("*.png"))) == 4
+    s = run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'o'}", "batch_size=1"])
+    assert s["frames_written"] == 5 and len(list((tmp_path / "o" / "frames").glob("*.png"))) == 5
+    assert [f["cause"] for f in s["frames_skipped"]] == ["image"]
+    assert f"{images[4].name}: cannot be decoded" in s["frames_skipped"][0]["reason"]
 
 
 def test_user_error_is_one_line_without_traceback(tmp_path, capfd):

@@ -55,6 +55,7 @@ class Network:
         net_args: the network's constructor arguments (``_target_`` included).
         label: the method's name (``Full``, ``SMARSC``, ``RsDepthNet``...).
         gyro_prior: the pose network takes ``row_dt``.
+        autocast: the torch backend's autocast dtype (``bf16`` / ``fp16``) or None.
     """
 
     kind: str
@@ -65,6 +66,7 @@ class Network:
     net_args: dict[str, Any]
     label: str
     gyro_prior: bool = False
+    autocast: str | None = None
     _run: Any = field(default=None, repr=False)
 
     @property
@@ -202,6 +204,7 @@ def load_network(
             net_args=net_args,
             label=loaded.label,
             gyro_prior=uses_gyro_prior(net_args),
+            autocast=autocast,
             _run=_torch_runner(loaded.module, dev, autocast),
         )
     if backend == "onnx":

@@ -77,8 +77,9 @@ def write_times(path: Path, out_ns: Sequence[int]) -> None:
 
 class SideBySideVideo:
     """An MP4 (``mp4v``) of RS input | corrected, written under a temporary name (opened at the
-    first frame, after the run has swept stray temporary files) and renamed by :meth:`close`:
-    an interrupted run leaves no half-written video."""
+    first frame, after the run has swept stray temporary files) and renamed by :meth:`close`;
+    a run that ends with an error calls :meth:`abort`, which deletes it: no half-written video
+    is left, under either name."""
 
     def __init__(self, path: Path, size: tuple[int, int], fps: float) -> None:
         self.path = Path(path)
@@ -103,8 +104,17 @@ class SideBySideVideo:
         if self.writer is None:
             return None
         self.writer.release()
+        self.writer = None
         os.replace(self.tmp, self.path)
         return self.path
+
+    def abort(self) -> None:
+        """Drop the unfinished video (its temporary file); a finished ``video.mp4`` of an
+        earlier run stays."""
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+        self.tmp.unlink(missing_ok=True)
 
 
 def _frames(frames_dir: Path, out_ns: Sequence[int]) -> Iterator[np.ndarray]:

@@ -12,6 +12,13 @@ from __future__ import annotations
 import itertools
 import logging
 import math
+import os
+import signal
+import threading
+from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +26,13 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.data.prepare.images import ImageReadError, read_gray
+from src.data.prepare.images import ImageReadError, ImageSizeError
 from src.data.recording import open_recording
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
+from src.evaluation.checkpoints import CheckpointError
 from src.formats.recording import Recording
-from src.inference.backends import Network, load_network
+from src.inference.backends import Network, backend_of, load_network
+from src.inference.outdir import OutDirLock, check_out_dir, clear_outputs, prepare_out_dir
 from src.inference.outputs import (
     EXPORTS,
     SideBySideVideo,
@@ -33,12 +42,19 @@ from src.inference.outputs import (
     write_camera_yaml,
     write_times,
 )
-from src.inference.stream import CorrectError, CorrectOptions, correct_recording
+from src.inference.stream import (
+    CorrectError,
+    CorrectOptions,
+    FrameError,
+    StreamState,
+    correct_recording,
+    read_raw_frame,
+)
 from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
 
-__all__ = ["choose_camera", "run_correct"]
+__all__ = ["choose_camera", "correct_options", "default_threads", "run_correct"]
 
 # relative difference beyond which two cameras (or row delays) count as different
 _CAMERA_RTOL = 1e-3
@@ -144,57 +160,95 @@ def _describe_camera(rec: Recording, undist: Undistortion, why: str, fixed: bool
 
 
 def _check_first_image(rec: Recording) -> None:
-    try:
-        read_gray(rec.images[0], tuple(rec.camera.resolution))
-    except (ImageReadError, FileNotFoundError) as err:
-        raise CorrectError(f"{err} ({rec.camera.source})") from None
+    """Refuse a calibration whose resolution is not the images': the first frame that decodes
+    must have the calibration's size (frames that do not decode are the stream's per-frame
+    failures, skipped with their reason)."""
+    for i in range(len(rec)):
+        try:
+            read_raw_frame(rec, i)
+            return
+        except ImageSizeError as err:
+            raise CorrectError(f"{err} (calibration: {rec.camera.source})") from None
+        except (ImageReadError, FileNotFoundError):
+            continue
 
 
 def _plain(value: Any) -> Any:
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
 
 
+def correct_options(cfg: DictConfig) -> CorrectOptions:
+    """The stream's options from the composed config (their defaults: the dataclass, composed
+    into conf/correct.yaml as ``correct_options``), validated."""
+    opts = CorrectOptions(**{f.name: _plain(cfg[f.name]) for f in fields(CorrectOptions)})
+    opts.validate()
+    return opts
+
+
+def default_threads(method: str, backend: str | None, cores: int | None = None) -> int:
+    """CPU threads of torch / onnxruntime when ``threads`` is not set (``threads=null``).
+
+    ``method=gyro``: 1 (its tensor work is small; reading, undistorting and PNG writing run in
+    their own threads). The networks: one core less than the machine has (at least 1), the last
+    core left to the reading and writing threads. Chosen by ``python -m src.bench
+    target=threads`` idle and under load (README, "Correct your own recording").
+    """
+    if cores is None:
+        cores = os.cpu_count() or 1
+    if method == "gyro":
+        return 1
+    return max(1, cores - 1)
+
+
+@contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM (``kill``, a scheduler's time limit) ends the run through the same clean-up as an
+    error (summary written, temporary files removed), exit code 143."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _status(err: BaseException) -> str:
+    if isinstance(err, FrameError):
+        return "stopped"
+    if isinstance(err, KeyboardInterrupt | SystemExit):
+        return "interrupted"
+    return "failed"
+
+
 def run_correct(cfg: DictConfig) -> dict[str, Any]:
     """Run the correction ``cfg`` (``conf/correct.yaml``) describes; returns the summary (also
-    written to ``<out_dir>/summary.json``)."""
-    if not cfg.get("input"):
+    written to ``<out_dir>/summary.json``, on every exit path once frames are being written)."""
+    if not cfg.input:
         raise CorrectError("give input=<recording folder>")
-    if not cfg.get("out_dir"):
+    if not cfg.out_dir:
         raise CorrectError("give out_dir=<folder for the corrected frames>")
-    exports = _plain(cfg.get("export")) or []
+    out = check_out_dir(cfg.out_dir)
+    exports = _plain(cfg.export) or []
     exports = [exports] if isinstance(exports, str) else list(exports)
     bad = sorted(set(exports) - set(EXPORTS))
     if bad:
         raise CorrectError(f"export: unknown {bad}, known {list(EXPORTS)}")
-    opts = CorrectOptions(
-        method=str(cfg.method),
-        stamp_row=cfg.get("stamp_row"),
-        ref_row=str(cfg.get("ref_row", "first")),
-        batch_size=int(cfg.get("batch_size", 4)),
-        iters=int(cfg.get("iters", 4)),
-        max_imu_gap_s=float(cfg.get("max_imu_gap_s", 0.05)),
-        device=str(cfg.get("device", "cpu")),
-        exposure_ms=cfg.get("exposure_ms"),
-        max_frames=cfg.get("max_frames"),
-        progress=bool(cfg.get("progress", True)),
-    )
-    opts.validate()
-    if cfg.get("threads"):
-        torch.set_num_threads(int(cfg.threads))
-    elif opts.method == "gyro":
-        # its tensor work is small; the reading and PNG-writing threads need the other cores
-        # (python -m src.bench target=correct on 2 cores: 137 frames/s with 1 thread, 87 with 2)
-        torch.set_num_threads(1)
-        log.info("method=gyro: 1 torch thread (threads=null; set threads=N to change it)")
+    opts = correct_options(cfg)
     rec = open_recording(
         cfg.input,
-        format=str(cfg.get("format", "auto")),
-        calib=cfg.get("calib"),
-        camera=str(cfg.get("camera", "cam0")),
-        row_delay_s=cfg.get("row_delay_s"),
-        readout_s=cfg.get("readout_s"),
-        timeshift_cam_imu_s=cfg.get("timeshift_cam_imu"),
-        whu_layout=_plain(cfg.get("whu_layout")),
+        format=str(cfg.format),
+        calib=cfg.calib,
+        camera=str(cfg.camera),
+        row_delay_s=cfg.row_delay_s,
+        readout_s=cfg.readout_s,
+        timeshift_cam_imu_s=cfg.timeshift_cam_imu,
+        whu_layout=_plain(cfg.whu_layout),
     )
     log.info(
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
@@ -203,15 +257,24 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
     )
     _check_first_image(rec)
     pose = depth = None
-    if opts.method in ("network", "smarsc"):
+    uses_nets = opts.method in ("network", "smarsc")
+    backend = None
+    if uses_nets:
         for key in ("pose_ckpt", "depth_ckpt"):
-            if not cfg.get(key):
+            if not cfg[key]:
                 raise CorrectError(f"method={opts.method} needs {key}=<checkpoint or export>")
+        try:
+            backend = backend_of(Path(cfg.pose_ckpt).expanduser(), str(cfg.backend))
+        except CheckpointError:
+            backend = None  # load_network names the problem
+    threads = int(cfg.threads) if cfg.threads else default_threads(opts.method, backend)
+    torch.set_num_threads(threads)
+    why_threads = "threads=N" if cfg.threads else "threads=null: this method's default"
+    lib = "torch" if backend in (None, "torch") else backend
+    log.info(f"{threads} CPU thread(s) for {lib} ({why_threads})")
+    if uses_nets:
         common = dict(
-            backend=str(cfg.get("backend", "auto")),
-            device=opts.device,
-            autocast=cfg.get("autocast"),
-            threads=cfg.get("threads"),
+            backend=str(cfg.backend), device=opts.device, autocast=cfg.autocast, threads=threads
         )
         pose = load_network(cfg.pose_ckpt, "pose", "pose_ckpt", **common)
         depth = load_network(cfg.depth_ckpt, "depth", "depth_ckpt", **common)
@@ -224,11 +287,9 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             raise CorrectError(
                 f"pose_ckpt={pose.path} is a VelocityNet (SMARSC) checkpoint: use method=smarsc"
             )
-    size = _plain(cfg.get("size"))
-    intrinsics = _plain(cfg.get("intrinsics"))
     out_size, k, why = choose_camera(
-        rec, opts.method, [n for n in (pose, depth) if n is not None], size, intrinsics,
-        float(cfg.get("balance", 0.0)),
+        rec, opts.method, [n for n in (pose, depth) if n is not None], _plain(cfg.size),
+        _plain(cfg.intrinsics), float(cfg.balance),
     )  # fmt: skip
     undist = build_undistortion(rec.camera, out_size, k)
     camera_info = _describe_camera(rec, undist, why, fixed=pose is not None)
@@ -239,80 +300,146 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             f"rows, the training set's {trained_dt * 1e6:.2f} us: the pose network was trained "
             "on another readout time"
         )
+    out = prepare_out_dir(out)
+    with OutDirLock(out), _sigterm_raises():
+        if cfg.overwrite:
+            gone = clear_outputs(out)
+            if gone:
+                log.warning(f"overwrite=true: deleted {gone} of an earlier run in {out}")
+        run = _Run(cfg, rec, out, undist, opts, pose, depth, exports)
+        run.info = {"camera": camera_info, "training_row_dt_s": trained_dt, "threads": threads}
+        return run.go()
 
-    out = Path(cfg.out_dir).expanduser()
-    out.mkdir(parents=True, exist_ok=True)
-    callbacks = []
-    video = None
-    if cfg.get("video"):
-        video = SideBySideVideo(out / "video.mp4", undist.size, _frame_rate(rec))
-        callbacks.append(video)
-    scorer = None
-    if cfg.get("score"):
-        from src.inference.score import TruthScorer
-        from src.inference.stream import frame_plan
 
-        ref_ns = frame_plan(rec, undist, opts, needs_imu=False).ref_ns
-        scorer = TruthScorer(rec, undist, ref_ns)
-        callbacks.append(scorer)
-    result = correct_recording(
-        rec, out, undist, opts, pose=pose, depth=depth, on_frame=callbacks,
-        need_all=scorer is not None,
-    )  # fmt: skip
-    cam_out = output_camera(rec, undist)
-    write_camera_yaml(out / "camera.yaml", cam_out)
-    write_times(out / "times.txt", result["out_ns"])
-    written: dict[str, str] = {}
-    if video is not None and (path := video.close()) is not None:
-        written["video"] = str(path)
-    if "euroc" in exports and result["out_ns"]:
-        written["euroc"] = str(export_euroc(out, result["out_ns"], rec, cam_out, _frame_rate(rec)))
-    if "dso" in exports and result["out_ns"]:
-        written["dso"] = str(export_dso(out, result["out_ns"], undist))
-    summary = {
-        "input": str(rec.root),
-        "format": rec.format,
-        "method": opts.method,
-        "checkpoints": {
-            "pose": str(pose.path) if pose else None,
-            "depth": str(depth.path) if depth else None,
-        },
-        "backend": pose.backend if pose else None,
-        "labels": {"pose": pose.label, "depth": depth.label} if pose else None,
-        "device": opts.device,
-        "frames_total": result["frames_total"],
-        "frames_written": result["frames_written"],
-        "frames_resumed": result["frames_resumed"],
-        "frames_skipped": result["frames_skipped"],
-        "fps": result["fps"],
-        "seconds": result["seconds"],
-        "camera": camera_info,
-        "timing": {
-            "stamp_row": result["stamp_row"],
-            "ref_row": opts.ref_row,
-            "row_delay_s": rec.camera.row_delay_s,
-            "row_delay_source": rec.camera.row_delay_source,
-            "output_row_dt_s": undist.row_dt,
-            "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
-            "training_row_dt_s": trained_dt,
-        },
-        "outputs": written,
-    }
-    if scorer is not None:
-        summary["score"] = scorer.summary()
-        summary["frames"] = scorer.frames
-        s = summary["score"]
-        log.info(
-            f"score over {s['frames']} frames: PSNR {s['psnr_input']:.2f} -> "
-            f"{s['psnr_corrected']:.2f} dB, SSIM {s['ssim_input']:.4f} -> "
-            f"{s['ssim_corrected']:.4f}, EPE {s['epe_input']:.3f} -> {s['epe_corrected']:.3f} px"
+class _Run:
+    """One run's outputs around the stream: callbacks (video, score), the files written after
+    it, the summary on every exit path."""
+
+    def __init__(self, cfg, rec, out, undist, opts, pose, depth, exports) -> None:
+        self.cfg, self.rec, self.out, self.undist, self.opts = cfg, rec, out, undist, opts
+        self.pose, self.depth, self.exports = pose, depth, exports
+        self.state = StreamState()
+        self.info: dict[str, Any] = {}
+        self.video: SideBySideVideo | None = None
+        self.scorer = None
+
+    def go(self) -> dict[str, Any]:
+        cfg, rec, out, undist, opts = self.cfg, self.rec, self.out, self.undist, self.opts
+        callbacks = []
+        if cfg.video:
+            self.video = SideBySideVideo(out / "video.mp4", undist.size, _frame_rate(rec))
+            callbacks.append(self.video)
+        if cfg.score:
+            from src.inference.score import TruthScorer
+
+            self.scorer = TruthScorer(rec, undist)
+            callbacks.append(self.scorer)
+        try:
+            correct_recording(
+                rec, out, undist, opts, pose=self.pose, depth=self.depth, on_frame=callbacks,
+                need_all=self.scorer is not None, state=self.state,
+            )  # fmt: skip
+        except BaseException as err:
+            if self.video is not None:
+                self.video.abort()
+            if self.state.started:
+                self._finish(_status(err), str(err) or type(err).__name__, written={})
+            raise
+        written: dict[str, str] = {}
+        result = self.state.result()
+        if self.video is not None and (path := self.video.close()) is not None:
+            written["video"] = str(path)
+        if "euroc" in self.exports and result["out_ns"]:
+            written["euroc"] = str(
+                export_euroc(out, result["out_ns"], rec, output_camera(rec, undist),
+                             _frame_rate(rec))
+            )  # fmt: skip
+        if "dso" in self.exports and result["out_ns"]:
+            written["dso"] = str(export_dso(out, result["out_ns"], undist))
+        considered, on_disk = result["frames_considered"], len(result["out_ns"])
+        error = None
+        if considered and not on_disk:
+            error = f"no frame of {considered} could be corrected"
+        elif on_disk < float(opts.min_written) * considered:
+            error = (
+                f"{on_disk} of {considered} frames corrected ({100 * on_disk / considered:.1f}%), "
+                f"fewer than min_written={opts.min_written:g}"
+            )
+        if error:
+            causes = Counter(f["cause"] for f in result["frames_skipped"])
+            error += (
+                f"; skipped: {dict(causes)} (reasons in {out / 'summary.json'})" if causes else ""
+            )
+        summary = self._finish("incomplete" if error else "complete", error, written)
+        if error:
+            raise CorrectError(error)
+        return summary
+
+    def _finish(self, status: str, error: str | None, written: dict[str, str]) -> dict[str, Any]:
+        """Write camera.yaml, times.txt (the frames on disk) and summary.json; log the counts."""
+        rec, out, undist, opts = self.rec, self.out, self.undist, self.opts
+        result = self.state.result()
+        write_camera_yaml(out / "camera.yaml", output_camera(rec, undist))
+        write_times(out / "times.txt", result["out_ns"])
+        pose, depth = self.pose, self.depth
+        summary = {
+            "status": status,
+            "error": error,
+            "input": str(rec.root),
+            "format": rec.format,
+            "method": opts.method,
+            "checkpoints": {
+                "pose": str(pose.path) if pose else None,
+                "depth": str(depth.path) if depth else None,
+            },
+            "backend": pose.backend if pose else None,
+            "labels": {"pose": pose.label, "depth": depth.label} if pose else None,
+            "device": opts.device,
+            "threads": self.info.get("threads"),
+            "frames_total": result["frames_total"],
+            "frames_considered": result["frames_considered"],
+            "frames_written": result["frames_written"],
+            "frames_resumed": result["frames_resumed"],
+            "frames_skipped": result["frames_skipped"],
+            "fps": result["fps"],
+            "seconds": result["seconds"],
+            "camera": self.info.get("camera"),
+            "timing": {
+                "stamp_row": result["stamp_row"],
+                "ref_row": opts.ref_row,
+                "row_delay_s": rec.camera.row_delay_s,
+                "row_delay_source": rec.camera.row_delay_source,
+                "output_row_dt_s": undist.row_dt,
+                "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
+                "training_row_dt_s": self.info.get("training_row_dt_s"),
+            },
+            "outputs": written,
+        }
+        if self.scorer is not None and self.scorer.frames:
+            summary["score"] = self.scorer.summary()
+            summary["frames"] = self.scorer.frames
+            s = summary["score"]
+            log.info(
+                f"score over {s['frames']} frames: PSNR {s['psnr_input']:.2f} -> "
+                f"{s['psnr_corrected']:.2f} dB, SSIM {s['ssim_input']:.4f} -> "
+                f"{s['ssim_corrected']:.4f}, EPE {s['epe_input']:.3f} -> "
+                f"{s['epe_corrected']:.3f} px"
+            )
+        save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
+        skipped = result["frames_skipped"]
+        line = (
+            f"{result['frames_written']} frames written, {result['frames_resumed']} already "
+            f"there, {len(skipped)} skipped of {result['frames_considered']}; "
+            f"{result['fps']['total']:.2f} frames/s -> {out}"
         )
-    save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
-    log.info(
-        f"{result['frames_written']} frames written, {result['frames_resumed']} already there, "
-        f"{len(result['frames_skipped'])} skipped; {result['fps']['total']:.2f} frames/s -> {out}"
-    )
-    return summary
+        if status != "complete":
+            log.warning(f"{line} (status {status}; summary.json written)")
+        elif skipped:
+            causes = Counter(f["cause"] for f in skipped)
+            log.warning(f"{line}; skipped: {dict(causes)}, reasons in summary.json")
+        else:
+            log.info(line)
+        return summary
 
 
 def _frame_rate(rec: Recording) -> float:

@@ -1,38 +1,45 @@
 """``score=true``: how good the corrected frames of a simulated recording are, from its truth.
 
 Only for recordings of ``python -m src.simulate`` (their ``<sequence>/sim/`` folder); the
-correction itself never reads it. Per corrected frame:
+correction itself never reads it, and the score never reads the user's calibration: the truth
+comes from ``sim/`` alone (the simulator's camera, row delay, frame times and poses; the IMU and
+its time offset play no part in it), so a wrong calibration cannot improve its own score. Per
+corrected frame (identified in ``sim/meta.json`` by its input stamp):
 
-- the true global-shutter image of the output camera at the reference row's capture time: the
-  simulator renders its raw (fisheye) camera at that instant's pose and the image goes through
-  the same resampling as the RS input (``src.data.undistort``), so input, corrected and true
-  image differ only by the rolling shutter and its correction;
-- the true RS -> GS flow of every output pixel: its ray at its own capture time (the raw row it
-  reads) is cast into the simulated scene and the hit point projected into the output camera at
-  the reference time;
+- the true global-shutter image of the output pinhole camera at the corrected frame's stated
+  time (its name, the reference row's capture time): the simulator renders its raw camera at
+  that instant's pose and the image is resampled to the output camera through the simulator's
+  own lens model (``src.sim.truth.truth_gs1_image``);
+- the true RS -> GS flow of every output pixel (``src.sim.truth.truth_frame``): its ray, read at
+  its raw row's true capture time (the simulator's frame time and row delay), is cast into the
+  simulated scene and the hit point projected into the output camera at that stated time;
 - PSNR and SSIM (``torchmetrics``, range [0, 1]) of the RS input and of the corrected frame
   against the true image, and the EPE of a zero flow (``epe_input``) and of the method's flow
-  (``epe_corrected``), all over the output pixels the raw view covers.
+  (``epe_corrected``), over the output pixels both the recording's and the simulator's view of
+  the raw image cover.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
-from src.data.undistort import Undistortion
-from src.formats.recording import Recording, RecordingError
-from src.geometry import pixel_grid
+from src.data.undistort import Undistortion, build_undistortion
+from src.formats.recording import Recording, RecordingError, camera_from_calib
 from src.inference.stream import FrameResult
 from src.sim.renderer import Renderer
 from src.sim.textures import texture_bank
-from src.sim.truth import SimTruth
+from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
 
 __all__ = ["SCORE_KEYS", "TruthScorer"]
+
+# a recording's frame stamp matches the simulator's within this (ns; text formats round)
+_STAMP_TOL_NS = 1000
 
 SCORE_KEYS = (
     "psnr_input",
@@ -56,6 +63,33 @@ def _truth_camera(rec: Recording, meta: dict[str, Any]) -> str:
     return "cam1"
 
 
+@dataclass(frozen=True)
+class _TrueOutputCamera:
+    """The output pinhole camera resampled from the simulator's own raw camera: the
+    ``src.sim.truth.RectifiedCam1`` of :func:`~src.sim.truth.truth_frame` (no rotation)."""
+
+    undist: Undistortion
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.undist.size
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        return self.undist.intrinsics
+
+    @property
+    def R_rect_cam1(self) -> np.ndarray:
+        return np.eye(3)
+
+    @property
+    def raw_row_cam1(self) -> np.ndarray:
+        return self.undist.raw_row
+
+    def rectify(self, image: np.ndarray, cam: int) -> np.ndarray:
+        return self.undist.apply(image)
+
+
 def masked_psnr_ssim(pred: np.ndarray, target: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
     """PSNR (dB) and SSIM of two ``(H, W)`` uint8 images over the pixels of ``mask`` (the SSIM
     map of torchmetrics averaged over the mask)."""
@@ -71,15 +105,15 @@ def masked_psnr_ssim(pred: np.ndarray, target: np.ndarray, mask: np.ndarray) -> 
 
 
 class TruthScorer:
-    """Scores every corrected frame against the truth of ``rec`` (a callback of the pipeline).
+    """Scores every corrected frame against the truth of ``rec`` (a callback of the stream).
 
     Args:
-        rec: a simulated recording (``rec.truth`` set).
-        undist: the resampling used by the correction.
-        ref_ns: the pipeline plan's time origin (``FrameResult.row0_s`` is relative to it).
+        rec: a simulated recording (``rec.truth`` set); only its truth folder, its layout's
+            camera name and its frame stamps (to find each frame in the truth) are used.
+        undist: the resampling used by the correction (its output camera and valid pixels).
     """
 
-    def __init__(self, rec: Recording, undist: Undistortion, ref_ns: int) -> None:
+    def __init__(self, rec: Recording, undist: Undistortion) -> None:
         if rec.truth is None:
             raise RecordingError(
                 f"score=true: {rec.root} holds no simulator truth (sim/meta.json); only a "
@@ -87,56 +121,44 @@ class TruthScorer:
             )
         self.truth = SimTruth.load(rec.root)
         meta = self.truth.meta  # sim/meta.json, read by SimTruth.load
-        self.cam = _truth_camera(rec, meta)
-        calib = getattr(self.truth.rig, self.cam)
-        if tuple(calib.resolution) != tuple(rec.camera.resolution):
+        cam = _truth_camera(rec, meta)
+        if cam != "cam1":
             raise RecordingError(
-                f"{rec.truth}: the simulated {self.cam} is {calib.resolution}, the recording's "
-                f"camera {rec.camera.resolution}"
+                f"{rec.truth}: score=true scores the rolling-shutter cam1, the recording's "
+                f"camera is the simulated {cam}"
             )
+        calib = self.truth.rig.cam1
+        true_cam = camera_from_calib(
+            calib, self.truth.row_delay_s, rec.truth / "rig.json", "the simulator's truth"
+        )
+        self.camera = _TrueOutputCamera(
+            build_undistortion(true_cam, undist.size, undist.intrinsics)
+        )
         supersample = bool((meta.get("settings") or {}).get("supersample_edges", True))
         self.renderer = Renderer(self.truth.scene, texture_bank(), calib, supersample)
-        self.undist = undist
-        self.ref_ns = int(ref_ns)
-        self.row_delay = float(rec.camera.row_delay_s)
-        self.mask = undist.valid
-        w, h = undist.size
-        k = undist.intrinsics
-        grid = pixel_grid(h, w, dtype=torch.float64).reshape(-1, 2)
-        rays = torch.stack(
-            [(grid[:, 0] - k[2]) / k[0], (grid[:, 1] - k[3]) / k[1], torch.ones(h * w)], -1
-        )
-        self.grid = grid.numpy()
-        rays = rays.double()
-        self.unit = rays / rays.norm(dim=-1, keepdim=True)  # unit rays of the output pixels
-        self.raw_row = torch.from_numpy(undist.raw_row.reshape(-1))
+        self.mask = undist.valid & self.camera.undist.valid
         self.frames: list[dict[str, Any]] = []
+
+    def sim_frame_ns(self, frame: FrameResult) -> int:
+        """The simulator's time of ``frame`` (its stamp found in ``sim/meta.json``)."""
+        ns = self.truth.frame_ns
+        j = int(np.argmin(np.abs(ns - np.int64(frame.stamp_ns))))
+        if abs(int(ns[j]) - frame.stamp_ns) > _STAMP_TOL_NS:
+            raise RecordingError(
+                f"score=true: frame stamp {frame.stamp_ns} is not a frame of the simulation "
+                f"({len(ns)} frames in sim/meta.json): the "
+                "recording is not the simulator's"
+            )
+        return int(ns[j])
 
     def true_flow(self, frame: FrameResult) -> np.ndarray:
         """``(H, W, 2)`` true RS -> GS flow of the output pixels (module docstring)."""
-        truth = self.truth
-        t0 = self.ref_ns - truth.trajectory.t0_ns
-        tau_px = t0 * 1e-9 + frame.row0_s + self.raw_row * self.row_delay  # (H*W,)
-        uniq, inv = torch.unique(tau_px, return_inverse=True)
-        T = truth.pose_tau(self.cam, uniq)[inv]  # (N, 4, 4) T_world_cam at each pixel's time
-        dirs = (T[:, :3, :3] @ self.unit[:, :, None])[:, :, 0]
-        origins = T[:, :3, 3].contiguous()
-        dist, _, _ = truth.scene.cast(origins, dirs)
-        X = origins + dist[:, None] * dirs
-        T_ref = truth.pose_tau(self.cam, truth.tau(np.int64(frame.out_ns)))[0]
-        X_ref = (X - T_ref[:3, 3]) @ T_ref[:3, :3]  # R^T (X - o)
-        k = self.undist.intrinsics
-        uv = torch.stack(
-            [k[0] * X_ref[:, 0] / X_ref[:, 2] + k[2], k[1] * X_ref[:, 1] / X_ref[:, 2] + k[3]], -1
-        )
-        w, h = self.undist.size
-        return (uv.numpy() - self.grid).reshape(h, w, 2)
+        return truth_frame(self.truth, self.camera, self.sim_frame_ns(frame), frame.out_ns)[1]
 
     def true_image(self, frame: FrameResult) -> np.ndarray:
-        """The true GS image of the output camera at the frame's reference-row time."""
-        T = self.truth.pose_tau(self.cam, self.truth.tau(np.int64(frame.out_ns)))[0]
-        raw = self.renderer.render(T[:3, :3], T[:3, 3])
-        return self.undist.apply(raw)
+        """The true GS image of the output camera at the frame's stated (reference-row) time."""
+        sim_ns = self.sim_frame_ns(frame)
+        return truth_gs1_image(self.truth, self.camera, self.renderer, sim_ns, frame.out_ns)
 
     def __call__(self, frame: FrameResult) -> None:
         gs = self.true_image(frame)

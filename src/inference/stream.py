@@ -17,14 +17,16 @@ corrected image is what a global-shutter camera at the reference row's pose woul
 
 Frames stream through in batches (reading and writing in worker threads), so memory is bounded by
 a few batches. Every PNG is written under a temporary name and renamed; a rerun skips the frames
-already written (and refuses an ``out_dir`` written with other settings). A frame whose readout
-the IMU does not cover is skipped with its reason. The correction never reads the simulator's
-truth (``score=true`` reads it afterwards, ``src.inference.score``).
+already written, and refuses an ``out_dir`` whose frames were made from other settings, inputs or
+networks (``src.inference.outdir``: the resume key). A frame whose readout the IMU does not cover,
+or whose image cannot be read (:func:`read_raw_frame`), is skipped with its reason
+(``on_bad_frame=stop``: the run stops there); :class:`StreamState` keeps what the run has done, so
+that the caller can write its summary on every exit path. The correction never reads the
+simulator's truth (``score=true`` reads it afterwards, ``src.inference.score``).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
@@ -50,20 +52,25 @@ from src.formats.sensor import row_time_s
 from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
 from src.inference.backends import Network
+from src.inference.outdir import check_resume, input_files, resume_key
 from src.utils.errors import UserError
-from src.utils.io import remove_stray_temps, save_json_atomic, save_png_atomic
+from src.utils.io import remove_stray_temps, save_png_atomic
 
 log = logging.getLogger(__name__)
 
 __all__ = [
     "METHODS",
+    "ON_BAD_FRAME",
     "REF_ROWS",
     "STAGES",
     "CorrectError",
     "CorrectOptions",
+    "FrameError",
     "FrameResult",
+    "StreamState",
     "correct_recording",
     "frame_plan",
+    "read_raw_frame",
 ]
 
 METHODS = ("gyro", "network", "smarsc")
@@ -71,11 +78,27 @@ REF_ROWS = ("first", "middle")
 STAGES = ("read", "undistort", "imu", "depth_net", "pose_net", "projection", "correction", "write")
 # the video and score callbacks are timed apart from the correction stages
 EXTRA_STAGES = ("callbacks",)
-SETTINGS_FILE = "settings.json"
+# what a frame that cannot be read does to the run: skipped with its reason, or the run stops
+ON_BAD_FRAME = ("skip", "stop")
 
 
 class CorrectError(UserError):
     """The correction cannot run as configured; the message names the setting or file."""
+
+
+class FrameError(CorrectError):
+    """A frame could not be corrected and ``on_bad_frame=stop`` ends the run there."""
+
+
+def read_raw_frame(rec: Recording, index: int) -> np.ndarray:
+    """Frame ``index`` of ``rec`` as its raw ``(H, W)`` uint8 grey image: the one place the
+    stream reads a frame.
+
+    Raises:
+        ImageReadError: it cannot be decoded or has another size than the calibration's
+            (``ImageSizeError``). FileNotFoundError: its file is missing.
+    """
+    return read_gray(rec.images[index], tuple(rec.camera.resolution))
 
 
 @dataclass(frozen=True)
@@ -96,6 +119,11 @@ class CorrectOptions:
             lists none.
         max_frames: correct only the first ``max_frames`` frames (None = all).
         progress: show a progress bar.
+        on_bad_frame: a frame whose image cannot be read: ``skip`` it (its reason in the
+            summary, a warning) or ``stop`` the run there (an error; the frames before it stay).
+        min_written: the share of the frames to correct (after ``max_frames``) that must end
+            up on disk, else the run ends with an error after writing its summary (0: any;
+            a run where no frame at all could be corrected is always an error).
     """
 
     method: str = "gyro"
@@ -108,6 +136,8 @@ class CorrectOptions:
     exposure_ms: float | None = None
     max_frames: int | None = None
     progress: bool = True
+    on_bad_frame: str = "skip"
+    min_written: float = 0.0
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -120,6 +150,18 @@ class CorrectOptions:
             raise CorrectError(f"ref_row must be one of {list(REF_ROWS)}, got {self.ref_row!r}")
         if int(self.batch_size) < 1 or int(self.iters) < 1:
             raise CorrectError("batch_size and iters must be >= 1")
+        if self.on_bad_frame not in ON_BAD_FRAME:
+            raise CorrectError(
+                f"on_bad_frame must be one of {list(ON_BAD_FRAME)}, got {self.on_bad_frame!r}"
+            )
+        try:
+            share = float(self.min_written)
+        except (TypeError, ValueError):
+            share = math.nan
+        if not 0.0 <= share <= 1.0:
+            raise CorrectError(
+                f"min_written must be a share of the frames in [0, 1], got {self.min_written!r}"
+            )
 
 
 @dataclass
@@ -192,7 +234,11 @@ def frame_plan(
         end = row_time_s(row0, h - 1, undist.row_dt)
         reasons = coverage_drops(row0, end, imu_s, opts.max_imu_gap_s, "IMU")
     keep = np.array([r is None for r in reasons], dtype=bool)
-    skipped = [{"stamp_ns": int(rec.frame_ns[i]), "reason": r} for i, r in enumerate(reasons) if r]
+    skipped = [
+        {"stamp_ns": int(rec.frame_ns[i]), "cause": "imu", "reason": r}
+        for i, r in enumerate(reasons)
+        if r
+    ]
     return FramePlan(ref_ns, stamp_row, ref_index, row0, out_ns, keep, skipped)
 
 
@@ -226,48 +272,63 @@ class _Timer:
         }
 
 
-def _settings(
-    rec: Recording,
-    undist: Undistortion,
-    opts: CorrectOptions,
-    plan: FramePlan,
-    pose: Network | None,
-    depth: Network | None,
-) -> dict[str, Any]:
-    """What decides the output frames (a rerun into the same out_dir must match)."""
-    cam = rec.camera
-    nets = {
-        k: None if n is None else {"file": str(n.path.resolve()), "backend": n.backend}
-        for k, n in (("pose", pose), ("depth", depth))
-    }
-    return {
-        "input": str(rec.root.resolve()),
-        "method": opts.method,
-        "networks": nets,
-        "size": list(undist.size),
-        "intrinsics": [float(x) for x in undist.intrinsics],
-        "stamp_row": plan.stamp_row,
-        "ref_row": opts.ref_row,
-        "row_delay_s": cam.row_delay_s,
-        "timeshift_cam_imu_s": cam.timeshift_cam_imu_s,
-        "iters": int(opts.iters),
-        "max_imu_gap_s": float(opts.max_imu_gap_s),
-    }
+@dataclass
+class StreamState:
+    """What a run of :func:`correct_recording` has done so far, kept up to date while frames
+    stream, so that the caller can write a summary on every exit path (an error's included).
 
+    Attributes:
+        frames_total: frames of the recording. options: the run's options.
+        plan: the frame plan (None until made).
+        started: the resume check passed (nothing is written before).
+        on_disk: frame indices whose output PNG exists (found at the start or written).
+        resumed: frames found on disk at the start. written: frames written by this run.
+        processed: frames corrected (written, or found on disk and redone for the callbacks).
+        failed: frames that could not be corrected, ``{"stamp_ns", "cause", "reason"}``.
+        timer: the stage timer. wall_s: seconds since the first batch (None before).
+    """
 
-def _check_settings(out: Path, settings: dict[str, Any]) -> None:
-    path = out / SETTINGS_FILE
-    if path.is_file():
-        old = json.loads(path.read_text(encoding="utf-8"))
-        new = json.loads(json.dumps(settings))
-        if old != new:
-            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            raise CorrectError(
-                f"{out} holds frames corrected with other settings (differs in {diff}, see "
-                f"{path}); use another out_dir or delete it"
-            )
-    else:
-        save_json_atomic(path, settings, indent=1, sort_keys=True)
+    frames_total: int = 0
+    options: dict[str, Any] = field(default_factory=dict)
+    plan: FramePlan | None = None
+    started: bool = False
+    on_disk: set[int] = field(default_factory=set)
+    resumed: int = 0
+    written: int = 0
+    processed: int = 0
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    timer: _Timer | None = None
+    t_start: float | None = None
+
+    def skipped(self) -> list[dict[str, Any]]:
+        """Every frame not corrected, with its cause and reason, in stamp order."""
+        plan = [] if self.plan is None else self.plan.skipped
+        return sorted([*plan, *self.failed], key=lambda f: f["stamp_ns"])
+
+    def result(self) -> dict[str, Any]:
+        """The run's part of ``summary.json`` (see :func:`correct_recording`)."""
+        plan = self.plan
+        wall = 0.0 if self.t_start is None else time.perf_counter() - self.t_start
+        fps = self.timer.fps() if self.timer is not None else {}
+        fps["total"] = self.processed / wall if wall > 0 and self.processed else math.nan
+        seconds = {} if self.timer is None else {s: float(v) for s, v in self.timer.seconds.items()}
+        kept = [] if plan is None else np.nonzero(plan.keep)[0].tolist()
+        on_disk = [i for i in kept if i in self.on_disk]
+        return {
+            "frames_total": self.frames_total,
+            "frames_considered": 0 if plan is None else len(plan.keep),
+            "frames_written": self.written,
+            "frames_resumed": self.resumed,
+            "frames_skipped": self.skipped(),
+            "fps": fps,
+            "seconds": {**seconds, "wall": wall},
+            "frames_processed": self.processed,
+            "stamp_row": None if plan is None else plan.stamp_row,
+            "out_ns": [int(plan.out_ns[i]) for i in on_disk],
+            "row0_s": [float(plan.row0_s[i]) for i in on_disk],
+            "ref_ns": None if plan is None else plan.ref_ns,
+            "options": self.options,
+        }
 
 
 def correct_recording(
@@ -279,8 +340,12 @@ def correct_recording(
     depth: Network | None = None,
     on_frame: list[Callable[[FrameResult], None]] | None = None,
     need_all: bool = False,
+    state: StreamState | None = None,
 ) -> dict[str, Any]:
     """Correct the frames of ``rec`` into ``out_dir/frames/<out_ns>.png``.
+
+    The caller holds ``out_dir``'s lock (``src.inference.outdir.OutDirLock``; ``run_correct``
+    does), so the stray temporary files swept here are no other run's.
 
     Args:
         rec: the recording.
@@ -292,13 +357,21 @@ def correct_recording(
         on_frame: called with every corrected frame in order (frames found on disk included).
         need_all: process the frames found on disk too (their PNG is not rewritten), for
             callbacks that need each frame's flow.
+        state: filled while the run goes (:class:`StreamState`), for a summary on any exit.
 
     Returns:
-        The run's part of ``summary.json``: frame counts, skipped frames with their reasons,
+        The run's part of ``summary.json``: frame counts, skipped frames with their cause
+        (``imu``: the IMU does not cover the readout; ``image``: it cannot be read) and reason,
         frames/s and seconds per stage, the corrected frames' stamps (``out_ns`` of the frames
         on disk, in order).
+
+    Raises:
+        FrameError: a frame cannot be read and ``opts.on_bad_frame == "stop"``.
+        OutDirError: ``out_dir`` holds frames made otherwise (``src.inference.outdir``).
     """
     opts.validate()
+    state = StreamState() if state is None else state
+    state.frames_total, state.options = len(rec), asdict(opts)
     dev = torch.device(opts.device)
     uses_nets = opts.method in ("network", "smarsc")
     if uses_nets and (pose is None or depth is None):
@@ -319,7 +392,26 @@ def correct_recording(
     frames_dir.mkdir(parents=True, exist_ok=True)
     remove_stray_temps(out)
     plan = frame_plan(rec, undist, opts, needs_imu)
-    _check_settings(out, _settings(rec, undist, opts, plan, pose, depth))
+    state.plan = plan
+    todo = np.nonzero(plan.keep)[0].tolist()
+    paths = {i: frames_dir / f"{int(plan.out_ns[i])}.png" for i in todo}
+    done = {i for i in todo if paths[i].is_file()}
+    key = resume_key(rec, undist, opts, plan.stamp_row, {"pose": pose, "depth": depth}, needs_imu)
+    info = {
+        "input": str(rec.root.resolve()),
+        "networks": {k: str(n.path.resolve()) for k, n in (("pose", pose), ("depth", depth)) if n},
+    }
+    check_resume(out, key, input_files(rec), done, rec.root, info)
+    state.started = True
+    state.on_disk |= done
+    state.resumed = len(done)
+    if plan.skipped:
+        causes = Counter(f["reason"] for f in plan.skipped)
+        log.warning(
+            f"{len(plan.skipped)} of {len(plan.keep)} frames skipped: "
+            + "; ".join(f"{n} {r}" for r, n in causes.items())
+            + f" (max_imu_gap_s={opts.max_imu_gap_s:g}; the stamps are in summary.json)"
+        )
 
     h = undist.size[1]
     k = torch.tensor(undist.intrinsics, dtype=torch.float32, device=dev)[None]
@@ -333,113 +425,110 @@ def correct_recording(
         imu_s = (rec.imu.ns - plan.ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
         # rotated into the camera once (row_imu then applies the identity)
         imu_samples = (imu_s, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, np.eye(3))
-    timer = _Timer(dev)
+    timer = state.timer = _Timer(dev)
     callbacks = list(on_frame or [])
-    todo = [i for i in np.nonzero(plan.keep)[0].tolist()]
-    paths = {i: frames_dir / f"{int(plan.out_ns[i])}.png" for i in todo}
-    done = {i for i in todo if paths[i].is_file()}
     work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
     batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
-    raw_size = tuple(rec.camera.resolution)
 
-    def load(batch: list[int]) -> list[np.ndarray]:
-        images = []
+    def load(batch: list[int]) -> tuple[list[int], list[np.ndarray], list[tuple[int, str]]]:
+        """The batch's frames that read, their images in the output camera, and the failures."""
+        ok, images, failed = [], [], []
         for i in batch:
             with timer("read", 1):
                 try:
-                    raw = read_gray(rec.images[i], raw_size)
+                    raw = read_raw_frame(rec, i)
                 except (ImageReadError, FileNotFoundError) as err:
-                    raise CorrectError(str(err)) from None
+                    failed.append((i, str(err)))
+                    continue
             with timer("undistort", 1):
                 images.append(undist.apply(raw))
-        return images
+            ok.append(i)
+        return ok, images, failed
 
     def store(i: int, image: np.ndarray) -> None:
         with timer("write", 1):
             save_png_atomic(paths[i], image)
+        state.on_disk.add(i)
+        state.written += 1
 
-    written = 0
     bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
                disable=not opts.progress)  # fmt: skip
-    t_start = time.perf_counter()
-    with ThreadPoolExecutor(1) as reader, ThreadPoolExecutor(1) as writer, torch.inference_mode():
-        pending: list[Future] = []
-        ahead = reader.submit(load, batches[0]) if batches else None
-        for b, batch in enumerate(batches):
-            images = ahead.result()
-            ahead = reader.submit(load, batches[b + 1]) if b + 1 < len(batches) else None
-            B = len(batch)
-            rs = torch.from_numpy(np.stack(images)).to(dev)
-            imu = None
-            if imu_samples is not None:
-                with timer("imu", B):
-                    times = plan.row0_s[batch][:, None] + rows[None, :]
-                    imu_s, gyro, acc, R = imu_samples
-                    imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
-            row_dt = torch.full((B,), dt, device=dev)
-            if opts.method == "gyro":
-                with timer("projection", B):
-                    rot = gyro_row_rotations(imu[..., :3].double(), dt).float()
-                    poses = torch.cat([torch.zeros_like(rot), rot], dim=-1)
-                    poses = _rereference(poses, plan.ref_index)
-                    flow = rotation_only_flow(poses[..., 3:].contiguous(), k.expand(B, 4), lut)
-            else:
-                image = rs[:, None].float() / 255.0
-                with timer("depth_net", B):
-                    d = depth(image).to(dev)
-                with timer("pose_net", B):
-                    poses = pose(image, imu, row_dt).to(dev)
-                with timer("projection", B):
-                    poses = _rereference(poses, plan.ref_index)
-                    flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
-            with timer("correction", B):
-                corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
-            flows = flow.float().cpu().numpy()
-            rs_np = rs.cpu().numpy()
-            for j, i in enumerate(batch):
-                fresh = i not in done
-                if fresh:
-                    pending.append(writer.submit(store, i, corrected[j]))
-                    written += 1
-                result = FrameResult(
-                    index=i,
-                    stamp_ns=int(rec.frame_ns[i]),
-                    out_ns=int(plan.out_ns[i]),
-                    rs=rs_np[j],
-                    corrected=corrected[j],
-                    flow=flows[j],
-                    row0_s=float(plan.row0_s[i]),
-                    written=fresh,
-                )
-                if callbacks:
-                    with timer("callbacks", 1):
-                        for cb in callbacks:
-                            cb(result)
-            while len(pending) > 2 * opts.batch_size:
-                pending.pop(0).result()
-            bar.update(sum(1 for i in batch if i not in done))
-        for fut in pending:
-            fut.result()
-    bar.close()
-    wall = time.perf_counter() - t_start
-    n_work = len(work)
-    fps = timer.fps()
-    fps["total"] = n_work / wall if wall > 0 and n_work else math.nan
-    return {
-        "frames_total": len(rec),
-        "frames_considered": len(plan.keep),
-        "frames_written": written,
-        "frames_resumed": len(done),
-        "frames_skipped": plan.skipped,
-        "fps": fps,
-        "seconds": {**{s: float(v) for s, v in timer.seconds.items()}, "wall": wall},
-        "frames_processed": n_work,
-        "stamp_row": plan.stamp_row,
-        "out_ns": [int(plan.out_ns[i]) for i in todo],
-        "row0_s": [float(plan.row0_s[i]) for i in todo],
-        "ref_ns": plan.ref_ns,
-        "options": asdict(opts),
-    }
+    state.t_start = time.perf_counter()
+    try:
+        with (
+            ThreadPoolExecutor(1) as reader,
+            ThreadPoolExecutor(1) as writer,
+            torch.inference_mode(),
+        ):
+            pending: list[Future] = []
+            ahead = reader.submit(load, batches[0]) if batches else None
+            for b in range(len(batches)):
+                batch, images, failed = ahead.result()
+                ahead = reader.submit(load, batches[b + 1]) if b + 1 < len(batches) else None
+                for i, reason in failed:
+                    stamp = int(rec.frame_ns[i])
+                    state.failed.append({"stamp_ns": stamp, "cause": "image", "reason": reason})
+                    bar.update(1)
+                    if opts.on_bad_frame == "stop":
+                        raise FrameError(f"{reason} (frame {stamp}; stopped: on_bad_frame=stop)")
+                    log.warning(f"frame {stamp} skipped: {reason}")
+                if not batch:
+                    continue
+                B = len(batch)
+                rs = torch.from_numpy(np.stack(images)).to(dev)
+                imu = None
+                if imu_samples is not None:
+                    with timer("imu", B):
+                        times = plan.row0_s[batch][:, None] + rows[None, :]
+                        imu_s, gyro, acc, R = imu_samples
+                        imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
+                row_dt = torch.full((B,), dt, device=dev)
+                if opts.method == "gyro":
+                    with timer("projection", B):
+                        rot = gyro_row_rotations(imu[..., :3].double(), dt).float()
+                        poses = torch.cat([torch.zeros_like(rot), rot], dim=-1)
+                        poses = _rereference(poses, plan.ref_index)
+                        flow = rotation_only_flow(poses[..., 3:].contiguous(), k.expand(B, 4), lut)
+                else:
+                    image = rs[:, None].float() / 255.0
+                    with timer("depth_net", B):
+                        d = depth(image).to(dev)
+                    with timer("pose_net", B):
+                        poses = pose(image, imu, row_dt).to(dev)
+                    with timer("projection", B):
+                        poses = _rereference(poses, plan.ref_index)
+                        flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
+                with timer("correction", B):
+                    corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
+                flows = flow.float().cpu().numpy()
+                rs_np = rs.cpu().numpy()
+                for j, i in enumerate(batch):
+                    fresh = i not in done
+                    if fresh:
+                        pending.append(writer.submit(store, i, corrected[j]))
+                    result = FrameResult(
+                        index=i,
+                        stamp_ns=int(rec.frame_ns[i]),
+                        out_ns=int(plan.out_ns[i]),
+                        rs=rs_np[j],
+                        corrected=corrected[j],
+                        flow=flows[j],
+                        row0_s=float(plan.row0_s[i]),
+                        written=fresh,
+                    )
+                    if callbacks:
+                        with timer("callbacks", 1):
+                            for cb in callbacks:
+                                cb(result)
+                state.processed += B
+                while len(pending) > 2 * opts.batch_size:
+                    pending.pop(0).result()
+                bar.update(sum(1 for i in batch if i not in done))
+            for fut in pending:
+                fut.result()
+    finally:
+        bar.close()
+    return state.result()
 
 
 def _rereference(poses: torch.Tensor, ref_index: int) -> torch.Tensor:

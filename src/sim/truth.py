@@ -328,20 +328,22 @@ class RectifiedCam1(Protocol):
 
 
 def truth_frame(
-    truth: SimTruth, rect: RectifiedCam1, frame_ns: int
+    truth: SimTruth, rect: RectifiedCam1, frame_ns: int, ref_ns: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Exact z-depth and RS -> GS1 flow of every rectified cam1 pixel of one frame.
+    """Exact z-depth and RS -> GS flow of every rectified cam1 pixel of one frame.
 
     The ray ``R_rect^T K^-1 [u, v, 1]`` of pixel ``(u, v)`` is cast into the scene from the true
     cam1 pose at the pixel's exact raw-row time (``t_frame + raw_row * row_delay``, the unrounded
     raw row of the rectification map, on a 1/16-row grid: < 2 us); the hit point projected into
-    the rectified cam1 at the frame time (GS1) gives the flow. No optical flow, spline or LUT
-    rounding is involved.
+    the rectified cam1 at the reference time (the frame time: GS1) gives the flow. No optical
+    flow, spline or LUT rounding is involved.
 
     Args:
         truth: the sequence's truth.
-        rect: the rectification the processed set was made with.
-        frame_ns: the frame's time (first row).
+        rect: the rectification (or undistortion) the frames were resampled with.
+        frame_ns: the frame's time (first row), a time of ``truth.frame_ns``.
+        ref_ns: the time of the global-shutter image the flow points to (None: ``frame_ns``,
+            GS1); e.g. the capture time of a corrected frame's reference row.
 
     Returns:
         ``(depth (H, W), flow (H, W, 2))`` float64 in the rectified cam1 frame.
@@ -361,7 +363,8 @@ def truth_frame(
     uniq, inv = np.unique(t, return_inverse=True)
     T_pix = torch.from_numpy(truth.T_world_cam("cam1", uniq))[torch.from_numpy(inv.reshape(-1))]
     X_world = transform_points(T_pix, X_cam[:, None, :])[:, 0]
-    T0 = torch.from_numpy(truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0])
+    t_ref = int(frame_ns if ref_ns is None else ref_ns)
+    T0 = torch.from_numpy(truth.T_world_cam("cam1", np.array([t_ref]))[0])
     X_gs = transform_points(torch.linalg.inv(T0), X_world) @ R.T
     uv = pinhole_project(X_gs, k)
     flow = uv.reshape(h, w, 2) - grid
@@ -369,13 +372,20 @@ def truth_frame(
 
 
 def truth_gs1_image(
-    truth: SimTruth, rect: RectifiedCam1, renderer: Renderer, frame_ns: int
+    truth: SimTruth,
+    rect: RectifiedCam1,
+    renderer: Renderer,
+    frame_ns: int,
+    ref_ns: int | None = None,
 ) -> np.ndarray:
-    """The true GS1 image: a global-shutter cam1 render at the frame time, rectified.
+    """The true GS1 image: a global-shutter cam1 render at the frame time (or at ``ref_ns``),
+    rectified.
 
     Args:
         renderer: a :class:`~src.sim.renderer.Renderer` of ``truth``'s scene through cam1.
+        ref_ns: the render's time (None: ``frame_ns``), as in :func:`truth_frame`.
     """
-    T0 = truth.T_world_cam("cam1", np.array([int(frame_ns)]))[0]
+    t_ref = int(frame_ns if ref_ns is None else ref_ns)
+    T0 = truth.T_world_cam("cam1", np.array([t_ref]))[0]
     raw = renderer.render(torch.from_numpy(T0[:3, :3]), torch.from_numpy(T0[:3, 3]))
     return rect.rectify(raw, 1)

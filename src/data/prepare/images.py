@@ -9,11 +9,16 @@ import numpy as np
 
 from src.utils.errors import InputNotFoundError, UserError
 
-__all__ = ["ImageReadError", "read_gray"]
+__all__ = ["ImageReadError", "ImageSizeError", "read_gray"]
 
 
 class ImageReadError(UserError):
     """A raw image is corrupt, unreadable or of the wrong size; the message names the file."""
+
+
+class ImageSizeError(ImageReadError):
+    """A raw image decodes but its size is not the calibration's (a calibration for another
+    resolution, when every image has that size)."""
 
 
 def read_gray(path: str | Path, size: tuple[int, int]) -> np.ndarray:
@@ -28,7 +33,8 @@ def read_gray(path: str | Path, size: tuple[int, int]) -> np.ndarray:
 
     Raises:
         FileNotFoundError: the file does not exist.
-        ImageReadError: it cannot be decoded, or its size is not ``size``.
+        ImageReadError: it cannot be decoded (:class:`ImageSizeError`: its size is not
+            ``size``).
     """
     path = Path(path)
     if not path.is_file():
@@ -45,7 +51,7 @@ def read_gray(path: str | Path, size: tuple[int, int]) -> np.ndarray:
     elif image.dtype != np.uint8:
         raise ImageReadError(f"{path}: unsupported pixel type {image.dtype} (want 8 or 16 bit)")
     if image.shape != (size[1], size[0]):
-        raise ImageReadError(
+        raise ImageSizeError(
             f"{path}: image is {image.shape[1]}x{image.shape[0]}, the calibration says "
             f"{size[0]}x{size[1]}"
         )
