@@ -20,6 +20,11 @@ def detect_format(path: Path, whu_layout=None) -> str:
         RecordingError: no layout matches, naming what was looked for.
     """
     path = Path(path)
+    if path.is_file():
+        raise RecordingError(
+            f"input={path} is a file; give the recording's folder (dataset-seqN or its dso/, the "
+            "folder holding mav0/, or a WHU-style sequence folder)"
+        )
     if not path.is_dir():
         raise RecordingError(f"input={path}: folder not found")
     if (path / "dso" / "camchain.yaml").is_file() or (

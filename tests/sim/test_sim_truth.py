@@ -107,3 +107,40 @@ def test_input_epe_of_handheld_is_in_the_papers_range(tiny_recording: Path):
     truth = SimTruth.load(tiny_recording / "dataset-seq1")
     epe = truth.input_epe(stride=8)
     assert 2.0 < epe < 12.0
+
+
+def test_truth_frame_to_a_reference_time_against_opencv(tiny_recording: Path):
+    """truth_frame(..., ref_ns): the flow of an undistorted pinhole view of cam1 to the GS image
+    at another instant (the score of src.correct); the hit points projected with OpenCV."""
+    from src.data.undistort import build_undistortion
+    from src.formats.recording import camera_from_calib
+    from src.sim.truth import truth_frame
+
+    truth = SimTruth.load(tiny_recording / "dataset-seq1")
+    cam = camera_from_calib(truth.rig.cam1, truth.row_delay_s, Path("rig.json"), "truth")
+    und = build_undistortion(cam, (120, 96))
+
+    class View:  # the RectifiedCam1 of an undistortion (no rotation)
+        size, intrinsics, raw_row_cam1 = und.size, und.intrinsics, und.raw_row
+        R_rect_cam1 = np.eye(3)
+
+    ns = int(truth.frame_ns[1])
+    ref = ns + 7_000_000  # 7 ms after row 0
+    depth, flow = truth_frame(truth, View, ns, ref_ns=ref)
+    _, flow_gs1 = truth_frame(truth, View, ns)
+    np.testing.assert_array_equal(flow_gs1, truth_frame(truth, View, ns, ref_ns=ns)[1])
+    rng = np.random.default_rng(2)
+    v, u = rng.integers(0, 96, 200), rng.integers(0, 120, 200)
+    fx, fy, cx, cy = und.intrinsics
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones(len(u))], -1)
+    t = ns * 1e-9 + und.raw_row[v, u] * truth.row_delay_s
+    z = truth.depth_cam("cam1", t, rays)
+    np.testing.assert_allclose(depth[v, u], z, rtol=1e-4)  # rows on a 1/16 grid
+    T = truth.T_world_cam("cam1", t)
+    X = np.einsum("nij,nj->ni", T[:, :3, :3], rays * z[:, None]) + T[:, :3, 3]
+    T_ref = truth.T_world_cam("cam1", np.array([ref]))[0]
+    R_cw, t_cw = T_ref[:3, :3].T, -T_ref[:3, :3].T @ T_ref[:3, 3]
+    K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
+    uv, _ = cv2.projectPoints(X[:, None], cv2.Rodrigues(R_cw)[0], t_cw, K, np.zeros(4))
+    np.testing.assert_allclose(np.stack([u, v], -1) + flow[v, u], uv[:, 0], atol=2e-3)
+    assert np.abs(flow - flow_gs1).max() > 0.5  # 7 ms of motion moved the target
