@@ -54,7 +54,7 @@ from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
 
-__all__ = ["choose_camera", "correct_options", "default_threads", "run_correct"]
+__all__ = ["choose_camera", "correct_options", "default_threads", "run_correct", "usable_cores"]
 
 # relative difference beyond which two cameras (or row delays) count as different
 _CAMERA_RTOL = 1e-3
@@ -185,6 +185,14 @@ def correct_options(cfg: DictConfig) -> CorrectOptions:
     return opts
 
 
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # no affinity masks (macOS, Windows)
+        return os.cpu_count() or 1
+
+
 def default_threads(method: str, backend: str | None, cores: int | None = None) -> int:
     """CPU threads of torch / onnxruntime when ``threads`` is not set (``threads=null``).
 
@@ -194,7 +202,7 @@ def default_threads(method: str, backend: str | None, cores: int | None = None) 
     target=threads`` idle and under load (README, "Correct your own recording").
     """
     if cores is None:
-        cores = os.cpu_count() or 1
+        cores = usable_cores()
     if method == "gyro":
         return 1
     return max(1, cores - 1)
@@ -228,7 +236,16 @@ def _status(err: BaseException) -> str:
 
 def run_correct(cfg: DictConfig) -> dict[str, Any]:
     """Run the correction ``cfg`` (``conf/correct.yaml``) describes; returns the summary (also
-    written to ``<out_dir>/summary.json``, on every exit path once frames are being written)."""
+    written to ``<out_dir>/summary.json``, on every exit path once frames are being written).
+    The process's torch thread count is restored afterwards."""
+    saved = torch.get_num_threads()
+    try:
+        return _run_correct(cfg)
+    finally:
+        torch.set_num_threads(saved)
+
+
+def _run_correct(cfg: DictConfig) -> dict[str, Any]:
     if not cfg.input:
         raise CorrectError("give input=<recording folder>")
     if not cfg.out_dir:
