@@ -341,12 +341,12 @@ def check_resume(
     out: Path,
     key: dict[str, Any],
     files: list[Path],
-    done: dict[int, Path],
+    done: Iterable[int],
     root: Path,
     info: dict[str, Any] | None = None,
 ) -> None:
     """Refuse to resume into ``out`` unless its ``settings.json`` matches ``key`` and the input
-    files of the frames already there (``done``: frame index -> output PNG) are unchanged; then
+    files of the frames already there (``done``: their frame indices) are unchanged; then
     (re)write ``settings.json`` with the identities of all input files.
 
     Args:
@@ -357,6 +357,7 @@ def check_resume(
     Raises:
         OutDirError: naming what changed and how to redo (``overwrite=true``).
     """
+    done = set(done)
     path = out / SETTINGS_FILE
     redo = "use overwrite=true to correct them again, or another out_dir"
     ids = {_rel(p, root): _file_id(p) for p in dict.fromkeys(files)}
