@@ -1,11 +1,11 @@
 """The ``out_dir`` of ``python -m src.correct``: one run at a time, and a resume that never keeps a
 stale frame.
 
-- **Lock**: a run holds an exclusive lock on ``out_dir/.correct.lock`` (:class:`OutDirLock`, the
-  operating system's advisory ``flock``, which the kernel drops when the holder dies, however it
-  dies); a second run into the same folder is refused with the holder's pid. The lock file stays
-  behind (deleting it would let a third run lock a file the second one no longer sees); the pid
-  written in it after a SIGKILL is reported as a stale lock and taken over.
+- **Lock**: a run holds an exclusive lock on ``out_dir/.correct.lock`` (:class:`OutDirLock`, a
+  ``src.utils.io.FolderLock``: the operating system's advisory ``flock``, which the kernel drops
+  when the holder dies, however it dies); a second run into the same folder is refused with the
+  holder's pid. The lock file stays behind, emptied; the pid left in it by a killed run is
+  reported as a stale lock and taken over.
 - **Resume key** (``settings.json``, :func:`resume_key`): everything that changes an output
   frame: the method and its options, the networks' content (sha256 of each file, the backend,
   device and autocast), the output camera, the calibration as read (intrinsics, distortion,
@@ -25,15 +25,9 @@ stale frame.
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import hashlib
 import json
-import logging
-import os
 import shutil
-import socket
-import time
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -43,9 +37,7 @@ import numpy as np
 from src.data.undistort import Undistortion
 from src.formats.recording import Recording
 from src.utils.errors import UserError
-from src.utils.io import TMP_MARK, save_json_atomic
-
-log = logging.getLogger(__name__)
+from src.utils.io import TMP_MARK, FolderLock, save_json_atomic
 
 __all__ = [
     "INPUT_RULE",
@@ -115,84 +107,16 @@ def check_out_dir(path: str | Path) -> Path:
 
 
 # ------------------------------------------------------------------------------------ the lock
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # alive, another user's
-        return True
-    return True
-
-
-class OutDirLock:
-    """An exclusive lock on ``out_dir`` (module docstring); a context manager.
+class OutDirLock(FolderLock):
+    """The exclusive lock of a run on ``out_dir`` (``out_dir/.correct.lock``, module docstring;
+    ``src.utils.io.FolderLock``); a context manager.
 
     Raises (on enter):
         OutDirError: another process holds it; the message names its pid and start time.
     """
 
     def __init__(self, out_dir: str | Path) -> None:
-        self.out = Path(out_dir)
-        self.path = self.out / LOCK_FILE
-        self.fd: int | None = None
-
-    def _holder(self) -> dict[str, Any]:
-        try:
-            text = self.path.read_text(encoding="utf-8").strip()
-            return json.loads(text) if text else {}
-        except (OSError, ValueError):
-            return {}
-
-    def acquire(self) -> OutDirLock:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            os.close(fd)
-            if err.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                raise
-            h = self._holder()
-            who = f"pid {h['pid']}" if "pid" in h else "a process that has not written its pid"
-            if "host" in h and h["host"] != socket.gethostname():
-                who += f" on {h['host']}"
-            since = f", started {h['started']}" if "started" in h else ""
-            raise OutDirError(
-                f"out_dir={self.out} is in use by another src.correct run ({who}{since}; lock "
-                f"{self.path}); wait for it to end or give another out_dir"
-            ) from None
-        old = self._holder()
-        if old.get("pid") and old["pid"] != os.getpid():
-            alive = _pid_alive(int(old["pid"]))
-            log.warning(
-                f"{self.path}: a stale lock of pid {old['pid']} (a run that ended without "
-                f"releasing it{'' if alive else ', no longer running'}); taken over"
-            )
-        record = {
-            "pid": os.getpid(),
-            "host": socket.gethostname(),
-            "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-        }
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
-        self.fd = fd
-        return self
-
-    def release(self) -> None:
-        if self.fd is None:
-            return
-        try:
-            os.ftruncate(self.fd, 0)  # no pid left behind: the next run sees no stale lock
-        finally:
-            fcntl.flock(self.fd, fcntl.LOCK_UN)
-            os.close(self.fd)
-            self.fd = None
-
-    def __enter__(self) -> OutDirLock:
-        return self.acquire()
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
+        super().__init__(out_dir, LOCK_FILE, "out_dir", "another src.correct run", OutDirError)
 
 
 def clear_outputs(out: Path) -> list[str]:

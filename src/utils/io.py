@@ -6,13 +6,19 @@ A file is written under a temporary name in its final folder, ``.<name>.tmp-<pid
 renamed into place with ``os.replace``. An interrupted job therefore never leaves a half-written
 file under the final name, and a resumable job deletes what an interrupted one left with
 :func:`remove_stray_temps` (it knows this rule, and nothing else in the project writes such
-names).
+names). That sweep is only safe while no other process writes into the folder: a job that may
+meet another one in its folder holds a :class:`FolderLock` first.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
+import logging
 import os
+import socket
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,8 +26,14 @@ from typing import IO, Any
 
 import numpy as np
 
+from src.utils.errors import UserError
+
+log = logging.getLogger(__name__)
+
 __all__ = [
     "TMP_MARK",
+    "FolderLock",
+    "FolderLockedError",
     "atomic_path",
     "atomic_write",
     "remove_stray_temps",
@@ -126,3 +138,105 @@ def remove_stray_temps(folder: str | Path, recursive: bool = True) -> int:
             p.unlink(missing_ok=True)
             n += 1
     return n
+
+
+class FolderLockedError(UserError):
+    """Another process holds the folder's :class:`FolderLock`; the message names its pid."""
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+class FolderLock:
+    """An exclusive lock on a folder: one writing process at a time (a context manager).
+
+    The lock is the operating system's advisory ``flock`` on ``<folder>/<name>``, which the
+    kernel drops when its holder dies, however it dies. The holder writes its pid, host and start
+    time into the file (read into the refusal of a second process) and empties it on release; the
+    file itself stays (deleting it would let a third process lock a file the second one no longer
+    sees), so a pid found there by a new holder is a stale lock, reported and taken over. Local
+    file systems (``flock`` over NFS is not reliable).
+
+    Args:
+        folder: the folder (it must exist). name: the lock file's name in it.
+        label: how the folder is named in messages (``out_dir``). holder: what the other process
+            is called in messages (``another src.correct run``).
+        error: the :class:`FolderLockedError` subclass raised when the folder is taken.
+    """
+
+    def __init__(
+        self,
+        folder: str | Path,
+        name: str = ".lock",
+        label: str = "folder",
+        holder: str = "another process",
+        error: type[UserError] = FolderLockedError,
+    ) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / name
+        self.label, self.holder, self.error = label, holder, error
+        self.fd: int | None = None
+
+    def _record(self) -> dict[str, Any]:
+        try:
+            text = self.path.read_text(encoding="utf-8").strip()
+            return json.loads(text) if text else {}
+        except (OSError, ValueError):
+            return {}
+
+    def acquire(self) -> FolderLock:
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            os.close(fd)
+            if err.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise
+            h = self._record()
+            who = f"pid {h['pid']}" if "pid" in h else "a process that has not written its pid"
+            if "host" in h and h["host"] != socket.gethostname():
+                who += f" on {h['host']}"
+            since = f", started {h['started']}" if "started" in h else ""
+            raise self.error(
+                f"{self.label}={self.folder} is in use by {self.holder} ({who}{since}; lock "
+                f"{self.path}); wait for it to end or give another {self.label}"
+            ) from None
+        old = self._record()
+        if old.get("pid") and old["pid"] != os.getpid():
+            gone = "" if _pid_alive(int(old["pid"])) else ", no longer running"
+            log.warning(
+                f"{self.path}: a stale lock of pid {old['pid']} (a process that ended without "
+                f"releasing it{gone}); taken over"
+            )
+        record = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        }
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
+        self.fd = fd
+        return self
+
+    def release(self) -> None:
+        if self.fd is None:
+            return
+        try:
+            os.ftruncate(self.fd, 0)  # no pid left behind: the next holder sees no stale lock
+        finally:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self) -> FolderLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
