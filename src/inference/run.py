@@ -403,15 +403,23 @@ class _Run:
             error += (
                 f"; skipped: {dict(causes)} (reasons in {out / 'summary.json'})" if causes else ""
             )
-        summary = self._finish("incomplete" if error else "complete", error, written)
+        summary = self._finish("incomplete" if error else "complete", error, written, result)
         if error:
             raise CorrectError(error)
         return summary
 
-    def _finish(self, status: str, error: str | None, written: dict[str, str]) -> dict[str, Any]:
-        """Write camera.yaml, times.txt (the frames on disk) and summary.json; log the counts."""
+    def _finish(
+        self,
+        status: str,
+        error: str | None,
+        written: dict[str, str],
+        result: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """Write camera.yaml, times.txt (the frames on disk) and summary.json; log the counts.
+        ``result``: the stream's result with the file exports' stages added (default: the
+        stream's state now)."""
         rec, out, undist, opts = self.rec, self.out, self.undist, self.opts
-        result = self.state.result()
+        result = self.state.result() if result is None else result
         write_camera_yaml(out / "camera.yaml", output_camera(rec, undist))
         write_times(out / "times.txt", result["out_ns"])
         pose, depth = self.pose, self.depth
