@@ -30,6 +30,8 @@ import cv2
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
+from src.utils.io import temp_path
+
 __all__ = [
     "BAG_KINDS",
     "CAMERA_INFO",
@@ -296,7 +298,6 @@ class BagWriter:
         self._tmp: Path | None = None
 
     def __enter__(self) -> BagWriter:
-        import os
         import shutil
 
         from rosbags.rosbag1 import Writer as Writer1
@@ -306,7 +307,7 @@ class BagWriter:
         parent = self.path.parent
         parent.mkdir(parents=True, exist_ok=True)
         # a folder per writer: a bag writer wants to create its path itself
-        self._tmp = parent / f".{self.path.name}.tmp-{os.getpid()}"
+        self._tmp = temp_path(self.path)
         if self._tmp.exists():
             shutil.rmtree(self._tmp)
         self._tmp.mkdir()

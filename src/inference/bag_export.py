@@ -40,6 +40,7 @@ from src.formats.rosbag import (
     is_ros1,
 )
 from src.utils.errors import UserError
+from src.utils.io import TMP_MARK, temp_path
 
 log = logging.getLogger(__name__)
 
@@ -124,7 +125,7 @@ def export_rosbag(
         target = root / f"{name}.bag"
     else:  # rosbag2 and mcap are both folders: the kind in the name unless it is the input's
         target = root / (name if kind == rec.format else f"{name}_{kind}")
-    for stray in root.glob(f".{target.name}.tmp-*") if root.is_dir() else []:
+    for stray in root.glob(f".{target.name}{TMP_MARK}*") if root.is_dir() else []:
         shutil.rmtree(stray, ignore_errors=True)  # left by an interrupted run
     if rec.format in BAG_FORMATS:
         topic = str(rec.info.get("image_topic") or rec.camera_name)
@@ -140,7 +141,7 @@ def export_rosbag(
         if not same_family:
             from rosbags.convert import convert
 
-            tmp = root / f".{target.name}.tmp-convert"
+            tmp = temp_path(root / target.name)
             shutil.rmtree(tmp, ignore_errors=True)
             tmp.mkdir(parents=True)
             try:
