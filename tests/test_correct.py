@@ -505,9 +505,16 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
         ],
     )
     assert net["score"]["psnr_corrected"] > net["score"]["psnr_input"] + 3.0
-    gyro = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'gyro'}"])
+    gyro = run(tmp_path, [f"input={rec}", f"out_dir={tmp_path / 'gyro'}", "score=true"])
     assert net["labels"]["pose"] == "Gyro prior"
     assert gyro["camera"]["intrinsics"] == cam["intrinsics"]
+    # the same flow (method=gyro's forward flow, scored against the truth) ...
+    for a, b in zip(net["frames"], gyro["frames"], strict=True):
+        assert a["out_ns"] == b["out_ns"]
+        assert a["epe_corrected"] == pytest.approx(b["epe_corrected"], abs=2e-3)
+    # ... and the same frames up to the resampling: method=gyro remaps the raw image once
+    # (src.inference.gyro_remap), the network path warps the undistorted image
+    assert gyro["score"]["psnr_corrected"] > net["score"]["psnr_corrected"] - 0.5
     for a, b in zip(
         sorted((tmp_path / "net" / "frames").glob("*.png")),
         sorted((tmp_path / "gyro" / "frames").glob("*.png")),
@@ -515,4 +522,4 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
     ):
         assert a.name == b.name
         diff = np.abs(cv2.imread(str(a), 0).astype(int) - cv2.imread(str(b), 0).astype(int))
-        assert diff.max() <= 2 and diff.mean() < 0.05
+        assert np.median(diff) <= 2

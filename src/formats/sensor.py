@@ -31,6 +31,7 @@ __all__ = [
     "line_delay_s",
     "processed_row_delay_s",
     "readout_time_s",
+    "resized_row_to_raw",
     "row_time_s",
 ]
 
@@ -108,6 +109,13 @@ def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) 
             f"processed_row_delay_s: heights must be >= 2, got raw {raw_height}, processed {height}"
         )
     return float(row_delay_raw_s) * (raw_height - 1) / (height - 1)
+
+
+def resized_row_to_raw(y, height: int, raw_height: int):
+    """Raw row of row ``y`` (fractional) of the raw image resized to ``height`` rows (pixel-area
+    aligned, as ``cv2.resize``): ``(y + 0.5) * raw_height / height - 0.5`` (the rule of
+    ``docs/conventions.md``); broadcasts over numpy arrays and torch tensors."""
+    return (y + 0.5) * (raw_height / height) - 0.5
 
 
 def row_time_s(frame_s, row, row_delay_s):

@@ -14,6 +14,7 @@ from .camera import (
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
+    radtan_distort_normalized,
 )
 from .checks import check_finite, check_shape, check_tensor
 from .rolling_shutter import (
@@ -66,6 +67,7 @@ __all__ = [
     "quaternion_wxyz_to_axis_angle",
     "quaternion_wxyz_to_matrix",
     "quaternion_xyzw_to_matrix",
+    "radtan_distort_normalized",
     "rotation_only_flow",
     "rs_project",
     "rs_to_gs_flow",

@@ -8,6 +8,10 @@ Conventions
 - Equidistant distortion ``D = (k1, k2, k3, k4)``: with ``r = |(x, y)|`` and ``theta = atan(r)``,
   ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)`` and the distorted
   normalised point is ``(x, y) * theta_d / r`` (identical to ``cv2.fisheye`` with zero skew).
+- Radial-tangential distortion ``D = (k1, k2, p1, p2[, k3])`` (OpenCV's ``cv2.projectPoints``
+  with its first four or five coefficients, Kalibr's ``radtan``): with ``r2 = x^2 + y^2``,
+  ``x_d = x (1 + k1 r2 + k2 r2^2 + k3 r2^3) + 2 p1 x y + p2 (r2 + 2 x^2)`` and
+  ``y_d = y (1 + k1 r2 + k2 r2^2 + k3 r2^3) + p1 (r2 + 2 y^2) + 2 p2 x y``.
 - Batch dims: ``k`` / ``D`` broadcast against the point dims, so for points ``(B, N, 3)`` pass
   ``k[:, None, :]`` (``(B, 1, 4)``); a single ``(4,)`` vector applies to all points.
 """
@@ -29,6 +33,7 @@ __all__ = [
     "pinhole_project",
     "pinhole_unproject",
     "pixel_grid",
+    "radtan_distort_normalized",
 ]
 
 # Squared radius below which the distortion scale factors use their first-order Taylor series
@@ -255,3 +260,32 @@ def fisheye_unproject(
     iters = check_positive_int("iters", iters, fn=fn)
     xy = _fisheye_undistort(_normalize(uv, k), D, iters)
     return torch.cat([xy, torch.ones_like(xy[..., :1])], dim=-1)
+
+
+def radtan_distort_normalized(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    """Undistorted normalised point -> distorted normalised point (radial-tangential model, see
+    the module Conventions; as ``cv2.projectPoints`` with 4 or 5 coefficients).
+
+    Args:
+        xy: ``(..., 2)`` undistorted normalised coordinates ``(x/z, y/z)``.
+        D: ``(..., 4)`` ``(k1, k2, p1, p2)`` or ``(..., 5)`` with ``k3``, finite, broadcast
+            against ``xy.shape[:-1]``.
+
+    Returns:
+        ``(..., 2)`` distorted normalised coordinates.
+    """
+    fn = "radtan_distort_normalized"
+    check_tensor("xy", xy, ("...", 2), fn=fn)
+    if not isinstance(D, torch.Tensor) or D.ndim < 1 or D.shape[-1] not in (4, 5):
+        got = tuple(D.shape) if isinstance(D, torch.Tensor) else type(D).__name__
+        raise ValueError(f"{fn}: D must have shape (..., 4) or (..., 5), got {got}")
+    check_tensor("D", D, ("...", D.shape[-1]), finite=True, fn=fn)
+    check_broadcast(("xy", "D"), (xy.shape[:-1], D.shape[:-1]), fn=fn)
+    x, y = xy.unbind(-1)
+    k1, k2, p1, p2 = D[..., :4].unbind(-1)
+    k3 = D[..., 4] if D.shape[-1] == 5 else torch.zeros_like(k1)
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return torch.stack([xd, yd], dim=-1)

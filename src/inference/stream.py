@@ -3,14 +3,16 @@
 Per frame: read the raw RS image, resample it to the output pinhole camera
 (``src.data.undistort``), give every output row its capture time, then
 
-- ``gyro``: integrate the gyroscope (rotated into the camera, camera-IMU time shift applied) from
-  the reference row over the row times (``src.geometry.imu.gyro_row_rotations``) and
-  warp with the rotation-only flow (``src.geometry.rotation_only_flow``): no network, no depth;
+- ``gyro``: integrate the gyroscope (rotated into the camera, camera-IMU time shift applied) over
+  the row times and correct by inverse mapping, one remap of the raw image per frame with the
+  undistortion folded in (``src.inference.gyro_remap``): no network, no depth, no forward flow
+  (computed only for callbacks that score it, ``need_all``);
 - ``network`` / ``smarsc``: RsDepthNet's depth and RsPoseNet's (or VelocityNet's) row poses, fed
   with the recording's own IMU at the row times, projected to the reference row
-  (``src.geometry.rs_to_gs_flow``);
+  (``src.geometry.rs_to_gs_flow``), and the forward flow turned into the corrected image
+  (``src.correction.correct_image``).
 
-and turn the forward flow into the corrected image (``src.correction.correct_image``). The
+The
 corrected image is what a global-shutter camera at the reference row's pose would see
 (``ref_row``: ``first`` row 0, the networks' training convention, or ``middle``, row
 ``(H - 1) // 2``), stamped with that row's capture time on the camera's clock.
@@ -47,9 +49,9 @@ from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
 from src.formats.recording import STAMP_ROWS, Recording
 from src.formats.sensor import row_time_s
-from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
-from src.geometry.imu import gyro_row_rotations
+from src.geometry import pose6_compose, pose6_inverse, rs_to_gs_flow
 from src.inference.backends import Network
+from src.inference.gyro_remap import GyroRemap, camera_imu
 from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_json_atomic, save_png_atomic
 
@@ -70,7 +72,7 @@ METHODS = ("gyro", "network", "smarsc")
 REF_ROWS = ("first", "middle")
 STAGES = ("read", "undistort", "imu", "depth_net", "pose_net", "projection", "correction", "write")
 # the video and score callbacks are timed apart from the correction stages
-EXTRA_STAGES = ("callbacks",)
+EXTRA_STAGES = ("callbacks", "flow")
 SETTINGS_FILE = "settings.json"
 
 
@@ -129,7 +131,8 @@ class FrameResult:
     Attributes:
         index: frame index in the recording. stamp_ns: its stamp. out_ns: the corrected frame's
         stamp (reference-row time). rs: ``(H, W)`` uint8 input in the output camera.
-        corrected: ``(H, W)`` uint8. flow: ``(H, W, 2)`` float32 forward RS -> GS flow.
+        corrected: ``(H, W)`` uint8. flow: ``(H, W, 2)`` float32 forward RS -> GS flow
+        (``method=gyro``: None unless ``need_all``, the gyro path needs none).
         row0_s: capture time of raw row 0, seconds since ``ref_ns`` of the plan.
         written: written in this run (False: found on disk).
     """
@@ -139,7 +142,7 @@ class FrameResult:
     out_ns: int
     rs: np.ndarray
     corrected: np.ndarray
-    flow: np.ndarray
+    flow: np.ndarray | None
     row0_s: float
     written: bool
 
@@ -327,12 +330,9 @@ def correct_recording(
     dt = float(undist.row_dt)
     rows = np.arange(h, dtype=np.float64) * dt
     imu_samples = None
-    if needs_imu:
-        cam = rec.camera
-        R = np.asarray(cam.T_cam_imu, dtype=np.float64)[:3, :3]
-        imu_s = (rec.imu.ns - plan.ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
+    if needs_imu and opts.method != "gyro":
         # rotated into the camera once (row_imu then applies the identity)
-        imu_samples = (imu_s, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, np.eye(3))
+        imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
     timer = _Timer(dev)
     callbacks = list(on_frame or [])
     todo = [i for i in np.nonzero(plan.keep)[0].tolist()]
@@ -342,6 +342,11 @@ def correct_recording(
     batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
     raw_size = tuple(rec.camera.resolution)
 
+    # method=gyro: one remap of each raw image (src.inference.gyro_remap), no undistorted image
+    gyro = None
+    if opts.method == "gyro":
+        gyro = GyroRemap(rec, undist, plan.ref_ns, plan.ref_index, iters=opts.iters)
+
     def load(batch: list[int]) -> list[np.ndarray]:
         images = []
         for i in batch:
@@ -350,9 +355,38 @@ def correct_recording(
                     raw = read_gray(rec.images[i], raw_size)
                 except (ImageReadError, FileNotFoundError) as err:
                     raise CorrectError(str(err)) from None
+            if gyro is not None:
+                images.append(raw)
+                continue
             with timer("undistort", 1):
                 images.append(undist.apply(raw))
         return images
+
+    def network_batch(
+        images: list[np.ndarray], batch: list[int]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``network`` / ``smarsc``: depth and row poses -> forward flow -> corrected frames;
+        ``(corrected, rs, flows)``."""
+        B = len(batch)
+        rs = torch.from_numpy(np.stack(images)).to(dev)
+        imu = None
+        if imu_samples is not None:
+            with timer("imu", B):
+                times = plan.row0_s[batch][:, None] + rows[None, :]
+                imu_s, gyro, acc, R = imu_samples
+                imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
+        row_dt = torch.full((B,), dt, device=dev)
+        image = rs[:, None].float() / 255.0
+        with timer("depth_net", B):
+            d = depth(image).to(dev)
+        with timer("pose_net", B):
+            poses = pose(image, imu, row_dt).to(dev)
+        with timer("projection", B):
+            poses = _rereference(poses, plan.ref_index)
+            flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
+        with timer("correction", B):
+            corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
+        return corrected, rs.cpu().numpy(), flow.float().cpu().numpy()
 
     def store(i: int, image: np.ndarray) -> None:
         with timer("write", 1):
@@ -368,34 +402,12 @@ def correct_recording(
         for b, batch in enumerate(batches):
             images = ahead.result()
             ahead = reader.submit(load, batches[b + 1]) if b + 1 < len(batches) else None
-            B = len(batch)
-            rs = torch.from_numpy(np.stack(images)).to(dev)
-            imu = None
-            if imu_samples is not None:
-                with timer("imu", B):
-                    times = plan.row0_s[batch][:, None] + rows[None, :]
-                    imu_s, gyro, acc, R = imu_samples
-                    imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
-            row_dt = torch.full((B,), dt, device=dev)
-            if opts.method == "gyro":
-                with timer("projection", B):
-                    rot = gyro_row_rotations(imu[..., :3].double(), dt).float()
-                    poses = torch.cat([torch.zeros_like(rot), rot], dim=-1)
-                    poses = _rereference(poses, plan.ref_index)
-                    flow = rotation_only_flow(poses[..., 3:].contiguous(), k.expand(B, 4), lut)
+            if gyro is not None:
+                corrected, rs_np, flows = gyro.correct_batch(
+                    images, plan.row0_s[batch], timer, rs=bool(callbacks), flow=need_all
+                )
             else:
-                image = rs[:, None].float() / 255.0
-                with timer("depth_net", B):
-                    d = depth(image).to(dev)
-                with timer("pose_net", B):
-                    poses = pose(image, imu, row_dt).to(dev)
-                with timer("projection", B):
-                    poses = _rereference(poses, plan.ref_index)
-                    flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
-            with timer("correction", B):
-                corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
-            flows = flow.float().cpu().numpy()
-            rs_np = rs.cpu().numpy()
+                corrected, rs_np, flows = network_batch(images, batch)
             for j, i in enumerate(batch):
                 fresh = i not in done
                 if fresh:
@@ -405,9 +417,9 @@ def correct_recording(
                     index=i,
                     stamp_ns=int(rec.frame_ns[i]),
                     out_ns=int(plan.out_ns[i]),
-                    rs=rs_np[j],
+                    rs=None if rs_np is None else rs_np[j],
                     corrected=corrected[j],
-                    flow=flows[j],
+                    flow=None if flows is None else flows[j],
                     row0_s=float(plan.row0_s[i]),
                     written=fresh,
                 )

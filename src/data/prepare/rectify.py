@@ -26,12 +26,14 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from src.formats.sensor import resized_row_to_raw
 from src.utils.errors import UserError
 
 __all__ = [
     "StereoRectification",
     "build_rectification",
     "remap_raw",
+    "resize_raw",
     "scale_intrinsics",
     "scan_line_lut",
 ]
@@ -113,10 +115,32 @@ class StereoRectification:
         return remap_raw(image, self.raw_size, self.size, self.map_cam0 if cam == 0 else self.map_cam1)
 
 
+def resize_raw(image: np.ndarray, raw_size: tuple[int, int], size: tuple[int, int]) -> np.ndarray:
+    """Resize a raw image from its calibrated ``raw_size`` (W, H) to ``size`` (pixel-area
+    aligned: ``cv2.INTER_AREA`` when shrinking both axes, else ``cv2.INTER_LINEAR``); the image
+    itself when the sizes agree.
+
+    Raises:
+        UserError: the image does not have the calibrated resolution.
+    """
+    w_raw, h_raw = raw_size
+    if image.shape[:2] != (h_raw, w_raw):
+        raise UserError(
+            f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated resolution), "
+            f"got {image.shape}"
+        )
+    w, h = size
+    if (w, h) == (w_raw, h_raw):
+        return image
+    shrink = w < w_raw and h < h_raw
+    return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+
+
 def remap_raw(
     image: np.ndarray, raw_size: tuple[int, int], size: tuple[int, int], maps: np.ndarray
 ) -> np.ndarray:
-    """Resize a raw image from its calibrated ``raw_size`` (W, H) to ``size`` and remap it.
+    """Resize a raw image from its calibrated ``raw_size`` (W, H) to ``size``
+    (:func:`resize_raw`) and remap it.
 
     Args:
         image: ``(H_raw, W_raw)`` raw image (any dtype ``cv2.remap`` takes).
@@ -126,18 +150,7 @@ def remap_raw(
     Returns:
         ``(H, W)`` image of the same dtype; pixels whose source is outside the raw view are 0.
     """
-    w_raw, h_raw = raw_size
-    if image.shape[:2] != (h_raw, w_raw):
-        raise UserError(
-            f"rectify: image must have shape ({h_raw}, {w_raw}) (the calibrated resolution), "
-            f"got {image.shape}"
-        )
-    w, h = size
-    if (w, h) != (w_raw, h_raw):
-        shrink = w < w_raw and h < h_raw
-        image = cv2.resize(
-            image, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-        )
+    image = resize_raw(image, raw_size, size)
     return cv2.remap(
         image, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
     )
@@ -156,7 +169,7 @@ def scan_line_lut(map_y: np.ndarray, raw_height: int) -> tuple[np.ndarray, np.nd
         processed-row units.
     """
     h = map_y.shape[0]
-    raw_row = (map_y.astype(np.float64) + 0.5) * (raw_height / h) - 0.5
+    raw_row = resized_row_to_raw(map_y.astype(np.float64), h, raw_height)
     lut = np.clip(np.rint(raw_row * (h - 1) / (raw_height - 1)), 0, h - 1).astype(np.int64)
     return raw_row, lut
 
