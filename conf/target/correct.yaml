@@ -1,9 +1,10 @@
-# `python -m src.bench target=correct`: end-to-end frames/s of `python -m src.correct` (read,
-# undistort, row IMU, networks, projection, correction, PNG write), per stage, at the paper's size
-# with ResNet-34 RsPoseNet + RsDepthNet (random weights: speed does not depend on them), in
-# PyTorch and with the ONNX exports (onnxruntime), and for method=gyro; baseline in the same run:
-# the two networks alone on in-memory batches.
-#   python -m src.bench target=correct [target.device=cuda target.autocast=bf16]
+# `python -m src.bench target=correct`: frames/s of every correction method in one run
+# (src/benchmarks/correct.py): the paper's networks (PyTorch, ONNX) and the fast variant (PyTorch,
+# ONNX int8) end to end at the network size, with the networks alone as baselines; method=gyro
+# in and out at 640 x 512 and 1920 x 1080: the correction alone, MP4 -> MP4 end to end against
+# decode + encode alone, the forward path it replaced, and src.correct's PNG pipeline. The load
+# average is recorded with every run (retake it on an idle machine for idle numbers).
+#   python -m src.bench target=correct [target.runs=[gyro]] [target.device=cuda target.autocast=bf16]
 name: correct
 
 # the simulated EuRoC recording the runs correct (recorded when absent)
@@ -13,21 +14,21 @@ sim:
   seed: 3
   preset: handheld
   raw_resolution: [640, 512]
-# network input / output camera (W, H) and the networks
+# network input / output camera (W, H) and the paper's pose backbone
 size: [320, 256]
 backbone: resnet34
-# torch / onnxruntime CPU threads of the network runs (the issue's measurement: 2). On a busy
-# shared 2-core machine one thread is far faster (measured there: gyro 89.6 frames/s with 1
-# thread, 3.1 with 2)
+# torch / onnxruntime CPU threads of the network runs (the issue's measurement: 2)
 threads: 2
-# torch threads of the gyro run: 1, what src.correct uses for method=gyro unless threads is set
-# (its tensor work is small; reading and PNG writing run in their own threads). Measured on the
-# idle 2-core machine: 137 frames/s with 1, 87-93 with 2
+# torch threads of the gyro runs: 1, what src.correct uses for method=gyro unless threads is set
 gyro_threads: 1
 batch_size: 4
-# torch | onnx | gyro runs, in this order
-runs: [torch, onnx, gyro]
-# frames of the untimed warm-up run before each timed run
+# torch | onnx | fast_torch | fast_onnx | gyro runs, in this order (gyro: every gyro_sizes entry)
+runs: [torch, onnx, fast_torch, fast_onnx, gyro]
+# the fast variant's ONNX files: convolutions quantised to int8 (calibrated on this many of the
+# recording's frames), then onnxruntime's graph optimisation
+fast_int8: true
+calibration_frames: 8
+# frames of the untimed warm-up run before each timed network / PNG run
 warmup_frames: 4
 # the networks alone: batch size and timed batches (after one warm-up batch)
 alone_batch: 8
@@ -35,5 +36,28 @@ alone_batches: 2
 # torch device (cuda: the networks, projection and correction on the GPU) and autocast (bf16)
 device: cpu
 autocast: null
-# goals of the issue (end-to-end frames/s)
-goals: {torch: 5.0, onnx: 10.0, gyro: 100.0}
+
+# method=gyro, in and out at each size: the raw_dir recording's size, and hd_size: the central
+# rows of hd_sim (the simulated rig has a 5:4 sensor), recorded into hd_dir when absent
+gyro_sizes: [[640, 512], [1920, 1080]]
+hd_dir: ${paths.data_dir}/bench_correct_hd
+hd_sim:
+  frames: 12
+  seed: 3
+  preset: handheld
+  raw_resolution: [1920, 1536]
+hd_size: [1920, 1080]
+# the recording's frames are corrected this many times over (more frames per timing)
+passes: 5
+# frames of the forward path (the one method=gyro used before the inverse mapping)
+forward_frames: 8
+# MP4 encoding of the end-to-end runs (PyAV, libx264, yuv420p); threads 0 = the codec's choice
+video: {codec: libx264, preset: ultrafast, crf: 18, threads: 0}
+
+# goals of the issue (frames/s): networks end to end; gyro per measurement
+goals:
+  torch: 5.0
+  onnx: 10.0
+  fast_onnx: 30.0
+  gyro_640x512: {total: 200.0}
+  gyro_1920x1080: {correction: 60.0, total: 30.0}

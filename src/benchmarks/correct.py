@@ -1,47 +1,93 @@
-"""Benchmark ``target=correct``: end-to-end frames/s of ``python -m src.correct``, per stage.
+"""Benchmark ``target=correct``: frames/s of the correction, every method, in one run.
 
-On a simulated EuRoC recording (``raw_dir``, recorded when absent) at the network size ``size``:
+Networks, at the network size ``size`` (320 x 256), on a simulated EuRoC recording (``raw_dir``,
+640 x 512, recorded when absent), through the real pipeline of ``python -m src.correct``
+(``src.inference.stream.correct_recording``: reading and PNG writing in worker threads) into a
+fresh folder, after an untimed warm-up run of ``warmup_frames`` frames:
 
-- ``torch``: ``method=network`` with random-weight checkpoints (ResNet-34 RsPoseNet with the full
-  IMU + RsDepthNet) in PyTorch;
-- ``onnx``: the same networks exported by ``src.inference.model_export`` and run by onnxruntime;
-- ``gyro``: ``method=gyro`` (no network), with ``gyro_threads`` torch threads (1: what
-  ``src.correct`` uses for that method unless ``threads`` is set).
+- ``torch`` / ``onnx``: ``method=network`` with the paper's networks (random-weight ResNet-34
+  RsPoseNet with the full IMU + RsDepthNet) in PyTorch / exported to ONNX (onnxruntime);
+- ``fast_torch`` / ``fast_onnx``: the fast variant (``src.models.components.fastnet``:
+  FastRsPoseNet + FastDepthNet, random weights), ``fast_onnx`` exported, graph-optimised by
+  onnxruntime and, with ``fast_int8``, its convolutions quantised to int8 (calibrated on the
+  recording's own frames);
+- baselines in the same run: ``networks_alone`` / ``fast_networks_alone`` (the two networks'
+  forward passes on in-memory batches of ``alone_batch``, PyTorch); ``<run>/x_networks_alone`` is
+  the end-to-end rate over the networks' combined rate ``1 / (1 / depth + 1 / pose)``.
 
-Each run goes through the real pipeline (``src.inference.stream.correct_recording``:
-reading and PNG writing in worker threads, the rest in the main thread) into a fresh folder, after
-an untimed warm-up run of ``warmup_frames`` frames. ``<run>/fps/<stage>`` are frames per second of
-each stage's own work, ``<run>/fps/total`` frames over the wall time of the run. The baseline,
-measured in the same run: ``networks_alone`` (RsDepthNet and RsPoseNet forward passes on
-in-memory batches of ``alone_batch``, PyTorch); ``<run>/x_networks_alone`` is the end-to-end rate
-over the two networks' combined rate ``1 / (1 / depth + 1 / pose)``.
+``method=gyro`` (``src.inference.gyro_remap``), in and out at each size of ``gyro_sizes``
+(640 x 512: the ``raw_dir`` recording; 1920 x 1080: the central 1080 rows of a 1920 x 1536
+simulated recording, ``hd_dir``, with the camera's principal point and the frame stamps moved
+to the crop), its frames looped ``passes`` times, ``gyro_threads`` torch threads:
+
+- ``gyro_<W>x<H>/fps/correction``: the correction alone on decoded frames in memory (row IMU,
+  rotations, the fixed point at the nodes, the map and its ``cv2.remap``), one thread;
+- ``gyro_<W>x<H>/fps/decode_encode``: decoding the input MP4 and encoding the frames again
+  (H.264 by PyAV, ``video``), no correction: the baseline;
+- ``gyro_<W>x<H>/fps/total``: MP4 -> decode -> correct -> encode -> MP4, the three stages in
+  flight at once (decoder and encoder threads, bounded queues); ``x_decode_encode`` is its ratio
+  to the baseline. ``src.correct`` reads image folders until MP4 input lands, so the MP4 ends
+  are the benchmark's own (PyAV) around the same correction call;
+- ``gyro_<W>x<H>/fps/forward``: the forward path it replaces (undistorted image, forward flow,
+  ``src.correction.correct_image``) on ``forward_frames`` frames; ``x_forward`` the speed-up;
+- ``gyro_<W>x<H>/png/fps/*``: ``python -m src.correct``'s own pipeline, PNG folder to PNG
+  folder, per stage.
+
+The load average of the machine is recorded at the start and end of every run (``load_avg``):
+numbers taken on a busy machine are not idle numbers; the ratios are measured in the same run.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import queue
 import shutil
 import tempfile
+import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from src.data.prepare.images import read_gray
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import save_checkpoint
+from src.formats.recording import Recording
 from src.inference.backends import load_network
+from src.inference.gyro_remap import GyroRemap
 from src.inference.model_export import export_checkpoint
-from src.inference.stream import CorrectOptions, correct_recording
+from src.inference.stream import CorrectOptions, correct_recording, frame_plan
+from src.models.components.fastnet import FastDepthNet, FastRsPoseNet
 from src.models.components.rsdepthnet import RsDepthNet
 from src.models.components.rsposenet import RsPoseNet
 from src.models.components.velocitynet import VelocityNet
 from src.models.depth_module import RsDepthLitModule
+from src.models.export import optimize_onnx, quantize_onnx_int8
 from src.models.pose_module import RsPoseLitModule
 from src.sim import record_dataset
 
-__all__ = ["networks_alone", "random_checkpoints", "run"]
+__all__ = [
+    "VideoWriter",
+    "crop_rows",
+    "fast_checkpoints",
+    "networks_alone",
+    "random_checkpoints",
+    "run",
+    "stream_frames",
+]
+
+_PHASES = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # never trained: hyper-parameters only
+
+
+def _load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
 
 
 def random_checkpoints(
@@ -50,27 +96,40 @@ def random_checkpoints(
     """Random-weight checkpoints (``pose``: RsPoseNet with the full IMU, ``depth``: RsDepthNet,
     and with ``velocity`` ``smarsc``: VelocityNet) whose input camera is ``camera``."""
     torch.manual_seed(0)
-    phases = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # never trained: hyper-parameters only
     modules = {
-        "pose": RsPoseLitModule(RsPoseNet(backbone, None, "full", lstm_init_scale=0.03), phases),
+        "pose": RsPoseLitModule(RsPoseNet(backbone, None, "full", lstm_init_scale=0.03), _PHASES),
         "depth": RsDepthLitModule(RsDepthNet()),
     }
     if velocity:
-        modules["smarsc"] = RsPoseLitModule(VelocityNet(backbone, None), phases, sensors="none")
+        modules["smarsc"] = RsPoseLitModule(VelocityNet(backbone, None), _PHASES, sensors="none")
     return {k: save_checkpoint(folder / f"{k}.ckpt", m, camera) for k, m in modules.items()}
+
+
+def fast_checkpoints(folder: Path, camera: dict[str, Any]) -> dict[str, Path]:
+    """Random-weight checkpoints of the fast variant (``pose``: FastRsPoseNet with the full IMU,
+    ``depth``: FastDepthNet) whose input camera is ``camera``. The pose network's residual head
+    starts at zero; it is given small random weights here, so that every layer computes."""
+    torch.manual_seed(0)
+    pose = FastRsPoseNet("full")
+    with torch.no_grad():
+        pose.head.weight.normal_(0.0, 0.01)
+    modules = {"pose": RsPoseLitModule(pose, _PHASES), "depth": RsDepthLitModule(FastDepthNet())}
+    return {k: save_checkpoint(folder / f"fast_{k}.ckpt", m, camera) for k, m in modules.items()}
 
 
 def networks_alone(
     depth: torch.nn.Module, pose: torch.nn.Module, size: tuple[int, int], batch: int,
-    batches: int, device: torch.device,
+    batches: int, device: torch.device, row_dt: float | None = None,
 ) -> dict[str, float]:  # fmt: skip
     """Images/s of each network's forward pass alone (one warm-up batch first)."""
     w, h = size
     g = torch.Generator().manual_seed(0)
     image = torch.rand(batch, 1, h, w, generator=g).to(device)
     imu = (0.1 * torch.randn(batch, h, 6, generator=g)).to(device)
+    dt = None if row_dt is None else torch.full((batch,), float(row_dt), device=device)
     out = {}
-    for name, call in (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu))):
+    calls = (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu, dt)))
+    for name, call in calls:
         with torch.inference_mode():
             call()
             if device.type == "cuda":
@@ -85,8 +144,254 @@ def networks_alone(
     return out
 
 
+def crop_rows(rec: Recording, height: int, folder: Path) -> Recording:
+    """The central ``height`` rows of every frame of ``rec`` as a recording of its own: images
+    written to ``folder`` (kept when already there), principal point moved up by the rows cut
+    above, stamps moved to the crop's first row (``stamp_row=first``: its capture is
+    ``offset`` row delays later), readout ``(height - 1)`` row delays."""
+    w, h = rec.camera.resolution
+    if rec.stamp_row != "first" or not 2 <= height <= h:
+        raise ValueError(f"crop_rows: needs stamp_row=first and 2 <= height <= {h}")
+    offset = (h - height) // 2
+    folder.mkdir(parents=True, exist_ok=True)
+    images = []
+    for path in rec.images:
+        out = folder / path.name
+        if not out.is_file():
+            import cv2
+
+            cv2.imwrite(str(out), read_gray(path, (w, h))[offset : offset + height])
+        images.append(out)
+    k = np.asarray(rec.camera.intrinsics, dtype=np.float64).copy()
+    k[3] -= offset
+    camera = dataclasses.replace(rec.camera, intrinsics=k, resolution=(w, height))
+    shift = round(offset * float(rec.camera.row_delay_s) * 1e9)
+    return dataclasses.replace(
+        rec, root=folder, camera=camera, frame_ns=rec.frame_ns + shift, images=images, truth=None
+    )
+
+
+class VideoWriter:
+    """H.264 (PyAV, ``yuv420p``) writer of grey frames: ``video`` holds ``codec``, ``preset``,
+    ``crf`` and ``threads`` (the encoder's threads, 0 = its own choice)."""
+
+    def __init__(self, path: Path, size: tuple[int, int], fps: float, video: dict[str, Any]):
+        import av
+
+        self._av = av
+        self.container = av.open(str(path), "w")
+        self.stream = self.container.add_stream(str(video["codec"]), rate=round(fps))
+        self.stream.width, self.stream.height = size
+        self.stream.pix_fmt = "yuv420p"
+        self.stream.options = {"preset": str(video["preset"]), "crf": str(video["crf"])}
+        self.stream.codec_context.thread_count = int(video["threads"])
+        self.frames = 0
+
+    def __call__(self, img: np.ndarray) -> None:
+        frame = self._av.VideoFrame.from_ndarray(img, format="gray").reformat(format="yuv420p")
+        for packet in self.stream.encode(frame):
+            self.container.mux(packet)
+        self.frames += 1
+
+    def close(self) -> int:
+        """Flush and close; returns the frames written."""
+        for packet in self.stream.encode():
+            self.container.mux(packet)
+        self.container.close()
+        return self.frames
+
+
+def read_video(path: Path, threads: int) -> Iterator[np.ndarray]:
+    """Grey frames of a video file (PyAV)."""
+    import av
+
+    with av.open(str(path)) as inp:
+        stream = inp.streams.video[0]
+        stream.thread_type = "AUTO"
+        stream.codec_context.thread_count = int(threads)
+        for frame in inp.decode(stream):
+            yield frame.to_ndarray(format="gray")
+
+
+def stream_frames(
+    source: Iterator[np.ndarray],
+    process: Callable[[list[np.ndarray], int], list[np.ndarray]],
+    sink: Callable[[np.ndarray], None],
+    batch: int,
+) -> int:
+    """``source`` -> ``process(frames, first index)`` in batches -> ``sink``, with decoding
+    (``source``) and encoding (``sink``) in their own threads and at most ``2 batch`` frames
+    waiting on either side; returns the frames processed."""
+    inbox: queue.Queue = queue.Queue(maxsize=2 * batch)
+    outbox: queue.Queue = queue.Queue(maxsize=2 * batch)
+    errors: list[BaseException] = []
+    end = object()
+
+    def produce() -> None:
+        try:
+            for img in source:
+                inbox.put(img)
+        except BaseException as err:  # handed to the main thread
+            errors.append(err)
+        finally:
+            inbox.put(end)
+
+    def consume() -> None:
+        try:
+            while (img := outbox.get()) is not end:
+                sink(img)
+        except BaseException as err:
+            errors.append(err)
+            while outbox.get() is not end:  # keep the main thread from blocking
+                pass
+
+    threads = [threading.Thread(target=produce), threading.Thread(target=consume)]
+    for t in threads:
+        t.start()
+    n, done = 0, False
+    try:
+        while not done:
+            frames = []
+            while len(frames) < batch:
+                img = inbox.get()
+                if img is end:
+                    done = True
+                    break
+                frames.append(img)
+            if frames:
+                for out in process(frames, n):
+                    outbox.put(out)
+                n += len(frames)
+    finally:
+        outbox.put(end)
+        for t in threads:
+            t.join()
+    if errors:
+        raise errors[0]
+    return n
+
+
+class _Stages:
+    """Seconds and frames per stage (the correction's stage names)."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self.frames: dict[str, int] = {}
+
+    @contextmanager
+    def __call__(self, stage: str, frames: int) -> Iterator[None]:
+        t0 = time.perf_counter()
+        yield
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - t0
+        self.frames[stage] = self.frames.get(stage, 0) + frames
+
+    def fps(self) -> dict[str, float]:
+        return {s: self.frames[s] / t for s, t in self.seconds.items() if t > 0}
+
+
+def _hd_recording(cfg: DictConfig, work: Path) -> Recording:
+    sim = OmegaConf.to_container(cfg.hd_sim, resolve=True)
+    raw = Path(cfg.hd_dir)
+    seq = record_dataset(raw, seqs=(1,), fmt="euroc", progress=True, **sim)[0]
+    height = int(cfg.hd_size[1])
+    rec = open_recording(seq)
+    if int(cfg.hd_size[0]) != rec.camera.resolution[0]:
+        raise ValueError(f"hd_size {list(cfg.hd_size)}: width must be hd_sim's")
+    return crop_rows(rec, height, raw / f"crop_{height}")
+
+
+def _gyro_run(rec: Recording, cfg: DictConfig, work: Path, name: str) -> dict[str, Any]:
+    """The ``gyro_<W>x<H>`` measurements (module docstring) on ``rec``, in and out at its size."""
+    size = tuple(rec.camera.resolution)
+    und = build_undistortion(rec.camera, size)
+    opts = CorrectOptions(method="gyro", batch_size=int(cfg.batch_size), progress=False)
+    plan = frame_plan(rec, und, opts, needs_imu=True)
+    keep = np.nonzero(plan.keep)[0]
+    gyro = GyroRemap(rec, und, plan.ref_ns, plan.ref_index, iters=opts.iters)
+    raws = [read_gray(rec.images[i], size) for i in keep]
+    row0 = plan.row0_s[keep]
+    n = len(raws)
+    order = np.arange(n * int(cfg.passes)) % n
+    batch = int(cfg.batch_size)
+    out: dict[str, Any] = {"size": f"{size[0]}x{size[1]}", "frames": len(order)}
+    out["node_step"] = gyro.remap.step
+    fps_video = float(1e9 / np.median(np.diff(rec.frame_ns)))
+
+    def correct(frames: list[np.ndarray], first: int, timer=None) -> list[np.ndarray]:
+        idx = order[first : first + len(frames)]
+        return gyro.correct_batch(frames, row0[idx], timer)[0]
+
+    load0 = _load()
+    correct([raws[i] for i in order[:batch]], 0)  # warm-up
+    stages = _Stages()
+    t0 = time.perf_counter()
+    for j in range(0, len(order), batch):
+        correct([raws[i] for i in order[j : j + batch]], j, stages)
+    fps = {"correction": len(order) / (time.perf_counter() - t0)}
+    fps.update({f"stage_{k}": v for k, v in stages.fps().items()})
+    m = min(int(cfg.forward_frames), n)
+    rot = gyro.rotations(gyro.row_imu(row0[:m]))
+    gyro.forward_correct(raws[:1], rot[:1], opts.iters)  # warm-up
+    t0 = time.perf_counter()
+    for j in range(0, m, batch):
+        gyro.forward_correct(raws[j : j + batch], rot[j : j + batch], opts.iters)
+    fps["forward"] = m / (time.perf_counter() - t0)
+    # MP4 in, MP4 out: the input video is written once (untimed)
+    video = dict(OmegaConf.to_container(cfg.video, resolve=True))
+    src = work / f"{name}_in.mp4"
+    writer = VideoWriter(src, size, fps_video, video)
+    for i in order:
+        writer(raws[i])
+    writer.close()
+    written: dict[str, int] = {}
+
+    def run_video(tag: str, process) -> float:
+        sink = VideoWriter(work / f"{name}_{tag}.mp4", size, fps_video, video)
+        t0 = time.perf_counter()
+        stream_frames(read_video(src, int(video["threads"])), process, sink, batch)
+        written[tag] = sink.close()
+        return written[tag] / (time.perf_counter() - t0)
+
+    fps["decode_encode"] = run_video("copy", lambda frames, first: frames)
+    fps["total"] = run_video("corrected", correct)
+    if written["corrected"] != len(order):
+        raise RuntimeError(f"{name}: {written['corrected']} of {len(order)} frames came through")
+    out["fps"] = fps
+    out["x_decode_encode"] = fps["total"] / fps["decode_encode"]
+    out["x_forward"] = fps["correction"] / fps["forward"]
+    out["forward_frames"] = m
+    # python -m src.correct's own pipeline: PNG folder -> PNG folder
+    warm = dataclasses.replace(opts, max_frames=int(cfg.warmup_frames))
+    correct_recording(rec, work / f"{name}_png_warm", und, warm)
+    png = correct_recording(rec, work / f"{name}_png", und, opts)
+    out["png"] = {"fps": png["fps"], "frames": png["frames_written"]}
+    out["load_avg"] = {"start": load0, "end": _load()}
+    for key, goal in (OmegaConf.to_container(cfg.goals, resolve=True).get(name) or {}).items():
+        out.setdefault("goals", {})[key] = {"goal_fps": float(goal), "met": fps[key] >= goal}
+    return out
+
+
+def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int) -> list[dict]:
+    """Calibration inputs of an exported network: the recording's first frames in its camera
+    (and, for a pose network, their row IMU and row delay)."""
+    und = build_undistortion(rec.camera, size)
+    opts = CorrectOptions(method="gyro", progress=False)
+    plan = frame_plan(rec, und, opts, needs_imu=kind == "pose")
+    keep = np.nonzero(plan.keep)[0][:count]
+    gyro = GyroRemap(rec, und, plan.ref_ns, 0) if kind == "pose" else None
+    feeds = []
+    for i in keep:
+        image = und.apply(read_gray(rec.images[i], tuple(rec.camera.resolution)))
+        feed = {"image": (image[None, None] / 255.0).astype(np.float32)}
+        if gyro is not None:
+            feed["imu"] = gyro.row_imu(plan.row0_s[[i]]).numpy().astype(np.float32)
+            feed["row_dt"] = np.full(1, und.row_dt, np.float32)
+        feeds.append(feed)
+    return feeds
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
-    """Measure (see the module docstring); returns the numbers, baseline and goals included."""
+    """Measure (see the module docstring); returns the numbers, baselines and goals included."""
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
     raw = Path(cfg.raw_dir)
     seq = record_dataset(raw, seqs=(1,), fmt="euroc", progress=False, **sim)[0]
@@ -98,55 +403,101 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     run_threads = torch.get_num_threads()
+    goals = OmegaConf.to_container(cfg.goals, resolve=True)
     results: dict[str, Any] = {
         "size": f"{size[0]}x{size[1]}",
         "frames": len(rec),
         "raw_resolution": f"{rec.camera.resolution[0]}x{rec.camera.resolution[1]}",
         "backbone": cfg.backbone,
-        "threads": torch.get_num_threads(),
+        "threads": run_threads,
         "device": str(dev),
+        "load_avg_start": _load(),
     }
     work = Path(tempfile.mkdtemp(prefix="bench_correct_"))
     try:
-        ckpts = random_checkpoints(work, und.camera_spec(), str(cfg.backbone))
-        nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
-        alone = networks_alone(
-            nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches), dev
-        )
-        results["networks_alone"] = alone
         runs = list(cfg.runs)
-        if "onnx" in runs:
-            for kind in ("pose", "depth"):
-                export_checkpoint(ckpts[kind], "onnx", work / f"{kind}.onnx")
+        cam = und.camera_spec()
+        files: dict[str, dict[str, Path]] = {}
+        if any(r in runs for r in ("torch", "onnx")):
+            ckpts = random_checkpoints(work, cam, str(cfg.backbone))
+            nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
+            results["networks_alone"] = networks_alone(
+                nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches),
+                dev,
+            )  # fmt: skip
+            files["torch"] = ckpts
+            if "onnx" in runs:
+                files["onnx"] = {}
+                for kind in ("pose", "depth"):
+                    files["onnx"][kind] = work / f"{kind}.onnx"
+                    export_checkpoint(ckpts[kind], "onnx", files["onnx"][kind])
+        if any(r in runs for r in ("fast_torch", "fast_onnx")):
+            ckpts = fast_checkpoints(work, cam)
+            nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
+            results["fast_networks_alone"] = networks_alone(
+                nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches),
+                dev, row_dt=und.row_dt,
+            )  # fmt: skip
+            files["fast_torch"] = ckpts
+            if "fast_onnx" in runs:
+                files["fast_onnx"] = {}
+                for kind in ("pose", "depth"):
+                    plain = work / f"fast_{kind}_plain.onnx"
+                    export_checkpoint(ckpts[kind], "onnx", plain)
+                    if cfg.fast_int8:
+                        feeds = _network_feeds(rec, size, kind, int(cfg.calibration_frames))
+                        quantize_onnx_int8(plain, work / f"fast_{kind}_q.onnx", feeds)
+                        plain = work / f"fast_{kind}_q.onnx"
+                    files["fast_onnx"][kind] = work / f"fast_{kind}.onnx"
+                    optimize_onnx(plain, files["fast_onnx"][kind])
+            results["fast_int8"] = bool(cfg.fast_int8)
         for name in runs:
-            method = "gyro" if name == "gyro" else "network"
-            torch.set_num_threads(int(cfg.gyro_threads if method == "gyro" else run_threads))
-            nets: dict[str, Any] = {}
-            if method == "network":
-                files = ckpts if name == "torch" else {k: work / f"{k}.onnx" for k in ckpts}
-                nets = {
-                    kind: load_network(files[kind], kind, f"{kind}_ckpt", device=dev,
-                                       autocast=cfg.get("autocast"), threads=cfg.get("threads"))
-                    for kind in ("pose", "depth")
-                }  # fmt: skip
-            base = dict(method=method, batch_size=int(cfg.batch_size), device=str(dev),
+            if name == "gyro":
+                continue
+            torch.set_num_threads(run_threads)
+            load0 = _load()
+            nets = {
+                kind: load_network(files[name][kind], kind, f"{kind}_ckpt", device=dev,
+                                   autocast=cfg.get("autocast"), threads=cfg.get("threads"))
+                for kind in ("pose", "depth")
+            }  # fmt: skip
+            base = dict(method="network", batch_size=int(cfg.batch_size), device=str(dev),
                         progress=False)  # fmt: skip
             warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
             correct_recording(rec, work / f"{name}_warm", und, warm, **nets)
             summary = correct_recording(rec, work / name, und, CorrectOptions(**base), **nets)
             fps = summary["fps"]
+            alone = results["fast_networks_alone" if name.startswith("fast") else "networks_alone"]
             results[name] = {
                 "fps": fps,
                 "frames": summary["frames_written"],
                 "threads": torch.get_num_threads(),
                 "x_networks_alone": fps["total"] / alone["combined"],
-                "goal_fps": float(cfg.goals[name]),
-                "meets_goal": bool(fps["total"] >= float(cfg.goals[name])),
+                "load_avg": {"start": load0, "end": _load()},
             }
-        if "torch" in results and "onnx" in results:
-            results["onnx_x_torch"] = (
-                results["onnx"]["fps"]["total"] / results["torch"]["fps"]["total"]
-            )
+            if name in goals:
+                results[name]["goal_fps"] = float(goals[name])
+                results[name]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
+        for slow, fast in (("torch", "onnx"), ("onnx", "fast_onnx"), ("torch", "fast_torch")):
+            if slow in results and fast in results:
+                results[f"{fast}_x_{slow}"] = (
+                    results[fast]["fps"]["total"] / results[slow]["fps"]["total"]
+                )
+        if "gyro" in runs:
+            torch.set_num_threads(int(cfg.gyro_threads))
+            for w, h in cfg.gyro_sizes:
+                name = f"gyro_{int(w)}x{int(h)}"
+                if (int(w), int(h)) == tuple(rec.camera.resolution):
+                    gyro_rec = rec
+                elif (int(w), int(h)) == tuple(int(x) for x in cfg.hd_size):
+                    gyro_rec = _hd_recording(cfg, work)
+                else:
+                    raise ValueError(
+                        f"gyro_sizes: {w}x{h} is neither the raw_dir recording's size "
+                        f"{rec.camera.resolution} nor hd_size {list(cfg.hd_size)}"
+                    )
+                results[name] = _gyro_run(gyro_rec, cfg, work, name)
+        results["load_avg_end"] = _load()
     finally:
         shutil.rmtree(work, ignore_errors=True)
         torch.set_num_threads(threads)

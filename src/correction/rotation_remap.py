@@ -45,22 +45,15 @@ import numpy as np
 import torch
 
 from src.formats.sensor import resized_row_to_raw
-from src.geometry import (
-    fisheye_project,
-    pinhole_project,
-    radtan_distort_normalized,
-)
+from src.geometry import check_lens, lens_project, pinhole_project
 
 __all__ = [
-    "LENS_MODELS",
     "RotationRemap",
     "SourceCamera",
     "SourcePoints",
     "interpolate_rows",
     "solve_sources",
 ]
-
-LENS_MODELS = ("none", "radtan", "equidistant")
 
 
 @dataclass(frozen=True)
@@ -69,7 +62,7 @@ class SourceCamera:
     size (``src.data.prepare.rectify.resize_raw``).
 
     Attributes:
-        model: one of :data:`LENS_MODELS`.
+        model: one of ``src.geometry.LENS_MODELS``.
         intrinsics: ``(4,)`` fx, fy, cx, cy of the source image (the raw intrinsics scaled to
             its size).
         distortion: the model's coefficients (``radtan`` 4 or 5, ``equidistant`` 4, ``none``
@@ -85,24 +78,20 @@ class SourceCamera:
     raw_height: int
 
     def __post_init__(self) -> None:
-        if self.model not in LENS_MODELS:
-            raise ValueError(f"SourceCamera: model must be one of {LENS_MODELS}, got {self.model}")
-        n = len(self.distortion)
-        if (self.model, n) not in (("none", 0), ("radtan", 4), ("radtan", 5), ("equidistant", 4)):
-            raise ValueError(f"SourceCamera: {n} distortion coefficients for model {self.model}")
+        k, D = self._params(torch.float64)
+        check_lens(k, self.model, D, fn="SourceCamera")
         if self.height < 2 or self.raw_height < 2:
             raise ValueError("SourceCamera: height and raw_height must be >= 2")
 
+    def _params(self, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+        k = torch.tensor(self.intrinsics, dtype=dtype)
+        return k, torch.tensor(self.distortion, dtype=dtype).reshape(len(self.distortion))
+
     def project(self, rays: torch.Tensor) -> torch.Tensor:
-        """``(..., 3)`` rays in the camera frame -> ``(..., 2)`` pixels of the source image."""
-        k = rays.new_tensor(self.intrinsics)
-        if self.model == "none":
-            return pinhole_project(rays, k)
-        D = rays.new_tensor(self.distortion)
-        if self.model == "equidistant":
-            return fisheye_project(rays, k, D)
-        xy = radtan_distort_normalized(rays[..., :2] / rays[..., 2:], D)
-        return xy * k[:2] + k[2:]
+        """``(..., 3)`` rays in the camera frame -> ``(..., 2)`` pixels of the source image
+        (``src.geometry.lens_project``)."""
+        k, D = self._params(rays.dtype)
+        return lens_project(rays, k, self.model, D)
 
     def capture_row(self, y: torch.Tensor, rows: int) -> torch.Tensor:
         """Source-image row ``y`` -> its capture row in units of ``rows`` rows evenly spanning the
@@ -122,18 +111,22 @@ def interpolate_rows(rot: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
         s: ``(B, N)`` rows.
 
     Returns:
-        ``(B, N, 9)`` row-major matrices (not exactly orthonormal between rows: the error is of
-        the order of the squared rotation between two rows, ~1e-9 for handheld motion).
+        ``(9, B, N)`` the row-major matrix entries as contiguous planes (not exactly orthonormal
+        between rows: the error is of the order of the squared rotation between two rows, ~1e-9
+        for handheld motion).
     """
     b, r = rot.shape[:2]
     s = s.clamp(-(r - 1.0), 2.0 * (r - 1))
     i0 = s.floor().clamp(0, r - 2)
-    w = (s - i0)[..., None]
-    flat = rot.reshape(b, r, 9)
-    idx = i0.long()[..., None].expand(-1, -1, 9)
-    lo = torch.gather(flat, 1, idx)
-    hi = torch.gather(flat, 1, idx + 1)
-    return torch.lerp(lo, hi, w)
+    w = (s - i0).reshape(-1)
+    # rows of the flattened (B R, 9) table (index_select of contiguous rows: several times
+    # faster than gather with an expanded index or a selection along the last axis), then
+    # channel-first planes for the caller's elementwise arithmetic
+    flat = rot.reshape(b * r, 9)
+    idx = (i0.long() + torch.arange(b, device=s.device)[:, None] * r).reshape(-1)
+    lo = flat.index_select(0, idx)
+    hi = flat.index_select(0, idx + 1)
+    return torch.lerp(lo, hi, w[:, None]).T.reshape(9, b, -1)
 
 
 class SourcePoints(NamedTuple):
@@ -183,11 +176,9 @@ def solve_sources(
     src = camera.project(d).expand(b, -1, -1)
     s = camera.capture_row(src[..., 1], rows)
     for step in range(iters + 1):
-        m = interpolate_rows(rot, s)  # (B, N, 9)
+        m = interpolate_rows(rot, s)  # (9, B, N)
         # R^T d: component i is sum_j R[j, i] d_j
-        ray = torch.stack(
-            [m[..., i] * dx + m[..., 3 + i] * dy + m[..., 6 + i] for i in range(3)], dim=-1
-        )
+        ray = torch.stack([m[i] * dx + m[3 + i] * dy + m[6 + i] for i in range(3)], dim=-1)
         src = camera.project(ray)
         if step < iters:
             s = camera.capture_row(src[..., 1], rows)

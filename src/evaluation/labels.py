@@ -36,7 +36,8 @@ def read_yaml(path: Path) -> Any:
 def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     """Column name of a job from its composed config (``.hydra/config.yaml``) and overrides.
 
-    VelocityNet -> ``SMARSC``; an RsPoseNet with ``gyro_prior`` -> ``Gyro prior``; a pose model
+    VelocityNet -> ``SMARSC``; the fast variant's FastRsPoseNet -> ``Fast``; an RsPoseNet with
+    ``gyro_prior`` -> ``Gyro prior``; a pose model
     -> ``SENSOR_LABELS[model.sensors]`` (the override
     ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
     either -> its ``experiment`` override or the network class name. An eval job
@@ -60,6 +61,8 @@ def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     def last(keys: tuple[str, ...], default: Any) -> Any:  # the last override of keys wins
         return next((v for k, v in reversed(given) if k in keys), default)
 
+    if "FastRsPoseNet" in target:
+        return "Fast"
     if str(last(("model.net.gyro_prior",), net.get("gyro_prior"))).lower() == "true":
         return "Gyro prior"
     sensors = last(("model.sensors", "model.net.sensors"), model.get("sensors", net.get("sensors")))

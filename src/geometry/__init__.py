@@ -6,11 +6,14 @@ and ``checks`` for the shared input validation.
 """
 
 from .camera import (
+    LENS_MODELS,
+    check_lens,
     fisheye_distort_normalized,
     fisheye_project,
     fisheye_undistort_normalized,
     fisheye_unproject,
     intrinsics_to_matrix,
+    lens_project,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
@@ -44,8 +47,10 @@ from .so3 import (
 )
 
 __all__ = [
+    "LENS_MODELS",
     "axis_angle_to_matrix",
     "check_finite",
+    "check_lens",
     "check_shape",
     "check_tensor",
     "constant_velocity_row_poses",
@@ -54,6 +59,7 @@ __all__ = [
     "fisheye_undistort_normalized",
     "fisheye_unproject",
     "intrinsics_to_matrix",
+    "lens_project",
     "matrix_to_axis_angle",
     "matrix_to_pose6",
     "matrix_to_quaternion_wxyz",

@@ -22,14 +22,23 @@ import math
 
 import torch
 
-from .checks import check_broadcast, check_intrinsics, check_positive_int, check_tensor
+from .checks import (
+    check_broadcast,
+    check_intrinsics,
+    check_positive_int,
+    check_shape,
+    check_tensor,
+)
 
 __all__ = [
+    "LENS_MODELS",
+    "check_lens",
     "fisheye_distort_normalized",
     "fisheye_project",
     "fisheye_undistort_normalized",
     "fisheye_unproject",
     "intrinsics_to_matrix",
+    "lens_project",
     "pinhole_project",
     "pinhole_unproject",
     "pixel_grid",
@@ -123,8 +132,15 @@ def _poly(theta2: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
     return 1.0 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))
 
 
+def _norm2(xy: torch.Tensor) -> torch.Tensor:
+    """``x^2 + y^2`` of ``(..., 2)`` points (two elementwise products: on the CPU several times
+    faster than a reduction over the last axis of size 2)."""
+    x, y = xy.unbind(-1)
+    return x * x + y * y
+
+
 def _fisheye_distort(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
-    r2 = (xy * xy).sum(-1)
+    r2 = _norm2(xy)
     small = r2 < _SMALL_R2
     r = torch.where(small, torch.ones_like(r2), r2).sqrt()
     theta = torch.atan(r)
@@ -136,7 +152,7 @@ def _fisheye_distort(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
 
 
 def _fisheye_undistort(xy_d: torch.Tensor, D: torch.Tensor, iters: int) -> torch.Tensor:
-    r2 = (xy_d * xy_d).sum(-1)
+    r2 = _norm2(xy_d)
     small = r2 < _SMALL_R2
     theta_d = torch.where(small, torch.ones_like(r2), r2).sqrt()
     k1, k2, k3, k4 = D.unbind(-1)
@@ -262,6 +278,18 @@ def fisheye_unproject(
     return torch.cat([xy, torch.ones_like(xy[..., :1])], dim=-1)
 
 
+def _radtan_distort(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    x, y = xy.unbind(-1)
+    k1, k2, p1, p2 = D[..., :4].unbind(-1)
+    r2 = x * x + y * y
+    poly = k1 + r2 * (k2 + r2 * D[..., 4]) if D.shape[-1] == 5 else k1 + r2 * k2
+    radial = 1.0 + r2 * poly
+    xy2 = 2.0 * x * y
+    xd = x * radial + p1 * xy2 + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * xy2
+    return torch.stack([xd, yd], dim=-1)
+
+
 def radtan_distort_normalized(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
     """Undistorted normalised point -> distorted normalised point (radial-tangential model, see
     the module Conventions; as ``cv2.projectPoints`` with 4 or 5 coefficients).
@@ -276,16 +304,70 @@ def radtan_distort_normalized(xy: torch.Tensor, D: torch.Tensor) -> torch.Tensor
     """
     fn = "radtan_distort_normalized"
     check_tensor("xy", xy, ("...", 2), fn=fn)
+    _check_radtan(D, fn)
+    check_broadcast(("xy", "D"), (xy.shape[:-1], D.shape[:-1]), fn=fn)
+    return _radtan_distort(xy, D)
+
+
+def _check_radtan(D: torch.Tensor, fn: str) -> None:
     if not isinstance(D, torch.Tensor) or D.ndim < 1 or D.shape[-1] not in (4, 5):
         got = tuple(D.shape) if isinstance(D, torch.Tensor) else type(D).__name__
         raise ValueError(f"{fn}: D must have shape (..., 4) or (..., 5), got {got}")
     check_tensor("D", D, ("...", D.shape[-1]), finite=True, fn=fn)
-    check_broadcast(("xy", "D"), (xy.shape[:-1], D.shape[:-1]), fn=fn)
-    x, y = xy.unbind(-1)
-    k1, k2, p1, p2 = D[..., :4].unbind(-1)
-    k3 = D[..., 4] if D.shape[-1] == 5 else torch.zeros_like(k1)
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return torch.stack([xd, yd], dim=-1)
+
+
+LENS_MODELS = ("none", "radtan", "equidistant")
+"""The lens models of :func:`lens_project` (Kalibr's ``pinhole-none|radtan|equi``)."""
+
+
+def check_lens(k: torch.Tensor, model: str, D: torch.Tensor, fn: str = "check_lens") -> None:
+    """Validate the parameters of :func:`lens_project` once (intrinsics ``(4,)`` finite with
+    ``fx, fy > 0``; ``D`` finite with the model's coefficient count: none 0, radtan 4 or 5,
+    equidistant 4).
+
+    Raises:
+        ValueError: naming ``fn`` and what is wrong.
+    """
+    check_tensor("k", k, (4,), fn=fn)
+    check_intrinsics("k", k, fn=fn)
+    if model not in LENS_MODELS:
+        raise ValueError(f"{fn}: model must be one of {list(LENS_MODELS)}, got {model!r}")
+    n = D.shape[-1] if isinstance(D, torch.Tensor) and D.ndim else 0
+    if model == "none":
+        if isinstance(D, torch.Tensor) and D.numel():
+            raise ValueError(f"{fn}: model 'none' takes no distortion, got {tuple(D.shape)}")
+    elif model == "radtan":
+        _check_radtan(D, fn)
+    elif n != 4 or D.ndim != 1:
+        raise ValueError(f"{fn}: the equidistant model needs D of shape (4,), got {tuple(D.shape)}")
+    else:
+        check_tensor("D", D, (4,), finite=True, fn=fn)
+
+
+def lens_project(X: torch.Tensor, k: torch.Tensor, model: str, D: torch.Tensor) -> torch.Tensor:
+    """Camera-frame points -> pixels of a pinhole camera with the lens ``model``
+    (:data:`LENS_MODELS`: ``none`` = :func:`pinhole_project`, ``radtan`` =
+    :func:`radtan_distort_normalized`, ``equidistant`` = :func:`fisheye_project`), as
+    ``cv2.projectPoints`` / ``cv2.fisheye.projectPoints``.
+
+    Only the shape of ``X`` is checked here (no synchronising value checks: it runs in inner
+    loops); validate ``k``, ``model`` and ``D`` once with :func:`check_lens`.
+
+    Args:
+        X: ``(..., 3)`` points, z > 0 expected.
+        k: ``(4,)`` intrinsics.
+        model: the lens model.
+        D: ``(n,)`` its coefficients (``(0,)`` for ``none``).
+
+    Returns:
+        ``(..., 2)`` pixels.
+    """
+    check_shape("X", X, ("...", 3), fn="lens_project")
+    xy = X[..., :2] / X[..., 2:]
+    if model == "equidistant":
+        xy = _fisheye_distort(xy, D)
+    elif model == "radtan":
+        xy = _radtan_distort(xy, D)
+    elif model != "none":
+        raise ValueError(f"lens_project: model must be one of {list(LENS_MODELS)}, got {model!r}")
+    return xy * k[:2] + k[2:]

@@ -22,6 +22,7 @@ from contextlib import AbstractContextManager
 import numpy as np
 import torch
 
+from src.correction import correct_image
 from src.correction.rotation_remap import RotationRemap, SourceCamera
 from src.data.prepare.rectify import resize_raw, scale_intrinsics
 from src.data.prepare.row_imu import row_imu
@@ -58,10 +59,13 @@ def source_camera(undist: Undistortion) -> SourceCamera:
 
 
 def default_step(size: tuple[int, int]) -> int:
-    """Node spacing of the map: 16 px (8 below 320 pixels on the long side, where the nodes cost
-    nothing); on the simulator's fisheye 16 px nodes reproduce the per-pixel map within 0.011 px
-    at 640 x 512 (``tests/test_gyro_remap.py``)."""
-    return 8 if max(size) < 320 else 16
+    """Node spacing of the map, growing with the image (the lens and the motion are the same
+    field of view over more pixels): 8 px below 320 pixels on the long side, 16 px below 1280,
+    else 32 px. On the simulator's fisheye the bilinear nodes stay within about 0.01 px of the
+    per-pixel solution (640 x 512 at 16 px: 0.011 px at most; 1920 x 1080 at 32 px: 0.014 px
+    under a 1.9 rad/s rotation; ``tests/test_gyro_remap.py``)."""
+    long_side = max(size)
+    return 8 if long_side < 320 else 16 if long_side < 1280 else 32
 
 
 class GyroRemap:
@@ -123,11 +127,18 @@ class GyroRemap:
 
     def flow(self, rot: torch.Tensor) -> torch.Tensor:
         """The forward RS -> GS flow of the same rotations (``src.geometry.rotation_only_flow``
-        on the undistorted image's scan-line LUT), ``(B, H, W, 2)`` float32, for callbacks that
+        on the undistorted image's scan-line LUT, float32), ``(B, H, W, 2)``, for callbacks that
         score it."""
-        k = torch.as_tensor(self.undist.intrinsics, dtype=torch.float64).expand(len(rot), 4)
+        k = torch.as_tensor(self.undist.intrinsics, dtype=torch.float32).expand(len(rot), 4)
         lut = torch.from_numpy(self.undist.lut)
-        return rotation_only_flow(matrix_to_axis_angle(rot), k, lut).float()
+        return rotation_only_flow(matrix_to_axis_angle(rot).float(), k, lut)
+
+    def forward_correct(self, raws: list[np.ndarray], rot: torch.Tensor, iters: int) -> np.ndarray:
+        """The forward path this module replaces, for comparisons (tests, ``python -m src.bench
+        target=correct``): the undistorted image warped by the inverse of :meth:`flow`
+        (``src.correction.correct_image``). ``(B, H, W)`` uint8."""
+        rs = torch.from_numpy(np.stack([self.undist.apply(r) for r in raws]))
+        return correct_image(rs, self.flow(rot), iters=int(iters)).numpy()
 
     def __call__(self, sources: list[np.ndarray], rot: torch.Tensor) -> list[np.ndarray]:
         """The corrected frames of ``sources`` (:meth:`source` of each raw image) and their

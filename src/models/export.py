@@ -38,6 +38,8 @@ __all__ = [
     "export_inputs",
     "export_onnx",
     "export_torchscript",
+    "optimize_onnx",
+    "quantize_onnx_int8",
     "read_onnx_meta",
     "read_torchscript",
 ]
@@ -168,6 +170,96 @@ def export_torchscript(net: nn.Module, meta: Mapping[str, Any], out: str | Path)
         torch.jit.save(traced, buf, _extra_files={f"{META_KEY}.json": json.dumps(written)})
     atomic_write(out, buf.getvalue())
     return written
+
+
+def _write_with_meta(model: Any, meta: Mapping[str, Any], out: Path) -> None:
+    """Write an ONNX ``model`` with ``meta`` as its only :data:`META_KEY` record, atomically."""
+    from src.utils.io import atomic_write
+
+    for entry in list(model.metadata_props):
+        if entry.key == META_KEY:
+            model.metadata_props.remove(entry)
+    entry = model.metadata_props.add()
+    entry.key, entry.value = META_KEY, json.dumps(dict(meta), sort_keys=True)
+    atomic_write(out, model.SerializeToString())
+
+
+def optimize_onnx(path: str | Path, out: str | Path) -> dict[str, Any]:
+    """onnxruntime's offline graph optimisation of an exported file (constant folding, node
+    fusions: ``ORT_ENABLE_EXTENDED``, which stays portable across CPUs), written to ``out`` with
+    the metadata record kept (``optimized: "extended"`` added); returns that record."""
+    import onnx
+    import onnxruntime as ort
+
+    path, out = Path(path), Path(out)
+    meta = read_onnx_meta(path)
+    if meta is None:
+        raise ValueError(f"{path}: no {META_KEY} metadata (not written by export_onnx)")
+    tmp = out.with_name(f".{out.name}.opt")
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED
+    opts.optimized_model_filepath = str(tmp)
+    ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+    model = onnx.load(str(tmp))
+    tmp.unlink()
+    meta = {**meta, "optimized": "extended"}
+    _write_with_meta(model, meta, out)
+    return meta
+
+
+def quantize_onnx_int8(
+    path: str | Path, out: str | Path, feeds: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """Static int8 quantisation of the convolutions (onnxruntime, QDQ format, per-channel int8
+    weights, uint8 activations calibrated by min-max on ``feeds``; everything else, e.g. the
+    gyro integration and the small MLP heads, stays float) of an exported file, metadata kept
+    (``quantized: "int8"`` added); returns that record.
+
+    Args:
+        path: an ONNX file of :func:`export_onnx` (or :func:`optimize_onnx`).
+        out: the quantised file.
+        feeds: calibration inputs, each ``{input name: float32 array}`` as the file takes them
+            (real images: the activation ranges come from them).
+    """
+    import onnx
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        QuantFormat,
+        QuantType,
+        quant_pre_process,
+        quantize_static,
+    )
+
+    path, out = Path(path), Path(out)
+    meta = read_onnx_meta(path)
+    if meta is None:
+        raise ValueError(f"{path}: no {META_KEY} metadata (not written by export_onnx)")
+    if not feeds:
+        raise ValueError("quantize_onnx_int8: needs calibration inputs")
+
+    class _Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.items = iter(feeds)
+
+        def get_next(self) -> dict[str, Any] | None:
+            return next(self.items, None)
+
+    pre = out.with_name(f".{out.name}.pre")
+    tmp = out.with_name(f".{out.name}.q")
+    try:
+        quant_pre_process(str(path), str(pre), skip_symbolic_shape=True)
+        quantize_static(
+            str(pre), str(tmp), _Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+            activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+            op_types_to_quantize=["Conv"],
+        )  # fmt: skip
+        model = onnx.load(str(tmp))
+    finally:
+        for f in (pre, tmp):
+            f.unlink(missing_ok=True)
+    meta = {**meta, "quantized": "int8"}
+    _write_with_meta(model, meta, out)
+    return meta
 
 
 def read_onnx_meta(path: str | Path) -> dict[str, Any] | None:
