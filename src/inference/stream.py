@@ -17,11 +17,13 @@ corrected image is what a global-shutter camera at the reference row's pose woul
 (``ref_row``: ``first`` row 0, the networks' training convention, or ``middle``, row
 ``(H - 1) // 2``), stamped with that row's capture time on the camera's clock.
 
-Frames stream through in batches (reading and writing in worker threads), so memory is bounded by
-a few batches. Every PNG is written under a temporary name and renamed; a rerun skips the frames
-already written (and refuses an ``out_dir`` written with other settings). A frame whose readout
-the IMU does not cover is skipped with its reason. The correction never reads the simulator's
-truth (``score=true`` reads it afterwards, ``src.inference.score``).
+Frames stream through in batches (reading in a worker thread one batch ahead, PNG writing in two
+worker threads, the correction in the calling thread: decode, correct and encode overlap on the
+cores), so memory is bounded by a few batches. Every PNG is written under a temporary name and
+renamed; a rerun skips the frames already written (and refuses an ``out_dir`` written with
+other settings). A frame whose readout the IMU does not cover is skipped with its reason. The
+correction never reads the simulator's truth (``score=true`` reads it afterwards,
+``src.inference.score``).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -74,6 +77,9 @@ STAGES = ("read", "undistort", "imu", "depth_net", "pose_net", "projection", "co
 # the video and score callbacks are timed apart from the correction stages
 EXTRA_STAGES = ("callbacks", "flow")
 SETTINGS_FILE = "settings.json"
+# PNG-writing threads: encoding is the dearest stage of method=gyro at full resolution (a 1920 x
+# 1080 PNG costs about twice its correction), so two encode while the main thread corrects
+_WRITERS = 2
 
 
 class CorrectError(UserError):
@@ -200,13 +206,14 @@ def frame_plan(
 
 
 class _Timer:
-    """Seconds and frames per stage (CUDA synchronised), thread-safe enough for one writer per
-    stage."""
+    """Seconds and frames per stage (CUDA synchronised; a stage timed in several threads, such
+    as ``write``, sums their seconds)."""
 
     def __init__(self, device: torch.device) -> None:
         self.device = device
         self.seconds: Counter[str] = Counter()
         self.frames: Counter[str] = Counter()
+        self._lock = threading.Lock()
 
     @contextmanager
     def __call__(self, stage: str, frames: int) -> Iterator[None]:
@@ -218,8 +225,9 @@ class _Timer:
         yield
         if sync:
             torch.cuda.synchronize(self.device)
-        self.seconds[stage] += time.perf_counter() - t0
-        self.frames[stage] += frames
+        with self._lock:
+            self.seconds[stage] += time.perf_counter() - t0
+            self.frames[stage] += frames
 
     def fps(self) -> dict[str, float]:
         return {
@@ -396,7 +404,8 @@ def correct_recording(
     bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
                disable=not opts.progress)  # fmt: skip
     t_start = time.perf_counter()
-    with ThreadPoolExecutor(1) as reader, ThreadPoolExecutor(1) as writer, torch.inference_mode():
+    with ThreadPoolExecutor(1) as reader, ThreadPoolExecutor(_WRITERS) as writer, \
+            torch.inference_mode():  # fmt: skip
         pending: list[Future] = []
         ahead = reader.submit(load, batches[0]) if batches else None
         for b, batch in enumerate(batches):
