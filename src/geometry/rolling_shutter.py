@@ -22,6 +22,7 @@ ops; no loops over rows or pixels.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import torch
 
@@ -54,6 +55,15 @@ def _check_lut(lut: torch.Tensor, B: int, R: int, fn: str) -> tuple[int, int]:
     return int(lut.shape[-2]), int(lut.shape[-1])
 
 
+@lru_cache(maxsize=16)
+def _grid(H: int, W: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """:func:`pixel_grid`, cached per size, dtype and device (it is rebuilt on every call
+    otherwise); a normal tensor even when first asked for under inference mode (it may meet
+    autograd later). Never modified in place."""
+    with torch.inference_mode(False), torch.no_grad():
+        return pixel_grid(H, W, dtype=dtype, device=device)
+
+
 def _per_pixel(planes: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
     """Channel-first per-row values ``(C, B, R)`` -> per pixel ``(C, B, H, W)``.
 
@@ -66,12 +76,20 @@ def _per_pixel(planes: torch.Tensor, lut: torch.Tensor | None) -> torch.Tensor:
     C, B, R = planes.shape
     H, W = lut.shape[-2:]
     lut = lut.to(device=planes.device, dtype=torch.long)
-    # one index_select on the flattened (B * R) rows, also for a shared (H, W) lut (measured faster
-    # than selecting along R per batch item); its backward (index_add) is fast on CPU and
-    # deterministic on CUDA under torch.use_deterministic_algorithms, unlike advanced indexing.
+    # index_select on the flattened (B * R) rows, also for a shared (H, W) lut (measured faster
+    # than selecting along R per batch item), one contiguous plane at a time (on the CPU ~1.3x
+    # faster than one selection along the last axis of all planes); its backward (index_add) is
+    # fast on CPU and deterministic on CUDA under torch.use_deterministic_algorithms, unlike
+    # advanced indexing.
     offset = torch.arange(B, device=lut.device)[:, None, None] * R
     flat = (lut + offset).reshape(-1)  # (H, W) lut broadcasts to (B, H, W)
-    return planes.reshape(C, B * R).index_select(1, flat).reshape(C, B, H, W)
+    rows = planes.reshape(C, B * R)
+    if torch.is_grad_enabled() and planes.requires_grad:
+        return torch.stack([p.index_select(0, flat) for p in rows.unbind(0)]).reshape(C, B, H, W)
+    out = planes.new_empty(C, flat.numel())  # without autograd: straight into the result
+    for p, o in zip(rows.unbind(0), out.unbind(0), strict=True):
+        torch.index_select(p, 0, flat, out=o)
+    return out.reshape(C, B, H, W)
 
 
 def _row_maps(rotvec: torch.Tensor, t: torch.Tensor | None, k: torch.Tensor) -> torch.Tensor:
@@ -133,8 +151,10 @@ def _rs_project(
         raise ValueError(f"{fn}: lut must have shape (H, W) = {(H, W)}, got {tuple(lut.shape)}")
 
     planes = _per_pixel(_row_maps(row_poses[..., 3:], row_poses[..., :3], k), lut)
-    grid = pixel_grid(H, W, dtype=depth.dtype, device=depth.device)
+    grid = _grid(H, W, depth.dtype, depth.device)
     valid = torch.isfinite(depth)
+    if bool(valid.all()):  # a network's depth: no unknown pixel to mask (three passes fewer)
+        return _project_planes(planes, grid, depth)
     uv, z = _project_planes(planes, grid, torch.where(valid, depth, torch.ones_like(depth)))
     nan = torch.full_like(depth, math.nan)
     z = torch.where(valid, z, nan)
@@ -176,7 +196,7 @@ def rs_to_gs_flow(
         ``(B, H, W, 2)`` flow ``(du, dv)``; NaN where ``depth`` is not finite.
     """
     uv, _ = _rs_project(depth, row_poses, k, lut, "rs_to_gs_flow")
-    return uv - pixel_grid(uv.shape[1], uv.shape[2], dtype=uv.dtype, device=uv.device)
+    return uv - _grid(uv.shape[1], uv.shape[2], uv.dtype, uv.device)
 
 
 def rotation_only_flow(
@@ -221,7 +241,7 @@ def rotation_only_flow(
     H = check_positive_int("H", H, fn=fn)
     W = check_positive_int("W", W, fn=fn)
     planes = _per_pixel(_row_maps(row_rotvec, None, k), lut)
-    grid = pixel_grid(H, W, dtype=row_rotvec.dtype, device=row_rotvec.device)
+    grid = _grid(H, W, row_rotvec.dtype, row_rotvec.device)
     uv, _ = _project_planes(planes, grid, None)
     return uv - grid
 
