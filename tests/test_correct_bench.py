@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import threading
+
+import numpy as np
 import pytest
 
 from src.bench import run_benchmark
+from src.benchmarks.correct import crop_rows, stream_frames
+from src.data.recording import open_recording
+from src.sim import record_dataset
 from tests.conftest import compose_config
 
 
@@ -24,27 +30,91 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             "target.warmup_frames=1",
             "target.alone_batch=2",
             "target.alone_batches=1",
+            "target.calibration_frames=2",
+            "target.gyro_sizes=[[160,128]]",
+            "target.passes=2",
+            "target.forward_frames=2",
+            "+target.goals.gyro_160x128={total: 1.0e9, correction: 1.0}",
         ],
         output_dir=tmp_path / "bench",
     )
     res = run_benchmark(cfg)["results"]
     assert res["size"] == "64x64" and res["frames"] == 3
-    assert res["networks_alone"]["combined"] == pytest.approx(
-        1 / (1 / res["networks_alone"]["depth_net"] + 1 / res["networks_alone"]["pose_net"])
-    )
-    for name, stages in (
-        ("torch", ("read", "undistort", "imu", "depth_net", "pose_net", "correction", "write")),
-        ("onnx", ("depth_net", "pose_net")),
-        ("gyro", ("read", "imu", "projection", "correction", "write")),
-    ):
+    for alone in ("networks_alone", "fast_networks_alone"):
+        a = res[alone]
+        assert a["combined"] == pytest.approx(1 / (1 / a["depth_net"] + 1 / a["pose_net"]))
+    for name in ("torch", "onnx", "fast_torch", "fast_onnx"):
+        stages = ("read", "undistort", "imu", "depth_net", "pose_net", "correction", "write")
         assert res[name]["frames"] == 3
         assert res[name]["fps"]["total"] > 0 and all(res[name]["fps"][s] > 0 for s in stages)
+        alone = res["fast_networks_alone" if name.startswith("fast") else "networks_alone"]
         assert res[name]["x_networks_alone"] == pytest.approx(
-            res[name]["fps"]["total"] / res["networks_alone"]["combined"]
+            res[name]["fps"]["total"] / alone["combined"]
         )
-    assert "depth_net" not in res["gyro"]["fps"]
-    # the network runs take `threads`, the gyro run `gyro_threads`
-    assert (res["torch"]["threads"], res["onnx"]["threads"], res["gyro"]["threads"]) == (2, 2, 1)
+        assert res[name]["threads"] == 2 and len(res[name]["load_avg"]["start"]) == 3
+    assert res["fast_int8"] is True
     assert res["onnx_x_torch"] == pytest.approx(
         res["onnx"]["fps"]["total"] / res["torch"]["fps"]["total"]
     )
+    g = res["gyro_160x128"]
+    assert g["frames"] == 6 and g["png"]["frames"] == 3  # 3 frames, 2 passes
+    for key in ("correction", "decode_encode", "total", "forward", "stage_projection"):
+        assert g["fps"][key] > 0
+    assert g["x_decode_encode"] == pytest.approx(g["fps"]["total"] / g["fps"]["decode_encode"])
+    assert g["x_forward"] == pytest.approx(g["fps"]["correction"] / g["fps"]["forward"])
+    assert all(g["png"]["fps"][s] > 0 for s in ("read", "imu", "projection", "correction", "write"))
+    assert "depth_net" not in g["png"]["fps"]
+    assert g["goals"]["total"]["met"] is False and g["goals"]["correction"]["met"] is True
+
+
+def test_crop_rows_makes_a_recording_of_the_central_rows(tmp_path):
+    seq = record_dataset(tmp_path / "raw", seqs=(1,), frames=2, seed=1, raw_resolution=[160, 128],
+                         fmt="euroc", progress=False)[0]  # fmt: skip
+    rec = open_recording(seq)
+    crop = crop_rows(rec, 90, tmp_path / "crop")
+    import cv2
+
+    full = cv2.imread(str(rec.images[0]), 0)
+    assert np.array_equal(cv2.imread(str(crop.images[0]), 0), full[19:109])
+    assert crop.camera.resolution == (160, 90)
+    assert crop.camera.intrinsics[3] == pytest.approx(rec.camera.intrinsics[3] - 19)
+    assert crop.camera.intrinsics[2] == rec.camera.intrinsics[2]
+    shift = crop.frame_ns - rec.frame_ns
+    assert np.all(shift == round(19 * rec.camera.row_delay_s * 1e9))
+    with pytest.raises(ValueError, match="2 <= height <= 128"):
+        crop_rows(rec, 200, tmp_path / "bad")
+
+
+def test_stream_frames_keeps_order_bounds_memory_and_raises():
+    seen: list[int] = []
+    waiting: list[int] = []
+    lock = threading.Lock()
+    made = [0]
+
+    def source():
+        for i in range(60):
+            with lock:
+                made[0] += 1
+                waiting.append(made[0] - len(seen))
+            yield np.full((2, 2), i, np.uint8)
+
+    def process(frames, first):
+        assert all(int(f[0, 0]) == first + j for j, f in enumerate(frames))
+        return [f + 1 for f in frames]
+
+    n = stream_frames(source(), process, lambda f: seen.append(int(f[0, 0])), batch=4)
+    assert n == 60 and seen == list(range(1, 61))
+    # two batches queued on either side, one in hand, one frame in the sink, one being put
+    assert max(waiting) <= 5 * 4 + 2
+
+    def broken(frames, first):
+        raise RuntimeError("correction failed")
+
+    with pytest.raises(RuntimeError, match="correction failed"):
+        stream_frames(source(), broken, lambda f: None, batch=4)
+
+    def bad_sink(frame):
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        stream_frames(source(), process, bad_sink, batch=4)

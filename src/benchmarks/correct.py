@@ -225,16 +225,26 @@ def stream_frames(
     inbox: queue.Queue = queue.Queue(maxsize=2 * batch)
     outbox: queue.Queue = queue.Queue(maxsize=2 * batch)
     errors: list[BaseException] = []
+    stop = threading.Event()  # the main thread failed: the decoder stops
     end = object()
+
+    def put(item: object) -> bool:  # False once the main thread has stopped
+        while not stop.is_set():
+            try:
+                inbox.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def produce() -> None:
         try:
             for img in source:
-                inbox.put(img)
+                if not put(img):
+                    return
         except BaseException as err:  # handed to the main thread
             errors.append(err)
-        finally:
-            inbox.put(end)
+        put(end)
 
     def consume() -> None:
         try:
@@ -250,7 +260,7 @@ def stream_frames(
         t.start()
     n, done = 0, False
     try:
-        while not done:
+        while not done and not errors:
             frames = []
             while len(frames) < batch:
                 img = inbox.get()
@@ -263,6 +273,7 @@ def stream_frames(
                     outbox.put(out)
                 n += len(frames)
     finally:
+        stop.set()
         outbox.put(end)
         for t in threads:
             t.join()
