@@ -61,3 +61,6 @@ goals:
   fast_onnx: 30.0
   gyro_640x512: {total: 200.0}
   gyro_1920x1080: {correction: 60.0, total: 30.0}
+# write realtime.md / realtime.json (every measurement with its goal, the load, command, commit,
+# machine) into this folder, e.g. ${paths.root_dir}/docs/results (null: bench.json only)
+results_dir: null

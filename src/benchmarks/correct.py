@@ -401,6 +401,103 @@ def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int)
     return feeds
 
 
+def _fmt(x: Any, digits: int = 1) -> str:
+    return f"{x:.{digits}f}" if isinstance(x, int | float) else "-"
+
+
+def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
+    """``realtime.md`` / ``realtime.json`` in ``cfg.results_dir``: every measurement of this run
+    with its goal (met / MISSED), the load average, the command, the commit and the machine."""
+    import sys
+
+    from src.utils.io import atomic_write, save_json_atomic
+    from src.utils.utils import code_version, machine_info
+
+    out = Path(cfg.results_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    version = code_version()
+    commit = f"{version['git_commit']}" + (" (uncommitted changes)" if version["git_dirty"] else "")
+    machine = machine_info()
+    command = "python -m src.bench " + " ".join(sys.argv[1:])
+    goals = OmegaConf.to_container(cfg.goals, resolve=True)
+    rows: list[list[str]] = []
+
+    def row(what: str, fps: Any, goal: Any, load: Any) -> None:
+        met = "-" if goal is None or fps is None else ("met" if fps >= goal else "MISSED")
+        rows.append([what, _fmt(fps), _fmt(goal, 0) if goal else "-", met, str(load)])
+
+    for name, res in results.items():
+        if not name.startswith("gyro_") or not isinstance(res, dict):
+            continue
+        f, g, load = res["fps"], goals.get(name) or {}, res["load_avg"]
+        row(f"`method=gyro` {res['size']}: correction alone", f["correction"],
+            g.get("correction"), load)  # fmt: skip
+        row(f"`method=gyro` {res['size']}: MP4 -> MP4 end to end", f["total"], g.get("total"),
+            load)  # fmt: skip
+        row(f"`method=gyro` {res['size']}: decode + encode alone (baseline)",
+            f["decode_encode"], None, load)  # fmt: skip
+        row(f"`method=gyro` {res['size']}: forward path (before), correction alone", f["forward"],
+            None, load)  # fmt: skip
+        row(f"`method=gyro` {res['size']}: `src.correct` PNG -> PNG", res["png"]["fps"]["total"],
+            None, load)  # fmt: skip
+    labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
+              "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX"}  # fmt: skip
+    for name, label in labels.items():
+        if name in results:
+            res = results[name]
+            what = f"{label}{' int8' if name == 'fast_onnx' and results.get('fast_int8') else ''}"
+            row(f"`method=network` {results['size']}: {what}, end to end", res["fps"]["total"],
+                goals.get(name), res["load_avg"])  # fmt: skip
+    for alone, label in (("networks_alone", "paper's"), ("fast_networks_alone", "fast")):
+        if alone in results:
+            row(f"{label} networks alone (PyTorch, depth + pose)", results[alone]["combined"],
+                None, "-")  # fmt: skip
+    ratios = []
+    for name, res in results.items():
+        if name.startswith("gyro_") and isinstance(res, dict):
+            ratios.append(
+                f"- `method=gyro` {res['size']}: end to end {res['x_decode_encode']:.2f}x the "
+                f"decode + encode alone; correction {res['x_forward']:.1f}x the forward path."
+            )
+    for name in labels:
+        if name in results:
+            ratios.append(
+                f"- {labels[name]}: end to end {results[name]['x_networks_alone']:.2f}x its "
+                "networks alone."
+            )
+    for key in ("onnx_x_torch", "fast_onnx_x_onnx", "fast_torch_x_torch"):
+        if key in results:
+            ratios.append(f"- `{key}`: {results[key]:.2f}")
+    gpu = machine.get("cuda") or "none on this machine (not measured)"
+    lines = [
+        "# Real-time correction on a CPU: frames/s of every method",
+        "",
+        f"Written by `{command}` (commit {commit}) on {machine.get('cpu')} "
+        f"({machine.get('cores')} cores); load average {results['load_avg_start']} at the start, "
+        f"{results['load_avg_end']} at the end (a busy machine gives lower numbers: retake on an "
+        "idle one with the same command). GPU: " + gpu + ".",
+        "",
+        "`method=gyro`: in and out at each size; MP4 in and out by PyAV (H.264, "
+        f"{cfg.video.preset}, crf {cfg.video.crf}) around the correction call; the 1920 x 1080 "
+        "recording is the central rows of a simulated 1920 x 1536 one. Networks at "
+        f"{results['size']}, {results['threads']} threads, PNG folder to PNG folder "
+        "(`src.correct`'s pipeline).",
+        "",
+        "| measurement | frames/s | goal | | load average (start, end) |",
+        "|---|---|---|---|---|",
+        *("| " + " | ".join(r) + " |" for r in rows),
+        "",
+        "Ratios measured in the same run:",
+        "",
+        *ratios,
+    ]
+    md, js = out / "realtime.md", out / "realtime.json"
+    atomic_write(md, "\n".join(lines) + "\n")
+    save_json_atomic(js, {"command": command, "commit": commit, "machine": machine,
+                          "results": results}, indent=1, default=str)  # fmt: skip
+    return [md, js]
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Measure (see the module docstring); returns the numbers, baselines and goals included."""
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
@@ -509,6 +606,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     )
                 results[name] = _gyro_run(gyro_rec, cfg, work, name)
         results["load_avg_end"] = _load()
+        if cfg.get("results_dir"):
+            results["results_files"] = [str(f) for f in write_results(results, cfg)]
     finally:
         shutil.rmtree(work, ignore_errors=True)
         torch.set_num_threads(threads)

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -46,7 +45,7 @@ from src.models.losses import predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, save_json_atomic
-from src.utils.utils import machine_info
+from src.utils.utils import code_version, machine_info
 
 __all__ = ["evaluate", "run"]
 
@@ -137,16 +136,9 @@ def _exports(ckpt: Path, kind: str, work: Path, feeds: list[dict]) -> dict[str, 
     return files
 
 
-def _git() -> str:
-    def git(*args: str) -> str:
-        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout
-
-    try:
-        head = git("rev-parse", "HEAD").strip()
-        dirty = git("status", "--porcelain", "--untracked-files=no").strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + (" (with uncommitted changes)" if dirty else "")
+def _commit() -> str:
+    v = code_version()
+    return f"{v['git_commit']}" + (" (with uncommitted changes)" if v["git_dirty"] else "")
 
 
 def _mean(xs: list[float]) -> float:
@@ -166,7 +158,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     keys = [f"seq{s:02d}" for s in seqs]
     fast_runs = [_run_dir(r) for r in cfg.fast_runs]
     base_runs = {"Gyro prior RsPoseNet": [_run_dir(r) for r in cfg.gyro_prior_runs]}
-    for label, runs in (OmegaConf.to_container(cfg.get("other_runs") or {}, resolve=True)).items():
+    others = cfg.get("other_runs")
+    others = OmegaConf.to_container(others, resolve=True) if OmegaConf.is_config(others) else {}
+    for label, runs in (others or {}).items():
         base_runs[str(label)] = [_run_dir(r) for r in runs]
     depth_run = _run_dir(cfg.depth_run)
     test, calib = _loaders(cfg)
@@ -211,6 +205,17 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     rows[-1]["run_metrics_epe"] = _metrics(run_)["test/epe"]
                 add("Fast (ours) + FastDepthNet", run_, variant,
                     evaluate(net, test, depth=depths[variant]))  # fmt: skip
+    from src.evaluation.checkpoints import load_checkpoint_model
+
+    params = {}
+    for label, ckpt, kind in (
+        ("FastRsPoseNet", fast_runs[0] / "checkpoints" / "best.ckpt", "pose"),
+        ("FastDepthNet", dckpt, "depth"),
+        ("gyro-prior RsPoseNet", base_runs["Gyro prior RsPoseNet"][0] / "checkpoints/best.ckpt",
+         "pose"),
+    ):  # fmt: skip
+        net = load_checkpoint_model(ckpt, kind, "runs").net
+        params[label] = int(sum(p.numel() for p in net.parameters()))
     goal = float(cfg.goal_ratio)
     summary: dict[str, Any] = {}
     for variant in ("PyTorch", "fp32", "int8"):
@@ -236,7 +241,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     command = "python -m src.bench " + " ".join(sys.argv[1:])
     report = {
         "command": command,
-        "commit": _git(),
+        "commit": _commit(),
         "machine": machine_info(),
         "load_avg": {"start": load0, "end": [round(x, 2) for x in os.getloadavg()]},
         "test_seqs": seqs,
@@ -245,6 +250,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "goal": f"EPE within {100 * goal:.0f} % of the gyro-prior RsPoseNet's on every test "
         "sequence (means over the seeds)",
         "speed": speed,
+        "parameters": params,
     }
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -283,6 +289,16 @@ def _markdown(report: dict[str, Any], keys: list[str]) -> str:
             f"| {_mean([r['epe_input'] for r in rs]):.3f} |"
         )
     lines += ["", f"Goal: {report['goal']}.", ""]
+    mean = {
+        m: {k: _mean([r[k] for r in rows if r["method"] == m and r["variant"] == v]) for k in keys}
+        for m, v in (("Fast (ours)", "PyTorch"), ("Gyro integration", "no learning (same frames)"))
+    }
+    better = [k for k in keys if mean["Fast (ours)"][k] < mean["Gyro integration"][k]]
+    worse = [k for k in keys if k not in better]
+    lines.append(
+        "- Against gyro integration on the same frames (no learning): the fast variant is "
+        f"better on {', '.join(better) or 'no sequence'}, worse on {', '.join(worse) or 'none'}."
+    )
     for variant, s in report["summary"].items():
         ratios = ", ".join(
             f"{k} {100 * (v - 1):+.1f} %" for k, v in s["ratio_to_gyro_prior"].items()
@@ -291,6 +307,11 @@ def _markdown(report: dict[str, Any], keys: list[str]) -> str:
             f"- Fast (ours), {variant}: {ratios} against the gyro-prior RsPoseNet: "
             f"{'met' if s['within_goal'] else 'MISSED'}."
         )
+    lines.append(
+        "- Parameters: "
+        + ", ".join(f"{k} {v / 1e6:.2f} M" for k, v in report["parameters"].items())
+        + "."
+    )
     sp = report.get("speed")
     if sp:
         lines += [
