@@ -35,6 +35,7 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             "target.passes=2",
             "target.forward_frames=2",
             "+target.goals.gyro_160x128={total: 1.0e9, correction: 1.0}",
+            f"target.results_dir={tmp_path / 'results'}",
         ],
         output_dir=tmp_path / "bench",
     )
@@ -65,6 +66,10 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert all(g["png"]["fps"][s] > 0 for s in ("read", "imu", "projection", "correction", "write"))
     assert "depth_net" not in g["png"]["fps"]
     assert g["goals"]["total"]["met"] is False and g["goals"]["correction"]["met"] is True
+    md = (tmp_path / "results" / "realtime.md").read_text()
+    assert "`method=gyro` 160x128: MP4 -> MP4 end to end" in md and "MISSED" in md
+    assert "fast variant, ONNX int8, end to end" in md and "python -m src.bench" in md
+    assert (tmp_path / "results" / "realtime.json").is_file()
 
 
 def test_crop_rows_makes_a_recording_of_the_central_rows(tmp_path):
