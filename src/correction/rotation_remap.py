@@ -37,6 +37,7 @@ few thousandths of a pixel on the simulator's fisheye (``tests/test_rotation_rem
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -224,6 +225,7 @@ class RotationRemap:
             raise ValueError(f"RotationRemap: step must be >= 1, got {step}")
         self.size = (w, h)
         self.camera = camera
+        self._local = threading.local()
         self.step = int(step)
         self.iters = int(iters)
         self.k = torch.as_tensor(np.asarray(intrinsics, dtype=np.float64), dtype=dtype)
@@ -259,22 +261,41 @@ class RotationRemap:
         src = pts.source if self.step == 1 else pts.source - self._lens_nodes
         return src.to(torch.float32).numpy().reshape(rot.shape[0], *self.node_shape, 2)
 
-    def full_map(self, nodes: np.ndarray) -> np.ndarray:
+    def _buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """This thread's work arrays (the upsampled displacement and the map): reused from frame
+        to frame, since a fresh array of this size costs its page faults and zeroing on every
+        frame (several milliseconds at 1920 x 1080); one set per thread, so that frames may be
+        corrected in several threads at once."""
+        bufs = getattr(self._local, "bufs", None)
+        if bufs is None:
+            w, h = self.size
+            nh, nw = self.node_shape
+            bufs = (
+                np.empty((nh * self.step, nw * self.step, 2), np.float32),
+                np.empty((h, w, 2), np.float32),
+            )
+            self._local.bufs = bufs
+        return bufs
+
+    def full_map(self, nodes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``(nh, nw, 2)`` node values of one frame (:meth:`node_maps`) -> ``(H, W, 2)`` float32
         source pixel of every output pixel: the lens map plus the bilinearly upsampled
-        displacement."""
+        displacement (into ``out`` when given, else a new array)."""
         if self.step == 1:
             return nodes
         w, h = self.size
         s = self.step
         nh, nw = self.node_shape
-        big = cv2.resize(nodes, (nw * s, nh * s), interpolation=cv2.INTER_LINEAR)
-        return cv2.add(big[s : s + h, s : s + w], self.lens_map)
+        big = self._buffers()[0]
+        cv2.resize(nodes, (nw * s, nh * s), dst=big, interpolation=cv2.INTER_LINEAR)
+        if out is None:
+            return cv2.add(big[s : s + h, s : s + w], self.lens_map)
+        return cv2.add(big[s : s + h, s : s + w], self.lens_map, dst=out)
 
     def remap(self, image: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """The corrected frame: ``image`` (the source image, ``(H, W)``) resampled at the map of
         ``nodes`` (:meth:`node_maps` of its frame)."""
-        m = self.full_map(nodes)
+        m = nodes if self.step == 1 else self.full_map(nodes, out=self._buffers()[1])
         return cv2.remap(image, m, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def __call__(self, images: list[np.ndarray], rot: torch.Tensor) -> list[np.ndarray]:
