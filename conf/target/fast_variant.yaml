@@ -25,3 +25,5 @@ speed: null
 # the goal: EPE within this fraction of the gyro-prior RsPoseNet's on every test sequence
 goal_ratio: 0.10
 out: ${paths.root_dir}/docs/results
+# image size (W, H) of the operation counts (the paper's network size)
+flops_size: [320, 256]

@@ -136,6 +136,36 @@ def _exports(ckpt: Path, kind: str, work: Path, feeds: list[dict]) -> dict[str, 
     return files
 
 
+def _flops(size: tuple[int, int]) -> dict[str, Any]:
+    """Floating-point operations (GFLOP, ``torch.utils.flop_counter``) of one image's forward
+    pass at ``size`` (W, H): the fast variant's two networks and the paper's (ResNet-34
+    RsPoseNet, RsDepthNet)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from src.models.components.backbone import weights_follow
+    from src.models.components.fastnet import FastDepthNet, FastRsPoseNet
+    from src.models.components.rsdepthnet import RsDepthNet
+    from src.models.components.rsposenet import RsPoseNet
+
+    w, h = size
+    image, imu, dt = torch.rand(1, 1, h, w), torch.zeros(1, h, 6), torch.full((1,), 1e-4)
+    with weights_follow():
+        nets = {
+            "FastRsPoseNet": (FastRsPoseNet(), (image, imu, dt)),
+            "FastDepthNet": (FastDepthNet(), (image,)),
+            "RsPoseNet (ResNet-34)": (RsPoseNet("resnet34", None, "full"), (image, imu)),
+            "RsDepthNet": (RsDepthNet(), (image,)),
+        }
+    out: dict[str, Any] = {"size": f"{w}x{h}"}
+    for name, (net, args) in nets.items():
+        with torch.no_grad(), FlopCounterMode(display=False) as counter:
+            net.eval()(*args)
+        out[name] = counter.get_total_flops() / 1e9
+    fast = out["FastRsPoseNet"] + out["FastDepthNet"]
+    out["fast_share_of_paper"] = fast / (out["RsPoseNet (ResNet-34)"] + out["RsDepthNet"])
+    return out
+
+
 def _commit() -> str:
     v = code_version()
     return f"{v['git_commit']}" + (" (with uncommitted changes)" if v["git_dirty"] else "")
@@ -216,6 +246,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     ):  # fmt: skip
         net = load_checkpoint_model(ckpt, kind, "runs").net
         params[label] = int(sum(p.numel() for p in net.parameters()))
+    flops = _flops(tuple(int(x) for x in cfg.flops_size))
     goal = float(cfg.goal_ratio)
     summary: dict[str, Any] = {}
     for variant in ("PyTorch", "fp32", "int8"):
@@ -251,6 +282,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "sequence (means over the seeds)",
         "speed": speed,
         "parameters": params,
+        "gflops": flops,
     }
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -311,6 +343,14 @@ def _markdown(report: dict[str, Any], keys: list[str]) -> str:
         "- Parameters: "
         + ", ".join(f"{k} {v / 1e6:.2f} M" for k, v in report["parameters"].items())
         + "."
+    )
+    fl = report["gflops"]
+    lines.append(
+        f"- Operations per image at {fl['size']} (GFLOP, torch.utils.flop_counter): "
+        + ", ".join(
+            f"{k} {v:.3f}" for k, v in fl.items() if k not in ("size", "fast_share_of_paper")
+        )
+        + f"; the fast variant needs {100 * fl['fast_share_of_paper']:.1f} % of the paper's."
     )
     sp = report.get("speed")
     if sp:
