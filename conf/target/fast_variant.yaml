@@ -1,6 +1,6 @@
 # `python -m src.bench target=fast_variant`: the fast network variant's EPE in the simulated
 # Table 2 setting, as trained (PyTorch), exported (ONNX, graph-optimised) and int8-quantised,
-# beside the gyro-prior RsPoseNet; writes docs/results/fast_variant.md/json
+# beside the gyro-prior RsPoseNet; writes docs/results/fast_variant.md (and fast_variant.json)
 # (src/benchmarks/fast_variant.py). The runs are training run folders, one per seed:
 #   python -m src.train experiment=sim_table2_fast seed=1           (and seed=2)
 #   python -m src.train experiment=sim_table2_fast_depth seed=1

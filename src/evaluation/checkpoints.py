@@ -288,7 +288,8 @@ def load_checkpoint_model(
             f"{sorted(missing)[:5]}, unexpected {sorted(unexpected)[:5]}"
         )
     module.eval().to(device)
-    label = method_label({"model": model_cfg}) if kind == "pose" else "RsDepthNet"
+    depth_net = str((model_cfg.get("net") or {}).get("_target_") or "RsDepthNet")
+    label = method_label({"model": model_cfg}) if kind == "pose" else depth_net.rsplit(".")[-1]
     log.info(f"{arg}: {target} ({label}) from {ckpt} (rebuilt from {where})")
     return LoadedModel(
         module=module,

@@ -17,7 +17,7 @@ fraction of its cost (``python -m src.bench target=correct``).
 from __future__ import annotations
 
 from collections.abc import Callable
-from contextlib import AbstractContextManager
+from contextlib import AbstractContextManager, nullcontext
 
 import numpy as np
 import torch
@@ -167,8 +167,6 @@ class GyroRemap:
         Returns:
             ``(corrected, rs images or None, (B, H, W, 2) flows or None)``.
         """
-        from contextlib import nullcontext
-
         def stage(name: str, n: int) -> AbstractContextManager:
             return nullcontext() if timer is None else timer(name, n)
 
