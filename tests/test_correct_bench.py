@@ -54,6 +54,10 @@ def test_correct_benchmark_runs_every_method(tmp_path):
         )
         assert res[name]["threads"] == 2 and len(res[name]["load_avg"]["start"]) == 3
     assert res["fast_int8"] is True
+    for name in ("torch", "onnx", "fast_torch", "fast_onnx"):  # thread_variants: [1]
+        assert res[f"{name}_threads1"]["threads"] == 1
+        assert res[f"{name}_threads1"]["fps"]["total"] > 0
+    assert res["networks_alone_threads1"]["combined"] > 0
     assert res["onnx_x_torch"] == pytest.approx(
         res["onnx"]["fps"]["total"] / res["torch"]["fps"]["total"]
     )
@@ -68,7 +72,7 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert g["goals"]["total"]["met"] is False and g["goals"]["correction"]["met"] is True
     md = (tmp_path / "results" / "realtime.md").read_text()
     assert "`method=gyro` 160x128: MP4 -> MP4 end to end" in md and "MISSED" in md
-    assert "fast variant, ONNX int8, end to end" in md and "python -m src.bench" in md
+    assert "fast variant, ONNX int8, 1 thread, end to end" in md and "python -m src.bench" in md
     assert (tmp_path / "results" / "realtime.json").is_file()
 
 

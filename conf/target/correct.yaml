@@ -22,6 +22,9 @@ threads: 2
 # torch threads of the gyro runs: 1, what src.correct uses for method=gyro unless threads is set
 gyro_threads: 1
 batch_size: 4
+# the network runs again at these thread counts (torch and onnxruntime), keys `<run>_threads<N>`:
+# on a shared machine one thread can beat two (the issue's measurement)
+thread_variants: [1]
 # torch | onnx | fast_torch | fast_onnx | gyro runs, in this order (gyro: every gyro_sizes entry)
 runs: [torch, onnx, fast_torch, fast_onnx, gyro]
 # the fast variant's ONNX files: convolutions quantised to int8 (calibrated on this many of the

@@ -13,7 +13,10 @@ fresh folder, after an untimed warm-up run of ``warmup_frames`` frames:
   recording's own frames);
 - baselines in the same run: ``networks_alone`` / ``fast_networks_alone`` (the two networks'
   forward passes on in-memory batches of ``alone_batch``, PyTorch); ``<run>/x_networks_alone`` is
-  the end-to-end rate over the networks' combined rate ``1 / (1 / depth + 1 / pose)``.
+  the end-to-end rate over the networks' combined rate ``1 / (1 / depth + 1 / pose)``;
+- all of them at ``threads`` (torch and onnxruntime) and again at each of ``thread_variants``
+  (``<run>_threads<N>``, ``networks_alone_threads<N>``): on a shared machine one thread per
+  process can beat two.
 
 ``method=gyro`` (``src.inference.gyro_remap``), in and out at each size of ``gyro_sizes``
 (640 x 512: the ``raw_dir`` recording; 1920 x 1080: the central 1080 rows of a 1920 x 1536
@@ -442,16 +445,19 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             None, load)  # fmt: skip
     labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
               "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX"}  # fmt: skip
-    for name, label in labels.items():
-        if name in results:
-            res = results[name]
-            what = f"{label}{' int8' if name == 'fast_onnx' and results.get('fast_int8') else ''}"
-            row(f"`method=network` {results['size']}: {what}, end to end", res["fps"]["total"],
-                goals.get(name), res["load_avg"])  # fmt: skip
-    for alone, label in (("networks_alone", "paper's"), ("fast_networks_alone", "fast")):
-        if alone in results:
-            row(f"{label} networks alone (PyTorch, depth + pose)", results[alone]["combined"],
-                None, "-")  # fmt: skip
+    suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]
+    for suffix in suffixes:
+        for name, label in labels.items():
+            if name + suffix in results:
+                res = results[name + suffix]
+                int8 = " int8" if name == "fast_onnx" and results.get("fast_int8") else ""
+                what = f"{label}{int8}, {res['threads']} thread{'s' * (res['threads'] > 1)}"
+                row(f"`method=network` {results['size']}: {what}, end to end",
+                    res["fps"]["total"], goals.get(name), res["load_avg"])  # fmt: skip
+        for alone, label in (("networks_alone", "paper's"), ("fast_networks_alone", "fast")):
+            if alone + suffix in results:
+                row(f"{label} networks alone (PyTorch, depth + pose){suffix.replace('_', ' ')}",
+                    results[alone + suffix]["combined"], None, "-")  # fmt: skip
     ratios = []
     for name, res in results.items():
         if name.startswith("gyro_") and isinstance(res, dict):
@@ -459,12 +465,14 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                 f"- `method=gyro` {res['size']}: end to end {res['x_decode_encode']:.2f}x the "
                 f"decode + encode alone; correction {res['x_forward']:.1f}x the forward path."
             )
-    for name in labels:
-        if name in results:
-            ratios.append(
-                f"- {labels[name]}: end to end {results[name]['x_networks_alone']:.2f}x its "
-                "networks alone."
-            )
+    for suffix in suffixes:
+        for name in labels:
+            if name + suffix in results:
+                r = results[name + suffix]
+                ratios.append(
+                    f"- {labels[name]} ({r['threads']} threads): end to end "
+                    f"{r['x_networks_alone']:.2f}x its networks alone."
+                )
     for key in ("onnx_x_torch", "fast_onnx_x_onnx", "fast_torch_x_torch"):
         if key in results:
             ratios.append(f"- `{key}`: {results[key]:.2f}")
@@ -559,33 +567,56 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     files["fast_onnx"][kind] = work / f"fast_{kind}.onnx"
                     optimize_onnx(plain, files["fast_onnx"][kind])
             results["fast_int8"] = bool(cfg.fast_int8)
-        for name in runs:
-            if name == "gyro":
-                continue
-            torch.set_num_threads(run_threads)
-            load0 = _load()
-            nets = {
-                kind: load_network(files[name][kind], kind, f"{kind}_ckpt", device=dev,
-                                   autocast=cfg.get("autocast"), threads=cfg.get("threads"))
-                for kind in ("pose", "depth")
-            }  # fmt: skip
-            base = dict(method="network", batch_size=int(cfg.batch_size), device=str(dev),
-                        progress=False)  # fmt: skip
-            warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
-            correct_recording(rec, work / f"{name}_warm", und, warm, **nets)
-            summary = correct_recording(rec, work / name, und, CorrectOptions(**base), **nets)
-            fps = summary["fps"]
-            alone = results["fast_networks_alone" if name.startswith("fast") else "networks_alone"]
-            results[name] = {
-                "fps": fps,
-                "frames": summary["frames_written"],
-                "threads": torch.get_num_threads(),
-                "x_networks_alone": fps["total"] / alone["combined"],
-                "load_avg": {"start": load0, "end": _load()},
-            }
-            if name in goals:
-                results[name]["goal_fps"] = float(goals[name])
-                results[name]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
+        # the network runs at `threads`, then again at each of `thread_variants` (suffix
+        # `_threads<N>`, with the networks alone measured again at that count)
+        variants = [int(run_threads), *(int(t) for t in cfg.get("thread_variants") or [])]
+        for n_threads in variants:
+            suffix = "" if n_threads == run_threads else f"_threads{n_threads}"
+            torch.set_num_threads(n_threads)
+            if suffix:
+                for alone, nets_of in (("networks_alone", "torch"), ("fast_networks_alone",
+                                                                      "fast_torch")):  # fmt: skip
+                    if nets_of in files:
+                        nets = {k: load_network(files[nets_of][k], k, k, device=dev)
+                                for k in ("pose", "depth")}  # fmt: skip
+                        results[alone + suffix] = networks_alone(
+                            nets["depth"], nets["pose"], size, int(cfg.alone_batch),
+                            int(cfg.alone_batches), dev,
+                            row_dt=und.row_dt if nets_of == "fast_torch" else None,
+                        )  # fmt: skip
+            for name in runs:
+                if name == "gyro":
+                    continue
+                load0 = _load()
+                nets = {
+                    kind: load_network(files[name][kind], kind, f"{kind}_ckpt", device=dev,
+                                       autocast=cfg.get("autocast"), threads=n_threads)
+                    for kind in ("pose", "depth")
+                }  # fmt: skip
+                base = dict(method="network", batch_size=int(cfg.batch_size), device=str(dev),
+                            progress=False)  # fmt: skip
+                warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
+                correct_recording(rec, work / f"{name}{suffix}_warm", und, warm, **nets)
+                summary = correct_recording(
+                    rec, work / f"{name}{suffix}", und, CorrectOptions(**base), **nets
+                )
+                fps = summary["fps"]
+                alone = results[
+                    ("fast_networks_alone" if name.startswith("fast") else "networks_alone")
+                    + suffix
+                ]
+                key = name + suffix
+                results[key] = {
+                    "fps": fps,
+                    "frames": summary["frames_written"],
+                    "threads": torch.get_num_threads(),
+                    "x_networks_alone": fps["total"] / alone["combined"],
+                    "load_avg": {"start": load0, "end": _load()},
+                }
+                if name in goals:
+                    results[key]["goal_fps"] = float(goals[name])
+                    results[key]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
+        torch.set_num_threads(run_threads)
         for slow, fast in (("torch", "onnx"), ("onnx", "fast_onnx"), ("torch", "fast_torch")):
             if slow in results and fast in results:
                 results[f"{fast}_x_{slow}"] = (
