@@ -11,7 +11,7 @@ fast_runs: null
 depth_run: null
 gyro_prior_runs: null
 # more Table 2 pose runs to list beside them: {label: [run, ...]}
-other_runs: {}
+other_runs: null
 # the processed Table 2 data the runs were trained and tested on
 data_root: ${paths.data_dir}/sim_table2/processed_160x128
 test_seqs: [2, 7]

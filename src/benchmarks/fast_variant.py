@@ -264,10 +264,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         speed = {
             "file": str(cfg.speed),
             "machine": bench.get("machine"),
-            "fast_onnx_fps_total": res.get("fast_onnx", {}).get("fps", {}).get("total"),
-            "onnx_fps_total": res.get("onnx", {}).get("fps", {}).get("total"),
             "fast_int8": res.get("fast_int8"),
             "load_avg": [res.get("load_avg_start"), res.get("load_avg_end")],
+            "fps_total": {
+                key: {"fps": res[key]["fps"]["total"], "threads": res[key]["threads"]}
+                for key in res
+                if key.split("_threads")[0] in ("onnx", "fast_onnx") and "fps" in res[key]
+            },
         }
     command = "python -m src.bench " + " ".join(sys.argv[1:])
     report = {
@@ -354,11 +357,15 @@ def _markdown(report: dict[str, Any], keys: list[str]) -> str:
     )
     sp = report.get("speed")
     if sp:
+        runs = ", ".join(
+            f"{'the fast variant' if k.startswith('fast') else 'the paper networks'} "
+            f"{v['fps']:.1f} frames/s ({v['threads']} thread{'s' * (v['threads'] > 1)})"
+            for k, v in sp["fps_total"].items()
+        )
         lines += [
             "",
-            f"Speed at 320 x 256 end to end (`{sp['file']}`, load average {sp['load_avg']}): the "
-            f"fast variant in ONNX{' int8' if sp['fast_int8'] else ''} "
-            f"{sp['fast_onnx_fps_total']:.1f} frames/s, the paper's networks in ONNX "
-            f"{sp['onnx_fps_total']:.1f} frames/s (same run).",
+            f"Speed at 320 x 256 end to end in ONNX (fast variant"
+            f"{' int8' if sp['fast_int8'] else ''}), from `{sp['file']}` (load average "
+            f"{sp['load_avg'][0]} -> {sp['load_avg'][1]}): {runs}.",
         ]
     return "\n".join(lines) + "\n"
