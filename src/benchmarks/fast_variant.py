@@ -273,6 +273,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             },
         }
     command = "python -m src.bench " + " ".join(sys.argv[1:])
+    trained = {}
+    for r in rows:  # how each run was trained (its Hydra overrides)
+        over = Path(r["run"]) / ".hydra" / "overrides.yaml"
+        if r["run"] not in trained and over.is_file():
+            import yaml
+
+            args = [str(a) for a in yaml.safe_load(over.read_text()) or []]
+            trained[r["run"]] = "python -m src.train " + " ".join(args)
     report = {
         "command": command,
         "commit": _commit(),
@@ -286,6 +294,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         "speed": speed,
         "parameters": params,
         "gflops": flops,
+        "trained_with": trained,
     }
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -355,6 +364,9 @@ def _markdown(report: dict[str, Any], keys: list[str]) -> str:
         )
         + f"; the fast variant needs {100 * fl['fast_share_of_paper']:.1f} % of the paper's."
     )
+    if report.get("trained_with"):
+        lines += ["", "The runs, trained with:", ""]
+        lines += [f"- `{cmd}`" for cmd in report["trained_with"].values()]
     sp = report.get("speed")
     if sp:
         runs = ", ".join(
