@@ -274,13 +274,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         }
     command = "python -m src.bench " + " ".join(sys.argv[1:])
     trained = {}
-    for r in rows:  # how each run was trained (its Hydra overrides)
-        over = Path(r["run"]) / ".hydra" / "overrides.yaml"
-        if r["run"] not in trained and over.is_file():
+    for run_ in [*(r["run"] for r in rows), str(depth_run)]:  # how each was trained
+        over = Path(run_) / ".hydra" / "overrides.yaml"
+        if run_ not in trained and over.is_file():
             import yaml
 
             args = [str(a) for a in yaml.safe_load(over.read_text()) or []]
-            trained[r["run"]] = "python -m src.train " + " ".join(args)
+            trained[run_] = "python -m src.train " + " ".join(args)
     report = {
         "command": command,
         "commit": _commit(),
