@@ -167,6 +167,7 @@ class GyroRemap:
         Returns:
             ``(corrected, rs images or None, (B, H, W, 2) flows or None)``.
         """
+
         def stage(name: str, n: int) -> AbstractContextManager:
             return nullcontext() if timer is None else timer(name, n)
 
