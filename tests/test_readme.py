@@ -150,6 +150,8 @@ def fill(token: str, paths: dict[str, str]) -> str:
         new = "gpu"
     elif name in ("id", "run_id"):
         new = "run0id"
+    elif name == "run":  # a training run folder, alone or in a list
+        new = value.replace("<run>", paths["dir"])
     else:
         raise AssertionError(f"README placeholder {token!r}: no test value for it (add one)")
     return f"{key}={new}" if eq else new
