@@ -65,6 +65,7 @@ def _run_dir(root, name, module, camera, metrics):
     return run
 
 
+@pytest.mark.slow  # ~30 s on 2 cores (ONNX export, int8 calibration, three evaluations)
 def test_fast_variant_target_measures_every_variant(tmp_path):
     """On a tiny processed set: the untrained fast pose network scores exactly the gyro
     reference (computed here independently), its ONNX export the same, int8 close; the results
