@@ -3,32 +3,37 @@
 Per frame: read the raw RS image, resample it to the output pinhole camera
 (``src.data.undistort``), give every output row its capture time, then
 
-- ``gyro``: integrate the gyroscope (rotated into the camera, camera-IMU time shift applied) from
-  the reference row over the row times (``src.geometry.imu.gyro_row_rotations``) and
-  warp with the rotation-only flow (``src.geometry.rotation_only_flow``): no network, no depth;
+- ``gyro``: integrate the gyroscope (rotated into the camera, camera-IMU time shift applied) over
+  the row times and correct by inverse mapping, one remap of the raw image per frame with the
+  undistortion folded in (``src.inference.gyro_remap``): no network, no depth, no forward flow
+  (computed only for callbacks that score it, ``need_all``);
 - ``network`` / ``smarsc``: RsDepthNet's depth and RsPoseNet's (or VelocityNet's) row poses, fed
   with the recording's own IMU at the row times, projected to the reference row
-  (``src.geometry.rs_to_gs_flow``);
+  (``src.geometry.rs_to_gs_flow``), and the forward flow turned into the corrected image
+  (``src.correction.correct_image``).
 
-and turn the forward flow into the corrected image (``src.correction.correct_image``). The
+The
 corrected image is what a global-shutter camera at the reference row's pose would see
 (``ref_row``: ``first`` row 0, the networks' training convention, or ``middle``, row
 ``(H - 1) // 2``), stamped with that row's capture time on the camera's clock.
 
-Frames stream through in batches (reading and writing in worker threads), so memory is bounded by
-a few batches. Every PNG is written under a temporary name and renamed; a rerun skips the frames
-already written, and refuses an ``out_dir`` whose frames were made from other settings, inputs or
-networks (``src.inference.outdir``: the resume key). A frame whose readout the IMU does not cover,
-or whose image cannot be read (:func:`read_raw_frame`), is skipped with its reason
-(``on_bad_frame=stop``: the run stops there); :class:`StreamState` keeps what the run has done, so
-that the caller can write its summary on every exit path. The correction never reads the
-simulator's truth (``score=true`` reads it afterwards, ``src.inference.score``).
+Frames stream through in batches (reading in a worker thread one batch ahead, PNG writing in two
+worker threads, the correction in the calling thread: decode, correct and encode overlap on the
+cores), so memory is bounded by a few batches. Every PNG is written under a temporary name and
+renamed; a rerun skips the frames already written, and refuses an ``out_dir`` whose frames were
+made from other settings, inputs or networks (``src.inference.outdir``: the resume key). A frame
+whose readout the IMU does not cover, or whose image cannot be read (:func:`read_raw_frame`), is
+skipped with its reason (``on_bad_frame=stop``: the run stops there); :class:`StreamState` keeps
+what the run has done, so that the caller can write its summary on every exit path. The
+correction never reads the simulator's truth (``score=true`` reads it afterwards,
+``src.inference.score``).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator
@@ -49,9 +54,9 @@ from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
 from src.formats.recording import STAMP_ROWS, Recording
 from src.formats.sensor import row_time_s
-from src.geometry import pose6_compose, pose6_inverse, rotation_only_flow, rs_to_gs_flow
-from src.geometry.imu import gyro_row_rotations
+from src.geometry import pose6_compose, pose6_inverse, rs_to_gs_flow
 from src.inference.backends import Network
+from src.inference.gyro_remap import GyroRemap, camera_imu
 from src.inference.outdir import check_resume, input_files, resume_key
 from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_png_atomic
@@ -77,9 +82,12 @@ METHODS = ("gyro", "network", "smarsc")
 REF_ROWS = ("first", "middle")
 STAGES = ("read", "undistort", "imu", "depth_net", "pose_net", "projection", "correction", "write")
 # the video and score callbacks are timed apart from the correction stages
-EXTRA_STAGES = ("callbacks",)
+EXTRA_STAGES = ("callbacks", "flow")
 # what a frame that cannot be read does to the run: skipped with its reason, or the run stops
 ON_BAD_FRAME = ("skip", "stop")
+# PNG-writing threads: encoding is the dearest stage of method=gyro at full resolution (a 1920 x
+# 1080 PNG costs about twice its correction), so two encode while the main thread corrects
+_WRITERS = 2
 
 
 class CorrectError(UserError):
@@ -171,7 +179,8 @@ class FrameResult:
     Attributes:
         index: frame index in the recording. stamp_ns: its stamp. out_ns: the corrected frame's
         stamp (reference-row time). rs: ``(H, W)`` uint8 input in the output camera.
-        corrected: ``(H, W)`` uint8. flow: ``(H, W, 2)`` float32 forward RS -> GS flow.
+        corrected: ``(H, W)`` uint8. flow: ``(H, W, 2)`` float32 forward RS -> GS flow
+        (``method=gyro``: None unless ``need_all``, the gyro path needs none).
         row0_s: capture time of raw row 0, seconds since ``ref_ns`` of the plan.
         written: written in this run (False: found on disk).
     """
@@ -181,7 +190,7 @@ class FrameResult:
     out_ns: int
     rs: np.ndarray
     corrected: np.ndarray
-    flow: np.ndarray
+    flow: np.ndarray | None
     row0_s: float
     written: bool
 
@@ -243,13 +252,14 @@ def frame_plan(
 
 
 class _Timer:
-    """Seconds and frames per stage (CUDA synchronised), thread-safe enough for one writer per
-    stage."""
+    """Seconds and frames per stage (CUDA synchronised; a stage timed in several threads, such
+    as ``write``, sums their seconds)."""
 
     def __init__(self, device: torch.device) -> None:
         self.device = device
         self.seconds: Counter[str] = Counter()
         self.frames: Counter[str] = Counter()
+        self._lock = threading.Lock()
 
     @contextmanager
     def __call__(self, stage: str, frames: int) -> Iterator[None]:
@@ -261,8 +271,9 @@ class _Timer:
         yield
         if sync:
             torch.cuda.synchronize(self.device)
-        self.seconds[stage] += time.perf_counter() - t0
-        self.frames[stage] += frames
+        with self._lock:
+            self.seconds[stage] += time.perf_counter() - t0
+            self.frames[stage] += frames
 
     def fps(self) -> dict[str, float]:
         return {
@@ -419,19 +430,22 @@ def correct_recording(
     dt = float(undist.row_dt)
     rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt)
     imu_samples = None
-    if needs_imu:
-        cam = rec.camera
-        R = np.asarray(cam.T_cam_imu, dtype=np.float64)[:3, :3]
-        imu_s = (rec.imu.ns - plan.ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
+    if needs_imu and opts.method != "gyro":
         # rotated into the camera once (row_imu then applies the identity)
-        imu_samples = (imu_s, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, np.eye(3))
+        imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
     timer = state.timer = _Timer(dev)
     callbacks = list(on_frame or [])
     work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
     batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
 
+    # method=gyro: one remap of each raw image (src.inference.gyro_remap), no undistorted image
+    gyro = None
+    if opts.method == "gyro":
+        gyro = GyroRemap(rec, undist, plan.ref_ns, plan.ref_index, iters=opts.iters)
+
     def load(batch: list[int]) -> tuple[list[int], list[np.ndarray], list[tuple[int, str]]]:
-        """The batch's frames that read, their images in the output camera, and the failures."""
+        """The batch's frames that read, their images (raw for ``method=gyro``, else in the
+        output camera), and the failures."""
         ok, images, failed = [], [], []
         for i in batch:
             with timer("read", 1):
@@ -440,16 +454,49 @@ def correct_recording(
                 except (ImageReadError, FileNotFoundError) as err:
                     failed.append((i, str(err)))
                     continue
+            if gyro is not None:
+                images.append(raw)
+                ok.append(i)
+                continue
             with timer("undistort", 1):
                 images.append(undist.apply(raw))
             ok.append(i)
         return ok, images, failed
 
+    def network_batch(
+        images: list[np.ndarray], batch: list[int]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``network`` / ``smarsc``: depth and row poses -> forward flow -> corrected frames;
+        ``(corrected, rs, flows)``."""
+        B = len(batch)
+        rs = torch.from_numpy(np.stack(images)).to(dev)
+        imu = None
+        if imu_samples is not None:
+            with timer("imu", B):
+                times = plan.row0_s[batch][:, None] + rows[None, :]
+                imu_s, gyro, acc, R = imu_samples
+                imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
+        row_dt = torch.full((B,), dt, device=dev)
+        image = rs[:, None].float() / 255.0
+        with timer("depth_net", B):
+            d = depth(image).to(dev)
+        with timer("pose_net", B):
+            poses = pose(image, imu, row_dt).to(dev)
+        with timer("projection", B):
+            poses = _rereference(poses, plan.ref_index)
+            flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
+        with timer("correction", B):
+            corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
+        return corrected, rs.cpu().numpy(), flow.float().cpu().numpy()
+
+    stored = threading.Lock()  # _WRITERS threads count the frames on disk
+
     def store(i: int, image: np.ndarray) -> None:
         with timer("write", 1):
             save_png_atomic(paths[i], image)
-        state.on_disk.add(i)
-        state.written += 1
+        with stored:
+            state.on_disk.add(i)
+            state.written += 1
 
     bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
                disable=not opts.progress)  # fmt: skip
@@ -457,7 +504,7 @@ def correct_recording(
     try:
         with (
             ThreadPoolExecutor(1) as reader,
-            ThreadPoolExecutor(1) as writer,
+            ThreadPoolExecutor(_WRITERS) as writer,
             torch.inference_mode(),
         ):
             pending: list[Future] = []
@@ -474,34 +521,12 @@ def correct_recording(
                     log.warning(f"frame {stamp} skipped: {reason}")
                 if not batch:
                     continue
-                B = len(batch)
-                rs = torch.from_numpy(np.stack(images)).to(dev)
-                imu = None
-                if imu_samples is not None:
-                    with timer("imu", B):
-                        times = plan.row0_s[batch][:, None] + rows[None, :]
-                        imu_s, gyro, acc, R = imu_samples
-                        imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
-                row_dt = torch.full((B,), dt, device=dev)
-                if opts.method == "gyro":
-                    with timer("projection", B):
-                        rot = gyro_row_rotations(imu[..., :3].double(), dt).float()
-                        poses = torch.cat([torch.zeros_like(rot), rot], dim=-1)
-                        poses = _rereference(poses, plan.ref_index)
-                        flow = rotation_only_flow(poses[..., 3:].contiguous(), k.expand(B, 4), lut)
+                if gyro is not None:
+                    corrected, rs_np, flows = gyro.correct_batch(
+                        images, plan.row0_s[batch], timer, rs=bool(callbacks), flow=need_all
+                    )
                 else:
-                    image = rs[:, None].float() / 255.0
-                    with timer("depth_net", B):
-                        d = depth(image).to(dev)
-                    with timer("pose_net", B):
-                        poses = pose(image, imu, row_dt).to(dev)
-                    with timer("projection", B):
-                        poses = _rereference(poses, plan.ref_index)
-                        flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
-                with timer("correction", B):
-                    corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
-                flows = flow.float().cpu().numpy()
-                rs_np = rs.cpu().numpy()
+                    corrected, rs_np, flows = network_batch(images, batch)
                 for j, i in enumerate(batch):
                     fresh = i not in done
                     if fresh:
@@ -510,9 +535,9 @@ def correct_recording(
                         index=i,
                         stamp_ns=int(rec.frame_ns[i]),
                         out_ns=int(plan.out_ns[i]),
-                        rs=rs_np[j],
+                        rs=None if rs_np is None else rs_np[j],
                         corrected=corrected[j],
-                        flow=flows[j],
+                        flow=None if flows is None else flows[j],
                         row0_s=float(plan.row0_s[i]),
                         written=fresh,
                     )
@@ -520,7 +545,7 @@ def correct_recording(
                         with timer("callbacks", 1):
                             for cb in callbacks:
                                 cb(result)
-                state.processed += B
+                state.processed += len(batch)
                 while len(pending) > 2 * opts.batch_size:
                     pending.pop(0).result()
                 bar.update(sum(1 for i in batch if i not in done))
