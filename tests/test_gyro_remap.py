@@ -77,7 +77,7 @@ def test_frames_match_the_forward_path_and_the_truth(recording):
     und, plan, idx, gyro, raws, rot = _setup(recording)
     new = gyro(list(map(gyro.source, raws)), rot)
     old = gyro.forward_correct(raws, rot, iters=4)
-    scorer = TruthScorer(recording, und, plan.ref_ns)
+    scorer = TruthScorer(recording, und)
     w, h = und.size
     q = torch.from_numpy(np.stack(np.meshgrid(np.arange(w), np.arange(h)), -1)).double()
     pts = solve_sources(rot, gyro.remap.k, gyro.remap.camera, q.reshape(-1, 2), iters=4)

@@ -295,7 +295,9 @@ def test_help_lists_the_apps_own_groups(monkeypatch, capsys):
     assert groups("prepare")["flow"] == ["dis", "raft"]
     assert groups("eval")["experiment"] == ["generalization_whu"]
     # src.bench needs no target for its help; a run without one asks for it by name
-    assert groups("bench")["target"] == ["correct", "prepare", "rectify", "sim", "threads", "train"]
+    targets = sorted(p.stem for p in (ROOT / "conf" / "target").glob("*.yaml"))
+    assert {"correct", "prepare", "rectify", "sim", "train"} <= set(targets)
+    assert groups("bench")["target"] == targets
     assert run_app("bench", [], monkeypatch) == 2
     assert "error: give target=<name>, one of ['correct'" in capsys.readouterr().err
 
