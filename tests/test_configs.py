@@ -103,7 +103,8 @@ def test_bench_needs_a_target():
 
     cfg = compose_config("bench")
     assert cfg.get("target") is None
-    with pytest.raises(UserError, match=r"give target=<name>, one of \['correct', 'prepare'"):
+    targets = sorted(p.stem for p in (ROOT / "conf" / "target").glob("*.yaml"))
+    with pytest.raises(UserError, match=re.escape(f"give target=<name>, one of {targets}")):
         run_benchmark(cfg)
 
 
