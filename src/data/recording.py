@@ -49,6 +49,7 @@ def open_recording(
     readout_s: float | None = None,
     timeshift_cam_imu_s: float | None = None,
     whu_layout=None,
+    require_row_delay: bool = True,
 ) -> Recording:
     """Read a recording of any supported layout.
 
@@ -62,6 +63,8 @@ def open_recording(
         row_delay_s, readout_s, timeshift_cam_imu_s: overrides of the calibration's
             (:meth:`RsCamera.with_overrides`).
         whu_layout: WHU only: a ``WhuLayout`` / mapping / YAML path (default conf/data/whu.yaml).
+        require_row_delay: refuse a camera without a row delay (False: the calibration, which
+            estimates it, reads such recordings; ``camera.row_delay_s`` is then None).
 
     Raises:
         RecordingError: an unknown layout, a missing or malformed file (named, with its line),
@@ -84,7 +87,7 @@ def open_recording(
     else:
         raise RecordingError(f"format must be auto or one of {list(FORMATS)}, got {format!r}")
     cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s)
-    if cam.row_delay_s is None:
+    if cam.row_delay_s is None and require_row_delay:
         raise RecordingError(
             f"{cam.source}: no rolling-shutter row delay: add line_delay (s per row), "
             "row_delay_s or readout_s (s for the whole image) to the camera, or give "

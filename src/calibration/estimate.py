@@ -1,0 +1,881 @@
+"""Estimate a recording's camera-IMU time offset, line delay and readout direction, gyro bias
+and (when not given) the IMU-to-camera rotation from its images and gyroscope alone.
+
+Stages (``docs/calibration.md`` describes the method and what it is based on):
+
+1. **tracks**: corners tracked between consecutive frames (``src.calibration.tracks``), turned
+   into unit rays by the camera model (``src.calibration.model.bearings``).
+2. **coarse**: per frame pair the rotation that best explains its tracks (robust Kabsch), against
+   the gyroscope's rotation between the two frames for every offset of a grid over
+   ``offset_range_s`` (and, without ``T_cam_imu``, for each of the 48 signed axis permutations):
+   the offset and axes whose gyro rotations match the image rotations best.
+3. **line delay**: the point cost (``src.calibration.model``) over a grid of signed line delays
+   from the frame interval bottom-to-top to the frame interval top-to-bottom.
+4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay, bias and
+   (axes estimated) a small rotation, from the best grid point.
+5. **uncertainty**: a cluster-robust sandwich covariance (frame pairs as clusters) at the
+   estimate, and the same refinement of offset and line delay in windows of ``window_s``: their
+   spread, and with ``drift_min_span_s`` of recording a fitted clock drift.
+
+Each unknown is reported with its uncertainty or refused with the reason (``refused``); a
+recording that determines none of them (no motion, a gyroscope that does not match the images,
+too few frames) raises :class:`CalibrationError`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.optimize import least_squares
+
+from src.calibration.model import (
+    DIRECTIONS,
+    Problem,
+    Timing,
+    axis_candidates,
+    build_problem,
+    shift_from_tau,
+    small_rotation,
+    tau_from_shift,
+)
+from src.calibration.tracks import TrackOptions, Tracks, read_frame, track_frames
+from src.data.prepare.row_poses import coverage_drops
+from src.formats.recording import Recording
+from src.formats.sensor import line_delay_s, readout_time_s
+from src.utils.errors import UserError
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "CalibOptions",
+    "Calibration",
+    "CalibrationError",
+    "calibrate_recording",
+    "estimate_from_tracks",
+    "stated_timing",
+]
+
+
+class CalibrationError(UserError):
+    """The recording cannot determine its calibration; the message says which part and why."""
+
+
+@dataclass(frozen=True)
+class CalibOptions:
+    """Settings of the estimation (``conf/calibrate.yaml`` documents each).
+
+    Attributes:
+        offset_range_s: the offset is searched in ``stated +- offset_range_s``.
+        coarse_step_s: grid step of the coarse offset search.
+        line_delay_steps: grid points of the signed line delay search.
+        estimate_line_delay: estimate the line delay and direction (else the stated ones).
+        estimate_bias: estimate the gyro bias (else 0).
+        estimate_rotation: ``auto`` (only without ``T_cam_imu``), ``true`` (search the 48 axis
+            permutations and refine) or ``false`` (use ``T_cam_imu``; refused without it).
+        frames: at most this many frames (evenly spread blocks; None = all).
+        first_frame: the first frame used.
+        window_s: length of the windows of the per-window estimates.
+        min_window_pairs: fewest frame pairs of a window.
+        drift_min_span_s: a drift is fitted when the windows span at least this long.
+        min_pairs: fewest usable frame pairs.
+        min_points: fewest tracked points of a usable pair.
+        min_motion_px: fewest pixels of image rotation per frame (median) to calibrate at all.
+        min_explained: least share of the image rotation the gyroscope must explain.
+        loss_scale_px: scale of the Cauchy loss (pixels).
+        max_offset_sigma_s: an offset less certain than this is refused.
+        max_line_delay_rel_sigma: a line delay whose uncertainty exceeds this share of it is
+            refused.
+        max_bias_sigma: a bias less certain than this (rad/s, any axis) is refused.
+        min_cost_depth: an offset whose cost curve dips less than this share below its median
+            (or with a second minimum this close) is refused.
+        model: ``rotation``, ``epipolar`` or ``auto`` (epipolar when its median residual is
+            below ``translation_ratio`` times the rotation cost's: the camera translates).
+        translation_ratio: see ``model``.
+        stamp_row: the stamps' row (None: the recording's).
+        exposure_ms: exposure for ``stamp_row=exposure_start`` when the recording lists none.
+        tracker: :class:`~src.calibration.tracks.TrackOptions`.
+    """
+
+    offset_range_s: float = 0.1
+    coarse_step_s: float = 0.001
+    line_delay_steps: int = 41
+    estimate_line_delay: bool = True
+    estimate_bias: bool = True
+    estimate_rotation: str = "auto"
+    frames: int | None = None
+    first_frame: int = 0
+    window_s: float = 3.0
+    min_window_pairs: int = 8
+    drift_min_span_s: float = 10.0
+    min_pairs: int = 5
+    min_points: int = 15
+    min_motion_px: float = 0.5
+    min_explained: float = 0.5
+    loss_scale_px: float = 1.0
+    max_offset_sigma_s: float = 0.025
+    max_line_delay_rel_sigma: float = 0.15
+    max_bias_sigma: float = 0.01
+    min_cost_depth: float = 0.02
+    model: str = "auto"
+    translation_ratio: float = 0.6
+    stamp_row: str | None = None
+    exposure_ms: float | None = None
+    tracker: TrackOptions = field(default_factory=TrackOptions)
+
+    def validate(self) -> None:
+        if not (self.offset_range_s > 0 and math.isfinite(self.offset_range_s)):
+            raise CalibrationError(f"offset_range_s must be > 0 s, got {self.offset_range_s}")
+        if not (0 < self.coarse_step_s <= self.offset_range_s):
+            raise CalibrationError(
+                f"coarse_step_s must be in (0, offset_range_s], got {self.coarse_step_s}"
+            )
+        if self.estimate_rotation not in ("auto", "true", "false"):
+            raise CalibrationError(
+                f"estimate_rotation must be auto, true or false, got {self.estimate_rotation!r}"
+            )
+        if self.model not in ("auto", "rotation", "epipolar"):
+            raise CalibrationError(f"model must be auto, rotation or epipolar, got {self.model!r}")
+        if int(self.line_delay_steps) < 3:
+            raise CalibrationError("line_delay_steps must be >= 3")
+        if self.frames is not None and int(self.frames) < 2:
+            raise CalibrationError(f"frames must be >= 2 or null, got {self.frames}")
+
+
+@dataclass
+class Calibration:
+    """The estimate (see :meth:`to_json` for the file's keys).
+
+    Attributes:
+        timeshift_cam_imu_s: ``t_imu = t_cam + shift`` (s) or None (refused).
+        line_delay_s: seconds between rows, or None.
+        readout_direction: ``top_to_bottom`` / ``bottom_to_top`` or None.
+        gyro_bias_rad_s: ``(3,)`` (IMU frame) or None.
+        drift_ppm: clock drift (IMU clock runs ``1 + drift`` as fast) or None.
+        R_cam_imu: ``(3, 3)`` the rotation used (estimated or given).
+        rotation_estimated: whether ``R_cam_imu`` was estimated.
+        uncertainty: one standard deviation per key (None where refused).
+        refused: key -> why the data cannot determine it.
+        windows: per-window estimates.
+        cost_at_estimate, cost_at_stated: mean robust cost (px^2 units, module docstring of
+            ``src.calibration.model``) at the estimate and at the recording's calibration.
+        curves: ``offset`` and ``line_delay`` cost profiles for the figure.
+        stats: counts and diagnostics (frames, pairs, points, motion, explained share...).
+    """
+
+    timeshift_cam_imu_s: float | None
+    line_delay_s: float | None
+    readout_direction: str | None
+    gyro_bias_rad_s: list[float] | None
+    drift_ppm: float | None
+    R_cam_imu: np.ndarray
+    rotation_estimated: bool
+    uncertainty: dict[str, Any]
+    refused: dict[str, str]
+    windows: list[dict[str, Any]]
+    cost_at_estimate: float
+    cost_at_stated: float | None
+    curves: dict[str, dict[str, list[float]]]
+    stats: dict[str, Any]
+    stated: dict[str, Any]
+    options: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        """The content of ``calibration.json``."""
+        return {
+            "timeshift_cam_imu_s": self.timeshift_cam_imu_s,
+            "line_delay_s": self.line_delay_s,
+            "readout_s": None
+            if self.line_delay_s is None
+            else readout_time_s(self.line_delay_s, self.stats["rows"]),
+            "readout_direction": self.readout_direction,
+            "gyro_bias_rad_s": self.gyro_bias_rad_s,
+            "drift_ppm": self.drift_ppm,
+            "R_cam_imu": np.asarray(self.R_cam_imu).tolist(),
+            "rotation_estimated": self.rotation_estimated,
+            "uncertainty": self.uncertainty,
+            "refused": self.refused,
+            "windows": self.windows,
+            "cost_at_estimate": self.cost_at_estimate,
+            "cost_at_stated": self.cost_at_stated,
+            "stated": self.stated,
+            "stats": self.stats,
+            "curves": self.curves,
+            "options": self.options,
+        }
+
+
+# ---- costs ------------------------------------------------------------------------------------
+def _rho(r: torch.Tensor, scale: float) -> torch.Tensor:
+    """Cauchy cost ``scale^2 log(1 + (r / scale)^2)`` of each residual component."""
+    return scale**2 * torch.log1p((r / scale) ** 2)
+
+
+@dataclass
+class Cost:
+    """One cost of the estimation: the residual model (``rotation`` or ``epipolar``,
+    :meth:`src.calibration.model.Problem.residuals`), the Cauchy scale (px) and, for
+    ``epipolar``, the reference translation directions ``(P, 3)`` that fix their signs."""
+
+    model: str
+    scale: float
+    t_ref: torch.Tensor | None = None
+
+    def residuals(self, problem: Problem, timing: Timing) -> torch.Tensor:
+        return problem.residuals(timing, self.model, self.t_ref)
+
+    def mean(self, problem: Problem, timing: Timing) -> float:
+        """Mean Cauchy cost per point (summed over its residual components)."""
+        return float(_rho(self.residuals(problem, timing), self.scale).sum(-1).mean())
+
+    def subset(self, pairs: np.ndarray) -> Cost:
+        t = None if self.t_ref is None else self.t_ref[torch.from_numpy(np.asarray(pairs))]
+        return Cost(self.model, self.scale, t)
+
+
+def epipolar_cost(problem: Problem, timing: Timing, scale: float) -> Cost:
+    """The epipolar :class:`Cost` whose translation signs are those solved at ``timing``."""
+    return Cost("epipolar", scale, problem.translations(problem.predicted(timing)))
+
+
+def stated_timing(rec: Recording, stamp_row: str, exposure_ms=None) -> dict[str, Any]:
+    """The recording's own calibration (what it came with): shift, line delay, direction,
+    rotation (None where it states none)."""
+    cam = rec.camera
+    return {
+        "timeshift_cam_imu_s": float(cam.timeshift_cam_imu_s),
+        "line_delay_s": cam.row_delay_s,
+        "readout_direction": getattr(cam, "readout_direction", "top_to_bottom"),
+        "line_delay_source": cam.row_delay_source if cam.row_delay_s is not None else None,
+        "R_cam_imu": None if cam.T_cam_imu is None else np.asarray(cam.T_cam_imu)[:3, :3].tolist(),
+        "stamp_row": stamp_row,
+    }
+
+
+def _signed(line_delay: float | None, direction: str | None) -> float:
+    if line_delay is None:
+        return 0.0
+    return float(line_delay) if direction != "bottom_to_top" else -float(line_delay)
+
+
+# ---- the parameter vector of the refinement ---------------------------------------------------
+# units: tau ms, s us per row, bias mrad/s, rotation mrad
+_UNITS = {"tau": 1e-3, "s": 1e-6, "bias": 1e-3, "rot": 1e-3}
+
+
+@dataclass
+class _Layout:
+    line_delay: bool
+    bias: bool
+    rot: bool
+
+    def names(self) -> list[str]:
+        out = ["tau"]
+        if self.line_delay:
+            out.append("s")
+        if self.bias:
+            out += ["bias_x", "bias_y", "bias_z"]
+        if self.rot:
+            out += ["rot_x", "rot_y", "rot_z"]
+        return out
+
+    def pack(self, t: Timing, M0: np.ndarray) -> np.ndarray:
+        x = [t.tau / _UNITS["tau"]]
+        if self.line_delay:
+            x.append(t.s / _UNITS["s"])
+        if self.bias:
+            x += list(np.asarray(t.bias) / _UNITS["bias"])
+        if self.rot:
+            x += [0.0, 0.0, 0.0]
+        return np.asarray(x, dtype=np.float64)
+
+    def unpack(self, x: np.ndarray, base: Timing, M0: np.ndarray) -> Timing:
+        i = 0
+        tau = x[i] * _UNITS["tau"]
+        i += 1
+        s = base.s
+        if self.line_delay:
+            s = x[i] * _UNITS["s"]
+            i += 1
+        bias = base.bias
+        if self.bias:
+            bias = x[i : i + 3] * _UNITS["bias"]
+            i += 3
+        M = base.M
+        if self.rot:
+            M = M0 @ small_rotation(x[i : i + 3] * _UNITS["rot"])
+        return Timing(float(tau), float(s), np.asarray(bias, dtype=np.float64), M)
+
+
+def _refine(
+    problem: Problem,
+    start: Timing,
+    layout: _Layout,
+    cost: Cost,
+    s_max: float,
+    tau_bounds: tuple[float, float],
+    max_nfev: int = 60,
+) -> tuple[Timing, Any]:
+    M0 = start.M
+    x0 = layout.pack(start, M0)
+    lo = np.full(len(x0), -np.inf)
+    hi = np.full(len(x0), np.inf)
+    lo[0], hi[0] = tau_bounds[0] / _UNITS["tau"], tau_bounds[1] / _UNITS["tau"]
+    if layout.line_delay:
+        lo[1], hi[1] = -s_max / _UNITS["s"], s_max / _UNITS["s"]
+    fin = np.isfinite(lo) & np.isfinite(hi)
+    pad = 1e-9 * (hi[fin] - lo[fin])
+    x0[fin] = np.clip(x0[fin], lo[fin] + pad, hi[fin] - pad)
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return cost.residuals(problem, layout.unpack(x, start, M0)).reshape(-1).numpy()
+
+    res = least_squares(
+        fun, x0, bounds=(lo, hi), loss="cauchy", f_scale=cost.scale, max_nfev=max_nfev,
+        x_scale=1.0, diff_step=1e-4,
+    )  # fmt: skip
+    return layout.unpack(res.x, start, M0), res
+
+
+def _sandwich(
+    problem: Problem, timing: Timing, layout: _Layout, cost: Cost
+) -> tuple[np.ndarray, np.ndarray]:
+    """Cluster-robust covariance ``(p, p)`` of the packed parameters (frame pairs as clusters) and
+    their standard deviations in SI units, from a central-difference Jacobian."""
+    M0 = timing.M
+    x0 = layout.pack(timing, M0)
+    steps = np.full(len(x0), 1e-3)
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return cost.residuals(problem, layout.unpack(x, timing, M0)).numpy()  # (N, k)
+
+    r0 = fun(x0)
+    J = np.zeros((*r0.shape, len(x0)))
+    for j in range(len(x0)):
+        d = np.zeros_like(x0)
+        d[j] = steps[j]
+        J[..., j] = (fun(x0 + d) - fun(x0 - d)) / (2 * steps[j])
+    z = (r0 / cost.scale) ** 2
+    w = 1.0 / (1.0 + z)  # rho'(z) of the Cauchy loss: IRLS weights
+    Jf = J.reshape(-1, len(x0))
+    wf = w.reshape(-1)
+    bread = (Jf * wf[:, None]).T @ Jf
+    score = (w[..., None] * r0[..., None] * J).sum(1)  # (N, p)
+    pair = problem.pair.numpy()
+    clusters = np.zeros((problem.n_pairs, len(x0)))
+    np.add.at(clusters, pair, score)
+    meat = clusters.T @ clusters
+    try:
+        inv = np.linalg.inv(bread)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(bread)
+    g = problem.n_pairs
+    cov = inv @ meat @ inv * (g / max(g - 1, 1))
+    units = np.array([_UNITS[n.split("_")[0]] for n in layout.names()])
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * units
+    return cov, sd
+
+
+# ---- stages -----------------------------------------------------------------------------------
+def _select_frames(rec: Recording, opts: CalibOptions) -> list[int]:
+    n = len(rec)
+    idx = list(range(int(opts.first_frame), n))
+    if opts.frames is not None and len(idx) > int(opts.frames):
+        idx = idx[: int(opts.frames)]
+    return idx
+
+
+def _coarse(
+    problem: Problem,
+    taus: np.ndarray,
+    candidates: np.ndarray,
+    scale: float,
+) -> dict[str, Any]:
+    """Coarse offset (and axes) search on per-pair rotations (module stage 2)."""
+    vis, med, count = problem.visual_rotations()
+    f = problem.focal_px
+    zero = np.zeros(3)
+    rot_pos = problem.pair_rotations(taus, problem.camera_rates(zero, np.eye(3)))  # (T, P, 3)
+    rot_neg = None
+    costs = np.zeros((len(candidates), len(taus)))
+    good = torch.isfinite(med)
+    for c, M in enumerate(candidates):
+        m = torch.as_tensor(M)
+        if np.linalg.det(M) > 0:
+            pred = rot_pos @ m.T
+        else:
+            if rot_neg is None:
+                rot_neg = problem.pair_rotations(taus, problem.camera_rates(zero, -np.eye(3)))
+            pred = -(rot_neg @ m.T)
+        err = f * (pred - vis[None]).norm(dim=-1)  # (T, P)
+        costs[c] = (_rho(err[:, good], scale)).mean(-1).numpy()
+    best = np.unravel_index(np.argmin(costs), costs.shape)
+    c_best, t_best = int(best[0]), int(best[1])
+    # the gyro rotation at the best offset and how much of the image rotation it explains
+    M = candidates[c_best]
+    if np.linalg.det(M) > 0:
+        pred = rot_pos[t_best] @ torch.as_tensor(M).T
+    else:
+        pred = -(rot_neg[t_best] @ torch.as_tensor(M).T)
+    vis_px = f * vis.norm(dim=-1)
+    err_px = f * (pred - vis).norm(dim=-1)
+    gyro_px = f * pred.norm(dim=-1)
+    explained = 1.0 - float(
+        (err_px[good] ** 2).sum() / max(float((vis_px[good] ** 2).sum()), 1e-12)
+    )
+    per_cand = costs.min(axis=1)
+    order = np.argsort(per_cand)
+    return {
+        "tau": float(taus[t_best]),
+        "M": M,
+        "candidate": c_best,
+        "curve": costs[c_best],
+        "second_candidate_cost": float(per_cand[order[1]]) if len(order) > 1 else None,
+        "best_cost": float(per_cand[order[0]]),
+        "visual_px": vis_px.numpy(),
+        "gyro_px": gyro_px.numpy(),
+        "pair_error_px": err_px.numpy(),
+        "explained": explained,
+        "pair_median_px": med.numpy(),
+        "pair_points": count.numpy(),
+    }
+
+
+def _flatness(curve: np.ndarray) -> float:
+    """Relative depth of the curve's minimum: ``(median - min) / median``."""
+    med = float(np.median(curve))
+    return (med - float(curve.min())) / med if med > 0 else 0.0
+
+
+def _competing_minimum(taus: np.ndarray, curve: np.ndarray, width_s: float) -> float | None:
+    """The lowest local minimum of ``curve`` farther than ``width_s`` from the global one, as
+    its relative excess over the global minimum (None: there is none)."""
+    i0 = int(np.argmin(curve))
+    loc = [
+        i
+        for i in range(1, len(curve) - 1)
+        if curve[i] <= curve[i - 1]
+        and curve[i] <= curve[i + 1]
+        and abs(taus[i] - taus[i0]) > width_s
+    ]
+    if not loc:
+        return None
+    c2 = min(curve[i] for i in loc)
+    return float((c2 - curve[i0]) / max(curve[i0], 1e-12))
+
+
+def estimate_from_tracks(
+    rec: Recording,
+    tracks: Tracks,
+    opts: CalibOptions,
+    progress: Callable[[str], None] | None = None,
+) -> Calibration:
+    """Stages 2-5 of the module docstring on tracked raw pixels of ``rec``.
+
+    Raises:
+        CalibrationError: the recording determines nothing (the message says why).
+    """
+    note = progress or (lambda stage: None)
+    stamp_row = opts.stamp_row or rec.stamp_row
+    cam = rec.camera
+    h = cam.resolution[1]
+    stated = stated_timing(rec, stamp_row, opts.exposure_ms)
+    counts = tracks.counts()
+    usable = np.nonzero(counts >= opts.min_points)[0]
+    stats: dict[str, Any] = {
+        "frames": int(len(np.unique(tracks.pairs))) if len(tracks.pairs) else 0,
+        "pairs_tracked": int(len(tracks.pairs)),
+        "pairs_used": int(len(usable)),
+        "points": int(counts[usable].sum()) if len(usable) else 0,
+        "median_points_per_pair": float(np.median(counts)) if len(counts) else 0.0,
+        "rows": int(h),
+    }
+    if len(usable) < opts.min_pairs:
+        raise CalibrationError(
+            f"{rec.root}: only {len(usable)} frame pairs with >= {opts.min_points} tracked "
+            f"features ({len(tracks.pairs)} pairs tracked, median "
+            f"{stats['median_points_per_pair']:.0f} features each); the calibration needs at "
+            f"least {opts.min_pairs} (more frames, or a textured scene)"
+        )
+    tracks = tracks.subset(usable)
+    problem = build_problem(
+        rec, tracks.pair, tracks.xy_a, tracks.xy_b, tracks.pairs, stamp_row, opts.exposure_ms
+    )
+    frame_dt = problem.frame_dt
+    s_max = line_delay_s(frame_dt, h) if frame_dt > 0 else 0.0
+    scale = float(opts.loss_scale_px)
+
+    # which rotation: given, or searched among the axis permutations
+    want_rot = opts.estimate_rotation == "true" or (
+        opts.estimate_rotation == "auto" and cam.T_cam_imu is None
+    )
+    if not want_rot and cam.T_cam_imu is None:
+        raise CalibrationError(
+            f"{cam.source}: no T_cam_imu and estimate_rotation=false; give the camera-IMU "
+            "rotation or let the calibration estimate it (estimate_rotation=auto)"
+        )
+    candidates = axis_candidates() if want_rot else np.asarray(cam.T_cam_imu)[None, :3, :3]
+
+    # ---- coarse offset -----------------------------------------------------------------------
+    note("coarse")
+    stated_s = _signed(stated["line_delay_s"], stated["readout_direction"])
+    tau_stated = tau_from_shift(stated["timeshift_cam_imu_s"], stated_s, rec, stamp_row,
+                                opts.exposure_ms)  # fmt: skip
+    half_readout = 0.5 * abs(s_max) * (h - 1)
+    lo = tau_stated - stated_s * 0.5 * (h - 1) * 0 - opts.offset_range_s - half_readout
+    hi = tau_stated + opts.offset_range_s + half_readout
+    taus = np.arange(lo, hi + 0.5 * opts.coarse_step_s, opts.coarse_step_s)
+    coarse = _coarse(problem, taus, candidates, scale)
+    stats.update(
+        motion_px_per_frame=float(np.median(coarse["visual_px"])),
+        gyro_px_per_frame=float(np.median(coarse["gyro_px"])),
+        explained=coarse["explained"],
+        coarse_offset_depth=_flatness(coarse["curve"]),
+    )
+    if stats["motion_px_per_frame"] < opts.min_motion_px:
+        raise CalibrationError(
+            f"{rec.root}: no motion to calibrate from: the image turns "
+            f"{stats['motion_px_per_frame']:.2f} px per frame (median over "
+            f"{len(usable)} frame pairs), below min_motion_px={opts.min_motion_px}; record "
+            "while turning the camera"
+        )
+    if stats["gyro_px_per_frame"] < opts.min_motion_px:
+        raise CalibrationError(
+            f"{rec.imu.source}: the gyroscope shows almost no rotation "
+            f"({stats['gyro_px_per_frame']:.2f} px per frame) while the image moves "
+            f"{stats['motion_px_per_frame']:.2f} px per frame: too little rotation to calibrate "
+            "(a translating camera), or a gyroscope of another recording"
+        )
+    if coarse["explained"] < opts.min_explained:
+        raise CalibrationError(
+            f"{rec.imu.source}: the gyroscope does not match the images: at its best offset "
+            f"and axes it explains {100 * max(coarse['explained'], 0):.0f}% of the image "
+            f"rotation (min_explained={opts.min_explained:.0%}); is it this recording's IMU, and "
+            "is the scene far enough for the motion to be mostly a rotation?"
+        )
+    refused: dict[str, str] = {}
+    if want_rot and coarse["second_candidate_cost"] is not None:
+        margin = coarse["second_candidate_cost"] / max(coarse["best_cost"], 1e-12) - 1.0
+        stats["axes_margin"] = float(margin)
+        if margin < 0.05:
+            refused["R_cam_imu"] = (
+                f"two axis assignments explain the motion almost equally well (costs within "
+                f"{100 * margin:.1f}%): the recording turns about too few axes"
+            )
+
+    # ---- line delay grid ---------------------------------------------------------------------
+    note("line_delay")
+    rot_cost = Cost("rotation", scale)
+    zero = np.zeros(3)
+    start = Timing(coarse["tau"], 0.0, zero, coarse["M"])
+    s_grid = np.linspace(-s_max, s_max, int(opts.line_delay_steps))
+    grid_cost = None
+    if opts.estimate_line_delay:
+        grid_cost = np.array([rot_cost.mean(problem, replace(start, s=float(v))) for v in s_grid])
+        start = replace(start, s=float(s_grid[int(np.argmin(grid_cost))]))
+    else:
+        start = replace(start, s=stated_s)
+
+    # ---- refinement: the rotation cost, then (translation) the epipolar one --------------------
+    note("refine")
+    tau_bounds = (float(taus[0]), float(taus[-1]))
+    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=want_rot)
+    est, res = _refine(problem, start, layout, rot_cost, s_max, tau_bounds)
+    if grid_cost is not None:
+        # the other direction, when its best grid point is nearly as good
+        other = s_grid < 0 if est.s >= 0 else s_grid > 0
+        if other.any() and grid_cost[other].min() < 1.1 * grid_cost.min():
+            mirror = replace(est, s=float(s_grid[other][np.argmin(grid_cost[other])]))
+            alt, res_alt = _refine(problem, mirror, layout, rot_cost, s_max, tau_bounds)
+            if res_alt.cost < res.cost:
+                est, res = alt, res_alt
+    _, sd_rot = _sandwich(problem, est, layout, rot_cost)
+    sigma = dict(zip(layout.names(), sd_rot, strict=True))
+    med_rot = float(rot_cost.residuals(problem, est).norm(dim=-1).median())
+    epi = epipolar_cost(problem, est, scale)
+    med_epi = float(epi.residuals(problem, est).abs().median())
+    stats.update(median_residual_rotation_px=med_rot, median_residual_epipolar_px=med_epi)
+    use_epi = opts.model == "epipolar" or (
+        opts.model == "auto" and med_epi < opts.translation_ratio * med_rot
+    )
+    cost = epi if use_epi else rot_cost
+    stats["model"] = cost.model
+    if use_epi:
+        # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
+        # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
+        layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=want_rot)
+        est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
+        _, sd = _sandwich(problem, est, layout, epi)
+        sigma.update(dict(zip(layout.names(), sd, strict=True)))
+    cost_est = cost.mean(problem, est)
+    note("uncertainty")
+    shift = shift_from_tau(est.tau, est.s, rec, stamp_row, opts.exposure_ms)
+    # shift = tau - mean(o) - |s| c: tau's and the line delay's uncertainty combined
+    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
+    sig_shift = math.hypot(sigma["tau"], c_eff * sigma.get("s", 0.0))
+
+    # ---- cost profiles for the figure ---------------------------------------------------------
+    curves = {
+        "offset": {
+            "timeshift_s": [float(x) for x in taus - (est.tau - shift)],
+            "cost": [float(x) for x in coarse["curve"]],
+            "what": "coarse stage: per-pair image rotation vs gyro rotation",
+        }
+    }
+    at0 = None
+    if grid_cost is not None:
+        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_grid]
+        curves["line_delay"] = {
+            "signed_line_delay_s": [float(x) for x in s_grid],
+            "cost": [float(x) for x in prof],
+            "what": f"{cost.model} cost, other unknowns at the estimate",
+        }
+        at0 = cost.mean(problem, replace(est, s=0.0))
+
+    # ---- windows -----------------------------------------------------------------------------
+    note("windows")
+    windows = _windows(rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row)
+
+    # ---- what the data determines --------------------------------------------------------------
+    depth = stats["coarse_offset_depth"]
+    uncertainty: dict[str, Any] = {}
+    if depth < opts.min_cost_depth:
+        refused["timeshift_cam_imu_s"] = (
+            f"the cost changes only {100 * depth:.1f}% over the offsets searched: the motion "
+            "does not fix the offset"
+        )
+    elif sig_shift > opts.max_offset_sigma_s:
+        refused["timeshift_cam_imu_s"] = (
+            f"uncertainty {sig_shift * 1e3:.1f} ms exceeds max_offset_sigma_s="
+            f"{opts.max_offset_sigma_s * 1e3:g} ms"
+        )
+    else:
+        comp = _competing_minimum(taus, coarse["curve"], max(5 * opts.coarse_step_s, 0.01))
+        stats["competing_minimum"] = comp
+        if comp is not None and comp < opts.min_cost_depth:
+            refused["timeshift_cam_imu_s"] = (
+                f"two offsets explain the motion equally well (a second minimum of the cost "
+                f"within {100 * comp:.1f}%)"
+            )
+    if "timeshift_cam_imu_s" in refused:
+        raise CalibrationError(f"{rec.root}: camera-IMU offset: {refused['timeshift_cam_imu_s']}")
+    uncertainty["timeshift_cam_imu_s"] = sig_shift
+
+    ld = abs(est.s) if opts.estimate_line_delay else stated["line_delay_s"]
+    direction = est.direction if opts.estimate_line_delay else stated["readout_direction"]
+    if opts.estimate_line_delay:
+        sig_s = float(sigma["s"])
+        uncertainty["line_delay_s"] = sig_s
+        gain = (at0 - cost_est) / max(at0, 1e-12) if at0 is not None else 0.0
+        stats["line_delay_cost_gain"] = float(gain)
+        if sig_s > opts.max_line_delay_rel_sigma * max(ld, 1e-12):
+            refused["line_delay_s"] = (
+                f"undetermined: {ld * 1e6:.2f} +- {sig_s * 1e6:.2f} us per row (readout "
+                f"{readout_time_s(ld, h) * 1e3:.1f} +- {readout_time_s(sig_s, h) * 1e3:.1f} ms, "
+                f"relative uncertainty above max_line_delay_rel_sigma="
+                f"{opts.max_line_delay_rel_sigma:g}); the cost changes {100 * gain:.1f}% from "
+                "readout 0 to the estimate: too little rotation during the readouts"
+            )
+            refused["readout_direction"] = "the line delay is undetermined"
+            ld, direction = None, None
+        elif ld < 3 * sig_s:
+            refused["readout_direction"] = (
+                f"the line delay {ld * 1e6:.2f} us is within 3 sigma of 0 ({sig_s * 1e6:.2f} us)"
+            )
+            direction = None
+    bias = [float(x) for x in est.bias] if opts.estimate_bias else None
+    if opts.estimate_bias:
+        sb = [float(sigma[f"bias_{a}"]) for a in "xyz"]
+        uncertainty["gyro_bias_rad_s"] = sb
+        if max(sb) > opts.max_bias_sigma:
+            refused["gyro_bias_rad_s"] = (
+                f"uncertainty {max(sb) * 1e3:.2f} mrad/s exceeds max_bias_sigma="
+                f"{opts.max_bias_sigma * 1e3:g} mrad/s"
+            )
+            bias = None
+    if want_rot:
+        uncertainty["R_cam_imu_rad"] = [float(sigma[f"rot_{a}"]) for a in "xyz"]
+
+    drift, sig_drift, why = _drift(windows, opts)
+    uncertainty["drift_ppm"] = sig_drift
+    if drift is None:
+        refused["drift_ppm"] = why
+
+    # ---- the stated calibration's cost ---------------------------------------------------------
+    cost_stated = None
+    if stated["line_delay_s"] is not None and cam.T_cam_imu is not None:
+        st = Timing(tau_stated, stated_s, np.zeros(3), np.asarray(cam.T_cam_imu)[:3, :3])
+        cost_stated = cost.mean(problem, st)
+    stats.update(
+        optimizer={"nfev": int(res.nfev), "status": int(res.status)},
+        axes_candidate=int(coarse["candidate"]) if want_rot else None,
+        bias_from="rotation cost",
+    )
+    return Calibration(
+        timeshift_cam_imu_s=shift,
+        line_delay_s=None if ld is None else float(ld),
+        readout_direction=direction,
+        gyro_bias_rad_s=bias,
+        drift_ppm=drift,
+        R_cam_imu=est.M,
+        rotation_estimated=want_rot,
+        uncertainty=uncertainty,
+        refused=refused,
+        windows=windows,
+        cost_at_estimate=cost_est,
+        cost_at_stated=cost_stated,
+        curves=curves,
+        stats=stats,
+        stated=stated,
+        options=asdict(opts),
+    )
+
+
+def _windows(
+    rec: Recording,
+    problem: Problem,
+    est: Timing,
+    cost: Cost,
+    s_max: float,
+    tau_bounds: tuple[float, float],
+    opts: CalibOptions,
+    stamp_row: str,
+) -> list[dict[str, Any]]:
+    """Offset and line delay refined in windows of ``window_s`` (bias and rotation fixed at the
+    global estimate)."""
+    ref = int(rec.frame_ns[0])
+    t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
+    span = float(t_pair[-1] - t_pair[0]) if len(t_pair) else 0.0
+    n_win = max(1, int(round(span / opts.window_s)))
+    edges = np.linspace(t_pair[0], t_pair[-1] + 1e-9, n_win + 1)
+    out = []
+    layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=False)
+    taus = np.arange(tau_bounds[0], tau_bounds[1] + 1e-12, opts.coarse_step_s)
+    for w in range(n_win):
+        sel = np.nonzero((t_pair >= edges[w]) & (t_pair < edges[w + 1]))[0]
+        entry: dict[str, Any] = {
+            "start_s": float(edges[w]),
+            "end_s": float(edges[w + 1]),
+            "pairs": int(len(sel)),
+        }
+        if len(sel) < opts.min_window_pairs:
+            entry["refused"] = f"{len(sel)} frame pairs < min_window_pairs={opts.min_window_pairs}"
+            out.append(entry)
+            continue
+        sub, sub_cost = problem.subset(sel), cost.subset(sel)
+        # the window's own coarse curve: is its offset determined at all?
+        depth = _flatness(_coarse(sub, taus, est.M[None], sub_cost.scale)["curve"])
+        entry["offset_cost_depth"] = depth
+        if n_win == 1:
+            t_w = est
+        else:
+            t_w, _ = _refine(sub, est, layout, sub_cost, s_max, tau_bounds, max_nfev=30)
+        _, sd = _sandwich(sub, t_w, layout, sub_cost)
+        sig = dict(zip(layout.names(), sd, strict=True))
+        entry.update(
+            timeshift_cam_imu_s=shift_from_tau(t_w.tau, t_w.s, rec, stamp_row, opts.exposure_ms),
+            timeshift_sigma_s=float(sig["tau"]),
+            mid_s=float(0.5 * (edges[w] + edges[w + 1])),
+        )
+        if opts.estimate_line_delay:
+            entry.update(signed_line_delay_s=float(t_w.s), line_delay_sigma_s=float(sig["s"]))
+        if depth < opts.min_cost_depth:
+            entry["refused"] = (
+                f"the offset cost changes only {100 * depth:.1f}% over the offsets searched"
+            )
+        out.append(entry)
+    return out
+
+
+def _drift(windows: list[dict[str, Any]], opts: CalibOptions) -> tuple[Any, Any, str]:
+    ok = [w for w in windows if "refused" not in w and "timeshift_cam_imu_s" in w]
+    if len(ok) < 3:
+        return None, None, f"{len(ok)} windows with a determined offset (a drift needs >= 3)"
+    t = np.array([w["mid_s"] for w in ok])
+    y = np.array([w["timeshift_cam_imu_s"] for w in ok])
+    s = np.array([max(w["timeshift_sigma_s"], 1e-7) for w in ok])
+    if t.max() - t.min() < opts.drift_min_span_s:
+        return (
+            None,
+            None,
+            f"the windows span {t.max() - t.min():.1f} s < drift_min_span_s="
+            f"{opts.drift_min_span_s:g} s",
+        )
+    A = np.stack([np.ones_like(t), t - t.mean()], 1) / s[:, None]
+    coef, *_ = np.linalg.lstsq(A, y / s, rcond=None)
+    cov = np.linalg.inv(A.T @ A)
+    return float(coef[1] * 1e6), float(math.sqrt(cov[1, 1]) * 1e6), ""
+
+
+def _check_imu(rec: Recording, frames: list[int], opts: CalibOptions) -> list[int]:
+    """The frames whose search window the IMU covers (the others are left out, said once)."""
+    if rec.imu is None or len(rec.imu.ns) < 2:
+        raise CalibrationError(f"{rec.root}: the recording has no IMU samples to calibrate with")
+    ref = int(rec.frame_ns[0])
+    t = (rec.frame_ns[frames] - ref) * 1e-9
+    frame_dt = float(np.median(np.diff(rec.frame_ns))) * 1e-9 if len(rec) > 1 else 0.0
+    imu_s = (rec.imu.ns - ref) * 1e-9 - rec.camera.timeshift_cam_imu_s
+    reach = opts.offset_range_s + 2 * frame_dt
+    reasons = coverage_drops(t - reach, t + reach, imu_s, 0.05, "IMU")
+    keep = [f for f, r in zip(frames, reasons, strict=True) if r is None]
+    if len(keep) < len(frames):
+        log.warning(
+            f"{len(frames) - len(keep)} of {len(frames)} frames left out: the IMU does not cover "
+            f"them +- {reach * 1e3:.0f} ms (offset_range_s + 2 frames)"
+        )
+    return keep
+
+
+def calibrate_recording(
+    rec: Recording,
+    opts: CalibOptions | None = None,
+    frames: list[int] | None = None,
+    progress: bool = True,
+) -> Calibration:
+    """Track the frames of ``rec`` and estimate its calibration (module docstring).
+
+    Args:
+        rec: the recording (its row delay may be unknown).
+        opts: the settings.
+        frames: the frame indices to use (None: :attr:`CalibOptions.frames` from
+            :attr:`CalibOptions.first_frame`).
+        progress: show a progress bar.
+
+    Raises:
+        CalibrationError: the recording determines nothing (the message says why).
+    """
+    from tqdm import tqdm
+
+    opts = opts or CalibOptions()
+    opts.validate()
+    frames = _select_frames(rec, opts) if frames is None else list(frames)
+    if len(frames) < opts.min_pairs + 1:
+        raise CalibrationError(
+            f"{rec.root}: {len(frames)} frames; the calibration needs at least "
+            f"{opts.min_pairs + 1} consecutive frames (min_pairs={opts.min_pairs} frame pairs)"
+        )
+    frames = _check_imu(rec, frames, opts)
+    if len(frames) < opts.min_pairs + 1:
+        raise CalibrationError(
+            f"{rec.imu.source}: the IMU covers only {len(frames)} frames (with the offset search "
+            f"range +-{opts.offset_range_s * 1e3:g} ms); at least {opts.min_pairs + 1} needed"
+        )
+    bar = tqdm(total=len(frames), desc="calibrate: track", unit="frame", disable=not progress)
+    tracks = track_frames(((i, read_frame(rec, i)) for i in frames), opts.tracker,
+                          progress=bar.update)  # fmt: skip
+    bar.close()
+    stages = tqdm(total=5, desc="calibrate: estimate", disable=not progress)
+
+    def note(stage: str) -> None:
+        stages.set_postfix_str(stage)
+        stages.update(1)
+
+    try:
+        return estimate_from_tracks(rec, tracks, opts, progress=note)
+    finally:
+        stages.close()
