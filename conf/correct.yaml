@@ -56,6 +56,16 @@ ref_row: first
 row_delay_s: null
 readout_s: null
 timeshift_cam_imu: null
+# top_to_bottom | bottom_to_top (null = the calibration's: top_to_bottom unless it says otherwise)
+readout_direction: null
+# the timing used: stated (the calibration / overrides above) | estimate (python -m src.calibrate
+# on the recording first, its estimate replaces them) | check (estimate on a few windows, warn
+# when the stated values are > 3 sigma off) | auto (check when it costs <= 10% of the run, else
+# stated); docs/calibration.md
+timing: auto
+# settings of the estimate (keys of conf/calibrate.yaml) and of the check (check_windows,
+# check_frames, check_sigmas, check_budget), e.g. calibration.offset_range_s=0.2
+calibration: {}
 
 # output camera. network/smarsc: the checkpoint's training camera (size and intrinsics fixed by
 # it). gyro: size [W, H] (null = the raw size) and intrinsics [fx, fy, cx, cy] (null = OpenCV's
@@ -78,4 +88,8 @@ video: false
 export: null
 # simulated recordings only: PSNR / SSIM / EPE against the simulator's truth in summary.json
 score: false
+# quality without ground truth on tracked features (gyro residual at the timing used and at
+# readout 0, homography residual of input and corrected frames, paired differences with a
+# bootstrap interval) in summary.json; docs/calibration.md
+quality: false
 progress: true

@@ -35,7 +35,6 @@ import torch
 from scipy.optimize import least_squares
 
 from src.calibration.model import (
-    DIRECTIONS,
     Problem,
     Timing,
     axis_candidates,
@@ -239,7 +238,8 @@ class Cost:
 
 
 def epipolar_cost(problem: Problem, timing: Timing, scale: float) -> Cost:
-    """The epipolar :class:`Cost` whose translation signs are those solved at ``timing``."""
+    """The epipolar :class:`Cost` whose translation directions' signs are those solved at
+    ``timing``."""
     return Cost("epipolar", scale, problem.translations(problem.predicted(timing)))
 
 
@@ -488,9 +488,9 @@ def estimate_from_tracks(
     counts = tracks.counts()
     usable = np.nonzero(counts >= opts.min_points)[0]
     stats: dict[str, Any] = {
-        "frames": int(len(np.unique(tracks.pairs))) if len(tracks.pairs) else 0,
-        "pairs_tracked": int(len(tracks.pairs)),
-        "pairs_used": int(len(usable)),
+        "frames": len(np.unique(tracks.pairs)) if len(tracks.pairs) else 0,
+        "pairs_tracked": len(tracks.pairs),
+        "pairs_used": len(usable),
         "points": int(counts[usable].sum()) if len(usable) else 0,
         "median_points_per_pair": float(np.median(counts)) if len(counts) else 0.0,
         "rows": int(h),
@@ -620,12 +620,23 @@ def estimate_from_tracks(
     sig_shift = math.hypot(sigma["tau"], c_eff * sigma.get("s", 0.0))
 
     # ---- cost profiles for the figure ---------------------------------------------------------
+    near = max(0.005, 5 * sig_shift)
+    prof_tau = np.unique(
+        np.concatenate(
+            [np.linspace(taus[0], taus[-1], 41), est.tau + np.linspace(-near, near, 21)]
+        ).clip(taus[0], taus[-1])
+    )
     curves = {
         "offset": {
+            "timeshift_s": [float(x) for x in prof_tau - (est.tau - shift)],
+            "cost": [cost.mean(problem, replace(est, tau=float(x))) for x in prof_tau],
+            "what": f"{cost.model} cost, other unknowns at the estimate",
+        },
+        "offset_coarse": {
             "timeshift_s": [float(x) for x in taus - (est.tau - shift)],
             "cost": [float(x) for x in coarse["curve"]],
-            "what": "coarse stage: per-pair image rotation vs gyro rotation",
-        }
+            "what": "coarse stage: per-pair image rotation vs gyro rotation (line delay 0)",
+        },
     }
     at0 = None
     if grid_cost is not None:
@@ -751,7 +762,7 @@ def _windows(
     ref = int(rec.frame_ns[0])
     t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
     span = float(t_pair[-1] - t_pair[0]) if len(t_pair) else 0.0
-    n_win = max(1, int(round(span / opts.window_s)))
+    n_win = max(1, round(span / opts.window_s))
     edges = np.linspace(t_pair[0], t_pair[-1] + 1e-9, n_win + 1)
     out = []
     layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=False)
@@ -761,7 +772,7 @@ def _windows(
         entry: dict[str, Any] = {
             "start_s": float(edges[w]),
             "end_s": float(edges[w + 1]),
-            "pairs": int(len(sel)),
+            "pairs": len(sel),
         }
         if len(sel) < opts.min_window_pairs:
             entry["refused"] = f"{len(sel)} frame pairs < min_window_pairs={opts.min_window_pairs}"

@@ -44,6 +44,7 @@ __all__ = [
     "axis_candidates",
     "bearings",
     "build_problem",
+    "problem_from_rays",
     "shift_from_tau",
     "tau_from_shift",
 ]
@@ -204,14 +205,16 @@ class Problem:
         """IMU-clock times of every point in its two frames."""
         return self.base_a + tau + s * self.y_a, self.base_b + tau + s * self.y_b
 
-    def predicted(self, timing: Timing) -> torch.Tensor:
-        """``(N, 3)`` the ray ``f_b`` rotated into frame ``a``'s camera at the point's time by
-        the gyroscope: ``Q(t_a)^T Q(t_b) f_b``."""
+    def _orientations(self, timing: Timing) -> tuple[torch.Tensor, torch.Tensor]:
         w = self.camera_rates(timing.bias, timing.M)
         q = sample_orientations(self.imu_t, w)
         t_a, t_b = self.point_times(timing.tau, timing.s)
-        qa = orientations_at(t_a, self.imu_t, w, q)
-        qb = orientations_at(t_b, self.imu_t, w, q)
+        return orientations_at(t_a, self.imu_t, w, q), orientations_at(t_b, self.imu_t, w, q)
+
+    def predicted(self, timing: Timing) -> torch.Tensor:
+        """``(N, 3)`` the ray ``f_b`` rotated into frame ``a``'s camera at the point's time by
+        the gyroscope: ``Q(t_a)^T Q(t_b) f_b``."""
+        qa, qb = self._orientations(timing)
         return (qa.transpose(-1, -2) @ (qb @ self.f_b[:, :, None]))[:, :, 0]
 
     def residuals(
@@ -225,27 +228,28 @@ class Problem:
         (:meth:`translations`, signs aligned with ``t_ref (P, 3)``): what is left when each pair
         may also translate, by any amount, at any depth.
         """
-        p = self.predicted(timing)
+        if model not in ("rotation", "epipolar"):
+            raise ValueError(f"residuals: model must be rotation or epipolar, got {model!r}")
+        qa, qb = self._orientations(timing)
+        p = (qa.transpose(-1, -2) @ (qb @ self.f_b[:, :, None]))[:, :, 0]
         if model == "rotation":
             return self.focal_px * torch.stack([(p * self.e1).sum(-1), (p * self.e2).sum(-1)], -1)
-        if model != "epipolar":
-            raise ValueError(f"residuals: model must be rotation or epipolar, got {model!r}")
         t = self.translations(p, t_ref)
-        return self.focal_px * self._epipolar(p, t)[:, None]
+        return self.focal_px * self._epipolar(p, t[self.pair])[:, None]
 
     def _epipolar(self, p: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        n = torch.cross(t[self.pair], p, dim=-1)
-        return (self.f_a * n).sum(-1) / n.norm(dim=-1).clamp(min=1e-9)
+        n = torch.cross(t, p, dim=-1)
+        return (self.f_a * n).sum(-1) / n.norm(dim=-1).clamp(min=1e-12)
 
     def translations(
         self, p: torch.Tensor, t_ref: torch.Tensor | None = None, iters: int = 3,
         scale_px: float = 1.0,
     ) -> torch.Tensor:  # fmt: skip
         """``(P, 3)`` unit translation direction of every pair that best puts ``f_a`` on the
-        epipolar planes of the predicted rays ``p (N, 3)``: the eigenvector of the smallest
-        eigenvalue of ``sum_j w_j c_j c_j^T`` (``c_j = p_j x f_a,j``; ``w_j`` Sampson-style
-        normalisation and Cauchy weights, reweighted ``iters`` times), sign-aligned with
-        ``t_ref``."""
+        epipolar planes of the predicted rays ``p (N, 3)``: the eigenvector
+        of the smallest eigenvalue of ``sum_j w_j c_j c_j^T`` (``c_j = p_j x f_a,j``; ``w_j``
+        Sampson-style normalisation and Cauchy weights, reweighted ``iters`` times),
+        sign-aligned with ``t_ref``."""
         c = torch.cross(p, self.f_a, dim=-1)
         n_p = self.n_pairs
         w = torch.ones(len(c), dtype=c.dtype)
@@ -324,11 +328,32 @@ def build_problem(
     stamp_row: str,
     exposure_ms: float | None = None,
 ) -> Problem:
-    """The :class:`Problem` of tracked raw pixels of ``rec`` (``src.calibration.tracks``).
+    """The :class:`Problem` of tracked raw pixels of ``rec`` (``src.calibration.tracks``): rays
+    from the camera model, capture rows the pixels' rows. Needs ``rec.imu``."""
+    cam = rec.camera
+    return problem_from_rays(
+        rec, pair, bearings(cam, xy_a), bearings(cam, xy_b), xy_a[:, 1], xy_b[:, 1],
+        pair_frames, stamp_row, exposure_ms,
+    )  # fmt: skip
 
-    Needs ``rec.imu``. The per-frame deviation ``d`` of the stamp's offset is taken at any line
-    delay: it does not depend on it (it comes from per-frame exposures only).
-    """
+
+def problem_from_rays(
+    rec: Recording,
+    pair: np.ndarray,
+    f_a: np.ndarray,
+    f_b: np.ndarray,
+    row_a: np.ndarray,
+    row_b: np.ndarray,
+    pair_frames: np.ndarray,
+    stamp_row: str,
+    exposure_ms: float | None = None,
+    focal_px: float | None = None,
+) -> Problem:
+    """The :class:`Problem` of points given by their unit rays ``(N, 3)`` and raw capture rows
+    ``(N,)`` (e.g. points tracked in undistorted frames, their rows from the resampling's
+    ``raw_row``). The per-frame deviation ``d`` of the stamp's offset does not depend on the
+    line delay (it comes from per-frame exposures only). ``focal_px``: pixels per radian of the
+    residuals (default: the raw camera's mean focal length)."""
     cam = rec.camera
     h = cam.resolution[1]
     c = 0.5 * (h - 1)
@@ -336,19 +361,22 @@ def build_problem(
     stamps = (rec.frame_ns - ref).astype(np.float64) * 1e-9
     o = _mean_offset(rec, 1e-5, stamp_row, exposure_ms)
     dev = stamps + (o - o.mean())
-    f_a, f_b = bearings(cam, xy_a), bearings(cam, xy_b)
-    ok = np.isfinite(f_a).all(1) & np.isfinite(f_b).all(1)
-    pair, xy_a, xy_b, f_a, f_b = pair[ok], xy_a[ok], xy_b[ok], f_a[ok], f_b[ok]
+    ok = np.isfinite(f_a).all(1) & np.isfinite(f_b).all(1) & np.isfinite(row_a) & np.isfinite(row_b)
+    pair, f_a, f_b, row_a, row_b = pair[ok], f_a[ok], f_b[ok], row_a[ok], row_b[ok]
     e1, e2 = _tangent_basis(f_a)
     fa_idx, fb_idx = pair_frames[pair, 0], pair_frames[pair, 1]
     imu_t = (rec.imu.ns - ref).astype(np.float64) * 1e-9
-    T = lambda a: torch.from_numpy(np.ascontiguousarray(a, dtype=np.float64))  # noqa: E731
+
+    def T(a: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float64))
+
     frame_dt = float(np.median(np.diff(stamps))) if len(stamps) > 1 else float("nan")
     return Problem(
-        f_a=T(f_a), f_b=T(f_b), e1=T(e1), e2=T(e2), y_a=T(xy_a[:, 1] - c), y_b=T(xy_b[:, 1] - c),
+        f_a=T(f_a), f_b=T(f_b), e1=T(e1), e2=T(e2), y_a=T(row_a - c), y_b=T(row_b - c),
         base_a=T(dev[fa_idx]), base_b=T(dev[fb_idx]), pair=torch.from_numpy(pair.astype(np.int64)),
         pair_frames=np.asarray(pair_frames, dtype=np.int64), imu_t=T(imu_t),
-        imu_g=T(rec.imu.gyro), focal_px=float(np.mean(cam.intrinsics[:2])), rows=h,
+        imu_g=T(rec.imu.gyro),
+        focal_px=float(np.mean(cam.intrinsics[:2]) if focal_px is None else focal_px), rows=h,
         frame_dt=frame_dt,
     )  # fmt: skip
 

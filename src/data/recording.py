@@ -50,6 +50,7 @@ def open_recording(
     timeshift_cam_imu_s: float | None = None,
     whu_layout=None,
     require_row_delay: bool = True,
+    readout_direction: str | None = None,
 ) -> Recording:
     """Read a recording of any supported layout.
 
@@ -60,8 +61,8 @@ def open_recording(
         calib: EuRoC only: the Kalibr camchain YAML (default: the one ``*camchain*.yaml`` in the
             sequence folder or in ``mav0``).
         camera: EuRoC only: the camera (``cam0``: ``mav0/cam0`` and the camchain's ``cam0``).
-        row_delay_s, readout_s, timeshift_cam_imu_s: overrides of the calibration's
-            (:meth:`RsCamera.with_overrides`).
+        row_delay_s, readout_s, timeshift_cam_imu_s, readout_direction: overrides of the
+            calibration's (:meth:`RsCamera.with_overrides`).
         whu_layout: WHU only: a ``WhuLayout`` / mapping / YAML path (default conf/data/whu.yaml).
         require_row_delay: refuse a camera without a row delay (False: the calibration, which
             estimates it, reads such recordings; ``camera.row_delay_s`` is then None).
@@ -86,11 +87,12 @@ def open_recording(
         rec = read_whu_recording(path, whu_layout)
     else:
         raise RecordingError(f"format must be auto or one of {list(FORMATS)}, got {format!r}")
-    cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s)
+    cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s, readout_direction)
     if cam.row_delay_s is None and require_row_delay:
         raise RecordingError(
             f"{cam.source}: no rolling-shutter row delay: add line_delay (s per row), "
             "row_delay_s or readout_s (s for the whole image) to the camera, or give "
-            "row_delay_s=... / readout_s=... (Kalibr's rolling-shutter calibration reports it)"
+            "row_delay_s=... / readout_s=... (Kalibr's rolling-shutter calibration reports it), "
+            "or estimate it from the recording (timing=estimate, or python -m src.calibrate)"
         )
     return replace(rec, camera=cam)

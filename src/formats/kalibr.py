@@ -7,6 +7,9 @@ A camera block ``camN:`` holds ``camera_model`` (``pinhole``), ``intrinsics`` ``
 and ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``). The rolling-shutter readout is one of
 ``line_delay`` (s between two rows, as Kalibr's rolling-shutter calibration reports it),
 ``row_delay_s`` (the same) or ``readout_s`` (s for the whole image: ``line_delay * (H - 1)``).
+``readout_direction`` (``top_to_bottom``, the default when absent, or ``bottom_to_top``) says
+which row is read first; it is this project's key (Kalibr has none) and is written only for a
+bottom-to-top camera, so other camchains stay as Kalibr writes them.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 import yaml
 
 from src.formats.recording import RecordingError, RsCamera, check_camera_model
-from src.formats.sensor import line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, line_delay_s
 from src.formats.textio import load_yaml, numeric_array
 
 __all__ = [
@@ -121,6 +124,12 @@ def camera_from_camchain(
         value = _seconds(path, f"{name}.{key}", node[key], True)
         row_delay = line_delay_s(value, res[1]) if key == "readout_s" else value
         source = f"{name}.{key} in {path.name}"
+    direction = node.get("readout_direction", "top_to_bottom")
+    if direction not in READOUT_DIRECTIONS:
+        raise RecordingError(
+            f"{path}: {name}.readout_direction must be one of {list(READOUT_DIRECTIONS)}, got "
+            f"{direction!r}"
+        )
     return RsCamera(
         intrinsics=k,
         distortion_model=dist_model,
@@ -131,6 +140,7 @@ def camera_from_camchain(
         row_delay_s=row_delay,
         source=path,
         row_delay_source=source,
+        readout_direction=str(direction),
     )
 
 
@@ -149,6 +159,8 @@ def camchain_block(camera: RsCamera, rostopic: str = "/cam0/image_raw") -> dict[
     node["timeshift_cam_imu"] = float(camera.timeshift_cam_imu_s)
     if camera.row_delay_s is not None:
         node["line_delay"] = float(camera.row_delay_s)
+    if camera.readout_direction != "top_to_bottom":
+        node["readout_direction"] = camera.readout_direction
     node["rostopic"] = rostopic
     return node
 

@@ -13,10 +13,12 @@ motion capture, no depth):
 Conventions
 - Timestamps are int64 nanoseconds of the camera's clock (images) or the IMU's clock (IMU
   samples); Kalibr's ``timeshift_cam_imu`` relates them: ``t_imu = t_cam + shift``.
-- A frame's stamp is the capture time of one row, ``stamp_row``: ``first`` (row 0; TUM-RS,
-  EuRoC/Kalibr and WHU-style recordings), ``middle`` (row ``(H - 1) / 2``) or ``exposure_start``
-  (the start of row 0's exposure: row 0 is captured half an exposure later). Row ``r`` of the raw
-  image is captured ``r * row_delay_s`` after row 0.
+- A frame's stamp is the capture time of one row, ``stamp_row``: ``first`` (the first-read row,
+  row 0 of a top-to-bottom readout; TUM-RS, EuRoC/Kalibr and WHU-style recordings), ``middle``
+  (row ``(H - 1) / 2``) or ``exposure_start`` (the start of the first-read row's exposure: it is
+  captured half an exposure later). Row ``r`` of the raw image is captured ``r * row_delay_s``
+  after row 0 (``readout_direction="top_to_bottom"``, the default) or ``(H - 1 - r) *
+  row_delay_s`` after row ``H - 1`` (``"bottom_to_top"``): ``src.formats.sensor.row_time_s``.
 - ``RsCamera.T_cam_imu`` maps IMU-frame points into the camera frame; gyroscope and accelerometer
   are in the IMU frame (rad/s, m/s^2 with gravity).
 """
@@ -28,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from src.formats.sensor import line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, line_delay_s
 from src.utils.errors import UserError
 
 __all__ = [
@@ -71,6 +73,8 @@ class RsCamera:
         source: the calibration file.
         row_delay_source: where ``row_delay_s`` came from (a key of ``source``, a sensor default
             or an override), for the summary.
+        readout_direction: ``top_to_bottom`` (row 0 read first) or ``bottom_to_top``
+            (``src.formats.sensor.READOUT_DIRECTIONS``).
     """
 
     intrinsics: np.ndarray
@@ -82,16 +86,26 @@ class RsCamera:
     row_delay_s: float | None
     source: Path
     row_delay_source: str = "calibration"
+    readout_direction: str = "top_to_bottom"
 
     def with_overrides(
         self,
         row_delay_s: float | None = None,
         readout_s: float | None = None,
         timeshift_cam_imu_s: float | None = None,
+        readout_direction: str | None = None,
     ) -> RsCamera:
-        """The camera with a row delay / readout (``readout_s / (H - 1)``) / time shift given by
-        the user instead of the calibration's (None keeps the calibration's)."""
+        """The camera with a row delay / readout (``readout_s / (H - 1)``) / time shift /
+        readout direction given by the user instead of the calibration's (None keeps the
+        calibration's)."""
         cam = self
+        if readout_direction is not None:
+            if readout_direction not in READOUT_DIRECTIONS:
+                raise RecordingError(
+                    f"readout_direction={readout_direction}: must be one of "
+                    f"{list(READOUT_DIRECTIONS)}"
+                )
+            cam = replace(cam, readout_direction=str(readout_direction))
         if row_delay_s is not None and readout_s is not None:
             raise RecordingError("give row_delay_s or readout_s, not both")
         h = self.resolution[1]

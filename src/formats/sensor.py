@@ -3,7 +3,9 @@
 Everything that decides *when* a row was read lives here (``docs/conventions.md``, "Time"):
 
 - raw row ``r`` of a frame is read at ``t_frame + r * row_delay`` (:func:`row_time_s`), ``t_frame``
-  being the frame's file-name time (the first row);
+  being the frame's file-name time (the first row); a sensor read bottom-to-top
+  (``readout_direction="bottom_to_top"``) reads row ``H - 1`` first, so row ``r`` at
+  ``t_frame + (H - 1 - r) * row_delay``;
 - the **readout** of a frame is the time from the capture of its first row to that of its last:
   ``readout = line_delay * (H - 1)`` (:func:`line_delay_s`, :func:`readout_time_s`), as Kalibr,
   Gyroflow and VINS mean it; the simulator keeps the real sensor's readout at every raw size;
@@ -23,16 +25,22 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "READOUT_DIRECTIONS",
     "TUM_RAW_RESOLUTION",
     "TUM_RAW_ROW_DELAY_S",
     "TUM_READOUT_S",
     "CameraCalib",
     "RigCalib",
+    "check_readout_direction",
     "line_delay_s",
     "processed_row_delay_s",
     "readout_time_s",
     "row_time_s",
 ]
+
+READOUT_DIRECTIONS = ("top_to_bottom", "bottom_to_top")
+"""The order a rolling shutter reads its rows in: row 0 first (the default, every layout's
+unless its calibration says otherwise) or the last row first."""
 
 TUM_RAW_RESOLUTION: tuple[int, int] = (1280, 1024)
 """(W, H) of both cameras of the TUM-RS rig."""
@@ -110,10 +118,26 @@ def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) 
     return float(row_delay_raw_s) * (raw_height - 1) / (height - 1)
 
 
-def row_time_s(frame_s, row, row_delay_s):
-    """Capture time of row ``row`` of a frame whose first row is read at ``frame_s``.
+def check_readout_direction(direction: str, what: str = "readout_direction") -> str:
+    """``direction`` if it is one of :data:`READOUT_DIRECTIONS`, else ValueError naming ``what``."""
+    if direction not in READOUT_DIRECTIONS:
+        raise ValueError(f"{what} must be one of {list(READOUT_DIRECTIONS)}, got {direction!r}")
+    return direction
 
-    ``frame_s + row * row_delay_s`` (seconds); broadcasts over numpy arrays and torch tensors
-    (``row`` may be fractional: the unrounded raw row of a rectified pixel).
+
+def row_time_s(
+    frame_s, row, row_delay_s, direction: str = "top_to_bottom", rows: int | None = None
+):
+    """Capture time of row ``row`` of a frame whose first-read row is read at ``frame_s``.
+
+    ``frame_s + row * row_delay_s`` (seconds) top-to-bottom, ``frame_s + (rows - 1 - row) *
+    row_delay_s`` bottom-to-top (``rows`` the image height, then required); broadcasts over
+    numpy arrays and torch tensors (``row`` may be fractional: the unrounded raw row of a
+    rectified pixel).
     """
-    return frame_s + row * row_delay_s
+    if direction == "top_to_bottom":
+        return frame_s + row * row_delay_s
+    check_readout_direction(direction)
+    if rows is None:
+        raise ValueError("row_time_s: a bottom-to-top readout needs rows (the image height)")
+    return frame_s + ((rows - 1) - row) * row_delay_s

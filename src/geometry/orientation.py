@@ -28,7 +28,8 @@ __all__ = ["interval_rates", "orientations_at", "relative_rotations", "sample_or
 
 
 def interval_rates(t: torch.Tensor, gyro: torch.Tensor) -> torch.Tensor:
-    """``(M - 1, 3)`` trapezoidal rate of each interval between samples ``t (M,)``, ``gyro (M, 3)``."""
+    """``(M - 1, 3)`` trapezoidal rate of each interval between samples ``t (M,)``,
+    ``gyro (M, 3)``."""
     if t.ndim != 1 or gyro.shape != (t.shape[0], 3) or t.shape[0] < 2:
         raise ValueError(
             f"interval_rates: t must be (M,) with M >= 2 and gyro (M, 3), got {tuple(t.shape)} "
@@ -74,7 +75,7 @@ def relative_rotations(
     gyro: torch.Tensor,
     q: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """``Q(t_a)^T Q(t_b)`` ``(..., 3, 3)`` for instants ``t_a``, ``t_b`` of equal shape ``(...)``."""
+    """``Q(t_a)^T Q(t_b)`` ``(..., 3, 3)`` for instants ``t_a``, ``t_b`` of one shape ``(...)``."""
     if t_a.shape != t_b.shape:
         raise ValueError(
             f"relative_rotations: t_a and t_b must have one shape, got {tuple(t_a.shape)} and "

@@ -195,7 +195,17 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
         readout_s=cfg.get("readout_s"),
         timeshift_cam_imu_s=cfg.get("timeshift_cam_imu"),
         whu_layout=_plain(cfg.get("whu_layout")),
+        require_row_delay=str(cfg.get("timing", "auto")) != "estimate",
+        readout_direction=cfg.get("readout_direction"),
     )
+    from src.calibration.timing import apply_timing  # timing=estimate|check (issue 18)
+
+    size_px = _plain(cfg.get("size"))
+    rec, timing_info = apply_timing(
+        rec, str(cfg.get("timing", "auto")), opts.method, _plain(cfg.get("calibration")),
+        out_pixels=int(size_px[0]) * int(size_px[1]) if size_px else None,
+        progress=opts.progress,
+    )  # fmt: skip
     log.info(
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
         f"{'no IMU' if rec.imu is None else f'{len(rec.imu.ns)} IMU samples'}, row delay "
@@ -255,9 +265,15 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
         ref_ns = frame_plan(rec, undist, opts, needs_imu=False).ref_ns
         scorer = TruthScorer(rec, undist, ref_ns)
         callbacks.append(scorer)
+    quality = None
+    if cfg.get("quality"):
+        from src.calibration.quality import QualityMeter  # no-truth quality (issue 17 item 4)
+
+        quality = QualityMeter(rec, undist, opts.stamp_row or rec.stamp_row, opts.exposure_ms)
+        callbacks.append(quality)
     result = correct_recording(
         rec, out, undist, opts, pose=pose, depth=depth, on_frame=callbacks,
-        need_all=scorer is not None,
+        need_all=scorer is not None or quality is not None,
     )  # fmt: skip
     cam_out = output_camera(rec, undist)
     write_camera_yaml(out / "camera.yaml", cam_out)
@@ -295,6 +311,8 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             "output_row_dt_s": undist.row_dt,
             "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
             "training_row_dt_s": trained_dt,
+            "readout_direction": rec.camera.readout_direction,
+            "calibration": timing_info,
         },
         "outputs": written,
     }
@@ -306,6 +324,15 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
             f"score over {s['frames']} frames: PSNR {s['psnr_input']:.2f} -> "
             f"{s['psnr_corrected']:.2f} dB, SSIM {s['ssim_input']:.4f} -> "
             f"{s['ssim_corrected']:.4f}, EPE {s['epe_input']:.3f} -> {s['epe_corrected']:.3f} px"
+        )
+    if quality is not None:
+        summary["quality"] = q = quality.summary()
+        log.info(
+            f"quality over {q['pairs']} frame pairs: gyro residual {q['gyro_residual_px']} px "
+            f"(readout 0: {q['gyro_residual_readout0_px']}; "
+            f"{q['gyro_residual_gain']['verdict']}), homography residual "
+            f"{q['homography_residual_input_px']} -> {q['homography_residual_corrected_px']} px "
+            f"({q['homography_residual_gain']['verdict']})"
         )
     save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
     log.info(

@@ -98,7 +98,6 @@ class TruthScorer:
         self.renderer = Renderer(self.truth.scene, texture_bank(), calib, supersample)
         self.undist = undist
         self.ref_ns = int(ref_ns)
-        self.row_delay = float(rec.camera.row_delay_s)
         self.mask = undist.valid
         w, h = undist.size
         k = undist.intrinsics
@@ -115,8 +114,9 @@ class TruthScorer:
     def true_flow(self, frame: FrameResult) -> np.ndarray:
         """``(H, W, 2)`` true RS -> GS flow of the output pixels (module docstring)."""
         truth = self.truth
-        t0 = self.ref_ns - truth.trajectory.t0_ns
-        tau_px = t0 * 1e-9 + frame.row0_s + self.raw_row * self.row_delay  # (H*W,)
+        # the true capture time of each pixel: the simulator's own row delay and readout
+        # direction, not the (maybe wrong) calibration the correction used
+        tau_px = truth.pixel_tau(frame.stamp_ns, self.raw_row)  # (H*W,)
         uniq, inv = torch.unique(tau_px, return_inverse=True)
         T = truth.pose_tau(self.cam, uniq)[inv]  # (N, 4, 4) T_world_cam at each pixel's time
         dirs = (T[:, :3, :3] @ self.unit[:, :, None])[:, :, 0]

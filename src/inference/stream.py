@@ -86,7 +86,8 @@ class CorrectOptions:
         method: one of :data:`METHODS`.
         stamp_row: the frame stamps' row (``src.formats.recording.STAMP_ROWS``); None = the
             layout's default.
-        ref_row: one of :data:`REF_ROWS`.
+        ref_row: one of :data:`REF_ROWS` (``first``: the first-read row, row 0 of a
+            top-to-bottom readout, row ``H - 1`` of a bottom-to-top one).
         batch_size: frames per batch.
         iters: fixed-point iterations of the flow inversion.
         max_imu_gap_s: a frame whose readout overlaps a longer gap between IMU samples is
@@ -130,7 +131,8 @@ class FrameResult:
         index: frame index in the recording. stamp_ns: its stamp. out_ns: the corrected frame's
         stamp (reference-row time). rs: ``(H, W)`` uint8 input in the output camera.
         corrected: ``(H, W)`` uint8. flow: ``(H, W, 2)`` float32 forward RS -> GS flow.
-        row0_s: capture time of raw row 0, seconds since ``ref_ns`` of the plan.
+        row0_s: capture time of raw row 0, seconds since ``ref_ns`` of the plan (the last row
+        read by a bottom-to-top camera).
         written: written in this run (False: found on disk).
     """
 
@@ -161,7 +163,9 @@ def frame_plan(
     rec: Recording, undist: Undistortion, opts: CorrectOptions, needs_imu: bool
 ) -> FramePlan:
     """Capture time of raw row 0 of every frame, the corrected frames' stamps, and the frames
-    to skip (IMU does not cover the readout) with their reasons."""
+    to skip (IMU does not cover the readout) with their reasons. A bottom-to-top camera
+    (``RsCamera.readout_direction``) reads its last row first: ``ref_row=first`` is then that
+    row (``src.formats.sensor.row_time_s``)."""
     cam = rec.camera
     stamp_row = opts.stamp_row or rec.stamp_row
     n = len(rec) if opts.max_frames is None else min(len(rec), int(opts.max_frames))
@@ -180,17 +184,21 @@ def frame_plan(
         ]
     )
     stamps = (rec.frame_ns[:n] - ref_ns).astype(np.float64) * 1e-9
-    row0 = stamps + offsets
+    first = stamps + offsets  # the first-read row
     h = undist.size[1]
-    ref_index = 0 if opts.ref_row == "first" else (h - 1) // 2
-    out_ns = rec.frame_ns[:n] + np.rint(row_time_s(offsets, ref_index, undist.row_dt) * 1e9).astype(
-        np.int64
-    )
+    direction = cam.readout_direction
+    row0 = row_time_s(first, 0, undist.row_dt, direction, h)
+    if direction == "top_to_bottom":
+        ref_index = 0 if opts.ref_row == "first" else (h - 1) // 2
+    else:
+        ref_index = h - 1 if opts.ref_row == "first" else (h - 1) // 2
+    ref_s = row_time_s(offsets, ref_index, undist.row_dt, direction, h)
+    out_ns = rec.frame_ns[:n] + np.rint(ref_s * 1e9).astype(np.int64)
     reasons: list[str | None] = [None] * n
     if needs_imu:
         imu_s = (rec.imu.ns - ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
-        end = row_time_s(row0, h - 1, undist.row_dt)
-        reasons = coverage_drops(row0, end, imu_s, opts.max_imu_gap_s, "IMU")
+        end = first + (h - 1) * undist.row_dt
+        reasons = coverage_drops(first, end, imu_s, opts.max_imu_gap_s, "IMU")
     keep = np.array([r is None for r in reasons], dtype=bool)
     skipped = [{"stamp_ns": int(rec.frame_ns[i]), "reason": r} for i, r in enumerate(reasons) if r]
     return FramePlan(ref_ns, stamp_row, ref_index, row0, out_ns, keep, skipped)
@@ -252,6 +260,12 @@ def _settings(
         "timeshift_cam_imu_s": cam.timeshift_cam_imu_s,
         "iters": int(opts.iters),
         "max_imu_gap_s": float(opts.max_imu_gap_s),
+        # (only when not the default, so folders written before the key existed still match)
+        **(
+            {"readout_direction": cam.readout_direction}
+            if cam.readout_direction != "top_to_bottom"
+            else {}
+        ),
     }
 
 
@@ -309,6 +323,12 @@ def correct_recording(
             f"pose_ckpt={pose.path} (sensors={pose.sensors!r})"
         )  # fmt: skip
         raise CorrectError(f"{rec.root}: {what} needs IMU samples, and the recording has none")
+    btt = rec.camera.readout_direction == "bottom_to_top"
+    if uses_nets and btt:
+        raise CorrectError(
+            f"{rec.camera.source}: the camera reads bottom-to-top; method={opts.method}'s "
+            "networks were trained on top-to-bottom readouts (method=gyro honours either)"
+        )
     if needs_imu and rec.camera.T_cam_imu is None:
         raise CorrectError(
             f"{rec.camera.source}: no T_cam_imu (camera-IMU extrinsics); the IMU cannot be "
@@ -325,7 +345,9 @@ def correct_recording(
     k = torch.tensor(undist.intrinsics, dtype=torch.float32, device=dev)[None]
     lut = torch.from_numpy(undist.lut).to(dev)
     dt = float(undist.row_dt)
-    rows = np.arange(h, dtype=np.float64) * dt
+    # each output row's capture time after raw row 0's (negative bottom-to-top)
+    rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt, rec.camera.readout_direction, h)
+    rows = rows - rows[0]
     imu_samples = None
     if needs_imu:
         cam = rec.camera
@@ -379,7 +401,13 @@ def correct_recording(
             row_dt = torch.full((B,), dt, device=dev)
             if opts.method == "gyro":
                 with timer("projection", B):
-                    rot = gyro_row_rotations(imu[..., :3].double(), dt).float()
+                    g = imu[..., :3].double()
+                    # integrated in capture order: bottom-to-top from the last row
+                    rot = (
+                        gyro_row_rotations(g.flip(1), dt).flip(1)
+                        if btt
+                        else gyro_row_rotations(g, dt)
+                    ).float()
                     poses = torch.cat([torch.zeros_like(rot), rot], dim=-1)
                     poses = _rereference(poses, plan.ref_index)
                     flow = rotation_only_flow(poses[..., 3:].contiguous(), k.expand(B, 4), lut)

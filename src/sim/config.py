@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
 from src.sim.rig import scaled_rig
 from src.sim.trajectory import PRESETS, MotionSpec
 from src.utils.errors import UserError
@@ -102,6 +102,9 @@ class SimConfig:
             :data:`src.formats.sensor.TUM_RAW_RESOLUTION`); intrinsics scale with it.
         format: ``tumrs`` (``dataset-seqN/dso/``) or ``whu`` (the layout of conf/data/whu.yaml).
         fps: frame rate (Hz).
+        readout_direction: ``top_to_bottom`` (row 0 read first, the default) or
+            ``bottom_to_top`` (row ``H - 1`` first; ``format=euroc`` only, whose camchain states
+            it: the TUM-RS and WHU-style processing assume top-to-bottom).
         readout_s: rolling-shutter readout of one image, first row to last (s); row delay =
             readout_s / (H - 1) (:func:`src.formats.sensor.line_delay_s`); the default is the
             TUM sensor's readout, kept at every raw size. ``null`` in a config = the default.
@@ -129,6 +132,7 @@ class SimConfig:
     format: str = "tumrs"
     fps: float = 20.0
     readout_s: float = TUM_READOUT_S
+    readout_direction: str = "top_to_bottom"
     exposure_ms: float = 1.5
     supersample_edges: bool = True
     progress: bool = True
@@ -232,6 +236,12 @@ class SimConfig:
         need(self.readout_s < 1.0 / self.fps, "readout_s",
              f"(one rolling-shutter readout) must be shorter than the frame interval "
              f"1/fps = {1.0 / self.fps:.6f} s", self.readout_s)  # fmt: skip
+        need(self.readout_direction in READOUT_DIRECTIONS, "readout_direction",
+             f"must be one of {list(READOUT_DIRECTIONS)}", self.readout_direction)  # fmt: skip
+        need(self.readout_direction == "top_to_bottom" or self.format == "euroc",
+             "readout_direction", "bottom_to_top is recorded with format=euroc only (its "
+             "camchain states the direction; the TUM-RS and WHU-style processing assume "
+             "top-to-bottom)", self.readout_direction)  # fmt: skip
         positive("exposure_ms", self.exposure_ms)
         non_negative("min_depth_m", self.min_depth_m)
         need(isinstance(self.n_boxes, int) and self.n_boxes >= 0, "n_boxes", "must be an int >= 0",

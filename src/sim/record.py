@@ -97,6 +97,9 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
     for key in IMU_CALIBRATION_ERRORS:
         if d["imu"][key] == default[key]:
             d["imu"].pop(key)
+    # likewise the readout direction (top-to-bottom before it existed)
+    if d["readout_direction"] == "top_to_bottom":
+        d.pop("readout_direction")
     return d
 
 
@@ -155,6 +158,8 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
         "mocap_range_ns": [int(mocap.ns[0]), int(mocap.ns[-1])],
         "gs_instant": "first_row",
     }
+    if cfg.readout_direction != "top_to_bottom":
+        meta["readout_direction"] = cfg.readout_direction
     if layout is not None:
         meta["whu_layout"] = layout.to_dict()
     if cfg.format == "euroc":
@@ -354,7 +359,12 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     ``mav0/imu0``, a Kalibr ``camchain-imucam.yaml`` with its ``line_delay``."""
     mav0 = plan.root / "mav0"
     _render_frames(plan, cfg, [(mav0 / "cam0" / "data", "cam1", "rs")], pool)
-    camera = euroc_camera(plan.truth.rig.cam1, plan.truth.row_delay_s, cfg.imu.stated_time_offset_s)
+    camera = euroc_camera(
+        plan.truth.rig.cam1,
+        plan.truth.row_delay_s,
+        cfg.imu.stated_time_offset_s,
+        plan.truth.readout_direction,
+    )
     texts = {
         mav0 / "cam0" / "data.csv": lambda: images_csv_text(plan.truth.frame_ns),
         mav0 / "cam0" / "sensor.yaml": lambda: sensor_yaml_text(
@@ -371,11 +381,19 @@ def _write_euroc(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
             atomic_write(path, make())
 
 
-def euroc_camera(cam: CameraCalib, row_delay_s: float, timeshift_cam_imu: float = 0.0) -> RsCamera:
+def euroc_camera(
+    cam: CameraCalib,
+    row_delay_s: float,
+    timeshift_cam_imu: float = 0.0,
+    readout_direction: str = "top_to_bottom",
+) -> RsCamera:
     """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
-    ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0)."""
+    ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0) and
+    the readout direction."""
     camera = camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")
-    return replace(camera, timeshift_cam_imu_s=float(timeshift_cam_imu))
+    return replace(
+        camera, timeshift_cam_imu_s=float(timeshift_cam_imu), readout_direction=readout_direction
+    )
 
 
 def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:

@@ -12,7 +12,8 @@ Conventions
   inv(T_cam_imu)`` (camera frame: x right, y down, z forward). World z is up, gravity
   ``(0, 0, -9.81)``.
 - cam1 raw row ``r`` of frame ``i`` is read at ``frame_ns[i] * 1e-9 + r * row_delay_s``
-  (:func:`src.formats.sensor.row_time_s`);
+  (:func:`src.formats.sensor.row_time_s`), or at ``frame_ns[i] * 1e-9 + (H - 1 - r) *
+  row_delay_s`` when ``meta.json`` says ``readout_direction: bottom_to_top``;
   cam0 is exposed at ``frame_ns[i]``.
 - Returned arrays are float64 numpy.
 """
@@ -109,6 +110,7 @@ class SimTruth:
         self.frame_ns = np.asarray(frame_ns, dtype=np.int64)
         self.bias_ns, self.bias_gyro, self.bias_acc = bias_ns, bias_gyro, bias_acc
         self.meta = dict(meta or {})
+        self.readout_direction = str(self.meta.get("readout_direction", "top_to_bottom"))
         if trajectory.t0_ns % 1_000_000_000:
             raise ValueError("trajectory t0_ns must be a whole second (exact float seconds)")
         self._t0_s = float(trajectory.t0_ns // 1_000_000_000)
@@ -157,7 +159,16 @@ class SimTruth:
         """``(H,)`` seconds since ``t0`` at which each raw cam1 row of a frame is read."""
         h = self.rig.cam1.resolution[1]
         t = (int(frame_ns) - self.trajectory.t0_ns) * 1e-9
-        return row_time_s(t, torch.arange(h, dtype=torch.float64), self.row_delay_s)
+        rows = torch.arange(h, dtype=torch.float64)
+        return row_time_s(t, rows, self.row_delay_s, self.readout_direction, h)
+
+    def pixel_tau(self, frame_ns: int, raw_row) -> torch.Tensor:
+        """Seconds since ``t0`` at which (fractional) raw cam1 rows ``raw_row`` of a frame are
+        read (the readout direction of ``meta.json`` honoured)."""
+        h = self.rig.cam1.resolution[1]
+        t = (int(frame_ns) - self.trajectory.t0_ns) * 1e-9
+        rows = torch.as_tensor(raw_row, dtype=torch.float64)
+        return row_time_s(t, rows, self.row_delay_s, self.readout_direction, h)
 
     def row_times(self, frame_ns: int) -> np.ndarray:
         """``(H,)`` absolute seconds of each raw cam1 row of the frame starting at ``frame_ns``."""

@@ -1,0 +1,41 @@
+"""Calibrate a recording from its own images and gyroscope: ``python -m src.calibrate
+input=<recording> out_dir=<dir>``.
+
+Estimates the camera-IMU time offset (Kalibr's ``timeshift_cam_imu``), the rolling-shutter line
+delay and readout direction, the gyro bias and, without ``T_cam_imu``, the IMU-to-camera rotation
+(``src.calibration``; ``docs/calibration.md``), and writes ``camchain-imucam.yaml``,
+``calibration.json`` and ``calibration.png`` into ``out_dir``. ``calibrate(cfg)`` is the plain task
+tests call.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import hydra
+from omegaconf import DictConfig
+
+from src.utils import extras, set_project_root
+from src.utils.errors import report_user_errors
+
+set_project_root()
+
+
+def calibrate(cfg: DictConfig) -> dict[str, Any]:
+    """Run the calibration ``cfg`` (the composed ``calibrate.yaml``) describes; returns the
+    content of ``calibration.json``."""
+    from src.calibration.run import run_calibrate
+
+    return run_calibrate(cfg)
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="calibrate")
+@report_user_errors
+def main(cfg: DictConfig) -> None:
+    """Hydra app of ``python -m src.calibrate``."""
+    extras(cfg)
+    calibrate(cfg)
+
+
+if __name__ == "__main__":
+    main()

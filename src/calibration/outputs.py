@@ -1,0 +1,127 @@
+"""What ``python -m src.calibrate`` writes (``docs/calibration.md``, "Outputs"):
+
+- ``calibration.json``: :meth:`src.calibration.estimate.Calibration.to_json` plus the input;
+- ``camchain-imucam.yaml``: the recording's camera as a Kalibr block (``src.formats.kalibr``)
+  with the estimated ``timeshift_cam_imu``, ``line_delay``, ``readout_direction`` and (when
+  estimated) ``T_cam_imu`` in place of the stated ones; a refused value keeps the stated one;
+- ``calibration.png``: the cost against the offset and against the signed line delay, the
+  estimate and the stated values marked.
+
+Each file is written under a temporary name and renamed (``src.utils.io``); they are written only
+after the whole estimation succeeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from src.calibration.estimate import Calibration
+from src.formats.kalibr import camchain_block, kalibr_camchain_text
+from src.formats.recording import Recording, RsCamera
+from src.utils.io import atomic_path, atomic_write, save_json_atomic
+
+__all__ = ["calibrated_camera", "override_args", "write_outputs"]
+
+
+def calibrated_camera(rec: Recording, cal: Calibration) -> RsCamera:
+    """The recording's camera with the estimate in place of the stated timing and rotation."""
+    cam = rec.camera
+    out = replace(cam, timeshift_cam_imu_s=float(cal.timeshift_cam_imu_s))
+    if cal.line_delay_s is not None:
+        out = replace(
+            out, row_delay_s=float(cal.line_delay_s), row_delay_source="src.calibrate estimate"
+        )
+    if cal.readout_direction is not None:
+        out = replace(out, readout_direction=cal.readout_direction)
+    if cal.rotation_estimated:
+        T = np.eye(4) if cam.T_cam_imu is None else np.array(cam.T_cam_imu, dtype=np.float64)
+        T[:3, :3] = cal.R_cam_imu
+        out = replace(out, T_cam_imu=T)
+    return out
+
+
+def override_args(cal: Calibration) -> list[str]:
+    """The ``src.correct`` overrides that apply the estimate to a layout without ``calib=``."""
+    args = [f"timeshift_cam_imu={cal.timeshift_cam_imu_s:.9g}"]
+    if cal.line_delay_s is not None:
+        args.append(f"row_delay_s={cal.line_delay_s:.9g}")
+    if cal.readout_direction is not None and cal.readout_direction != "top_to_bottom":
+        args.append(f"readout_direction={cal.readout_direction}")
+    return args
+
+
+def _figure(cal: Calibration, path: Path) -> None:
+    fig = Figure(figsize=(10, 3.8), dpi=110)
+    ax1, ax2 = fig.subplots(1, 2)
+    off = cal.curves["offset"]
+    x = np.asarray(off["timeshift_s"]) * 1e3
+    ax1.plot(x, off["cost"], color="C0")
+    ax1.axvline(cal.timeshift_cam_imu_s * 1e3, color="C3", label="estimate")
+    st = cal.stated.get("timeshift_cam_imu_s")
+    if st is not None:
+        ax1.axvline(st * 1e3, color="0.5", ls="--", label="stated")
+    ax1.set_xlabel("timeshift_cam_imu (ms)")
+    ax1.set_ylabel(f"cost ({cal.stats.get('model', 'rotation')})")
+    ax1.set_title("offset")
+    ax1.legend(loc="best", fontsize=8)
+    if "line_delay" in cal.curves:
+        ld = cal.curves["line_delay"]
+        rows = cal.stats["rows"]
+        x = np.asarray(ld["signed_line_delay_s"]) * (rows - 1) * 1e3
+        ax2.plot(x, ld["cost"], color="C0")
+        if cal.line_delay_s is not None and cal.readout_direction is not None:
+            sign = 1.0 if cal.readout_direction == "top_to_bottom" else -1.0
+            ax2.axvline(sign * cal.line_delay_s * (rows - 1) * 1e3, color="C3", label="estimate")
+        sld = cal.stated.get("line_delay_s")
+        if sld is not None:
+            sign = 1.0 if cal.stated.get("readout_direction") != "bottom_to_top" else -1.0
+            ax2.axvline(sign * sld * (rows - 1) * 1e3, color="0.5", ls="--", label="stated")
+        ax2.set_xlabel("readout (ms; < 0: bottom-to-top)")
+        ax2.set_ylabel(f"cost ({cal.stats.get('model', 'rotation')})")
+        ax2.set_title("line delay" + (" (refused)" if cal.line_delay_s is None else ""))
+        ax2.legend(loc="best", fontsize=8)
+    else:
+        ax2.set_axis_off()
+        ax2.text(0.5, 0.5, "line delay not estimated", ha="center", va="center")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+
+
+def write_outputs(rec: Recording, cal: Calibration, out_dir: str | Path, extra: dict[str, Any]
+                  ) -> dict[str, str]:  # fmt: skip
+    """Write the three files into ``out_dir`` (module docstring); returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    camera = calibrated_camera(rec, cal)
+    name = rec.camera_name
+    doc = {name: camchain_block(camera, f"/{name}/image_raw")}
+    paths = {
+        "camchain": out / "camchain-imucam.yaml",
+        "json": out / "calibration.json",
+        "figure": out / "calibration.png",
+    }
+    atomic_write(paths["camchain"], kalibr_camchain_text(doc))
+    body = {**extra, **cal.to_json(), "correct_overrides": override_args(cal)}
+    save_json_atomic(paths["json"], _finite(body), indent=1, sort_keys=True)
+    _figure(cal, paths["figure"])
+    return {k: str(v) for k, v in paths.items()}
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _finite(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

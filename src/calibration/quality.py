@@ -1,0 +1,181 @@
+"""Quality of a correction without ground truth (``python -m src.correct ... quality=true``).
+
+Measured on features tracked between consecutive frames (``src.calibration.tracks``), in the
+output camera (the input frames resampled as the correction resamples them, and the corrected
+frames), per frame pair:
+
+- ``gyro_residual_px``: the median distance between where a feature was tracked to and where the
+  gyroscope's rotation between its two capture times (each feature timed by its raw row,
+  ``src.calibration.model``) moves it, at the timing used by the correction and at readout 0
+  (every row of a frame at its middle row's time: no rolling shutter). The timing that fits the
+  camera better leaves the smaller residual.
+- ``homography_residual_input_px`` / ``_corrected_px``: the median residual of one robust
+  homography (OpenCV, MAGSAC++) fitted to the tracks of the input pair and of the corrected pair.
+  A rotating global-shutter camera maps one frame onto the next by one homography; a rolling
+  shutter bends that mapping, and a good correction straightens it.
+
+Each comparison is summarised by the per-pair differences (readout 0 minus timing used; input
+minus corrected: positive means better), their median and interquartile range, a 95% bootstrap
+interval of the median (SciPy, ``n_resamples`` resamples of the pairs) and a verdict:
+``measurable`` when the interval excludes 0, else ``within noise``. Limits
+(``docs/calibration.md``): a smooth pan's skew is nearly affine, so a homography absorbs it and the
+homography residual sees only changes of the rotation within a readout (shake); translation and
+near scenes raise both residuals for reasons the correction cannot remove; the gyro residual
+judges the timing, not the warped pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from scipy import ndimage, stats
+
+from src.calibration.model import Timing, problem_from_rays, tau_from_shift
+from src.calibration.tracks import TrackOptions, track_pair
+from src.data.undistort import Undistortion
+from src.formats.recording import Recording
+
+__all__ = ["QualityMeter", "paired_summary"]
+
+
+def paired_summary(diff: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> dict[str, Any]:
+    """Median, IQR and a 95% bootstrap interval of the median of per-pair differences, and the
+    verdict (module docstring)."""
+    d = np.asarray(diff, dtype=np.float64)
+    d = d[np.isfinite(d)]
+    out: dict[str, Any] = {"pairs": len(d)}
+    if len(d) < 3:
+        out.update(median=None, iqr=None, ci95=None, verdict="within noise",
+                   note=f"{len(d)} frame pairs: too few to tell")  # fmt: skip
+        return out
+    q1, med, q3 = np.percentile(d, [25, 50, 75])
+    res = stats.bootstrap(
+        (d,), np.median, confidence_level=0.95, n_resamples=n_resamples, method="percentile",
+        random_state=np.random.default_rng(seed),
+    )  # fmt: skip
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    out.update(
+        median=float(med),
+        iqr=[float(q1), float(q3)],
+        ci95=[lo, hi],
+        verdict="measurable" if (lo > 0 or hi < 0) else "within noise",
+    )
+    return out
+
+
+class QualityMeter:
+    """Callback of ``src.inference.stream.correct_recording``: collects the per-pair numbers of
+    the module docstring from consecutive corrected frames; :meth:`summary` condenses them.
+
+    Args:
+        rec: the recording (its camera's timing is the timing used).
+        undist: the resampling of the correction (output camera, raw row of each pixel).
+        stamp_row: the stamps' row the correction used.
+        exposure_ms: of ``stamp_row=exposure_start`` when the recording lists none.
+        tracker: tracker settings.
+    """
+
+    def __init__(
+        self,
+        rec: Recording,
+        undist: Undistortion,
+        stamp_row: str,
+        exposure_ms: float | None = None,
+        tracker: TrackOptions | None = None,
+    ) -> None:
+        self.rec, self.undist = rec, undist
+        self.stamp_row, self.exposure_ms = stamp_row, exposure_ms
+        self.tracker = tracker or TrackOptions()
+        self.mask = undist.valid
+        self.prev = None
+        self.pairs: list[dict[str, Any]] = []
+        cam = rec.camera
+        sign = -1.0 if cam.readout_direction == "bottom_to_top" else 1.0
+        s = sign * float(cam.row_delay_s)
+        tau = tau_from_shift(cam.timeshift_cam_imu_s, s, rec, stamp_row, exposure_ms)
+        M = np.asarray(cam.T_cam_imu, dtype=np.float64)[:3, :3]
+        self.used = Timing(tau, s, np.zeros(3), M)
+        self.global_shutter = Timing(tau, 0.0, np.zeros(3), M)
+        k = undist.intrinsics
+        self.k = k
+        self.focal = float(0.5 * (k[0] + k[1]))
+
+    def _rays(self, xy: np.ndarray) -> np.ndarray:
+        k = self.k
+        ray = np.stack([(xy[:, 0] - k[2]) / k[0], (xy[:, 1] - k[3]) / k[1], np.ones(len(xy))], 1)
+        return ray / np.linalg.norm(ray, axis=1, keepdims=True)
+
+    def _raw_rows(self, xy: np.ndarray) -> np.ndarray:
+        return ndimage.map_coordinates(self.undist.raw_row, [xy[:, 1], xy[:, 0]], order=1)
+
+    @staticmethod
+    def _homography_residual(a: np.ndarray, b: np.ndarray) -> float:
+        if len(a) < 8:
+            return math.nan
+        H, _ = cv2.findHomography(a, b, cv2.USAC_MAGSAC, 1.0)
+        if H is None:
+            return math.nan
+        pa = np.concatenate([a, np.ones((len(a), 1))], 1) @ H.T
+        pred = pa[:, :2] / pa[:, 2:3]
+        return float(np.median(np.linalg.norm(pred - b, axis=1)))
+
+    def __call__(self, frame) -> None:
+        prev, self.prev = self.prev, frame
+        if prev is None or frame.index != prev.index + 1:
+            return
+        a_in, b_in = track_pair(prev.rs, frame.rs, self.tracker, self.mask)
+        a_out, b_out = track_pair(prev.corrected, frame.corrected, self.tracker, self.mask)
+        entry: dict[str, Any] = {
+            "frames": [int(prev.index), int(frame.index)],
+            "points_input": len(a_in),
+            "points_corrected": len(a_out),
+            "homography_residual_input_px": self._homography_residual(a_in, b_in),
+            "homography_residual_corrected_px": self._homography_residual(a_out, b_out),
+        }
+        if len(a_in) >= 8:
+            problem = problem_from_rays(
+                self.rec, np.zeros(len(a_in), dtype=np.int64), self._rays(a_in), self._rays(b_in),
+                self._raw_rows(a_in), self._raw_rows(b_in),
+                np.array([[prev.index, frame.index]]), self.stamp_row, self.exposure_ms,
+                focal_px=self.focal,
+            )  # fmt: skip
+            with torch.inference_mode():
+                used = problem.residuals(self.used).norm(dim=-1)
+                gs = problem.residuals(self.global_shutter).norm(dim=-1)
+            entry["gyro_residual_px"] = float(used.median())
+            entry["gyro_residual_readout0_px"] = float(gs.median())
+        else:
+            entry["gyro_residual_px"] = entry["gyro_residual_readout0_px"] = math.nan
+        self.pairs.append(entry)
+
+    def summary(self) -> dict[str, Any]:
+        """The numbers for ``summary.json`` (module docstring)."""
+
+        def col(key: str) -> np.ndarray:
+            return np.array([p[key] for p in self.pairs], dtype=np.float64)
+
+        def med(x: np.ndarray) -> float | None:
+            x = x[np.isfinite(x)]
+            return float(np.median(x)) if len(x) else None
+
+        g_used, g0 = col("gyro_residual_px"), col("gyro_residual_readout0_px")
+        h_in, h_out = col("homography_residual_input_px"), col("homography_residual_corrected_px")
+        return {
+            "pairs": len(self.pairs),
+            "gyro_residual_px": med(g_used),
+            "gyro_residual_readout0_px": med(g0),
+            "gyro_residual_gain": paired_summary(g0 - g_used),
+            "homography_residual_input_px": med(h_in),
+            "homography_residual_corrected_px": med(h_out),
+            "homography_residual_gain": paired_summary(h_in - h_out),
+            "timing_used": {
+                "timeshift_cam_imu_s": float(self.rec.camera.timeshift_cam_imu_s),
+                "line_delay_s": float(self.rec.camera.row_delay_s),
+                "readout_direction": self.rec.camera.readout_direction,
+            },
+            "per_pair": self.pairs,
+        }

@@ -1,0 +1,127 @@
+"""The task behind ``python -m src.calibrate``: open the recording (any layout
+``src.data.recording`` reads; its row delay may be unknown), estimate
+(``src.calibration.estimate``), log what was found and refused, write the outputs
+(``src.calibration.outputs``) only when the estimation succeeded.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import fields
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from src.calibration.estimate import (
+    CalibOptions,
+    Calibration,
+    CalibrationError,
+    calibrate_recording,
+)
+from src.calibration.outputs import override_args, write_outputs
+from src.calibration.tracks import TrackOptions
+from src.data.recording import open_recording
+from src.formats.recording import Recording
+from src.formats.sensor import readout_time_s
+
+log = logging.getLogger(__name__)
+
+__all__ = ["calib_options", "describe", "open_input", "run_calibrate"]
+
+
+def _plain(value: Any) -> Any:
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def calib_options(cfg: DictConfig | dict[str, Any]) -> CalibOptions:
+    """:class:`CalibOptions` from the keys of ``conf/calibrate.yaml`` (missing keys: defaults)."""
+    cfg = _plain(cfg) if OmegaConf.is_config(cfg) else dict(cfg)
+    names = {f.name for f in fields(CalibOptions)} - {"tracker"}
+    kw = {k: cfg[k] for k in names if k in cfg and cfg[k] is not None}
+    if isinstance(kw.get("estimate_rotation"), bool):
+        kw["estimate_rotation"] = "true" if kw["estimate_rotation"] else "false"
+    for key in ("stamp_row", "exposure_ms", "frames"):
+        if key in cfg:
+            kw[key] = cfg[key]
+    tracker = cfg.get("tracker") or {}
+    known = {f.name for f in fields(TrackOptions)}
+    bad = sorted(set(tracker) - known)
+    if bad:
+        raise CalibrationError(f"unknown tracker setting(s) {bad}; known: {sorted(known)}")
+    opts = CalibOptions(**kw, tracker=TrackOptions(**tracker))
+    opts.validate()
+    return opts
+
+
+def open_input(cfg: DictConfig) -> Recording:
+    """The recording of ``cfg.input`` with the overrides of ``cfg`` (row delay may be unknown)."""
+    return open_recording(
+        cfg.input,
+        format=str(cfg.get("format", "auto")),
+        calib=cfg.get("calib"),
+        camera=str(cfg.get("camera", "cam0")),
+        row_delay_s=cfg.get("row_delay_s"),
+        readout_s=cfg.get("readout_s"),
+        timeshift_cam_imu_s=cfg.get("timeshift_cam_imu"),
+        whu_layout=_plain(cfg.get("whu_layout")),
+        require_row_delay=False,
+        readout_direction=cfg.get("readout_direction"),
+    )
+
+
+def describe(cal: Calibration) -> list[str]:
+    """One line per estimate (value +- one sigma) or refusal, for the log."""
+    u = cal.uncertainty
+    rows = cal.stats["rows"]
+    lines = [
+        f"timeshift_cam_imu {cal.timeshift_cam_imu_s * 1e3:+.3f} +- "
+        f"{u['timeshift_cam_imu_s'] * 1e3:.3f} ms (stated "
+        f"{cal.stated['timeshift_cam_imu_s'] * 1e3:+.3f} ms)"
+    ]
+    if cal.line_delay_s is not None:
+        lines.append(
+            f"line delay {cal.line_delay_s * 1e6:.4f} +- {u['line_delay_s'] * 1e6:.4f} us/row "
+            f"(readout {readout_time_s(cal.line_delay_s, rows) * 1e3:.3f} +- "
+            f"{readout_time_s(u['line_delay_s'], rows) * 1e3:.3f} ms), "
+            f"{cal.readout_direction or 'direction refused'}"
+        )
+    if cal.gyro_bias_rad_s is not None:
+        b = ", ".join(f"{x * 1e3:+.2f}" for x in cal.gyro_bias_rad_s)
+        s = ", ".join(f"{x * 1e3:.2f}" for x in u["gyro_bias_rad_s"])
+        lines.append(f"gyro bias [{b}] +- [{s}] mrad/s")
+    if cal.drift_ppm is not None:
+        lines.append(f"clock drift {cal.drift_ppm:+.1f} +- {u['drift_ppm']:.1f} ppm")
+    if cal.rotation_estimated:
+        lines.append(f"R_cam_imu estimated: {cal.R_cam_imu.round(4).tolist()}")
+    for key, why in cal.refused.items():
+        lines.append(f"refused {key}: {why}")
+    return lines
+
+
+def run_calibrate(cfg: DictConfig) -> dict[str, Any]:
+    """Run ``cfg`` (``conf/calibrate.yaml``); returns the content of ``calibration.json``."""
+    if not cfg.get("input"):
+        raise CalibrationError("give input=<recording folder>")
+    if not cfg.get("out_dir"):
+        raise CalibrationError("give out_dir=<folder for camchain-imucam.yaml, calibration.json>")
+    opts = calib_options(cfg)
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
+    rec = open_input(cfg)
+    log.info(
+        f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
+        f"{'no IMU' if rec.imu is None else f'{len(rec.imu.ns)} IMU samples'}"
+    )
+    t0 = time.perf_counter()
+    cal = calibrate_recording(rec, opts, progress=bool(cfg.get("progress", True)))
+    seconds = time.perf_counter() - t0
+    for line in describe(cal):
+        log.info(line)
+    extra = {"input": str(rec.root), "format": rec.format, "seconds": seconds}
+    paths = write_outputs(rec, cal, cfg.out_dir, extra)
+    use = f"calib={paths['camchain']}" if rec.format == "euroc" else " ".join(override_args(cal))
+    log.info(f"wrote {', '.join(paths.values())}; apply it: python -m src.correct "
+             f"input={rec.root} {use} ...")  # fmt: skip
+    return {**extra, **cal.to_json(), "outputs": paths}

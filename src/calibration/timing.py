@@ -1,0 +1,210 @@
+"""``timing=`` of ``python -m src.correct``: which camera timing the correction uses.
+
+- ``stated``: the recording's calibration (and overrides) as given.
+- ``estimate``: the calibration of ``python -m src.calibrate`` on the recording first; its offset,
+  line delay, direction (and, without ``T_cam_imu``, rotation) replace the stated ones; the
+  estimate and its source go to ``summary.json``.
+- ``check``: a cheap estimate on ``check_windows`` blocks of ``check_frames`` frames spread over
+  the recording; a stated offset or line delay further than ``check_sigmas`` of the estimate's
+  uncertainty from it is a warning naming both values and the command that fixes it. The stated
+  timing is used either way.
+- ``auto`` (the default): ``check`` when its predicted cost is at most ``check_budget`` (10%) of
+  the correction's, else ``stated`` (said once in the log). The prediction is the cost model of
+  :func:`predicted_seconds`, whose per-frame costs were measured with
+  ``python -m src.bench target=calibrate`` (its ``check_vs_correct`` numbers).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from src.calibration.estimate import (
+    CalibOptions,
+    Calibration,
+    CalibrationError,
+    calibrate_recording,
+)
+from src.calibration.outputs import calibrated_camera
+from src.formats.recording import Recording
+from src.formats.sensor import readout_time_s
+from src.utils.errors import UserError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TIMINGS", "TimingError", "apply_timing", "check_frames", "predicted_seconds"]
+
+TIMINGS = ("auto", "stated", "estimate", "check")
+# seconds per frame of a 640 x 512 recording (scaled by pixels), measured by
+# `python -m src.bench target=calibrate` on the project's 2-core machine (load ~2): tracking one
+# frame of the check, the estimation's fixed cost, and the correction per output frame
+_TRACK_S_PER_FRAME = 0.06
+_ESTIMATE_S = 6.0
+_CORRECT_S_PER_FRAME = {"gyro": 0.03, "network": 0.5, "smarsc": 0.5}
+_REF_PIXELS = 640 * 512
+
+
+class TimingError(UserError):
+    """``timing=`` cannot be done as asked; the message says why and what to do."""
+
+
+def check_frames(n: int, windows: int, frames: int) -> list[int]:
+    """Indices of ``windows`` blocks of ``frames`` consecutive frames spread evenly over ``n``
+    frames (all of them when that is not fewer)."""
+    if windows * frames >= n:
+        return list(range(n))
+    starts = np.linspace(0, n - frames, windows).round().astype(int)
+    return sorted({int(s) + j for s in starts for j in range(frames)})
+
+
+def predicted_seconds(rec: Recording, method: str, check_n: int, out_pixels: int) -> dict:
+    """Predicted seconds of the check and of the correction (module docstring)."""
+    w, h = rec.camera.resolution
+    check = _ESTIMATE_S + check_n * _TRACK_S_PER_FRAME * (w * h) / _REF_PIXELS
+    run = len(rec) * _CORRECT_S_PER_FRAME.get(method, 0.5) * max(out_pixels / _REF_PIXELS, 0.05)
+    return {"check_s": check, "correct_s": run}
+
+
+def _options(cfg: Any) -> CalibOptions:
+    from src.calibration.run import calib_options
+
+    return calib_options(cfg or {})
+
+
+def _estimate_info(cal: Calibration, how: str, frames: int) -> dict[str, Any]:
+    return {
+        "source": how,
+        "frames_used": frames,
+        "timeshift_cam_imu_s": cal.timeshift_cam_imu_s,
+        "line_delay_s": cal.line_delay_s,
+        "readout_direction": cal.readout_direction,
+        "gyro_bias_rad_s": cal.gyro_bias_rad_s,
+        "R_cam_imu": np.asarray(cal.R_cam_imu).tolist() if cal.rotation_estimated else None,
+        "uncertainty": cal.uncertainty,
+        "refused": cal.refused,
+        "cost_at_estimate": cal.cost_at_estimate,
+        "cost_at_stated": cal.cost_at_stated,
+        "model": cal.stats.get("model"),
+    }
+
+
+def _disagreements(rec: Recording, cal: Calibration, sigmas: float) -> list[str]:
+    cam = rec.camera
+    rows = cam.resolution[1]
+    out = []
+    d_off = abs(cal.timeshift_cam_imu_s - cam.timeshift_cam_imu_s)
+    s_off = cal.uncertainty["timeshift_cam_imu_s"]
+    if d_off > sigmas * s_off:
+        out.append(
+            f"timeshift_cam_imu: stated {cam.timeshift_cam_imu_s * 1e3:+.2f} ms, the data say "
+            f"{cal.timeshift_cam_imu_s * 1e3:+.2f} +- {s_off * 1e3:.2f} ms"
+        )
+    if cal.line_delay_s is not None and cam.row_delay_s is not None:
+        s_ld = cal.uncertainty["line_delay_s"]
+        if abs(cal.line_delay_s - cam.row_delay_s) > sigmas * s_ld:
+            out.append(
+                f"readout: stated {readout_time_s(cam.row_delay_s, rows) * 1e3:.2f} ms, the data "
+                f"say {readout_time_s(cal.line_delay_s, rows) * 1e3:.2f} +- "
+                f"{readout_time_s(s_ld, rows) * 1e3:.2f} ms"
+            )
+    if cal.readout_direction is not None and cal.readout_direction != cam.readout_direction:
+        out.append(
+            f"readout direction: stated {cam.readout_direction}, the data say "
+            f"{cal.readout_direction}"
+        )
+    return out
+
+
+def apply_timing(
+    rec: Recording,
+    timing: str,
+    method: str,
+    calibration: Any = None,
+    out_pixels: int | None = None,
+    command: str = "python -m src.correct",
+    progress: bool = True,
+) -> tuple[Recording, dict[str, Any]]:
+    """The recording with the timing ``timing`` asks for, and what was done (for
+    ``summary.json``). ``calibration``: the estimation's settings (keys of
+    ``conf/calibrate.yaml``; plus ``check_windows``, ``check_frames``, ``check_sigmas``,
+    ``check_budget``).
+
+    Raises:
+        TimingError: an unknown ``timing``; ``estimate`` on a recording that determines no line
+            delay while it states none.
+        CalibrationError: ``estimate`` on a recording that determines nothing.
+    """
+    if timing not in TIMINGS:
+        raise TimingError(f"timing must be one of {list(TIMINGS)}, got {timing!r}")
+    cfg = dict(calibration or {})
+    windows = int(cfg.pop("check_windows", 3))
+    block = int(cfg.pop("check_frames", 10))
+    sigmas = float(cfg.pop("check_sigmas", 3.0))
+    budget = float(cfg.pop("check_budget", 0.1))
+    if timing == "stated":
+        return rec, {"mode": "stated"}
+    opts = _options(cfg)
+    if timing == "estimate":
+        cal = calibrate_recording(rec, opts, progress=progress)
+        cam = calibrated_camera(rec, cal)
+        if cam.row_delay_s is None:
+            raise TimingError(
+                f"{rec.root}: timing=estimate: the line delay is refused "
+                f"({cal.refused.get('line_delay_s')}) and the recording states none; give "
+                "readout_s=... (the sensor's readout) with timing=stated"
+            )
+        if "line_delay_s" in cal.refused:
+            log.warning(
+                f"timing=estimate: line delay refused ({cal.refused['line_delay_s']}); the "
+                f"stated {cam.row_delay_s * 1e6:.3f} us/row is used"
+            )
+        info = {"mode": "estimate", **_estimate_info(cal, "src.calibration estimate", len(rec))}
+        info["stated"] = cal.stated
+        log.info(
+            f"timing=estimate: timeshift_cam_imu {cal.timeshift_cam_imu_s * 1e3:+.3f} ms, "
+            f"row delay {cam.row_delay_s * 1e6:.4f} us ({cam.readout_direction})"
+        )
+        return replace(rec, camera=cam), info
+    frames = check_frames(len(rec), windows, block)
+    if timing == "auto":
+        if rec.imu is None or rec.camera.T_cam_imu is None or rec.camera.row_delay_s is None:
+            return rec, {"mode": "stated", "check": "skipped: nothing to check against"}
+        w, h = rec.camera.resolution
+        pred = predicted_seconds(rec, method, len(frames), out_pixels or w * h)
+        share = pred["check_s"] / max(pred["correct_s"], 1e-9)
+        if share > budget:
+            msg = (
+                f"skipped: it would cost about {100 * share:.0f}% of the run (> "
+                f"check_budget={budget:.0%}); timing=check forces it"
+            )
+            log.info(f"timing=auto: the timing check is {msg}")
+            return rec, {"mode": "stated", "check": msg, "predicted": pred}
+    try:
+        cal = calibrate_recording(rec, replace(opts, min_window_pairs=max(block - 2, 2)),
+                                  frames=frames, progress=progress)  # fmt: skip
+    except CalibrationError as err:
+        log.warning(f"timing check: the recording cannot check its timing: {err}")
+        return rec, {"mode": "stated", "check": f"not possible: {err}"}
+    bad = _disagreements(rec, cal, sigmas)
+    info = {"mode": "stated", "check": "done", **_estimate_info(cal, "timing check", len(frames))}
+    info["disagreements"] = bad
+    if bad:
+        log.warning(
+            f"timing check ({len(frames)} frames): the stated timing disagrees with the data by "
+            f"more than {sigmas:g} sigma: {'; '.join(bad)}. Fix: {command} input={rec.root} ... "
+            "timing=estimate (or python -m src.calibrate input=... out_dir=<dir>, then "
+            "calib=<dir>/camchain-imucam.yaml)"
+        )
+    else:
+        off = cal.timeshift_cam_imu_s
+        log.info(
+            f"timing check ({len(frames)} frames): the stated timing agrees with the data "
+            f"(offset {off * 1e3:+.2f} +- {cal.uncertainty['timeshift_cam_imu_s'] * 1e3:.2f} ms)"
+        )
+    if not math.isfinite(cal.cost_at_estimate):
+        info["check"] = "done (cost not finite)"
+    return rec, info
