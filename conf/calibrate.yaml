@@ -79,3 +79,27 @@ tracker:
 # torch threads (the cost is many small tensor operations: 1 is fastest on a shared machine)
 threads: 1
 progress: true
+
+# the simulated study (python -m src.calibrate study=true): docs/results/calibration.md / .csv
+# (src/inference/calibration_study.py); each case is kept in work_dir, so a rerun resumes
+study: false
+study_cfg:
+  presets: [handheld, fast, rotation, translation]
+  rotation_rich: [handheld, fast, rotation]
+  seeds: [0, 1, 2]
+  frames: 60
+  raw_resolution: [640, 512]
+  offset_max_s: 0.05
+  readout_range_s: [0.010, 0.035]
+  stated_readout_s: 0.03015
+  score_frames: 20
+  # torch threads (1: many small tensor operations, a shared machine)
+  threads: 1
+  work_dir: ${paths.data_dir}/calibration_study
+  out: docs/results/calibration
+  # estimation settings (keys above; empty = the defaults)
+  calibration: {}
+  # the real clip, opened by the project's reader (open: extra arguments of open_recording)
+  real:
+    input: ${paths.root_dir}/../shared/data/real/karma.mp4
+    open: {}

@@ -5,7 +5,8 @@ Estimates the camera-IMU time offset (Kalibr's ``timeshift_cam_imu``), the rolli
 delay and readout direction, the gyro bias and, without ``T_cam_imu``, the IMU-to-camera rotation
 (``src.calibration``; ``docs/calibration.md``), and writes ``camchain-imucam.yaml``,
 ``calibration.json`` and ``calibration.png`` into ``out_dir``. ``calibrate(cfg)`` is the plain task
-tests call.
+tests call. ``python -m src.calibrate study=true`` measures the calibration against the
+simulator's truth (``docs/results/calibration.md``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,12 @@ set_project_root()
 
 def calibrate(cfg: DictConfig) -> dict[str, Any]:
     """Run the calibration ``cfg`` (the composed ``calibrate.yaml``) describes; returns the
-    content of ``calibration.json``."""
+    content of ``calibration.json`` (``study=true``: the simulated study's rows and goals,
+    ``src.inference.calibration_study``)."""
+    if cfg.get("study"):
+        from src.inference.calibration_study import command_line, run_study
+
+        return run_study(cfg.study_cfg, command_line())
     from src.calibration.run import run_calibrate
 
     return run_calibrate(cfg)

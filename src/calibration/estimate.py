@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
@@ -537,6 +538,8 @@ def estimate_from_tracks(
         explained=coarse["explained"],
         coarse_offset_depth=_flatness(coarse["curve"]),
     )
+    edge = int(np.argmin(coarse["curve"]))
+    at_edge = edge <= 1 or edge >= len(taus) - 2
     if stats["motion_px_per_frame"] < opts.min_motion_px:
         raise CalibrationError(
             f"{rec.root}: no motion to calibrate from: the image turns "
@@ -551,13 +554,20 @@ def estimate_from_tracks(
             f"{stats['motion_px_per_frame']:.2f} px per frame: too little rotation to calibrate "
             "(a translating camera), or a gyroscope of another recording"
         )
+    widen = (
+        f"widen offset_range_s (the best offset lies at the edge of the search range, stated "
+        f"{stated['timeshift_cam_imu_s'] * 1e3:+.1f} ms +- {opts.offset_range_s * 1e3:g} ms)"
+    )
     if coarse["explained"] < opts.min_explained:
         raise CalibrationError(
             f"{rec.imu.source}: the gyroscope does not match the images: at its best offset "
             f"and axes it explains {100 * max(coarse['explained'], 0):.0f}% of the image "
             f"rotation (min_explained={opts.min_explained:.0%}); is it this recording's IMU, and "
             "is the scene far enough for the motion to be mostly a rotation?"
+            + (f" If the offset may be larger, {widen}" if at_edge else "")
         )
+    if at_edge:
+        raise CalibrationError(f"{rec.root}: camera-IMU offset: {widen}")
     refused: dict[str, str] = {}
     if want_rot and coarse["second_candidate_cost"] is not None:
         margin = coarse["second_candidate_cost"] / max(coarse["best_cost"], 1e-12) - 1.0
@@ -596,7 +606,8 @@ def estimate_from_tracks(
                 est, res = alt, res_alt
     _, sd_rot = _sandwich(problem, est, layout, rot_cost)
     sigma = dict(zip(layout.names(), sd_rot, strict=True))
-    med_rot = float(rot_cost.residuals(problem, est).norm(dim=-1).median())
+    # like with like: the median size of one residual component in both models
+    med_rot = float(rot_cost.residuals(problem, est).abs().median())
     epi = epipolar_cost(problem, est, scale)
     med_epi = float(epi.residuals(problem, est).abs().median())
     stats.update(median_residual_rotation_px=med_rot, median_residual_epipolar_px=med_epi)
@@ -876,17 +887,35 @@ def calibrate_recording(
             f"{rec.imu.source}: the IMU covers only {len(frames)} frames (with the offset search "
             f"range +-{opts.offset_range_s * 1e3:g} ms); at least {opts.min_pairs + 1} needed"
         )
+    seconds: dict[str, float] = {"read": 0.0}
+
+    def images():
+        for i in frames:
+            t0 = time.perf_counter()
+            image = read_frame(rec, i)
+            seconds["read"] += time.perf_counter() - t0
+            yield i, image
+
     bar = tqdm(total=len(frames), desc="calibrate: track", unit="frame", disable=not progress)
-    tracks = track_frames(((i, read_frame(rec, i)) for i in frames), opts.tracker,
-                          progress=bar.update)  # fmt: skip
+    t0 = time.perf_counter()
+    tracks = track_frames(images(), opts.tracker, progress=bar.update)
+    seconds["track"] = time.perf_counter() - t0 - seconds["read"]
     bar.close()
     stages = tqdm(total=5, desc="calibrate: estimate", disable=not progress)
+    last = ["coarse", time.perf_counter()]
 
     def note(stage: str) -> None:
+        now = time.perf_counter()
+        if stage != "coarse":
+            seconds[last[0]] = now - last[1]
+        last[:] = [stage, now]
         stages.set_postfix_str(stage)
         stages.update(1)
 
     try:
-        return estimate_from_tracks(rec, tracks, opts, progress=note)
+        cal = estimate_from_tracks(rec, tracks, opts, progress=note)
     finally:
         stages.close()
+    seconds[last[0]] = time.perf_counter() - last[1]
+    cal.stats["seconds"] = seconds
+    return cal

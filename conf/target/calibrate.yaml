@@ -1,0 +1,23 @@
+# `python -m src.bench target=calibrate`: seconds of `python -m src.calibrate` per stage (read,
+# track, coarse, line_delay, refine, uncertainty, windows) on a simulated 640 x 512 EuRoC
+# recording, the timing=check estimate of src.correct (check_windows x check_frames frames), and
+# as the baseline measured in the same run the gyro correction of the same recording
+# (src.correct method=gyro).
+name: calibrate
+
+# the simulated recording (recorded when absent)
+raw_dir: ${paths.data_dir}/bench_calibrate
+sim:
+  frames: 60
+  seed: 5
+  preset: handheld
+  raw_resolution: [640, 512]
+  readout_s: 0.02
+  imu: {time_offset_s: 0.017, time_offset_known: false}
+# torch threads (src.calibrate's default)
+threads: 1
+# the check of src.correct timing=check
+check_windows: 3
+check_frames: 10
+# goal of the issue: seconds for 60 frames at 640 x 512 on the 2-core machine
+goal_s: 60.0

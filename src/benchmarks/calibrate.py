@@ -1,0 +1,88 @@
+"""Benchmark ``target=calibrate``: seconds of the calibration (``python -m src.calibrate``) per
+stage, on a simulated EuRoC recording (``raw_dir``, recorded when absent):
+
+- ``calibrate``: the whole estimation on every frame (``src.calibration.estimate``), with the
+  seconds and share of each stage (``read`` frame decoding, ``track`` corners and Lucas-Kanade,
+  ``coarse`` offset / axes search, ``line_delay`` grid, ``refine`` least squares, ``uncertainty``,
+  ``windows``);
+- ``check``: the estimate of ``src.correct timing=check`` (``check_windows`` blocks of
+  ``check_frames`` frames);
+- the baseline, in the same run: ``correct_gyro``, ``src.correct method=gyro`` of the same frames
+  (reading, undistortion, correction, PNG writing).
+
+``<run>/x_correct_gyro`` is the run's seconds over the baseline's; ``load_average`` is read before
+and after (the machine may be shared).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from src.calibration.estimate import CalibOptions, calibrate_recording
+from src.calibration.timing import check_frames
+from src.data.recording import open_recording
+from src.sim import record_dataset
+
+__all__ = ["run"]
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Measure (see the module docstring); returns the numbers, baseline and goal included."""
+    sim = OmegaConf.to_container(cfg.sim, resolve=True)
+    seq = record_dataset(Path(cfg.raw_dir), seqs=(1,), fmt="euroc", progress=False, **sim)[0]
+    rec = open_recording(seq)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(int(cfg.threads))
+    load0 = os.getloadavg()[0]
+    out: dict[str, Any] = {
+        "frames": len(rec),
+        "raw_resolution": f"{rec.camera.resolution[0]}x{rec.camera.resolution[1]}",
+        "threads": torch.get_num_threads(),
+    }
+    try:
+        t0 = time.perf_counter()
+        cal = calibrate_recording(rec, CalibOptions(), progress=False)
+        total = time.perf_counter() - t0
+        stages = cal.stats["seconds"]
+        out["calibrate"] = {
+            "seconds": total,
+            "stages_s": stages,
+            "share": {k: v / total for k, v in stages.items()},
+            "model": cal.stats.get("model"),
+        }
+        frames = check_frames(len(rec), int(cfg.check_windows), int(cfg.check_frames))
+        t0 = time.perf_counter()
+        calibrate_recording(
+            rec, CalibOptions(min_window_pairs=int(cfg.check_frames) - 2), frames=frames,
+            progress=False,
+        )  # fmt: skip
+        out["check"] = {"frames": len(frames), "seconds": time.perf_counter() - t0}
+        from src.inference.run import run_correct
+
+        work = Path(tempfile.mkdtemp(prefix="bench_calibrate_"))
+        try:
+            t0 = time.perf_counter()
+            run_correct(OmegaConf.create({"input": str(seq), "out_dir": str(work), "method": "gyro",
+                                          "timing": "stated", "progress": False}))  # fmt: skip
+            base = time.perf_counter() - t0
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+        out["correct_gyro"] = {"seconds": base, "seconds_per_frame": base / len(rec)}
+        out["calibrate"]["x_correct_gyro"] = total / base
+        out["check"]["x_correct_gyro"] = out["check"]["seconds"] / base
+        out["goal"] = {
+            "seconds": float(cfg.goal_s),
+            "met": bool(total <= float(cfg.goal_s)),
+        }
+    finally:
+        torch.set_num_threads(threads)
+    out["load_average"] = {"start": load0, "end": os.getloadavg()[0]}
+    return out
