@@ -87,12 +87,12 @@ study_cfg:
   presets: [handheld, fast, rotation, translation]
   rotation_rich: [handheld, fast, rotation]
   seeds: [0, 1, 2]
-  frames: 60
+  frames: 40
   raw_resolution: [640, 512]
   offset_max_s: 0.05
   readout_range_s: [0.010, 0.035]
   stated_readout_s: 0.03015
-  score_frames: 20
+  score_frames: 6
   # torch threads (1: many small tensor operations, a shared machine)
   threads: 1
   work_dir: ${paths.data_dir}/calibration_study

@@ -620,9 +620,21 @@ def estimate_from_tracks(
         # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
         # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
         layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=want_rot)
+        est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
         _, sd = _sandwich(problem, est, layout, epi)
         sigma.update(dict(zip(layout.names(), sd, strict=True)))
+        # the translation model's own error: half the two costs' disagreement, in quadrature
+        # (docs/calibration.md, "Uncertainty")
+        half = {"tau": 0.5 * abs(est.tau - est_rot.tau), "s": 0.5 * abs(est.s - est_rot.s)}
+        stats["model_discrepancy"] = {
+            "tau_s": half["tau"],
+            "signed_line_delay_s": half["s"],
+            "sandwich_sigma": {k: float(sigma[k]) for k in half if k in sigma},
+        }
+        for key, extra in half.items():
+            if key in sigma:
+                sigma[key] = math.hypot(float(sigma[key]), extra)
     cost_est = cost.mean(problem, est)
     note("uncertainty")
     shift = shift_from_tau(est.tau, est.s, rec, stamp_row, opts.exposure_ms)

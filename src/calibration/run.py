@@ -37,8 +37,8 @@ def _plain(value: Any) -> Any:
 
 def calib_options(cfg: DictConfig | dict[str, Any]) -> CalibOptions:
     """:class:`CalibOptions` from the keys of ``conf/calibrate.yaml`` (missing keys: defaults)."""
-    cfg = _plain(cfg) if OmegaConf.is_config(cfg) else dict(cfg)
     names = {f.name for f in fields(CalibOptions)} - {"tracker"}
+    cfg = {k: _plain(cfg.get(k)) for k in (*names, "tracker") if k in cfg}
     kw = {k: cfg[k] for k in names if k in cfg and cfg[k] is not None}
     if isinstance(kw.get("estimate_rotation"), bool):
         kw["estimate_rotation"] = "true" if kw["estimate_rotation"] else "false"

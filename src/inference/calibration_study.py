@@ -94,17 +94,19 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
             out.update(
                 readout_err_pct=100 * (est / readout - 1),
                 readout_sigma_pct=100 * readout_time_s(u["line_delay_s"], rows) / readout,
-                direction_ok=cal.readout_direction == direction
-                if cal.readout_direction
-                else None,
+                direction_ok=cal.readout_direction == direction if cal.readout_direction else None,
             )
         if cal.gyro_bias_rad_s is not None:
             err = np.linalg.norm(np.asarray(cal.gyro_bias_rad_s) - bias_true)
             out["bias_err_pct"] = 100 * float(err / np.linalg.norm(bias_true))
+    stated = float(cfg.stated_readout_s)
     runs = {
         "true": {"timeshift_cam_imu": offset, "readout_s": readout, "readout_direction": direction},
-        "stated": {"timeshift_cam_imu": 0.0, "readout_s": float(cfg.stated_readout_s),
-                   "readout_direction": "top_to_bottom"},  # fmt: skip
+        "stated": {
+            "timeshift_cam_imu": 0.0,
+            "readout_s": stated,
+            "readout_direction": "top_to_bottom",
+        },
     }
     if cal is not None and cal.line_delay_s is not None:
         cam = calibrated_camera(rec, cal)
@@ -143,27 +145,27 @@ def _goals(rows: list[dict], rich: list[str]) -> list[tuple[str, str, str]]:
 
     n_rich = sum(r["preset"] in rich for r in rows)
     out = []
-    off = np.abs(vals("offset_err_ms"))
-    out.append(("offset error <= 0.3 ms (true offsets in +-50 ms)",
-                f"max {off.max():.3f} ms, median {np.median(off):.3f} ms over {len(off)}/{n_rich}"
-                if len(off) else "no estimate", _verdict(len(off) == n_rich and off.max() <= 0.3)))  # fmt: skip
+
+    def add(goal: str, v: np.ndarray, n: int, limit: float, unit: str, sign: bool = False):
+        if len(v):
+            f = "+.2f" if sign else ".3f"
+            got = f"max {v.max():{f}} {unit}, median {np.median(v):{f}} {unit} over {len(v)}/{n}"
+        else:
+            got = "no estimate"
+        out.append((goal, got, _verdict(len(v) == n and n > 0 and v.max() <= limit)))
+
+    add("offset error <= 0.3 ms (true offsets in +-50 ms)", np.abs(vals("offset_err_ms")),
+        n_rich, 0.3, "ms")  # fmt: skip
     for d in ("top_to_bottom", "bottom_to_top"):
         ro = np.abs(vals("readout_err_pct", lambda r, d=d: r["direction_true"] == d))
         n_d = sum(r["preset"] in rich and r["direction_true"] == d for r in rows)
-        out.append((f"line-delay error <= 2 % (readout 10-35 ms, {d})",
-                    f"max {ro.max():.2f} %, median {np.median(ro):.2f} % over {len(ro)}/{n_d}"
-                    if len(ro) else "no estimate", _verdict(len(ro) == n_d and ro.max() <= 2.0)))  # fmt: skip
+        add(f"line-delay error <= 2 % (readout 10-35 ms, {d})", ro, n_d, 2.0, "%")
     dirs = [r.get("direction_ok") for r in rows if r["preset"] in rich]
     out.append(("readout direction right", f"{sum(d is True for d in dirs)}/{len(dirs)}",
-                _verdict(all(d is True for d in dirs))))  # fmt: skip
-    b = vals("bias_err_pct")
-    out.append(("bias error <= 20 % of the true bias",
-                f"max {b.max():.1f} %, median {np.median(b):.1f} % over {len(b)}/{n_rich}"
-                if len(b) else "no estimate", _verdict(len(b) == n_rich and b.max() <= 20)))  # fmt: skip
-    e = vals("estimate_vs_true_pct")
-    out.append(("method=gyro EPE with the estimate within 5 % of the true calibration's",
-                f"max {e.max():+.1f} %, median {np.median(e):+.1f} % over {len(e)}/{n_rich}"
-                if len(e) else "no estimate", _verdict(len(e) == n_rich and e.max() <= 5)))  # fmt: skip
+                _verdict(bool(dirs) and all(d is True for d in dirs))))  # fmt: skip
+    add("bias error <= 20 % of the true bias", vals("bias_err_pct"), n_rich, 20.0, "%")
+    add("method=gyro EPE with the estimate within 5 % of the true calibration's",
+        vals("estimate_vs_true_pct"), n_rich, 5.0, "%", sign=True)  # fmt: skip
     return out
 
 
@@ -214,9 +216,9 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
 def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
     """Run the study ``cfg`` (``conf/calibrate.yaml``'s ``study`` block) describes; writes the
     results files and returns the rows."""
-    from src.calibration.run import calib_options
-
     import torch
+
+    from src.calibration.run import calib_options
 
     torch.set_num_threads(int(cfg.get("threads") or 1))
     started = time.time()

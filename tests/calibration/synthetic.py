@@ -102,7 +102,7 @@ def make(
         row_delay_source="stated",
         readout_direction="top_to_bottom",
     )
-    ns = lambda s: np.rint(np.asarray(s) * 1e9).astype(np.int64)  # noqa: E731
+    ns = lambda s: np.rint(np.asarray(s) * 1e9).astype(np.int64)
     rec = Recording(
         root=tmp, format="euroc", camera=cam, camera_name="cam0", frame_ns=ns(stamps),
         images=[tmp / f"{i}.png" for i in range(frames)],

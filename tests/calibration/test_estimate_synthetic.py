@@ -8,7 +8,6 @@ import pytest
 
 from src.calibration.estimate import CalibOptions, CalibrationError, calibrate_recording
 from src.calibration.estimate import estimate_from_tracks as estimate
-
 from tests.calibration.synthetic import H, make
 
 

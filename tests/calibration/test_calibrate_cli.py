@@ -1,0 +1,101 @@
+"""``python -m src.calibrate`` on small simulated recordings (320 x 256, rotation preset): what it
+writes, that ``src.correct calib=`` reads it, and the bad inputs of the issue (no motion, a
+gyroscope of another recording, 3 frames) refused with exit 2 and nothing written."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from src.calibrate import calibrate
+from src.calibration.estimate import CalibrationError
+from src.data.recording import open_recording
+from src.formats.sensor import readout_time_s
+from src.sim import record_dataset
+from tests.conftest import ROOT, compose_config
+
+RAW = (320, 256)
+
+
+@pytest.fixture(scope="module")
+def recs(tmp_path_factory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("calib_recs")
+    moving = record_dataset(
+        base / "moving", seqs=(1, 2), frames=24, seed=4, preset="rotation", raw_resolution=RAW,
+        fmt="euroc", progress=False, readout_s=0.02, readout_direction="bottom_to_top",
+        imu={"time_offset_s": 0.012},
+    )  # fmt: skip
+    still = record_dataset(
+        base / "still", seqs=(1,), frames=8, seed=4, preset="rotation", raw_resolution=RAW,
+        fmt="euroc", progress=False, motion={"rot_rate_rms": 0.0, "trans_speed_rms": 0.0},
+    )[0]  # fmt: skip
+    return {"moving": moving[0], "other": moving[1], "still": still}
+
+
+def run(tmp_path: Path, overrides: list[str]) -> dict:
+    cfg = compose_config(
+        "calibrate",
+        ["progress=false", "extras.print_config=false", *overrides],
+        output_dir=tmp_path / "hydra",
+    )
+    return calibrate(cfg)
+
+
+def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
+    out = tmp_path / "cal"
+    res = run(tmp_path, [f"input={recs['moving']}", f"out_dir={out}"])
+    doc = json.loads((out / "calibration.json").read_text())
+    for key in ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
+                "drift_ppm", "uncertainty", "windows", "cost_at_estimate", "cost_at_stated"):  # fmt: skip
+        assert key in doc
+    for key in ("timeshift_cam_imu_s", "line_delay_s", "gyro_bias_rad_s", "drift_ppm"):
+        assert key in doc["uncertainty"]
+    assert (out / "calibration.png").stat().st_size > 1000
+    # the truth: offset +12 ms, readout 20 ms bottom-to-top (stated: offset 0)
+    assert abs(res["timeshift_cam_imu_s"] - 0.012) < 1.5e-3
+    assert res["readout_direction"] == "bottom_to_top"
+    assert abs(readout_time_s(res["line_delay_s"], RAW[1]) / 0.02 - 1) < 0.08
+    assert doc["cost_at_estimate"] < doc["cost_at_stated"]
+    assert "drift_ppm" in doc["refused"]  # 1.2 s of recording: no drift claimed
+    rec = open_recording(recs["moving"], calib=out / "camchain-imucam.yaml")
+    assert rec.camera.timeshift_cam_imu_s == pytest.approx(doc["timeshift_cam_imu_s"])
+    assert rec.camera.row_delay_s == pytest.approx(doc["line_delay_s"])
+    assert rec.camera.readout_direction == "bottom_to_top"
+
+
+@pytest.mark.parametrize("case", ["still", "other_gyro"])
+def test_bad_recordings_are_refused_and_nothing_is_written(recs, tmp_path, case):
+    if case == "still":
+        seq, match = recs["still"], "no motion"
+    else:
+        seq = tmp_path / "swapped" / "dataset-seq1"
+        shutil.copytree(recs["moving"], seq)
+        # the other sequence's IMU, moved onto this one's clock (sequence N starts at N * 1000 s)
+        lines = (recs["other"] / "mav0" / "imu0" / "data.csv").read_text().splitlines()
+        moved = [lines[0]] + [
+            f"{int(ln.split(',')[0]) - 1000 * 10**9},{ln.split(',', 1)[1]}" for ln in lines[1:]
+        ]
+        (seq / "mav0/imu0/data.csv").write_text("\n".join(moved) + "\n")
+        match = "does not match the images"
+    out = tmp_path / "cal"
+    with pytest.raises(CalibrationError, match=match):
+        run(tmp_path, [f"input={seq}", f"out_dir={out}"])
+    assert not out.exists()
+
+
+def test_three_frames_exit_2_with_one_error_line(recs, tmp_path):
+    out = tmp_path / "cal"
+    res = subprocess.run(
+        [sys.executable, "-m", "src.calibrate", f"input={recs['moving']}", f"out_dir={out}",
+         "frames=3", f"hydra.run.dir={tmp_path / 'hydra'}", "extras.print_config=false"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 2, res.stderr[-2000:]
+    assert "error:" in res.stderr and "3 frames" in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not out.exists()

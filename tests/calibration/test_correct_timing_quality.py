@@ -1,0 +1,90 @@
+"""``src.correct timing=estimate|check|auto`` and ``quality=true`` on simulated recordings
+(320 x 256, rotation preset): the estimate replaces a missing readout and a wrong offset, the
+check warns about a wrong stated offset, and both quality numbers agree in sign with the true EPE
+gain of a good and of a bad correction."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import pytest
+import yaml
+
+from src.correct import correct
+from src.data.recording import RecordingError
+from src.sim import record_dataset
+from tests.conftest import compose_config
+
+RAW = (320, 256)
+
+
+@pytest.fixture(scope="module")
+def rec(tmp_path_factory) -> Path:
+    """24 frames, offset +12 ms unknown (the camchain says 0), readout 20 ms."""
+    base = tmp_path_factory.mktemp("timing")
+    return record_dataset(
+        base / "r", seqs=(1,), frames=24, seed=6, preset="rotation", raw_resolution=RAW,
+        fmt="euroc", progress=False, readout_s=0.02, imu={"time_offset_s": 0.012},
+    )[0]  # fmt: skip
+
+
+def run(tmp_path: Path, seq: Path, name: str, overrides: list[str]) -> dict:
+    cfg = compose_config(
+        "correct",
+        [f"input={seq}", f"out_dir={tmp_path / name}", "method=gyro", "progress=false",
+         "extras.print_config=false", *overrides],
+        output_dir=tmp_path / f"hydra_{name}",
+    )  # fmt: skip
+    return correct(cfg)
+
+
+def test_timing_estimate_fills_in_a_missing_readout(rec, tmp_path):
+    cam = rec / "camchain-imucam.yaml"
+    doc = yaml.safe_load(cam.read_text())
+    del doc["cam0"]["line_delay"]
+    bare = tmp_path / "no_readout.yaml"
+    bare.write_text(yaml.safe_dump(doc))
+    with pytest.raises(RecordingError, match="timing=estimate"):
+        run(tmp_path, rec, "stated", [f"calib={bare}", "timing=stated", "max_frames=2"])
+    s = run(tmp_path, rec, "est", [f"calib={bare}", "timing=estimate", "max_frames=2"])
+    est = s["timing"]["calibration"]
+    assert est["mode"] == "estimate" and est["source"] == "src.calibration estimate"
+    assert abs(est["timeshift_cam_imu_s"] - 0.012) < 1.5e-3
+    assert abs(s["timing"]["row_delay_s"] * (RAW[1] - 1) / 0.02 - 1) < 0.08
+    assert s["timing"]["timeshift_cam_imu_s"] == pytest.approx(est["timeshift_cam_imu_s"])
+
+
+def test_timing_check_warns_about_a_wrong_stated_offset(rec, tmp_path, caplog):
+    with caplog.at_level(logging.WARNING):
+        s = run(tmp_path, rec, "check", ["timing=check", "max_frames=2"])
+    info = s["timing"]["calibration"]
+    assert info["mode"] == "stated" and info["check"] == "done"
+    assert any("timeshift_cam_imu: stated +0.00 ms" in d for d in info["disagreements"])
+    text = caplog.text
+    assert "timing check" in text and "timing=estimate" in text and "python -m src.calibrate" in text
+    # the true offset stated: no warning about it
+    s = run(tmp_path, rec, "check_ok", ["timing=check", "max_frames=2", "timeshift_cam_imu=0.012"])
+    assert not any("timeshift" in d for d in s["timing"]["calibration"]["disagreements"])
+
+
+def test_timing_auto_skips_a_check_that_would_cost_more_than_the_run(rec, tmp_path):
+    s = run(tmp_path, rec, "auto", ["max_frames=2"])
+    info = s["timing"]["calibration"]
+    assert info["mode"] == "stated" and info["check"].startswith("skipped")
+
+
+def test_quality_agrees_in_sign_with_the_true_epe_gain(rec, tmp_path):
+    common = ["score=true", "quality=true", "timing=stated", "max_frames=8",
+              "timeshift_cam_imu=0.012"]  # fmt: skip
+    good = run(tmp_path, rec, "good", common)
+    bad = run(tmp_path, rec, "bad", [*common, "readout_s=0.06"])  # 3x the true readout
+    for s, sign in ((good, 1), (bad, -1)):
+        gain = s["score"]["epe_input"] - s["score"]["epe_corrected"]
+        assert sign * gain > 0.2  # a real gain (or loss) of the correction
+        q = s["quality"]
+        assert q["pairs"] == 7
+        assert sign * q["gyro_residual_gain"]["median"] > 0
+        assert sign * q["homography_residual_gain"]["median"] > 0
+    assert good["quality"]["gyro_residual_gain"]["verdict"] == "measurable"
+    assert good["quality"]["homography_residual_gain"]["verdict"] == "measurable"
