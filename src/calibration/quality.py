@@ -7,8 +7,8 @@ frames), per frame pair:
 - ``gyro_residual_px``: the median distance between where a feature was tracked to and where the
   gyroscope's rotation between its two capture times (each feature timed by its raw row,
   ``src.calibration.model``) moves it, at the timing used by the correction and at readout 0
-  (every row of a frame at its middle row's time: no rolling shutter). The timing that fits the
-  camera better leaves the smaller residual.
+  (the same camera-IMU offset, every row of a frame captured at its stamp: no rolling shutter).
+  The timing that fits the camera better leaves the smaller residual.
 - ``homography_residual_input_px`` / ``_corrected_px``: the median residual of one robust
   homography (OpenCV, MAGSAC++) fitted to the tracks of the input pair and of the corrected pair.
   A rotating global-shutter camera maps one frame onto the next by one homography; a rolling
@@ -99,7 +99,9 @@ class QualityMeter:
         tau = tau_from_shift(cam.timeshift_cam_imu_s, s, rec, stamp_row, exposure_ms)
         M = np.asarray(cam.T_cam_imu, dtype=np.float64)[:3, :3]
         self.used = Timing(tau, s, np.zeros(3), M)
-        self.global_shutter = Timing(tau, 0.0, np.zeros(3), M)
+        # readout 0: the same camera-IMU offset, every row captured at the stamp's instant
+        tau0 = tau_from_shift(cam.timeshift_cam_imu_s, 0.0, rec, stamp_row, exposure_ms)
+        self.global_shutter = Timing(tau0, 0.0, np.zeros(3), M)
         k = undist.intrinsics
         self.k = k
         self.focal = float(0.5 * (k[0] + k[1]))

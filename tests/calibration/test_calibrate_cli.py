@@ -50,8 +50,10 @@ def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
     out = tmp_path / "cal"
     res = run(tmp_path, [f"input={recs['moving']}", f"out_dir={out}"])
     doc = json.loads((out / "calibration.json").read_text())
-    for key in ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
-                "drift_ppm", "uncertainty", "windows", "cost_at_estimate", "cost_at_stated"):  # fmt: skip
+    keys = ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
+            "drift_ppm", "uncertainty", "windows", "cost_at_estimate",
+            "cost_at_stated")  # fmt: skip
+    for key in keys:
         assert key in doc
     for key in ("timeshift_cam_imu_s", "line_delay_s", "gyro_bias_rad_s", "drift_ppm"):
         assert key in doc["uncertainty"]

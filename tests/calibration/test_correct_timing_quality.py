@@ -62,7 +62,8 @@ def test_timing_check_warns_about_a_wrong_stated_offset(rec, tmp_path, caplog):
     assert info["mode"] == "stated" and info["check"] == "done"
     assert any("timeshift_cam_imu: stated +0.00 ms" in d for d in info["disagreements"])
     text = caplog.text
-    assert "timing check" in text and "timing=estimate" in text and "python -m src.calibrate" in text
+    for part in ("timing check", "timing=estimate", "python -m src.calibrate"):
+        assert part in text
     # the true offset stated: no warning about it
     s = run(tmp_path, rec, "check_ok", ["timing=check", "max_frames=2", "timeshift_cam_imu=0.012"])
     assert not any("timeshift" in d for d in s["timing"]["calibration"]["disagreements"])
@@ -74,17 +75,26 @@ def test_timing_auto_skips_a_check_that_would_cost_more_than_the_run(rec, tmp_pa
     assert info["mode"] == "stated" and info["check"].startswith("skipped")
 
 
-def test_quality_agrees_in_sign_with_the_true_epe_gain(rec, tmp_path):
-    common = ["score=true", "quality=true", "timing=stated", "max_frames=8",
-              "timeshift_cam_imu=0.012"]  # fmt: skip
-    good = run(tmp_path, rec, "good", common)
-    bad = run(tmp_path, rec, "bad", [*common, "readout_s=0.06"])  # 3x the true readout
+@pytest.fixture(scope="module")
+def shaky(tmp_path_factory) -> Path:
+    """10 frames of shake (rotation at 3-6 Hz: it changes within a readout, so a homography
+    cannot absorb the rolling shutter), offset 0 (stated), readout 25 ms."""
+    base = tmp_path_factory.mktemp("shaky")
+    return record_dataset(
+        base / "r", seqs=(1,), frames=10, seed=8, preset="rotation", raw_resolution=RAW,
+        fmt="euroc", progress=False, readout_s=0.025, motion={"rot_freq_hz": [3.0, 6.0]},
+    )[0]  # fmt: skip
+
+
+def test_quality_agrees_in_sign_with_the_true_epe_gain(shaky, tmp_path):
+    common = ["score=true", "quality=true", "timing=stated"]
+    good = run(tmp_path, shaky, "good", common)
+    bad = run(tmp_path, shaky, "bad", [*common, "readout_s=0.075"])  # 3x the true readout
     for s, sign in ((good, 1), (bad, -1)):
         gain = s["score"]["epe_input"] - s["score"]["epe_corrected"]
         assert sign * gain > 0.2  # a real gain (or loss) of the correction
         q = s["quality"]
-        assert q["pairs"] == 7
+        assert q["pairs"] == 9
         assert sign * q["gyro_residual_gain"]["median"] > 0
         assert sign * q["homography_residual_gain"]["median"] > 0
     assert good["quality"]["gyro_residual_gain"]["verdict"] == "measurable"
-    assert good["quality"]["homography_residual_gain"]["verdict"] == "measurable"

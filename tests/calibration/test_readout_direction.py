@@ -52,8 +52,10 @@ def test_camchain_states_the_direction_only_when_bottom_to_top(tmp_path):
 def test_simulator_records_bottom_to_top_in_euroc_only(tmp_path):
     with pytest.raises(UserError, match="format=euroc only"):
         SimConfig.from_mapping({"readout_direction": "bottom_to_top", "format": "tumrs"})
-    seq = record_dataset(tmp_path / "b", seqs=(1,), frames=2, raw_resolution=(160, 128),
-                         fmt="euroc", progress=False, readout_direction="bottom_to_top")[0]  # fmt: skip
+    seq = record_dataset(
+        tmp_path / "b", seqs=(1,), frames=2, raw_resolution=(160, 128), fmt="euroc",
+        progress=False, readout_direction="bottom_to_top",
+    )[0]  # fmt: skip
     truth = SimTruth.load(seq)
     tau = truth.row_tau(int(truth.frame_ns[0])).numpy()
     assert tau[-1] < tau[0]  # the last row is read first
