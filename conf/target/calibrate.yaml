@@ -19,5 +19,7 @@ threads: 1
 # the check of src.correct timing=check
 check_windows: 3
 check_frames: 10
+# frames of the method=network run (random-weight ResNet-34 networks at 320 x 256, 1 thread)
+network_frames: 8
 # goal of the issue: seconds for 60 frames at 640 x 512 on the 2-core machine
 goal_s: 60.0

@@ -8,7 +8,9 @@ stage, on a simulated EuRoC recording (``raw_dir``, recorded when absent):
 - ``check``: the estimate of ``src.correct timing=check`` (``check_windows`` blocks of
   ``check_frames`` frames);
 - the baseline, in the same run: ``correct_gyro``, ``src.correct method=gyro`` of the same frames
-  (reading, undistortion, correction, PNG writing).
+  (reading, undistortion, correction, PNG writing), and ``correct_network`` (``method=network``
+  on ``network_frames`` frames): the per-frame costs of the ``timing=auto`` cost model
+  (``src.calibration.timing``).
 
 ``<run>/x_correct_gyro`` is the run's seconds over the baseline's; ``load_average`` is read before
 and after (the machine may be shared).
@@ -32,6 +34,30 @@ from src.data.recording import open_recording
 from src.sim import record_dataset
 
 __all__ = ["run"]
+
+
+def _network_run(seq: Path, frames: int) -> dict[str, float]:
+    """Seconds per frame of ``src.correct method=network`` (random-weight ResNet-34 RsPoseNet +
+    RsDepthNet at 320 x 256, ``src.benchmarks.correct.random_checkpoints``) on ``frames``
+    frames: the per-frame cost of the network methods in the timing=auto cost model."""
+    from src.benchmarks.correct import random_checkpoints
+    from src.inference.run import run_correct
+
+    work = Path(tempfile.mkdtemp(prefix="bench_calibrate_net_"))
+    try:
+        camera = {"width": 320, "height": 256, "intrinsics": [156.5, 156.5, 159.5, 127.5],
+                  "row_delay_s": None}  # fmt: skip
+        ck = random_checkpoints(work, camera, "resnet34")
+        t0 = time.perf_counter()
+        run_correct(OmegaConf.create({
+            "input": str(seq), "out_dir": str(work / "out"), "method": "network",
+            "pose_ckpt": str(ck["pose"]), "depth_ckpt": str(ck["depth"]), "timing": "stated",
+            "progress": False, "max_frames": frames, "threads": 1,
+        }))  # fmt: skip
+        sec = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return {"frames": frames, "seconds": sec, "seconds_per_frame": sec / frames}
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -76,6 +102,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         finally:
             shutil.rmtree(work, ignore_errors=True)
         out["correct_gyro"] = {"seconds": base, "seconds_per_frame": base / len(rec)}
+        out["correct_network"] = _network_run(seq, int(cfg.network_frames))
         out["calibrate"]["x_correct_gyro"] = total / base
         out["check"]["x_correct_gyro"] = out["check"]["seconds"] / base
         out["goal"] = {

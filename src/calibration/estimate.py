@@ -726,7 +726,17 @@ def estimate_from_tracks(
     if opts.estimate_bias:
         sb = [float(sigma[f"bias_{a}"]) for a in "xyz"]
         uncertainty["gyro_bias_rad_s"] = sb
-        if max(sb) > opts.max_bias_sigma:
+        if cost.model == "epipolar":
+            refused["gyro_bias_rad_s"] = (
+                "the camera translates (the epipolar cost explains the tracks "
+                f"{med_rot / max(med_epi, 1e-12):.1f}x better than a rotation): the rotation cost "
+                "takes parallax for a rate and the epipolar cost cannot see a constant rate, so "
+                f"the bias ({', '.join(f'{x * 1e3:+.1f}' for x in est.bias)} mrad/s from the "
+                "rotation cost) is not determined"
+            )
+            bias = None
+            uncertainty["gyro_bias_rad_s"] = None
+        elif max(sb) > opts.max_bias_sigma:
             refused["gyro_bias_rad_s"] = (
                 f"uncertainty {max(sb) * 1e3:.2f} mrad/s exceeds max_bias_sigma="
                 f"{opts.max_bias_sigma * 1e3:g} mrad/s"

@@ -11,7 +11,9 @@
 - ``auto`` (the default): ``check`` when its predicted cost is at most ``check_budget`` (10%) of
   the correction's, else ``stated`` (said once in the log). The prediction is the cost model of
   :func:`predicted_seconds`, whose per-frame costs were measured with
-  ``python -m src.bench target=calibrate`` (its ``check_vs_correct`` numbers).
+  ``python -m src.bench target=calibrate`` (its ``check``, ``correct_gyro`` and
+  ``correct_network`` numbers): with those, a check of 30 frames of 640 x 512 pays off from
+  about 1,300 frames of ``method=gyro`` or about 90 frames of ``method=network``.
 """
 
 from __future__ import annotations
@@ -39,12 +41,15 @@ log = logging.getLogger(__name__)
 __all__ = ["TIMINGS", "TimingError", "apply_timing", "check_frames", "predicted_seconds"]
 
 TIMINGS = ("auto", "stated", "estimate", "check")
-# seconds per frame of a 640 x 512 recording (scaled by pixels), measured by
-# `python -m src.bench target=calibrate` on the project's 2-core machine (load ~2): tracking one
-# frame of the check, the estimation's fixed cost, and the correction per output frame
-_TRACK_S_PER_FRAME = 0.06
-_ESTIMATE_S = 6.0
-_CORRECT_S_PER_FRAME = {"gyro": 0.03, "network": 0.5, "smarsc": 0.5}
+# measured together by `python -m src.bench target=calibrate` on the project's 2-core machine
+# (load average 9.8, shared): reading + tracking one 640 x 512 frame of the check, the check's
+# fixed cost (its 30 frames took 17.0 s), method=gyro per 640 x 512 output frame, and
+# method=network per frame (ResNet-34 RsPoseNet + RsDepthNet at 320 x 256, 1 thread); only their
+# ratios matter here
+_TRACK_S_PER_FRAME = 0.137
+_ESTIMATE_S = 12.9
+_GYRO_S_PER_FRAME = 0.131
+_NETWORK_S_PER_FRAME = 1.95
 _REF_PIXELS = 640 * 512
 
 
@@ -65,8 +70,11 @@ def predicted_seconds(rec: Recording, method: str, check_n: int, out_pixels: int
     """Predicted seconds of the check and of the correction (module docstring)."""
     w, h = rec.camera.resolution
     check = _ESTIMATE_S + check_n * _TRACK_S_PER_FRAME * (w * h) / _REF_PIXELS
-    run = len(rec) * _CORRECT_S_PER_FRAME.get(method, 0.5) * max(out_pixels / _REF_PIXELS, 0.05)
-    return {"check_s": check, "correct_s": run}
+    if method == "gyro":
+        per_frame = _GYRO_S_PER_FRAME * max(out_pixels / _REF_PIXELS, 0.05)
+    else:  # the networks run at their own (training) size
+        per_frame = _NETWORK_S_PER_FRAME
+    return {"check_s": check, "correct_s": len(rec) * per_frame}
 
 
 def _options(cfg: Any) -> CalibOptions:
