@@ -396,15 +396,21 @@ def _coarse(
     taus: np.ndarray,
     candidates: np.ndarray,
     scale: float,
+    min_px: float = 0.0,
 ) -> dict[str, Any]:
-    """Coarse offset (and axes) search on per-pair rotations (module stage 2)."""
+    """Coarse offset (and axes) search on per-pair rotations (module stage 2), over the pairs
+    whose gyro rotation reaches ``min_px`` at some offset of the grid (the others carry no
+    information about the offset, only noise)."""
     vis, med, count = problem.visual_rotations()
     f = problem.focal_px
     zero = np.zeros(3)
     rot_pos = problem.pair_rotations(taus, problem.camera_rates(zero, np.eye(3)))  # (T, P, 3)
     rot_neg = None
     costs = np.zeros((len(candidates), len(taus)))
-    good = torch.isfinite(med)
+    finite = torch.isfinite(med)
+    good = finite & ((f * rot_pos.norm(dim=-1)).amax(0) >= min_px)
+    if int(good.sum()) < 3:
+        good = finite
     for c, M in enumerate(candidates):
         m = torch.as_tensor(M)
         if np.linalg.det(M) > 0:
@@ -427,7 +433,7 @@ def _coarse(
     err_px = f * (pred - vis).norm(dim=-1)
     gyro_px = f * pred.norm(dim=-1)
     explained = 1.0 - float(
-        (err_px[good] ** 2).sum() / max(float((vis_px[good] ** 2).sum()), 1e-12)
+        (err_px[finite] ** 2).sum() / max(float((vis_px[finite] ** 2).sum()), 1e-12)
     )
     per_cand = costs.min(axis=1)
     order = np.argsort(per_cand)
@@ -444,6 +450,7 @@ def _coarse(
         "explained": explained,
         "pair_median_px": med.numpy(),
         "pair_points": count.numpy(),
+        "informative_pairs": int(good.sum()),
     }
 
 
@@ -528,31 +535,37 @@ def estimate_from_tracks(
     tau_stated = tau_from_shift(stated["timeshift_cam_imu_s"], stated_s, rec, stamp_row,
                                 opts.exposure_ms)  # fmt: skip
     half_readout = 0.5 * abs(s_max) * (h - 1)
-    lo = tau_stated - stated_s * 0.5 * (h - 1) * 0 - opts.offset_range_s - half_readout
+    lo = tau_stated - opts.offset_range_s - half_readout
     hi = tau_stated + opts.offset_range_s + half_readout
     taus = np.arange(lo, hi + 0.5 * opts.coarse_step_s, opts.coarse_step_s)
-    coarse = _coarse(problem, taus, candidates, scale)
+    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px)
+    moving_image = int((coarse["visual_px"] >= opts.min_motion_px).sum())
+    moving_gyro = int((coarse["gyro_px"] >= opts.min_motion_px).sum())
     stats.update(
         motion_px_per_frame=float(np.median(coarse["visual_px"])),
         gyro_px_per_frame=float(np.median(coarse["gyro_px"])),
+        pairs_with_image_motion=moving_image,
+        pairs_with_gyro_rotation=moving_gyro,
         explained=coarse["explained"],
         coarse_offset_depth=_flatness(coarse["curve"]),
+        coarse_pairs=coarse["informative_pairs"],
     )
     edge = int(np.argmin(coarse["curve"]))
     at_edge = edge <= 1 or edge >= len(taus) - 2
-    if stats["motion_px_per_frame"] < opts.min_motion_px:
+    if moving_image < opts.min_pairs:
         raise CalibrationError(
-            f"{rec.root}: no motion to calibrate from: the image turns "
-            f"{stats['motion_px_per_frame']:.2f} px per frame (median over "
-            f"{len(usable)} frame pairs), below min_motion_px={opts.min_motion_px}; record "
-            "while turning the camera"
+            f"{rec.root}: no motion to calibrate from: the image turns by at least "
+            f"min_motion_px={opts.min_motion_px} px in {moving_image} of {len(usable)} frame "
+            f"pairs (median {stats['motion_px_per_frame']:.2f} px), fewer than "
+            f"min_pairs={opts.min_pairs}; record while turning the camera"
         )
-    if stats["gyro_px_per_frame"] < opts.min_motion_px:
+    if moving_gyro < opts.min_pairs:
         raise CalibrationError(
-            f"{rec.imu.source}: the gyroscope shows almost no rotation "
-            f"({stats['gyro_px_per_frame']:.2f} px per frame) while the image moves "
-            f"{stats['motion_px_per_frame']:.2f} px per frame: too little rotation to calibrate "
-            "(a translating camera), or a gyroscope of another recording"
+            f"{rec.imu.source}: the gyroscope shows almost no rotation (at least "
+            f"{opts.min_motion_px} px in {moving_gyro} of {len(usable)} frame pairs, median "
+            f"{stats['gyro_px_per_frame']:.2f} px) while the image moves (median "
+            f"{stats['motion_px_per_frame']:.2f} px per frame): too little rotation to "
+            "calibrate (a translating camera), or a gyroscope of another recording"
         )
     widen = (
         f"widen offset_range_s (the best offset lies at the edge of the search range, stated "
@@ -673,7 +686,11 @@ def estimate_from_tracks(
 
     # ---- windows -----------------------------------------------------------------------------
     note("windows")
-    windows = _windows(rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row)
+    extra = stats.get("model_discrepancy", {})
+    windows = _windows(
+        rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row,
+        (extra.get("tau_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
+    )  # fmt: skip
 
     # ---- what the data determines --------------------------------------------------------------
     depth = stats["coarse_offset_depth"]
@@ -689,7 +706,8 @@ def estimate_from_tracks(
             f"{opts.max_offset_sigma_s * 1e3:g} ms"
         )
     else:
-        comp = _competing_minimum(taus, coarse["curve"], max(5 * opts.coarse_step_s, 0.01))
+        width = max(5 * opts.coarse_step_s, 0.01, 3 * sig_shift)
+        comp = _competing_minimum(taus, coarse["curve"], width)
         stats["competing_minimum"] = comp
         if comp is not None and comp < opts.min_cost_depth:
             refused["timeshift_cam_imu_s"] = (
@@ -789,9 +807,11 @@ def _windows(
     tau_bounds: tuple[float, float],
     opts: CalibOptions,
     stamp_row: str,
+    model_sigma: tuple[float, float] = (0.0, 0.0),
 ) -> list[dict[str, Any]]:
     """Offset and line delay refined in windows of ``window_s`` (bias and rotation fixed at the
-    global estimate)."""
+    global estimate); ``model_sigma``: the global model term of tau and the signed line delay,
+    added to each window's uncertainty in quadrature."""
     ref = int(rec.frame_ns[0])
     t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
     span = float(t_pair[-1] - t_pair[0]) if len(t_pair) else 0.0
@@ -813,7 +833,9 @@ def _windows(
             continue
         sub, sub_cost = problem.subset(sel), cost.subset(sel)
         # the window's own coarse curve: is its offset determined at all?
-        depth = _flatness(_coarse(sub, taus, est.M[None], sub_cost.scale)["curve"])
+        depth = _flatness(
+            _coarse(sub, taus, est.M[None], sub_cost.scale, opts.min_motion_px)["curve"]
+        )
         entry["offset_cost_depth"] = depth
         if n_win == 1:
             t_w = est
@@ -823,11 +845,14 @@ def _windows(
         sig = dict(zip(layout.names(), sd, strict=True))
         entry.update(
             timeshift_cam_imu_s=shift_from_tau(t_w.tau, t_w.s, rec, stamp_row, opts.exposure_ms),
-            timeshift_sigma_s=float(sig["tau"]),
+            timeshift_sigma_s=math.hypot(float(sig["tau"]), model_sigma[0]),
             mid_s=float(0.5 * (edges[w] + edges[w + 1])),
         )
         if opts.estimate_line_delay:
-            entry.update(signed_line_delay_s=float(t_w.s), line_delay_sigma_s=float(sig["s"]))
+            entry.update(
+                signed_line_delay_s=float(t_w.s),
+                line_delay_sigma_s=math.hypot(float(sig["s"]), model_sigma[1]),
+            )
         if depth < opts.min_cost_depth:
             entry["refused"] = (
                 f"the offset cost changes only {100 * depth:.1f}% over the offsets searched"

@@ -178,7 +178,8 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
     real = cfg.get("real")
     if not real or not real.get("input"):
         return ["Not run: no `real.input` given."]
-    args = OmegaConf.to_container(real.get("open") or {}, resolve=True)
+    opened = real.get("open")
+    args = OmegaConf.to_container(opened, resolve=True) if OmegaConf.is_config(opened) else {}
     try:
         rec = open_recording(real.input, require_row_delay=False, **args)
     except (UserError, TypeError) as err:
