@@ -52,6 +52,10 @@ _COLUMNS = [
 ]  # fmt: skip
 
 
+_PARTS = ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
+          "R_cam_imu")  # fmt: skip
+
+
 def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOptions) -> dict:
     """One recording: record, calibrate, correct three times (module docstring)."""
     rng = np.random.default_rng([int(seed), sum(map(ord, preset))])
@@ -169,6 +173,21 @@ def _goals(rows: list[dict], rich: list[str]) -> list[tuple[str, str, str]]:
     return out
 
 
+def _cell(value: Any) -> Any:
+    """A table cell: booleans as yes / no (the number formatter would print them as -)."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return value
+
+
+def _short(refused: str | None) -> str:
+    """The refused parts of a case (``all`` for a refusal of the whole recording)."""
+    if not refused:
+        return ""
+    keys = [k for k in _PARTS if refused.startswith(f"{k}: ") or f"; {k}: " in refused]
+    return ", ".join(keys) if keys else "all"
+
+
 def _verdict(ok: bool) -> str:
     return "met" if ok else "MISSED"
 
@@ -180,13 +199,14 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
         return ["Not run: no `real.input` given."]
     opened = real.get("open")
     args = OmegaConf.to_container(opened, resolve=True) if OmegaConf.is_config(opened) else {}
+    shown = Path(str(real.input)).resolve()
     try:
         rec = open_recording(real.input, require_row_delay=False, **args)
     except (UserError, TypeError) as err:
-        return [f"Not measured: the project's reader cannot open `{real.input}` on this branch "
+        return [f"Not measured: the project's reader cannot open `{shown}` on this branch "
                 f"(`{type(err).__name__}: {err}`); it needs the real-files readers (MP4 + "
                 "telemetry). Rerun this command once they are merged."]  # fmt: skip
-    lines = [f"`{real.input}`: {len(rec)} frames."]
+    lines = [f"`{shown}`: {len(rec)} frames."]
     try:
         cal = calibrate_recording(rec, opts, progress=False)
     except CalibrationError as err:
@@ -241,6 +261,11 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
     rich = [p for p in cfg.presets if p in cfg.rotation_rich]
     goals = _goals(rows, rich)
     table = [[r.get(c) for c in _COLUMNS] for r in rows]
+    short = [[_short(v) if c == "refused" else _cell(v) for c, v in zip(_COLUMNS, row, strict=True)]
+             for row in table]  # fmt: skip
+    reasons = [
+        f"- {r['preset']} seed {r['seed']}: {r['refused']}" for r in rows if r.get("refused")
+    ]
     out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out.with_suffix(".csv"), csv_table(_COLUMNS, table))
@@ -266,7 +291,11 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
         "not applied in any of them). Errors: estimate minus truth; bias error: |estimate - "
         "true mean bias| / |true mean bias|.",
         "",
-        markdown_table(_COLUMNS, table),
+        markdown_table(_COLUMNS, short),
+        "Refused (the `refused` column), with the reasons `src.calibration` gave:",
+        "",
+        *reasons,
+        "",
         f"## Goals (rotation-rich presets: {', '.join(rich)})",
         "",
         markdown_table(["goal", "measured", "verdict"], goals),
