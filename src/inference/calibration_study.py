@@ -242,6 +242,7 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
     from src.calibration.run import calib_options
 
     torch.set_num_threads(int(cfg.get("threads") or 1))
+    version = code_version()  # before anything is written (the results files are tracked)
     started = time.time()
     load0 = os.getloadavg()
     work = Path(cfg.work_dir)
@@ -254,7 +255,7 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
         if done.is_file():
             rows.append(json.loads(done.read_text()))
             continue
-        row = _case(cfg, preset, seed, work, opts)
+        row = {**_case(cfg, preset, seed, work, opts), "commit": version["git_commit"]}
         save_json_atomic(done, row, indent=1)
         rows.append(row)
     real = _real_clip(cfg, work, opts)
@@ -269,7 +270,7 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
     out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(out.with_suffix(".csv"), csv_table(_COLUMNS, table))
-    version = code_version()
+    commits = sorted({str(r.get("commit")) for r in rows})
     md = [
         "# Calibration from the recording itself, against the simulator's truth",
         "",
@@ -277,7 +278,8 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
         f"{' (uncommitted changes)' if version['git_dirty'] else ''}; machine: "
         f"{machine_info()['cpu']}, {machine_info()['cores']} cores, load average "
         f"{load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; "
-        f"{(time.time() - started) / 60:.1f} min (cases already done are read back).",
+        f"{(time.time() - started) / 60:.1f} min (cases already done are read back); the cases "
+        f"were computed at commit(s) {', '.join(f'`{c}`' for c in commits)}.",
         "",
         f"Per case: a simulated EuRoC recording ({cfg.frames} frames at "
         f"{cfg.raw_resolution[0]} x {cfg.raw_resolution[1]}, 20 fps) with an unknown camera-IMU "
