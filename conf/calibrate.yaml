@@ -96,7 +96,7 @@ study_cfg:
   # torch threads (1: many small tensor operations, a shared machine)
   threads: 1
   work_dir: ${paths.data_dir}/calibration_study
-  out: docs/results/calibration
+  out: docs/results/calibration.md
   # estimation settings (keys above; empty = the defaults)
   calibration: {}
   # the real clip, opened by the project's reader (open: extra arguments of open_recording)
