@@ -65,6 +65,7 @@ min_cost_depth: 0.02
 max_offset_sigma_s: 0.025
 max_line_delay_rel_sigma: 0.15
 max_bias_sigma: 0.01
+max_rotation_sigma_rad: 0.02
 # Cauchy loss scale (pixels)
 loss_scale_px: 1.0
 # the tracker (OpenCV Shi-Tomasi corners + pyramidal Lucas-Kanade with a forward-backward check)

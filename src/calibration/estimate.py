@@ -92,6 +92,8 @@ class CalibOptions:
         max_line_delay_rel_sigma: a line delay whose uncertainty exceeds this share of it is
             refused.
         max_bias_sigma: a bias less certain than this (rad/s, any axis) is refused.
+        max_rotation_sigma_rad: a refinement of the axis permutation less certain than this is
+            refused (the permutation is then used as it is).
         min_cost_depth: an offset whose cost curve dips less than this share below its median
             (or with a second minimum this close) is refused.
         model: ``rotation``, ``epipolar`` or ``auto`` (epipolar when its median residual is
@@ -121,6 +123,7 @@ class CalibOptions:
     max_offset_sigma_s: float = 0.025
     max_line_delay_rel_sigma: float = 0.15
     max_bias_sigma: float = 0.01
+    max_rotation_sigma_rad: float = 0.02
     min_cost_depth: float = 0.02
     model: str = "auto"
     translation_ratio: float = 0.6
@@ -619,6 +622,21 @@ def estimate_from_tracks(
                 est, res = alt, res_alt
     _, sd_rot = _sandwich(problem, est, layout, rot_cost)
     sigma = dict(zip(layout.names(), sd_rot, strict=True))
+    if want_rot:
+        sig_rot = max(float(sigma[f"rot_{a}"]) for a in "xyz")
+        stats["rotation_refinement_sigma_rad"] = sig_rot
+        if sig_rot > opts.max_rotation_sigma_rad:
+            # the motion does not fix the small rotation: keep the axis permutation alone
+            refused["R_cam_imu_refinement"] = (
+                f"the refinement of the axis permutation is undetermined ({sig_rot:.3f} rad > "
+                f"max_rotation_sigma_rad={opts.max_rotation_sigma_rad:g}); the permutation is "
+                "used as it is"
+            )
+            layout = _Layout(line_delay=layout.line_delay, bias=layout.bias, rot=False)
+            est, res = _refine(problem, replace(start, M=coarse["M"]), layout, rot_cost, s_max,
+                               tau_bounds)  # fmt: skip
+            _, sd_rot = _sandwich(problem, est, layout, rot_cost)
+            sigma = dict(zip(layout.names(), sd_rot, strict=True))
     # like with like: the median size of one residual component in both models
     med_rot = float(rot_cost.residuals(problem, est).abs().median())
     epi = epipolar_cost(problem, est, scale)
@@ -632,7 +650,7 @@ def estimate_from_tracks(
     if use_epi:
         # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
         # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
-        layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=want_rot)
+        layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
         est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
         _, sd = _sandwich(problem, est, layout, epi)
@@ -761,7 +779,9 @@ def estimate_from_tracks(
             )
             bias = None
     if want_rot:
-        uncertainty["R_cam_imu_rad"] = [float(sigma[f"rot_{a}"]) for a in "xyz"]
+        uncertainty["R_cam_imu_rad"] = (
+            [float(sigma[f"rot_{a}"]) for a in "xyz"] if layout.rot else None
+        )
 
     drift, sig_drift, why = _drift(windows, opts)
     uncertainty["drift_ppm"] = sig_drift
