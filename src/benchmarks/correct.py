@@ -58,7 +58,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.data.prepare.images import read_gray
+from src.data.frames import ImageFiles
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import save_checkpoint
@@ -158,20 +158,21 @@ def crop_rows(rec: Recording, height: int, folder: Path) -> Recording:
     offset = (h - height) // 2
     folder.mkdir(parents=True, exist_ok=True)
     images = []
-    for path in rec.images:
+    for i, path in enumerate(rec.images):
         out = folder / path.name
         if not out.is_file():
             import cv2
 
-            cv2.imwrite(str(out), read_gray(path, (w, h))[offset : offset + height])
+            cv2.imwrite(str(out), rec.read_frame(i)[offset : offset + height])
         images.append(out)
     k = np.asarray(rec.camera.intrinsics, dtype=np.float64).copy()
     k[3] -= offset
     camera = dataclasses.replace(rec.camera, intrinsics=k, resolution=(w, height))
     shift = round(offset * float(rec.camera.row_delay_s) * 1e9)
     return dataclasses.replace(
-        rec, root=folder, camera=camera, frame_ns=rec.frame_ns + shift, images=images, truth=None
-    )
+        rec, root=folder, camera=camera, frame_ns=rec.frame_ns + shift, images=images, truth=None,
+        frames=ImageFiles(images, (w, height)),
+    )  # fmt: skip
 
 
 class VideoWriter:
@@ -322,7 +323,7 @@ def _gyro_run(rec: Recording, cfg: DictConfig, work: Path, name: str) -> dict[st
     plan = frame_plan(rec, und, opts, needs_imu=True)
     keep = np.nonzero(plan.keep)[0]
     gyro = GyroRemap(rec, und, plan.ref_ns, plan.ref_index, iters=opts.iters)
-    raws = [read_gray(rec.images[i], size) for i in keep]
+    raws = [rec.read_frame(i) for i in keep]
     row0 = plan.row0_s[keep]
     n = len(raws)
     order = np.arange(n * int(cfg.passes)) % n
@@ -395,7 +396,7 @@ def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int)
     gyro = GyroRemap(rec, und, plan.ref_ns, 0) if kind == "pose" else None
     feeds = []
     for i in keep:
-        image = und.apply(read_gray(rec.images[i], tuple(rec.camera.resolution)))
+        image = und.apply(rec.read_frame(i))
         feed = {"image": (image[None, None] / 255.0).astype(np.float32)}
         if gyro is not None:
             feed["imu"] = gyro.row_imu(plan.row0_s[[i]]).numpy().astype(np.float32)

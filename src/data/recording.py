@@ -172,6 +172,8 @@ def open_recording(
     imu_topic: str | None = None,
     camera_info_topic: str | None = None,
     T_cam_imu: Any = None,
+    require_row_delay: bool = True,
+    readout_direction: str | None = None,
 ) -> Recording:
     """Read a recording of any supported layout.
 
@@ -183,7 +185,8 @@ def open_recording(
         calib: EuRoC, bags and videos: a Kalibr camchain YAML (EuRoC / bags default: the one
             ``*camchain*.yaml`` beside the data).
         camera: the camchain block (EuRoC: also ``mav0/<camera>``).
-        row_delay_s, readout_s, timeshift_cam_imu_s: overrides of the calibration's
+        row_delay_s, readout_s, timeshift_cam_imu_s, readout_direction: overrides of the
+            calibration's
             (:meth:`RsCamera.with_overrides`); an override of a readout the file states is
             warned about.
         whu_layout: WHU only: a ``WhuLayout`` / mapping / YAML path (default conf/data/whu.yaml).
@@ -196,6 +199,8 @@ def open_recording(
             each kind).
         T_cam_imu: any layout: a 4 x 4 (or 3 x 3) camera-IMU transform replacing the
             calibration's (a bag calibrated by its CameraInfo needs it).
+        require_row_delay: refuse a camera without a row delay (False: the calibration, which
+            estimates it, reads such recordings; ``camera.row_delay_s`` is then None).
 
     Raises:
         RecordingError: an unknown layout, a missing or malformed file (named, with its line),
@@ -244,7 +249,7 @@ def open_recording(
     else:
         raise RecordingError(f"format must be auto or one of {list(FORMATS)}, got {format!r}")
     stated = rec.camera.row_delay_s
-    cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s)
+    cam = rec.camera.with_overrides(row_delay_s, readout_s, timeshift_cam_imu_s, readout_direction)
     if stated is not None and cam.row_delay_s != stated and rec.camera.row_delay_source:
         log.warning(
             f"{cam.row_delay_source} replaces the readout of {rec.camera.row_delay_source} "
@@ -253,14 +258,15 @@ def open_recording(
     if T_cam_imu is not None:
         cam = replace(cam, T_cam_imu=parse_T_cam_imu(T_cam_imu))
         rec.info["T_cam_imu"] = "T_cam_imu= override"
-    if cam.row_delay_s is None:
+    if cam.row_delay_s is None and require_row_delay:
         rec.close()
         raise RecordingError(
             f"{cam.source}: no rolling-shutter row delay (readout) for {rec.root}: give "
             "readout_s=<s, first row to last> (or row_delay_s=<s per row>), a lens profile with a "
             "frame_readout_time (lens=<Gyroflow lens JSON>, videos), or a Kalibr camchain "
             "with line_delay (calib=<camchain-imucam.yaml>; Kalibr's rolling-shutter "
-            "calibration reports it)"
+            "calibration reports it), or estimate it from the recording (timing=estimate, or "
+            "python -m src.calibrate)"
         )
     if rec.frames is None:
         rec = replace(rec, frames=ImageFiles(rec.images, cam.resolution))

@@ -10,6 +10,9 @@ and ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``); a stereo rig's second 
 one of ``line_delay`` (s between two rows, as Kalibr's rolling-shutter calibration reports it),
 ``row_delay_s`` (the same) or ``readout_s`` (s for the whole image: ``line_delay * (H - 1)``,
 :func:`src.formats.sensor.line_delay_s`).
+``readout_direction`` (``top_to_bottom``, the default when absent, or ``bottom_to_top``) says
+which row is read first; it is this project's key (Kalibr has none) and is written only for a
+bottom-to-top camera, so other camchains stay as Kalibr writes them.
 
 One set of rules for every caller (:func:`camera_from_camchain`): ``resolution`` is two integers
 > 1 (``true`` is no integer), ``T_cam_imu`` and ``T_cn_cnm1`` are rigid (orthonormal rotation,
@@ -29,7 +32,7 @@ import numpy as np
 import yaml
 
 from src.formats.recording import RecordingError, RsCamera, camera_from_calib, check_camera_model
-from src.formats.sensor import CameraCalib, RigCalib, line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, CameraCalib, RigCalib, line_delay_s
 from src.formats.textio import load_yaml, numeric_array, rigid_transform
 
 __all__ = [
@@ -134,6 +137,12 @@ def camera_from_camchain(
         value = _seconds(path, f"{name}.{key}", node[key], True, error)
         row_delay = line_delay_s(value, res[1]) if key == "readout_s" else value
         source = f"{name}.{key} in {path.name}"
+    direction = node.get("readout_direction", "top_to_bottom")
+    if direction not in READOUT_DIRECTIONS:
+        raise RecordingError(
+            f"{path}: {name}.readout_direction must be one of {list(READOUT_DIRECTIONS)}, got "
+            f"{direction!r}"
+        )
     return RsCamera(
         intrinsics=k,
         distortion_model=dist_model,
@@ -144,6 +153,7 @@ def camera_from_camchain(
         row_delay_s=row_delay,
         source=path,
         row_delay_source=source,
+        readout_direction=str(direction),
     )
 
 
@@ -202,6 +212,8 @@ def camchain_block(camera: RsCamera, rostopic: str = "/cam0/image_raw") -> dict[
     node["timeshift_cam_imu"] = float(camera.timeshift_cam_imu_s)
     if camera.row_delay_s is not None:
         node["line_delay"] = float(camera.row_delay_s)
+    if camera.readout_direction != "top_to_bottom":
+        node["readout_direction"] = camera.readout_direction
     node["rostopic"] = rostopic
     return node
 

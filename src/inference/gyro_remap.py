@@ -28,6 +28,7 @@ from src.data.prepare.rectify import resize_raw, scale_intrinsics
 from src.data.prepare.row_imu import row_imu
 from src.data.undistort import Undistortion
 from src.formats.recording import Recording
+from src.formats.sensor import row_time_s
 from src.geometry import matrix_to_axis_angle, rotation_only_flow
 from src.geometry.imu import gyro_row_rotation_matrices
 
@@ -95,7 +96,12 @@ class GyroRemap:
         self.ref_index = int(ref_index)
         self.row_dt = float(undist.row_dt)
         h = undist.size[1]
-        self.rows = np.arange(h, dtype=np.float64) * self.row_dt
+        direction = cam.readout_direction
+        # each output row's capture time after raw row 0's (negative bottom-to-top, where row 0
+        # is read last), and the row the integration starts from: the first one read
+        rows = row_time_s(0.0, np.arange(h, dtype=np.float64), self.row_dt, direction, h)
+        self.rows = rows - rows[0]
+        self.bottom_to_top = direction == "bottom_to_top"
         # rotated into the camera once (row_imu then applies the identity)
         self.imu_s, self.gyro, self.acc = camera_imu(rec, ref_ns)
         self.remap = RotationRemap(
@@ -115,8 +121,13 @@ class GyroRemap:
     def rotations(self, imu: torch.Tensor) -> torch.Tensor:
         """``(B, H, 6)`` row IMU -> ``(B, H, 3, 3)`` float64 row rotations relative to the
         reference row (row frame -> reference frame)."""
-        rot = gyro_row_rotation_matrices(imu[..., :3].double(), self.row_dt)
-        if self.ref_index:
+        g = imu[..., :3].double()
+        if self.bottom_to_top:  # integrated in capture order, from the last row
+            rot = gyro_row_rotation_matrices(g.flip(1), self.row_dt).flip(1)
+            origin = g.shape[1] - 1
+        else:
+            rot, origin = gyro_row_rotation_matrices(g, self.row_dt), 0
+        if self.ref_index != origin:
             ref = rot[:, self.ref_index : self.ref_index + 1]
             rot = ref.transpose(-1, -2) @ rot
         return rot

@@ -249,6 +249,7 @@ def resume_key(
             "T_cam_imu": None if cam.T_cam_imu is None else _floats(cam.T_cam_imu),
             "timeshift_cam_imu_s": float(cam.timeshift_cam_imu_s),
             "row_delay_s": None if cam.row_delay_s is None else float(cam.row_delay_s),
+            "readout_direction": cam.readout_direction,
         },
         "imu": imu,
         "frame_stamps": _array_sha256(np.asarray(rec.frame_ns, dtype=np.int64)),

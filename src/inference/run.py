@@ -268,16 +268,31 @@ def _run_correct(cfg: DictConfig) -> dict[str, Any]:
         readout_s=cfg.readout_s,
         timeshift_cam_imu_s=cfg.timeshift_cam_imu,
         whu_layout=_plain(cfg.whu_layout),
+        require_row_delay=str(cfg.timing) != "estimate",
+        readout_direction=cfg.readout_direction,
         **file_options(cfg),
     )
     try:
-        return _correct_opened(cfg, rec, opts, exports, out)
+        from src.calibration.timing import apply_timing  # timing=estimate|check (issue 18)
+
+        size_px = _plain(cfg.size)
+        rec, timing_info = apply_timing(
+            rec, str(cfg.timing), opts.method, _plain(cfg.calibration),
+            out_pixels=int(size_px[0]) * int(size_px[1]) if size_px else None,
+            progress=opts.progress,
+        )  # fmt: skip
+        return _correct_opened(cfg, rec, opts, exports, out, timing_info)
     finally:
         rec.close()  # a video or a bag kept open for reading
 
 
 def _correct_opened(
-    cfg: DictConfig, rec: Recording, opts: CorrectOptions, exports: list[str], out: Path
+    cfg: DictConfig,
+    rec: Recording,
+    opts: CorrectOptions,
+    exports: list[str],
+    out: Path,
+    timing_info: dict[str, Any],
 ) -> dict[str, Any]:
     log.info(
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
@@ -336,7 +351,12 @@ def _correct_opened(
             if gone:
                 log.warning(f"overwrite=true: deleted {gone} of an earlier run in {out}")
         run = _Run(cfg, rec, out, undist, opts, pose, depth, exports)
-        run.info = {"camera": camera_info, "training_row_dt_s": trained_dt, "threads": threads}
+        run.info = {
+            "camera": camera_info,
+            "training_row_dt_s": trained_dt,
+            "threads": threads,
+            "timing": timing_info,
+        }
         return run.go()
 
 
@@ -351,6 +371,7 @@ class _Run:
         self.info: dict[str, Any] = {}
         self.video: SideBySideVideo | None = None
         self.scorer = None
+        self.quality = None
 
     def go(self) -> dict[str, Any]:
         cfg, rec, out, undist, opts = self.cfg, self.rec, self.out, self.undist, self.opts
@@ -363,10 +384,19 @@ class _Run:
 
             self.scorer = TruthScorer(rec, undist)
             callbacks.append(self.scorer)
+        if cfg.quality:
+            from src.calibration.quality import (
+                QualityMeter,  # no-truth quality (docs/calibration.md)
+            )
+
+            self.quality = QualityMeter(
+                rec, undist, opts.stamp_row or rec.stamp_row, opts.exposure_ms
+            )
+            callbacks.append(self.quality)
         try:
             correct_recording(
                 rec, out, undist, opts, pose=self.pose, depth=self.depth, on_frame=callbacks,
-                need_all=self.scorer is not None, state=self.state,
+                need_all=self.scorer is not None or self.quality is not None, state=self.state,
             )  # fmt: skip
         except BaseException as err:
             if self.video is not None:
@@ -454,6 +484,8 @@ class _Run:
                 "output_row_dt_s": undist.row_dt,
                 "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
                 "training_row_dt_s": self.info.get("training_row_dt_s"),
+                "readout_direction": rec.camera.readout_direction,
+                "calibration": self.info.get("timing"),
             },
             "outputs": written,
             "input_info": rec.info,
@@ -467,6 +499,16 @@ class _Run:
                 f"{s['psnr_corrected']:.2f} dB, SSIM {s['ssim_input']:.4f} -> "
                 f"{s['ssim_corrected']:.4f}, EPE {s['epe_input']:.3f} -> "
                 f"{s['epe_corrected']:.3f} px"
+            )
+        if self.quality is not None and self.quality.pairs:
+            summary["quality"] = q = self.quality.summary()
+            log.info(
+                f"quality over {q['pairs']} frame pairs: gyro residual {q['gyro_residual_px']} "
+                f"px (readout 0: {q['gyro_residual_readout0_px']}; "
+                f"{q['gyro_residual_gain']['verdict']}), homography residual "
+                f"{q['homography_residual_input_px']} -> "
+                f"{q['homography_residual_corrected_px']} px "
+                f"({q['homography_residual_gain']['verdict']})"
             )
         save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
         skipped = result["frames_skipped"]

@@ -12,7 +12,8 @@ Conventions
   inv(T_cam_imu)`` (camera frame: x right, y down, z forward). World z is up, gravity
   ``(0, 0, -9.81)``.
 - cam1 raw row ``r`` of frame ``i`` is read at ``frame_ns[i] * 1e-9 + r * row_delay_s``
-  (:func:`src.formats.sensor.row_time_s`);
+  (:func:`src.formats.sensor.row_time_s`), or at ``frame_ns[i] * 1e-9 + (H - 1 - r) *
+  row_delay_s`` when ``meta.json`` says ``readout_direction: bottom_to_top``;
   cam0 is exposed at ``frame_ns[i]``.
 - Returned arrays are float64 numpy.
 """
@@ -109,6 +110,7 @@ class SimTruth:
         self.frame_ns = np.asarray(frame_ns, dtype=np.int64)
         self.bias_ns, self.bias_gyro, self.bias_acc = bias_ns, bias_gyro, bias_acc
         self.meta = dict(meta or {})
+        self.readout_direction = str(self.meta.get("readout_direction", "top_to_bottom"))
         if trajectory.t0_ns % 1_000_000_000:
             raise ValueError("trajectory t0_ns must be a whole second (exact float seconds)")
         self._t0_s = float(trajectory.t0_ns // 1_000_000_000)
@@ -157,7 +159,16 @@ class SimTruth:
         """``(H,)`` seconds since ``t0`` at which each raw cam1 row of a frame is read."""
         h = self.rig.cam1.resolution[1]
         t = (int(frame_ns) - self.trajectory.t0_ns) * 1e-9
-        return row_time_s(t, torch.arange(h, dtype=torch.float64), self.row_delay_s)
+        rows = torch.arange(h, dtype=torch.float64)
+        return row_time_s(t, rows, self.row_delay_s, self.readout_direction, h)
+
+    def pixel_tau(self, frame_ns: int, raw_row) -> torch.Tensor:
+        """Seconds since ``t0`` at which (fractional) raw cam1 rows ``raw_row`` of a frame are
+        read (the readout direction of ``meta.json`` honoured)."""
+        h = self.rig.cam1.resolution[1]
+        t = (int(frame_ns) - self.trajectory.t0_ns) * 1e-9
+        rows = torch.as_tensor(raw_row, dtype=torch.float64)
+        return row_time_s(t, rows, self.row_delay_s, self.readout_direction, h)
 
     def row_times(self, frame_ns: int) -> np.ndarray:
         """``(H,)`` absolute seconds of each raw cam1 row of the frame starting at ``frame_ns``."""
@@ -333,10 +344,11 @@ def truth_frame(
     """Exact z-depth and RS -> GS flow of every rectified cam1 pixel of one frame.
 
     The ray ``R_rect^T K^-1 [u, v, 1]`` of pixel ``(u, v)`` is cast into the scene from the true
-    cam1 pose at the pixel's exact raw-row time (``t_frame + raw_row * row_delay``, the unrounded
-    raw row of the rectification map, on a 1/16-row grid: < 2 us); the hit point projected into
-    the rectified cam1 at the reference time (the frame time: GS1) gives the flow. No optical
-    flow, spline or LUT rounding is involved.
+    cam1 pose at the pixel's exact raw-row time (``t_frame + raw_row * row_delay``, bottom-to-top
+    ``t_frame + (H - 1 - raw_row) * row_delay``: :func:`src.formats.sensor.row_time_s`; the
+    unrounded raw row of the rectification map, on a 1/16-row grid: < 2 us); the hit point
+    projected into the rectified cam1 at the reference time (the frame time: GS1) gives the flow.
+    No optical flow, spline or LUT rounding is involved.
 
     Args:
         truth: the sequence's truth.
@@ -356,7 +368,8 @@ def truth_frame(
     ray_cam = (ray_rect @ R).reshape(-1, 3)  # R^T applied to each ray
     # evaluate the poses once per distinct time
     rows = np.round(rect.raw_row_cam1.reshape(-1) * _ROW_STEPS) / _ROW_STEPS
-    t = row_time_s(int(frame_ns) * 1e-9, rows, truth.row_delay_s)
+    h_raw = truth.rig.cam1.resolution[1]
+    t = row_time_s(int(frame_ns) * 1e-9, rows, truth.row_delay_s, truth.readout_direction, h_raw)
     z_cam = torch.from_numpy(truth.depth_cam("cam1", t, ray_cam.numpy()))
     depth = z_cam / ray_cam[:, 2]  # z in the rectified frame (ray_rect has unit z)
     X_cam = ray_cam * (z_cam / ray_cam[:, 2])[:, None]
