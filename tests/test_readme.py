@@ -299,7 +299,7 @@ def test_help_lists_the_apps_own_groups(monkeypatch, capsys):
     assert {"correct", "prepare", "rectify", "sim", "train"} <= set(targets)
     assert groups("bench")["target"] == targets
     assert run_app("bench", [], monkeypatch) == 2
-    assert "error: give target=<name>, one of ['correct'" in capsys.readouterr().err
+    assert f"error: give target=<name>, one of {targets}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("app", ["train", "eval", "prepare", "simulate", "correct", "export"])
