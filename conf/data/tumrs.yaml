@@ -15,6 +15,12 @@ batch_size: 32
 eval_batch_size: null
 # keep at most this many training frames, evenly spread (learning curves); null = all
 train_frames: null
+# validate on the training frames instead of the validation split (an overfit test, e.g. with
+# train_frames=8: can the model fit those frames?)
+val_on_train: false
+# the IMU around each frame, for models that need it (src/data/imu_window.py):
+# {past_s, future_s, rate_hz, raw_dir (null = the simulated data's raw_dir)}; null = none
+imu_window: null
 num_workers: 2
 pin_memory: false
 # where the one-time per-sequence pack files (memory-mapped .npy) go; null = seqN/cam1/packed/

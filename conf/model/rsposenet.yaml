@@ -36,3 +36,5 @@ weight_decay: 0.0
 num_groups: 128
 # validation/test examples sent to an image-capable logger (W&B)
 log_images: 4
+# also log the EPE of the training batches per epoch (train/epe: can it fit its training set?)
+train_epe: false

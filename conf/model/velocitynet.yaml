@@ -19,3 +19,5 @@ phases:
 weight_decay: 0.0
 num_groups: 128
 log_images: 4
+# also log the EPE of the training batches per epoch (train/epe: can it fit its training set?)
+train_epe: false

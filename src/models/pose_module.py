@@ -15,6 +15,15 @@ across phases. Logged: ``train/loss``, ``val/{loss,pose_loss,epe,epe_input,ratio
 and the gyro-integration reference on the same frames and pixels (row gyroscope integrated from
 row 0, :mod:`src.geometry.imu`; no learning): ``val/gyro_integration/epe``,
 ``test/gyro_integration/{epe,ratio}`` and ``test/seqNN/gyro_integration/{epe,ratio}``.
+With ``train_epe=True`` (default off) also the EPE of the training batches as they are trained on
+(weights of that step, train-mode batch norm, ground-truth depth): ``train/epe`` and
+``train/epe_input`` per epoch, the training-set curve that tells whether a model can fit its
+training frames at all.
+
+A network that needs batch entries beyond ``image``, ``imu`` and ``row_dt`` names them in its
+``batch_inputs`` attribute (e.g. ``("imu_window",)``,
+:mod:`src.models.components.imu_window_posenet`);
+they are passed as keyword arguments.
 
 Batch (see :mod:`src.data.datamodules`): ``image (B, 1, H, W)``, ``imu (B, H, C)``, ``row_poses
 (B, H, 6)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``, ``flow (B, H, W, 2)``, ``flow_mask
@@ -80,6 +89,8 @@ class RsPoseLitModule(L.LightningModule):
         weight_decay: Adam weight decay.
         num_groups: sequence ids must be below this (per-sequence metric slots).
         log_images: how many validation/test examples to send to an image-capable logger.
+        train_epe: also log the EPE of every training batch (``train/epe``, ``train/epe_input``
+            per epoch; module docstring).
     """
 
     def __init__(
@@ -92,6 +103,7 @@ class RsPoseLitModule(L.LightningModule):
         weight_decay: float = 0.0,
         num_groups: int = 128,
         log_images: int = 4,
+        train_epe: bool = False,
     ) -> None:
         super().__init__()
         phases = [
@@ -110,6 +122,7 @@ class RsPoseLitModule(L.LightningModule):
         self._best_epe = float("inf")  # best val/epe of the running phase
         self._best_state: dict[str, torch.Tensor] | None = None  # its weights
         self.train_loss = MeanMetric()
+        self.train_metrics = RsCorrectionMetrics(num_groups) if train_epe else None
         self.val_loss, self.val_pose_loss, self.test_pose_loss = (
             MeanMetric(),
             MeanMetric(),
@@ -217,14 +230,32 @@ class RsPoseLitModule(L.LightningModule):
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
         row_dt: torch.Tensor | float | None = None,
+        **extra: torch.Tensor,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10.
 
         ``row_dt`` (seconds between rows) reaches the network only when it integrates the
-        gyroscope (RsPoseNet's ``gyro_prior``)."""
+        gyroscope (RsPoseNet's ``gyro_prior``, or a network that names ``row_dt`` in its
+        ``batch_inputs``); ``extra`` holds the other entries of ``batch_inputs``."""
+        if extra or "row_dt" in getattr(self.net, "batch_inputs", ()):
+            return self.net(image, imu, row_dt, **extra)
         if getattr(self.net, "gyro_prior", False):
             return self.net(image, imu, row_dt)
         return self.net(image, imu)
+
+    def predict_batch(self, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """The row poses of a batch: the network's inputs taken from it (``batch_inputs``)."""
+        names = [n for n in getattr(self.net, "batch_inputs", ()) if n != "row_dt"]
+        missing = [n for n in names if n not in batch]
+        if missing:
+            raise UserError(
+                f"{type(self.net).__name__} needs the batch entries {missing}, which the data "
+                "module does not serve (for imu_window: data.imu_window=..., see "
+                "src/data/imu_window.py)"
+            )
+        return self(
+            batch["image"], batch["imu"], batch.get("row_dt"), **{n: batch[n] for n in names}
+        )
 
     def _epe_loss(self, pred: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         return epe_loss(
@@ -238,7 +269,7 @@ class RsPoseLitModule(L.LightningModule):
         )
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        pred = self(batch["image"], batch["imu"], batch.get("row_dt"))
+        pred = self.predict_batch(batch)
         loss = (
             pose_loss(pred, batch["row_poses"])
             if self.phase.loss == "pose"
@@ -263,12 +294,31 @@ class RsPoseLitModule(L.LightningModule):
             on_epoch=True,
             batch_size=pred.shape[0],
         )
+        if self.train_metrics is not None:
+            with torch.no_grad():
+                flow = predicted_flow(
+                    pred.detach(), batch["depth"], batch["depth_mask"], batch["intrinsics"],
+                    batch["lut"],
+                )  # fmt: skip
+                self.train_metrics.update(
+                    flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"]
+                )
         return loss
+
+    def on_train_epoch_end(self) -> None:
+        if self.train_metrics is None:
+            return
+        res = self.train_metrics.compute()
+        self.train_metrics.reset()
+        if res["images"]:
+            self.log_dict(
+                {"train/epe": float(res["epe"]), "train/epe_input": float(res["epe_input"])}
+            )
 
     def _evaluate(
         self, batch: Mapping[str, torch.Tensor], metrics: RsCorrectionMetrics
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        pred = self(batch["image"], batch["imu"], batch.get("row_dt"))
+        pred = self.predict_batch(batch)
         flow = predicted_flow(
             pred, batch["depth"], batch["depth_mask"], batch["intrinsics"], batch["lut"]
         )

@@ -32,6 +32,8 @@ lut            (H, W) int16        scan line of each pixel (rows 0..H-1) of the 
 seq_id         () int64            sequence number N
 frame          () int64            frame index in the sequence
 image_gs       (1, H, W) float32   GS1 image in [0, 1] (only with ``with_gs``)
+imu_window     (K, 7) float32      the IMU around the frame (only with ``imu_window``;
+                                   layout: :mod:`src.data.imu_window`)
 =============  ==================  ==========================================================
 """
 
@@ -144,6 +146,8 @@ class ProcessedFrames(Dataset):
         frames: per sequence, the frame indices to serve.
         sensors: IMU channels to serve (``"none"``, ``"acc"``, ``"gyr"``, ``"full"``).
         with_gs: also serve the GS1 image (read from its PNG).
+        imu_windows: per sequence, its ``(n, K, 7)`` IMU windows (:mod:`src.data.imu_window`),
+            served as ``imu_window``; None = none.
     """
 
     def __init__(
@@ -153,6 +157,7 @@ class ProcessedFrames(Dataset):
         frames: Sequence[np.ndarray],
         sensors: str = "full",
         with_gs: bool = False,
+        imu_windows: Sequence[np.ndarray] | None = None,
     ) -> None:
         check_sensors(sensors)
         sizes = {(s.height, s.width) for s in sequences}
@@ -178,6 +183,9 @@ class ProcessedFrames(Dataset):
         self.poses = [torch.from_numpy(s.row_poses.astype(np.float32)) for s in sequences]
         self.intrinsics = [torch.from_numpy(s.intrinsics.astype(np.float32)) for s in sequences]
         self.luts = [torch.from_numpy(s.lut.astype(np.int16)) for s in sequences]
+        self.windows = (
+            None if imu_windows is None else [torch.from_numpy(np.asarray(w)) for w in imu_windows]
+        )
 
     def __len__(self) -> int:
         return len(self.index)
@@ -205,6 +213,8 @@ class ProcessedFrames(Dataset):
             "seq_id": torch.tensor(self.sequences[k].seq_id),
             "frame": torch.tensor(f),
         }
+        if self.windows is not None:
+            sample["imu_window"] = self.windows[k][f]
         if self.with_gs:
             sample["image_gs"] = (
                 torch.from_numpy(self.sequences[k].image_gs(f)).float().div_(255.0)[None]
@@ -231,6 +241,12 @@ class ProcessedDataModule(L.LightningDataModule):
         eval_batch_size: batch size of validation and test; None = ``batch_size``.
         train_frames: keep at most this many training frames, evenly spread over the training
             split (learning curves over the data size); None = all.
+        val_on_train: validate on the training frames instead of the validation split (an
+            overfit test: with ``train_frames=8``, whether a model can fit 8 frames).
+        imu_window: serve each frame's IMU window (:mod:`src.data.imu_window`): a mapping with
+            ``past_s``, ``future_s``, ``rate_hz`` and ``raw_dir`` (the raw ``dataset-seqN``
+            folders the sequences were processed from; the simulated data module's own raw
+            folder when null); None = no window.
     """
 
     def __init__(
@@ -247,10 +263,14 @@ class ProcessedDataModule(L.LightningDataModule):
         with_gs: bool = False,
         eval_batch_size: int | None = None,
         train_frames: int | None = None,
+        val_on_train: bool = False,
+        imu_window: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         if train_frames is not None and (isinstance(train_frames, bool) or int(train_frames) < 1):
-            raise ValueError(f"data.train_frames must be a positive int or null, got {train_frames!r}")
+            raise ValueError(
+                f"data.train_frames must be a positive int or null, got {train_frames!r}"
+            )
         train_frames = None if train_frames is None else int(train_frames)
         # plain lists in the hyper-parameters (they go into checkpoints)
         test_seqs = [int(s) for s in test_seqs]
@@ -259,6 +279,17 @@ class ProcessedDataModule(L.LightningDataModule):
         root = str(root)
         cache_dir = None if cache_dir is None else str(cache_dir)
         check_sensors(sensors, "data.sensors")
+        if imu_window is not None:
+            from src.data.imu_window import check_window_options
+
+            plain = (
+                OmegaConf.to_container(imu_window)
+                if OmegaConf.is_config(imu_window)
+                else imu_window
+            )
+            imu_window = check_window_options(plain)
+            if imu_window["raw_dir"] is not None:
+                imu_window["raw_dir"] = str(imu_window["raw_dir"])
         self.save_hyperparameters(logger=False)
         self.root = Path(root)
         self.splits: dict[str, ProcessedFrames] = {}
@@ -299,9 +330,12 @@ class ProcessedDataModule(L.LightningDataModule):
         )  # fmt: skip
         if self.hparams.train_frames is not None:
             split["train"] = subsample_frames(split["train"], self.hparams.train_frames)
+        if self.hparams.val_on_train:
+            split["val"] = list(split["train"])
         packs = {
             s: q.pack(self.hparams.cache_dir, progress=False) for s, q in self.sequences.items()
         }
+        windows = self._imu_windows()
         for name, parts in split.items():
             parts = [(s, f) for s, f in parts if len(f)]
             self.splits[name] = ProcessedFrames(
@@ -309,12 +343,32 @@ class ProcessedDataModule(L.LightningDataModule):
                 [packs[s] for s, _ in parts],
                 [f for _, f in parts],
                 sensors=self.hparams.sensors, with_gs=self.hparams.with_gs and name != "train",
+                imu_windows=None if windows is None else [windows[s] for s, _ in parts],
             )  # fmt: skip
         log.info(
             f"{self.root}: {len(self.splits['train'])} train, {len(self.splits['val'])} val, "
             f"{len(self.splits['test'])} test frames "
             f"(test sequences {list(self.hparams.test_seqs)})"
         )
+
+    @property
+    def default_raw_dir(self) -> Path | None:
+        """Where the raw recordings of the sequences are when ``imu_window.raw_dir`` is null."""
+        return None
+
+    def _imu_windows(self) -> dict[int, np.ndarray] | None:
+        opts = self.hparams.imu_window
+        if opts is None:
+            return None
+        from src.data.imu_window import ImuWindowError, imu_windows
+
+        raw_dir = opts["raw_dir"] or self.default_raw_dir
+        if raw_dir is None:
+            raise ImuWindowError(
+                f"{self.root}: data.imu_window needs data.imu_window.raw_dir (the raw dataset-seqN "
+                "folders the processed sequences were made from)"
+            )
+        return imu_windows(self.sequences, raw_dir, opts)
 
     # ----------------------------------------------------------------------------- dataloaders
     @property
@@ -414,6 +468,10 @@ class SimTumRsDataModule(ProcessedDataModule):
         super().__init__(**kwargs)
         self.raw_dir, self.sim_dir = Path(raw_dir), Path(sim_dir)
         self.sim, self.prepare = sim, prepare
+
+    @property
+    def default_raw_dir(self) -> Path:
+        return self.raw_dir
 
     @property
     def required_seqs(self) -> list[int] | None:

@@ -27,7 +27,7 @@ from src.data.prepare.flow import FlowEstimator, consistency_mask
 from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.rectify import StereoRectification, build_rectification
-from src.data.prepare.row_imu import row_imu
+from src.data.prepare.row_imu import cam1rect_from_imu, row_imu
 from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
@@ -278,7 +278,7 @@ def _write_rows(
     R4 = np.eye(4)
     R4[:3, :3] = rect.R_rect_cam1
     T_imu_cam1rect = np.linalg.inv(T_cam1_imu) @ R4.T
-    R_cam1rect_imu = rect.R_rect_cam1 @ T_cam1_imu[:3, :3]
+    R_cam1rect_imu = cam1rect_from_imu(rect, raw.calib)
     imu_s = (raw.imu_ns - ref) * 1e-9
     n = len(kept)
     poses_out = writer.open_rows("pose_cam1_v1.npy", n, h)

@@ -10,7 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["row_imu"]
+__all__ = ["cam1rect_from_imu", "row_imu"]
+
+
+def cam1rect_from_imu(rect, calib) -> np.ndarray:
+    """``R_cam1rect_imu = R_rect R_cam1_imu`` (3, 3): rotates IMU-frame vectors into the
+    rectified cam1 frame (``rect``: a :class:`src.data.prepare.rectify.StereoRectification`,
+    ``calib``: the rig's ``src.formats.sensor.RigCalib``)."""
+    return rect.R_rect_cam1 @ np.asarray(calib.cam1.T_cam_imu, dtype=np.float64)[:3, :3]
 
 
 def row_imu(
