@@ -24,8 +24,12 @@
   ``--curve <multirun>`` adds the EPE of jobs that differ in ``data.train_frames`` (a learning
   curve), ``--realistic <multirun>`` the gyro prior against gyro integration on a recording with
   IMU calibration errors.
+- **Beyond gyro integration** (``--beyond-gyro``, ``--error-budget``, ``--image-only``): the
+  tables of ``src.evaluation.beyond_gyro`` (``beyond_gyro.md/csv``, ``error_budget.md/csv``,
+  ``image_only.md/csv/png``); these also evaluate the sweeps' checkpoints (the RsDepthNet column,
+  fresh sequences, the error budget), see that module.
 
-Everything is read from files; nothing is recomputed.
+The other tables are read from files; nothing is recomputed.
 """
 
 from __future__ import annotations
@@ -839,9 +843,61 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     )
     p.add_argument("--curve", help="with --table2: multirun of a data.train_frames learning curve")
     p.add_argument(
-        "--realistic", help="with --table2: multirun of the gyro prior on IMU calibration errors"
+        "--realistic",
+        help="with --table2 / --beyond-gyro: multirun of the same models on IMU calibration errors",
     )
+    p.add_argument(
+        "--beyond-gyro",
+        action="store_true",
+        help="beyond_gyro.md/csv of a sweep=beyond_gyro multirun (with --refs, --fresh, "
+        "--realistic)",
+    )
+    p.add_argument(
+        "--refs", help="with --beyond-gyro / --error-budget: multirun of sweep=beyond_gyro_refs"
+    )
+    p.add_argument(
+        "--fresh", help="with --beyond-gyro: data config (conf/data/) of freshly recorded sequences"
+    )
+    p.add_argument(
+        "--error-budget", action="store_true", help="error_budget.md/csv (needs an RsDepthNet job)"
+    )
+    p.add_argument(
+        "--image-only",
+        action="store_true",
+        help="image_only.md/csv/png of a cue-rich None / SMARSC multirun (with --fit)",
+    )
+    p.add_argument("--fit", help="with --image-only: multirun of sweep=image_only_fit")
     args = p.parse_args(argv)
+    if args.beyond_gyro or args.error_budget or args.image_only:
+        from src.evaluation import beyond_gyro as bg
+
+        if args.multirun is None:
+            raise ReportError("--beyond-gyro / --error-budget / --image-only need a sweep folder")
+        command = shlex.join(
+            ["python", "-m", "src.report", *(sys.argv[1:] if argv is None else argv)]
+        )
+        jobs = find_jobs(args.multirun)
+        refs = find_jobs(args.refs) if args.refs else []
+        out = args.out or args.multirun
+        written = {}
+        if args.error_budget:
+            folder = args.refs or args.multirun
+            written |= bg.write_error_budget(folder, refs or jobs, out, command)
+        if args.beyond_gyro:
+            written |= bg.write_beyond_gyro(
+                args.multirun, jobs, out, command, refs=refs,
+                fresh=bg.data_config(args.fresh) if args.fresh else None,
+                realistic=(Path(args.realistic), find_jobs(args.realistic))
+                if args.realistic else None,
+                committed_table2=Path(__file__).resolve().parents[1]
+                / "docs" / "results" / "sim_table2.csv",
+            )  # fmt: skip
+        if args.image_only:
+            fit = (Path(args.fit), find_jobs(args.fit)) if args.fit else None
+            written |= bg.write_image_only(args.multirun, jobs, out, command, fit)
+        for name, path in written.items():
+            print(f"{name}: {path}")
+        return written
     if args.table2:
         if args.multirun is None:
             raise ReportError("--table2 needs the sweep folder")

@@ -36,8 +36,8 @@ def read_yaml(path: Path) -> Any:
 def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     """Column name of a job from its composed config (``.hydra/config.yaml``) and overrides.
 
-    VelocityNet -> ``SMARSC``; an RsPoseNet with ``gyro_prior`` -> ``Gyro prior``; a pose model
-    -> ``SENSOR_LABELS[model.sensors]`` (the override
+    VelocityNet -> ``SMARSC``; ImuWindowPoseNet -> ``IMU window``; an RsPoseNet with
+    ``gyro_prior`` -> ``Gyro prior``; a pose model -> ``SENSOR_LABELS[model.sensors]`` (the override
     ``model.sensors=...`` wins over the config, as Hydra composed it anyway); a model without
     either -> its ``experiment`` override or the network class name. An eval job
     (``python -m src.eval``: ``pose_ckpt`` instead of ``model``) is named by the training run
@@ -53,6 +53,8 @@ def method_label(config: dict[str, Any], overrides: Sequence[str] = ()) -> str:
     model = config.get("model") or {}
     net = model.get("net") or {}
     target = str(net.get("_target_", model.get("_target_", "")))
+    if "ImuWindowPoseNet" in target:  # src.models.components.imu_window_posenet (not the paper's)
+        return "IMU window"
     if "VelocityNet" in target:
         return "SMARSC"
     given = [ov.lstrip("+~").partition("=")[::2] for ov in overrides]

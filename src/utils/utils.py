@@ -160,8 +160,9 @@ def code_version() -> dict[str, Any]:
 
 def write_run_info(output_dir: str | Path, started: float, finished: float) -> Path:
     """Write ``<output_dir>/run_info.json``: the code (:func:`code_version`), the machine
-    (:func:`machine_info`), the command line, and the start, end and wall time (s) of the job
-    (``time.time()`` values), atomically.
+    (:func:`machine_info`), the command line, the start, end and wall time (s) of the job
+    (``time.time()`` values) and the machine's load average at the end (1, 5, 15 minutes: how
+    busy a shared machine was), atomically.
 
     Returns:
         The path of the written file.
@@ -173,6 +174,7 @@ def write_run_info(output_dir: str | Path, started: float, finished: float) -> P
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(finished)),
         "wall_s": round(finished - started, 3),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
     }
     path = Path(output_dir) / "run_info.json"
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -282,15 +282,13 @@ class ProcessedDataModule(L.LightningDataModule):
         if imu_window is not None:
             from src.data.imu_window import check_window_options
 
-            plain = (
-                OmegaConf.to_container(imu_window)
-                if OmegaConf.is_config(imu_window)
-                else imu_window
-            )
-            imu_window = check_window_options(plain)
+            if OmegaConf.is_config(imu_window):
+                imu_window = OmegaConf.to_container(imu_window, resolve=True)
+            imu_window = check_window_options(imu_window)
             if imu_window["raw_dir"] is not None:
                 imu_window["raw_dir"] = str(imu_window["raw_dir"])
         self.save_hyperparameters(logger=False)
+        self.imu_window = imu_window  # checked, defaults filled in
         self.root = Path(root)
         self.splits: dict[str, ProcessedFrames] = {}
         self.sequences: dict[int, ProcessedSequence] = {}
@@ -357,7 +355,7 @@ class ProcessedDataModule(L.LightningDataModule):
         return None
 
     def _imu_windows(self) -> dict[int, np.ndarray] | None:
-        opts = self.hparams.imu_window
+        opts = self.imu_window
         if opts is None:
             return None
         from src.data.imu_window import ImuWindowError, imu_windows

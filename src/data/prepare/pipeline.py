@@ -27,7 +27,7 @@ from src.data.prepare.flow import FlowEstimator, consistency_mask
 from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
 from src.data.prepare.images import read_gray
 from src.data.prepare.rectify import StereoRectification, build_rectification
-from src.data.prepare.row_imu import cam1rect_from_imu, row_imu
+from src.data.prepare.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
 from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
@@ -274,10 +274,7 @@ def _write_rows(
     dt = processed_row_delay_s(raw.row_delay_s, h_raw, h)
     ref = int(raw.frame_ns[0])
     spline = PoseSpline.fit(raw.mocap_ns, raw.mocap_t, raw.mocap_q_wxyz, ref, opts.mocap_smoothing)
-    T_cam1_imu = np.asarray(raw.calib.cam1.T_cam_imu, dtype=np.float64)
-    R4 = np.eye(4)
-    R4[:3, :3] = rect.R_rect_cam1
-    T_imu_cam1rect = np.linalg.inv(T_cam1_imu) @ R4.T
+    T_imu_cam1rect = imu_from_cam1rect(rect, raw.calib)
     R_cam1rect_imu = cam1rect_from_imu(rect, raw.calib)
     imu_s = (raw.imu_ns - ref) * 1e-9
     n = len(kept)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cam1rect_from_imu", "row_imu"]
+__all__ = ["cam1rect_from_imu", "imu_from_cam1rect", "row_imu"]
 
 
 def cam1rect_from_imu(rect, calib) -> np.ndarray:
@@ -18,6 +18,14 @@ def cam1rect_from_imu(rect, calib) -> np.ndarray:
     rectified cam1 frame (``rect``: a :class:`src.data.prepare.rectify.StereoRectification`,
     ``calib``: the rig's ``src.formats.sensor.RigCalib``)."""
     return rect.R_rect_cam1 @ np.asarray(calib.cam1.T_cam_imu, dtype=np.float64)[:3, :3]
+
+
+def imu_from_cam1rect(rect, calib) -> np.ndarray:
+    """``T_imu_cam1rect = T_imu_cam1 R_rect^T`` (4, 4): maps rectified-cam1 points into the IMU
+    frame (the camera of the processed row poses, :func:`src.data.prepare.row_poses.row_poses`)."""
+    r4 = np.eye(4)
+    r4[:3, :3] = rect.R_rect_cam1
+    return np.linalg.inv(np.asarray(calib.cam1.T_cam_imu, dtype=np.float64)) @ r4.T
 
 
 def row_imu(
