@@ -15,6 +15,7 @@ from typing import Any
 
 from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
 from src.sim.rig import scaled_rig
+from src.sim.scene import SCENES
 from src.sim.trajectory import PRESETS, MotionSpec
 from src.utils.errors import UserError
 
@@ -113,6 +114,9 @@ class SimConfig:
         workers: rendering processes (frames in parallel; each takes seconds to start, so this
             pays off on an otherwise idle machine); fewer than 8 frames per worker render here.
         n_boxes, n_panels: boxes and thin panels in the room.
+        scene: ``room`` (default: boxes and panels in a room) or ``corridor`` (pillars and doors
+            along a corridor's walls, the view along it, a near-level camera;
+            :func:`src.sim.scene.generate_corridor`).
         min_depth_m: objects stay this far from the camera path (m).
         imu: :class:`ImuConfig` (BMI160 datasheet figures).
         mocap: :class:`MocapConfig` (motion capture of ``T_world_imu``).
@@ -136,6 +140,7 @@ class SimConfig:
     workers: int = 1
     n_boxes: int = 7
     n_panels: int = 4
+    scene: str = "room"
     min_depth_m: float = 0.5
     imu: ImuConfig = field(default_factory=ImuConfig)
     mocap: MocapConfig = field(default_factory=MocapConfig)
@@ -210,6 +215,7 @@ class SimConfig:
 
         need(self.preset in PRESETS, "preset", f"must be one of {sorted(PRESETS)}", self.preset)
         need(self.format in FORMATS, "format", f"must be one of {list(FORMATS)}", self.format)
+        need(self.scene in SCENES, "scene", f"must be one of {list(SCENES)}", self.scene)
         need(
             len(self.seqs) > 0 and all(isinstance(s, int) and s > 0 for s in self.seqs)
             and len(set(self.seqs)) == len(self.seqs),

@@ -35,7 +35,7 @@ from src.geometry import axis_angle_to_matrix
 from src.sim.config import IMU_CALIBRATION_ERRORS, SimConfig
 from src.sim.renderer import Renderer
 from src.sim.rig import scaled_rig
-from src.sim.scene import Scene, generate_scene, sample_room
+from src.sim.scene import Scene, generate_corridor, generate_scene, sample_corridor, sample_room
 from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simulate_mocap
 from src.sim.textures import texture_bank
 from src.sim.trajectory import sample_trajectory
@@ -62,6 +62,19 @@ _STREAM_SCENE, _STREAM_TRAJ, _STREAM_IMU, _STREAM_MOCAP = 0, 1, 2, 3
 _NOT_CONTENT = ("out_dir", "seqs", "progress", "threads", "workers")
 # format=euroc: the EuRoC camera folder -> the simulated camera it records
 EUROC_CAMERAS = {"cam0": "cam1"}
+
+
+def _corridor_textures() -> dict[str, int | tuple[int, ...]]:
+    """The bank's straight-edged textures for the corridor (names: src.sim.textures)."""
+    names = texture_bank().names
+    idx = {n: names.index(n) for n in ("brick", "procedural_2", "procedural_3", "procedural_4")}
+    return {
+        "walls": (idx["procedural_3"], idx["brick"]),  # tiles / bricks
+        "floor": idx["procedural_2"],  # checkers
+        "ceiling": idx["procedural_3"],
+        "pillars": idx["procedural_4"],  # vertical stripes
+        "doors": (idx["procedural_4"], idx["procedural_2"]),
+    }
 
 
 def _rng(cfg: SimConfig, seq: int, stream: int) -> np.random.Generator:
@@ -97,6 +110,8 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
     for key in IMU_CALIBRATION_ERRORS:
         if d["imu"][key] == default[key]:
             d["imu"].pop(key)
+    if d["scene"] == "room":  # likewise the scene kind, added later
+        d.pop("scene")
     return d
 
 
@@ -109,8 +124,12 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     rig: RigCalib = scaled_rig(cfg.raw_resolution)
     spec = cfg.motion_spec
     rng_scene = _rng(cfg, seq, _STREAM_SCENE)
-    room_half, p0, yaw = sample_room(rng_scene)
-    pitch = -rng_scene.uniform(0.0, 0.25)
+    if cfg.scene == "corridor":
+        room_half, p0, yaw = sample_corridor(rng_scene)
+        pitch = rng_scene.uniform(-0.05, 0.05)  # a near-level camera: vertical edges stay upright
+    else:
+        room_half, p0, yaw = sample_room(rng_scene)
+        pitch = -rng_scene.uniform(0.0, 0.25)
     R_world_cam0 = (
         axis_angle_to_matrix(torch.tensor([0.0, 0.0, yaw], dtype=torch.float64)).numpy()
         @ _R_LOOK
@@ -121,9 +140,12 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     traj = sample_trajectory(_rng(cfg, seq, _STREAM_TRAJ), spec, p0, R_base, t0_ns)
     lever = max(float(np.linalg.norm(getattr(rig, c).T_cam_imu[:3, 3])) for c in ("cam0", "cam1"))
     keepout = cfg.min_depth_m + traj.max_excursion() + lever
-    scene: Scene = generate_scene(
-        rng_scene, room_half, p0, yaw, keepout, len(texture_bank()), cfg.n_boxes, cfg.n_panels
-    )
+    if cfg.scene == "corridor":
+        scene: Scene = generate_corridor(rng_scene, room_half, p0, keepout, _corridor_textures())
+    else:
+        scene = generate_scene(
+            rng_scene, room_half, p0, yaw, keepout, len(texture_bank()), cfg.n_boxes, cfg.n_panels
+        )
     first = t0_ns + _NS
     frame_ns = first + np.round(np.arange(cfg.frames) * (_NS / cfg.fps)).astype(np.int64)
     readout_ns = round(cfg.readout_s * _NS)

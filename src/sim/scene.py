@@ -1,4 +1,6 @@
-"""The simulated scene: a textured room (inside of a box) with boxes and thin panels in it.
+"""The simulated scenes: a textured room (inside of a box) with boxes and thin panels in it, or a
+corridor with floor-to-ceiling pillars and doors along its walls (``scene=corridor``: long straight
+vertical edges, the single-image cue of a camera's yaw during a rolling-shutter readout).
 
 Every primitive is an oriented box ``{x : |R^T (x - c)| <= h}``; the room is seen from inside (rays
 hit its far side), objects from outside. Ray casting is analytic (slab method), vectorised over
@@ -24,7 +26,18 @@ import torch
 
 from src.geometry import axis_angle_to_matrix
 
-__all__ = ["Box", "Scene", "generate_scene", "sample_room"]
+__all__ = [
+    "SCENES",
+    "Box",
+    "Scene",
+    "generate_corridor",
+    "generate_scene",
+    "sample_corridor",
+    "sample_room",
+]
+
+# the scene generators of SimConfig.scene
+SCENES = ("room", "corridor")
 
 _EPS_T = 1e-6
 _ARRAY_FIELDS = (
@@ -369,4 +382,72 @@ def generate_scene(
                 **_faces(rng, n_textures, scale),
             )
         )
+    return Scene(boxes)
+
+
+def sample_corridor(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    """Corridor half extents ``(3,)`` (long along x, floor at z = 0), mean IMU position ``p0``
+    near its centre line at eye height, and the view yaw: along the corridor (either way)."""
+    half = np.array([rng.uniform(6.0, 8.0), rng.uniform(1.1, 1.4), rng.uniform(1.3, 1.5)])
+    p0 = np.array([rng.uniform(-2.0, 2.0), rng.uniform(-0.15, 0.15), rng.uniform(1.3, 1.6)])
+    yaw = float(rng.integers(0, 2) * np.pi + rng.uniform(-0.15, 0.15))
+    return half, p0, yaw
+
+
+def _named_faces(
+    rng: np.random.Generator, tex: int | tuple[int, ...], scale_range: tuple[float, float]
+) -> dict[str, np.ndarray]:
+    """Per-face texturing with the texture (or one of the textures) ``tex``."""
+    faces = _faces(rng, 1, scale_range)
+    choices = np.atleast_1d(np.asarray(tex, dtype=np.int64))
+    faces["face_tex"] = rng.choice(choices, size=6)
+    return faces
+
+
+def generate_corridor(
+    rng: np.random.Generator,
+    half: np.ndarray,
+    p0: np.ndarray,
+    keepout: float,
+    textures: dict[str, int],
+) -> Scene:
+    """A corridor (``half`` from :func:`sample_corridor`) with pillars and doors along both walls.
+
+    Pillars (square, 0.16-0.3 m, floor to ceiling) stand against the walls every 1.0-1.8 m;
+    between them doors (thin panels 0.8-1.0 m wide, 1.9-2.1 m high) are set into the walls. Every
+    object stays ``keepout`` metres (horizontally) from ``p0``. ``textures`` names the texture
+    indices used: ``walls``, ``floor``, ``ceiling``, ``pillars``, ``doors`` (the bank's
+    straight-edged patterns: tiles, checkers, stripes).
+    """
+    room_faces = _named_faces(rng, textures["walls"], (1.0, 2.0))
+    # faces 4 / 5: floor (-z) and ceiling (+z) of the room box
+    room_faces["face_tex"][4], room_faces["face_tex"][5] = textures["floor"], textures["ceiling"]
+    room = Box(
+        center=np.array([0.0, 0.0, half[2]]), rotation=np.eye(3),
+        half=np.asarray(half, dtype=np.float64), inside=True, kind="room", **room_faces,
+    )  # fmt: skip
+    boxes = [room]
+
+    def clear(center: np.ndarray, box_half: np.ndarray) -> bool:
+        # horizontal distance from p0 to the axis-aligned footprint
+        d = np.maximum(np.abs(center[:2] - p0[:2]) - box_half[:2], 0.0)
+        return float(np.linalg.norm(d)) >= keepout
+
+    for side in (-1.0, 1.0):
+        x = -half[0] + rng.uniform(0.2, 1.0)
+        while x < half[0] - 0.3:
+            w = rng.uniform(0.08, 0.15)
+            ph = np.array([w, w, half[2] - 1e-3])
+            c = np.array([x, side * (half[1] - w - 0.01), half[2]])
+            if clear(c, ph):
+                faces = _named_faces(rng, textures["pillars"], (0.3, 0.8))
+                boxes.append(Box(c, np.eye(3), ph, inside=False, kind="box", **faces))
+            gap = rng.uniform(1.0, 1.8)
+            if rng.uniform() < 0.6 and x + gap < half[0] - 0.6:  # a door between two pillars
+                dh = np.array([rng.uniform(0.4, 0.5), 0.01, rng.uniform(0.95, 1.05)])
+                dc = np.array([x + gap / 2, side * (half[1] - 0.012), dh[2]])
+                if clear(dc, dh):
+                    faces = _named_faces(rng, textures["doors"], (0.4, 1.0))
+                    boxes.append(Box(dc, np.eye(3), dh, inside=False, kind="panel", **faces))
+            x += gap
     return Scene(boxes)

@@ -58,6 +58,15 @@ PRESETS: dict[str, MotionSpec] = {
     "translation": MotionSpec(rot_rate_rms=0.0, trans_speed_rms=0.8),
     "slow": MotionSpec(rot_rate_rms=0.6, trans_speed_rms=0.1),
     "fast": MotionSpec(rot_rate_rms=4.5, trans_speed_rms=0.6),
+    # a dominant slow yaw (the camera pans left and right, IMU x = the camera's vertical axis),
+    # little pitch and roll, slow walking: the rolling shutter leans vertical edges by an amount
+    # that an image shows (the cue-rich setting of docs/results/image_only.md)
+    "pan": MotionSpec(
+        rot_rate_rms=3.0,
+        trans_speed_rms=0.1,
+        rot_freq_hz=(0.3, 0.7),
+        rot_axis_weights=(1.0, 0.12, 0.06),
+    ),
 }
 
 
