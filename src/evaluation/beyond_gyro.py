@@ -229,7 +229,9 @@ def evaluate_pose_job(
                 d_pred = depth.module(batch["image"]).double()
                 for name, p in {"model": p64, **poses}.items():
                     f = rs_to_gs_flow(d_pred, p, k.double(), lut)
-                    metrics["rsdepthnet"][name].update(f, flow, batch["flow_mask"], batch["seq_id"])
+                    # pixels without a finite prediction (a zero depth) are left out, as src.eval
+                    ok = batch["flow_mask"] & torch.isfinite(f).all(-1)
+                    metrics["rsdepthnet"][name].update(f, flow, ok, batch["seq_id"])
     return {c: {v: _metric_rows(m.compute()) for v, m in metrics[c].items()} for c in cols}
 
 

@@ -28,7 +28,8 @@ Every row is scored like Table 2: EPE per image against the processed ground-tru
 mean over a sequence's images (``RsCorrectionMetrics``); with the ground-truth depth (the pixels
 where depth and flow are known) and with RsDepthNet's depth (every pixel with a known flow, as
 the oracle of ``src.models.depth_module``). A rotation alone is depth-independent; its two
-columns differ only by those pixel sets.
+columns differ only by those pixel sets. Pixels whose projection is not finite (a predicted depth
+of zero) are left out, as ``src.eval`` leaves them out.
 
 The simulator's truth comes from ``dataset-seqN/sim/`` (``src.sim.SimTruth``) of the raw
 recording the processed sequence was made from, moved into the rectified cam1 frame and onto the
@@ -237,5 +238,7 @@ def score_budget(
                 m["input"].update(torch.zeros_like(gt_flow), gt_flow, mask, batch["seq_id"])
                 for name, pose in poses.items():
                     flow = rs_to_gs_flow(depth, pose, k, lut)
-                    m[name].update(flow, gt_flow, mask, batch["seq_id"])
+                    # a pixel without a finite prediction (a zero depth) is left out, as src.eval
+                    ok = mask & torch.isfinite(flow).all(-1)
+                    m[name].update(flow, gt_flow, ok, batch["seq_id"])
     return {c: {n: m.compute() for n, m in metrics[c].items()} for c in cols}
