@@ -369,14 +369,32 @@ def test_walkthrough_runs_verbatim(tmp_path):
         assert elapsed <= WALKTHROUGH_BUDGET_S, f"{elapsed:.0f} s"
 
 
-def test_results_section_numbers_come_from_the_results_file():
-    """Every headline number in the README's Results section is one the report wrote."""
+def _results_parts() -> list[tuple[str, str]]:
+    """The README's Results section cut at its ``###`` headings: ``(text, results files' text)``
+    per part, the results files being the ``docs/results/*.md`` the part links to."""
     text = README.read_text()
     section = text[text.index("\n## Results\n") :]
     section = section[: section.index("\n## ", 1)]
-    results = (ROOT / "docs" / "results" / "sim_table2.md").read_text()
-    numbers = re.findall(r"\d+\.\d{3}", section)
+    parts = re.split(r"\n(?=### )", section)
+    out = []
+    for part in parts:
+        files = sorted(set(re.findall(r"docs/results/[\w.]+\.md", part)))
+        assert files, f"a Results part links no results file: {part[:80]!r}"
+        out.append((part, "\n".join((ROOT / f).read_text() for f in files)))
+    return out
+
+
+def test_results_section_numbers_come_from_the_results_file():
+    """Every headline number in the README's Results section is one the report wrote, in a
+    results file that part of the section links to."""
+    parts = _results_parts()
+    table2, results = parts[0]
+    numbers = re.findall(r"\d+\.\d{3}", table2)
     assert len(numbers) >= 16, numbers  # the table's 16 values, at least
     assert [n for n in numbers if n not in results] == []
-    minutes = re.search(r"\((\d+\.\d) min on", section).group(1)
+    minutes = re.search(r"\((\d+\.\d) min on", table2).group(1)
     assert f"{minutes} min of wall-clock time" in results
+    for part, results in parts[1:]:
+        numbers = re.findall(r"\d+\.\d{2,}|\d+\.\d+x|\d+(?:\.\d)?%", part)
+        assert numbers, part[:80]
+        assert [n for n in numbers if n not in results] == [], part[:80]

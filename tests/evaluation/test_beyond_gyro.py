@@ -161,3 +161,31 @@ def test_cli_with_references_error_budget_and_depth_column(data, tmp_path):
     oracle = json.loads((refs / "1" / "metrics.json").read_text())["test/seq02/oracle/epe"]
     assert float(b["true_poses"]["epe_rsdepthnet"]) == pytest.approx(oracle, 1e-4)
     assert "What it says" in written["error_budget.md"].read_text()
+
+
+@pytest.mark.slow
+def test_a_committed_results_row_replays_from_its_overrides(tmp_path):
+    """`python -m src.train <overrides>` of docs/results/beyond_gyro.csv's first IMU-window row
+    (the data recorded afresh into a temporary folder) reproduces its EPE and the gyro
+    integration of the same frames."""
+    import shlex
+
+    from tests.conftest import ROOT
+    from tests.tiny_runs import run_train
+
+    path = ROOT / "docs" / "results" / "beyond_gyro.csv"
+    if not path.is_file():
+        pytest.skip(f"{path} is not committed yet")
+    rows = _rows(path)
+    row = next(r for r in rows if (r["method"], r["data"]) == ("imu_window", "table2"))
+    gyro = next(r for r in rows if (r["method"], r["data"], r["seq"], r["seed"]) ==
+                ("gyro_integration", "table2", row["seq"], row["seed"]))  # fmt: skip
+    run = tmp_path / "replay"
+    run_train([*shlex.split(row["overrides"]), f"paths.data_dir={tmp_path / 'data'}",
+               f"hydra.run.dir={run}"], timeout=1800)  # fmt: skip
+    replay = json.loads((run / "metrics.json").read_text())
+    seq = int(row["seq"])
+    assert replay[f"test/seq{seq:02d}/epe"] == pytest.approx(float(row["epe"]), rel=1e-3)
+    assert replay[f"test/seq{seq:02d}/gyro_integration/epe"] == pytest.approx(
+        float(gyro["epe"]), rel=1e-4
+    )
