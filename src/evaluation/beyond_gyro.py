@@ -938,8 +938,8 @@ def write_image_only(
         command,
         [
             "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
-            "row motion from the RS image alone. On the simulated Table 2 data they stay at",
-            "100-108% of the input EPE; here they are trained and tested on the `corridor`",
+            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
+            "input EPE (last section); here they are trained and tested on the `corridor`",
             "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
             "edges, an upright camera, a dominant yaw whose direction changes within every",
             "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
@@ -1025,6 +1025,11 @@ def write_image_only(
                     fmt_pct(best / ref) if math.isfinite(ref) else "-",
                     fmt(val[-1][1]) if val else "-",
                     fmt(curves["val/epe_input"][-1][1]) if curves.get("val/epe_input") else "-",
+                    ", ".join(
+                        f"{fmt_pct(job.metrics[k] / job.metrics[k + '_input'])}"
+                        for k in sorted(job.metrics)
+                        if k.startswith("test/seq") and k.endswith("/epe") and k.count("/") == 2
+                    ),
                 ]
             )
             ax = axes[1] if data.get("val_on_train") else axes[0]
@@ -1051,6 +1056,7 @@ def write_image_only(
                 "best / input",
                 "val EPE, last",
                 "val input EPE",
+                "test EPE / input per test sequence",
             ],
             ftable,
         ).splitlines()
