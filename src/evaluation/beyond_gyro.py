@@ -543,6 +543,29 @@ def _goal_lines(
     return [f"Goal ({what}): {'**met**' if ok_all else '**missed**'}", "", *out], ok_all
 
 
+def _findings(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Per data set: each method's EPE over gyro integration's, the mean over sequences and seeds
+    (each row against the gyro integration of its own sequence and seed)."""
+    lines = []
+    for data, label in _DATA_LABELS.items():
+        mine = [r for r in rows if r["data"] == data]
+        gyro = {(r["seq"], r["seed"]): r["epe"] for r in mine if r["method"] == "gyro_integration"}
+        parts = []
+        for m in METHOD_LABELS:
+            x = [
+                r["epe"] / gyro[r["seq"], r["seed"]]
+                for r in mine
+                if r["method"] == m and (r["seq"], r["seed"]) in gyro
+            ]
+            if x and m != "gyro_integration":
+                parts.append(f"{METHOD_LABELS[m]} {sum(x) / len(x):.2f}x")
+        if parts:
+            lines.append(
+                f"- {label}, EPE over gyro integration's (mean): " + "; ".join(parts) + "."
+            )
+    return lines
+
+
 def _committed_gyro(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """How the gyro integration measured here compares with a committed sim_table2.csv's."""
     if not path.is_file():
@@ -607,24 +630,23 @@ def write_beyond_gyro(
         [
             "EPE in pixels at the processed size (160 x 128), mean ± standard deviation over the",
             f"seeds ({', '.join(map(str, seeds))}). *True depth*: the ground-truth depth, as the",
-            "simulated Table 2 (`sim_table2.md`) scores its pose networks; *RsDepthNet depth*: the",
-            "full pipeline, each row's poses projected with the depth of the RsDepthNet job",
-            f"(seed(s) {', '.join(map(str, sorted(depth_jobs))) or 'none'}: the same seed's where",
-            "there is one, else the lowest; every pixel with a known flow). *x gyro integration*:",
-            "the EPE over",
-            "gyro integration's on the same frames and seed. Gyro integration's true-depth EPE",
-            "and each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
+            "simulated Table 2 (`sim_table2.md`) scores its pose networks. *RsDepthNet depth*:",
+            "the full pipeline, each row's poses projected with the depth of the RsDepthNet job",
+            f"(seed {', '.join(map(str, sorted(depth_jobs))) or '-'}; the same seed's where there",
+            "is one; every pixel with a known flow). *x gyro integration*: the EPE over gyro",
+            "integration's on the same frames and seed. Gyro integration's true-depth EPE and",
+            "each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
             "sequences and the gyro prior's parts are measured by this report from the jobs'",
             "`checkpoints/best.ckpt` (each re-evaluation first reproduces its job's logged EPE).",
             "",
             "Methods: **IMU window** (`ImuWindowPoseNet`, not in the paper): each row's rotation",
-            "is gyro integration's, its translation the camera velocity at the first row times the",
-            "row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
+            "is gyro integration's, its translation the camera velocity at the first row times",
+            "the row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
             "around the frame (±0.5 s: an offline correction that also uses the IMU after the",
             "frame; *causal*: the 0.5 s before it only) and a learned lever arm; no image input.",
             "**Gyro prior**: the gyro-prior RsPoseNet of Table 2, retrained on this data; its",
             "parts: its rotation with the translation zeroed, and gyro integration with its",
-            "learned translation added.",
+            "learned translation added. Why translation: `error_budget.md`.",
         ],
     )
     md += _provenance(jobs, folder)
@@ -693,6 +715,8 @@ def write_beyond_gyro(
             )
             md += ["", *lines]
             verdicts.append((m, "realistic", ok, any(r["method"] == m for r in rr)))
+    md += ["", "## Findings (computed from the rows above, true depth)", ""]
+    md += _findings(rows)
     md += ["", "## Gyro integration against the committed Table 2", ""]
     if committed_table2 is not None:
         md += _committed_gyro(Path(committed_table2), rows)
@@ -779,12 +803,12 @@ def write_error_budget(
             "(`src/evaluation/error_budget.py`): each row replaces one source of error by the",
             "simulator's truth. EPE in pixels at 160 x 128, scored like Table 2 (the mean over a",
             "sequence's frames of each frame's mean end-point error against the processed",
-            "ground-truth flow). *True depth*: the processed ground-truth depth (pixels with a",
-            "known depth and flow); *RsDepthNet*: the depth of the sweep's RsDepthNet job (seed "
-            f"{seed}; every pixel with a known flow). A rotation alone does not depend on the",
-            "depth: its two columns differ only by those pixels. *True* rotation / translation:",
-            "the processed ground truth (mocap spline, what Table 2 scores against); *simulator's",
-            "exact*: the simulated motion itself.",
+            "ground-truth flow). *True depth*: the processed ground-truth depth (the pixels with",
+            "a known depth and flow); *RsDepthNet*: the depth of the sweep's RsDepthNet job",
+            f"(seed {seed}; every pixel with a known flow and a finite projection). A rotation",
+            "alone does not depend on the depth, so its two columns differ only where their pixel",
+            "sets do. *True* rotation / translation: the processed ground truth (the mocap",
+            "spline Table 2 scores against); *simulator's exact*: the simulated motion itself.",
         ],
     )
     md += _provenance([job], folder)
@@ -806,9 +830,9 @@ def write_error_budget(
             f"{e('true_rotation', s):.4f} px. A noise-free gyro gives {nf:.4f} px and the "
             f"recorded one without its bias {db:.4f} px (gyro noise and bias: "
             f"{g - nf:+.4f} px). The simulator's exact motion scores {e('sim_poses', s):.4f} px "
-            f"against the processed ground truth (its own mocap-spline error: the floor of any "
-            f"method scored against it), the recorded gyro with the true translation "
-            f"{tt:.4f} px. With RsDepthNet's depth the oracle poses score "
+            f"against the processed ground truth (what the ground truth's own mocap-spline "
+            f"error costs), the recorded gyro with the true translation {tt:.4f} px. With "
+            f"RsDepthNet's depth the oracle poses score "
             f"{e('true_poses', s, 'rsdepthnet'):.4f} px."
         )
     md += [
