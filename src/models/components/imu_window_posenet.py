@@ -139,7 +139,7 @@ class ImuWindowPoseNet(nn.Module):
         self,
         image: torch.Tensor,
         imu: torch.Tensor,
-        row_dt: torch.Tensor | float,
+        row_dt: torch.Tensor | float | None = None,
         imu_window: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, 6)``, ``(B,)``, ``(B, K, 7)`` -> ``(B, H, 6)`` row poses
@@ -152,9 +152,11 @@ class ImuWindowPoseNet(nn.Module):
         if imu is None or imu.shape != (b, h, 6):
             got = None if imu is None else tuple(imu.shape)
             raise ValueError(f"ImuWindowPoseNet: imu must have shape {(b, h, 6)}, got {got}")
-        if imu_window is None:
+        if imu_window is None or row_dt is None:
             raise UserError(
-                "ImuWindowPoseNet needs the IMU window around each frame (data.imu_window=...)"
+                "ImuWindowPoseNet needs row_dt and the IMU window around each frame "
+                "(data.imu_window=...); it runs in src.train and src.report, which serve them: "
+                "src.correct, src.eval and src.export do not feed it (yet)"
             )
         if imu_window.shape != (b, self.window_size, 7):
             raise UserError(
