@@ -886,6 +886,79 @@ def _mean_motion_rows(job: Any) -> list[dict[str, Any]]:
     return [_row("mean_motion", s, _seed(job), r, "", "cue_rich") for s, r in res.items()]
 
 
+def _fit_table(jobs: Sequence[Any], ax_curve, ax_overfit) -> list[str]:
+    """Markdown lines: per job its training-set EPE (first, last, best epoch), its last
+    validation EPE and its test EPE over the input; the curves drawn on ``ax_curve`` (overfit
+    runs, ``data.val_on_train``, on ``ax_overfit``)."""
+    ftable = []
+    for job in jobs:
+        method = job_method(job.config)
+        data = _resolved(job, "data")
+        kind = "8-frame overfit" if data.get("val_on_train") else "training curve"
+        curves = _epoch_curves(job)
+        train = curves.get("train/epe", [])
+        val = curves.get("val/epe", [])
+        inp = curves.get("train/epe_input", [])
+        if not train:
+            raise ReportError(f"{job.folder}: no train/epe (run with model.train_epe=true)")
+        first, last = train[0][1], train[-1][1]
+        best = min(v for _, v in train)
+        ref = inp[-1][1] if inp else math.nan
+        tests = [
+            fmt_pct(job.metrics[k] / job.metrics[k + "_input"])
+            for k in sorted(job.metrics)
+            if k.startswith("test/seq") and k.endswith("/epe") and k.count("/") == 2
+        ]
+        ftable.append(
+            [
+                METHOD_LABELS[method],
+                kind,
+                str(len(train)),
+                fmt(ref),
+                fmt(first),
+                fmt(last),
+                fmt(best),
+                fmt_pct(best / ref) if math.isfinite(ref) else "-",
+                fmt(val[-1][1]) if val else "-",
+                fmt(curves["val/epe_input"][-1][1]) if curves.get("val/epe_input") else "-",
+                ", ".join(tests),
+            ]
+        )
+        ax = ax_overfit if data.get("val_on_train") and ax_overfit is not None else ax_curve
+        ax.plot(
+            [x + 1 for x, _ in train], [v for _, v in train], label=f"{METHOD_LABELS[method]} train"
+        )
+        if val:
+            ax.plot(
+                [x + 1 for x, _ in val],
+                [v for _, v in val],
+                "--",
+                label=f"{METHOD_LABELS[method]} val",
+            )
+        if math.isfinite(ref):
+            ax.axhline(ref, color="k", lw=0.8, ls=":")
+    header = [
+        "Method",
+        "Run",
+        "epochs",
+        "input EPE (train)",
+        "train EPE, epoch 1",
+        "train EPE, last",
+        "train EPE, best",
+        "best / input",
+        "val EPE, last",
+        "val input EPE",
+        "test EPE / input per test sequence",
+    ]
+    return [
+        *markdown_table(header, ftable).splitlines(),
+        "",
+        "Train EPE: the mean EPE of the training batches as they were trained on "
+        "(`model.train_epe`, train-mode batch norm); in the overfit runs the validation frames "
+        "are the same 8 training frames (`data.val_on_train`), scored in eval mode.",
+    ]
+
+
 def write_image_only(
     folder: str | Path,
     jobs: Sequence[Any],
@@ -1012,8 +1085,11 @@ def write_image_only(
         *lines,
     ]
     written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
-    fig = Figure(figsize=(9.0, 3.6))
-    axes = fig.subplots(1, 2)
+    fig = Figure(figsize=(13.0, 3.6))
+    axes = fig.subplots(1, 3)
+    md += ["", "Training on the cue-rich data (the same runs):", ""]
+    md += _fit_table(jobs, axes[2], None)
+    axes[2].set_title("training curves (cue-rich data)")
     if fit is not None:
         fit_folder, fit_jobs = Path(fit[0]), fit[1]
         md += [
@@ -1023,81 +1099,13 @@ def write_image_only(
             *_provenance(fit_jobs, fit_folder),
             "",
         ]
-        ftable = []
-        for job in fit_jobs:
-            method = job_method(job.config)
-            data = _resolved(job, "data")
-            kind = "8-frame overfit" if data.get("val_on_train") else "training curve"
-            curves = _epoch_curves(job)
-            train = curves.get("train/epe", [])
-            val = curves.get("val/epe", [])
-            inp = curves.get("train/epe_input", [])
-            if not train:
-                raise ReportError(f"{job.folder}: no train/epe (run with model.train_epe=true)")
-            first, last = train[0][1], train[-1][1]
-            best = min(v for _, v in train)
-            ref = inp[-1][1] if inp else math.nan
-            ftable.append(
-                [
-                    METHOD_LABELS[method],
-                    kind,
-                    str(len(train)),
-                    fmt(ref),
-                    fmt(first),
-                    fmt(last),
-                    fmt(best),
-                    fmt_pct(best / ref) if math.isfinite(ref) else "-",
-                    fmt(val[-1][1]) if val else "-",
-                    fmt(curves["val/epe_input"][-1][1]) if curves.get("val/epe_input") else "-",
-                    ", ".join(
-                        f"{fmt_pct(job.metrics[k] / job.metrics[k + '_input'])}"
-                        for k in sorted(job.metrics)
-                        if k.startswith("test/seq") and k.endswith("/epe") and k.count("/") == 2
-                    ),
-                ]
-            )
-            ax = axes[1] if data.get("val_on_train") else axes[0]
-            label = f"{METHOD_LABELS[method]} train"
-            ax.plot([x + 1 for x, _ in train], [v for _, v in train], label=label)
-            if val:
-                ax.plot(
-                    [x + 1 for x, _ in val],
-                    [v for _, v in val],
-                    "--",
-                    label=f"{METHOD_LABELS[method]} val",
-                )
-            if math.isfinite(ref):
-                ax.axhline(ref, color="k", lw=0.8, ls=":")
-        md += markdown_table(
-            [
-                "Method",
-                "Run",
-                "epochs",
-                "input EPE (train)",
-                "train EPE, epoch 1",
-                "train EPE, last",
-                "train EPE, best",
-                "best / input",
-                "val EPE, last",
-                "val input EPE",
-                "test EPE / input per test sequence",
-            ],
-            ftable,
-        ).splitlines()
-        md += [
-            "",
-            "Train EPE: the mean EPE of the training batches as they were trained on "
-            "(`model.train_epe`, train-mode batch norm); in the overfit runs the validation "
-            "frames are the same 8 training frames (`data.val_on_train`), scored in eval "
-            "mode.",
-            "",
-        ]
-        for ax, title in zip(
-            axes, ("training curves (Table 2 data)", "8-frame overfit"), strict=True
-        ):
-            ax.set_title(title)
-            ax.set_xlabel("epoch")
-            ax.set_ylabel("EPE (px)")
+        md += _fit_table(fit_jobs, axes[0], axes[1])
+        axes[0].set_title("training curves (Table 2 data)")
+        axes[1].set_title("8-frame overfit (Table 2 data)")
+    for ax in axes:
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("EPE (px)")
+        if ax.lines:
             ax.legend(fontsize=7)
     fig.tight_layout()
     written["image_only.png"] = _write_png(out / "image_only.png", fig)
