@@ -92,6 +92,9 @@ video: false
 # input topic and <image_topic>/rs_corrected) | rosbag1 | rosbag2 | mcap | video (an H.264
 # out_dir/corrected.mp4) | a list of them | null
 export: null
+# export=video's libx264 settings: crf 18 is visually lossless; the preset trades speed for
+# file size (ultrafast: real time at 1920 x 1080 on 2 cores; veryfast .. slow: smaller files)
+video_encoder: {crf: 18, preset: ultrafast}
 # simulated recordings only: PSNR / SSIM / EPE against the simulator's truth in summary.json
 score: false
 # quality without ground truth on tracked features (gyro residual at the timing used and at

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
 import pytest
 
 from src.bench import run_benchmark
-from src.benchmarks.correct import crop_rows, stream_frames
+from src.benchmarks.correct import crop_rows, stream_frames, write_video_recording
 from src.data.recording import open_recording
 from src.sim import record_dataset
 from tests.conftest import compose_config
@@ -70,8 +71,15 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert all(g["png"]["fps"][s] > 0 for s in ("read", "imu", "projection", "correction", "write"))
     assert "depth_net" not in g["png"]["fps"]
     assert g["goals"]["total"]["met"] is False and g["goals"]["correction"]["met"] is True
+    sc = g["src_correct"]  # the user's command, MP4 + .gcsv -> export=video, in its own process
+    assert sc["frames"] == 3 and "export=video" in sc["command"] and sc["threads"] == 1
+    sec = sc["seconds"]
+    assert sc["fps"]["total"] == pytest.approx(3 / sec["end_to_end"])
+    assert sec["end_to_end"] >= sec["wall"] and sec["encode_flush"] >= 0
+    assert sc["fps"]["encode"] > 0 and sc["fps"]["read"] > 0 and sc["fps_wall"] < sc["fps"]["total"]
     md = (tmp_path / "results" / "realtime.md").read_text()
     assert "`method=gyro` 160x128: MP4 -> MP4 end to end" in md and "MISSED" in md
+    assert "`method=gyro` 160x128: `src.correct` MP4 + .gcsv -> MP4 (export=video)" in md
     assert "fast variant, ONNX int8, 1 thread, end to end" in md and "python -m src.bench" in md
     assert (tmp_path / "results" / "realtime.json").is_file()
 
@@ -92,6 +100,30 @@ def test_crop_rows_makes_a_recording_of_the_central_rows(tmp_path):
     assert np.all(shift == round(19 * rec.camera.row_delay_s * 1e9))
     with pytest.raises(ValueError, match="2 <= height <= 128"):
         crop_rows(rec, 200, tmp_path / "bad")
+
+
+def test_a_cropped_recording_written_as_video_and_gcsv_reads_back_the_same(tmp_path):
+    seq = record_dataset(tmp_path / "raw", seqs=(1,), frames=3, seed=2, raw_resolution=[160, 128],
+                         fmt="euroc", progress=False)[0]  # fmt: skip
+    rec = crop_rows(open_recording(seq), 90, tmp_path / "crop")
+    video = {"codec": "libx264", "preset": "ultrafast", "crf": 10, "threads": 0}
+    log = write_video_recording(rec, tmp_path / "video", video)
+    back = open_recording(log, lens=log.parent / "lens.json")
+    assert back.format == "gcsv" and back.camera.resolution == (160, 90)
+    lag = rec.frame_ns[0] % 1_000_000  # the crop moved the stamps off whole milliseconds
+    assert lag == round(19 * rec.camera.row_delay_s * 1e9) % 1_000_000 and lag > 0
+    np.testing.assert_array_equal(back.frame_ns, rec.frame_ns - lag)  # both clocks moved
+    np.testing.assert_array_equal(back.imu.ns, rec.imu.ns - lag)  # the sim states no time shift
+    np.testing.assert_allclose(back.camera.intrinsics, rec.camera.intrinsics, rtol=1e-12)
+    assert back.camera.row_delay_s == pytest.approx(rec.camera.row_delay_s, rel=1e-9)
+    w_back = back.imu.gyro @ back.camera.T_cam_imu[:3, :3].T  # the gyro in the camera
+    np.testing.assert_allclose(w_back, rec.imu.gyro @ rec.camera.T_cam_imu[:3, :3].T, atol=1e-12)
+    for i in range(len(rec)):
+        err = back.read_frame(i).astype(np.float64) - rec.read_frame(i)
+        assert 10 * np.log10(255.0**2 / np.mean(err**2)) > 35.0  # dB: crf 10
+    back.close()
+    with pytest.raises(ValueError, match="equidistant camera with T_cam_imu and an IMU"):
+        write_video_recording(dataclasses.replace(rec, imu=None), tmp_path / "bad", video)
 
 
 def test_stream_frames_keeps_order_bounds_memory_and_raises():

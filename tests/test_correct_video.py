@@ -235,6 +235,56 @@ def test_simulated_video_with_gcsv_corrects_to_the_euroc_frames(sims, tmp_path):
     frames.close()
 
 
+def test_export_video_is_encoded_during_the_run_and_holds_resumed_frames(sims, tmp_path):
+    seq = sims["gcsv"]
+    args = [f"input={seq / 'seq1.gcsv'}", f"lens={seq / 'lens.json'}", "method=gyro",
+            f"out_dir={tmp_path / 'out'}", "export=video", "video=true"]  # fmt: skip
+    first = run(tmp_path / "a", [*args, "max_frames=2"])
+    assert first["frames_written"] == 2
+    assert len(index_video(first["outputs"]["video"]).pts) == 2
+    # the side-by-side video and the corrected one are two outputs under two names
+    assert Path(first["outputs"]["side_by_side"]).name == "video.mp4"
+    again = run(tmp_path / "b", args)  # resumed: 2 new frames, the video holds all 4
+    assert again["frames_written"] == 2 and again["frames_resumed"] == 2
+    index = index_video(again["outputs"]["video"])
+    assert len(index.pts) == 4 and again["fps"]["encode"] > 0
+    assert again["seconds"]["end_to_end"] >= again["seconds"]["wall"]
+    assert again["fps"]["end_to_end"] == pytest.approx(4 / again["seconds"]["end_to_end"])
+    frames, on_disk = VideoFrames(index), _frames(tmp_path / "out")
+    for i, name in enumerate(sorted(on_disk)):
+        err = frames.read(i).astype(np.float64) - on_disk[name]
+        assert 10 * np.log10(255.0**2 / np.mean(err**2)) > 35.0
+    frames.close()
+    assert not [p for p in (tmp_path / "out").iterdir() if "tmp" in p.name]
+
+
+def test_corrected_video_abort_and_encoder_failure_leave_no_file(tmp_path):
+    from types import SimpleNamespace
+
+    from src.inference.video_export import VIDEO_NAME, CorrectedVideo, VideoExportError
+
+    def frame(ns, shape=(48, 64)):
+        return SimpleNamespace(out_ns=ns, corrected=np.full(shape, 100, np.uint8))
+
+    video = CorrectedVideo(tmp_path, fps=20.0)
+    video(frame(0))
+    video(frame(50_000_000))
+    video.abort()
+    assert list(tmp_path.iterdir()) == []
+    video = CorrectedVideo(tmp_path, fps=20.0)
+    video(frame(0))
+    with pytest.raises(VideoExportError, match=r"frame 50000000 is 32x48, the first \(64, 48\)"):
+        video(frame(50_000_000, (48, 32)))
+    video.abort()
+    bad = CorrectedVideo(tmp_path, fps=20.0, preset="no-such-preset")  # libx264 refuses it
+    with pytest.raises(VideoExportError, match="encoding failed"):
+        for i in range(40):  # the encoder fails on its first frame; the stream learns of it
+            bad(frame(i * 50_000_000))
+        bad.close()
+    assert not (tmp_path / VIDEO_NAME).exists() and list(tmp_path.iterdir()) == []
+    assert CorrectedVideo(tmp_path, fps=20.0).close() is None  # no frame, no file
+
+
 def test_dropped_frames_are_corrected_at_their_times_and_reported(sims, tmp_path):
     seq = _gcsv_copy(sims, tmp_path)
     meta = json.loads((seq / "sim" / "meta.json").read_text())

@@ -28,6 +28,7 @@ def test_threads_benchmark_measures_the_defaults(tmp_path):
             "target.load_procs=1",
             "target.settle_s=0",
             "target.warmup_frames=1",
+            f"target.results_dir={tmp_path / 'results'}",
         ],
         output_dir=tmp_path / "bench",
     )
@@ -49,6 +50,12 @@ def test_threads_benchmark_measures_the_defaults(tmp_path):
             assert m["default_x_best"] == pytest.approx(ratio)
             ok &= ratio >= 0.9
     assert res["default_ok"] == ok
+    md = (tmp_path / "results" / "threads.md").read_text()
+    assert "python -m src.bench" in md and "| 1 thread | 2 threads |" in md
+    g = res["load"]["gyro"]
+    row = f"| load | gyro | {g['threads_1']:.2f} | {g['threads_2']:.2f} | {g['best']} |"
+    assert row in md and (tmp_path / "results" / "threads.json").is_file()
+    assert ("default is within" in md) == ok
 
 
 def test_busy_processes_are_stopped():

@@ -45,7 +45,7 @@ autocast: null
 gyro_sizes: [[640, 512], [1920, 1080]]
 hd_dir: ${paths.data_dir}/bench_correct_hd
 hd_sim:
-  frames: 12
+  frames: 36
   seed: 3
   preset: handheld
   raw_resolution: [1920, 1536]
@@ -54,6 +54,8 @@ hd_size: [1920, 1080]
 passes: 5
 # frames of the forward path (the one method=gyro used before the inverse mapping)
 forward_frames: 8
+# also time `python -m src.correct` itself, MP4 + .gcsv in, export=video out, per gyro size
+src_correct_video: true
 # MP4 encoding of the end-to-end runs (PyAV, libx264, yuv420p); threads 0 = the codec's choice
 video: {codec: libx264, preset: ultrafast, crf: 18, threads: 0}
 

@@ -31,3 +31,6 @@ settle_s: 2.0
 warmup_frames: 2
 # the default is "ok" where its frames/s are within this share of the best count's
 tolerance: 0.1
+# write threads.md / threads.json (every count, the default's standing, the load, command,
+# commit, machine) into this folder, e.g. ${paths.root_dir}/docs/results (null: bench.json only)
+results_dir: null

@@ -29,8 +29,13 @@ to the crop), its frames looped ``passes`` times, ``gyro_threads`` torch threads
   (H.264 by PyAV, ``video``), no correction: the baseline;
 - ``gyro_<W>x<H>/fps/total``: MP4 -> decode -> correct -> encode -> MP4, the three stages in
   flight at once (decoder and encoder threads, bounded queues); ``x_decode_encode`` is its ratio
-  to the baseline. ``src.correct`` reads image folders until MP4 input lands, so the MP4 ends
-  are the benchmark's own (PyAV) around the same correction call;
+  to the baseline: the MP4 ends are the benchmark's own (PyAV) around the same correction call,
+  the floor of what a streaming MP4 -> MP4 tool reaches;
+- ``gyro_<W>x<H>/src_correct/fps/total``: the user's command, ``python -m src.correct
+  input=<mp4 + .gcsv> method=gyro export=video`` in its own process (:func:`src_correct_video`):
+  decode, correct, PNG frames (its resumable output) and the MP4 encoded while it corrects,
+  from the first frame read to the MP4 finished; ``fps_wall`` adds the process's start-up and
+  model set-up (``src_correct_video: false`` skips it);
 - ``gyro_<W>x<H>/fps/forward``: the forward path it replaces (undistorted image, forward flow,
   ``src.correction.correct_image``) on ``forward_frames`` frames; ``x_forward`` the speed-up;
 - ``gyro_<W>x<H>/png/fps/*``: ``python -m src.correct``'s own pipeline, PNG folder to PNG
@@ -43,6 +48,7 @@ numbers taken on a busy machine are not idle numbers; the ratios are measured in
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import queue
 import shutil
@@ -51,6 +57,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -58,11 +65,16 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from src.benchmarks.provenance import provenance
 from src.data.frames import ImageFiles
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import save_checkpoint
+from src.formats.gcsv import gcsv_text
+from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
+from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import Recording
+from src.formats.sensor import readout_time_s
 from src.inference.backends import load_network
 from src.inference.gyro_remap import GyroRemap
 from src.inference.model_export import export_checkpoint
@@ -75,6 +87,7 @@ from src.models.depth_module import RsDepthLitModule
 from src.models.export import optimize_onnx, quantize_onnx_int8
 from src.models.pose_module import RsPoseLitModule
 from src.sim import record_dataset
+from src.utils.io import atomic_write, save_json_atomic
 
 __all__ = [
     "VideoWriter",
@@ -83,7 +96,9 @@ __all__ = [
     "networks_alone",
     "random_checkpoints",
     "run",
+    "src_correct_video",
     "stream_frames",
+    "write_video_recording",
 ]
 
 _PHASES = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # never trained: hyper-parameters only
@@ -177,9 +192,17 @@ def crop_rows(rec: Recording, height: int, folder: Path) -> Recording:
 
 class VideoWriter:
     """H.264 (PyAV, ``yuv420p``) writer of grey frames: ``video`` holds ``codec``, ``preset``,
-    ``crf`` and ``threads`` (the encoder's threads, 0 = its own choice)."""
+    ``crf`` and ``threads`` (the encoder's threads, 0 = its own choice); ``stamped``: each frame
+    presented at the time given with it (whole milliseconds) instead of at ``1 / fps`` steps."""
 
-    def __init__(self, path: Path, size: tuple[int, int], fps: float, video: dict[str, Any]):
+    def __init__(
+        self,
+        path: Path,
+        size: tuple[int, int],
+        fps: float,
+        video: dict[str, Any],
+        stamped: bool = False,
+    ):
         import av
 
         self._av = av
@@ -187,12 +210,17 @@ class VideoWriter:
         self.stream = self.container.add_stream(str(video["codec"]), rate=round(fps))
         self.stream.width, self.stream.height = size
         self.stream.pix_fmt = "yuv420p"
+        self.clock = Fraction(1, 1000) if stamped else None
+        if self.clock is not None:
+            self.stream.time_base = self.stream.codec_context.time_base = self.clock
         self.stream.options = {"preset": str(video["preset"]), "crf": str(video["crf"])}
         self.stream.codec_context.thread_count = int(video["threads"])
         self.frames = 0
 
-    def __call__(self, img: np.ndarray) -> None:
+    def __call__(self, img: np.ndarray, pts_ms: int | None = None) -> None:
         frame = self._av.VideoFrame.from_ndarray(img, format="gray").reformat(format="yuv420p")
+        if self.clock is not None:
+            frame.pts, frame.time_base = int(pts_ms), self.clock
         for packet in self.stream.encode(frame):
             self.container.mux(packet)
         self.frames += 1
@@ -380,10 +408,80 @@ def _gyro_run(rec: Recording, cfg: DictConfig, work: Path, name: str) -> dict[st
     correct_recording(rec, work / f"{name}_png_warm", und, warm)
     png = correct_recording(rec, work / f"{name}_png", und, opts)
     out["png"] = {"fps": png["fps"], "frames": png["frames_written"]}
+    if cfg.get("src_correct_video", True):
+        out["src_correct"] = src_correct_video(rec, work, name, video)
     out["load_avg"] = {"start": load0, "end": _load()}
     for key, goal in (OmegaConf.to_container(cfg.goals, resolve=True).get(name) or {}).items():
         out.setdefault("goals", {})[key] = {"goal_fps": float(goal), "met": fps[key] >= goal}
     return out
+
+
+def write_video_recording(rec: Recording, folder: Path, video: dict[str, Any]) -> Path:
+    """``rec`` as a camera file: ``<folder>/seq.mp4`` (H.264 with the ``video`` settings of
+    :class:`VideoWriter`, its frames presented at their stamps), ``seq.gcsv`` (its IMU in
+    Gyroflow's axes, its readout) and ``lens.json`` (its equidistant lens at its size), the
+    layout ``python -m src.simulate format=gcsv`` writes and ``src.correct
+    input=<folder>/seq.gcsv lens=<folder>/lens.json`` reads; returns the .gcsv. The video's
+    clock counts whole milliseconds: both streams are moved by ``frame_ns[0] % 1 ms`` (the
+    recording's frames must be whole milliseconds apart), so that they stay in step."""
+    cam = rec.camera
+    if cam.distortion_model != "equidistant" or cam.T_cam_imu is None or rec.imu is None:
+        raise ValueError(f"{rec.root}: an equidistant camera with T_cam_imu and an IMU is needed")
+    folder.mkdir(parents=True, exist_ok=True)
+    size = tuple(cam.resolution)
+    readout = readout_time_s(cam.row_delay_s, size[1])
+    fps = float(1e9 / np.median(np.diff(rec.frame_ns)))
+    save_json_atomic(folder / "lens.json", lens_profile_doc(
+        "src.bench", size, cam.intrinsics, cam.distortion, readout, fps), indent=1)  # fmt: skip
+    R = orientation_matrix(GYROFLOW_AXES).T @ cam.T_cam_imu[:3, :3]  # camera = R_g @ log
+    lag = int(rec.frame_ns[0]) % 1_000_000
+    stamps = rec.frame_ns - lag
+    if np.any(stamps % 1_000_000):
+        raise ValueError(f"{rec.root}: frames not whole milliseconds apart")
+    shift = round(cam.timeshift_cam_imu_s * 1e9)  # the log on the video's clock
+    text = gcsv_text(rec.imu.ns - shift - lag, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, readout)
+    atomic_write(folder / "seq.gcsv", text)
+    writer = VideoWriter(folder / "seq.mp4", size, fps, video, stamped=True)
+    for i, t in enumerate(stamps):
+        writer(rec.read_frame(i), int(t) // 1_000_000)
+    writer.close()
+    return folder / "seq.gcsv"
+
+
+def src_correct_video(
+    rec: Recording, work: Path, name: str, video: dict[str, Any]
+) -> dict[str, Any]:
+    """``python -m src.correct method=gyro export=video`` on ``rec`` written as an MP4 + .gcsv
+    (:func:`write_video_recording`, the ``video`` settings of the benchmark's own MP4 input), in
+    its own process as a user runs it: frames/s of the
+    run from its first frame read to the MP4 finished (``fps/total``: summary.json's
+    ``end_to_end``), its stages, and the wall clock of the whole command (start-up included)."""
+    import subprocess
+    import sys
+
+    log = write_video_recording(rec, work / f"{name}_video", video)
+    out = work / f"{name}_src_correct"
+    cmd = [sys.executable, "-m", "src.correct", f"input={log}", f"lens={log.parent / 'lens.json'}",
+           f"out_dir={out}", "method=gyro", "export=video", "timing=stated", "progress=false",
+           "extras.print_config=false", f"hydra.run.dir={work / (name + '_hydra')}"]  # fmt: skip
+    load0 = _load()
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=Path(__file__).parents[2])
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    summary = json.loads((out / "summary.json").read_text())
+    n = summary["frames_written"]
+    return {
+        "command": " ".join(cmd[1:]),
+        "frames": n,
+        "fps": {**summary["fps"], "total": summary["fps"]["end_to_end"]},
+        "seconds": summary["seconds"],
+        "wall_s": wall,
+        "fps_wall": n / wall,
+        "threads": summary["threads"],
+        "load_avg": {"start": load0, "end": _load()},
+    }
 
 
 def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int) -> list[dict]:
@@ -412,17 +510,10 @@ def _fmt(x: Any, digits: int = 1) -> str:
 def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
     """``realtime.md`` / ``realtime.json`` in ``cfg.results_dir``: every measurement of this run
     with its goal (met / MISSED), the load average, the command, the commit and the machine."""
-    import sys
-
-    from src.utils.io import atomic_write, save_json_atomic
-    from src.utils.utils import code_version, machine_info
-
     out = Path(cfg.results_dir)
     out.mkdir(parents=True, exist_ok=True)
-    version = code_version()
-    commit = f"{version['git_commit']}" + (" (uncommitted changes)" if version["git_dirty"] else "")
-    machine = machine_info()
-    command = "python -m src.bench " + " ".join(sys.argv[1:])
+    made = provenance()
+    command, commit, machine = made["command"], made["commit"], made["machine"]
     goals = OmegaConf.to_container(cfg.goals, resolve=True)
     rows: list[list[str]] = []
 
@@ -444,6 +535,12 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             None, load)  # fmt: skip
         row(f"`method=gyro` {res['size']}: `src.correct` PNG -> PNG", res["png"]["fps"]["total"],
             None, load)  # fmt: skip
+        if "src_correct" in res:
+            sc = res["src_correct"]
+            row(f"`method=gyro` {res['size']}: `src.correct` MP4 + .gcsv -> MP4 (export=video), "
+                "stream + encode", sc["fps"]["total"], g.get("total"), sc["load_avg"])  # fmt: skip
+            row(f"`method=gyro` {res['size']}: the same, wall clock with the process's start-up",
+                sc["fps_wall"], None, sc["load_avg"])  # fmt: skip
     labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
               "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX"}  # fmt: skip
     suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -36,6 +35,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from src.benchmarks.provenance import provenance
 from src.data.datamodules.processed import ProcessedDataModule
 from src.formats.processed import POSE_SCALE
 from src.inference.backends import Network, load_network
@@ -45,7 +45,6 @@ from src.models.losses import predicted_flow
 from src.models.metrics import RsCorrectionMetrics
 from src.utils.errors import UserError
 from src.utils.io import atomic_write, save_json_atomic
-from src.utils.utils import code_version, machine_info
 
 __all__ = ["evaluate", "run"]
 
@@ -166,11 +165,6 @@ def _flops(size: tuple[int, int]) -> dict[str, Any]:
     return out
 
 
-def _commit() -> str:
-    v = code_version()
-    return f"{v['git_commit']}" + (" (with uncommitted changes)" if v["git_dirty"] else "")
-
-
 def _mean(xs: list[float]) -> float:
     return float(np.mean(xs)) if xs else float("nan")
 
@@ -272,7 +266,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 if key.split("_threads")[0] in ("onnx", "fast_onnx") and "fps" in res[key]
             },
         }
-    command = "python -m src.bench " + " ".join(sys.argv[1:])
+    made = provenance()
+    command = made["command"]
     trained = {}
     for run_ in [*(r["run"] for r in rows), str(depth_run)]:  # how each was trained
         over = Path(run_) / ".hydra" / "overrides.yaml"
@@ -283,8 +278,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             trained[run_] = "python -m src.train " + " ".join(args)
     report = {
         "command": command,
-        "commit": _commit(),
-        "machine": machine_info(),
+        "commit": made["commit"],
+        "machine": made["machine"],
         "load_avg": {"start": load0, "end": [round(x, 2) for x in os.getloadavg()]},
         "test_seqs": seqs,
         "rows": rows,

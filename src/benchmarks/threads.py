@@ -34,6 +34,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.benchmarks.correct import random_checkpoints
+from src.benchmarks.provenance import provenance
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.inference.backends import load_network
@@ -41,8 +42,9 @@ from src.inference.model_export import export_checkpoint
 from src.inference.run import default_threads, usable_cores
 from src.inference.stream import CorrectOptions, correct_recording
 from src.sim import record_dataset
+from src.utils.io import atomic_write, save_json_atomic
 
-__all__ = ["busy_processes", "run"]
+__all__ = ["busy_processes", "run", "write_results"]
 
 # a busy loop that ends by itself when the bench that started it is gone (killed, crashed)
 _BUSY = """
@@ -82,6 +84,48 @@ def _fps(rec, und, work: Path, tag: str, method: str, nets: dict, cfg: DictConfi
     correct_recording(rec, work / f"{tag}_warm", und, warm, **nets)
     summary = correct_recording(rec, work / tag, und, CorrectOptions(**base), **nets)
     return float(summary["fps"]["total"])
+
+
+def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
+    """``threads.md`` / ``threads.json`` in ``cfg.results_dir``: frames/s per condition, run and
+    thread count, the best count, the default's share of it, the load, command, commit, machine."""
+    out = Path(cfg.results_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    made = provenance()
+    counts = results["thread_counts"]
+    lines = [
+        "# CPU thread defaults of `python -m src.correct`, idle and under load",
+        "",
+        f"Written by `{made['command']}` (commit {made['commit']}) on "
+        f"{made['machine'].get('cpu')} ({results['cores']} cores usable). End-to-end frames/s "
+        f"of the stream (reading, undistorting and PNG writing in worker threads) on a simulated "
+        f"{results['raw_resolution']} EuRoC recording of {results['frames']} frames; networks "
+        f"(random-weight {results['backbone']} RsPoseNet + RsDepthNet) at {results['size']}. "
+        f"`load`: {results['load_procs']} busy-loop processes started by the bench. `default`: "
+        "the count `src.inference.run.default_threads` picks; `default / best`: its frames/s "
+        "over the best count's, in the same run.",
+        "",
+        "| condition | run | " + " | ".join(f"{n} thread{'s' * (n > 1)}" for n in counts)
+        + " | best | default | default / best | load average (before, after) |",
+        "|---|---|" + "---|" * len(counts) + "---|---|---|---|",
+    ]  # fmt: skip
+    for condition in cfg.conditions:
+        res = results[condition]
+        for name in cfg.runs:
+            r = res[name]
+            cells = [f"{r[f'threads_{n}']:.2f}" for n in counts]
+            lines.append(
+                f"| {condition} | {name} | " + " | ".join(cells) + f" | {r['best']} | "
+                f"{r['default']} | {r['default_x_best']:.2f} | "
+                f"{res['loadavg_before']}, {res['loadavg_after']} |"
+            )
+    verdict = "within" if results["default_ok"] else "NOT within"
+    lines += ["", f"The default is {verdict} {100 * results['tolerance']:.0f} % of the best "
+              "count everywhere (`default_ok`)."]  # fmt: skip
+    md, js = out / "threads.md", out / "threads.json"
+    atomic_write(md, "\n".join(lines) + "\n")
+    save_json_atomic(js, {**made, "results": results}, indent=1, default=str)
+    return [md, js]
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -142,6 +186,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             results[condition] = res
         results["default_ok"] = bool(ok)
         results["tolerance"] = float(cfg.tolerance)
+        if cfg.get("results_dir"):
+            results["results_files"] = [str(f) for f in write_results(results, cfg)]
     finally:
         shutil.rmtree(work, ignore_errors=True)
         torch.set_num_threads(saved)

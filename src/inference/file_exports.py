@@ -1,7 +1,8 @@
 """The hooks of ``src.correct`` for camera files: the options of the video / bag readers
 (:func:`file_options`, passed on to ``src.data.recording.open_recording``) and the exports that
 write files of those kinds (:func:`export_files`: ``export=rosbag|rosbag1|rosbag2|mcap``,
-``src.inference.bag_export``; ``export=video``, ``src.inference.video_export``).
+``src.inference.bag_export``, after the stream; ``export=video`` is encoded during it, by
+``src.inference.video_export.CorrectedVideo``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from omegaconf import OmegaConf
 
 from src.formats.recording import Recording, RsCamera
 from src.inference.bag_export import BAG_EXPORTS, export_rosbag
-from src.inference.video_export import export_video
 
 __all__ = ["FILE_EXPORTS", "FILE_OPTIONS", "export_files", "file_options"]
 
@@ -49,26 +49,20 @@ def export_files(
     result: dict[str, Any],
     rec: Recording,
     camera: RsCamera,
-    fps: float,
 ) -> dict[str, str]:
-    """Write the file exports asked for; returns ``{export: path}``. The time each takes goes
-    into ``result["seconds"]`` and its frames/s into ``result["fps"]`` (``encode`` for the MP4,
-    ``bag_write`` for a bag; the decoding of a video input is the ``read`` stage)."""
+    """Write the bag exports asked for; returns ``{export: path}``. The time each takes goes
+    into ``result["seconds"]["bag_write"]`` and its frames/s into ``result["fps"]``."""
     written: dict[str, str] = {}
     out_ns = result["out_ns"]
     if not out_ns:
         return written
     for name in exports:
-        if name not in FILE_EXPORTS:
+        if name not in BAG_EXPORTS:
             continue
-        stage = "encode" if name == "video" else "bag_write"
         t0 = time.perf_counter()
-        if name == "video":
-            path = export_video(out, out_ns, fps)
-        else:
-            path = export_rosbag(out, out_ns, rec, camera, name)
+        path = export_rosbag(out, out_ns, rec, camera, name)
         seconds = time.perf_counter() - t0
         written[name] = str(path)
-        result["seconds"][stage] = result["seconds"].get(stage, 0.0) + seconds
-        result["fps"][stage] = len(out_ns) / result["seconds"][stage]
+        result["seconds"]["bag_write"] = result["seconds"].get("bag_write", 0.0) + seconds
+        result["fps"]["bag_write"] = len(out_ns) / result["seconds"]["bag_write"]
     return written

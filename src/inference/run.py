@@ -15,6 +15,7 @@ import math
 import os
 import signal
 import threading
+import time
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -52,6 +53,7 @@ from src.inference.stream import (
     correct_recording,
     read_raw_frame,
 )
+from src.inference.video_export import CorrectedVideo
 from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
@@ -370,6 +372,7 @@ class _Run:
         self.state = StreamState()
         self.info: dict[str, Any] = {}
         self.video: SideBySideVideo | None = None
+        self.corrected_video: CorrectedVideo | None = None  # export=video
         self.scorer = None
         self.quality = None
 
@@ -379,6 +382,13 @@ class _Run:
         if cfg.video:
             self.video = SideBySideVideo(out / "video.mp4", undist.size, _frame_rate(rec))
             callbacks.append(self.video)
+        if "video" in self.exports:
+            enc = cfg.get("video_encoder") or {}
+            self.corrected_video = CorrectedVideo(
+                out, _frame_rate(rec), crf=int(enc.get("crf", 18)),
+                preset=str(enc.get("preset", "ultrafast")),
+            )  # fmt: skip
+            callbacks.append(self.corrected_video)
         if cfg.score:
             from src.inference.score import TruthScorer
 
@@ -399,15 +409,29 @@ class _Run:
                 need_all=self.scorer is not None or self.quality is not None, state=self.state,
             )  # fmt: skip
         except BaseException as err:
-            if self.video is not None:
-                self.video.abort()
+            for video in (self.video, self.corrected_video):
+                if video is not None:
+                    video.abort()
             if self.state.started:
                 self._finish(_status(err), str(err) or type(err).__name__, written={})
             raise
         written: dict[str, str] = {}
         result = self.state.result()
         if self.video is not None and (path := self.video.close()) is not None:
-            written["video"] = str(path)
+            written["side_by_side"] = str(path)
+        if self.corrected_video is not None:
+            t0 = time.perf_counter()
+            try:
+                path = self.corrected_video.close()
+            except BaseException as err:
+                self._finish("incomplete", str(err), written, result)
+                raise
+            if path is not None:
+                written["video"] = str(path)
+                n, busy = self.corrected_video.frames, self.corrected_video.seconds
+                result["seconds"]["encode"] = busy
+                result["seconds"]["encode_flush"] = time.perf_counter() - t0
+                result["fps"]["encode"] = n / busy if busy > 0 else math.nan
         if "euroc" in self.exports and result["out_ns"]:
             written["euroc"] = str(
                 export_euroc(out, result["out_ns"], rec, output_camera(rec, undist),
@@ -415,10 +439,11 @@ class _Run:
             )  # fmt: skip
         if "dso" in self.exports and result["out_ns"]:
             written["dso"] = str(export_dso(out, result["out_ns"], undist))
-        written.update(
-            export_files(self.exports, out, result, rec, output_camera(rec, undist),
-                         _frame_rate(rec))
-        )  # fmt: skip
+        written.update(export_files(self.exports, out, result, rec, output_camera(rec, undist)))
+        # from the first frame read to the last output written (start-up and models excluded)
+        done = time.perf_counter() - self.state.t_start if self.state.t_start else 0.0
+        result["seconds"]["end_to_end"] = done
+        result["fps"]["end_to_end"] = result["frames_processed"] / done if done > 0 else math.nan
         considered, on_disk = result["frames_considered"], len(result["out_ns"])
         error = None
         if considered and not on_disk:

@@ -373,7 +373,9 @@ def correct_recording(
             ``network`` / ``smarsc``).
         opts: the options.
         pose, depth: the networks of ``network`` / ``smarsc``.
-        on_frame: called with every corrected frame in order (frames found on disk included).
+        on_frame: called with every corrected frame in order (frames found on disk included);
+            a callback whose ``needs_rs`` attribute is False gets ``rs=None`` from
+            ``method=gyro`` when no other asks for it (no RS image is made).
         need_all: process the frames found on disk too (their PNG is not rewritten), for
             callbacks that need each frame's flow.
         state: filled while the run goes (:class:`StreamState`), for a summary on any exit.
@@ -451,6 +453,7 @@ def correct_recording(
         imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
     timer = state.timer = _Timer(dev)
     callbacks = list(on_frame or [])
+    needs_rs = any(getattr(cb, "needs_rs", True) for cb in callbacks)
     work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
     batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
 
@@ -539,7 +542,7 @@ def correct_recording(
                     continue
                 if gyro is not None:
                     corrected, rs_np, flows = gyro.correct_batch(
-                        images, plan.row0_s[batch], timer, rs=bool(callbacks), flow=need_all
+                        images, plan.row0_s[batch], timer, rs=needs_rs, flow=need_all
                     )
                 else:
                     corrected, rs_np, flows = network_batch(images, batch)
