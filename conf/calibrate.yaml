@@ -100,7 +100,9 @@ study_cfg:
   out: docs/results/calibration.md
   # estimation settings (keys above; empty = the defaults)
   calibration: {}
-  # the real clip, opened by the project's reader (open: extra arguments of open_recording)
+  # the real clip, opened by the project's reader (open: extra arguments of open_recording and
+  # of src.correct: the lens profile beside the clip, its nearest published one)
   real:
     input: ${paths.root_dir}/../shared/data/real/karma.mp4
-    open: {}
+    open:
+      lens: ${paths.root_dir}/../shared/data/real/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json

@@ -1,9 +1,10 @@
 """Paper tables from finished runs: ``python -m src.report <multirun folder> [options]``.
 
 The command line only: the ablation table (a multirun folder), the data-verification table
-(``--verify``, with ``--eval`` / ``--odometry``) and the simulated Table 2 (``--table2``, with
-``--curve`` / ``--realistic``) are made by :mod:`src.evaluation.report`, whose docstring says what
-each holds; the tables beyond gyro integration (``--beyond-gyro``, ``--error-budget``,
+(``--verify``, with ``--eval`` / ``--odometry``), the simulated Table 2 (``--table2``, with
+``--curve`` / ``--realistic``) and its realistic-IMU row with the timing estimated from the
+recording (``--estimated-timing``) are made by :mod:`src.evaluation.report`, whose docstring says
+what each holds; the tables beyond gyro integration (``--beyond-gyro``, ``--error-budget``,
 ``--image-only``: ``beyond_gyro.md/csv``, ``error_budget.md/csv``, ``image_only.md/csv/png``) by
 :mod:`src.evaluation.beyond_gyro`, which also evaluates the sweeps' checkpoints (the RsDepthNet
 column, fresh sequences, the error budget). Everything else is read from files; nothing is
@@ -19,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from src.evaluation.labels import ReportError
-from src.evaluation.report import find_jobs, write_report, write_table2
+from src.evaluation.report import find_jobs, write_estimated_timing, write_report, write_table2
 from src.utils.errors import report_user_errors
 
 __all__ = ["main"]
@@ -66,7 +67,25 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
         help="image_only.md/csv/png of a cue-rich None / SMARSC multirun (with --fit)",
     )
     p.add_argument("--fit", help="with --image-only: multirun of sweep=image_only_fit")
+    p.add_argument(
+        "--estimated-timing",
+        help="estimated_timing.md/csv: the realistic-IMU gyro prior and gyro integration of a "
+        "sweep=sim_table2_realistic multirun against this sweep=sim_table2_realistic_calibrated "
+        "multirun",
+    )
     args = p.parse_args(argv)
+    if args.estimated_timing:
+        if args.multirun is None:
+            raise ReportError("--estimated-timing needs the stated-timing sweep folder first")
+        command = shlex.join(
+            ["python", "-m", "src.report", *(sys.argv[1:] if argv is None else argv)]
+        )
+        written = write_estimated_timing(
+            args.multirun, args.estimated_timing, args.out or args.multirun, command
+        )
+        for name, path in written.items():
+            print(f"{name}: {path}")
+        return written
     if args.beyond_gyro or args.error_budget or args.image_only:
         from src.evaluation import beyond_gyro as bg
 

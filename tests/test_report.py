@@ -254,3 +254,48 @@ def test_table2_curve_and_findings(tmp_path):
     assert "not measured (no gyro-prior job)" in md  # nothing is claimed
     # what the sweep holds fixed is named as not measured
     assert "every pose network is a resnet18 from random weights and sees 160 x 128 images" in md
+
+
+def _prior_job(root: Path, num: int, seed: int, epe: float, gyro: float, data: dict) -> None:
+    job = root / str(num)
+    (job / ".hydra").mkdir(parents=True)
+    model = {"_target_": POSE, "sensors": "full",
+             "net": {"_target_": "x.RsPoseNet", "gyro_prior": True}}  # fmt: skip
+    config = {"model": model, "data": data, "seed": seed}
+    (job / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
+    (job / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([f"seed={seed}"]))
+    metrics = {"test/seq02/epe": epe, "test/seq02/epe_input": 3.0, "test/seq02/ratio": 1.0,
+               "test/seq02/gyro_integration/epe": gyro,
+               "test/seq02/gyro_integration/ratio": 1.0}  # fmt: skip
+    (job / "metrics.json").write_text(json.dumps(metrics))
+
+
+def test_estimated_timing_report_compares_the_two_sweeps(tmp_path):
+    chain = tmp_path / "camchain-imucam.yaml"
+    block = {"camera_model": "pinhole", "intrinsics": [100.0, 100.0, 80.0, 64.0],
+             "distortion_model": "equidistant", "distortion_coeffs": [0.0, 0.0, 0.0, 0.0],
+             "resolution": [160, 128], "timeshift_cam_imu": 0.0028,
+             "line_delay": 2.4e-4}  # fmt: skip
+    chain.write_text(yaml.safe_dump({"cam1": block}))
+    sim = {"imu": {"time_offset_s": 0.003}}
+    stated, estimated = tmp_path / "stated", tmp_path / "estimated"
+    _prior_job(stated, 0, 1, 0.20, 0.19, {"sim": sim})
+    _prior_job(stated, 1, 2, 0.22, 0.19, {"sim": sim})
+    est = {"sim": sim, "prepare": {"timing_camchain": str(chain)}}
+    _prior_job(estimated, 0, 1, 0.15, 0.17, est)
+    _prior_job(estimated, 1, 2, 0.17, 0.17, est)
+    written = main(
+        [str(stated), "--estimated-timing", str(estimated), "--out", str(tmp_path / "o")]
+    )
+    md = written["estimated_timing.md"].read_text()
+    assert "- estimated: offset +2.800 ms, line delay 240.0000 us" in md
+    assert "the simulator's true offset +3.000 ms" in md
+    assert "| Gyro prior | 02 | 0.2100 ± 0.0141 (2) | 0.1600 ± 0.0141 (2) | -23.8 % |" in md
+    assert "| Gyro integration | 02 | 0.1900 ± 0.0000 (2) | 0.1700 ± 0.0000 (2) | -10.5 % |" in md
+    assert "stated 0.2100 vs 0.1900 px (worse); estimated 0.1600 vs 0.1700 px (better)" in md
+    rows = _read_csv(written["estimated_timing.csv"])
+    assert [r["method"] for r in rows] == ["gyro_integration", "gyro_prior"]
+    assert float(rows[1]["epe_estimated"]) == pytest.approx(0.16)
+    with pytest.raises(SystemExit) as err:  # a missing sweep folder is one error line, exit 2
+        main([str(stated), "--estimated-timing", str(tmp_path / "nope")])
+    assert err.value.code == 2

@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from omegaconf import OmegaConf
+
 from src.evaluation.figures import bar_chart
 from src.evaluation.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, method_label, read_yaml
 from src.evaluation.metrics import table2_layout
@@ -666,6 +668,89 @@ def write_table2(
     )
     return {"sim_table2.md": out / "sim_table2.md", "sim_table2.csv": out / "sim_table2.csv",
             "sim_table2.png": png}  # fmt: skip
+
+
+def write_estimated_timing(
+    stated: str | Path, estimated: str | Path, out_dir: str | Path, command: str
+) -> dict[str, Path]:
+    """``estimated_timing.md`` / ``.csv``: the realistic-IMU Table 2 row (gyro integration and
+    the gyro prior) with the timing the recordings state (``stated``: a
+    ``sweep=sim_table2_realistic`` multirun) against the timing estimated from one of them
+    (``estimated``: ``sweep=sim_table2_realistic_calibrated``, whose data config names the
+    camchain ``python -m src.calibrate`` wrote: its offset and readout are reported beside the
+    simulator's true ones)."""
+    from src.data.tumrs import read_rs_timing
+
+    runs = {"stated": find_jobs(stated), "estimated": find_jobs(estimated)}
+    rows = {k: [r for r in table2_rows(v) if r["method"] in ("gyro_prior", "gyro_integration")]
+            for k, v in runs.items()}  # fmt: skip
+    timing_lines = []
+    for name, jobs in runs.items():
+        cfg = OmegaConf.create(jobs[0].config)  # the paths resolve outside Hydra too
+        true_ms = float(OmegaConf.select(cfg, "data.sim.imu.time_offset_s", default=0.0)) * 1e3
+        chain = OmegaConf.select(cfg, "data.prepare.timing_camchain", default=None)
+        if chain:
+            shift, delay = read_rs_timing(chain)
+            delay_text = "the stated one" if delay is None else f"{delay * 1e6:.4f} us"
+            timing_lines.append(
+                f"- {name}: offset {shift * 1e3:+.3f} ms, line delay {delay_text} (from "
+                f"`{chain}`); the simulator's true offset {true_ms:+.3f} ms"
+            )
+        else:
+            timing_lines.append(
+                f"- {name}: the camchain's (offset 0); the simulator's true offset "
+                f"{true_ms:+.3f} ms"
+            )
+    table, csv_rows = [], []
+    for method in ("gyro_integration", "gyro_prior"):
+        for n in sorted({r["seq"] for r in rows["stated"]}):
+            vals = {k: _mean_std([r["epe"] for r in v if (r["method"], r["seq"]) == (method, n)])
+                    for k, v in rows.items()}  # fmt: skip
+            (a, sa, na), (b, sb, nb) = vals["stated"], vals["estimated"]
+            change = 100 * (b / a - 1) if na and nb else math.nan
+            table.append([TABLE2_LABELS[method], f"{n:02d}", f"{a:.4f} ± {sa:.4f} ({na})",
+                          f"{b:.4f} ± {sb:.4f} ({nb})", f"{change:+.1f} %"])  # fmt: skip
+            csv_rows.append([method, n, a, b, change])
+    grid = {k: _mean_std([r["epe"] for r in v if r["method"] == "gyro_prior"])[0]
+            for k, v in rows.items()}  # fmt: skip
+    gyro = {k: _mean_std([r["epe"] for r in v if r["method"] == "gyro_integration"])[0]
+            for k, v in rows.items()}  # fmt: skip
+    verdict = [
+        f"- gyro prior vs gyro integration, mean over sequences and seeds: stated "
+        f"{grid['stated']:.4f} vs {gyro['stated']:.4f} px "
+        f"({'better' if grid['stated'] <= gyro['stated'] else 'worse'}); estimated "
+        f"{grid['estimated']:.4f} vs {gyro['estimated']:.4f} px "
+        f"({'better' if grid['estimated'] <= gyro['estimated'] else 'worse'})"
+    ]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    md = [
+        "# The realistic-IMU Table 2 row with the timing estimated from the recording",
+        "",
+        "EPE (px, ground-truth depth, 160 x 128) of gyro integration and the gyro-prior "
+        "RsPoseNet on the realistic-IMU data (3 ms camera-IMU offset unknown to the processing, "
+        "0.5 % gyro scale, 0.2 deg misalignment), mean ± std (seeds) per test sequence, with the "
+        "timing the recordings state and with the one `python -m src.calibrate` estimated from "
+        "training sequence 1 alone (frames and gyroscope; the scale and misalignment errors stay).",
+        "",
+        f"- Report: `{command}` at commit `{code_version().get('git_commit') or 'unknown'}`",
+        "",
+        "Timing used:",
+        "",
+        *timing_lines,
+        "",
+        markdown_table(["method", "seq", "stated timing", "estimated timing", "change"], table),
+        *verdict,
+        "",
+    ]
+    for name, jobs in runs.items():
+        md += [f"## {name} timing", "", *_provenance(jobs, Path(stated if name == "stated"
+                                                                 else estimated)), ""]  # fmt: skip
+    _write(out / "estimated_timing.md", "\n".join(md))
+    header = ["method", "seq", "epe_stated", "epe_estimated", "change_pct"]
+    _write(out / "estimated_timing.csv", csv_table(header, csv_rows))
+    return {"estimated_timing.md": out / "estimated_timing.md",
+            "estimated_timing.csv": out / "estimated_timing.csv"}  # fmt: skip
 
 
 # ------------------------------------------------------------------------ data verification

@@ -119,13 +119,13 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
             "row_delay_s": cam.row_delay_s,
             "readout_direction": cam.readout_direction,
         }
-    from src.inference.run import run_correct
+    from src.inference.run import correct_config, run_correct
 
     for name, over in runs.items():
         folder = root / f"correct_{name}"
         shutil.rmtree(folder, ignore_errors=True)
         summary = run_correct(
-            OmegaConf.create(
+            correct_config(
                 {"input": str(seq), "out_dir": str(folder), "method": "gyro", "score": True,
                  "timing": "stated", "max_frames": int(cfg.score_frames), "progress": False,
                  **over}
@@ -212,6 +212,10 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
     except CalibrationError as err:
         return [*lines, f"Refused: {err}"]
     rows = rec.camera.resolution[1]
+    stated = ""
+    if rec.camera.row_delay_s is not None:  # e.g. a lens profile of another mode: not truth
+        stated = (f" (stated: {readout_time_s(rec.camera.row_delay_s, rows) * 1e3:.2f} ms, "
+                  f"{rec.camera.row_delay_source}; not truth)")  # fmt: skip
     lines.append(
         f"- offset {cal.timeshift_cam_imu_s * 1e3:+.2f} +- "
         f"{cal.uncertainty['timeshift_cam_imu_s'] * 1e3:.2f} ms ({cal.stats.get('model')} cost)"
@@ -226,12 +230,79 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
     if cal.line_delay_s is not None:
         lines.append(
             f"- readout {readout_time_s(cal.line_delay_s, rows) * 1e3:.2f} +- "
-            f"{readout_time_s(cal.uncertainty['line_delay_s'], rows) * 1e3:.2f} ms (the lens "
-            f"profile's 16.68 ms is another mode of the camera, not truth)"
+            f"{readout_time_s(cal.uncertainty['line_delay_s'], rows) * 1e3:.2f} ms" + stated
         )
     for k, v in cal.refused.items():
         lines.append(f"- refused {k}: {v}")
+    rec.close()
+    return [*lines, "", *_real_quality(real, work, cal)]
+
+
+def _real_quality(real: DictConfig, work: Path, cal) -> list[str]:
+    """``python -m src.correct method=gyro quality=true`` on the real clip with the timing it
+    states and with the estimate (its offset; its line delay where one was estimated), each
+    summary kept in ``work`` (a rerun reads it back); the paired difference of the gyro
+    residual per frame pair says whether the estimate explains the tracks better."""
+    from src.calibration.quality import paired_summary
+    from src.inference.run import correct_config, run_correct
+
+    opened = real.get("open")
+    args = OmegaConf.to_container(opened, resolve=True) if OmegaConf.is_config(opened) else {}
+    runs: dict[str, dict[str, Any]] = {"stated": {}}
+    runs["estimate"] = {"timeshift_cam_imu": cal.timeshift_cam_imu_s}
+    if cal.line_delay_s is not None:
+        runs["estimate"].update(row_delay_s=cal.line_delay_s,
+                                readout_direction=cal.readout_direction)  # fmt: skip
+    summaries: dict[str, dict[str, Any]] = {}
+    for name, over in runs.items():
+        kept = work / f"real_quality_{name}.json"
+        key = {"input": str(real.input), "open": args, "over": over}
+        if kept.is_file() and (old := json.loads(kept.read_text())).get("key") == key:
+            summaries[name] = old["summary"]
+            continue
+        folder = work / f"real_correct_{name}"
+        shutil.rmtree(folder, ignore_errors=True)
+        summary = run_correct(
+            correct_config(
+                {"input": str(real.input), **args, "out_dir": str(folder), "method": "gyro",
+                 "quality": True, "timing": "stated", "progress": False, **over}
+            )
+        )  # fmt: skip
+        shutil.rmtree(folder, ignore_errors=True)
+        keep = {k: summary[k] for k in ("quality", "timing", "frames_written", "fps")}
+        save_json_atomic(kept, {"key": key, "summary": keep}, indent=1)
+        summaries[name] = keep
+    lines = [
+        "Quality without truth (`python -m src.correct method=gyro quality=true`, "
+        "docs/calibration.md), with the timing the clip states and with the estimate:",
+        "",
+    ]
+    for name, sm in summaries.items():
+        q, t = sm["quality"], sm["timing"]
+        g, h = q["gyro_residual_gain"], q["homography_residual_gain"]
+        lines.append(
+            f"- {name} (offset {t['timeshift_cam_imu_s'] * 1e3:+.2f} ms, readout "
+            f"{t['readout_s'] * 1e3:.2f} ms, {sm['frames_written']} frames, {q['pairs']} pairs): "
+            f"gyro residual {q['gyro_residual_px']:.4f} px (readout 0: "
+            f"{q['gyro_residual_readout0_px']:.4f}; gain {_gain(g)}); homography residual "
+            f"{q['homography_residual_input_px']:.4f} -> "
+            f"{q['homography_residual_corrected_px']:.4f} px (gain {_gain(h)})"
+        )
+    a, b = (
+        np.array([e["gyro_residual_px"] for e in summaries[n]["quality"]["per_pair"]])
+        for n in ("stated", "estimate")
+    )
+    if len(a) == len(b):
+        lines.append(f"- stated minus estimate, gyro residual per pair: "
+                     f"{_gain(paired_summary(a - b))}")  # fmt: skip
     return lines
+
+
+def _gain(g: dict[str, Any]) -> str:
+    if g.get("median") is None:
+        return f"{g['verdict']} ({g.get('note')})"
+    return (f"median {g['median']:+.4f} px, IQR {g['iqr'][0]:+.4f}..{g['iqr'][1]:+.4f}, "
+            f"95% CI {g['ci95'][0]:+.4f}..{g['ci95'][1]:+.4f}: {g['verdict']}")  # fmt: skip
 
 
 def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:

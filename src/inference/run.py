@@ -238,6 +238,19 @@ def _status(err: BaseException) -> str:
     return "failed"
 
 
+def correct_config(values: dict[str, Any]) -> DictConfig:
+    """A ``src.correct`` config for a library caller, without Hydra: the stream options'
+    defaults (:class:`CorrectOptions`) and conf/correct.yaml's own keys, with ``values`` over
+    them (the ``paths``, ``extras`` and ``hydra`` groups are left out; no run folder is made)."""
+    from dataclasses import asdict
+
+    from src.utils.app_help import CONF_DIR
+
+    own = OmegaConf.load(CONF_DIR / "correct.yaml")
+    own.pop("defaults", None)
+    return OmegaConf.merge(OmegaConf.create(asdict(CorrectOptions())), own, values)
+
+
 def run_correct(cfg: DictConfig) -> dict[str, Any]:
     """Run the correction ``cfg`` (``conf/correct.yaml``) describes; returns the summary (also
     written to ``<out_dir>/summary.json``, on every exit path once frames are being written).

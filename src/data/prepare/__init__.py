@@ -27,7 +27,7 @@ from src.data.prepare.pipeline import (
     progress_bars,
     summary_table,
 )
-from src.data.tumrs import find_sequences, read_sequence
+from src.data.tumrs import find_sequences, read_rs_timing, read_sequence
 from src.formats.processed import check_size
 from src.utils.errors import UserError
 
@@ -92,13 +92,17 @@ def prepare_dataset(
         )
     if not wanted:
         raise UserError(f"prepare_dataset: no dataset-seq* folder in {raw_dir}")
+    row_delay, shift = options.row_delay_s, None
+    if options.timing_camchain is not None:  # one rig calibration for every sequence
+        shift, stated = read_rs_timing(options.timing_camchain)
+        row_delay = row_delay if row_delay is not None else stated
     flow_cfg = dict(flow) if flow is not None else {"method": "dis"}
     estimator = build_flow(flow_cfg)
     summaries: dict[int, SeqSummary] = {}
     with _threads(options.torch_threads, options.cv2_threads), progress_bars(progress) as bars:
         seq_task = bars.add_task("sequences", total=len(wanted))
         for seq in wanted:
-            raw = read_sequence(found[seq], row_delay_s=options.row_delay_s)
+            raw = read_sequence(found[seq], row_delay_s=row_delay, timeshift_cam_imu_s=shift)
             summaries[seq] = prepare_sequence(raw, out_dir, size, estimator, options, bars)
             bars.advance(seq_task)
     if progress:

@@ -56,6 +56,19 @@ _NOT_CONTENT = ("torch_threads", "cv2_threads")  # options that do not change th
 _ROW_CHUNK = 256  # frames per chunk of the row-pose / row-IMU pass
 
 
+def _content_options(opts: PrepareOptions, raw) -> dict[str, Any]:
+    """The options that change the output, for the processed folder's settings: the timing a
+    ``timing_camchain`` gave (the values, not its path), recorded only when one is given, so
+    that folders processed before the option existed stay valid."""
+    out = {k: v for k, v in asdict(opts).items() if k not in _NOT_CONTENT}
+    if out.pop("timing_camchain") is not None:
+        out["timing_camchain"] = {
+            "timeshift_cam_imu_s": float(raw.calib.cam1.timeshift_cam_imu),
+            "row_delay_s": float(raw.row_delay_s),
+        }
+    return out
+
+
 @dataclass(frozen=True)
 class PrepareOptions:
     """Settings of the processing (conf/prepare.yaml).
@@ -68,6 +81,12 @@ class PrepareOptions:
             samples is dropped.
         row_delay_s: raw row delay override (default: the reader's,
             :func:`src.formats.sensor.line_delay_s`).
+        timing_camchain: a Kalibr camchain whose rolling-shutter camera's
+            ``timeshift_cam_imu`` and readout replace every sequence's own
+            (:func:`src.data.tumrs.reader.read_rs_timing`): a rig calibrated once, e.g. by
+            ``python -m src.calibrate input=<raw>/dataset-seqN out_dir=<dir>`` (its
+            ``<dir>/camchain-imucam.yaml``); ``row_delay_s`` still wins when set. The values
+            read, not the path, are the processed folder's settings.
         max_frames: process only the first ``max_frames`` kept frames (None = all).
         correction_iters: fixed-point iterations of the flow inversion (GS1 image).
         mocap_smoothing: denoising of the mocap samples before the splines: a smoothing
@@ -89,6 +108,7 @@ class PrepareOptions:
     max_mocap_gap_s: float = 0.05
     max_imu_gap_s: float = 0.05
     row_delay_s: float | None = None
+    timing_camchain: str | None = None
     max_frames: int | None = None
     correction_iters: int = 4
     mocap_smoothing: str | float | None = 3e-5
@@ -339,7 +359,7 @@ def prepare_sequence(
             "resolution": [w, h],
             # seconds between processed rows, read by every consumer (ProcessedSequence.row_delay_s)
             "row_delay_s": processed_row_delay_s(raw.row_delay_s, raw.calib.cam1.resolution[1], h),
-            "options": {k: v for k, v in asdict(opts).items() if k not in _NOT_CONTENT},
+            "options": _content_options(opts, raw),
             "flow": flow.config,
             "raw": {
                 "frames": len(raw.frame_ns),

@@ -8,6 +8,7 @@ from src.data.tumrs.reader import (
     RawFormatError,
     RawSequence,
     find_sequences,
+    read_rs_timing,
     read_sequence,
     tumrs_camera,
 )
@@ -16,6 +17,7 @@ __all__ = [
     "RawFormatError",
     "RawSequence",
     "find_sequences",
+    "read_rs_timing",
     "read_sequence",
     "tumrs_camera",
 ]

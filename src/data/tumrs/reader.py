@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from src.formats.kalibr import rig_from_camchain
+from src.formats.kalibr import camera_from_camchain, rig_from_camchain
 from src.formats.recording import RsCamera
 from src.formats.sensor import TUM_READOUT_S, RigCalib, line_delay_s
-from src.formats.textio import RawFormatError, Table, read_table
+from src.formats.textio import RawFormatError, Table, load_yaml, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "find_sequences",
     "list_images",
     "read_frame_list",
+    "read_rs_timing",
     "read_sequence",
     "read_times",
     "seq_id_of",
@@ -183,13 +184,48 @@ def seq_id_of(seq_dir: Path) -> int:
     return int(m.group(1))
 
 
-def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawSequence:
+def read_rs_timing(path: str | Path) -> tuple[float, float | None]:
+    """``(timeshift_cam_imu_s, row_delay_s or None)`` of the rolling-shutter camera of a Kalibr
+    camchain: its ``cam1`` block (the TUM-RS rig's RS camera), or its only block (what
+    ``python -m src.calibrate`` writes for one camera). A rig calibrated once from one of its
+    recordings times the others with it (``src.prepare``'s ``timing_camchain``).
+
+    Raises:
+        RawFormatError: not a camchain, no such block, malformed values, or a bottom-to-top
+            readout (the TUM-RS processing reads top to bottom).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputNotFoundError(
+            f"{path}: timing camchain not found (python -m src.calibrate "
+            "input=<raw>/dataset-seqN out_dir=<dir> writes <dir>/camchain-imucam.yaml)"
+        )
+    doc = load_yaml(path, RawFormatError)
+    if not isinstance(doc, dict) or not doc:
+        raise RawFormatError(f"{path}: not a Kalibr camchain (no camera block)")
+    name = "cam1" if "cam1" in doc else next(iter(doc)) if len(doc) == 1 else "cam1"
+    cam = camera_from_camchain(path, doc, name, RawFormatError)
+    if cam.readout_direction != "top_to_bottom":
+        raise RawFormatError(
+            f"{path}: {name} reads {cam.readout_direction}; the TUM-RS processing reads the "
+            "rolling-shutter camera top to bottom"
+        )
+    return float(cam.timeshift_cam_imu_s), cam.row_delay_s
+
+
+def read_sequence(
+    seq_dir: str | Path,
+    row_delay_s: float | None = None,
+    timeshift_cam_imu_s: float | None = None,
+) -> RawSequence:
     """Read one ``dataset-seqN`` folder (``dso/`` inside).
 
     Args:
         seq_dir: path of ``dataset-seqN``.
         row_delay_s: seconds per raw cam1 row, an override of the camchain's (None: the rule
             of :func:`tumrs_camera`, the same as ``src.correct``'s).
+        timeshift_cam_imu_s: ``t_imu = t_cam + shift`` (s), an override of the camchain's
+            ``cam1.timeshift_cam_imu`` (None: the camchain's).
 
     Raises:
         FileNotFoundError: a missing folder or file (named).
@@ -203,6 +239,9 @@ def read_sequence(seq_dir: str | Path, row_delay_s: float | None = None) -> RawS
         raise InputNotFoundError(f"{dso}: folder not found")
     calib, cam1 = rig_from_camchain(dso / "camchain.yaml", RawFormatError)
     cam1 = tumrs_camera(cam1, row_delay_s)
+    if timeshift_cam_imu_s is not None:
+        shifted = replace(calib.cam1, timeshift_cam_imu=float(timeshift_cam_imu_s))
+        calib = replace(calib, cam1=shifted)
     imgs0 = list_images(dso / "cam0" / "images")
     imgs1 = list_images(dso / "cam1" / "images")
     only0, only1 = imgs0.keys() - imgs1.keys(), imgs1.keys() - imgs0.keys()
