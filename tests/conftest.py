@@ -55,6 +55,19 @@ def compose_config(
     return cfg
 
 
+def correct_run(tmp_path: Path, overrides: Sequence[str]) -> dict:
+    """``python -m src.correct <overrides>`` as a test runs it (no progress bar, no config
+    print, the Hydra run folder under ``tmp_path``); returns the summary."""
+    from src.correct import correct
+
+    cfg = compose_config(
+        "correct",
+        ["progress=false", "extras.print_config=false", *overrides],
+        output_dir=tmp_path / "hydra",
+    )
+    return correct(cfg)
+
+
 def run_app(app: str, args: Sequence[str], monkeypatch: pytest.MonkeyPatch) -> int:
     """``python -m src.<app> <args>`` in this process, Hydra's command line included (``--help``,
     ``--cfg job``, overrides); returns the exit code (0 when ``main`` returns)."""

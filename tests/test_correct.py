@@ -33,6 +33,7 @@ from src.inference.stream import CorrectError
 from src.odometry.dso_export import read_dso_camera
 from src.sim import record_dataset
 from tests.conftest import ROOT, compose_config
+from tests.conftest import correct_run as run
 from tests.evaluation.sim_data import NOISE_FREE_IMU
 
 UNTRAINED = [{"loss": "pose", "epochs": 1, "lr": 1e-4}]  # phases of a never-trained module
@@ -69,15 +70,6 @@ def euroc(recordings, tmp_path) -> Path:
     dst = tmp_path / "euroc_copy" / recordings["euroc"].name
     shutil.copytree(recordings["euroc"], dst)
     return dst
-
-
-def run(tmp_path: Path, overrides: list[str]) -> dict:
-    cfg = compose_config(
-        "correct",
-        ["progress=false", "extras.print_config=false", *overrides],
-        output_dir=tmp_path / "hydra",
-    )
-    return correct(cfg)
 
 
 # ---------------------------------------------------------------------------------- readers

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from src.correct import correct
 from src.data.recording import detect_format, open_recording
 from src.formats.recording import RecordingError
 from src.formats.rosbag import (
@@ -37,7 +36,7 @@ from src.formats.rosbag import (
 from src.inference.bag_export import BagExportError
 from src.sim import record_dataset
 from src.sim.record import bag_path
-from tests.conftest import compose_config
+from tests.conftest import correct_run as run
 
 RAW = (160, 128)
 KINDS = ("rosbag1", "rosbag2", "mcap")
@@ -52,15 +51,6 @@ def _record(root: Path, fmt: str) -> Path:
 def recordings(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("bags")
     return {fmt: _record(base / fmt, fmt) for fmt in ("euroc", *KINDS)}
-
-
-def run(tmp_path: Path, overrides: list[str]) -> dict:
-    cfg = compose_config(
-        "correct",
-        ["progress=false", "extras.print_config=false", *overrides],
-        output_dir=tmp_path / "hydra",
-    )
-    return correct(cfg)
 
 
 def _topics(path: Path) -> dict[str, tuple[str, int]]:

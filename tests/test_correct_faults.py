@@ -25,7 +25,6 @@ import torch
 import yaml
 
 from src.benchmarks.correct import random_checkpoints
-from src.correct import correct
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.formats.recording import RecordingError
@@ -34,6 +33,7 @@ from src.inference.run import default_threads
 from src.inference.stream import CorrectError, CorrectOptions, FrameError
 from src.sim import record_dataset
 from tests.conftest import ROOT, compose_config
+from tests.conftest import correct_run as run
 
 RAW = (160, 128)
 
@@ -51,15 +51,6 @@ def seq(recording, tmp_path) -> Path:
     dst = tmp_path / "rec" / recording.name
     shutil.copytree(recording, dst)
     return dst
-
-
-def run(tmp_path: Path, overrides: list[str]) -> dict:
-    cfg = compose_config(
-        "correct",
-        ["progress=false", "extras.print_config=false", *overrides],
-        output_dir=tmp_path / "hydra",
-    )
-    return correct(cfg)
 
 
 def frames(out: Path) -> dict[str, bytes]:

@@ -20,7 +20,6 @@ import pytest
 import telemetry_parser
 from scipy.spatial.transform import Rotation
 
-from src.correct import correct
 from src.data.recording import open_recording
 from src.data.video.frames import VideoFrames, frame_gaps, index_video
 from src.data.video.recording import camera_orientation, check_stabilization
@@ -30,22 +29,14 @@ from src.formats.lens_profile import read_lens_profile
 from src.formats.recording import RecordingError
 from src.sim import record_dataset
 from src.sim.writers import write_sim_video
-from tests.conftest import ROOT, compose_config
+from tests.conftest import ROOT
+from tests.conftest import correct_run as run
 
 REAL = ROOT.parent / "shared" / "data" / "real"
 KARMA = REAL / "karma.mp4"
 LENS = REAL / "gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json"
 needs_karma = pytest.mark.skipif(not KARMA.is_file(), reason=f"{KARMA} is not here")
 RAW = (160, 128)
-
-
-def run(tmp_path: Path, overrides: list[str]) -> dict:
-    cfg = compose_config(
-        "correct",
-        ["progress=false", "extras.print_config=false", *overrides],
-        output_dir=tmp_path / "hydra",
-    )
-    return correct(cfg)
 
 
 @pytest.fixture(scope="module")

@@ -38,6 +38,7 @@ from src.data.tumrs import find_sequences
 from src.evaluation.checkpoints import load_checkpoint_model
 from src.evaluation.error_budget import BUDGET_ROWS, score_budget, sim_signals
 from src.evaluation.labels import ReportError
+from src.evaluation.report import mean_std, plus_minus
 from src.formats.processed import POSE_SCALE
 from src.geometry import rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
@@ -449,24 +450,6 @@ def beyond_gyro_rows(
     return rows
 
 
-def _mean_std(values: Sequence[float]) -> tuple[float, float, int]:
-    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
-    if not vals:
-        return math.nan, math.nan, 0
-    mean = sum(vals) / len(vals)
-    std = math.sqrt(sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)) if len(vals) > 1 else 0.0
-    return mean, std, len(vals)
-
-
-def _pm(values: Sequence[float], pct: bool = False) -> str:
-    mean, std, n = _mean_std(values)
-    if n == 0:
-        return "-"
-    scale, form = (100.0, "{:.1f}%") if pct else (1.0, "{:.3f}")
-    text = form.format(scale * mean)
-    return text if n == 1 else f"{text} ± {form.format(scale * std).rstrip('%')}"
-
-
 def _grid(rows: Sequence[Mapping[str, Any]], methods: Sequence[str]) -> list[str]:
     """Markdown: per sequence one line per method: EPE (true depth), EPE (RsDepthNet), Ratio and
     the EPE as a multiple of gyro integration's (mean ± std over seeds)."""
@@ -489,12 +472,12 @@ def _grid(rows: Sequence[Mapping[str, Any]], methods: Sequence[str]) -> list[str
                 [
                     f"{seq:02d}",
                     METHOD_LABELS[m],
-                    _pm(inputs),
-                    _pm([r["epe"] for r in rs]),
-                    (_pm(x) + "x") if x else "-",
-                    _pm([r["epe_rsdepthnet"] for r in rs]),
-                    (_pm(xd) + "x") if xd else "-",
-                    _pm([r["ratio"] for r in rs], pct=True),
+                    plus_minus(inputs),
+                    plus_minus([r["epe"] for r in rs]),
+                    (plus_minus(x) + "x") if x else "-",
+                    plus_minus([r["epe_rsdepthnet"] for r in rs]),
+                    (plus_minus(xd) + "x") if xd else "-",
+                    plus_minus([r["ratio"] for r in rs], pct=True),
                 ]
             )
     header = [
@@ -574,14 +557,14 @@ def _committed_gyro(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[str]:
         old = [r for r in csv.DictReader(f) if r["method"] == "gyro_integration"]
     lines = []
     for seq in sorted({r["seq"] for r in rows if r["data"] == "table2"}):
-        new = _mean_std(
+        new = mean_std(
             [
                 r["epe"]
                 for r in rows
                 if (r["data"], r["method"], r["seq"]) == ("table2", "gyro_integration", seq)
             ]
         )[0]
-        was = _mean_std([float(r["epe"]) for r in old if int(r["seq"]) == seq])[0]
+        was = mean_std([float(r["epe"]) for r in old if int(r["seq"]) == seq])[0]
         if math.isfinite(new) and math.isfinite(was):
             lines.append(
                 f"- seq {seq:02d}: gyro integration {new:.4f} px on the data recorded afresh here "
@@ -1056,10 +1039,10 @@ def write_image_only(
                 [
                     f"{seq:02d}",
                     METHOD_LABELS[m],
-                    _pm([r["epe_input"] for r in rs]),
-                    _pm([r["epe"] for r in rs]),
-                    _pm([r["epe"] / r["epe_input"] for r in rs], pct=True),
-                    _pm([r["ratio"] for r in rs], pct=True),
+                    plus_minus([r["epe_input"] for r in rs]),
+                    plus_minus([r["epe"] for r in rs]),
+                    plus_minus([r["epe"] / r["epe_input"] for r in rs], pct=True),
+                    plus_minus([r["ratio"] for r in rs], pct=True),
                 ]
             )
     md += markdown_table(

@@ -54,8 +54,11 @@ __all__ = [
     "Job",
     "ablation_table",
     "find_jobs",
+    "mean_std",
+    "plus_minus",
     "table2_rows",
     "verification_table",
+    "write_estimated_timing",
     "write_report",
     "write_table2",
 ]
@@ -119,12 +122,12 @@ def find_jobs(folder: str | Path) -> list[Job]:
 
 
 def _mean(values: Sequence[float | None]) -> float:
-    return _mean_std(values)[0]
+    return mean_std(values)[0]
 
 
 def _std(values: Sequence[float | None]) -> float:
     """Sample standard deviation (n - 1); NaN below two values."""
-    _, std, n = _mean_std(values)
+    _, std, n = mean_std(values)
     return std if n > 1 else math.nan
 
 
@@ -323,7 +326,8 @@ def table2_rows(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     return rows
 
 
-def _mean_std(values: Sequence[float | None]) -> tuple[float, float, int]:
+def mean_std(values: Sequence[float | None]) -> tuple[float, float, int]:
+    """Mean, sample standard deviation (0 for one value) and count of the finite values."""
     vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not vals:
         return math.nan, math.nan, 0
@@ -332,8 +336,9 @@ def _mean_std(values: Sequence[float | None]) -> tuple[float, float, int]:
     return mean, std, len(vals)
 
 
-def _pm(values: Sequence[float], pct: bool = False) -> str:
-    mean, std, n = _mean_std(values)
+def plus_minus(values: Sequence[float], pct: bool = False) -> str:
+    """``mean ± std`` of :func:`mean_std` (3 decimals, or a percentage), ``-`` when empty."""
+    mean, std, n = mean_std(values)
     if n == 0:
         return "-"
     scale, fmt = (100.0, "{:.1f}%") if pct else (1.0, "{:.3f}")
@@ -355,11 +360,12 @@ def _table2_grid(rows: Sequence[dict[str, Any]], methods: Sequence[str]) -> list
         epe = {m: [r["epe"] for r in mine if r["method"] == m] for m in cols}
         ratio = {m: [r["ratio"] for r in mine if r["method"] == m] for m in cols}
         learned = [m for m in cols if m in TABLE2_METHODS]
-        best = min(learned, key=lambda m: _mean_std(epe[m])[0], default=None)
+        best = min(learned, key=lambda m: mean_std(epe[m])[0], default=None)
         if best is not None:
             bold.add((len(table), 3 + cols.index(best)))
-        table.append([f"{n:02d}", "EPE", _pm(list(inputs.values())), *(_pm(epe[m]) for m in cols)])
-        table.append(["", "Ratio", "-", *(_pm(ratio[m], True) for m in cols)])
+        epes = (plus_minus(epe[m]) for m in cols)
+        table.append([f"{n:02d}", "EPE", plus_minus(list(inputs.values())), *epes])
+        table.append(["", "Ratio", "-", *(plus_minus(ratio[m], True) for m in cols)])
     header = ["Seq.", "", "Input", *(TABLE2_LABELS[m] for m in cols)]
     return markdown_table(header, table, bold).splitlines()
 
@@ -405,20 +411,18 @@ def _findings(rows: Sequence[dict[str, Any]]) -> list[str]:
     (means over seeds and test sequences, from the rows only)."""
 
     def mean(method: str, key: str = "epe") -> float:
-        return _mean_std([r[key] for r in rows if r["method"] == method])[0]
+        return mean_std([r[key] for r in rows if r["method"] == method])[0]
 
     def seqs_where(method: str, better_than: str) -> list[str]:
         out = []
         for n in sorted({r["seq"] for r in rows}):
-            a = _mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (method, n)])[0]
-            b = _mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (better_than, n)])[
-                0
-            ]
+            a = mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (method, n)])[0]
+            b = mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (better_than, n)])[0]
             if math.isfinite(a) and math.isfinite(b) and a < b:
                 out.append(f"{n:02d}")
         return out
 
-    inp = _mean_std([r["epe_input"] for r in rows if r["method"] in TABLE2_METHODS])[0]
+    inp = mean_std([r["epe_input"] for r in rows if r["method"] in TABLE2_METHODS])[0]
     gyro = mean("gyro_integration")
     lines = [f"Means over the seeds and both test sequences; input EPE {inp:.3f} px."]
     for m in TABLE2_METHODS:
@@ -538,10 +542,10 @@ def _curve_lines(folder: Path, main_jobs: Sequence[Job]) -> list[str]:
         "",
     ]
     header = ["training frames", *(f"EPE seq {n:02d}" for n in seqs)]
-    table = [[str(f), *(_pm(points[f].get(n, [])) for n in seqs)] for f in sorted(points)]
+    table = [[str(f), *(plus_minus(points[f].get(n, [])) for n in seqs)] for f in sorted(points)]
     lines += markdown_table(header, table).splitlines()
-    means = {f: _mean_std([e for n in seqs for e in points[f].get(n, [])])[0] for f in points}
-    inp = _mean_std(
+    means = {f: mean_std([e for n in seqs for e in points[f].get(n, [])])[0] for f in points}
+    inp = mean_std(
         [r["epe_input"] for j in main_jobs for r in table2_rows([j]) if r["method"] in methods]
     )[0]
     if means and math.isfinite(inp):
@@ -653,10 +657,10 @@ def write_table2(
     ]
     seqs = sorted({r["seq"] for r in rows})
     stats = {
-        m: [_mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (m, n)]) for n in seqs]
+        m: [mean_std([r["epe"] for r in rows if (r["method"], r["seq"]) == (m, n)]) for n in seqs]
         for m in methods
     }
-    inputs = [_mean_std([r["epe_input"] for r in rows if r["seq"] == n])[0] for n in seqs]
+    inputs = [mean_std([r["epe_input"] for r in rows if r["seq"] == n])[0] for n in seqs]
     png = bar_chart(
         out / "sim_table2.png",
         [f"seq {n:02d}" for n in seqs],
@@ -704,16 +708,16 @@ def write_estimated_timing(
     table, csv_rows = [], []
     for method in ("gyro_integration", "gyro_prior"):
         for n in sorted({r["seq"] for r in rows["stated"]}):
-            vals = {k: _mean_std([r["epe"] for r in v if (r["method"], r["seq"]) == (method, n)])
+            vals = {k: mean_std([r["epe"] for r in v if (r["method"], r["seq"]) == (method, n)])
                     for k, v in rows.items()}  # fmt: skip
             (a, sa, na), (b, sb, nb) = vals["stated"], vals["estimated"]
             change = 100 * (b / a - 1) if na and nb else math.nan
             table.append([TABLE2_LABELS[method], f"{n:02d}", f"{a:.4f} ± {sa:.4f} ({na})",
                           f"{b:.4f} ± {sb:.4f} ({nb})", f"{change:+.1f} %"])  # fmt: skip
             csv_rows.append([method, n, a, b, change])
-    grid = {k: _mean_std([r["epe"] for r in v if r["method"] == "gyro_prior"])[0]
+    grid = {k: mean_std([r["epe"] for r in v if r["method"] == "gyro_prior"])[0]
             for k, v in rows.items()}  # fmt: skip
-    gyro = {k: _mean_std([r["epe"] for r in v if r["method"] == "gyro_integration"])[0]
+    gyro = {k: mean_std([r["epe"] for r in v if r["method"] == "gyro_integration"])[0]
             for k, v in rows.items()}  # fmt: skip
     verdict = [
         f"- gyro prior vs gyro integration, mean over sequences and seeds: stated "

@@ -54,6 +54,20 @@ log = logging.getLogger(__name__)
 __all__ = ["BagFrames", "bag_topics", "open_bag", "read_bag_recording"]
 
 
+def _increasing(path: Path, kind: str, topic: str, stamps: list[int]) -> np.ndarray:
+    """``stamps`` as int64 ns, refused unless strictly increasing (naming the first message
+    where they are not)."""
+    t = np.asarray(stamps, dtype=np.int64)
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        k = int(bad[0])
+        raise RecordingError(
+            f"{path}: {kind} topic {topic}: header stamps go backwards (or repeat) at message "
+            f"{k + 1}: {int(t[k])} ns then {int(t[k + 1])} ns"
+        )
+    return t
+
+
 def open_bag(path: Path) -> AnyReader:
     """An open ``AnyReader`` of the bag at ``path``.
 
@@ -122,14 +136,7 @@ def _read_imu(path: Path, reader: AnyReader, topic: str) -> ImuSamples:
             f"{path}: topic {topic} breaks off after {len(ns)} messages ({type(err).__name__}: "
             f"{err}): a truncated or corrupt bag?"
         ) from None
-    t = np.asarray(ns, dtype=np.int64)
-    bad = np.nonzero(np.diff(t) <= 0)[0]
-    if bad.size:
-        k = int(bad[0])
-        raise RecordingError(
-            f"{path}: IMU topic {topic}: header stamps go backwards (or repeat) at message "
-            f"{k + 1}: {int(t[k])} ns then {int(t[k + 1])} ns"
-        )
+    t = _increasing(path, "IMU", topic, ns)
     g, a = np.asarray(gyro, dtype=np.float64), np.asarray(acc, dtype=np.float64)
     if not (np.isfinite(g).all() and np.isfinite(a).all()):
         k = int(np.nonzero(~(np.isfinite(g).all(1) & np.isfinite(a).all(1)))[0][0])
@@ -162,14 +169,7 @@ def _index_images(
             f"{path}: topic {topic} breaks off after {len(stamps)} messages "
             f"({type(err).__name__}: {err}): a truncated or corrupt bag?"
         ) from None
-    s = np.asarray(stamps, dtype=np.int64)
-    bad = np.nonzero(np.diff(s) <= 0)[0]
-    if bad.size:
-        k = int(bad[0])
-        raise RecordingError(
-            f"{path}: image topic {topic}: header stamps go backwards (or repeat) at message "
-            f"{k + 1}: {int(s[k])} ns then {int(s[k + 1])} ns"
-        )
+    s = _increasing(path, "image", topic, stamps)
     if size is None:
         raise RecordingError(f"{path}: image topic {topic} has no message")
     return s, np.asarray(times, dtype=np.int64), size, frame_id
