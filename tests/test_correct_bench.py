@@ -35,6 +35,7 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             "target.gyro_sizes=[[160,128]]",
             "target.passes=2",
             "target.forward_frames=2",
+            "target.file_runs=[mcap]",
             "+target.goals.gyro_160x128={total: 1.0e9, correction: 1.0}",
             f"target.results_dir={tmp_path / 'results'}",
         ],
@@ -77,9 +78,14 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert sc["fps"]["total"] == pytest.approx(3 / sec["end_to_end"])
     assert sec["end_to_end"] >= sec["wall"] and sec["encode_flush"] >= 0
     assert sc["fps"]["encode"] > 0 and sc["fps"]["read"] > 0 and sc["fps_wall"] < sc["fps"]["total"]
+    bag = res["bag_mcap"]  # the bag read / write stages of src.correct, export=rosbag
+    assert bag["frames"] == 3 and "export=rosbag" in bag["command"]
+    assert bag["fps"]["read"] > 0 and bag["fps"]["bag_write"] > 0 and bag["fps"]["total"] > 0
     md = (tmp_path / "results" / "realtime.md").read_text()
     assert "`method=gyro` 160x128: MP4 -> MP4 end to end" in md and "MISSED" in md
     assert "`method=gyro` 160x128: `src.correct` MP4 + .gcsv -> MP4 (export=video)" in md
+    assert "`method=gyro` 160x128: `src.correct` mcap -> mcap (export=rosbag), end to end" in md
+    assert "- `src.correct` mcap -> bag: " in md
     assert "fast variant, ONNX int8, 1 thread, end to end" in md and "python -m src.bench" in md
     assert (tmp_path / "results" / "realtime.json").is_file()
 

@@ -56,6 +56,9 @@ passes: 5
 forward_frames: 8
 # also time `python -m src.correct` itself, MP4 + .gcsv in, export=video out, per gyro size
 src_correct_video: true
+# and on the raw_dir recording's settings recorded as these bag kinds, export=rosbag out (the
+# bag reading and writing stages; recorded into <raw_dir>_<kind> when absent)
+file_runs: [rosbag1, rosbag2, mcap]
 # MP4 encoding of the end-to-end runs (PyAV, libx264, yuv420p); threads 0 = the codec's choice
 video: {codec: libx264, preset: ultrafast, crf: 18, threads: 0}
 

@@ -36,6 +36,9 @@ to the crop), its frames looped ``passes`` times, ``gyro_threads`` torch threads
   decode, correct, PNG frames (its resumable output) and the MP4 encoded while it corrects,
   from the first frame read to the MP4 finished; ``fps_wall`` adds the process's start-up and
   model set-up (``src_correct_video: false`` skips it);
+- ``bag_<kind>/fps/{total,read,bag_write}`` (``file_runs``: rosbag1, rosbag2, mcap): the same
+  command on the ``raw_dir`` recording's settings recorded as a bag, ``export=rosbag`` (a bag of
+  its kind with the corrected topic), against its PNG -> PNG run;
 - ``gyro_<W>x<H>/fps/forward``: the forward path it replaces (undistorted image, forward flow,
   ``src.correction.correct_image``) on ``forward_frames`` frames; ``x_forward`` the speed-up;
 - ``gyro_<W>x<H>/png/fps/*``: ``python -m src.correct``'s own pipeline, PNG folder to PNG
@@ -96,6 +99,8 @@ __all__ = [
     "networks_alone",
     "random_checkpoints",
     "run",
+    "src_correct_bags",
+    "src_correct_run",
     "src_correct_video",
     "stream_frames",
     "write_video_recording",
@@ -448,22 +453,19 @@ def write_video_recording(rec: Recording, folder: Path, video: dict[str, Any]) -
     return folder / "seq.gcsv"
 
 
-def src_correct_video(
-    rec: Recording, work: Path, name: str, video: dict[str, Any]
-) -> dict[str, Any]:
-    """``python -m src.correct method=gyro export=video`` on ``rec`` written as an MP4 + .gcsv
-    (:func:`write_video_recording`, the ``video`` settings of the benchmark's own MP4 input), in
-    its own process as a user runs it: frames/s of the
-    run from its first frame read to the MP4 finished (``fps/total``: summary.json's
-    ``end_to_end``), its stages, and the wall clock of the whole command (start-up included)."""
+def src_correct_run(args: list[str], work: Path, name: str) -> dict[str, Any]:
+    """``python -m src.correct method=gyro <args>`` in its own process, as a user runs it, into
+    ``<work>/<name>_src_correct``: frames/s from its first frame read to its last output written
+    (``fps/total``: summary.json's ``end_to_end``), its stages (``read`` includes the video
+    decoding or bag reading, ``encode`` / ``bag_write`` the exports), and the wall clock of the
+    whole command, start-up and set-up included (``fps_wall``)."""
     import subprocess
     import sys
 
-    log = write_video_recording(rec, work / f"{name}_video", video)
     out = work / f"{name}_src_correct"
-    cmd = [sys.executable, "-m", "src.correct", f"input={log}", f"lens={log.parent / 'lens.json'}",
-           f"out_dir={out}", "method=gyro", "export=video", "timing=stated", "progress=false",
-           "extras.print_config=false", f"hydra.run.dir={work / (name + '_hydra')}"]  # fmt: skip
+    cmd = [sys.executable, "-m", "src.correct", *args, f"out_dir={out}", "method=gyro",
+           "timing=stated", "progress=false", "extras.print_config=false",
+           f"hydra.run.dir={work / (name + '_hydra')}"]  # fmt: skip
     load0 = _load()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=Path(__file__).parents[2])
@@ -473,7 +475,7 @@ def src_correct_video(
     summary = json.loads((out / "summary.json").read_text())
     n = summary["frames_written"]
     return {
-        "command": " ".join(cmd[1:]),
+        "command": "python " + " ".join(cmd[1:]),
         "frames": n,
         "fps": {**summary["fps"], "total": summary["fps"]["end_to_end"]},
         "seconds": summary["seconds"],
@@ -482,6 +484,30 @@ def src_correct_video(
         "threads": summary["threads"],
         "load_avg": {"start": load0, "end": _load()},
     }
+
+
+def src_correct_video(
+    rec: Recording, work: Path, name: str, video: dict[str, Any]
+) -> dict[str, Any]:
+    """:func:`src_correct_run` with ``export=video`` on ``rec`` written as an MP4 + .gcsv
+    (:func:`write_video_recording`, the ``video`` settings of the benchmark's own MP4 input)."""
+    log = write_video_recording(rec, work / f"{name}_video", video)
+    return src_correct_run(
+        [f"input={log}", f"lens={log.parent / 'lens.json'}", "export=video"], work, name
+    )
+
+
+def src_correct_bags(cfg: DictConfig, work: Path) -> dict[str, Any]:
+    """:func:`src_correct_run` with ``export=rosbag`` on the ``raw_dir`` recording's settings
+    recorded as each bag kind of ``file_runs`` (``python -m src.simulate format=<kind>``, into
+    ``<raw_dir>_<kind>`` when absent): the bag reading and writing stages of ``src.correct``."""
+    sim = OmegaConf.to_container(cfg.sim, resolve=True)
+    out: dict[str, Any] = {}
+    for kind in cfg.get("file_runs") or []:
+        raw = Path(f"{cfg.raw_dir}_{kind}")
+        seq = record_dataset(raw, seqs=(1,), fmt=str(kind), progress=False, **sim)[0]
+        out[f"bag_{kind}"] = src_correct_run([f"input={seq}", "export=rosbag"], work, kind)
+    return out
 
 
 def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int) -> list[dict]:
@@ -541,6 +567,16 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                 "stream + encode", sc["fps"]["total"], g.get("total"), sc["load_avg"])  # fmt: skip
             row(f"`method=gyro` {res['size']}: the same, wall clock with the process's start-up",
                 sc["fps_wall"], None, sc["load_avg"])  # fmt: skip
+    for name, res in results.items():
+        if name.startswith("bag_") and isinstance(res, dict):
+            f, load = res["fps"], res["load_avg"]
+            kind = name.removeprefix("bag_")
+            row(f"`method=gyro` {results['raw_resolution']}: `src.correct` {kind} -> {kind} "
+                "(export=rosbag), end to end", f["total"], None, load)  # fmt: skip
+            row(f"`method=gyro` {results['raw_resolution']}: {kind}: reading the bag (with the "
+                "image decoding)", f["read"], None, load)  # fmt: skip
+            row(f"`method=gyro` {results['raw_resolution']}: {kind}: writing the bag",
+                f["bag_write"], None, load)  # fmt: skip
     labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
               "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX"}  # fmt: skip
     suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]
@@ -563,6 +599,20 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                 f"- `method=gyro` {res['size']}: end to end {res['x_decode_encode']:.2f}x the "
                 f"decode + encode alone; correction {res['x_forward']:.1f}x the forward path."
             )
+            if "src_correct" in res:
+                ratios.append(
+                    f"- `method=gyro` {res['size']}: `src.correct` MP4 -> MP4 "
+                    f"{res['src_correct']['fps']['total'] / res['fps']['total']:.2f}x the "
+                    "benchmark's own streaming MP4 -> MP4 (it also writes the PNG frames)."
+                )
+        if name.startswith("bag_") and isinstance(res, dict):
+            png = (results.get(f"gyro_{results['raw_resolution']}") or {}).get("png")
+            if png:
+                ratios.append(
+                    f"- `src.correct` {name.removeprefix('bag_')} -> bag: "
+                    f"{res['fps']['total'] / png['fps']['total']:.2f}x its PNG -> PNG run of "
+                    "the same frames."
+                )
     for suffix in suffixes:
         for name in labels:
             if name + suffix in results:
@@ -734,6 +784,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                         f"{rec.camera.resolution} nor hd_size {list(cfg.hd_size)}"
                     )
                 results[name] = _gyro_run(gyro_rec, cfg, work, name)
+            results.update(src_correct_bags(cfg, work))
         results["load_avg_end"] = _load()
         if cfg.get("results_dir"):
             results["results_files"] = [str(f) for f in write_results(results, cfg)]
