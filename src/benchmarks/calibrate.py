@@ -41,7 +41,7 @@ def _network_run(seq: Path, frames: int) -> dict[str, float]:
     RsDepthNet at 320 x 256, ``src.benchmarks.correct.random_checkpoints``) on ``frames``
     frames: the per-frame cost of the network methods in the timing=auto cost model."""
     from src.benchmarks.correct import random_checkpoints
-    from src.inference.run import run_correct
+    from src.inference.run import correct_config, run_correct
 
     work = Path(tempfile.mkdtemp(prefix="bench_calibrate_net_"))
     try:
@@ -49,7 +49,7 @@ def _network_run(seq: Path, frames: int) -> dict[str, float]:
                   "row_delay_s": None}  # fmt: skip
         ck = random_checkpoints(work, camera, "resnet34")
         t0 = time.perf_counter()
-        run_correct(OmegaConf.create({
+        run_correct(correct_config({
             "input": str(seq), "out_dir": str(work / "out"), "method": "network",
             "pose_ckpt": str(ck["pose"]), "depth_ckpt": str(ck["depth"]), "timing": "stated",
             "progress": False, "max_frames": frames, "threads": 1,
@@ -91,13 +91,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             progress=False,
         )  # fmt: skip
         out["check"] = {"frames": len(frames), "seconds": time.perf_counter() - t0}
-        from src.inference.run import run_correct
+        from src.inference.run import correct_config, run_correct
 
         work = Path(tempfile.mkdtemp(prefix="bench_calibrate_"))
         try:
             t0 = time.perf_counter()
-            run_correct(OmegaConf.create({"input": str(seq), "out_dir": str(work), "method": "gyro",
-                                          "timing": "stated", "progress": False}))  # fmt: skip
+            run_correct(correct_config({"input": str(seq), "out_dir": str(work), "method": "gyro",
+                                        "timing": "stated", "progress": False}))  # fmt: skip
             base = time.perf_counter() - t0
         finally:
             shutil.rmtree(work, ignore_errors=True)
