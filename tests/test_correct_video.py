@@ -444,7 +444,7 @@ def test_karma_is_corrected(tmp_path):
     s = run(tmp_path, [f"input={KARMA}", f"lens={LENS}", "method=gyro", f"out_dir={out}",
                        "export=video"])  # fmt: skip
     assert s["frames_total"] == 362 and s["frames_written"] == 361
-    assert s["frames_skipped"] == [{"stamp_ns": 12045366667,
+    assert s["frames_skipped"] == [{"stamp_ns": 12045366667, "cause": "imu",
                                     "reason": "IMU does not cover the readout"}]  # fmt: skip
     assert s["camera"]["size"] == [854, 480]
     assert cv2.imread(str(next((out / "frames").glob("*.png"))), 0).shape == (480, 854)
