@@ -73,8 +73,7 @@ from src.data.frames import ImageFiles
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.evaluation.checkpoints import save_checkpoint
-from src.formats.gcsv import gcsv_text
-from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
+from src.formats.gcsv import camera_imu_gcsv_text
 from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
@@ -413,7 +412,7 @@ def _gyro_run(rec: Recording, cfg: DictConfig, work: Path, name: str) -> dict[st
     correct_recording(rec, work / f"{name}_png_warm", und, warm)
     png = correct_recording(rec, work / f"{name}_png", und, opts)
     out["png"] = {"fps": png["fps"], "frames": png["frames_written"]}
-    if cfg.get("src_correct_video", True):
+    if cfg.src_correct_video:
         out["src_correct"] = src_correct_video(rec, work, name, video)
     out["load_avg"] = {"start": load0, "end": _load()}
     for key, goal in (OmegaConf.to_container(cfg.goals, resolve=True).get(name) or {}).items():
@@ -438,13 +437,13 @@ def write_video_recording(rec: Recording, folder: Path, video: dict[str, Any]) -
     fps = float(1e9 / np.median(np.diff(rec.frame_ns)))
     save_json_atomic(folder / "lens.json", lens_profile_doc(
         "src.bench", size, cam.intrinsics, cam.distortion, readout, fps), indent=1)  # fmt: skip
-    R = orientation_matrix(GYROFLOW_AXES).T @ cam.T_cam_imu[:3, :3]  # camera = R_g @ log
     lag = int(rec.frame_ns[0]) % 1_000_000
     stamps = rec.frame_ns - lag
     if np.any(stamps % 1_000_000):
         raise ValueError(f"{rec.root}: frames not whole milliseconds apart")
     shift = round(cam.timeshift_cam_imu_s * 1e9)  # the log on the video's clock
-    text = gcsv_text(rec.imu.ns - shift - lag, rec.imu.gyro @ R.T, rec.imu.acc @ R.T, readout)
+    text = camera_imu_gcsv_text(rec.imu.ns - shift - lag, rec.imu.gyro, rec.imu.acc,
+                                cam.T_cam_imu[:3, :3], readout)  # fmt: skip
     atomic_write(folder / "seq.gcsv", text)
     writer = VideoWriter(folder / "seq.mp4", size, fps, video, stamped=True)
     for i, t in enumerate(stamps):
@@ -503,7 +502,7 @@ def src_correct_bags(cfg: DictConfig, work: Path) -> dict[str, Any]:
     ``<raw_dir>_<kind>`` when absent): the bag reading and writing stages of ``src.correct``."""
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
     out: dict[str, Any] = {}
-    for kind in cfg.get("file_runs") or []:
+    for kind in cfg.file_runs or []:
         raw = Path(f"{cfg.raw_dir}_{kind}")
         seq = record_dataset(raw, seqs=(1,), fmt=str(kind), progress=False, **sim)[0]
         out[f"bag_{kind}"] = src_correct_run([f"input={seq}", "export=rosbag"], work, kind)

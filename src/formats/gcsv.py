@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["G", "gcsv_text"]
+from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
+
+__all__ = ["G", "camera_imu_gcsv_text", "gcsv_text"]
 
 G = 9.80665
 """m/s^2 per g (the unit of a gcsv accelerometer column times ``ascale``)."""
@@ -46,3 +48,17 @@ def gcsv_text(
     for t, g, a in zip(ns, np.asarray(gyro, dtype=np.float64), a_g, strict=True):
         lines.append(",".join([str(int(t)), *(repr(float(x)) for x in (*g, *a))]))
     return "\n".join(lines) + "\n"
+
+
+def camera_imu_gcsv_text(
+    t_ns: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    R_cam_imu: np.ndarray,
+    readout_s: float | None,
+) -> str:
+    """:func:`gcsv_text` of an IMU whose samples ``R_cam_imu`` rotates into the camera frame,
+    written in Gyroflow's axes (``orientation`` XYZ: camera = ``R_gyroflow @ log``), the log a
+    camera's own gyro would give (no lever arm)."""
+    R = orientation_matrix(GYROFLOW_AXES).T @ np.asarray(R_cam_imu, dtype=np.float64)
+    return gcsv_text(t_ns, np.asarray(gyro) @ R.T, np.asarray(acc) @ R.T, readout_s)

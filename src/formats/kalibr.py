@@ -59,7 +59,7 @@ def read_camchain(path: str | Path, error: _Error = RecordingError) -> dict[str,
     path = Path(path)
     doc = load_yaml(path, error)
     if not isinstance(doc, dict) or not doc:
-        raise error(f"{path}: expected a Kalibr camchain (a mapping cam0: ..., cam1: ...)")
+        raise error(f"{path}: not a Kalibr camchain (expected a mapping cam0: ..., cam1: ...)")
     return doc
 
 

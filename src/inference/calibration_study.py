@@ -235,19 +235,18 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
     for k, v in cal.refused.items():
         lines.append(f"- refused {k}: {v}")
     rec.close()
-    return [*lines, "", *_real_quality(real, work, cal)]
+    return [*lines, "", *_real_quality(real, args, work, cal)]
 
 
-def _real_quality(real: DictConfig, work: Path, cal) -> list[str]:
+def _real_quality(real: DictConfig, args: dict[str, Any], work: Path, cal) -> list[str]:
     """``python -m src.correct method=gyro quality=true`` on the real clip with the timing it
     states and with the estimate (its offset; its line delay where one was estimated), each
     summary kept in ``work`` (a rerun reads it back); the paired difference of the gyro
-    residual per frame pair says whether the estimate explains the tracks better."""
+    residual per frame pair says whether the estimate explains the tracks better. ``args``: the
+    reader's options (``real.open``), passed on to src.correct."""
     from src.calibration.quality import paired_summary
     from src.inference.run import correct_config, run_correct
 
-    opened = real.get("open")
-    args = OmegaConf.to_container(opened, resolve=True) if OmegaConf.is_config(opened) else {}
     runs: dict[str, dict[str, Any]] = {"stated": {}}
     runs["estimate"] = {"timeshift_cam_imu": cal.timeshift_cam_imu_s}
     if cal.line_delay_s is not None:

@@ -396,11 +396,8 @@ class _Run:
             self.video = SideBySideVideo(out / "video.mp4", undist.size, _frame_rate(rec))
             callbacks.append(self.video)
         if "video" in self.exports:
-            enc = cfg.get("video_encoder") or {}
-            self.corrected_video = CorrectedVideo(
-                out, _frame_rate(rec), crf=int(enc.get("crf", 18)),
-                preset=str(enc.get("preset", "ultrafast")),
-            )  # fmt: skip
+            encoder = _plain(cfg.video_encoder)  # conf/correct.yaml: crf, preset
+            self.corrected_video = CorrectedVideo(out, _frame_rate(rec), **encoder)
             callbacks.append(self.corrected_video)
         if cfg.score:
             from src.inference.score import TruthScorer

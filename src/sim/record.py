@@ -27,8 +27,7 @@ import torch
 from tqdm import tqdm
 
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
-from src.formats.gcsv import gcsv_text
-from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
+from src.formats.gcsv import camera_imu_gcsv_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text, rig_camchain_text
 from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import RsCamera, camera_from_calib
@@ -469,9 +468,8 @@ def _write_gcsv(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
                                cam.distortion, cfg.readout_s, cfg.fps)  # fmt: skip
         save_json_atomic(lens, doc, indent=1)
     if not log_path.is_file():
-        # the log holds the gyro in Gyroflow's axes: camera = R_g @ log = R_cam_imu @ imu
-        R = orientation_matrix(GYROFLOW_AXES).T @ cam.T_cam_imu[:3, :3]
-        text = gcsv_text(plan.imu.ns, plan.imu.gyro @ R.T, plan.imu.acc @ R.T, cfg.readout_s)
+        text = camera_imu_gcsv_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc,
+                                    cam.T_cam_imu[:3, :3], cfg.readout_s)  # fmt: skip
         atomic_write(log_path, text)
     if video.is_file():
         return

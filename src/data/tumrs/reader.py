@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from src.formats.kalibr import camera_from_camchain, rig_from_camchain
+from src.formats.kalibr import camera_from_camchain, read_camchain, rig_from_camchain
 from src.formats.recording import RsCamera
 from src.formats.sensor import TUM_READOUT_S, RigCalib, line_delay_s
-from src.formats.textio import RawFormatError, Table, load_yaml, read_table
+from src.formats.textio import RawFormatError, Table, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
@@ -200,10 +200,8 @@ def read_rs_timing(path: str | Path) -> tuple[float, float | None]:
             f"{path}: timing camchain not found (python -m src.calibrate "
             "input=<raw>/dataset-seqN out_dir=<dir> writes <dir>/camchain-imucam.yaml)"
         )
-    doc = load_yaml(path, RawFormatError)
-    if not isinstance(doc, dict) or not doc:
-        raise RawFormatError(f"{path}: not a Kalibr camchain (no camera block)")
-    name = "cam1" if "cam1" in doc else next(iter(doc)) if len(doc) == 1 else "cam1"
+    doc = read_camchain(path, RawFormatError)
+    name = next(iter(doc)) if len(doc) == 1 else "cam1"
     cam = camera_from_camchain(path, doc, name, RawFormatError)
     if cam.readout_direction != "top_to_bottom":
         raise RawFormatError(
