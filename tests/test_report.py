@@ -277,6 +277,9 @@ def test_estimated_timing_report_compares_the_two_sweeps(tmp_path):
              "resolution": [160, 128], "timeshift_cam_imu": 0.0028,
              "line_delay": 2.4e-4}  # fmt: skip
     chain.write_text(yaml.safe_dump({"cam1": block}))
+    (tmp_path / "calibration.json").write_text(json.dumps({
+        "input": "raw/dataset-seq1", "timeshift_cam_imu_s": 0.0028,
+        "uncertainty": {"timeshift_cam_imu_s": 0.0011}}))  # fmt: skip
     sim = {"imu": {"time_offset_s": 0.003}}
     stated, estimated = tmp_path / "stated", tmp_path / "estimated"
     _prior_job(stated, 0, 1, 0.20, 0.19, {"sim": sim})
@@ -290,6 +293,10 @@ def test_estimated_timing_report_compares_the_two_sweeps(tmp_path):
     md = written["estimated_timing.md"].read_text()
     assert "- estimated: offset +2.800 ms, line delay 240.0000 us" in md
     assert "the simulator's true offset +3.000 ms" in md
+    assert (
+        f"  - written by `python -m src.calibrate input=raw/dataset-seq1 out_dir={tmp_path}`: "
+        "offset +2.800 +- 1.100 ms"
+    ) in md
     assert "| Gyro prior | 02 | 0.2100 ± 0.0141 (2) | 0.1600 ± 0.0141 (2) | -23.8 % |" in md
     assert "| Gyro integration | 02 | 0.1900 ± 0.0000 (2) | 0.1700 ± 0.0000 (2) | -10.5 % |" in md
     assert "stated 0.2100 vs 0.1900 px (worse); estimated 0.1600 vs 0.1700 px (better)" in md

@@ -700,6 +700,15 @@ def write_estimated_timing(
                 f"- {name}: offset {shift * 1e3:+.3f} ms, line delay {delay_text} (from "
                 f"`{chain}`); the simulator's true offset {true_ms:+.3f} ms"
             )
+            made = Path(chain).parent / "calibration.json"  # src.calibrate's record beside it
+            if made.is_file():
+                cal = json.loads(made.read_text())
+                timing_lines.append(
+                    f"  - written by `python -m src.calibrate input={cal['input']} "
+                    f"out_dir={Path(chain).parent}`: offset "
+                    f"{cal['timeshift_cam_imu_s'] * 1e3:+.3f} +- "
+                    f"{cal['uncertainty']['timeshift_cam_imu_s'] * 1e3:.3f} ms"
+                )
         else:
             timing_lines.append(
                 f"- {name}: the camchain's (offset 0); the simulator's true offset "
