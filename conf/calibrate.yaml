@@ -7,6 +7,9 @@
 # nothing is refused (exit 2) and nothing is written.
 
 defaults:
+  # how to open the recording: the same keys as src.correct (src/data/readers/options.py,
+  # stored by src/calibrate.py; docs/formats.md)
+  - input_options
   - _self_
   - paths: default
   - extras: default
@@ -15,19 +18,11 @@ defaults:
 
 task_name: calibrate
 
-# the recording: any layout src.correct reads (TUM-RS dataset-seqN, EuRoC / ASL, WHU-style)
+# the recording: any layout src.correct reads (TUM-RS, EuRoC / ASL, WHU-style, a video, a bag, a
+# recording.yaml); the stated calibration may be overridden as in src.correct (readout_s=...,
+# timeshift_cam_imu=..., calib=...: what cost_at_stated compares with)
 input: null
 out_dir: null
-format: auto
-# EuRoC: the Kalibr camchain (null = the one *camchain*.yaml beside mav0/) and the camera
-calib: null
-camera: cam0
-whu_layout: null
-# the stated calibration may be overridden as in src.correct (what cost_at_stated compares with)
-row_delay_s: null
-readout_s: null
-timeshift_cam_imu: null
-readout_direction: null
 # the frame stamps' row: first | middle | exposure_start (null = the layout's)
 stamp_row: null
 exposure_ms: null

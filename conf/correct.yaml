@@ -9,6 +9,12 @@ defaults:
   # the stream's options with their defaults, from src.inference.stream.CorrectOptions (stored
   # in Hydra's ConfigStore by src/correct.py: one home for each default)
   - correct_options
+  # how to open the recording: format, calib, camera, the readout / offset / T_cam_imu
+  # overrides and each reader's options (lens, gyro_log, imu_orientation, allow_stabilized,
+  # image_topic, imu_topic, camera_info_topic, whu_layout), one node for every command, built
+  # from the readers' option dataclasses (src/data/readers/options.py, stored by src/correct.py;
+  # docs/formats.md lists them)
+  - input_options
   - _self_
   - paths: default
   - extras: default
@@ -18,38 +24,14 @@ defaults:
 task_name: correct
 
 # the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL), a WHU-style
-# sequence folder, a video file, a ROS bag (.bag file, ROS 2 bag folder, .db3, .mcap)
+# sequence folder, a video file, a ROS bag (.bag file, ROS 2 bag folder, .db3, .mcap), a folder
+# with a recording.yaml (or that file) describing any other layout (docs/formats.md)
 input: null
 # where frames/<ns>.png, camera.yaml, times.txt, summary.json, settings.json go
 out_dir: null
 # delete what an earlier run wrote into out_dir (frames, exports, video, summary) and start
 # afresh; false: resume, refusing frames made from other settings or inputs
 overwrite: false
-# auto | tumrs | euroc | whu | video | gcsv | rosbag1 | rosbag2 | mcap
-format: auto
-# EuRoC: the Kalibr camchain (null = the one *camchain*.yaml in the sequence folder or mav0/) and
-# the camera (mav0/<camera>/ and the camchain block of the same name); a bag: the camchain (null =
-# the one beside the bag, else its CameraInfo); a video: a camchain instead of lens=
-calib: null
-camera: cam0
-# WHU-style: the layout (a YAML file with a layout: block; null = conf/data/whu.yaml)
-whu_layout: null
-# videos (format=video: an MP4 / MOV with the gyro in its metadata, GoPro; format=gcsv: any video
-# with a Gyroflow .gcsv log, default <video stem>.gcsv beside it): the Gyroflow lens profile JSON,
-# the .gcsv, the IMU axes -> camera axes (3 letters, e.g. YxZ; null = the camera model's, see
-# docs/formats.md), correct a video the camera stabilised (refused by default)
-lens: null
-gyro_log: null
-imu_orientation: null
-allow_stabilized: false
-# ROS bags (rosbag1 .bag, rosbag2 sqlite3, mcap): the topics (null = the only one of its kind)
-image_topic: null
-imu_topic: null
-camera_info_topic: null
-# camera-IMU transform (4 x 4 or 3 x 3, IMU points into the camera) replacing the calibration's
-# (a bag calibrated by its CameraInfo needs it)
-T_cam_imu: null
-
 # the networks of method=network|smarsc: checkpoints or exports (.onnx, TorchScript .pt)
 pose_ckpt: null
 depth_ckpt: null
@@ -62,13 +44,6 @@ autocast: null
 # networks)
 threads: null
 
-# overrides of the calibration: seconds between two raw rows, or the whole readout
-# (= row delay x (rows - 1)); Kalibr's timeshift_cam_imu (t_imu = t_cam + shift, seconds)
-row_delay_s: null
-readout_s: null
-timeshift_cam_imu: null
-# top_to_bottom | bottom_to_top (null = the calibration's: top_to_bottom unless it says otherwise)
-readout_direction: null
 # the timing used: stated (the calibration / overrides above) | estimate (python -m src.calibrate
 # on the recording first, its estimate replaces them) | check (estimate on a few windows, warn
 # when the stated values are > 3 sigma off) | auto (check when it costs <= 10% of the run, else

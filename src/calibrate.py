@@ -16,10 +16,12 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
+from src.data.readers.options import store_input_config
 from src.utils import extras, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
+store_input_config()  # the input keys shared with src.correct (conf/calibrate.yaml composes them)
 
 
 def calibrate(cfg: DictConfig) -> dict[str, Any]:

@@ -17,6 +17,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+from src.data.readers.options import store_input_config
 from src.inference.stream import CorrectOptions
 from src.utils import extras, set_project_root
 from src.utils.errors import report_user_errors
@@ -24,6 +25,7 @@ from src.utils.errors import report_user_errors
 set_project_root()
 # conf/correct.yaml composes the stream's options with their defaults from their one home
 ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions()))
+store_input_config()  # the input keys shared with src.calibrate (conf/correct.yaml composes them)
 
 
 def correct(cfg: DictConfig) -> dict[str, Any]:

@@ -99,8 +99,10 @@ def write_outputs(rec: Recording, cal: Calibration, out_dir: str | Path, extra: 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     camera = calibrated_camera(rec, cal)
-    name = rec.camera_name
-    doc = {name: camchain_block(camera, f"/{name}/image_raw")}
+    # as Kalibr names them: cam0 (EuRoC: the camera folder, the block read back by camera=),
+    # rostopic the bag's image topic, else the EuRoC / ROS convention /<name>/image_raw
+    name = rec.camera_name if rec.format == "euroc" else "cam0"
+    doc = {name: camchain_block(camera, rec.info.get("image_topic") or f"/{name}/image_raw")}
     paths = {
         "camchain": out / "camchain-imucam.yaml",
         "json": out / "calibration.json",

@@ -22,7 +22,7 @@ from src.calibration.estimate import (
 )
 from src.calibration.outputs import override_args, write_outputs
 from src.calibration.tracks import TrackOptions
-from src.data.recording import open_recording
+from src.data.recording import open_input as open_recording_of
 from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 
@@ -56,19 +56,8 @@ def calib_options(cfg: DictConfig | dict[str, Any]) -> CalibOptions:
 
 
 def open_input(cfg: DictConfig) -> Recording:
-    """The recording of ``cfg.input`` with the overrides of ``cfg`` (row delay may be unknown)."""
-    return open_recording(
-        cfg.input,
-        format=str(cfg.get("format", "auto")),
-        calib=cfg.get("calib"),
-        camera=str(cfg.get("camera", "cam0")),
-        row_delay_s=cfg.get("row_delay_s"),
-        readout_s=cfg.get("readout_s"),
-        timeshift_cam_imu_s=cfg.get("timeshift_cam_imu"),
-        whu_layout=_plain(cfg.get("whu_layout")),
-        require_row_delay=False,
-        readout_direction=cfg.get("readout_direction"),
-    )
+    """The recording of ``cfg.input`` with the input keys of ``cfg`` (row delay may be unknown)."""
+    return open_recording_of(cfg, require_row_delay=False)
 
 
 def describe(cal: Calibration) -> list[str]:

@@ -11,11 +11,14 @@ telemetry-parser applies it, so the samples it returns are in Gyroflow's axes.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from src.formats.imu_orientation import GYROFLOW_AXES, orientation_matrix
+from src.formats.recording import RecordingError
 
-__all__ = ["G", "camera_imu_gcsv_text", "gcsv_text"]
+__all__ = ["G", "camera_imu_gcsv_text", "gcsv_text", "read_gcsv_header"]
 
 G = 9.80665
 """m/s^2 per g (the unit of a gcsv accelerometer column times ``ascale``)."""
@@ -62,3 +65,50 @@ def camera_imu_gcsv_text(
     camera's own gyro would give (no lever arm)."""
     R = orientation_matrix(GYROFLOW_AXES).T @ np.asarray(R_cam_imu, dtype=np.float64)
     return gcsv_text(t_ns, np.asarray(gyro) @ R.T, np.asarray(acc) @ R.T, readout_s)
+
+
+_MAGIC = "GYROFLOW IMU LOG"
+_SCALES = {"tscale": "seconds per time unit", "gscale": "rad/s per gyro unit"}
+
+
+def read_gcsv_header(path: Path, key: str = "gyro_log") -> dict[str, str]:
+    """The ``key,value`` header of a ``.gcsv`` (up to its column line), checked before
+    telemetry-parser reads it: the magic first line, the column line, ``tscale`` and
+    ``gscale`` as numbers > 0 (``ascale`` too when the log has accelerometer columns).
+
+    Raises:
+        RecordingError: any of those missing or malformed (the file and the line named).
+    """
+    try:
+        with Path(path).open("r", encoding="utf-8", errors="replace") as f:
+            lines = [f.readline().strip() for _ in range(64)]
+    except OSError as err:
+        raise RecordingError(f"{key}={path}: cannot be read ({err})") from None
+    if lines[0] != _MAGIC:
+        raise RecordingError(
+            f"{key}={path}: not a Gyroflow .gcsv log: line 1 is {lines[0][:40]!r}, not {_MAGIC!r}"
+        )
+    header: dict[str, str] = {}
+    for line in lines[1:]:
+        if line.startswith("t,"):
+            columns = line.split(",")
+            break
+        name, _, value = line.partition(",")
+        header[name.strip()] = value.strip()
+    else:
+        raise RecordingError(f"{key}={path}: no column line (t,gx,gy,gz,...) in its header")
+    need = dict(_SCALES)
+    if any(c.startswith("a") for c in columns):
+        need["ascale"] = "g per accelerometer unit"
+    for name, what in need.items():
+        try:
+            ok = float(header[name]) > 0
+        except (KeyError, ValueError):
+            ok = False
+        if not ok:
+            got = f"{name},{header[name]}" if name in header else "no such line"
+            raise RecordingError(
+                f"{key}={path}: the header needs a line {name},<{what}, a number > 0> (got "
+                f"{got}); without it the samples' units are unknown"
+            )
+    return header

@@ -38,6 +38,7 @@ from src.formats.textio import load_yaml, numeric_array, rigid_transform
 __all__ = [
     "READOUT_KEYS",
     "camchain_block",
+    "camchain_block_of_topic",
     "camera_from_camchain",
     "kalibr_camchain_text",
     "read_camchain",
@@ -216,6 +217,25 @@ def camchain_block(camera: RsCamera, rostopic: str = "/cam0/image_raw") -> dict[
         node["readout_direction"] = camera.readout_direction
     node["rostopic"] = rostopic
     return node
+
+
+def camchain_block_of_topic(path: Path, doc: Mapping[str, Any], topic: str) -> str:
+    """The name of the block of camchain ``doc`` (read from ``path``) whose ``rostopic`` is
+    ``topic`` (Kalibr names the blocks ``cam0``, ``cam1``... and states each one's topic).
+
+    Raises:
+        RecordingError: no block, or several, has that ``rostopic`` (the blocks' topics listed).
+    """
+    found = [k for k, v in doc.items() if isinstance(v, dict) and v.get("rostopic") == topic]
+    if len(found) == 1:
+        return str(found[0])
+    have = ", ".join(f"{k}: {v.get('rostopic') if isinstance(v, dict) else None}"
+                     for k, v in doc.items())  # fmt: skip
+    what = "no block" if not found else f"{len(found)} blocks ({found})"
+    raise RecordingError(
+        f"{path}: {what} with rostopic {topic} (blocks: {have}); give image_topic=<the topic the "
+        "camchain calibrates> or calib=<the camchain of this topic>"
+    )
 
 
 def kalibr_camchain_text(blocks: Mapping[str, Mapping[str, Any]]) -> str:

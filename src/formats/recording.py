@@ -14,7 +14,11 @@ motion capture, no depth):
 - ``gcsv``: any video with a Gyroflow ``.gcsv`` gyro log beside it, reader
   ``src.data.video.recording``;
 - ``rosbag1``, ``rosbag2``, ``mcap``: a ROS 1 ``.bag``, a ROS 2 bag (sqlite3 ``.db3``) or an MCAP
-  file (read with ``rosbags``), reader ``src.data.rosbag.reader``.
+  file (read with ``rosbags``), reader ``src.data.rosbag.reader``;
+- ``description``: any other layout, described by a ``recording.yaml``
+  (``src.formats.description``), reader ``src.data.readers.description``.
+
+The registry of these readers is ``src.data.readers``.
 
 Frames are read with :meth:`Recording.read_frame` (image files, video decoding or bag
 messages, whatever the layout: its :class:`FrameSource`).
@@ -55,12 +59,13 @@ __all__ = [
     "RsCamera",
     "camera_from_calib",
     "check_camera_model",
+    "parse_T_cam_imu",
     "split_root",
     "truth_dir",
 ]
 
 BAG_FORMATS = ("rosbag1", "rosbag2", "mcap")
-FORMATS = ("tumrs", "euroc", "whu", "video", "gcsv", *BAG_FORMATS)
+FORMATS = ("tumrs", "euroc", "whu", "video", "gcsv", *BAG_FORMATS, "description")
 STAMP_ROWS = ("first", "middle", "exposure_start")
 DISTORTION_MODELS = {"radtan": (4, 5), "equidistant": (4,), "none": (0,)}
 
@@ -186,6 +191,9 @@ class Recording:
             gives the folder layouts one reading ``images``).
         info: what the reader found and decided, for the log and ``summary.json`` (the camera
             model, where the readout and the IMU axes came from, gaps between frames...).
+        estimate: what the recording leaves to ``python -m src.calibrate`` (``"readout"``,
+            ``"T_cam_imu"``: a description file's ``estimate``, ``src.formats.description``);
+            the camera's ``row_delay_s`` / ``T_cam_imu`` are then None.
     """
 
     root: Path
@@ -201,6 +209,7 @@ class Recording:
     truth: Path | None = None
     frames: FrameSource | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    estimate: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.frame_ns)
@@ -267,3 +276,28 @@ def check_camera_model(path: Path, name: str, model: str, coeffs: np.ndarray) ->
         raise RecordingError(
             f"{path}: {name} {model} distortion needs {want} coefficients, got {len(coeffs)}"
         )
+
+
+def parse_T_cam_imu(value: Any) -> np.ndarray:
+    """``T_cam_imu=`` as a ``(4, 4)`` rigid transform (a 4 x 4 or a 3 x 3 rotation, nested
+    lists), IMU points into the camera.
+
+    Raises:
+        RecordingError: not numeric, another shape, not a rotation.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise RecordingError(f"T_cam_imu={value!r}: not a 4 x 4 (or 3 x 3) matrix") from None
+    if arr.shape == (3, 3):
+        T = np.eye(4)
+        T[:3, :3] = arr
+    elif arr.shape == (4, 4):
+        T = arr
+    else:
+        raise RecordingError(f"T_cam_imu: must be 4 x 4 or 3 x 3, got shape {arr.shape}")
+    R = T[:3, :3]
+    if not (np.isfinite(T).all() and np.allclose(R @ R.T, np.eye(3), atol=1e-6)
+            and np.linalg.det(R) > 0 and np.allclose(T[3], [0, 0, 0, 1])):  # fmt: skip
+        raise RecordingError("T_cam_imu: must be a rigid transform (a rotation, last row 0 0 0 1)")
+    return T

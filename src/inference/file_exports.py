@@ -1,7 +1,6 @@
-"""The hooks of ``src.correct`` for camera files: the options of the video / bag readers
-(:func:`file_options`, passed on to ``src.data.recording.open_recording``) and the exports that
-write files of those kinds (:func:`export_files`: ``export=rosbag|rosbag1|rosbag2|mcap``,
-``src.inference.bag_export``, after the stream; ``export=video`` is encoded during it, by
+"""The hooks of ``src.correct`` for camera files: the exports that write files of those kinds
+(:func:`export_files`: ``export=rosbag|rosbag1|rosbag2|mcap``, ``src.inference.bag_export``,
+after the stream; ``export=video`` is encoded during it, by
 ``src.inference.video_export.CorrectedVideo``).
 """
 
@@ -11,36 +10,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from omegaconf import OmegaConf
-
 from src.formats.recording import Recording, RsCamera
 from src.inference.bag_export import BAG_EXPORTS, export_rosbag
 
-__all__ = ["FILE_EXPORTS", "FILE_OPTIONS", "export_files", "file_options"]
+__all__ = ["FILE_EXPORTS", "export_files"]
 
 FILE_EXPORTS = (*BAG_EXPORTS, "video")
-FILE_OPTIONS = (
-    "lens",
-    "gyro_log",
-    "imu_orientation",
-    "allow_stabilized",
-    "image_topic",
-    "imu_topic",
-    "camera_info_topic",
-    "T_cam_imu",
-)
-
-
-def file_options(cfg: Any) -> dict[str, Any]:
-    """The reader options of :data:`FILE_OPTIONS` set in ``cfg`` (conf/correct.yaml)."""
-    out = {}
-    for key in FILE_OPTIONS:
-        value = cfg.get(key)
-        if OmegaConf.is_config(value):
-            value = OmegaConf.to_container(value, resolve=True)
-        if value is not None:
-            out[key] = bool(value) if key == "allow_stabilized" else value
-    return out
 
 
 def export_files(

@@ -28,13 +28,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.prepare.images import ImageReadError, ImageSizeError
-from src.data.recording import open_recording
+from src.data.recording import open_input
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
 from src.evaluation.checkpoints import CheckpointError
 from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
-from src.inference.file_exports import export_files, file_options
+from src.inference.file_exports import export_files
 from src.inference.outdir import OutDirLock, check_out_dir, clear_outputs, prepare_out_dir
 from src.inference.outputs import (
     EXPORTS,
@@ -274,19 +274,7 @@ def _run_correct(cfg: DictConfig) -> dict[str, Any]:
     if bad:
         raise CorrectError(f"export: unknown {bad}, known {list(EXPORTS)}")
     opts = correct_options(cfg)
-    rec = open_recording(
-        cfg.input,
-        format=str(cfg.format),
-        calib=cfg.calib,
-        camera=str(cfg.camera),
-        row_delay_s=cfg.row_delay_s,
-        readout_s=cfg.readout_s,
-        timeshift_cam_imu_s=cfg.timeshift_cam_imu,
-        whu_layout=_plain(cfg.whu_layout),
-        require_row_delay=str(cfg.timing) != "estimate",
-        readout_direction=cfg.readout_direction,
-        **file_options(cfg),
-    )
+    rec = open_input(cfg, require_row_delay=str(cfg.timing) != "estimate")
     try:
         from src.calibration.timing import apply_timing  # timing=estimate|check (issue 18)
 

@@ -15,6 +15,7 @@ stamps are the first row's capture time unless the user says otherwise (``stamp_
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ import numpy as np
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import ImuSamples, Recording, RecordingError, split_root, truth_dir
 from src.formats.textio import read_table
+from src.formats.units import ACC_UNITS, GYRO_UNITS, unit_factor
 
 __all__ = ["euroc_paths", "find_camchain", "read_euroc_imu", "read_euroc_recording"]
 
@@ -67,12 +69,46 @@ def _frames(csv: Path, data: Path) -> tuple[np.ndarray, list[Path]]:
     return table.ns, files
 
 
+def _header_units(path: Path) -> tuple[float, float]:
+    """The factors to rad/s and m/s^2 of the units the header of ``imu0/data.csv`` states in
+    brackets (``w_RS_S_x [rad s^-1]``, ``[deg s^-1]``...; ``src.formats.units``); a column
+    without a bracket takes EuRoC's unit (ns, rad/s, m/s^2).
+
+    Raises:
+        RecordingError: a unit not in ``src.formats.units``, two units among the gyro (or the
+            accelerometer) columns, a time unit other than ns.
+    """
+    with path.open("r", encoding="utf-8", errors="replace") as f:
+        head = f.readline().strip()
+    if not head.startswith("#"):
+        return 1.0, 1.0
+    units = [m.group(1) if (m := re.search(r"\[([^\]]*)\]", c)) else None
+             for c in head[1:].split(",")]  # fmt: skip
+    units += [None] * (7 - len(units))
+    if units[0] not in (None, "ns"):
+        raise RecordingError(f"{path}:1: timestamp unit [{units[0]}]: EuRoC stamps are [ns]")
+    out = []
+    for cols, table, default in ((units[1:4], GYRO_UNITS, "rad/s"), (units[4:7], ACC_UNITS,
+                                                                     "m/s^2")):  # fmt: skip
+        where = f"{path}:1 (header)"
+        factors = {unit_factor(table, u if u is not None else default, where) for u in cols}
+        if len(factors) > 1:
+            raise RecordingError(f"{where}: the columns of one sensor in different units {cols}")
+        out.append(factors.pop())
+    return out[0], out[1]
+
+
 def read_euroc_imu(path: Path) -> ImuSamples:
-    """``imu0/data.csv``: ``ns, wx, wy, wz, ax, ay, az`` (rad/s, m/s^2), strictly increasing,
-    finite; errors name the file and line."""
+    """``imu0/data.csv``: ``ns, wx, wy, wz, ax, ay, az`` in the units its header states (EuRoC's
+    rad/s, m/s^2 when it states none; :func:`_header_units`), strictly increasing, finite;
+    errors name the file and line."""
+    gyro_scale, acc_scale = _header_units(path)
     table = read_table(path, 7, delimiter=",", error_cls=RecordingError)
     return ImuSamples(
-        ns=table.ns, gyro=table.values[:, :3].copy(), acc=table.values[:, 3:].copy(), source=path
+        ns=table.ns,
+        gyro=table.values[:, :3] * gyro_scale,
+        acc=table.values[:, 3:] * acc_scale,
+        source=path,
     )
 
 

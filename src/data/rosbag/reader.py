@@ -9,7 +9,8 @@ kinds and messages are ``src.formats.rosbag``), with ``rosbags`` (pure Python, n
   A frame's stamp is its first row's capture time (``stamp_row=first``, as Kalibr and the ROS
   camera drivers write it) unless ``stamp_row=`` says otherwise.
 - **Calibration**: ``calib=<Kalibr camchain>`` (the block whose ``rostopic`` is the image topic,
-  else ``camera=``), by default the one ``*camchain*.yaml`` beside the bag; else the bag's
+  as Kalibr writes it; none matching is refused), by default the one ``*camchain*.yaml`` beside
+  the bag; else the bag's
   ``CameraInfo`` (the topic ``<image namespace>/camera_info``, or the only ``CameraInfo`` topic)
   with ``T_cam_imu=`` for the camera-IMU rotation and ``readout_s=`` / ``row_delay_s=`` for the
   readout.
@@ -29,7 +30,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from src.data.frames import FrameReadError
-from src.formats.kalibr import camera_from_camchain, read_camchain
+from src.formats.kalibr import camchain_block_of_topic, camera_from_camchain, read_camchain
 from src.formats.recording import (
     ImuSamples,
     Recording,
@@ -282,7 +283,6 @@ def read_bag_recording(
     imu_topic: str | None = None,
     camera_info_topic: str | None = None,
     calib: str | Path | None = None,
-    camera: str = "cam0",
 ) -> Recording:
     """Read a ROS 1 / ROS 2 / MCAP bag (see the module docstring).
 
@@ -317,8 +317,7 @@ def read_bag_recording(
         chain = Path(calib).expanduser() if calib else _find_camchain(path)
         if chain is not None:
             doc = read_camchain(chain)
-            block = next((k for k, v in doc.items() if isinstance(v, dict)
-                          and v.get("rostopic") == img_topic), camera)  # fmt: skip
+            block = camchain_block_of_topic(chain, doc, img_topic)
             cam = camera_from_camchain(chain, doc, block)
             info["calibration"] = f"{block} of {chain}"
         else:

@@ -35,6 +35,7 @@ import numpy as np
 from src.data.prepare.rectify import scale_intrinsics
 from src.data.video.frames import VideoFrames, frame_gaps, index_video
 from src.data.video.telemetry import Telemetry, read_telemetry
+from src.formats.gcsv import read_gcsv_header
 from src.formats.imu_orientation import (
     CAMERA_IMU_ORIENTATIONS,
     GYROFLOW_AXES,
@@ -44,28 +45,19 @@ from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.lens_profile import check_aspect, read_lens_profile
 from src.formats.recording import ImuSamples, Recording, RecordingError, RsCamera, truth_dir
 from src.formats.sensor import line_delay_s
+from src.formats.video import find_gyro_log
 
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "VIDEO_SUFFIXES",
     "camera_orientation",
     "check_stabilization",
-    "find_gyro_log",
+    "lens_or_camchain_camera",
     "read_video_recording",
     "stabilized",
 ]
 
-VIDEO_SUFFIXES = (".mp4", ".mov", ".m4v", ".mkv", ".avi", ".360", ".insv", ".lrv")
 _NOT_STABILIZED = ("N", "NA", "N/A", "OFF", "")
-
-
-def find_gyro_log(video: Path) -> Path | None:
-    """``<video stem>.gcsv`` beside the video (Gyroflow's sidecar convention), or None."""
-    for cand in (video.with_suffix(".gcsv"), video.with_suffix(".GCSV")):
-        if cand.is_file():
-            return cand
-    return None
 
 
 def check_stabilization(tel: Telemetry, allow: bool, gcsv: bool = False) -> Any:
@@ -129,7 +121,7 @@ def camera_orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tupl
     return orientation_matrix(spec), f"the {tel.camera} {tel.model} row of the axis table ({spec})"
 
 
-def _camera(
+def lens_or_camchain_camera(
     path: Path,
     size: tuple[int, int],
     lens: str | Path | None,
@@ -205,6 +197,8 @@ def read_video_recording(
     gcsv = log_path is not None
     if gcsv and not log_path.is_file():
         raise RecordingError(f"gyro_log={log_path}: file not found")
+    if gcsv:
+        read_gcsv_header(log_path)
     tel = read_telemetry(log_path if gcsv else path)
     info: dict[str, Any] = {
         "video": str(path),
@@ -220,7 +214,7 @@ def read_video_recording(
             "only a top-to-bottom readout is supported (rotate the video so that it reads top "
             "to bottom)"
         )
-    cam, profile = _camera(path, index.size, lens, calib, camera)
+    cam, profile = lens_or_camchain_camera(path, index.size, lens, calib, camera)
     if cam.T_cam_imu is not None and not imu_orientation:
         T = np.asarray(cam.T_cam_imu, dtype=np.float64)
         orient_source = f"{camera}.T_cam_imu in {cam.source.name}"

@@ -28,6 +28,7 @@ import numpy as np
 import telemetry_parser
 
 from src.formats.recording import RecordingError
+from src.formats.video import mp4_truncation
 
 __all__ = ["Telemetry", "read_telemetry"]
 
@@ -110,6 +111,8 @@ def _parse(path: Path) -> tuple[telemetry_parser.Parser, list[dict], list[dict]]
     except FileNotFoundError:
         raise RecordingError(f"{path}: file not found") from None
     except (OSError, ValueError, RuntimeError) as err:
+        if (cut := mp4_truncation(path)) is not None:
+            raise RecordingError(f"{path}: the file is cut short: {cut}") from None
         raise RecordingError(
             f"{path}: no gyroscope data: telemetry-parser finds no motion metadata in it ({err}); "
             "a video without an embedded gyro needs a Gyroflow .gcsv log beside it "
