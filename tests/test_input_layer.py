@@ -32,8 +32,9 @@ PHONE = ROOT / "samples" / "phone-cc9pro-car"
 def sims(tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("input_layer")
     return {
-        fmt: record_dataset(base / fmt, seqs=(1,), frames=4, seed=5, raw_resolution=RAW, fmt=fmt,
-                            progress=False)[0]  # fmt: skip
+        fmt: record_dataset(
+            base / fmt, seqs=(1,), frames=4, seed=5, raw_resolution=RAW, fmt=fmt, progress=False
+        )[0]
         for fmt in ("euroc", "tumrs", "whu", "mcap", "gcsv")
     }
 
@@ -56,13 +57,23 @@ def test_registry_lists_every_layout_once():
 
 def test_every_input_key_is_accepted_by_both_commands_with_one_meaning(sims, tmp_path):
     given = {
-        "format": "euroc", "calib": "/x/camchain.yaml", "camera": "cam1", "row_delay_s": "1e-5",
-        "readout_s": "0.02", "timeshift_cam_imu": "0.004", "readout_direction": "bottom_to_top",
-        "T_cam_imu": "[[0,1,0],[-1,0,0],[0,0,1]]", "whu_layout": "/x/layout.yaml",
-        "image_topic": "/cam1/image_raw", "imu_topic": "/imu1", "camera_info_topic": "/ci",
-        "lens": "/x/lens.json", "imu_orientation": "YxZ", "allow_stabilized": "true",
+        "format": "euroc",
+        "calib": "/x/camchain.yaml",
+        "camera": "cam1",
+        "row_delay_s": "1e-5",
+        "readout_s": "0.02",
+        "timeshift_cam_imu": "0.004",
+        "readout_direction": "bottom_to_top",
+        "T_cam_imu": "[[0,1,0],[-1,0,0],[0,0,1]]",
+        "whu_layout": "/x/layout.yaml",
+        "image_topic": "/cam1/image_raw",
+        "imu_topic": "/imu1",
+        "camera_info_topic": "/ci",
+        "lens": "/x/lens.json",
+        "imu_orientation": "YxZ",
+        "allow_stabilized": "true",
         "gyro_log": "/x/log.gcsv",
-    }  # fmt: skip
+    }
     assert set(given) == set(input_defaults())  # a new reader's key is added here too
     overrides = [f"{k}={v}" for k, v in given.items()]
     seen = [input_options(_cfg(c, tmp_path, overrides)) for c in ("correct", "calibrate")]
@@ -76,13 +87,18 @@ def test_every_input_key_is_accepted_by_both_commands_with_one_meaning(sims, tmp
         ("mcap", ["image_topic=/cam0/image_raw", "readout_direction=bottom_to_top"]),
         ("gcsv", [f"lens={sims['gcsv'] / 'lens.json'}", "imu_orientation=xyZ"]),
     ):
-        recs = [open_input(_cfg(c, tmp_path, [f"input={sims[fmt]}", *extra]), False)
-                for c in ("correct", "calibrate")]  # fmt: skip
+        recs = [
+            open_input(_cfg(c, tmp_path, [f"input={sims[fmt]}", *extra]), False)
+            for c in ("correct", "calibrate")
+        ]
         a, b = (r.camera for r in recs)
         assert recs[0].format == recs[1].format == fmt
         np.testing.assert_array_equal(a.T_cam_imu, b.T_cam_imu)
         assert (a.row_delay_s, a.timeshift_cam_imu_s, a.readout_direction) == (
-            b.row_delay_s, b.timeshift_cam_imu_s, b.readout_direction)  # fmt: skip
+            b.row_delay_s,
+            b.timeshift_cam_imu_s,
+            b.readout_direction,
+        )
         np.testing.assert_array_equal(recs[0].frame_ns, recs[1].frame_ns)
         for r in recs:
             r.close()
@@ -93,8 +109,16 @@ def test_calibrate_takes_the_options_it_refused_before(sims, tmp_path):
     """The issue's first failure: src.calibrate input=<video> lens=... said 'lens' is not in
     struct; it now reaches the reader (which finds 4 frames too few to calibrate)."""
     seq = sims["gcsv"]
-    cfg = _cfg("calibrate", tmp_path, [f"input={seq / 'seq1.mp4'}", f"lens={seq / 'lens.json'}",
-                                       f"out_dir={tmp_path / 'cal'}", "progress=false"])  # fmt: skip
+    cfg = _cfg(
+        "calibrate",
+        tmp_path,
+        [
+            f"input={seq / 'seq1.mp4'}",
+            f"lens={seq / 'lens.json'}",
+            f"out_dir={tmp_path / 'cal'}",
+            "progress=false",
+        ],
+    )
     with pytest.raises(UserError, match=r"seq1\.mp4: 4 frames; the calibration needs") as err:
         calibrate(cfg)
     assert "lens" not in str(err.value)
@@ -144,17 +168,27 @@ def _described(euroc: Path, root: Path, **changes) -> Path:
     for n, path in enumerate(rec.images, start=1):
         shutil.copy(path, root / "frames" / f"frame-{n}.png")
     (root / "times.txt").write_text("".join(f"{t / 1e9:.9f}\n" for t in rec.frame_ns))
-    rows = [",".join([*(repr(float(x)) for x in g), f"{t / 1e9:.9f}"])
-            for t, g in zip(rec.imu.ns, np.degrees(rec.imu.gyro), strict=True)]  # fmt: skip
+    rows = [
+        ",".join([*(repr(float(x)) for x in g), f"{t / 1e9:.9f}"])
+        for t, g in zip(rec.imu.ns, np.degrees(rec.imu.gyro), strict=True)
+    ]
     (root / "gyro.csv").write_text("wx,wy,wz,t\n" + "\n".join(rows) + "\n")
     doc = {
         "frames": "frames/frame-{n}.png",
         "frame_times": {"file": "times.txt", "unit": "s", "row": "number"},
-        "gyro": {"file": "gyro.csv", "columns": [0, 1, 2], "time_column": 3, "unit": "deg/s",
-                 "time_unit": "s", "skip_rows": 1},  # fmt: skip
-        "camera": {"intrinsics": rec.camera.intrinsics.tolist(),
-                   "distortion_model": rec.camera.distortion_model,
-                   "distortion": rec.camera.distortion.tolist()},  # fmt: skip
+        "gyro": {
+            "file": "gyro.csv",
+            "columns": [0, 1, 2],
+            "time_column": 3,
+            "unit": "deg/s",
+            "time_unit": "s",
+            "skip_rows": 1,
+        },
+        "camera": {
+            "intrinsics": rec.camera.intrinsics.tolist(),
+            "distortion_model": rec.camera.distortion_model,
+            "distortion": rec.camera.distortion.tolist(),
+        },
         "T_cam_imu": rec.camera.T_cam_imu.tolist(),
         "readout_s": float(rec.camera.row_delay_s * (RAW[1] - 1)),
     }
@@ -178,13 +212,15 @@ def test_description_file_reads_the_recording_it_describes(sims, tmp_path):
 
 
 def test_description_estimate_is_said_and_refused_by_correct(sims, tmp_path):
-    root = _described(sims["euroc"], tmp_path / "phone", T_cam_imu="estimate",
-                      readout_s="estimate")  # fmt: skip
+    root = _described(sims["euroc"], tmp_path / "phone", T_cam_imu="estimate", readout_s="estimate")
     rec = open_recording(root, require_row_delay=False)
     assert rec.estimate == ("T_cam_imu", "readout")
     assert rec.camera.T_cam_imu is None and rec.camera.row_delay_s is None
-    with pytest.raises(RecordingError, match=r"recording\.yaml says T_cam_imu and readout: "
-                                             r"estimate; .*python -m src\.calibrate"):  # fmt: skip
+    with pytest.raises(
+        RecordingError,
+        match=r"recording\.yaml says T_cam_imu and readout: "
+        r"estimate; .*python -m src\.calibrate",
+    ):
         open_recording(root)
     # what the user gives replaces the estimate
     rec = open_recording(root, readout_s=0.02, T_cam_imu=np.eye(4).tolist())
@@ -205,8 +241,11 @@ def test_the_phone_sample_opens_with_no_option():
 
 def _expect_refused(tmp_path, monkeypatch, capsys, root: Path, pattern: str) -> None:
     out = tmp_path / "out"
-    code = run_app("correct", [f"input={root}", f"out_dir={out}", "method=gyro",
-                               f"hydra.run.dir={tmp_path / 'hydra'}"], monkeypatch)  # fmt: skip
+    code = run_app(
+        "correct",
+        [f"input={root}", f"out_dir={out}", "method=gyro", f"hydra.run.dir={tmp_path / 'hydra'}"],
+        monkeypatch,
+    )
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
     assert code == USER_ERROR_EXIT and len(err) == 1, err
     import re
@@ -217,14 +256,28 @@ def _expect_refused(tmp_path, monkeypatch, capsys, root: Path, pattern: str) -> 
 
 BAD_DESCRIPTIONS = {
     "unknown_key": ({"colour": "yes"}, r"recording\.yaml: unknown key\(s\) \['colour'\]"),
-    "no_frames_folder": ({"frames": "pictures/frame-{n}.png"},
-                         r"recording\.yaml: frames: folder .*pictures not found"),
-    "unit": ({"gyro": {"file": "gyro.csv", "columns": [0, 1, 2], "time_column": 3,
-                       "unit": "rpm", "time_unit": "s", "skip_rows": 1}},
-             r"recording\.yaml: gyro\.unit: unit 'rpm' is not one of \['rad/s'"),
-    "time_unit": ({"frame_times": {"file": "times.txt", "unit": "min"}},
-                  r"recording\.yaml: frame_times\.unit: unit 'min' is not one of"),
-}  # fmt: skip
+    "no_frames_folder": (
+        {"frames": "pictures/frame-{n}.png"},
+        r"recording\.yaml: frames: folder .*pictures not found",
+    ),
+    "unit": (
+        {
+            "gyro": {
+                "file": "gyro.csv",
+                "columns": [0, 1, 2],
+                "time_column": 3,
+                "unit": "rpm",
+                "time_unit": "s",
+                "skip_rows": 1,
+            }
+        },
+        r"recording\.yaml: gyro\.unit: unit 'rpm' is not one of \['rad/s'",
+    ),
+    "time_unit": (
+        {"frame_times": {"file": "times.txt", "unit": "min"}},
+        r"recording\.yaml: frame_times\.unit: unit 'min' is not one of",
+    ),
+}
 
 
 @pytest.mark.parametrize("case", [*BAD_DESCRIPTIONS, "short_times", "gyro_text"])
@@ -251,17 +304,30 @@ def test_camchain_block_must_match_the_topic(sims, tmp_path, monkeypatch, capsys
     doc = yaml.safe_load(chain.read_text())
     doc["cam0"]["rostopic"] = "/cam9/image_raw"
     chain.write_text(yaml.safe_dump(doc))
-    _expect_refused(tmp_path, monkeypatch, capsys, seq,
-                    r"camchain-imucam\.yaml: no block with rostopic /cam0/image_raw \(blocks: "
-                    r"cam0: /cam9/image_raw\); give image_topic=")  # fmt: skip
+    _expect_refused(
+        tmp_path,
+        monkeypatch,
+        capsys,
+        seq,
+        r"camchain-imucam\.yaml: no block with rostopic /cam0/image_raw \(blocks: "
+        r"cam0: /cam9/image_raw\); give image_topic=",
+    )
 
 
 def test_imu_orientation_must_be_three_axis_letters(sims, tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
     seq = sims["gcsv"]
-    code = run_app("correct", [f"input={seq / 'seq1.mp4'}", f"lens={seq / 'lens.json'}",
-                               "imu_orientation=XYW", f"out_dir={out}",
-                               f"hydra.run.dir={tmp_path / 'hydra'}"], monkeypatch)  # fmt: skip
+    code = run_app(
+        "correct",
+        [
+            f"input={seq / 'seq1.mp4'}",
+            f"lens={seq / 'lens.json'}",
+            "imu_orientation=XYW",
+            f"out_dir={out}",
+            f"hydra.run.dir={tmp_path / 'hydra'}",
+        ],
+        monkeypatch,
+    )
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
     assert code == USER_ERROR_EXIT and len(err) == 1
     assert "imu_orientation='XYW': give three letters" in err[0] and not out.exists()
@@ -296,12 +362,18 @@ def _gcsv_with(sims, tmp_path: Path, edit) -> tuple[Path, Path]:
 
 def test_gcsv_messages_name_the_real_cause(sims, tmp_path):
     video, lens = _gcsv_with(sims, tmp_path / "a", lambda s: s.replace("tscale,0.000000001\n", ""))
-    with pytest.raises(RecordingError, match=r"seq1\.gcsv: the header needs a line tscale,"
-                                             r"<seconds per time unit.*no such line"):  # fmt: skip
+    with pytest.raises(
+        RecordingError,
+        match=r"seq1\.gcsv: the header needs a line tscale,"
+        r"<seconds per time unit.*no such line",
+    ):
         open_recording(video, lens=lens)
     video, lens = _gcsv_with(sims, tmp_path / "b", lambda s: "garbage\n" + s.split("\n", 1)[1])
-    with pytest.raises(RecordingError, match=r"seq1\.gcsv: not a Gyroflow \.gcsv log: line 1 "
-                                             r"is 'garbage'"):  # fmt: skip
+    with pytest.raises(
+        RecordingError,
+        match=r"seq1\.gcsv: not a Gyroflow \.gcsv log: line 1 "
+        r"is 'garbage'",
+    ):
         open_recording(video, lens=lens)
 
 
@@ -309,9 +381,10 @@ def test_truncated_moov_first_video_says_it_is_cut_short(sims, tmp_path):
     import av
 
     fast = tmp_path / "fast.mp4"
-    with av.open(str(sims["gcsv"] / "seq1.mp4")) as src, av.open(
-        str(fast), "w", options={"movflags": "faststart"}
-    ) as dst:
+    with (
+        av.open(str(sims["gcsv"] / "seq1.mp4")) as src,
+        av.open(str(fast), "w", options={"movflags": "faststart"}) as dst,
+    ):
         stream = dst.add_stream_from_template(src.streams.video[0])
         for packet in src.demux(src.streams.video[0]):
             if packet.dts is not None:
@@ -321,8 +394,11 @@ def test_truncated_moov_first_video_says_it_is_cut_short(sims, tmp_path):
     assert data[36:40] == b"moov"  # ftyp (32 bytes), then the index
     cut = tmp_path / "cut.mp4"
     cut.write_bytes(data[: len(data) * 2 // 3])
-    with pytest.raises(RecordingError, match=r"cut\.mp4: the file is cut short: its 'mdat' box "
-                                             r"at byte \d+ declares \d+ bytes"):  # fmt: skip
+    with pytest.raises(
+        RecordingError,
+        match=r"cut\.mp4: the file is cut short: its 'mdat' box "
+        r"at byte \d+ declares \d+ bytes",
+    ):
         open_recording(cut, lens=sims["gcsv"] / "lens.json")
 
 
@@ -332,6 +408,9 @@ def test_mcap_folder_without_its_data_file(sims, tmp_path):
     (bag,) = [p for p in seq.iterdir() if p.is_dir() and (p / "metadata.yaml").is_file()]
     for f in bag.glob("*.mcap"):
         f.unlink()
-    with pytest.raises(RecordingError, match=r"a ROS 2 bag folder \(mcap storage\) whose "
-                                             r"metadata\.yaml lists \[.*\.mcap'\]; missing"):  # fmt: skip
+    with pytest.raises(
+        RecordingError,
+        match=r"a ROS 2 bag folder \(mcap storage\) whose "
+        r"metadata\.yaml lists \[.*\.mcap'\]; missing",
+    ):
         open_recording(seq)
