@@ -1,4 +1,4 @@
-"""Videos in and out: the real GoPro clip ``../shared/data/real/karma.mp4`` (telemetry-parser's
+"""Videos in and out: the real GoPro clip ``samples/karma.mp4`` (telemetry-parser's
 units, the HERO5 Black row of the IMU axis table measured on it, frames and times), a simulated
 video + Gyroflow ``.gcsv`` (``python -m src.simulate format=gcsv``) corrected to the EuRoC frames,
 ``export=video``, and every bad video input of issue 17.
@@ -32,7 +32,7 @@ from src.sim.writers import write_sim_video
 from tests.conftest import ROOT
 from tests.conftest import correct_run as run
 
-REAL = ROOT.parent / "shared" / "data" / "real"
+REAL = ROOT / "samples"
 KARMA = REAL / "karma.mp4"
 LENS = REAL / "gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json"
 needs_karma = pytest.mark.skipif(not KARMA.is_file(), reason=f"{KARMA} is not here")

@@ -414,3 +414,65 @@ def test_mcap_folder_without_its_data_file(sims, tmp_path):
         r"metadata\.yaml lists \[.*\.mcap'\]; missing",
     ):
         open_recording(seq)
+
+
+# ------------------------------------------------------------------------------- round trips
+# about 30 s each on 2 shared cores (a calibration), so all slow
+ROUND_TRIP = {
+    "mcap": [pytest.mark.slow],
+    "euroc": [pytest.mark.slow],
+    "rosbag1": [pytest.mark.slow],
+    "gcsv": [pytest.mark.slow],
+}
+
+
+@pytest.mark.parametrize("fmt", [pytest.param(f, marks=m) for f, m in ROUND_TRIP.items()])
+def test_calibrate_camchain_reads_back_in_both_commands(tmp_path, fmt):
+    """src.calibrate's camchain names its block and rostopic as Kalibr does, and src.correct and
+    src.calibrate read it back with calib=<it> (their own opening of the recording)."""
+    seq = record_dataset(tmp_path / "sim", seqs=(1,), frames=12, seed=4, preset="rotation",
+                         raw_resolution=(320, 256), fmt=fmt, progress=False, readout_s=0.02,
+                         imu={"time_offset_s": 0.004})[0]  # fmt: skip
+    lens = [f"lens={seq / 'lens.json'}"] if fmt == "gcsv" else []
+    out = tmp_path / "cal"
+    cfg = _cfg("calibrate", tmp_path, [f"input={seq}", f"out_dir={out}", "progress=false", *lens])
+    res = calibrate(cfg)
+    chain = yaml.safe_load((out / "camchain-imucam.yaml").read_text())
+    assert list(chain) == ["cam0"] and chain["cam0"]["rostopic"] == "/cam0/image_raw"
+    for command in ("correct", "calibrate"):
+        c = _cfg(command, tmp_path, [f"input={seq}", f"calib={out / 'camchain-imucam.yaml'}"])
+        rec = open_input(c)
+        assert rec.camera.timeshift_cam_imu_s == pytest.approx(res["timeshift_cam_imu_s"])
+        assert rec.camera.row_delay_s == pytest.approx(res["line_delay_s"])
+        rec.close()
+
+
+def test_image_topic_picks_the_camchain_block_of_its_topic(tmp_path):
+    """A two-camera bag: each image_topic= gets the block whose rostopic is that topic (not
+    cam0 by default); a camchain without the topic is refused."""
+    from tests.test_correct_bags import _bag
+
+    stamps = [10**9 + k * 50_000_000 for k in range(3)]
+    imu = [10**9 + k * 5_000_000 for k in range(40)]
+    folder = tmp_path / "rig"
+    folder.mkdir()
+    bag = _bag(folder / "two.bag", "rosbag1", {"/a/image": stamps, "/b/image": stamps}, imu)
+    block = (
+        "  camera_model: pinhole\n  intrinsics: [{f}, {f}, 5, 4]\n  distortion_model: none\n"
+        "  distortion_coeffs: []\n  resolution: [10, 8]\n"
+        "  T_cam_imu: [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]\n  line_delay: 0.0001\n"
+        "  rostopic: {topic}\n"
+    )
+    chain = folder / "camchain-imucam.yaml"
+    chain.write_text("cam0:\n" + block.format(f=10, topic="/a/image") + "cam1:\n"
+                     + block.format(f=20, topic="/b/image"))  # fmt: skip
+    for topic, f in (("/a/image", 10), ("/b/image", 20)):
+        rec = open_recording(bag, image_topic=topic)
+        assert rec.camera.intrinsics[0] == f and rec.info["calibration"].startswith(
+            f"cam{f // 10 - 1} of"
+        )
+        rec.close()
+    chain.write_text("cam0:\n" + block.format(f=10, topic="/a/image"))
+    with pytest.raises(RecordingError, match=r"camchain-imucam\.yaml: no block with rostopic "
+                                             r"/b/image \(blocks: cam0: /a/image\)"):  # fmt: skip
+        open_recording(bag, image_topic="/b/image")

@@ -67,14 +67,15 @@ def camera_imu_gcsv_text(
     return gcsv_text(t_ns, np.asarray(gyro) @ R.T, np.asarray(acc) @ R.T, readout_s)
 
 
-_MAGIC = "GYROFLOW IMU LOG"
+_MAGIC = ("GYROFLOW IMU LOG", "CAMERA IMU LOG")  # the spec allows either first line
 _SCALES = {"tscale": "seconds per time unit", "gscale": "rad/s per gyro unit"}
 
 
 def read_gcsv_header(path: Path, key: str = "gyro_log") -> dict[str, str]:
     """The ``key,value`` header of a ``.gcsv`` (up to its column line), checked before
-    telemetry-parser reads it: the magic first line, the column line, ``tscale`` and
-    ``gscale`` as numbers > 0 (``ascale`` too when the log has accelerometer columns).
+    telemetry-parser reads it: the first line (``GYROFLOW IMU LOG`` or ``CAMERA IMU LOG``), the
+    column line, ``tscale`` and ``gscale`` as numbers > 0 (``ascale`` too when the log has
+    accelerometer columns).
 
     Raises:
         RecordingError: any of those missing or malformed (the file and the line named).
@@ -84,9 +85,10 @@ def read_gcsv_header(path: Path, key: str = "gyro_log") -> dict[str, str]:
             lines = [f.readline().strip() for _ in range(64)]
     except OSError as err:
         raise RecordingError(f"{key}={path}: cannot be read ({err})") from None
-    if lines[0] != _MAGIC:
+    if lines[0] not in _MAGIC:
         raise RecordingError(
-            f"{key}={path}: not a Gyroflow .gcsv log: line 1 is {lines[0][:40]!r}, not {_MAGIC!r}"
+            f"{key}={path}: not a Gyroflow .gcsv log: line 1 is {lines[0][:40]!r}, not "
+            f"{' or '.join(repr(m) for m in _MAGIC)}"
         )
     header: dict[str, str] = {}
     for line in lines[1:]:

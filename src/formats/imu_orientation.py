@@ -28,7 +28,7 @@ __all__ = [
 
 CAMERA_IMU_ORIENTATIONS: dict[tuple[str, str], str] = {
     # telemetry-parser's HERO5 axes are (up, right, forward); the up axis and the pan's sign are
-    # measured on ../shared/data/real/karma.mp4, right / forward follow from the parser's axis
+    # measured on samples/karma.mp4, right / forward follow from the parser's axis
     # names and its HERO6 rule (docs/formats.md "Action cameras"; tests/data/test_video.py)
     ("GoPro", "HERO5 Black"): "YxZ",
 }

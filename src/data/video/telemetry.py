@@ -1,7 +1,7 @@
 """The gyroscope, accelerometer and camera facts a video file (or a Gyroflow ``.gcsv`` log)
 carries, read with Gyroflow's ``telemetry-parser`` (never parsed by hand here).
 
-What telemetry-parser 0.3 gives (measured on ../shared/data/real/karma.mp4 and on ``.gcsv`` files
+What telemetry-parser 0.3 gives (measured on samples/karma.mp4 and on ``.gcsv`` files
 written by ``src.formats.gcsv``; tests/data/test_video.py):
 
 - ``Parser(path).normalized_imu()``: one dict per sample, ``timestamp_ms`` (ms from the first
