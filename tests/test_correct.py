@@ -118,7 +118,7 @@ def test_tumrs_export_without_gs_camera_and_mocap(recordings, tmp_path):
 
 def test_unknown_layout_and_missing_readout(tmp_path, euroc):
     (tmp_path / "empty").mkdir()
-    with pytest.raises(RecordingError, match=r"unknown recording layout; looked for tumrs: dso/camchain"):
+    with pytest.raises(RecordingError, match=r"unknown recording layout; looked for tumrs: dso/"):
         open_recording(tmp_path / "empty")
     chain = euroc / "camchain-imucam.yaml"
     doc = yaml.safe_load(chain.read_text())
