@@ -239,6 +239,26 @@ def test_the_phone_sample_opens_with_no_option():
     assert rec.imu.ns[0] < rec.frame_ns[0] and rec.imu.ns[-1] > rec.frame_ns[-1]
 
 
+@pytest.mark.skipif(not PHONE.is_dir(), reason="samples/phone-cc9pro-car is not here")
+def test_the_phone_sample_is_corrected_with_no_other_option(tmp_path):
+    from tests.conftest import correct_run
+
+    out = tmp_path / "out"
+    s = correct_run(tmp_path, [f"input={PHONE}", "method=gyro", f"out_dir={out}", "max_frames=3"])
+    assert s["frames_written"] == 3
+    assert s["timing"]["row_delay_source"] == "readout_s 31.641 ms in recording.yaml"
+    assert s["timing"]["timeshift_cam_imu_s"] == -0.002649
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not PHONE.is_dir(), reason="samples/phone-cc9pro-car is not here")
+def test_the_phone_sample_is_calibrated_with_no_other_option(tmp_path):
+    out = tmp_path / "cal"
+    res = calibrate(_cfg("calibrate", tmp_path, [f"input={PHONE}", f"out_dir={out}",
+                                                 "progress=false", "frames=30"]))  # fmt: skip
+    assert (out / "camchain-imucam.yaml").is_file() and res["line_delay_s"] > 0
+
+
 def _expect_refused(tmp_path, monkeypatch, capsys, root: Path, pattern: str) -> None:
     out = tmp_path / "out"
     code = run_app(
