@@ -9,5 +9,8 @@ the same facts from here (``docs/formats.md``, ``docs/conventions.md``):
 - :mod:`src.formats.processed`: facts of the processed layout the networks depend on (pose scale,
   IMU channels per sensor setting, the image-size multiple);
 - :mod:`src.formats.textio`: the text tables of raw recordings (IMU, poses, frame lists);
-- :mod:`src.formats.whu`: the configurable layout of WHU-style recordings.
+- :mod:`src.formats.whu`: the configurable layout of WHU-style recordings;
+- :mod:`src.formats.description`: the description file ``recording.yaml`` of any other layout,
+  :mod:`src.formats.units`: the units a file may state, :mod:`src.formats.video`: video
+  container facts checked before decoding.
 """
