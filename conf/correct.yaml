@@ -44,8 +44,8 @@ autocast: null
 # networks)
 threads: null
 
-# the timing used: stated (the calibration / the input keys' overrides readout_s=...) | estimate (python -m src.calibrate
-# on the recording first, its estimate replaces them) | check (estimate on a few windows, warn
+# the timing used: stated (the calibration / the input keys' overrides, readout_s=...) |
+# estimate (python -m src.calibrate on the recording first, its estimate replaces them) | check (estimate on a few windows, warn
 # when the stated values are > 3 sigma off) | auto (check when it costs <= 10% of the run, else
 # stated); docs/calibration.md
 timing: auto
