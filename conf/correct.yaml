@@ -45,9 +45,9 @@ autocast: null
 threads: null
 
 # the timing used: stated (the calibration / the input keys' overrides, readout_s=...) |
-# estimate (python -m src.calibrate on the recording first, its estimate replaces them) | check (estimate on a few windows, warn
-# when the stated values are > 3 sigma off) | auto (check when it costs <= 10% of the run, else
-# stated); docs/calibration.md
+# estimate (python -m src.calibrate on the recording first, its estimate replaces them) | check
+# (estimate on a few windows, warn when the stated values are > 3 sigma off) | auto (check when
+# it costs <= 10% of the run, else stated); docs/calibration.md
 timing: auto
 # settings of the estimate (keys of conf/calibrate.yaml) and of the check (check_windows,
 # check_frames, check_sigmas, check_budget), e.g. calibration.offset_range_s=0.2
