@@ -30,7 +30,9 @@ T_cam_imu: yXz                    # 4 x 4 / 3 x 3 (IMU points into the camera), 
 readout_s: estimate               # seconds, first row to last, or estimate
 ```
 
-Every table (``frame_times``, ``gyro``, ``accelerometer``) also takes ``delimiter`` (default:
+``T_cam_imu`` and ``readout_s`` may be left out when the camera's camchain / lens profile
+states them (a camera without them then has none: the commands ask for them). Every table
+(``frame_times``, ``gyro``, ``accelerometer``) also takes ``delimiter`` (default:
 any run of commas and white space) and ``skip_rows`` (lines skipped at the top, default 0;
 lines starting with ``#`` are always skipped). Optional top-level keys: ``readout_direction``
 (``top_to_bottom``), ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``; default 0, said so).
@@ -252,11 +254,7 @@ def read_description(path: str | Path) -> Description:
     path = Path(path).expanduser()
     doc = load_yaml(path, RecordingError)
     doc = _check_keys(
-        path,
-        "the description",
-        doc,
-        _KEYS,
-        ("frames", "frame_times", "gyro", "camera", "T_cam_imu", "readout_s"),
+        path, "the description", doc, _KEYS, ("frames", "frame_times", "gyro", "camera")
     )
     if not isinstance(doc["frames"], str) or not doc["frames"]:
         raise RecordingError(f"{path}: frames must be a pattern, a glob or a video file name")
@@ -287,15 +285,15 @@ def read_description(path: str | Path) -> Description:
         node = {"time_column": gyro.time_column, "time_unit": gyro.time_unit, **node}
         acc = _table(path, "accelerometer", node, "columns", ACC_UNITS, 3, default_file=gyro.file)
     estimate = []
-    T = doc["T_cam_imu"]
+    T = doc.get("T_cam_imu")
     if T == ESTIMATE:
         estimate.append("T_cam_imu")
         T = None
-    readout = doc["readout_s"]
+    readout = doc.get("readout_s")
     if readout == ESTIMATE:
         estimate.append("readout")
         readout = None
-    else:
+    elif readout is not None:
         readout = _number(path, "readout_s", readout)
         if readout <= 0:
             raise RecordingError(f"{path}: readout_s must be > 0 seconds or estimate")

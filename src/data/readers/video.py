@@ -3,12 +3,13 @@ read by telemetry-parser): ``src.data.video.recording``."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 from src.data.readers import Reader
 from src.formats.imu_orientation import orientation_matrix
-from src.formats.video import VIDEO_SUFFIXES, is_video
+from src.formats.video import VIDEO_SUFFIXES, find_gyro_log, is_video
 
 __all__ = ["VideoOptions", "open_video"]
 
@@ -31,6 +32,10 @@ def open_video(path: Path, options, gyro_log: str | None = None):
     before any file is read."""
     if options.imu_orientation is not None:
         orientation_matrix(options.imu_orientation)
+    if gyro_log is None and (log := find_gyro_log(path)) is not None:
+        logging.getLogger(__name__).info(
+            f"{path}: the .gcsv log beside the video gives the gyro ({log})"
+        )
     from src.data.video.recording import read_video_recording
 
     return read_video_recording(
