@@ -6,6 +6,7 @@ frames (the round trips: 320 x 256, 12 frames of the rotation preset, for the ca
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 from dataclasses import fields
@@ -465,6 +466,17 @@ def test_calibrate_camchain_reads_back_in_both_commands(tmp_path, fmt):
         assert rec.camera.timeshift_cam_imu_s == pytest.approx(res["timeshift_cam_imu_s"])
         assert rec.camera.row_delay_s == pytest.approx(res["line_delay_s"])
         rec.close()
+    if fmt == "gcsv":  # the lens profile it was calibrated with may stay on the command line
+        c = _cfg("correct", tmp_path, [f"input={seq}", f"calib={out / 'camchain-imucam.yaml'}",
+                                       *lens])  # fmt: skip
+        assert open_input(c).camera.row_delay_s == pytest.approx(res["line_delay_s"])
+        doc = json.loads((seq / "lens.json").read_text())
+        doc["fisheye_params"]["camera_matrix"][0][0] *= 1.01
+        (tmp_path / "other.json").write_text(json.dumps(doc))
+        c = _cfg("correct", tmp_path, [f"input={seq}", f"calib={out / 'camchain-imucam.yaml'}",
+                                       f"lens={tmp_path / 'other.json'}"])  # fmt: skip
+        with pytest.raises(RecordingError, match=r"other\.json describe different lenses"):
+            open_input(c)
 
 
 def test_image_topic_picks_the_camchain_block_of_its_topic(tmp_path):

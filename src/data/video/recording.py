@@ -128,39 +128,54 @@ def lens_or_camchain_camera(
     calib: str | Path | None,
     camera: str,
 ) -> tuple[RsCamera, Any]:
-    """The RS camera at the video's size, and the lens profile (or None)."""
-    if lens and calib:
-        raise RecordingError(
-            "give lens=<Gyroflow lens profile> or calib=<Kalibr camchain>, not both"
-        )
-    if calib:
-        cpath = Path(calib).expanduser()
-        cam = camera_from_camchain(cpath, read_camchain(cpath), camera)
-        if tuple(cam.resolution) != tuple(size):
-            raise RecordingError(
-                f"{cpath}: {camera}.resolution {list(cam.resolution)} is not the video's "
-                f"{size[0]}x{size[1]} ({path})"
-            )
-        return cam, None
-    if not lens:
+    """The RS camera at the video's size, and the lens profile (or None). With both ``lens`` and
+    ``calib`` (src.calibrate's camchain of a video calibrated with that profile), the camchain
+    gives the camera and its timing, and must hold the profile's lens.
+
+    Raises:
+        RecordingError: neither given, a camchain of another size, a camchain whose lens is not
+            the profile's.
+    """
+    if not lens and not calib:
         raise RecordingError(
             f"{path}: a video has no lens calibration; give lens=<Gyroflow lens profile JSON> "
             "(github.com/gyroflow/lens_profiles) or calib=<Kalibr camchain>"
         )
-    profile = read_lens_profile(lens)
-    check_aspect(profile, size, path)
-    cam = RsCamera(
-        intrinsics=scale_intrinsics(profile.intrinsics, profile.size, size),
-        distortion_model=profile.distortion_model,
-        distortion=profile.distortion,
-        resolution=(int(size[0]), int(size[1])),
-        T_cam_imu=None,
-        timeshift_cam_imu_s=0.0,
-        row_delay_s=None,
-        source=profile.path,
-        row_delay_source="",
-    )
-    return cam, profile
+    profile, cam = None, None
+    if lens:
+        profile = read_lens_profile(lens)
+        check_aspect(profile, size, path)
+        cam = RsCamera(
+            intrinsics=scale_intrinsics(profile.intrinsics, profile.size, size),
+            distortion_model=profile.distortion_model,
+            distortion=profile.distortion,
+            resolution=(int(size[0]), int(size[1])),
+            T_cam_imu=None,
+            timeshift_cam_imu_s=0.0,
+            row_delay_s=None,
+            source=profile.path,
+            row_delay_source="",
+        )
+    if not calib:
+        return cam, profile
+    cpath = Path(calib).expanduser()
+    chain = camera_from_camchain(cpath, read_camchain(cpath), camera)
+    if tuple(chain.resolution) != tuple(size):
+        raise RecordingError(
+            f"{cpath}: {camera}.resolution {list(chain.resolution)} is not the video's "
+            f"{size[0]}x{size[1]} ({path})"
+        )
+    if cam is not None and not (
+        chain.distortion_model == cam.distortion_model
+        and np.allclose(chain.intrinsics, cam.intrinsics, rtol=1e-9, atol=1e-9)
+        and np.allclose(chain.distortion, cam.distortion, rtol=1e-9, atol=1e-12)
+    ):
+        raise RecordingError(
+            f"calib={cpath} and lens={profile.path} describe different lenses ({camera}.intrinsics "
+            f"{np.round(chain.intrinsics, 3).tolist()}, the profile's at {size[0]}x{size[1]} "
+            f"{np.round(cam.intrinsics, 3).tolist()}); give one of them"
+        )
+    return chain, profile
 
 
 def read_video_recording(
