@@ -210,6 +210,44 @@ def test_description_file_reads_the_recording_it_describes(sims, tmp_path):
     np.testing.assert_array_equal(rec.camera.T_cam_imu, ref.camera.T_cam_imu)
     assert rec.camera.row_delay_s == pytest.approx(ref.camera.row_delay_s, rel=1e-12)
     assert rec.info["timeshift_cam_imu"].startswith("unknown: 0 assumed")
+    # the file itself as input=, the same recording
+    same = open_recording(tmp_path / "phone" / "recording.yaml")
+    np.testing.assert_array_equal(same.frame_ns, rec.frame_ns)
+
+
+def test_description_file_of_a_video(sims, tmp_path):
+    """frames: one video, decoded in order; its times from the times file, not the video's."""
+    seq = sims["gcsv"]
+    ref = open_recording(seq / "seq1.mp4", lens=seq / "lens.json")
+    root = tmp_path / "vid"
+    root.mkdir()
+    shutil.copy(seq / "seq1.mp4", root / "movie.mp4")
+    shift = 1_000_000_000
+    (root / "frame_timestamps.txt").write_text("".join(f"{t + shift}\n" for t in ref.frame_ns))
+    rows = [",".join([str(t + shift), *(repr(float(x)) for x in g)])
+            for t, g in zip(ref.imu.ns, ref.imu.gyro, strict=True)]  # fmt: skip
+    (root / "gyro_accel.csv").write_text("Timestamp[nanosec],gx,gy,gz\n" + "\n".join(rows) + "\n")
+    doc = {
+        "frames": "movie.mp4",
+        "frame_times": {"file": "frame_timestamps.txt", "unit": "ns"},
+        "gyro": {"file": "gyro_accel.csv", "columns": [1, 2, 3], "time_column": 0,
+                 "unit": "rad/s", "time_unit": "ns", "skip_rows": 1},
+        "camera": {"lens": str(seq / "lens.json")},
+        "T_cam_imu": "estimate",
+    }  # fmt: skip
+    (root / "recording.yaml").write_text(yaml.safe_dump(doc))
+    rec = open_recording(root, require_row_delay=False)
+    np.testing.assert_array_equal(rec.frame_ns, ref.frame_ns + shift)
+    np.testing.assert_array_equal(rec.imu.gyro, ref.imu.gyro)
+    np.testing.assert_array_equal(rec.read_frame(3), ref.read_frame(3))
+    np.testing.assert_array_equal(rec.camera.intrinsics, ref.camera.intrinsics)
+    # no readout_s: the lens profile's frame_readout_time is the readout
+    from src.formats.lens_profile import read_lens_profile
+
+    readout = read_lens_profile(seq / "lens.json").readout_s
+    assert rec.estimate == ("T_cam_imu",) and readout > 0
+    assert rec.camera.row_delay_s == pytest.approx(readout / (RAW[1] - 1), rel=1e-12)
+    assert rec.camera.row_delay_source.startswith("frame_readout_time")
 
 
 def test_description_estimate_is_said_and_refused_by_correct(sims, tmp_path):

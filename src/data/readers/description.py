@@ -258,7 +258,16 @@ def open_description(path: Path, options: NoOptions) -> Recording:
     else:
         from src.data.video.recording import lens_or_camchain_camera
 
-        cam, _ = lens_or_camchain_camera(desc.path, size, spec.lens, spec.calib, spec.block)
+        cam, profile = lens_or_camchain_camera(desc.path, size, spec.lens, spec.calib, spec.block)
+        if cam.row_delay_s is None and profile is not None and profile.readout_s:
+            cam = replace(
+                cam,
+                row_delay_s=line_delay_s(profile.readout_s, size[1]),
+                row_delay_source=f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the "
+                f"lens profile {profile.path.name} (calibrated in {profile.describe()})",
+            )
+            log.warning(f"{desc.path}: no readout_s; using the {cam.row_delay_source}, which may "
+                        "not be this recording's mode (readout_s=... overrides it)")  # fmt: skip
     T, info["imu_axes"] = _T_cam_imu(desc, cam)
     row_delay, row_source = cam.row_delay_s, cam.row_delay_source
     if desc.readout_s is not None:
