@@ -10,7 +10,7 @@ path; its reader opens it, then the options every layout shares apply (a camchai
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +59,6 @@ def detect_format(path: str | Path, **keys: Any) -> str:
 
 
 def _own(reader: Any, keys: dict[str, Any]) -> dict[str, Any]:
-    from dataclasses import fields
-
     return {f.name: keys[f.name] for f in fields(reader.options) if f.name in keys}
 
 
