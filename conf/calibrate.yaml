@@ -66,6 +66,11 @@ max_offset_sigma_s: 0.025
 max_line_delay_rel_sigma: 0.15
 max_bias_sigma: 0.01
 max_rotation_sigma_rad: 0.02
+# a refinement of the axis permutation further than this is refused (IMUs are mounted along the
+# camera's axes to a degree or two; the permutation is then used as it is)
+max_rotation_refinement_deg: 2.0
+# at most this many tracked points of a frame pair enter the cost (evenly thinned; null = all)
+max_points_per_pair: 100
 # Cauchy loss scale (pixels)
 loss_scale_px: 1.0
 # the tracker (OpenCV Shi-Tomasi corners + pyramidal Lucas-Kanade with a forward-backward check)
@@ -82,18 +87,30 @@ threads: 1
 progress: true
 
 # the simulated study (python -m src.calibrate study=true): docs/results/calibration.md / .csv
-# (src/inference/calibration_study.py); each case is kept in work_dir, so a rerun resumes
+# (src/inference/calibration_study.py); each case's recording, tracks and true-timing EPE are kept
+# in work_dir (a rerun re-estimates from them)
 study: false
 study_cfg:
-  presets: [handheld, fast, rotation, translation]
+  # the seeds of each motion preset (a case: one preset, one seed)
+  cases:
+    handheld: [0, 1, 2, 3, 4, 5, 6, 7]
+    fast: [0, 1, 2, 3, 4, 5, 6, 7]
+    rotation: [0, 1, 2, 3, 4, 5, 6, 7]
+    translation: [0, 1]
   rotation_rich: [handheld, fast, rotation]
-  seeds: [0, 1, 2]
-  frames: 40
-  raw_resolution: [640, 512]
+  frames: 32
+  raw_resolution: [480, 384]
   offset_max_s: 0.05
-  readout_range_s: [0.010, 0.035]
-  stated_readout_s: 0.03015
-  score_frames: 6
+  readout_range_s: [0.008, 0.040]
+  # the gyro noise, bias and bias random walk times these (BMI160 model, twice it), by seed
+  noise_scales: [1.0, 2.0]
+  # the IMU rotation is estimated (permutation search + refinement) in every n-th seed
+  rotation_every: 3
+  score_frames: 4
+  # the timing=check settings measured (src.correct's defaults)
+  check_windows: 3
+  check_frames: 10
+  check_sigmas: 3.0
   # torch threads (1: many small tensor operations, a shared machine)
   threads: 1
   work_dir: ${paths.data_dir}/calibration_study
@@ -104,5 +121,9 @@ study_cfg:
   # of src.correct: the lens profile beside the clip, its nearest published one)
   real:
     input: ${paths.root_dir}/../shared/data/real/karma.mp4
+    # the calibration's time goal (s) and whether src.correct quality=true runs with the stated
+    # and the estimated timing
+    goal_s: 60.0
+    quality: true
     open:
       lens: ${paths.root_dir}/../shared/data/real/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json

@@ -94,6 +94,10 @@ class CalibOptions:
         max_bias_sigma: a bias less certain than this (rad/s, any axis) is refused.
         max_rotation_sigma_rad: a refinement of the axis permutation less certain than this is
             refused (the permutation is then used as it is).
+        max_rotation_refinement_deg: a refinement further than this from the axis permutation
+            is refused (the permutation is then used as it is).
+        max_points_per_pair: at most this many tracked points of each frame pair are used
+            (evenly thinned; None: all).
         min_cost_depth: an offset whose cost curve dips less than this share below its median
             (or with a second minimum this close) is refused.
         model: ``rotation``, ``epipolar`` or ``auto`` (epipolar when its median residual is
@@ -124,6 +128,8 @@ class CalibOptions:
     max_line_delay_rel_sigma: float = 0.15
     max_bias_sigma: float = 0.01
     max_rotation_sigma_rad: float = 0.02
+    max_rotation_refinement_deg: float = 2.0
+    max_points_per_pair: int | None = 100
     min_cost_depth: float = 0.02
     model: str = "auto"
     translation_ratio: float = 0.6
@@ -201,7 +207,12 @@ class Calibration:
             "drift_ppm": self.drift_ppm,
             "R_cam_imu": np.asarray(self.R_cam_imu).tolist(),
             "rotation_estimated": self.rotation_estimated,
-            "uncertainty": self.uncertainty,
+            "uncertainty": {
+                **self.uncertainty,
+                "readout_s": None
+                if self.uncertainty.get("line_delay_s") is None
+                else readout_time_s(self.uncertainty["line_delay_s"], self.stats["rows"]),
+            },
             "refused": self.refused,
             "windows": self.windows,
             "cost_at_estimate": self.cost_at_estimate,
@@ -323,7 +334,7 @@ def _refine(
     cost: Cost,
     s_max: float,
     tau_bounds: tuple[float, float],
-    max_nfev: int = 60,
+    max_nfev: int = 40,
 ) -> tuple[Timing, Any]:
     M0 = start.M
     x0 = layout.pack(start, M0)
@@ -341,7 +352,7 @@ def _refine(
 
     res = least_squares(
         fun, x0, bounds=(lo, hi), loss="cauchy", f_scale=cost.scale, max_nfev=max_nfev,
-        x_scale=1.0, diff_step=1e-4,
+        x_scale=1.0, diff_step=1e-4, ftol=1e-6, xtol=1e-6,
     )  # fmt: skip
     return layout.unpack(res.x, start, M0), res
 
@@ -385,7 +396,62 @@ def _sandwich(
     return cov, sd
 
 
+def _shift_sigma(cov: np.ndarray, layout: _Layout, s: float, c_eff: float) -> float:
+    """One sigma (s) of ``shift = tau - |s| c_eff (+ const)`` from the packed covariance
+    ``cov`` of :func:`_sandwich` (tau in ms, s in us per row), their correlation included."""
+    grad = np.zeros(len(cov))
+    grad[0] = _UNITS["tau"]
+    if layout.line_delay:
+        grad[1] = -math.copysign(1.0, s) * c_eff * _UNITS["s"]
+    return float(math.sqrt(max(float(grad @ cov @ grad), 0.0)))
+
+
+def _angle(R: np.ndarray) -> float:
+    """Rotation angle (rad) of ``R``."""
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def _refinement_refused(
+    problem: Problem, est: Timing, layout: _Layout, cost: Cost, perm: np.ndarray,
+    opts: CalibOptions, stats: dict[str, Any],
+) -> str:  # fmt: skip
+    """Why the small rotation refined on top of the axis permutation ``perm`` (``est.M``) is not
+    determined ('' when it is): it moved further than ``max_rotation_refinement_deg`` from the
+    permutation, or it is less certain than ``max_rotation_sigma_rad``."""
+    _, sd = _sandwich(problem, est, layout, cost)
+    sig = dict(zip(layout.names(), sd, strict=True))
+    sig_rot = max(float(sig[f"rot_{a}"]) for a in "xyz")
+    angle = _angle(perm.T @ est.M)
+    stats.update(rotation_refinement_sigma_rad=sig_rot, rotation_refinement_rad=angle)
+    if np.degrees(angle) > opts.max_rotation_refinement_deg:
+        return (
+            f"the refinement moved {np.degrees(angle):.2f} deg from the axis permutation, more "
+            f"than max_rotation_refinement_deg={opts.max_rotation_refinement_deg:g} (an IMU is "
+            "mounted along the camera's axes to a degree or two): the cost trades it for "
+            "something the model lacks"
+        )
+    if sig_rot > opts.max_rotation_sigma_rad:
+        return (
+            f"the refinement of the axis permutation is undetermined ({sig_rot:.3f} rad > "
+            f"max_rotation_sigma_rad={opts.max_rotation_sigma_rad:g})"
+        )
+    return ""
+
+
 # ---- stages -----------------------------------------------------------------------------------
+def _thin(tracks: Tracks, most: int | None) -> Tracks:
+    """At most ``most`` points of every pair, evenly spread over its list (the tracker lists a
+    pair's corners strongest first; the points of a pair are contiguous)."""
+    if most is None or len(tracks) == 0:
+        return tracks
+    counts = tracks.counts()
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n = counts[tracks.pair]
+    rank = np.arange(len(tracks)) - first[tracks.pair]
+    keep = (n <= most) | ((rank + 1) * most // n > rank * most // n)
+    return Tracks(tracks.pair[keep], tracks.xy_a[keep], tracks.xy_b[keep], tracks.pairs)
+
+
 def _select_frames(rec: Recording, opts: CalibOptions) -> list[int]:
     n = len(rec)
     idx = list(range(int(opts.first_frame), n))
@@ -513,7 +579,8 @@ def estimate_from_tracks(
             f"{stats['median_points_per_pair']:.0f} features each); the calibration needs at "
             f"least {opts.min_pairs} (more frames, or a textured scene)"
         )
-    tracks = tracks.subset(usable)
+    tracks = _thin(tracks.subset(usable), opts.max_points_per_pair)
+    stats["points_used"] = len(tracks)
     problem = build_problem(
         rec, tracks.pair, tracks.xy_a, tracks.xy_b, tracks.pairs, stamp_row, opts.exposure_ms
     )
@@ -541,6 +608,9 @@ def estimate_from_tracks(
     lo = tau_stated - opts.offset_range_s - half_readout
     hi = tau_stated + opts.offset_range_s + half_readout
     taus = np.arange(lo, hi + 0.5 * opts.coarse_step_s, opts.coarse_step_s)
+    # only the gyroscope samples any hypothesis can reach (integrating a long log is most of a
+    # cost evaluation otherwise)
+    problem = problem.crop_imu(lo - half_readout - frame_dt, hi + half_readout + frame_dt)
     coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px)
     moving_image = int((coarse["visual_px"] >= opts.min_motion_px).sum())
     moving_gyro = int((coarse["gyro_px"] >= opts.min_motion_px).sum())
@@ -610,7 +680,8 @@ def estimate_from_tracks(
     # ---- refinement: the rotation cost, then (translation) the epipolar one --------------------
     note("refine")
     tau_bounds = (float(taus[0]), float(taus[-1]))
-    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=want_rot)
+    # the axis permutation first; its small refinement only where the model can fix it
+    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=False)
     est, res = _refine(problem, start, layout, rot_cost, s_max, tau_bounds)
     if grid_cost is not None:
         # the other direction, when its best grid point is nearly as good
@@ -620,23 +691,6 @@ def estimate_from_tracks(
             alt, res_alt = _refine(problem, mirror, layout, rot_cost, s_max, tau_bounds)
             if res_alt.cost < res.cost:
                 est, res = alt, res_alt
-    _, sd_rot = _sandwich(problem, est, layout, rot_cost)
-    sigma = dict(zip(layout.names(), sd_rot, strict=True))
-    if want_rot:
-        sig_rot = max(float(sigma[f"rot_{a}"]) for a in "xyz")
-        stats["rotation_refinement_sigma_rad"] = sig_rot
-        if sig_rot > opts.max_rotation_sigma_rad:
-            # the motion does not fix the small rotation: keep the axis permutation alone
-            refused["R_cam_imu_refinement"] = (
-                f"the refinement of the axis permutation is undetermined ({sig_rot:.3f} rad > "
-                f"max_rotation_sigma_rad={opts.max_rotation_sigma_rad:g}); the permutation is "
-                "used as it is"
-            )
-            layout = _Layout(line_delay=layout.line_delay, bias=layout.bias, rot=False)
-            est, res = _refine(problem, replace(start, M=coarse["M"]), layout, rot_cost, s_max,
-                               tau_bounds)  # fmt: skip
-            _, sd_rot = _sandwich(problem, est, layout, rot_cost)
-            sigma = dict(zip(layout.names(), sd_rot, strict=True))
     # like with like: the median size of one residual component in both models
     med_rot = float(rot_cost.residuals(problem, est).abs().median())
     epi = epipolar_cost(problem, est, scale)
@@ -645,39 +699,64 @@ def estimate_from_tracks(
     use_epi = opts.model == "epipolar" or (
         opts.model == "auto" and med_epi < opts.translation_ratio * med_rot
     )
+    if want_rot:
+        if use_epi:
+            why = (
+                f"the camera translates (the epipolar cost explains the tracks "
+                f"{med_rot / max(med_epi, 1e-12):.1f}x better than a rotation): a translation "
+                "direction per frame pair takes up a small rotation of the IMU axes (on a phone "
+                "filming from a moving car the refinement moved 11-15 deg from the permutation "
+                "while its uncertainty said 0.4-0.5 deg), so it is not determined"
+            )
+        else:
+            rot_layout = replace(layout, rot=True)
+            est_r, res_r = _refine(problem, est, rot_layout, rot_cost, s_max, tau_bounds)
+            why = _refinement_refused(problem, est_r, rot_layout, rot_cost, coarse["M"], opts,
+                                      stats)  # fmt: skip
+            if not why:
+                est, res, layout = est_r, res_r, rot_layout
+        if why:
+            # the data do not fix the small rotation: keep the axis permutation alone
+            refused["R_cam_imu_refinement"] = why + "; the axis permutation is used as it is"
+    cov, sd_rot = _sandwich(problem, est, layout, rot_cost)
+    sigma = dict(zip(layout.names(), sd_rot, strict=True))
     cost = epi if use_epi else rot_cost
     stats["model"] = cost.model
+    # shift = tau - mean(o) - |s| c: its uncertainty from the joint covariance of tau and s
+    # (they are correlated: the stamp's row is c rows from the middle one)
+    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
+    sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
     if use_epi:
         # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
         # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
         layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
         est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
-        _, sd = _sandwich(problem, est, layout, epi)
+        cov, sd = _sandwich(problem, est, layout, epi)
         sigma.update(dict(zip(layout.names(), sd, strict=True)))
         # the translation model's own error: half the two costs' disagreement, in quadrature
         # (docs/calibration.md, "Uncertainty")
-        half = {"tau": 0.5 * abs(est.tau - est_rot.tau), "s": 0.5 * abs(est.s - est_rot.s)}
+        shifts = [shift_from_tau(t.tau, t.s, rec, stamp_row, opts.exposure_ms)
+                  for t in (est, est_rot)]  # fmt: skip
+        half = {"shift": 0.5 * abs(shifts[0] - shifts[1]), "s": 0.5 * abs(est.s - est_rot.s)}
+        sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
         stats["model_discrepancy"] = {
-            "tau_s": half["tau"],
+            "timeshift_s": half["shift"],
             "signed_line_delay_s": half["s"],
-            "sandwich_sigma": {k: float(sigma[k]) for k in half if k in sigma},
+            "sandwich_sigma": {"timeshift_s": sig_shift, "s": float(sigma.get("s", 0.0))},
         }
-        for key, extra in half.items():
-            if key in sigma:
-                sigma[key] = math.hypot(float(sigma[key]), extra)
+        sig_shift = math.hypot(sig_shift, half["shift"])
+        if "s" in sigma:
+            sigma["s"] = math.hypot(float(sigma["s"]), half["s"])
     cost_est = cost.mean(problem, est)
     note("uncertainty")
     shift = shift_from_tau(est.tau, est.s, rec, stamp_row, opts.exposure_ms)
-    # shift = tau - mean(o) - |s| c: tau's and the line delay's uncertainty combined
-    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
-    sig_shift = math.hypot(sigma["tau"], c_eff * sigma.get("s", 0.0))
 
     # ---- cost profiles for the figure ---------------------------------------------------------
     near = max(0.005, 5 * sig_shift)
     prof_tau = np.unique(
         np.concatenate(
-            [np.linspace(taus[0], taus[-1], 41), est.tau + np.linspace(-near, near, 21)]
+            [np.linspace(taus[0], taus[-1], 25), est.tau + np.linspace(-near, near, 11)]
         ).clip(taus[0], taus[-1])
     )
     curves = {
@@ -694,9 +773,10 @@ def estimate_from_tracks(
     }
     at0 = None
     if grid_cost is not None:
-        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_grid]
+        s_prof = s_grid[::2]
+        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_prof]
         curves["line_delay"] = {
-            "signed_line_delay_s": [float(x) for x in s_grid],
+            "signed_line_delay_s": [float(x) for x in s_prof],
             "cost": [float(x) for x in prof],
             "what": f"{cost.model} cost, other unknowns at the estimate",
         }
@@ -707,7 +787,7 @@ def estimate_from_tracks(
     extra = stats.get("model_discrepancy", {})
     windows = _windows(
         rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row,
-        (extra.get("tau_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
+        (extra.get("timeshift_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
     )  # fmt: skip
 
     # ---- what the data determines --------------------------------------------------------------
@@ -831,7 +911,7 @@ def _windows(
 ) -> list[dict[str, Any]]:
     """Offset and line delay refined in windows of ``window_s`` (bias and rotation fixed at the
     global estimate); ``model_sigma``: the global model term of tau and the signed line delay,
-    added to each window's uncertainty in quadrature."""
+    added to each window's uncertainty in quadrature (the offset's: of the shift)."""
     ref = int(rec.frame_ns[0])
     t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
     span = float(t_pair[-1] - t_pair[0]) if len(t_pair) else 0.0
@@ -861,11 +941,12 @@ def _windows(
             t_w = est
         else:
             t_w, _ = _refine(sub, est, layout, sub_cost, s_max, tau_bounds, max_nfev=30)
-        _, sd = _sandwich(sub, t_w, layout, sub_cost)
+        cov, sd = _sandwich(sub, t_w, layout, sub_cost)
         sig = dict(zip(layout.names(), sd, strict=True))
+        c_eff = 0.5 * (problem.rows - 1) if stamp_row != "middle" else 0.0
         entry.update(
             timeshift_cam_imu_s=shift_from_tau(t_w.tau, t_w.s, rec, stamp_row, opts.exposure_ms),
-            timeshift_sigma_s=math.hypot(float(sig["tau"]), model_sigma[0]),
+            timeshift_sigma_s=math.hypot(_shift_sigma(cov, layout, t_w.s, c_eff), model_sigma[0]),
             mid_s=float(0.5 * (edges[w] + edges[w + 1])),
         )
         if opts.estimate_line_delay:

@@ -26,7 +26,7 @@ and ``s`` moves continuously through 0 between the two directions;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -193,6 +193,17 @@ class Problem:
             imu_t=self.imu_t, imu_g=self.imu_g, focal_px=self.focal_px, rows=self.rows,
             frame_dt=self.frame_dt,
         )  # fmt: skip
+
+    def crop_imu(self, t_lo: float, t_hi: float) -> Problem:
+        """The problem with only the IMU samples that times ``base + t`` for ``t`` in
+        ``[t_lo, t_hi]`` can reach (one sample beyond each end kept)."""
+        lo = float(torch.minimum(self.base_a.min(), self.base_b.min())) + t_lo
+        hi = float(torch.maximum(self.base_a.max(), self.base_b.max())) + t_hi
+        i0 = max(int(torch.searchsorted(self.imu_t, torch.tensor(lo, dtype=torch.float64))) - 1, 0)
+        i1 = int(torch.searchsorted(self.imu_t, torch.tensor(hi, dtype=torch.float64))) + 1
+        if i1 - i0 < 2:
+            return self
+        return replace(self, imu_t=self.imu_t[i0:i1], imu_g=self.imu_g[i0:i1])
 
     # ---- the gyroscope ---------------------------------------------------------------------
     def camera_rates(self, bias: np.ndarray, M: np.ndarray) -> torch.Tensor:

@@ -56,35 +56,47 @@ def override_args(cal: Calibration) -> list[str]:
 
 
 def _figure(cal: Calibration, path: Path) -> None:
-    fig = Figure(figsize=(10, 3.8), dpi=110)
+    fig = Figure(figsize=(11, 4.4), dpi=110)
     ax1, ax2 = fig.subplots(1, 2)
+    u = cal.uncertainty
+    model = cal.stats.get("model", "rotation")
+    ylabel = f"mean {model} cost per point (Cauchy, px^2)"
     off = cal.curves["offset"]
     x = np.asarray(off["timeshift_s"]) * 1e3
-    ax1.plot(x, off["cost"], color="C0")
-    ax1.axvline(cal.timeshift_cam_imu_s * 1e3, color="C3", label="estimate")
+    ax1.plot(x, off["cost"], color="C0", label="cost, other unknowns at the estimate")
+    shift, sig = cal.timeshift_cam_imu_s * 1e3, u["timeshift_cam_imu_s"] * 1e3
+    ax1.axvline(shift, color="C3", label=f"estimate {shift:+.3f} +- {sig:.3f} ms")
+    ax1.axvspan(shift - 2 * sig, shift + 2 * sig, color="C3", alpha=0.15, label="+- 2 sigma")
     st = cal.stated.get("timeshift_cam_imu_s")
     if st is not None:
-        ax1.axvline(st * 1e3, color="0.5", ls="--", label="stated")
-    ax1.set_xlabel("timeshift_cam_imu (ms)")
-    ax1.set_ylabel(f"cost ({cal.stats.get('model', 'rotation')})")
-    ax1.set_title("offset")
-    ax1.legend(loc="best", fontsize=8)
+        ax1.axvline(st * 1e3, color="0.5", ls="--", label=f"stated {st * 1e3:+.3f} ms")
+    ax1.set_xlabel("timeshift_cam_imu (ms; t_imu = t_cam + shift)")
+    ax1.set_ylabel(ylabel)
+    ax1.set_title(f"camera-IMU offset: {shift:+.3f} +- {sig:.3f} ms")
+    ax1.legend(loc="best", fontsize=7)
+    rows = cal.stats["rows"]
     if "line_delay" in cal.curves:
         ld = cal.curves["line_delay"]
-        rows = cal.stats["rows"]
         x = np.asarray(ld["signed_line_delay_s"]) * (rows - 1) * 1e3
-        ax2.plot(x, ld["cost"], color="C0")
-        if cal.line_delay_s is not None and cal.readout_direction is not None:
-            sign = 1.0 if cal.readout_direction == "top_to_bottom" else -1.0
-            ax2.axvline(sign * cal.line_delay_s * (rows - 1) * 1e3, color="C3", label="estimate")
+        ax2.plot(x, ld["cost"], color="C0", label="cost, other unknowns at the estimate")
+        title = "readout: refused"
+        if cal.line_delay_s is not None:
+            sign = 1.0 if cal.readout_direction != "bottom_to_top" else -1.0
+            ro = sign * cal.line_delay_s * (rows - 1) * 1e3
+            sro = u["line_delay_s"] * (rows - 1) * 1e3
+            what = cal.readout_direction or "direction refused"
+            ax2.axvline(ro, color="C3", label=f"estimate {abs(ro):.3f} +- {sro:.3f} ms ({what})")
+            ax2.axvspan(ro - 2 * sro, ro + 2 * sro, color="C3", alpha=0.15, label="+- 2 sigma")
+            title = f"readout: {abs(ro):.3f} +- {sro:.3f} ms, {what}"
         sld = cal.stated.get("line_delay_s")
         if sld is not None:
             sign = 1.0 if cal.stated.get("readout_direction") != "bottom_to_top" else -1.0
-            ax2.axvline(sign * sld * (rows - 1) * 1e3, color="0.5", ls="--", label="stated")
-        ax2.set_xlabel("readout (ms; < 0: bottom-to-top)")
-        ax2.set_ylabel(f"cost ({cal.stats.get('model', 'rotation')})")
-        ax2.set_title("line delay" + (" (refused)" if cal.line_delay_s is None else ""))
-        ax2.legend(loc="best", fontsize=8)
+            ax2.axvline(sign * sld * (rows - 1) * 1e3, color="0.5", ls="--",
+                        label=f"stated {sld * (rows - 1) * 1e3:.3f} ms")  # fmt: skip
+        ax2.set_xlabel(f"readout = line delay x {rows - 1} rows (ms; < 0: bottom-to-top)")
+        ax2.set_ylabel(ylabel)
+        ax2.set_title(title)
+        ax2.legend(loc="best", fontsize=7)
     else:
         ax2.set_axis_off()
         ax2.text(0.5, 0.5, "line delay not estimated", ha="center", va="center")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import fields
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -21,6 +22,7 @@ from src.calibration.estimate import (
     calibrate_recording,
 )
 from src.calibration.outputs import override_args, write_outputs
+from src.calibration.timing import check_possible
 from src.calibration.tracks import TrackOptions
 from src.data.recording import open_recording
 from src.formats.recording import Recording
@@ -28,7 +30,7 @@ from src.formats.sensor import readout_time_s
 
 log = logging.getLogger(__name__)
 
-__all__ = ["calib_options", "describe", "open_input", "run_calibrate"]
+__all__ = ["apply_command", "calib_options", "describe", "open_input", "run_calibrate"]
 
 
 def _plain(value: Any) -> Any:
@@ -42,7 +44,7 @@ def calib_options(cfg: DictConfig | dict[str, Any]) -> CalibOptions:
     kw = {k: cfg[k] for k in names if k in cfg and cfg[k] is not None}
     if isinstance(kw.get("estimate_rotation"), bool):
         kw["estimate_rotation"] = "true" if kw["estimate_rotation"] else "false"
-    for key in ("stamp_row", "exposure_ms", "frames"):
+    for key in ("stamp_row", "exposure_ms", "frames", "max_points_per_pair"):
         if key in cfg:
             kw[key] = cfg[key]
     tracker = cfg.get("tracker") or {}
@@ -114,6 +116,7 @@ def run_calibrate(cfg: DictConfig) -> dict[str, Any]:
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
         f"{'no IMU' if rec.imu is None else f'{len(rec.imu.ns)} IMU samples'}"
     )
+    check_possible(rec)  # the stated timing (the search's centre, cost_at_stated)
     t0 = time.perf_counter()
     cal = calibrate_recording(rec, opts, progress=bool(cfg.get("progress", True)))
     seconds = time.perf_counter() - t0
@@ -121,7 +124,32 @@ def run_calibrate(cfg: DictConfig) -> dict[str, Any]:
         log.info(line)
     extra = {"input": str(rec.root), "format": rec.format, "seconds": seconds}
     paths = write_outputs(rec, cal, cfg.out_dir, extra)
-    use = f"calib={paths['camchain']}" if rec.format == "euroc" else " ".join(override_args(cal))
-    log.info(f"wrote {', '.join(paths.values())}; apply it: python -m src.correct "
-             f"input={rec.root} {use} ...")  # fmt: skip
-    return {**extra, **cal.to_json(), "outputs": paths}
+    command = apply_command(cfg, rec, cal, paths["camchain"])
+    log.info(f"wrote {', '.join(paths.values())}; apply it: {command}")
+    return {**extra, **cal.to_json(), "outputs": paths, "apply": command}
+
+
+# the reader options of conf/calibrate.yaml that src.correct needs to open the same recording
+_READER_KEYS = ("format", "camera", "whu_layout", "lens", "gyro_log", "imu_orientation",
+                "allow_stabilized", "image_topic", "imu_topic", "camera_info_topic", "stamp_row",
+                "exposure_ms")  # fmt: skip
+_READER_DEFAULTS = {"format": "auto", "camera": "cam0", "allow_stabilized": False}
+
+
+def apply_command(cfg: DictConfig, rec: Recording, cal: Calibration, camchain: str) -> str:
+    """The whole ``python -m src.correct`` command that corrects the recording with the
+    estimate: the same input and reader options, ``calib=`` the camchain written (EuRoC) or the
+    timing overrides (other layouts), into ``<out_dir>/corrected``."""
+    args = [f"input={cfg.input}"]
+    for key in _READER_KEYS:
+        value = _plain(cfg.get(key))
+        if value is not None and value != _READER_DEFAULTS.get(key):
+            args.append(f"{key}={value}")
+    if rec.format == "euroc":
+        args.append(f"calib={camchain}")
+    else:
+        if cfg.get("calib"):
+            args.append(f"calib={cfg.calib}")
+        args += override_args(cal)
+    args += ["method=gyro", f"out_dir={Path(str(cfg.out_dir)) / 'corrected'}"]
+    return "python -m src.correct " + " ".join(args)

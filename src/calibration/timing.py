@@ -9,8 +9,9 @@
   uncertainty from it is a warning naming both values and the command that fixes it. The stated
   timing is used either way.
 - ``auto`` (the default): ``check`` when its predicted cost is at most ``check_budget`` (10%) of
-  the correction's, else ``stated`` (said once in the log). The prediction is the cost model of
-  :func:`predicted_seconds`, whose per-frame costs were measured with
+  the correction's, shrunk to fewer frames (down to 2 blocks of 6) when that makes it fit; else
+  ``stated`` (said once in the log, which also says what the check covered). The prediction is
+  the cost model of :func:`predicted_seconds`, whose per-frame costs were measured with
   ``python -m src.bench target=calibrate`` (its ``check``, ``correct_gyro`` and
   ``correct_network`` numbers): with those, a check of 30 frames of 640 x 512 pays off from
   about 1,300 frames of ``method=gyro`` or about 90 frames of ``method=network``.
@@ -32,13 +33,22 @@ from src.calibration.estimate import (
     calibrate_recording,
 )
 from src.calibration.outputs import calibrated_camera
-from src.formats.recording import Recording
+from src.formats.recording import Recording, RsCamera
 from src.formats.sensor import readout_time_s
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TIMINGS", "TimingError", "apply_timing", "check_frames", "predicted_seconds"]
+__all__ = [
+    "TIMINGS",
+    "TimingError",
+    "apply_timing",
+    "check_frames",
+    "check_options",
+    "check_possible",
+    "disagreements",
+    "predicted_seconds",
+]
 
 TIMINGS = ("auto", "stated", "estimate", "check")
 # measured together by `python -m src.bench target=calibrate` on the project's 2-core machine
@@ -51,10 +61,62 @@ _ESTIMATE_S = 12.9
 _GYRO_S_PER_FRAME = 0.131
 _NETWORK_S_PER_FRAME = 1.95
 _REF_PIXELS = 640 * 512
+# the smaller checks timing=auto falls back to, largest first: (blocks, frames per block)
+_SMALLER_CHECKS = ((3, 8), (2, 8), (2, 6))
 
 
 class TimingError(UserError):
     """``timing=`` cannot be done as asked; the message says why and what to do."""
+
+
+def check_possible(rec: Recording, camera: RsCamera | None = None, what: str = "stated") -> None:
+    """Refuse a timing no camera can have (:class:`TimingError` naming the value and where it
+    came from): a line delay that is not > 0, a readout longer than the frame interval (a
+    rolling-shutter sensor reads every row once per frame), an offset that puts every frame
+    outside the IMU's samples. A readout above 90 % of the frame interval is warned about.
+    ``camera``: the timing to check (default ``rec.camera``); ``what``: whose timing it is
+    (``stated``, ``estimated``) for the messages."""
+    cam = camera or rec.camera
+    rows = cam.resolution[1]
+    if cam.row_delay_s is not None:
+        ld = float(cam.row_delay_s)
+        origin = f"{what}, from {cam.row_delay_source} ({cam.source})"
+        if not (math.isfinite(ld) and ld > 0):
+            raise TimingError(
+                f"line delay {ld * 1e6:g} us per row ({origin}): it must be a number > 0 "
+                "(a rolling-shutter camera reads its rows one after the other)"
+            )
+        gaps = np.diff(rec.frame_ns)
+        if len(gaps) and float(np.median(gaps)) > 0:
+            dt = float(np.median(gaps)) * 1e-9
+            readout = readout_time_s(ld, rows)
+            if readout > dt:
+                raise TimingError(
+                    f"readout {readout * 1e3:.2f} ms (line delay {ld * 1e6:.4f} us x "
+                    f"{rows - 1} rows; {origin}) is longer than the frame interval "
+                    f"{dt * 1e3:.2f} ms ({1 / dt:.1f} frames/s of {rec.frames_source}): a "
+                    "rolling-shutter sensor reads every row once per frame; give the sensor's "
+                    "readout (readout_s=) or estimate it (python -m src.calibrate)"
+                )
+            if readout > 0.9 * dt:
+                log.warning(
+                    f"readout {readout * 1e3:.2f} ms ({origin}) is {100 * readout / dt:.0f}% of "
+                    f"the frame interval {dt * 1e3:.2f} ms: possible, but rare; check it"
+                )
+    if rec.imu is None or len(rec.imu.ns) < 2 or len(rec) == 0:
+        return
+    shift = float(cam.timeshift_cam_imu_s)
+    readout = readout_time_s(cam.row_delay_s or 0.0, rows)
+    first = rec.frame_ns[0] * 1e-9 + shift
+    last = rec.frame_ns[-1] * 1e-9 + shift + readout
+    lo, hi = rec.imu.ns[0] * 1e-9, rec.imu.ns[-1] * 1e-9
+    if last < lo or first > hi:
+        raise TimingError(
+            f"timeshift_cam_imu {shift * 1e3:+.3f} ms ({what}: {cam.source} or the "
+            f"timeshift_cam_imu= override): the frames would be captured at {first - lo:+.3f} "
+            f"to {last - lo:+.3f} s of the IMU's clock (its first sample at 0), but the IMU "
+            f"({rec.imu.source}) covers 0 to {hi - lo:.3f} s: no frame has IMU samples"
+        )
 
 
 def check_frames(n: int, windows: int, frames: int) -> list[int]:
@@ -100,8 +162,15 @@ def _estimate_info(cal: Calibration, how: str, frames: int) -> dict[str, Any]:
     }
 
 
-def _disagreements(rec: Recording, cal: Calibration, sigmas: float) -> list[str]:
-    cam = rec.camera
+def check_options(opts: CalibOptions, block: int) -> CalibOptions:
+    """The settings of the check's estimate on blocks of ``block`` frames: ``opts`` with the
+    windows no longer than a block."""
+    return replace(opts, min_window_pairs=max(block - 2, 2))
+
+
+def disagreements(cam: RsCamera, cal: Calibration, sigmas: float) -> list[str]:
+    """Where the timing ``cam`` states is further than ``sigmas`` times the estimate's
+    uncertainty from the estimate ``cal`` (one line per disagreeing value; none: it agrees)."""
     rows = cam.resolution[1]
     out = []
     d_off = abs(cal.timeshift_cam_imu_s - cam.timeshift_cam_imu_s)
@@ -142,7 +211,8 @@ def apply_timing(
     ``check_budget``).
 
     Raises:
-        TimingError: an unknown ``timing``; ``estimate`` on a recording that determines no line
+        TimingError: an unknown ``timing``; an impossible stated or estimated timing
+            (:func:`check_possible`); ``estimate`` on a recording that determines no line
             delay while it states none.
         CalibrationError: ``estimate`` on a recording that determines nothing.
     """
@@ -153,12 +223,16 @@ def apply_timing(
     block = int(cfg.pop("check_frames", 10))
     sigmas = float(cfg.pop("check_sigmas", 3.0))
     budget = float(cfg.pop("check_budget", 0.1))
+    # timing=estimate replaces the stated line delay: only its offset (the search's centre) counts
+    stated = replace(rec.camera, row_delay_s=None) if timing == "estimate" else rec.camera
+    check_possible(rec, stated, "stated")
     if timing == "stated":
         return rec, {"mode": "stated"}
     opts = _options(cfg)
     if timing == "estimate":
         cal = calibrate_recording(rec, opts, progress=progress)
         cam = calibrated_camera(rec, cal)
+        check_possible(rec, cam, "estimated")
         if cam.row_delay_s is None:
             raise TimingError(
                 f"{rec.root}: timing=estimate: the line delay is refused "
@@ -182,22 +256,38 @@ def apply_timing(
         if rec.imu is None or rec.camera.T_cam_imu is None or rec.camera.row_delay_s is None:
             return rec, {"mode": "stated", "check": "skipped: nothing to check against"}
         w, h = rec.camera.resolution
-        pred = predicted_seconds(rec, method, len(frames), out_pixels or w * h)
-        share = pred["check_s"] / max(pred["correct_s"], 1e-9)
-        if share > budget:
+        fitted = None
+        for n_win, n_frames in ((windows, block), *_SMALLER_CHECKS):
+            if n_win * n_frames > windows * block:
+                continue
+            trial = check_frames(len(rec), n_win, n_frames)
+            pred = predicted_seconds(rec, method, len(trial), out_pixels or w * h)
+            share = pred["check_s"] / max(pred["correct_s"], 1e-9)
+            if share <= budget:
+                fitted = (n_win, n_frames, trial)
+                break
+        if fitted is None:
             msg = (
-                f"skipped: it would cost about {100 * share:.0f}% of the run (> "
-                f"check_budget={budget:.0%}); timing=check forces it"
+                f"skipped: even its smallest form ({len(trial)} frames) would cost about "
+                f"{100 * share:.0f}% of the run (> check_budget={budget:.0%}); timing=check "
+                "forces it"
             )
             log.info(f"timing=auto: the timing check is {msg}")
             return rec, {"mode": "stated", "check": msg, "predicted": pred}
+        windows, block, frames = fitted
+        log.info(
+            f"timing=auto: checking the stated offset, readout and direction on {len(frames)} "
+            f"frames ({windows} blocks of {block}), predicted {pred['check_s']:.0f} s = "
+            f"{100 * share:.0f}% of the run's {pred['correct_s']:.0f} s (check_budget="
+            f"{budget:.0%})"
+        )
     try:
-        cal = calibrate_recording(rec, replace(opts, min_window_pairs=max(block - 2, 2)),
-                                  frames=frames, progress=progress)  # fmt: skip
+        cal = calibrate_recording(rec, check_options(opts, block), frames=frames,
+                                  progress=progress)  # fmt: skip
     except CalibrationError as err:
         log.warning(f"timing check: the recording cannot check its timing: {err}")
         return rec, {"mode": "stated", "check": f"not possible: {err}"}
-    bad = _disagreements(rec, cal, sigmas)
+    bad = disagreements(rec.camera, cal, sigmas)
     info = {"mode": "stated", "check": "done", **_estimate_info(cal, "timing check", len(frames))}
     info["disagreements"] = bad
     if bad:

@@ -42,16 +42,20 @@ def make(
     gyro_seed: int | None = None,
     state_rotation: bool = True,
     stated_readout: float | None = 30e-3,
+    speed: float = 0.0,
+    rate_scale: float = 1.0,
 ) -> tuple[Recording, Tracks, dict]:
     """``(recording, tracks, truth)``; ``M`` maps IMU rates into the camera (default a signed
-    permutation: x_cam = -y_imu, y_cam = -x_imu, z_cam = -z_imu)."""
+    permutation: x_cam = -y_imu, y_cam = -x_imu, z_cam = -z_imu). ``speed`` (m/s): the camera
+    also moves along the first frame's optical axis (a car's forward motion) through points 3-30
+    m away; ``rate_scale`` scales the body rates."""
     M = np.array([[0.0, -1, 0], [-1, 0, 0], [0, 0, -1]]) if M is None else np.asarray(M)
     rng = np.random.default_rng(seed)
     fps = 20.0
     stamps = 1.0 + np.arange(frames) / fps  # camera clock, first-read row
     # dense true motion (camera clock) for exact correspondences
     fine_t = np.arange(0.0, stamps[-1] + 1.0, 1e-4)
-    w_imu = np.zeros((len(fine_t), 3)) if still else rates(fine_t, seed)
+    w_imu = np.zeros((len(fine_t), 3)) if still else rate_scale * rates(fine_t, seed)
     w_cam = torch.from_numpy(w_imu @ M.T)
     T = torch.from_numpy(fine_t)
     q_fine = sample_orientations(T, w_cam)
@@ -68,11 +72,14 @@ def make(
     for i in range(frames - 1):
         a = np.stack([rng.uniform(10, W - 11, points), rng.uniform(10, H - 11, points)], 1)
         ray = np.linalg.solve(kmat, np.concatenate([a, np.ones((points, 1))], 1).T).T
-        Xw = np.einsum("nij,nj->ni", rot(row_t(np.full(points, i), a[:, 1])), ray)
+        t_a = row_t(np.full(points, i), a[:, 1])
+        depth = rng.uniform(3.0, 30.0, (points, 1))
+        Xw = depth * np.einsum("nij,nj->ni", rot(t_a), ray) + speed * t_a[:, None] * [0, 0, 1.0]
         y = a[:, 1].copy()
         for _ in range(8):
-            Rb = rot(row_t(np.full(points, i + 1), y))
-            fb = np.einsum("nji,nj->ni", Rb, Xw)
+            t_b = row_t(np.full(points, i + 1), y)
+            Rb = rot(t_b)
+            fb = np.einsum("nji,nj->ni", Rb, Xw - speed * t_b[:, None] * [0, 0, 1.0])
             uv = (fb @ kmat.T)[:, :2] / (fb @ kmat.T)[:, 2:3]
             y = uv[:, 1]
         ok = (uv[:, 0] > 2) & (uv[:, 0] < W - 3) & (uv[:, 1] > 2) & (uv[:, 1] < H - 3)
@@ -86,7 +93,9 @@ def make(
     # the gyroscope: 200 Hz on the IMU clock (t_imu = t_cam + shift), bias and white noise
     imu_t = np.arange(0.5, stamps[-1] + 0.5, 1 / 200.0) + shift
     g_rng = np.random.default_rng(gyro_seed if gyro_seed is not None else seed + 100)
-    true_w = np.zeros((len(imu_t), 3)) if still else rates(imu_t - shift, gyro_seed or seed)
+    true_w = (
+        np.zeros((len(imu_t), 3)) if still else rate_scale * rates(imu_t - shift, gyro_seed or seed)
+    )
     gyro = true_w + np.asarray(bias) + g_rng.normal(0, 1.7e-3, true_w.shape)
     T_cam_imu = np.eye(4)
     T_cam_imu[:3, :3] = M

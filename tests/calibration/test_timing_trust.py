@@ -1,0 +1,91 @@
+"""Timings no camera can have are refused (src.calibration.timing.check_possible, used by
+src.correct's timing= and by src.calibrate); the timing check warns about wrong stated timings
+and not about the true one; the IMU rotation's refinement is refused when the camera translates
+like a car's (issue 26 item 3). All on exactly made tracks (tests/calibration/synthetic.py)."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from src.calibration.estimate import CalibOptions
+from src.calibration.estimate import estimate_from_tracks as estimate
+from src.calibration.timing import (
+    TimingError,
+    apply_timing,
+    check_frames,
+    check_options,
+    check_possible,
+    disagreements,
+)
+from tests.calibration.synthetic import H, make
+
+
+def _with(rec, **camera):
+    return replace(rec, camera=replace(rec.camera, **camera))
+
+
+def test_a_readout_longer_than_the_frame_interval_is_refused(tmp_path):
+    rec, _, _ = make(tmp_path, frames=8, points=10)
+    bad = _with(rec, row_delay_s=0.066 / (H - 1), row_delay_source="readout_s=0.066 override")
+    with pytest.raises(TimingError) as err:
+        apply_timing(bad, "stated", "gyro")
+    msg = str(err.value)
+    assert "readout 66.00 ms" in msg and "readout_s=0.066 override" in msg
+    assert "longer than the frame interval 50.00 ms (20.0 frames/s" in msg
+
+
+@pytest.mark.parametrize("ld", [0.0, -1e-5])
+def test_a_line_delay_that_is_not_positive_is_refused(tmp_path, ld):
+    rec, _, _ = make(tmp_path, frames=8, points=10)
+    with pytest.raises(TimingError, match=rf"line delay {ld * 1e6:g} us per row \(stated, from "):
+        check_possible(_with(rec, row_delay_s=ld, row_delay_source="camchain line_delay"))
+
+
+def test_an_offset_outside_the_imu_is_refused(tmp_path):
+    rec, _, _ = make(tmp_path, frames=8, points=10)
+    with pytest.raises(TimingError, match=r"timeshift_cam_imu \+100000\.000 ms .*no frame has IMU"):
+        check_possible(_with(rec, timeshift_cam_imu_s=100.0))
+    check_possible(_with(rec, timeshift_cam_imu_s=0.05))  # a plausible one passes
+
+
+def test_a_readout_near_the_frame_interval_is_warned_about(tmp_path, caplog):
+    rec, _, _ = make(tmp_path, frames=8, points=10)
+    with caplog.at_level(logging.WARNING, logger="src.calibration.timing"):
+        check_possible(_with(rec, row_delay_s=0.047 / (H - 1)))
+    assert "readout 47.00 ms" in caplog.text and "94% of the frame interval" in caplog.text
+
+
+def test_the_check_warns_about_wrong_timings_and_not_the_true_one(tmp_path):
+    """The check's estimate (3 blocks of 10 frames) against the true stated timing, half and
+    twice its line delay and an offset 5 sigma (of the check) off."""
+    ld = 0.025 / (H - 1)
+    rec, tracks, truth = make(tmp_path, shift=0.021, line_delay=ld, frames=60, points=80, seed=2)
+    blocks = check_frames(len(rec), 3, 10)
+    keep = np.nonzero(np.isin(tracks.pairs, blocks).all(1))[0]
+    cal = estimate(rec, tracks.subset(keep), check_options(CalibOptions(), 10))
+    true = replace(rec.camera, timeshift_cam_imu_s=truth["shift"], row_delay_s=ld)
+    assert disagreements(true, cal, 3.0) == []
+    assert disagreements(replace(true, row_delay_s=0.5 * ld), cal, 3.0)
+    assert disagreements(replace(true, row_delay_s=2.0 * ld), cal, 3.0)
+    sig = cal.uncertainty["timeshift_cam_imu_s"]
+    off = disagreements(replace(true, timeshift_cam_imu_s=truth["shift"] + 5 * sig), cal, 3.0)
+    assert len(off) == 1 and off[0].startswith("timeshift_cam_imu: stated +")
+
+
+def test_forward_translation_does_not_move_the_imu_rotation(tmp_path):
+    """A camera carried forward (10 m/s through points 3-30 m away) while a hand turns it
+    slowly, no T_cam_imu: the axes are found, the small refinement is refused for the reason,
+    and the rotation used is the true axis permutation."""
+    rec, tracks, truth = make(tmp_path, state_rotation=False, speed=10.0, rate_scale=0.3,
+                              frames=30, points=100, seed=5)  # fmt: skip
+    cal = estimate(rec, tracks, CalibOptions())
+    assert cal.stats["model"] == "epipolar"
+    assert "the camera translates" in cal.refused["R_cam_imu_refinement"]
+    cos = (np.trace(cal.R_cam_imu.T @ truth["M"]) - 1) / 2
+    assert np.degrees(np.arccos(np.clip(cos, -1, 1))) < 2.0
+    err = abs(cal.timeshift_cam_imu_s - truth["shift"])
+    assert err < 3 * cal.uncertainty["timeshift_cam_imu_s"] and err < 3e-3
