@@ -23,3 +23,18 @@ check_frames: 10
 network_frames: 8
 # goal of the issue: seconds for 60 frames at 640 x 512 on the 2-core machine
 goal_s: 60.0
+# real clips (name: {input, open: reader options, goal_s}): the whole calibration and
+# method=gyro of the same frames, in the same run
+real:
+  karma:
+    input: ${paths.root_dir}/../shared/data/real/karma.mp4
+    open:
+      lens: ${paths.root_dir}/../shared/data/real/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json
+    goal_s: 60.0
+  phone:
+    input: ${paths.root_dir}/../shared/data/real/phone-cc9pro-car
+    open: {}
+    goal_s: 30.0
+# write calibrate_bench.md / .json here (e.g. ${paths.root_dir}/docs/results; null: bench.json
+# only)
+results_dir: null

@@ -466,10 +466,12 @@ def _coarse(
     candidates: np.ndarray,
     scale: float,
     min_px: float = 0.0,
+    pick: int | None = None,
 ) -> dict[str, Any]:
     """Coarse offset (and axes) search on per-pair rotations (module stage 2), over the pairs
     whose gyro rotation reaches ``min_px`` at some offset of the grid (the others carry no
-    information about the offset, only noise)."""
+    information about the offset, only noise). ``pick``: the candidate to use (the others'
+    costs are still computed, ``per_candidate``); None: the best."""
     vis, med, count = problem.visual_rotations()
     f = problem.focal_px
     zero = np.zeros(3)
@@ -490,8 +492,11 @@ def _coarse(
             pred = -(rot_neg @ m.T)
         err = f * (pred - vis[None]).norm(dim=-1)  # (T, P)
         costs[c] = (_rho(err[:, good], scale)).mean(-1).numpy()
-    best = np.unravel_index(np.argmin(costs), costs.shape)
-    c_best, t_best = int(best[0]), int(best[1])
+    if pick is None:
+        best = np.unravel_index(np.argmin(costs), costs.shape)
+        c_best, t_best = int(best[0]), int(best[1])
+    else:  # the axes are given: only the offset is searched (the others are compared)
+        c_best, t_best = int(pick), int(np.argmin(costs[pick]))
     # the gyro rotation at the best offset and how much of the image rotation it explains
     M = candidates[c_best]
     if np.linalg.det(M) > 0:
@@ -513,6 +518,7 @@ def _coarse(
         "curve": costs[c_best],
         "second_candidate_cost": float(per_cand[order[1]]) if len(order) > 1 else None,
         "best_cost": float(per_cand[order[0]]),
+        "per_candidate": per_cand,
         "visual_px": vis_px.numpy(),
         "gyro_px": gyro_px.numpy(),
         "pair_error_px": err_px.numpy(),
@@ -521,6 +527,36 @@ def _coarse(
         "pair_points": count.numpy(),
         "informative_pairs": int(good.sum()),
     }
+
+
+def _axes_report(
+    coarse: dict[str, Any], candidates: np.ndarray, estimated: bool, cam, stats: dict[str, Any]
+) -> None:
+    """Log the IMU axes as ``imu_orientation=`` letters (``src.formats.imu_orientation``) and,
+    where they are given, warn when another permutation explains the motion clearly better
+    (its coarse cost below ``1 / 1.25`` of theirs)."""
+    from src.formats.imu_orientation import orientation_string
+
+    M = coarse["M"]
+    mirror = " (a reflection: a left-handed IMU)" if np.linalg.det(M) < 0 else ""
+    stats["imu_orientation"] = orientation_string(M)
+    if estimated:
+        log.info(f"IMU axes found: imu_orientation={stats['imu_orientation']}{mirror}")
+        return
+    costs = coarse["per_candidate"]
+    other = 1 + int(np.argmin(costs[1:]))
+    best = orientation_string(candidates[other])
+    stats["imu_orientation_best"] = best
+    if best != stats["imu_orientation"] and costs[0] > 1.25 * costs[other]:
+        log.warning(
+            f"the stated IMU axes (imu_orientation={stats['imu_orientation']}, T_cam_imu of "
+            f"{cam.source}) explain the tracked motion worse than imu_orientation={best} "
+            f"(coarse cost {costs[0]:.3g} vs {costs[other]:.3g}): check the orientation, or "
+            "calibrate with estimate_rotation=true"
+        )
+    else:
+        log.info(f"IMU axes: the stated imu_orientation={stats['imu_orientation']} agrees with "
+                 "the data")  # fmt: skip
 
 
 def _flatness(curve: np.ndarray) -> float:
@@ -597,7 +633,10 @@ def estimate_from_tracks(
             f"{cam.source}: no T_cam_imu and estimate_rotation=false; give the camera-IMU "
             "rotation or let the calibration estimate it (estimate_rotation=auto)"
         )
-    candidates = axis_candidates() if want_rot else np.asarray(cam.T_cam_imu)[None, :3, :3]
+    # the 48 signed axis permutations; the given axes (first) compared with them
+    candidates = axis_candidates()
+    if not want_rot:
+        candidates = np.concatenate([np.asarray(cam.T_cam_imu)[None, :3, :3], candidates])
 
     # ---- coarse offset -----------------------------------------------------------------------
     note("coarse")
@@ -611,7 +650,9 @@ def estimate_from_tracks(
     # only the gyroscope samples any hypothesis can reach (integrating a long log is most of a
     # cost evaluation otherwise)
     problem = problem.crop_imu(lo - half_readout - frame_dt, hi + half_readout + frame_dt)
-    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px)
+    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px,
+                     pick=None if want_rot else 0)  # fmt: skip
+    _axes_report(coarse, candidates, want_rot, cam, stats)
     moving_image = int((coarse["visual_px"] >= opts.min_motion_px).sum())
     moving_gyro = int((coarse["gyro_px"] >= opts.min_motion_px).sum())
     stats.update(
@@ -649,8 +690,9 @@ def estimate_from_tracks(
             f"{rec.imu.source}: the gyroscope does not match the images: at its best offset "
             f"and axes it explains {100 * max(coarse['explained'], 0):.0f}% of the image "
             f"rotation (min_explained={opts.min_explained:.0%}); is it this recording's IMU, and "
-            "is the scene far enough for the motion to be mostly a rotation?"
-            + (f" If the offset may be larger, {widen}" if at_edge else "")
+            "is the scene far enough for the motion to be mostly a rotation, and is the clip "
+            "unstabilised (a clip stabilised in the camera has image motion that does not follow "
+            "the raw gyroscope)?" + (f" If the offset may be larger, {widen}" if at_edge else "")
         )
     if at_edge:
         raise CalibrationError(f"{rec.root}: camera-IMU offset: {widen}")

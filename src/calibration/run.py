@@ -96,7 +96,10 @@ def describe(cal: Calibration) -> list[str]:
     if cal.drift_ppm is not None:
         lines.append(f"clock drift {cal.drift_ppm:+.1f} +- {u['drift_ppm']:.1f} ppm")
     if cal.rotation_estimated:
-        lines.append(f"R_cam_imu estimated: {cal.R_cam_imu.round(4).tolist()}")
+        lines.append(
+            f"R_cam_imu estimated: {cal.R_cam_imu.round(4).tolist()} (axes: "
+            f"imu_orientation={cal.stats.get('imu_orientation')} for src.correct)"
+        )
     for key, why in cal.refused.items():
         lines.append(f"refused {key}: {why}")
     return lines

@@ -78,18 +78,19 @@ def test_timing_auto_skips_a_check_that_would_cost_more_than_the_run(rec, tmp_pa
 @pytest.fixture(scope="module")
 def shaky(tmp_path_factory) -> Path:
     """10 frames of shake (rotation at 3-6 Hz: it changes within a readout, so a homography
-    cannot absorb the rolling shutter), offset 0 (stated), readout 25 ms."""
+    cannot absorb the rolling shutter), offset 0 (stated), readout 16 ms."""
     base = tmp_path_factory.mktemp("shaky")
     return record_dataset(
         base / "r", seqs=(1,), frames=10, seed=8, preset="rotation", raw_resolution=RAW,
-        fmt="euroc", progress=False, readout_s=0.025, motion={"rot_freq_hz": [3.0, 6.0]},
+        fmt="euroc", progress=False, readout_s=0.016, motion={"rot_freq_hz": [3.0, 6.0]},
     )[0]  # fmt: skip
 
 
 def test_quality_agrees_in_sign_with_the_true_epe_gain(shaky, tmp_path):
     common = ["score=true", "quality=true", "timing=stated"]
     good = run(tmp_path, shaky, "good", common)
-    bad = run(tmp_path, shaky, "bad", [*common, "readout_s=0.075"])  # 3x the true readout
+    # 3x the true readout (still shorter than the 50 ms frame interval: a longer one is refused)
+    bad = run(tmp_path, shaky, "bad", [*common, "readout_s=0.048"])
     for s, sign in ((good, 1), (bad, -1)):
         gain = s["score"]["epe_input"] - s["score"]["epe_corrected"]
         assert sign * gain > 0.2  # a real gain (or loss) of the correction

@@ -5,13 +5,14 @@ like a car's (issue 26 item 3). All on exactly made tracks (tests/calibration/sy
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from src.calibration.estimate import CalibOptions
+from src.calibration.estimate import CalibOptions, CalibrationError
 from src.calibration.estimate import estimate_from_tracks as estimate
 from src.calibration.timing import (
     TimingError,
@@ -89,3 +90,17 @@ def test_forward_translation_does_not_move_the_imu_rotation(tmp_path):
     assert np.degrees(np.arccos(np.clip(cos, -1, 1))) < 2.0
     err = abs(cal.timeshift_cam_imu_s - truth["shift"])
     assert err < 3 * cal.uncertainty["timeshift_cam_imu_s"] and err < 3e-3
+
+
+def test_stated_imu_axes_the_data_contradict_are_warned_about(tmp_path, caplog):
+    """The true axes (x_cam = -y_imu, y_cam = -x_imu, z_cam = -z_imu: ``yxz``) agree; the
+    identity stated instead is named with the letters the data prefer."""
+    rec, tracks, _ = make(tmp_path, frames=12, points=60)
+    with caplog.at_level(logging.INFO, logger="src.calibration.estimate"):
+        estimate(rec, tracks, CalibOptions())
+        assert "the stated imu_orientation=yxz agrees with the data" in caplog.text
+        caplog.clear()
+        with contextlib.suppress(CalibrationError):  # it may not explain enough to go on
+            estimate(_with(rec, T_cam_imu=np.eye(4)), tracks, CalibOptions())
+    assert "the stated IMU axes (imu_orientation=XYZ" in caplog.text
+    assert "worse than imu_orientation=yxz" in caplog.text
