@@ -358,16 +358,23 @@ def _refine(
 
 
 def _sandwich(
-    problem: Problem, timing: Timing, layout: _Layout, cost: Cost
-) -> tuple[np.ndarray, np.ndarray]:
+    problem: Problem, timing: Timing, layout: _Layout, cost: Cost,
+    fixed_rot_sigma: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Cluster-robust covariance ``(p, p)`` of the packed parameters (frame pairs as clusters) and
-    their standard deviations in SI units, from a central-difference Jacobian."""
+    their standard deviations in SI units, from a central-difference Jacobian.
+
+    ``fixed_rot_sigma`` (rad, per axis; ``layout`` without the rotation): the IMU rotation is
+    held at ``timing.M`` although it may be off by that much; what such an error does to the
+    other parameters (``G = B_pp^-1 B_pr``, the bread's blocks: the shift of their optimum per
+    unit of rotation) is added, ``G (sigma^2 I) G^T``."""
     M0 = timing.M
-    x0 = layout.pack(timing, M0)
+    full = replace(layout, rot=True) if fixed_rot_sigma is not None else layout
+    x0 = full.pack(timing, M0)
     steps = np.full(len(x0), 1e-3)
 
     def fun(x: np.ndarray) -> np.ndarray:
-        return cost.residuals(problem, layout.unpack(x, timing, M0)).numpy()  # (N, k)
+        return cost.residuals(problem, full.unpack(x, timing, M0)).numpy()  # (N, k)
 
     r0 = fun(x0)
     J = np.zeros((*r0.shape, len(x0)))
@@ -379,10 +386,12 @@ def _sandwich(
     w = 1.0 / (1.0 + z)  # rho'(z) of the Cauchy loss: IRLS weights
     Jf = J.reshape(-1, len(x0))
     wf = w.reshape(-1)
-    bread = (Jf * wf[:, None]).T @ Jf
-    score = (w[..., None] * r0[..., None] * J).sum(1)  # (N, p)
+    bread_full = (Jf * wf[:, None]).T @ Jf
+    n = len(layout.names())
+    bread = bread_full[:n, :n]
+    score = (w[..., None] * r0[..., None] * J[..., :n]).sum(1)  # (N, p)
     pair = problem.pair.numpy()
-    clusters = np.zeros((problem.n_pairs, len(x0)))
+    clusters = np.zeros((problem.n_pairs, n))
     np.add.at(clusters, pair, score)
     meat = clusters.T @ clusters
     try:
@@ -391,7 +400,10 @@ def _sandwich(
         inv = np.linalg.pinv(bread)
     g = problem.n_pairs
     cov = inv @ meat @ inv * (g / max(g - 1, 1))
-    units = np.array([_UNITS[n.split("_")[0]] for n in layout.names()])
+    if fixed_rot_sigma is not None:
+        G = inv @ bread_full[:n, n:]
+        cov = cov + (fixed_rot_sigma / _UNITS["rot"]) ** 2 * (G @ G.T)
+    units = np.array([_UNITS[k.split("_")[0]] for k in layout.names()])
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * units
     return cov, sd
 
@@ -760,7 +772,12 @@ def estimate_from_tracks(
         if why:
             # the data do not fix the small rotation: keep the axis permutation alone
             refused["R_cam_imu_refinement"] = why + "; the axis permutation is used as it is"
-    cov, sd_rot = _sandwich(problem, est, layout, rot_cost)
+    # an unrefined permutation may be off by the mounting tolerance (max_rotation_refinement_deg
+    # as two sigma per axis): its effect on the other unknowns is part of their uncertainty
+    fixed = (
+        math.radians(opts.max_rotation_refinement_deg) / 2 if want_rot and not layout.rot else None
+    )
+    cov, sd_rot = _sandwich(problem, est, layout, rot_cost, fixed)
     sigma = dict(zip(layout.names(), sd_rot, strict=True))
     cost = epi if use_epi else rot_cost
     stats["model"] = cost.model
@@ -774,7 +791,7 @@ def estimate_from_tracks(
         layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
         est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
-        cov, sd = _sandwich(problem, est, layout, epi)
+        cov, sd = _sandwich(problem, est, layout, epi, fixed)
         sigma.update(dict(zip(layout.names(), sd, strict=True)))
         # the translation model's own error: half the two costs' disagreement, in quadrature
         # (docs/calibration.md, "Uncertainty")

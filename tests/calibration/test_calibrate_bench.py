@@ -21,8 +21,9 @@ def test_calibrate_benchmark_times_the_calibration_and_its_baselines(tmp_path):
             "target.network_frames=2",
             "target.goal_s=1.0e-3",
             f"target.results_dir={tmp_path / 'results'}",
-            # a real clip this branch cannot open is reported as such (no real clip is timed)
-            f"target.real={{missing: {{input: {tmp_path / 'none.mp4'}, goal_s: 1.0}}}}",
+            # a real clip that cannot be opened is reported as such (no real clip is timed)
+            f"target.real.karma.input={tmp_path / 'none.mp4'}",
+            f"target.real.phone.input={tmp_path / 'none'}",
         ],
         output_dir=tmp_path / "bench",
     )
@@ -39,7 +40,7 @@ def test_calibrate_benchmark_times_the_calibration_and_its_baselines(tmp_path):
     assert res["check"]["frames"] <= 24 and res["check"]["seconds"] > 0
     assert res["correct_network"]["frames"] == 2 and res["correct_network"]["seconds"] > 0
     assert res["goal"] == {"seconds": 1.0e-3, "met": False}
-    assert "not_measured" in res["real"]["missing"]
+    assert "not_measured" in res["real"]["karma"] and "not_measured" in res["real"]["phone"]
     md = (tmp_path / "results" / "calibrate_bench.md").read_text()
     row = f"| simulated 320x256 | 24 | {cal['seconds']:.1f} | {gyro['seconds']:.1f} | "
-    assert row in md and "| missing | - | not measured: " in md
+    assert row in md and "| karma | - | not measured: " in md
