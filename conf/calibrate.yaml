@@ -111,6 +111,8 @@ study_cfg:
   check_windows: 3
   check_frames: 10
   check_sigmas: 3.0
+  check_floor_offset_s: 0.0005
+  check_floor_readout: 0.02
   # torch threads (1: many small tensor operations, a shared machine)
   threads: 1
   work_dir: ${paths.data_dir}/calibration_study

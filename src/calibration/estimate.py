@@ -11,11 +11,16 @@ Stages (``docs/calibration.md`` describes the method and what it is based on):
    the offset and axes whose gyro rotations match the image rotations best.
 3. **line delay**: the point cost (``src.calibration.model``) over a grid of signed line delays
    from the frame interval bottom-to-top to the frame interval top-to-bottom.
-4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay, bias and
-   (axes estimated) a small rotation, from the best grid point.
+4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay and bias
+   from the best grid point, at most ``max_points_per_pair`` points per pair; with the axes
+   estimated, a small rotation on top of the permutation only where the camera does not
+   translate (refused otherwise, and beyond ``max_rotation_refinement_deg``); with
+   translation, offset and line delay again on the epipolar cost.
 5. **uncertainty**: a cluster-robust sandwich covariance (frame pairs as clusters) at the
-   estimate, and the same refinement of offset and line delay in windows of ``window_s``: their
-   spread, and with ``drift_min_span_s`` of recording a fitted clock drift.
+   estimate (the offset's from the joint covariance with the line delay; an unrefined
+   permutation's possible mounting error included), and the same refinement of offset and line
+   delay in windows of ``window_s``: their spread, and with ``drift_min_span_s`` of recording a
+   fitted clock drift.
 
 Each unknown is reported with its uncertainty or refused with the reason (``refused``); a
 recording that determines none of them (no motion, a gyroscope that does not match the images,

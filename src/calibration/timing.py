@@ -6,7 +6,8 @@
   estimate and its source go to ``summary.json``.
 - ``check``: a cheap estimate on ``check_windows`` blocks of ``check_frames`` frames spread over
   the recording; a stated offset or line delay further than ``check_sigmas`` of the estimate's
-  uncertainty from it is a warning naming both values and the command that fixes it. The stated
+  uncertainty (with the model's systematic error ``check_floor_offset_s`` / ``check_floor_readout``
+  in quadrature) from it is a warning naming both values and the command that fixes it. The stated
   timing is used either way.
 - ``auto`` (the default): ``check`` when its predicted cost is at most ``check_budget`` (10%) of
   the correction's, shrunk to fewer frames (down to 2 blocks of 6) when that makes it fit; else
@@ -168,20 +169,26 @@ def check_options(opts: CalibOptions, block: int) -> CalibOptions:
     return replace(opts, min_window_pairs=max(block - 2, 2))
 
 
-def disagreements(cam: RsCamera, cal: Calibration, sigmas: float) -> list[str]:
-    """Where the timing ``cam`` states is further than ``sigmas`` times the estimate's
-    uncertainty from the estimate ``cal`` (one line per disagreeing value; none: it agrees)."""
+def disagreements(
+    cam: RsCamera, cal: Calibration, sigmas: float, floor_offset_s: float = 0.0,
+    floor_readout: float = 0.0,
+) -> list[str]:  # fmt: skip
+    """Where the timing ``cam`` states is further than ``sigmas`` times the uncertainty of the
+    difference from the estimate ``cal`` (one line per disagreeing value; none: it agrees). The
+    uncertainty is the estimate's, with in quadrature the model's systematic error that the
+    statistical one misses: ``floor_offset_s`` (s) and ``floor_readout`` (a share of the
+    estimated line delay), both measured by the coverage study (docs/calibration.md)."""
     rows = cam.resolution[1]
     out = []
     d_off = abs(cal.timeshift_cam_imu_s - cam.timeshift_cam_imu_s)
-    s_off = cal.uncertainty["timeshift_cam_imu_s"]
+    s_off = math.hypot(cal.uncertainty["timeshift_cam_imu_s"], floor_offset_s)
     if d_off > sigmas * s_off:
         out.append(
             f"timeshift_cam_imu: stated {cam.timeshift_cam_imu_s * 1e3:+.2f} ms, the data say "
             f"{cal.timeshift_cam_imu_s * 1e3:+.2f} +- {s_off * 1e3:.2f} ms"
         )
     if cal.line_delay_s is not None and cam.row_delay_s is not None:
-        s_ld = cal.uncertainty["line_delay_s"]
+        s_ld = math.hypot(cal.uncertainty["line_delay_s"], floor_readout * cal.line_delay_s)
         if abs(cal.line_delay_s - cam.row_delay_s) > sigmas * s_ld:
             out.append(
                 f"readout: stated {readout_time_s(cam.row_delay_s, rows) * 1e3:.2f} ms, the data "
@@ -223,6 +230,8 @@ def apply_timing(
     block = int(cfg.pop("check_frames", 10))
     sigmas = float(cfg.pop("check_sigmas", 3.0))
     budget = float(cfg.pop("check_budget", 0.1))
+    floors = (float(cfg.pop("check_floor_offset_s", 0.0005)),
+              float(cfg.pop("check_floor_readout", 0.02)))  # fmt: skip
     # timing=estimate replaces the stated line delay: only its offset (the search's centre) counts
     stated = replace(rec.camera, row_delay_s=None) if timing == "estimate" else rec.camera
     check_possible(rec, stated, "stated")
@@ -287,7 +296,7 @@ def apply_timing(
     except CalibrationError as err:
         log.warning(f"timing check: the recording cannot check its timing: {err}")
         return rec, {"mode": "stated", "check": f"not possible: {err}"}
-    bad = disagreements(rec.camera, cal, sigmas)
+    bad = disagreements(rec.camera, cal, sigmas, *floors)
     info = {"mode": "stated", "check": "done", **_estimate_info(cal, "timing check", len(frames))}
     info["disagreements"] = bad
     if bad:

@@ -138,7 +138,7 @@ def _rotation_error(cal: Calibration, M_true: np.ndarray) -> tuple[float | None,
 
 
 def _check_alarms(rec, cal_check: Calibration | None, cal: Calibration | None, truth: dict,
-                  sigmas: float) -> dict[str, Any]:  # fmt: skip
+                  sigmas: float, floors: tuple[float, float]) -> dict[str, Any]:  # fmt: skip
     """Whether ``timing=check`` (its estimate ``cal_check``) warns with the true timing stated
     and with each wrong one of ``_WRONG``."""
     if cal_check is None or cal is None:
@@ -153,9 +153,9 @@ def _check_alarms(rec, cal_check: Calibration | None, cal: Calibration | None, t
         "double_line_delay": replace(true_cam, row_delay_s=2.0 * ld),
         "offset_3_sigma": replace(true_cam, timeshift_cam_imu_s=truth["offset"] + 3 * sig),
     }
-    out = {"check_alarm_true": bool(disagreements(true_cam, cal_check, sigmas))}
+    out = {"check_alarm_true": bool(disagreements(true_cam, cal_check, sigmas, *floors))}
     for name, cam in wrong.items():
-        out[f"check_alarm_{name}"] = bool(disagreements(cam, cal_check, sigmas))
+        out[f"check_alarm_{name}"] = bool(disagreements(cam, cal_check, sigmas, *floors))
     out["check_alarm_wrong"] = sum(out[f"check_alarm_{n}"] for n in _WRONG)
     return out
 
@@ -211,7 +211,8 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
             cal_check = estimate_from_tracks(rec, tracks.subset(keep), check)
         except CalibrationError as err:
             out["check_refused"] = str(err)
-    out.update(_check_alarms(rec, cal_check, cal, truth, float(cfg.check_sigmas)))
+    floors = (float(cfg.check_floor_offset_s), float(cfg.check_floor_readout))
+    out.update(_check_alarms(rec, cal_check, cal, truth, float(cfg.check_sigmas), floors))
     kept = root / "epe_true.json"
     key = {"frames": int(cfg.score_frames), **truth}
     if kept.is_file() and (old := json.loads(kept.read_text())).get("key") == key:
@@ -498,7 +499,9 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
         f"first {cfg.score_frames} frames against the truth, with the true timing and the "
         "estimate (the gyro bias is not applied in either). `check_alarm_true`: whether "
         f"`timing=check` (its estimate on {cfg.check_windows} blocks of {cfg.check_frames} "
-        f"frames, warning beyond check_sigmas={cfg.check_sigmas:g}) warns when the true timing "
+        f"frames, warning beyond check_sigmas={cfg.check_sigmas:g} with the floors "
+        f"{cfg.check_floor_offset_s * 1e3:g} ms and {100 * cfg.check_floor_readout:g} % of the "
+        "readout in quadrature) warns when the true timing "
         f"is stated; `check_alarm_wrong`: of how many of the {len(_WRONG)} wrong stated timings "
         f"({', '.join(n.replace('_', ' ') for n in _WRONG)}; the offset's sigma is the full "
         "calibration's) it warns about.",
