@@ -83,7 +83,8 @@ def _gyro_seconds(inp: str, args: dict[str, Any]) -> float:
 def _real(clip: DictConfig) -> dict[str, Any]:
     """One real clip: the calibration's seconds per stage and ``method=gyro``'s, or why it could
     not be opened."""
-    args = OmegaConf.to_container(clip.get("open") or {}, resolve=True)
+    opened = clip.get("open")
+    args = OmegaConf.to_container(opened, resolve=True) if opened is not None else {}
     try:
         rec = open_recording(str(clip.input), require_row_delay=False, **args)
     except UserError as err:

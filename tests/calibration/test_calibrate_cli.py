@@ -14,6 +14,7 @@ import pytest
 
 from src.calibrate import calibrate
 from src.calibration.estimate import CalibrationError
+from src.calibration.timing import TimingError
 from src.data.recording import open_recording
 from src.formats.sensor import readout_time_s
 from src.sim import record_dataset
@@ -55,8 +56,15 @@ def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
             "cost_at_stated")  # fmt: skip
     for key in keys:
         assert key in doc
-    for key in ("timeshift_cam_imu_s", "line_delay_s", "gyro_bias_rad_s", "drift_ppm"):
+    for key in ("timeshift_cam_imu_s", "line_delay_s", "readout_s", "gyro_bias_rad_s",
+                "drift_ppm"):  # fmt: skip
         assert key in doc["uncertainty"]
+    assert doc["uncertainty"]["readout_s"] == pytest.approx(
+        readout_time_s(doc["uncertainty"]["line_delay_s"], RAW[1])
+    )
+    camchain = out / "camchain-imucam.yaml"
+    assert res["apply"] == (f"python -m src.correct input={recs['moving']} calib={camchain} "
+                            f"method=gyro out_dir={out / 'corrected'}")  # fmt: skip
     assert (out / "calibration.png").stat().st_size > 1000
     # the truth: offset +12 ms, readout 20 ms bottom-to-top (stated: offset 0)
     assert abs(res["timeshift_cam_imu_s"] - 0.012) < 1.5e-3
@@ -100,4 +108,12 @@ def test_three_frames_exit_2_with_one_error_line(recs, tmp_path):
     assert res.returncode == 2, res.stderr[-2000:]
     assert "error:" in res.stderr and "3 frames" in res.stderr
     assert "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_an_impossible_stated_readout_is_refused_before_anything_is_written(recs, tmp_path):
+    """66 ms on a 20 frames/s recording: longer than the 50 ms frame interval."""
+    out = tmp_path / "cal"
+    with pytest.raises(TimingError, match=r"readout 66\.00 ms .*readout_s=0\.066 override"):
+        run(tmp_path, [f"input={recs['moving']}", f"out_dir={out}", "readout_s=0.066"])
     assert not out.exists()
