@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
@@ -97,6 +98,8 @@ def _real(clip: DictConfig) -> dict[str, Any]:
     gyro_args = dict(args)
     if rec.camera.row_delay_s is None:  # src.correct needs a readout: the estimate's
         gyro_args["row_delay_s"] = cal.line_delay_s or 1e-5
+    if rec.camera.T_cam_imu is None:  # and the IMU axes: the estimate's
+        gyro_args["T_cam_imu"] = np.asarray(cal.R_cam_imu).tolist()
     base = _gyro_seconds(str(clip.input), gyro_args)
     return {
         "input": str(clip.input), "frames": len(rec), "seconds": total,

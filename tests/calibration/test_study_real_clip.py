@@ -36,4 +36,8 @@ def test_real_clip_section_reports_offsets_and_quality(tmp_path):
     assert "- stated minus estimate, gyro residual per pair: median +" in text
     kept = sorted(p.name for p in work.glob("real_quality_*.json"))
     assert kept == ["real_quality_estimate.json", "real_quality_stated.json"]
-    assert _real_clip(cfg, work, calib_options({})) == lines  # the runs are read back
+    assert re.search(r"- calibrated in [\d.]+ s \(read [\d.]+, track .* goal <= 60 s (met|MISSED)",
+                     text)  # fmt: skip
+    timed = re.compile(r"- calibrated in ")
+    again = _real_clip(cfg, work, calib_options({}))  # the runs are read back (not the time)
+    assert [x for x in again if not timed.match(x)] == [x for x in lines if not timed.match(x)]
