@@ -11,11 +11,16 @@ Stages (``docs/calibration.md`` describes the method and what it is based on):
    the offset and axes whose gyro rotations match the image rotations best.
 3. **line delay**: the point cost (``src.calibration.model``) over a grid of signed line delays
    from the frame interval bottom-to-top to the frame interval top-to-bottom.
-4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay, bias and
-   (axes estimated) a small rotation, from the best grid point.
+4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay and bias
+   from the best grid point, at most ``max_points_per_pair`` points per pair; with the axes
+   estimated, a small rotation on top of the permutation only where the camera does not
+   translate (refused otherwise, and beyond ``max_rotation_refinement_deg``); with
+   translation, offset and line delay again on the epipolar cost.
 5. **uncertainty**: a cluster-robust sandwich covariance (frame pairs as clusters) at the
-   estimate, and the same refinement of offset and line delay in windows of ``window_s``: their
-   spread, and with ``drift_min_span_s`` of recording a fitted clock drift.
+   estimate (the offset's from the joint covariance with the line delay; an unrefined
+   permutation's possible mounting error included), and the same refinement of offset and line
+   delay in windows of ``window_s``: their spread, and with ``drift_min_span_s`` of recording a
+   fitted clock drift.
 
 Each unknown is reported with its uncertainty or refused with the reason (``refused``); a
 recording that determines none of them (no motion, a gyroscope that does not match the images,
@@ -94,6 +99,10 @@ class CalibOptions:
         max_bias_sigma: a bias less certain than this (rad/s, any axis) is refused.
         max_rotation_sigma_rad: a refinement of the axis permutation less certain than this is
             refused (the permutation is then used as it is).
+        max_rotation_refinement_deg: a refinement further than this from the axis permutation
+            is refused (the permutation is then used as it is).
+        max_points_per_pair: at most this many tracked points of each frame pair are used
+            (evenly thinned; None: all).
         min_cost_depth: an offset whose cost curve dips less than this share below its median
             (or with a second minimum this close) is refused.
         model: ``rotation``, ``epipolar`` or ``auto`` (epipolar when its median residual is
@@ -124,6 +133,8 @@ class CalibOptions:
     max_line_delay_rel_sigma: float = 0.15
     max_bias_sigma: float = 0.01
     max_rotation_sigma_rad: float = 0.02
+    max_rotation_refinement_deg: float = 2.0
+    max_points_per_pair: int | None = 100
     min_cost_depth: float = 0.02
     model: str = "auto"
     translation_ratio: float = 0.6
@@ -201,7 +212,12 @@ class Calibration:
             "drift_ppm": self.drift_ppm,
             "R_cam_imu": np.asarray(self.R_cam_imu).tolist(),
             "rotation_estimated": self.rotation_estimated,
-            "uncertainty": self.uncertainty,
+            "uncertainty": {
+                **self.uncertainty,
+                "readout_s": None
+                if self.uncertainty.get("line_delay_s") is None
+                else readout_time_s(self.uncertainty["line_delay_s"], self.stats["rows"]),
+            },
             "refused": self.refused,
             "windows": self.windows,
             "cost_at_estimate": self.cost_at_estimate,
@@ -323,7 +339,7 @@ def _refine(
     cost: Cost,
     s_max: float,
     tau_bounds: tuple[float, float],
-    max_nfev: int = 60,
+    max_nfev: int = 40,
 ) -> tuple[Timing, Any]:
     M0 = start.M
     x0 = layout.pack(start, M0)
@@ -341,22 +357,29 @@ def _refine(
 
     res = least_squares(
         fun, x0, bounds=(lo, hi), loss="cauchy", f_scale=cost.scale, max_nfev=max_nfev,
-        x_scale=1.0, diff_step=1e-4,
+        x_scale=1.0, diff_step=1e-4, ftol=1e-6, xtol=1e-6,
     )  # fmt: skip
     return layout.unpack(res.x, start, M0), res
 
 
 def _sandwich(
-    problem: Problem, timing: Timing, layout: _Layout, cost: Cost
-) -> tuple[np.ndarray, np.ndarray]:
+    problem: Problem, timing: Timing, layout: _Layout, cost: Cost,
+    fixed_rot_sigma: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Cluster-robust covariance ``(p, p)`` of the packed parameters (frame pairs as clusters) and
-    their standard deviations in SI units, from a central-difference Jacobian."""
+    their standard deviations in SI units, from a central-difference Jacobian.
+
+    ``fixed_rot_sigma`` (rad, per axis; ``layout`` without the rotation): the IMU rotation is
+    held at ``timing.M`` although it may be off by that much; what such an error does to the
+    other parameters (``G = B_pp^-1 B_pr``, the bread's blocks: the shift of their optimum per
+    unit of rotation) is added, ``G (sigma^2 I) G^T``."""
     M0 = timing.M
-    x0 = layout.pack(timing, M0)
+    full = replace(layout, rot=True) if fixed_rot_sigma is not None else layout
+    x0 = full.pack(timing, M0)
     steps = np.full(len(x0), 1e-3)
 
     def fun(x: np.ndarray) -> np.ndarray:
-        return cost.residuals(problem, layout.unpack(x, timing, M0)).numpy()  # (N, k)
+        return cost.residuals(problem, full.unpack(x, timing, M0)).numpy()  # (N, k)
 
     r0 = fun(x0)
     J = np.zeros((*r0.shape, len(x0)))
@@ -368,10 +391,12 @@ def _sandwich(
     w = 1.0 / (1.0 + z)  # rho'(z) of the Cauchy loss: IRLS weights
     Jf = J.reshape(-1, len(x0))
     wf = w.reshape(-1)
-    bread = (Jf * wf[:, None]).T @ Jf
-    score = (w[..., None] * r0[..., None] * J).sum(1)  # (N, p)
+    bread_full = (Jf * wf[:, None]).T @ Jf
+    n = len(layout.names())
+    bread = bread_full[:n, :n]
+    score = (w[..., None] * r0[..., None] * J[..., :n]).sum(1)  # (N, p)
     pair = problem.pair.numpy()
-    clusters = np.zeros((problem.n_pairs, len(x0)))
+    clusters = np.zeros((problem.n_pairs, n))
     np.add.at(clusters, pair, score)
     meat = clusters.T @ clusters
     try:
@@ -380,12 +405,70 @@ def _sandwich(
         inv = np.linalg.pinv(bread)
     g = problem.n_pairs
     cov = inv @ meat @ inv * (g / max(g - 1, 1))
-    units = np.array([_UNITS[n.split("_")[0]] for n in layout.names()])
+    if fixed_rot_sigma is not None:
+        G = inv @ bread_full[:n, n:]
+        cov = cov + (fixed_rot_sigma / _UNITS["rot"]) ** 2 * (G @ G.T)
+    units = np.array([_UNITS[k.split("_")[0]] for k in layout.names()])
     sd = np.sqrt(np.clip(np.diag(cov), 0, None)) * units
     return cov, sd
 
 
+def _shift_sigma(cov: np.ndarray, layout: _Layout, s: float, c_eff: float) -> float:
+    """One sigma (s) of ``shift = tau - |s| c_eff (+ const)`` from the packed covariance
+    ``cov`` of :func:`_sandwich` (tau in ms, s in us per row), their correlation included."""
+    grad = np.zeros(len(cov))
+    grad[0] = _UNITS["tau"]
+    if layout.line_delay:
+        grad[1] = -math.copysign(1.0, s) * c_eff * _UNITS["s"]
+    return float(math.sqrt(max(float(grad @ cov @ grad), 0.0)))
+
+
+def _angle(R: np.ndarray) -> float:
+    """Rotation angle (rad) of ``R``."""
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def _refinement_refused(
+    problem: Problem, est: Timing, layout: _Layout, cost: Cost, perm: np.ndarray,
+    opts: CalibOptions, stats: dict[str, Any],
+) -> str:  # fmt: skip
+    """Why the small rotation refined on top of the axis permutation ``perm`` (``est.M``) is not
+    determined ('' when it is): it moved further than ``max_rotation_refinement_deg`` from the
+    permutation, or it is less certain than ``max_rotation_sigma_rad``."""
+    _, sd = _sandwich(problem, est, layout, cost)
+    sig = dict(zip(layout.names(), sd, strict=True))
+    sig_rot = max(float(sig[f"rot_{a}"]) for a in "xyz")
+    angle = _angle(perm.T @ est.M)
+    stats.update(rotation_refinement_sigma_rad=sig_rot, rotation_refinement_rad=angle)
+    if np.degrees(angle) > opts.max_rotation_refinement_deg:
+        return (
+            f"the refinement moved {np.degrees(angle):.2f} deg from the axis permutation, more "
+            f"than max_rotation_refinement_deg={opts.max_rotation_refinement_deg:g} (an IMU is "
+            "mounted along the camera's axes to a degree or two): the cost trades it for "
+            "something the model lacks"
+        )
+    if sig_rot > opts.max_rotation_sigma_rad:
+        return (
+            f"the refinement of the axis permutation is undetermined ({sig_rot:.3f} rad > "
+            f"max_rotation_sigma_rad={opts.max_rotation_sigma_rad:g})"
+        )
+    return ""
+
+
 # ---- stages -----------------------------------------------------------------------------------
+def _thin(tracks: Tracks, most: int | None) -> Tracks:
+    """At most ``most`` points of every pair, evenly spread over its list (the tracker lists a
+    pair's corners strongest first; the points of a pair are contiguous)."""
+    if most is None or len(tracks) == 0:
+        return tracks
+    counts = tracks.counts()
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n = counts[tracks.pair]
+    rank = np.arange(len(tracks)) - first[tracks.pair]
+    keep = (n <= most) | ((rank + 1) * most // n > rank * most // n)
+    return Tracks(tracks.pair[keep], tracks.xy_a[keep], tracks.xy_b[keep], tracks.pairs)
+
+
 def _select_frames(rec: Recording, opts: CalibOptions) -> list[int]:
     n = len(rec)
     idx = list(range(int(opts.first_frame), n))
@@ -400,10 +483,12 @@ def _coarse(
     candidates: np.ndarray,
     scale: float,
     min_px: float = 0.0,
+    pick: int | None = None,
 ) -> dict[str, Any]:
     """Coarse offset (and axes) search on per-pair rotations (module stage 2), over the pairs
     whose gyro rotation reaches ``min_px`` at some offset of the grid (the others carry no
-    information about the offset, only noise)."""
+    information about the offset, only noise). ``pick``: the candidate to use (the others'
+    costs are still computed, ``per_candidate``); None: the best."""
     vis, med, count = problem.visual_rotations()
     f = problem.focal_px
     zero = np.zeros(3)
@@ -424,8 +509,11 @@ def _coarse(
             pred = -(rot_neg @ m.T)
         err = f * (pred - vis[None]).norm(dim=-1)  # (T, P)
         costs[c] = (_rho(err[:, good], scale)).mean(-1).numpy()
-    best = np.unravel_index(np.argmin(costs), costs.shape)
-    c_best, t_best = int(best[0]), int(best[1])
+    if pick is None:
+        best = np.unravel_index(np.argmin(costs), costs.shape)
+        c_best, t_best = int(best[0]), int(best[1])
+    else:  # the axes are given: only the offset is searched (the others are compared)
+        c_best, t_best = int(pick), int(np.argmin(costs[pick]))
     # the gyro rotation at the best offset and how much of the image rotation it explains
     M = candidates[c_best]
     if np.linalg.det(M) > 0:
@@ -447,6 +535,7 @@ def _coarse(
         "curve": costs[c_best],
         "second_candidate_cost": float(per_cand[order[1]]) if len(order) > 1 else None,
         "best_cost": float(per_cand[order[0]]),
+        "per_candidate": per_cand,
         "visual_px": vis_px.numpy(),
         "gyro_px": gyro_px.numpy(),
         "pair_error_px": err_px.numpy(),
@@ -455,6 +544,36 @@ def _coarse(
         "pair_points": count.numpy(),
         "informative_pairs": int(good.sum()),
     }
+
+
+def _axes_report(
+    coarse: dict[str, Any], candidates: np.ndarray, estimated: bool, cam, stats: dict[str, Any]
+) -> None:
+    """Log the IMU axes as ``imu_orientation=`` letters (``src.formats.imu_orientation``) and,
+    where they are given, warn when another permutation explains the motion clearly better
+    (its coarse cost below ``1 / 1.25`` of theirs)."""
+    from src.formats.imu_orientation import orientation_string
+
+    M = coarse["M"]
+    mirror = " (a reflection: a left-handed IMU)" if np.linalg.det(M) < 0 else ""
+    stats["imu_orientation"] = orientation_string(M)
+    if estimated:
+        log.info(f"IMU axes found: imu_orientation={stats['imu_orientation']}{mirror}")
+        return
+    costs = coarse["per_candidate"]
+    other = 1 + int(np.argmin(costs[1:]))
+    best = orientation_string(candidates[other])
+    stats["imu_orientation_best"] = best
+    if best != stats["imu_orientation"] and costs[0] > 1.25 * costs[other]:
+        log.warning(
+            f"the stated IMU axes (imu_orientation={stats['imu_orientation']}, T_cam_imu of "
+            f"{cam.source}) explain the tracked motion worse than imu_orientation={best} "
+            f"(coarse cost {costs[0]:.3g} vs {costs[other]:.3g}): check the orientation, or "
+            "calibrate with estimate_rotation=true"
+        )
+    else:
+        log.info(f"IMU axes: the stated imu_orientation={stats['imu_orientation']} agrees with "
+                 "the data")  # fmt: skip
 
 
 def _flatness(curve: np.ndarray) -> float:
@@ -513,7 +632,8 @@ def estimate_from_tracks(
             f"{stats['median_points_per_pair']:.0f} features each); the calibration needs at "
             f"least {opts.min_pairs} (more frames, or a textured scene)"
         )
-    tracks = tracks.subset(usable)
+    tracks = _thin(tracks.subset(usable), opts.max_points_per_pair)
+    stats["points_used"] = len(tracks)
     problem = build_problem(
         rec, tracks.pair, tracks.xy_a, tracks.xy_b, tracks.pairs, stamp_row, opts.exposure_ms
     )
@@ -530,7 +650,10 @@ def estimate_from_tracks(
             f"{cam.source}: no T_cam_imu and estimate_rotation=false; give the camera-IMU "
             "rotation or let the calibration estimate it (estimate_rotation=auto)"
         )
-    candidates = axis_candidates() if want_rot else np.asarray(cam.T_cam_imu)[None, :3, :3]
+    # the 48 signed axis permutations; the given axes (first) compared with them
+    candidates = axis_candidates()
+    if not want_rot:
+        candidates = np.concatenate([np.asarray(cam.T_cam_imu)[None, :3, :3], candidates])
 
     # ---- coarse offset -----------------------------------------------------------------------
     note("coarse")
@@ -541,7 +664,12 @@ def estimate_from_tracks(
     lo = tau_stated - opts.offset_range_s - half_readout
     hi = tau_stated + opts.offset_range_s + half_readout
     taus = np.arange(lo, hi + 0.5 * opts.coarse_step_s, opts.coarse_step_s)
-    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px)
+    # only the gyroscope samples any hypothesis can reach (integrating a long log is most of a
+    # cost evaluation otherwise)
+    problem = problem.crop_imu(lo - half_readout - frame_dt, hi + half_readout + frame_dt)
+    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px,
+                     pick=None if want_rot else 0)  # fmt: skip
+    _axes_report(coarse, candidates, want_rot, cam, stats)
     moving_image = int((coarse["visual_px"] >= opts.min_motion_px).sum())
     moving_gyro = int((coarse["gyro_px"] >= opts.min_motion_px).sum())
     stats.update(
@@ -579,8 +707,9 @@ def estimate_from_tracks(
             f"{rec.imu.source}: the gyroscope does not match the images: at its best offset "
             f"and axes it explains {100 * max(coarse['explained'], 0):.0f}% of the image "
             f"rotation (min_explained={opts.min_explained:.0%}); is it this recording's IMU, and "
-            "is the scene far enough for the motion to be mostly a rotation?"
-            + (f" If the offset may be larger, {widen}" if at_edge else "")
+            "is the scene far enough for the motion to be mostly a rotation, and is the clip "
+            "unstabilised (a clip stabilised in the camera has image motion that does not follow "
+            "the raw gyroscope)?" + (f" If the offset may be larger, {widen}" if at_edge else "")
         )
     if at_edge:
         raise CalibrationError(f"{rec.root}: camera-IMU offset: {widen}")
@@ -610,7 +739,8 @@ def estimate_from_tracks(
     # ---- refinement: the rotation cost, then (translation) the epipolar one --------------------
     note("refine")
     tau_bounds = (float(taus[0]), float(taus[-1]))
-    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=want_rot)
+    # the axis permutation first; its small refinement only where the model can fix it
+    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=False)
     est, res = _refine(problem, start, layout, rot_cost, s_max, tau_bounds)
     if grid_cost is not None:
         # the other direction, when its best grid point is nearly as good
@@ -620,23 +750,6 @@ def estimate_from_tracks(
             alt, res_alt = _refine(problem, mirror, layout, rot_cost, s_max, tau_bounds)
             if res_alt.cost < res.cost:
                 est, res = alt, res_alt
-    _, sd_rot = _sandwich(problem, est, layout, rot_cost)
-    sigma = dict(zip(layout.names(), sd_rot, strict=True))
-    if want_rot:
-        sig_rot = max(float(sigma[f"rot_{a}"]) for a in "xyz")
-        stats["rotation_refinement_sigma_rad"] = sig_rot
-        if sig_rot > opts.max_rotation_sigma_rad:
-            # the motion does not fix the small rotation: keep the axis permutation alone
-            refused["R_cam_imu_refinement"] = (
-                f"the refinement of the axis permutation is undetermined ({sig_rot:.3f} rad > "
-                f"max_rotation_sigma_rad={opts.max_rotation_sigma_rad:g}); the permutation is "
-                "used as it is"
-            )
-            layout = _Layout(line_delay=layout.line_delay, bias=layout.bias, rot=False)
-            est, res = _refine(problem, replace(start, M=coarse["M"]), layout, rot_cost, s_max,
-                               tau_bounds)  # fmt: skip
-            _, sd_rot = _sandwich(problem, est, layout, rot_cost)
-            sigma = dict(zip(layout.names(), sd_rot, strict=True))
     # like with like: the median size of one residual component in both models
     med_rot = float(rot_cost.residuals(problem, est).abs().median())
     epi = epipolar_cost(problem, est, scale)
@@ -645,39 +758,69 @@ def estimate_from_tracks(
     use_epi = opts.model == "epipolar" or (
         opts.model == "auto" and med_epi < opts.translation_ratio * med_rot
     )
+    if want_rot:
+        if use_epi:
+            why = (
+                f"the camera translates (the epipolar cost explains the tracks "
+                f"{med_rot / max(med_epi, 1e-12):.1f}x better than a rotation): a translation "
+                "direction per frame pair takes up a small rotation of the IMU axes (on a phone "
+                "filming from a moving car the refinement moved 11-15 deg from the permutation "
+                "while its uncertainty said 0.4-0.5 deg), so it is not determined"
+            )
+        else:
+            rot_layout = replace(layout, rot=True)
+            est_r, res_r = _refine(problem, est, rot_layout, rot_cost, s_max, tau_bounds)
+            why = _refinement_refused(problem, est_r, rot_layout, rot_cost, coarse["M"], opts,
+                                      stats)  # fmt: skip
+            if not why:
+                est, res, layout = est_r, res_r, rot_layout
+        if why:
+            # the data do not fix the small rotation: keep the axis permutation alone
+            refused["R_cam_imu_refinement"] = why + "; the axis permutation is used as it is"
+    # an unrefined permutation may be off by the mounting tolerance (max_rotation_refinement_deg
+    # as two sigma per axis): its effect on the other unknowns is part of their uncertainty
+    fixed = (
+        math.radians(opts.max_rotation_refinement_deg) / 2 if want_rot and not layout.rot else None
+    )
+    cov, sd_rot = _sandwich(problem, est, layout, rot_cost, fixed)
+    sigma = dict(zip(layout.names(), sd_rot, strict=True))
     cost = epi if use_epi else rot_cost
     stats["model"] = cost.model
+    # shift = tau - mean(o) - |s| c: its uncertainty from the joint covariance of tau and s
+    # (they are correlated: the stamp's row is c rows from the middle one)
+    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
+    sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
     if use_epi:
         # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
         # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
         layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
         est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
-        _, sd = _sandwich(problem, est, layout, epi)
+        cov, sd = _sandwich(problem, est, layout, epi, fixed)
         sigma.update(dict(zip(layout.names(), sd, strict=True)))
         # the translation model's own error: half the two costs' disagreement, in quadrature
         # (docs/calibration.md, "Uncertainty")
-        half = {"tau": 0.5 * abs(est.tau - est_rot.tau), "s": 0.5 * abs(est.s - est_rot.s)}
+        shifts = [shift_from_tau(t.tau, t.s, rec, stamp_row, opts.exposure_ms)
+                  for t in (est, est_rot)]  # fmt: skip
+        half = {"shift": 0.5 * abs(shifts[0] - shifts[1]), "s": 0.5 * abs(est.s - est_rot.s)}
+        sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
         stats["model_discrepancy"] = {
-            "tau_s": half["tau"],
+            "timeshift_s": half["shift"],
             "signed_line_delay_s": half["s"],
-            "sandwich_sigma": {k: float(sigma[k]) for k in half if k in sigma},
+            "sandwich_sigma": {"timeshift_s": sig_shift, "s": float(sigma.get("s", 0.0))},
         }
-        for key, extra in half.items():
-            if key in sigma:
-                sigma[key] = math.hypot(float(sigma[key]), extra)
+        sig_shift = math.hypot(sig_shift, half["shift"])
+        if "s" in sigma:
+            sigma["s"] = math.hypot(float(sigma["s"]), half["s"])
     cost_est = cost.mean(problem, est)
     note("uncertainty")
     shift = shift_from_tau(est.tau, est.s, rec, stamp_row, opts.exposure_ms)
-    # shift = tau - mean(o) - |s| c: tau's and the line delay's uncertainty combined
-    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
-    sig_shift = math.hypot(sigma["tau"], c_eff * sigma.get("s", 0.0))
 
     # ---- cost profiles for the figure ---------------------------------------------------------
     near = max(0.005, 5 * sig_shift)
     prof_tau = np.unique(
         np.concatenate(
-            [np.linspace(taus[0], taus[-1], 41), est.tau + np.linspace(-near, near, 21)]
+            [np.linspace(taus[0], taus[-1], 25), est.tau + np.linspace(-near, near, 11)]
         ).clip(taus[0], taus[-1])
     )
     curves = {
@@ -694,9 +837,10 @@ def estimate_from_tracks(
     }
     at0 = None
     if grid_cost is not None:
-        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_grid]
+        s_prof = s_grid[::2]
+        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_prof]
         curves["line_delay"] = {
-            "signed_line_delay_s": [float(x) for x in s_grid],
+            "signed_line_delay_s": [float(x) for x in s_prof],
             "cost": [float(x) for x in prof],
             "what": f"{cost.model} cost, other unknowns at the estimate",
         }
@@ -707,7 +851,7 @@ def estimate_from_tracks(
     extra = stats.get("model_discrepancy", {})
     windows = _windows(
         rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row,
-        (extra.get("tau_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
+        (extra.get("timeshift_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
     )  # fmt: skip
 
     # ---- what the data determines --------------------------------------------------------------
@@ -831,7 +975,7 @@ def _windows(
 ) -> list[dict[str, Any]]:
     """Offset and line delay refined in windows of ``window_s`` (bias and rotation fixed at the
     global estimate); ``model_sigma``: the global model term of tau and the signed line delay,
-    added to each window's uncertainty in quadrature."""
+    added to each window's uncertainty in quadrature (the offset's: of the shift)."""
     ref = int(rec.frame_ns[0])
     t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
     span = float(t_pair[-1] - t_pair[0]) if len(t_pair) else 0.0
@@ -861,11 +1005,12 @@ def _windows(
             t_w = est
         else:
             t_w, _ = _refine(sub, est, layout, sub_cost, s_max, tau_bounds, max_nfev=30)
-        _, sd = _sandwich(sub, t_w, layout, sub_cost)
+        cov, sd = _sandwich(sub, t_w, layout, sub_cost)
         sig = dict(zip(layout.names(), sd, strict=True))
+        c_eff = 0.5 * (problem.rows - 1) if stamp_row != "middle" else 0.0
         entry.update(
             timeshift_cam_imu_s=shift_from_tau(t_w.tau, t_w.s, rec, stamp_row, opts.exposure_ms),
-            timeshift_sigma_s=math.hypot(float(sig["tau"]), model_sigma[0]),
+            timeshift_sigma_s=math.hypot(_shift_sigma(cov, layout, t_w.s, c_eff), model_sigma[0]),
             mid_s=float(0.5 * (edges[w] + edges[w + 1])),
         )
         if opts.estimate_line_delay:
