@@ -11,7 +11,7 @@ defaults:
   - correct_options
   - _self_
   - paths: default
-  - extras: default
+  - extras: correct
   - hydra: default
   - optional local: default
 
@@ -101,6 +101,14 @@ score: false
 # readout 0, homography residual of input and corrected frames, paired differences with a
 # bootstrap interval) in summary.json; docs/calibration.md
 quality: false
+
+# write the corrected frames as out_dir/frames/<ns>.png; false (with export=video only): the
+# video alone, no PNG (faster at full resolution: PNG writing is the dearest stage)
+frames: true
+# before the run, on a few frame pairs: does the gyro explain the tracked image motion at the
+# stated axes and roughly the stated timing (src.inference.plausibility)? A failure is an error
+# naming the likely causes; "off": not checked
+check: "on"
 
 # --- the stream's options ---
 # Every field of src.inference.stream.CorrectOptions (defaults and meanings there, composed in as

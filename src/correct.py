@@ -2,26 +2,32 @@
 out_dir=<dir> method=gyro|network|smarsc [pose_ckpt=<ckpt> depth_ckpt=<ckpt>]``.
 
 Reads a TUM-RS ``dso/`` export, an EuRoC / ASL sequence with a Kalibr camchain or a WHU-style
-sequence (``format=auto`` tells them apart) and writes ``out_dir/frames/<ns>.png``,
-``camera.yaml``, ``times.txt`` and ``summary.json`` (``video=true``: a side by side MP4;
-``export=euroc|dso``: the corrected sequence for a SLAM system). See conf/correct.yaml and the
-README section "Correct your own recording". ``correct(cfg)`` is the plain task tests call.
+sequence, a video with its gyro, a ROS bag (``format=auto`` tells them apart) and writes
+``out_dir/frames/<ns>.png`` (19-digit stamps), ``camera.yaml``, ``times.txt`` and
+``summary.json`` (``video=true``: a side by side MP4; ``export=euroc|dso|video|rosbag``: the
+corrected sequence for a SLAM system or a player). See conf/correct.yaml and the README section
+"Correct your own recording". ``correct(cfg)`` is the plain task tests call.
+
+This module imports nothing heavy: the options are checked (``src.inference.options``) before
+torch, Lightning and OpenCV are loaded, so that a bad option is reported at once.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from src.inference.stream import CorrectOptions
-from src.utils import extras, set_project_root
+from src.inference.options import CorrectOptions, check_config
 from src.utils.errors import report_user_errors
 
-set_project_root()
+# conf/paths reads PROJECT_ROOT (src.utils.utils.set_project_root, which imports torch)
+os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 # conf/correct.yaml composes the stream's options with their defaults from their one home
 ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions()))
 
@@ -36,7 +42,10 @@ def correct(cfg: DictConfig) -> dict[str, Any]:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
 @report_user_errors
 def main(cfg: DictConfig) -> None:
-    """Hydra app of ``python -m src.correct``."""
+    """Hydra app of ``python -m src.correct``: the options checked, then the run."""
+    check_config(cfg)  # before the heavy imports
+    from src.utils import extras
+
     extras(cfg)
     correct(cfg)
 

@@ -184,7 +184,8 @@ def test_gyro_correction_of_each_layout_scores_better(recordings, tmp_path, fmt)
     assert cam.distortion_model == "none" and cam.resolution == RAW and cam.row_delay_s is None
     np.testing.assert_allclose(cam.intrinsics, saved["camera"]["intrinsics"])
     times = [ln.split() for ln in (out / "times.txt").read_text().splitlines()[1:]]
-    assert [f"{t[0]}.png" for t in times] == [p.name for p in frames]
+    # fixed-width names (EuRoC's 19 digits): name order is time order
+    assert [f"{int(t[0]):019d}.png" for t in times] == [p.name for p in frames]
 
 
 def test_middle_reference_row(recordings, tmp_path):

@@ -29,6 +29,7 @@ from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.formats.recording import RecordingError
 from src.inference.outdir import LOCK_FILE, SETTINGS_FILE, OutDirError, OutDirLock
+from src.inference.plausibility import PlausibilityError
 from src.inference.run import default_threads
 from src.inference.stream import CorrectError, CorrectOptions, FrameError
 from src.sim import record_dataset
@@ -177,7 +178,11 @@ def test_frames_without_a_readable_key_are_refused(seq, tmp_path):
     out = tmp_path / "out"
     run(tmp_path, [f"input={seq}", f"out_dir={out}"])
     (out / SETTINGS_FILE).unlink()
-    with pytest.raises(OutDirError, match=r"holds 6 corrected frame\(s\) but no settings\.json"):
+    with pytest.raises(
+        OutDirError,
+        match=r"holds files no src\.correct run wrote \(camera\.yaml, "
+        r"frames, summary\.json, times\.txt; no settings\.json",
+    ):
         run(tmp_path, [f"input={seq}", f"out_dir={out}"])
     (out / SETTINGS_FILE).write_text(json.dumps({"method": "gyro", "ref_row": "first"}))  # v1
     with pytest.raises(OutDirError, match=r"frames of an earlier src\.correct"):
@@ -228,7 +233,7 @@ def test_a_corrupt_frame_is_skipped_with_its_reason(seq, tmp_path, caplog):
     cap.release()
     assert not list(out.rglob(".*tmp-*"))
     times = (out / "times.txt").read_text().split("\n")[1:-1]
-    assert [t.split()[0] + ".png" for t in times] == list(frames(out))
+    assert [f"{int(t.split()[0]):019d}.png" for t in times] == list(frames(out))
 
 
 def test_on_bad_frame_stop_keeps_what_was_written(recording, seq, tmp_path):
@@ -300,7 +305,7 @@ def test_imu_gap_warns_with_counts_and_min_written_fails(seq, tmp_path, caplog):
     assert s["status"] == "incomplete" and s["frames_written"] == 3
     assert run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'c'}", "min_written=0.5"])
     with pytest.raises(
-        CorrectError, match=r"min_written must be a share of the frames in \[0, 1\]"
+        CorrectError, match=r"min_written=50: must be in \[0, 1\]"
     ):
         run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'd'}", "min_written=50"])
 
@@ -370,7 +375,7 @@ def test_sigterm_writes_the_summary_and_leaves_no_temp_file(seq, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "src.correct", f"input={seq}", f"out_dir={out}", "video=true",
-         "batch_size=1", "progress=false", f"hydra.run.dir={tmp_path / 'h'}"],
+         "batch_size=1", "progress=false", "score=true", f"hydra.run.dir={tmp_path / 'h'}"],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )  # fmt: skip
@@ -381,6 +386,7 @@ def test_sigterm_writes_the_summary_and_leaves_no_temp_file(seq, tmp_path):
     assert proc.wait(timeout=120) == 143, proc.stderr.read()[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "interrupted" and s["frames_written"] == len(frames(out)) >= 1
+    assert s["score"]["frames"] == s["frames_written"]  # the frames on disk, all scored
     assert not list(out.rglob(".*tmp-*")) and (out / LOCK_FILE).read_text() == ""
 
 
@@ -391,7 +397,7 @@ def test_correct_options_have_one_home():
         assert cfg[f.name] == asdict(CorrectOptions())[f.name], f.name
     yaml_keys = set(yaml.safe_load((ROOT / "conf" / "correct.yaml").read_text()))
     assert not yaml_keys & {f.name for f in fields(CorrectOptions)}
-    with pytest.raises(CorrectError, match=r"on_bad_frame must be one of \['skip', 'stop'\]"):
+    with pytest.raises(CorrectError, match=r"on_bad_frame='ignore': must be one of \['skip', 'st"):
         CorrectOptions(on_bad_frame="ignore").validate()
 
 
@@ -400,3 +406,104 @@ def test_default_threads():
     assert default_threads("network", "torch", cores=2) == 1
     assert default_threads("network", "onnx", cores=16) == 15
     assert default_threads("smarsc", "torch", cores=1) == 1
+
+
+# ------------------------------------------------ issue 31: every option checked before work
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ("max_frames=-1", r"^max_frames=-1: must be >= 1$"),
+        ("max_frames=0", r"^max_frames=0: must be >= 1$"),
+        ("max_frames=abc", r"^max_frames='abc': must be an integer or null$"),
+        ("size=[320]", r"^size=\[320\]: must be a list of 2 integers \(or null\)$"),
+        ("size=[320,-2]", r"^size\[1\]=-2: must be > 0$"),
+        ("readout_s=abc", r"^readout_s='abc': must be a number or null$"),
+        ("readout_s=-0.01", r"^readout_s=-0.01: must be >= 0$"),
+        ("max_imu_gap_s=-1", r"^max_imu_gap_s=-1: must be > 0$"),
+        ("threads=0", r"^threads=0: must be >= 1$"),
+        ("balance=5", r"^balance=5: must be in \[0, 1\]$"),
+        ("video=maybe", r"^video='maybe': must be true or false$"),
+        ("check=maybe", r"^check='maybe': must be one of \['on', 'off'\]$"),
+        ("frames=false", r"^frames=false writes no PNG frames: it needs export=video"),
+    ],
+)
+def test_a_bad_option_is_refused_before_anything_is_written(recording, tmp_path, option, message):
+    out = tmp_path / "out"
+    with pytest.raises(CorrectError, match=message):
+        run(tmp_path, [f"input={recording}", f"out_dir={out}", option])
+    assert not out.exists()  # no out_dir, no lock
+
+
+def test_cli_bad_option_is_one_line_exit_2_before_torch(recording, tmp_path):
+    """The option check imports nothing heavy: the error comes before torch is loaded."""
+    out = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "src.correct", f"input={recording}",
+         f"out_dir={tmp_path / 'o'}", "max_frames=abc", f"hydra.run.dir={tmp_path / 'h'}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 2
+    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
+    assert errors == ["error: max_frames='abc': must be an integer or null"]
+    imported = {ln.split("|")[-1].strip() for ln in out.stderr.splitlines() if "|" in ln}
+    assert "omegaconf" in imported and not imported & {"torch", "lightning", "cv2"}
+    assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------ issue 31: never overwrite what is not ours
+def test_an_out_dir_of_other_files_or_with_symlinked_outputs_is_refused(recording, tmp_path):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "summary.json").write_text("my notes")
+    (out / "camera.yaml").write_text("my camera")
+    with pytest.raises(OutDirError, match=r"mine holds files no src\.correct run wrote \(camera"
+                                          r"\.yaml, summary\.json; no settings\.json"):  # fmt: skip
+        run(tmp_path, [f"input={recording}", f"out_dir={out}"])
+    assert sorted(p.name for p in out.iterdir()) == ["camera.yaml", "summary.json"]
+    assert (out / "summary.json").read_text() == "my notes"
+    # frames/ (any output name) a link out of out_dir: refused, overwrite=true or not
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / "frames").symlink_to(elsewhere)
+    with pytest.raises(OutDirError, match=r"linked/frames is a symbolic link \(to .*elsewhere\)"):
+        run(tmp_path, [f"input={recording}", f"out_dir={linked}", "overwrite=true"])
+    assert list(elsewhere.iterdir()) == [] and sorted(os.listdir(linked)) == ["frames"]
+    # overwrite=true: the user asked; the run's names are replaced, nothing else
+    (out / "notes.txt").write_text("kept")
+    s = run(tmp_path, [f"input={recording}", f"out_dir={out}", "overwrite=true", "max_frames=2"])
+    assert s["frames_written"] == 2 and (out / "notes.txt").read_text() == "kept"
+    # a folder an earlier run left (settings.json) resumes without overwrite
+    assert run(tmp_path, [f"input={recording}", f"out_dir={out}", "max_frames=2"])[
+        "frames_resumed"] == 2  # fmt: skip
+
+
+# ---------------------------------------------------- issue 31: the gyro must explain the motion
+def _scale_gyro(seq: Path, scale: float) -> None:
+    imu = seq / "mav0" / "imu0" / "data.csv"
+    lines = imu.read_text().splitlines()
+    for i, ln in enumerate(lines):
+        if not ln.startswith("#"):
+            p = ln.split(",")
+            lines[i] = ",".join([p[0], *(f"{float(v) * scale:.9g}" for v in p[1:4]), *p[4:]])
+    imu.write_text("\n".join(lines) + "\n")
+
+
+def test_the_check_passes_the_true_gyro_and_refuses_deg_per_s_or_wrong_axes(seq, tmp_path):
+    s = run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'ok'}", "max_frames=2"])
+    assert s["check"]["pairs"] >= 1 and s["check"]["share"] < 0.2 and s["check"]["motion_px"] > 2
+    _scale_gyro(seq, 180 / np.pi)  # deg/s values, read as rad/s (the issue's probe)
+    out = tmp_path / "out"
+    with pytest.raises(
+        PlausibilityError,
+        match=r"the gyro does not explain the image motion: .*"
+        r"Likely cause: the gyro's units: .*deg/s read as rad/s.*; check=off runs",
+    ):
+        run(tmp_path, [f"input={seq}", f"out_dir={out}"])
+    assert not out.exists()
+    s = run(tmp_path, [f"input={seq}", f"out_dir={out}", "check=off", "max_frames=2"])
+    assert s["status"] == "complete" and s["check"] is None
+    _scale_gyro(seq, np.pi / 180)
+    edit_chain(seq, lambda c: c.update(T_cam_imu=_rotated(c["T_cam_imu"], 90)))
+    with pytest.raises(PlausibilityError, match=r"Likely cause: .*the IMU axes: the axes .* fit"):
+        run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'axes'}"])

@@ -27,6 +27,7 @@ from src.data.video.telemetry import Telemetry, read_telemetry
 from src.formats.imu_orientation import CAMERA_IMU_ORIENTATIONS, orientation_matrix
 from src.formats.lens_profile import read_lens_profile
 from src.formats.recording import RecordingError
+from src.inference.stream import CorrectError
 from src.sim import record_dataset
 from src.sim.writers import write_sim_video
 from tests.conftest import ROOT
@@ -274,6 +275,113 @@ def test_corrected_video_abort_and_encoder_failure_leave_no_file(tmp_path):
         bad.close()
     assert not (tmp_path / VIDEO_NAME).exists() and list(tmp_path.iterdir()) == []
     assert CorrectedVideo(tmp_path, fps=20.0).close() is None  # no frame, no file
+
+
+class _FullDisk:
+    """A real PyAV container whose writes fail as on a full disk: every ``mux`` (``at="mux"``) or
+    only the closing write of the file's index (``at="close"``, after the encoder took its end
+    marker: the issue's hang)."""
+
+    def __init__(self, container, at: str) -> None:
+        self._c, self._at = container, at
+
+    def __getattr__(self, name):
+        return getattr(self._c, name)
+
+    def __enter__(self):
+        return self
+
+    def mux(self, packet):
+        if self._at == "mux":
+            raise OSError(28, "No space left on device")
+        return self._c.mux(packet)
+
+    def __exit__(self, *exc):
+        self._c.__exit__(*exc)
+        if self._at == "close":
+            raise OSError(28, "No space left on device")
+
+
+@pytest.mark.parametrize("at", ["mux", "close"])
+def test_a_writer_that_fails_never_hangs_the_encoder(tmp_path, monkeypatch, at):
+    import threading
+    from types import SimpleNamespace
+
+    from src.inference import video_export
+    from src.inference.video_export import CorrectedVideo, VideoExportError
+
+    real_open = av.open
+    monkeypatch.setattr(video_export.av, "open", lambda *a, **k: _FullDisk(real_open(*a, **k), at))
+    errors = []
+
+    def go() -> None:
+        video = CorrectedVideo(tmp_path, fps=20.0)
+        try:
+            for i in range(40):  # more than the queue holds
+                image = np.full((48, 64), i, np.uint8)
+                video(SimpleNamespace(out_ns=i * 50_000_000, corrected=image))
+            video.close()
+        except VideoExportError as err:
+            errors.append(str(err))
+            video.abort()
+
+    worker = threading.Thread(target=go, daemon=True)
+    worker.start()
+    worker.join(timeout=60)
+    assert not worker.is_alive(), "the encoder hung"
+    assert len(errors) == 1 and "encoding failed: [Errno 28] No space left on device" in errors[0]
+    assert list(tmp_path.iterdir()) == []  # the temporary file is gone
+
+
+def test_frames_false_writes_the_video_alone(sims, tmp_path):
+    seq = sims["gcsv"]
+    args = [f"input={seq / 'seq1.gcsv'}", f"lens={seq / 'lens.json'}", "method=gyro",
+            f"out_dir={tmp_path / 'out'}", "export=video"]  # fmt: skip
+    s = run(tmp_path, [*args, "frames=false", "score=false"])
+    assert s["status"] == "complete" and s["frames_written"] == 4
+    assert not (tmp_path / "out" / "frames").exists()
+    assert len(index_video(s["outputs"]["video"]).pts) == 4
+    times = (tmp_path / "out" / "times.txt").read_text().splitlines()[1:]
+    assert len(times) == 4
+    with pytest.raises(
+        CorrectError,
+        match=r"frames=false writes no PNG frames: it needs "
+        r"export=video.*got export=\['video', 'euroc'\]",
+    ):
+        run(tmp_path, [*args[:-1], "export=[video,euroc]", "frames=false"])
+
+
+@pytest.mark.slow
+def test_a_full_disk_ends_with_a_summary_and_no_hang(sims, tmp_path):
+    """The issue's probe on a real full disk: a 600 kB tmpfs (a private mount namespace), export=
+    video and PNG frames filling it: one error line, exit 2, summary.json (or the console says why
+    not), no temporary file, no hang."""
+    import subprocess
+    import sys
+
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare(1) to mount a private tmpfs")
+    seq = sims["gcsv"]
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    cmd = (f"mount -t tmpfs -o size=600k tmpfs {mnt} && {sys.executable} -m src.correct "
+           f"input={seq / 'seq1.gcsv'} lens={seq / 'lens.json'} method=gyro out_dir={mnt / 'out'} "
+           f"export=video size=[640,512] progress=false hydra.run.dir={tmp_path / 'h'}; rc=$?; "
+           f"ls -a {mnt / 'out'}; cat {mnt / 'out' / 'summary.json'}; exit $rc")  # fmt: skip
+    probe = subprocess.run(["unshare", "-rm", "sh", "-c", "true"], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f"cannot mount a private tmpfs here: {probe.stderr.decode()[:200]}")
+    out = subprocess.run(["unshare", "-rm", "sh", "-c", cmd], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)  # fmt: skip
+    errors = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
+    assert out.returncode == 2, out.stderr[-3000:]
+    assert len(errors) == 1 and "No space left on device" in errors[0], out.stderr[-3000:]
+    assert "free space in (or give another) out_dir=" in errors[0]
+    assert "Traceback" not in out.stderr
+    assert ".tmp-" not in out.stdout
+    if "summary.json not written" not in out.stderr:  # else the console said why
+        summary = json.loads(out.stdout[out.stdout.index("{") :])
+        assert summary["status"] == "failed" and "No space left" in summary["error"]
 
 
 def test_dropped_frames_are_corrected_at_their_times_and_reported(sims, tmp_path):

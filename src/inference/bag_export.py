@@ -39,6 +39,7 @@ from src.formats.rosbag import (
     imu_msg,
     is_ros1,
 )
+from src.inference.outdir import frame_path
 from src.utils.errors import UserError
 from src.utils.io import TMP_MARK, temp_path
 
@@ -71,7 +72,7 @@ def _name(rec: Recording) -> str:
 
 
 def _frame(out_dir: Path, t: int):
-    path = out_dir / "frames" / f"{int(t)}.png"
+    path = frame_path(out_dir, t)
     image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     if image is None:
         raise BagExportError(f"{path}: corrected frame missing or unreadable")

@@ -27,18 +27,20 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from src.data.undistort import Undistortion
-from src.formats.recording import Recording
-from src.inference.video_export import VIDEO_NAME
 from src.utils.errors import UserError
 from src.utils.io import TMP_MARK, FolderLock, save_json_atomic
+
+if TYPE_CHECKING:  # light at run time: src/correct.py checks out_dir before heavy imports
+    from src.data.undistort import Undistortion
+    from src.formats.recording import Recording
 
 __all__ = [
     "INPUT_RULE",
@@ -46,12 +48,14 @@ __all__ = [
     "RUN_OUTPUTS",
     "SETTINGS_FILE",
     "SETTINGS_VERSION",
+    "VIDEO_NAME",
     "OutDirError",
     "OutDirLock",
     "check_out_dir",
     "check_resume",
     "clear_outputs",
     "file_sha256",
+    "frame_path",
     "input_files",
     "prepare_out_dir",
     "resume_key",
@@ -60,6 +64,10 @@ __all__ = [
 SETTINGS_FILE = "settings.json"
 SETTINGS_VERSION = 2
 LOCK_FILE = ".correct.lock"
+VIDEO_NAME = "corrected.mp4"  # export=video (src.inference.video_export)
+# frames/<stamp>.png: the stamp in nanoseconds, zero-padded to EuRoC's 19 digits, so that name
+# order is time order
+FRAME_DIGITS = 19
 INPUT_RULE = "size+mtime_ns"
 # what a run writes into out_dir (deleted by overwrite=true); a new writer adds its name here
 RUN_OUTPUTS = (
@@ -97,8 +105,18 @@ def prepare_out_dir(path: str | Path) -> Path:
     return out
 
 
-def check_out_dir(path: str | Path) -> Path:
-    """Refuse an ``out_dir`` that cannot become a folder, before any work (nothing created)."""
+def check_out_dir(path: str | Path, overwrite: bool = False) -> Path:
+    """Refuse an ``out_dir`` that cannot become a folder or that is not ours, before any work
+    (nothing created).
+
+    Not ours: it holds files but no ``settings.json`` of an earlier run (only the lock file,
+    temporary files and an empty ``frames/`` are left by a refused or killed run), unless
+    ``overwrite``; an output name of :data:`RUN_OUTPUTS` that is a symbolic link or resolves
+    outside ``out_dir`` is refused always (a run would write through it).
+
+    Raises:
+        OutDirError: naming the path and what to do.
+    """
     out = Path(path).expanduser()
     for p in (out, *out.parents):
         if p.exists():
@@ -106,7 +124,54 @@ def check_out_dir(path: str | Path) -> Path:
                 what = "is a file" if p == out else f"lies under the file {p}"
                 raise OutDirError(f"out_dir={out} {what}; give a folder for the corrected frames")
             break
+    if not out.is_dir():
+        return out
+    root = out.resolve()
+    for name in RUN_OUTPUTS:
+        p = out / name
+        if p.is_symlink() or (p.exists() and not p.resolve().is_relative_to(root)):
+            raise OutDirError(
+                f"out_dir={out}: {p} is a symbolic link (to {os.readlink(p)}); a run writes "
+                "only inside out_dir: remove the link or give another out_dir"
+                if p.is_symlink()
+                else f"out_dir={out}: {p} leads outside out_dir; give another out_dir"
+            )
+    if not overwrite and not _ours(out / SETTINGS_FILE):
+        foreign = sorted(p.name for p in out.iterdir() if not _left_by_a_run(p))
+        if foreign:
+            shown = ", ".join(foreign[:4]) + (f" and {len(foreign) - 4} more" if len(foreign) > 4
+                                              else "")  # fmt: skip
+            raise OutDirError(
+                f"out_dir={out} holds files no src.correct run wrote ({shown}; no "
+                f"{SETTINGS_FILE} of an earlier run): give a new or empty folder, or "
+                "overwrite=true to replace the run's outputs among them"
+            )
     return out
+
+
+def _ours(path: Path) -> bool:
+    """``path`` is the ``settings.json`` of an earlier run (a JSON object; its version is
+    :func:`check_resume`'s to check)."""
+    try:
+        return isinstance(json.loads(path.read_text(encoding="utf-8")), dict)
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+def _left_by_a_run(path: Path) -> bool:
+    """What a refused or killed run may leave without ``settings.json``: its lock, temporary
+    files, a ``frames/`` holding only temporary files."""
+    if path.name == LOCK_FILE or TMP_MARK in path.name:
+        return True
+    if path.name == "frames" and path.is_dir() and not path.is_symlink():
+        return all(TMP_MARK in f.name for f in path.iterdir())
+    return False
+
+
+def frame_path(out_dir: Path, ns: int) -> Path:
+    """``out_dir/frames/<ns>.png`` of the corrected frame stamped ``ns`` (nanoseconds, padded to
+    :data:`FRAME_DIGITS`)."""
+    return out_dir / "frames" / f"{int(ns):0{FRAME_DIGITS}d}.png"
 
 
 # ------------------------------------------------------------------------------------ the lock

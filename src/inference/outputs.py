@@ -32,6 +32,7 @@ from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import Recording, RsCamera
 from src.formats.textio import format_time
 from src.inference.file_exports import FILE_EXPORTS
+from src.inference.outdir import frame_path
 from src.inference.stream import FrameResult
 from src.odometry.dso_export import export_dso_sequence
 from src.utils.io import atomic_write, link_or_copy, temp_path
@@ -121,7 +122,7 @@ def export_dso(out_dir: Path, out_ns: Sequence[int], undist: Undistortion) -> Pa
     """The corrected frames in DSO's layout under ``out_dir/dso``."""
     stamps = (np.asarray(out_ns, dtype=np.int64) - int(out_ns[0])).astype(np.float64) * 1e-9
     stamps += int(out_ns[0]) * 1e-9
-    frames = [out_dir / "frames" / f"{int(t)}.png" for t in out_ns]  # linked, not re-encoded
+    frames = [frame_path(out_dir, t) for t in out_ns]  # linked, not re-encoded
     return export_dso_sequence(out_dir / "dso", frames, stamps, undist.intrinsics, undist.size)
 
 
@@ -136,7 +137,8 @@ def export_euroc(
     data = cam_dir / "data"
     data.mkdir(parents=True, exist_ok=True)
     for t in out_ns:
-        src, dst = out_dir / "frames" / f"{int(t)}.png", data / f"{int(t)}.png"
+        # data.csv names each image by its stamp (src.formats.euroc.images_csv_text)
+        src, dst = frame_path(out_dir, t), data / f"{int(t)}.png"
         if not dst.is_file():
             link_or_copy(src, dst)
     atomic_write(cam_dir / "data.csv", images_csv_text(np.asarray(out_ns, dtype=np.int64)))

@@ -19,7 +19,6 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +34,7 @@ from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
 from src.inference.file_exports import export_files, file_options
+from src.inference.options import check_config
 from src.inference.outdir import OutDirLock, check_out_dir, clear_outputs, prepare_out_dir
 from src.inference.outputs import (
     EXPORTS,
@@ -50,6 +50,7 @@ from src.inference.stream import (
     CorrectOptions,
     FrameError,
     StreamState,
+    check_inputs,
     correct_recording,
     read_raw_frame,
 )
@@ -58,7 +59,7 @@ from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
 
-__all__ = ["choose_camera", "correct_options", "default_threads", "run_correct", "usable_cores"]
+__all__ = ["choose_camera", "default_threads", "run_correct", "usable_cores"]
 
 # relative difference beyond which two cameras (or row delays) count as different
 _CAMERA_RTOL = 1e-3
@@ -158,7 +159,8 @@ def _describe_camera(rec: Recording, undist: Undistortion, why: str, fixed: bool
     if undist.coverage < 0.99:
         log.warning(
             f"{100 * (1 - undist.coverage):.1f}% of the output pixels lie outside the "
-            "recording's field of view (black in the network input and the output)"
+            "recording's field of view (black in the output"
+            + (" and the network input)" if fixed else ")")
         )
     return info
 
@@ -179,14 +181,6 @@ def _check_first_image(rec: Recording) -> None:
 
 def _plain(value: Any) -> Any:
     return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
-
-
-def correct_options(cfg: DictConfig) -> CorrectOptions:
-    """The stream's options from the composed config (their defaults: the dataclass, composed
-    into conf/correct.yaml as ``correct_options``), validated."""
-    opts = CorrectOptions(**{f.name: _plain(cfg[f.name]) for f in fields(CorrectOptions)})
-    opts.validate()
-    return opts
 
 
 def usable_cores() -> int:
@@ -263,17 +257,18 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
 
 
 def _run_correct(cfg: DictConfig) -> dict[str, Any]:
-    if not cfg.input:
-        raise CorrectError("give input=<recording folder>")
-    if not cfg.out_dir:
-        raise CorrectError("give out_dir=<folder for the corrected frames>")
-    out = check_out_dir(cfg.out_dir)
+    opts = check_config(cfg)
+    out = check_out_dir(cfg.out_dir, overwrite=bool(cfg.overwrite))
     exports = _plain(cfg.export) or []
     exports = [exports] if isinstance(exports, str) else list(exports)
     bad = sorted(set(exports) - set(EXPORTS))
     if bad:
         raise CorrectError(f"export: unknown {bad}, known {list(EXPORTS)}")
-    opts = correct_options(cfg)
+    if not cfg.frames and (set(exports) - {"video"} or "video" not in exports):
+        raise CorrectError(
+            f"frames=false writes no PNG frames: it needs export=video (the only output that "
+            f"does not read them), got export={_plain(cfg.export)}"
+        )
     rec = open_recording(
         cfg.input,
         format=str(cfg.format),
@@ -326,9 +321,9 @@ def _correct_opened(
             backend = backend_of(Path(cfg.pose_ckpt).expanduser(), str(cfg.backend))
         except CheckpointError:
             backend = None  # load_network names the problem
-    threads = int(cfg.threads) if cfg.threads else default_threads(opts.method, backend)
+    threads = int(cfg.threads) if cfg.threads is not None else default_threads(opts.method, backend)
     torch.set_num_threads(threads)
-    why_threads = "threads=N" if cfg.threads else "threads=null: this method's default"
+    why_threads = "threads=N" if cfg.threads is not None else "threads=null: this method's default"
     lib = "torch" if backend in (None, "torch") else backend
     log.info(f"{threads} CPU thread(s) for {lib} ({why_threads})")
     if uses_nets:
@@ -346,6 +341,9 @@ def _correct_opened(
             raise CorrectError(
                 f"pose_ckpt={pose.path} is a VelocityNet (SMARSC) checkpoint: use method=smarsc"
             )
+    # refused before out_dir exists: what the method needs, then the gyro's plausibility
+    reads_imu = check_inputs(rec, opts, pose, depth)
+    check = _check(cfg, rec, opts) if reads_imu else None
     out_size, k, why = choose_camera(
         rec, opts.method, [n for n in (pose, depth) if n is not None], _plain(cfg.size),
         _plain(cfg.intrinsics), float(cfg.balance),
@@ -371,6 +369,7 @@ def _correct_opened(
             "training_row_dt_s": trained_dt,
             "threads": threads,
             "timing": timing_info,
+            "check": check,
         }
         return run.go()
 
@@ -417,6 +416,7 @@ class _Run:
             correct_recording(
                 rec, out, undist, opts, pose=self.pose, depth=self.depth, on_frame=callbacks,
                 need_all=self.scorer is not None or self.quality is not None, state=self.state,
+                write_frames=bool(cfg.frames),
             )  # fmt: skip
         except BaseException as err:
             for video in (self.video, self.corrected_video):
@@ -424,36 +424,21 @@ class _Run:
                     video.abort()
             if self.state.started:
                 self._finish(_status(err), str(err) or type(err).__name__, written={})
+            if isinstance(err, OSError):  # a full disk, a folder made read-only: the user's
+                raise _write_error(out, err) from err
             raise
         written: dict[str, str] = {}
         result = self.state.result()
-        if self.video is not None and (path := self.video.close()) is not None:
-            written["side_by_side"] = str(path)
-        if self.corrected_video is not None:
-            t0 = time.perf_counter()
-            try:
-                path = self.corrected_video.close()
-            except BaseException as err:
-                self._finish("incomplete", str(err), written, result)
-                raise
-            if path is not None:
-                written["video"] = str(path)
-                n, busy = self.corrected_video.frames, self.corrected_video.seconds
-                result["seconds"]["encode"] = busy
-                result["seconds"]["encode_flush"] = time.perf_counter() - t0
-                result["fps"]["encode"] = n / busy if busy > 0 else math.nan
-        if "euroc" in self.exports and result["out_ns"]:
-            written["euroc"] = str(
-                export_euroc(out, result["out_ns"], rec, output_camera(rec, undist),
-                             _frame_rate(rec))
-            )  # fmt: skip
-        if "dso" in self.exports and result["out_ns"]:
-            written["dso"] = str(export_dso(out, result["out_ns"], undist))
-        written.update(export_files(self.exports, out, result, rec, output_camera(rec, undist)))
-        # from the first frame read to the last output written (start-up and models excluded)
-        done = time.perf_counter() - self.state.t_start if self.state.t_start else 0.0
-        result["seconds"]["end_to_end"] = done
-        result["fps"]["end_to_end"] = result["frames_processed"] / done if done > 0 else math.nan
+        try:
+            self._write_outputs(written, result)
+        except BaseException as err:  # the frames are on disk; an output after them failed
+            for video in (self.video, self.corrected_video):
+                if video is not None:
+                    video.abort()
+            self._finish("incomplete", str(err) or type(err).__name__, written, result)
+            if isinstance(err, OSError):
+                raise _write_error(out, err) from err
+            raise
         considered, on_disk = result["frames_considered"], len(result["out_ns"])
         error = None
         if considered and not on_disk:
@@ -473,6 +458,34 @@ class _Run:
             raise CorrectError(error)
         return summary
 
+    def _write_outputs(self, written: dict[str, str], result: dict[str, Any]) -> None:
+        """Close the videos and write the exports after the stream (into ``written``, their
+        stages' seconds into ``result``)."""
+        rec, out, undist = self.rec, self.out, self.undist
+        if self.video is not None and (path := self.video.close()) is not None:
+            written["side_by_side"] = str(path)
+        if self.corrected_video is not None:
+            t0 = time.perf_counter()
+            path = self.corrected_video.close()
+            if path is not None:
+                written["video"] = str(path)
+                n, busy = self.corrected_video.frames, self.corrected_video.seconds
+                result["seconds"]["encode"] = busy
+                result["seconds"]["encode_flush"] = time.perf_counter() - t0
+                result["fps"]["encode"] = n / busy if busy > 0 else math.nan
+        if "euroc" in self.exports and result["out_ns"]:
+            written["euroc"] = str(
+                export_euroc(out, result["out_ns"], rec, output_camera(rec, undist),
+                             _frame_rate(rec))
+            )  # fmt: skip
+        if "dso" in self.exports and result["out_ns"]:
+            written["dso"] = str(export_dso(out, result["out_ns"], undist))
+        written.update(export_files(self.exports, out, result, rec, output_camera(rec, undist)))
+        # from the first frame read to the last output written (start-up and models excluded)
+        done = time.perf_counter() - self.state.t_start if self.state.t_start else 0.0
+        result["seconds"]["end_to_end"] = done
+        result["fps"]["end_to_end"] = result["frames_processed"] / done if done > 0 else math.nan
+
     def _finish(
         self,
         status: str,
@@ -485,8 +498,6 @@ class _Run:
         stream's state now)."""
         rec, out, undist, opts = self.rec, self.out, self.undist, self.opts
         result = self.state.result() if result is None else result
-        write_camera_yaml(out / "camera.yaml", output_camera(rec, undist))
-        write_times(out / "times.txt", result["out_ns"])
         pose, depth = self.pose, self.depth
         summary = {
             "status": status,
@@ -510,6 +521,7 @@ class _Run:
             "fps": result["fps"],
             "seconds": result["seconds"],
             "camera": self.info.get("camera"),
+            "check": self.info.get("check"),
             "timing": {
                 "stamp_row": result["stamp_row"],
                 "ref_row": opts.ref_row,
@@ -525,6 +537,9 @@ class _Run:
             "outputs": written,
             "input_info": rec.info,
         }
+        if self.scorer is not None:  # the frames on disk only (a run stopped between the two)
+            kept = set(result["out_ns"])
+            self.scorer.frames = [f for f in self.scorer.frames if f["out_ns"] in kept]
         if self.scorer is not None and self.scorer.frames:
             summary["score"] = self.scorer.summary()
             summary["frames"] = self.scorer.frames
@@ -545,7 +560,12 @@ class _Run:
                 f"{q['homography_residual_corrected_px']} px "
                 f"({q['homography_residual_gain']['verdict']})"
             )
-        save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
+        try:
+            write_camera_yaml(out / "camera.yaml", output_camera(rec, undist))
+            write_times(out / "times.txt", result["out_ns"])
+            save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
+        except OSError as err:  # a full disk: said on the console, the run's error kept
+            log.error(f"summary.json not written: {_write_error(out, err)}")
         skipped = result["frames_skipped"]
         line = (
             f"{result['frames_written']} frames written, {result['frames_resumed']} already "
@@ -560,6 +580,27 @@ class _Run:
         else:
             log.info(line)
         return summary
+
+
+def _write_error(out: Path, err: OSError) -> CorrectError:
+    """A file of the run that cannot be written (the disk full, no permission) as the user's
+    error, naming the file and what to do."""
+    where = err.filename or out
+    return CorrectError(
+        f"cannot write {where} ({err.strerror or err}): free space in (or give another) "
+        f"out_dir={out}; a rerun resumes from the frames already written"
+    )
+
+
+def _check(cfg: DictConfig, rec: Recording, opts: CorrectOptions) -> dict[str, Any] | None:
+    """``check=on``: the gyro must explain the tracked image motion
+    (``src.inference.plausibility``); what was measured, or None (``check=off``)."""
+    if {True: "on", False: "off"}.get(cfg.check, cfg.check) == "off":
+        return None
+    from src.inference.plausibility import check_plausible
+
+    n = len(rec) if opts.max_frames is None else min(len(rec), int(opts.max_frames))
+    return check_plausible(rec, opts.stamp_row or rec.stamp_row, opts.exposure_ms, n)
 
 
 def _frame_rate(rec: Recording) -> float:

@@ -52,13 +52,13 @@ from src.data.prepare.images import ImageReadError
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
-from src.formats.recording import STAMP_ROWS, Recording
+from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s, row_time_s
 from src.geometry import pose6_compose, pose6_inverse, rs_to_gs_flow
 from src.inference.backends import Network
 from src.inference.gyro_remap import GyroRemap, camera_imu
-from src.inference.outdir import check_resume, input_files, resume_key
-from src.utils.errors import UserError
+from src.inference.options import METHODS, ON_BAD_FRAME, REF_ROWS, CorrectError, CorrectOptions
+from src.inference.outdir import check_resume, frame_path, input_files, resume_key
 from src.utils.io import remove_stray_temps, save_png_atomic
 
 log = logging.getLogger(__name__)
@@ -73,25 +73,18 @@ __all__ = [
     "FrameError",
     "FrameResult",
     "StreamState",
+    "check_inputs",
     "correct_recording",
     "frame_plan",
     "read_raw_frame",
 ]
 
-METHODS = ("gyro", "network", "smarsc")
-REF_ROWS = ("first", "middle")
 STAGES = ("read", "undistort", "imu", "depth_net", "pose_net", "projection", "correction", "write")
 # the video and score callbacks are timed apart from the correction stages
 EXTRA_STAGES = ("callbacks", "flow")
-# what a frame that cannot be read does to the run: skipped with its reason, or the run stops
-ON_BAD_FRAME = ("skip", "stop")
 # PNG-writing threads: encoding is the dearest stage of method=gyro at full resolution (a 1920 x
 # 1080 PNG costs about twice its correction), so two encode while the main thread corrects
 _WRITERS = 2
-
-
-class CorrectError(UserError):
-    """The correction cannot run as configured; the message names the setting or file."""
 
 
 class FrameError(CorrectError):
@@ -107,70 +100,6 @@ def read_raw_frame(rec: Recording, index: int) -> np.ndarray:
             (``ImageSizeError``). FileNotFoundError: its file is missing.
     """
     return rec.read_frame(index)
-
-
-@dataclass(frozen=True)
-class CorrectOptions:
-    """Settings of one correction run (conf/correct.yaml).
-
-    Attributes:
-        method: one of :data:`METHODS`.
-        stamp_row: the frame stamps' row (``src.formats.recording.STAMP_ROWS``); None = the
-            layout's default.
-        ref_row: one of :data:`REF_ROWS` (``first``: the first-read row, row 0 of a
-            top-to-bottom readout, row ``H - 1`` of a bottom-to-top one).
-        batch_size: frames per batch.
-        iters: fixed-point iterations of the flow inversion.
-        max_imu_gap_s: a frame whose readout overlaps a longer gap between IMU samples is
-            skipped.
-        device: torch device of the geometry and correction (and torch networks).
-        exposure_ms: exposure of every frame for ``stamp_row=exposure_start`` when the recording
-            lists none.
-        max_frames: correct only the first ``max_frames`` frames (None = all).
-        progress: show a progress bar.
-        on_bad_frame: a frame whose image cannot be read: ``skip`` it (its reason in the
-            summary, a warning) or ``stop`` the run there (an error; the frames before it stay).
-        min_written: the share of the frames to correct (after ``max_frames``) that must end
-            up on disk, else the run ends with an error after writing its summary (0: any;
-            a run where no frame at all could be corrected is always an error).
-    """
-
-    method: str = "gyro"
-    stamp_row: str | None = None
-    ref_row: str = "first"
-    batch_size: int = 4
-    iters: int = 4
-    max_imu_gap_s: float = 0.05
-    device: str = "cpu"
-    exposure_ms: float | None = None
-    max_frames: int | None = None
-    progress: bool = True
-    on_bad_frame: str = "skip"
-    min_written: float = 0.0
-
-    def validate(self) -> None:
-        if self.method not in METHODS:
-            raise CorrectError(f"method must be one of {list(METHODS)}, got {self.method!r}")
-        if self.stamp_row is not None and self.stamp_row not in STAMP_ROWS:
-            raise CorrectError(
-                f"stamp_row must be one of {list(STAMP_ROWS)}, got {self.stamp_row!r}"
-            )
-        if self.ref_row not in REF_ROWS:
-            raise CorrectError(f"ref_row must be one of {list(REF_ROWS)}, got {self.ref_row!r}")
-        if int(self.batch_size) < 1 or int(self.iters) < 1:
-            raise CorrectError("batch_size and iters must be >= 1")
-        if self.on_bad_frame not in ON_BAD_FRAME:
-            raise CorrectError(
-                f"on_bad_frame must be one of {list(ON_BAD_FRAME)}, got {self.on_bad_frame!r}"
-            )
-        try:
-            share = float(self.min_written)
-        except (TypeError, ValueError):
-            share = math.nan
-        if not 0.0 <= share <= 1.0:
-            raise CorrectError(
-                f"min_written must be a share of the frames in [0, 1], got {self.min_written!r}"
-            )
 
 
 @dataclass
@@ -350,50 +279,13 @@ class StreamState:
         }
 
 
-def correct_recording(
-    rec: Recording,
-    out_dir: str | Path,
-    undist: Undistortion,
-    opts: CorrectOptions,
-    pose: Network | None = None,
-    depth: Network | None = None,
-    on_frame: list[Callable[[FrameResult], None]] | None = None,
-    need_all: bool = False,
-    state: StreamState | None = None,
-) -> dict[str, Any]:
-    """Correct the frames of ``rec`` into ``out_dir/frames/<out_ns>.png``.
-
-    The caller holds ``out_dir``'s lock (``src.inference.outdir.OutDirLock``; ``run_correct``
-    does), so the stray temporary files swept here are no other run's.
-
-    Args:
-        rec: the recording.
-        out_dir: output folder (``frames/`` and ``settings.json`` are written here).
-        undist: the resampling to the output camera (the networks' input camera for
-            ``network`` / ``smarsc``).
-        opts: the options.
-        pose, depth: the networks of ``network`` / ``smarsc``.
-        on_frame: called with every corrected frame in order (frames found on disk included);
-            a callback whose ``needs_rs`` attribute is False gets ``rs=None`` from
-            ``method=gyro`` when no other asks for it (no RS image is made).
-        need_all: process the frames found on disk too (their PNG is not rewritten), for
-            callbacks that need each frame's flow.
-        state: filled while the run goes (:class:`StreamState`), for a summary on any exit.
-
-    Returns:
-        The run's part of ``summary.json``: frame counts, skipped frames with their cause
-        (``imu``: the IMU does not cover the readout; ``image``: it cannot be read) and reason,
-        frames/s and seconds per stage, the corrected frames' stamps (``out_ns`` of the frames
-        on disk, in order).
-
-    Raises:
-        FrameError: a frame cannot be read and ``opts.on_bad_frame == "stop"``.
-        OutDirError: ``out_dir`` holds frames made otherwise (``src.inference.outdir``).
-    """
+def check_inputs(
+    rec: Recording, opts: CorrectOptions, pose: Network | None, depth: Network | None
+) -> bool:
+    """Refuse a recording the method cannot correct (no IMU for a method that reads it, no
+    ``T_cam_imu``, a bottom-to-top readout for the networks), before anything is written;
+    returns whether the method reads the IMU."""
     opts.validate()
-    state = StreamState() if state is None else state
-    state.frames_total, state.options = len(rec), asdict(opts)
-    dev = torch.device(opts.device)
     uses_nets = opts.method in ("network", "smarsc")
     if uses_nets and (pose is None or depth is None):
         raise CorrectError(f"method={opts.method} needs pose_ckpt=... and depth_ckpt=...")
@@ -414,15 +306,66 @@ def correct_recording(
             f"{rec.camera.source}: no T_cam_imu (camera-IMU extrinsics); the IMU cannot be "
             "rotated into the camera (a Kalibr camchain-imucam.yaml has it)"
         )
+    return needs_imu
+
+
+def correct_recording(
+    rec: Recording,
+    out_dir: str | Path,
+    undist: Undistortion,
+    opts: CorrectOptions,
+    pose: Network | None = None,
+    depth: Network | None = None,
+    on_frame: list[Callable[[FrameResult], None]] | None = None,
+    need_all: bool = False,
+    state: StreamState | None = None,
+    write_frames: bool = True,
+) -> dict[str, Any]:
+    """Correct the frames of ``rec`` into ``out_dir/frames/<out_ns>.png`` (19-digit stamps,
+    ``src.inference.outdir.frame_path``).
+
+    The caller holds ``out_dir``'s lock (``src.inference.outdir.OutDirLock``; ``run_correct``
+    does), so the stray temporary files swept here are no other run's.
+
+    Args:
+        rec: the recording.
+        out_dir: output folder (``frames/`` and ``settings.json`` are written here).
+        undist: the resampling to the output camera (the networks' input camera for
+            ``network`` / ``smarsc``).
+        opts: the options.
+        pose, depth: the networks of ``network`` / ``smarsc``.
+        on_frame: called with every corrected frame in order (frames found on disk included);
+            a callback whose ``needs_rs`` attribute is False gets ``rs=None`` from
+            ``method=gyro`` when no other asks for it (no RS image is made).
+        need_all: process the frames found on disk too (their PNG is not rewritten), for
+            callbacks that need each frame's flow.
+        state: filled while the run goes (:class:`StreamState`), for a summary on any exit.
+        write_frames: False: no PNG is written (``frames=false``: the callbacks, a video, are
+            the output; every frame counts as output once they had it, none is resumed).
+
+    Returns:
+        The run's part of ``summary.json``: frame counts, skipped frames with their cause
+        (``imu``: the IMU does not cover the readout; ``image``: it cannot be read) and reason,
+        frames/s and seconds per stage, the corrected frames' stamps (``out_ns`` of the frames
+        on disk, in order).
+
+    Raises:
+        FrameError: a frame cannot be read and ``opts.on_bad_frame == "stop"``.
+        OutDirError: ``out_dir`` holds frames made otherwise (``src.inference.outdir``).
+    """
+    needs_imu = check_inputs(rec, opts, pose, depth)
+    state = StreamState() if state is None else state
+    state.frames_total, state.options = len(rec), asdict(opts)
+    dev = torch.device(opts.device)
     out = Path(out_dir)
-    frames_dir = out / "frames"
-    frames_dir.mkdir(parents=True, exist_ok=True)
+    if write_frames:
+        (out / "frames").mkdir(parents=True, exist_ok=True)
     remove_stray_temps(out)
     plan = frame_plan(rec, undist, opts, needs_imu)
     state.plan = plan
     todo = np.nonzero(plan.keep)[0].tolist()
-    paths = {i: frames_dir / f"{int(plan.out_ns[i])}.png" for i in todo}
-    done = {i for i in todo if paths[i].is_file()}
+    paths = {i: frame_path(out, plan.out_ns[i]) for i in todo}
+    done = {i for i in todo if write_frames and paths[i].is_file()}
     key = resume_key(rec, undist, opts, plan.stamp_row, {"pose": pose, "depth": depth}, needs_imu)
     info = {
         "input": str(rec.root.resolve()),
@@ -510,9 +453,10 @@ def correct_recording(
 
     stored = threading.Lock()  # _WRITERS threads count the frames on disk
 
-    def store(i: int, image: np.ndarray) -> None:
-        with timer("write", 1):
-            save_png_atomic(paths[i], image)
+    def store(i: int, image: np.ndarray | None) -> None:
+        if image is not None:
+            with timer("write", 1):
+                save_png_atomic(paths[i], image)
         with stored:
             state.on_disk.add(i)
             state.written += 1
@@ -548,8 +492,6 @@ def correct_recording(
                     corrected, rs_np, flows = network_batch(images, batch)
                 for j, i in enumerate(batch):
                     fresh = i not in done
-                    if fresh:
-                        pending.append(writer.submit(store, i, corrected[j]))
                     result = FrameResult(
                         index=i,
                         stamp_ns=int(rec.frame_ns[i]),
@@ -564,6 +506,9 @@ def correct_recording(
                         with timer("callbacks", 1):
                             for cb in callbacks:
                                 cb(result)
+                    if fresh:  # after the callbacks: no frame on disk that a score lacks
+                        image = corrected[j] if write_frames else None
+                        pending.append(writer.submit(store, i, image))
                 state.processed += len(batch)
                 while len(pending) > 2 * opts.batch_size:
                     pending.pop(0).result()

@@ -29,12 +29,13 @@ from typing import Any
 import av
 import numpy as np
 
+from src.inference.outdir import VIDEO_NAME
 from src.utils.errors import UserError
 from src.utils.io import temp_path
 
 __all__ = ["VIDEO_NAME", "CorrectedVideo", "VideoExportError"]
 
-VIDEO_NAME = "corrected.mp4"
+
 _CLOCK = Fraction(1, 90_000)
 _QUEUE = 8  # frames waiting for the encoder: memory stays bounded
 _END = object()
@@ -80,15 +81,19 @@ class CorrectedVideo:
             raise VideoExportError(
                 f"{self.tmp}: frame {frame.out_ns} is {w}x{h}, the first {self._size}"
             )
-        while True:  # the encoder may fail while the queue is full
+        if not self._put((int(frame.out_ns), frame.corrected)):
+            raise VideoExportError(f"{self.tmp}: encoding failed: {self._error}") from self._error
+
+    def _put(self, item: Any) -> bool:
+        """Queue ``item`` for the encoder; False when the encoder thread has ended (it failed:
+        nobody would take it). Never blocks on a thread that is gone."""
+        while True:
             try:
-                self._queue.put((int(frame.out_ns), frame.corrected), timeout=0.5)
-                return
+                self._queue.put(item, timeout=0.2)
+                return True
             except queue.Full:
-                if self._error is not None or not self._thread.is_alive():
-                    raise VideoExportError(
-                        f"{self.tmp}: encoding failed: {self._error}"
-                    ) from self._error
+                if not self._thread.is_alive():
+                    return False
 
     def _encode(self) -> None:
         try:
@@ -124,8 +129,12 @@ class CorrectedVideo:
                     self.seconds += time.perf_counter() - start
         except BaseException as err:  # handed to the stream's thread
             self._error = err
-            while self._queue.get() is not _END:  # keep the stream from blocking
-                pass
+        finally:  # the thread ends here: whoever waits on the queue sees it gone (_put)
+            while True:
+                try:
+                    self._queue.get_nowait()
+                except queue.Empty:
+                    break
 
     def close(self) -> Path | None:
         """Encode the frames still queued, finish the file and rename it; None when no frame
@@ -136,7 +145,7 @@ class CorrectedVideo:
         """
         if self._thread is None:
             return None
-        self._queue.put(_END)
+        self._put(_END)
         self._thread.join()
         self._thread = None
         if self._error is not None:
@@ -150,7 +159,7 @@ class CorrectedVideo:
         earlier run stays."""
         if self._thread is not None:
             self._stop.set()
-            self._queue.put(_END)
+            self._put(_END)
             self._thread.join()
             self._thread = None
         self.tmp.unlink(missing_ok=True)
