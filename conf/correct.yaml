@@ -17,6 +17,14 @@ defaults:
 
 task_name: correct
 
+# --multirun input=<a>,<b>,...: each recording one job into <out_dir>/<its name>, and a summary
+# of the sweep (src/inference/sweep.py); hydra/launcher=submitit_local runs the jobs in parallel,
+# hydra/launcher=submitit_slurm on a SLURM cluster
+hydra:
+  callbacks:
+    sweep_summary:
+      _target_: src.inference.sweep.SweepSummary
+
 # the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL), a WHU-style
 # sequence folder, a video file, a ROS bag (.bag file, ROS 2 bag folder, .db3, .mcap)
 input: null

@@ -24,6 +24,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from src.inference.options import CorrectOptions, check_config
+from src.inference.sweep import job_out_dir
 from src.utils.errors import report_user_errors
 
 # conf/paths reads PROJECT_ROOT (src.utils.utils.set_project_root, which imports torch)
@@ -42,7 +43,9 @@ def correct(cfg: DictConfig) -> dict[str, Any]:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
 @report_user_errors
 def main(cfg: DictConfig) -> None:
-    """Hydra app of ``python -m src.correct``: the options checked, then the run."""
+    """Hydra app of ``python -m src.correct``: the options checked, then the run (a job of a
+    ``--multirun`` writes into ``<out_dir>/<recording name>``, ``src.inference.sweep``)."""
+    cfg.out_dir = job_out_dir(cfg)
     check_config(cfg)  # before the heavy imports
     from src.utils import extras
 

@@ -539,3 +539,78 @@ def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_pat
         assert a.name == b.name
         diff = np.abs(cv2.imread(str(a), 0).astype(int) - cv2.imread(str(b), 0).astype(int))
         assert np.median(diff) <= 2
+
+
+# ------------------------------------------------------- many recordings, one command (issue 27)
+@pytest.mark.slow
+def test_multirun_with_submitit_local_corrects_each_recording_in_its_own_folder(tmp_path):
+    """Three simulated recordings and one that does not exist, one job each, run in parallel by
+    submitit's local executor (real processes): three corrected folders, each with its summary,
+    and a sweep summary listing every recording's status."""
+    recs = [record_dataset(tmp_path / f"r{i}", seqs=(1,), frames=3, seed=i, raw_resolution=RAW,
+                           fmt="euroc", progress=False)[0] for i in range(3)]  # fmt: skip
+    for i, r in enumerate(recs):
+        r = r.rename(r.with_name(f"walk{i}"))
+        recs[i] = r
+    inputs = [*map(str, recs), str(tmp_path / "missing")]
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.correct", "--multirun", "hydra/launcher=submitit_local",
+         f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.launcher.timeout_min=10",
+         f"input={','.join(inputs)}", f"out_dir={out}", "progress=false"],
+        cwd=ROOT, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode != 0  # the missing recording's job failed, the sweep reports it
+    for i, r in enumerate(recs):
+        s = json.loads((out / f"walk{i}" / "summary.json").read_text())
+        assert s["status"] == "complete" and s["frames_written"] == 3 and s["input"] == str(r)
+    sweep = json.loads((out / "sweep_summary.json").read_text())
+    assert sweep == json.loads((tmp_path / "sweep" / "sweep_summary.json").read_text())
+    assert sweep["recordings"] == 4 and sweep["counts"] == {"complete": 3, "refused": 1}
+    by_input = {j["input"]: j for j in sweep["jobs"]}
+    assert by_input[inputs[3]]["error"] == f"input={inputs[3]}: not found"
+    assert [by_input[str(r)]["out_dir"] for r in recs] == [str(out / f"walk{i}") for i in range(3)]
+
+
+# ------------------------------------------------------------------ colour in, colour out (27)
+def _colour_copy(euroc: Path, dst: Path, channel: int | None = None) -> Path:
+    """A copy of ``euroc`` whose frames are colour PNGs (three different functions of the grey
+    image), or, with ``channel``, grey PNGs of that one channel."""
+    shutil.copytree(euroc, dst)
+    for png in sorted((dst / "mav0" / "cam0" / "data").glob("*.png")):
+        g = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).astype(np.int32)
+        bgr = np.stack([g, 255 - g, (g * 3) % 256], -1).astype(np.uint8)
+        cv2.imwrite(str(png), bgr if channel is None else bgr[:, :, channel])
+    return dst
+
+
+def test_colour_recording_is_corrected_channel_by_channel(euroc, tmp_path):
+    """method=gyro warps every channel: each channel of the colour run's frames is the grey
+    run's frame of that channel alone; the video and a bag export carry the colour."""
+    from src.data.video.frames import VideoFrames, index_video
+
+    colour = _colour_copy(euroc, tmp_path / "colour")
+    s = run(tmp_path, [f"input={colour}", f"out_dir={tmp_path / 'c'}", "export=[video,mcap]"])
+    assert s["status"] == "complete" and s["channels"] == 3
+    out = {p.name: cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+           for p in sorted((tmp_path / "c" / "frames").glob("*.png"))}  # fmt: skip
+    assert len(out) == s["frames_written"] and all(im.shape == (RAW[1], RAW[0], 3)
+                                                   for im in out.values())  # fmt: skip
+    for ch in range(3):
+        grey = _colour_copy(euroc, tmp_path / f"g{ch}", ch)
+        g = run(tmp_path, [f"input={grey}", f"out_dir={tmp_path / f'o{ch}'}", "check=off"])
+        assert g["channels"] == 1
+        for name, image in out.items():
+            mono = cv2.imread(str(tmp_path / f"o{ch}" / "frames" / name), cv2.IMREAD_UNCHANGED)
+            assert mono.ndim == 2
+            np.testing.assert_array_equal(image[:, :, ch], mono)
+    video = VideoFrames(index_video(s["outputs"]["video"]))
+    assert video.channels == 3
+    first = video.read_colour(0)
+    video.close()
+    ref = next(iter(out.values()))[: first.shape[0], : first.shape[1]]
+    # the luma as coded (yuv420p halves the chroma's resolution), and colour, not grey
+    luma = [cv2.cvtColor(im, cv2.COLOR_BGR2GRAY).astype(np.float64) for im in (first, ref)]
+    assert 10 * np.log10(255.0**2 / np.mean((luma[0] - luma[1]) ** 2)) > 35.0
+    assert np.abs(first[..., 0].astype(int) - first[..., 1]).mean() > 30
+    assert Path(s["outputs"]["mcap"]).exists()  # its images bgr8 (test_correct_bags.py)

@@ -197,6 +197,9 @@ def test_image_encodings_and_camera_info_models():
         ts = typestore(kind)
         base = image_msg(ts, kind, gray, 5, "cam")
         assert np.array_equal(gray_from_message(base, IMAGE), gray)
+        colour = image_msg(ts, kind, bgr, 5, "cam")  # a colour run's export: bgr8
+        assert (colour.encoding, colour.step, base.encoding) == ("bgr8", 15, "mono8")
+        assert np.array_equal(gray_from_message(colour, IMAGE), gray)
         Img = ts.types[IMAGE]
 
         def make(enc, data, step, big=0, ts=ts, Img=Img, base=base):

@@ -200,16 +200,18 @@ def _header(ts, kind: str, ns: int, frame_id: str, seq: int):
 
 
 def image_msg(ts, kind: str, image: np.ndarray, ns: int, frame_id: str, seq: int = 0):
-    """A ``mono8`` ``Image`` of a ``(H, W)`` uint8 image stamped ``ns``."""
+    """A ``mono8`` ``Image`` of a ``(H, W)`` uint8 image stamped ``ns`` (``bgr8`` of an
+    ``(H, W, 3)`` BGR one)."""
     image = np.ascontiguousarray(image, dtype=np.uint8)
-    h, w = image.shape
+    h, w = image.shape[:2]
+    colour = image.ndim == 3
     return ts.types[IMAGE](
         header=_header(ts, kind, ns, frame_id, seq),
         height=h,
         width=w,
-        encoding="mono8",
+        encoding="bgr8" if colour else "mono8",
         is_bigendian=0,
-        step=w,
+        step=w * (3 if colour else 1),
         data=image.reshape(-1),
     )
 

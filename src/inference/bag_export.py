@@ -73,7 +73,7 @@ def _name(rec: Recording) -> str:
 
 def _frame(out_dir: Path, t: int):
     path = frame_path(out_dir, t)
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # grey (mono8) or BGR (bgr8) as written
     if image is None:
         raise BagExportError(f"{path}: corrected frame missing or unreadable")
     return image

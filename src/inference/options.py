@@ -11,6 +11,7 @@ option before torch, Lightning or OpenCV are loaded. A refused run creates nothi
 
 from __future__ import annotations
 
+import glob
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,10 +183,16 @@ def check_config(cfg: Any) -> CorrectOptions:
 
     if not cfg.get("input"):
         raise CorrectError("give input=<recording folder or file>")
-    if not isinstance(cfg.input, str):
+    many = _plain(cfg.input)
+    if isinstance(many, str) and not Path(many).expanduser().exists() and glob.has_magic(many):
+        many = sorted(glob.glob(str(Path(many).expanduser()))) or many
+    if not isinstance(many, str):
         raise CorrectError(
-            f"input={_shown(_plain(cfg.input))}: one recording per run; for several use "
-            "--multirun input=<a>,<b> (README, 'Many recordings')"
+            f"input={_shown(_plain(cfg.input))}: one recording per job; for several, one job "
+            f"each: python -m src.correct --multirun input={','.join(map(str, many))} "
+            "out_dir=<folder> (src/inference/sweep.py)"
+            if many
+            else f"input={cfg.input}: no file matches"
         )
     if not Path(cfg.input).expanduser().exists():
         raise InputNotFoundError(f"input={cfg.input}: not found")

@@ -270,6 +270,7 @@ def resume_key(
     stamp_row: str,
     networks: dict[str, Any],
     needs_imu: bool,
+    channels: int = 1,
 ) -> dict[str, Any]:
     """What decides the output frames (module docstring): a JSON-ready dict.
 
@@ -278,6 +279,7 @@ def resume_key(
         opts: the run's ``CorrectOptions``. stamp_row: the stamp convention the plan used.
         networks: ``{"pose": Network | None, "depth": Network | None}``.
         needs_imu: the method reads the IMU (else the IMU is not part of the key).
+        channels: 1 grey output frames, 3 colour.
     """
     cam = rec.camera
     nets = {
@@ -303,6 +305,7 @@ def resume_key(
             "max_imu_gap_s": float(opts.max_imu_gap_s),
             "exposure_ms": None if opts.exposure_ms is None else float(opts.exposure_ms),
             "device": str(opts.device),
+            **({"channels": 3} if channels == 3 else {}),  # a grey run's key as before
         },
         "networks": nets,
         "output_camera": {"size": list(undist.size), "intrinsics": _floats(undist.intrinsics)},

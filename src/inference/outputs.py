@@ -97,7 +97,7 @@ class SideBySideVideo:
             if not self.writer.isOpened():
                 raise RuntimeError(f"{self.tmp}: OpenCV cannot write MP4 (mp4v) here")
         pair = np.concatenate([frame.rs, frame.corrected], axis=1)
-        self.writer.write(cv2.cvtColor(pair, cv2.COLOR_GRAY2BGR))
+        self.writer.write(pair if pair.ndim == 3 else cv2.cvtColor(pair, cv2.COLOR_GRAY2BGR))
         self.frames += 1
 
     def close(self) -> Path | None:

@@ -52,6 +52,7 @@ from src.inference.stream import (
     StreamState,
     check_inputs,
     correct_recording,
+    frame_channels,
     read_raw_frame,
 )
 from src.inference.video_export import CorrectedVideo
@@ -304,10 +305,15 @@ def _correct_opened(
     out: Path,
     timing_info: dict[str, Any],
 ) -> dict[str, Any]:
+    cam = rec.camera
     log.info(
         f"{rec.root}: {rec.format} recording, {len(rec)} frames, "
-        f"{'no IMU' if rec.imu is None else f'{len(rec.imu.ns)} IMU samples'}, row delay "
-        f"{rec.camera.row_delay_s * 1e6:.3f} us ({rec.camera.row_delay_source})"
+        f"{'no IMU' if rec.imu is None else f'{len(rec.imu.ns)} IMU samples'}"
+    )
+    log.info(
+        f"timing: row delay {cam.row_delay_s * 1e6:.3f} us ({cam.row_delay_source}), readout "
+        f"{cam.readout_direction}, camera-IMU offset {cam.timeshift_cam_imu_s * 1e3:+.3f} ms "
+        f"({_offset_source(cfg, rec, timing_info)})"
     )
     _check_first_image(rec)
     pose = depth = None
@@ -387,6 +393,15 @@ class _Run:
         self.corrected_video: CorrectedVideo | None = None  # export=video
         self.scorer = None
         self.quality = None
+        # colour in, colour out; the scores against the simulator's truth and the quality
+        # metrics measure grey frames
+        self.colour = frame_channels(rec) == 3 and not (cfg.score or cfg.quality)
+        if frame_channels(rec) == 3:
+            log.info(
+                "colour frames: every channel corrected (the networks see grey)"
+                if self.colour
+                else "colour frames corrected as grey: score=true / quality=true measure grey"
+            )
 
     def go(self) -> dict[str, Any]:
         cfg, rec, out, undist, opts = self.cfg, self.rec, self.out, self.undist, self.opts
@@ -416,7 +431,7 @@ class _Run:
             correct_recording(
                 rec, out, undist, opts, pose=self.pose, depth=self.depth, on_frame=callbacks,
                 need_all=self.scorer is not None or self.quality is not None, state=self.state,
-                write_frames=bool(cfg.frames),
+                write_frames=bool(cfg.frames), colour=self.colour,
             )  # fmt: skip
         except BaseException as err:
             for video in (self.video, self.corrected_video):
@@ -513,6 +528,7 @@ class _Run:
             "labels": {"pose": pose.label, "depth": depth.label} if pose else None,
             "device": opts.device,
             "threads": self.info.get("threads"),
+            "channels": 3 if self.colour else 1,
             "frames_total": result["frames_total"],
             "frames_considered": result["frames_considered"],
             "frames_written": result["frames_written"],
@@ -580,6 +596,17 @@ class _Run:
         else:
             log.info(line)
         return summary
+
+
+def _offset_source(cfg: DictConfig, rec: Recording, timing_info: dict[str, Any]) -> str:
+    """Where the camera-IMU time offset came from, for the log."""
+    if timing_info.get("mode") == "estimate":
+        return "timing=estimate"
+    if cfg.timeshift_cam_imu is not None:
+        return "timeshift_cam_imu= given"
+    if rec.camera.timeshift_cam_imu_s == 0.0:
+        return f"none stated in {rec.camera.source}: assumed 0; timing=estimate measures it"
+    return f"timeshift_cam_imu of {rec.camera.source}"
 
 
 def _write_error(out: Path, err: OSError) -> CorrectError:

@@ -43,6 +43,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
@@ -75,6 +76,7 @@ __all__ = [
     "StreamState",
     "check_inputs",
     "correct_recording",
+    "frame_channels",
     "frame_plan",
     "read_raw_frame",
 ]
@@ -91,15 +93,22 @@ class FrameError(CorrectError):
     """A frame could not be corrected and ``on_bad_frame=stop`` ends the run there."""
 
 
-def read_raw_frame(rec: Recording, index: int) -> np.ndarray:
-    """Frame ``index`` of ``rec`` as its raw ``(H, W)`` uint8 grey image: the one place the
+def frame_channels(rec: Recording) -> int:
+    """3 when the recording's frames are in colour (its frame source says so: image files,
+    videos), else 1; a source that reads grey only (bags) is 1."""
+    return int(getattr(rec.frames, "channels", 1)) if hasattr(rec.frames, "read_colour") else 1
+
+
+def read_raw_frame(rec: Recording, index: int, colour: bool = False) -> np.ndarray:
+    """Frame ``index`` of ``rec`` as its raw ``(H, W)`` uint8 grey image (``colour``:
+    ``(H, W, 3)`` BGR, from a source whose :func:`frame_channels` is 3): the one place the
     stream reads a frame.
 
     Raises:
         ImageReadError: it cannot be decoded or has another size than the calibration's
             (``ImageSizeError``). FileNotFoundError: its file is missing.
     """
-    return rec.read_frame(index)
+    return rec.frames.read_colour(index) if colour else rec.read_frame(index)
 
 
 @dataclass
@@ -320,6 +329,7 @@ def correct_recording(
     need_all: bool = False,
     state: StreamState | None = None,
     write_frames: bool = True,
+    colour: bool = False,
 ) -> dict[str, Any]:
     """Correct the frames of ``rec`` into ``out_dir/frames/<out_ns>.png`` (19-digit stamps,
     ``src.inference.outdir.frame_path``).
@@ -342,6 +352,9 @@ def correct_recording(
         state: filled while the run goes (:class:`StreamState`), for a summary on any exit.
         write_frames: False: no PNG is written (``frames=false``: the callbacks, a video, are
             the output; every frame counts as output once they had it, none is resumed).
+        colour: read the frames in colour (:func:`frame_channels` 3) and correct every channel
+            (``method=gyro``: one remap of the colour image; the networks see its grey version
+            and their flow warps the colour image); the outputs are ``(H, W, 3)`` BGR.
 
     Returns:
         The run's part of ``summary.json``: frame counts, skipped frames with their cause
@@ -366,7 +379,8 @@ def correct_recording(
     todo = np.nonzero(plan.keep)[0].tolist()
     paths = {i: frame_path(out, plan.out_ns[i]) for i in todo}
     done = {i for i in todo if write_frames and paths[i].is_file()}
-    key = resume_key(rec, undist, opts, plan.stamp_row, {"pose": pose, "depth": depth}, needs_imu)
+    key = resume_key(rec, undist, opts, plan.stamp_row, {"pose": pose, "depth": depth}, needs_imu,
+                     channels=3 if colour else 1)  # fmt: skip
     info = {
         "input": str(rec.root.resolve()),
         "networks": {k: str(n.path.resolve()) for k, n in (("pose", pose), ("depth", depth)) if n},
@@ -412,7 +426,7 @@ def correct_recording(
         for i in batch:
             with timer("read", 1):
                 try:
-                    raw = read_raw_frame(rec, i)
+                    raw = read_raw_frame(rec, i, colour)
                 except (ImageReadError, FileNotFoundError) as err:
                     failed.append((i, str(err)))
                     continue
@@ -432,6 +446,10 @@ def correct_recording(
         ``(corrected, rs, flows)``."""
         B = len(batch)
         rs = torch.from_numpy(np.stack(images)).to(dev)
+        grey = rs
+        if colour:  # the networks see grey (their training input); the flow warps the colour
+            grey = torch.from_numpy(np.stack([cv2.cvtColor(im, cv2.COLOR_BGR2GRAY)
+                                              for im in images])).to(dev)  # fmt: skip
         imu = None
         if imu_samples is not None:
             with timer("imu", B):
@@ -439,7 +457,7 @@ def correct_recording(
                 imu_s, gyro, acc, R = imu_samples
                 imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
         row_dt = torch.full((B,), dt, device=dev)
-        image = rs[:, None].float() / 255.0
+        image = grey[:, None].float() / 255.0
         with timer("depth_net", B):
             d = depth(image).to(dev)
         with timer("pose_net", B):
@@ -448,7 +466,9 @@ def correct_recording(
             poses = _rereference(poses, plan.ref_index)
             flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
         with timer("correction", B):
-            corrected = correct_image(rs, flow, iters=opts.iters).cpu().numpy()
+            source = rs.permute(0, 3, 1, 2) if colour else rs  # (B, 3, H, W): every channel
+            corrected = correct_image(source, flow, iters=opts.iters)
+            corrected = (corrected.permute(0, 2, 3, 1) if colour else corrected).cpu().numpy()
         return corrected, rs.cpu().numpy(), flow.float().cpu().numpy()
 
     stored = threading.Lock()  # _WRITERS threads count the frames on disk

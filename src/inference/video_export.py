@@ -9,8 +9,9 @@ callbacks), so the video always holds every corrected frame. The stream's nomina
 input's frame rate; each frame's presentation time is its corrected stamp (``times.txt``)
 relative to the first, on a 1/90000 s clock, so dropped input frames stay gaps instead of
 shifting the rest. Grey frames are coded as ``yuv420p`` (its luma the grey value, chroma
-neutral) with ``crf`` 18 (visually lossless) and the ``ultrafast`` preset by default
-(conf/correct.yaml ``video_encoder``), cropped to even sizes (4:2:0). The file is written
+neutral), colour ones (BGR) converted to it by FFmpeg, with ``crf`` 18 (visually lossless)
+and the ``ultrafast`` preset by default (conf/correct.yaml ``video_encoder``), cropped to even
+sizes (4:2:0). The file is written
 under a temporary name and renamed by :meth:`CorrectedVideo.close`; a run that fails calls
 :meth:`CorrectedVideo.abort`, which deletes it. The encoder's busy seconds are the ``encode``
 stage of ``summary.json``, the wait for its last frames after the stream ``encode_flush``.
@@ -69,10 +70,11 @@ class CorrectedVideo:
         self._size: tuple[int, int] | None = None
 
     def __call__(self, frame: Any) -> None:
-        """Queue ``frame.corrected`` (``(H, W)`` uint8) at ``frame.out_ns``."""
+        """Queue ``frame.corrected`` (``(H, W)`` grey or ``(H, W, 3)`` BGR uint8) at
+        ``frame.out_ns``."""
         if self._error is not None:
             raise VideoExportError(f"{self.tmp}: encoding failed: {self._error}") from self._error
-        h, w = frame.corrected.shape
+        h, w = frame.corrected.shape[:2]
         if self._size is None:
             self._size = (w, h)
             self._thread = threading.Thread(target=self._encode, name="video-encoder", daemon=True)
@@ -112,7 +114,8 @@ class CorrectedVideo:
                     ns, image = item
                     t0 = ns if t0 is None else t0
                     image = np.ascontiguousarray(image[: stream.height, : stream.width])
-                    frame = av.VideoFrame.from_ndarray(image, format="gray").reformat(
+                    pixels = "bgr24" if image.ndim == 3 else "gray"
+                    frame = av.VideoFrame.from_ndarray(image, format=pixels).reformat(
                         format="yuv420p"
                     )
                     frame.pts = max(round((ns - t0) * 1e-9 / float(_CLOCK)), last + 1)

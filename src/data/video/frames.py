@@ -16,6 +16,7 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 from pathlib import Path
 
 import av
@@ -197,6 +198,28 @@ class VideoFrames:
         return FrameReadError(f"{self.index.path}: frame {i} (t={t:.6f} s) {why}")
 
     def read(self, i: int) -> np.ndarray:
+        """Frame ``i`` as ``(H, W)`` uint8 grey (its luma, module docstring)."""
+        return self._read(i, luma)
+
+    def read_colour(self, i: int) -> np.ndarray:
+        """Frame ``i`` as ``(H, W, 3)`` uint8 BGR (FFmpeg's conversion)."""
+        return self._read(i, lambda frame: frame.to_ndarray(format="bgr24"))
+
+    @cached_property
+    def channels(self) -> int:
+        """1 for a grey video (a grey pixel format, or YUV whose first frame has neutral chroma:
+        a grey picture coded in colour, as the simulator writes), else 3."""
+        frame = self._read(0, lambda f: f)
+        name = frame.format.name
+        if name.startswith("gray"):
+            return 1
+        if name.startswith(("yuv", "yuvj")) and not name.endswith(("le", "be")):
+            chroma = [np.frombuffer(p, np.uint8) for p in frame.planes[1:3]]
+            if all(abs(int(c.min()) - 128) <= 1 and abs(int(c.max()) - 128) <= 1 for c in chroma):
+                return 1
+        return 3
+
+    def _read(self, i: int, convert) -> np.ndarray:
         n = len(self.index.pts)
         if not 0 <= i < n:
             raise IndexError(f"{self.index.path}: frame {i} out of range (0..{n - 1})")
@@ -226,9 +249,11 @@ class VideoFrames:
                 if j > i:  # the decoder skipped the frame wanted
                     self._frames = None
                     raise self._error(i, "cannot be decoded (the decoder skipped it)")
-            image = luma(frame)
+            image = convert(frame)
+        if not isinstance(image, np.ndarray):
+            return image
         w, h = self.index.size
-        if image.shape != (h, w):
+        if image.shape[:2] != (h, w):
             raise self._error(i, f"is {image.shape[1]}x{image.shape[0]}, the stream says {w}x{h}")
         return image
 
