@@ -36,6 +36,7 @@ def test_correct_benchmark_runs_every_method(tmp_path):
             "target.passes=2",
             "target.forward_frames=2",
             "target.file_runs=[mcap]",
+            "target.startup_repeats=1",
             "+target.goals.gyro_160x128={total: 1.0e9, correction: 1.0}",
             f"target.results_dir={tmp_path / 'results'}",
         ],
@@ -78,6 +79,16 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert sc["fps"]["total"] == pytest.approx(3 / sec["end_to_end"])
     assert sec["end_to_end"] >= sec["wall"] and sec["encode_flush"] >= 0
     assert sc["fps"]["encode"] > 0 and sc["fps"]["read"] > 0 and sc["fps_wall"] < sc["fps"]["total"]
+    nf = sc["no_frames"]  # frames=false: the MP4 alone
+    assert nf["frames"] == 3 and "frames=false" in nf["command"] and nf["fps"]["total"] > 0
+    assert sc["check"]["seconds"] > 0
+    assert sc["check"]["share_of_40_frames"] == pytest.approx(
+        sc["check"]["seconds"] / (40 * sec["end_to_end"] / 3)
+    )
+    st = res["startup"]  # src.correct's error line and --help against importing torch
+    assert st["x_import_torch"]["input_error"] == pytest.approx(
+        st["seconds"]["input_error"] / st["seconds"]["import_torch"]
+    )
     bag = res["bag_mcap"]  # the bag read / write stages of src.correct, export=rosbag
     assert bag["frames"] == 3 and "export=rosbag" in bag["command"]
     assert bag["fps"]["read"] > 0 and bag["fps"]["bag_write"] > 0 and bag["fps"]["total"] > 0
@@ -86,6 +97,8 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert "`method=gyro` 160x128: `src.correct` MP4 + .gcsv -> MP4 (export=video)" in md
     assert "`method=gyro` 160x128: `src.correct` mcap -> mcap (export=rosbag), end to end" in md
     assert "- `src.correct` mcap -> bag: " in md
+    assert "`src.correct` MP4 + .gcsv -> MP4, frames=false (no PNG)" in md
+    assert "- start-up: `src.correct` reports a missing input in " in md
     assert "fast variant, ONNX int8, 1 thread, end to end" in md and "python -m src.bench" in md
     assert (tmp_path / "results" / "realtime.json").is_file()
 

@@ -55,7 +55,11 @@ passes: 5
 # frames of the forward path (the one method=gyro used before the inverse mapping)
 forward_frames: 8
 # also time `python -m src.correct` itself, MP4 + .gcsv in, export=video out, per gyro size
+# (with the PNG frames, and again frames=false: the MP4 alone), its plausibility check included
 src_correct_video: true
+# time to src.correct's error line on a missing input and to --help, against importing torch
+startup: true
+startup_repeats: 3
 # and on the raw_dir recording's settings recorded as these bag kinds, export=rosbag out (the
 # bag reading and writing stages; recorded into <raw_dir>_<kind> when absent)
 file_runs: [rosbag1, rosbag2, mcap]

@@ -39,6 +39,11 @@ to the crop), its frames looped ``passes`` times, ``gyro_threads`` torch threads
 - ``bag_<kind>/fps/{total,read,bag_write}`` (``file_runs``: rosbag1, rosbag2, mcap): the same
   command on the ``raw_dir`` recording's settings recorded as a bag, ``export=rosbag`` (a bag of
   its kind with the corrected topic), against its PNG -> PNG run;
+- ``gyro_<W>x<H>/src_correct/no_frames``: the same command with ``frames=false`` (the MP4
+  alone, no PNG frames); ``gyro_<W>x<H>/src_correct/check``: the seconds of its plausibility
+  check (``check=on``) and their share of a 40-frame run at the run's rate (goal <= 10%);
+- ``startup`` (``startup: true``): seconds to the ``error:`` line of a missing input and to
+  ``--help`` against ``python -c "import torch"`` in the same run (:func:`startup_times`);
 - ``gyro_<W>x<H>/fps/forward``: the forward path it replaces (undistorted image, forward flow,
   ``src.correction.correct_image``) on ``forward_frames`` frames; ``x_forward`` the speed-up;
 - ``gyro_<W>x<H>/png/fps/*``: ``python -m src.correct``'s own pipeline, PNG folder to PNG
@@ -473,9 +478,17 @@ def src_correct_run(args: list[str], work: Path, name: str) -> dict[str, Any]:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {proc.stderr[-2000:]}")
     summary = json.loads((out / "summary.json").read_text())
     n = summary["frames_written"]
+    check = summary.get("check") or {}
+    stream_s = summary["seconds"]["end_to_end"]
     return {
         "command": "python " + " ".join(cmd[1:]),
         "frames": n,
+        # the plausibility check (check=on, before the stream): its seconds, and its share of
+        # a 40-frame run at this run's rate (stream seconds per frame x 40)
+        "check": {
+            "seconds": check.get("seconds"),
+            "share_of_40_frames": check["seconds"] / (40 * stream_s / n) if check else None,
+        },
         "fps": {**summary["fps"], "total": summary["fps"]["end_to_end"]},
         "seconds": summary["seconds"],
         "wall_s": wall,
@@ -491,9 +504,45 @@ def src_correct_video(
     """:func:`src_correct_run` with ``export=video`` on ``rec`` written as an MP4 + .gcsv
     (:func:`write_video_recording`, the ``video`` settings of the benchmark's own MP4 input)."""
     log = write_video_recording(rec, work / f"{name}_video", video)
-    return src_correct_run(
-        [f"input={log}", f"lens={log.parent / 'lens.json'}", "export=video"], work, name
-    )
+    args = [f"input={log}", f"lens={log.parent / 'lens.json'}", "export=video"]
+    out = src_correct_run(args, work, name)
+    # the video alone, no PNG frames (frames=false)
+    out["no_frames"] = src_correct_run([*args, "frames=false"], work, f"{name}_no_frames")
+    return out
+
+
+def startup_times(work: Path, repeats: int = 3) -> dict[str, Any]:
+    """Seconds (median of ``repeats``) from start to exit of ``python -m src.correct`` refusing
+    an input that does not exist (the ``error:`` line), of ``python -m src.correct --help``, and
+    of ``python -c "import torch"``, in the same run; the ratios to the torch import (goal:
+    below 1, the error reported before the heavy libraries are loaded)."""
+    import subprocess
+    import sys
+
+    cmds = {
+        "input_error": [sys.executable, "-m", "src.correct", f"input={work / 'missing'}",
+                        f"out_dir={work / 'never'}", f"hydra.run.dir={work / 'startup_hydra'}"],
+        "help": [sys.executable, "-m", "src.correct", "--help"],
+        "import_torch": [sys.executable, "-c", "import torch"],
+    }  # fmt: skip
+    seconds: dict[str, list[float]] = {k: [] for k in cmds}
+    for _ in range(repeats):
+        for key, cmd in cmds.items():  # interleaved: the same load for each
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True,
+                                  cwd=Path(__file__).parents[2])  # fmt: skip
+            seconds[key].append(time.perf_counter() - t0)
+            refused = proc.returncode == 2 and "error: input=" in proc.stderr
+            if key == "input_error" and not refused:
+                raise RuntimeError(f"{' '.join(cmd)}: expected an input error, got "
+                                   f"{proc.returncode}: {proc.stderr[-500:]}")  # fmt: skip
+    med = {k: float(np.median(v)) for k, v in seconds.items()}
+    return {
+        "seconds": med,
+        "x_import_torch": {k: med[k] / med["import_torch"] for k in ("input_error", "help")},
+        "repeats": repeats,
+        "load_avg": _load(),
+    }
 
 
 def src_correct_bags(cfg: DictConfig, work: Path) -> dict[str, Any]:
@@ -566,6 +615,11 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                 "stream + encode", sc["fps"]["total"], g.get("total"), sc["load_avg"])  # fmt: skip
             row(f"`method=gyro` {res['size']}: the same, wall clock with the process's start-up",
                 sc["fps_wall"], None, sc["load_avg"])  # fmt: skip
+            if "no_frames" in sc:
+                nf = sc["no_frames"]
+                row(f"`method=gyro` {res['size']}: `src.correct` MP4 + .gcsv -> MP4, frames=false "
+                    "(no PNG), stream + encode", nf["fps"]["total"], g.get("total"),
+                    nf["load_avg"])  # fmt: skip
     for name, res in results.items():
         if name.startswith("bag_") and isinstance(res, dict):
             f, load = res["fps"], res["load_avg"]
@@ -604,6 +658,14 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                     f"{res['src_correct']['fps']['total'] / res['fps']['total']:.2f}x the "
                     "benchmark's own streaming MP4 -> MP4 (it also writes the PNG frames)."
                 )
+                sc = res["src_correct"]
+                if sc["check"]["seconds"] is not None:
+                    ratios.append(
+                        f"- `method=gyro` {res['size']}: the plausibility check (check=on) "
+                        f"took {sc['check']['seconds']:.3f} s, "
+                        f"{100 * sc['check']['share_of_40_frames']:.1f}% of a 40-frame run at "
+                        "this rate (goal <= 10%)."
+                    )
         if name.startswith("bag_") and isinstance(res, dict):
             png = (results.get(f"gyro_{results['raw_resolution']}") or {}).get("png")
             if png:
@@ -620,6 +682,14 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                     f"- {labels[name]} ({r['threads']} threads): end to end "
                     f"{r['x_networks_alone']:.2f}x its networks alone."
                 )
+    if "startup" in results:
+        st = results["startup"]
+        s, x = st["seconds"], st["x_import_torch"]
+        ratios.append(
+            f"- start-up: `src.correct` reports a missing input in {s['input_error']:.2f} s "
+            f'({x["input_error"]:.2f}x `python -c "import torch"`, {s["import_torch"]:.2f} s), '
+            f"`--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal below 1)."
+        )
     for key in ("onnx_x_torch", "fast_onnx_x_onnx", "fast_torch_x_torch"):
         if key in results:
             ratios.append(f"- `{key}`: {results[key]:.2f}")
@@ -784,6 +854,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     )
                 results[name] = _gyro_run(gyro_rec, cfg, work, name)
             results.update(src_correct_bags(cfg, work))
+        if cfg.get("startup", True):
+            results["startup"] = startup_times(work, int(cfg.get("startup_repeats", 3)))
         results["load_avg_end"] = _load()
         if cfg.get("results_dir"):
             results["results_files"] = [str(f) for f in write_results(results, cfg)]
