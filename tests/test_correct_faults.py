@@ -137,7 +137,8 @@ def test_a_changed_input_is_refused_and_overwrite_redoes(seq, tmp_path, what):
     run(tmp_path, [f"input={seq}", f"out_dir={fresh}"])
     assert redone["frames_written"] == 6 and redone["frames_resumed"] == 0
     assert frames(out) == frames(fresh) != before
-    exported = {p.name: p.read_bytes() for p in (out / "euroc/mav0/cam0/data").glob("*.png")}
+    exported = {f"{int(p.stem):019d}.png": p.read_bytes()  # EuRoC names: the stamp
+                for p in (out / "euroc/mav0/cam0/data").glob("*.png")}  # fmt: skip
     assert exported == frames(fresh)  # the export's hard links are no stale frames either
     # and now it resumes again
     again = run(tmp_path, [f"input={seq}", f"out_dir={out}"])
@@ -304,9 +305,7 @@ def test_imu_gap_warns_with_counts_and_min_written_fails(seq, tmp_path, caplog):
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert s["status"] == "incomplete" and s["frames_written"] == 3
     assert run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'c'}", "min_written=0.5"])
-    with pytest.raises(
-        CorrectError, match=r"min_written=50: must be in \[0, 1\]"
-    ):
+    with pytest.raises(CorrectError, match=r"min_written=50: must be in \[0, 1\]"):
         run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'd'}", "min_written=50"])
 
 
@@ -507,3 +506,28 @@ def test_the_check_passes_the_true_gyro_and_refuses_deg_per_s_or_wrong_axes(seq,
     edit_chain(seq, lambda c: c.update(T_cam_imu=_rotated(c["T_cam_imu"], 90)))
     with pytest.raises(PlausibilityError, match=r"Likely cause: .*the IMU axes: the axes .* fit"):
         run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'axes'}"])
+
+
+# ------------------------------------------------ issue 31: messages that name the real cause
+def test_imu_on_another_clock_is_named_not_skipped_frame_by_frame(seq, tmp_path):
+    imu = seq / "mav0" / "imu0" / "data.csv"
+    lines = imu.read_text().splitlines()
+    for i, ln in enumerate(lines):  # the stamps 1000 s later (another clock)
+        if not ln.startswith("#"):
+            p = ln.split(",")
+            lines[i] = ",".join([str(int(p[0]) + 10**12), *p[1:]])
+    imu.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    with pytest.raises(CorrectError, match=r"the IMU samples \(.* s, \d+ samples\) do not overlap "
+                       r"the frames \(.*\) at timeshift_cam_imu=0 s: the IMU times are in another "
+                       r"unit or on another clock"):  # fmt: skip
+        run(tmp_path, [f"input={seq}", f"out_dir={out}"])
+    assert not out.exists()
+
+
+def test_gyro_coverage_warning_speaks_of_the_output_only(recording, tmp_path, caplog):
+    with caplog.at_level(logging.WARNING):
+        run(tmp_path, [f"input={recording}", f"out_dir={tmp_path / 'o'}", "balance=1",
+                       "max_frames=1"])  # fmt: skip
+    warned = [r.getMessage() for r in caplog.records if "field of view" in r.getMessage()]
+    assert warned and all(m.endswith("(black in the output)") for m in warned)

@@ -13,6 +13,7 @@ from src.data.prepare.images import read_gray
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.inference.gyro_remap import GyroRemap, default_step
+from src.inference.outdir import frame_path
 from src.inference.score import TruthScorer, masked_psnr_ssim
 from src.inference.stream import CorrectOptions, FrameResult, correct_recording, frame_plan
 from src.sim import record_dataset
@@ -118,7 +119,7 @@ def test_stream_writes_the_inverse_mapping_frames(recording, tmp_path):
     summary = correct_recording(recording, tmp_path / "a", und, opts, on_frame=[got.append])
     assert summary["frames_written"] == len(idx)
     for j, i in enumerate(idx):
-        png = cv2.imread(str(tmp_path / "a" / "frames" / f"{int(plan.out_ns[i])}.png"), 0)
+        png = cv2.imread(str(frame_path(tmp_path / "a", plan.out_ns[i])), 0)
         assert np.array_equal(png, expected[j])
         assert got[j].flow is None and got[j].rs.shape == (und.size[1], und.size[0])
     got.clear()

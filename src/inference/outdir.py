@@ -51,6 +51,7 @@ __all__ = [
     "VIDEO_NAME",
     "OutDirError",
     "OutDirLock",
+    "check_ours",
     "check_out_dir",
     "check_resume",
     "clear_outputs",
@@ -105,18 +106,9 @@ def prepare_out_dir(path: str | Path) -> Path:
     return out
 
 
-def check_out_dir(path: str | Path, overwrite: bool = False) -> Path:
-    """Refuse an ``out_dir`` that cannot become a folder or that is not ours, before any work
-    (nothing created).
-
-    Not ours: it holds files but no ``settings.json`` of an earlier run (only the lock file,
-    temporary files and an empty ``frames/`` are left by a refused or killed run), unless
-    ``overwrite``; an output name of :data:`RUN_OUTPUTS` that is a symbolic link or resolves
-    outside ``out_dir`` is refused always (a run would write through it).
-
-    Raises:
-        OutDirError: naming the path and what to do.
-    """
+def check_out_dir(path: str | Path) -> Path:
+    """Refuse an ``out_dir`` that cannot become a folder, before any work (nothing created);
+    :func:`check_ours` checks what it holds."""
     out = Path(path).expanduser()
     for p in (out, *out.parents):
         if p.exists():
@@ -124,8 +116,23 @@ def check_out_dir(path: str | Path, overwrite: bool = False) -> Path:
                 what = "is a file" if p == out else f"lies under the file {p}"
                 raise OutDirError(f"out_dir={out} {what}; give a folder for the corrected frames")
             break
+    return out
+
+
+def check_ours(out: Path, overwrite: bool = False) -> None:
+    """Refuse an existing ``out`` that is not ours, just before the run creates anything in it
+    (after the input's own checks, so that a bad input is named first).
+
+    Not ours: it holds files but no ``settings.json`` of an earlier run (only the lock file,
+    temporary files and an empty ``frames/`` are left by a refused or killed run), unless
+    ``overwrite``; an output name of :data:`RUN_OUTPUTS` that is a symbolic link or resolves
+    outside ``out`` is refused always (a run would write through it).
+
+    Raises:
+        OutDirError: naming the path and what to do.
+    """
     if not out.is_dir():
-        return out
+        return
     root = out.resolve()
     for name in RUN_OUTPUTS:
         p = out / name
@@ -146,7 +153,6 @@ def check_out_dir(path: str | Path, overwrite: bool = False) -> Path:
                 f"{SETTINGS_FILE} of an earlier run): give a new or empty folder, or "
                 "overwrite=true to replace the run's outputs among them"
             )
-    return out
 
 
 def _ours(path: Path) -> bool:

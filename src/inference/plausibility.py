@@ -22,6 +22,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 
@@ -34,13 +35,21 @@ from src.inference.options import CorrectError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["MAX_SHARE", "MIN_MOTION_PX", "PAIRS", "PlausibilityError", "check_plausible"]
+__all__ = [
+    "MAX_SHARE",
+    "MIN_MOTION_PX",
+    "PAIRS",
+    "TRACK_WIDTH",
+    "PlausibilityError",
+    "check_plausible",
+]
 
 PAIRS = 3  # frame pairs tracked
 MIN_MOTION_PX = 2.0  # median tracked motion below which the check cannot tell (passes)
 MAX_SHARE = 0.5  # the gyro's median residual must be at most this share of the motion
 SCAN_S = 0.25  # the time shifts tried when the stated one fails (+- seconds)
 _TRACK = TrackOptions(max_corners=100, win=15, levels=3)
+TRACK_WIDTH = 640  # tracked on images of at most this many columns (:func:`_track`)
 
 
 class PlausibilityError(CorrectError):
@@ -52,6 +61,18 @@ def _pairs(n: int, count: int) -> list[int]:
     if n < 2:
         return []
     return sorted({round(x) for x in np.linspace(0, n - 2, min(count, n - 1))})
+
+
+def _track(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corners of ``a`` tracked into ``b`` (raw pixels), on copies shrunk to at most
+    :data:`TRACK_WIDTH` columns: the pyramid then follows the motion of a large image too, and
+    costs the same at any size."""
+    s = max(1, int(np.ceil(a.shape[1] / TRACK_WIDTH)))
+    if s > 1:
+        size = (a.shape[1] // s, a.shape[0] // s)
+        a, b = (cv2.resize(x, size, interpolation=cv2.INTER_AREA) for x in (a, b))
+    p, q = track_pair(a, b, _TRACK)
+    return (p + 0.5) * s - 0.5, (q + 0.5) * s - 0.5  # pixel centres back in the raw image
 
 
 def _median(r: torch.Tensor) -> float:
@@ -81,7 +102,7 @@ def check_plausible(
             a, b = rec.read_frame(i), rec.read_frame(i + 1)
         except (ImageReadError, FileNotFoundError):
             continue  # the stream skips it with its reason
-        p, q = track_pair(a, b, _TRACK)
+        p, q = _track(a, b)
         pa.append(np.full(len(p), len(pairs), dtype=np.int64))
         xa.append(p)
         xb.append(q)

@@ -35,7 +35,13 @@ from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
 from src.inference.file_exports import export_files, file_options
 from src.inference.options import check_config
-from src.inference.outdir import OutDirLock, check_out_dir, clear_outputs, prepare_out_dir
+from src.inference.outdir import (
+    OutDirLock,
+    check_ours,
+    check_out_dir,
+    clear_outputs,
+    prepare_out_dir,
+)
 from src.inference.outputs import (
     EXPORTS,
     SideBySideVideo,
@@ -259,7 +265,7 @@ def run_correct(cfg: DictConfig) -> dict[str, Any]:
 
 def _run_correct(cfg: DictConfig) -> dict[str, Any]:
     opts = check_config(cfg)
-    out = check_out_dir(cfg.out_dir, overwrite=bool(cfg.overwrite))
+    out = check_out_dir(cfg.out_dir)
     exports = _plain(cfg.export) or []
     exports = [exports] if isinstance(exports, str) else list(exports)
     bad = sorted(set(exports) - set(EXPORTS))
@@ -349,6 +355,8 @@ def _correct_opened(
             )
     # refused before out_dir exists: what the method needs, then the gyro's plausibility
     reads_imu = check_inputs(rec, opts, pose, depth)
+    if reads_imu:
+        _check_imu_overlap(rec)
     check = _check(cfg, rec, opts) if reads_imu else None
     out_size, k, why = choose_camera(
         rec, opts.method, [n for n in (pose, depth) if n is not None], _plain(cfg.size),
@@ -363,6 +371,7 @@ def _correct_opened(
             f"rows, the training set's {trained_dt * 1e6:.2f} us: the pose network was trained "
             "on another readout time"
         )
+    check_ours(out, overwrite=bool(cfg.overwrite))
     out = prepare_out_dir(out)
     with OutDirLock(out), _sigterm_raises():
         if cfg.overwrite:
@@ -616,6 +625,22 @@ def _write_error(out: Path, err: OSError) -> CorrectError:
     return CorrectError(
         f"cannot write {where} ({err.strerror or err}): free space in (or give another) "
         f"out_dir={out}; a rerun resumes from the frames already written"
+    )
+
+
+def _check_imu_overlap(rec: Recording) -> None:
+    """Refuse IMU samples that do not overlap the frames at all (on the camera clock, the time
+    shift applied): naming both spans and the likely causes, instead of skipping every frame
+    as not covered."""
+    imu_s = rec.imu.ns * 1e-9 - rec.camera.timeshift_cam_imu_s
+    f0, f1 = rec.frame_ns[0] * 1e-9, rec.frame_ns[-1] * 1e-9
+    if imu_s[-1] >= f0 and imu_s[0] <= f1:
+        return
+    raise CorrectError(
+        f"{rec.root}: the IMU samples ({imu_s[0]:.3f} .. {imu_s[-1]:.3f} s, {len(imu_s)} "
+        f"samples) do not overlap the frames ({f0:.3f} .. {f1:.3f} s) at timeshift_cam_imu="
+        f"{rec.camera.timeshift_cam_imu_s:g} s: the IMU times are in another unit or on another "
+        "clock than the frames' (a .gcsv needs its tscale), or the log is another recording's"
     )
 
 

@@ -214,7 +214,8 @@ class VideoFrames:
         if name.startswith("gray"):
             return 1
         if name.startswith(("yuv", "yuvj")) and not name.endswith(("le", "be")):
-            chroma = [np.frombuffer(p, np.uint8) for p in frame.planes[1:3]]
+            chroma = [np.frombuffer(p, np.uint8).reshape(p.height, p.line_size)[:, : p.width]
+                      for p in frame.planes[1:3]]  # fmt: skip
             if all(abs(int(c.min()) - 128) <= 1 and abs(int(c.max()) - 128) <= 1 for c in chroma):
                 return 1
         return 3
