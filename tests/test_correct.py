@@ -573,13 +573,14 @@ def test_multirun_with_submitit_local_corrects_each_recording_in_its_own_folder(
 
 
 # ------------------------------------------------------------------ colour in, colour out (27)
-def _colour_copy(euroc: Path, dst: Path, channel: int | None = None) -> Path:
+def _colour_copy(euroc: Path, dst: Path, channel: int | None = None, plain: bool = False) -> Path:
     """A copy of ``euroc`` whose frames are colour PNGs (three different functions of the grey
-    image), or, with ``channel``, grey PNGs of that one channel."""
+    image; ``plain``: the grey image in each channel), or, with ``channel``, grey PNGs of that
+    one channel."""
     shutil.copytree(euroc, dst)
     for png in sorted((dst / "mav0" / "cam0" / "data").glob("*.png")):
         g = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE).astype(np.int32)
-        bgr = np.stack([g, 255 - g, (g * 3) % 256], -1).astype(np.uint8)
+        bgr = np.stack([g, g, g] if plain else [g, 255 - g, (g * 3) % 256], -1).astype(np.uint8)
         cv2.imwrite(str(png), bgr if channel is None else bgr[:, :, channel])
     return dst
 
@@ -614,3 +615,21 @@ def test_colour_recording_is_corrected_channel_by_channel(euroc, tmp_path):
     assert 10 * np.log10(255.0**2 / np.mean((luma[0] - luma[1]) ** 2)) > 35.0
     assert np.abs(first[..., 0].astype(int) - first[..., 1]).mean() > 30
     assert Path(s["outputs"]["mcap"]).exists()  # its images bgr8 (test_correct_bags.py)
+
+
+def test_networks_see_grey_and_their_flow_warps_every_channel(euroc, random_ckpts, tmp_path):
+    # the grey image in each of three channels: the networks' grey input is the grey
+    # recording's, so each channel warped by their flow is the grey run's frame
+    colour = _colour_copy(euroc, tmp_path / "colour", plain=True)
+    nets = [f"pose_ckpt={random_ckpts['pose']}", f"depth_ckpt={random_ckpts['depth']}",
+            "method=network", "max_frames=2", "check=off"]  # fmt: skip
+    s = run(tmp_path, [f"input={colour}", f"out_dir={tmp_path / 'c'}", *nets])
+    assert s["channels"] == 3
+    grey = run(tmp_path, [f"input={euroc}", f"out_dir={tmp_path / 'g'}", *nets])
+    for p in sorted((tmp_path / "c" / "frames").glob("*.png")):
+        image = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        assert image.shape == (RAW[1], RAW[0], 3)
+        mono = cv2.imread(str(tmp_path / "g" / "frames" / p.name), cv2.IMREAD_UNCHANGED)
+        for ch in range(3):
+            np.testing.assert_array_equal(image[:, :, ch], mono)
+    assert grey["channels"] == 1
