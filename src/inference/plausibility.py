@@ -1,10 +1,11 @@
 """``check=on`` of ``python -m src.correct``: does the gyroscope explain the image motion at all?
 
-A cheap test before the run (issue 31, item 1), on by default: on a few frame pairs spread over
-the frames to correct, corners are tracked (``src.calibration.tracks.track_pair``) and the
-calibration's residual (``src.calibration.model.Problem.residuals``: the gyro's rotation between
-the capture times of a point's two rows, at the stated axes ``T_cam_imu``, time shift, line delay
-and direction) is compared with the residual of no rotation at all (the tracked motion itself).
+A cheap test before the run (issue 31, item 1), on by default: on the first few consecutive
+frame pairs of the frames to correct (read in order: a video is decoded once, no seek), corners
+are tracked (``src.calibration.tracks.track_pair``) and the calibration's residual
+(``src.calibration.model.Problem.residuals``: the gyro's rotation between the capture times of a
+point's two rows, at the stated axes ``T_cam_imu``, time shift, line delay and direction) is
+compared with the residual of no rotation at all (the tracked motion itself).
 When the camera moved enough to tell (the median tracked motion >= :data:`MIN_MOTION_PX`), the
 gyro must remove at least half of it (median residual <= :data:`MAX_SHARE` x the motion); else
 the run is refused with the likely causes, each tested on the same points: the gyro's units
@@ -57,10 +58,9 @@ class PlausibilityError(CorrectError):
 
 
 def _pairs(n: int, count: int) -> list[int]:
-    """First frames of ``count`` pairs ``(i, i + 1)`` spread over ``n`` frames."""
-    if n < 2:
-        return []
-    return sorted({round(x) for x in np.linspace(0, n - 2, min(count, n - 1))})
+    """First frames of the ``count`` consecutive pairs ``(i, i + 1)`` at the start of ``n``
+    frames."""
+    return list(range(min(count, n - 1)))
 
 
 def _track(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +88,7 @@ def check_plausible(
     Args:
         rec: the opened recording (with its IMU and ``T_cam_imu``).
         stamp_row: the stamp convention of the run. exposure_ms: the run's ``exposure_ms``.
-        frames: the frames the run corrects (the pairs are spread over them).
+        frames: the frames the run corrects (the pairs are the first of them).
 
     Raises:
         PlausibilityError: naming what was measured, the likely causes and ``check=off``.
@@ -97,11 +97,20 @@ def check_plausible(
     info: dict[str, Any] = {"pairs": 0, "points": 0}
     cam = rec.camera
     pairs, pa, xa, xb = [], [], [], []
+    read: dict[int, np.ndarray | None] = {}
+
+    def frame(i: int) -> np.ndarray | None:
+        if i not in read:  # each frame decoded once, in order
+            try:
+                read[i] = rec.read_frame(i)
+            except (ImageReadError, FileNotFoundError):
+                read[i] = None  # the stream skips it with its reason
+        return read[i]
+
     for i in _pairs(frames, PAIRS):
-        try:
-            a, b = rec.read_frame(i), rec.read_frame(i + 1)
-        except (ImageReadError, FileNotFoundError):
-            continue  # the stream skips it with its reason
+        a, b = frame(i), frame(i + 1)
+        if a is None or b is None:
+            continue
         p, q = _track(a, b)
         pa.append(np.full(len(p), len(pairs), dtype=np.int64))
         xa.append(p)
