@@ -6,7 +6,7 @@
 # or networks (overwrite=true redoes them); one run at a time holds out_dir (a lock).
 
 defaults:
-  # the stream's options with their defaults, from src.inference.stream.CorrectOptions (stored
+  # the stream's options with their defaults, from src.inference.options.CorrectOptions (stored
   # in Hydra's ConfigStore by src/correct.py: one home for each default)
   - correct_options
   # how to open the recording: format, calib, camera, the readout / offset / T_cam_imu
@@ -17,11 +17,19 @@ defaults:
   - input_options
   - _self_
   - paths: default
-  - extras: default
+  - extras: correct
   - hydra: default
   - optional local: default
 
 task_name: correct
+
+# --multirun input=<a>,<b>,...: each recording one job into <out_dir>/<its name>, and a summary
+# of the sweep (src/inference/sweep.py); hydra/launcher=submitit_local runs the jobs in parallel,
+# hydra/launcher=submitit_slurm on a SLURM cluster
+hydra:
+  callbacks:
+    sweep_summary:
+      _target_: src.inference.sweep.SweepSummary
 
 # the recording: dataset-seqN (TUM-RS dso/), a folder holding mav0/ (EuRoC / ASL), a WHU-style
 # sequence folder, a video file, a ROS bag (.bag file, ROS 2 bag folder, .db3, .mcap), a folder
@@ -76,6 +84,14 @@ score: false
 # readout 0, homography residual of input and corrected frames, paired differences with a
 # bootstrap interval) in summary.json; docs/calibration.md
 quality: false
+
+# write the corrected frames as out_dir/frames/<ns>.png; false (with export=video only): the
+# video alone, no PNG (faster at full resolution: PNG writing is the dearest stage)
+frames: true
+# before the run, on a few frame pairs: does the gyro explain the tracked image motion at the
+# stated axes and roughly the stated timing (src.inference.plausibility)? A failure is an error
+# naming the likely causes; "off": not checked
+check: "on"
 
 # --- the stream's options ---
 # Every field of src.inference.stream.CorrectOptions (defaults and meanings there, composed in as

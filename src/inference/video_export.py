@@ -9,8 +9,9 @@ callbacks), so the video always holds every corrected frame. The stream's nomina
 input's frame rate; each frame's presentation time is its corrected stamp (``times.txt``)
 relative to the first, on a 1/90000 s clock, so dropped input frames stay gaps instead of
 shifting the rest. Grey frames are coded as ``yuv420p`` (its luma the grey value, chroma
-neutral) with ``crf`` 18 (visually lossless) and the ``ultrafast`` preset by default
-(conf/correct.yaml ``video_encoder``), cropped to even sizes (4:2:0). The file is written
+neutral), colour ones (BGR) converted to it by FFmpeg, with ``crf`` 18 (visually lossless)
+and the ``ultrafast`` preset by default (conf/correct.yaml ``video_encoder``), cropped to even
+sizes (4:2:0). The file is written
 under a temporary name and renamed by :meth:`CorrectedVideo.close`; a run that fails calls
 :meth:`CorrectedVideo.abort`, which deletes it. The encoder's busy seconds are the ``encode``
 stage of ``summary.json``, the wait for its last frames after the stream ``encode_flush``.
@@ -29,12 +30,13 @@ from typing import Any
 import av
 import numpy as np
 
+from src.inference.outdir import VIDEO_NAME
 from src.utils.errors import UserError
 from src.utils.io import temp_path
 
 __all__ = ["VIDEO_NAME", "CorrectedVideo", "VideoExportError"]
 
-VIDEO_NAME = "corrected.mp4"
+
 _CLOCK = Fraction(1, 90_000)
 _QUEUE = 8  # frames waiting for the encoder: memory stays bounded
 _END = object()
@@ -68,10 +70,11 @@ class CorrectedVideo:
         self._size: tuple[int, int] | None = None
 
     def __call__(self, frame: Any) -> None:
-        """Queue ``frame.corrected`` (``(H, W)`` uint8) at ``frame.out_ns``."""
+        """Queue ``frame.corrected`` (``(H, W)`` grey or ``(H, W, 3)`` BGR uint8) at
+        ``frame.out_ns``."""
         if self._error is not None:
             raise VideoExportError(f"{self.tmp}: encoding failed: {self._error}") from self._error
-        h, w = frame.corrected.shape
+        h, w = frame.corrected.shape[:2]
         if self._size is None:
             self._size = (w, h)
             self._thread = threading.Thread(target=self._encode, name="video-encoder", daemon=True)
@@ -80,15 +83,19 @@ class CorrectedVideo:
             raise VideoExportError(
                 f"{self.tmp}: frame {frame.out_ns} is {w}x{h}, the first {self._size}"
             )
-        while True:  # the encoder may fail while the queue is full
+        if not self._put((int(frame.out_ns), frame.corrected)):
+            raise VideoExportError(f"{self.tmp}: encoding failed: {self._error}") from self._error
+
+    def _put(self, item: Any) -> bool:
+        """Queue ``item`` for the encoder; False when the encoder thread has ended (it failed:
+        nobody would take it). Never blocks on a thread that is gone."""
+        while True:
             try:
-                self._queue.put((int(frame.out_ns), frame.corrected), timeout=0.5)
-                return
+                self._queue.put(item, timeout=0.2)
+                return True
             except queue.Full:
-                if self._error is not None or not self._thread.is_alive():
-                    raise VideoExportError(
-                        f"{self.tmp}: encoding failed: {self._error}"
-                    ) from self._error
+                if not self._thread.is_alive():
+                    return False
 
     def _encode(self) -> None:
         try:
@@ -107,7 +114,8 @@ class CorrectedVideo:
                     ns, image = item
                     t0 = ns if t0 is None else t0
                     image = np.ascontiguousarray(image[: stream.height, : stream.width])
-                    frame = av.VideoFrame.from_ndarray(image, format="gray").reformat(
+                    pixels = "bgr24" if image.ndim == 3 else "gray"
+                    frame = av.VideoFrame.from_ndarray(image, format=pixels).reformat(
                         format="yuv420p"
                     )
                     frame.pts = max(round((ns - t0) * 1e-9 / float(_CLOCK)), last + 1)
@@ -124,8 +132,12 @@ class CorrectedVideo:
                     self.seconds += time.perf_counter() - start
         except BaseException as err:  # handed to the stream's thread
             self._error = err
-            while self._queue.get() is not _END:  # keep the stream from blocking
-                pass
+        finally:  # the thread ends here: whoever waits on the queue sees it gone (_put)
+            while True:
+                try:
+                    self._queue.get_nowait()
+                except queue.Empty:
+                    break
 
     def close(self) -> Path | None:
         """Encode the frames still queued, finish the file and rename it; None when no frame
@@ -136,7 +148,7 @@ class CorrectedVideo:
         """
         if self._thread is None:
             return None
-        self._queue.put(_END)
+        self._put(_END)
         self._thread.join()
         self._thread = None
         if self._error is not None:
@@ -150,7 +162,7 @@ class CorrectedVideo:
         earlier run stays."""
         if self._thread is not None:
             self._stop.set()
-            self._queue.put(_END)
+            self._put(_END)
             self._thread.join()
             self._thread = None
         self.tmp.unlink(missing_ok=True)
