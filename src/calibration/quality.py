@@ -1,8 +1,9 @@
 """Quality of a correction without ground truth (``python -m src.correct ... quality=true``).
 
-Measured on features tracked between consecutive frames (``src.calibration.tracks``), in the
-output camera (the input frames resampled as the correction resamples them, and the corrected
-frames), per frame pair:
+Measured on features tracked between consecutive frames (``src.calibration.tracks``) of the
+input frames as the correction reads them (the gyro path's undistorted inputs, in the output
+camera; raw frames are normalised through the raw camera, ``src.calibration.model.bearings``)
+and of the corrected frames (in the output pinhole camera), per frame pair:
 
 - ``gyro_residual_px``: the median distance between where a feature was tracked to and where the
   gyroscope's rotation between its two capture times (each feature timed by its raw row,
@@ -13,15 +14,27 @@ frames), per frame pair:
   homography (OpenCV, MAGSAC++) fitted to the tracks of the input pair and of the corrected pair.
   A rotating global-shutter camera maps one frame onto the next by one homography; a rolling
   shutter bends that mapping, and a good correction straightens it.
+- ``epipolar_residual_input_px`` / ``_corrected_px``: the median Sampson distance of the inliers
+  of one robust essential matrix (OpenCV ``findEssentialMat`` with ``UsacParams``: five-point
+  samples scored by MSAC, local optimisation, a least-squares polish of the inliers; on the
+  normalised coordinates of each frame's own camera, inlier threshold ``EPIPOLAR_THRESHOLD_PX``),
+  in pixels of that camera's focal length. (MAGSAC++'s weighted refit lets outliers near the
+  threshold pull the model: 0.19 px on exact views with 20 % movers; this fit leaves 1e-12 px,
+  tests/calibration/test_quality_epipolar.py.) Two global-shutter views of a static scene obey
+  one essential matrix whatever the camera's rotation and translation; a rolling shutter gives
+  every row its
+  own pose and breaks it. Moving objects (a bus, a cyclist) and points fixed to the camera (a
+  dashboard) break it too: they are the robust fit's outliers and are left out of the median.
 
 Each comparison is summarised by the per-pair differences (readout 0 minus timing used; input
 minus corrected: positive means better), their median and interquartile range, a 95% bootstrap
 interval of the median (SciPy, ``n_resamples`` resamples of the pairs) and a verdict:
 ``measurable`` when the interval excludes 0, else ``within noise``. Limits
-(``docs/calibration.md``): a smooth pan's skew is nearly affine, so a homography absorbs it and the
+(``docs/quality.md``): a smooth pan's skew is nearly affine, so a homography absorbs it and the
 homography residual sees only changes of the rotation within a readout (shake); translation and
-near scenes raise both residuals for reasons the correction cannot remove; the gyro residual
-judges the timing, not the warped pixels.
+near scenes raise the homography residual for reasons the correction cannot remove (the
+epipolar residual is the one for a translating camera); the gyro residual judges the timing,
+not the warped pixels.
 """
 
 from __future__ import annotations
@@ -34,12 +47,53 @@ import numpy as np
 import torch
 from scipy import ndimage, stats
 
-from src.calibration.model import Timing, problem_from_rays, tau_from_shift
+from src.calibration.model import Timing, bearings, problem_from_rays, tau_from_shift
 from src.calibration.tracks import TrackOptions, track_pair
 from src.data.undistort import Undistortion
 from src.formats.recording import Recording
 
-__all__ = ["QualityMeter", "paired_summary"]
+__all__ = ["EPIPOLAR_THRESHOLD_PX", "QualityMeter", "epipolar_residual", "paired_summary"]
+
+EPIPOLAR_THRESHOLD_PX = 1.0
+"""Inlier threshold of the essential matrix fit (pixels of the camera's focal length)."""
+
+
+def epipolar_residual(
+    ray_a: np.ndarray,
+    ray_b: np.ndarray,
+    focal_px: float,
+    threshold_px: float = EPIPOLAR_THRESHOLD_PX,
+) -> float:
+    """Median Sampson distance (pixels) of the inliers of one robust essential matrix relating
+    the rays ``ray_a`` ``(n, 3)`` of points in one frame to the rays ``ray_b`` of the same points
+    in the next (module docstring); NaN below 8 points or when no matrix is found.
+
+    Args:
+        ray_a, ray_b: the points' rays in each frame's own camera (any length, z > 0).
+        focal_px: the focal length that turns normalised distances into pixels.
+        threshold_px: the fit's inlier threshold (pixels).
+    """
+    ok = (ray_a[:, 2] > 1e-6) & (ray_b[:, 2] > 1e-6)
+    ok &= np.isfinite(ray_a).all(1) & np.isfinite(ray_b).all(1)
+    a, b = ray_a[ok, :2] / ray_a[ok, 2:], ray_b[ok, :2] / ray_b[ok, 2:]
+    if len(a) < 8:
+        return math.nan
+    params = cv2.UsacParams()
+    params.threshold, params.confidence, params.maxIterations = threshold_px / focal_px, 0.999, 2000
+    params.score, params.sampler = cv2.SCORE_METHOD_MSAC, cv2.SAMPLING_UNIFORM
+    params.loMethod, params.final_polisher = cv2.LOCAL_OPTIM_INNER_LO, cv2.LSQ_POLISHER
+    params.final_polisher_iterations, params.randomGeneratorState = 10, 0
+    E, inliers = cv2.findEssentialMat(a, b, np.eye(3), np.eye(3), None, None, params=params)
+    if E is None or inliers is None or int(inliers.sum()) < 8:
+        return math.nan
+    E = E[:3]
+    inl = inliers.reshape(-1) > 0
+    ha = np.concatenate([a[inl], np.ones((int(inl.sum()), 1))], 1)
+    hb = np.concatenate([b[inl], np.ones((int(inl.sum()), 1))], 1)
+    Ea, Etb = ha @ E.T, hb @ E
+    num = np.einsum("ij,ij->i", hb, Ea) ** 2
+    den = Ea[:, 0] ** 2 + Ea[:, 1] ** 2 + Etb[:, 0] ** 2 + Etb[:, 1] ** 2
+    return float(np.median(np.sqrt(num / np.maximum(den, 1e-300)))) * focal_px
 
 
 def paired_summary(diff: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> dict[str, Any]:
@@ -105,13 +159,22 @@ class QualityMeter:
         k = undist.intrinsics
         self.k = k
         self.focal = float(0.5 * (k[0] + k[1]))
+        self.raw_focal = float(0.5 * (cam.intrinsics[0] + cam.intrinsics[1]))
 
-    def _rays(self, xy: np.ndarray) -> np.ndarray:
+    def _in_output_camera(self, image: np.ndarray) -> bool:
+        return tuple(image.shape[::-1]) == tuple(self.undist.size)
+
+    def _rays(self, image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """Unit rays of pixels ``xy`` of ``image`` (output camera, or the raw camera)."""
+        if not self._in_output_camera(image):
+            return bearings(self.rec.camera, xy)
         k = self.k
         ray = np.stack([(xy[:, 0] - k[2]) / k[0], (xy[:, 1] - k[3]) / k[1], np.ones(len(xy))], 1)
         return ray / np.linalg.norm(ray, axis=1, keepdims=True)
 
-    def _raw_rows(self, xy: np.ndarray) -> np.ndarray:
+    def _raw_rows(self, image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        if not self._in_output_camera(image):
+            return xy[:, 1].copy()
         return ndimage.map_coordinates(self.undist.raw_row, [xy[:, 1], xy[:, 0]], order=1)
 
     @staticmethod
@@ -129,19 +192,26 @@ class QualityMeter:
         prev, self.prev = self.prev, frame
         if prev is None or frame.index != prev.index + 1:
             return
-        a_in, b_in = track_pair(prev.rs, frame.rs, self.tracker, self.mask)
+        mask_in = self.mask if self._in_output_camera(frame.rs) else None
+        a_in, b_in = track_pair(prev.rs, frame.rs, self.tracker, mask_in)
         a_out, b_out = track_pair(prev.corrected, frame.corrected, self.tracker, self.mask)
+        r_in_a, r_in_b = self._rays(frame.rs, a_in), self._rays(frame.rs, b_in)
+        f_in = self.focal if mask_in is not None else self.raw_focal
         entry: dict[str, Any] = {
             "frames": [int(prev.index), int(frame.index)],
             "points_input": len(a_in),
             "points_corrected": len(a_out),
             "homography_residual_input_px": self._homography_residual(a_in, b_in),
             "homography_residual_corrected_px": self._homography_residual(a_out, b_out),
+            "epipolar_residual_input_px": epipolar_residual(r_in_a, r_in_b, f_in),
+            "epipolar_residual_corrected_px": epipolar_residual(
+                self._rays(frame.corrected, a_out), self._rays(frame.corrected, b_out), self.focal
+            ),
         }
         if len(a_in) >= 8:
             problem = problem_from_rays(
-                self.rec, np.zeros(len(a_in), dtype=np.int64), self._rays(a_in), self._rays(b_in),
-                self._raw_rows(a_in), self._raw_rows(b_in),
+                self.rec, np.zeros(len(a_in), dtype=np.int64), r_in_a, r_in_b,
+                self._raw_rows(frame.rs, a_in), self._raw_rows(frame.rs, b_in),
                 np.array([[prev.index, frame.index]]), self.stamp_row, self.exposure_ms,
                 focal_px=self.focal,
             )  # fmt: skip
@@ -166,6 +236,7 @@ class QualityMeter:
 
         g_used, g0 = col("gyro_residual_px"), col("gyro_residual_readout0_px")
         h_in, h_out = col("homography_residual_input_px"), col("homography_residual_corrected_px")
+        e_in, e_out = col("epipolar_residual_input_px"), col("epipolar_residual_corrected_px")
         return {
             "pairs": len(self.pairs),
             "gyro_residual_px": med(g_used),
@@ -174,6 +245,9 @@ class QualityMeter:
             "homography_residual_input_px": med(h_in),
             "homography_residual_corrected_px": med(h_out),
             "homography_residual_gain": paired_summary(h_in - h_out),
+            "epipolar_residual_input_px": med(e_in),
+            "epipolar_residual_corrected_px": med(e_out),
+            "epipolar_residual_gain": paired_summary(e_in - e_out),
             "timing_used": {
                 "timeshift_cam_imu_s": float(self.rec.camera.timeshift_cam_imu_s),
                 "line_delay_s": float(self.rec.camera.row_delay_s),

@@ -543,7 +543,9 @@ class _Run:
                 f"{q['gyro_residual_gain']['verdict']}), homography residual "
                 f"{q['homography_residual_input_px']} -> "
                 f"{q['homography_residual_corrected_px']} px "
-                f"({q['homography_residual_gain']['verdict']})"
+                f"({q['homography_residual_gain']['verdict']}), epipolar residual "
+                f"{q['epipolar_residual_input_px']} -> {q['epipolar_residual_corrected_px']} px "
+                f"({q['epipolar_residual_gain']['verdict']})"
             )
         save_json_atomic(out / "summary.json", _finite(summary), indent=1, sort_keys=True)
         skipped = result["frames_skipped"]
