@@ -25,3 +25,11 @@ task_name: simulate
 # <layout.seq_dir>/... (format=whu) or a ROS bag dataset-seq<N>/seq<N>.bag (format=rosbag1) /
 # dataset-seq<N>/seq<N>/ (format=rosbag2 sqlite3 | mcap) with camchain-imucam.yaml beside it
 out_dir: ${paths.data_dir}/sim_raw
+
+# motion.gyro_log=<file>: replay a recorded gyroscope as the camera's rotation (any recording
+# `python -m src.calibrate input=` opens, or a Gyroflow .gcsv), from the log's first sample for as
+# many frames as it covers (`frames` at most); the preset's translation is kept
+# (+motion.trans_speed_rms=0 for none); the room is textured with `photos` (a folder or an image;
+# default for a replay: samples/phone-cc9pro-car/frames). docs/simulator.md, "Replayed motion".
+motion:
+  gyro_log: null

@@ -33,7 +33,6 @@ from src.data.undistort import Undistortion, build_undistortion
 from src.formats.recording import Recording, RecordingError, camera_from_calib
 from src.inference.stream import FrameResult
 from src.sim.renderer import Renderer
-from src.sim.textures import texture_bank
 from src.sim.truth import SimTruth, truth_frame, truth_gs1_image
 
 __all__ = ["SCORE_KEYS", "TruthScorer"]
@@ -135,7 +134,7 @@ class TruthScorer:
             build_undistortion(true_cam, undist.size, undist.intrinsics)
         )
         supersample = bool((meta.get("settings") or {}).get("supersample_edges", True))
-        self.renderer = Renderer(self.truth.scene, texture_bank(), calib, supersample)
+        self.renderer = Renderer(self.truth.scene, self.truth.texture_bank(), calib, supersample)
         self.mask = undist.valid & self.camera.undist.valid
         self.frames: list[dict[str, Any]] = []
 

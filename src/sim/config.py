@@ -128,7 +128,15 @@ class SimConfig:
         imu: :class:`ImuConfig` (BMI160 datasheet figures).
         mocap: :class:`MocapConfig` (motion capture of ``T_world_imu``).
         motion: overrides of the preset's statistics (:class:`src.sim.trajectory.MotionSpec`
-            fields), e.g. ``{rot_rate_rms: 1.5, trans_speed_rms: 0.2}``.
+            fields), e.g. ``{rot_rate_rms: 1.5, trans_speed_rms: 0.2}``; and ``gyro_log``: a
+            recorded gyroscope replayed as the rotation (``docs/simulator.md``; the preset's
+            rotation statistics are then unused, its translation kept: ``trans_speed_rms: 0``
+            for none). ``python -m src.simulate`` reads the log (any recording the input layer
+            opens, or a ``.gcsv``) and hands it to :func:`src.sim.record.record`.
+        photos: a photograph or a folder of them (:func:`src.sim.textures.photo_files`) as the
+            room's textures instead of the built-in bank (``scene=room`` only); ``null``: the
+            built-in bank (``python -m src.simulate`` with ``motion.gyro_log`` defaults it to
+            ``samples/phone-cc9pro-car/frames``).
     """
 
     out_dir: str = "data/sim_raw"
@@ -153,6 +161,12 @@ class SimConfig:
     imu: ImuConfig = field(default_factory=ImuConfig)
     mocap: MocapConfig = field(default_factory=MocapConfig)
     motion: dict[str, float] = field(default_factory=dict)
+    photos: str | None = None
+
+    @property
+    def gyro_log(self) -> str | None:
+        """The replayed gyroscope log (``motion.gyro_log``), or None."""
+        return self.motion.get("gyro_log")
 
     @property
     def row_delay_s(self) -> float:
@@ -162,7 +176,8 @@ class SimConfig:
     @property
     def motion_spec(self) -> MotionSpec:
         """The preset's ``MotionSpec`` with the ``motion`` overrides applied."""
-        return dataclasses.replace(PRESETS[self.preset], **self.motion)
+        stats = {k: v for k, v in self.motion.items() if k != "gyro_log"}
+        return dataclasses.replace(PRESETS[self.preset], **stats)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -200,8 +215,9 @@ class SimConfig:
             cfg["seqs"] = (seqs,) if isinstance(seqs, int) else tuple(seqs)
         if "raw_resolution" in cfg:
             cfg["raw_resolution"] = tuple(cfg["raw_resolution"])
-        if "motion" in cfg:
-            cfg["motion"] = dict(cfg["motion"] or {})
+        if "motion" in cfg:  # conf/simulate.yaml's motion.gyro_log: null is no replay
+            motion = dict(cfg["motion"] or {})
+            cfg["motion"] = {k: v for k, v in motion.items() if not (k == "gyro_log" and v is None)}
         out = cls(**cfg, **sub)
         out.validate()
         return out
@@ -282,9 +298,17 @@ class SimConfig:
         lo, hi = self.mocap.trim_range_s
         need(0 <= lo <= hi, "mocap.trim_range_s", "must be [lo, hi] with 0 <= lo <= hi",
              list(self.mocap.trim_range_s))  # fmt: skip
-        spec_fields = {f.name for f in dataclasses.fields(MotionSpec)}
+        spec_fields = {f.name for f in dataclasses.fields(MotionSpec)} | {"gyro_log"}
         bad = sorted(set(self.motion) - spec_fields)
         need(not bad, "motion", f"keys must be among {sorted(spec_fields)}", bad)
+        log = self.gyro_log
+        need(log is None or (isinstance(log, str) and log != ""), "motion.gyro_log",
+             "must be a file path", log)  # fmt: skip
+        need(self.photos is None or (isinstance(self.photos, str) and self.photos != ""),
+             "photos", "must be a photograph or a folder of them", self.photos)  # fmt: skip
+        need(self.photos is None or self.scene == "room", "photos",
+             "textures scene=room only (the corridor has its own straight-edged textures)",
+             self.photos)  # fmt: skip
         spec = self.motion_spec
         non_negative("motion.rot_rate_rms", spec.rot_rate_rms)
         non_negative("motion.trans_speed_rms", spec.trans_speed_rms)

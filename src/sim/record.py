@@ -14,6 +14,7 @@ Time base: sequence ``N`` has time origin ``t0 = N * 1000 s`` and its first fram
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing
 import shutil
 from collections.abc import Callable, Mapping
@@ -41,8 +42,8 @@ from src.sim.renderer import Renderer
 from src.sim.rig import scaled_rig
 from src.sim.scene import Scene, generate_corridor, generate_scene, sample_corridor, sample_room
 from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simulate_mocap
-from src.sim.textures import texture_bank
-from src.sim.trajectory import sample_trajectory
+from src.sim.textures import photo_bank, photo_files, photo_texture, texture_bank
+from src.sim.trajectory import GyroLog, replay_trajectory, sample_trajectory
 from src.sim.truth import SimTruth, rig_to_dict
 from src.sim.writers import (
     BAG_TOPICS,
@@ -64,6 +65,8 @@ __all__ = [
     "plan_sequence",
     "record",
     "record_dataset",
+    "replay_frames",
+    "scene_textures",
     "sequence_dir",
 ]
 
@@ -111,6 +114,7 @@ class SequencePlan:
     imu: ImuData
     mocap: MocapData
     meta: dict[str, Any]
+    textures: list[np.ndarray] | None = None
 
 
 def _content_settings(cfg: SimConfig) -> dict[str, Any]:
@@ -128,15 +132,67 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
         d.pop("readout_direction")
     if d["scene"] == "room":  # likewise the scene kind, added later
         d.pop("scene")
+    if d["photos"] is None:  # likewise the photo textures
+        d.pop("photos")
     return d
 
 
-def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> SequencePlan:
+def replay_frames(cfg: SimConfig, log: GyroLog) -> int:
+    """Frames of a replay: as many as the log covers from its first sample (a frame's readout
+    inside it), ``cfg.frames`` at most.
+
+    Raises:
+        UserError: the log has fewer than 2 samples per frame, or covers fewer than 2 frames
+            (the message names the file).
+    """
+    ns = np.asarray(log.ns, dtype=np.int64)
+    step = float(np.median(np.diff(ns))) * 1e-9 if len(ns) > 1 else math.inf
+    if not step * cfg.fps <= 0.5:
+        rate = 1.0 / step if math.isfinite(step) else 0.0
+        raise UserError(
+            f"motion.gyro_log={log.source}: {len(ns)} samples at {rate:.1f} Hz, fewer than 2 per "
+            f"frame at fps={cfg.fps:g} (a replay needs a gyro rate >= {2 * cfg.fps:g} Hz)"
+        )
+    span = (int(ns[-1]) - int(ns[0])) * 1e-9
+    covered = math.floor((span - cfg.readout_s) * cfg.fps) + 1
+    if covered < 2:
+        raise UserError(
+            f"motion.gyro_log={log.source}: {span:.3f} s of samples cover {max(covered, 0)} "
+            f"frame(s) at fps={cfg.fps:g}; a replay needs at least 2"
+        )
+    return min(cfg.frames, covered)
+
+
+def scene_textures(cfg: SimConfig) -> tuple[list[np.ndarray], list[str]] | None:
+    """The photo textures of ``cfg.photos`` and their file names, or None (the built-in bank)."""
+    if cfg.photos is None:
+        return None
+    files = photo_files(cfg.photos)
+    return [photo_texture(f) for f in files], [f.name for f in files]
+
+
+def plan_sequence(
+    cfg: SimConfig,
+    seq: int,
+    layout: WhuLayout | None = None,
+    replay: GyroLog | None = None,
+    textures: tuple[list[np.ndarray], list[str]] | None = None,
+) -> SequencePlan:
     """Scene, trajectory, IMU and mocap of sequence ``seq`` (deterministic in seed and seq).
+
+    Args:
+        replay: the log of ``cfg.gyro_log`` (its rotation replaces the preset's; the log's first
+            sample is the first frame's time).
+        textures: :func:`scene_textures` of ``cfg``.
 
     Raises:
         ValueError: the sequence folder holds a recording made with other settings.
     """
+    if (cfg.gyro_log is None) != (replay is None):
+        raise UserError(
+            "motion.gyro_log and the replayed log go together (python -m src.simulate reads the "
+            "log named by motion.gyro_log)"
+        )
     rig: RigCalib = scaled_rig(cfg.raw_resolution)
     spec = cfg.motion_spec
     rng_scene = _rng(cfg, seq, _STREAM_SCENE)
@@ -154,16 +210,22 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     R_base = R_world_cam0 @ rig.cam0.T_cam_imu[:3, :3]
     t0_ns = 1000 * seq * _NS
     traj = sample_trajectory(_rng(cfg, seq, _STREAM_TRAJ), spec, p0, R_base, t0_ns)
+    frames = cfg.frames
+    if replay is not None:
+        R_imu_cam1 = rig.cam1.T_cam_imu[:3, :3].T
+        traj = replay_trajectory(traj, replay, R_imu_cam1, start_tau=1.0)  # first frame: t0 + 1 s
+        frames = replay_frames(cfg, replay)
+    bank = texture_bank() if textures is None else photo_bank(*textures)
     lever = max(float(np.linalg.norm(getattr(rig, c).T_cam_imu[:3, 3])) for c in ("cam0", "cam1"))
     keepout = cfg.min_depth_m + traj.max_excursion() + lever
     if cfg.scene == "corridor":
         scene: Scene = generate_corridor(rng_scene, room_half, p0, keepout, _corridor_textures())
     else:
         scene = generate_scene(
-            rng_scene, room_half, p0, yaw, keepout, len(texture_bank()), cfg.n_boxes, cfg.n_panels
+            rng_scene, room_half, p0, yaw, keepout, len(bank), cfg.n_boxes, cfg.n_panels
         )
     first = t0_ns + _NS
-    frame_ns = first + np.round(np.arange(cfg.frames) * (_NS / cfg.fps)).astype(np.int64)
+    frame_ns = first + np.round(np.arange(frames) * (_NS / cfg.fps)).astype(np.int64)
     readout_ns = round(cfg.readout_s * _NS)
     last_end = int(frame_ns[-1]) + readout_ns
 
@@ -195,6 +257,8 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
     }
     if cfg.readout_direction != "top_to_bottom":
         meta["readout_direction"] = cfg.readout_direction
+    if textures is not None:
+        meta["textures"] = list(textures[1])
     if layout is not None:
         meta["whu_layout"] = layout.to_dict()
     if cfg.format == "euroc":
@@ -216,9 +280,11 @@ def plan_sequence(cfg: SimConfig, seq: int, layout: WhuLayout | None = None) -> 
                 "use another out_dir or delete that folder"
             )
     truth = SimTruth(
-        scene, traj, rig, cfg.row_delay_s, frame_ns, imu.ns, imu.bias_gyro, imu.bias_acc, meta
-    )
-    return SequencePlan(seq=seq, root=root, truth=truth, imu=imu, mocap=mocap, meta=meta)
+        scene, traj, rig, cfg.row_delay_s, frame_ns, imu.ns, imu.bias_gyro, imu.bias_acc, meta,
+        None if textures is None else bank,
+    )  # fmt: skip
+    return SequencePlan(seq=seq, root=root, truth=truth, imu=imu, mocap=mocap, meta=meta,
+                        textures=None if textures is None else textures[0])  # fmt: skip
 
 
 def _write_truth(plan: SequencePlan) -> None:
@@ -240,6 +306,10 @@ def _write_truth(plan: SequencePlan) -> None:
             for n, g, a in zip(plan.imu.ns, plan.imu.bias_gyro, plan.imu.bias_acc, strict=True)
         ]
         atomic_write(sim / "biases.csv", "\n".join(lines) + "\n")
+    for i, image in enumerate(plan.textures or []):
+        (sim / "textures").mkdir(exist_ok=True)
+        if not (sim / "textures" / f"{i}.png").is_file():
+            save_png_atomic(sim / "textures" / f"{i}.png", image)
     # meta.json last: its presence marks a complete truth folder
     if not (sim / "meta.json").is_file():
         save_json_atomic(sim / "meta.json", plan.meta, indent=1, sort_keys=True)
@@ -250,7 +320,7 @@ class _FrameRenderer:
 
     def __init__(self, truth: SimTruth, supersample_edges: bool):
         self.truth = truth
-        bank = texture_bank()
+        bank = truth.texture_bank()
         self.renderers = {
             cam: Renderer(truth.scene, bank, getattr(truth.rig, cam), supersample_edges)
             for cam in ("cam0", "cam1")
@@ -495,8 +565,13 @@ def euroc_camera(
     )
 
 
-def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
-    """Record every sequence of ``cfg`` (see the module docstring); returns their folders."""
+def record(
+    cfg: SimConfig, layout: WhuLayout | None = None, replay: GyroLog | None = None
+) -> list[Path]:
+    """Record every sequence of ``cfg`` (see the module docstring); returns their folders.
+
+    ``replay``: the gyroscope log of ``cfg.gyro_log`` (every sequence replays it, each in its
+    own room)."""
     if cfg.format == "whu":
         layout = load_layout(layout)
     threads = torch.get_num_threads()
@@ -504,8 +579,10 @@ def record(cfg: SimConfig, layout: WhuLayout | None = None) -> list[Path]:
     torch.set_num_threads(cfg.threads)
     pool = _Pool(cfg)
     try:
+        textures = scene_textures(cfg)
         plans = [
-            plan_sequence(cfg, seq, layout if cfg.format == "whu" else None) for seq in cfg.seqs
+            plan_sequence(cfg, seq, layout if cfg.format == "whu" else None, replay, textures)
+            for seq in cfg.seqs
         ]
         for plan in plans:
             remove_stray_temps(plan.root)
@@ -546,12 +623,14 @@ def record_dataset(
             ``"gcsv"``.
         **overrides: any other field of :class:`~src.sim.config.SimConfig` (``imu={...}``,
             ``progress=False``...);
-            ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``).
+            ``layout=`` (whu only) a layout mapping / YAML path (default ``conf/data/whu.yaml``);
+            ``replay=`` the :class:`~src.sim.trajectory.GyroLog` of ``motion={"gyro_log": ...}``.
 
     Returns:
         The sequence folders, in ``seqs`` order. Idempotent: finished frames are not redone.
     """
     layout = overrides.pop("layout", None)
+    replay = overrides.pop("replay", None)
     settings: Mapping[str, Any] = dict(
         out_dir=str(out_dir),
         seqs=list(seqs) if not isinstance(seqs, int) else [seqs],
@@ -562,4 +641,4 @@ def record_dataset(
         format=fmt,
         **overrides,
     )
-    return record(SimConfig.from_mapping(settings), layout)
+    return record(SimConfig.from_mapping(settings), layout, replay)

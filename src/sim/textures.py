@@ -13,12 +13,24 @@ Conventions
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
 
-__all__ = ["PHOTOS", "TEXTURE_SIZE", "TextureBank", "texture_bank"]
+from src.utils.errors import InputNotFoundError, UserError
+
+__all__ = [
+    "MAX_PHOTOS",
+    "PHOTOS",
+    "TEXTURE_SIZE",
+    "TextureBank",
+    "photo_bank",
+    "photo_files",
+    "photo_texture",
+    "texture_bank",
+]
 
 TEXTURE_SIZE = 512
 PHOTOS = (
@@ -26,6 +38,9 @@ PHOTOS = (
     "coins", "page", "text", "clock", "immunohistochemistry", "retina", "cell",
 )  # fmt: skip
 _PROCEDURAL_SEED = 20260101
+MAX_PHOTOS = 8
+"""Photographs of a ``photos=`` folder used as textures (evenly spaced in name order)."""
+_PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
 def _normalise(img: np.ndarray) -> np.ndarray:
@@ -34,12 +49,8 @@ def _normalise(img: np.ndarray) -> np.ndarray:
     return np.clip(0.05 + 0.9 * out, 0.05, 0.95).astype(np.float32)
 
 
-def _photo(name: str) -> np.ndarray:
-    import skimage.data
-
-    img = getattr(skimage.data, name)()
-    if img.ndim == 3:
-        img = cv2.cvtColor(img[..., :3], cv2.COLOR_RGB2GRAY)
+def _square(img: np.ndarray) -> np.ndarray:
+    """The centre square of a grey image, resized to ``TEXTURE_SIZE``, normalised."""
     h, w = img.shape
     s = min(h, w)
     img = img[(h - s) // 2 : (h - s) // 2 + s, (w - s) // 2 : (w - s) // 2 + s]
@@ -47,6 +58,59 @@ def _photo(name: str) -> np.ndarray:
         img.astype(np.float32), (TEXTURE_SIZE, TEXTURE_SIZE), interpolation=cv2.INTER_AREA
     )
     return _normalise(img)
+
+
+def _photo(name: str) -> np.ndarray:
+    import skimage.data
+
+    img = getattr(skimage.data, name)()
+    if img.ndim == 3:
+        img = cv2.cvtColor(img[..., :3], cv2.COLOR_RGB2GRAY)
+    return _square(img)
+
+
+def photo_files(path: str | Path) -> list[Path]:
+    """The photographs of ``photos=``: the file itself, or up to :data:`MAX_PHOTOS` of a
+    folder's ``.jpg`` / ``.jpeg`` / ``.png`` files, evenly spaced in name order.
+
+    Raises:
+        InputNotFoundError: nothing there, or a folder without such files.
+    """
+    p = Path(path).expanduser()
+    if p.is_file():
+        return [p]
+    if not p.is_dir():
+        raise InputNotFoundError(f"photos={p}: not found")
+    files = sorted(f for f in p.iterdir() if f.suffix.lower() in _PHOTO_SUFFIXES)
+    if not files:
+        raise InputNotFoundError(f"photos={p}: no {'/'.join(_PHOTO_SUFFIXES)} files in the folder")
+    pick = np.unique(np.linspace(0, len(files) - 1, min(MAX_PHOTOS, len(files))).round())
+    return [files[int(i)] for i in pick]
+
+
+def photo_texture(path: Path) -> np.ndarray:
+    """A photograph as a ``TEXTURE_SIZE`` square uint8 texture (grey, centre square, normalised
+    to ``[0.05, 0.95]`` of 255).
+
+    Raises:
+        UserError: the file is no readable image, or its shorter side is under
+            ``TEXTURE_SIZE`` pixels (it would be blown up: a blurred texture).
+    """
+    img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise UserError(f"photos: {path}: not a readable image")
+    if min(img.shape) < TEXTURE_SIZE:
+        raise UserError(
+            f"photos: {path}: {img.shape[1]} x {img.shape[0]} is too small for a texture of the "
+            f"simulated camera's scene (the shorter side must be >= {TEXTURE_SIZE} px)"
+        )
+    return np.round(_square(img) * 255.0).astype(np.uint8)
+
+
+def photo_bank(textures: list[np.ndarray], names: list[str]) -> TextureBank:
+    """The bank of uint8 photo textures (:func:`photo_texture`): what a recording textured with
+    photographs renders with, and what its truth (``sim/textures/``) reads back."""
+    return TextureBank([t.astype(np.float32) / 255.0 for t in textures], names)
 
 
 def _fractal(rng: np.random.Generator, beta: float) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Smooth 6-DoF motion of the IMU body: sums of sinusoids (C-infinity, analytic derivatives).
+"""6-DoF motion of the IMU body: sums of sinusoids (C-infinity, analytic derivatives), or a
+recorded gyroscope replayed as the rotation (:class:`GyroReplayTrajectory`).
 
 ``p(tau) = p0 + sum_k A_k * sin(2 pi f_k tau + phi_k)`` (per world axis) and
 ``R(tau) = R_base @ exp(r(tau))`` with ``r(tau)`` (a rotation vector in the IMU frame) a sum of
@@ -20,7 +21,17 @@ import torch
 
 from src.geometry import axis_angle_to_matrix
 
-__all__ = ["GRAVITY", "PRESETS", "MotionSpec", "SinusoidTrajectory", "sample_trajectory"]
+__all__ = [
+    "GRAVITY",
+    "PRESETS",
+    "GyroLog",
+    "GyroReplayTrajectory",
+    "MotionSpec",
+    "SinusoidTrajectory",
+    "replay_trajectory",
+    "sample_trajectory",
+    "trajectory_from_dict",
+]
 
 _ARRAY_FIELDS = (
     "p0", "R_base", "trans_amp", "trans_freq", "trans_phase", "rot_amp", "rot_freq", "rot_phase",
@@ -223,3 +234,110 @@ def sample_trajectory(
         rot_freq=r_freq,
         rot_phase=r_phase,
     )
+
+
+@dataclass(frozen=True)
+class GyroLog:
+    """A recorded gyroscope, as the input layer reads it: ``ns (M,)`` int64 sample times (the
+    log's clock), ``gyro_cam (M, 3)`` rad/s in the recording's camera frame (x right, y down, z
+    forward), ``source`` the file (for messages)."""
+
+    ns: np.ndarray
+    gyro_cam: np.ndarray
+    source: str
+
+
+@dataclass(frozen=True)
+class GyroReplayTrajectory(SinusoidTrajectory):
+    """A recorded gyroscope replayed as the rotation of the IMU body; the translation is the
+    sinusoids of :class:`SinusoidTrajectory` (``rot_amp`` 0: all zeros for none).
+
+    The body rate is constant between two log samples, the mean of their two readings (the
+    trapezoid rule of the log), so the rotation is exact: ``R(tau) = R_base @ knot_R[k] @
+    exp(knot_rate[k] (tau - knot_tau[k]))`` on ``[knot_tau[k], knot_tau[k + 1])``, with
+    ``knot_R[k + 1] = knot_R[k] @ exp(knot_rate[k] (knot_tau[k + 1] - knot_tau[k]))``; before the
+    log's first sample and after its last the camera holds still (rate 0).
+
+    Attributes:
+        knot_tau: ``(K,)`` seconds since ``t0`` of the log's samples.
+        knot_rate: ``(K - 1, 3)`` body rate on each interval (rad/s, IMU frame).
+        knot_R: ``(K, 3, 3)`` rotation at each sample relative to ``R_base``.
+        source: the log file.
+    """
+
+    knot_tau: np.ndarray = None  # type: ignore[assignment]
+    knot_rate: np.ndarray = None  # type: ignore[assignment]
+    knot_R: np.ndarray = None  # type: ignore[assignment]
+    source: str = ""
+
+    def to_dict(self) -> dict:
+        d = super().to_dict()
+        d.update(
+            type="gyro_replay",
+            source=self.source,
+            knot_tau=self.knot_tau.tolist(),
+            knot_rate=self.knot_rate.tolist(),
+            knot_R=self.knot_R.tolist(),
+        )
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GyroReplayTrajectory:
+        if d.get("type") != "gyro_replay":
+            raise ValueError(f"trajectory type must be 'gyro_replay', got {d.get('type')!r}")
+        base = SinusoidTrajectory.from_dict({**d, "type": "sum_of_sinusoids"})
+        knots = {k: np.asarray(d[k], dtype=np.float64) for k in ("knot_tau", "knot_rate", "knot_R")}
+        return cls(**vars(base), **knots, source=str(d.get("source", "")))
+
+    def _interval(self, tau: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per time: the interval index, the seconds since its start (0 before the log, the
+        interval's length after it) and whether the time lies inside the log."""
+        knots = torch.from_numpy(self.knot_tau)
+        k = (torch.searchsorted(knots, tau, right=True) - 1).clamp(0, len(knots) - 2)
+        inside = (tau >= knots[0]) & (tau < knots[-1])
+        dt = (tau - knots[k]).clamp(min=0.0)
+        dt = torch.minimum(dt, knots[k + 1] - knots[k])
+        return k, dt, inside
+
+    def rotation(self, tau: torch.Tensor) -> torch.Tensor:
+        k, dt, _ = self._interval(tau)
+        rate = torch.from_numpy(self.knot_rate)[k]
+        rel = torch.from_numpy(self.knot_R)[k] @ axis_angle_to_matrix(rate * dt[:, None])
+        return _as_tensor(self.R_base) @ rel
+
+    def rotvec(self, tau: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError("a replayed rotation has no rotation-vector series")
+
+    def angular_velocity(self, tau: torch.Tensor) -> torch.Tensor:
+        k, _, inside = self._interval(tau)
+        return torch.from_numpy(self.knot_rate)[k] * inside[:, None].to(torch.float64)
+
+
+def replay_trajectory(
+    base: SinusoidTrajectory, log: GyroLog, R_imu_cam: np.ndarray, start_tau: float
+) -> GyroReplayTrajectory:
+    """``base``'s translation with ``log``'s rotation: the log's first sample at ``start_tau``
+    seconds since ``t0``, its rates rotated from the camera frame into the IMU body's
+    (``R_imu_cam``), integrated as :class:`GyroReplayTrajectory` says."""
+    ns = np.asarray(log.ns, dtype=np.int64)
+    tau = start_tau + (ns - ns[0]).astype(np.float64) * 1e-9
+    w = np.asarray(log.gyro_cam, dtype=np.float64) @ np.asarray(R_imu_cam, dtype=np.float64).T
+    rate = 0.5 * (w[1:] + w[:-1])
+    steps = axis_angle_to_matrix(torch.from_numpy(rate * np.diff(tau)[:, None])).numpy()
+    R = np.empty((len(tau), 3, 3))
+    R[0] = np.eye(3)
+    for k, step in enumerate(steps):  # the cumulative product of the log's steps
+        R[k + 1] = R[k] @ step
+    fields = {k: getattr(base, k) for k in ("t0_ns", "p0", "R_base", *_ARRAY_FIELDS[2:5])}
+    zero = np.zeros_like(base.rot_amp)
+    return GyroReplayTrajectory(
+        **fields, rot_amp=zero, rot_freq=np.ones_like(zero), rot_phase=zero,
+        knot_tau=tau, knot_rate=rate, knot_R=R, source=str(log.source),
+    )  # fmt: skip
+
+
+def trajectory_from_dict(d: dict) -> SinusoidTrajectory:
+    """The trajectory of ``trajectory.json``: sinusoids or a replayed gyroscope."""
+    if d.get("type") == "gyro_replay":
+        return GyroReplayTrajectory.from_dict(d)
+    return SinusoidTrajectory.from_dict(d)

@@ -1,8 +1,10 @@
 """Ground truth of a simulated sequence: ``SimTruth.load(seq_dir)`` reads ``seq_dir/sim/``.
 
 ``seq_dir/sim/`` holds ``meta.json`` (settings, frame times, row delay), ``rig.json`` (both
-cameras), ``scene.json`` (the primitives), ``trajectory.json`` (the continuous ``T_world_imu``)
-and ``biases.csv`` (true IMU biases at the IMU sample times). The writer renders every image
+cameras), ``scene.json`` (the primitives), ``trajectory.json`` (the continuous ``T_world_imu``:
+sinusoids, or a replayed gyroscope's exact integral), ``biases.csv`` (true IMU biases at the IMU
+sample times) and, for a scene textured with photographs (``photos=``), ``textures/<i>.png``
+(the textures, in ``meta.json``'s ``textures`` order). The writer renders every image
 through this same object, so truth and images agree by construction.
 
 Conventions
@@ -24,6 +26,7 @@ import json
 from pathlib import Path
 from typing import Protocol
 
+import cv2
 import numpy as np
 import torch
 
@@ -39,7 +42,8 @@ from src.geometry import (
 )
 from src.sim.renderer import Renderer, camera_rays
 from src.sim.scene import Scene
-from src.sim.trajectory import SinusoidTrajectory
+from src.sim.textures import TextureBank, photo_bank, texture_bank
+from src.sim.trajectory import SinusoidTrajectory, trajectory_from_dict
 from src.utils.errors import InputNotFoundError
 
 __all__ = [
@@ -91,6 +95,7 @@ class SimTruth:
         row_delay_s: seconds per raw cam1 row. frame_ns: ``(N,)`` int64 frame times.
         bias_ns: ``(M,)`` int64; bias_gyro, bias_acc: ``(M, 3)`` true biases at the IMU samples.
         meta: the contents of ``meta.json``.
+        textures: the photo textures of the scene, or None (the built-in bank).
     """
 
     def __init__(
@@ -104,8 +109,10 @@ class SimTruth:
         bias_gyro: np.ndarray | None = None,
         bias_acc: np.ndarray | None = None,
         meta: dict | None = None,
+        textures: TextureBank | None = None,
     ):
         self.scene, self.trajectory, self.rig = scene, trajectory, rig
+        self.textures = textures
         self.row_delay_s = float(row_delay_s)
         self.frame_ns = np.asarray(frame_ns, dtype=np.int64)
         self.bias_ns, self.bias_gyro, self.bias_acc = bias_ns, bias_gyro, bias_acc
@@ -131,9 +138,19 @@ class SimTruth:
         doc = {n: json.loads(p.read_text(encoding="utf-8")) for n, p in files.items()}
         bias = read_table(sim / "biases.csv", 7, delimiter=",")
         meta = doc["meta.json"]
+        textures = None
+        if meta.get("textures"):
+            images = []
+            for i in range(len(meta["textures"])):
+                path = sim / "textures" / f"{i}.png"
+                img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+                if img is None:
+                    raise InputNotFoundError(f"{path}: texture missing or unreadable")
+                images.append(img)
+            textures = photo_bank(images, list(meta["textures"]))
         return cls(
             scene=Scene.from_dict(doc["scene.json"]),
-            trajectory=SinusoidTrajectory.from_dict(doc["trajectory.json"]),
+            trajectory=trajectory_from_dict(doc["trajectory.json"]),
             rig=rig_from_dict(doc["rig.json"]),
             row_delay_s=meta["row_delay_s"],
             frame_ns=np.asarray(meta["frame_ns"], dtype=np.int64),
@@ -141,7 +158,12 @@ class SimTruth:
             bias_gyro=bias.values[:, 0:3],
             bias_acc=bias.values[:, 3:6],
             meta=meta,
+            textures=textures,
         )
+
+    def texture_bank(self) -> TextureBank:
+        """The textures the scene's faces index: the photographs, or the built-in bank."""
+        return self.textures if self.textures is not None else texture_bank()
 
     # ---- time ----------------------------------------------------------------------------
     def tau(self, t) -> torch.Tensor:
