@@ -31,7 +31,9 @@ def _log(path: Path, seconds: float = 0.6, rate_hz: float = RATE_HZ) -> Path:
     w = np.stack([np.sin(2 * np.pi * f * t + p) for f, p in rng.uniform(0.5, 4, (3, 2))], 1)
     w = 1.5 * w + rng.normal(0.0, 0.05, w.shape)  # peaks ~1.5 rad/s plus sensor noise
     ns = 10**9 + np.round(t * 1e9).astype(np.int64)
-    path.write_text(gcsv_text(ns, w, np.zeros_like(w) + [0, 0, 9.81], None, orientation="XYZ"))
+    path.write_text(
+        gcsv_text(ns, w, np.tile([0.0, 0.0, 9.81], (len(w), 1)), None, orientation="XYZ")
+    )
     return path
 
 
