@@ -21,6 +21,8 @@ out_dir: null
 format: auto
 # EuRoC: the Kalibr camchain (null = the one *camchain*.yaml beside mav0/) and the camera
 calib: null
+# videos: the Gyroflow lens profile JSON (as src.correct's lens=)
+lens: null
 camera: cam0
 whu_layout: null
 # the stated calibration may be overridden as in src.correct (what cost_at_stated compares with)

@@ -61,6 +61,7 @@ def open_input(cfg: DictConfig) -> Recording:
         cfg.input,
         format=str(cfg.get("format", "auto")),
         calib=cfg.get("calib"),
+        lens=cfg.get("lens"),
         camera=str(cfg.get("camera", "cam0")),
         row_delay_s=cfg.get("row_delay_s"),
         readout_s=cfg.get("readout_s"),
