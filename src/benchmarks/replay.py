@@ -51,21 +51,25 @@ def _source(name: str, src: Any, cfg: DictConfig, work: Path) -> dict[str, Any]:
     cmds = {"simulate": run_command("src.simulate", args, base / "simulate.log", name)}
     seq = base / "sim" / "dataset-seq1"
     cal_dir = base / "calibrate"
-    cmds["calibrate"] = run_command(
-        "src.calibrate",
-        [f"input={seq}", f"out_dir={cal_dir}", "progress=false", f"hydra.run.dir={base / 'h_cal'}",
-         *cfg.calibrate_args],
-        base / "calibrate.log", name,
-    )  # fmt: skip
-    cal = summary_of(cal_dir, "calibration.json")
+    cal_args = [f"input={seq}", f"out_dir={cal_dir}", "progress=false",
+                f"hydra.run.dir={base / 'h_cal'}", *cfg.calibrate_args]  # fmt: skip
+    cal, cal_error = {}, None
+    try:
+        cmds["calibrate"] = run_command("src.calibrate", cal_args, base / "calibrate.log", name)
+        cal = summary_of(cal_dir, "calibration.json")
+    except UserError as err:  # the calibration refused this motion: a result, not a failure
+        cmds["calibrate"] = "python -m src.calibrate " + " ".join(cal_args)
+        cal_error = str(err).rsplit("error: ", 1)[-1]
     unc = cal.get("uncertainty") or {}
     timing_args = {
         "true": [f"timeshift_cam_imu={offset}", f"readout_s={readout}"],
         "stated": [],
         "estimated": [f"calib={cal_dir / 'camchain-imucam.yaml'}"],
     }
-    scores = {}
+    scores: dict[str, Any] = {}
     for t in _TIMINGS:
+        if t == "estimated" and cal_error is not None:
+            continue
         out = base / f"correct_{t}"
         cmds[f"correct_{t}"] = run_command(
             "src.correct",
@@ -93,6 +97,7 @@ def _source(name: str, src: Any, cfg: DictConfig, work: Path) -> dict[str, Any]:
         "readout_sigma_ms": None if ld_sigma is None else ld_sigma * (h - 1) * 1e3,
         "direction": cal.get("readout_direction"),
         "refused": cal.get("refused") or {},
+        "calibration_error": cal_error,
         "scores": scores,
         "commands": cmds,
     }  # fmt: skip
@@ -108,7 +113,10 @@ def _write(results: list[dict[str, Any]], cfg: DictConfig) -> None:
     rows = []
     for r in results:
         for t in _TIMINGS:
-            s = r["scores"][t]
+            s = r["scores"].get(t)
+            if s is None:
+                rows.append([r["name"], r["frames"], t, "-", "-", "-", "-", "-"])
+                continue
             ratio = s["epe_corrected"] / s["epe_input"] if s["epe_input"] else None
             rows.append([r["name"], r["frames"], t, s["epe_input"], s["epe_corrected"], ratio,
                          s["psnr_input"], s["psnr_corrected"]])  # fmt: skip
@@ -150,6 +158,9 @@ def _write(results: list[dict[str, Any]], cfg: DictConfig) -> None:
     lines += ["", "## Correction", "", markdown_table(header, rows), "## Calibration", "",
               markdown_table(cal_header, cal_rows)]  # fmt: skip
     for r in results:
+        if r["calibration_error"]:
+            lines.append(f"- {r['name']}: `src.calibrate` refused the recording: "
+                         f"{r['calibration_error']}")  # fmt: skip
         for key, why in r["refused"].items():
             lines.append(f"- {r['name']}: refused `{key}`: {why}")
     lines += ["", "## Goals", ""]
@@ -158,8 +169,8 @@ def _write(results: list[dict[str, Any]], cfg: DictConfig) -> None:
     else:
         off = _err(goal["offset_est_ms"], goal["offset_true_ms"])
         ro = _err(goal["readout_est_ms"], goal["readout_true_ms"])
-        s = goal["scores"]["estimated"]
-        ratio = s["epe_corrected"] / s["epe_input"]
+        s = goal["scores"].get("estimated")
+        ratio = s["epe_corrected"] / s["epe_input"] if s else math.nan
         checks = [
             ("offset error", off is not None and abs(off) <= g.offset_ms,
              "-" if off is None else f"{off:+.3f} ms", f"|error| <= {g.offset_ms} ms"),
@@ -198,4 +209,4 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     work = Path(cfg.work_dir)
     results = [_source(str(name), src, cfg, work) for name, src in cfg.sources.items()]
     _write(results, cfg)
-    return {r["name"]: {t: r["scores"][t]["epe_corrected"] for t in _TIMINGS} for r in results}
+    return {r["name"]: {t: s["epe_corrected"] for t, s in r["scores"].items()} for r in results}
