@@ -130,6 +130,8 @@ def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
     windows = cal.get("windows") or []
     for w in windows if len(windows) > 1 else []:
         ld_w, ld_ws = w.get("signed_line_delay_s"), w.get("line_delay_sigma_s")
+        if not math.isfinite(n):  # the whole clip's readout refused: no rows per readout
+            ld_w = ld_ws = None
         rows.append([
             r["name"], f"{w['start_s']:.1f}-{w['end_s']:.1f} s",
             _pm(w.get("timeshift_cam_imu_s"), w.get("timeshift_sigma_s"), 1e3, w.get("refused")),

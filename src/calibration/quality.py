@@ -29,7 +29,8 @@ and of the corrected frames (in the output pinhole camera), per frame pair:
 Each comparison is summarised by the per-pair differences (readout 0 minus timing used; input
 minus corrected: positive means better), their median and interquartile range, a 95% bootstrap
 interval of the median (SciPy, ``n_resamples`` resamples of the pairs) and a verdict:
-``measurable`` when the interval excludes 0, else ``within noise``. Limits
+``measurable`` when the interval excludes 0 (by more than ``RESOLUTION_PX``), else
+``within noise``. Limits
 (``docs/quality.md``): a smooth pan's skew is nearly affine, so a homography absorbs it and the
 homography residual sees only changes of the rotation within a readout (shake); translation and
 near scenes raise the homography residual for reasons the correction cannot remove (the
@@ -52,7 +53,17 @@ from src.calibration.tracks import TrackOptions, track_pair
 from src.data.undistort import Undistortion
 from src.formats.recording import Recording
 
-__all__ = ["EPIPOLAR_THRESHOLD_PX", "QualityMeter", "epipolar_residual", "paired_summary"]
+__all__ = [
+    "EPIPOLAR_THRESHOLD_PX",
+    "RESOLUTION_PX",
+    "QualityMeter",
+    "epipolar_residual",
+    "paired_summary",
+]
+
+RESOLUTION_PX = 1e-4
+"""Differences inside +-this are no effect: a correction that changes nothing (readout 0) still
+resamples the frames, which moves the tracks by ~1e-6 px."""
 
 EPIPOLAR_THRESHOLD_PX = 1.0
 """Inlier threshold of the essential matrix fit (pixels of the camera's focal length)."""
@@ -116,7 +127,7 @@ def paired_summary(diff: np.ndarray, n_resamples: int = 2000, seed: int = 0) -> 
         median=float(med),
         iqr=[float(q1), float(q3)],
         ci95=[lo, hi],
-        verdict="measurable" if (lo > 0 or hi < 0) else "within noise",
+        verdict="measurable" if (lo > RESOLUTION_PX or hi < -RESOLUTION_PX) else "within noise",
     )
     return out
 
