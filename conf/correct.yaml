@@ -94,7 +94,7 @@ frames: true
 check: "on"
 
 # --- the stream's options ---
-# Every field of src.inference.stream.CorrectOptions (defaults and meanings there, composed in as
+# Every field of src.inference.options.CorrectOptions (defaults and meanings there, composed in as
 # `correct_options`) is a key of this config: method=gyro|network|smarsc, stamp_row, ref_row,
 # batch_size, iters, max_imu_gap_s, device, exposure_ms, max_frames, progress,
 # on_bad_frame=skip|stop (a frame whose image cannot be read), min_written=<share of the frames>

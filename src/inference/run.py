@@ -571,7 +571,9 @@ class _Run:
                 f"{q['gyro_residual_gain']['verdict']}), homography residual "
                 f"{q['homography_residual_input_px']} -> "
                 f"{q['homography_residual_corrected_px']} px "
-                f"({q['homography_residual_gain']['verdict']})"
+                f"({q['homography_residual_gain']['verdict']}), epipolar residual "
+                f"{q['epipolar_residual_input_px']} -> {q['epipolar_residual_corrected_px']} px "
+                f"({q['epipolar_residual_gain']['verdict']})"
             )
         try:
             write_camera_yaml(out / "camera.yaml", output_camera(rec, undist))
