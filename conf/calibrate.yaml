@@ -117,10 +117,10 @@ study_cfg:
   # the real clip, opened by the project's reader (open: extra arguments of open_recording and
   # of src.correct: the lens profile beside the clip, its nearest published one)
   real:
-    input: ${paths.root_dir}/../shared/data/real/karma.mp4
+    input: ${paths.root_dir}/samples/karma.mp4
     # the calibration's time goal (s) and whether src.correct quality=true runs with the stated
     # and the estimated timing
     goal_s: 60.0
     quality: true
     open:
-      lens: ${paths.root_dir}/../shared/data/real/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json
+      lens: ${paths.root_dir}/samples/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json

@@ -27,12 +27,12 @@ goal_s: 60.0
 # method=gyro of the same frames, in the same run
 real:
   karma:
-    input: ${paths.root_dir}/../shared/data/real/karma.mp4
+    input: ${paths.root_dir}/samples/karma.mp4
     open:
-      lens: ${paths.root_dir}/../shared/data/real/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json
+      lens: ${paths.root_dir}/samples/gyroflow-lens-GoPro_HERO5_Black_Wide_NO-EIS_16by9.json
     goal_s: 60.0
   phone:
-    input: ${paths.root_dir}/../shared/data/real/phone-cc9pro-car
+    input: ${paths.root_dir}/samples/phone-cc9pro-car
     open: {}
     goal_s: 30.0
 # write calibrate_bench.md / .json here (e.g. ${paths.root_dir}/docs/results; null: bench.json
