@@ -8,36 +8,20 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
-import lightning as L
-import torch
 from hydra.core.hydra_config import HydraConfig
-from lightning import Callback, LightningDataModule, LightningModule, Trainer
-from lightning.pytorch.loggers import Logger
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.utils import (
-    RankedLogger,
-    extras,
-    get_metric_value,
-    hydra_ddp,
-    instantiate,
-    instantiate_callbacks,
-    instantiate_loggers,
-    log_hyperparameters,
-    set_project_root,
-    task_wrapper,
-    write_metrics_json,
-    write_run_info,
-)
+from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import UserError, report_user_errors
-from src.utils.utils import code_version
+
+if TYPE_CHECKING:
+    from lightning import Callback, LightningDataModule, LightningModule, Trainer
+    from lightning.pytorch.loggers import Logger
 
 set_project_root()
-log = RankedLogger(__name__)
-code_version()  # the commit of the code this process runs (recorded in every run_info.json)
 
 
 def check_runnable(cfg: DictConfig) -> None:
@@ -68,7 +52,6 @@ def check_runnable(cfg: DictConfig) -> None:
             )
 
 
-@task_wrapper
 def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """Train (and optionally test) the model the config describes.
 
@@ -76,10 +59,32 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
         cfg: the composed ``train.yaml`` config.
 
     Writes ``metrics.json`` and ``run_info.json`` (commit, machine, wall time) to the run folder.
+    Lightning and torch are imported here, not with the module: a refused command line
+    (src/utils/cli.py) answers before them.
 
     Returns:
         ``(metrics, objects)``: every metric logged by fit and test, and the instantiated objects.
     """
+    from src.utils import task_wrapper
+
+    return task_wrapper(_train)(cfg)
+
+
+def _train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    import lightning as L
+    import torch
+
+    from src.utils import (
+        RankedLogger,
+        instantiate,
+        instantiate_callbacks,
+        instantiate_loggers,
+        log_hyperparameters,
+        write_metrics_json,
+        write_run_info,
+    )
+
+    log = RankedLogger(__name__)
     check_runnable(cfg)
     started = time.time()
     if cfg.get("seed") is not None:
@@ -143,10 +148,15 @@ def train(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     return metrics, objects
 
 
+@checked_command_line("train")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="train")
 @report_user_errors
 def main(cfg: DictConfig) -> float | None:
     """Hydra app of ``python -m src.train``; returns ``cfg.optimized_metric`` for sweepers."""
+    from src.utils import extras, get_metric_value, hydra_ddp
+    from src.utils.utils import code_version
+
+    code_version()  # the commit of the code this process runs (recorded in every run_info.json)
     # DDP ranks of a multirun job start that job only, not the whole sweep again
     hydra_ddp.install()
     check_runnable(cfg)  # before the task wrapper: a refusal is one line, not a failed task

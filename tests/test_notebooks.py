@@ -19,6 +19,7 @@ from src.data.prepare import prepare_dataset
 from src.data.processed import find_processed_sequences, open_processed_sequence
 from src.sim import record_dataset
 from tests.conftest import ROOT
+from tests.tiny_runs import job_dirs
 
 NOTEBOOKS = ROOT / "notebooks"
 
@@ -79,7 +80,7 @@ def _data_root(job: Path) -> str:
 
 def test_results(tiny_multirun, tmp_path, monkeypatch):
     """02_results on a real 2-job multirun and a real evaluation of its first job."""
-    ckpt = tiny_multirun / "0" / "checkpoints" / "best.ckpt"  # weights only
+    ckpt = job_dirs(tiny_multirun)[0] / "checkpoints" / "best.ckpt"  # weights only
     assert ckpt.is_file()
     eval_dir = tmp_path / "eval"
     out = subprocess.run(
@@ -92,7 +93,7 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
             "references=[]",
             "odometry.enabled=false",
             "data=tumrs",
-            f"data.root={_data_root(tiny_multirun / '0')}",
+            f"data.root={_data_root(job_dirs(tiny_multirun)[0])}",
             "data.test_seqs=[2]",
             "data.num_workers=0",
             "extras.print_config=false",
@@ -111,12 +112,12 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
     )
     text, figures = outputs(nb)
     assert figures == 2  # the ablation bar chart, RS / corrected / GS1
-    epe_none = json.loads((tiny_multirun / "0" / "metrics.json").read_text())["test/epe"]
+    epe_none = json.loads((job_dirs(tiny_multirun)[0] / "metrics.json").read_text())["test/epe"]
     assert f"None  0: test/epe = {epe_none}" in text
     err = re.search(r"mean \|image - GS1\|: RS ([\d.]+), corrected ([\d.]+)", text)
     assert err is not None
     # the printed errors are those of one of the evaluation's corrected frames, recomputed here
-    seq = open_processed_sequence(find_processed_sequences(_data_root(tiny_multirun / "0"))[2])
+    seq = open_processed_sequence(find_processed_sequences(_data_root(job_dirs(tiny_multirun)[0]))[2])
     pairs = set()
     for png in sorted((eval_dir / "corrected" / "seq02").glob("*/*.png")):
         i = int(png.stem)

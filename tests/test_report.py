@@ -169,8 +169,8 @@ def test_table2_from_a_real_two_job_sweep(tiny_multirun, tmp_path):
         ("gyro_integration", "2", "12345"),
     ]
     jobs = {r["method"]: r for r in rows}
-    m_none = json.loads((tiny_multirun / "0" / "metrics.json").read_text())
-    m_full = json.loads((tiny_multirun / "1" / "metrics.json").read_text())
+    m_none = json.loads((job_dirs(tiny_multirun)[0] / "metrics.json").read_text())
+    m_full = json.loads((job_dirs(tiny_multirun)[1] / "metrics.json").read_text())
     assert float(jobs["none"]["epe"]) == pytest.approx(m_none["test/seq02/epe"], rel=1e-5)
     assert float(jobs["full"]["ratio"]) == pytest.approx(m_full["test/seq02/ratio"], rel=1e-5)
     # gyro integration: the same frames in every pose job; taken from the first (None)

@@ -47,5 +47,7 @@ def run_train(args: list[str], timeout: int = 600) -> subprocess.CompletedProces
 
 
 def job_dirs(sweep_dir: Path) -> list[Path]:
-    """The numbered job folders of a multirun folder."""
-    return sorted(p for p in sweep_dir.iterdir() if p.is_dir() and p.name.isdigit())
+    """The job folders of a multirun folder (``<number>`` or ``<number>_<swept overrides>``), in
+    job order."""
+    jobs = [p for p in sweep_dir.iterdir() if p.is_dir() and p.name.split("_", 1)[0].isdigit()]
+    return sorted(jobs, key=lambda p: int(p.name.split("_", 1)[0]))

@@ -1,12 +1,20 @@
-# Run and sweep folders: logs/<task>/runs/<time> and logs/<task>/multiruns/<time>/<job number>.
+# Run and sweep folders: logs/<task>/runs/<time> and logs/<task>/multiruns/<time>/<job>, the job
+# folder named by its number and the overrides that differ between the jobs, e.g.
+# 0_model.sensors=none (src/utils/cli.py leaves the fixed overrides out of override_dirname).
 run:
   dir: ${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d}_${now:%H-%M-%S}
 sweep:
   dir: ${paths.log_dir}/${task_name}/multiruns/${now:%Y-%m-%d}_${now:%H-%M-%S}
-  subdir: ${hydra.job.num}
+  subdir: ${job_subdir:${hydra.job.num},${hydra.job.override_dirname}}
 
 job:
   chdir: false
+
+# Optuna's SQLite storage (alembic) would log each of its plugins at INFO
+hydra_logging:
+  loggers:
+    alembic:
+      level: WARNING
 
 job_logging:
   handlers:

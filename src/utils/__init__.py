@@ -23,7 +23,7 @@ _LAZY = {
     "instantiate_loggers": "src.utils.instantiators",
     "log_hyperparameters": "src.utils.logging_utils",
     "print_config_tree": "src.utils.rich_utils",
-    "set_project_root": "src.utils.utils",
+    "set_project_root": "src.utils.cli",
     "task_wrapper": "src.utils.utils",
     "write_metrics_json": "src.utils.utils",
     "write_run_info": "src.utils.utils",
