@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from rich.console import Console
 
 from src.utils import RankedLogger, set_project_root
+from src.utils.cli import checked_command_line
 from src.utils.errors import UserError, report_user_errors
 from src.utils.io import save_json_atomic
 from src.utils.tables import rich_table
@@ -58,6 +59,7 @@ def run_benchmark(cfg: DictConfig) -> dict[str, Any]:
     return {"target": name, "machine": machine_info(), "results": results}
 
 
+@checked_command_line("bench")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="bench")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

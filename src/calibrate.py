@@ -17,6 +17,7 @@ import hydra
 from omegaconf import DictConfig
 
 from src.utils import extras, set_project_root
+from src.utils.cli import checked_command_line
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -35,6 +36,7 @@ def calibrate(cfg: DictConfig) -> dict[str, Any]:
     return run_calibrate(cfg)
 
 
+@checked_command_line("calibrate")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="calibrate")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

@@ -19,6 +19,7 @@ from omegaconf import DictConfig
 
 from src.inference.stream import CorrectOptions
 from src.utils import extras, set_project_root
+from src.utils.cli import checked_command_line
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -33,6 +34,7 @@ def correct(cfg: DictConfig) -> dict[str, Any]:
     return run_correct(cfg)
 
 
+@checked_command_line("correct")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

@@ -21,16 +21,17 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
-from src.utils import RankedLogger, extras, set_project_root, task_wrapper, write_metrics_json
+from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
-log = RankedLogger(__name__)
 
 
-@task_wrapper
 def evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run the evaluation configured by ``conf/eval.yaml``.
+
+    Torch and Lightning are imported here, not with the module: a refused command line
+    (src/utils/cli.py) answers before them.
 
     Args:
         cfg: the composed config.
@@ -38,6 +39,14 @@ def evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     Returns:
         ``(metrics, objects)``; the metrics are also written to ``<run folder>/metrics.json``.
     """
+    from src.utils import task_wrapper
+
+    return task_wrapper(_evaluate)(cfg)
+
+
+def _evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    from src.utils import write_metrics_json
+
     if cfg.get("whu"):
         from src.evaluation.generalization import run_generalization as task
     else:
@@ -47,10 +56,13 @@ def evaluate(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     return metrics, objects
 
 
+@checked_command_line("eval")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="eval")
 @report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.eval``."""
+    from src.utils import extras
+
     extras(cfg)
     evaluate(cfg)
 

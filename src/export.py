@@ -16,6 +16,7 @@ import hydra
 from omegaconf import DictConfig
 
 from src.utils import extras, set_project_root
+from src.utils.cli import checked_command_line
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -29,6 +30,7 @@ def export(cfg: DictConfig) -> dict[str, Any]:
     return run_export(cfg)
 
 
+@checked_command_line("export")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="export")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

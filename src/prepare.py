@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from src.data.prepare import PrepareOptions, prepare_dataset
 from src.evaluation.verify import verify_dataset
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
+from src.utils.cli import checked_command_line
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -61,6 +62,7 @@ def prepare(cfg: DictConfig) -> dict[str, Any]:
     return {"summaries": {k: v.as_dict() for k, v in summaries.items()}, "verify": report}
 
 
+@checked_command_line("prepare")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="prepare")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

@@ -14,6 +14,7 @@ recomputed.
 from __future__ import annotations
 
 import argparse
+import re
 import shlex
 import sys
 from collections.abc import Sequence
@@ -21,15 +22,30 @@ from pathlib import Path
 
 from src.evaluation.labels import ReportError
 from src.evaluation.report import find_jobs, write_estimated_timing, write_report, write_table2
-from src.utils.errors import report_user_errors
+from src.utils.cli import closest
+from src.utils.errors import UserError, report_user_errors
 
 __all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are the project's one ``error:`` line (exit 2), an unknown option
+    with the closest known one."""
+
+    def error(self, message: str):
+        unknown = re.match(r"unrecognized arguments: (\S+)", message)
+        if unknown:
+            option = unknown.group(1).split("=", 1)[0]
+            close = closest(option, self._option_string_actions)
+            hint = f"; did you mean '{close[0]}'?" if close else " (--help lists the options)"
+            raise UserError(f"unknown option '{option}'{hint}")
+        raise UserError(message)
 
 
 @report_user_errors
 def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     """CLI of ``python -m src.report``."""
-    p = argparse.ArgumentParser(prog="python -m src.report", description=__doc__.split("\n\n")[0])
+    p = _Parser(prog="python -m src.report", description=__doc__.split("\n\n")[0])
     p.add_argument("multirun", nargs="?", help="multirun folder (e.g. logs/train/multiruns/<time>)")
     p.add_argument("--out", help="output folder (default: the multirun folder)")
     p.add_argument("--verify", help="verify report JSON of python -m src.prepare")

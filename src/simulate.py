@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from src.sim.config import SimConfig
 from src.sim.record import record
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
+from src.utils.cli import checked_command_line
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -53,6 +54,7 @@ def simulate(cfg: DictConfig) -> list[Path]:
     return dirs
 
 
+@checked_command_line("simulate")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="simulate")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

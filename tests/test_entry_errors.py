@@ -119,3 +119,99 @@ def test_nothing_was_made_before_the_refusal(heavy):
     tmp = heavy["prepare_resolution"][2]
     assert not (tmp / "processed").exists()  # resolution refused before any work
     assert not (tmp / "sim").exists()  # simulator settings refused before anything is written
+
+
+# a misspelt key, group or group option on each Hydra entry point (and the report's argparse):
+# one error line naming the closest known name, exit 2, before any work
+TYPOS = {
+    "train_key": (["src.train", "model.backbon=resnet18"],
+                  r"^error: unknown option 'model\.backbon'; did you mean 'model\.backbone'\?$"),
+    "train_group": (["src.train", "experimnt=quickstart"],
+                    r"^error: unknown option 'experimnt'; did you mean 'experiment'\?$"),
+    "train_option": (["src.train", "experiment=paper_ablation_gyro"],
+                     r"^error: unknown option experiment=paper_ablation_gyro; the closest of the "
+                     r"\d+ options: paper_ablation_gyr, paper_ablation_\w+, paper_ablation_\w+$"),
+    "train_sweep": (["src.train", "--multirun", "sweep=imu_ablations"],
+                    r"^error: unknown option sweep=imu_ablations; .*: imu_ablation"),
+    "train_plus": (["src.train", "+extras.print_confg=false"],
+                   r"^error: unknown option 'extras\.print_confg'; did you mean "
+                   r"'extras\.print_config'\?$"),
+    "search_list": (["src.train", "hparams_search=rsposenet_optuna",
+                     "model.phases=[{loss: pose, epochs: 1, lr: 1e-3}]"],
+                    r"^error: model\.phases=.* replaces model\.phases\.0\.lr, which the sweep "
+                    r"varies"),
+    "sweep_fixed": (["src.train", "--multirun", "sweep=quick_imu_ablation", "model.sensors=full"],
+                    r"^error: model\.sensors=full replaces model\.sensors, which the sweep varies"),
+    "eval_key": (["src.eval", "pose_ckpts=x"],
+                 r"^error: unknown option 'pose_ckpts'; did you mean 'pose_ckpt'\?$"),
+    "report": (["src.report", "logs", "--tabel2"],
+               r"^error: unknown option '--tabel2'; did you mean '--table2'\?$"),
+    "prepare_key": (["src.prepare", "resolutoin=[160,128]"],
+                    r"^error: unknown option 'resolutoin'; did you mean 'resolution'\?$"),
+    "correct_key": (["src.correct", "methd=gyro"],
+                    r"^error: unknown option 'methd'; did you mean 'method'\?$"),
+    "correct_plus": (["src.correct", "+methd=gyro"],
+                     r"^error: unknown option 'methd'; did you mean 'method'\?$"),
+    "calibrate_key": (["src.calibrate", "out_dri=x"],
+                      r"^error: unknown option 'out_dri'; did you mean 'out_dir'\?$"),
+    "simulate_key": (["src.simulate", "frams=3"],
+                     r"^error: unknown option 'frams'; did you mean 'frames'\?$"),
+    "export_key": (["src.export", "formt=onnx"],
+                   r"^error: unknown option 'formt'; did you mean 'format'\?$"),
+    "bench_option": (["src.bench", "target=simm"], r"^error: unknown option target=simm; .*: sim"),
+}  # fmt: skip
+# in the fast suite: the train and report cases (a few seconds, side by side)
+FAST_TYPOS = ["train_key", "train_option", "search_list", "report"]
+# the other Hydra apps import their task's modules before main() runs: slower to refuse
+BEFORE_TORCH = [*FAST_TYPOS, "train_group", "train_plus", "sweep_fixed", "eval_key"]
+
+
+def _run_typos(names, tmp: Path) -> dict[str, subprocess.CompletedProcess]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HYDRA_FULL_ERROR": "0"}
+    procs = {
+        name: subprocess.Popen(
+            [
+                sys.executable,
+                "-X",
+                "importtime",
+                "-m",
+                *TYPOS[name][0],
+                *([f"hydra.run.dir={tmp / name}"] if TYPOS[name][0][0] != "src.report" else []),
+            ],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for name in names
+    }
+    out = {}
+    for name, p in procs.items():
+        stdout, stderr = p.communicate(timeout=600)
+        out[name] = subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr)
+    return out
+
+
+def _check_typo(name: str, res: subprocess.CompletedProcess, tmp: Path) -> None:
+    imports = [line for line in res.stderr.splitlines() if line.startswith("import time:")]
+    lines = [line for line in res.stderr.splitlines() if not line.startswith("import time:")]
+    assert res.returncode == USER_ERROR_EXIT, (name, res.returncode, lines[-20:])
+    errors = [line for line in lines if "error" in line.lower()]
+    assert len(errors) == 1 and re.search(TYPOS[name][1], errors[0]), (name, errors)
+    assert "+" not in errors[0].split("did you mean")[-1]  # never Hydra's "+key" advice
+    assert not (tmp / name).exists()  # nothing written
+    if name in BEFORE_TORCH:  # refused before the heavy imports (python -X importtime)
+        assert not [i for i in imports if i.rstrip().endswith("| torch")], name
+
+
+def test_typos_name_the_closest_option_before_torch(tmp_path):
+    for name, res in _run_typos(FAST_TYPOS, tmp_path).items():
+        _check_typo(name, res, tmp_path)
+
+
+@pytest.mark.slow
+def test_typos_of_every_entry_point(tmp_path):
+    slow = [n for n in TYPOS if n not in FAST_TYPOS]
+    for name, res in _run_typos(slow, tmp_path).items():
+        _check_typo(name, res, tmp_path)

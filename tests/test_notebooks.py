@@ -117,7 +117,9 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
     err = re.search(r"mean \|image - GS1\|: RS ([\d.]+), corrected ([\d.]+)", text)
     assert err is not None
     # the printed errors are those of one of the evaluation's corrected frames, recomputed here
-    seq = open_processed_sequence(find_processed_sequences(_data_root(job_dirs(tiny_multirun)[0]))[2])
+    seq = open_processed_sequence(
+        find_processed_sequences(_data_root(job_dirs(tiny_multirun)[0]))[2]
+    )
     pairs = set()
     for png in sorted((eval_dir / "corrected" / "seq02").glob("*/*.png")):
         i = int(png.stem)

@@ -12,6 +12,7 @@ import yaml
 from src.evaluation.labels import ReportError, method_label
 from src.evaluation.report import verification_table
 from src.report import main
+from tests.tiny_runs import job_dirs
 
 POSE = "src.models.pose_module.RsPoseLitModule"
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 
 import pytest
@@ -40,9 +41,11 @@ def combinations(params: dict[str, list[str]], limit: int = 8) -> list[list[str]
     ]
 
 
-def hydra_sweep_params(path: Path) -> dict[str, list[str]]:
-    cfg = OmegaConf.load(path)
-    params = OmegaConf.to_container(cfg.hydra.sweeper.params)
+def hydra_sweep_params(path: Path, tmp_path: Path, overrides=()) -> dict[str, list[str]]:
+    """The values each key of a sweep definition sweeps, as the composed config resolves them
+    (``${sweep_values:${sweep.methods}}``)."""
+    cfg = compose_config("train", [f"sweep={path.stem}", *overrides], output_dir=tmp_path)
+    params = OmegaConf.to_container(cfg.hydra.sweeper.params, resolve=True)
     return {key: sweep_values(key, str(spec)) for key, spec in params.items()}
 
 
@@ -60,7 +63,7 @@ def test_sweep_values_parser():
 
 @pytest.mark.parametrize("path", HYDRA_SWEEPS, ids=lambda p: p.stem)
 def test_hydra_sweep_composes(path, tmp_path):
-    params = hydra_sweep_params(path)
+    params = hydra_sweep_params(path, tmp_path)
     assert params, f"{path} sweeps nothing"
     for overrides in combinations(params):
         cfg = compose_config("train", [f"sweep={path.stem}", *overrides], output_dir=tmp_path)
@@ -72,6 +75,22 @@ def test_hydra_sweep_composes(path, tmp_path):
                 assert str(OmegaConf.select(cfg, key)) == value
         # the sweep's own parameters reach Hydra's sweeper
         assert set(cfg.hydra.sweeper.params) == set(params)
+
+
+@pytest.mark.parametrize("name", ["imu_ablation", "quick_imu_ablation"])
+def test_ablation_sweeps_take_a_subset_of_methods(name, tmp_path):
+    path = ROOT / "sweeps" / "sweep" / f"{name}.yaml"
+    assert hydra_sweep_params(path, tmp_path) == {"model.sensors": ["none", "acc", "gyr", "full"]}
+    subset = hydra_sweep_params(path, tmp_path, ["sweep.methods=[none,full]"])
+    assert subset == {"model.sensors": ["none", "full"]}
+    # with the tiny preset and the user's data: the shrunk model, the user's folder
+    cfg = compose_config(
+        "train",
+        [f"sweep={name}", "debug=tiny", "data.root=/my/data", "model.sensors=none"],
+        output_dir=tmp_path,
+    )
+    assert cfg.data.root == "/my/data" and cfg.model.backbone == "resnet18"
+    assert cfg.trainer.max_epochs == 5 and cfg.model.backbone_weights == "random"
 
 
 def wandb_values(spec: dict) -> list:
@@ -129,3 +148,60 @@ def test_slurm_launcher_composes(tmp_path):
     assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
     assert cfg.hydra.launcher.partition == "gpu"
     assert cfg.trainer.strategy == "ddp"
+
+
+@pytest.mark.slow
+def test_optuna_search_runs_the_sampled_values(tmp_path):
+    """Two real Optuna trials on tiny data with the tiny preset: each trial's saved config holds
+    the values Optuna sampled for it, the trials differ, optimization_results.yaml's best
+    parameters are those of the trial with the lowest val/epe, and a second invocation on the
+    same SQLite storage continues the study (a resumed search)."""
+    import optuna
+
+    from tests.models.tiny_data import write_tiny
+    from tests.tiny_runs import job_dirs, run_train
+
+    root = write_tiny(tmp_path / "data", seqs=(1, 2), n_frames=8)
+    storage = f"sqlite:///{tmp_path / 'optuna.db'}"
+    args = [
+        "hparams_search=rsposenet_optuna",
+        "debug=tiny",
+        "data=tumrs",
+        f"data.root={root}",
+        "model.phases.1.epochs=1",
+        "model.phases.0.epochs=range(1,3)",  # the search space of one key, narrowed
+        f"hydra.sweeper.storage={storage}",
+        "hydra.sweeper.study_name=tiny",
+        "extras.print_config=false",
+        "callbacks.rich_progress_bar=null",
+        "callbacks.model_summary=null",
+    ]
+    sweep = tmp_path / "search"
+    out = run_train([*args, "hydra.sweeper.n_trials=2", f"hydra.sweep.dir={sweep}"])
+    assert "setup plugin alembic" not in out.stdout + out.stderr  # the storage's chatter
+    study = optuna.load_study(study_name="tiny", storage=storage)
+    trials = {t.number: t for t in study.trials}
+    assert len(trials) == 2
+    ran, val_epe = {}, {}
+    for job in job_dirs(sweep):
+        number = int(job.name.split("_", 1)[0])
+        cfg = yaml.safe_load((job / ".hydra" / "config.yaml").read_text())
+        phases = cfg["model"]["phases"]
+        params = trials[number].params
+        # the values Optuna sampled are the ones the trial ran (and the job folder names them)
+        assert phases[0]["lr"] == pytest.approx(params["model.phases.0.lr"])
+        assert phases[1]["lr"] == pytest.approx(params["model.phases.1.lr"])
+        assert phases[0]["epochs"] == params["model.phases.0.epochs"]
+        assert phases[1]["epochs"] == 1 and cfg["trainer"]["max_epochs"] == phases[0]["epochs"] + 1
+        assert f"model.phases.0.epochs={phases[0]['epochs']}" in job.name
+        ran[number] = (phases[0]["lr"], phases[1]["lr"])
+        val_epe[number] = json.loads((job / "metrics.json").read_text())["val/epe"]
+        assert trials[number].value == pytest.approx(val_epe[number])
+    assert len(ran) == 2 and ran[0] != ran[1]
+    best = min(val_epe, key=val_epe.get)
+    results = yaml.safe_load((sweep / "optimization_results.yaml").read_text())
+    assert results["best_params"] == trials[best].params
+    assert results["best_value"] == pytest.approx(val_epe[best])
+    # an interrupted search resumes from its storage: the third trial joins the same study
+    run_train([*args, "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={tmp_path / 'resumed'}"])
+    assert len(optuna.load_study(study_name="tiny", storage=storage).trials) == 3

@@ -7,7 +7,8 @@ parses the command line and calls :func:`write_report` / :func:`write_table2`).
   ``model.sensors``: none / acc / gyr / full -> None / Acc. / Gyr. / Full). Rows: EPE and Ratio
   per test sequence (keys ``test/seqNN/epe``, ``test/seqNN/ratio``, ``test/seqNN/epe_input``),
   and the input EPE as its own column. Jobs of the same column (e.g. seeds) are averaged.
-  Written as ``ablation.md``, ``ablation.csv`` and ``ablation.png`` (bar chart of the EPE).
+  Written as ``ablation.md``, ``ablation.csv`` and ``ablation.png`` (bar chart of the EPE), and
+  ``dashboard.html``: the jobs side by side on one static page (:mod:`src.evaluation.dashboard`).
 - **Data-verification table** (paper Table 1), with ``--verify <verify report JSON>`` (written by
   ``python -m src.prepare verify=true`` as ``verify_report.json`` in the processed folder): EPE
   of RS (input), GS1 (0 by definition), constant velocity and the prediction (``--eval <eval run
@@ -43,6 +44,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from src.evaluation.dashboard import write_dashboard
 from src.evaluation.figures import bar_chart
 from src.evaluation.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, method_label, read_yaml
 from src.evaluation.metrics import table2_layout
@@ -869,7 +871,8 @@ def write_report(
     if multirun is None and verify is None:
         raise ReportError("give a multirun folder and/or --verify <verify report JSON>")
     # read and check everything before making the output folder
-    table = ablation_table(find_jobs(multirun)) if multirun is not None else None
+    jobs = find_jobs(multirun) if multirun is not None else []
+    table = ablation_table(jobs) if multirun is not None else None
     out = Path(out_dir or multirun or Path(verify).parent)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
@@ -885,6 +888,9 @@ def write_report(
             ylabel="EPE (px)",
             title="IMU ablation: EPE per test sequence",
             reference=[t["input"][n] for n in t["sequences"]],
+        )
+        written["dashboard.html"] = write_dashboard(
+            Path(multirun), jobs, t, written["ablation.png"], out
         )
     if verify is not None:
         vpath = Path(verify)

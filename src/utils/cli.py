@@ -51,6 +51,7 @@ __all__ = [
     "PROJECT_ROOT",
     "check_overrides",
     "checked_command_line",
+    "closest",
     "set_project_root",
 ]
 
@@ -69,7 +70,8 @@ def set_project_root() -> Path:
     return Path(os.environ["PROJECT_ROOT"])
 
 
-def _closest(word: str, candidates: Iterable[str], n: int = 1) -> list[str]:
+def closest(word: str, candidates: Iterable[str], n: int = 1) -> list[str]:
+    """The ``n`` candidates closest to ``word`` (difflib's ratio >= 0.6), closest first."""
     return difflib.get_close_matches(word, sorted(set(candidates)), n=n, cutoff=0.6)
 
 
@@ -137,7 +139,7 @@ def _unknown(key: str, app: _App, cfg: Any) -> UserError:
     groups = [g.replace("/", ".") if "." in key else g for g in app.groups()]
     parent, _, _ = key.rpartition(".")
     siblings = [k for k in known if k.rpartition(".")[0] == parent] if parent else []
-    close = _closest(key, siblings) or _closest(key, [*known, *groups])
+    close = closest(key, siblings) or closest(key, [*known, *groups])
     hint = (
         f"; did you mean '{close[0]}'?"
         if close
@@ -168,7 +170,7 @@ def _group_error(err: Exception, app: _App) -> UserError | None:
     options = list(err.options or app.options(group))
     if not options:
         return _unknown(group.replace("/", "."), app, None)
-    close = _closest(option, options, n=3) or sorted(options)[:3]
+    close = closest(option, options, n=3) or sorted(options)[:3]
     return UserError(
         f"unknown option {group}={option}; the closest of the {len(options)} options: "
         + ", ".join(close)
@@ -276,6 +278,12 @@ def check_overrides(
             key = _key_of(str(err))
             if key is None:
                 return []  # not a key or group error: Hydra's message stands
+            if key.startswith(_SWEEP_PARAMS):  # a dotted key cannot be addressed inside params
+                name = key[len(_SWEEP_PARAMS) :]
+                raise UserError(
+                    f"{key}: give a searched key's values as {name}=<sweep> instead (e.g. "
+                    f"{name}=range(1,3), or {name}='tag(log, interval(1e-4, 1e-3))')"
+                ) from None
             # the config the rest composes to, for the closest keys
             rest = [s for s, o in zip(single, overrides, strict=False) if o.key_or_group != key]
             try:
@@ -299,13 +307,13 @@ def check_overrides(
                 if parent_key and _is_open(parent):
                     continue
                 raise _unknown(key, app, base)
+        multirun = multirun or str(OmegaConf.select(cfg, "hydra.mode")) == "RunMode.MULTIRUN"
+        if multirun:
+            _sweep_conflicts(cfg, overrides)
         # the keys a sweep samples, named in hydra.sweeper.params, are keys of the app
         for key in _sampled_keys(cfg, []):
             if key not in groups and not _has(cfg, key):
                 raise UserError(f"hydra.sweeper.params: {_unknown(key, app, cfg)}")
-        multirun = multirun or str(OmegaConf.select(cfg, "hydra.mode")) == "RunMode.MULTIRUN"
-        if multirun:
-            _sweep_conflicts(cfg, overrides)
         fixed = [o.key_or_group for o in overrides if not o.is_sweep_override()]
         return [k for k in fixed if not k.startswith("hydra")] if multirun else []
     finally:
