@@ -1,9 +1,11 @@
-"""The notebooks run top to bottom on small simulated data (nbclient), so they never rot."""
+"""The notebooks run top to bottom on small simulated data, with the command the README gives
+(``jupyter execute``), so they never rot."""
 
 from __future__ import annotations
 
-import json
+import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +15,6 @@ import nbformat
 import numpy as np
 import pytest
 import yaml
-from nbclient import NotebookClient
 
 from src.data.prepare import prepare_dataset
 from src.data.processed import find_processed_sequences, open_processed_sequence
@@ -24,14 +25,20 @@ from tests.tiny_runs import job_dirs
 NOTEBOOKS = ROOT / "notebooks"
 
 
-def run_notebook(name: str, env: dict[str, str], monkeypatch) -> nbformat.NotebookNode:
-    for key, value in env.items():
-        monkeypatch.setenv(key, value)
-    nb = nbformat.read(NOTEBOOKS / name, as_version=4)
-    NotebookClient(
-        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
-    ).execute()
-    return nb
+def run_notebook(name: str, env: dict[str, str], tmp_path: Path) -> nbformat.NotebookNode:
+    """``jupyter execute`` a copy of ``notebooks/<name>`` (run in its folder, the copy's) with
+    ``env`` set; returns the executed notebook. The kernel imports this checkout's ``src``."""
+    work = tmp_path / "nb"
+    work.mkdir(exist_ok=True)
+    shutil.copy(NOTEBOOKS / name, work / name)
+    out = subprocess.run(
+        [sys.executable, "-m", "jupyter", "execute", "--timeout=600", "--output=executed",
+         str(work / name)],
+        env={**os.environ, **env, "PYTHONPATH": str(ROOT)},
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-4000:]
+    return nbformat.read(work / "executed.ipynb", as_version=4)
 
 
 def outputs(nb) -> tuple[str, int]:
@@ -61,8 +68,8 @@ def test_notebooks_are_stripped():
                 assert not cell.outputs and cell.execution_count is None, f"{path.name}: outputs"
 
 
-def test_dataset_tour(tour_data, monkeypatch):
-    nb = run_notebook("01_dataset_tour.ipynb", {"RSC_NOTEBOOK_DATA": str(tour_data)}, monkeypatch)
+def test_dataset_tour(tour_data, tmp_path):
+    nb = run_notebook("01_dataset_tour.ipynb", {"RSC_NOTEBOOK_DATA": str(tour_data)}, tmp_path)
     text, figures = outputs(nb)
     assert figures == 4
     assert "ProcessedSequence" in text and "HxW=128x160" in text
@@ -78,9 +85,10 @@ def _data_root(job: Path) -> str:
     return yaml.safe_load((job / ".hydra" / "config.yaml").read_text())["data"]["root"]
 
 
-def test_results(tiny_multirun, tmp_path, monkeypatch):
+def test_results(tiny_multirun, tmp_path):
     """02_results on a real 2-job multirun and a real evaluation of its first job."""
-    ckpt = job_dirs(tiny_multirun)[0] / "checkpoints" / "best.ckpt"  # weights only
+    first = job_dirs(tiny_multirun)[0]
+    ckpt = first / "checkpoints" / "best.ckpt"  # weights only
     assert ckpt.is_file()
     eval_dir = tmp_path / "eval"
     out = subprocess.run(
@@ -93,7 +101,7 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
             "references=[]",
             "odometry.enabled=false",
             "data=tumrs",
-            f"data.root={_data_root(job_dirs(tiny_multirun)[0])}",
+            f"data.root={_data_root(first)}",
             "data.test_seqs=[2]",
             "data.num_workers=0",
             "extras.print_config=false",
@@ -108,24 +116,28 @@ def test_results(tiny_multirun, tmp_path, monkeypatch):
     nb = run_notebook(
         "02_results.ipynb",
         {"RSC_SWEEP_DIR": str(tiny_multirun), "RSC_EVAL_DIR": str(eval_dir)},
-        monkeypatch,
+        tmp_path,
     )
     text, figures = outputs(nb)
-    assert figures == 2  # the ablation bar chart, RS / corrected / GS1
-    epe_none = json.loads((job_dirs(tiny_multirun)[0] / "metrics.json").read_text())["test/epe"]
-    assert f"None  0: test/epe = {epe_none}" in text
-    err = re.search(r"mean \|image - GS1\|: RS ([\d.]+), corrected ([\d.]+)", text)
-    assert err is not None
-    # the printed errors are those of one of the evaluation's corrected frames, recomputed here
-    seq = open_processed_sequence(
-        find_processed_sequences(_data_root(job_dirs(tiny_multirun)[0]))[2]
-    )
-    pairs = set()
+    assert figures == 2  # the per-row pose errors, the failure cases
+    # one per-row line per job of the sweep, named by its column and folder
+    for job, label in zip(job_dirs(tiny_multirun), ("None", "Full"), strict=True):
+        line = re.search(rf"{label} \({re.escape(job.name)}\): last row rotation error ([\d.]+) "
+                         r"deg, translation error ([\d.]+) mm", text)  # fmt: skip
+        assert line is not None, text
+        assert float(line.group(1)) > 0 and float(line.group(2)) > 0
+    assert re.search(r"gyro integration: last row rotation error [\d.]+ deg", text)
+    # the failure cases are those of the evaluation's corrected frames, recomputed here
+    seq = open_processed_sequence(find_processed_sequences(_data_root(first))[2])
+    errors = {}
     for png in sorted((eval_dir / "corrected" / "seq02").glob("*/*.png")):
         i = int(png.stem)
         gs1 = seq.image_gs(i).astype(float)
         corrected = cv2.imread(str(png), cv2.IMREAD_UNCHANGED).astype(float)
-        rs = np.abs(seq.image(i) - gs1).mean()
-        pairs.add((f"{rs:.2f}", f"{np.abs(corrected - gs1).mean():.2f}"))
-    assert (err.group(1), err.group(2)) in pairs, (err.groups(), sorted(pairs))
-    assert float(err.group(1)) > 0.5  # the RS frame differs visibly from its GS1 image
+        errors[(png.parent.name, i)] = (np.abs(seq.image(i) - gs1).mean(),
+                                        np.abs(corrected - gs1).mean())  # fmt: skip
+    assert errors
+    worse = sum(c > r for r, c in errors.values())
+    assert f"{len(errors)} corrected frames, {worse} made worse than the RS input" in text
+    (method, frame), (rs, cor) = max(errors.items(), key=lambda kv: kv[1][1] - kv[1][0])
+    assert f"worst: seq02 {method} frame {frame}: RS {rs:.2f}, corrected {cor:.2f}" in text

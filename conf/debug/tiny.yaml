@@ -16,9 +16,6 @@ data:
   batch_size: 4
   num_workers: 0
 
-trainer:
-  gradient_clip_val: 1.0
-
 # only the best checkpoint (no resumable last.ckpt: 0.2 to 0.5 GB less per run)
 callbacks:
   last_checkpoint: null
