@@ -54,7 +54,7 @@ def tiny_root(tmp_path_factory) -> Path:
 def test_two_job_multirun_gives_two_separate_runs(tiny_multirun):
     jobs = job_dirs(tiny_multirun)
     # named by what differs between the jobs, not by the fixed overrides (data.root, ...)
-    assert [j.name for j in jobs] == ["0_model.sensors=none", "1_model.sensors=full"]
+    assert [j.name for j in jobs] == ["0_model.sensors-none", "1_model.sensors-full"]
     sensors, run_ids = [], []
     for job in jobs:
         check_job_metrics(job)
@@ -85,7 +85,7 @@ def test_ddp_multirun_runs_each_job_once(tiny_root, tmp_path):
     )
     # exactly the two jobs of the sweep, each with its metrics; the second rank of each job wrote
     # no folder of its own and started no sweep of its own
-    assert [j.name for j in job_dirs(sweep)] == ["0_model.sensors=none", "1_model.sensors=gyr"]
+    assert [j.name for j in job_dirs(sweep)] == ["0_model.sensors-none", "1_model.sensors-gyr"]
     for job in job_dirs(sweep):
         check_job_metrics(job)
         assert not (job / "0").exists()

@@ -196,7 +196,7 @@ def test_optuna_search_runs_the_sampled_values(tmp_path):
             OmegaConf.load(job / ".hydra" / "config.yaml"), "trainer.max_epochs"
         )
         assert phases[1]["epochs"] == 1 and max_epochs == phases[0]["epochs"] + 1
-        assert f"model.phases.0.epochs={phases[0]['epochs']}" in job.name
+        assert f"model.phases.0.epochs-{phases[0]['epochs']}" in job.name
         ran[number] = (phases[0]["lr"], phases[1]["lr"])
         val_epe[number] = json.loads((job / "metrics.json").read_text())["val/epe"]
         assert trials[number].value == pytest.approx(val_epe[number])

@@ -1,6 +1,7 @@
 # Run and sweep folders: logs/<task>/runs/<time> and logs/<task>/multiruns/<time>/<job>, the job
 # folder named by its number and the overrides that differ between the jobs, e.g.
-# 0_model.sensors=none (src/utils/cli.py leaves the fixed overrides out of override_dirname).
+# 0_model.sensors-none (src/utils/cli.py leaves the fixed overrides out of override_dirname; no
+# `=` or `,` in the name, so that a path into it is a valid override value: pose_ckpt=<path>).
 run:
   dir: ${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d}_${now:%H-%M-%S}
 sweep:
@@ -9,6 +10,10 @@ sweep:
 
 job:
   chdir: false
+  config:
+    override_dirname:
+      kv_sep: "-"
+      item_sep: "+"
 
 # Optuna's SQLite storage (alembic) would log each of its plugins at INFO
 hydra_logging:

@@ -33,9 +33,10 @@ def defaults_groups(config_name: str, conf_dir: Path = CONF_DIR) -> list[str]:
     for entry in data.get("defaults") or []:
         if not isinstance(entry, dict):
             continue
-        for key in entry:
+        for key, option in entry.items():
             group = str(key).replace("optional ", "").replace("override ", "").strip()
-            if group != "hydra" and not group.startswith("/"):
+            # a group whose option follows others (``debug_model: ${debug}_${model}``) is no choice
+            if group != "hydra" and not group.startswith("/") and "${" not in str(option):
                 groups.append(group)
     return groups
 

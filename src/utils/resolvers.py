@@ -35,7 +35,7 @@ def sweep_values(values) -> str:
 
 
 def job_subdir(num, overrides: str = "") -> str:
-    """``${job_subdir:${hydra.job.num},${hydra.job.override_dirname}}`` -> ``0_model.sensors=none``:
+    """``${job_subdir:${hydra.job.num},${hydra.job.override_dirname}}`` -> ``0_model.sensors-none``:
     a multirun job's folder, its number and the overrides that differ between the jobs (the fixed
     ones are left out of ``override_dirname`` by src/utils/cli.py); the number alone when none."""
     name = str(overrides).replace("/", "_")

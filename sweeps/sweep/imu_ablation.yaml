@@ -7,7 +7,7 @@
 # The same jobs as: python -m src.train --multirun
 #   experiment=paper_ablation_none,paper_ablation_acc,paper_ablation_gyr,paper_rsposenet
 # (each paper_ablation_<x> is paper_rsposenet with model.sensors=<x>). Job folders:
-# <n>_model.sensors=<x>.
+# <n>_model.sensors-<x>.
 defaults:
   - override /experiment: paper_rsposenet
 
