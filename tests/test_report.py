@@ -307,3 +307,37 @@ def test_estimated_timing_report_compares_the_two_sweeps(tmp_path):
     with pytest.raises(SystemExit) as err:  # a missing sweep folder is one error line, exit 2
         main([str(stated), "--estimated-timing", str(tmp_path / "nope")])
     assert err.value.code == 2
+
+
+def test_dashboard_compares_the_runs(multirun: Path):
+    """dashboard.html: one row per job with the overrides that differ and its own numbers, the
+    ablation chart embedded, and the per-epoch curves of the jobs that have a CSV log."""
+    import base64
+    import re
+
+    log = multirun / "3" / "csv" / "version_0"
+    log.mkdir(parents=True)
+    (log / "metrics.csv").write_text(
+        "epoch,step,train/loss,val/epe\n0,4,0.9,\n0,4,,1.25\n1,9,0.7,\n1,9,,0.5\n"
+    )
+    written = main([str(multirun)])
+    page = written["dashboard.html"].read_text()
+    rows = re.findall(r"<tr><td>(\d)</td><td>([^<]*)</td><td>([^<]*)</td>", page)
+    rsposenet = [(str(i), label, f"model.sensors={s} experiment=paper_rsposenet")
+                 for i, (label, s) in enumerate([("None", "none"), ("Acc.", "acc"), ("Gyr.", "gyr"),
+                                                 ("Full", "full"), ("Full", "full")])]  # fmt: skip
+    assert rows == [*rsposenet, ("5", "SMARSC", "experiment=paper_smarsc")]
+    assert "Shared by every job: <code></code>" in page  # no override is common to all
+    # the ablation table's numbers, and its chart as the PNG the report wrote
+    assert "<td>0.977</td>" in page and "<td>0.748</td>" in page  # Full: mean of two seeds
+    png = base64.b64encode(written["ablation.png"].read_bytes()).decode("ascii")
+    assert png in page
+    # curves of job 3 (two epochs from its CSV log); the others are named as having none
+    assert page.count("data:image/png;base64,") == 2
+    assert "No CSV log (logger=csv) in: 0, 1, 2, 4, 5." in page
+    from src.evaluation.dashboard import epoch_curves
+
+    assert epoch_curves(multirun / "3") == {
+        "train/loss": [(0, 0.9), (1, 0.7)],
+        "val/epe": [(0, 1.25), (1, 0.5)],
+    }

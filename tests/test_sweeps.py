@@ -208,3 +208,34 @@ def test_optuna_search_runs_the_sampled_values(tmp_path):
     # an interrupted search resumes from its storage: the third trial joins the same study
     run_train([*args, "hydra.sweeper.n_trials=1", f"hydra.sweep.dir={tmp_path / 'resumed'}"])
     assert len(optuna.load_study(study_name="tiny", storage=storage).trials) == 3
+
+
+@pytest.mark.slow
+def test_tiny_ablation_on_your_data_in_one_command(tmp_path):
+    """`sweep=imu_ablation sweep.methods=[none,full] debug=tiny data.root=<folder>`: two real
+    jobs at the tiny size, folders named by what differs, read by src.report unchanged."""
+    from src.report import main as report
+    from tests.models.tiny_data import write_tiny
+    from tests.tiny_runs import job_dirs, run_train
+
+    root = write_tiny(tmp_path / "data", seqs=(1, 2), n_frames=8)
+    sweep = tmp_path / "ablation"
+    run_train(["--multirun", "sweep=imu_ablation", "sweep.methods=[none,full]", "debug=tiny",
+               f"data.root={root}", f"hydra.sweep.dir={sweep}", "extras.print_config=false",
+               "callbacks.rich_progress_bar=null"])  # fmt: skip
+    jobs = job_dirs(sweep)
+    assert [j.name for j in jobs] == ["0_model.sensors-none", "1_model.sensors-full"]
+    for job, sensors in zip(jobs, ("none", "full"), strict=True):
+        cfg = OmegaConf.load(job / ".hydra" / "config.yaml")
+        assert cfg.model.sensors == sensors and cfg.data.root == str(root)
+        assert cfg.model.backbone == "resnet18" and OmegaConf.select(cfg, "trainer.max_epochs") == 5
+        assert (job / "checkpoints" / "best.ckpt").is_file()
+        assert not (job / "checkpoints" / "last.ckpt").exists()  # the tiny preset keeps one
+    written = report([str(sweep)])
+    header = written["ablation.md"].read_text().splitlines()[0]
+    assert header == "| Seq. | | Input | None | Full |"
+    page = written["dashboard.html"].read_text()
+    for job in jobs:
+        val = json.loads((job / "metrics.json").read_text())["val/epe"]
+        assert f"<td>{job.name}</td>" in page and f"<td>{val:.4g}</td>" in page
+    assert "No CSV log" not in page  # debug=tiny logs to CSV: every job has its curves

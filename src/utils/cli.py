@@ -29,7 +29,8 @@ exit code 2 (:data:`src.utils.errors.USER_ERROR_EXIT`):
 It works from the composed config, not from a list of keys, so it follows every config group and
 ConfigStore node the apps compose. In a multirun it also names each job folder by what differs
 between the jobs: the fixed overrides go to ``hydra.job.config.override_dirname.exclude_keys``,
-and ``hydra.sweep.subdir`` (conf/hydra/default.yaml) is ``<job number>_<swept overrides>`` (``0_model.sensors-none``).
+and ``hydra.sweep.subdir`` (conf/hydra/default.yaml) is ``<job number>_<swept overrides>``
+(``0_model.sensors-none``).
 
 Only Hydra and OmegaConf are imported here: the check costs a fraction of ``import torch``.
 """
