@@ -23,8 +23,8 @@ defaults:
   - optional local: default
   # debugging presets: conf/debug/{default,fdr,limit,overfit}.yaml
   - debug: null
-  # the model part of a debug preset that shrinks the model (conf/debug_model/<debug>_<model>.yaml)
-  - optional debug_model: ${debug}_${model}
+  # the model part of a debug preset that shrinks the model (conf/debug/model/<debug>_<model>.yaml)
+  - optional debug/model: ${debug}_${model}
 
 # the name of the task; the run folder is logs/<task_name>/runs/<timestamp>
 task_name: train

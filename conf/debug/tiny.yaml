@@ -5,8 +5,9 @@
 #   python -m src.train hparams_search=rsposenet_optuna debug=tiny data.root=...
 # Unlike the other debug presets it keeps the run folders (logs/train/), the checkpoints and the
 # loggers, so that src.report and the notebooks read its runs as they read full ones. What it
-# shrinks of every model is below; the per-model part (conf/debug_model/tiny_<model>.yaml: ResNet-18
-# from random weights, 3 + 2 epochs, RsDepthNet 2) follows `model=` (conf/train.yaml's defaults).
+# shrinks of every model is below; the per-model part (conf/debug/model/tiny_<model>.yaml:
+# ResNet-18 from random weights, 3 + 2 epochs, RsDepthNet 2) follows `model=` (conf/train.yaml's
+# defaults).
 defaults:
   # a CSV log in the run folder (no W&B run)
   - override /logger: csv

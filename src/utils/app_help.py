@@ -35,7 +35,7 @@ def defaults_groups(config_name: str, conf_dir: Path = CONF_DIR) -> list[str]:
             continue
         for key, option in entry.items():
             group = str(key).replace("optional ", "").replace("override ", "").strip()
-            # a group whose option follows others (``debug_model: ${debug}_${model}``) is no choice
+            # a group whose option follows others (``debug/model: ${debug}_${model}``) is no choice
             if group != "hydra" and not group.startswith("/") and "${" not in str(option):
                 groups.append(group)
     return groups
