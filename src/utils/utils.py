@@ -17,20 +17,13 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from src.utils.cli import PROJECT_ROOT
 from src.utils.errors import find_user_error
 from src.utils.io import save_json_atomic
 from src.utils.pylogger import RankedLogger
 from src.utils.rich_utils import print_config_tree
 
 log = RankedLogger(__name__)
-
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-
-
-def set_project_root() -> Path:
-    """Point ``PROJECT_ROOT`` (used by ``conf/paths``) at the repository root unless already set."""
-    os.environ.setdefault("PROJECT_ROOT", str(PROJECT_ROOT))
-    return Path(os.environ["PROJECT_ROOT"])
 
 
 def extras(cfg: DictConfig) -> None:
