@@ -14,9 +14,7 @@ torch, Lightning and OpenCV are loaded, so that a bad option is reported at once
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict
-from pathlib import Path
 from typing import Any
 
 import hydra
@@ -26,10 +24,10 @@ from omegaconf import DictConfig
 from src.data.readers.options import store_input_config
 from src.inference.options import CorrectOptions, check_config
 from src.inference.sweep import job_out_dir
+from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
-# conf/paths reads PROJECT_ROOT (src.utils.utils.set_project_root, which imports torch)
-os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
+set_project_root()
 # conf/correct.yaml composes the stream's options with their defaults from their one home
 ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions()))
 store_input_config()  # the input keys shared with src.calibrate (conf/correct.yaml composes them)
@@ -42,6 +40,7 @@ def correct(cfg: DictConfig) -> dict[str, Any]:
     return run_correct(cfg)
 
 
+@checked_command_line("correct")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
 @report_user_errors
 def main(cfg: DictConfig) -> None:

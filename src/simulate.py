@@ -22,6 +22,7 @@ from src.sim.config import SimConfig
 from src.sim.record import record
 from src.sim.trajectory import GyroLog
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
+from src.utils.cli import checked_command_line
 from src.utils.errors import UserError, report_user_errors
 
 set_project_root()
@@ -101,6 +102,7 @@ def simulate(cfg: DictConfig) -> list[Path]:
     return dirs
 
 
+@checked_command_line("simulate")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="simulate")
 @report_user_errors
 def main(cfg: DictConfig) -> None:
