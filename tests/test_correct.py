@@ -451,14 +451,14 @@ def test_video_and_slam_exports(recordings, tmp_path):
     np.testing.assert_array_equal(exported.imu.ns, src.imu.ns)  # shift 0 here
     assert (
         out / "euroc" / "mav0" / "cam0" / "data" / f"{exported.frame_ns[0]}.png"
-    ).read_bytes() == (out / "frames" / f"{exported.frame_ns[0]}.png").read_bytes()
+    ).read_bytes() == (out / "frames" / f"{exported.frame_ns[0]:019d}.png").read_bytes()
     k, size, mode = read_dso_camera(out / "dso" / "camera.txt")
     np.testing.assert_allclose(k, s["camera"]["intrinsics"], rtol=1e-8)
     assert size == RAW and mode == "none" and len(list((out / "dso" / "images").glob("*.png"))) == 6
     # the DSO frames are the corrected PNG files themselves (linked, not encoded again)
     for i, t in enumerate(exported.frame_ns):
         dso_frame = out / "dso" / "images" / f"{i:05d}.png"
-        assert dso_frame.read_bytes() == (out / "frames" / f"{t}.png").read_bytes()
+        assert dso_frame.read_bytes() == (out / "frames" / f"{t:019d}.png").read_bytes()
 
 
 # ------------------------------------------------------------------------ time offset, prior

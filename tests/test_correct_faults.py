@@ -25,6 +25,7 @@ import torch
 import yaml
 
 from src.benchmarks.correct import random_checkpoints
+from src.calibration.timing import TimingError
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.formats.recording import RecordingError
@@ -508,6 +509,20 @@ def test_the_check_passes_the_true_gyro_and_refuses_deg_per_s_or_wrong_axes(seq,
         run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'axes'}"])
 
 
+def test_the_check_refuses_another_recordings_imu(seq, tmp_path):
+    other = record_dataset(tmp_path / "other", seqs=(1,), frames=6, seed=12, raw_resolution=RAW,
+                           fmt="euroc", progress=False)[0]  # fmt: skip
+    shutil.copy(other / "mav0" / "imu0" / "data.csv", seq / "mav0" / "imu0" / "data.csv")
+    out = tmp_path / "out"
+    with pytest.raises(
+        PlausibilityError,
+        match=r"the gyro does not explain the image motion: .*Allowing the camera to translate "
+        r"does not help either .* likely another recording's IMU",
+    ):
+        run(tmp_path, [f"input={seq}", f"out_dir={out}"])
+    assert not out.exists()
+
+
 # ------------------------------------------------ issue 31: messages that name the real cause
 def test_imu_on_another_clock_is_named_not_skipped_frame_by_frame(seq, tmp_path):
     imu = seq / "mav0" / "imu0" / "data.csv"
@@ -518,9 +533,9 @@ def test_imu_on_another_clock_is_named_not_skipped_frame_by_frame(seq, tmp_path)
             lines[i] = ",".join([str(int(p[0]) + 10**12), *p[1:]])
     imu.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
-    with pytest.raises(CorrectError, match=r"the IMU samples \(.* s, \d+ samples\) do not overlap "
-                       r"the frames \(.*\) at timeshift_cam_imu=0 s: the IMU times are in another "
-                       r"unit or on another clock"):  # fmt: skip
+    with pytest.raises(TimingError, match=r"the frames would be captured at -999\.\d+ to "
+                       r"-999\.\d+ s of the IMU's clock .* no frame has IMU samples\. The IMU "
+                       r"times are in another unit or on another clock"):  # fmt: skip
         run(tmp_path, [f"input={seq}", f"out_dir={out}"])
     assert not out.exists()
 

@@ -287,6 +287,11 @@ def test_the_phone_sample_is_corrected_with_no_other_option(tmp_path):
     assert s["frames_written"] == 3
     assert s["timing"]["row_delay_source"] == "readout_s 31.641 ms in recording.yaml"
     assert s["timing"]["timeshift_cam_imu_s"] == -0.002649
+    # check=on: filmed from a car, the gyro removes little of the image motion (translation), but
+    # with a translation allowed its rotation fits the tracks far better than none: not refused
+    c = s["check"]
+    assert c["share"] > 0.5 and "a translating camera whose gyro fits" in c["note"]
+    assert c["epipolar_residual_px"] < 0.3 * c["epipolar_no_rotation_px"]
 
 
 @pytest.mark.slow

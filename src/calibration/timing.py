@@ -116,7 +116,9 @@ def check_possible(rec: Recording, camera: RsCamera | None = None, what: str = "
             f"timeshift_cam_imu {shift * 1e3:+.3f} ms ({what}: {cam.source} or the "
             f"timeshift_cam_imu= override): the frames would be captured at {first - lo:+.3f} "
             f"to {last - lo:+.3f} s of the IMU's clock (its first sample at 0), but the IMU "
-            f"({rec.imu.source}) covers 0 to {hi - lo:.3f} s: no frame has IMU samples"
+            f"({rec.imu.source}) covers 0 to {hi - lo:.3f} s: no frame has IMU samples. The "
+            "IMU times are in another unit or on another clock than the frames' (a .gcsv needs "
+            "its tscale), the log is another recording's, or the offset is wrong"
         )
 
 

@@ -7,13 +7,17 @@ are tracked (``src.calibration.tracks.track_pair``) and the calibration's residu
 point's two rows, at the stated axes ``T_cam_imu``, time shift, line delay and direction) is
 compared with the residual of no rotation at all (the tracked motion itself).
 When the camera moved enough to tell (the median tracked motion >= :data:`MIN_MOTION_PX`), the
-gyro must remove at least half of it (median residual <= :data:`MAX_SHARE` x the motion); else
-the run is refused with the likely causes, each tested on the same points: the gyro's units
-(deg/s read as rad/s or the reverse), the IMU's axes (another of the 48 signed permutations,
-``src.calibration.model.axis_candidates``, fits), the time shift (another offset within
-+-:data:`SCAN_S` fits), another recording's IMU or a stabilised video (none fits; the image
-moves far less than the gyro says). ``check=off`` skips it. A recording without enough motion
-or texture passes with a note in the log and ``summary.json``.
+gyro should remove at least half of it (median residual <= :data:`MAX_SHARE` x the motion). When
+it does not, the likely causes are tested on the same points: the gyro's units (deg/s read as
+rad/s or the reverse), the IMU's axes (another of the 48 signed permutations,
+``src.calibration.model.axis_candidates``), the time shift (another offset within
++-:data:`SCAN_S`); one that fits (within the share and at most :data:`BETTER` x the stated
+residual) refuses the run naming it. With none, the run is refused when the gyro moves the
+points away from where they go (residual >= the motion: another recording's IMU) or turns the
+view far more than the image moves (a stabilised video); else it passes with a note: a
+translating camera (the phone clip of ``samples/``, filmed from a car) leaves parallax that no
+rotation removes. ``check=off`` skips it. A recording without enough motion or texture passes
+with a note in the log and ``summary.json``.
 """
 
 from __future__ import annotations
@@ -37,7 +41,9 @@ from src.inference.options import CorrectError
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "BETTER",
     "MAX_SHARE",
+    "MIN_EPIPOLAR_PX",
     "MIN_MOTION_PX",
     "PAIRS",
     "TRACK_WIDTH",
@@ -49,6 +55,8 @@ PAIRS = 3  # frame pairs tracked
 MIN_MOTION_PX = 2.0  # median tracked motion below which the check cannot tell (passes)
 MAX_SHARE = 0.5  # the gyro's median residual must be at most this share of the motion
 SCAN_S = 0.25  # the time shifts tried when the stated one fails (+- seconds)
+MIN_EPIPOLAR_PX = 0.5  # epipolar residual without rotation below which the test cannot tell
+BETTER = 0.7  # an alternative is a likely cause when its residual is at most this x the stated
 _TRACK = TrackOptions(max_corners=100, win=15, levels=3)
 TRACK_WIDTH = 640  # tracked on images of at most this many columns (:func:`_track`)
 
@@ -145,11 +153,35 @@ def check_plausible(
             f"{len(pair)} points: {motion:.1f} px -> {stated:.2f} px median; check=off skips it)"
         )
         return info
+    cause = _causes(prob, tau, s, M, motion, stated, residual)
+    if cause is None:  # nothing fits better: does the gyro fit once the camera may translate?
+
+        def epipolar(m: np.ndarray) -> float:
+            return float(prob.residuals(Timing(tau, s, zero, m), model="epipolar").abs().median())
+
+        epi_stated, epi_none = epipolar(M), epipolar(0 * M)
+        info.update(epipolar_residual_px=epi_stated, epipolar_no_rotation_px=epi_none)
+        if epi_none < MIN_EPIPOLAR_PX or epi_stated <= MAX_SHARE * epi_none:
+            info["seconds"] = time.perf_counter() - t0
+            info["note"] = (
+                f"the gyro removes {1 - stated / motion:.0%} of the image motion ({motion:.1f} px "
+                f"-> {stated:.2f} px median); allowing the camera to translate, the tracks leave "
+                f"{epi_none:.2f} px without rotation and {epi_stated:.2f} px with the gyro's: "
+                + ("the camera translates and turns too little to tell"
+                   if epi_none < MIN_EPIPOLAR_PX else "a translating camera whose gyro fits")
+            )  # fmt: skip
+            log.info(f"check: {info['note']}; not refused (check=off skips it)")
+            return info
+        cause = (
+            f"Allowing the camera to translate does not help either ({epi_none:.2f} px without "
+            f"rotation, {epi_stated:.2f} px with the gyro's). "
+            + _unexplained(prob, tau, s, M, motion)
+        )
     raise PlausibilityError(
         f"{rec.root}: the gyro does not explain the image motion: on {len(pairs)} frame pairs "
         f"the tracked points move {motion:.1f} px (median) and the gyro's rotation at the stated "
         f"axes and timing leaves {stated:.1f} px (at most {MAX_SHARE:.0%} wanted). "
-        f"{_causes(prob, tau, s, M, motion, residual)}; check=off runs anyway"
+        f"{cause}; check=off runs anyway"
     )
 
 
@@ -163,25 +195,36 @@ def _imu_window(prob: Problem, rec: Recording, pairs: list[tuple[int, int]]) -> 
     return replace(prob, imu_t=prob.imu_t[lo:hi], imu_g=prob.imu_g[lo:hi])
 
 
-def _causes(prob: Problem, tau: float, s: float, M: np.ndarray, motion: float, residual) -> str:
-    """The likely causes of a failed check, each tried on the same points."""
+def _causes(
+    prob: Problem, tau: float, s: float, M: np.ndarray, motion: float, stated: float, residual
+) -> str | None:
+    """The likely causes of a gyro that leaves more than :data:`MAX_SHARE` of the motion, each
+    tried on the same points (a fit: within the share and at most :data:`BETTER` x the stated
+    residual); None when none fits."""
     fits = []
+
+    def fits_better(r: float) -> bool:
+        return r <= MAX_SHARE * motion and r <= BETTER * stated
+
     for name, scale in (("deg/s read as rad/s", np.pi / 180), ("rad/s read as deg/s", 180 / np.pi)):
         r = residual(m=M * scale)
-        if r <= MAX_SHARE * motion:
+        if fits_better(r):
             fits.append(f"the gyro's units: it fits when scaled as {name} ({r:.1f} px)")
     axes = [(residual(m=c), c) for c in axis_candidates()]
     r, best = min(axes, key=lambda x: x[0])
-    if r <= MAX_SHARE * motion and not np.allclose(best, np.round(M)):
+    if fits_better(r) and not np.allclose(best, np.round(M)):
         fits.append(f"the IMU axes: the axes {np.round(best).astype(int).tolist()} fit "
                     f"({r:.1f} px; imu_orientation= or T_cam_imu)")  # fmt: skip
     taus = tau + np.linspace(-SCAN_S, SCAN_S, 51)
     r, t_best = min((residual(tau_=t), t) for t in taus)
-    if r <= MAX_SHARE * motion:
+    if fits_better(r):
         fits.append(f"the time shift: {1e3 * (t_best - tau):+.0f} ms more fits ({r:.1f} px; "
                     "timing=estimate or timeshift_cam_imu=)")  # fmt: skip
-    if fits:
-        return "Likely cause: " + "; ".join(fits)
+    return "Likely cause: " + "; ".join(fits) if fits else None
+
+
+def _unexplained(prob: Problem, tau: float, s: float, M: np.ndarray, motion: float) -> str:
+    """What is left to suspect when no unit, axis order, time shift or translation fits."""
     gyro = _median(_gyro_motion(prob, tau, s, M))
     why = "another recording's IMU, a gyro log of another clip, or a video the camera stabilised"
     if gyro > 3 * motion:

@@ -241,15 +241,18 @@ def _status(err: BaseException) -> str:
 
 def correct_config(values: dict[str, Any]) -> DictConfig:
     """A ``src.correct`` config for a library caller, without Hydra: the stream options'
-    defaults (:class:`CorrectOptions`) and conf/correct.yaml's own keys, with ``values`` over
-    them (the ``paths``, ``extras`` and ``hydra`` groups are left out; no run folder is made)."""
+    defaults (:class:`CorrectOptions`), the input keys' (``src.data.readers.options``) and
+    conf/correct.yaml's own keys, with ``values`` over them (the ``paths``, ``extras`` and
+    ``hydra`` groups are left out; no run folder is made)."""
     from dataclasses import asdict
 
+    from src.data.readers.options import input_defaults
     from src.utils.app_help import CONF_DIR
 
     own = OmegaConf.load(CONF_DIR / "correct.yaml")
     own.pop("defaults", None)
-    return OmegaConf.merge(OmegaConf.create(asdict(CorrectOptions())), own, values)
+    base = OmegaConf.create({**asdict(CorrectOptions()), **input_defaults()})
+    return OmegaConf.merge(base, own, values)
 
 
 def run_correct(cfg: DictConfig) -> dict[str, Any]:
@@ -343,8 +346,7 @@ def _correct_opened(
             )
     # refused before out_dir exists: what the method needs, then the gyro's plausibility
     reads_imu = check_inputs(rec, opts, pose, depth)
-    if reads_imu:
-        _check_imu_overlap(rec)
+    # (IMU samples that overlap no frame were refused by check_possible, src.calibration.timing)
     check = _check(cfg, rec, opts) if reads_imu else None
     out_size, k, why = choose_camera(
         rec, opts.method, [n for n in (pose, depth) if n is not None], _plain(cfg.size),
@@ -615,22 +617,6 @@ def _write_error(out: Path, err: OSError) -> CorrectError:
     return CorrectError(
         f"cannot write {where} ({err.strerror or err}): free space in (or give another) "
         f"out_dir={out}; a rerun resumes from the frames already written"
-    )
-
-
-def _check_imu_overlap(rec: Recording) -> None:
-    """Refuse IMU samples that do not overlap the frames at all (on the camera clock, the time
-    shift applied): naming both spans and the likely causes, instead of skipping every frame
-    as not covered."""
-    imu_s = rec.imu.ns * 1e-9 - rec.camera.timeshift_cam_imu_s
-    f0, f1 = rec.frame_ns[0] * 1e-9, rec.frame_ns[-1] * 1e-9
-    if imu_s[-1] >= f0 and imu_s[0] <= f1:
-        return
-    raise CorrectError(
-        f"{rec.root}: the IMU samples ({imu_s[0]:.3f} .. {imu_s[-1]:.3f} s, {len(imu_s)} "
-        f"samples) do not overlap the frames ({f0:.3f} .. {f1:.3f} s) at timeshift_cam_imu="
-        f"{rec.camera.timeshift_cam_imu_s:g} s: the IMU times are in another unit or on another "
-        "clock than the frames' (a .gcsv needs its tscale), or the log is another recording's"
     )
 
 
