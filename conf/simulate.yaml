@@ -33,3 +33,7 @@ out_dir: ${paths.data_dir}/sim_raw
 # default for a replay: samples/phone-cc9pro-car/frames). docs/simulator.md, "Replayed motion".
 motion:
   gyro_log: null
+  # the replay from this many seconds after the log's first sample, played this many times
+  # faster (rates x speed, times / speed: a faster hand from a real one)
+  gyro_log_start_s: 0.0
+  gyro_log_speed: 1.0

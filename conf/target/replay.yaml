@@ -9,7 +9,8 @@ out_md: ${paths.root_dir}/docs/results/replay.md
 work_dir: ${paths.data_dir}/replay
 # the photographs the rooms are textured with (the phone clip's frames)
 photos: ${paths.root_dir}/samples/phone-cc9pro-car/frames
-# name: {gyro_log: <any recording the input layer opens, a video or a .gcsv>, note: <text>}
+# name: {gyro_log: <any recording the input layer opens, a video or a .gcsv>, note: <text>,
+#        simulate_args: [<extra options of src.simulate, e.g. motion.gyro_log_speed=5>]}
 sources:
   karma:
     gyro_log: ${paths.root_dir}/samples/karma.mp4
@@ -17,8 +18,11 @@ sources:
   phone:
     gyro_log: ${paths.root_dir}/samples/phone-cc9pro-car
     note: "A handheld phone filming from a car (Xiaomi Mi CC9 Pro, 412 Hz raw gyroscope)."
-# the goals of issue 26 are checked on this source (a fast handheld trace; give it with
-# +target.sources.handheld.gyro_log=<file>)
+  handheld:
+    gyro_log: ${paths.root_dir}/samples/phone-cc9pro-car
+    simulate_args: [motion.gyro_log_speed=5]
+    note: "A stand-in for a fast handheld trace (none ships here): the phone's hand replayed 5 times faster (median rate 0.1 -> 0.5 rad/s, 99th percentile 0.58 -> 2.9 rad/s; motion.gyro_log_speed=5). Replace it with a real one: target.sources.handheld.gyro_log=<file> target.sources.handheld.simulate_args=[]."
+# the goals of issue 26 are checked on this source (a fast handheld trace)
 goal_source: handheld
 goals:
   offset_ms: 0.5

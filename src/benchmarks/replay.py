@@ -47,7 +47,8 @@ def _source(name: str, src: Any, cfg: DictConfig, work: Path) -> dict[str, Any]:
             f"preset={sim['preset']}", f"imu.time_offset_s={offset}",
             "imu.time_offset_known=false", f"motion.gyro_log={src.gyro_log}",
             f"photos={cfg.photos}", "progress=false", f"hydra.run.dir={base / 'h_sim'}",
-            *[f"+motion.{k}={v}" for k, v in (sim.get("motion") or {}).items()]]  # fmt: skip
+            *[f"+motion.{k}={v}" for k, v in (sim.get("motion") or {}).items()],
+            *src.get("simulate_args", [])]  # fmt: skip
     cmds = {"simulate": run_command("src.simulate", args, base / "simulate.log", name)}
     seq = base / "sim" / "dataset-seq1"
     cal_dir = base / "calibrate"

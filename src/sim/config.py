@@ -27,6 +27,10 @@ _IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
 IMU_CALIBRATION_ERRORS = ("time_offset_s", "time_offset_known", *_IMU_VECTORS)
 
 
+# the motion keys of a replay (the others override MotionSpec fields)
+_REPLAY_KEYS = ("gyro_log", "gyro_log_start_s", "gyro_log_speed")
+
+
 @dataclass(frozen=True)
 class ImuConfig:
     """IMU model (BMI160 datasheet defaults, ``docs/simulator.md``).
@@ -169,6 +173,14 @@ class SimConfig:
         return self.motion.get("gyro_log")
 
     @property
+    def gyro_log_timing(self) -> tuple[float, float]:
+        """``(start_s, speed)`` of the replay (``motion.gyro_log_start_s``, default 0: from the
+        log's first sample; ``motion.gyro_log_speed``, default 1: as recorded;
+        :meth:`src.sim.trajectory.GyroLog.retimed`)."""
+        return (float(self.motion.get("gyro_log_start_s", 0.0)),
+                float(self.motion.get("gyro_log_speed", 1.0)))  # fmt: skip
+
+    @property
     def row_delay_s(self) -> float:
         """Seconds per raw row (:func:`src.formats.sensor.line_delay_s`)."""
         return line_delay_s(self.readout_s, self.raw_resolution[1])
@@ -176,7 +188,7 @@ class SimConfig:
     @property
     def motion_spec(self) -> MotionSpec:
         """The preset's ``MotionSpec`` with the ``motion`` overrides applied."""
-        stats = {k: v for k, v in self.motion.items() if k != "gyro_log"}
+        stats = {k: v for k, v in self.motion.items() if k not in _REPLAY_KEYS}
         return dataclasses.replace(PRESETS[self.preset], **stats)
 
     def to_dict(self) -> dict[str, Any]:
@@ -298,12 +310,21 @@ class SimConfig:
         lo, hi = self.mocap.trim_range_s
         need(0 <= lo <= hi, "mocap.trim_range_s", "must be [lo, hi] with 0 <= lo <= hi",
              list(self.mocap.trim_range_s))  # fmt: skip
-        spec_fields = {f.name for f in dataclasses.fields(MotionSpec)} | {"gyro_log"}
+        spec_fields = {f.name for f in dataclasses.fields(MotionSpec)} | set(_REPLAY_KEYS)
         bad = sorted(set(self.motion) - spec_fields)
         need(not bad, "motion", f"keys must be among {sorted(spec_fields)}", bad)
         log = self.gyro_log
         need(log is None or (isinstance(log, str) and log != ""), "motion.gyro_log",
              "must be a file path", log)  # fmt: skip
+        start, speed = (self.motion.get(k, d) for k, d in (("gyro_log_start_s", 0.0),
+                                                            ("gyro_log_speed", 1.0)))  # fmt: skip
+        need(isinstance(start, (int, float)) and start >= 0, "motion.gyro_log_start_s",
+             "must be a number of seconds >= 0", start)  # fmt: skip
+        need(isinstance(speed, (int, float)) and speed > 0, "motion.gyro_log_speed",
+             "must be a number > 0", speed)  # fmt: skip
+        need(log is not None or (start, speed) == (0.0, 1.0),
+             "motion.gyro_log_start_s / gyro_log_speed", "need motion.gyro_log",
+             {k: v for k, v in self.motion.items() if k.startswith("gyro_log_")})  # fmt: skip
         need(self.photos is None or (isinstance(self.photos, str) and self.photos != ""),
              "photos", "must be a photograph or a folder of them", self.photos)  # fmt: skip
         need(self.photos is None or self.scene == "room", "photos",

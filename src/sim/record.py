@@ -571,7 +571,10 @@ def record(
     """Record every sequence of ``cfg`` (see the module docstring); returns their folders.
 
     ``replay``: the gyroscope log of ``cfg.gyro_log`` (every sequence replays it, each in its
-    own room)."""
+    own room; from ``motion.gyro_log_start_s`` at ``motion.gyro_log_speed``,
+    :attr:`SimConfig.gyro_log_timing`)."""
+    if replay is not None:
+        replay = replay.retimed(*cfg.gyro_log_timing)
     if cfg.format == "whu":
         layout = load_layout(layout)
     threads = torch.get_num_threads()

@@ -246,6 +246,19 @@ class GyroLog:
     gyro_cam: np.ndarray
     source: str
 
+    def retimed(self, start_s: float = 0.0, speed: float = 1.0) -> GyroLog:
+        """The log from ``start_s`` seconds after its first sample on, played ``speed`` times
+        faster: sample times ``(t - t_start) / speed``, rates ``speed`` times larger, so the
+        same rotations are swept in less time (``motion.gyro_log_start_s``,
+        ``motion.gyro_log_speed``: a faster hand from a real one). The identity for 0 and 1."""
+        if start_s == 0.0 and speed == 1.0:
+            return self
+        ns = np.asarray(self.ns, dtype=np.int64)
+        keep = ns >= ns[0] + round(start_s * 1e9)
+        t = (ns[keep] - ns[keep][0]).astype(np.float64) / speed if keep.any() else ns[:0]
+        where = f"{self.source} from {start_s:g} s at {speed:g}x"
+        return GyroLog(np.round(t).astype(np.int64), self.gyro_cam[keep] * speed, where)
+
 
 @dataclass(frozen=True)
 class GyroReplayTrajectory(SinusoidTrajectory):

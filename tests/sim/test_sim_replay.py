@@ -119,3 +119,40 @@ def test_bad_replay_inputs_fail_before_writing(tmp_path):
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "slow.gcsv" in errors[0] and "Traceback" not in proc.stderr
     assert not out.exists()
+
+
+def test_a_log_retimed_sweeps_the_same_rotations_faster(tmp_path):
+    log = read_gyro_log(_log(tmp_path / "hand.gcsv", seconds=0.6))
+    fast = log.retimed(start_s=0.1, speed=4.0)
+    keep = log.ns >= log.ns[0] + 10**8
+    np.testing.assert_array_equal(fast.ns, np.round((log.ns[keep] - log.ns[keep][0]) / 4.0))
+    np.testing.assert_allclose(fast.gyro_cam, 4.0 * log.gyro_cam[keep], rtol=0, atol=0)
+
+    def swept(g) -> np.ndarray:  # the integrated rotation (trapezoid rates, as the replay)
+        w = 0.5 * (g.gyro_cam[1:] + g.gyro_cam[:-1]) * np.diff(g.ns)[:, None] * 1e-9
+        R = Rotation.identity()
+        for r in Rotation.from_rotvec(w):
+            R = R * r
+        return R.as_rotvec()
+
+    sub = type(log)(log.ns[keep], log.gyro_cam[keep], log.source)
+    np.testing.assert_allclose(swept(fast), swept(sub), atol=1e-9)  # 4 x the rate, 1/4 the time
+    assert log.retimed() is log and "from 0.1 s at 4x" in fast.source
+
+
+@pytest.mark.parametrize(
+    ("motion", "message"),
+    [
+        (
+            {"gyro_log": "x.gcsv", "gyro_log_speed": 0},
+            r"motion\.gyro_log_speed must be a number > 0",
+        ),
+        ({"gyro_log": "x.gcsv", "gyro_log_start_s": -1}, r"gyro_log_start_s must be a number"),
+        ({"gyro_log_speed": 2.0}, r"gyro_log_speed need motion\.gyro_log, got \{'gyro_log_speed'"),
+    ],
+)
+def test_replay_timing_keys_are_checked(motion, message):
+    from src.sim.config import SimConfig
+
+    with pytest.raises(ValueError, match=message):
+        SimConfig.from_mapping({"motion": motion})
