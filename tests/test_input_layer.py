@@ -292,6 +292,12 @@ def test_the_phone_sample_is_corrected_with_no_other_option(tmp_path):
     c = s["check"]
     assert c["share"] > 0.5 and "a translating camera whose gyro fits" in c["note"]
     assert c["epipolar_residual_px"] < 0.3 * c["epipolar_no_rotation_px"]
+    # readout 0 (the no-truth metrics' reference run): the gyro still fits better than none
+    s = correct_run(tmp_path, [f"input={PHONE}", "method=gyro", f"out_dir={tmp_path / 'r0'}",
+                               "max_frames=3", "readout_s=1e-9"])  # fmt: skip
+    c = s["check"]
+    assert c["epipolar_no_rotation_px"] * 0.3 < c["epipolar_residual_px"] < 0.8 * c[
+        "epipolar_no_rotation_px"]  # fmt: skip
 
 
 @pytest.mark.slow

@@ -12,11 +12,12 @@ it does not, the likely causes are tested on the same points: the gyro's units (
 rad/s or the reverse), the IMU's axes (another of the 48 signed permutations,
 ``src.calibration.model.axis_candidates``), the time shift (another offset within
 +-:data:`SCAN_S`); one that fits (within the share and at most :data:`BETTER` x the stated
-residual) refuses the run naming it. With none, the run is refused when the gyro moves the
-points away from where they go (residual >= the motion: another recording's IMU) or turns the
-view far more than the image moves (a stabilised video); else it passes with a note: a
-translating camera (the phone clip of ``samples/``, filmed from a car) leaves parallax that no
-rotation removes. ``check=off`` skips it. A recording without enough motion or texture passes
+residual) refuses the run naming it. With none, the camera may be translating (the phone clip
+of ``samples/``, filmed from a car, leaves parallax no rotation removes): the epipolar residual
+(``Problem.residuals(model="epipolar")``, a translation direction per pair solved for) with the
+gyro's rotation must be at most :data:`EPIPOLAR_SHARE` x the one without rotation, and the run
+passes with a note; else it is refused (another recording's IMU, a stabilised video).
+``check=off`` skips it. A recording without enough motion or texture passes
 with a note in the log and ``summary.json``.
 """
 
@@ -42,6 +43,7 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "BETTER",
+    "EPIPOLAR_SHARE",
     "MAX_SHARE",
     "MIN_EPIPOLAR_PX",
     "MIN_MOTION_PX",
@@ -55,6 +57,10 @@ PAIRS = 3  # frame pairs tracked
 MIN_MOTION_PX = 2.0  # median tracked motion below which the check cannot tell (passes)
 MAX_SHARE = 0.5  # the gyro's median residual must be at most this share of the motion
 SCAN_S = 0.25  # the time shifts tried when the stated one fails (+- seconds)
+# with a translation allowed, the gyro's epipolar residual must be at most this share of the
+# residual without rotation (measured: the phone sample 0.08 at its timing, 0.55 at readout 0;
+# another recording's IMU 1.3)
+EPIPOLAR_SHARE = 0.8
 MIN_EPIPOLAR_PX = 0.5  # epipolar residual without rotation below which the test cannot tell
 BETTER = 0.7  # an alternative is a likely cause when its residual is at most this x the stated
 _TRACK = TrackOptions(max_corners=100, win=15, levels=3)
@@ -161,7 +167,7 @@ def check_plausible(
 
         epi_stated, epi_none = epipolar(M), epipolar(0 * M)
         info.update(epipolar_residual_px=epi_stated, epipolar_no_rotation_px=epi_none)
-        if epi_none < MIN_EPIPOLAR_PX or epi_stated <= MAX_SHARE * epi_none:
+        if epi_none < MIN_EPIPOLAR_PX or epi_stated <= EPIPOLAR_SHARE * epi_none:
             info["seconds"] = time.perf_counter() - t0
             info["note"] = (
                 f"the gyro removes {1 - stated / motion:.0%} of the image motion ({motion:.1f} px "
