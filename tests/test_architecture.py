@@ -22,8 +22,9 @@ def test_import_layers_contract_is_kept():
 
 
 def cited_docs_paths() -> dict[str, list[str]]:
-    """``docs/...`` path -> the files (and lines) citing it, in src/, tests/, conf/, README."""
-    files = [ROOT / "README.md", ROOT / "pyproject.toml"]
+    """``docs/...`` path -> the files (and lines) citing it, in src/, tests/, conf/, README and
+    the user guide (docs/guide/)."""
+    files = [ROOT / "README.md", ROOT / "pyproject.toml", *sorted(ROOT.glob("docs/guide/*.md"))]
     for folder, pattern in (("src", "*.py"), ("tests", "*.py"), ("conf", "*.yaml")):
         files += sorted((ROOT / folder).rglob(pattern))
     cited: dict[str, list[str]] = {}

@@ -1,13 +1,17 @@
-"""README.md is a contract: its walk-through runs verbatim, and every other command composes.
+"""README.md and the user guide (docs/guide/*.md) are a contract: the walk-through runs
+verbatim, every other command composes, every link and path resolves.
 
 - ``test_walkthrough_runs_verbatim`` (slow; CI runs it): the bash block after
-  ``<!-- walkthrough -->`` runs as written, in a fresh copy of the repository, and leaves what the
-  README says it leaves.
+  ``<!-- walkthrough -->`` (in docs/guide/walkthrough.md) runs as written, in a fresh copy of the
+  repository, and leaves what the guide says it leaves.
 - ``test_readme_command_composes``: every other ``python -m src.<app> ...`` command of the README
-  (code blocks and inline code) goes through the app's own command line with ``--cfg job``
-  (placeholders such as ``<ckpt>`` or ``...`` filled with test paths; a ``--multirun`` sweep is
-  composed once per swept value), so a README command that stops composing fails the suite.
-  ``src.report`` (no Hydra) runs for real on a small fake multirun folder.
+  and of the guide (code blocks and inline code) goes through the app's own command line with
+  ``--cfg job`` (placeholders such as ``<ckpt>`` or ``...`` filled with test paths; a
+  ``--multirun`` sweep is composed once per swept value), so a command that stops composing fails
+  the suite. ``src.report`` (no Hydra) runs for real on a small fake multirun folder.
+- ``test_links_and_paths_resolve``: every relative link (with its ``#anchor``) and every
+  repository path (``src/...``, ``conf/...``, ``samples/...``, ...) they mention exists.
+- the results numbers of the README's table and of docs/guide/results.md are the results files'.
 """
 
 from __future__ import annotations
@@ -30,10 +34,28 @@ from src.utils.app_help import defaults_groups
 from tests.conftest import ROOT, compose_config, run_app
 
 README = ROOT / "README.md"
+GUIDE = ROOT / "docs" / "guide"
+# the pages whose commands compose and whose links resolve: the README and the user guide
+DOCS = [README, *sorted(GUIDE.glob("*.md"))]
+WALKTHROUGH = GUIDE / "walkthrough.md"
+RESULTS_PAGE = GUIDE / "results.md"
 MARK = "<!-- walkthrough -->"
-HYDRA_APPS = ("train", "eval", "simulate", "prepare", "bench", "correct", "export")
-# the walk-through's time budget on a 2-core machine (README: "in a few minutes")
+HYDRA_APPS = ("train", "eval", "simulate", "prepare", "bench", "correct", "export", "calibrate")
+README_MAX_LINES = 200
+# the walk-through's time budget on a 2-core machine (docs/guide/walkthrough.md: "a few minutes")
 WALKTHROUGH_BUDGET_S = 300
+
+
+def walkthrough_lines(text: str) -> list[str]:
+    """The lines between the walk-through marker and the next heading (or the end)."""
+    lines = text[text.index(MARK) + len(MARK) :].splitlines()
+    fenced = False
+    for n, line in enumerate(lines):
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and line.startswith("#"):
+            return lines[:n]
+    return lines
 
 
 def walkthrough_block(text: str) -> str:
@@ -54,15 +76,18 @@ def walkthrough_block(text: str) -> str:
         if fenced and current is not None:
             current.append(line)
     if not blocks:
-        raise AssertionError(f"README.md: no bash block after {MARK}")
+        raise AssertionError(f"no bash block after {MARK}")
     return "\n".join(blocks) + "\n"
 
 
 def readme_commands(text: str) -> list[str]:
-    """Every ``python -m src.<app> ...`` command outside the walk-through, as one line each."""
-    start = text.index(MARK)
-    end = start + len(MARK) + len(walkthrough_block(text))
-    text = text[:start] + text[text.index("\n#", end) :]
+    """Every ``python -m src.<app> ...`` command of a page outside the walk-through, one line
+    each (``python -m src.<app>`` written as a pattern is no command)."""
+    if MARK in text:
+        start = text.index(MARK)
+        after = text[start + len(MARK) :]
+        skipped = "\n".join(walkthrough_lines(text))
+        text = text[:start] + after[after.index(skipped) + len(skipped) :]
     commands = []
     # code blocks: one command per line (after `&&`), comments dropped by shlex later
     for block in re.findall(r"```bash\n(.*?)```", text, re.S):
@@ -80,6 +105,7 @@ def readme_commands(text: str) -> list[str]:
             ]
         else:
             commands.append(code)
+    commands = [c for c in commands if re.match(r"python -m src\.\w+(\s|$)", c)]
     return list(dict.fromkeys(commands))  # each once, in order
 
 
@@ -144,7 +170,7 @@ def fill(token: str, paths: dict[str, str]) -> str:
         new = paths["dir"]
     elif key.endswith(("root", "raw_dir", "out_dir")) or "folder" in name or name in ("out", "dir"):
         new = paths["processed"] if key.endswith("root") else paths["dir"]
-    elif name == "file":
+    elif name in ("file", "yaml") or name.endswith("_file"):
         new = paths["file"]
     elif name == "p":
         new = "gpu"
@@ -153,7 +179,7 @@ def fill(token: str, paths: dict[str, str]) -> str:
     elif name == "run":  # a training run folder, alone or in a list
         new = value.replace("<run>", paths["dir"])
     else:
-        raise AssertionError(f"README placeholder {token!r}: no test value for it (add one)")
+        raise AssertionError(f"placeholder {token!r}: no test value for it (add one)")
     return f"{key}={new}" if eq else new
 
 
@@ -180,11 +206,13 @@ def split_command(command: str, paths: dict[str, str]) -> tuple[str, list[list[s
     return app, [list(job) for job in itertools.product(*choices)]
 
 
-COMMANDS = readme_commands(README.read_text())
+PAGE_COMMANDS = {page: readme_commands(page.read_text()) for page in DOCS}
+COMMANDS = list(dict.fromkeys(c for commands in PAGE_COMMANDS.values() for c in commands))
 
 
 def test_readme_commands_found():
-    """The extraction sees the README's commands (a broken regex must not pass vacuously)."""
+    """The extraction sees the README's and the guide's commands (a broken regex must not pass
+    vacuously)."""
     apps = {c.split()[2] for c in COMMANDS}
     assert {
         "src.train",
@@ -195,10 +223,18 @@ def test_readme_commands_found():
         "src.report",
         "src.correct",
         "src.export",
+        "src.calibrate",
     } <= apps
-    assert len(COMMANDS) >= 25
+    assert len(COMMANDS) >= 40
+    assert len(PAGE_COMMANDS[README]) >= 8  # one per kind of recording, calibrate
+    pages = ("correct", "camera-files", "calibrate", "exports", "experiments", "sweeps")
+    assert all(PAGE_COMMANDS[GUIDE / f"{p}.md"] for p in pages)
     assert any("hydra/launcher=slurm" in c for c in COMMANDS)
     assert not any("logs/walkthrough" in c for c in COMMANDS)  # the walk-through runs instead
+    # the commands a user copies read the shipped samples, never the project's ../shared data
+    assert any("input=samples/karma.mp4" in c for c in PAGE_COMMANDS[README])
+    assert any("input=samples/phone-cc9pro-car" in c for c in PAGE_COMMANDS[README])
+    assert [p.name for p in DOCS if "../shared" in p.read_text()] == []
 
 
 @pytest.mark.parametrize("command", COMMANDS, ids=range(len(COMMANDS)))
@@ -259,8 +295,8 @@ def test_the_slurm_line_asks_for_one_task_per_device(test_paths, monkeypatch):
             SLURMEnvironment().validate_settings(num_devices=devices, num_nodes=nodes)
 
 
-def test_debug_presets_do_what_the_readme_says():
-    text = README.read_text()
+def test_debug_presets_do_what_the_guide_says():
+    text = (GUIDE / "configs.md").read_text()
     assert "`logs/debug/runs/<time>/`" in text and "no logger and no callbacks" in text
     for preset in ("fdr", "limit", "overfit"):
         cfg = compose_config("train", [f"debug={preset}"])
@@ -338,8 +374,8 @@ def _copy_repo(dest: Path) -> None:
 
 @pytest.mark.slow
 def test_walkthrough_runs_verbatim(tmp_path):
-    """The README's walk-through, pasted into bash in a fresh copy of the repository."""
-    block = walkthrough_block(README.read_text())
+    """The guide's walk-through, pasted into bash in a fresh copy of the repository."""
+    block = walkthrough_block(WALKTHROUGH.read_text())
     lines = [line for line in block.splitlines() if line.strip()]
     assert all(line.startswith(("python -m src.", "rm -rf logs/walkthrough")) for line in lines)
     repo = tmp_path / "repo"
@@ -384,28 +420,27 @@ def test_walkthrough_runs_verbatim(tmp_path):
     assert len(list((w / "corrected" / "frames").glob("*.png"))) == summary["frames_written"] > 0
     score = summary["score"]
     assert score["epe_corrected"] < score["epe_input"], score  # the trained networks help
-    if os.getloadavg()[0] < 1.5:  # an idle machine: the README's "few minutes" must hold
+    if os.getloadavg()[0] < 1.5:  # an idle machine: the guide's "few minutes" must hold
         assert elapsed <= WALKTHROUGH_BUDGET_S, f"{elapsed:.0f} s"
 
 
 def _results_parts() -> list[tuple[str, str]]:
-    """The README's Results section cut at its ``###`` headings: ``(text, results files' text)``
-    per part, the results files being the ``docs/results/*.md`` the part links to."""
-    text = README.read_text()
-    section = text[text.index("\n## Results\n") :]
-    section = section[: section.index("\n## ", 1)]
-    parts = re.split(r"\n(?=### )", section)
+    """docs/guide/results.md cut at its ``##`` headings (its preamble left out): ``(text,
+    results files' text)`` per part, the results files being the ``docs/results/*.md`` the part
+    links to."""
+    text = RESULTS_PAGE.read_text()
+    parts = re.split(r"\n(?=## )", text)[1:]
     out = []
     for part in parts:
         files = sorted(set(re.findall(r"docs/results/[\w.]+\.md", part)))
-        assert files, f"a Results part links no results file: {part[:80]!r}"
+        assert files, f"a results part links no results file: {part[:80]!r}"
         out.append((part, "\n".join((ROOT / f).read_text() for f in files)))
     return out
 
 
-def test_results_section_numbers_come_from_the_results_file():
-    """Every headline number in the README's Results section is one the report wrote, in a
-    results file that part of the section links to."""
+def test_results_numbers_come_from_the_results_files():
+    """Every headline number of docs/guide/results.md is one the report wrote, in a results file
+    that part of the page links to."""
     parts = _results_parts()
     table2, results = parts[0]
     numbers = re.findall(r"\d+\.\d{3}", table2)
@@ -414,6 +449,91 @@ def test_results_section_numbers_come_from_the_results_file():
     minutes = re.search(r"\((\d+\.\d) min on", table2).group(1)
     assert f"{minutes} min of wall-clock time" in results
     for part, results in parts[1:]:
-        numbers = re.findall(r"\d+\.\d{2,}|\d+\.\d+x|\d+(?:\.\d)?%", part)
+        numbers = re.findall(r"\d+\.\d+x?|\d+(?:\.\d)?%", part)
         assert numbers, part[:80]
         assert [n for n in numbers if n not in results] == [], part[:80]
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(f"\n## {heading}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start : end if end > 0 else len(text)]
+
+
+def test_readme_results_table_numbers_are_the_results_files():
+    """Each row of the README's results table links its results files, and every number in the
+    row is in one of them; every results file is linked."""
+    rows = [r for r in _section(README.read_text(), "Results").splitlines() if r.startswith("| ")]
+    rows = rows[1:]  # the header
+    assert len(rows) >= 8
+    linked = set()
+    for row in rows:
+        files = re.findall(r"\]\((docs/results/[\w.]+\.md)\)", row)
+        assert files, row
+        linked |= set(files)
+        results = "\n".join((ROOT / f).read_text() for f in files)
+        headline = row.split("|")[2]
+        numbers = re.findall(r"\d+\.\d+%?|\d+%", headline)
+        assert [n for n in numbers if n not in results] == [], row
+    every = {f"docs/results/{p.name}" for p in (ROOT / "docs" / "results").glob("*.md")}
+    assert every - linked == set()
+
+
+def test_readme_is_short():
+    """The front door: at most README_MAX_LINES lines; the rest lives in docs/guide/."""
+    lines = README.read_text().splitlines()
+    assert len(lines) <= README_MAX_LINES, len(lines)
+
+
+# a repository path as the pages write it (not part of a URL, a `../` link or another path)
+REPO_PATH = re.compile(
+    r"(?<![\w/.:~-])(?:src|conf|docs|tests|samples|notebooks|sweeps|\.ci)/[\w./<>*-]*"
+)
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces to dashes."""
+    text = re.sub(r"[`*_]", "", heading.strip().lower())
+    return re.sub(r"[^\w\- ]", "", text).replace(" ", "-")
+
+
+def _anchors(page: Path) -> set[str]:
+    text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+    return {_slug(m) for m in re.findall(r"^#+ (.+)$", text, re.M)}
+
+
+def _ignored(rel: str) -> bool:
+    """A path git ignores (made by a run, or a local file such as conf/local/default.yaml)."""
+    out = subprocess.run(["git", "check-ignore", "-q", rel], cwd=ROOT, capture_output=True)
+    return out.returncode == 0
+
+
+@pytest.mark.parametrize("page", DOCS, ids=[str(p.relative_to(ROOT)) for p in DOCS])
+def test_links_and_paths_resolve(page):
+    """Every relative link of the page (with its anchor) and every repository path it mentions
+    (``<placeholder>`` and ``*`` as wildcards) exists."""
+    text = page.read_text()
+    broken = []
+    links = LINK.findall(text)
+    for target in links:
+        if re.match(r"[a-z]+:", target):  # https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        if not dest.exists():
+            broken.append(target)
+        elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest):
+            broken.append(f"{target} (no such heading)")
+    paths = {m.group(0).rstrip(".") for m in REPO_PATH.finditer(text)} - {"samples/s"}  # a unit
+    for rel in sorted(paths):
+        pattern = re.sub(r"<[^>]*>", "*", rel).rstrip("/")
+        if "*" in pattern:
+            found = any(ROOT.glob(pattern))
+        else:
+            found = (ROOT / pattern).exists() or _ignored(pattern)
+        if not found:
+            broken.append(rel)
+    assert broken == [], f"{page.relative_to(ROOT)}: {broken}"
+    if page == README:
+        assert len(links) >= 20 and len(paths) >= 10  # the patterns see the page
