@@ -5,8 +5,8 @@ Reads a TUM-RS ``dso/`` export, an EuRoC / ASL sequence with a Kalibr camchain o
 sequence, a video with its gyro, a ROS bag (``format=auto`` tells them apart) and writes
 ``out_dir/frames/<ns>.png`` (19-digit stamps), ``camera.yaml``, ``times.txt`` and
 ``summary.json`` (``video=true``: a side by side MP4; ``export=euroc|dso|video|rosbag``: the
-corrected sequence for a SLAM system or a player). See conf/correct.yaml and the README section
-"Correct your own recording". ``correct(cfg)`` is the plain task tests call.
+corrected sequence for a SLAM system or a player). See conf/correct.yaml and
+docs/guide/correct.md. ``correct(cfg)`` is the plain task tests call.
 
 This module imports nothing heavy: the options are checked (``src.inference.options``) before
 torch, Lightning and OpenCV are loaded, so that a bad option is reported at once.

@@ -1,5 +1,5 @@
-"""The notebooks run top to bottom on small simulated data, with the command the README gives
-(``jupyter execute``), so they never rot."""
+"""The notebooks run top to bottom on small simulated data, with the command
+docs/guide/sweeps.md gives (``jupyter execute``), so they never rot."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-# Two checkpoints per run (sizes: README, "Where outputs go"):
+# Two checkpoints per run (sizes: docs/guide/configs.md, "Where outputs go"):
 # - checkpoints/best.ckpt: the weights (and hyper-parameters) of the epoch with the lowest
 #   ${optimized_metric}: what src.eval, `train=false ckpt_path=` and the final test use;
 # - checkpoints/last.ckpt: the latest epoch with the optimiser and phase state, to resume from.

@@ -1,7 +1,7 @@
 # @package _global_
 # `python -m src.train` (the default experiment): RsPoseNet with the full IMU on simulated data,
 # trained in two phases on the CPU and tested on the held-out sequence: measured 346 s on 2 cores
-# from a cold start, data included (README, Quick start).
+# from a cold start, data included (docs/guide/walkthrough.md).
 # Sized for that budget (the paper's settings: experiment=paper_rsposenet):
 # - data (conf/data/sim_tumrs.yaml): 3 simulated sequences of 48 frames, processed at 160 x 128
 #   (the paper's 320 x 256 halved); sequences 1 and 3 train (their middle 10% validates), 2 tests;

@@ -200,7 +200,8 @@ def report_markdown(results: dict[int, dict[str, Any]]) -> str:
             + ", ".join(f"{w} x {h}" for w, h in sizes)
             + ". Triangulated depth gets coarser with the pixels (its relative error grows at a "
             "smaller size) while the flow error in pixels shrinks, so a MISSED here compares "
-            f"against a {tw} x {th} target and is no fault by itself (README: checking the data).",
+            f"against a {tw} x {th} target and is no fault by itself "
+            "(docs/guide/experiments.md: checking the data).",
         ]
     return "\n".join(lines) + "\n"
 

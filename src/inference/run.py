@@ -204,7 +204,7 @@ def default_threads(method: str, backend: str | None, cores: int | None = None) 
     ``method=gyro``: 1 (its tensor work is small; reading, undistorting and PNG writing run in
     their own threads). The networks: one core less than the machine has (at least 1), the last
     core left to the reading and writing threads. Chosen by ``python -m src.bench
-    target=threads`` idle and under load (README, "Correct your own recording").
+    target=threads`` idle and under load (docs/guide/correct.md, "Speed, threads").
     """
     if cores is None:
         cores = usable_cores()

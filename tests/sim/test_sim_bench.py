@@ -10,8 +10,8 @@ from tests.conftest import compose_config
 
 
 def test_sim_benchmark_plans_in_its_own_folder(tmp_path, monkeypatch):
-    """The README's first step leaves a recording in data/sim_raw (other settings than the
-    benchmark's); the benchmark must neither trip over it nor touch it."""
+    """The first step of docs/guide/experiments.md leaves a recording in data/sim_raw (other
+    settings than the benchmark's); the benchmark must neither trip over it nor touch it."""
     monkeypatch.chdir(tmp_path)
     (seq,) = record_dataset(
         "data/sim_raw", seqs=(1,), frames=2, raw_resolution=(160, 128), preset="fast",
