@@ -5,9 +5,8 @@ Run from the repository root (about 15 s on 2 CPU cores)::
 
     python docs/figures/rs_correction.py            # writes docs/figures/rs_correction.png
 
-It corrects ``samples/phone-cc9pro-car`` with the project's own command into a temporary folder
-(``check=off``: the plausibility check refuses this clip at present, the car's forward
-translation leaving more tracked motion than the gyro explains), picks the frame whose
+It corrects ``samples/phone-cc9pro-car`` with the project's own command into a temporary folder,
+picks the frame whose
 correction moves the image most (the largest mean difference), and writes the three panels side
 by side, each at half size, grey, with a caption line naming the frame.
 """
@@ -32,7 +31,7 @@ GAIN = 4.0  # the difference, amplified so that a few grey levels show
 def correct(out_dir: Path) -> None:
     """The clip corrected by ``python -m src.correct`` as a user runs it."""
     command = [
-        sys.executable, "-m", "src.correct", f"input={CLIP}", "method=gyro", "check=off",
+        sys.executable, "-m", "src.correct", f"input={CLIP}", "method=gyro",
         f"out_dir={out_dir}", f"hydra.run.dir={out_dir.parent / 'run'}",
     ]  # fmt: skip
     subprocess.run(command, cwd=ROOT, check=True, capture_output=True)
