@@ -557,3 +557,25 @@ def test_image_topic_picks_the_camchain_block_of_its_topic(tmp_path):
     with pytest.raises(RecordingError, match=r"camchain-imucam\.yaml: no block with rostopic "
                                              r"/b/image \(blocks: cam0: /a/image\)"):  # fmt: skip
         open_recording(bag, image_topic="/b/image")
+
+
+def test_T_cam_imu_estimate_and_the_apply_command_giving_the_rotation_back(tmp_path):
+    """``T_cam_imu=estimate`` drops the stated rotation as a description file's ``estimate``
+    does; the apply command of a calibration that estimated it states it as a 3 x 3
+    ``T_cam_imu=`` that src.correct's command line reads back."""
+    from types import SimpleNamespace
+
+    from src.calibration.outputs import override_args
+
+    rec = open_recording(PHONE, T_cam_imu="estimate", require_row_delay=False)
+    assert rec.camera.T_cam_imu is None and "T_cam_imu" in rec.estimate
+    assert rec.info["T_cam_imu"] == "T_cam_imu=estimate override"
+    R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    cal = SimpleNamespace(timeshift_cam_imu_s=-0.0027, line_delay_s=5.3e-5, rotation_estimated=True,
+                          readout_direction="top_to_bottom", R_cam_imu=R)  # fmt: skip
+    args = override_args(cal)
+    assert args[-1] == "T_cam_imu=[[0,-1,0],[-1,0,0],[0,0,-1]]"
+    cfg = compose_config("correct", [f"input={PHONE}", f"out_dir={tmp_path / 'o'}", *args])
+    back = open_input(cfg, require_row_delay=True)
+    np.testing.assert_array_equal(back.camera.T_cam_imu[:3, :3], R)
+    assert back.camera.timeshift_cam_imu_s == -0.0027

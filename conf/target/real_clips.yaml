@@ -6,7 +6,9 @@ name: real_clips
 out_md: ${paths.root_dir}/docs/results/real_clips.md
 # calibrations and corrections (replaced on every run)
 work_dir: ${paths.data_dir}/real_clips
-# name: {input: <recording>, args: [<options of src.calibrate / src.correct>], cannot_show: <text>}
+# name: {input: <recording>, args: [<options of src.calibrate / src.correct>], cannot_show: <text>,
+#        rotation_args: [<options of one more src.calibrate run that estimates the IMU rotation,
+#        e.g. T_cam_imu=estimate for a recording that states it>]}
 recordings:
   karma:
     input: ${paths.root_dir}/samples/karma.mp4
@@ -15,6 +17,7 @@ recordings:
   phone:
     input: ${paths.root_dir}/samples/phone-cc9pro-car
     args: []
+    rotation_args: [T_cam_imu=estimate]
     cannot_show: "without ground truth it cannot give the EPE or PSNR of the correction; a rotation-only correction leaves the car's translation (near parallax) uncorrected."
 # src.calibrate windows (s) and extra options
 window_s: 1.0

@@ -63,6 +63,16 @@ def _recording(name: str, rec: Any, cfg: DictConfig, work: Path) -> dict[str, An
         base / "calibrate.log", f"recording {name} ({rec.input})",
     )}  # fmt: skip
     cal = summary_of(cal_dir, "calibration.json")
+    rotation_cal = None
+    if rec.get("rotation_args"):  # the IMU rotation estimated too (a clip that states it)
+        rot_dir = base / "calibrate_rotation"
+        cmds["calibrate, rotation estimated"] = run_command(
+            "src.calibrate",
+            [*args, *rec.rotation_args, f"out_dir={rot_dir}", "progress=false",
+             f"hydra.run.dir={base / 'h_cal_rot'}", *cfg.calibrate_args],
+            base / "calibrate_rotation.log", f"recording {name} ({rec.input})",
+        )  # fmt: skip
+        rotation_cal = summary_of(rot_dir, "calibration.json")
     timing_args = {
         "readout 0": ["readout_s=1e-9"],
         "stated": [],
@@ -84,7 +94,8 @@ def _recording(name: str, rec: Any, cfg: DictConfig, work: Path) -> dict[str, An
             if t != "stated":
                 raise
             quality[t] = {"unavailable": str(err).split("failed", 1)[-1].strip(" :")}
-    return {"name": name, "input": str(rec.input), "cal": cal, "quality": quality,
+    return {"name": name, "input": str(rec.input), "cal": cal, "rotation_cal": rotation_cal,
+            "rotation_args": list(rec.get("rotation_args") or []), "quality": quality,
             "cannot_show": str(rec.get("cannot_show", "")), "commands": cmds}  # fmt: skip
 
 
@@ -103,21 +114,34 @@ def _rows_per_readout(cal: dict[str, Any]) -> float | None:
     return None if not ld or ro is None else float(ro) / abs(float(ld))
 
 
-def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
-    cal = r["cal"]
-    n = _rows_per_readout(cal) or math.nan
+def _is_rotation(key: str) -> bool:
+    """A calibration.json key of the IMU rotation (``R_cam_imu``, ``R_cam_imu_refinement``)."""
+    return "rot" in key.lower() or key.startswith("R_cam_imu")
+
+
+def _rotation(cal: dict[str, Any]) -> str:
+    """The calibration's IMU rotation: stated or estimated, its distance from the nearest signed
+    axis permutation, its sigma, a refused refinement."""
     unc, refused = cal.get("uncertainty") or {}, cal.get("refused") or {}
     R = cal.get("R_cam_imu")
     dist = None if R is None else permutation_distance_deg(np.asarray(R))
-    rot_sigma = next((v for k, v in unc.items() if "rot" in k.lower() and v is not None), None)
-    rot_refused = next((v for k, v in refused.items() if "rot" in k.lower()), None)
+    rot_sigma = next((v for k, v in unc.items() if _is_rotation(k) and v is not None), None)
+    rot_refused = next((v for k, v in refused.items() if _is_rotation(k)), None)
     rotation = ("estimated" if cal.get("rotation_estimated") else "stated") + (
         "" if dist is None else f", {dist:.2f} deg from a signed axis permutation"
     )
     if rot_sigma is not None:
         rotation += f" (+- {math.degrees(float(np.max(rot_sigma))):.2f} deg)"
     if rot_refused:
-        rotation += f" (refused: {rot_refused})"
+        rotation += f" (refinement refused: {rot_refused})"
+    return rotation
+
+
+def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
+    cal = r["cal"]
+    n = _rows_per_readout(cal) or math.nan
+    unc, refused = cal.get("uncertainty") or {}, cal.get("refused") or {}
+    rotation = _rotation(cal)
     ld_s = unc.get("line_delay_s")
     rows = [[
         r["name"], "whole clip",
@@ -138,6 +162,15 @@ def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
             _pm(None if ld_w is None else abs(ld_w) * n,
                 None if ld_ws is None else ld_ws * n, 1e3, None),
             "-", "-",
+        ])  # fmt: skip
+    rc = r.get("rotation_cal")
+    if rc is not None:
+        rows.append([
+            r["name"], f"whole clip, {' '.join(r['rotation_args'])}",
+            _pm(rc.get("timeshift_cam_imu_s"), (rc.get("uncertainty") or {}).get(
+                "timeshift_cam_imu_s"), 1e3, None),
+            _pm(rc.get("readout_s"), None, 1e3, (rc.get("refused") or {}).get("line_delay_s")),
+            rc.get("readout_direction") or "-", _rotation(rc),
         ])  # fmt: skip
     return rows
 
@@ -217,13 +250,19 @@ def _goals(results: list[dict[str, Any]], cfg: DictConfig) -> list[str]:
     else:
         lines.append(f"- {r['name']}: {len(windows)} window(s): the per-window readout goal is "
                      "not checked (**missed**)")  # fmt: skip
-    R = cal.get("R_cam_imu")
-    if R is not None:
+    rot = r.get("rotation_cal") or cal
+    R = rot.get("R_cam_imu")
+    if R is None or not rot.get("rotation_estimated"):
+        lines.append(f"- {r['name']}: the rotation is stated, not estimated (give the recording "
+                     "rotation_args: [T_cam_imu=estimate]): the rotation goal is not checked "
+                     "(**missed**)")  # fmt: skip
+    else:
         d = permutation_distance_deg(np.asarray(R))
-        refused = any("rot" in k.lower() for k in (cal.get("refused") or {}))
+        refused = any(_is_rotation(k) for k in (rot.get("refused") or {}))
+        how = " ".join(r.get("rotation_args") or []) or "the calibration above"
         lines.append(
-            f"- {r['name']}: rotation {d:.2f} deg from a signed axis permutation"
-            f"{' (refinement refused)' if refused else ''}: "
+            f"- {r['name']}: rotation estimated ({how}) {d:.2f} deg from a signed axis "
+            f"permutation{' (refinement refused)' if refused else ''}: "
             f"**{'met' if d <= 2.0 or refused else 'missed'}** (goal <= 2 deg or refused)"
         )
     return lines

@@ -52,6 +52,9 @@ def override_args(cal: Calibration) -> list[str]:
         args.append(f"row_delay_s={cal.line_delay_s:.9g}")
     if cal.readout_direction is not None and cal.readout_direction != "top_to_bottom":
         args.append(f"readout_direction={cal.readout_direction}")
+    if cal.rotation_estimated:  # the rotation found (a 3 x 3 T_cam_imu=, the lever arm 0)
+        rows = ",".join("[" + ",".join(f"{v:.9g}" for v in r) + "]" for r in cal.R_cam_imu)
+        args.append(f"T_cam_imu=[{rows}]")
     return args
 
 

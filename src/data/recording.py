@@ -22,6 +22,7 @@ from src.data.readers.options import (
     input_options,
     reader_options,
 )
+from src.formats.description import ESTIMATE
 from src.formats.recording import Recording, RecordingError, parse_T_cam_imu
 
 log = logging.getLogger(__name__)
@@ -148,7 +149,11 @@ def _finish(rec: Recording, common: CommonOptions, opts: Any, require: bool) -> 
             f"({readout_time_s(stated, cam.resolution[1]) * 1e3:.3f} ms)"
         )
     estimate = rec.estimate
-    if common.T_cam_imu is not None:
+    if common.T_cam_imu == ESTIMATE:  # as a description file's `T_cam_imu: estimate`
+        cam = replace(cam, T_cam_imu=None)
+        estimate = (*(e for e in estimate if e != "T_cam_imu"), "T_cam_imu")
+        rec.info["T_cam_imu"] = "T_cam_imu=estimate override"
+    elif common.T_cam_imu is not None:
         cam = replace(cam, T_cam_imu=parse_T_cam_imu(common.T_cam_imu))
         rec.info["T_cam_imu"] = "T_cam_imu= override"
     if cam.row_delay_s is not None:

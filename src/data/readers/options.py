@@ -47,7 +47,9 @@ class CommonOptions:
             replacing the calibration's.
         timeshift_cam_imu: Kalibr's camera-IMU offset (s, ``t_imu = t_cam + shift``).
         readout_direction: ``top_to_bottom`` | ``bottom_to_top``.
-        T_cam_imu: a 4 x 4 (or 3 x 3) camera-IMU transform replacing the calibration's.
+        T_cam_imu: a 4 x 4 (or 3 x 3) camera-IMU transform replacing the calibration's, or
+            ``estimate``: the stated one dropped, left to ``python -m src.calibrate`` (as a
+            description file's ``T_cam_imu: estimate``).
     """
 
     format: str = "auto"
