@@ -12,7 +12,7 @@ defaults:
   - input_options
   - _self_
   - paths: default
-  - extras: default
+  - extras: quiet
   - hydra: default
   - optional local: default
 

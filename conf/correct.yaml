@@ -17,7 +17,7 @@ defaults:
   - input_options
   - _self_
   - paths: default
-  - extras: correct
+  - extras: quiet
   - hydra: default
   - optional local: default
 

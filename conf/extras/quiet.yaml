@@ -1,4 +1,5 @@
-# The extras of python -m src.correct (src/utils/utils.py:extras): a console a person reads.
+# The extras of the user tools python -m src.correct and src.calibrate (src/utils/utils.py:extras):
+# a console a person reads.
 
 defaults:
   - default
