@@ -82,7 +82,7 @@ threads: 1
 progress: true
 
 # the simulated study (python -m src.calibrate study=true): docs/results/calibration.md / .csv
-# (src/inference/calibration_study.py); each case's recording, tracks and true-timing EPE are kept
+# (src/studies/calibration_study.py); each case's recording, tracks and true-timing EPE are kept
 # in work_dir (a rerun re-estimates from them)
 study: false
 study_cfg:

@@ -28,9 +28,9 @@ store_input_config()  # the input keys shared with src.correct (conf/calibrate.y
 def calibrate(cfg: DictConfig) -> dict[str, Any]:
     """Run the calibration ``cfg`` (the composed ``calibrate.yaml``) describes; returns the
     content of ``calibration.json`` (``study=true``: the simulated study's rows and goals,
-    ``src.inference.calibration_study``)."""
+    ``src.studies.calibration_study``)."""
     if cfg.get("study"):
-        from src.inference.calibration_study import command_line, run_study
+        from src.studies.calibration_study import command_line, run_study
 
         return run_study(cfg.study_cfg, command_line())
     from src.calibration.run import run_calibrate

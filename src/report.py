@@ -3,10 +3,10 @@
 The command line only: the ablation table (a multirun folder), the data-verification table
 (``--verify``, with ``--eval`` / ``--odometry``), the simulated Table 2 (``--table2``, with
 ``--curve`` / ``--realistic``) and its realistic-IMU row with the timing estimated from the
-recording (``--estimated-timing``) are made by :mod:`src.evaluation.report`, whose docstring says
+recording (``--estimated-timing``) are made by :mod:`src.studies.report`, whose docstring says
 what each holds; the tables beyond gyro integration (``--beyond-gyro``, ``--error-budget``,
 ``--image-only``: ``beyond_gyro.md/csv``, ``error_budget.md/csv``, ``image_only.md/csv/png``) by
-:mod:`src.evaluation.beyond_gyro`, which also evaluates the sweeps' checkpoints (the RsDepthNet
+:mod:`src.studies.beyond_gyro`, which also evaluates the sweeps' checkpoints (the RsDepthNet
 column, fresh sequences, the error budget). Everything else is read from files; nothing is
 recomputed.
 """
@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from src.evaluation.labels import ReportError
-from src.evaluation.report import find_jobs, write_estimated_timing, write_report, write_table2
+from src.studies.report import find_jobs, write_estimated_timing, write_report, write_table2
 from src.utils.cli import closest
 from src.utils.errors import UserError, report_user_errors
 
@@ -103,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
             print(f"{name}: {path}")
         return written
     if args.beyond_gyro or args.error_budget or args.image_only:
-        from src.evaluation import beyond_gyro as bg
+        from src.studies import beyond_gyro as bg
 
         if args.multirun is None:
             raise ReportError("--beyond-gyro / --error-budget / --image-only need a sweep folder")

@@ -10,8 +10,8 @@ import pytest
 import yaml
 
 from src.evaluation.labels import ReportError, method_label
-from src.evaluation.report import verification_table
 from src.report import main
+from src.studies.report import verification_table
 from tests.tiny_runs import job_dirs
 
 POSE = "src.models.pose_module.RsPoseLitModule"
@@ -75,7 +75,7 @@ def test_ablation_table_from_multirun(multirun: Path, capsys):
     csv = (multirun / "ablation.csv").read_text().splitlines()
     assert csv[0] == "seq,metric,input,SMARSC,None,Acc.,Gyr.,Full"
     assert csv[1] == "02,epe,5.738,2.599,2.327,2.939,0.977,0.939"
-    from src.evaluation.report import ablation_table, find_jobs
+    from src.studies.report import ablation_table, find_jobs
 
     t = ablation_table(find_jobs(multirun))
     assert t["epe_std"]["Full"][7] == pytest.approx(0.004 / 2**0.5)  # |0.746 - 0.750| / sqrt(2)
@@ -105,7 +105,7 @@ def test_report_errors_name_the_folder(tmp_path: Path):
         main([str(tmp_path / "nope")])
     assert err.value.code == 2
     (tmp_path / "empty").mkdir()
-    from src.evaluation.report import find_jobs
+    from src.studies.report import find_jobs
 
     with pytest.raises(ReportError, match="no finished job"):
         find_jobs(tmp_path / "empty")
@@ -193,7 +193,7 @@ def test_table2_from_a_real_two_job_sweep(tiny_multirun, tmp_path):
 def test_table2_refuses_a_folder_that_is_not_a_training_sweep(multirun, tmp_path):
     # a job without a seed in its config is not a Table 2 job
     with pytest.raises(ReportError, match=r"the job has no seed"):
-        from src.evaluation.report import write_table2
+        from src.studies.report import write_table2
 
         write_table2(multirun, tmp_path)
 
@@ -236,7 +236,7 @@ def _table2_job(root: Path, num: int, sensors: str, seed: int, epe: float, frame
 
 
 def test_table2_curve_and_findings(tmp_path):
-    from src.evaluation.report import write_table2
+    from src.studies.report import write_table2
 
     main_sweep, curve = tmp_path / "main", tmp_path / "curve"
     _table2_job(main_sweep, 0, "none", 1, 2.0, 300)
@@ -335,7 +335,7 @@ def test_dashboard_compares_the_runs(multirun: Path):
     # curves of job 3 (two epochs from its CSV log); the others are named as having none
     assert page.count("data:image/png;base64,") == 2
     assert "No CSV log (logger=csv) in: 0, 1, 2, 4, 5." in page
-    from src.evaluation.dashboard import epoch_curves
+    from src.studies.dashboard import epoch_curves
 
     assert epoch_curves(multirun / "3") == {
         "train/loss": [(0, 0.9), (1, 0.7)],

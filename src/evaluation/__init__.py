@@ -7,8 +7,11 @@ pipeline, checkpoint loading, WHU-style generalisation and figures.
 - ``checkpoints``: the one checkpoint reader (weights only) and a LightningModule rebuilt from
   its model spec (or its run's saved config).
 - ``runner``: ``python -m src.eval`` (tables, images, odometry check, DSO export).
-- ``whu`` / ``generalization``: WHU-style sequences in the processed layout; paper §4.4.
+- ``generalization``: WHU-style sequences in the processed layout, paper §4.4 (``src.eval``
+  with ``whu``).
 - ``figures``: ablation bar chart, Fig. 8 edge overlays.
-- ``report``: the paper tables of finished runs (ablation, Table 1, simulated Table 2), the
-  library of ``python -m src.report``.
+- ``labels``: run labels (method, sensors) shared by the checkpoints and the studies.
+
+The paper tables of finished runs and the other results writers are studies, above this
+package: ``src/studies/``.
 """

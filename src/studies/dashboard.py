@@ -1,7 +1,7 @@
 """A sweep's runs side by side on one static HTML page (``dashboard.html``), no server needed.
 
 ``python -m src.report <multirun folder>`` writes it beside ``ablation.md``
-(:func:`src.evaluation.report.write_report`); open it in any browser, copy it anywhere (the
+(:func:`src.studies.report.write_report`); open it in any browser, copy it anywhere (the
 figures are embedded as PNG data). It holds:
 
 - one row per job: its folder, column of the ablation table, the overrides that differ between
@@ -107,8 +107,8 @@ def write_dashboard(
 
     Args:
         folder: the multirun folder (named in the page).
-        jobs: its jobs (:class:`src.evaluation.report.Job`, as :func:`find_jobs` returns them).
-        ablation: their ablation table (:func:`src.evaluation.report.ablation_table`).
+        jobs: its jobs (:class:`src.studies.report.Job`, as :func:`find_jobs` returns them).
+        ablation: their ablation table (:func:`src.studies.report.ablation_table`).
         chart: the ablation bar chart PNG (embedded).
         out: output folder.
     """

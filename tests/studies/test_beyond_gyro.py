@@ -16,12 +16,12 @@ import yaml
 from omegaconf import OmegaConf
 
 from src.data.prepare import prepare_dataset
-from src.evaluation.beyond_gyro import BEYOND_COLUMNS, write_beyond_gyro
 from src.evaluation.checkpoints import save_checkpoint
 from src.evaluation.labels import ReportError
-from src.evaluation.report import find_jobs
 from src.report import main
 from src.sim import record_dataset
+from src.studies.beyond_gyro import BEYOND_COLUMNS, write_beyond_gyro
+from src.studies.report import find_jobs
 from tests.conftest import compose_config
 
 

@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from src.data.datamodules import ProcessedDataModule
-from src.evaluation.error_budget import BUDGET_ROWS, BudgetError, score_budget, sim_signals
 from src.geometry.imu import gyro_row_rotations
+from src.studies.error_budget import BUDGET_ROWS, BudgetError, score_budget, sim_signals
 from tests.evaluation.sim_data import NOISE_FREE_IMU, simulated_sequence
 
 

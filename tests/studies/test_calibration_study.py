@@ -1,4 +1,4 @@
-"""The calibration study's real-clip section (``src.inference.calibration_study``) on a simulated
+"""The calibration study's real-clip section (``src.studies.calibration_study``) on a simulated
 video + .gcsv standing in for the real clip: the offset per window, the readout or its refusal,
 and the quality without truth with the stated and the estimated timing, read back on a rerun."""
 
@@ -9,8 +9,8 @@ import re
 from omegaconf import OmegaConf
 
 from src.calibration.run import calib_options
-from src.inference.calibration_study import _real_clip
 from src.sim import record_dataset
+from src.studies.calibration_study import _real_clip
 
 
 def test_real_clip_section_reports_offsets_and_quality(tmp_path):

@@ -8,7 +8,7 @@ parses the command line and calls :func:`write_report` / :func:`write_table2`).
   per test sequence (keys ``test/seqNN/epe``, ``test/seqNN/ratio``, ``test/seqNN/epe_input``),
   and the input EPE as its own column. Jobs of the same column (e.g. seeds) are averaged.
   Written as ``ablation.md``, ``ablation.csv`` and ``ablation.png`` (bar chart of the EPE), and
-  ``dashboard.html``: the jobs side by side on one static page (:mod:`src.evaluation.dashboard`).
+  ``dashboard.html``: the jobs side by side on one static page (:mod:`src.studies.dashboard`).
 - **Data-verification table** (paper Table 1), with ``--verify <verify report JSON>`` (written by
   ``python -m src.prepare verify=true`` as ``verify_report.json`` in the processed folder): EPE
   of RS (input), GS1 (0 by definition), constant velocity and the prediction (``--eval <eval run
@@ -44,10 +44,10 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from src.evaluation.dashboard import write_dashboard
 from src.evaluation.figures import bar_chart
 from src.evaluation.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, method_label, read_yaml
 from src.evaluation.metrics import table2_layout
+from src.studies.dashboard import write_dashboard
 from src.utils.io import save_text_atomic
 from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table
 from src.utils.utils import code_version

@@ -9,7 +9,7 @@
   parts are measured here by evaluating each job's ``checkpoints/best.ckpt``
   (:func:`evaluate_pose_job`), which first reproduces the job's logged test EPE (a mismatch is an
   error: the evaluation would not be the job's).
-- **Error budget** (``error_budget.md/.csv``): :mod:`src.evaluation.error_budget` on the test
+- **Error budget** (``error_budget.md/.csv``): :mod:`src.studies.error_budget` on the test
   sequences of a sweep's RsDepthNet job, with its depth as the second column.
 - **Image only** (``image_only.md/.csv/.png``): None and SMARSC on a setting with strong single-
   image cues, with the evidence of whether they can fit their training frames at all (training-set
@@ -36,13 +36,13 @@ from omegaconf import OmegaConf
 
 from src.data.tumrs import find_sequences
 from src.evaluation.checkpoints import load_checkpoint_model
-from src.evaluation.error_budget import BUDGET_ROWS, score_budget, sim_signals
 from src.evaluation.labels import ReportError
-from src.evaluation.report import mean_std, plus_minus
 from src.formats.processed import POSE_SCALE
 from src.geometry import rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
 from src.models.metrics import RsCorrectionMetrics
+from src.studies.error_budget import BUDGET_ROWS, score_budget, sim_signals
+from src.studies.report import mean_std, plus_minus
 from src.utils.io import atomic_path, save_text_atomic
 from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table
 from src.utils.utils import code_version
@@ -783,7 +783,7 @@ def write_error_budget(
         command,
         [
             "Where gyro integration's EPE on the simulated Table 2 test sequences comes from",
-            "(`src/evaluation/error_budget.py`): each row replaces one source of error by the",
+            "(`src/studies/error_budget.py`): each row replaces one source of error by the",
             "simulator's truth. EPE in pixels at 160 x 128, scored like Table 2 (the mean over a",
             "sequence's frames of each frame's mean end-point error against the processed",
             "ground-truth flow). *True depth*: the processed ground-truth depth (the pixels with",
