@@ -21,6 +21,27 @@ def test_import_layers_contract_is_kept():
     assert " 0 broken" in res.stdout
 
 
+USER_PACKAGES = ("inference", "calibration", "data", "models", "geometry", "formats")
+
+
+def test_studies_sit_above_every_package_a_user_imports():
+    """The results writers (``src/studies/``) are research: the layer contract keeps them above
+    the packages a user imports, so none of those can import a study (docs/architecture.md)."""
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    (layers,) = [c["layers"] for c in config["contracts"] if c["type"] == "layers"]
+
+    def level(package: str) -> int:
+        found = [i for i, layer in enumerate(layers) if re.search(rf"\bsrc\.{package}\b", layer)]
+        assert len(found) == 1, f"src.{package} is in {len(found)} layers"
+        return found[0]
+
+    assert all(level("studies") < level(p) for p in USER_PACKAGES)
+    assert level("studies") == level("benchmarks")  # siblings: neither imports the other
+    assert (ROOT / "src" / "studies" / "__init__.py").is_file()
+
+
 def cited_docs_paths() -> dict[str, list[str]]:
     """``docs/...`` path -> the files (and lines) citing it, in src/, tests/, conf/, README and
     the user guide (docs/guide/)."""
