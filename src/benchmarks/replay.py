@@ -74,8 +74,11 @@ def _source(name: str, src: Any, cfg: DictConfig, work: Path) -> dict[str, Any]:
         out = base / f"correct_{t}"
         cmds[f"correct_{t}"] = run_command(
             "src.correct",
+            # check=off: the stated timing is wrong on purpose (the plausibility check names
+            # the offset and refuses it; here its EPE against the truth is the measurement)
             [f"input={seq}", f"out_dir={out}", "method=gyro", "score=true", "timing=stated",
-             "progress=false", f"hydra.run.dir={base / ('h_' + t)}", *timing_args[t]],
+             "check=off", "progress=false", f"hydra.run.dir={base / ('h_' + t)}",
+             *timing_args[t]],
             base / f"correct_{t}.log", name,
         )  # fmt: skip
         scores[t] = summary_of(out)["score"]
