@@ -33,6 +33,10 @@ references: [gyro, oracle]
 seqs: null
 # the IMU setting the pose checkpoint must have (none | acc | gyr | full); null = no check
 sensors: null
+# an IMU-window pose checkpoint (ImuWindowPoseNet, conf/model/imu_window.yaml) reads the IMU
+# around each frame from the raw recordings the test sequences were processed from: the folder of
+# their dataset-seqN folders; null = data.imu_window.raw_dir, else the simulated data's raw_dir
+raw_dir: null
 batch_size: 8
 # torch device of the networks, the projection and the correction
 device: cpu

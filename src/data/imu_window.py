@@ -45,6 +45,7 @@ __all__ = [
     "imu_windows",
     "sequence_imu_windows",
     "window_offsets",
+    "window_samples",
 ]
 
 WINDOW_CHANNELS = ("gx", "gy", "gz", "ax", "ay", "az", "valid")
@@ -79,6 +80,35 @@ def check_window_options(options: Mapping[str, Any]) -> dict[str, Any]:
     out = {"past_s": 0.5, "future_s": 0.5, "rate_hz": 200.0, "raw_dir": None, **opts}
     window_offsets(out["past_s"], out["future_s"], out["rate_hz"])  # checks the numbers
     return out
+
+
+def window_samples(
+    imu_s: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    R_cam_imu: np.ndarray,
+    start_s: np.ndarray,
+    offsets: np.ndarray,
+) -> np.ndarray:
+    """The IMU window of each frame: the one construction of training (:func:`sequence_imu_windows`)
+    and serving (``src.correct``, ``src.inference.stream``).
+
+    Args:
+        imu_s: ``(M,)`` increasing IMU sample times (seconds, the clock of ``start_s``).
+        gyro, acc: ``(M, 3)`` rad/s and m/s^2 in the IMU frame.
+        R_cam_imu: ``(3, 3)`` rotates IMU-frame vectors into the camera frame of the rows.
+        start_s: ``(n,)`` time of each frame's first row (the row the poses are relative to).
+        offsets: ``(K,)`` seconds relative to it (:func:`window_offsets`).
+
+    Returns:
+        ``(n, K, 7)`` float64: the IMU interpolated linearly at ``start_s + offsets`` and rotated
+        (:func:`src.data.prepare.row_imu.row_imu`), ``valid`` = 1 where the time lies inside the
+        samples (else 0, the nearest sample's value held).
+    """
+    times = np.asarray(start_s, dtype=np.float64)[:, None] + np.asarray(offsets, np.float64)[None]
+    inside = (times >= imu_s[0]) & (times <= imu_s[-1])
+    values = row_imu(imu_s, gyro, acc, R_cam_imu, np.clip(times, imu_s[0], imu_s[-1]))
+    return np.concatenate([values, inside[..., None].astype(np.float64)], axis=-1)
 
 
 def _prepare_settings(seq: ProcessedSequence) -> dict[str, Any]:
@@ -133,24 +163,17 @@ def sequence_imu_windows(
     ref = int(raw.frame_ns[0])
     imu_s = (raw.imu_ns - ref) * 1e-9  # as the processing times its rows (prepare/pipeline.py)
     start = (raw.frame_ns[frames] - ref) * 1e-9
-    times = start[:, None] + np.asarray(offsets, dtype=np.float64)[None, :]
-    inside = (times >= imu_s[0]) & (times <= imu_s[-1])
-    values = row_imu(
-        imu_s,
-        raw.gyro,
-        raw.acc,
-        cam1rect_from_imu(rect, raw.calib),
-        np.clip(times, *imu_s[[0, -1]]),
+    out = window_samples(
+        imu_s, raw.gyro, raw.acc, cam1rect_from_imu(rect, raw.calib), start, offsets
     )
     zero = int(np.argmin(np.abs(offsets)))
     if abs(float(offsets[zero])) < 1e-12:
-        diff = float(np.max(np.abs(values[:, zero] - seq.row_imu[:, 0])))
+        diff = float(np.max(np.abs(out[:, zero, :6] - seq.row_imu[:, 0])))
         if not diff <= _MATCH_TOL:
             raise ImuWindowError(
                 f"{raw_seq_dir}: its IMU at the frames' first rows differs from {seq.root}'s row "
                 f"IMU by up to {diff:.3g} (not the recording it was processed from?)"
             )
-    out = np.concatenate([values, inside[..., None].astype(np.float64)], axis=-1)
     return out.astype(np.float32)
 
 

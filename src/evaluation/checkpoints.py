@@ -115,13 +115,15 @@ def run_dir_of(ckpt: Path) -> Path:
     )
 
 
-def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
+def safe_load_checkpoint(ckpt: Path, arg: str | None = None) -> dict[str, Any]:
     """``torch.load(weights_only=True)``, allowing OmegaConf containers in the hyper-parameters
     (a LightningModule that saves Hydra's DictConfig / ListConfig arguments as they are); the
-    tensors are memory-mapped (a resumable ``last.ckpt`` is read without copying it).
+    tensors are memory-mapped (a resumable ``last.ckpt`` is read without copying it). ``arg``:
+    the setting the file came from (``pose_ckpt``), for messages.
 
     Raises:
-        CheckpointError: an object outside the allow-list, a corrupt file, no ``state_dict``.
+        CheckpointError: an object outside the allow-list, a truncated or corrupt file, no
+            ``state_dict``.
     """
     from collections import defaultdict
 
@@ -135,11 +137,20 @@ def safe_load_checkpoint(ckpt: Path) -> dict[str, Any]:
         with torch.serialization.safe_globals(safe):
             data = torch.load(ckpt, map_location="cpu", weights_only=True, mmap=True)
     except Exception as err:  # unpickling refusals and corrupt files
+        name = f"{arg}={ckpt}" if arg else str(ckpt)
+        text = str(err).split(". This is an internal miniz error")[0]
+        if "zip archive" in text or "central directory" in text:  # its end is missing
+            size = ckpt.stat().st_size if ckpt.is_file() else 0
+            raise CheckpointError(
+                f"{name}: truncated or damaged ({size} bytes, not a complete checkpoint file: "
+                f"{text}); copy it again or re-save it from its training run"
+            ) from err
         raise CheckpointError(
-            f"{ckpt}: cannot be read as a weights-only checkpoint ({err})"
+            f"{name}: cannot be read as a weights-only checkpoint ({text})"
         ) from err
     if not isinstance(data, dict) or "state_dict" not in data:
-        raise CheckpointError(f"{ckpt}: not a Lightning checkpoint (no state_dict)")
+        name = f"{arg}={ckpt}" if arg else str(ckpt)
+        raise CheckpointError(f"{name}: not a Lightning checkpoint (no state_dict)")
     return data
 
 
@@ -194,7 +205,7 @@ def read_checkpoint(ckpt: str | Path, arg: str = "ckpt") -> CheckpointFile:
     ckpt = Path(ckpt).expanduser()
     if not ckpt.is_file():
         raise InputNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")
-    data = safe_load_checkpoint(ckpt)
+    data = safe_load_checkpoint(ckpt, arg)
     spec = (data.get("hyper_parameters") or {}).get(SPEC_KEY)
     run_dir = cfg = cfg_path = None
     if spec is not None:

@@ -43,6 +43,7 @@ from src.evaluation.runner import (
     fps_metrics,
     load_models,
     method_labels,
+    window_models,
 )
 from src.formats.processed import check_size
 from src.utils.io import save_text_atomic
@@ -141,6 +142,13 @@ def run_generalization(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any
     references = [str(r) for r in cfg.references if r in REFERENCES]
     if cfg.depth == "gt" and "oracle" in references:
         references.remove("oracle")
+    if window_models(pose):
+        names = ", ".join(f"{k} ({pose[k].ckpt})" for k in window_models(pose))
+        raise EvalError(
+            f"{names}: an ImuWindowPoseNet reads the IMU around each frame, which the WHU "
+            "conversion does not keep; evaluate it with python -m src.eval on processed TUM-RS "
+            "sequences (raw_dir=...) or correct the recording with python -m src.correct"
+        )
     labels = method_labels(pose, str(cfg.depth))
     metrics: dict[str, float] = {}
     md = [

@@ -124,6 +124,7 @@ def evaluate_sequence(
     row_dt: float | None = None,
     cache_dir: str | Path | None = None,
     progress: bool = True,
+    imu_windows: Mapping[str, np.ndarray] | None = None,
 ) -> SequenceRun:
     """Run the pipeline on every frame of one processed sequence.
 
@@ -141,11 +142,14 @@ def evaluate_sequence(
             sequence's own (``ProcessedSequence.row_delay_s``).
         cache_dir: where the sequence's pack files go (default beside the data).
         progress: show a progress bar.
+        imu_windows: pose method name -> its ``(n, K, 7)`` IMU window of every frame of ``seq``
+            (an ImuWindowPoseNet's, ``src.data.imu_window.sequence_imu_windows``).
 
     Returns:
         The :class:`SequenceRun`.
     """
     pose_models = dict(pose_models or {})
+    windows = dict(imu_windows or {})
     unknown = sorted(set(references) - set(REFERENCES))
     if unknown:
         raise UserError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
@@ -190,8 +194,11 @@ def evaluate_sequence(
             flows: dict[str, torch.Tensor] = {}
             for name, pm in pose_models.items():
                 imu = select_imu(batch["imu"].to(dev), pm.sensors)
+                extra = {}
+                if name in windows:  # the IMU around each frame (ImuWindowPoseNet)
+                    extra["imu_window"] = torch.from_numpy(windows[name][frames]).to(dev)
                 with timer(f"{name}/pose_net", B):
-                    pred = pm.module(image, imu, torch.full((B,), dt, device=dev))
+                    pred = pm.module(image, imu, torch.full((B,), dt, device=dev), **extra)
                 with timer(f"{name}/projection", B):
                     flows[name] = rs_to_gs_flow(depth_used, pred / POSE_SCALE, k, lut)
             if "gyro" in references:

@@ -27,7 +27,7 @@ import cv2
 import hydra
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from src.correction.inverse_warp import correct_image
 from src.data.processed import ProcessedSequence
@@ -146,11 +146,49 @@ def check_imu(pose: Mapping[str, LoadedModel], seqs: Iterable[ProcessedSequence]
                 )
 
 
+def window_models(pose: Mapping[str, LoadedModel]) -> dict[str, dict[str, float]]:
+    """The pose models that read the IMU around each frame (ImuWindowPoseNet) and their window
+    (``past_s``, ``future_s``, ``rate_hz``, ``src.models.export.imu_window_of``)."""
+    from src.models.export import imu_window_of
+
+    return {k: w for k, m in pose.items() if (w := imu_window_of(m.net_args)) is not None}
+
+
+def sequence_windows(
+    cfg: DictConfig, pose: Mapping[str, LoadedModel], seqs: Mapping[int, ProcessedSequence]
+) -> dict[int, dict[str, np.ndarray]]:
+    """Per test sequence, the IMU window of every frame for each IMU-window pose model, cut from
+    the raw recording the sequence was processed from (``raw_dir``, else
+    ``data.imu_window.raw_dir``, else the simulated data module's raw folder), by the function
+    training uses (``src.data.imu_window.imu_windows``)."""
+    wanted = window_models(pose)
+    if not wanted:
+        return {s: {} for s in seqs}
+    from src.data.imu_window import imu_windows
+
+    raw = cfg.get("raw_dir") or OmegaConf.select(cfg, "data.imu_window.raw_dir", default=None)
+    if not raw:
+        raw = getattr(hydra.utils.instantiate(cfg.data), "default_raw_dir", None)
+    if not raw:
+        names = ", ".join(f"{k} ({pose[k].ckpt})" for k in wanted)
+        raise EvalError(
+            f"{names} read(s) the IMU around each frame, cut from the raw recordings the test "
+            "sequences were processed from: give raw_dir=<folder of the dataset-seqN folders>"
+        )
+    out: dict[int, dict[str, np.ndarray]] = {s: {} for s in seqs}
+    for name, window in wanted.items():
+        for s, arr in imu_windows(seqs, raw, window).items():
+            out[s][name] = arr
+    return out
+
+
 def method_labels(pose: Mapping[str, LoadedModel], depth: str) -> dict[str, str]:
     """Column header of every method (pose models by their network and IMU setting)."""
     labels = {}
     for name, m in pose.items():
-        net = "SMARSC" if m.label == "SMARSC" else f"RsPoseNet ({m.label})"
+        net = {"SMARSC": "SMARSC", "IMU window": "ImuWindowPoseNet"}.get(
+            m.label, f"RsPoseNet ({m.label})"
+        )
         labels[name] = net if name == "model" else f"{name}: {net}"
     labels.update(REFERENCE_LABELS)
     if depth == "gt":
@@ -280,6 +318,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     size = (first.width, first.height)
     pose, depth = load_models(cfg, size, device)
     check_imu(pose, seqs.values())
+    windows = sequence_windows(cfg, pose, seqs)
     references = [str(r) for r in cfg.references]
     if cfg.depth == "gt" and "oracle" in references:
         log.info(
@@ -304,6 +343,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
             save_images=str(cfg.save_images),
             row_dt=cfg.get("row_dt"),
             cache_dir=cfg.data.get("cache_dir"),
+            imu_windows=windows[s],
         )
         runs.append(run)
         timer.merge(run.timer)

@@ -161,12 +161,15 @@ class RsCamera:
 @dataclass(frozen=True)
 class ImuSamples:
     """IMU samples on the IMU's clock: ``ns (M,)`` int64, ``gyro``/``acc`` ``(M, 3)`` float64
-    (rad/s, m/s^2, IMU frame); ``source`` is the file."""
+    (rad/s, m/s^2, IMU frame); ``source`` is the file. ``has_accelerometer`` is False when the
+    recording has a gyroscope only (``acc`` then holds zeros: a video's telemetry or a description
+    file without one); a model that reads the accelerometer refuses it."""
 
     ns: np.ndarray
     gyro: np.ndarray
     acc: np.ndarray
     source: Path
+    has_accelerometer: bool = True
 
 
 @dataclass(frozen=True)

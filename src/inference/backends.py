@@ -19,13 +19,16 @@ import torch
 
 from src.evaluation.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS
-from src.models.export import read_onnx_meta, read_torchscript, uses_gyro_prior
+from src.models.export import imu_window_of, read_onnx_meta, read_torchscript, uses_gyro_prior
 
 __all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
 
 BACKENDS = ("torch", "onnx", "torchscript")
 _SUFFIX = {".ckpt": "torch", ".onnx": "onnx", ".pt": "torchscript", ".ts": "torchscript"}
-_KIND_NAMES = {"pose": "a pose network (RsPoseNet or VelocityNet)", "depth": "an RsDepthNet"}
+_KIND_NAMES = {
+    "pose": "a pose network (RsPoseNet, VelocityNet or ImuWindowPoseNet)",
+    "depth": "a depth network (RsDepthNet or FastDepthNet)",
+}
 
 
 def backend_of(path: Path, backend: str) -> str:
@@ -56,6 +59,8 @@ class Network:
         label: the method's name (``Full``, ``SMARSC``, ``RsDepthNet``...).
         gyro_prior: the pose network takes ``row_dt``.
         autocast: the torch backend's autocast dtype (``bf16`` / ``fp16``) or None.
+        imu_window: the IMU window the pose network takes (``past_s``, ``future_s``,
+            ``rate_hz``: an ImuWindowPoseNet, ``src.models.export.imu_window_of``), or None.
     """
 
     kind: str
@@ -67,6 +72,7 @@ class Network:
     label: str
     gyro_prior: bool = False
     autocast: str | None = None
+    imu_window: dict[str, float] | None = None
     _run: Any = field(default=None, repr=False)
 
     @property
@@ -74,14 +80,27 @@ class Network:
         """A VelocityNet (the SMARSC baseline)."""
         return "VelocityNet" in str(self.net_args.get("_target_", ""))
 
+    @property
+    def window_offsets(self) -> np.ndarray | None:
+        """``(K,)`` seconds of the IMU window's samples relative to the frame's first row
+        (``src.data.imu_window.window_offsets``), or None (no window)."""
+        if self.imu_window is None:
+            return None
+        from src.data.imu_window import window_offsets
+
+        w = self.imu_window
+        return window_offsets(w["past_s"], w["future_s"], w["rate_hz"])
+
     def __call__(
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
         row_dt: torch.Tensor | None = None,
+        imu_window: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``image (B, 1, H, W)`` in [0, 1] (and ``imu (B, H, 6)`` rotated into the camera,
-        ``row_dt (B,)``) -> poses ``(B, H, 6)`` (m, rad) or depth ``(B, H, W)`` (m), float32."""
+        ``row_dt (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network) -> poses
+        ``(B, H, 6)`` (m, rad) or depth ``(B, H, W)`` (m), float32."""
         inputs = {"image": image.float()}
         if self.kind == "pose":
             channels = list(SENSOR_CHANNELS[self.sensors])
@@ -89,10 +108,14 @@ class Network:
                 if imu is None:
                     raise ValueError(f"{self.path}: sensors={self.sensors!r} needs the row IMU")
                 inputs["imu"] = imu[..., channels].float()
-            if self.gyro_prior:
+            if self.gyro_prior or self.imu_window is not None:
                 if row_dt is None:
-                    raise ValueError(f"{self.path}: a gyro-prior network needs row_dt")
+                    raise ValueError(f"{self.path}: this network needs row_dt")
                 inputs["row_dt"] = row_dt.float()
+            if self.imu_window is not None:
+                if imu_window is None:
+                    raise ValueError(f"{self.path}: an IMU-window network needs imu_window")
+                inputs["imu_window"] = imu_window.float()
         out = self._run(inputs).float()
         return out / POSE_SCALE if self.kind == "pose" else out
 
@@ -179,6 +202,7 @@ def torch_network(
         label=loaded.label,
         gyro_prior=uses_gyro_prior(net_args),
         autocast=autocast,
+        imu_window=imu_window_of(net_args) if loaded.kind == "pose" else None,
         _run=_torch_runner(loaded.module, dev, autocast),
     )
 
@@ -239,5 +263,6 @@ def load_network(
         net_args=dict(meta.get("net") or {}),
         label=str(meta.get("label", kind)),
         gyro_prior=uses_gyro_prior(meta.get("net")),
+        imu_window=imu_window_of(meta.get("net")) if kind == "pose" else None,
         _run=run,
     )

@@ -341,6 +341,14 @@ def _correct_opened(
             raise CorrectError(
                 f"pose_ckpt={pose.path} is a VelocityNet (SMARSC) checkpoint: use method=smarsc"
             )
+        if pose.imu_window is not None:
+            w = pose.imu_window
+            log.info(
+                f"pose_ckpt: the IMU window of {w['past_s']:g} s before to {w['future_s']:g} s "
+                f"after each frame's first row at {w['rate_hz']:g} Hz ("
+                + ("causal: no IMU after the frame" if w["future_s"] == 0 else "offline")
+                + "); frames the IMU does not cover for it are skipped"
+            )
     # refused before out_dir exists: what the method needs, then the gyro's plausibility
     reads_imu = check_inputs(rec, opts, pose, depth)
     if reads_imu:
@@ -523,6 +531,7 @@ class _Run:
             },
             "backend": pose.backend if pose else None,
             "labels": {"pose": pose.label, "depth": depth.label} if pose else None,
+            "imu_window": _window_info(pose),
             "device": opts.device,
             "threads": self.info.get("threads"),
             "channels": 3 if self.colour else 1,
@@ -595,6 +604,14 @@ class _Run:
         else:
             log.info(line)
         return summary
+
+
+def _window_info(pose: Network | None) -> dict[str, Any] | None:
+    """The pose network's IMU window for ``summary.json`` (None: it reads none)."""
+    if pose is None or pose.imu_window is None:
+        return None
+    w = dict(pose.imu_window)
+    return {**w, "samples": len(pose.window_offsets), "causal": w["future_s"] == 0.0}
 
 
 def _offset_source(cfg: DictConfig, rec: Recording, timing_info: dict[str, Any]) -> str:

@@ -7,10 +7,17 @@ Per frame: read the raw RS image, resample it to the output pinhole camera
   the row times and correct by inverse mapping, one remap of the raw image per frame with the
   undistortion folded in (``src.inference.gyro_remap``): no network, no depth, no forward flow
   (computed only for callbacks that score it, ``need_all``);
-- ``network`` / ``smarsc``: RsDepthNet's depth and RsPoseNet's (or VelocityNet's) row poses, fed
-  with the recording's own IMU at the row times, projected to the reference row
-  (``src.geometry.rs_to_gs_flow``), and the forward flow turned into the corrected image
-  (``src.correction.correct_image``).
+- ``network`` / ``smarsc``: the depth network's depth (RsDepthNet or FastDepthNet) and the pose
+  network's row poses (RsPoseNet, VelocityNet or ImuWindowPoseNet), fed with the recording's own
+  IMU at the row times, projected to the reference row (``src.geometry.rs_to_gs_flow``), and the
+  forward flow turned into the corrected image (``src.correction.correct_image``). An
+  ImuWindowPoseNet also gets the IMU around each frame: its window (``past_s`` before to
+  ``future_s`` after the frame's first row at ``rate_hz``, from its checkpoint) cut from the
+  recording's IMU by the function training uses (``src.data.imu_window.window_samples``), in the
+  camera frame on the camera clock as the row IMU; a frame whose window the IMU does not cover is
+  skipped (cause ``imu_window``). The causal variant (``future_s=0``, conf/experiment/
+  beyond_gyro_imu_window_causal.yaml) needs no IMU after the frame: the last frames of a
+  recording, and a stream corrected as it arrives, keep theirs.
 
 The
 corrected image is what a global-shutter camera at the reference row's pose would see
@@ -49,6 +56,7 @@ import torch
 from tqdm import tqdm
 
 from src.correction import correct_image
+from src.data.imu_window import window_samples
 from src.data.prepare.images import ImageReadError
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import coverage_drops
@@ -149,12 +157,19 @@ class FramePlan:
 
 
 def frame_plan(
-    rec: Recording, undist: Undistortion, opts: CorrectOptions, needs_imu: bool
+    rec: Recording,
+    undist: Undistortion,
+    opts: CorrectOptions,
+    needs_imu: bool,
+    window: np.ndarray | None = None,
 ) -> FramePlan:
     """Capture time of raw row 0 of every frame, the corrected frames' stamps, and the frames
-    to skip (IMU does not cover the readout) with their reasons. A bottom-to-top camera
-    (``RsCamera.readout_direction``) reads its last row first: ``ref_row=first`` is then that
-    row (``src.formats.sensor.row_time_s``)."""
+    to skip with their reasons: the IMU does not cover the readout (cause ``imu``) or, for a
+    pose network that reads the IMU around the frame (``window``: its ``(K,)`` sample offsets
+    from the first row, :attr:`src.inference.backends.Network.window_offsets`), that window
+    (cause ``imu_window``; gaps longer than ``max_imu_gap_s`` count as not covered). A
+    bottom-to-top camera (``RsCamera.readout_direction``) reads its last row first:
+    ``ref_row=first`` is then that row (``src.formats.sensor.row_time_s``)."""
     cam = rec.camera
     stamp_row = opts.stamp_row or rec.stamp_row
     n = len(rec) if opts.max_frames is None else min(len(rec), int(opts.max_frames))
@@ -188,9 +203,19 @@ def frame_plan(
         imu_s = (rec.imu.ns - ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
         end = first + readout_time_s(undist.row_dt, h)
         reasons = coverage_drops(first, end, imu_s, opts.max_imu_gap_s, "IMU")
+    causes = ["imu" if r else None for r in reasons]
+    if window is not None and needs_imu:
+        lo, hi = float(window[0]), float(window[-1])
+        span = (
+            f"the pose network's IMU window ({lo:+.3f} .. {hi:+.3f} s around the frame's first row)"
+        )
+        more = coverage_drops(row0 + lo, row0 + hi, imu_s, opts.max_imu_gap_s, "IMU", span)
+        for i, r in enumerate(more):
+            if r and reasons[i] is None:
+                reasons[i], causes[i] = r, "imu_window"
     keep = np.array([r is None for r in reasons], dtype=bool)
     skipped = [
-        {"stamp_ns": int(rec.frame_ns[i]), "cause": "imu", "reason": r}
+        {"stamp_ns": int(rec.frame_ns[i]), "cause": causes[i], "reason": r}
         for i, r in enumerate(reasons)
         if r
     ]
@@ -298,12 +323,17 @@ def check_inputs(
     uses_nets = opts.method in ("network", "smarsc")
     if uses_nets and (pose is None or depth is None):
         raise CorrectError(f"method={opts.method} needs pose_ckpt=... and depth_ckpt=...")
-    needs_imu = opts.method == "gyro" or (uses_nets and (pose.sensors != "none" or pose.gyro_prior))
+    window = uses_nets and pose.imu_window is not None
+    needs_imu = opts.method == "gyro" or (
+        uses_nets and (pose.sensors != "none" or pose.gyro_prior or window)
+    )
     if needs_imu and rec.imu is None:
         what = "method=gyro" if opts.method == "gyro" else (
             f"pose_ckpt={pose.path} (sensors={pose.sensors!r})"
         )  # fmt: skip
         raise CorrectError(f"{rec.root}: {what} needs IMU samples, and the recording has none")
+    if window:
+        _check_accelerometer(rec, pose)
     btt = rec.camera.readout_direction == "bottom_to_top"
     if uses_nets and btt:
         raise CorrectError(
@@ -316,6 +346,26 @@ def check_inputs(
             "rotated into the camera (a Kalibr camchain-imucam.yaml has it)"
         )
     return needs_imu
+
+
+def _check_accelerometer(rec: Recording, pose: Network) -> None:
+    """An IMU-window network reads the accelerometer around the frame (its translation is the
+    dead-reckoned accelerometer): refuse a recording whose IMU has none, or only zeros."""
+    imu = rec.imu
+    what = None
+    if not imu.has_accelerometer:
+        what = "has a gyroscope only (no accelerometer)"
+    elif not np.any(imu.acc):
+        what = "has accelerometer values that are all zero"
+    elif not np.isfinite(imu.acc).all():
+        what = "has non-finite accelerometer values"
+    if what:
+        raise CorrectError(
+            f"{imu.source}: the recording's IMU {what}; pose_ckpt={pose.path} ({pose.label}, "
+            "ImuWindowPoseNet) estimates the translation from the accelerometer around each "
+            "frame: give a recording with one, or method=gyro (the rotation from the gyroscope "
+            "alone)"
+        )
 
 
 def correct_recording(
@@ -374,7 +424,8 @@ def correct_recording(
     if write_frames:
         (out / "frames").mkdir(parents=True, exist_ok=True)
     remove_stray_temps(out)
-    plan = frame_plan(rec, undist, opts, needs_imu)
+    window = pose.window_offsets if pose is not None and opts.method != "gyro" else None
+    plan = frame_plan(rec, undist, opts, needs_imu, window)
     state.plan = plan
     todo = np.nonzero(plan.keep)[0].tolist()
     paths = {i: frame_path(out, plan.out_ns[i]) for i in todo}
@@ -450,18 +501,21 @@ def correct_recording(
         if colour:  # the networks see grey (their training input); the flow warps the colour
             grey = torch.from_numpy(np.stack([cv2.cvtColor(im, cv2.COLOR_BGR2GRAY)
                                               for im in images])).to(dev)  # fmt: skip
-        imu = None
+        imu = imu_window = None
         if imu_samples is not None:
             with timer("imu", B):
                 times = plan.row0_s[batch][:, None] + rows[None, :]
                 imu_s, gyro, acc, R = imu_samples
                 imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
+                if window is not None:  # the IMU around each frame's first row, float64
+                    win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window)
+                    imu_window = torch.from_numpy(win).to(dev)
         row_dt = torch.full((B,), dt, device=dev)
         image = grey[:, None].float() / 255.0
         with timer("depth_net", B):
             d = depth(image).to(dev)
         with timer("pose_net", B):
-            poses = pose(image, imu, row_dt).to(dev)
+            poses = pose(image, imu, row_dt, imu_window).to(dev)
         with timer("projection", B):
             poses = _rereference(poses, plan.ref_index)
             flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)

@@ -1,17 +1,20 @@
 """Export of the networks to ONNX and TorchScript, with what a runtime needs to use them.
 
-An exported file holds one network (RsPoseNet, VelocityNet or RsDepthNet) with a dynamic batch
-dimension and fixed image size, plus a JSON metadata record (:data:`META_KEY`): the network's
-kind, constructor arguments, IMU sensors and input camera (the model spec of its checkpoint,
-``src.models.spec``). ONNX keeps it in the model's ``metadata_props``, TorchScript in an extra
-file of the archive, so ``src.correct backend=onnx|torchscript`` needs nothing but the file.
+An exported file holds one network (RsPoseNet, VelocityNet, ImuWindowPoseNet, RsDepthNet or
+FastDepthNet) with a dynamic batch dimension and fixed image size, plus a JSON metadata record
+(:data:`META_KEY`): the network's kind, constructor arguments, IMU sensors and input camera (the
+model spec of its checkpoint, ``src.models.spec``). ONNX keeps it in the model's
+``metadata_props``, TorchScript in an extra file of the archive, so ``src.correct
+backend=onnx|torchscript`` needs nothing but the file.
 
 Inputs and outputs (float32):
 
 - pose networks: ``image (B, 1, H, W)`` in [0, 1], ``imu (B, H, C)`` (C = the sensors' channels,
-  absent for ``sensors="none"`` and VelocityNet) and, for a gyro-prior RsPoseNet, ``row_dt (B,)``
-  seconds between rows -> ``poses (B, H, 6)``, the network's raw output (row poses scaled by
-  ``POSE_SCALE``);
+  absent for ``sensors="none"`` and VelocityNet) and, for a gyro-prior RsPoseNet or an
+  ImuWindowPoseNet, ``row_dt (B,)`` seconds between rows, and for an ImuWindowPoseNet
+  ``imu_window (B, K, 7)`` (the IMU around the frame, :mod:`src.data.imu_window`; K from the
+  network's ``past_s`` / ``future_s`` / ``rate_hz``, :func:`imu_window_of`) -> ``poses (B, H,
+  6)``, the network's raw output (row poses scaled by ``POSE_SCALE``);
 - RsDepthNet: ``image (B, 1, H, W)`` -> ``depth (B, H, W)``.
 
 ONNX opset: the newest the installed ``onnx`` package defines that the chosen exporter writes
@@ -38,10 +41,12 @@ __all__ = [
     "export_inputs",
     "export_onnx",
     "export_torchscript",
+    "imu_window_of",
     "optimize_onnx",
     "quantize_onnx_int8",
     "read_onnx_meta",
     "read_torchscript",
+    "window_size",
 ]
 
 META_KEY = "rs_correction"
@@ -51,6 +56,39 @@ EXPORT_VERSION = 1
 def uses_gyro_prior(net_args: Mapping[str, Any] | None) -> bool:
     """Whether a pose network of these constructor arguments needs ``row_dt``."""
     return bool((net_args or {}).get("gyro_prior", False))
+
+
+def imu_window_of(net_args: Mapping[str, Any] | None) -> dict[str, float] | None:
+    """The IMU window (``past_s``, ``future_s``, ``rate_hz``) a pose network of these constructor
+    arguments takes, or None: a network whose class names ``imu_window`` in its
+    ``batch_inputs`` (``src.models.components.imu_window_posenet.ImuWindowPoseNet``), the
+    window's arguments from ``net_args`` or the class's defaults."""
+    import inspect
+
+    from hydra.utils import get_class
+
+    target = (net_args or {}).get("_target_")
+    if not target:
+        return None
+    try:
+        cls = get_class(str(target))
+    except Exception:  # a class this code does not have: no window it could serve
+        return None
+    if "imu_window" not in getattr(cls, "batch_inputs", ()):
+        return None
+    params = inspect.signature(cls.__init__).parameters
+    out = {}
+    for key in ("past_s", "future_s", "rate_hz"):
+        default = params[key].default if key in params else None
+        out[key] = float((net_args or {}).get(key, default))
+    return out
+
+
+def window_size(window: Mapping[str, float]) -> int:
+    """Samples of an IMU window (:func:`imu_window_of`), ``src.data.imu_window.window_offsets``."""
+    from src.data.imu_window import window_offsets
+
+    return len(window_offsets(window["past_s"], window["future_s"], window["rate_hz"]))
 
 
 def export_inputs(meta: Mapping[str, Any], batch: int = 1) -> dict[str, torch.Tensor]:
@@ -63,8 +101,16 @@ def export_inputs(meta: Mapping[str, Any], batch: int = 1) -> dict[str, torch.Te
         channels = len(SENSOR_CHANNELS[str(meta["sensors"])])
         if channels:
             inputs["imu"] = 0.1 * torch.randn(batch, h, channels, generator=gen)
-        if uses_gyro_prior(meta.get("net")):
+        window = imu_window_of(meta.get("net"))
+        if uses_gyro_prior(meta.get("net")) or window is not None:
             inputs["row_dt"] = torch.full((batch,), float(cam.get("row_delay_s") or 1e-4))
+        if window is not None:  # gravity along y, a little motion, every sample valid
+            k = window_size(window)
+            win = torch.zeros(batch, k, 7)
+            win[..., :6] = 0.1 * torch.randn(batch, k, 6, generator=gen)
+            win[..., 4] += 9.81
+            win[..., 6] = 1.0
+            inputs["imu_window"] = win
     return inputs
 
 
@@ -78,6 +124,8 @@ class _Wrapped(nn.Module):
 
     def forward(self, *args: torch.Tensor) -> torch.Tensor:
         given = dict(zip(self.names, args, strict=True))
+        if "imu_window" in given:
+            return self.net(given["image"], given["imu"], given["row_dt"], given["imu_window"])
         if "row_dt" in given:
             return self.net(given["image"], given.get("imu"), row_dt=given["row_dt"])
         if "imu" in given:

@@ -64,6 +64,7 @@ def coverage_drops(
     sample_s: np.ndarray,
     max_gap_s: float,
     source: str,
+    span: str = "the readout",
 ) -> list[str | None]:
     """Why each readout window is not covered by a sensor's samples (None = covered).
 
@@ -75,6 +76,8 @@ def coverage_drops(
         sample_s: ``(M,)`` increasing sample times of the sensor (seconds).
         max_gap_s: longest tolerated interval between samples.
         source: sensor name for the reason text (e.g. ``"mocap"``).
+        span: what the windows are, for the reason text (``src.correct``'s IMU window of an
+            ImuWindowPoseNet says so).
 
     Returns:
         ``n`` entries: None or the reason, e.g. ``"mocap does not cover the readout"``.
@@ -90,9 +93,9 @@ def coverage_drops(
         g0, g1 = sample_s[big], sample_s[big + 1]
         gap_hit = ((g0[None, :] < end_s[:, None]) & (g1[None, :] > start_s[:, None])).any(axis=1)
     for i in np.nonzero(outside)[0]:
-        reasons[i] = f"{source} does not cover the readout"
+        reasons[i] = f"{source} does not cover {span}"
     for i in np.nonzero(gap_hit & ~outside)[0]:
-        reasons[i] = f"{source} gap > {max_gap_s * 1e3:g} ms in the readout"
+        reasons[i] = f"{source} gap > {max_gap_s * 1e3:g} ms in {span}"
     return reasons
 
 

@@ -182,7 +182,8 @@ def _imu(desc: Description, info: dict[str, Any]) -> ImuSamples:
             info["accelerometer"] = (
                 f"{desc.accelerometer.file.name}, interpolated to the gyro times"
             )
-    return ImuSamples(ns=ns, gyro=gyro, acc=acc, source=desc.gyro.file)
+    return ImuSamples(ns=ns, gyro=gyro, acc=acc, source=desc.gyro.file,
+                      has_accelerometer=desc.accelerometer is not None)  # fmt: skip
 
 
 def _inline_camera(desc: Description, size: tuple[int, int]) -> RsCamera:

@@ -289,7 +289,8 @@ def read_video_recording(
     acc = tel.acc if tel.acc is not None else np.zeros_like(tel.gyro)
     if tel.acc is None:
         info["accelerometer"] = "none in the file (zeros)"
-    imu = ImuSamples(ns=tel.ns, gyro=tel.gyro, acc=acc, source=tel.path)
+    imu = ImuSamples(ns=tel.ns, gyro=tel.gyro, acc=acc, source=tel.path,
+                     has_accelerometer=tel.acc is not None)  # fmt: skip
     return Recording(
         root=path,
         format="gcsv" if gcsv else "video",

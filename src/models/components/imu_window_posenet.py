@@ -106,7 +106,12 @@ class ImuWindowPoseNet(nn.Module):
         """``(B, K, 3)`` window gyroscope -> ``(B, K, 3, 3)`` orientation at each sample relative
         to the sample at ``s = 0`` (integrated forwards after it, backwards before it)."""
         p = self.zero
-        fwd = gyro_row_rotation_matrices(gyro[:, p:], self.dt)  # s_p .. s_K-1
+        if p == gyro.shape[1] - 1:  # a causal window ends at s = 0 (and an empty integration
+            # does not export to ONNX): the orientation at s = 0 itself
+            eye = torch.eye(3, dtype=gyro.dtype, device=gyro.device)
+            fwd = eye.expand(gyro.shape[0], 1, 3, 3)
+        else:
+            fwd = gyro_row_rotation_matrices(gyro[:, p:], self.dt)  # s_p .. s_K-1
         if p == 0:
             return fwd
         # backwards in time: the rate reversed and negated, integrated from s_p down to s_0
@@ -155,8 +160,8 @@ class ImuWindowPoseNet(nn.Module):
         if imu_window is None or row_dt is None:
             raise UserError(
                 "ImuWindowPoseNet needs row_dt and the IMU window around each frame "
-                "(data.imu_window=...); it runs in src.train and src.report, which serve them: "
-                "src.correct, src.eval and src.export do not feed it (yet)"
+                "(data.imu_window=... in training; src.correct, src.eval, src.export and "
+                "src.report serve it from the recording's IMU)"
             )
         if imu_window.shape != (b, self.window_size, 7):
             raise UserError(
