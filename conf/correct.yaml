@@ -40,7 +40,10 @@ out_dir: null
 # delete what an earlier run wrote into out_dir (frames, exports, video, summary) and start
 # afresh; false: resume, refusing frames made from other settings or inputs
 overwrite: false
-# the networks of method=network|smarsc: checkpoints or exports (.onnx, TorchScript .pt)
+# the networks of method=network|smarsc: checkpoints or exports (.onnx, TorchScript .pt); the
+# pose network may be the IMU-window model (model=imu_window, experiment=beyond_gyro_imu_window
+# or its _causal variant): it reads the recording's accelerometer around each frame and skips
+# the frames whose window (+-0.5 s, or the past 0.5 s) the IMU does not cover
 pose_ckpt: null
 depth_ckpt: null
 # auto (from the file: .ckpt torch, .onnx onnx, .pt torchscript) | torch | onnx | torchscript

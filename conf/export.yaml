@@ -12,7 +12,8 @@ defaults:
 
 task_name: export
 
-# a pose (RsPoseNet / VelocityNet) or depth (RsDepthNet) checkpoint
+# a pose (RsPoseNet / VelocityNet / ImuWindowPoseNet) or depth (RsDepthNet / FastDepthNet)
+# checkpoint
 ckpt: null
 # onnx | torchscript
 format: onnx

@@ -1,13 +1,17 @@
 """Evaluation entry point (paper §4.2-4.4).
 
-``python -m src.eval pose_ckpt=<RsPoseNet or VelocityNet ckpt> depth_ckpt=<RsDepthNet ckpt>``
+``python -m src.eval pose_ckpt=<RsPoseNet, VelocityNet or ImuWindowPoseNet ckpt>
+depth_ckpt=<RsDepthNet ckpt>``
 runs the full test-time pipeline (predicted depth + predicted row poses -> flow via
 ``src.geometry.rs_to_gs_flow``) on every test sequence of ``data`` beside the reference methods
 (gyro integration, oracle poses) and writes the paper's Table 2 (``results.md``, ``results.csv``),
 ``metrics.json``, frames/s, the corrected GS images and the downstream odometry check into the run
 folder. ``depth=gt`` uses the ground-truth depth (isolates the pose network);
 ``+compare.<name>=<ckpt>`` adds more pose checkpoints as columns;
-``experiment=generalization_whu`` evaluates on WHU-style sequences (paper §4.4).
+``experiment=generalization_whu`` evaluates on WHU-style sequences (paper §4.4). An
+ImuWindowPoseNet reads the IMU around each frame from the raw recordings the test sequences were
+processed from (``raw_dir=``, default ``data.imu_window.raw_dir`` or the simulated data's
+``raw_dir``; ``src.evaluation.runner.sequence_windows``).
 
 Models are rebuilt from their training run's saved config (``.hydra/config.yaml`` beside
 ``checkpoints/``), so no training override has to be repeated. ``evaluate(cfg)`` is a plain

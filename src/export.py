@@ -1,10 +1,11 @@
 """Export a trained network: ``python -m src.export ckpt=<ckpt> format=onnx|torchscript
 out=<file>``.
 
-Writes the checkpoint's network (RsPoseNet, VelocityNet or RsDepthNet) with a dynamic batch
-dimension, its input camera and sensors in the file's metadata (``src.models.export``), then runs
-it once on the exporting machine (onnxruntime / ``torch.jit``) against PyTorch and logs the
-largest difference. ``python -m src.correct pose_ckpt=<pose.onnx> depth_ckpt=<depth.onnx>``
+Writes the checkpoint's network (RsPoseNet, VelocityNet, ImuWindowPoseNet, RsDepthNet or
+FastDepthNet) with a dynamic batch dimension (an ImuWindowPoseNet also takes ``row_dt`` and its
+``imu_window``), its input camera and sensors in the file's metadata (``src.models.export``),
+then runs it once on the exporting machine (onnxruntime / ``torch.jit``) against PyTorch and logs
+the largest difference. ``python -m src.correct pose_ckpt=<pose.onnx> depth_ckpt=<depth.onnx>``
 (``backend=onnx``, told by the suffix) uses the files. ``export(cfg)`` is the plain task tests call.
 """
 

@@ -285,3 +285,40 @@ def test_no_imu_at_all_is_refused(recording, ckpts, tmp_path):
     shutil.rmtree(rec / "mav0" / "imu0")
     with pytest.raises(CorrectError, match=r"needs IMU samples, and the recording has none"):
         run(tmp_path, _args(rec, tmp_path / "o", ckpts["offline"], ckpts["depth"]))
+
+
+# ------------------------------------------------------------------------------------ src.eval
+def test_eval_feeds_the_window_from_the_raw_recording(tmp_path):
+    """src.eval on a processed sequence: the window cut from its raw recording (raw_dir=) by
+    training's function; without a translation the model's EPE is the gyro reference's, with one
+    it differs; without raw_dir the eval says what to give."""
+    from src.eval import evaluate
+    from src.evaluation.runner import EvalError
+    from src.models.spec import input_camera_of
+    from tests.evaluation.sim_data import simulated_sequence
+
+    seq = simulated_sequence(tmp_path / "sim", frames=8, seq=2)
+    cam = input_camera_of([seq])
+    ckpt = {k: save_checkpoint(tmp_path / f"{k}.ckpt", _window_module(0.3, 0.3, zero=k == "zero"),
+                               cam) for k in ("zero", "learned")}  # fmt: skip
+
+    def eval_(pose: Path, *more: str) -> dict:
+        cfg = compose_config(
+            "eval",
+            ["data=tumrs", f"data.root={seq.root.parent}", "data.test_seqs=[2]",
+             "data.num_workers=0", f"pose_ckpt={pose}", "depth=gt", "references=[gyro]",
+             "odometry.enabled=false", "batch_size=3", "save_images=none", *more],
+            output_dir=tmp_path / "eval" / pose.stem,
+        )  # fmt: skip
+        return evaluate(cfg)[0]
+
+    raw = f"raw_dir={tmp_path / 'sim' / 'raw'}"
+    zero = eval_(ckpt["zero"], raw)
+    assert zero["test/seq02/epe"] == pytest.approx(zero["test/seq02/gyro/epe"], abs=1e-5)
+    learned = eval_(ckpt["learned"], raw)
+    assert np.isfinite(learned["test/seq02/epe"])
+    assert learned["test/seq02/epe"] != pytest.approx(learned["test/seq02/gyro/epe"], abs=1e-5)
+    text = (tmp_path / "eval" / "learned" / "results.md").read_text()
+    assert "ImuWindowPoseNet" in text
+    with pytest.raises(EvalError, match=r"read\(s\) the IMU around each frame.*give raw_dir="):
+        eval_(ckpt["learned"])
