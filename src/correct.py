@@ -13,10 +13,10 @@ ImuWindowPoseNet, ``model=imu_window``: trained by ``python -m src.train
 experiment=beyond_gyro_imu_window`` or its causal ``..._causal``) with any depth checkpoint
 (RsDepthNet or FastDepthNet), e.g. ``python -m src.correct input=<recording> out_dir=<dir>
 method=network pose_ckpt=<imu_window run>/checkpoints/best.ckpt
-depth_ckpt=<depth run>/checkpoints/best.ckpt``. The IMU-window model reads the IMU around each frame from the recording (its
-accelerometer is required) and skips the frames whose window the IMU does not cover
-(``summary.json``: ``frames_skipped`` with cause ``imu_window``, and ``imu_window``);
-``src.inference.stream``.
+depth_ckpt=<depth run>/checkpoints/best.ckpt``. The IMU-window model reads the IMU around each
+frame from the recording (its accelerometer is required) and skips the frames whose window the
+IMU does not cover (``summary.json``: ``frames_skipped`` with cause ``imu_window``, and
+``imu_window``); ``src.inference.stream``.
 
 This module imports nothing heavy: the options are checked (``src.inference.options``) before
 torch, Lightning and OpenCV are loaded, so that a bad option is reported at once.

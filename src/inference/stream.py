@@ -16,8 +16,8 @@ Per frame: read the raw RS image, resample it to the output pinhole camera
   recording's IMU by the function training uses (``src.data.imu_window.window_samples``), in the
   camera frame on the camera clock as the row IMU; a frame whose window the IMU does not cover is
   skipped (cause ``imu_window``). The causal variant (``future_s=0``,
-  ``conf/experiment/beyond_gyro_imu_window_causal.yaml``) needs no IMU after the frame: the last frames of a
-  recording, and a stream corrected as it arrives, keep theirs.
+  ``conf/experiment/beyond_gyro_imu_window_causal.yaml``) needs no IMU after the frame: the last
+  frames of a recording, and a stream corrected as it arrives, keep theirs.
 
 The
 corrected image is what a global-shutter camera at the reference row's pose would see
