@@ -204,6 +204,24 @@ def test_frames_whose_window_the_imu_does_not_cover_are_skipped(recording, ckpts
     assert [f["stamp_ns"] for f in skipped] == stamps[uncovered].tolist()
 
 
+def test_causal_window_exports_a_rosbag_with_every_frame_it_corrects(ckpts, tmp_path):
+    """A ROS 1 bag in, export=rosbag out: the causal window reads no IMU after the frame, so
+    with the bag's 0.5 s of IMU before the first frame every frame is corrected; the bag's
+    corrected topic holds each of them, at the input's frame rate."""
+    from rosbags.highlevel import AnyReader
+
+    rec = record_dataset(tmp_path / "bag", seqs=(1,), frames=FRAMES, seed=11, raw_resolution=RAW,
+                         fmt="rosbag1", progress=False)[0]  # fmt: skip
+    s = run(tmp_path, _args(rec, tmp_path / "o", ckpts["causal"], ckpts["fast_depth"],
+                            "export=rosbag"))  # fmt: skip
+    assert s["frames_written"] == FRAMES and s["imu_window"]["causal"] is True
+    with AnyReader([Path(s["outputs"]["rosbag"])]) as r:
+        conns = [c for c in r.connections if c.topic.endswith("rs_corrected")]
+        stamps = [t for _, t, _ in r.messages(connections=conns)]
+    assert len(stamps) == FRAMES
+    np.testing.assert_allclose(np.diff(stamps), 1e9 / 20.0, rtol=1e-6)
+
+
 # ------------------------------------------------------------------------------- bad inputs
 def _one_error(tmp_path: Path, overrides: list[str], capfd) -> str:
     """The command's one ``error:`` line (exit code 2, no traceback, no out_dir written)."""
