@@ -103,6 +103,36 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert (tmp_path / "results" / "realtime.json").is_file()
 
 
+def test_imu_window_runs_against_the_gyro_at_the_same_size(tmp_path):
+    """target.runs=[imu_window, imu_window_fast, network_size_gyro]: the IMU-window model with
+    each depth network through src.correct's call, and method=gyro through the same call."""
+    cfg = compose_config(
+        "bench",
+        ["target=correct", f"target.raw_dir={tmp_path / 'raw'}", "target.sim.frames=3",
+         "target.sim.raw_resolution=[160,128]", "target.size=[64,64]", "target.threads=1",
+         "target.batch_size=2", "target.warmup_frames=1", "target.alone_batch=2",
+         "target.alone_batches=1", "target.thread_variants=[]", "target.startup=false",
+         "target.runs=[imu_window,imu_window_fast,network_size_gyro]",
+         f"target.results_dir={tmp_path / 'results'}"],
+        output_dir=tmp_path / "bench",
+    )  # fmt: skip
+    res = run_benchmark(cfg)["results"]
+    for name in ("imu_window", "imu_window_fast"):
+        assert res[name]["frames"] == 3 and res[name]["fps"]["pose_net"] > 0
+        alone = res[f"{name}_networks_alone"]
+        assert res[name]["x_networks_alone"] == pytest.approx(
+            res[name]["fps"]["total"] / alone["combined"]
+        )
+        assert res[f"{name}_x_network_size_gyro"] == pytest.approx(
+            res[name]["fps"]["total"] / res["network_size_gyro"]["fps"]["total"]
+        )
+    assert res["network_size_gyro"]["frames"] == 3 and "depth_net" not in res["network_size_gyro"]
+    md = (tmp_path / "results" / "realtime.md").read_text()
+    assert "IMU-window model + FastDepthNet, PyTorch, 1 thread, end to end" in md
+    assert "`method=gyro` 64x64 (the network runs' call)" in md
+    assert "- `imu_window_x_network_size_gyro`: " in md
+
+
 def test_crop_rows_makes_a_recording_of_the_central_rows(tmp_path):
     seq = record_dataset(tmp_path / "raw", seqs=(1,), frames=2, seed=1, raw_resolution=[160, 128],
                          fmt="euroc", progress=False)[0]  # fmt: skip

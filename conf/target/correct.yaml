@@ -25,7 +25,10 @@ batch_size: 4
 # the network runs again at these thread counts (torch and onnxruntime), keys `<run>_threads<N>`:
 # on a shared machine one thread can beat two (the issue's measurement)
 thread_variants: [1]
-# torch | onnx | fast_torch | fast_onnx | gyro runs, in this order (gyro: every gyro_sizes entry)
+# torch | onnx | fast_torch | fast_onnx | gyro runs, in this order (gyro: every gyro_sizes entry);
+# also imu_window | imu_window_fast (the IMU-window model with RsDepthNet / FastDepthNet) and
+# network_size_gyro (method=gyro at `size` through the network runs' call: their baseline), e.g.
+# target.runs=[imu_window,imu_window_fast,network_size_gyro]
 runs: [torch, onnx, fast_torch, fast_onnx, gyro]
 # the fast variant's ONNX files: convolutions quantised to int8 (calibrated on this many of the
 # recording's frames), then onnxruntime's graph optimisation

@@ -11,6 +11,10 @@ fresh folder, after an untimed warm-up run of ``warmup_frames`` frames:
   FastRsPoseNet + FastDepthNet, random weights), ``fast_onnx`` exported, graph-optimised by
   onnxruntime and, with ``fast_int8``, its convolutions quantised to int8 (calibrated on the
   recording's own frames);
+- ``imu_window`` / ``imu_window_fast``: ``method=network`` with the IMU-window model
+  (ImuWindowPoseNet, +-0.5 s at 200 Hz, fed its window from the recording) and RsDepthNet /
+  FastDepthNet, PyTorch; ``network_size_gyro``: ``method=gyro`` through the same call at the same
+  size and thread count, their baseline (``imu_window_x_network_size_gyro``);
 - baselines in the same run: ``networks_alone`` / ``fast_networks_alone`` (the two networks'
   forward passes on in-memory batches of ``alone_batch``, PyTorch); ``<run>/x_networks_alone`` is
   the end-to-end rate over the networks' combined rate ``1 / (1 / depth + 1 / pose)``;
@@ -87,6 +91,7 @@ from src.inference.gyro_remap import GyroRemap
 from src.inference.model_export import export_checkpoint
 from src.inference.stream import CorrectOptions, correct_recording, frame_plan
 from src.models.components.fastnet import FastDepthNet, FastRsPoseNet
+from src.models.components.imu_window_posenet import ImuWindowPoseNet
 from src.models.components.rsdepthnet import RsDepthNet
 from src.models.components.rsposenet import RsPoseNet
 from src.models.components.velocitynet import VelocityNet
@@ -100,6 +105,7 @@ __all__ = [
     "VideoWriter",
     "crop_rows",
     "fast_checkpoints",
+    "imu_window_checkpoints",
     "networks_alone",
     "random_checkpoints",
     "run",
@@ -144,18 +150,42 @@ def fast_checkpoints(folder: Path, camera: dict[str, Any]) -> dict[str, Path]:
     return {k: save_checkpoint(folder / f"fast_{k}.ckpt", m, camera) for k, m in modules.items()}
 
 
+def imu_window_checkpoints(folder: Path, camera: dict[str, Any]) -> dict[str, Path]:
+    """Fresh checkpoints of the IMU-window model (``pose``: ImuWindowPoseNet as
+    conf/model/imu_window.yaml builds it, +-0.5 s at 200 Hz; its cost does not depend on its
+    weights) with the two depth networks (``depth``: RsDepthNet, ``fast_depth``: FastDepthNet),
+    whose input camera is ``camera``."""
+    torch.manual_seed(0)
+    modules = {
+        "pose": RsPoseLitModule(ImuWindowPoseNet(), _PHASES),
+        "depth": RsDepthLitModule(RsDepthNet()),
+        "fast_depth": RsDepthLitModule(FastDepthNet()),
+    }
+    return {k: save_checkpoint(folder / f"window_{k}.ckpt", m, camera) for k, m in modules.items()}
+
+
 def networks_alone(
     depth: torch.nn.Module, pose: torch.nn.Module, size: tuple[int, int], batch: int,
     batches: int, device: torch.device, row_dt: float | None = None,
 ) -> dict[str, float]:  # fmt: skip
-    """Images/s of each network's forward pass alone (one warm-up batch first)."""
+    """Images/s of each network's forward pass alone (one warm-up batch first); an IMU-window
+    pose network (``Network.imu_window``) gets a window of gravity and small random motion."""
     w, h = size
     g = torch.Generator().manual_seed(0)
     image = torch.rand(batch, 1, h, w, generator=g).to(device)
     imu = (0.1 * torch.randn(batch, h, 6, generator=g)).to(device)
     dt = None if row_dt is None else torch.full((batch,), float(row_dt), device=device)
+    win = None
+    if getattr(pose, "imu_window", None) is not None:
+        k = len(pose.window_offsets)
+        win = torch.zeros(batch, k, 7)
+        win[..., :6] = 0.1 * torch.randn(batch, k, 6, generator=g)
+        win[..., 4] += 9.81
+        win[..., 6] = 1.0
+        win = win.to(device)
+        dt = torch.full((batch,), float(row_dt or 1e-4), device=device)
     out = {}
-    calls = (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu, dt)))
+    calls = (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu, dt, win)))
     for name, call in calls:
         with torch.inference_mode():
             call()
@@ -631,7 +661,9 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             row(f"`method=gyro` {results['raw_resolution']}: {kind}: writing the bag",
                 f["bag_write"], None, load)  # fmt: skip
     labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
-              "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX"}  # fmt: skip
+              "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX",
+              "imu_window": "IMU-window model + RsDepthNet, PyTorch",
+              "imu_window_fast": "IMU-window model + FastDepthNet, PyTorch"}  # fmt: skip
     suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]
     for suffix in suffixes:
         for name, label in labels.items():
@@ -641,7 +673,16 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                 what = f"{label}{int8}, {res['threads']} thread{'s' * (res['threads'] > 1)}"
                 row(f"`method=network` {results['size']}: {what}, end to end",
                     res["fps"]["total"], goals.get(name), res["load_avg"])  # fmt: skip
-        for alone, label in (("networks_alone", "paper's"), ("fast_networks_alone", "fast")):
+        if "network_size_gyro" + suffix in results:
+            res = results["network_size_gyro" + suffix]
+            row(f"`method=gyro` {results['size']} (the network runs' call), {res['threads']} "
+                "thread(s), end to end", res["fps"]["total"], None, res["load_avg"])  # fmt: skip
+        for alone, label in (
+            ("networks_alone", "paper's"),
+            ("fast_networks_alone", "fast"),
+            ("imu_window_networks_alone", "IMU-window + RsDepthNet"),
+            ("imu_window_fast_networks_alone", "IMU-window + FastDepthNet"),
+        ):
             if alone + suffix in results:
                 row(f"{label} networks alone (PyTorch, depth + pose){suffix.replace('_', ' ')}",
                     results[alone + suffix]["combined"], None, "-")  # fmt: skip
@@ -690,7 +731,13 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             f'({x["input_error"]:.2f}x `python -c "import torch"`, {s["import_torch"]:.2f} s), '
             f"`--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal below 1)."
         )
-    for key in ("onnx_x_torch", "fast_onnx_x_onnx", "fast_torch_x_torch"):
+    for key in (
+        "onnx_x_torch",
+        "fast_onnx_x_onnx",
+        "fast_torch_x_torch",
+        "imu_window_x_network_size_gyro",
+        "imu_window_fast_x_network_size_gyro",
+    ):
         if key in results:
             ratios.append(f"- `{key}`: {results[key]:.2f}")
     gpu = machine.get("cuda") or "none on this machine (not measured)"
@@ -721,6 +768,28 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
     save_json_atomic(js, {"command": command, "commit": commit, "machine": machine,
                           "results": results}, indent=1, default=str)  # fmt: skip
     return [md, js]
+
+
+# the IMU-window runs: ImuWindowPoseNet with the paper's RsDepthNet / with FastDepthNet
+_WINDOW_RUNS = {"imu_window": "depth", "imu_window_fast": "fast_depth"}
+# the networks-alone baseline of each network run
+_ALONE = {"torch": "networks_alone", "onnx": "networks_alone",
+          "fast_torch": "fast_networks_alone", "fast_onnx": "fast_networks_alone",
+          **{r: f"{r}_networks_alone" for r in _WINDOW_RUNS}}  # fmt: skip
+
+
+def _network_size_gyro(
+    rec: Recording, und: Any, cfg: DictConfig, dev: torch.device, work: Path, suffix: str
+) -> dict[str, Any]:
+    """``method=gyro`` through the network runs' call (``correct_recording``, PNG out) at the
+    network size, at the network runs' thread count: the baseline of the IMU-window runs."""
+    base = dict(method="gyro", batch_size=int(cfg.batch_size), device=str(dev), progress=False)
+    warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
+    correct_recording(rec, work / f"network_size_gyro{suffix}_warm", und, warm)
+    summary = correct_recording(rec, work / f"network_size_gyro{suffix}", und,
+                                CorrectOptions(**base))  # fmt: skip
+    return {"fps": summary["fps"], "frames": summary["frames_written"],
+            "threads": torch.get_num_threads()}  # fmt: skip
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -784,6 +853,17 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     files["fast_onnx"][kind] = work / f"fast_{kind}.onnx"
                     optimize_onnx(plain, files["fast_onnx"][kind])
             results["fast_int8"] = bool(cfg.fast_int8)
+        if any(r in runs for r in _WINDOW_RUNS):
+            ckpts = imu_window_checkpoints(work, cam)
+            for name, depth_key in _WINDOW_RUNS.items():
+                if name in runs:
+                    files[name] = {"pose": ckpts["pose"], "depth": ckpts[depth_key]}
+                    nets = {k: load_network(files[name][k], k, k, device=dev)
+                            for k in ("pose", "depth")}  # fmt: skip
+                    results[_ALONE[name]] = networks_alone(
+                        nets["depth"], nets["pose"], size, int(cfg.alone_batch),
+                        int(cfg.alone_batches), dev, row_dt=und.row_dt,
+                    )  # fmt: skip
         # the network runs at `threads`, then again at each of `thread_variants` (suffix
         # `_threads<N>`, with the networks alone measured again at that count)
         variants = [int(run_threads), *(int(t) for t in cfg.get("thread_variants") or [])]
@@ -791,20 +871,25 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             suffix = "" if n_threads == run_threads else f"_threads{n_threads}"
             torch.set_num_threads(n_threads)
             if suffix:
-                for alone, nets_of in (("networks_alone", "torch"), ("fast_networks_alone",
-                                                                      "fast_torch")):  # fmt: skip
+                pairs = [("networks_alone", "torch"), ("fast_networks_alone", "fast_torch"),
+                         *((_ALONE[r], r) for r in _WINDOW_RUNS)]  # fmt: skip
+                for alone, nets_of in pairs:
                     if nets_of in files:
                         nets = {k: load_network(files[nets_of][k], k, k, device=dev)
                                 for k in ("pose", "depth")}  # fmt: skip
                         results[alone + suffix] = networks_alone(
                             nets["depth"], nets["pose"], size, int(cfg.alone_batch),
                             int(cfg.alone_batches), dev,
-                            row_dt=und.row_dt if nets_of == "fast_torch" else None,
+                            row_dt=und.row_dt if nets_of != "torch" else None,
                         )  # fmt: skip
             for name in runs:
                 if name == "gyro":
                     continue
                 load0 = _load()
+                if name == "network_size_gyro":  # method=gyro through the same call and size
+                    results[name + suffix] = _network_size_gyro(rec, und, cfg, dev, work, suffix)
+                    results[name + suffix]["load_avg"] = {"start": load0, "end": _load()}
+                    continue
                 nets = {
                     kind: load_network(files[name][kind], kind, f"{kind}_ckpt", device=dev,
                                        autocast=cfg.get("autocast"), threads=n_threads)
@@ -818,10 +903,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     rec, work / f"{name}{suffix}", und, CorrectOptions(**base), **nets
                 )
                 fps = summary["fps"]
-                alone = results[
-                    ("fast_networks_alone" if name.startswith("fast") else "networks_alone")
-                    + suffix
-                ]
+                alone = results[_ALONE[name] + suffix]
                 key = name + suffix
                 results[key] = {
                     "fps": fps,
@@ -834,7 +916,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     results[key]["goal_fps"] = float(goals[name])
                     results[key]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
         torch.set_num_threads(run_threads)
-        for slow, fast in (("torch", "onnx"), ("onnx", "fast_onnx"), ("torch", "fast_torch")):
+        ratios = [("onnx", "torch"), ("fast_onnx", "onnx"), ("fast_torch", "torch"),
+                  *((w, "network_size_gyro") for w in _WINDOW_RUNS)]  # fmt: skip
+        for fast, slow in ratios:
             if slow in results and fast in results:
                 results[f"{fast}_x_{slow}"] = (
                     results[fast]["fps"]["total"] / results[slow]["fps"]["total"]
