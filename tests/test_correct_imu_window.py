@@ -340,3 +340,25 @@ def test_eval_feeds_the_window_from_the_raw_recording(tmp_path):
     assert "ImuWindowPoseNet" in text
     with pytest.raises(EvalError, match=r"read\(s\) the IMU around each frame.*give raw_dir="):
         eval_(ckpt["learned"])
+
+
+def test_bag_imu_saying_it_has_no_accelerometer_is_flagged(tmp_path):
+    """sensor_msgs/Imu: ``linear_acceleration_covariance[0] = -1`` says "no accelerometer"; a
+    topic whose every message says so reads as an IMU without one."""
+    from rosbags.highlevel import AnyReader
+
+    from src.data.rosbag.reader import _read_imu
+    from src.formats.rosbag import IMU, BagWriter, imu_msg
+
+    for none in (False, True):
+        path = tmp_path / f"imu_{none}.bag"
+        with BagWriter(path, "rosbag1") as w:
+            c = w.connection("/imu", IMU)
+            for i in range(3):
+                t = 10**9 + i * 5_000_000
+                msg = imu_msg(w.ts, "rosbag1", t, (0, 0, 0), (0, 0, 0 if none else 9.8), "imu", i)
+                if none:
+                    msg.linear_acceleration_covariance[0] = -1.0
+                w.write(c, t, msg, IMU)
+        with AnyReader([path]) as r:
+            assert _read_imu(path, r, "/imu").has_accelerometer is not none

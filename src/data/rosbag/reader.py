@@ -125,6 +125,7 @@ def _pick(path: Path, topics: dict, want: Sequence[str], given: str | None, key:
 def _read_imu(path: Path, reader: AnyReader, topic: str) -> ImuSamples:
     conns = [c for c in reader.connections if c.topic == topic]
     ns, gyro, acc = [], [], []
+    no_acc = 0  # messages saying they have no accelerometer (covariance[0] = -1, sensor_msgs/Imu)
     try:
         for c, _, raw in reader.messages(connections=conns):
             m = reader.deserialize(raw, c.msgtype)
@@ -132,6 +133,7 @@ def _read_imu(path: Path, reader: AnyReader, topic: str) -> ImuSamples:
             w, a = m.angular_velocity, m.linear_acceleration
             gyro.append((w.x, w.y, w.z))
             acc.append((a.x, a.y, a.z))
+            no_acc += int(float(m.linear_acceleration_covariance[0]) == -1.0)
     except Exception as err:
         raise RecordingError(
             f"{path}: topic {topic} breaks off after {len(ns)} messages ({type(err).__name__}: "
@@ -142,7 +144,8 @@ def _read_imu(path: Path, reader: AnyReader, topic: str) -> ImuSamples:
     if not (np.isfinite(g).all() and np.isfinite(a).all()):
         k = int(np.nonzero(~(np.isfinite(g).all(1) & np.isfinite(a).all(1)))[0][0])
         raise RecordingError(f"{path}: IMU topic {topic}: message {k} is not finite")
-    return ImuSamples(ns=t, gyro=g.reshape(-1, 3), acc=a.reshape(-1, 3), source=path)
+    return ImuSamples(ns=t, gyro=g.reshape(-1, 3), acc=a.reshape(-1, 3), source=path,
+                      has_accelerometer=no_acc < len(ns))  # fmt: skip
 
 
 def _index_images(
