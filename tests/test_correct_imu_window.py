@@ -76,9 +76,9 @@ def ckpts(tmp_path_factory, recording) -> dict[str, Path]:
     return {k: save_checkpoint(base / f"{k}.ckpt", m, cam) for k, m in modules.items()}
 
 
-def _args(rec: Path, out: Path, pose: Path, depth: Path, *more: str) -> list[str]:
+def _args(rec: Path, out: Path, pose: Path, depth: Path, *more: str, check: str = "off") -> list:
     return [f"input={rec}", f"out_dir={out}", "method=network", f"pose_ckpt={pose}",
-            f"depth_ckpt={depth}", "check=off", *more]  # fmt: skip
+            f"depth_ckpt={depth}", f"check={check}", *more]  # fmt: skip
 
 
 def _imu_csv(rec: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -140,8 +140,9 @@ def test_end_to_end_with_score_and_the_gyro_limit(recording, ckpts, tmp_path):
     """A run scored against the simulator's truth (EPE reported); the window model without a
     translation (weights 0, no lever arm) corrects exactly as method=gyro does."""
     s = run(tmp_path, _args(recording, tmp_path / "o", ckpts["offline"], ckpts["fast_depth"],
-                            "score=true"))  # fmt: skip
+                            "score=true", check="on"))  # fmt: skip
     assert s["status"] == "complete" and s["frames_written"] == FRAMES
+    assert s["check"] is not None  # the plausibility check of the gyro ran first
     assert s["labels"] == {"pose": "IMU window", "depth": "FastDepthNet"}
     score = s["score"]
     assert score["frames"] == FRAMES
