@@ -44,7 +44,6 @@ def _photo(path: Path, size: tuple[int, int] = (640, 560)) -> Path:
     return path
 
 
-@pytest.mark.slow
 def test_replayed_truth_is_the_integrated_log(tmp_path):
     log_path = _log(tmp_path / "hand.gcsv")
     log = read_gyro_log(log_path)
@@ -87,7 +86,6 @@ def test_replayed_truth_is_the_integrated_log(tmp_path):
     assert image.std() > 10
 
 
-@pytest.mark.slow
 def test_bad_replay_inputs_fail_before_writing(tmp_path):
     slow = _log(tmp_path / "slow.gcsv", seconds=2.0, rate_hz=30.0)  # 1.5 samples per frame
     photo = _photo(tmp_path / "wall.png")
@@ -108,6 +106,13 @@ def test_bad_replay_inputs_fail_before_writing(tmp_path):
     with pytest.raises(UserError, match=r"small\.png: 400 x 300 is too small"):
         run(_log(tmp_path / "ok.gcsv"), small)
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_bad_replay_log_is_one_error_line_on_the_command_line(tmp_path):
+    slow = _log(tmp_path / "slow.gcsv", seconds=2.0, rate_hz=30.0)  # 1.5 samples per frame
+    photo = _photo(tmp_path / "wall.png")
+    out = tmp_path / "out"
     # the command line: one error line naming the file, exit 2, nothing written
     proc = subprocess.run(
         [sys.executable, "-m", "src.simulate", f"out_dir={out}", "seqs=[1]", "frames=4",
