@@ -12,7 +12,9 @@ defaults:
   - input_options
   - _self_
   - paths: default
-  - extras: default
+  # the console a person reads: the config tree goes to the run folder (.hydra/), not the
+  # console (extras.print_config=true prints it), as in src.correct
+  - extras: correct
   - hydra: default
   - optional local: default
 

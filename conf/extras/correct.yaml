@@ -1,4 +1,5 @@
-# The extras of python -m src.correct (src/utils/utils.py:extras): a console a person reads.
+# The extras of python -m src.correct and python -m src.calibrate (src/utils/utils.py:extras):
+# a console a person reads.
 
 defaults:
   - default
