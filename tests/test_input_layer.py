@@ -56,6 +56,10 @@ def test_registry_lists_every_layout_once():
     assert defaults["allow_stabilized"] is False and defaults["camera"] == "cam0"
 
 
+# the commands composing the shared input node (conf/<command>.yaml: input_options)
+COMMANDS = ("correct", "calibrate", "bench")
+
+
 def test_every_input_key_is_accepted_by_both_commands_with_one_meaning(sims, tmp_path):
     given = {
         "format": "euroc",
@@ -77,8 +81,8 @@ def test_every_input_key_is_accepted_by_both_commands_with_one_meaning(sims, tmp
     }
     assert set(given) == set(input_defaults())  # a new reader's key is added here too
     overrides = [f"{k}={v}" for k, v in given.items()]
-    seen = [input_options(_cfg(c, tmp_path, overrides)) for c in ("correct", "calibrate")]
-    assert seen[0] == seen[1]
+    seen = [input_options(_cfg(c, tmp_path, overrides)) for c in COMMANDS]
+    assert seen[0] == seen[1] == seen[2]
     assert seen[0]["readout_s"] == 0.02 and seen[0]["allow_stabilized"] is True
     assert seen[0]["T_cam_imu"] == [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]
     # the same opened recording, through either command's config
@@ -89,21 +93,50 @@ def test_every_input_key_is_accepted_by_both_commands_with_one_meaning(sims, tmp
         ("gcsv", [f"lens={sims['gcsv'] / 'lens.json'}", "imu_orientation=xyZ"]),
     ):
         recs = [
-            open_input(_cfg(c, tmp_path, [f"input={sims[fmt]}", *extra]), False)
-            for c in ("correct", "calibrate")
+            open_input(_cfg(c, tmp_path, [f"input={sims[fmt]}", *extra]), False) for c in COMMANDS
         ]
-        a, b = (r.camera for r in recs)
-        assert recs[0].format == recs[1].format == fmt
-        np.testing.assert_array_equal(a.T_cam_imu, b.T_cam_imu)
-        assert (a.row_delay_s, a.timeshift_cam_imu_s, a.readout_direction) == (
-            b.row_delay_s,
-            b.timeshift_cam_imu_s,
-            b.readout_direction,
-        )
-        np.testing.assert_array_equal(recs[0].frame_ns, recs[1].frame_ns)
+        a = recs[0].camera
+        for rec in recs[1:]:
+            b = rec.camera
+            assert recs[0].format == rec.format == fmt
+            np.testing.assert_array_equal(a.T_cam_imu, b.T_cam_imu)
+            assert (a.row_delay_s, a.timeshift_cam_imu_s, a.readout_direction) == (
+                b.row_delay_s,
+                b.timeshift_cam_imu_s,
+                b.readout_direction,
+            )
+            np.testing.assert_array_equal(recs[0].frame_ns, rec.frame_ns)
         for r in recs:
             r.close()
     assert a.T_cam_imu[0, 0] == -1.0  # xyZ: camera x = -IMU X
+
+
+def test_bench_hands_input_and_its_keys_to_a_target_that_reads_one(tmp_path, monkeypatch, capsys):
+    """src.bench input=<recording> lens=...: the target whose config has an input key gets them
+    (target=calibrate: its input and open, its own interpolations still resolved); input keys
+    without input=, or input= for a target of its own recordings, are one error line, exit 2."""
+    from src.bench import target_config
+
+    karma, lens = ROOT / "samples" / "karma.mp4", ROOT / "samples" / "gyroflow-lens.json"
+    cfg = _cfg("bench", tmp_path, ["target=calibrate", f"input={karma}", f"lens={lens}",
+                                   "imu_orientation=YxZ"])  # fmt: skip
+    target = target_config(cfg)
+    assert target.input == str(karma)
+    assert dict(target.open) == {"lens": str(lens), "imu_orientation": "YxZ"}
+    assert target.raw_dir == str(ROOT / "data" / "bench_calibrate")
+    assert target_config(_cfg("bench", tmp_path, ["target=calibrate"])).input is None
+    for args, message in (
+        (["target=calibrate", f"lens={lens}"], "error: lens=: input keys are read with input="),
+        (["target=sim", f"input={karma}"],
+         "error: input=.*karma.mp4: target=sim measures its own recordings; input= is read by "
+         "target=calibrate"),
+    ):  # fmt: skip
+        code = run_app("bench", [*args, f"hydra.run.dir={tmp_path / 'hydra_bench'}"], monkeypatch)
+        err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+        assert code == USER_ERROR_EXIT and len(err) == 1, err
+        import re
+
+        assert re.match(message, err[0]), err[0]
 
 
 def test_calibrate_takes_the_options_it_refused_before(sims, tmp_path):
@@ -304,18 +337,21 @@ def test_the_phone_sample_is_calibrated_with_no_other_option(tmp_path):
 
 
 def _expect_refused(tmp_path, monkeypatch, capsys, root: Path, pattern: str) -> None:
-    out = tmp_path / "out"
-    code = run_app(
-        "correct",
-        [f"input={root}", f"out_dir={out}", "method=gyro", f"hydra.run.dir={tmp_path / 'hydra'}"],
-        monkeypatch,
-    )
-    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("error:")]
-    assert code == USER_ERROR_EXIT and len(err) == 1, err
+    """src.correct and src.calibrate refuse ``root`` with one ``error:`` line matching
+    ``pattern`` and nothing else on the console (no config tree: extras.print_config is off by
+    default in both), exit 2, no out_dir."""
     import re
 
-    assert re.search(pattern, err[0]), err[0]
-    assert not out.exists()
+    for command, extra in (("correct", ["method=gyro"]), ("calibrate", [])):
+        out = tmp_path / f"out_{command}"
+        args = [f"input={root}", f"out_dir={out}", *extra,
+                f"hydra.run.dir={tmp_path / ('hydra_' + command)}"]  # fmt: skip
+        code = run_app(command, args, monkeypatch)
+        captured = capsys.readouterr()
+        lines = [line for line in (captured.out + captured.err).splitlines() if line.strip()]
+        assert code == USER_ERROR_EXIT and len(lines) == 1, (command, lines[:5])
+        assert lines[0].startswith("error:") and re.search(pattern, lines[0]), lines[0]
+        assert not out.exists()
 
 
 BAD_DESCRIPTIONS = {

@@ -15,8 +15,9 @@ stage, on a simulated EuRoC recording (``raw_dir``, recorded when absent):
 ``<run>/x_correct_gyro`` is the run's seconds over the baseline's; ``load_average`` is read before
 and after (the machine may be shared). ``real``: the same for each real clip listed (the whole
 ``src.calibrate`` estimation and ``src.correct method=gyro`` of the same frames, in the same run,
-against the clip's ``goal_s``); with ``results_dir`` the numbers go to ``calibrate_bench.md`` /
-``.json`` there (command, commit and machine included).
+against the clip's ``goal_s``; ``input=<recording>`` with its input keys, given to ``src.bench``,
+replaces them: ``src/bench.py`` ``target_config``); with ``results_dir`` the numbers go to
+``calibrate_bench.md`` / ``.json`` there (command, commit and machine included).
 """
 
 from __future__ import annotations
@@ -199,7 +200,11 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             "met": bool(total <= float(cfg.goal_s)),
         }
         out["load_average"] = {"start": load0, "end": os.getloadavg()[0]}
-        out["real"] = {str(k): _real(v) for k, v in (cfg.get("real") or {}).items()}
+        real = cfg.get("real") or {}
+        if cfg.get("input"):  # python -m src.bench target=calibrate input=<recording> ...
+            own = {"input": str(cfg.input), "open": cfg.get("open") or {}, "goal_s": cfg.goal_s}
+            real = {Path(str(cfg.input)).name: OmegaConf.create(own)}
+        out["real"] = {str(k): _real(v) for k, v in real.items()}
     finally:
         torch.set_num_threads(threads)
     if cfg.get("results_dir"):
