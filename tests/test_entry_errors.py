@@ -215,3 +215,28 @@ def test_typos_of_every_entry_point(tmp_path):
     slow = [n for n in TYPOS if n not in FAST_TYPOS]
     for name, res in _run_typos(slow, tmp_path).items():
         _check_typo(name, res, tmp_path)
+
+
+def test_calibrate_answers_a_missing_input_and_help_before_torch(tmp_path):
+    """src.calibrate, like src.correct, refuses a missing input (one error line, exit 2, no
+    out_dir) and prints --help without importing torch, Lightning or OpenCV."""
+    args = {
+        "missing": ["src.calibrate", f"input={tmp_path / 'none'}", f"out_dir={tmp_path / 'o'}",
+                    f"hydra.run.dir={tmp_path / 'h'}"],
+        "help": ["src.calibrate", "--help"],
+    }  # fmt: skip
+    procs = {
+        k: subprocess.Popen([sys.executable, "-X", "importtime", "-m", *a], cwd=ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        for k, a in args.items()
+    }  # fmt: skip
+    res = {k: (*p.communicate(timeout=120), p.returncode) for k, p in procs.items()}
+    _, err, code = res["missing"]
+    assert code == USER_ERROR_EXIT and not (tmp_path / "o").exists()
+    assert [ln for ln in err.splitlines() if not ln.startswith("import time:")] == [
+        f"error: input={tmp_path / 'none'}: not found"
+    ]
+    assert res["help"][2] == 0 and "calibrate" in res["help"][0]
+    for name, (_, err, _) in res.items():
+        imported = {ln.split("|")[-1].strip() for ln in err.splitlines() if "|" in ln}
+        assert "omegaconf" in imported and not imported & {"torch", "lightning", "cv2"}, name
