@@ -189,6 +189,32 @@ def test_other_camera_models_and_orientation_strings():
     assert check_stabilization(none, allow=False) == {"EISA": "N"}
 
 
+@needs_karma
+def test_a_model_outside_the_axis_table_is_left_to_src_calibrate(monkeypatch):
+    """Issue 27 item 5: the axes of a model the table lacks are left to estimate (src.calibrate
+    opens the clip, its T_cam_imu unknown, for its axis search); src.correct refuses naming that
+    command; the maker is named once."""
+    import src.data.video.recording as video
+
+    monkeypatch.setattr(video, "CAMERA_IMU_ORIENTATIONS", {("GoPro", "HERO9 Black"): "YxZ"})
+    rec = open_recording(KARMA, require_row_delay=False, lens=LENS)  # as src.calibrate opens it
+    assert rec.camera.T_cam_imu is None and rec.estimate == ("T_cam_imu",)
+    assert rec.info["camera_model"] == "GoPro HERO5 Black"
+    rec.close()
+    refusal = (r"karma\.mp4: the IMU axes of a GoPro HERO5 Black are not known .*: python -m "
+               r"src\.calibrate input=.*karma\.mp4 lens=.*json out_dir=<dir> estimates them and "
+               r"prints the imu_orientation=")  # fmt: skip
+    with pytest.raises(RecordingError, match=refusal):
+        open_recording(KARMA, lens=LENS)  # as src.correct opens it
+    rec = open_recording(KARMA, lens=LENS, imu_orientation="YxZ")  # the letters it prints
+    assert rec.camera.T_cam_imu[:3, :3].tolist() == orientation_matrix("YxZ").tolist()
+    rec.close()
+    tel = Telemetry(Path("c.mp4"), "GoPro", "GoPro Max", np.zeros(2, np.int64), np.zeros((2, 3)),
+                    None, None, None)  # fmt: skip
+    with pytest.raises(RecordingError, match=r"the IMU axes of a GoPro Max are not known"):
+        camera_orientation(tel, gcsv=False, override=None)
+
+
 # --------------------------------------------------------------- a simulated video + .gcsv
 def test_simulated_video_with_gcsv_corrects_to_the_euroc_frames(sims, tmp_path):
     seq = sims["gcsv"]

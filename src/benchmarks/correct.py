@@ -385,8 +385,8 @@ def _gyro_run(rec: Recording, cfg: DictConfig, work: Path, name: str) -> dict[st
     rot = gyro.rotations(gyro.row_imu(row0[:m]))
     gyro.forward_correct(raws[:1], rot[:1], opts.iters)  # warm-up
     t0 = time.perf_counter()
-    for j in range(0, m, batch):
-        gyro.forward_correct(raws[j : j + batch], rot[j : j + batch], opts.iters)
+    for j in range(0, m, batch):  # the first m frames only (forward_frames < batch_size too)
+        gyro.forward_correct(raws[j : min(j + batch, m)], rot[j : j + batch], opts.iters)
     fps["forward"] = m / (time.perf_counter() - t0)
     # MP4 in, MP4 out: the input video is written once (untimed)
     video = dict(OmegaConf.to_container(cfg.video, resolve=True))

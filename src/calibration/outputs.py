@@ -52,6 +52,9 @@ def override_args(cal: Calibration) -> list[str]:
         args.append(f"row_delay_s={cal.line_delay_s:.9g}")
     if cal.readout_direction is not None and cal.readout_direction != "top_to_bottom":
         args.append(f"readout_direction={cal.readout_direction}")
+    if cal.rotation_estimated:  # the recording had no T_cam_imu (or one was searched again)
+        rows = ",".join(f"[{','.join(f'{x:.9g}' for x in r)}]" for r in np.asarray(cal.R_cam_imu))
+        args.append(f"T_cam_imu=[{rows}]")
     return args
 
 

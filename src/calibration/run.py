@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import logging
+import shlex
 import time
 from dataclasses import fields
 from pathlib import Path
@@ -144,4 +145,4 @@ def apply_command(cfg: DictConfig, rec: Recording, cal: Calibration, camchain: s
             args.append(f"calib={cfg.calib}")
         args += override_args(cal)
     args += ["method=gyro", f"out_dir={Path(str(cfg.out_dir)) / 'corrected'}"]
-    return "python -m src.correct " + " ".join(args)
+    return "python -m src.correct " + " ".join(shlex.quote(a) for a in args)

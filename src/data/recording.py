@@ -162,7 +162,8 @@ def _finish(rec: Recording, common: CommonOptions, opts: Any, require: bool) -> 
         )
     if require and estimate:
         raise RecordingError(
-            f"{rec.info.get('description', rec.root)} says {' and '.join(estimate)}: estimate; "
+            rec.info.get("estimate_refusal")  # the reader's own words (a video of unknown axes)
+            or f"{rec.info.get('description', rec.root)} says {' and '.join(estimate)}: estimate; "
             f"estimate them with python -m src.calibrate input={rec.root} out_dir=<dir> and give "
             "calib=<dir>/camchain-imucam.yaml, or give timing=estimate"
         )

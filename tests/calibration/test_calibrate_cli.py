@@ -117,3 +117,46 @@ def test_an_impossible_stated_readout_is_refused_before_anything_is_written(recs
     with pytest.raises(TimingError, match=r"readout 66\.00 ms .*readout_s=0\.066 override"):
         run(tmp_path, [f"input={recs['moving']}", f"out_dir={out}", "readout_s=0.066"])
     assert not out.exists()
+
+
+def test_the_apply_command_carries_an_estimated_rotation(tmp_path):
+    """A layout without T_cam_imu (a description file saying estimate) and no calib= in the
+    apply command: the command src.calibrate prints gives the estimated rotation too
+    (T_cam_imu=, quoted for the shell), and src.correct opens the recording with it."""
+    import shlex
+
+    import numpy as np
+    import yaml
+
+    from src.data.recording import open_input
+
+    seq = record_dataset(
+        tmp_path / "sim", seqs=(1,), frames=12, seed=4, preset="rotation", raw_resolution=RAW,
+        fmt="gcsv", progress=False, readout_s=0.02,
+    )[0]  # fmt: skip
+    ref = open_recording(seq / "seq1.mp4", lens=seq / "lens.json")
+    gyro = ref.imu.gyro @ ref.camera.T_cam_imu[:3, :3].T  # in the camera's axes
+    rows = [
+        ",".join([str(t), *(repr(float(x)) for x in g)])
+        for t, g in zip(ref.imu.ns, gyro, strict=True)
+    ]
+    (tmp_path / "gyro.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "times.txt").write_text("".join(f"{t}\n" for t in ref.frame_ns))
+    doc = {
+        "frames": str(seq / "seq1.mp4"),
+        "frame_times": {"file": "times.txt", "unit": "ns"},
+        "gyro": {"file": "gyro.csv", "columns": [1, 2, 3], "time_column": 0, "unit": "rad/s",
+                 "time_unit": "ns"},
+        "camera": {"lens": str(seq / "lens.json")},
+        "T_cam_imu": "estimate",
+    }  # fmt: skip
+    (tmp_path / "recording.yaml").write_text(yaml.safe_dump(doc))
+    res = run(tmp_path, [f"input={tmp_path}", f"out_dir={tmp_path / 'cal'}"])
+    assert res["rotation_estimated"]
+    args = shlex.split(res["apply"])[3:]
+    assert any(a.startswith("T_cam_imu=[[") for a in args), res["apply"]
+    cfg = compose_config("correct", args, output_dir=tmp_path / "hydra_correct")
+    rec = open_input(cfg)  # not refused: the apply command states the rotation
+    np.testing.assert_allclose(rec.camera.T_cam_imu[:3, :3], res["R_cam_imu"], atol=1e-8)
+    assert np.abs(np.asarray(res["R_cam_imu"]) - np.eye(3)).max() < 0.05  # the camera's axes
+    rec.close()

@@ -96,6 +96,13 @@ def stabilized(tel: Telemetry) -> str | None:
     return None
 
 
+def model_name(tel: Telemetry) -> str:
+    """The camera's maker and model, the maker once (telemetry-parser's model may repeat it:
+    ``GoPro`` + ``GoPro Max``)."""
+    model = str(tel.model or "")
+    return (model if model.startswith(str(tel.camera)) else f"{tel.camera} {model}").strip()
+
+
 def camera_orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tuple[np.ndarray, str]:
     """``(R, where it came from)`` with ``camera = R @ imu`` for the samples of ``tel``: the
     override, Gyroflow's axes for a ``.gcsv``, else the camera model's row of the axis table.
@@ -113,12 +120,12 @@ def camera_orientation(tel: Telemetry, gcsv: bool, override: str | None) -> tupl
     if key not in CAMERA_IMU_ORIENTATIONS:
         known = ", ".join(f"{c} {m}" for c, m in CAMERA_IMU_ORIENTATIONS)
         raise RecordingError(
-            f"{tel.path}: the IMU axes of a {tel.camera} {tel.model} are not known to this "
+            f"{tel.path}: the IMU axes of a {model_name(tel)} are not known to this "
             f"project (measured: {known}); give imu_orientation=<3 letters> (e.g. YxZ: camera "
             "x = +Y, y = -X, z = +Z of telemetry-parser's axes; docs/formats.md)"
         )
     spec = CAMERA_IMU_ORIENTATIONS[key]
-    return orientation_matrix(spec), f"the {tel.camera} {tel.model} row of the axis table ({spec})"
+    return orientation_matrix(spec), f"the {model_name(tel)} row of the axis table ({spec})"
 
 
 def lens_or_camchain_camera(
@@ -200,9 +207,12 @@ def read_video_recording(
         allow_stabilized: correct a video the camera stabilised (warned, not refused).
 
     Raises:
-        RecordingError: an unreadable or truncated video, no gyroscope, an unknown camera model,
-            a stabilised video, a lens profile of another aspect ratio, a readout direction
-            other than top to bottom, IMU sample times that go backwards.
+        RecordingError: an unreadable or truncated video, no gyroscope, a stabilised video,
+            a lens profile of another aspect ratio, a readout direction other than top to
+            bottom, IMU sample times that go backwards. A camera model outside
+            the axis table without ``imu_orientation`` is not refused here: its ``T_cam_imu`` is
+            left to estimate (``src.calibrate`` searches the axes; ``src.correct`` refuses with
+            that command, ``info["estimate_refusal"]``).
     """
     path = Path(path).expanduser()
     if not path.is_file():
@@ -220,7 +230,7 @@ def read_video_recording(
         "codec": index.codec,
         "frame_rate": index.rate,
         "telemetry": str(tel.path),
-        "camera_model": f"{tel.camera} {tel.model}".strip(),
+        "camera_model": model_name(tel),
     }
     info["stabilization"] = check_stabilization(tel, allow_stabilized, gcsv)
     if tel.readout_direction != "top_to_bottom":
@@ -230,13 +240,27 @@ def read_video_recording(
             "to bottom)"
         )
     cam, profile = lens_or_camchain_camera(path, index.size, lens, calib, camera)
+    estimate: tuple[str, ...] = ()
     if cam.T_cam_imu is not None and not imu_orientation:
         T = np.asarray(cam.T_cam_imu, dtype=np.float64)
         orient_source = f"{camera}.T_cam_imu in {cam.source.name}"
     else:
-        R, orient_source = camera_orientation(tel, gcsv, imu_orientation)
-        T = np.eye(4)
-        T[:3, :3] = R
+        try:
+            R, orient_source = camera_orientation(tel, gcsv, imu_orientation)
+            T = np.eye(4)
+            T[:3, :3] = R
+        except RecordingError as err:  # a model outside the axis table: left to src.calibrate
+            T, orient_source, estimate = (
+                None,
+                "unknown (python -m src.calibrate estimates it)",
+                ("T_cam_imu",),
+            )
+            lens_arg = f" lens={lens}" if lens else ""
+            info["estimate_refusal"] = (
+                f"{str(err).split('; give ')[0]}: python -m src.calibrate input={path}{lens_arg} "
+                "out_dir=<dir> estimates them and prints the imu_orientation=<3 letters> to give "
+                "(or give calib=<dir>/camchain-imucam.yaml, or timing=estimate)"
+            )
     shift = cam.timeshift_cam_imu_s
     h = index.size[1]
     row_delay, readout_source = cam.row_delay_s, cam.row_delay_source
@@ -304,4 +328,5 @@ def read_video_recording(
         truth=truth_dir(path.parent),
         frames=VideoFrames(index),
         info=info,
+        estimate=estimate,
     )
