@@ -23,7 +23,7 @@ from omegaconf import DictConfig
 
 from src.data.readers.options import store_input_config
 from src.inference.options import CorrectOptions, check_config
-from src.inference.sweep import job_out_dir
+from src.inference.sweep import expand_input_glob, job_out_dir
 from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
@@ -40,6 +40,7 @@ def correct(cfg: DictConfig) -> dict[str, Any]:
     return run_correct(cfg)
 
 
+@expand_input_glob  # --multirun input='<glob>': one job per matching recording
 @checked_command_line("correct")
 @hydra.main(version_base="1.3", config_path="../conf", config_name="correct")
 @report_user_errors

@@ -633,3 +633,20 @@ def test_networks_see_grey_and_their_flow_warps_every_channel(euroc, random_ckpt
         for ch in range(3):
             np.testing.assert_array_equal(image[:, :, ch], mono)
     assert grey["channels"] == 1
+
+
+def test_a_multirun_glob_input_becomes_one_job_per_recording(tmp_path):
+    """--multirun input='<glob>': the comma list of the matches (name order) before Hydra reads
+    the command line; a single run, a list, a glob matching nothing or a path Hydra's grammar
+    would misread stay as given (the job refuses them with the command to run)."""
+    from src.inference.sweep import multirun_inputs
+
+    for name in ("rec_b", "rec_a", "rec c", "other"):
+        (tmp_path / name).mkdir()
+    argv = ["correct.py", "--multirun", f"input={tmp_path}/rec_?", "out_dir=x"]
+    assert multirun_inputs(argv) == [
+        "correct.py", "--multirun", f"input={tmp_path}/rec_a,{tmp_path}/rec_b", "out_dir=x"
+    ]  # fmt: skip
+    assert multirun_inputs(["correct.py", f"input={tmp_path}/rec_?"])[1].endswith("rec_?")
+    for kept in (f"input={tmp_path}/none*", f"input={tmp_path}/rec*", "input=a,b*"):
+        assert multirun_inputs(["correct.py", "-m", kept]) == ["correct.py", "-m", kept]

@@ -6,6 +6,9 @@ out_dir=<folder>`` (Hydra's multirun; each recording one job).
 - Any launcher runs the jobs: Hydra's basic one (one after another), ``hydra/launcher=
   submitit_local`` (local processes in parallel) or ``hydra/launcher=submitit_slurm
   hydra.launcher.partition=<p>`` (a SLURM cluster), both from hydra-submitit-launcher.
+- ``--multirun input='<glob>'`` (quoted, so that Hydra sees it): :func:`expand_input_glob`
+  turns it into the comma list of the matching paths (name order) before Hydra parses the
+  command line, one job each.
 - :class:`SweepSummary` (a Hydra callback, conf/correct.yaml ``hydra.callbacks``) records each
   job's outcome beside its Hydra run folder (``job.json``: input, out_dir, status, error) and,
   when the sweep ends, lists every recording's status in ``<sweep dir>/sweep_summary.json`` and
@@ -15,10 +18,15 @@ out_dir=<folder>`` (Hydra's multirun; each recording one job).
 
 from __future__ import annotations
 
+import functools
+import glob
 import json
 import logging
+import re
+import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
@@ -28,11 +36,52 @@ from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
 
-__all__ = ["JOB_FILE", "SWEEP_FILE", "SweepSummary", "in_multirun", "job_out_dir"]
+__all__ = [
+    "JOB_FILE",
+    "SWEEP_FILE",
+    "SweepSummary",
+    "expand_input_glob",
+    "in_multirun",
+    "job_out_dir",
+    "multirun_inputs",
+]
+F = TypeVar("F", bound=Callable[..., Any])
+# characters a path may hold and stay one plain value of Hydra's override grammar
+_PLAIN_PATH = re.compile(r"[\w./+@%-]+")
 
 JOB_FILE = "job.json"
 SWEEP_FILE = "sweep_summary.json"
 _CONTAINERS = (".bag", ".db3", ".mcap", ".mp4", ".mov", ".gcsv")
+
+
+def multirun_inputs(argv: list[str]) -> list[str]:
+    """``argv`` with the ``input=<glob>`` of a ``--multirun`` replaced by the comma list of the
+    paths it matches (sorted); unchanged outside a multirun, for a list, for a glob that
+    matches nothing or a path Hydra's grammar would not read as a plain value (the job then
+    refuses it with the command to run)."""
+    if not {"-m", "--multirun"} & set(argv):
+        return argv
+    out = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if sep and key == "input" and glob.has_magic(value) and "," not in value:
+            found = sorted(glob.glob(str(Path(value).expanduser())))
+            if found and all(_PLAIN_PATH.fullmatch(f) for f in found):
+                arg = "input=" + ",".join(found)
+        out.append(arg)
+    return out
+
+
+def expand_input_glob(func: F) -> F:
+    """Decorator above an entry point's ``@checked_command_line``: :func:`multirun_inputs` on
+    ``sys.argv`` before the command line is read."""
+
+    @functools.wraps(func)
+    def wrap(*args: Any, **kwargs: Any) -> Any:
+        sys.argv[:] = multirun_inputs(sys.argv)
+        return func(*args, **kwargs)
+
+    return wrap  # type: ignore[return-value]
 
 
 def in_multirun() -> bool:
