@@ -517,13 +517,9 @@ def test_mcap_folder_without_its_data_file(sims, tmp_path):
 
 
 # ------------------------------------------------------------------------------- round trips
-# about 30 s each on 2 shared cores (a calibration), so all slow
-ROUND_TRIP = {
-    "mcap": [pytest.mark.slow],
-    "euroc": [pytest.mark.slow],
-    "rosbag1": [pytest.mark.slow],
-    "gcsv": [pytest.mark.slow],
-}
+# every layout the simulator writes (the description file: test_the_apply_command_carries_an_
+# estimated_rotation); 2-13 s each on 2 shared cores (measured at load 7-9), so not marked slow
+ROUND_TRIP = {fmt: [] for fmt in ("mcap", "euroc", "rosbag1", "rosbag2", "gcsv", "tumrs", "whu")}
 
 
 @pytest.mark.parametrize("fmt", [pytest.param(f, marks=m) for f, m in ROUND_TRIP.items()])
