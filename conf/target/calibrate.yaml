@@ -24,10 +24,9 @@ network_frames: 8
 # goal of the issue: seconds for 60 frames at 640 x 512 on the 2-core machine
 goal_s: 60.0
 # a recording of your own, measured instead of the real clips below (python -m src.bench
-# target=calibrate input=<recording> lens=<profile>: src/bench.py sets input and open, the input
-# keys given; its goal: goal_s)
+# target=calibrate input=<recording> lens=<profile>: src/bench.py sets input, and open to the
+# input keys given; its goal: goal_s)
 input: null
-open: {}
 # real clips (name: {input, open: reader options, goal_s}): the whole calibration and
 # method=gyro of the same frames, in the same run
 real:
