@@ -12,6 +12,8 @@ defaults:
   - input_options
   - _self_
   - paths: default
+  # the console a person reads: the config tree goes to the run folder (.hydra/), not the
+  # console (extras.print_config=true prints it), as in src.correct
   - extras: quiet
   - hydra: default
   - optional local: default
