@@ -25,7 +25,7 @@ from src.formats.kalibr import camchain_block, kalibr_camchain_text
 from src.formats.recording import Recording, RsCamera
 from src.utils.io import atomic_path, atomic_write, save_json_atomic
 
-__all__ = ["calibrated_camera", "override_args", "write_outputs"]
+__all__ = ["calibrated_camera", "calibration_figure", "override_args", "write_outputs"]
 
 
 def calibrated_camera(rec: Recording, cal: Calibration) -> RsCamera:
@@ -58,7 +58,10 @@ def override_args(cal: Calibration) -> list[str]:
     return args
 
 
-def _figure(cal: Calibration, path: Path) -> None:
+def calibration_figure(cal: Calibration) -> Figure:
+    """The figure of ``calibration.png``: the cost against the offset (left) and against the
+    signed readout (right), each with the estimate +- its one sigma (the titles and legends say
+    the numbers), a 2-sigma band and the stated value; the axes name their units."""
     fig = Figure(figsize=(11, 4.4), dpi=110)
     ax1, ax2 = fig.subplots(1, 2)
     u = cal.uncertainty
@@ -104,8 +107,7 @@ def _figure(cal: Calibration, path: Path) -> None:
         ax2.set_axis_off()
         ax2.text(0.5, 0.5, "line delay not estimated", ha="center", va="center")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
+    return fig
 
 
 def write_outputs(rec: Recording, cal: Calibration, out_dir: str | Path, extra: dict[str, Any]
@@ -126,7 +128,8 @@ def write_outputs(rec: Recording, cal: Calibration, out_dir: str | Path, extra: 
     atomic_write(paths["camchain"], kalibr_camchain_text(doc))
     body = {**extra, **cal.to_json(), "correct_overrides": override_args(cal)}
     save_json_atomic(paths["json"], _finite(body), indent=1, sort_keys=True)
-    _figure(cal, paths["figure"])
+    with atomic_path(paths["figure"]) as tmp:
+        calibration_figure(cal).savefig(tmp, format="png")
     return {k: str(v) for k, v in paths.items()}
 
 

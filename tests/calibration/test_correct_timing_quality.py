@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from src.calibration.timing import apply_timing, check_frames, predicted_seconds
 from src.correct import correct
-from src.data.recording import RecordingError
+from src.data.recording import RecordingError, open_recording
 from src.sim import record_dataset
 from tests.conftest import compose_config
 
@@ -73,6 +74,33 @@ def test_timing_auto_skips_a_check_that_would_cost_more_than_the_run(rec, tmp_pa
     s = run(tmp_path, rec, "auto", ["max_frames=2"])
     info = s["timing"]["calibration"]
     assert info["mode"] == "stated" and info["check"].startswith("skipped")
+
+
+def test_timing_auto_runs_a_smaller_check_that_fits_and_says_so(rec, caplog):
+    """A budget the full check (3 blocks of 10: all 24 frames) and 3 blocks of 8 (24 frames)
+    exceed but 2 blocks of 8 (16 frames) meets: timing=auto runs that one, on those frames, and
+    the log names them. The budget comes from the cost model itself (predicted_seconds)."""
+    opened = open_recording(rec)
+    try:
+        share = {}
+        for n in (24, 16):
+            pred = predicted_seconds(opened, "gyro", n, RAW[0] * RAW[1])
+            share[n] = pred["check_s"] / pred["correct_s"]
+        assert share[16] < share[24]
+        budget = 0.5 * (share[16] + share[24])
+        with caplog.at_level(logging.INFO, logger="src.calibration.timing"):
+            _, info = apply_timing(opened, "auto", "gyro", {"check_budget": budget},
+                                   out_pixels=RAW[0] * RAW[1], progress=False)  # fmt: skip
+    finally:
+        opened.close()
+    assert info["mode"] == "stated" and info["check"] == "done"
+    assert info["frames_used"] == 16 == len(check_frames(24, 2, 8))
+    assert (
+        "timing=auto: checking the stated offset, readout and direction on 16 frames "
+        "(2 blocks of 8)" in caplog.text
+    )
+    # the check still judges the stated timing (offset 0 stated, +12 ms true)
+    assert any(d.startswith("timeshift_cam_imu: stated +0.00 ms") for d in info["disagreements"])
 
 
 @pytest.fixture(scope="module")

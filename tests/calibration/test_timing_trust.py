@@ -104,3 +104,27 @@ def test_stated_imu_axes_the_data_contradict_are_warned_about(tmp_path, caplog):
             estimate(_with(rec, T_cam_imu=np.eye(4)), tracks, CalibOptions())
     assert "the stated IMU axes (imu_orientation=XYZ" in caplog.text
     assert "worse than imu_orientation=yxz" in caplog.text
+
+
+def test_the_figure_prints_the_estimates_with_their_sigmas(tmp_path):
+    """calibration.png's panels: the offset and the readout with their one sigma in the titles
+    and legends, the stated values, and axes that say what they show."""
+    from src.calibration.outputs import calibration_figure
+    from src.formats.sensor import readout_time_s
+
+    rec, tracks, _ = make(tmp_path, frames=12, points=60)
+    cal = estimate(rec, tracks, CalibOptions())
+    left, right = calibration_figure(cal).axes
+    shift, sig = cal.timeshift_cam_imu_s * 1e3, cal.uncertainty["timeshift_cam_imu_s"] * 1e3
+    assert left.get_title() == f"camera-IMU offset: {shift:+.3f} +- {sig:.3f} ms"
+    ro = readout_time_s(cal.line_delay_s, H) * 1e3
+    sro = readout_time_s(cal.uncertainty["line_delay_s"], H) * 1e3
+    assert right.get_title() == f"readout: {ro:.3f} +- {sro:.3f} ms, {cal.readout_direction}"
+    legend = [t.get_text() for t in left.get_legend().get_texts()]
+    assert f"estimate {shift:+.3f} +- {sig:.3f} ms" in legend and "+- 2 sigma" in legend
+    assert "stated +0.000 ms" in legend  # make() states offset 0
+    assert any(t.startswith("stated 30.000 ms") for t in
+               (x.get_text() for x in right.get_legend().get_texts()))  # fmt: skip
+    assert left.get_xlabel() == "timeshift_cam_imu (ms; t_imu = t_cam + shift)"
+    assert right.get_xlabel() == f"readout = line delay x {H - 1} rows (ms; < 0: bottom-to-top)"
+    assert "cost per point" in left.get_ylabel() and "cost per point" in right.get_ylabel()
