@@ -115,11 +115,12 @@ def run_calibrate(cfg: DictConfig) -> dict[str, Any]:
     seconds = time.perf_counter() - t0
     for line in describe(cal):
         log.info(line)
-    extra = {"input": str(rec.root), "format": rec.format, "seconds": seconds}
+    # the command that applies the estimate goes into calibration.json too (its "apply")
+    command = apply_command(cfg, rec, cal, str(Path(str(cfg.out_dir)) / "camchain-imucam.yaml"))
+    extra = {"input": str(rec.root), "format": rec.format, "seconds": seconds, "apply": command}
     paths = write_outputs(rec, cal, cfg.out_dir, extra)
-    command = apply_command(cfg, rec, cal, paths["camchain"])
     log.info(f"wrote {', '.join(paths.values())}; apply it: {command}")
-    return {**extra, **cal.to_json(), "outputs": paths, "apply": command}
+    return {**extra, **cal.to_json(), "outputs": paths}
 
 
 # the reader options of conf/calibrate.yaml that src.correct needs to open the same recording

@@ -65,6 +65,7 @@ def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
     camchain = out / "camchain-imucam.yaml"
     assert res["apply"] == (f"python -m src.correct input={recs['moving']} calib={camchain} "
                             f"method=gyro out_dir={out / 'corrected'}")  # fmt: skip
+    assert doc["apply"] == res["apply"]  # the file holds the command too
     assert (out / "calibration.png").stat().st_size > 1000
     # the truth: offset +12 ms, readout 20 ms bottom-to-top (stated: offset 0)
     assert abs(res["timeshift_cam_imu_s"] - 0.012) < 1.5e-3
