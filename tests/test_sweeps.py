@@ -239,3 +239,23 @@ def test_tiny_ablation_on_your_data_in_one_command(tmp_path):
         val = json.loads((job / "metrics.json").read_text())["val/epe"]
         assert f"<td>{job.name}</td>" in page and f"<td>{val:.4g}</td>" in page
     assert "No CSV log" not in page  # debug=tiny logs to CSV: every job has its curves
+
+
+@pytest.mark.parametrize("path", HYDRA_SWEEPS, ids=lambda p: p.stem)
+def test_every_sweep_takes_your_data_and_the_tiny_preset(path, tmp_path):
+    """The command-line check lets `data.root=` and `debug=tiny` through on every sweep, also
+    where the sweep names the data group with one value (data: sim_table2_realistic: a fixed
+    choice, not a varied one); a fixed override of a key the sweep does vary is refused, with a
+    hint that fits the key."""
+    from src.utils.cli import check_overrides
+    from src.utils.errors import UserError
+
+    args = [f"sweep={path.stem}", "debug=tiny", "data.root=/my/data"]
+    fixed = check_overrides("train", args, multirun=True)
+    assert "data.root" in fixed  # a fixed override: the job folders leave it out
+    params = hydra_sweep_params(path, tmp_path)
+    varied = [k for k, v in params.items() if len(v) > 1 and k not in ("data", "experiment")]
+    if varied:
+        with pytest.raises(UserError, match=rf"replaces {varied[0]}, which the sweep varies") as e:
+            check_overrides("train", [*args, f"{varied[0]}={params[varied[0]][0]}"], True)
+        assert "epochs" not in str(e.value)  # the model.phases example only for model.phases

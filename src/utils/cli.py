@@ -209,11 +209,26 @@ def _is_open(parent: Any) -> bool:
     return isinstance(parent, DictConfig) and ("_target_" in parent or len(parent) == 0)
 
 
-def _sampled_keys(cfg: Any, overrides: Sequence[Any]) -> list[str]:
+def _sampled_keys(cfg: Any, overrides: Sequence[Any], varied_only: bool = False) -> list[str]:
+    """The keys of ``hydra.sweeper.params`` and the swept command-line overrides.
+    ``varied_only``: leave out a param with one value (``data: sim_table2_realistic``: every job
+    runs it, so a command-line override of a part of it, ``data.root=``, varies nothing)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
     from omegaconf import OmegaConf
 
     params = OmegaConf.select(cfg, "hydra.sweeper.params", default=None)
     keys = [str(k) for k in params] if params is not None else []
+    if varied_only and keys:
+        parser = OverridesParser.create()
+        values = OmegaConf.to_container(params, resolve=True)
+
+        def varied(key: str) -> bool:
+            try:
+                return parser.parse_override(f"{key}={values[key]}").is_sweep_override()
+            except Exception:  # not one plain value: taken as varied (the strict side)
+                return True
+
+        keys = [k for k in keys if varied(k)]
     return keys + [o.key_or_group for o in overrides if o.is_sweep_override()]
 
 
@@ -221,7 +236,7 @@ def _sweep_conflicts(cfg: Any, overrides: Sequence[Any]) -> None:
     """Refuse a fixed override that replaces what the sweeper varies (or a part of it)."""
     from omegaconf import OmegaConf
 
-    sampled = _sampled_keys(cfg, overrides)
+    sampled = _sampled_keys(cfg, overrides, varied_only=True)
     optuna = "optuna" in str(OmegaConf.select(cfg, "hydra.sweeper._target_", default=""))
     for fixed in overrides:
         if fixed.is_sweep_override() or fixed.is_hydra_override() or fixed.is_delete():
@@ -231,10 +246,11 @@ def _sweep_conflicts(cfg: Any, overrides: Sequence[Any]) -> None:
             if key == swept and optuna:
                 continue  # Optuna takes a fixed value out of its search space (its documented way)
             if key == swept or swept.startswith(key + ".") or key.startswith(swept + "."):
+                example = " (e.g. model.phases.1.epochs=1)" if key == "model.phases" else ""
                 raise UserError(
                     f"{fixed.input_line} replaces {swept}, which the sweep varies: every job "
                     f"would run the fixed value. Override the parts the sweep does not vary "
-                    f"one by one (e.g. {key}.1.epochs=1), or drop {key}= from the command line"
+                    f"one by one{example}, or drop {key}= from the command line"
                 )
 
 
