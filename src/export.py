@@ -16,8 +16,7 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
-from src.utils import extras, set_project_root
-from src.utils.cli import checked_command_line
+from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
@@ -36,6 +35,8 @@ def export(cfg: DictConfig) -> dict[str, Any]:
 @report_user_errors
 def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.export``."""
+    from src.utils import extras  # torch and Lightning: after the command-line check
+
     extras(cfg)
     export(cfg)
 

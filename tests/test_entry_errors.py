@@ -162,8 +162,10 @@ TYPOS = {
 }  # fmt: skip
 # in the fast suite: the train and report cases (a few seconds, side by side)
 FAST_TYPOS = ["train_key", "train_option", "search_list", "report"]
-# the other Hydra apps import their task's modules before main() runs: slower to refuse
-BEFORE_TORCH = [*FAST_TYPOS, "train_group", "train_plus", "sweep_fixed", "eval_key"]
+# src.prepare, src.simulate and src.bench import their task's modules before main() runs:
+# slower to refuse
+BEFORE_TORCH = [*FAST_TYPOS, "train_group", "train_plus", "sweep_fixed", "eval_key",
+                "correct_key", "correct_plus", "calibrate_key", "export_key"]  # fmt: skip
 
 
 def _run_typos(names, tmp: Path) -> dict[str, subprocess.CompletedProcess]:
