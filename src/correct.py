@@ -32,7 +32,9 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
 from src.data.readers.options import store_input_config
-from src.inference.options import CorrectOptions, check_config
+from src.data.recording import open_input
+from src.formats.recording import Recording
+from src.inference.options import CorrectOptions, check_config, needs_row_delay
 from src.inference.sweep import expand_input_glob, job_out_dir
 from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
@@ -43,11 +45,12 @@ ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions(
 store_input_config()  # the input keys shared with src.calibrate (conf/correct.yaml composes them)
 
 
-def correct(cfg: DictConfig) -> dict[str, Any]:
-    """Run the correction ``cfg`` (the composed ``correct.yaml``) describes; returns the summary."""
+def correct(cfg: DictConfig, rec: Recording | None = None) -> dict[str, Any]:
+    """Run the correction ``cfg`` (the composed ``correct.yaml``) describes; returns the summary.
+    ``rec``: its recording, already opened (:func:`main` opens it before the heavy imports)."""
     from src.inference.run import run_correct
 
-    return run_correct(cfg)
+    return run_correct(cfg, rec)
 
 
 @expand_input_glob  # --multirun input='<glob>': one job per matching recording
@@ -58,11 +61,12 @@ def main(cfg: DictConfig) -> None:
     """Hydra app of ``python -m src.correct``: the options checked, then the run (a job of a
     ``--multirun`` writes into ``<out_dir>/<recording name>``, ``src.inference.sweep``)."""
     cfg.out_dir = job_out_dir(cfg)
-    check_config(cfg)  # before the heavy imports
+    check_config(cfg)  # before the heavy imports, and so is the recording (no torch to open it)
+    rec = open_input(cfg, require_row_delay=needs_row_delay(cfg))
     from src.utils import extras
 
     extras(cfg)
-    correct(cfg)
+    correct(cfg, rec)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import torch
 
 from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
-from src.data.prepare.images import read_gray
+from src.data.images import read_gray
 from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion

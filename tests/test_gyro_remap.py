@@ -9,7 +9,7 @@ import torch
 
 from src.correction import sample_bilinear
 from src.correction.rotation_remap import solve_sources
-from src.data.prepare.images import read_gray
+from src.data.images import read_gray
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
 from src.inference.gyro_remap import GyroRemap, default_step

@@ -39,8 +39,8 @@ import numpy as np
 import torch
 
 from src.correction import correct_image
+from src.data.images import read_gray
 from src.data.prepare.flow import build_flow
-from src.data.prepare.images import read_gray
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.prepare.rectify import build_rectification
 from src.data.processed import open_processed_sequence

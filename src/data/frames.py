@@ -13,7 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from src.data.prepare.images import ImageReadError, ImageSizeError, read_gray
+from src.data.images import ImageReadError, ImageSizeError, read_gray
 from src.utils.errors import InputNotFoundError
 
 __all__ = ["FrameReadError", "ImageFiles"]

@@ -78,7 +78,7 @@ class FrameSource(Protocol):
     """Where a recording's frames come from (image files, a video, bag messages).
 
     ``read(i)`` returns frame ``i`` as an ``(H, W)`` uint8 grey image at the camera's resolution,
-    or raises ``src.data.prepare.images.ImageReadError`` (or a subclass) naming the file and the
+    or raises ``src.data.images.ImageReadError`` (or a subclass) naming the file and the
     frame; reading the frames in order must be cheap (each video frame is decoded once).
     """
 

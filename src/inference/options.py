@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from src.formats.recording import STAMP_ROWS
 from src.formats.sensor import READOUT_DIRECTIONS
@@ -32,6 +32,7 @@ __all__ = [
     "CorrectOptions",
     "check_config",
     "check_value",
+    "needs_row_delay",
 ]
 
 METHODS = ("gyro", "network", "smarsc")
@@ -232,3 +233,8 @@ def check_config(cfg: Any) -> CorrectOptions:
             if not Path(str(cfg[key])).expanduser().exists():
                 raise InputNotFoundError(f"{key}={cfg[key]}: not found")
     return opts
+
+
+def needs_row_delay(cfg: DictConfig) -> bool:
+    """Whether the recording must state its readout: every ``timing=`` but ``estimate``."""
+    return str(cfg.timing) != "estimate"

@@ -35,7 +35,7 @@ import torch
 from src.calibration.estimate import _signed
 from src.calibration.model import Problem, Timing, axis_candidates, build_problem, tau_from_shift
 from src.calibration.tracks import TrackOptions, track_pair
-from src.data.prepare.images import ImageReadError
+from src.data.images import ImageReadError
 from src.formats.recording import Recording
 from src.inference.options import CorrectError
 

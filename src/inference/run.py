@@ -26,7 +26,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.data.prepare.images import ImageReadError, ImageSizeError
+from src.data.images import ImageReadError, ImageSizeError
 from src.data.recording import open_input
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
 from src.evaluation.checkpoints import CheckpointError
@@ -34,7 +34,7 @@ from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
 from src.inference.file_exports import export_files
-from src.inference.options import check_config
+from src.inference.options import check_config, needs_row_delay
 from src.inference.outdir import (
     OutDirLock,
     check_ours,
@@ -255,18 +255,20 @@ def correct_config(values: dict[str, Any]) -> DictConfig:
     return OmegaConf.merge(base, own, values)
 
 
-def run_correct(cfg: DictConfig) -> dict[str, Any]:
+def run_correct(cfg: DictConfig, rec: Recording | None = None) -> dict[str, Any]:
     """Run the correction ``cfg`` (``conf/correct.yaml``) describes; returns the summary (also
     written to ``<out_dir>/summary.json``, on every exit path once frames are being written).
+    ``rec``: the recording of ``cfg`` already opened (``src.correct`` opens it before torch is
+    imported, so that a bad recording is reported at once); closed here.
     The process's torch thread count is restored afterwards."""
     saved = torch.get_num_threads()
     try:
-        return _run_correct(cfg)
+        return _run_correct(cfg, rec)
     finally:
         torch.set_num_threads(saved)
 
 
-def _run_correct(cfg: DictConfig) -> dict[str, Any]:
+def _run_correct(cfg: DictConfig, rec: Recording | None = None) -> dict[str, Any]:
     opts = check_config(cfg)
     out = check_out_dir(cfg.out_dir)
     exports = _plain(cfg.export) or []
@@ -279,7 +281,8 @@ def _run_correct(cfg: DictConfig) -> dict[str, Any]:
             f"frames=false writes no PNG frames: it needs export=video (the only output that "
             f"does not read them), got export={_plain(cfg.export)}"
         )
-    rec = open_input(cfg, require_row_delay=str(cfg.timing) != "estimate")
+    if rec is None:
+        rec = open_input(cfg, require_row_delay=needs_row_delay(cfg))
     try:
         from src.calibration.timing import apply_timing  # timing=estimate|check (issue 18)
 

@@ -56,8 +56,8 @@ import torch
 from tqdm import tqdm
 
 from src.correction import correct_image
+from src.data.images import ImageReadError
 from src.data.imu_window import window_samples
-from src.data.prepare.images import ImageReadError
 from src.data.prepare.row_imu import row_imu
 from src.data.prepare.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s

@@ -23,9 +23,9 @@ import torch
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from src.correction import correct_image
+from src.data.images import read_gray
 from src.data.prepare.flow import FlowEstimator, consistency_mask
 from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
-from src.data.prepare.images import read_gray
 from src.data.prepare.rectify import StereoRectification, build_rectification
 from src.data.prepare.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
 from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s

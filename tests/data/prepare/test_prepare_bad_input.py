@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from src.data.images import ImageReadError
 from src.data.prepare import prepare_dataset
-from src.data.prepare.images import ImageReadError
 from src.data.tumrs import RawFormatError
 
 SIZE = (320, 256)

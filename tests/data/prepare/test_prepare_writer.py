@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from src.data.prepare.images import ImageReadError, read_gray
+from src.data.images import ImageReadError, read_gray
 from src.data.prepare.writer import SequenceWriter
 from src.utils.io import save_npy_atomic, save_png_atomic, temp_path
 
