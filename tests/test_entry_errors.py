@@ -240,3 +240,24 @@ def test_calibrate_answers_a_missing_input_and_help_before_torch(tmp_path):
     for name, (_, err, _) in res.items():
         imported = {ln.split("|")[-1].strip() for ln in err.splitlines() if "|" in ln}
         assert "omegaconf" in imported and not imported & {"torch", "lightning", "cv2"}, name
+
+
+def test_correct_reports_a_bad_recording_before_torch(tmp_path):
+    """A recording the reader refuses (here a description file with a unit it does not know) is
+    one error line before torch or Lightning is imported: src.correct opens it first."""
+    phone = ROOT / "samples" / "phone-cc9pro-car"
+    rec = tmp_path / "phone"
+    rec.mkdir()
+    text = (phone / "recording.yaml").read_text().replace("unit: rad/s", "unit: rpm")
+    text = text.replace("frames/RE_frame", f"{phone}/frames/RE_frame")
+    (rec / "recording.yaml").write_text(text.replace("file: ", f"file: {phone}/"))
+    proc = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "src.correct", f"input={rec}",
+         f"out_dir={tmp_path / 'o'}", f"hydra.run.dir={tmp_path / 'h'}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == USER_ERROR_EXIT and not (tmp_path / "o").exists()
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "recording.yaml: gyro.unit: unit 'rpm'" in errors[0]
+    imported = {ln.split("|")[-1].strip() for ln in proc.stderr.splitlines() if "|" in ln}
+    assert "cv2" in imported and not imported & {"torch", "lightning"}
