@@ -86,9 +86,10 @@ def test_correct_benchmark_runs_every_method(tmp_path):
         sc["check"]["seconds"] / (40 * sec["end_to_end"] / 3)
     )
     st = res["startup"]  # src.correct's error line and --help against importing torch
-    assert st["x_import_torch"]["input_error"] == pytest.approx(
-        st["seconds"]["input_error"] / st["seconds"]["import_torch"]
-    )
+    for key in ("input_error", "reader_error", "help"):
+        assert st["x_import_torch"][key] == pytest.approx(
+            st["seconds"][key] / st["seconds"]["import_torch"]
+        )
     bag = res["bag_mcap"]  # the bag read / write stages of src.correct, export=rosbag
     assert bag["frames"] == 3 and "export=rosbag" in bag["command"]
     assert bag["fps"]["read"] > 0 and bag["fps"]["bag_write"] > 0 and bag["fps"]["total"] > 0

@@ -543,18 +543,30 @@ def src_correct_video(
 
 def startup_times(work: Path, repeats: int = 3) -> dict[str, Any]:
     """Seconds (median of ``repeats``) from start to exit of ``python -m src.correct`` refusing
-    an input that does not exist (the ``error:`` line), of ``python -m src.correct --help``, and
-    of ``python -c "import torch"``, in the same run; the ratios to the torch import (goal:
-    below 1, the error reported before the heavy libraries are loaded)."""
+    an input that does not exist (the ``error:`` line), refusing a recording its reader cannot
+    read (``reader_error``: the shipped phone clip's description file with a unit it does not
+    know), of ``python -m src.correct --help``, and of ``python -c "import torch"``, in the same
+    run; the ratios to the torch import (goal: below 1, the error reported before the heavy
+    libraries are loaded)."""
     import subprocess
     import sys
 
+    phone = Path(__file__).parents[2] / "samples" / "phone-cc9pro-car"
+    bad = work / "startup_bad_description"
+    bad.mkdir(parents=True, exist_ok=True)
+    text = (phone / "recording.yaml").read_text().replace("unit: rad/s", "unit: rpm")
+    text = text.replace("frames/", f"{phone}/frames/").replace("file: ", f"file: {phone}/")
+    (bad / "recording.yaml").write_text(text)
+    hydra_dir = f"hydra.run.dir={work / 'startup_hydra'}"
     cmds = {
         "input_error": [sys.executable, "-m", "src.correct", f"input={work / 'missing'}",
-                        f"out_dir={work / 'never'}", f"hydra.run.dir={work / 'startup_hydra'}"],
+                        f"out_dir={work / 'never'}", hydra_dir],
+        "reader_error": [sys.executable, "-m", "src.correct", f"input={bad}",
+                         f"out_dir={work / 'never'}", hydra_dir],
         "help": [sys.executable, "-m", "src.correct", "--help"],
         "import_torch": [sys.executable, "-c", "import torch"],
     }  # fmt: skip
+    expected = {"input_error": "error: input=", "reader_error": "unit 'rpm'"}
     seconds: dict[str, list[float]] = {k: [] for k in cmds}
     for _ in range(repeats):
         for key, cmd in cmds.items():  # interleaved: the same load for each
@@ -562,14 +574,16 @@ def startup_times(work: Path, repeats: int = 3) -> dict[str, Any]:
             proc = subprocess.run(cmd, capture_output=True, text=True,
                                   cwd=Path(__file__).parents[2])  # fmt: skip
             seconds[key].append(time.perf_counter() - t0)
-            refused = proc.returncode == 2 and "error: input=" in proc.stderr
-            if key == "input_error" and not refused:
+            refused = proc.returncode == 2 and expected.get(key, "") in proc.stderr
+            if key in expected and not refused:
                 raise RuntimeError(f"{' '.join(cmd)}: expected an input error, got "
                                    f"{proc.returncode}: {proc.stderr[-500:]}")  # fmt: skip
     med = {k: float(np.median(v)) for k, v in seconds.items()}
     return {
         "seconds": med,
-        "x_import_torch": {k: med[k] / med["import_torch"] for k in ("input_error", "help")},
+        "x_import_torch": {
+            k: med[k] / med["import_torch"] for k in ("input_error", "reader_error", "help")
+        },
         "repeats": repeats,
         "load_avg": _load(),
     }
@@ -729,7 +743,9 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
         ratios.append(
             f"- start-up: `src.correct` reports a missing input in {s['input_error']:.2f} s "
             f'({x["input_error"]:.2f}x `python -c "import torch"`, {s["import_torch"]:.2f} s), '
-            f"`--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal below 1)."
+            f"a recording its reader refuses in {s['reader_error']:.2f} s "
+            f"({x['reader_error']:.2f}x), `--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal "
+            "below 1)."
         )
     for key in (
         "onnx_x_torch",
