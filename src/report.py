@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from src.evaluation.labels import ReportError
+from src.models.labels import ReportError
 from src.studies.report import find_jobs, write_estimated_timing, write_report, write_table2
 from src.utils.cli import closest
 from src.utils.errors import UserError, report_user_errors

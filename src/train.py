@@ -43,7 +43,7 @@ def check_runnable(cfg: DictConfig) -> None:
         )
     ckpt = cfg.get("ckpt_path")
     if cfg.get("train") and ckpt and Path(str(ckpt)).is_file():
-        from src.evaluation.checkpoints import read_checkpoint  # weights only: no code runs
+        from src.models.checkpoints import read_checkpoint  # weights only: no code runs
 
         if not read_checkpoint(ckpt, "ckpt_path").resumable:
             raise UserError(

@@ -23,13 +23,13 @@ from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion, first_row_offset_s
-from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.recording import RecordingError, RsCamera
 from src.formats.sensor import TUM_READOUT_S
 from src.inference.outdir import OutDirError
 from src.inference.score import SCORE_KEYS
 from src.inference.stream import CorrectError
+from src.models.checkpoints import CheckpointError, save_checkpoint
 from src.odometry.dso_export import read_dso_camera
 from src.sim import record_dataset
 from tests.conftest import ROOT, compose_config

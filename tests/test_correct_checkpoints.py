@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from src.data.processed import open_processed_sequence
-from src.evaluation.checkpoints import (
+from src.models.checkpoints import (
     CheckpointError,
     load_checkpoint_model,
     safe_load_checkpoint,

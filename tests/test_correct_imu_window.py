@@ -4,7 +4,7 @@ does not cover skipped, and the bad inputs of issue 29 (no accelerometer, a chec
 kind, a truncated weights file).
 
 The checkpoints are freshly built modules saved as a Lightning checkpoint is
-(``src.evaluation.checkpoints.save_checkpoint``: weights, hyper-parameters, model spec with the
+(``src.models.checkpoints.save_checkpoint``: weights, hyper-parameters, model spec with the
 input camera); the recording is a tiny simulated EuRoC one (160 x 128, 8 frames at 20 Hz, the
 IMU at 200 Hz from 0.5 s before the first frame to 0.5 s after the last readout).
 """
@@ -21,9 +21,9 @@ import torch
 from src.correct import correct
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import CheckpointError, save_checkpoint
 from src.inference.backends import Network
 from src.inference.stream import CorrectError
+from src.models.checkpoints import CheckpointError, save_checkpoint
 from src.models.components.fastnet import FastDepthNet
 from src.models.components.imu_window_posenet import ImuWindowPoseNet
 from src.models.components.rsdepthnet import RsDepthNet

@@ -17,8 +17,8 @@ import pytest
 import yaml
 from omegaconf import OmegaConf, open_dict
 
-from src.evaluation.checkpoints import CheckpointError, safe_load_checkpoint
 from src.evaluation.runner import EvalError
+from src.models.checkpoints import CheckpointError, safe_load_checkpoint
 from src.utils.errors import InputNotFoundError
 from tests.conftest import CONF_DIR, compose_config
 from tests.models.tiny_data import write_tiny

@@ -12,13 +12,13 @@ import torch
 from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
 from src.data.images import read_gray
-from src.data.prepare.row_imu import row_imu
 from src.data.recording import open_recording
+from src.data.row_imu import row_imu
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import CheckpointError, safe_load_checkpoint, save_checkpoint
 from src.export import export
 from src.inference.backends import load_network
 from src.inference.model_export import ExportError
+from src.models.checkpoints import CheckpointError, safe_load_checkpoint, save_checkpoint
 from src.models.export import default_opset, read_onnx_meta
 from src.sim import record_dataset
 from tests.conftest import compose_config

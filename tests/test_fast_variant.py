@@ -10,8 +10,8 @@ import torch
 
 from src.bench import run_benchmark
 from src.data.datamodules.processed import ProcessedDataModule
-from src.evaluation.checkpoints import save_checkpoint
 from src.geometry.imu import gyro_flow
+from src.models.checkpoints import save_checkpoint
 from src.models.components.fastnet import FastDepthNet, FastRsPoseNet
 from src.models.components.rsposenet import RsPoseNet
 from src.models.depth_module import RsDepthLitModule

@@ -9,7 +9,7 @@ import cv2
 import pytest
 import yaml
 
-from src.evaluation.labels import ReportError, method_label
+from src.models.labels import ReportError, method_label
 from src.report import main
 from src.studies.report import verification_table
 from tests.tiny_runs import job_dirs

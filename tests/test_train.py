@@ -15,7 +15,7 @@ import pytest
 from omegaconf import open_dict
 
 from src.data.processed import ProcessedFormatError
-from src.evaluation.checkpoints import safe_load_checkpoint
+from src.models.checkpoints import safe_load_checkpoint
 from src.train import train
 from tests.conftest import CONF_DIR, ROOT, compose_config, run_app
 from tests.models.tiny_data import write_tiny
@@ -233,7 +233,7 @@ def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
     assert "optimizer_states" in last_data and last_data["optimizer_states"][0]["state"]
     assert Path(ckpt).stat().st_size < 0.5 * last.stat().st_size
     # ... and the one checkpoint reader tells them apart with weights_only=True
-    from src.evaluation.checkpoints import read_checkpoint
+    from src.models.checkpoints import read_checkpoint
 
     assert read_checkpoint(last).resumable and not read_checkpoint(ckpt).resumable
     assert read_checkpoint(last).kind == read_checkpoint(ckpt).kind == "pose"

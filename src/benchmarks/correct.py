@@ -81,7 +81,6 @@ from src.benchmarks.provenance import provenance
 from src.data.frames import ImageFiles
 from src.data.recording import open_recording
 from src.data.undistort import build_undistortion
-from src.evaluation.checkpoints import save_checkpoint
 from src.formats.gcsv import camera_imu_gcsv_text
 from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import Recording
@@ -90,6 +89,7 @@ from src.inference.backends import load_network
 from src.inference.gyro_remap import GyroRemap
 from src.inference.model_export import export_checkpoint
 from src.inference.stream import CorrectOptions, correct_recording, frame_plan
+from src.models.checkpoints import save_checkpoint
 from src.models.components.fastnet import FastDepthNet, FastRsPoseNet
 from src.models.components.imu_window_posenet import ImuWindowPoseNet
 from src.models.components.rsdepthnet import RsDepthNet

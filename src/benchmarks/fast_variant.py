@@ -229,7 +229,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     rows[-1]["run_metrics_epe"] = _metrics(run_)["test/epe"]
                 add("Fast (ours) + FastDepthNet", run_, variant,
                     evaluate(net, test, depth=depths[variant]))  # fmt: skip
-    from src.evaluation.checkpoints import load_checkpoint_model
+    from src.models.checkpoints import load_checkpoint_model
 
     params = {}
     for label, ckpt, kind in (

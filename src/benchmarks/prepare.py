@@ -42,8 +42,8 @@ from src.correction import correct_image
 from src.data.images import read_gray
 from src.data.prepare.flow import build_flow
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
-from src.data.prepare.rectify import build_rectification
 from src.data.processed import open_processed_sequence
+from src.data.rectify import build_rectification
 from src.data.tumrs import read_sequence
 from src.evaluation.pipeline import image_quality
 from src.evaluation.references import fill_columns_loop, fill_columns_vectorised, reference_rectify

@@ -50,7 +50,7 @@ __all__ = ["run"]
 def _true_gs1(raw_dir: Path, seq, frames: list[int]) -> np.ndarray | None:
     """The simulator's true GS1 images of processed frames (global-shutter render at the first
     row's pose, rectified as the processed images), or None without simulator truth."""
-    from src.data.prepare.rectify import build_rectification
+    from src.data.rectify import build_rectification
     from src.data.tumrs import find_sequences, read_sequence
     from src.sim import SimTruth
     from src.sim.renderer import Renderer

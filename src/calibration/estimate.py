@@ -50,7 +50,7 @@ from src.calibration.model import (
     tau_from_shift,
 )
 from src.calibration.tracks import TrackOptions, Tracks, track_frames
-from src.data.prepare.row_poses import coverage_drops
+from src.data.row_poses import coverage_drops
 from src.formats.recording import Recording
 from src.formats.sensor import line_delay_s, readout_time_s
 from src.utils.errors import UserError

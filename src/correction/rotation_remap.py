@@ -15,7 +15,7 @@ a few iterations on the row coordinate, vectorised over all points. The map cont
 image motion per row (a few hundredths of a pixel per row for handheld motion), so three or four
 iterations are exact to float precision.
 
-The source image is the raw image resized to the output size (``src.data.prepare.rectify``), and
+The source image is the raw image resized to the output size (``src.data.rectify``), and
 ``project`` is its lens (:class:`SourceCamera`: pinhole, radial-tangential or equidistant, the
 ``src.geometry.camera`` models), so the lens undistortion is part of the same map: the corrected
 frame is one remap of the raw image, without an intermediate undistorted image.
@@ -60,7 +60,7 @@ __all__ = [
 @dataclass(frozen=True)
 class SourceCamera:
     """The camera of the image the corrected frame reads: the raw image resized to the output
-    size (``src.data.prepare.rectify.resize_raw``).
+    size (``src.data.rectify.resize_raw``).
 
     Attributes:
         model: one of ``src.geometry.LENS_MODELS``.

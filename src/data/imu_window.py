@@ -7,9 +7,9 @@ processed sequence was made from, with the processing's own steps, so that the w
 processed row IMU are the same signal:
 
 - the IMU samples are rotated into the rectified cam1 frame and interpolated linearly to the
-  requested times (:func:`src.data.prepare.row_imu.row_imu`, the step that made the row IMU, with
+  requested times (:func:`src.data.row_imu.row_imu`, the step that made the row IMU, with
   the rectification rebuilt from the processed folder's settings,
-  :func:`src.data.prepare.rectify.build_rectification`);
+  :func:`src.data.rectify.build_rectification`);
 - times are seconds relative to the frame's first row (the processed row 0): window sample ``k``
   is at ``offsets[k]`` (:func:`window_offsets`: ``-past_s .. +future_s`` at ``rate_hz``, 0
   included), the clock of the recording's IMU after its ``timeshift_cam_imu``.
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from src.data.prepare.rectify import build_rectification
-from src.data.prepare.row_imu import cam1rect_from_imu, row_imu
 from src.data.processed import ProcessedSequence
+from src.data.rectify import build_rectification
+from src.data.row_imu import cam1rect_from_imu, row_imu
 from src.data.tumrs import find_sequences, read_sequence
 from src.utils.errors import UserError
 
@@ -102,7 +102,7 @@ def window_samples(
 
     Returns:
         ``(n, K, 7)`` float64: the IMU interpolated linearly at ``start_s + offsets`` and rotated
-        (:func:`src.data.prepare.row_imu.row_imu`), ``valid`` = 1 where the time lies inside the
+        (:func:`src.data.row_imu.row_imu`), ``valid`` = 1 where the time lies inside the
         samples (else 0, the nearest sample's value held).
     """
     times = np.asarray(start_s, dtype=np.float64)[:, None] + np.asarray(offsets, np.float64)[None]

@@ -3,10 +3,10 @@
 The raw image is resized to the output size and undistorted by OpenCV
 (``cv2.initUndistortRectifyMap`` for radtan / no distortion, ``cv2.fisheye.initUndistortRectifyMap``
 for equidistant), exactly as
-the training set's rectification does (``src.data.prepare.rectify.remap_raw``): the raw
+the training set's rectification does (``src.data.rectify.remap_raw``): the raw
 intrinsics are scaled to the output size, then mapped onto the output pinhole camera (no rotation:
 the output camera frame is the raw camera's frame). Each output pixel reads one raw row; the
-scan-line LUT (``src.data.prepare.rectify.scan_line_lut``) gives it in output-row units, the units
+scan-line LUT (``src.data.rectify.scan_line_lut``) gives it in output-row units, the units
 of the row poses.
 
 Row times: output row ``v`` (of ``H``) stands for the capture time ``t0 + v * row_dt`` with
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from src.data.prepare.rectify import remap_raw, scale_intrinsics, scan_line_lut
+from src.data.rectify import remap_raw, scale_intrinsics, scan_line_lut
 from src.formats.recording import RecordingError, RsCamera
 from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
 

@@ -34,12 +34,12 @@ from tqdm import tqdm
 from src.correction.inverse_warp import correct_image
 from src.data.datamodules.processed import ProcessedFrames
 from src.data.processed import ProcessedSequence
-from src.evaluation.checkpoints import LoadedModel
 from src.evaluation.figures import save_png
 from src.evaluation.metrics import SequenceScores, epe_per_image, image_quality
 from src.formats.processed import POSE_SCALE, select_imu
 from src.geometry import rs_to_gs_flow
 from src.geometry.imu import gyro_flow
+from src.models.checkpoints import LoadedModel
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)

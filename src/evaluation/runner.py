@@ -31,7 +31,6 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.correction.inverse_warp import correct_image
 from src.data.processed import ProcessedSequence
-from src.evaluation.checkpoints import LoadedModel, load_checkpoint_model
 from src.evaluation.metrics import SequenceScores, metric_dict, table_csv, table_markdown
 from src.evaluation.pipeline import (
     REFERENCES,
@@ -42,6 +41,7 @@ from src.evaluation.pipeline import (
 )
 from src.formats.processed import SENSOR_CHANNELS
 from src.geometry import intrinsics_to_matrix
+from src.models.checkpoints import LoadedModel, load_checkpoint_model
 from src.odometry.dso_export import export_dso_sequence
 from src.odometry.evaluate import gt_poses_from_table, vo_comparison
 from src.utils.errors import UserError

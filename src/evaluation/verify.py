@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from src.data.prepare.rectify import build_rectification
 from src.data.processed import open_processed_sequence
+from src.data.rectify import build_rectification
 from src.data.tumrs import find_sequences, read_sequence
 from src.evaluation.metrics import image_quality
 from src.formats.processed import SPEC_FRAME_KINDS, seq_dir_name

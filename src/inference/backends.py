@@ -1,7 +1,7 @@
 """The networks of ``src.correct`` behind one call, from a checkpoint or an exported file.
 
 ``load_network(path, kind)`` returns a :class:`Network` whatever the file: a Lightning checkpoint
-(``backend=torch``, rebuilt by ``src.evaluation.checkpoints``), an ONNX file (``backend=onnx``,
+(``backend=torch``, rebuilt by ``src.models.checkpoints``), an ONNX file (``backend=onnx``,
 run by onnxruntime) or a TorchScript archive (``backend=torchscript``), both written by
 ``python -m src.export`` with their metadata. Calling it returns row poses in metres / radians
 (the networks' ``POSE_SCALE`` divided out) or depth in metres.
@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from src.evaluation.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS
+from src.models.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.models.export import imu_window_of, read_onnx_meta, read_torchscript, uses_gyro_prior
 
 __all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
@@ -189,7 +189,7 @@ def torch_network(
     loaded: LoadedModel, device: str | torch.device = "cpu", autocast: str | None = None
 ) -> Network:
     """The :class:`Network` (``backend=torch``) of a checkpoint already rebuilt by
-    ``src.evaluation.checkpoints.load_checkpoint_model`` (not read again)."""
+    ``src.models.checkpoints.load_checkpoint_model`` (not read again)."""
     dev = torch.device(device)
     net_args = dict(loaded.net_args or {})
     return Network(

@@ -1,7 +1,7 @@
 """``method=gyro`` at full resolution: the integrated gyroscope turned into one remap per frame.
 
 The gyroscope (rotated into the camera by ``T_cam_imu``, camera-IMU time shift applied) is
-interpolated to every output row's capture time (``src.data.prepare.row_imu``) and integrated
+interpolated to every output row's capture time (``src.data.row_imu``) and integrated
 from row 0 (``src.geometry.imu.gyro_row_rotation_matrices``, the integration of the gyro reference
 and the networks' gyro prior), re-referenced to the reference row (``R'_v = R_ref^T R_v``), and
 ``src.correction.rotation_remap`` solves, for every global-shutter pixel of the output camera,
@@ -24,8 +24,8 @@ import torch
 
 from src.correction import correct_image
 from src.correction.rotation_remap import RotationRemap, SourceCamera
-from src.data.prepare.rectify import resize_raw, scale_intrinsics
-from src.data.prepare.row_imu import row_imu
+from src.data.rectify import resize_raw, scale_intrinsics
+from src.data.row_imu import row_imu
 from src.data.undistort import Undistortion
 from src.formats.recording import Recording
 from src.formats.sensor import row_time_s

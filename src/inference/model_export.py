@@ -1,6 +1,6 @@
 """The task behind ``python -m src.export``: checkpoint -> ONNX / TorchScript file, checked.
 
-The checkpoint is read once (``src.evaluation.checkpoints.read_checkpoint``, weights only) and
+The checkpoint is read once (``src.models.checkpoints.read_checkpoint``, weights only) and
 rebuilt on its own; its kind (pose or depth) is read from it, and the parity check runs that same
 model. The export needs the network's input camera (its image size); a checkpoint that
 records none is refused. After writing, the file is run by onnxruntime / ``torch.jit`` on an
@@ -16,8 +16,8 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
-from src.evaluation.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.inference.backends import load_network, torch_network
+from src.models.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.models.export import export_inputs, export_onnx, export_torchscript
 from src.utils.errors import UserError
 
@@ -33,7 +33,7 @@ class ExportError(UserError):
 
 
 def _load(ckpt: Path) -> LoadedModel:
-    """The checkpoint rebuilt once (read by ``src.evaluation.checkpoints.read_checkpoint``,
+    """The checkpoint rebuilt once (read by ``src.models.checkpoints.read_checkpoint``,
     weights only; its kind is the checkpoint's own)."""
     if not ckpt.is_file():
         raise CheckpointError(f"ckpt={ckpt}: checkpoint file does not exist")

@@ -29,7 +29,6 @@ from omegaconf import DictConfig, OmegaConf
 from src.data.images import ImageReadError, ImageSizeError
 from src.data.recording import open_input
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
-from src.evaluation.checkpoints import CheckpointError
 from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
@@ -62,6 +61,7 @@ from src.inference.stream import (
     read_raw_frame,
 )
 from src.inference.video_export import CorrectedVideo
+from src.models.checkpoints import CheckpointError
 from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)

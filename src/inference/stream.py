@@ -58,8 +58,8 @@ from tqdm import tqdm
 from src.correction import correct_image
 from src.data.images import ImageReadError
 from src.data.imu_window import window_samples
-from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import coverage_drops
+from src.data.row_imu import row_imu
+from src.data.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
 from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s, row_time_s

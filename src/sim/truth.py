@@ -348,7 +348,7 @@ _ROW_STEPS = 16
 
 class RectifiedCam1(Protocol):
     """What the truth helpers need of a rectification of cam1 (the stereo rectification of
-    ``src.data.prepare.rectify`` or the WHU undistortion of ``src.data.whu.convert``)."""
+    ``src.data.rectify`` or the WHU undistortion of ``src.data.whu.convert``)."""
 
     size: tuple[int, int]
     R_rect_cam1: np.ndarray

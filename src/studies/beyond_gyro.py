@@ -35,11 +35,11 @@ from matplotlib.figure import Figure
 from omegaconf import OmegaConf
 
 from src.data.tumrs import find_sequences
-from src.evaluation.checkpoints import load_checkpoint_model
-from src.evaluation.labels import ReportError
 from src.formats.processed import POSE_SCALE
 from src.geometry import rs_to_gs_flow
 from src.geometry.imu import gyro_row_rotations
+from src.models.checkpoints import load_checkpoint_model
+from src.models.labels import ReportError
 from src.models.metrics import RsCorrectionMetrics
 from src.studies.error_budget import BUDGET_ROWS, score_budget, sim_signals
 from src.studies.report import mean_std, plus_minus
@@ -256,7 +256,7 @@ def _shown(folder: Path) -> str:
 
 
 def _sweep_command(folder: Path) -> str | None:
-    from src.evaluation.labels import read_yaml
+    from src.models.labels import read_yaml
 
     path = Path(folder) / "multirun.yaml"
     if not path.is_file():

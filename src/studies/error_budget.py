@@ -5,7 +5,7 @@ differs from the ground-truth RS -> GS1 flow for four reasons that a simulator c
 ignores the translation during the readout, the gyroscope has white noise and a bias, the IMU is
 sampled at 200 Hz and interpolated to the row times, and the processed ground truth itself comes
 from motion capture (a smoothing spline through noisy mocap poses,
-:mod:`src.data.prepare.row_poses`) rather than from the true motion. Each row of the budget
+:mod:`src.data.row_poses`) rather than from the true motion. Each row of the budget
 replaces one of these by the truth:
 
 =================================  ================================================================
@@ -49,10 +49,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from src.data.prepare.rectify import build_rectification
-from src.data.prepare.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
-from src.data.prepare.row_poses import row_times_s
 from src.data.processed import ProcessedSequence
+from src.data.rectify import build_rectification
+from src.data.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
+from src.data.row_poses import row_times_s
 from src.data.tumrs import read_sequence
 from src.geometry import matrix_to_pose6, rs_to_gs_flow, se3_compose, se3_inverse
 from src.geometry.imu import gyro_row_rotations

@@ -45,8 +45,8 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from src.evaluation.figures import bar_chart
-from src.evaluation.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, method_label, read_yaml
 from src.evaluation.metrics import table2_layout
+from src.models.labels import COLUMN_ORDER, SENSOR_LABELS, ReportError, method_label, read_yaml
 from src.studies.dashboard import write_dashboard
 from src.utils.io import save_text_atomic
 from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table

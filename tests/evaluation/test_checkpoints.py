@@ -8,7 +8,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from src.evaluation.checkpoints import CheckpointError, run_dir_of, safe_load_checkpoint
+from src.models.checkpoints import CheckpointError, run_dir_of, safe_load_checkpoint
 
 
 class NotAllowed:

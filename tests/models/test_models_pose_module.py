@@ -11,7 +11,7 @@ import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
 from src.data.datamodules import ProcessedDataModule
-from src.evaluation.checkpoints import safe_load_checkpoint
+from src.models.checkpoints import safe_load_checkpoint
 from src.models.components import RsPoseNet
 from src.models.pose_module import RsPoseLitModule
 from tests.models.tiny_data import write_tiny

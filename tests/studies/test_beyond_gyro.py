@@ -16,8 +16,8 @@ import yaml
 from omegaconf import OmegaConf
 
 from src.data.prepare import prepare_dataset
-from src.evaluation.checkpoints import save_checkpoint
-from src.evaluation.labels import ReportError
+from src.models.checkpoints import save_checkpoint
+from src.models.labels import ReportError
 from src.report import main
 from src.sim import record_dataset
 from src.studies.beyond_gyro import BEYOND_COLUMNS, write_beyond_gyro

@@ -1,8 +1,9 @@
 """Dataset generation (paper §3.1): raw TUM-RS sequences -> the processed training set.
 
 ``prepare_dataset`` is the plain entry function (``python -m src.prepare`` and the quick start
-call it); the steps are one module each: ``rectify`` (1), ``row_poses`` (2), ``row_imu`` (3),
-``flow`` (4), ``triangulate`` (5), ``gs_flow`` (6, 8), ``src.correction`` (7), ``writer``;
+call it); the steps are one module each: ``src.data.rectify`` (1), ``src.data.row_poses`` (2),
+``src.data.row_imu`` (3) (in ``src.data``: ``src.correct`` uses them too), ``flow`` (4),
+``triangulate`` (5), ``gs_flow`` (6, 8), ``src.correction`` (7), ``writer``;
 ``pipeline`` runs them frame by frame; ``src.evaluation.verify`` compares the result with the
 simulator's truth.
 """

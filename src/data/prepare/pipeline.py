@@ -26,11 +26,11 @@ from src.correction import correct_image
 from src.data.images import read_gray
 from src.data.prepare.flow import FlowEstimator, consistency_mask
 from src.data.prepare.gs_flow import constant_velocity_flow, gs1_flow
-from src.data.prepare.rectify import StereoRectification, build_rectification
-from src.data.prepare.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
-from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.prepare.triangulate import triangulate_rows
 from src.data.prepare.writer import SequenceWriter
+from src.data.rectify import StereoRectification, build_rectification
+from src.data.row_imu import cam1rect_from_imu, imu_from_cam1rect, row_imu
+from src.data.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.tumrs import RawSequence
 from src.formats.sensor import processed_row_delay_s
 from src.geometry import (
@@ -94,7 +94,7 @@ class PrepareOptions:
             0.076-0.099 px against 0.095-0.133 px with ``"gcv"`` and 0.64 px without smoothing),
             ``"gcv"`` (lam by generalised cross-validation per component; adapts to the noise,
             ~60x slower: ~8 s per component per 100 s of mocap) or None (interpolate the raw
-            samples, as the paper's scripts); see :meth:`src.data.prepare.row_poses.PoseSpline.fit`.
+            samples, as the paper's scripts); see :meth:`src.data.row_poses.PoseSpline.fit`.
         torch_threads, cv2_threads: threads of torch (geometry steps) and OpenCV (rectification,
             DIS flow) while the pipeline runs (None = leave as is). The two stages already run
             in parallel (the next frame's flow while this frame's geometry), so 1 + 1 uses two

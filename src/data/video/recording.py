@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from src.data.prepare.rectify import scale_intrinsics
+from src.data.rectify import scale_intrinsics
 from src.data.video.frames import VideoFrames, frame_gaps, index_video
 from src.data.video.telemetry import Telemetry, read_telemetry
 from src.formats.gcsv import read_gcsv_header

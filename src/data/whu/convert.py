@@ -8,12 +8,12 @@ ground-truth poses. :func:`convert_whu_sequence` writes it as a processed sequen
 (``python -m src.eval experiment=generalization_whu``) read it like any processed sequence:
 
 - images: the raw RS and GS images resized and undistorted (equidistant fisheye -> pinhole,
-  ``cv2.fisheye``) with the same resize + remap as ``src.data.prepare.rectify``; the pinhole
+  ``cv2.fisheye``) with the same resize + remap as ``src.data.rectify``; the pinhole
   camera is ``cv2.fisheye.estimateNewCameraMatrixForUndistortRectify`` (``balance``);
 - scan-line LUT: raw row of each undistorted pixel in processed-row units (the prepare step's
   rule); row times ``t_frame + v * processed_row_delay_s(row_delay, H_raw, H)``;
-- row IMU: ``src.data.prepare.row_imu`` (rotated into the camera frame with ``T_cam_imu``);
-- row poses: the ground-truth poses through ``src.data.prepare.row_poses`` (``PoseSpline``);
+- row IMU: ``src.data.row_imu`` (rotated into the camera frame with ``T_cam_imu``);
+- row poses: the ground-truth poses through ``src.data.row_poses`` (``PoseSpline``);
 - depth and flow: the simulator's exact truth (``src.sim.truth.truth_frame``) where the
   sequence has one (``sim/``), else NaN (unknown): then only image metrics exist;
 - ``flows_rs2gs_cv``: the constant-velocity variant of that flow (the same depth projected with
@@ -38,11 +38,11 @@ import numpy as np
 import torch
 
 from src.data.prepare.gs_flow import constant_velocity_flow
-from src.data.prepare.rectify import remap_raw
-from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.prepare.writer import SequenceWriter
 from src.data.processed import ProcessedSequence, open_processed_sequence
+from src.data.rectify import remap_raw
+from src.data.row_imu import row_imu
+from src.data.row_poses import PoseSpline, readout_drops, row_poses, row_times_s
 from src.data.undistort import default_intrinsics, undistort_maps
 from src.data.whu import read_sequence
 from src.formats.processed import check_size
@@ -59,7 +59,7 @@ __all__ = ["MonoRectification", "build_mono_rectification", "convert_whu_sequenc
 class MonoRectification:
     """Undistortion of one fisheye camera to a pinhole camera of ``size`` (W, H).
 
-    Attributes mirror ``src.data.prepare.rectify.StereoRectification`` for the one camera (named
+    Attributes mirror ``src.data.rectify.StereoRectification`` for the one camera (named
     cam1 as the network's camera), so the simulator's truth helpers accept it
     (:class:`src.sim.truth.RectifiedCam1`):
     ``R_rect_cam1`` is the identity, ``raw_row_cam1`` the exact raw row of each output pixel.
@@ -128,7 +128,7 @@ def convert_whu_sequence(
         max_frames: keep at most this many (covered) frames, evenly spread; None = all.
         max_imu_gap_s, max_gt_gap_s: a frame whose readout overlaps a longer gap between IMU /
             ground-truth samples is left out (the rule of ``src.prepare``,
-            :func:`src.data.prepare.row_poses.readout_drops`).
+            :func:`src.data.row_poses.readout_drops`).
 
     Returns:
         The opened processed sequence.

@@ -40,7 +40,7 @@ def _say_once(msg: str) -> None:
 def weights_follow() -> Iterator[None]:
     """Build backbones without initial weights and without saying so: trained weights follow.
 
-    For rebuilding a network from a checkpoint (``src.evaluation.checkpoints``): its initial
+    For rebuilding a network from a checkpoint (``src.models.checkpoints``): its initial
     weights do not matter, so neither the "random initialisation" nor the "ImageNet weights not
     reachable" message applies. Build with ``backbone_weights=None`` inside this context.
     """

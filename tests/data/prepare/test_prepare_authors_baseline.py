@@ -8,7 +8,7 @@ from src.benchmarks.prepare import authors_style_geometry
 from src.data.images import read_gray
 from src.data.prepare.flow import build_flow
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
-from src.data.prepare.rectify import build_rectification
+from src.data.rectify import build_rectification
 from src.data.tumrs import read_sequence
 
 

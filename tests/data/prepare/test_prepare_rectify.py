@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from src.data.prepare.rectify import build_rectification, scale_intrinsics
+from src.data.rectify import build_rectification, scale_intrinsics
 from src.formats.sensor import CameraCalib, RigCalib
 
 # the real TUM-RS calibration (docs/formats.md)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from src.data.prepare.row_imu import row_imu
-from src.data.prepare.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
+from src.data.row_imu import row_imu
+from src.data.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
 from src.formats.sensor import (
     TUM_READOUT_S,
     line_delay_s,

@@ -15,7 +15,7 @@ from torchmetrics.functional.image import (
     structural_similarity_index_measure,
 )
 
-from src.data.prepare.rectify import build_rectification
+from src.data.rectify import build_rectification
 from src.data.tumrs import read_sequence
 from src.evaluation.verify import IMAGE_MARGIN, TARGETS, verify_sequence
 from src.prepare import prepare

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from src.data.prepare.rectify import build_rectification
 from src.data.recording import open_recording
+from src.data.rectify import build_rectification
 from src.data.tumrs import RawFormatError, read_sequence
 from src.data.undistort import build_undistortion
 from src.formats.kalibr import rig_camchain_text, rig_from_camchain

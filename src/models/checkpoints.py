@@ -37,8 +37,8 @@ import lightning as L
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from src.evaluation.labels import method_label
 from src.models.components.backbone import weights_follow
+from src.models.labels import method_label
 from src.models.spec import SPEC_KEY, SPEC_VERSION, model_spec, plain
 from src.utils.errors import InputNotFoundError, UserError
 from src.utils.io import atomic_write

@@ -15,14 +15,14 @@ __all__ = ["cam1rect_from_imu", "imu_from_cam1rect", "row_imu"]
 
 def cam1rect_from_imu(rect, calib) -> np.ndarray:
     """``R_cam1rect_imu = R_rect R_cam1_imu`` (3, 3): rotates IMU-frame vectors into the
-    rectified cam1 frame (``rect``: a :class:`src.data.prepare.rectify.StereoRectification`,
+    rectified cam1 frame (``rect``: a :class:`src.data.rectify.StereoRectification`,
     ``calib``: the rig's ``src.formats.sensor.RigCalib``)."""
     return rect.R_rect_cam1 @ np.asarray(calib.cam1.T_cam_imu, dtype=np.float64)[:3, :3]
 
 
 def imu_from_cam1rect(rect, calib) -> np.ndarray:
     """``T_imu_cam1rect = T_imu_cam1 R_rect^T`` (4, 4): maps rectified-cam1 points into the IMU
-    frame (the camera of the processed row poses, :func:`src.data.prepare.row_poses.row_poses`)."""
+    frame (the camera of the processed row poses, :func:`src.data.row_poses.row_poses`)."""
     r4 = np.eye(4)
     r4[:3, :3] = rect.R_rect_cam1
     return np.linalg.inv(np.asarray(calib.cam1.T_cam_imu, dtype=np.float64)) @ r4.T
@@ -43,7 +43,7 @@ def row_imu(
         acc: ``(M, 3)`` m/s^2 in the IMU frame (specific force, gravity included).
         R_cam1rect_imu: ``(3, 3)`` rotates IMU-frame vectors into the rectified cam1 frame.
         times_s: ``(n, H)`` row times; must lie inside ``[imu_s[0], imu_s[-1]]`` (frames outside
-            are dropped before, see :func:`src.data.prepare.row_poses.coverage_drops`).
+            are dropped before, see :func:`src.data.row_poses.coverage_drops`).
 
     Returns:
         ``(n, H, 6)`` float64 (gx, gy, gz, ax, ay, az) in the rectified cam1 frame.
