@@ -247,12 +247,9 @@ def test_calibrate_answers_a_missing_input_and_help_before_torch(tmp_path):
 def test_correct_reports_a_bad_recording_before_torch(tmp_path):
     """A recording the reader refuses (here a description file with a unit it does not know) is
     one error line before torch or Lightning is imported: src.correct opens it first."""
-    phone = ROOT / "samples" / "phone-cc9pro-car"
-    rec = tmp_path / "phone"
-    rec.mkdir()
-    text = (phone / "recording.yaml").read_text().replace("unit: rad/s", "unit: rpm")
-    text = text.replace("frames/RE_frame", f"{phone}/frames/RE_frame")
-    (rec / "recording.yaml").write_text(text.replace("file: ", f"file: {phone}/"))
+    from src.benchmarks.correct import bad_description
+
+    rec = bad_description(tmp_path / "phone")
     proc = subprocess.run(
         [sys.executable, "-X", "importtime", "-m", "src.correct", f"input={rec}",
          f"out_dir={tmp_path / 'o'}", f"hydra.run.dir={tmp_path / 'h'}"],

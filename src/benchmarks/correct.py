@@ -541,6 +541,18 @@ def src_correct_video(
     return out
 
 
+def bad_description(folder: Path) -> Path:
+    """``folder`` holding a copy of the shipped phone clip's ``recording.yaml`` (its files
+    referred to where they are) whose gyro unit (``rpm``) no reader knows: a recording the
+    description reader refuses at once."""
+    phone = Path(__file__).parents[2] / "samples" / "phone-cc9pro-car"
+    folder.mkdir(parents=True, exist_ok=True)
+    text = (phone / "recording.yaml").read_text().replace("unit: rad/s", "unit: rpm")
+    text = text.replace("frames/", f"{phone}/frames/").replace("file: ", f"file: {phone}/")
+    (folder / "recording.yaml").write_text(text)
+    return folder
+
+
 def startup_times(work: Path, repeats: int = 3) -> dict[str, Any]:
     """Seconds (median of ``repeats``) from start to exit of ``python -m src.correct`` refusing
     an input that does not exist (the ``error:`` line), refusing a recording its reader cannot
@@ -551,12 +563,7 @@ def startup_times(work: Path, repeats: int = 3) -> dict[str, Any]:
     import subprocess
     import sys
 
-    phone = Path(__file__).parents[2] / "samples" / "phone-cc9pro-car"
-    bad = work / "startup_bad_description"
-    bad.mkdir(parents=True, exist_ok=True)
-    text = (phone / "recording.yaml").read_text().replace("unit: rad/s", "unit: rpm")
-    text = text.replace("frames/", f"{phone}/frames/").replace("file: ", f"file: {phone}/")
-    (bad / "recording.yaml").write_text(text)
+    bad = bad_description(work / "startup_bad_description")
     hydra_dir = f"hydra.run.dir={work / 'startup_hydra'}"
     cmds = {
         "input_error": [sys.executable, "-m", "src.correct", f"input={work / 'missing'}",

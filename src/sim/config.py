@@ -28,7 +28,8 @@ IMU_CALIBRATION_ERRORS = ("time_offset_s", "time_offset_known", *_IMU_VECTORS)
 
 
 # the motion keys of a replay (the others override MotionSpec fields)
-_REPLAY_KEYS = ("gyro_log", "gyro_log_start_s", "gyro_log_speed")
+_REPLAY_TIMING = {"gyro_log_start_s": 0.0, "gyro_log_speed": 1.0}  # defaults: from the start, as is
+_REPLAY_KEYS = ("gyro_log", *_REPLAY_TIMING)
 
 
 @dataclass(frozen=True)
@@ -177,8 +178,8 @@ class SimConfig:
         """``(start_s, speed)`` of the replay (``motion.gyro_log_start_s``, default 0: from the
         log's first sample; ``motion.gyro_log_speed``, default 1: as recorded;
         :meth:`src.sim.trajectory.GyroLog.retimed`)."""
-        return (float(self.motion.get("gyro_log_start_s", 0.0)),
-                float(self.motion.get("gyro_log_speed", 1.0)))  # fmt: skip
+        start, speed = (float(self.motion.get(k, d)) for k, d in _REPLAY_TIMING.items())
+        return start, speed
 
     @property
     def row_delay_s(self) -> float:
@@ -316,13 +317,12 @@ class SimConfig:
         log = self.gyro_log
         need(log is None or (isinstance(log, str) and log != ""), "motion.gyro_log",
              "must be a file path", log)  # fmt: skip
-        start, speed = (self.motion.get(k, d) for k, d in (("gyro_log_start_s", 0.0),
-                                                            ("gyro_log_speed", 1.0)))  # fmt: skip
+        start, speed = (self.motion.get(k, d) for k, d in _REPLAY_TIMING.items())
         need(isinstance(start, (int, float)) and start >= 0, "motion.gyro_log_start_s",
              "must be a number of seconds >= 0", start)  # fmt: skip
         need(isinstance(speed, (int, float)) and speed > 0, "motion.gyro_log_speed",
              "must be a number > 0", speed)  # fmt: skip
-        need(log is not None or (start, speed) == (0.0, 1.0),
+        need(log is not None or (start, speed) == tuple(_REPLAY_TIMING.values()),
              "motion.gyro_log_start_s / gyro_log_speed", "need motion.gyro_log",
              {k: v for k, v in self.motion.items() if k.startswith("gyro_log_")})  # fmt: skip
         need(self.photos is None or (isinstance(self.photos, str) and self.photos != ""),
