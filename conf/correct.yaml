@@ -46,6 +46,11 @@ overwrite: false
 # the frames whose window (+-0.5 s, or the past 0.5 s) the IMU does not cover
 pose_ckpt: null
 depth_ckpt: null
+# method=network with a checkpoint not given: the shipped networks (src/models/weights,
+# docs/model-card.md; also by name: pose_ckpt=shipped:pose|shipped:pose_causal,
+# depth_ckpt=shipped:depth): offline (the pose network reads the IMU +-0.5 s around each frame) |
+# causal (the past 0.5 s only: streaming)
+shipped: offline
 # auto (from the file: .ckpt torch, .onnx onnx, .pt torchscript) | torch | onnx | torchscript
 backend: auto
 # autocast of the torch backend on CUDA: null | bf16 | fp16
@@ -65,7 +70,8 @@ timing: auto
 calibration: {}
 
 # output camera. network/smarsc: the checkpoint's training camera (size and intrinsics fixed by
-# it). gyro: size [W, H] (null = the raw size) and intrinsics [fx, fy, cx, cy] (null = OpenCV's
+# it), except networks for any camera (the shipped ones) which take the recording's as gyro does.
+# gyro: size [W, H] (null = the raw size) and intrinsics [fx, fy, cx, cy] (null = OpenCV's
 # undistortion camera; balance 0 keeps valid pixels only, 1 the whole view)
 size: null
 intrinsics: null

@@ -98,10 +98,10 @@ def test_window_is_the_imu_around_each_frames_row_times(recording, ckpts, tmp_pa
     received: list[tuple[torch.Tensor, torch.Tensor]] = []
     call = Network.__call__
 
-    def spy(self, image, imu=None, row_dt=None, imu_window=None):
+    def spy(self, image, imu=None, row_dt=None, imu_window=None, intrinsics=None):
         if self.kind == "pose":
             received.append((imu_window.clone(), imu.clone()))
-        return call(self, image, imu, row_dt, imu_window)
+        return call(self, image, imu, row_dt, imu_window, intrinsics)
 
     monkeypatch.setattr(Network, "__call__", spy)
     s = run(tmp_path, _args(recording, tmp_path / kind, ckpts[kind], ckpts["depth"],

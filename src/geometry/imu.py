@@ -53,10 +53,11 @@ def _row_dt(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torch.Tensor:
     dt = torch.as_tensor(row_dt, dtype=gyro.dtype, device=gyro.device)
     if dt.ndim == 0:
         dt = dt.expand(gyro.shape[0])
-    if dt.shape != (gyro.shape[0],) or not bool((dt > 0).all()):
+    if dt.shape != (gyro.shape[0],) or not bool(((dt != 0) & torch.isfinite(dt)).all()):
+        low = dt.abs().min().item() if dt.numel() else None
         raise ValueError(
-            f"gyro integration: row_dt must be a positive float or (B,) = ({gyro.shape[0]},) "
-            f"tensor, got {tuple(dt.shape)} with min {dt.min().item() if dt.numel() else None}"
+            f"gyro integration: row_dt must be a nonzero finite float or (B,) = "
+            f"({gyro.shape[0]},) tensor, got {tuple(dt.shape)} with min |row_dt| {low}"
         )
     return dt
 
@@ -66,7 +67,9 @@ def gyro_row_rotation_matrices(gyro: torch.Tensor, row_dt: float | torch.Tensor)
 
     Args:
         gyro: ``(B, R, 3)`` angular rate (rad/s) at each row's time, in the camera frame.
-        row_dt: seconds between consecutive rows: a float or a ``(B,)`` tensor.
+        row_dt: seconds from one row's time to the next's: a float or a ``(B,)`` tensor;
+            negative for a bottom-to-top readout (row ``v`` is read ``v |row_dt|`` before row 0,
+            and ``R_v`` integrates the rate backwards in time to it).
 
     Returns:
         ``(B, R, 3, 3)``; row 0 is the identity. Differentiable in ``gyro``.
@@ -90,7 +93,8 @@ def gyro_row_rotations(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torc
 
     Args:
         gyro: ``(B, R, 3)`` angular rate (rad/s) at each row's time, in the camera frame.
-        row_dt: seconds between consecutive rows: a float or a ``(B,)`` tensor.
+        row_dt: seconds from one row's time to the next's (negative bottom-to-top), as
+            :func:`gyro_row_rotation_matrices`.
 
     Returns:
         ``(B, R, 3)`` axis-angle of ``R_v`` (row 0 is exactly zero), see module Conventions.

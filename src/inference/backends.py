@@ -19,7 +19,9 @@ import torch
 
 from src.formats.processed import POSE_SCALE, SENSOR_CHANNELS
 from src.models.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
+from src.models.components.fastnet import metric_depth
 from src.models.export import imu_window_of, read_onnx_meta, read_torchscript, uses_gyro_prior
+from src.models.shipped import is_shipped, shipped_path
 
 __all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
 
@@ -81,6 +83,22 @@ class Network:
         return "VelocityNet" in str(self.net_args.get("_target_", ""))
 
     @property
+    def canonical_focal_px(self) -> float | None:
+        """A depth network's canonical focal length (px): its output is scaled to each image's
+        focal length (``src.models.components.fastnet.metric_depth``); None: a network of its
+        training camera."""
+        if self.kind != "depth":
+            return None
+        f = self.net_args.get("canonical_focal_px")
+        return None if f is None else float(f)
+
+    @property
+    def any_camera(self) -> bool:
+        """The network serves images of any camera: a canonical-camera depth network, or an
+        IMU-window pose network (its rows' poses come from the IMU and each row's time alone)."""
+        return self.canonical_focal_px is not None or self.imu_window is not None
+
+    @property
     def window_offsets(self) -> np.ndarray | None:
         """``(K,)`` seconds of the IMU window's samples relative to the frame's first row
         (``src.data.imu_window.window_offsets``), or None (no window)."""
@@ -97,10 +115,12 @@ class Network:
         imu: torch.Tensor | None = None,
         row_dt: torch.Tensor | None = None,
         imu_window: torch.Tensor | None = None,
+        intrinsics: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``image (B, 1, H, W)`` in [0, 1] (and ``imu (B, H, 6)`` rotated into the camera,
-        ``row_dt (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network) -> poses
-        ``(B, H, 6)`` (m, rad) or depth ``(B, H, W)`` (m), float32."""
+        ``row_dt (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network; ``intrinsics
+        (B, 4)`` of the image for a canonical-camera depth network) -> poses ``(B, H, 6)``
+        (m, rad) or depth ``(B, H, W)`` (m), float32."""
         inputs = {"image": image.float()}
         if self.kind == "pose":
             channels = list(SENSOR_CHANNELS[self.sensors])
@@ -117,7 +137,9 @@ class Network:
                     raise ValueError(f"{self.path}: an IMU-window network needs imu_window")
                 inputs["imu_window"] = imu_window.float()
         out = self._run(inputs).float()
-        return out / POSE_SCALE if self.kind == "pose" else out
+        if self.kind == "pose":
+            return out / POSE_SCALE
+        return metric_depth(out, intrinsics, self.canonical_focal_px)
 
 
 def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str | None):
@@ -219,7 +241,8 @@ def load_network(
     """Load a network of ``kind`` (``"pose"`` or ``"depth"``) from ``path``.
 
     Args:
-        path: a ``.ckpt``, ``.onnx`` or TorchScript ``.pt`` file.
+        path: a ``.ckpt``, ``.onnx`` or TorchScript ``.pt`` file, or a shipped network's name
+            (``shipped:pose``, :mod:`src.models.shipped`).
         kind: what ``arg`` needs.
         arg: the setting it came from (``pose_ckpt``), for messages.
         backend: ``auto`` (from the suffix) or one of :data:`BACKENDS`.
@@ -230,6 +253,8 @@ def load_network(
     Raises:
         CheckpointError: a missing file, a file of the wrong kind or without metadata.
     """
+    if is_shipped(path):
+        path = shipped_path(str(path), arg, kind)
     path = Path(path).expanduser()
     if not path.is_file():
         raise CheckpointError(f"{arg}={path}: file does not exist")

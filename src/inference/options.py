@@ -78,6 +78,9 @@ class CorrectOptions:
         min_written: the share of the frames to correct (after ``max_frames``) that must end
             up on disk, else the run ends with an error after writing its summary (0: any;
             a run where no frame at all could be corrected is always an error).
+        depth_max_width: a depth network for any camera (``canonical_focal_px``, the shipped
+            one) sees the output image resized to at most this many pixels wide, about the
+            widths it was trained on (its depth is upsampled back); None: the output size.
     """
 
     method: str = "gyro"
@@ -92,6 +95,7 @@ class CorrectOptions:
     progress: bool = True
     on_bad_frame: str = "skip"
     min_written: float = 0.0
+    depth_max_width: int | None = 256
 
     def validate(self) -> None:
         """Refuse a value of the wrong type, out of range or not one of the choices."""
@@ -107,6 +111,7 @@ class CorrectOptions:
         check_value("progress", self.progress, bool)
         check_value("on_bad_frame", self.on_bad_frame, choices=ON_BAD_FRAME)
         check_value("min_written", self.min_written, float, low=0.0, high=1.0)
+        check_value("depth_max_width", self.depth_max_width, int, low=32, none=True)
 
 
 _NAMES = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}

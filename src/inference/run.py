@@ -62,6 +62,7 @@ from src.inference.stream import (
 )
 from src.inference.video_export import CorrectedVideo
 from src.models.checkpoints import CheckpointError
+from src.models.shipped import WEIGHTS_DIR, is_shipped
 from src.utils.io import save_json_atomic
 
 log = logging.getLogger(__name__)
@@ -91,9 +92,12 @@ def choose_camera(
 
     ``network`` / ``smarsc``: the networks' input camera (their checkpoints' training camera;
     pose and depth must agree), or ``size`` + ``intrinsics`` given for checkpoints that record
-    none. ``gyro``: ``size`` (default the raw resolution) with ``intrinsics`` or OpenCV's
-    undistortion camera (``balance``).
+    none. ``gyro``, and networks that serve any camera (``Network.any_camera``: a
+    canonical-camera depth network with an IMU-window pose network): ``size`` (default the raw
+    resolution) with ``intrinsics`` or OpenCV's undistortion camera (``balance``).
     """
+    if networks and all(n.any_camera for n in networks):
+        networks = []  # the recording's own camera, as method=gyro's
     if networks:
         cams = [(n, n.camera) for n in networks if n.camera]
         for (n1, c1), (n2, c2) in itertools.pairwise(cams):
@@ -170,6 +174,29 @@ def _describe_camera(rec: Recording, undist: Undistortion, why: str, fixed: bool
             + (" and the network input)" if fixed else ")")
         )
     return info
+
+
+def _shipped_defaults(ckpts: dict[str, Any], shipped: str) -> dict[str, Any]:
+    """``method=network``: the shipped networks (:mod:`src.models.shipped`) for the checkpoints
+    not given, said once (``shipped=offline``: the +-0.5 s IMU-window pose network; ``causal``:
+    the past 0.5 s only)."""
+    if shipped not in ("offline", "causal"):
+        raise CorrectError(f"shipped={shipped}: must be offline or causal")
+    names = {"pose_ckpt": "shipped:pose" + ("_causal" if shipped == "causal" else ""),
+             "depth_ckpt": "shipped:depth"}  # fmt: skip
+    missing = [k for k, v in ckpts.items() if not v]
+    if not missing:
+        return ckpts
+    out = {**ckpts, **{k: names[k] for k in missing}}
+    log.warning(
+        "method=network without "
+        + " and ".join(f"{k}=" for k in missing)
+        + ": the shipped "
+        + " and ".join(out[k] for k in missing)
+        + f" ({WEIGHTS_DIR}, trained on simulated rigs "
+        "only: docs/model-card.md says what they are not for)"
+    )
+    return out
 
 
 def _check_first_image(rec: Recording) -> None:
@@ -319,12 +346,18 @@ def _correct_opened(
     pose = depth = None
     uses_nets = opts.method in ("network", "smarsc")
     backend = None
+    ckpts = {"pose_ckpt": cfg.pose_ckpt, "depth_ckpt": cfg.depth_ckpt}
     if uses_nets:
-        for key in ("pose_ckpt", "depth_ckpt"):
-            if not cfg[key]:
+        if opts.method == "network":
+            ckpts = _shipped_defaults(ckpts, str(cfg.shipped))
+        for key, value in ckpts.items():
+            if not value:
                 raise CorrectError(f"method={opts.method} needs {key}=<checkpoint or export>")
         try:
-            backend = backend_of(Path(cfg.pose_ckpt).expanduser(), str(cfg.backend))
+            backend = (
+                "torch" if is_shipped(ckpts["pose_ckpt"])
+                else backend_of(Path(ckpts["pose_ckpt"]).expanduser(), str(cfg.backend))
+            )  # fmt: skip
         except CheckpointError:
             backend = None  # load_network names the problem
     threads = int(cfg.threads) if cfg.threads is not None else default_threads(opts.method, backend)
@@ -336,8 +369,8 @@ def _correct_opened(
         common = dict(
             backend=str(cfg.backend), device=opts.device, autocast=cfg.autocast, threads=threads
         )
-        pose = load_network(cfg.pose_ckpt, "pose", "pose_ckpt", **common)
-        depth = load_network(cfg.depth_ckpt, "depth", "depth_ckpt", **common)
+        pose = load_network(ckpts["pose_ckpt"], "pose", "pose_ckpt", **common)
+        depth = load_network(ckpts["depth_ckpt"], "depth", "depth_ckpt", **common)
         if opts.method == "smarsc" and not pose.is_velocity:
             raise CorrectError(
                 f"method=smarsc needs a VelocityNet checkpoint; pose_ckpt={pose.path} is "
@@ -364,7 +397,8 @@ def _correct_opened(
         _plain(cfg.intrinsics), float(cfg.balance),
     )  # fmt: skip
     undist = build_undistortion(rec.camera, out_size, k)
-    camera_info = _describe_camera(rec, undist, why, fixed=pose is not None)
+    fixed = pose is not None and not (pose.any_camera and depth.any_camera)
+    camera_info = _describe_camera(rec, undist, why, fixed=fixed)
     trained_dt = (pose.camera or {}).get("row_delay_s") if pose is not None else None
     if trained_dt and abs(undist.row_dt / trained_dt - 1.0) > _ROW_DT_RTOL:
         log.warning(

@@ -53,11 +53,13 @@ from typing import Any
 import cv2
 import numpy as np
 import torch
+import torch.nn.functional as F
 from tqdm import tqdm
 
 from src.correction import correct_image
 from src.data.images import ImageReadError
 from src.data.imu_window import window_samples
+from src.data.rectify import scale_intrinsics
 from src.data.row_imu import row_imu
 from src.data.row_poses import coverage_drops
 from src.data.undistort import Undistortion, first_row_offset_s
@@ -335,10 +337,11 @@ def check_inputs(
     if window:
         _check_accelerometer(rec, pose)
     btt = rec.camera.readout_direction == "bottom_to_top"
-    if uses_nets and btt:
+    if uses_nets and btt and not window:
         raise CorrectError(
             f"{rec.camera.source}: the camera reads bottom-to-top; method={opts.method}'s "
-            "networks were trained on top-to-bottom readouts (method=gyro honours either)"
+            f"pose network ({pose.label}) was trained on top-to-bottom readouts (method=gyro and "
+            "IMU-window pose networks, whose rows' times carry the direction, honour either)"
         )
     if needs_imu and rec.camera.T_cam_imu is None:
         raise CorrectError(
@@ -455,6 +458,9 @@ def correct_recording(
     # each output row's capture time after raw row 0's (negative bottom-to-top)
     rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt, rec.camera.readout_direction, h)
     rows = rows - rows[0]
+    # the time from one output row to the next (negative bottom-to-top: an IMU-window network's
+    # rows' poses follow the rows' times)
+    row_step = float(rows[1] - rows[0]) if h > 1 else dt
     imu_samples = None
     if needs_imu and opts.method != "gyro":
         # rotated into the camera once (row_imu then applies the identity)
@@ -510,10 +516,10 @@ def correct_recording(
                 if window is not None:  # the IMU around each frame's first row, float64
                     win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window)
                     imu_window = torch.from_numpy(win).to(dev)
-        row_dt = torch.full((B,), dt, device=dev)
+        row_dt = torch.full((B,), row_step, device=dev)
         image = grey[:, None].float() / 255.0
         with timer("depth_net", B):
-            d = depth(image).to(dev)
+            d = depth_of(depth, image, k, opts.depth_max_width)
         with timer("pose_net", B):
             poses = pose(image, imu, row_dt, imu_window).to(dev)
         with timer("projection", B):
@@ -592,6 +598,28 @@ def correct_recording(
     finally:
         bar.close()
     return state.result()
+
+
+def depth_of(
+    depth: Network, image: torch.Tensor, intrinsics: torch.Tensor, max_width: int | None
+) -> torch.Tensor:
+    """The depth network's depth ``(B, H, W)`` (m) of ``image (B, 1, H, W)`` whose camera has
+    ``intrinsics (1, 4)``.
+
+    A canonical-camera network (``Network.canonical_focal_px``, one network for any camera)
+    sees the image area-resized to at most ``max_width`` pixels wide (the widths it was trained
+    on; the intrinsics scaled with it, ``src.data.rectify.scale_intrinsics``) and its depth is
+    upsampled back bilinearly. Any other depth network sees the image as it is.
+    """
+    b, _, h, w = image.shape
+    if depth.canonical_focal_px is None or max_width is None or w <= int(max_width):
+        return depth(image, intrinsics=intrinsics.expand(b, 4)).to(image.device)
+    size = (int(max_width), max(2, round(h * int(max_width) / w)))
+    ks = scale_intrinsics(intrinsics[0].double().cpu().numpy(), (w, h), size)
+    ks = torch.as_tensor(ks, dtype=torch.float32, device=image.device).expand(b, 4)
+    small = F.interpolate(image, size=size[::-1], mode="area")
+    d = depth(small, intrinsics=ks).to(image.device)
+    return F.interpolate(d[:, None], size=(h, w), mode="bilinear", align_corners=False)[:, 0]
 
 
 def _rereference(poses: torch.Tensor, ref_index: int) -> torch.Tensor:

@@ -39,6 +39,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.models.components.backbone import weights_follow
 from src.models.labels import method_label
+from src.models.shipped import is_shipped, shipped_path
 from src.models.spec import SPEC_KEY, SPEC_VERSION, model_spec, plain
 from src.utils.errors import InputNotFoundError, UserError
 from src.utils.io import atomic_write
@@ -195,13 +196,17 @@ def read_checkpoint(ckpt: str | Path, arg: str = "ckpt") -> CheckpointFile:
     reader (``src.eval``, ``src.correct``, ``src.export``, ``src.train``'s resume check).
 
     Args:
-        ckpt: the ``.ckpt`` file.
+        ckpt: the ``.ckpt`` file, or a shipped network's name (``shipped:depth``,
+            :mod:`src.models.shipped`).
         arg: the setting it came from (``pose_ckpt``), for messages.
 
     Raises:
         InputNotFoundError: no such file.
         CheckpointError: unreadable as a weights-only Lightning checkpoint.
+        UserError: a shipped name that is unknown, or whose file is missing or altered.
     """
+    if is_shipped(ckpt):
+        ckpt = shipped_path(str(ckpt), arg)
     ckpt = Path(ckpt).expanduser()
     if not ckpt.is_file():
         raise InputNotFoundError(f"{arg}={ckpt}: checkpoint file does not exist")

@@ -8,7 +8,8 @@ ground-truth flow (what the depth errors alone cost in EPE, as the ``oracle`` re
 ``python -m src.eval``): ``test/oracle/{epe,epe_input,ratio}`` and
 ``test/seqNN/oracle/{epe,epe_input,ratio}``.
 
-Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``; for the
+Batch keys used: ``image (B, 1, H, W)``, ``depth (B, H, W)``, ``depth_mask (B, H, W)``,
+``intrinsics`` (a canonical-camera network's depth is scaled to each image's focal length); for the
 oracle also ``row_poses``, ``flow``, ``flow_mask``, ``intrinsics``, ``lut``, ``seq_id`` (see
 :mod:`src.data.datamodules`).
 """
@@ -24,6 +25,7 @@ from torch import nn
 from torchmetrics import MeanMetric
 
 from src.formats.processed import POSE_SCALE
+from src.models.components.fastnet import metric_depth
 from src.models.losses import masked_l1, predicted_flow
 from src.models.metrics import RsCorrectionMetrics, metric_values
 from src.models.spec import add_model_spec
@@ -57,9 +59,12 @@ class RsDepthLitModule(L.LightningModule):
         )
         self.test_oracle = RsCorrectionMetrics(num_groups)
 
-    def forward(self, image: torch.Tensor) -> torch.Tensor:
-        """``(B, 1, H, W)`` -> ``(B, H, W)`` depth."""
-        return self.net(image)
+    def forward(self, image: torch.Tensor, intrinsics: torch.Tensor | None = None) -> torch.Tensor:
+        """``(B, 1, H, W)`` (and ``(B, 4)`` intrinsics) -> ``(B, H, W)`` depth in metres (a
+        canonical-camera network's output scaled to each image's focal length,
+        :func:`src.models.components.fastnet.metric_depth`)."""
+        canonical = getattr(self.net, "canonical_focal_px", None)
+        return metric_depth(self.net(image), intrinsics, canonical)
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         add_model_spec(self, checkpoint)  # the checkpoint rebuilds its model on its own
@@ -70,7 +75,7 @@ class RsDepthLitModule(L.LightningModule):
         )
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        pred = self(batch["image"])
+        pred = self(batch["image"], batch.get("intrinsics"))
         loss = masked_l1(pred, batch["depth"], batch["depth_mask"])
         b = pred.shape[0]
         self.train_loss(loss, weight=b)
@@ -79,7 +84,7 @@ class RsDepthLitModule(L.LightningModule):
         return loss
 
     def _evaluate(self, stage: str, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        pred = self(batch["image"])
+        pred = self(batch["image"], batch.get("intrinsics"))
         mask = batch["depth_mask"]
         n = mask.sum()
         self.metrics[f"{stage}_loss"](masked_l1(pred, batch["depth"], mask), weight=n)

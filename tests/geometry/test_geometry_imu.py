@@ -60,5 +60,21 @@ def test_bad_input_is_named():
         gyro_row_rotations(torch.zeros(4, 3), 1e-4)
     with pytest.raises(ValueError, match="non-finite"):
         gyro_row_rotations(torch.full((1, 4, 3), float("nan")), 1e-4)
-    with pytest.raises(ValueError, match="row_dt must be a positive"):
-        gyro_row_rotations(torch.zeros(2, 4, 3), torch.tensor([1e-4, -1.0]))
+    with pytest.raises(ValueError, match="row_dt must be a nonzero finite"):
+        gyro_row_rotations(torch.zeros(2, 4, 3), torch.tensor([1e-4, 0.0]))
+    with pytest.raises(ValueError, match="row_dt must be a nonzero finite"):
+        gyro_row_rotations(torch.zeros(1, 4, 3), float("inf"))
+
+
+def test_a_negative_row_dt_integrates_backwards_in_time():
+    """Bottom-to-top: row v is read v |dt| before row 0; its rotation relative to row 0 is the
+    inverse of the forward integration from row v's time to row 0's (the rows reversed)."""
+    g = torch.randn(2, 7, 3, dtype=torch.float64)
+    back = gyro_row_rotation_matrices(g, -1e-3)
+    fwd = gyro_row_rotation_matrices(g.flip(1), 1e-3)  # from the last row (read first) onwards
+    # back[v] relates row v to row 0, fwd[k] row H-1-k to row H-1 (the first read):
+    # back[v] = fwd[H-1]^T fwd[H-1-v]
+    h = g.shape[1]
+    for v in range(h):
+        want = fwd[:, h - 1].transpose(-1, -2) @ fwd[:, h - 1 - v]
+        torch.testing.assert_close(back[:, v], want, atol=1e-12, rtol=0)

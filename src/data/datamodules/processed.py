@@ -49,7 +49,7 @@ import lightning as L
 import numpy as np
 import torch
 from omegaconf import OmegaConf
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Sampler
 
 from src.data.processed import (
     PREPARE_HINT,
@@ -68,6 +68,7 @@ __all__ = [
     "ProcessedDataModule",
     "ProcessedFrames",
     "SimTumRsDataModule",
+    "SizeBatchSampler",
     "split_frames",
     "subsample_frames",
 ]
@@ -141,7 +142,8 @@ class ProcessedFrames(Dataset):
     """Frames of processed sequences as training samples (keys: module docstring).
 
     Args:
-        sequences: the opened sequences (same H x W).
+        sequences: the opened sequences (of any sizes: :class:`SizeBatchSampler` batches frames
+            of one size).
         packs: their pack files, same order.
         frames: per sequence, the frame indices to serve.
         sensors: IMU channels to serve (``"none"``, ``"acc"``, ``"gyr"``, ``"full"``).
@@ -160,12 +162,6 @@ class ProcessedFrames(Dataset):
         imu_windows: Sequence[np.ndarray] | None = None,
     ) -> None:
         check_sensors(sensors)
-        sizes = {(s.height, s.width) for s in sequences}
-        if len(sizes) > 1:
-            raise ProcessedFormatError(
-                "sequences of different image sizes cannot share batches: "
-                + ", ".join(f"{s.root} {s.width}x{s.height}" for s in sequences)
-            )
         self.sequences, self.packs, self.with_gs = list(sequences), list(packs), with_gs
         channels = list(SENSOR_CHANNELS[sensors])
         self.index = np.concatenate(
@@ -189,6 +185,13 @@ class ProcessedFrames(Dataset):
 
     def __len__(self) -> int:
         return len(self.index)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """``(N,)`` an id of each frame's image size (frames of one id can share a batch)."""
+        shapes = [(s.height, s.width) for s in self.sequences]
+        ids = {shape: i for i, shape in enumerate(dict.fromkeys(shapes))}
+        return np.array([ids[shapes[k]] for k in self.index[:, 0]], dtype=np.int64)
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         k, f = (int(x) for x in self.index[i])
@@ -220,6 +223,45 @@ class ProcessedFrames(Dataset):
                 torch.from_numpy(self.sequences[k].image_gs(f)).float().div_(255.0)[None]
             )
         return sample
+
+
+class SizeBatchSampler(Sampler[list[int]]):
+    """Batches of ``batch_size`` frames of one image size (a set of several rigs' sequences).
+
+    Each epoch the frames of every size are shuffled (``shuffle``) and cut into batches, and the
+    batches of all sizes are shuffled together; without ``shuffle`` the frames keep their order
+    (size by size).
+    """
+
+    def __init__(
+        self, sizes: np.ndarray, batch_size: int, shuffle: bool, seed: int | None = None
+    ) -> None:
+        self.sizes, self.batch_size, self.shuffle = np.asarray(sizes), int(batch_size), shuffle
+        # default: from torch's seed (``seed_everything`` sets it), so runs repeat per seed
+        self.seed = int(torch.initial_seed() % 2**32) if seed is None else int(seed)
+        self.epoch = 0
+
+    def _batches(self) -> list[list[int]]:
+        rng = np.random.default_rng(self.seed + self.epoch)
+        batches = []
+        for size in np.unique(self.sizes):
+            idx = np.nonzero(self.sizes == size)[0]
+            if self.shuffle:
+                idx = rng.permutation(idx)
+            batches += [idx[i : i + self.batch_size].tolist()
+                        for i in range(0, len(idx), self.batch_size)]  # fmt: skip
+        if self.shuffle:
+            batches = [batches[i] for i in rng.permutation(len(batches))]
+        return batches
+
+    def __iter__(self):
+        batches = self._batches()
+        self.epoch += 1
+        return iter(batches)
+
+    def __len__(self) -> int:
+        counts = np.unique(self.sizes, return_counts=True)[1]
+        return sum(-(-int(n) // self.batch_size) for n in counts)
 
 
 class ProcessedDataModule(L.LightningDataModule):
@@ -399,6 +441,20 @@ class ProcessedDataModule(L.LightningDataModule):
             if shuffle
             else (self.hparams.eval_batch_size or self.hparams.batch_size)
         )
+        sizes = dataset.sizes
+        if len(np.unique(sizes)) > 1:  # several image sizes: batches of one size each
+            if sampler is not None:
+                raise ProcessedFormatError(
+                    f"{self.root}: the {name} split holds images of several sizes, which "
+                    "distributed evaluation does not batch; evaluate on one process"
+                )
+            return DataLoader(
+                dataset,
+                batch_sampler=SizeBatchSampler(sizes, int(batch), shuffle),
+                num_workers=workers,
+                pin_memory=bool(self.hparams.pin_memory),
+                persistent_workers=workers > 0,
+            )
         return DataLoader(
             dataset,
             batch_size=int(batch),

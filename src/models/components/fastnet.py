@@ -39,7 +39,7 @@ from src.models.components.rsposenet import check_image
 from src.models.spec import recorded_init
 from src.utils.errors import UserError
 
-__all__ = ["FastDepthNet", "FastRsPoseNet"]
+__all__ = ["FastDepthNet", "FastRsPoseNet", "metric_depth"]
 
 # images in [0, 1] are centred and scaled before the first convolution
 _MEAN, _STD = 0.45, 0.25
@@ -172,12 +172,24 @@ class FastDepthNet(nn.Module):
         width: channels of the first conv stage (the others 2, 4, 4, 8 times it).
         init_depth: the depth (m) a zero decoder output means (the softplus output is scaled so
             that the untrained network starts near it).
+        canonical_focal_px: None: the output is the depth in metres of the training camera's
+            images. A focal length (px): the output is the depth the image would have if its
+            camera had this focal length (a canonical camera, as Metric3D's); the depth of a
+            camera of focal length ``fx`` is ``output * fx / canonical_focal_px``
+            (:func:`metric_depth`). Trained so on several cameras, one network serves any.
 
     Forward: ``image (B, 1, H, W)`` in [0, 1] -> ``(B, H, W)`` depth (> 0).
     """
 
-    def __init__(self, width: int = 16, init_depth: float = 3.0) -> None:
+    def __init__(
+        self, width: int = 16, init_depth: float = 3.0, canonical_focal_px: float | None = None
+    ) -> None:
         super().__init__()
+        if canonical_focal_px is not None and not float(canonical_focal_px) > 0:
+            raise UserError(
+                f"FastDepthNet: canonical_focal_px must be > 0 or null, got {canonical_focal_px}"
+            )
+        self.canonical_focal_px = None if canonical_focal_px is None else float(canonical_focal_px)
         widths = _widths(int(width))
         self.encoder = _Encoder(int(width))
         # decoder: from stride 32 up to stride 4, each level fusing the encoder's skip, with
@@ -209,3 +221,21 @@ class FastDepthNet(nn.Module):
         depth = F.softplus(self.pred(y)) * (self.init_depth / 0.6931471805599453)
         depth = F.interpolate(depth, scale_factor=4, mode="bilinear", align_corners=False)
         return depth[:, 0, :h, :w]
+
+
+def metric_depth(
+    depth: torch.Tensor, intrinsics: torch.Tensor | None, canonical_focal_px: float | None
+) -> torch.Tensor:
+    """A depth network's output ``(B, H, W)`` in metres for cameras of ``intrinsics (B, 4)``.
+
+    ``canonical_focal_px`` None: the output already is (a network of one training camera).
+    Otherwise the output is the canonical camera's depth (:class:`FastDepthNet`) and is scaled by
+    ``fx / canonical_focal_px``: an object of size ``S`` at depth ``Z`` spans ``f S / Z`` pixels,
+    so the depth a network reads from its size is proportional to the focal length.
+    """
+    if canonical_focal_px is None:
+        return depth
+    if intrinsics is None:
+        raise ValueError("a canonical-camera depth network needs the intrinsics of its images")
+    fx = intrinsics[:, 0].to(depth.dtype)
+    return depth * (fx / float(canonical_focal_px))[:, None, None]
