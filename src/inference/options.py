@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.formats.recording import STAMP_ROWS
 from src.formats.sensor import READOUT_DIRECTIONS
+from src.models.shipped import is_shipped, shipped_path
 from src.utils.errors import InputNotFoundError, UserError
 
 __all__ = [
@@ -232,11 +233,17 @@ def check_config(cfg: Any) -> CorrectOptions:
     if not isinstance(_plain(cfg.calibration), dict):
         raise CorrectError(f"calibration={_shown(_plain(cfg.calibration))}: must be a mapping")
     if opts.method in ("network", "smarsc"):
+        check_value("shipped", _plain(cfg.shipped), choices=("offline", "causal"))
         for key in ("pose_ckpt", "depth_ckpt"):
-            if not cfg.get(key):
+            value = cfg.get(key)
+            if not value:
+                if opts.method == "network":
+                    continue  # the shipped network (src.inference.run._shipped_defaults)
                 raise CorrectError(f"method={opts.method} needs {key}=<checkpoint or export>")
-            if not Path(str(cfg[key])).expanduser().exists():
-                raise InputNotFoundError(f"{key}={cfg[key]}: not found")
+            if is_shipped(value):
+                shipped_path(str(value), key, key.split("_")[0])
+            elif not Path(str(value)).expanduser().exists():
+                raise InputNotFoundError(f"{key}={value}: not found")
     return opts
 
 

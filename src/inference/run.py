@@ -180,8 +180,6 @@ def _shipped_defaults(ckpts: dict[str, Any], shipped: str) -> dict[str, Any]:
     """``method=network``: the shipped networks (:mod:`src.models.shipped`) for the checkpoints
     not given, said once (``shipped=offline``: the +-0.5 s IMU-window pose network; ``causal``:
     the past 0.5 s only)."""
-    if shipped not in ("offline", "causal"):
-        raise CorrectError(f"shipped={shipped}: must be offline or causal")
     names = {"pose_ckpt": "shipped:pose" + ("_causal" if shipped == "causal" else ""),
              "depth_ckpt": "shipped:depth"}  # fmt: skip
     missing = [k for k, v in ckpts.items() if not v]
@@ -348,11 +346,8 @@ def _correct_opened(
     backend = None
     ckpts = {"pose_ckpt": cfg.pose_ckpt, "depth_ckpt": cfg.depth_ckpt}
     if uses_nets:
-        if opts.method == "network":
+        if opts.method == "network":  # (check_config refused a smarsc run without both)
             ckpts = _shipped_defaults(ckpts, str(cfg.shipped))
-        for key, value in ckpts.items():
-            if not value:
-                raise CorrectError(f"method={opts.method} needs {key}=<checkpoint or export>")
         try:
             backend = (
                 "torch" if is_shipped(ckpts["pose_ckpt"])

@@ -1,0 +1,322 @@
+"""``python -m src.bench target=shipped``: make the shipped networks and measure them
+(conf/target/shipped.yaml; :mod:`src.models.shipped`).
+
+1. **Train** each job of ``jobs`` (``python -m src.train experiment=shipped_depth|shipped_pose``
+   on the simulated rigs of conf/data/sim_rigs.yaml) into ``work_dir/runs/<name>``; a job whose
+   run folder already holds its ``metrics.json`` is not trained again (an interrupted bench
+   resumes), and ``train=false`` only reuses them.
+2. **Ship**: each run's ``checkpoints/best.ckpt`` rebuilt and written as a slim checkpoint
+   (weights, hyper-parameters and model spec, no optimiser state:
+   :func:`src.models.checkpoints.save_checkpoint`) into ``weights_dir`` with ``shipped.json``:
+   per network its file, SHA-256, size, training command, seconds, commit, machine, training
+   data and test metrics.
+3. **Held-out rigs**: each ``held_out`` recording (``python -m src.simulate``: sizes, fields of
+   view, lenses, readouts in both directions and IMU rates that no training rig has) corrected
+   by ``python -m src.correct score=true`` with ``method=gyro``, ``method=network`` (no model
+   option: the shipped weights) and ``method=network shipped=causal``; EPE against the
+   simulator's truth.
+4. **Speed**: a ``speed_size`` recording corrected without scoring by ``method=gyro`` and by
+   ``method=network`` in this run: frames/s end to end and the ratio.
+5. Writes ``out_md`` (+ ``.csv``) and the model card ``model_card``, goals met or missed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from src.benchmarks.commands import provenance_lines, run_command, summary_of
+from src.benchmarks.provenance import provenance
+from src.utils.errors import UserError
+from src.utils.io import save_json_atomic, save_text_atomic
+from src.utils.tables import csv_table, fmt, markdown_table
+
+__all__ = ["run"]
+
+# job name -> the shipped network it becomes (src.models.shipped.SHIPPED)
+_KINDS = {"depth": "depth", "pose": "pose", "pose_causal": "pose"}
+_METHODS = {
+    "gyro": ["method=gyro"],
+    "network": ["method=network"],
+    "network_causal": ["method=network", "shipped=causal"],
+}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _train(cfg: DictConfig, work: Path) -> dict[str, dict[str, Any]]:
+    """Train (or reuse) every job; per job its run folder, command and seconds."""
+    out = {}
+    for name, args in cfg.jobs.items():
+        if name not in _KINDS:
+            raise UserError(f"target.jobs.{name}: the shipped networks are {list(_KINDS)}")
+        run = work / "runs" / name
+        args = [*map(str, args), f"seed={cfg.seed}", "logger=csv", f"hydra.run.dir={run}",
+                *map(str, cfg.train_args)]  # fmt: skip
+        line = "python -m src.train " + " ".join(args)
+        done = (run / "metrics.json").is_file() and (run / "checkpoints" / "best.ckpt").is_file()
+        seconds = None
+        if not done:
+            if not cfg.train:
+                raise UserError(f"train=false: {run} holds no finished run of job {name}")
+            t0 = time.perf_counter()
+            run_command("src.train", args, work / "logs" / f"train_{name}.log", f"job {name}")
+            seconds = time.perf_counter() - t0
+            (run / "seconds.txt").write_text(f"{seconds:.1f}\n")
+        elif (run / "seconds.txt").is_file():
+            seconds = float((run / "seconds.txt").read_text())
+        out[name] = {"run": run, "command": line, "seconds": seconds}
+    return out
+
+
+def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Slim checkpoints and ``shipped.json`` in ``weights_dir``; returns the manifest."""
+    from src.models.checkpoints import load_checkpoint_model, save_checkpoint
+    from src.models.shipped import MANIFEST, SHIPPED
+
+    weights = Path(cfg.weights_dir)
+    prov = provenance()
+    manifest = {}
+    for name, t in trained.items():
+        run = t["run"]
+        loaded = load_checkpoint_model(run / "checkpoints" / "best.ckpt", _KINDS[name], name)
+        path = save_checkpoint(weights / SHIPPED[name][0], loaded.module, camera=None)
+        run_cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
+        metrics = json.loads((run / "metrics.json").read_text())
+        manifest[name] = {
+            "file": path.name,
+            "sha256": _sha256(path),
+            "bytes": path.stat().st_size,
+            "kind": _KINDS[name],
+            "what": SHIPPED[name][2],
+            "net": loaded.net_args,
+            "trained_by": t["command"],
+            "train_seconds": t["seconds"],
+            "commit": prov["commit"],
+            "machine": prov["machine"],
+            "data": OmegaConf.to_container(run_cfg.data, resolve=True),
+            "test_metrics": {
+                k: v for k, v in metrics.items() if k.startswith("test/") and "/seq" not in k
+            },
+        }
+    save_json_atomic(weights / MANIFEST, manifest)
+    return manifest
+
+
+def _score(summary: dict[str, Any]) -> dict[str, Any]:
+    s = summary.get("score") or {}
+    return {"epe_input": s.get("epe_input"),
+            "epe": s.get("epe_corrected"), "frames": s.get("frames"),
+            "psnr": s.get("psnr_corrected")}  # fmt: skip
+
+
+def _held_out(cfg: DictConfig, work: Path) -> list[dict[str, Any]]:
+    """Record and correct every held-out rig with each method; EPE per method."""
+    rows = []
+    names = list(cfg.held_out) if cfg.rigs is None else [str(n) for n in cfg.rigs]
+    unknown = [n for n in names if n not in cfg.held_out]
+    if unknown:
+        raise UserError(f"target.rigs: {unknown} are not in target.held_out {list(cfg.held_out)}")
+    for name in names:
+        sim_args = cfg.held_out[name]
+        raw = work / "held_out" / name
+        args = [f"out_dir={raw}", "seqs=[1]", f"frames={cfg.frames}", "progress=false",
+                *map(str, sim_args)]  # fmt: skip
+        sim_line = run_command("src.simulate", args, work / "logs" / f"sim_{name}.log", name)
+        rec = raw / "dataset-seq1"
+        row = {"name": name, "simulate": sim_line, "sim_args": list(map(str, sim_args)),
+               "scores": {}, "commands": {}}  # fmt: skip
+        for method, margs in _METHODS.items():
+            out = work / "corrected" / name / method
+            cargs = [f"input={rec}", *margs, "score=true", f"out_dir={out}", "overwrite=true",
+                     "progress=false"]  # fmt: skip
+            row["commands"][method] = run_command(
+                "src.correct", cargs, work / "logs" / f"correct_{name}_{method}.log", name
+            )
+            summary = summary_of(out)
+            row["scores"][method] = _score(summary)
+            if method == "network":
+                row["camera"] = summary["camera"]
+        rows.append(row)
+    return rows
+
+
+def _speed(cfg: DictConfig, work: Path) -> dict[str, Any]:
+    """Frames/s end to end of method=gyro and method=network (shipped) at ``speed_size``."""
+    w, h = (int(x) for x in cfg.speed_size)
+    raw = work / "speed"
+    args = [f"out_dir={raw}", "seqs=[1]", f"frames={cfg.speed_frames}", "progress=false",
+            f"raw_resolution=[{w},{h}]", "seed=107"]  # fmt: skip
+    run_command("src.simulate", args, work / "logs" / "sim_speed.log", "speed")
+    out = {}
+    for method in ("gyro", "network"):
+        d = work / "speed_out" / method
+        cargs = [f"input={raw / 'dataset-seq1'}", *_METHODS[method], f"out_dir={d}",
+                 "overwrite=true", "progress=false", "check=off"]  # fmt: skip
+        line = run_command("src.correct", cargs, work / "logs" / f"speed_{method}.log", "speed")
+        s = summary_of(d)
+        out[method] = {"fps": s["fps"]["end_to_end"], "threads": s["threads"], "command": line,
+                       "frames": s["frames_written"]}  # fmt: skip
+    out["ratio"] = out["network"]["fps"] / out["gyro"]["fps"]
+    return out
+
+
+def _ratio(row: dict[str, Any], method: str) -> float | None:
+    a, b = row["scores"][method]["epe"], row["scores"]["gyro"]["epe"]
+    return a / b if a is not None and b else None
+
+
+def _write(cfg, manifest, rows, speed) -> dict[str, Any]:
+    g = cfg.goals
+    header = ["rig", "simulator options", "output camera", "EPE input", "gyro", "network (offline)",
+              "x gyro", "network (causal)", "x gyro"]  # fmt: skip
+    table, csv_rows = [], []
+    for r in rows:
+        cam = r["camera"]
+        s = r["scores"]
+        ro, rc = _ratio(r, "network"), _ratio(r, "network_causal")
+        cells = [r["name"], " ".join(r["sim_args"]),
+                 f"{cam['size'][0]}x{cam['size'][1]} fx {cam['intrinsics'][0]:.1f}",
+                 s["gyro"]["epe_input"], s["gyro"]["epe"], s["network"]["epe"], ro,
+                 s["network_causal"]["epe"], rc]  # fmt: skip
+        table.append([fmt(c) if isinstance(c, float) else c for c in cells])
+        csv_rows.append(cells)
+    ok_off = all((_ratio(r, "network") or 99) <= g.offline_ratio for r in rows)
+    ok_causal = all((_ratio(r, "network_causal") or 99) <= g.causal_ratio for r in rows)
+    ok_fps = speed["network"]["fps"] >= g.fps
+    worst_off = max((_ratio(r, "network") or 99) for r in rows)
+    worst_causal = max((_ratio(r, "network_causal") or 99) for r in rows)
+    verdict = {True: "met", False: "missed"}
+    goals = [
+        f"- Offline (`method=network`, the shipped weights): EPE <= {g.offline_ratio}x "
+        f"`method=gyro`'s on every held-out recording: worst {worst_off:.3f}x: "
+        f"**{verdict[ok_off]}**",
+        f"- Causal (`shipped=causal`): <= {g.causal_ratio}x: worst {worst_causal:.3f}x: "
+        f"**{verdict[ok_causal]}**",
+        f"- Speed at {cfg.speed_size[0]} x {cfg.speed_size[1]}: `method=network` "
+        f"{speed['network']['fps']:.1f} frames/s end to end ({speed['network']['threads']} "
+        f"threads), `method=gyro` {speed['gyro']['fps']:.1f} ({speed['gyro']['threads']} "
+        f"threads): {speed['ratio']:.2f}x gyro's; goal >= {g.fps} frames/s: "
+        f"**{verdict[ok_fps]}**",
+    ]
+    lines = ["# The shipped networks on held-out rigs", "", *provenance_lines()]
+    lines += [
+        "The shipped networks (`src/models/weights/`, docs/model-card.md) correct simulated "
+        "recordings of rigs that no training rig has (conf/target/shipped.yaml `held_out`): "
+        "`python -m src.correct input=<recording> method=network score=true` with no model "
+        "option, against `method=gyro` on the same recording and frames' truth. EPE in px at "
+        "the output camera (the recording's own, undistorted: `output camera`); "
+        "`x gyro`: over `method=gyro`'s EPE.",
+        "",
+        markdown_table(header, table),
+        "## Goals",
+        "",
+        *goals,
+        "",
+        "## Commands",
+        "",
+    ]
+    for r in rows:
+        lines.append(f"- {r['name']}: `{r['simulate']}`")
+        for m, c in r["commands"].items():
+            lines.append(f"  - {m}: `{c}`")
+    lines += [f"- speed, {m}: `{speed[m]['command']}`" for m in ("gyro", "network")]
+    out = Path(cfg.out_md)
+    save_text_atomic(out, "\n".join(lines) + "\n")
+    save_text_atomic(out.with_suffix(".csv"), csv_table(
+        ["rig", "simulator options", "output camera", "epe_input", "epe_gyro", "epe_network",
+         "ratio_network", "epe_network_causal", "ratio_network_causal"], csv_rows))  # fmt: skip
+    _model_card(cfg, manifest, goals)
+    return {"worst_offline_ratio": worst_off, "worst_causal_ratio": worst_causal,
+            "fps_network": speed["network"]["fps"], "fps_gyro": speed["gyro"]["fps"]}  # fmt: skip
+
+
+def _model_card(cfg: DictConfig, manifest: dict[str, Any], goals: list[str]) -> None:
+    depth = manifest["depth"]
+    rand = depth["data"].get("random") or {}
+    total = sum(m["bytes"] for m in manifest.values())
+    lines = ["# Model card: the shipped networks", "", *provenance_lines()]
+    lines += [
+        "Networks that `python -m src.correct method=network` uses when no checkpoint is "
+        "given (src/models/shipped.py). They serve any camera: the output camera is the "
+        "recording's own (undistorted), the depth network reads the focal length, the pose "
+        "network each row's time.",
+        "",
+        "| name | file | what | size (bytes) | SHA-256 |",
+        "|---|---|---|---|---|",
+    ]
+    for name, m in manifest.items():
+        lines.append(f"| `shipped:{name}` | `src/models/weights/{m['file']}` | {m['what']} | "
+                     f"{m['bytes']} | `{m['sha256'][:16]}...` |")  # fmt: skip
+    lines += [
+        "",
+        f"All files: {total} bytes ({total / 2**20:.2f} MiB).",
+        "",
+        "## Training",
+        "",
+        f"Data: `conf/data/sim_rigs.yaml`: {rand.get('count')} simulated rigs drawn from seed "
+        f"{rand.get('seed')}, {rand.get('seqs_per_rig')} sequences each of "
+        f"{depth['data'].get('sim', {}).get('frames')} frames (sequences "
+        f"{depth['data'].get('test_seqs')} test): processed sizes {rand.get('sizes')} "
+        f"(recorded at {rand.get('raw_scale')}x), horizontal field of view "
+        f"{rand.get('fov_deg')} deg (equidistant lens), readout {rand.get('readout_ms')} ms "
+        f"top to bottom, IMU {rand.get('imu_rate_hz')} Hz with the BMI160 noise times "
+        f"{rand.get('noise_scale')}, motion presets {rand.get('presets')}.",
+        "",
+    ]
+    for name, m in manifest.items():
+        sec = m["train_seconds"]
+        metrics = ", ".join(f"{k} {v:.4g}" for k, v in sorted(m["test_metrics"].items()))
+        lines += [
+            f"- `shipped:{name}`: `{m['trained_by']}` at commit `{m['commit']}` "
+            f"({'-' if sec is None else f'{sec / 60:.1f} min'} on {m['machine'].get('cpu')}, "
+            f"{m['machine'].get('cores')} cores). Network: `{m['net'].get('_target_')}` "
+            f"{ {k: v for k, v in m['net'].items() if k != '_target_'} }. Test (its run's "
+            f"held-out sequences): {metrics}.",
+        ]
+    lines += [
+        "",
+        "## Held-out rigs",
+        "",
+        f"From `{cfg.out_md}` (docs/results/shipped.md), written in the same run:",
+        "",
+        *goals,
+        "",
+        "## Use and limits",
+        "",
+        "- Use: correcting rolling-shutter frames of a camera with a gyroscope and an "
+        "accelerometer (the pose network dead-reckons it around each frame) and a calibration "
+        "(intrinsics, lens, readout, T_cam_imu, camera-IMU offset), e.g. from "
+        "`python -m src.calibrate`.",
+        "- Trained on simulated rooms only (textured boxes and panels, docs/simulator.md). The "
+        "depth network has never seen a real photograph: far from the simulator's scenes "
+        "(outdoor, sky, people, depth beyond ~10 m) its depth, and so the translation part of "
+        "the correction, is unreliable; the rotation part is the gyroscope's and holds. Check "
+        "a real result with `quality=true` (docs/calibration.md) before trusting it.",
+        "- Not for: a recording without an accelerometer (refused), a camera without a "
+        "gyroscope, a rig whose camera centre lies far from the IMU (no lever arm is modelled), "
+        "stabilised video (refused by the readers), or any safety-relevant decision.",
+        "- Reproduce: `python -m src.bench target=shipped` (trains, writes these files, "
+        "measures); `python -m src.export ckpt=shipped:depth format=onnx out=depth.onnx` "
+        "exports one for `backend=onnx`.",
+    ]
+    save_text_atomic(Path(cfg.model_card), "\n".join(lines) + "\n")
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Train, ship, measure and write (module docstring); returns the headline numbers."""
+    if not cfg.held_out:
+        raise UserError("target.held_out: give at least one held-out rig")
+    work = Path(cfg.work_dir)
+    trained = _train(cfg, work)
+    manifest = _ship(cfg, trained)
+    rows = _held_out(cfg, work)
+    speed = _speed(cfg, work)
+    return _write(cfg, manifest, rows, speed)
