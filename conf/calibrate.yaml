@@ -1,6 +1,6 @@
 # @package _global_
 # Entry config of `python -m src.calibrate input=<recording> out_dir=<dir>`: estimates the
-# camera-IMU time offset, the rolling-shutter line delay and readout direction, the gyro bias and
+# camera-IMU time offset, the rolling-shutter row delay and readout direction, the gyro bias and
 # (when the recording has no T_cam_imu) the IMU-to-camera rotation from the recording's own
 # images and gyroscope (docs/calibration.md). Writes out_dir/camchain-imucam.yaml (for
 # `python -m src.correct calib=`), calibration.json, calibration.png; a recording that determines
@@ -30,12 +30,12 @@ stamp_row: null
 exposure_ms: null
 
 # the search: offset in stated +- offset_range_s (coarse grid step coarse_step_s, then refined);
-# the signed line delay on line_delay_steps points from the frame interval bottom-to-top to the
+# the signed row delay on row_delay_steps points from the frame interval bottom-to-top to the
 # frame interval top-to-bottom (then refined)
 offset_range_s: 0.1
 coarse_step_s: 0.001
-line_delay_steps: 41
-estimate_line_delay: true
+row_delay_steps: 41
+estimate_row_delay: true
 estimate_bias: true
 # auto: search the 48 axis permutations (then refine) only when the recording has no T_cam_imu;
 # true: always; false: never
@@ -60,7 +60,7 @@ min_motion_px: 0.5
 min_explained: 0.5
 min_cost_depth: 0.02
 max_offset_sigma_s: 0.025
-max_line_delay_rel_sigma: 0.15
+max_row_delay_rel_sigma: 0.15
 max_bias_sigma: 0.01
 max_rotation_sigma_rad: 0.02
 # a refinement of the axis permutation further than this is refused (IMUs are mounted along the

@@ -43,7 +43,7 @@ device: cpu
 # corrected GS images written as PNG: primary (first method) | all | none
 save_images: primary
 # seconds between processed rows for the gyro reference; null = from the data's prepare_meta.json
-row_dt: null
+row_delay_s: null
 
 # downstream check (paper §4.1/4.2 with DSO; here a monocular OpenCV VO scored with evo)
 odometry:

@@ -2,7 +2,7 @@
 out=<file>``.
 
 Writes the checkpoint's network (RsPoseNet, VelocityNet, ImuWindowPoseNet, RsDepthNet or
-FastDepthNet) with a dynamic batch dimension (an ImuWindowPoseNet also takes ``row_dt`` and its
+FastDepthNet) with a dynamic batch dimension (an ImuWindowPoseNet also takes ``row_delay_s`` and its
 ``imu_window``), its input camera and sensors in the file's metadata (``src.models.export``),
 then runs it once on the exporting machine (onnxruntime / ``torch.jit``) against PyTorch and logs
 the largest difference. ``python -m src.correct pose_ckpt=<pose.onnx> depth_ckpt=<depth.onnx>``

@@ -84,7 +84,7 @@ def test_each_layout_is_detected_and_read(recordings):
         assert rec.imu is not None and rec.imu.gyro.shape[1] == 3
         assert rec.truth == path / "sim" and all(p.is_file() for p in rec.images)
         assert rec.stamp_row == "first"
-    # both simulated camchains carry the Kalibr line delay (the TUM-RS one in its cam1 block)
+    # both simulated camchains carry the Kalibr row delay (the TUM-RS one in its cam1 block)
     assert "line_delay" in open_recording(recordings["euroc"]).camera.row_delay_source
     assert open_recording(recordings["tumrs"]).camera.row_delay_source == (
         "cam1.line_delay in camchain.yaml"
@@ -202,7 +202,7 @@ def test_middle_reference_row(recordings, tmp_path):
         ],
     )
     rec = open_recording(recordings["tumrs"])
-    dt = s["timing"]["output_row_dt_s"]
+    dt = s["timing"]["output_row_delay_s"]
     stamps = [int(p.stem) for p in sorted((tmp_path / "o" / "frames").glob("*.png"))]
     assert stamps == [int(t) + round((RAW[1] - 1) // 2 * dt * 1e9) for t in rec.frame_ns[:2]]
     assert s["score"]["psnr_corrected"] > s["score"]["psnr_input"] + 3.0
@@ -490,7 +490,7 @@ def test_camera_imu_time_offset_given_scores_better(tmp_path):
 
 def test_untrained_gyro_prior_network_is_the_gyro_correction(recordings, tmp_path):
     """RsPoseNet(gyro_prior=True) starts as the gyro reference (zero residual and translation):
-    through method=network (row_dt passed, constant depth) it gives method=gyro's frames."""
+    through method=network (row_delay_s passed, constant depth) it gives method=gyro's frames."""
     from src.models.components.rsdepthnet import RsDepthNet
     from src.models.components.rsposenet import RsPoseNet
     from src.models.depth_module import RsDepthLitModule

@@ -184,7 +184,7 @@ def test_camera_info_calibration_with_T_cam_imu_gives_the_same_frames(recordings
     assert s["frames_written"] == a["frames_written"] == 4
     fa, fb = _frames(tmp_path / "o"), _frames(tmp_path / "a")
     assert fa.keys() == fb.keys()
-    # the readout given in seconds differs from the camchain's line delay by float rounding only
+    # the readout given in seconds differs from the camchain's row delay by float rounding only
     assert max(int(np.abs(fa[k].astype(int) - fb[k]).max()) for k in fa) <= 1
 
 

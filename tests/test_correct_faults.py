@@ -195,9 +195,9 @@ def test_frames_without_a_readable_key_are_refused(seq, tmp_path):
 
 
 # ------------------------------------------------------------------------------------- score
-def test_a_wrong_line_delay_scores_worse(seq, tmp_path):
-    """The truth comes from sim/ alone: the stated line delay changes the corrected frames, not
-    the truth they are scored against (the input EPE stays), and half the true line delay scores
+def test_a_wrong_row_delay_scores_worse(seq, tmp_path):
+    """The truth comes from sim/ alone: the stated row delay changes the corrected frames, not
+    the truth they are scored against (the input EPE stays), and half the true row delay scores
     worse than the true one."""
     good = run(tmp_path, [f"input={seq}", f"out_dir={tmp_path / 'good'}", "score=true"])
     edit_chain(seq, lambda c: c.update(line_delay=0.5 * c["line_delay"]))

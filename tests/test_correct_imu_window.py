@@ -98,10 +98,10 @@ def test_window_is_the_imu_around_each_frames_row_times(recording, ckpts, tmp_pa
     received: list[tuple[torch.Tensor, torch.Tensor]] = []
     call = Network.__call__
 
-    def spy(self, image, imu=None, row_dt=None, imu_window=None):
+    def spy(self, image, imu=None, row_delay_s=None, imu_window=None):
         if self.kind == "pose":
             received.append((imu_window.clone(), imu.clone()))
-        return call(self, image, imu, row_dt, imu_window)
+        return call(self, image, imu, row_delay_s, imu_window)
 
     monkeypatch.setattr(Network, "__call__", spy)
     s = run(tmp_path, _args(recording, tmp_path / kind, ckpts[kind], ckpts["depth"],
@@ -161,7 +161,7 @@ def test_end_to_end_with_score_and_the_gyro_limit(recording, ckpts, tmp_path):
 
 
 def test_exported_window_network_corrects_as_the_checkpoint(recording, ckpts, tmp_path):
-    """src.export writes the window network (inputs image, imu, row_dt, imu_window) to ONNX and
+    """src.export writes the window network (inputs image, imu, row_delay_s, imu_window) to ONNX and
     TorchScript; backend=onnx / torchscript correct the same frames as the checkpoint."""
     from omegaconf import OmegaConf
 
@@ -173,7 +173,7 @@ def test_exported_window_network_corrects_as_the_checkpoint(recording, ckpts, tm
         out = tmp_path / f"causal{suffix}"
         res = run_export(OmegaConf.create({"ckpt": str(ckpts["causal"]), "format": fmt,
                                            "out": str(out)}))  # fmt: skip
-        assert res["inputs"] == ["image", "imu", "row_dt", "imu_window"]
+        assert res["inputs"] == ["image", "imu", "row_delay_s", "imu_window"]
         assert res["max_abs_diff"] < 1e-5
         s = run(tmp_path, _args(recording, tmp_path / fmt, out, ckpts["fast_depth"],
                                 "score=true", "max_frames=3"))  # fmt: skip

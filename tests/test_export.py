@@ -41,13 +41,13 @@ def setup(tmp_path_factory):
     images = np.stack([und.apply(read_gray(p, RAW)) for p in rec.images[:2]])
     ref = int(rec.frame_ns[0])
     t0 = (rec.frame_ns[:2] - ref) * 1e-9
-    times = t0[:, None] + np.arange(RAW[1]) * und.row_dt
+    times = t0[:, None] + np.arange(RAW[1]) * und.row_delay_s
     imu_s = (rec.imu.ns - ref) * 1e-9
     imu = row_imu(imu_s, rec.imu.gyro, rec.imu.acc, rec.camera.T_cam_imu[:3, :3], times)
     inputs = (
         torch.from_numpy(images)[:, None].float() / 255.0,
         torch.from_numpy(imu).float(),
-        torch.full((2,), und.row_dt),
+        torch.full((2,), und.row_delay_s),
     )
     return {"base": base, "seq": seq, "ckpts": ckpts, "inputs": inputs}
 
@@ -97,8 +97,8 @@ def test_exports_match_pytorch_on_simulated_input(setup, exported, kind):
     assert model.graph.input[0].type.tensor_type.shape.dim[0].dim_param == "batch"
 
 
-def test_gyro_prior_network_exports_with_row_dt(setup, tmp_path):
-    """A gyro-prior RsPoseNet takes row_dt: the ONNX file has that input and gives PyTorch's
+def test_gyro_prior_network_exports_with_row_delay_s(setup, tmp_path):
+    """A gyro-prior RsPoseNet takes row_delay_s: the ONNX file has that input and gives PyTorch's
     poses (after a training step, so that the residual is not zero)."""
     from src.models.components.rsposenet import RsPoseNet
     from src.models.pose_module import RsPoseLitModule
@@ -111,7 +111,7 @@ def test_gyro_prior_network_exports_with_row_dt(setup, tmp_path):
     cam = load_network(setup["ckpts"]["pose"], "pose", "ckpt").camera
     ckpt = save_checkpoint(tmp_path / "prior.ckpt", module, cam)
     written = _export(tmp_path, ckpt, "onnx", tmp_path / "prior.onnx")
-    assert written["inputs"] == ["image", "imu", "row_dt"] and written["max_abs_diff"] <= 1e-4
+    assert written["inputs"] == ["image", "imu", "row_delay_s"] and written["max_abs_diff"] <= 1e-4
     ref = load_network(ckpt, "pose", "ckpt")
     net = load_network(tmp_path / "prior.onnx", "pose", "pose_ckpt")
     assert net.gyro_prior and ref.gyro_prior

@@ -47,7 +47,7 @@ def test_fast_nets_refuse_bad_inputs():
     net = FastRsPoseNet("gyr")
     with pytest.raises(ValueError, match=r"imu must have shape \(1, 64, 3\)"):
         net(torch.rand(1, 1, 64, 64), torch.zeros(1, 64, 6), torch.ones(1))
-    with pytest.raises(ValueError, match="row_dt"):
+    with pytest.raises(ValueError, match="row_delay_s"):
         net(torch.rand(1, 1, 64, 64), torch.zeros(1, 64, 3))
     with pytest.raises(ValueError, match="divisible by 32"):
         net(torch.rand(1, 1, 60, 64), torch.zeros(1, 60, 3), torch.ones(1))
@@ -84,7 +84,7 @@ def test_fast_variant_target_measures_every_variant(tmp_path):
     dm.setup("fit")
     metrics = RsCorrectionMetrics(128)
     for batch in dm.test_dataloader():
-        flow = gyro_flow(batch["gyro"].double(), batch["row_dt"].double(),
+        flow = gyro_flow(batch["gyro"].double(), batch["row_delay_s"].double(),
                          batch["intrinsics"].double(), batch["lut"])  # fmt: skip
         metrics.update(flow.float(), batch["flow"], batch["flow_mask"] & batch["depth_mask"],
                        batch["seq_id"])  # fmt: skip

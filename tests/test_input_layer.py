@@ -339,7 +339,7 @@ def test_the_phone_sample_is_calibrated_with_no_other_option(tmp_path):
     out = tmp_path / "cal"
     res = calibrate(_cfg("calibrate", tmp_path, [f"input={PHONE}", f"out_dir={out}",
                                                  "progress=false", "frames=30"]))  # fmt: skip
-    assert (out / "camchain-imucam.yaml").is_file() and res["line_delay_s"] > 0
+    assert (out / "camchain-imucam.yaml").is_file() and res["row_delay_s"] > 0
 
 
 def _expect_refused(tmp_path, monkeypatch, capsys, root: Path, pattern: str) -> None:
@@ -545,12 +545,12 @@ def test_calibrate_camchain_reads_back_in_both_commands(tmp_path, fmt):
         c = _cfg(command, tmp_path, [f"input={seq}", f"calib={out / 'camchain-imucam.yaml'}"])
         rec = open_input(c)
         assert rec.camera.timeshift_cam_imu_s == pytest.approx(res["timeshift_cam_imu_s"])
-        assert rec.camera.row_delay_s == pytest.approx(res["line_delay_s"])
+        assert rec.camera.row_delay_s == pytest.approx(res["row_delay_s"])
         rec.close()
     if fmt == "gcsv":  # the lens profile it was calibrated with may stay on the command line
         c = _cfg("correct", tmp_path, [f"input={seq}", f"calib={out / 'camchain-imucam.yaml'}",
                                        *lens])  # fmt: skip
-        assert open_input(c).camera.row_delay_s == pytest.approx(res["line_delay_s"])
+        assert open_input(c).camera.row_delay_s == pytest.approx(res["row_delay_s"])
         doc = json.loads((seq / "lens.json").read_text())
         doc["fisheye_params"]["camera_matrix"][0][0] *= 1.01
         (tmp_path / "other.json").write_text(json.dumps(doc))
@@ -603,7 +603,7 @@ def test_T_cam_imu_estimate_and_the_apply_command_giving_the_rotation_back(tmp_p
     assert rec.camera.T_cam_imu is None and "T_cam_imu" in rec.estimate
     assert rec.info["T_cam_imu"] == "T_cam_imu=estimate override"
     R = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    cal = SimpleNamespace(timeshift_cam_imu_s=-0.0027, line_delay_s=5.3e-5, rotation_estimated=True,
+    cal = SimpleNamespace(timeshift_cam_imu_s=-0.0027, row_delay_s=5.3e-5, rotation_estimated=True,
                           readout_direction="top_to_bottom", R_cam_imu=R)  # fmt: skip
     args = override_args(cal)
     assert args[-1] == "T_cam_imu=[[0,-1,0],[-1,0,0],[0,0,-1]]"

@@ -292,7 +292,7 @@ def test_estimated_timing_report_compares_the_two_sweeps(tmp_path):
         [str(stated), "--estimated-timing", str(estimated), "--out", str(tmp_path / "o")]
     )
     md = written["estimated_timing.md"].read_text()
-    assert "- estimated: offset +2.800 ms, line delay 240.0000 us" in md
+    assert "- estimated: offset +2.800 ms, row delay 240.0000 us" in md
     assert "the simulator's true offset +3.000 ms" in md
     assert (
         f"  - written by `python -m src.calibrate input=raw/dataset-seq1 out_dir={tmp_path}`: "

@@ -1,5 +1,5 @@
 # `python -m src.bench target=calibrate`: seconds of `python -m src.calibrate` per stage (read,
-# track, coarse, line_delay, refine, uncertainty, windows) on a simulated 640 x 512 EuRoC
+# track, coarse, row_delay, refine, uncertainty, windows) on a simulated 640 x 512 EuRoC
 # recording, the timing=check estimate of src.correct (check_windows x check_frames frames), and
 # as the baseline measured in the same run the gyro correction of the same recording
 # (src.correct method=gyro).

@@ -3,7 +3,7 @@ stage, on a simulated EuRoC recording (``raw_dir``, recorded when absent):
 
 - ``calibrate``: the whole estimation on every frame (``src.calibration.estimate``), with the
   seconds and share of each stage (``read`` frame decoding, ``track`` corners and Lucas-Kanade,
-  ``coarse`` offset / axes search, ``line_delay`` grid, ``refine`` least squares, ``uncertainty``,
+  ``coarse`` offset / axes search, ``row_delay`` grid, ``refine`` least squares, ``uncertainty``,
   ``windows``);
 - ``check``: the estimate of ``src.correct timing=check`` (``check_windows`` blocks of
   ``check_frames`` frames);
@@ -98,7 +98,7 @@ def _real(clip: DictConfig) -> dict[str, Any]:
     rec.close()
     gyro_args = dict(args)
     if rec.camera.row_delay_s is None:  # src.correct needs a readout: the estimate's
-        gyro_args["row_delay_s"] = cal.line_delay_s or 1e-5
+        gyro_args["row_delay_s"] = cal.row_delay_s or 1e-5
     if rec.camera.T_cam_imu is None:  # and the IMU axes: the estimate's
         gyro_args["T_cam_imu"] = np.asarray(cal.R_cam_imu).tolist()
     base = _gyro_seconds(str(clip.input), gyro_args)

@@ -166,7 +166,7 @@ def imu_window_checkpoints(folder: Path, camera: dict[str, Any]) -> dict[str, Pa
 
 def networks_alone(
     depth: torch.nn.Module, pose: torch.nn.Module, size: tuple[int, int], batch: int,
-    batches: int, device: torch.device, row_dt: float | None = None,
+    batches: int, device: torch.device, row_delay_s: float | None = None,
 ) -> dict[str, float]:  # fmt: skip
     """Images/s of each network's forward pass alone (one warm-up batch first); an IMU-window
     pose network (``Network.imu_window``) gets a window of gravity and small random motion."""
@@ -174,7 +174,7 @@ def networks_alone(
     g = torch.Generator().manual_seed(0)
     image = torch.rand(batch, 1, h, w, generator=g).to(device)
     imu = (0.1 * torch.randn(batch, h, 6, generator=g)).to(device)
-    dt = None if row_dt is None else torch.full((batch,), float(row_dt), device=device)
+    dt = None if row_delay_s is None else torch.full((batch,), float(row_delay_s), device=device)
     win = None
     if getattr(pose, "imu_window", None) is not None:
         k = len(pose.window_offsets)
@@ -183,7 +183,7 @@ def networks_alone(
         win[..., 4] += 9.81
         win[..., 6] = 1.0
         win = win.to(device)
-        dt = torch.full((batch,), float(row_dt or 1e-4), device=device)
+        dt = torch.full((batch,), float(row_delay_s or 1e-4), device=device)
     out = {}
     calls = (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu, dt, win)))
     for name, call in calls:
@@ -623,7 +623,7 @@ def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int)
         feed = {"image": (image[None, None] / 255.0).astype(np.float32)}
         if gyro is not None:
             feed["imu"] = gyro.row_imu(plan.row0_s[[i]]).numpy().astype(np.float32)
-            feed["row_dt"] = np.full(1, und.row_dt, np.float32)
+            feed["row_delay_s"] = np.full(1, und.row_delay_s, np.float32)
         feeds.append(feed)
     return feeds
 
@@ -861,7 +861,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
             results["fast_networks_alone"] = networks_alone(
                 nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches),
-                dev, row_dt=und.row_dt,
+                dev, row_delay_s=und.row_delay_s,
             )  # fmt: skip
             files["fast_torch"] = ckpts
             if "fast_onnx" in runs:
@@ -885,7 +885,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                             for k in ("pose", "depth")}  # fmt: skip
                     results[_ALONE[name]] = networks_alone(
                         nets["depth"], nets["pose"], size, int(cfg.alone_batch),
-                        int(cfg.alone_batches), dev, row_dt=und.row_dt,
+                        int(cfg.alone_batches), dev, row_delay_s=und.row_delay_s,
                     )  # fmt: skip
         # the network runs at `threads`, then again at each of `thread_variants` (suffix
         # `_threads<N>`, with the networks alone measured again at that count)
@@ -903,7 +903,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                         results[alone + suffix] = networks_alone(
                             nets["depth"], nets["pose"], size, int(cfg.alone_batch),
                             int(cfg.alone_batches), dev,
-                            row_dt=und.row_dt if nets_of != "torch" else None,
+                            row_delay_s=und.row_delay_s if nets_of != "torch" else None,
                         )  # fmt: skip
             for name in runs:
                 if name == "gyro":

@@ -86,8 +86,8 @@ def evaluate(
     metrics = RsCorrectionMetrics(128)
     with torch.inference_mode():
         for batch in loader:
-            row_dt = batch.get("row_dt")
-            poses = pose(batch["image"], batch["imu"], row_dt) * POSE_SCALE
+            row_delay_s = batch.get("row_delay_s")
+            poses = pose(batch["image"], batch["imu"], row_delay_s) * POSE_SCALE
             if depth is None:
                 d, mask = batch["depth"], batch["depth_mask"]
                 flow_mask = batch["flow_mask"] & batch["depth_mask"]
@@ -117,7 +117,7 @@ def _feeds(loader, kind: str, count: int, sensors: str = "full") -> list[dict[st
             if kind == "pose":
                 ch = list(SENSOR_CHANNELS[sensors])
                 feed["imu"] = batch["imu"][i : i + 1][..., ch].float().numpy()
-                feed["row_dt"] = batch["row_dt"][i : i + 1].float().numpy()
+                feed["row_delay_s"] = batch["row_delay_s"][i : i + 1].float().numpy()
             feeds.append(feed)
             if len(feeds) >= count:
                 return feeds

@@ -109,8 +109,8 @@ def _pm(value: float | None, sigma: float | None, scale: float, refused: str | N
 
 
 def _rows_per_readout(cal: dict[str, Any]) -> float | None:
-    """Raw rows per readout (``H - 1``): the calibration's readout over its line delay."""
-    ld, ro = cal.get("line_delay_s"), cal.get("readout_s")
+    """Raw rows per readout (``H - 1``): the calibration's readout over its row delay."""
+    ld, ro = cal.get("row_delay_s"), cal.get("readout_s")
     return None if not ld or ro is None else float(ro) / abs(float(ld))
 
 
@@ -142,18 +142,18 @@ def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
     n = _rows_per_readout(cal) or math.nan
     unc, refused = cal.get("uncertainty") or {}, cal.get("refused") or {}
     rotation = _rotation(cal)
-    ld_s = unc.get("line_delay_s")
+    ld_s = unc.get("row_delay_s")
     rows = [[
         r["name"], "whole clip",
         _pm(cal.get("timeshift_cam_imu_s"), unc.get("timeshift_cam_imu_s"), 1e3,
             refused.get("timeshift_cam_imu_s")),
         _pm(cal.get("readout_s"), None if ld_s is None else ld_s * n, 1e3,
-            refused.get("line_delay_s")),
+            refused.get("row_delay_s")),
         cal.get("readout_direction") or "-", rotation,
     ]]  # fmt: skip
     windows = cal.get("windows") or []
     for w in windows if len(windows) > 1 else []:
-        ld_w, ld_ws = w.get("signed_line_delay_s"), w.get("line_delay_sigma_s")
+        ld_w, ld_ws = w.get("signed_row_delay_s"), w.get("row_delay_sigma_s")
         if not math.isfinite(n):  # the whole clip's readout refused: no rows per readout
             ld_w = ld_ws = None
         rows.append([
@@ -169,7 +169,7 @@ def _calibration_rows(r: dict[str, Any]) -> list[list[Any]]:
             r["name"], f"whole clip, {' '.join(r['rotation_args'])}",
             _pm(rc.get("timeshift_cam_imu_s"), (rc.get("uncertainty") or {}).get(
                 "timeshift_cam_imu_s"), 1e3, None),
-            _pm(rc.get("readout_s"), None, 1e3, (rc.get("refused") or {}).get("line_delay_s")),
+            _pm(rc.get("readout_s"), None, 1e3, (rc.get("refused") or {}).get("row_delay_s")),
             rc.get("readout_direction") or "-", _rotation(rc),
         ])  # fmt: skip
     return rows
@@ -237,10 +237,10 @@ def _goals(results: list[dict[str, Any]], cfg: DictConfig) -> list[str]:
     )
     cal = r["cal"]
     windows = cal.get("windows") or []
-    ld = cal.get("line_delay_s")
+    ld = cal.get("row_delay_s")
     if len(windows) > 1 and ld is not None:
-        dev = [abs(abs(w["signed_line_delay_s"]) / abs(ld) - 1) for w in windows
-               if w.get("signed_line_delay_s") is not None]  # fmt: skip
+        dev = [abs(abs(w["signed_row_delay_s"]) / abs(ld) - 1) for w in windows
+               if w.get("signed_row_delay_s") is not None]  # fmt: skip
         worst = max(dev) if dev else math.nan
         lines.append(
             f"- {r['name']}: readout per {cfg.window_s:g} s window within {100 * worst:.1f} % of "

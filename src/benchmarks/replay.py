@@ -83,9 +83,9 @@ def _source(name: str, src: Any, cfg: DictConfig, work: Path) -> dict[str, Any]:
         )  # fmt: skip
         scores[t] = summary_of(out)["score"]
     h = sim["raw_resolution"][1]
-    ld = cal.get("line_delay_s")
+    ld = cal.get("row_delay_s")
     est_readout = None if ld is None else abs(float(ld)) * (h - 1)
-    ld_sigma = unc.get("line_delay_s")
+    ld_sigma = unc.get("row_delay_s")
     return {
         "name": name,
         "gyro_log": str(src.gyro_log),

@@ -1,4 +1,4 @@
-"""Estimate a recording's camera-IMU time offset, line delay and readout direction, gyro bias
+"""Estimate a recording's camera-IMU time offset, row delay and readout direction, gyro bias
 and (when not given) the IMU-to-camera rotation from its images and gyroscope alone.
 
 Stages (``docs/calibration.md`` describes the method and what it is based on):
@@ -9,15 +9,15 @@ Stages (``docs/calibration.md`` describes the method and what it is based on):
    the gyroscope's rotation between the two frames for every offset of a grid over
    ``offset_range_s`` (and, without ``T_cam_imu``, for each of the 48 signed axis permutations):
    the offset and axes whose gyro rotations match the image rotations best.
-3. **line delay**: the point cost (``src.calibration.model``) over a grid of signed line delays
+3. **row delay**: the point cost (``src.calibration.model``) over a grid of signed row delays
    from the frame interval bottom-to-top to the frame interval top-to-bottom.
-4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed line delay and bias
+4. **refine**: robust least squares (SciPy, Cauchy loss) of offset, signed row delay and bias
    from the best grid point, at most ``max_points_per_pair`` points per pair; with the axes
    estimated, a small rotation on top of the permutation only where the camera does not
    translate (refused otherwise, and beyond ``max_rotation_refinement_deg``); with
-   translation, offset and line delay again on the epipolar cost.
+   translation, offset and row delay again on the epipolar cost.
 5. **uncertainty**: a cluster-robust sandwich covariance (frame pairs as clusters) at the
-   estimate (the offset's from the joint covariance with the line delay; an unrefined
+   estimate (the offset's from the joint covariance with the row delay; an unrefined
    permutation's possible mounting error included), and the same refinement of offset and line
    delay in windows of ``window_s``: their spread, and with ``drift_min_span_s`` of recording a
    fitted clock drift.
@@ -52,7 +52,7 @@ from src.calibration.model import (
 from src.calibration.tracks import TrackOptions, Tracks, track_frames
 from src.data.row_poses import coverage_drops
 from src.formats.recording import Recording
-from src.formats.sensor import line_delay_s, readout_time_s
+from src.formats.sensor import readout_time_s, row_delay_from_readout
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -78,8 +78,8 @@ class CalibOptions:
     Attributes:
         offset_range_s: the offset is searched in ``stated +- offset_range_s``.
         coarse_step_s: grid step of the coarse offset search.
-        line_delay_steps: grid points of the signed line delay search.
-        estimate_line_delay: estimate the line delay and direction (else the stated ones).
+        row_delay_steps: grid points of the signed row delay search.
+        estimate_row_delay: estimate the row delay and direction (else the stated ones).
         estimate_bias: estimate the gyro bias (else 0).
         estimate_rotation: ``auto`` (only without ``T_cam_imu``), ``true`` (search the 48 axis
             permutations and refine) or ``false`` (use ``T_cam_imu``; refused without it).
@@ -94,7 +94,7 @@ class CalibOptions:
         min_explained: least share of the image rotation the gyroscope must explain.
         loss_scale_px: scale of the Cauchy loss (pixels).
         max_offset_sigma_s: an offset less certain than this is refused.
-        max_line_delay_rel_sigma: a line delay whose uncertainty exceeds this share of it is
+        max_row_delay_rel_sigma: a row delay whose uncertainty exceeds this share of it is
             refused.
         max_bias_sigma: a bias less certain than this (rad/s, any axis) is refused.
         max_rotation_sigma_rad: a refinement of the axis permutation less certain than this is
@@ -115,8 +115,8 @@ class CalibOptions:
 
     offset_range_s: float = 0.1
     coarse_step_s: float = 0.001
-    line_delay_steps: int = 41
-    estimate_line_delay: bool = True
+    row_delay_steps: int = 41
+    estimate_row_delay: bool = True
     estimate_bias: bool = True
     estimate_rotation: str = "auto"
     frames: int | None = None
@@ -130,7 +130,7 @@ class CalibOptions:
     min_explained: float = 0.5
     loss_scale_px: float = 1.0
     max_offset_sigma_s: float = 0.025
-    max_line_delay_rel_sigma: float = 0.15
+    max_row_delay_rel_sigma: float = 0.15
     max_bias_sigma: float = 0.01
     max_rotation_sigma_rad: float = 0.02
     max_rotation_refinement_deg: float = 2.0
@@ -155,8 +155,8 @@ class CalibOptions:
             )
         if self.model not in ("auto", "rotation", "epipolar"):
             raise CalibrationError(f"model must be auto, rotation or epipolar, got {self.model!r}")
-        if int(self.line_delay_steps) < 3:
-            raise CalibrationError("line_delay_steps must be >= 3")
+        if int(self.row_delay_steps) < 3:
+            raise CalibrationError("row_delay_steps must be >= 3")
         if self.frames is not None and int(self.frames) < 2:
             raise CalibrationError(f"frames must be >= 2 or null, got {self.frames}")
 
@@ -167,7 +167,7 @@ class Calibration:
 
     Attributes:
         timeshift_cam_imu_s: ``t_imu = t_cam + shift`` (s) or None (refused).
-        line_delay_s: seconds between rows, or None.
+        row_delay_s: seconds between rows, or None.
         readout_direction: ``top_to_bottom`` / ``bottom_to_top`` or None.
         gyro_bias_rad_s: ``(3,)`` (IMU frame) or None.
         drift_ppm: clock drift (IMU clock runs ``1 + drift`` as fast) or None.
@@ -178,12 +178,12 @@ class Calibration:
         windows: per-window estimates.
         cost_at_estimate, cost_at_stated: mean robust cost (px^2 units, module docstring of
             ``src.calibration.model``) at the estimate and at the recording's calibration.
-        curves: ``offset`` and ``line_delay`` cost profiles for the figure.
+        curves: ``offset`` and ``row_delay`` cost profiles for the figure.
         stats: counts and diagnostics (frames, pairs, points, motion, explained share...).
     """
 
     timeshift_cam_imu_s: float | None
-    line_delay_s: float | None
+    row_delay_s: float | None
     readout_direction: str | None
     gyro_bias_rad_s: list[float] | None
     drift_ppm: float | None
@@ -203,10 +203,10 @@ class Calibration:
         """The content of ``calibration.json``."""
         return {
             "timeshift_cam_imu_s": self.timeshift_cam_imu_s,
-            "line_delay_s": self.line_delay_s,
+            "row_delay_s": self.row_delay_s,
             "readout_s": None
-            if self.line_delay_s is None
-            else readout_time_s(self.line_delay_s, self.stats["rows"]),
+            if self.row_delay_s is None
+            else readout_time_s(self.row_delay_s, self.stats["rows"]),
             "readout_direction": self.readout_direction,
             "gyro_bias_rad_s": self.gyro_bias_rad_s,
             "drift_ppm": self.drift_ppm,
@@ -215,8 +215,8 @@ class Calibration:
             "uncertainty": {
                 **self.uncertainty,
                 "readout_s": None
-                if self.uncertainty.get("line_delay_s") is None
-                else readout_time_s(self.uncertainty["line_delay_s"], self.stats["rows"]),
+                if self.uncertainty.get("row_delay_s") is None
+                else readout_time_s(self.uncertainty["row_delay_s"], self.stats["rows"]),
             },
             "refused": self.refused,
             "windows": self.windows,
@@ -264,23 +264,23 @@ def epipolar_cost(problem: Problem, timing: Timing, scale: float) -> Cost:
 
 
 def stated_timing(rec: Recording, stamp_row: str, exposure_ms=None) -> dict[str, Any]:
-    """The recording's own calibration (what it came with): shift, line delay, direction,
+    """The recording's own calibration (what it came with): shift, row delay, direction,
     rotation (None where it states none)."""
     cam = rec.camera
     return {
         "timeshift_cam_imu_s": float(cam.timeshift_cam_imu_s),
-        "line_delay_s": cam.row_delay_s,
+        "row_delay_s": cam.row_delay_s,
         "readout_direction": getattr(cam, "readout_direction", "top_to_bottom"),
-        "line_delay_source": cam.row_delay_source if cam.row_delay_s is not None else None,
+        "row_delay_source": cam.row_delay_source if cam.row_delay_s is not None else None,
         "R_cam_imu": None if cam.T_cam_imu is None else np.asarray(cam.T_cam_imu)[:3, :3].tolist(),
         "stamp_row": stamp_row,
     }
 
 
-def _signed(line_delay: float | None, direction: str | None) -> float:
-    if line_delay is None:
+def _signed(row_delay: float | None, direction: str | None) -> float:
+    if row_delay is None:
         return 0.0
-    return float(line_delay) if direction != "bottom_to_top" else -float(line_delay)
+    return float(row_delay) if direction != "bottom_to_top" else -float(row_delay)
 
 
 # ---- the parameter vector of the refinement ---------------------------------------------------
@@ -290,13 +290,13 @@ _UNITS = {"tau": 1e-3, "s": 1e-6, "bias": 1e-3, "rot": 1e-3}
 
 @dataclass
 class _Layout:
-    line_delay: bool
+    row_delay: bool
     bias: bool
     rot: bool
 
     def names(self) -> list[str]:
         out = ["tau"]
-        if self.line_delay:
+        if self.row_delay:
             out.append("s")
         if self.bias:
             out += ["bias_x", "bias_y", "bias_z"]
@@ -306,7 +306,7 @@ class _Layout:
 
     def pack(self, t: Timing, M0: np.ndarray) -> np.ndarray:
         x = [t.tau / _UNITS["tau"]]
-        if self.line_delay:
+        if self.row_delay:
             x.append(t.s / _UNITS["s"])
         if self.bias:
             x += list(np.asarray(t.bias) / _UNITS["bias"])
@@ -319,7 +319,7 @@ class _Layout:
         tau = x[i] * _UNITS["tau"]
         i += 1
         s = base.s
-        if self.line_delay:
+        if self.row_delay:
             s = x[i] * _UNITS["s"]
             i += 1
         bias = base.bias
@@ -346,7 +346,7 @@ def _refine(
     lo = np.full(len(x0), -np.inf)
     hi = np.full(len(x0), np.inf)
     lo[0], hi[0] = tau_bounds[0] / _UNITS["tau"], tau_bounds[1] / _UNITS["tau"]
-    if layout.line_delay:
+    if layout.row_delay:
         lo[1], hi[1] = -s_max / _UNITS["s"], s_max / _UNITS["s"]
     fin = np.isfinite(lo) & np.isfinite(hi)
     pad = 1e-9 * (hi[fin] - lo[fin])
@@ -418,7 +418,7 @@ def _shift_sigma(cov: np.ndarray, layout: _Layout, s: float, c_eff: float) -> fl
     ``cov`` of :func:`_sandwich` (tau in ms, s in us per row), their correlation included."""
     grad = np.zeros(len(cov))
     grad[0] = _UNITS["tau"]
-    if layout.line_delay:
+    if layout.row_delay:
         grad[1] = -math.copysign(1.0, s) * c_eff * _UNITS["s"]
     return float(math.sqrt(max(float(grad @ cov @ grad), 0.0)))
 
@@ -638,7 +638,7 @@ def estimate_from_tracks(
         rec, tracks.pair, tracks.xy_a, tracks.xy_b, tracks.pairs, stamp_row, opts.exposure_ms
     )
     frame_dt = problem.frame_dt
-    s_max = line_delay_s(frame_dt, h) if frame_dt > 0 else 0.0
+    s_max = row_delay_from_readout(frame_dt, h) if frame_dt > 0 else 0.0
     scale = float(opts.loss_scale_px)
 
     # which rotation: given, or searched among the axis permutations
@@ -657,7 +657,7 @@ def estimate_from_tracks(
 
     # ---- coarse offset -----------------------------------------------------------------------
     note("coarse")
-    stated_s = _signed(stated["line_delay_s"], stated["readout_direction"])
+    stated_s = _signed(stated["row_delay_s"], stated["readout_direction"])
     tau_stated = tau_from_shift(stated["timeshift_cam_imu_s"], stated_s, rec, stamp_row,
                                 opts.exposure_ms)  # fmt: skip
     half_readout = 0.5 * abs(s_max) * (h - 1)
@@ -723,14 +723,14 @@ def estimate_from_tracks(
                 f"{100 * margin:.1f}%): the recording turns about too few axes"
             )
 
-    # ---- line delay grid ---------------------------------------------------------------------
-    note("line_delay")
+    # ---- row delay grid ---------------------------------------------------------------------
+    note("row_delay")
     rot_cost = Cost("rotation", scale)
     zero = np.zeros(3)
     start = Timing(coarse["tau"], 0.0, zero, coarse["M"])
-    s_grid = np.linspace(-s_max, s_max, int(opts.line_delay_steps))
+    s_grid = np.linspace(-s_max, s_max, int(opts.row_delay_steps))
     grid_cost = None
-    if opts.estimate_line_delay:
+    if opts.estimate_row_delay:
         grid_cost = np.array([rot_cost.mean(problem, replace(start, s=float(v))) for v in s_grid])
         start = replace(start, s=float(s_grid[int(np.argmin(grid_cost))]))
     else:
@@ -740,7 +740,7 @@ def estimate_from_tracks(
     note("refine")
     tau_bounds = (float(taus[0]), float(taus[-1]))
     # the axis permutation first; its small refinement only where the model can fix it
-    layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=False)
+    layout = _Layout(row_delay=opts.estimate_row_delay, bias=opts.estimate_bias, rot=False)
     est, res = _refine(problem, start, layout, rot_cost, s_max, tau_bounds)
     if grid_cost is not None:
         # the other direction, when its best grid point is nearly as good
@@ -791,9 +791,9 @@ def estimate_from_tracks(
     c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
     sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
     if use_epi:
-        # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
+        # offset, row delay (and rotation) from the epipolar cost; the bias stays the rotation
         # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
-        layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
+        layout = _Layout(row_delay=opts.estimate_row_delay, bias=False, rot=layout.rot)
         est_rot = est
         est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
         cov, sd = _sandwich(problem, est, layout, epi, fixed)
@@ -806,7 +806,7 @@ def estimate_from_tracks(
         sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
         stats["model_discrepancy"] = {
             "timeshift_s": half["shift"],
-            "signed_line_delay_s": half["s"],
+            "signed_row_delay_s": half["s"],
             "sandwich_sigma": {"timeshift_s": sig_shift, "s": float(sigma.get("s", 0.0))},
         }
         sig_shift = math.hypot(sig_shift, half["shift"])
@@ -832,15 +832,15 @@ def estimate_from_tracks(
         "offset_coarse": {
             "timeshift_s": [float(x) for x in taus - (est.tau - shift)],
             "cost": [float(x) for x in coarse["curve"]],
-            "what": "coarse stage: per-pair image rotation vs gyro rotation (line delay 0)",
+            "what": "coarse stage: per-pair image rotation vs gyro rotation (row delay 0)",
         },
     }
     at0 = None
     if grid_cost is not None:
         s_prof = s_grid[::2]
         prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_prof]
-        curves["line_delay"] = {
-            "signed_line_delay_s": [float(x) for x in s_prof],
+        curves["row_delay"] = {
+            "signed_row_delay_s": [float(x) for x in s_prof],
             "cost": [float(x) for x in prof],
             "what": f"{cost.model} cost, other unknowns at the estimate",
         }
@@ -851,7 +851,7 @@ def estimate_from_tracks(
     extra = stats.get("model_discrepancy", {})
     windows = _windows(
         rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row,
-        (extra.get("timeshift_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
+        (extra.get("timeshift_s", 0.0), extra.get("signed_row_delay_s", 0.0)),
     )  # fmt: skip
 
     # ---- what the data determines --------------------------------------------------------------
@@ -880,26 +880,26 @@ def estimate_from_tracks(
         raise CalibrationError(f"{rec.root}: camera-IMU offset: {refused['timeshift_cam_imu_s']}")
     uncertainty["timeshift_cam_imu_s"] = sig_shift
 
-    ld = abs(est.s) if opts.estimate_line_delay else stated["line_delay_s"]
-    direction = est.direction if opts.estimate_line_delay else stated["readout_direction"]
-    if opts.estimate_line_delay:
+    ld = abs(est.s) if opts.estimate_row_delay else stated["row_delay_s"]
+    direction = est.direction if opts.estimate_row_delay else stated["readout_direction"]
+    if opts.estimate_row_delay:
         sig_s = float(sigma["s"])
-        uncertainty["line_delay_s"] = sig_s
+        uncertainty["row_delay_s"] = sig_s
         gain = (at0 - cost_est) / max(at0, 1e-12) if at0 is not None else 0.0
-        stats["line_delay_cost_gain"] = float(gain)
-        if sig_s > opts.max_line_delay_rel_sigma * max(ld, 1e-12):
-            refused["line_delay_s"] = (
+        stats["row_delay_cost_gain"] = float(gain)
+        if sig_s > opts.max_row_delay_rel_sigma * max(ld, 1e-12):
+            refused["row_delay_s"] = (
                 f"undetermined: {ld * 1e6:.2f} +- {sig_s * 1e6:.2f} us per row (readout "
                 f"{readout_time_s(ld, h) * 1e3:.1f} +- {readout_time_s(sig_s, h) * 1e3:.1f} ms, "
-                f"relative uncertainty above max_line_delay_rel_sigma="
-                f"{opts.max_line_delay_rel_sigma:g}); the cost changes {100 * gain:.1f}% from "
+                f"relative uncertainty above max_row_delay_rel_sigma="
+                f"{opts.max_row_delay_rel_sigma:g}); the cost changes {100 * gain:.1f}% from "
                 "readout 0 to the estimate: too little rotation during the readouts"
             )
-            refused["readout_direction"] = "the line delay is undetermined"
+            refused["readout_direction"] = "the row delay is undetermined"
             ld, direction = None, None
         elif ld < 3 * sig_s:
             refused["readout_direction"] = (
-                f"the line delay {ld * 1e6:.2f} us is within 3 sigma of 0 ({sig_s * 1e6:.2f} us)"
+                f"the row delay {ld * 1e6:.2f} us is within 3 sigma of 0 ({sig_s * 1e6:.2f} us)"
             )
             direction = None
     bias = [float(x) for x in est.bias] if opts.estimate_bias else None
@@ -934,7 +934,7 @@ def estimate_from_tracks(
 
     # ---- the stated calibration's cost ---------------------------------------------------------
     cost_stated = None
-    if stated["line_delay_s"] is not None and cam.T_cam_imu is not None:
+    if stated["row_delay_s"] is not None and cam.T_cam_imu is not None:
         st = Timing(tau_stated, stated_s, np.zeros(3), np.asarray(cam.T_cam_imu)[:3, :3])
         cost_stated = cost.mean(problem, st)
     stats.update(
@@ -944,7 +944,7 @@ def estimate_from_tracks(
     )
     return Calibration(
         timeshift_cam_imu_s=shift,
-        line_delay_s=None if ld is None else float(ld),
+        row_delay_s=None if ld is None else float(ld),
         readout_direction=direction,
         gyro_bias_rad_s=bias,
         drift_ppm=drift,
@@ -973,8 +973,8 @@ def _windows(
     stamp_row: str,
     model_sigma: tuple[float, float] = (0.0, 0.0),
 ) -> list[dict[str, Any]]:
-    """Offset and line delay refined in windows of ``window_s`` (bias and rotation fixed at the
-    global estimate); ``model_sigma``: the global model term of tau and the signed line delay,
+    """Offset and row delay refined in windows of ``window_s`` (bias and rotation fixed at the
+    global estimate); ``model_sigma``: the global model term of tau and the signed row delay,
     added to each window's uncertainty in quadrature (the offset's: of the shift)."""
     ref = int(rec.frame_ns[0])
     t_pair = (rec.frame_ns[problem.pair_frames[:, 0]] - ref) * 1e-9
@@ -982,7 +982,7 @@ def _windows(
     n_win = max(1, round(span / opts.window_s))
     edges = np.linspace(t_pair[0], t_pair[-1] + 1e-9, n_win + 1)
     out = []
-    layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=False)
+    layout = _Layout(row_delay=opts.estimate_row_delay, bias=False, rot=False)
     taus = np.arange(tau_bounds[0], tau_bounds[1] + 1e-12, opts.coarse_step_s)
     for w in range(n_win):
         sel = np.nonzero((t_pair >= edges[w]) & (t_pair < edges[w + 1]))[0]
@@ -1013,10 +1013,10 @@ def _windows(
             timeshift_sigma_s=math.hypot(_shift_sigma(cov, layout, t_w.s, c_eff), model_sigma[0]),
             mid_s=float(0.5 * (edges[w] + edges[w + 1])),
         )
-        if opts.estimate_line_delay:
+        if opts.estimate_row_delay:
             entry.update(
-                signed_line_delay_s=float(t_w.s),
-                line_delay_sigma_s=math.hypot(float(sig["s"]), model_sigma[1]),
+                signed_row_delay_s=float(t_w.s),
+                row_delay_sigma_s=math.hypot(float(sig["s"]), model_sigma[1]),
             )
         if depth < opts.min_cost_depth:
             entry["refused"] = (

@@ -3,7 +3,7 @@ tracked point in two frames explains where the point moved.
 
 A point tracked from raw pixel ``(x_a, y_a)`` of frame ``i`` to ``(x_b, y_b)`` of frame ``j`` is
 seen along the unit rays ``f_a`` and ``f_b`` (the camera model, ``bearings``). Row ``y`` of frame
-``i`` is captured at ``t_i + o_i + k(y) * line_delay`` on the camera clock (``t_i`` the stamp,
+``i`` is captured at ``t_i + o_i + k(y) * row_delay_s`` on the camera clock (``t_i`` the stamp,
 ``o_i`` the stamp's offset to the first-read row, ``src.data.undistort.first_row_offset_s``;
 ``k(y) = y`` top-to-bottom, ``H - 1 - y`` bottom-to-top: ``src.formats.sensor.row_time_s``), that
 is at ``t_imu = t_cam + shift`` on the IMU clock. If the camera only rotates,
@@ -14,11 +14,11 @@ predicted ray ``Q(t_a)^T Q(t_b) f_b`` orthogonal to ``f_a``, in pixels (times th
 two numbers per point. Translation and near scenes break the model; the robust loss of the
 estimation (``src.calibration.estimate``) keeps them from dominating.
 
-Parametrisation. The line delay and its direction are one signed number ``s`` (seconds per row;
+Parametrisation. The row delay and its direction are one signed number ``s`` (seconds per row;
 ``s > 0`` top-to-bottom, ``s < 0`` bottom-to-top) and the offset enters as ``tau``, the IMU-clock
 time of the middle row ``c = (H - 1) / 2`` after the stamp (averaged over frames), so a point of
 row ``y`` of frame ``i`` is at ``t_i + d_i + tau + s (y - c)`` on the IMU clock (``d_i`` the
-frame's deviation of ``o_i`` from the mean, from a per-frame exposure). Offset and line delay are
+frame's deviation of ``o_i`` from the mean, from a per-frame exposure). Offset and row delay are
 nearly independent in these coordinates (the middle row's time does not depend on the readout),
 and ``s`` moves continuously through 0 between the two directions;
 :meth:`Timing.shift_s` converts back: ``shift = tau - mean(o) - |s| c``.
@@ -94,7 +94,7 @@ class Timing:
 
     Attributes:
         tau: IMU-clock time of the middle row after the stamp (s; module Parametrisation).
-        s: signed line delay (s per row; > 0 top-to-bottom).
+        s: signed row delay (s per row; > 0 top-to-bottom).
         bias: ``(3,)`` gyro bias (rad/s, IMU frame).
         M: ``(3, 3)`` maps IMU-frame rates into the camera frame.
     """
@@ -109,14 +109,14 @@ class Timing:
         return DIRECTIONS[0] if self.s >= 0 else DIRECTIONS[1]
 
 
-def _mean_offset(rec: Recording, line_delay: float, stamp_row: str, exposure_ms) -> np.ndarray:
+def _mean_offset(rec: Recording, row_delay_s: float, stamp_row: str, exposure_ms) -> np.ndarray:
     """``o_i`` of every frame (seconds from the stamp to the first-read row)."""
     h = rec.camera.resolution[1]
     expo = rec.exposure_ms
     return np.array(
         [
             first_row_offset_s(
-                stamp_row, line_delay, h, expo[i] if expo is not None else exposure_ms
+                stamp_row, row_delay_s, h, expo[i] if expo is not None else exposure_ms
             )
             for i in range(len(rec))
         ]
@@ -363,7 +363,7 @@ def problem_from_rays(
     """The :class:`Problem` of points given by their unit rays ``(N, 3)`` and raw capture rows
     ``(N,)`` (e.g. points tracked in undistorted frames, their rows from the resampling's
     ``raw_row``). The per-frame deviation ``d`` of the stamp's offset does not depend on the
-    line delay (it comes from per-frame exposures only). ``focal_px``: pixels per radian of the
+    row delay (it comes from per-frame exposures only). ``focal_px``: pixels per radian of the
     residuals (default: the raw camera's mean focal length)."""
     cam = rec.camera
     h = cam.resolution[1]

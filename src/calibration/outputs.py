@@ -4,7 +4,7 @@
 - ``camchain-imucam.yaml``: the recording's camera as a Kalibr block (``src.formats.kalibr``)
   with the estimated ``timeshift_cam_imu``, ``line_delay``, ``readout_direction`` and (when
   estimated) ``T_cam_imu`` in place of the stated ones; a refused value keeps the stated one;
-- ``calibration.png``: the cost against the offset and against the signed line delay, the
+- ``calibration.png``: the cost against the offset and against the signed row delay, the
   estimate and the stated values marked.
 
 Each file is written under a temporary name and renamed (``src.utils.io``); they are written only
@@ -32,9 +32,9 @@ def calibrated_camera(rec: Recording, cal: Calibration) -> RsCamera:
     """The recording's camera with the estimate in place of the stated timing and rotation."""
     cam = rec.camera
     out = replace(cam, timeshift_cam_imu_s=float(cal.timeshift_cam_imu_s))
-    if cal.line_delay_s is not None:
+    if cal.row_delay_s is not None:
         out = replace(
-            out, row_delay_s=float(cal.line_delay_s), row_delay_source="src.calibrate estimate"
+            out, row_delay_s=float(cal.row_delay_s), row_delay_source="src.calibrate estimate"
         )
     if cal.readout_direction is not None:
         out = replace(out, readout_direction=cal.readout_direction)
@@ -48,8 +48,8 @@ def calibrated_camera(rec: Recording, cal: Calibration) -> RsCamera:
 def override_args(cal: Calibration) -> list[str]:
     """The ``src.correct`` overrides that apply the estimate to a layout without ``calib=``."""
     args = [f"timeshift_cam_imu={cal.timeshift_cam_imu_s:.9g}"]
-    if cal.line_delay_s is not None:
-        args.append(f"row_delay_s={cal.line_delay_s:.9g}")
+    if cal.row_delay_s is not None:
+        args.append(f"row_delay_s={cal.row_delay_s:.9g}")
     if cal.readout_direction is not None and cal.readout_direction != "top_to_bottom":
         args.append(f"readout_direction={cal.readout_direction}")
     if cal.rotation_estimated:  # the recording had no T_cam_imu (or one was searched again)
@@ -81,31 +81,31 @@ def calibration_figure(cal: Calibration) -> Figure:
     ax1.set_title(f"camera-IMU offset: {shift:+.3f} +- {sig:.3f} ms")
     ax1.legend(loc="best", fontsize=7)
     rows = cal.stats["rows"]
-    if "line_delay" in cal.curves:
-        ld = cal.curves["line_delay"]
-        x = np.asarray(ld["signed_line_delay_s"]) * (rows - 1) * 1e3
+    if "row_delay" in cal.curves:
+        ld = cal.curves["row_delay"]
+        x = np.asarray(ld["signed_row_delay_s"]) * (rows - 1) * 1e3
         ax2.plot(x, ld["cost"], color="C0", label="cost, other unknowns at the estimate")
         title = "readout: refused"
-        if cal.line_delay_s is not None:
+        if cal.row_delay_s is not None:
             sign = 1.0 if cal.readout_direction != "bottom_to_top" else -1.0
-            ro = sign * cal.line_delay_s * (rows - 1) * 1e3
-            sro = u["line_delay_s"] * (rows - 1) * 1e3
+            ro = sign * cal.row_delay_s * (rows - 1) * 1e3
+            sro = u["row_delay_s"] * (rows - 1) * 1e3
             what = cal.readout_direction or "direction refused"
             ax2.axvline(ro, color="C3", label=f"estimate {abs(ro):.3f} +- {sro:.3f} ms ({what})")
             ax2.axvspan(ro - 2 * sro, ro + 2 * sro, color="C3", alpha=0.15, label="+- 2 sigma")
             title = f"readout: {abs(ro):.3f} +- {sro:.3f} ms, {what}"
-        sld = cal.stated.get("line_delay_s")
+        sld = cal.stated.get("row_delay_s")
         if sld is not None:
             sign = 1.0 if cal.stated.get("readout_direction") != "bottom_to_top" else -1.0
             ax2.axvline(sign * sld * (rows - 1) * 1e3, color="0.5", ls="--",
                         label=f"stated {sld * (rows - 1) * 1e3:.3f} ms")  # fmt: skip
-        ax2.set_xlabel(f"readout = line delay x {rows - 1} rows (ms; < 0: bottom-to-top)")
+        ax2.set_xlabel(f"readout = row delay x {rows - 1} rows (ms; < 0: bottom-to-top)")
         ax2.set_ylabel(ylabel)
         ax2.set_title(title)
         ax2.legend(loc="best", fontsize=7)
     else:
         ax2.set_axis_off()
-        ax2.text(0.5, 0.5, "line delay not estimated", ha="center", va="center")
+        ax2.text(0.5, 0.5, "row delay not estimated", ha="center", va="center")
     fig.tight_layout()
     return fig
 

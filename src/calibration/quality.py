@@ -261,7 +261,7 @@ class QualityMeter:
             "epipolar_residual_gain": paired_summary(e_in - e_out),
             "timing_used": {
                 "timeshift_cam_imu_s": float(self.rec.camera.timeshift_cam_imu_s),
-                "line_delay_s": float(self.rec.camera.row_delay_s),
+                "row_delay_s": float(self.rec.camera.row_delay_s),
                 "readout_direction": self.rec.camera.readout_direction,
             },
             "per_pair": self.pairs,

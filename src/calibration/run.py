@@ -72,11 +72,11 @@ def describe(cal: Calibration) -> list[str]:
         f"{u['timeshift_cam_imu_s'] * 1e3:.3f} ms (stated "
         f"{cal.stated['timeshift_cam_imu_s'] * 1e3:+.3f} ms)"
     ]
-    if cal.line_delay_s is not None:
+    if cal.row_delay_s is not None:
         lines.append(
-            f"line delay {cal.line_delay_s * 1e6:.4f} +- {u['line_delay_s'] * 1e6:.4f} us/row "
-            f"(readout {readout_time_s(cal.line_delay_s, rows) * 1e3:.3f} +- "
-            f"{readout_time_s(u['line_delay_s'], rows) * 1e3:.3f} ms), "
+            f"row delay {cal.row_delay_s * 1e6:.4f} +- {u['row_delay_s'] * 1e6:.4f} us/row "
+            f"(readout {readout_time_s(cal.row_delay_s, rows) * 1e3:.3f} +- "
+            f"{readout_time_s(u['row_delay_s'], rows) * 1e3:.3f} ms), "
             f"{cal.readout_direction or 'direction refused'}"
         )
     if cal.gyro_bias_rad_s is not None:

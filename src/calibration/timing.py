@@ -2,10 +2,10 @@
 
 - ``stated``: the recording's calibration (and overrides) as given.
 - ``estimate``: the calibration of ``python -m src.calibrate`` on the recording first; its offset,
-  line delay, direction (and, without ``T_cam_imu``, rotation) replace the stated ones; the
+  row delay, direction (and, without ``T_cam_imu``, rotation) replace the stated ones; the
   estimate and its source go to ``summary.json``.
 - ``check``: a cheap estimate on ``check_windows`` blocks of ``check_frames`` frames spread over
-  the recording; a stated offset or line delay further than ``check_sigmas`` of the estimate's
+  the recording; a stated offset or row delay further than ``check_sigmas`` of the estimate's
   uncertainty (with the model's systematic error ``check_floor_offset_s`` / ``check_floor_readout``
   in quadrature) from it is a warning naming both values and the command that fixes it. The stated
   timing is used either way.
@@ -72,7 +72,7 @@ class TimingError(UserError):
 
 def check_possible(rec: Recording, camera: RsCamera | None = None, what: str = "stated") -> None:
     """Refuse a timing no camera can have (:class:`TimingError` naming the value and where it
-    came from): a line delay that is not > 0, a readout longer than the frame interval (a
+    came from): a row delay that is not > 0, a readout longer than the frame interval (a
     rolling-shutter sensor reads every row once per frame), an offset that puts every frame
     outside the IMU's samples. A readout above 90 % of the frame interval is warned about.
     ``camera``: the timing to check (default ``rec.camera``); ``what``: whose timing it is
@@ -84,7 +84,7 @@ def check_possible(rec: Recording, camera: RsCamera | None = None, what: str = "
         origin = f"{what}, from {cam.row_delay_source} ({cam.source})"
         if not (math.isfinite(ld) and ld > 0):
             raise TimingError(
-                f"line delay {ld * 1e6:g} us per row ({origin}): it must be a number > 0 "
+                f"row delay {ld * 1e6:g} us per row ({origin}): it must be a number > 0 "
                 "(a rolling-shutter camera reads its rows one after the other)"
             )
         gaps = np.diff(rec.frame_ns)
@@ -93,7 +93,7 @@ def check_possible(rec: Recording, camera: RsCamera | None = None, what: str = "
             readout = readout_time_s(ld, rows)
             if readout > dt:
                 raise TimingError(
-                    f"readout {readout * 1e3:.2f} ms (line delay {ld * 1e6:.4f} us x "
+                    f"readout {readout * 1e3:.2f} ms (row delay {ld * 1e6:.4f} us x "
                     f"{rows - 1} rows; {origin}) is longer than the frame interval "
                     f"{dt * 1e3:.2f} ms ({1 / dt:.1f} frames/s of {rec.frames_source}): a "
                     "rolling-shutter sensor reads every row once per frame; give the sensor's "
@@ -153,7 +153,7 @@ def _estimate_info(cal: Calibration, how: str, frames: int) -> dict[str, Any]:
         "source": how,
         "frames_used": frames,
         "timeshift_cam_imu_s": cal.timeshift_cam_imu_s,
-        "line_delay_s": cal.line_delay_s,
+        "row_delay_s": cal.row_delay_s,
         "readout_direction": cal.readout_direction,
         "gyro_bias_rad_s": cal.gyro_bias_rad_s,
         "R_cam_imu": np.asarray(cal.R_cam_imu).tolist() if cal.rotation_estimated else None,
@@ -179,7 +179,7 @@ def disagreements(
     difference from the estimate ``cal`` (one line per disagreeing value; none: it agrees). The
     uncertainty is the estimate's, with in quadrature the model's systematic error that the
     statistical one misses: ``floor_offset_s`` (s) and ``floor_readout`` (a share of the
-    estimated line delay), both measured by the coverage study (docs/calibration.md)."""
+    estimated row delay), both measured by the coverage study (docs/calibration.md)."""
     rows = cam.resolution[1]
     out = []
     d_off = abs(cal.timeshift_cam_imu_s - cam.timeshift_cam_imu_s)
@@ -189,12 +189,12 @@ def disagreements(
             f"timeshift_cam_imu: stated {cam.timeshift_cam_imu_s * 1e3:+.2f} ms, the data say "
             f"{cal.timeshift_cam_imu_s * 1e3:+.2f} +- {s_off * 1e3:.2f} ms"
         )
-    if cal.line_delay_s is not None and cam.row_delay_s is not None:
-        s_ld = math.hypot(cal.uncertainty["line_delay_s"], floor_readout * cal.line_delay_s)
-        if abs(cal.line_delay_s - cam.row_delay_s) > sigmas * s_ld:
+    if cal.row_delay_s is not None and cam.row_delay_s is not None:
+        s_ld = math.hypot(cal.uncertainty["row_delay_s"], floor_readout * cal.row_delay_s)
+        if abs(cal.row_delay_s - cam.row_delay_s) > sigmas * s_ld:
             out.append(
                 f"readout: stated {readout_time_s(cam.row_delay_s, rows) * 1e3:.2f} ms, the data "
-                f"say {readout_time_s(cal.line_delay_s, rows) * 1e3:.2f} +- "
+                f"say {readout_time_s(cal.row_delay_s, rows) * 1e3:.2f} +- "
                 f"{readout_time_s(s_ld, rows) * 1e3:.2f} ms"
             )
     if cal.readout_direction is not None and cal.readout_direction != cam.readout_direction:
@@ -234,7 +234,7 @@ def apply_timing(
     budget = float(cfg.pop("check_budget", 0.1))
     floors = (float(cfg.pop("check_floor_offset_s", 0.0005)),
               float(cfg.pop("check_floor_readout", 0.02)))  # fmt: skip
-    # timing=estimate replaces the stated line delay: only its offset (the search's centre) counts
+    # timing=estimate replaces the stated row delay: only its offset (the search's centre) counts
     stated = replace(rec.camera, row_delay_s=None) if timing == "estimate" else rec.camera
     check_possible(rec, stated, "stated")
     if timing == "stated":
@@ -246,13 +246,13 @@ def apply_timing(
         check_possible(rec, cam, "estimated")
         if cam.row_delay_s is None:
             raise TimingError(
-                f"{rec.root}: timing=estimate: the line delay is refused "
-                f"({cal.refused.get('line_delay_s')}) and the recording states none; give "
+                f"{rec.root}: timing=estimate: the row delay is refused "
+                f"({cal.refused.get('row_delay_s')}) and the recording states none; give "
                 "readout_s=... (the sensor's readout) with timing=stated"
             )
-        if "line_delay_s" in cal.refused:
+        if "row_delay_s" in cal.refused:
             log.warning(
-                f"timing=estimate: line delay refused ({cal.refused['line_delay_s']}); the "
+                f"timing=estimate: row delay refused ({cal.refused['row_delay_s']}); the "
                 f"stated {cam.row_delay_s * 1e6:.3f} us/row is used"
             )
         info = {"mode": "estimate", **_estimate_info(cal, "src.calibration estimate", len(rec))}

@@ -9,8 +9,8 @@ the output camera frame is the raw camera's frame). Each output pixel reads one 
 scan-line LUT (``src.data.rectify.scan_line_lut``) gives it in output-row units, the units
 of the row poses.
 
-Row times: output row ``v`` (of ``H``) stands for the capture time ``t0 + v * row_dt`` with
-``row_dt = row_delay * (H_raw - 1) / (H - 1)``
+Row times: output row ``v`` (of ``H``) stands for the capture time ``t0 + v * row_delay_s`` with
+``row_delay_s = raw row_delay_s * (H_raw - 1) / (H - 1)``
 (``src.formats.sensor.processed_row_delay_s``) and ``t0`` the capture time of raw row 0,
 so ``H`` rows span the raw readout, as in the training set.
 """
@@ -77,7 +77,7 @@ class Undistortion:
         valid: ``(H, W)`` bool, output pixels whose source is inside the raw view.
         raw_row: ``(H, W)`` float64 raw row each output pixel reads (its capture time).
         lut: ``(H, W)`` int64 scan line of each output pixel in output-row units 0..H-1.
-        row_dt: seconds between two output rows (module docstring).
+        row_delay_s: seconds between two output rows (module docstring).
     """
 
     camera: RsCamera
@@ -87,7 +87,7 @@ class Undistortion:
     valid: np.ndarray
     raw_row: np.ndarray
     lut: np.ndarray
-    row_dt: float
+    row_delay_s: float
 
     def apply(self, image: np.ndarray) -> np.ndarray:
         """``(H_raw, W_raw)`` raw image -> ``(H, W)`` output image (0 outside the raw view)."""
@@ -100,7 +100,7 @@ class Undistortion:
             "width": int(self.size[0]),
             "height": int(self.size[1]),
             "intrinsics": [float(x) for x in self.intrinsics],
-            "row_delay_s": float(self.row_dt),
+            "row_delay_s": float(self.row_delay_s),
         }
 
     @property
@@ -144,7 +144,7 @@ def build_undistortion(
         valid=valid,
         raw_row=raw_row,
         lut=lut,
-        row_dt=processed_row_delay_s(camera.row_delay_s, camera.resolution[1], h),
+        row_delay_s=processed_row_delay_s(camera.row_delay_s, camera.resolution[1], h),
     )
 
 

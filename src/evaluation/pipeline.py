@@ -121,7 +121,7 @@ def evaluate_sequence(
     batch_size: int = 8,
     device: str | torch.device = "cpu",
     save_images: str = "primary",
-    row_dt: float | None = None,
+    row_delay_s: float | None = None,
     cache_dir: str | Path | None = None,
     progress: bool = True,
     imu_windows: Mapping[str, np.ndarray] | None = None,
@@ -138,7 +138,7 @@ def evaluate_sequence(
         batch_size: frames per batch.
         device: torch device of the networks and the geometry.
         save_images: ``"primary"`` (the first method's corrected images), ``"all"`` or ``"none"``.
-        row_dt: seconds between processed rows (gyro, gyro-prior networks); default the
+        row_delay_s: seconds between processed rows (gyro, gyro-prior networks); default the
             sequence's own (``ProcessedSequence.row_delay_s``).
         cache_dir: where the sequence's pack files go (default beside the data).
         progress: show a progress bar.
@@ -163,7 +163,7 @@ def evaluate_sequence(
     if not methods:
         raise UserError("nothing to evaluate: give a pose checkpoint or a reference method")
     dev = torch.device(device)
-    dt = seq.row_delay_s if row_dt is None else float(row_dt)
+    dt = seq.row_delay_s if row_delay_s is None else float(row_delay_s)
     loader = DataLoader(_frames_dataset(seq, cache_dir), batch_size=batch_size, shuffle=False)
     out = Path(out_dir)
     timer = StageTimer(dev)

@@ -341,7 +341,7 @@ def run_eval(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
             batch_size=int(cfg.batch_size),
             device=device,
             save_images=str(cfg.save_images),
-            row_dt=cfg.get("row_dt"),
+            row_delay_s=cfg.get("row_delay_s"),
             cache_dir=cfg.data.get("cache_dir"),
             imu_windows=windows[s],
         )

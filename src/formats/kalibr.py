@@ -9,7 +9,7 @@ and ``timeshift_cam_imu`` (s, ``t_imu = t_cam + shift``); a stereo rig's second 
 ``T_cn_cnm1`` (4x4, the previous camera's points into this one). The rolling-shutter readout is
 one of ``line_delay`` (s between two rows, as Kalibr's rolling-shutter calibration reports it),
 ``row_delay_s`` (the same) or ``readout_s`` (s for the whole image: ``line_delay * (H - 1)``,
-:func:`src.formats.sensor.line_delay_s`).
+:func:`src.formats.sensor.row_delay_from_readout`).
 ``readout_direction`` (``top_to_bottom``, the default when absent, or ``bottom_to_top``) says
 which row is read first; it is this project's key (Kalibr has none) and is written only for a
 bottom-to-top camera, so other camchains stay as Kalibr writes them.
@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from src.formats.recording import RecordingError, RsCamera, camera_from_calib, check_camera_model
-from src.formats.sensor import READOUT_DIRECTIONS, CameraCalib, RigCalib, line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, CameraCalib, RigCalib, row_delay_from_readout
 from src.formats.textio import load_yaml, numeric_array, rigid_transform
 
 __all__ = [
@@ -136,7 +136,7 @@ def camera_from_camchain(
     if given:
         key = given[0]
         value = _seconds(path, f"{name}.{key}", node[key], True, error)
-        row_delay = line_delay_s(value, res[1]) if key == "readout_s" else value
+        row_delay = row_delay_from_readout(value, res[1]) if key == "readout_s" else value
         source = f"{name}.{key} in {path.name}"
     direction = node.get("readout_direction", "top_to_bottom")
     if direction not in READOUT_DIRECTIONS:

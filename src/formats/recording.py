@@ -44,7 +44,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from src.formats.sensor import READOUT_DIRECTIONS, line_delay_s
+from src.formats.sensor import READOUT_DIRECTIONS, row_delay_from_readout
 from src.utils.errors import UserError
 
 __all__ = [
@@ -144,7 +144,7 @@ class RsCamera:
             what = f"readout_s={readout_s} override"
             if not (np.isfinite(readout_s) and readout_s > 0):
                 raise RecordingError(f"{what}: the readout must be a number > 0")
-            row_delay_s = line_delay_s(readout_s, h)
+            row_delay_s = row_delay_from_readout(readout_s, h)
         else:
             what = f"row_delay_s={row_delay_s} override"
         if row_delay_s is not None:

@@ -7,8 +7,9 @@ Everything that decides *when* a row was read lives here (``docs/conventions.md`
   (``readout_direction="bottom_to_top"``) reads row ``H - 1`` first, so row ``r`` at
   ``t_frame + (H - 1 - r) * row_delay``;
 - the **readout** of a frame is the time from the capture of its first row to that of its last:
-  ``readout = line_delay * (H - 1)`` (:func:`line_delay_s`, :func:`readout_time_s`), as Kalibr,
-  Gyroflow and VINS mean it; the simulator keeps the real sensor's readout at every raw size;
+  ``readout = row_delay_s * (H - 1)`` (:func:`row_delay_from_readout`, :func:`readout_time_s`),
+  as Kalibr, Gyroflow and VINS mean it; the simulator keeps the real sensor's readout at every
+  raw size;
 - processed row ``v`` (of ``H`` rows, resized from ``H_raw``) is read at
   ``t_frame + v * processed_row_delay_s(row_delay, H_raw, H)``, i.e. the first and the last
   processed rows keep the first and the last raw rows' times (:func:`processed_row_delay_s`).
@@ -32,10 +33,10 @@ __all__ = [
     "CameraCalib",
     "RigCalib",
     "check_readout_direction",
-    "line_delay_s",
     "processed_row_delay_s",
     "readout_time_s",
     "resized_row_to_raw",
+    "row_delay_from_readout",
     "row_time_s",
 ]
 
@@ -84,7 +85,7 @@ class RigCalib:
     T_cn_cnm1: np.ndarray
 
 
-def line_delay_s(readout_s: float, rows: int) -> float:
+def row_delay_from_readout(readout_s: float, rows: int) -> float:
     """Seconds between the captures of two consecutive rows of a sensor of ``rows`` rows whose
     readout (first row to last) takes ``readout_s``: ``readout_s / (rows - 1)``.
 
@@ -95,15 +96,16 @@ def line_delay_s(readout_s: float, rows: int) -> float:
     """
     if int(rows) < 2 or not (np.isfinite(readout_s) and readout_s > 0):
         raise ValueError(
-            f"line_delay_s: needs rows >= 2 and a readout > 0 s, got {rows} rows, {readout_s} s"
+            "row_delay_from_readout: needs rows >= 2 and a readout > 0 s, got "
+            f"{rows} rows, {readout_s} s"
         )
     return float(readout_s) / (int(rows) - 1)
 
 
-def readout_time_s(line_delay: float, rows: int) -> float:
-    """The readout (first row's capture to last row's) of ``rows`` rows ``line_delay`` seconds
-    apart: ``line_delay * (rows - 1)`` (the inverse of :func:`line_delay_s`)."""
-    return float(line_delay) * (int(rows) - 1)
+def readout_time_s(row_delay_s: float, rows: int) -> float:
+    """The readout (first row's capture to last row's) of ``rows`` rows ``row_delay_s`` seconds
+    apart: ``row_delay_s * (rows - 1)`` (the inverse of :func:`row_delay_from_readout`)."""
+    return float(row_delay_s) * (int(rows) - 1)
 
 
 def processed_row_delay_s(row_delay_raw_s: float, raw_height: int, height: int) -> float:

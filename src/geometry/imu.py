@@ -49,24 +49,26 @@ def prefix_matmul(mats: torch.Tensor) -> torch.Tensor:
     return out
 
 
-def _row_dt(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torch.Tensor:
-    dt = torch.as_tensor(row_dt, dtype=gyro.dtype, device=gyro.device)
+def _row_delays(gyro: torch.Tensor, row_delay_s: float | torch.Tensor) -> torch.Tensor:
+    dt = torch.as_tensor(row_delay_s, dtype=gyro.dtype, device=gyro.device)
     if dt.ndim == 0:
         dt = dt.expand(gyro.shape[0])
     if dt.shape != (gyro.shape[0],) or not bool((dt > 0).all()):
         raise ValueError(
-            f"gyro integration: row_dt must be a positive float or (B,) = ({gyro.shape[0]},) "
+            f"gyro integration: row_delay_s must be a positive float or (B,) = ({gyro.shape[0]},) "
             f"tensor, got {tuple(dt.shape)} with min {dt.min().item() if dt.numel() else None}"
         )
     return dt
 
 
-def gyro_row_rotation_matrices(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torch.Tensor:
+def gyro_row_rotation_matrices(
+    gyro: torch.Tensor, row_delay_s: float | torch.Tensor
+) -> torch.Tensor:
     """Row rotation matrices ``R_v`` of one RS image from its row gyroscope (module Conventions).
 
     Args:
         gyro: ``(B, R, 3)`` angular rate (rad/s) at each row's time, in the camera frame.
-        row_dt: seconds between consecutive rows: a float or a ``(B,)`` tensor.
+        row_delay_s: seconds between consecutive rows: a float or a ``(B,)`` tensor.
 
     Returns:
         ``(B, R, 3, 3)``; row 0 is the identity. Differentiable in ``gyro``.
@@ -77,7 +79,7 @@ def gyro_row_rotation_matrices(gyro: torch.Tensor, row_dt: float | torch.Tensor)
         )
     if not torch.isfinite(gyro).all():
         raise ValueError("gyro integration: gyro has non-finite values")
-    dt = _row_dt(gyro, row_dt)
+    dt = _row_delays(gyro, row_delay_s)
     mid = 0.5 * (gyro[:, 1:] + gyro[:, :-1]) * dt[:, None, None]  # (B, R-1, 3)
     steps = axis_angle_to_matrix(mid)
     prods = prefix_matmul(steps) if steps.shape[1] else steps
@@ -85,24 +87,24 @@ def gyro_row_rotation_matrices(gyro: torch.Tensor, row_dt: float | torch.Tensor)
     return torch.cat([eye, prods], dim=1)
 
 
-def gyro_row_rotations(gyro: torch.Tensor, row_dt: float | torch.Tensor) -> torch.Tensor:
+def gyro_row_rotations(gyro: torch.Tensor, row_delay_s: float | torch.Tensor) -> torch.Tensor:
     """Row rotations of one RS image by integrating its row gyroscope from row 0.
 
     Args:
         gyro: ``(B, R, 3)`` angular rate (rad/s) at each row's time, in the camera frame.
-        row_dt: seconds between consecutive rows: a float or a ``(B,)`` tensor.
+        row_delay_s: seconds between consecutive rows: a float or a ``(B,)`` tensor.
 
     Returns:
         ``(B, R, 3)`` axis-angle of ``R_v`` (row 0 is exactly zero), see module Conventions.
     """
-    rot = gyro_row_rotation_matrices(gyro, row_dt)
+    rot = gyro_row_rotation_matrices(gyro, row_delay_s)
     zero = torch.zeros_like(gyro[:, :1])
     return torch.cat([zero, matrix_to_axis_angle(rot[:, 1:])], dim=1)
 
 
 def gyro_flow(
     gyro: torch.Tensor,
-    row_dt: float | torch.Tensor,
+    row_delay_s: float | torch.Tensor,
     k: torch.Tensor,
     lut: torch.Tensor | None = None,
     width: int | None = None,
@@ -111,7 +113,7 @@ def gyro_flow(
 
     Args:
         gyro: ``(B, R, 3)`` row gyroscope in the camera frame (rad/s).
-        row_dt: seconds between rows (float or ``(B,)``).
+        row_delay_s: seconds between rows (float or ``(B,)``).
         k: ``(B, 4)`` intrinsics.
         lut: ``(H, W)`` or ``(B, H, W)`` scan line of each pixel, or None (``lut[v, u] = v``, then
             ``width`` is required).
@@ -120,5 +122,5 @@ def gyro_flow(
     Returns:
         ``(B, H, W, 2)``.
     """
-    rot = gyro_row_rotations(gyro, row_dt)
+    rot = gyro_row_rotations(gyro, row_delay_s)
     return rotation_only_flow(rot, k, lut=lut, W=width if lut is None else None)

@@ -57,7 +57,7 @@ class Network:
         camera: its input camera (``width``, ``height``, ``intrinsics``, ``row_delay_s``) or None.
         net_args: the network's constructor arguments (``_target_`` included).
         label: the method's name (``Full``, ``SMARSC``, ``RsDepthNet``...).
-        gyro_prior: the pose network takes ``row_dt``.
+        gyro_prior: the pose network takes ``row_delay_s``.
         autocast: the torch backend's autocast dtype (``bf16`` / ``fp16``) or None.
         imu_window: the IMU window the pose network takes (``past_s``, ``future_s``,
             ``rate_hz``: an ImuWindowPoseNet, ``src.models.export.imu_window_of``), or None.
@@ -95,11 +95,11 @@ class Network:
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
-        row_dt: torch.Tensor | None = None,
+        row_delay_s: torch.Tensor | None = None,
         imu_window: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``image (B, 1, H, W)`` in [0, 1] (and ``imu (B, H, 6)`` rotated into the camera,
-        ``row_dt (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network) -> poses
+        ``row_delay_s (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network) -> poses
         ``(B, H, 6)`` (m, rad) or depth ``(B, H, W)`` (m), float32."""
         inputs = {"image": image.float()}
         if self.kind == "pose":
@@ -109,9 +109,9 @@ class Network:
                     raise ValueError(f"{self.path}: sensors={self.sensors!r} needs the row IMU")
                 inputs["imu"] = imu[..., channels].float()
             if self.gyro_prior or self.imu_window is not None:
-                if row_dt is None:
-                    raise ValueError(f"{self.path}: this network needs row_dt")
-                inputs["row_dt"] = row_dt.float()
+                if row_delay_s is None:
+                    raise ValueError(f"{self.path}: this network needs row_delay_s")
+                inputs["row_delay_s"] = row_delay_s.float()
             if self.imu_window is not None:
                 if imu_window is None:
                     raise ValueError(f"{self.path}: an IMU-window network needs imu_window")

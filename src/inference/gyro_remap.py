@@ -74,7 +74,7 @@ class GyroRemap:
 
     Args:
         rec: the recording (IMU and ``T_cam_imu`` present: checked by the caller).
-        undist: the output camera (its ``size``, ``intrinsics`` and ``row_dt``).
+        undist: the output camera (its ``size``, ``intrinsics`` and ``row_delay_s``).
         ref_ns: the clock origin of the row times (``FramePlan.ref_ns``).
         ref_index: the reference row (``FramePlan.ref_index``).
         iters: fixed-point iterations on the row coordinate.
@@ -94,12 +94,12 @@ class GyroRemap:
         self.undist = undist
         self.raw_size = tuple(cam.resolution)
         self.ref_index = int(ref_index)
-        self.row_dt = float(undist.row_dt)
+        self.row_delay_s = float(undist.row_delay_s)
         h = undist.size[1]
         direction = cam.readout_direction
         # each output row's capture time after raw row 0's (negative bottom-to-top, where row 0
         # is read last), and the row the integration starts from: the first one read
-        rows = row_time_s(0.0, np.arange(h, dtype=np.float64), self.row_dt, direction, h)
+        rows = row_time_s(0.0, np.arange(h, dtype=np.float64), self.row_delay_s, direction, h)
         self.rows = rows - rows[0]
         self.bottom_to_top = direction == "bottom_to_top"
         # rotated into the camera once (row_imu then applies the identity)
@@ -123,10 +123,10 @@ class GyroRemap:
         reference row (row frame -> reference frame)."""
         g = imu[..., :3].double()
         if self.bottom_to_top:  # integrated in capture order, from the last row
-            rot = gyro_row_rotation_matrices(g.flip(1), self.row_dt).flip(1)
+            rot = gyro_row_rotation_matrices(g.flip(1), self.row_delay_s).flip(1)
             origin = g.shape[1] - 1
         else:
-            rot, origin = gyro_row_rotation_matrices(g, self.row_dt), 0
+            rot, origin = gyro_row_rotation_matrices(g, self.row_delay_s), 0
         if self.ref_index != origin:
             ref = rot[:, self.ref_index : self.ref_index + 1]
             rot = ref.transpose(-1, -2) @ rot

@@ -98,7 +98,7 @@ def parity(
 
         full = torch.zeros(*imu.shape[:2], 6)
         full[..., list(SENSOR_CHANNELS[ref.sensors])] = imu
-    args = (inputs["image"], full, inputs.get("row_dt"), inputs.get("imu_window"))
+    args = (inputs["image"], full, inputs.get("row_delay_s"), inputs.get("imu_window"))
     return float((ref(*args) - other(*args)).abs().max())
 
 

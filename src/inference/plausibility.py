@@ -4,7 +4,7 @@ A cheap test before the run (issue 31, item 1), on by default: on the first few 
 frame pairs of the frames to correct (read in order: a video is decoded once, no seek), corners
 are tracked (``src.calibration.tracks.track_pair``) and the calibration's residual
 (``src.calibration.model.Problem.residuals``: the gyro's rotation between the capture times of a
-point's two rows, at the stated axes ``T_cam_imu``, time shift, line delay and direction) is
+point's two rows, at the stated axes ``T_cam_imu``, time shift, row delay and direction) is
 compared with the residual of no rotation at all (the tracked motion itself).
 When the camera moved enough to tell (the median tracked motion >= :data:`MIN_MOTION_PX`), the
 gyro should remove at least half of it (median residual <= :data:`MAX_SHARE` x the motion). When

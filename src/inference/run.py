@@ -70,7 +70,7 @@ __all__ = ["choose_camera", "default_threads", "run_correct", "usable_cores"]
 
 # relative difference beyond which two cameras (or row delays) count as different
 _CAMERA_RTOL = 1e-3
-_ROW_DT_RTOL = 0.05
+_ROW_DELAY_RTOL = 0.05
 
 
 def _same_camera(a: dict[str, Any], b: dict[str, Any]) -> bool:
@@ -366,9 +366,9 @@ def _correct_opened(
     undist = build_undistortion(rec.camera, out_size, k)
     camera_info = _describe_camera(rec, undist, why, fixed=pose is not None)
     trained_dt = (pose.camera or {}).get("row_delay_s") if pose is not None else None
-    if trained_dt and abs(undist.row_dt / trained_dt - 1.0) > _ROW_DT_RTOL:
+    if trained_dt and abs(undist.row_delay_s / trained_dt - 1.0) > _ROW_DELAY_RTOL:
         log.warning(
-            f"the recording's rows are {undist.row_dt * 1e6:.2f} us apart at {out_size[1]} "
+            f"the recording's rows are {undist.row_delay_s * 1e6:.2f} us apart at {out_size[1]} "
             f"rows, the training set's {trained_dt * 1e6:.2f} us: the pose network was trained "
             "on another readout time"
         )
@@ -382,7 +382,7 @@ def _correct_opened(
         run = _Run(cfg, rec, out, undist, opts, pose, depth, exports)
         run.info = {
             "camera": camera_info,
-            "training_row_dt_s": trained_dt,
+            "training_row_delay_s": trained_dt,
             "threads": threads,
             "timing": timing_info,
             "check": check,
@@ -555,9 +555,9 @@ class _Run:
                 "row_delay_s": rec.camera.row_delay_s,
                 "row_delay_source": rec.camera.row_delay_source,
                 "readout_s": readout_time_s(rec.camera.row_delay_s, rec.camera.resolution[1]),
-                "output_row_dt_s": undist.row_dt,
+                "output_row_delay_s": undist.row_delay_s,
                 "timeshift_cam_imu_s": rec.camera.timeshift_cam_imu_s,
-                "training_row_dt_s": self.info.get("training_row_dt_s"),
+                "training_row_delay_s": self.info.get("training_row_delay_s"),
                 "readout_direction": rec.camera.readout_direction,
                 "calibration": self.info.get("timing"),
             },

@@ -191,17 +191,17 @@ def frame_plan(
     first = stamps + offsets  # the first-read row
     h = undist.size[1]
     direction = cam.readout_direction
-    row0 = row_time_s(first, 0, undist.row_dt, direction, h)
+    row0 = row_time_s(first, 0, undist.row_delay_s, direction, h)
     if direction == "top_to_bottom":
         ref_index = 0 if opts.ref_row == "first" else (h - 1) // 2
     else:
         ref_index = h - 1 if opts.ref_row == "first" else (h - 1) // 2
-    ref_s = row_time_s(offsets, ref_index, undist.row_dt, direction, h)
+    ref_s = row_time_s(offsets, ref_index, undist.row_delay_s, direction, h)
     out_ns = rec.frame_ns[:n] + np.rint(ref_s * 1e9).astype(np.int64)
     reasons: list[str | None] = [None] * n
     if needs_imu:
         imu_s = (rec.imu.ns - ref_ns).astype(np.float64) * 1e-9 - cam.timeshift_cam_imu_s
-        end = first + readout_time_s(undist.row_dt, h)
+        end = first + readout_time_s(undist.row_delay_s, h)
         reasons = coverage_drops(first, end, imu_s, opts.max_imu_gap_s, "IMU")
     causes = ["imu" if r else None for r in reasons]
     if window is not None and needs_imu:
@@ -451,7 +451,7 @@ def correct_recording(
     h = undist.size[1]
     k = torch.tensor(undist.intrinsics, dtype=torch.float32, device=dev)[None]
     lut = torch.from_numpy(undist.lut).to(dev)
-    dt = float(undist.row_dt)
+    dt = float(undist.row_delay_s)
     # each output row's capture time after raw row 0's (negative bottom-to-top)
     rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt, rec.camera.readout_direction, h)
     rows = rows - rows[0]
@@ -510,12 +510,12 @@ def correct_recording(
                 if window is not None:  # the IMU around each frame's first row, float64
                     win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window)
                     imu_window = torch.from_numpy(win).to(dev)
-        row_dt = torch.full((B,), dt, device=dev)
+        row_delay_s = torch.full((B,), dt, device=dev)
         image = grey[:, None].float() / 255.0
         with timer("depth_net", B):
             d = depth(image).to(dev)
         with timer("pose_net", B):
-            poses = pose(image, imu, row_dt, imu_window).to(dev)
+            poses = pose(image, imu, row_delay_s, imu_window).to(dev)
         with timer("projection", B):
             poses = _rereference(poses, plan.ref_index)
             flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)

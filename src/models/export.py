@@ -11,7 +11,7 @@ Inputs and outputs (float32):
 
 - pose networks: ``image (B, 1, H, W)`` in [0, 1], ``imu (B, H, C)`` (C = the sensors' channels,
   absent for ``sensors="none"`` and VelocityNet) and, for a gyro-prior RsPoseNet or an
-  ImuWindowPoseNet, ``row_dt (B,)`` seconds between rows, and for an ImuWindowPoseNet
+  ImuWindowPoseNet, ``row_delay_s (B,)`` seconds between rows, and for an ImuWindowPoseNet
   ``imu_window (B, K, 7)`` (the IMU around the frame, :mod:`src.data.imu_window`; K from the
   network's ``past_s`` / ``future_s`` / ``rate_hz``, :func:`imu_window_of`) -> ``poses (B, H,
   6)``, the network's raw output (row poses scaled by ``POSE_SCALE``);
@@ -54,7 +54,7 @@ EXPORT_VERSION = 1
 
 
 def uses_gyro_prior(net_args: Mapping[str, Any] | None) -> bool:
-    """Whether a pose network of these constructor arguments needs ``row_dt``."""
+    """Whether a pose network of these constructor arguments needs ``row_delay_s``."""
     return bool((net_args or {}).get("gyro_prior", False))
 
 
@@ -103,7 +103,7 @@ def export_inputs(meta: Mapping[str, Any], batch: int = 1) -> dict[str, torch.Te
             inputs["imu"] = 0.1 * torch.randn(batch, h, channels, generator=gen)
         window = imu_window_of(meta.get("net"))
         if uses_gyro_prior(meta.get("net")) or window is not None:
-            inputs["row_dt"] = torch.full((batch,), float(cam.get("row_delay_s") or 1e-4))
+            inputs["row_delay_s"] = torch.full((batch,), float(cam.get("row_delay_s") or 1e-4))
         if window is not None:  # gravity along y, a little motion, every sample valid
             k = window_size(window)
             win = torch.zeros(batch, k, 7)
@@ -125,9 +125,9 @@ class _Wrapped(nn.Module):
     def forward(self, *args: torch.Tensor) -> torch.Tensor:
         given = dict(zip(self.names, args, strict=True))
         if "imu_window" in given:
-            return self.net(given["image"], given["imu"], given["row_dt"], given["imu_window"])
-        if "row_dt" in given:
-            return self.net(given["image"], given.get("imu"), row_dt=given["row_dt"])
+            return self.net(given["image"], given["imu"], given["row_delay_s"], given["imu_window"])
+        if "row_delay_s" in given:
+            return self.net(given["image"], given.get("imu"), row_delay_s=given["row_delay_s"])
         if "imu" in given:
             return self.net(given["image"], given["imu"])
         return self.net(given["image"])

@@ -20,7 +20,7 @@ With ``train_epe=True`` (default off) also the EPE of the training batches as th
 ``train/epe_input`` per epoch, the training-set curve that tells whether a model can fit its
 training frames at all.
 
-A network that needs batch entries beyond ``image``, ``imu`` and ``row_dt`` names them in its
+A network that needs batch entries beyond ``image``, ``imu`` and ``row_delay_s`` names them in its
 ``batch_inputs`` attribute (e.g. ``("imu_window",)``,
 :mod:`src.models.components.imu_window_posenet`);
 they are passed as keyword arguments.
@@ -233,23 +233,23 @@ class RsPoseLitModule(L.LightningModule):
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
-        row_dt: torch.Tensor | float | None = None,
+        row_delay_s: torch.Tensor | float | None = None,
         **extra: torch.Tensor,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10.
 
-        ``row_dt`` (seconds between rows) reaches the network only when it integrates the
-        gyroscope (RsPoseNet's ``gyro_prior``, or a network that names ``row_dt`` in its
+        ``row_delay_s`` (seconds between rows) reaches the network only when it integrates the
+        gyroscope (RsPoseNet's ``gyro_prior``, or a network that names ``row_delay_s`` in its
         ``batch_inputs``); ``extra`` holds the other entries of ``batch_inputs``."""
-        if extra or "row_dt" in getattr(self.net, "batch_inputs", ()):
-            return self.net(image, imu, row_dt, **extra)
+        if extra or "row_delay_s" in getattr(self.net, "batch_inputs", ()):
+            return self.net(image, imu, row_delay_s, **extra)
         if getattr(self.net, "gyro_prior", False):
-            return self.net(image, imu, row_dt)
+            return self.net(image, imu, row_delay_s)
         return self.net(image, imu)
 
     def predict_batch(self, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         """The row poses of a batch: the network's inputs taken from it (``batch_inputs``)."""
-        names = [n for n in getattr(self.net, "batch_inputs", ()) if n != "row_dt"]
+        names = [n for n in getattr(self.net, "batch_inputs", ()) if n != "row_delay_s"]
         missing = [n for n in names if n not in batch]
         if missing:
             raise UserError(
@@ -258,7 +258,7 @@ class RsPoseLitModule(L.LightningModule):
                 "src/data/imu_window.py)"
             )
         return self(
-            batch["image"], batch["imu"], batch.get("row_dt"), **{n: batch[n] for n in names}
+            batch["image"], batch["imu"], batch.get("row_delay_s"), **{n: batch[n] for n in names}
         )
 
     def _epe_loss(self, pred: torch.Tensor, batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
@@ -336,11 +336,11 @@ class RsPoseLitModule(L.LightningModule):
         batch: Mapping[str, torch.Tensor], metrics: RsCorrectionMetrics
     ) -> None:
         """Score the gyro-integration reference on the batch (when it holds the gyroscope)."""
-        if "gyro" not in batch or "row_dt" not in batch:
+        if "gyro" not in batch or "row_delay_s" not in batch:
             return
         flow = gyro_flow(
             batch["gyro"].double(),
-            batch["row_dt"].double(),
+            batch["row_delay_s"].double(),
             batch["intrinsics"].double(),
             lut=batch["lut"],
         ).to(batch["depth"].dtype)  # the eval's gyro reference (depth-independent)

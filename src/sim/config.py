@@ -13,7 +13,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from src.formats.sensor import READOUT_DIRECTIONS, TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
+from src.formats.sensor import (
+    READOUT_DIRECTIONS,
+    TUM_RAW_RESOLUTION,
+    TUM_READOUT_S,
+    row_delay_from_readout,
+)
 from src.sim.rig import scaled_rig
 from src.sim.scene import SCENES
 from src.sim.trajectory import PRESETS, MotionSpec
@@ -116,8 +121,8 @@ class SimConfig:
             ``bottom_to_top`` (row ``H - 1`` first; ``format=euroc`` only, whose camchain states
             it: the TUM-RS and WHU-style processing assume top-to-bottom).
         readout_s: rolling-shutter readout of one image, first row to last (s); row delay =
-            readout_s / (H - 1) (:func:`src.formats.sensor.line_delay_s`); the default is the
-            TUM sensor's readout, kept at every raw size. ``null`` in a config = the default.
+            readout_s / (H - 1) (:func:`src.formats.sensor.row_delay_from_readout`); the default
+            is the TUM sensor's readout, kept at every raw size. ``null`` in a config = the default.
         exposure_ms: exposure written to times.txt (no motion blur is rendered).
         supersample_edges: 2x2 supersampling of pixels on geometric edges (textures are always
             mipmapped).
@@ -183,8 +188,8 @@ class SimConfig:
 
     @property
     def row_delay_s(self) -> float:
-        """Seconds per raw row (:func:`src.formats.sensor.line_delay_s`)."""
-        return line_delay_s(self.readout_s, self.raw_resolution[1])
+        """Seconds per raw row (:func:`src.formats.sensor.row_delay_from_readout`)."""
+        return row_delay_from_readout(self.readout_s, self.raw_resolution[1])
 
     @property
     def motion_spec(self) -> MotionSpec:

@@ -208,7 +208,7 @@ def evaluate_pose_job(
     with torch.inference_mode():
         for batch in dm.test_dataloader():
             pred = pose.module.predict_batch(batch)  # scaled row poses, the module's dtype
-            gyro = gyro_row_rotations(batch["gyro"].double(), batch["row_dt"].double())
+            gyro = gyro_row_rotations(batch["gyro"].double(), batch["row_delay_s"].double())
             zero = torch.zeros_like(gyro)
             p64 = pred.double() / POSE_SCALE
             poses = {"gyro_integration": torch.cat([zero, gyro], -1)}

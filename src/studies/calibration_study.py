@@ -42,7 +42,7 @@ from src.calibration.outputs import calibrated_camera
 from src.calibration.timing import check_frames, check_options, disagreements
 from src.calibration.tracks import Tracks, track_frames
 from src.data.recording import open_recording
-from src.formats.sensor import line_delay_s, readout_time_s
+from src.formats.sensor import readout_time_s, row_delay_from_readout
 from src.sim import record_dataset
 from src.utils.errors import UserError
 from src.utils.io import atomic_path, atomic_write, save_json_atomic
@@ -62,11 +62,11 @@ _COLUMNS = [
 ]  # fmt: skip
 
 
-_PARTS = ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
+_PARTS = ("timeshift_cam_imu_s", "row_delay_s", "readout_direction", "gyro_bias_rad_s",
           "R_cam_imu", "R_cam_imu_refinement")  # fmt: skip
-# the wrong stated timings the check must catch: half and twice the line delay, the offset 3
+# the wrong stated timings the check must catch: half and twice the row delay, the offset 3
 # sigma (the full calibration's) off
-_WRONG = ("half_line_delay", "double_line_delay", "offset_3_sigma")
+_WRONG = ("half_row_delay", "double_row_delay", "offset_3_sigma")
 
 
 def _case_setup(cfg: DictConfig, preset: str, seed: int) -> dict[str, Any]:
@@ -144,13 +144,13 @@ def _check_alarms(rec, cal_check: Calibration | None, cal: Calibration | None, t
     if cal_check is None or cal is None:
         return {}
     rows = rec.camera.resolution[1]
-    ld = line_delay_s(truth["readout"], rows)
+    ld = row_delay_from_readout(truth["readout"], rows)
     true_cam = replace(rec.camera, timeshift_cam_imu_s=truth["offset"], row_delay_s=ld,
                        readout_direction=truth["direction"])  # fmt: skip
     sig = cal.uncertainty["timeshift_cam_imu_s"]
     wrong = {
-        "half_line_delay": replace(true_cam, row_delay_s=0.5 * ld),
-        "double_line_delay": replace(true_cam, row_delay_s=2.0 * ld),
+        "half_row_delay": replace(true_cam, row_delay_s=0.5 * ld),
+        "double_row_delay": replace(true_cam, row_delay_s=2.0 * ld),
         "offset_3_sigma": replace(true_cam, timeshift_cam_imu_s=truth["offset"] + 3 * sig),
     }
     out = {"check_alarm_true": bool(disagreements(true_cam, cal_check, sigmas, *floors))}
@@ -192,11 +192,11 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
             model=cal.stats.get("model"),
             refused="; ".join(f"{k}: {v}" for k, v in cal.refused.items() if k != "drift_ppm"),
         )
-        if cal.line_delay_s is not None:
-            est = readout_time_s(cal.line_delay_s, rows)
+        if cal.row_delay_s is not None:
+            est = readout_time_s(cal.row_delay_s, rows)
             out.update(
                 readout_err_pct=100 * (est / truth["readout"] - 1),
-                readout_sigma_pct=100 * readout_time_s(u["line_delay_s"], rows)
+                readout_sigma_pct=100 * readout_time_s(u["row_delay_s"], rows)
                 / truth["readout"],
                 direction_ok=cal.readout_direction == truth["direction"]
                 if cal.readout_direction else None,
@@ -222,7 +222,7 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
                 "readout_direction": truth["direction"]}  # fmt: skip
         out["epe_input"], out["epe_true"] = _epe(cfg, seq, root / "correct_true", true)
         save_json_atomic(kept, {"key": key, "epe": [out["epe_input"], out["epe_true"]]})
-    if cal is not None and cal.line_delay_s is not None:
+    if cal is not None and cal.row_delay_s is not None:
         cam = calibrated_camera(rec, cal)
         over = {"timeshift_cam_imu": cam.timeshift_cam_imu_s, "row_delay_s": cam.row_delay_s,
                 "readout_direction": cam.readout_direction}  # fmt: skip
@@ -238,7 +238,7 @@ def _coverage(rows: list[dict], rich: list[str]) -> list[list[Any]]:
     table = []
     for name, err, sig in (
         ("offset", "offset_err_ms", "offset_sigma_ms"),
-        ("line delay", "readout_err_pct", "readout_sigma_pct"),
+        ("row delay", "readout_err_pct", "readout_sigma_pct"),
         ("rotation", "rotation_err_mrad", "rotation_sigma_mrad"),
     ):
         z = np.array([abs(r[err]) / r[sig] for r in rows if r["preset"] in rich
@@ -271,7 +271,7 @@ def _goals(rows: list[dict], rich: list[str], coverage: list[list[Any]]) -> list
 
     add("offset error <= 0.3 ms (true offsets in +-50 ms)", np.abs(vals("offset_err_ms")),
         n_rich, 0.3, "ms")  # fmt: skip
-    add("line-delay error <= 2 %", np.abs(vals("readout_err_pct")), n_rich, 2.0, "%")
+    add("row-delay error <= 2 %", np.abs(vals("readout_err_pct")), n_rich, 2.0, "%")
     dirs = [r.get("direction_ok") for r in rows if r["preset"] in rich]
     out.append(("readout direction right", f"{sum(d is True for d in dirs)}/{len(dirs)}",
                 _verdict(bool(dirs) and all(d is True for d in dirs))))  # fmt: skip
@@ -362,10 +362,10 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
                 f"{w['timeshift_cam_imu_s'] * 1e3:+.2f} +- {w['timeshift_sigma_s'] * 1e3:.2f} ms"
                 + (f" (refused: {w['refused']})" if "refused" in w else "")
             )
-    if cal.line_delay_s is not None:
+    if cal.row_delay_s is not None:
         lines.append(
-            f"- readout {readout_time_s(cal.line_delay_s, rows) * 1e3:.2f} +- "
-            f"{readout_time_s(cal.uncertainty['line_delay_s'], rows) * 1e3:.2f} ms" + stated
+            f"- readout {readout_time_s(cal.row_delay_s, rows) * 1e3:.2f} +- "
+            f"{readout_time_s(cal.uncertainty['row_delay_s'], rows) * 1e3:.2f} ms" + stated
         )
     for k, v in cal.refused.items():
         lines.append(f"- refused {k}: {v}")
@@ -377,7 +377,7 @@ def _real_clip(cfg: DictConfig, work: Path, opts: CalibOptions) -> list[str]:
 
 def _real_quality(real: DictConfig, args: dict[str, Any], work: Path, cal) -> list[str]:
     """``python -m src.correct method=gyro quality=true`` on the real clip with the timing it
-    states and with the estimate (its offset; its line delay where one was estimated), each
+    states and with the estimate (its offset; its row delay where one was estimated), each
     summary kept in ``work`` (a rerun reads it back); the paired difference of the gyro
     residual per frame pair says whether the estimate explains the tracks better. ``args``: the
     reader's options (``real.open``), passed on to src.correct."""
@@ -386,8 +386,8 @@ def _real_quality(real: DictConfig, args: dict[str, Any], work: Path, cal) -> li
 
     runs: dict[str, dict[str, Any]] = {"stated": {}}
     runs["estimate"] = {"timeshift_cam_imu": cal.timeshift_cam_imu_s}
-    if cal.line_delay_s is not None:
-        runs["estimate"].update(row_delay_s=cal.line_delay_s,
+    if cal.row_delay_s is not None:
+        runs["estimate"].update(row_delay_s=cal.row_delay_s,
                                 readout_direction=cal.readout_direction)  # fmt: skip
     summaries: dict[str, dict[str, Any]] = {}
     for name, over in runs.items():

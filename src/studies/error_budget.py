@@ -167,12 +167,12 @@ def budget_poses(
     """The row poses ``(B, H, 6)`` (metres, radians) of every budget row for one batch.
 
     Args:
-        batch: a test batch of the processed data module (``row_poses``, ``gyro``, ``row_dt``,
+        batch: a test batch of the processed data module (``row_poses``, ``gyro``, ``row_delay_s``,
             ``seq_id``, ``frame``).
         signals: :func:`sim_signals` of each sequence id of the batch.
     """
     gt = batch["row_poses"].double()
-    dt = batch["row_dt"].double()
+    dt = batch["row_delay_s"].double()
     seq_ids, frames = batch["seq_id"].tolist(), batch["frame"].tolist()
 
     def stack(name: str) -> torch.Tensor:

@@ -699,7 +699,7 @@ def write_estimated_timing(
             shift, delay = read_rs_timing(chain)
             delay_text = "the stated one" if delay is None else f"{delay * 1e6:.4f} us"
             timing_lines.append(
-                f"- {name}: offset {shift * 1e3:+.3f} ms, line delay {delay_text} (from "
+                f"- {name}: offset {shift * 1e3:+.3f} ms, row delay {delay_text} (from "
                 f"`{chain}`); the simulator's true offset {true_ms:+.3f} ms"
             )
             made = Path(chain).parent / "calibration.json"  # src.calibrate's record beside it

@@ -30,7 +30,7 @@ def rates(t: np.ndarray, seed: int) -> np.ndarray:
 def make(
     tmp: Path,
     shift: float = 0.021,
-    line_delay: float = 25e-3 / (H - 1),
+    row_delay_s: float = 25e-3 / (H - 1),
     direction: str = "top_to_bottom",
     bias=(0.004, -0.006, 0.003),
     M=None,
@@ -65,7 +65,7 @@ def make(
 
     def row_t(i: np.ndarray, y: np.ndarray) -> np.ndarray:
         k = y if direction == "top_to_bottom" else (H - 1) - y
-        return stamps[i] + k * line_delay
+        return stamps[i] + k * row_delay_s
 
     kmat = np.array([[F, 0, (W - 1) / 2], [0, F, (H - 1) / 2], [0, 0, 1]])
     pair, xa, xb = [], [], []
@@ -118,6 +118,6 @@ def make(
         imu=ImuSamples(ns(imu_t), gyro, np.zeros_like(gyro), tmp / "imu.csv"),
         exposure_ms=None, stamp_row="first", frames_source=tmp / "data.csv",
     )  # fmt: skip
-    truth = {"shift": shift, "line_delay": line_delay, "direction": direction,
+    truth = {"shift": shift, "row_delay_s": row_delay_s, "direction": direction,
              "bias": np.asarray(bias), "M": M}  # fmt: skip
     return rec, tracks, truth

@@ -51,16 +51,16 @@ def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
     out = tmp_path / "cal"
     res = run(tmp_path, [f"input={recs['moving']}", f"out_dir={out}"])
     doc = json.loads((out / "calibration.json").read_text())
-    keys = ("timeshift_cam_imu_s", "line_delay_s", "readout_direction", "gyro_bias_rad_s",
+    keys = ("timeshift_cam_imu_s", "row_delay_s", "readout_direction", "gyro_bias_rad_s",
             "drift_ppm", "uncertainty", "windows", "cost_at_estimate",
             "cost_at_stated")  # fmt: skip
     for key in keys:
         assert key in doc
-    for key in ("timeshift_cam_imu_s", "line_delay_s", "readout_s", "gyro_bias_rad_s",
+    for key in ("timeshift_cam_imu_s", "row_delay_s", "readout_s", "gyro_bias_rad_s",
                 "drift_ppm"):  # fmt: skip
         assert key in doc["uncertainty"]
     assert doc["uncertainty"]["readout_s"] == pytest.approx(
-        readout_time_s(doc["uncertainty"]["line_delay_s"], RAW[1])
+        readout_time_s(doc["uncertainty"]["row_delay_s"], RAW[1])
     )
     camchain = out / "camchain-imucam.yaml"
     assert res["apply"] == (f"python -m src.correct input={recs['moving']} calib={camchain} "
@@ -70,12 +70,12 @@ def test_calibrate_writes_what_src_correct_reads(recs, tmp_path):
     # the truth: offset +12 ms, readout 20 ms bottom-to-top (stated: offset 0)
     assert abs(res["timeshift_cam_imu_s"] - 0.012) < 1.5e-3
     assert res["readout_direction"] == "bottom_to_top"
-    assert abs(readout_time_s(res["line_delay_s"], RAW[1]) / 0.02 - 1) < 0.08
+    assert abs(readout_time_s(res["row_delay_s"], RAW[1]) / 0.02 - 1) < 0.08
     assert doc["cost_at_estimate"] < doc["cost_at_stated"]
     assert "drift_ppm" in doc["refused"]  # 1.2 s of recording: no drift claimed
     rec = open_recording(recs["moving"], calib=out / "camchain-imucam.yaml")
     assert rec.camera.timeshift_cam_imu_s == pytest.approx(doc["timeshift_cam_imu_s"])
-    assert rec.camera.row_delay_s == pytest.approx(doc["line_delay_s"])
+    assert rec.camera.row_delay_s == pytest.approx(doc["row_delay_s"])
     assert rec.camera.readout_direction == "bottom_to_top"
 
 

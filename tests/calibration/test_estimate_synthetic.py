@@ -1,5 +1,5 @@
 """The estimation on exactly made tracks of a rotating camera (tests/calibration/synthetic.py):
-offset, signed line delay, bias and axes recovered; bad inputs refused with their reason."""
+offset, signed row delay, bias and axes recovered; bad inputs refused with their reason."""
 
 from __future__ import annotations
 
@@ -15,21 +15,21 @@ from tests.calibration.synthetic import H, make
     ("shift", "readout", "direction"),
     [(0.021, 0.025, "top_to_bottom"), (-0.043, 0.012, "bottom_to_top")],
 )
-def test_recovers_offset_line_delay_direction_and_bias(tmp_path, shift, readout, direction):
+def test_recovers_offset_row_delay_direction_and_bias(tmp_path, shift, readout, direction):
     ld = readout / (H - 1)
-    rec, tracks, truth = make(tmp_path, shift=shift, line_delay=ld, direction=direction)
+    rec, tracks, truth = make(tmp_path, shift=shift, row_delay_s=ld, direction=direction)
     cal = estimate(rec, tracks, CalibOptions())
     assert abs(cal.timeshift_cam_imu_s - shift) < 0.3e-3
-    assert abs(cal.line_delay_s / ld - 1) < 0.02
+    assert abs(cal.row_delay_s / ld - 1) < 0.02
     assert cal.readout_direction == direction
     err = np.linalg.norm(np.asarray(cal.gyro_bias_rad_s) - truth["bias"])
     assert err < 0.2 * np.linalg.norm(truth["bias"])
     # pure rotation: the rotation cost is kept, and the estimate is within a few sigma
     assert cal.stats["model"] == "rotation"
     assert abs(cal.timeshift_cam_imu_s - shift) < 5 * cal.uncertainty["timeshift_cam_imu_s"]
-    assert abs(cal.line_delay_s - ld) < 5 * cal.uncertainty["line_delay_s"]
+    assert abs(cal.row_delay_s - ld) < 5 * cal.uncertainty["row_delay_s"]
     assert cal.cost_at_estimate < cal.cost_at_stated
-    assert "line_delay_s" not in cal.refused and "timeshift_cam_imu_s" not in cal.refused
+    assert "row_delay_s" not in cal.refused and "timeshift_cam_imu_s" not in cal.refused
 
 
 def test_finds_the_imu_axes_without_t_cam_imu(tmp_path):

@@ -40,9 +40,9 @@ def test_a_readout_longer_than_the_frame_interval_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("ld", [0.0, -1e-5])
-def test_a_line_delay_that_is_not_positive_is_refused(tmp_path, ld):
+def test_a_row_delay_that_is_not_positive_is_refused(tmp_path, ld):
     rec, _, _ = make(tmp_path, frames=8, points=10)
-    with pytest.raises(TimingError, match=rf"line delay {ld * 1e6:g} us per row \(stated, from "):
+    with pytest.raises(TimingError, match=rf"row delay {ld * 1e6:g} us per row \(stated, from "):
         check_possible(_with(rec, row_delay_s=ld, row_delay_source="camchain line_delay"))
 
 
@@ -62,9 +62,9 @@ def test_a_readout_near_the_frame_interval_is_warned_about(tmp_path, caplog):
 
 def test_the_check_warns_about_wrong_timings_and_not_the_true_one(tmp_path):
     """The check's estimate (3 blocks of 10 frames) against the true stated timing, half and
-    twice its line delay and an offset 5 sigma (of the check) off."""
+    twice its row delay and an offset 5 sigma (of the check) off."""
     ld = 0.025 / (H - 1)
-    rec, tracks, truth = make(tmp_path, shift=0.021, line_delay=ld, frames=60, points=80, seed=2)
+    rec, tracks, truth = make(tmp_path, shift=0.021, row_delay_s=ld, frames=60, points=80, seed=2)
     blocks = check_frames(len(rec), 3, 10)
     keep = np.nonzero(np.isin(tracks.pairs, blocks).all(1))[0]
     cal = estimate(rec, tracks.subset(keep), check_options(CalibOptions(), 10))
@@ -117,8 +117,8 @@ def test_the_figure_prints_the_estimates_with_their_sigmas(tmp_path):
     left, right = calibration_figure(cal).axes
     shift, sig = cal.timeshift_cam_imu_s * 1e3, cal.uncertainty["timeshift_cam_imu_s"] * 1e3
     assert left.get_title() == f"camera-IMU offset: {shift:+.3f} +- {sig:.3f} ms"
-    ro = readout_time_s(cal.line_delay_s, H) * 1e3
-    sro = readout_time_s(cal.uncertainty["line_delay_s"], H) * 1e3
+    ro = readout_time_s(cal.row_delay_s, H) * 1e3
+    sro = readout_time_s(cal.uncertainty["row_delay_s"], H) * 1e3
     assert right.get_title() == f"readout: {ro:.3f} +- {sro:.3f} ms, {cal.readout_direction}"
     legend = [t.get_text() for t in left.get_legend().get_texts()]
     assert f"estimate {shift:+.3f} +- {sig:.3f} ms" in legend and "+- 2 sigma" in legend
@@ -126,5 +126,5 @@ def test_the_figure_prints_the_estimates_with_their_sigmas(tmp_path):
     assert any(t.startswith("stated 30.000 ms") for t in
                (x.get_text() for x in right.get_legend().get_texts()))  # fmt: skip
     assert left.get_xlabel() == "timeshift_cam_imu (ms; t_imu = t_cam + shift)"
-    assert right.get_xlabel() == f"readout = line delay x {H - 1} rows (ms; < 0: bottom-to-top)"
+    assert right.get_xlabel() == f"readout = row delay x {H - 1} rows (ms; < 0: bottom-to-top)"
     assert "cost per point" in left.get_ylabel() and "cost per point" in right.get_ylabel()

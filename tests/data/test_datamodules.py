@@ -74,7 +74,7 @@ def test_samples_hold_what_the_files_hold(tiny_root, sensors, channels):
     # the gyroscope and the row spacing whatever the sensors (references, gyro prior)
     np.testing.assert_allclose(sample["gyro"].numpy(), seq.row_imu[6][:, :3], rtol=1e-6)
     # synthetic sets read rows over readout_s = 30 ms from the first to the last row
-    assert float(sample["row_dt"]) == pytest.approx(0.030 / (h - 1), rel=1e-6)
+    assert float(sample["row_delay_s"]) == pytest.approx(0.030 / (h - 1), rel=1e-6)
     batch = next(iter(dm.train_dataloader()))
     assert batch["imu"].shape == (3, h, len(channels)) and batch["lut"].shape == (3, h, w)
 

@@ -15,7 +15,7 @@ from tests.evaluation.conftest import H, write_sequence
 def test_references_on_translation_exact_numbers(translation_seq, tmp_path):
     path, _, _ = translation_seq
     seq = open_processed_sequence(path)
-    run = evaluate_sequence(seq, tmp_path / "run", depth="gt", row_dt=1e-4, progress=False)
+    run = evaluate_sequence(seq, tmp_path / "run", depth="gt", row_delay_s=1e-4, progress=False)
     s = run.scores
     # du = FX c v / DEPTH = 5 c v; frame 0 misses pixels (v=0, u=11) and (v=7, u=0)
     expected_input = [(12 * 0.05 * 28 - 0.05 * 7) / 94, 0.1 * 3.5, 0.0]
@@ -47,7 +47,7 @@ def test_gyro_reference_exact_on_rotation_only(tmp_path):
         tmp_path / "run",
         references=("gyro",),
         depth="gt",
-        row_dt=dt,
+        row_delay_s=dt,
         progress=False,
     )
     assert run.scores.input_epe.min() > 0.1

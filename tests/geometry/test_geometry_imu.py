@@ -31,7 +31,7 @@ def test_matches_scipy_on_a_varying_rate():
     assert np.all(aa[0] == 0.0)
 
 
-def test_constant_rate_is_exact_and_row_dt_per_image():
+def test_constant_rate_is_exact_and_row_delay_per_image():
     w = torch.tensor([[0.3, -1.7, 2.2], [0.0, 0.0, 0.9]], dtype=torch.float64)
     rows = 20
     dt = torch.tensor([1e-4, 3e-4], dtype=torch.float64)
@@ -60,5 +60,5 @@ def test_bad_input_is_named():
         gyro_row_rotations(torch.zeros(4, 3), 1e-4)
     with pytest.raises(ValueError, match="non-finite"):
         gyro_row_rotations(torch.full((1, 4, 3), float("nan")), 1e-4)
-    with pytest.raises(ValueError, match="row_dt must be a positive"):
+    with pytest.raises(ValueError, match="row_delay_s must be a positive"):
         gyro_row_rotations(torch.zeros(2, 4, 3), torch.tensor([1e-4, -1.0]))

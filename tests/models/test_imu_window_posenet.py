@@ -121,7 +121,7 @@ def test_bad_inputs_are_refused_with_what_to_set():
     image, imu = torch.zeros(1, 1, H, 40), torch.zeros(1, H, 6)
     with pytest.raises(UserError, match=r"data.imu_window=\.\.\..*src.correct"):
         net(image, imu, 1e-4, None)
-    with pytest.raises(UserError, match="needs row_dt and the IMU window"):
+    with pytest.raises(UserError, match="needs row_delay_s and the IMU window"):
         net(image, imu)  # as a network without extra inputs is called
     with pytest.raises(
         UserError, match=r"imu_window must have shape \(1, 201, 7\).*match model.net"

@@ -222,15 +222,15 @@ def test_gyro_prior_untrained_equals_the_gyro_reference(sensors, dtype, tol):
     h, w = 64, 96
     gyro = torch.randn(2, h, 3) * 2.0 + 3.0 * torch.linspace(-1, 1, h)[None, :, None] + 4.0
     imu = torch.cat([gyro, torch.randn(2, h, 3) + 9.81], -1)[..., : net.imu_channels]
-    row_dt = torch.tensor([1.2e-4, 2.4e-4])
+    row_delay_s = torch.tensor([1.2e-4, 2.4e-4])
     k = torch.tensor([[80.0, 81.0, 47.5, 31.5]] * 2, dtype=dtype)
     lut = torch.from_numpy(synthetic_lut(h, w))
     depth = 1.0 + torch.rand(2, h, w, dtype=dtype) * 3.0
     with torch.no_grad():
-        poses = net(torch.rand(2, 1, h, w, dtype=dtype), imu.to(dtype), row_dt) / 10.0
+        poses = net(torch.rand(2, 1, h, w, dtype=dtype), imu.to(dtype), row_delay_s) / 10.0
     assert poses[..., :3].abs().max() == 0.0  # translation starts at zero
     flow = rs_to_gs_flow(depth, poses, k, lut)
-    ref = gyro_flow(gyro.to(dtype), row_dt.to(dtype), k, lut)
+    ref = gyro_flow(gyro.to(dtype), row_delay_s.to(dtype), k, lut)
     assert ref.abs().max() > 5.0  # a real distortion, not a trivial zero flow
     assert (flow - ref).abs().max() < tol
 
@@ -241,13 +241,13 @@ def test_gyro_prior_learns_a_residual_and_needs_the_gyro():
     image, imu, dt = torch.rand(2, 1, 64, 64), torch.randn(2, 64, 3), torch.full((2,), 1e-4)
     net(image, imu, dt).square().mean().backward()
     assert net.residual_head.weight.grad.abs().max() > 0  # the residual head trains from zero
-    with pytest.raises(ValueError, match="row_dt"):
+    with pytest.raises(ValueError, match="row_delay_s"):
         net(image, imu)
     for sensors in ("none", "acc"):
         with pytest.raises(
             ValueError, match=f"needs sensors 'gyr' or 'full', got sensors='{sensors}'"
         ):
             RsPoseNet("resnet18", None, sensors=sensors, gyro_prior=True)
-    # the paper's model (default) has no prior and ignores row_dt
+    # the paper's model (default) has no prior and ignores row_delay_s
     plain = RsPoseNet("resnet18", None, sensors="gyr")
     assert plain.residual_head is None and not plain.gyro_prior

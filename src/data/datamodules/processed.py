@@ -21,7 +21,7 @@ key            shape / dtype       meaning
 image          (1, H, W) float32   RS image in [0, 1]
 imu            (H, C) float32      row IMU channels of ``sensors`` (C = 0, 3 or 6), gx..az order
 gyro           (H, 3) float32      row gyroscope (rad/s), whatever ``sensors`` (references)
-row_dt         () float32          seconds between processed rows (``seq.row_delay_s``)
+row_delay_s    () float32          seconds between processed rows (``seq.row_delay_s``)
 row_poses      (H, 6) float32      ground-truth row poses (t, axis-angle), T_v: row v -> row 0
 depth          (H, W) float32      z-depth, 0 where unknown
 depth_mask     (H, W) bool         depth known
@@ -179,7 +179,7 @@ class ProcessedFrames(Dataset):
             torch.from_numpy(s.row_imu[:, :, channels].astype(np.float32)) for s in sequences
         ]
         self.gyro = [torch.from_numpy(s.row_imu[:, :, :3].astype(np.float32)) for s in sequences]
-        self.row_dt = [torch.tensor(s.row_delay_s, dtype=torch.float32) for s in sequences]
+        self.row_delay_s = [torch.tensor(s.row_delay_s, dtype=torch.float32) for s in sequences]
         self.poses = [torch.from_numpy(s.row_poses.astype(np.float32)) for s in sequences]
         self.intrinsics = [torch.from_numpy(s.intrinsics.astype(np.float32)) for s in sequences]
         self.luts = [torch.from_numpy(s.lut.astype(np.int16)) for s in sequences]
@@ -202,7 +202,7 @@ class ProcessedFrames(Dataset):
             "image": image,
             "imu": self.imu[k][f],
             "gyro": self.gyro[k][f],
-            "row_dt": self.row_dt[k],
+            "row_delay_s": self.row_delay_s[k],
             "row_poses": self.poses[k][f],
             "depth": depth.nan_to_num_(0.0, 0.0, 0.0),
             "depth_mask": depth_mask,

@@ -26,7 +26,7 @@ import torch
 from src.correction.inverse_warp import correct_image
 from src.data.prepare.writer import SequenceWriter
 from src.formats.processed import SPEC_FRAME_KINDS
-from src.formats.sensor import line_delay_s, row_time_s
+from src.formats.sensor import row_delay_from_readout, row_time_s
 from src.geometry import rs_to_gs_flow
 
 __all__ = ["synthetic_lut", "write_synthetic_processed"]
@@ -78,7 +78,7 @@ def write_synthetic_processed(
     fx = fy = 0.8 * width
     k = np.array([fx, fy, (width - 1) / 2, (height - 1) / 2])
     lut = synthetic_lut(height, width)
-    row_delay_s = line_delay_s(readout_s, height)
+    row_delay_s = row_delay_from_readout(readout_s, height)
     t_rows = row_time_s(0.0, np.arange(height), row_delay_s)
     out: dict[int, Path] = {}
     for seq in seqs:

@@ -80,7 +80,7 @@ class PrepareOptions:
         max_mocap_gap_s, max_imu_gap_s: a frame whose readout overlaps a longer gap between
             samples is dropped.
         row_delay_s: raw row delay override (default: the reader's,
-            :func:`src.formats.sensor.line_delay_s`).
+            :func:`src.formats.sensor.row_delay_from_readout`).
         timing_camchain: a Kalibr camchain whose rolling-shutter camera's
             ``timeshift_cam_imu`` and readout replace every sequence's own
             (:func:`src.data.tumrs.reader.read_rs_timing`): a rig calibrated once, e.g. by

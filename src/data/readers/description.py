@@ -34,7 +34,7 @@ from src.formats.recording import (
     check_camera_model,
     parse_T_cam_imu,
 )
-from src.formats.sensor import line_delay_s
+from src.formats.sensor import row_delay_from_readout
 from src.formats.textio import time_parser
 from src.formats.video import is_video
 
@@ -263,7 +263,7 @@ def open_description(path: Path, options: NoOptions) -> Recording:
         if cam.row_delay_s is None and profile is not None and profile.readout_s:
             cam = replace(
                 cam,
-                row_delay_s=line_delay_s(profile.readout_s, size[1]),
+                row_delay_s=row_delay_from_readout(profile.readout_s, size[1]),
                 row_delay_source=f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the "
                 f"lens profile {profile.path.name} (calibrated in {profile.describe()})",
             )
@@ -272,7 +272,7 @@ def open_description(path: Path, options: NoOptions) -> Recording:
     T, info["imu_axes"] = _T_cam_imu(desc, cam)
     row_delay, row_source = cam.row_delay_s, cam.row_delay_source
     if desc.readout_s is not None:
-        row_delay = line_delay_s(desc.readout_s, size[1])
+        row_delay = row_delay_from_readout(desc.readout_s, size[1])
         row_source = f"readout_s {desc.readout_s * 1e3:.3f} ms in {desc.path.name}"
     elif "readout" in desc.estimate:
         row_delay, row_source = None, ""

@@ -26,7 +26,7 @@ import numpy as np
 
 from src.formats.kalibr import camera_from_camchain, read_camchain, rig_from_camchain
 from src.formats.recording import RsCamera
-from src.formats.sensor import TUM_READOUT_S, RigCalib, line_delay_s
+from src.formats.sensor import TUM_READOUT_S, RigCalib, row_delay_from_readout
 from src.formats.textio import RawFormatError, Table, read_table
 from src.utils.errors import InputNotFoundError, UserError
 
@@ -96,7 +96,7 @@ def tumrs_camera(cam: RsCamera, row_delay_s: float | None = None) -> RsCamera:
     if cam.row_delay_s is None:
         cam = replace(
             cam,
-            row_delay_s=line_delay_s(TUM_READOUT_S, cam.resolution[1]),
+            row_delay_s=row_delay_from_readout(TUM_READOUT_S, cam.resolution[1]),
             row_delay_source=f"the TUM-RS sensor's readout ({TUM_READOUT_S * 1e3:.2f} ms)",
         )
     return cam.with_overrides(row_delay_s=row_delay_s)

@@ -44,7 +44,7 @@ from src.formats.imu_orientation import (
 from src.formats.kalibr import camera_from_camchain, read_camchain
 from src.formats.lens_profile import check_aspect, read_lens_profile
 from src.formats.recording import ImuSamples, Recording, RecordingError, RsCamera, truth_dir
-from src.formats.sensor import line_delay_s
+from src.formats.sensor import row_delay_from_readout
 from src.formats.video import find_gyro_log
 
 log = logging.getLogger(__name__)
@@ -265,11 +265,11 @@ def read_video_recording(
     h = index.size[1]
     row_delay, readout_source = cam.row_delay_s, cam.row_delay_source
     if row_delay is None and tel.readout_s:
-        row_delay = line_delay_s(tel.readout_s, h)
+        row_delay = row_delay_from_readout(tel.readout_s, h)
         what = "frame_readout_time" if gcsv else "SROT"
         readout_source = f"{what} {tel.readout_s * 1e3:.3f} ms in {tel.path.name}"
     if row_delay is None and profile is not None and profile.readout_s:
-        row_delay = line_delay_s(profile.readout_s, h)
+        row_delay = row_delay_from_readout(profile.readout_s, h)
         readout_source = (
             f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the lens profile "
             f"{profile.path.name} (calibrated in {profile.describe()}; this video's mode may "

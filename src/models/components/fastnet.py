@@ -89,10 +89,10 @@ class FastRsPoseNet(nn.Module):
             global features only).
         gyro_scale, acc_scale: factors on the IMU statistics fed to the MLP (rad/s, m/s^2).
         gyro_prior: always True (the network is built on it); recorded so that exports and the
-            correction pass ``row_dt``.
+            correction pass ``row_delay_s``.
 
     Forward: ``image (B, 1, H, W)`` in [0, 1] (H, W divisible by 32), ``imu (B, H, C)``,
-    ``row_dt (B,)`` seconds between rows -> ``(B, H, 6)`` row poses scaled by ``POSE_SCALE``.
+    ``row_delay_s (B,)`` seconds between rows -> ``(B, H, 6)`` row poses scaled by ``POSE_SCALE``.
     """
 
     def __init__(
@@ -142,7 +142,7 @@ class FastRsPoseNet(nn.Module):
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
-        row_dt: torch.Tensor | float | None = None,
+        row_delay_s: torch.Tensor | float | None = None,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10."""
         h, _ = check_image("FastRsPoseNet", image, 32)
@@ -153,13 +153,13 @@ class FastRsPoseNet(nn.Module):
                 f"FastRsPoseNet(sensors={self.sensors!r}): imu must have shape "
                 f"{(b, h, self.imu_channels)}, got {got}"
             )
-        if row_dt is None:
-            raise ValueError("FastRsPoseNet: row_dt (seconds between rows) is needed")
+        if row_delay_s is None:
+            raise ValueError("FastRsPoseNet: row_delay_s (seconds between rows) is needed")
         motion = self.frame_motion(image, imu)  # (B, 6)
         tau = torch.linspace(0.0, 1.0, h, dtype=motion.dtype, device=motion.device)
         rows = tau[None, :, None] * motion[:, None, :]  # (B, H, 6) constant velocity
         gyro = imu[..., :3].to(motion.dtype)  # the gyroscope channels come first (gyr, full)
-        r_gyro = gyro_row_rotation_matrices(gyro, row_dt)
+        r_gyro = gyro_row_rotation_matrices(gyro, row_delay_s)
         rot = matrix_to_axis_angle(r_gyro @ axis_angle_to_matrix(rows[..., 3:] / POSE_SCALE))
         return torch.cat([rows[..., :3], rot * POSE_SCALE], dim=-1)
 

@@ -25,13 +25,14 @@ Per frame (all in the rectified cam1 frame at the first row's time, ``s = 0``):
    window: then ``v0 = -mean_s u(s)``) and are learned; ``omega x r`` is the lever arm (the camera
    centre lies ``r`` from the IMU; ``omega`` = the mean row gyroscope of the readout; ``r`` learned,
    starting at 0).
-6. Row translation ``t_v = v0 * v * row_dt``.
+6. Row translation ``t_v = v0 * v * row_delay_s``.
 
 Inputs: ``image`` (checked, not used: the image adds nothing that this model could learn here, see
-docs/results/beyond_gyro.md), ``imu (B, H, 6)`` the row IMU (``sensors="full"``), ``row_dt (B,)``
-and ``imu_window (B, K, 7)`` (:mod:`src.data.imu_window`; ``data.imu_window`` must have the same
-``past_s``, ``future_s``, ``rate_hz``). Output: ``(B, H, 6)`` row poses scaled by
-:data:`src.formats.processed.POSE_SCALE` (``T_v``: row ``v`` -> row 0, as RsPoseNet).
+docs/results/beyond_gyro.md), ``imu (B, H, 6)`` the row IMU (``sensors="full"``),
+``row_delay_s (B,)`` and ``imu_window (B, K, 7)`` (:mod:`src.data.imu_window`;
+``data.imu_window`` must have the same ``past_s``, ``future_s``, ``rate_hz``). Output:
+``(B, H, 6)`` row poses scaled by :data:`src.formats.processed.POSE_SCALE` (``T_v``: row ``v`` ->
+row 0, as RsPoseNet).
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ class ImuWindowPoseNet(nn.Module):
     """
 
     sensors = "full"
-    batch_inputs = ("row_dt", "imu_window")
+    batch_inputs = ("row_delay_s", "imu_window")
 
     def __init__(
         self,
@@ -144,7 +145,7 @@ class ImuWindowPoseNet(nn.Module):
         self,
         image: torch.Tensor,
         imu: torch.Tensor,
-        row_dt: torch.Tensor | float | None = None,
+        row_delay_s: torch.Tensor | float | None = None,
         imu_window: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, 6)``, ``(B,)``, ``(B, K, 7)`` -> ``(B, H, 6)`` row poses
@@ -157,9 +158,9 @@ class ImuWindowPoseNet(nn.Module):
         if imu is None or imu.shape != (b, h, 6):
             got = None if imu is None else tuple(imu.shape)
             raise ValueError(f"ImuWindowPoseNet: imu must have shape {(b, h, 6)}, got {got}")
-        if imu_window is None or row_dt is None:
+        if imu_window is None or row_delay_s is None:
             raise UserError(
-                "ImuWindowPoseNet needs row_dt and the IMU window around each frame "
+                "ImuWindowPoseNet needs row_delay_s and the IMU window around each frame "
                 "(data.imu_window=... in training; src.correct, src.eval, src.export and "
                 "src.report serve it from the recording's IMU)"
             )
@@ -171,7 +172,7 @@ class ImuWindowPoseNet(nn.Module):
             )
         dtype = imu.dtype if imu.is_floating_point() else torch.float32
         imu, win = imu.to(dtype), imu_window.to(dtype)
-        dt = torch.as_tensor(row_dt, dtype=dtype, device=imu.device)
+        dt = torch.as_tensor(row_delay_s, dtype=dtype, device=imu.device)
         dt = dt.expand(b) if dt.ndim == 0 else dt
         rot = gyro_row_rotations(imu[..., :3], dt)  # the gyro-integration reference's rows
         tau = torch.arange(h, dtype=dtype, device=imu.device)[None, :] * dt[:, None]  # (B, H)

@@ -88,11 +88,11 @@ class RsPoseNet(nn.Module):
             row-wise integration near zero instead of spending the first hundreds of steps
             shrinking it; 1.0 = PyTorch's default.
         gyro_prior: rotation = integrated gyroscope composed with a learned residual (module
-            docstring); needs the gyroscope (``sensors`` "gyr" or "full") and ``row_dt``.
+            docstring); needs the gyroscope (``sensors`` "gyr" or "full") and ``row_delay_s``.
 
     Forward: ``image (B, 1, H, W)`` float in [0, 1] with H, W divisible by 32, ``imu (B, H, C)``
     with C the sensors' channel count (ignored, and may be None, for ``sensors="none"``) and, for
-    the gyro prior, ``row_dt (B,)`` seconds between rows -> ``(B, H, 6)`` row poses scaled by
+    the gyro prior, ``row_delay_s (B,)`` seconds between rows -> ``(B, H, 6)`` row poses scaled by
     :data:`src.formats.processed.POSE_SCALE`.
     """
 
@@ -157,7 +157,7 @@ class RsPoseNet(nn.Module):
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
-        row_dt: torch.Tensor | float | None = None,
+        row_delay_s: torch.Tensor | float | None = None,
     ) -> torch.Tensor:
         """``(B, 1, H, W)``, ``(B, H, C)``, ``(B,)`` -> ``(B, H, 6)`` row poses scaled by 10."""
         poses = self.image_poses(image)
@@ -177,10 +177,12 @@ class RsPoseNet(nn.Module):
         out, _ = self.lstm(poses)
         if self.residual_head is None:
             return out * POSE_SCALE
-        if row_dt is None:
-            raise ValueError("RsPoseNet(gyro_prior=True): row_dt (seconds between rows) is needed")
+        if row_delay_s is None:
+            raise ValueError(
+                "RsPoseNet(gyro_prior=True): row_delay_s (seconds between rows) is needed"
+            )
         res = self.residual_head(out)  # (B, H, 6) translation and residual rotation, scaled by 10
         gyro = imu[..., :3].to(res.dtype)  # the gyroscope channels come first (gyr and full)
-        r_gyro = gyro_row_rotation_matrices(gyro, row_dt)
+        r_gyro = gyro_row_rotation_matrices(gyro, row_delay_s)
         rot = matrix_to_axis_angle(r_gyro @ axis_angle_to_matrix(res[..., 3:] / POSE_SCALE))
         return torch.cat([res[..., :3], rot * POSE_SCALE], dim=-1)

@@ -11,9 +11,9 @@ from src.data.row_imu import row_imu
 from src.data.row_poses import PoseSpline, coverage_drops, row_poses, row_times_s
 from src.formats.sensor import (
     TUM_READOUT_S,
-    line_delay_s,
     processed_row_delay_s,
     readout_time_s,
+    row_delay_from_readout,
     row_time_s,
 )
 
@@ -40,12 +40,14 @@ def test_row_delay_and_times():
     assert processed_row_delay_s(29.4737e-6, 1024, 128) == pytest.approx(237.4141e-6, rel=1e-6)
     # the readout (first row to last) kept at other raw sizes: 512 rows span it in 511 steps
     assert pytest.approx(1023 * 29.4737e-6, rel=1e-15) == TUM_READOUT_S
-    assert line_delay_s(TUM_READOUT_S, 512) == pytest.approx(1023 / 511 * 29.4737e-6, rel=1e-12)
-    assert line_delay_s(TUM_READOUT_S, 1024) == pytest.approx(29.4737e-6, rel=1e-12)
-    assert readout_time_s(line_delay_s(0.02, 480), 480) == pytest.approx(0.02, rel=1e-15)
+    assert row_delay_from_readout(TUM_READOUT_S, 512) == pytest.approx(
+        1023 / 511 * 29.4737e-6, rel=1e-12
+    )
+    assert row_delay_from_readout(TUM_READOUT_S, 1024) == pytest.approx(29.4737e-6, rel=1e-12)
+    assert readout_time_s(row_delay_from_readout(0.02, 480), 480) == pytest.approx(0.02, rel=1e-15)
     for bad in ((0.02, 1), (0.0, 480), (float("nan"), 480)):
-        with pytest.raises(ValueError, match="line_delay_s"):
-            line_delay_s(*bad)
+        with pytest.raises(ValueError, match="row_delay_from_readout"):
+            row_delay_from_readout(*bad)
     assert row_time_s(2.0, 3, 0.5) == 3.5
     frames = np.array([10**18 + 5, 10**18 + 50_000_005], dtype=np.int64)
     t = row_times_s(frames, 256, dt, ref_ns=10**18)

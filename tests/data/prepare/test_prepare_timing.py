@@ -1,5 +1,5 @@
 """``timing_camchain``: one rig calibration (e.g. ``python -m src.calibrate``'s camchain of one
-recording) times every sequence the processing reads: its camera-IMU offset and line delay
+recording) times every sequence the processing reads: its camera-IMU offset and row delay
 replace the sequence's own, the values are the processed folder's settings, and a bad file is
 refused with its name."""
 
@@ -29,7 +29,7 @@ def _chain(path, doc) -> str:
 
 @pytest.fixture
 def calibrated(sim_raw, tmp_path) -> str:
-    """What src.calibrate writes for the RS camera: one block, offset and line delay filled."""
+    """What src.calibrate writes for the RS camera: one block, offset and row delay filled."""
     rig = yaml.safe_load((sim_raw / "dataset-seq1" / "dso" / "camchain.yaml").read_text())
     block = {**rig["cam1"], "timeshift_cam_imu": SHIFT, "line_delay": DELAY}
     block.pop("T_cn_cnm1", None)

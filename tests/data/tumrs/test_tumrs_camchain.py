@@ -59,7 +59,7 @@ def seq(fast_readout: Path, tmp_path: Path) -> Path:
 
 def test_prepare_and_correct_time_one_recording_alike(seq: Path):
     want = 0.02 / (RAW[1] - 1)
-    # the simulator states its line delay in cam1; both readers honour it
+    # the simulator states its row delay in cam1; both readers honour it
     assert _timings(seq) == (want, want)
     raw = read_sequence(seq)
     assert raw.row_delay_source == "cam1.line_delay in camchain.yaml"
@@ -67,7 +67,7 @@ def test_prepare_and_correct_time_one_recording_alike(seq: Path):
     size = (64, 32)
     rec = open_recording(seq)
     assert processed_row_delay_s(raw.row_delay_s, RAW[1], size[1]) == pytest.approx(
-        build_undistortion(rec.camera, size).row_dt, rel=1e-15
+        build_undistortion(rec.camera, size).row_delay_s, rel=1e-15
     )
     # readout_s in the block: line_delay * (H - 1)
     _edit_cam1(seq, line_delay=None, readout_s=0.024)
@@ -117,7 +117,7 @@ def test_stereo_parts_of_the_rig(seq: Path):
 
 
 def test_rig_camchain_round_trip(tmp_path: Path):
-    """The one writer and the one reader: the rig, its line delay and time shift come back
+    """The one writer and the one reader: the rig, its row delay and time shift come back
     exactly, and rectify as the simulator's rig does."""
     rig = scaled_rig(RAW)
     path = tmp_path / "camchain.yaml"
