@@ -97,9 +97,8 @@ def test_exports_match_pytorch_on_simulated_input(setup, exported, kind):
     assert model.graph.input[0].type.tensor_type.shape.dim[0].dim_param == "batch"
 
 
-def test_gyro_prior_network_exports_with_row_delay_s(setup, tmp_path):
-    """A gyro-prior RsPoseNet takes row_delay_s: the ONNX file has that input and gives PyTorch's
-    poses (after a training step, so that the residual is not zero)."""
+def _prior_checkpoint(setup, path):
+    """A gyro-prior RsPoseNet checkpoint with a non-zero residual head (as after training)."""
     from src.models.components.rsposenet import RsPoseNet
     from src.models.pose_module import RsPoseLitModule
 
@@ -109,7 +108,13 @@ def test_gyro_prior_network_exports_with_row_delay_s(setup, tmp_path):
         for p in module.net.residual_head.parameters():
             p.normal_(0.0, 0.1)
     cam = load_network(setup["ckpts"]["pose"], "pose", "ckpt").camera
-    ckpt = save_checkpoint(tmp_path / "prior.ckpt", module, cam)
+    return save_checkpoint(path, module, cam)
+
+
+def test_gyro_prior_network_exports_with_row_delay_s(setup, tmp_path):
+    """A gyro-prior RsPoseNet takes row_delay_s: the ONNX file has that input and gives PyTorch's
+    poses (after a training step, so that the residual is not zero)."""
+    ckpt = _prior_checkpoint(setup, tmp_path / "prior.ckpt")
     written = _export(tmp_path, ckpt, "onnx", tmp_path / "prior.onnx")
     assert written["inputs"] == ["image", "imu", "row_delay_s"] and written["max_abs_diff"] <= 1e-4
     ref = load_network(ckpt, "pose", "ckpt")
@@ -117,6 +122,54 @@ def test_gyro_prior_network_exports_with_row_delay_s(setup, tmp_path):
     assert net.gyro_prior and ref.gyro_prior
     diff = float((net(*setup["inputs"]) - ref(*setup["inputs"])).abs().max())
     assert diff <= 1e-4
+
+
+def _with_old_input_name(onnx_path, torchscript_path, out_dir):
+    """The two files as the exporter wrote them before issue 30: the input row_delay_s was named
+    row_dt (old name) in the graph and in the metadata record."""
+    import json
+
+    from src.models.export import META_KEY, read_torchscript
+
+    old = "row_dt"  # old name (a line notes/rename_i30.sh leaves alone)
+    model = onnx.load(str(onnx_path))
+    for i in model.graph.input:
+        i.name = old if i.name == "row_delay_s" else i.name
+    for node in model.graph.node:
+        node.input[:] = [old if n == "row_delay_s" else n for n in node.input]
+    for entry in model.metadata_props:
+        if entry.key == META_KEY:
+            meta = json.loads(entry.value)
+            meta["inputs"] = [old if n == "row_delay_s" else n for n in meta["inputs"]]
+            entry.value = json.dumps(meta, sort_keys=True)
+    onnx.save(model, str(out_dir / "old.onnx"))
+    module, meta = read_torchscript(torchscript_path)
+    meta["inputs"] = [old if n == "row_delay_s" else n for n in meta["inputs"]]
+    torch.jit.save(
+        module, str(out_dir / "old.pt"), _extra_files={f"{META_KEY}.json": json.dumps(meta)}
+    )
+    return out_dir / "old.onnx", out_dir / "old.pt"
+
+
+def test_files_exported_under_the_old_input_name_still_run(setup, tmp_path, caplog):
+    """An .onnx / .pt file exported before the rename (its input row_delay_s) is fed row_delay_s
+    under that name, gives the same poses, and the log names the file."""
+    ckpt = _prior_checkpoint(setup, tmp_path / "prior.ckpt")
+    new_onnx, new_pt = tmp_path / "prior.onnx", tmp_path / "prior.pt"
+    _export(tmp_path, ckpt, "onnx", new_onnx)
+    _export(tmp_path, ckpt, "torchscript", new_pt)
+    expected = load_network(ckpt, "pose", "ckpt")(*setup["inputs"])
+    for path in _with_old_input_name(new_onnx, new_pt, tmp_path):
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="src.inference.backends"):
+            net = load_network(path, "pose", "pose_ckpt")
+        said = [r.getMessage() for r in caplog.records]
+        assert len(said) == 1 and str(path) in said[0] and "old input name" in said[0], said
+        assert float((net(*setup["inputs"]) - expected).abs().max()) <= 1e-4, path
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="src.inference.backends"):
+        load_network(new_onnx, "pose", "pose_ckpt")
+    assert not caplog.records  # a file of the current names: nothing to say
 
 
 def test_correct_runs_exported_networks(setup, exported, tmp_path):

@@ -10,6 +10,7 @@ run by onnxruntime) or a TorchScript archive (``backend=torchscript``), both wri
 from __future__ import annotations
 
 import contextlib
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,8 +24,13 @@ from src.models.export import imu_window_of, read_onnx_meta, read_torchscript, u
 
 __all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
 
+log = logging.getLogger(__name__)
+
 BACKENDS = ("torch", "onnx", "torchscript")
 _SUFFIX = {".ckpt": "torch", ".onnx": "onnx", ".pt": "torchscript", ".ts": "torchscript"}
+# inputs of exported files renamed since (old name -> the Network input it takes): files exported
+# before issue 30 named the seconds between rows row_dt (old name, docs/conventions.md "Names")
+_OLD_INPUT_NAMES = {"row_dt": "row_delay_s"}  # old name, read from old .onnx / .pt files
 _KIND_NAMES = {
     "pose": "a pose network (RsPoseNet, VelocityNet or ImuWindowPoseNet)",
     "depth": "a depth network (RsDepthNet or FastDepthNet)",
@@ -138,6 +144,20 @@ def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str |
     return run
 
 
+def _input_keys(path: Path, names: list[str]) -> dict[str, str]:
+    """The :class:`Network` input fed to each of an exported file's input ``names``: the name
+    itself, or for an input of an older name (:data:`_OLD_INPUT_NAMES`) the input it is now,
+    with a warning naming the file."""
+    old = [n for n in names if n in _OLD_INPUT_NAMES]
+    if old:
+        new = [_OLD_INPUT_NAMES[n] for n in old]
+        log.warning(
+            f"{path}: exported with the old input name(s) {old}; they are fed the inputs now "
+            f"named {new}; export it again (python -m src.export) to write the new names"
+        )
+    return {n: _OLD_INPUT_NAMES.get(n, n) for n in names}
+
+
 def _onnx_runner(path: Path, device: torch.device, threads: int | None):
     import onnxruntime as ort
 
@@ -155,18 +175,25 @@ def _onnx_runner(path: Path, device: torch.device, threads: int | None):
         providers.insert(0, "CUDAExecutionProvider")
     session = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
     names = [i.name for i in session.get_inputs()]
+    keys = _input_keys(path, names)
 
     def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
-        feed = {n: np.ascontiguousarray(inputs[n].cpu().numpy(), dtype=np.float32) for n in names}
+        feed = {
+            n: np.ascontiguousarray(inputs[keys[n]].cpu().numpy(), dtype=np.float32) for n in names
+        }
         return torch.from_numpy(session.run(None, feed)[0]).to(device)
 
     return run, names
 
 
-def _torchscript_runner(module: torch.jit.ScriptModule, names: list[str], device: torch.device):
+def _torchscript_runner(
+    path: Path, module: torch.jit.ScriptModule, names: list[str], device: torch.device
+):
+    keys = _input_keys(path, names)
+
     def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
         with torch.inference_mode():
-            return module(*(inputs[n].to(device) for n in names)).float()
+            return module(*(inputs[keys[n]].to(device) for n in names)).float()
 
     return run
 
@@ -253,7 +280,7 @@ def load_network(
             raise CheckpointError(f"{arg}={path}: not a TorchScript archive ({err})") from err
         meta = _check_meta(path, meta, kind, arg)
         names = list(meta.get("inputs") or ["image"])
-        run = _torchscript_runner(module, names, dev)
+        run = _torchscript_runner(path, module, names, dev)
     return Network(
         kind=kind,
         path=path,
