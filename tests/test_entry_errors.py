@@ -260,3 +260,27 @@ def test_correct_reports_a_bad_recording_before_torch(tmp_path):
     assert len(errors) == 1 and "recording.yaml: gyro.unit: unit 'rpm'" in errors[0]
     imported = {ln.split("|")[-1].strip() for ln in proc.stderr.splitlines() if "|" in ln}
     assert "cv2" in imported and not imported & {"torch", "lightning"}
+
+
+@pytest.mark.parametrize(
+    ("app", "override", "new"),
+    [
+        ("eval", "row_dt=1e-4", "row_delay_s"),  # old name
+        ("calibrate", "estimate_line_delay=false", "estimate_row_delay"),  # old name
+        ("calibrate", "line_delay_steps=21", "row_delay_steps"),  # old name
+        ("calibrate", "max_line_delay_rel_sigma=0.2", "max_row_delay_rel_sigma"),  # old name
+    ],
+)
+def test_a_renamed_option_is_refused_with_its_new_name(app, override, new):
+    """Issue 30's renames: the old option names one error that says the new one (which the
+    config has), never a silent no-op."""
+    import importlib
+
+    from src.utils.cli import check_overrides
+    from src.utils.errors import UserError
+
+    importlib.import_module(f"src.{app}")  # the configs its module stores (input_options)
+    old = override.split("=")[0]
+    with pytest.raises(UserError, match=rf"^unknown option '{old}': it was renamed '{new}'"):
+        check_overrides(app, [override])
+    assert check_overrides(app, [f"{new}={override.split('=')[1]}"]) == []

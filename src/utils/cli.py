@@ -132,8 +132,23 @@ class _App:
         return list(self.loader.get_group_options(group, config_name=self.name))
 
 
+# options renamed by issue 30's "one name per quantity" (docs/conventions.md, "Names"): the old
+# name's refusal says the new one
+RENAMED_OPTIONS = {
+    "row_dt": "row_delay_s",  # old name (src.eval)
+    "line_delay_steps": "row_delay_steps",  # old name (src.calibrate)
+    "estimate_line_delay": "estimate_row_delay",  # old name (src.calibrate)
+    "max_line_delay_rel_sigma": "max_row_delay_rel_sigma",  # old name (src.calibrate)
+}
+
+
 def _unknown(key: str, app: _App, cfg: Any) -> UserError:
-    """``unknown option 'key'; did you mean ...?`` from the config's keys and the group names."""
+    """``unknown option 'key'; did you mean ...?`` from the config's keys and the group names
+    (an option renamed since, :data:`RENAMED_OPTIONS`: its new name)."""
+    parent, _, leaf = key.rpartition(".")
+    if leaf in RENAMED_OPTIONS:
+        new = f"{parent}.{RENAMED_OPTIONS[leaf]}" if parent else RENAMED_OPTIONS[leaf]
+        return UserError(f"unknown option '{key}': it was renamed '{new}' (docs/conventions.md)")
     known = _dotted_keys(cfg) if cfg is not None else []
     if not key.startswith(_HYDRA_PREFIX):
         known = [k for k in known if not k.startswith(_HYDRA_PREFIX) and k != "hydra"]
