@@ -365,12 +365,15 @@ def _correct_opened(
     )  # fmt: skip
     undist = build_undistortion(rec.camera, out_size, k)
     camera_info = _describe_camera(rec, undist, why, fixed=pose is not None)
-    trained_dt = (pose.camera or {}).get("row_delay_s") if pose is not None else None
-    if trained_dt and abs(undist.row_delay_s / trained_dt - 1.0) > _ROW_DELAY_RTOL:
+    training_row_delay_s = (pose.camera or {}).get("row_delay_s") if pose is not None else None
+    if (
+        training_row_delay_s
+        and abs(undist.row_delay_s / training_row_delay_s - 1.0) > _ROW_DELAY_RTOL
+    ):
         log.warning(
             f"the recording's rows are {undist.row_delay_s * 1e6:.2f} us apart at {out_size[1]} "
-            f"rows, the training set's {trained_dt * 1e6:.2f} us: the pose network was trained "
-            "on another readout time"
+            f"rows, the training set's {training_row_delay_s * 1e6:.2f} us: the pose network "
+            "was trained on another readout time"
         )
     check_ours(out, overwrite=bool(cfg.overwrite))
     out = prepare_out_dir(out)
@@ -382,7 +385,7 @@ def _correct_opened(
         run = _Run(cfg, rec, out, undist, opts, pose, depth, exports)
         run.info = {
             "camera": camera_info,
-            "training_row_delay_s": trained_dt,
+            "training_row_delay_s": training_row_delay_s,
             "threads": threads,
             "timing": timing_info,
             "check": check,
