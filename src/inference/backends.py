@@ -10,6 +10,7 @@ run by onnxruntime) or a TorchScript archive (``backend=torchscript``), both wri
 from __future__ import annotations
 
 import contextlib
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,8 +26,13 @@ from src.models.shipped import is_shipped, shipped_path
 
 __all__ = ["BACKENDS", "Network", "backend_of", "load_network", "torch_network"]
 
+log = logging.getLogger(__name__)
+
 BACKENDS = ("torch", "onnx", "torchscript")
 _SUFFIX = {".ckpt": "torch", ".onnx": "onnx", ".pt": "torchscript", ".ts": "torchscript"}
+# inputs of exported files renamed since (old name -> the Network input it takes): files exported
+# before issue 30 named the seconds between rows row_dt (old name, docs/conventions.md "Names")
+_OLD_INPUT_NAMES = {"row_dt": "row_delay_s"}  # old name, read from old .onnx / .pt files
 _KIND_NAMES = {
     "pose": "a pose network (RsPoseNet, VelocityNet or ImuWindowPoseNet)",
     "depth": "a depth network (RsDepthNet or FastDepthNet)",
@@ -59,7 +65,7 @@ class Network:
         camera: its input camera (``width``, ``height``, ``intrinsics``, ``row_delay_s``) or None.
         net_args: the network's constructor arguments (``_target_`` included).
         label: the method's name (``Full``, ``SMARSC``, ``RsDepthNet``...).
-        gyro_prior: the pose network takes ``row_dt``.
+        gyro_prior: the pose network takes ``row_delay_s``.
         autocast: the torch backend's autocast dtype (``bf16`` / ``fp16``) or None.
         imu_window: the IMU window the pose network takes (``past_s``, ``future_s``,
             ``rate_hz``: an ImuWindowPoseNet, ``src.models.export.imu_window_of``), or None.
@@ -113,12 +119,12 @@ class Network:
         self,
         image: torch.Tensor,
         imu: torch.Tensor | None = None,
-        row_dt: torch.Tensor | None = None,
+        row_delay_s: torch.Tensor | None = None,
         imu_window: torch.Tensor | None = None,
         intrinsics: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """``image (B, 1, H, W)`` in [0, 1] (and ``imu (B, H, 6)`` rotated into the camera,
-        ``row_dt (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network; ``intrinsics
+        ``row_delay_s (B,)``, ``imu_window (B, K, 7)`` for an IMU-window network; ``intrinsics
         (B, 4)`` of the image for a canonical-camera depth network) -> poses ``(B, H, 6)``
         (m, rad) or depth ``(B, H, W)`` (m), float32."""
         inputs = {"image": image.float()}
@@ -129,9 +135,9 @@ class Network:
                     raise ValueError(f"{self.path}: sensors={self.sensors!r} needs the row IMU")
                 inputs["imu"] = imu[..., channels].float()
             if self.gyro_prior or self.imu_window is not None:
-                if row_dt is None:
-                    raise ValueError(f"{self.path}: this network needs row_dt")
-                inputs["row_dt"] = row_dt.float()
+                if row_delay_s is None:
+                    raise ValueError(f"{self.path}: this network needs row_delay_s")
+                inputs["row_delay_s"] = row_delay_s.float()
             if self.imu_window is not None:
                 if imu_window is None:
                     raise ValueError(f"{self.path}: an IMU-window network needs imu_window")
@@ -160,6 +166,20 @@ def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str |
     return run
 
 
+def _input_keys(path: Path, names: list[str]) -> dict[str, str]:
+    """The :class:`Network` input fed to each of an exported file's input ``names``: the name
+    itself, or for an input of an older name (:data:`_OLD_INPUT_NAMES`) the input it is now,
+    with a warning naming the file."""
+    old = [n for n in names if n in _OLD_INPUT_NAMES]
+    if old:
+        new = [_OLD_INPUT_NAMES[n] for n in old]
+        log.warning(
+            f"{path}: exported with the old input name(s) {old}; they are fed the inputs now "
+            f"named {new}; export it again (python -m src.export) to write the new names"
+        )
+    return {n: _OLD_INPUT_NAMES.get(n, n) for n in names}
+
+
 def _onnx_runner(path: Path, device: torch.device, threads: int | None):
     import onnxruntime as ort
 
@@ -177,18 +197,25 @@ def _onnx_runner(path: Path, device: torch.device, threads: int | None):
         providers.insert(0, "CUDAExecutionProvider")
     session = ort.InferenceSession(str(path), sess_options=opts, providers=providers)
     names = [i.name for i in session.get_inputs()]
+    keys = _input_keys(path, names)
 
     def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
-        feed = {n: np.ascontiguousarray(inputs[n].cpu().numpy(), dtype=np.float32) for n in names}
+        feed = {
+            n: np.ascontiguousarray(inputs[keys[n]].cpu().numpy(), dtype=np.float32) for n in names
+        }
         return torch.from_numpy(session.run(None, feed)[0]).to(device)
 
     return run, names
 
 
-def _torchscript_runner(module: torch.jit.ScriptModule, names: list[str], device: torch.device):
+def _torchscript_runner(
+    path: Path, module: torch.jit.ScriptModule, names: list[str], device: torch.device
+):
+    keys = _input_keys(path, names)
+
     def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
         with torch.inference_mode():
-            return module(*(inputs[n].to(device) for n in names)).float()
+            return module(*(inputs[keys[n]].to(device) for n in names)).float()
 
     return run
 
@@ -278,7 +305,7 @@ def load_network(
             raise CheckpointError(f"{arg}={path}: not a TorchScript archive ({err})") from err
         meta = _check_meta(path, meta, kind, arg)
         names = list(meta.get("inputs") or ["image"])
-        run = _torchscript_runner(module, names, dev)
+        run = _torchscript_runner(path, module, names, dev)
     return Network(
         kind=kind,
         path=path,
