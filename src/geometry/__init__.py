@@ -14,10 +14,12 @@ from .camera import (
     fisheye_unproject,
     intrinsics_to_matrix,
     lens_project,
+    lens_unproject,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
     radtan_distort_normalized,
+    radtan_undistort_normalized,
 )
 from .checks import check_finite, check_shape, check_tensor
 from .rolling_shutter import (
@@ -60,6 +62,7 @@ __all__ = [
     "fisheye_unproject",
     "intrinsics_to_matrix",
     "lens_project",
+    "lens_unproject",
     "matrix_to_axis_angle",
     "matrix_to_pose6",
     "matrix_to_quaternion_wxyz",
@@ -74,6 +77,7 @@ __all__ = [
     "quaternion_wxyz_to_matrix",
     "quaternion_xyzw_to_matrix",
     "radtan_distort_normalized",
+    "radtan_undistort_normalized",
     "rotation_only_flow",
     "rs_project",
     "rs_to_gs_flow",

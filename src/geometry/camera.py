@@ -39,16 +39,19 @@ __all__ = [
     "fisheye_unproject",
     "intrinsics_to_matrix",
     "lens_project",
+    "lens_unproject",
     "pinhole_project",
     "pinhole_unproject",
     "pixel_grid",
     "radtan_distort_normalized",
+    "radtan_undistort_normalized",
 ]
 
 # Squared radius below which the distortion scale factors use their first-order Taylor series
 # (the neglected r^4 term is < 1e-19 there); avoids 0/0 and keeps gradients finite at r = 0.
 _SMALL_R2 = 1e-10
 FISHEYE_NEWTON_ITERS = 10  # at most; the TUM lenses converge to ~1e-16 rad in 2-3 steps
+RADTAN_NEWTON_ITERS = 20  # at most; mild lenses converge in 3-5 steps
 
 
 def intrinsics_to_matrix(k: torch.Tensor) -> torch.Tensor:
@@ -316,6 +319,79 @@ def _check_radtan(D: torch.Tensor, fn: str) -> None:
     check_tensor("D", D, ("...", D.shape[-1]), finite=True, fn=fn)
 
 
+def _radtan_jacobian(xy: torch.Tensor, D: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``(a, b, c, d)``: the Jacobian ``[[a, b], [c, d]]`` of :func:`_radtan_distort` at ``xy``."""
+    x, y = xy.unbind(-1)
+    k1, k2, p1, p2 = D[..., :4].unbind(-1)
+    k3 = D[..., 4] if D.shape[-1] == 5 else torch.zeros_like(k1)
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    dradial = 2.0 * (k1 + r2 * (2.0 * k2 + r2 * 3.0 * k3))  # d radial / d r2, times 2
+    a = radial + x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x
+    b = x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y
+    c = x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y
+    d = radial + y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x
+    return a, b, c, d
+
+
+def _radtan_undistort(xy_d: torch.Tensor, D: torch.Tensor, iters: int) -> torch.Tensor:
+    # Newton on the 2 x 2 system distort(xy) = xy_d without autograd, then one differentiable
+    # step from the converged point (its derivative is the implicit-function gradient).
+    eps = torch.finfo(xy_d.dtype).eps
+
+    def step(xy: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        f = _radtan_distort(xy, D) - xy_d
+        a, b, c, d = _radtan_jacobian(xy, D)
+        det = a * d - b * c
+        safe = torch.where(det.abs() > 0, det, torch.ones_like(det))
+        fx, fy = f.unbind(-1)
+        delta = torch.stack([(d * fx - b * fy) / safe, (a * fy - c * fx) / safe], dim=-1)
+        return f, delta, det
+
+    with torch.no_grad():
+        xy = xy_d.detach().clone()
+        scale = 1.0 + xy_d.detach().abs().amax(-1)
+        for _ in range(iters):
+            f, delta, _ = step(xy)
+            if bool((f.abs().amax(-1) <= 4.0 * eps * scale).all()):
+                break
+            xy = xy - delta
+    f, delta, det = step(xy.detach())
+    out = xy.detach() - delta
+    tol = math.sqrt(eps) * scale
+    # a root where the model folds over (det <= 0) is not the lens's inverse
+    valid = (f.detach().abs().amax(-1) <= tol) & (det.detach() > 0)
+    return torch.where(valid[..., None], out, torch.full_like(out, math.nan))
+
+
+def radtan_undistort_normalized(
+    xy_d: torch.Tensor, D: torch.Tensor, iters: int = RADTAN_NEWTON_ITERS
+) -> torch.Tensor:
+    """Distorted normalised point -> undistorted normalised point (radial-tangential model, the
+    inverse of :func:`radtan_distort_normalized`; as ``cv2.undistortPoints`` run to convergence).
+
+    Solves ``distort(xy) = xy_d`` with at most ``iters`` Newton steps (2 x 2 Jacobian) from
+    ``xy = xy_d`` (fewer once every point has converged to ~4 eps); gradients are those of the
+    exact root. Points where Newton has not converged, or whose root lies where the model folds
+    over (Jacobian determinant <= 0: not the lens's inverse), give NaN.
+
+    Args:
+        xy_d: ``(..., 2)`` distorted normalised coordinates.
+        D: ``(..., 4)`` ``(k1, k2, p1, p2)`` or ``(..., 5)`` with ``k3``, finite, broadcast
+            against ``xy_d.shape[:-1]``.
+        iters: Newton iterations (>= 1).
+
+    Returns:
+        ``(..., 2)`` undistorted normalised coordinates.
+    """
+    fn = "radtan_undistort_normalized"
+    check_tensor("xy_d", xy_d, ("...", 2), fn=fn)
+    _check_radtan(D, fn)
+    check_broadcast(("xy_d", "D"), (xy_d.shape[:-1], D.shape[:-1]), fn=fn)
+    iters = check_positive_int("iters", iters, fn=fn)
+    return _radtan_undistort(xy_d, D, iters)
+
+
 LENS_MODELS = ("none", "radtan", "equidistant")
 """The lens models of :func:`lens_project` (Kalibr's ``pinhole-none|radtan|equi``)."""
 
@@ -371,3 +447,30 @@ def lens_project(X: torch.Tensor, k: torch.Tensor, model: str, D: torch.Tensor) 
     elif model != "none":
         raise ValueError(f"lens_project: model must be one of {list(LENS_MODELS)}, got {model!r}")
     return xy * k[:2] + k[2:]
+
+
+def lens_unproject(uv: torch.Tensor, k: torch.Tensor, model: str, D: torch.Tensor) -> torch.Tensor:
+    """Pixels -> unit-z rays ``(x, y, 1)`` of a pinhole camera with the lens ``model``
+    (:data:`LENS_MODELS`), the inverse of :func:`lens_project`: ``none`` =
+    :func:`pinhole_unproject` at depth 1, ``radtan`` = :func:`radtan_undistort_normalized`,
+    ``equidistant`` = :func:`fisheye_unproject`.
+
+    Args:
+        uv: ``(..., 2)`` pixels.
+        k: ``(4,)`` intrinsics; ``model``, ``D`` as :func:`check_lens` validates them (checked
+            here: this is no inner-loop function).
+
+    Returns:
+        ``(..., 3)`` rays (NaN where the model has no valid inverse).
+    """
+    fn = "lens_unproject"
+    check_tensor("uv", uv, ("...", 2), fn=fn)
+    check_lens(k, model, D, fn=fn)
+    xy_d = _normalize(uv, k)
+    if model == "equidistant":
+        xy = _fisheye_undistort(xy_d, D, FISHEYE_NEWTON_ITERS)
+    elif model == "radtan":
+        xy = _radtan_undistort(xy_d, D, RADTAN_NEWTON_ITERS)
+    else:
+        xy = xy_d
+    return torch.cat([xy, torch.ones_like(xy[..., :1])], dim=-1)
