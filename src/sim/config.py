@@ -11,13 +11,16 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from src.formats.sensor import READOUT_DIRECTIONS, TUM_RAW_RESOLUTION, TUM_READOUT_S, line_delay_s
 from src.sim.rig import scaled_rig
 from src.sim.scene import SCENES
 from src.sim.trajectory import PRESETS, MotionSpec
 from src.utils.errors import UserError
+
+if TYPE_CHECKING:
+    from src.formats.sensor import RigCalib
 
 __all__ = ["FORMATS", "IMU_CALIBRATION_ERRORS", "ImuConfig", "MocapConfig", "SimConfig"]
 
@@ -26,6 +29,9 @@ _IMU_VECTORS = ("gyro_scale_error", "gyro_misalignment_rad")
 # the IMU calibration errors (all 0 / unknown by default)
 IMU_CALIBRATION_ERRORS = ("time_offset_s", "time_offset_known", *_IMU_VECTORS)
 
+
+# the formats whose processing undistorts a fisheye only (no radtan lens)
+_FISHEYE_FORMATS = ("tumrs", "whu")
 
 # the motion keys of a replay (the others override MotionSpec fields)
 _REPLAY_TIMING = {"gyro_log_start_s": 0.0, "gyro_log_speed": 1.0}  # defaults: from the start, as is
@@ -104,8 +110,17 @@ class SimConfig:
         seed: random seed.
         preset: motion: handheld (rotation-dominant shaking) | rotation | translation | slow |
             fast (:data:`src.sim.trajectory.PRESETS`).
-        raw_resolution: raw ``[W, H]`` of both cameras; aspect 5:4 (the TUM rig's
-            :data:`src.formats.sensor.TUM_RAW_RESOLUTION`); intrinsics scale with it.
+        raw_resolution: raw ``[W, H]`` of both cameras, any aspect; the principal point keeps
+            the TUM rig's relative position (:func:`src.sim.rig.scaled_rig`).
+        fov_deg: cam1's horizontal field of view (degrees, through its own lens model:
+            :func:`src.sim.rig.horizontal_fov_deg`); both cameras' focal lengths follow it.
+            ``null``: the TUM rig's (97.68 degrees), i.e. the TUM intrinsics scaled by
+            ``W / 1280`` for the TUM lens.
+        distortion_model: ``equidistant`` (the TUM rig's fisheye, the default) or ``radtan``
+            (pinhole with k1, k2, p1, p2: ROS ``plumb_bob``; ``format=euroc``, the ROS bags and
+            ``gcsv`` only: the TUM-RS and WHU-style processing undistort a fisheye).
+        distortion: the model's 4 coefficients, on both cameras; ``null``: the TUM rig's own
+            (equidistant only; radtan needs them).
         format: ``tumrs`` (``dataset-seqN/dso/``), ``whu`` (the layout of conf/data/whu.yaml),
             ``euroc`` (``dataset-seqN/mav0/``) or a ROS bag (``rosbag1``: ``dataset-seqN/seqN.bag``,
             ``rosbag2`` / ``mcap``: the bag folder ``dataset-seqN/seqN/``) with a Kalibr
@@ -150,6 +165,9 @@ class SimConfig:
     seed: int = 0
     preset: str = "handheld"
     raw_resolution: tuple[int, int] = TUM_RAW_RESOLUTION
+    fov_deg: float | None = None
+    distortion_model: str = "equidistant"
+    distortion: tuple[float, ...] | None = None
     format: str = "tumrs"
     fps: float = 20.0
     readout_s: float = TUM_READOUT_S
@@ -182,6 +200,11 @@ class SimConfig:
         return start, speed
 
     @property
+    def rig(self) -> RigCalib:
+        """Both cameras of these settings (:func:`src.sim.rig.scaled_rig`)."""
+        return scaled_rig(self.raw_resolution, self.fov_deg, self.distortion_model, self.distortion)
+
+    @property
     def row_delay_s(self) -> float:
         """Seconds per raw row (:func:`src.formats.sensor.line_delay_s`)."""
         return line_delay_s(self.readout_s, self.raw_resolution[1])
@@ -196,6 +219,8 @@ class SimConfig:
         d = dataclasses.asdict(self)
         d["seqs"] = list(self.seqs)
         d["raw_resolution"] = list(self.raw_resolution)
+        if self.distortion is not None:
+            d["distortion"] = list(self.distortion)
         d["mocap"]["trim_range_s"] = list(self.mocap.trim_range_s)
         for name in _IMU_VECTORS:
             d["imu"][name] = list(getattr(self.imu, name))
@@ -228,6 +253,8 @@ class SimConfig:
             cfg["seqs"] = (seqs,) if isinstance(seqs, int) else tuple(seqs)
         if "raw_resolution" in cfg:
             cfg["raw_resolution"] = tuple(cfg["raw_resolution"])
+        if cfg.get("distortion") is not None and not isinstance(cfg["distortion"], str | Mapping):
+            cfg["distortion"] = tuple(cfg["distortion"])
         if "motion" in cfg:  # conf/simulate.yaml's motion.gyro_log: null is no replay
             motion = dict(cfg["motion"] or {})
             cfg["motion"] = {k: v for k, v in motion.items() if not (k == "gyro_log" and v is None)}
@@ -265,7 +292,12 @@ class SimConfig:
         res = self.raw_resolution
         need(len(res) == 2 and all(isinstance(x, int) for x in res), "raw_resolution",
              "must be [W, H] integers", list(res))  # fmt: skip
-        scaled_rig(res)  # aspect / size check, message names raw_resolution
+        need(self.distortion_model == "equidistant" or self.format not in _FISHEYE_FORMATS,
+             "distortion_model", f"{self.distortion_model} is not recorded with format="
+             f"{self.format} (the TUM-RS stereo rectification and the WHU-style layout's "
+             "undistortion are fisheye only; formats euroc, rosbag1, rosbag2, mcap and gcsv "
+             "state a radtan lens)", self.distortion_model)  # fmt: skip
+        _ = self.rig  # size, field of view and lens checks, each message names its key
         need(isinstance(self.threads, int) and self.threads >= 1, "threads", "must be an int >= 1",
              self.threads)  # fmt: skip
         need(isinstance(self.workers, int) and self.workers >= 1, "workers", "must be an int >= 1",

@@ -30,7 +30,6 @@ from tqdm import tqdm
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
 from src.formats.gcsv import camera_imu_gcsv_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text, rig_camchain_text
-from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import RsCamera, camera_from_calib
 from src.formats.rosbag import BAG_KINDS
 from src.formats.sensor import CameraCalib, RigCalib
@@ -39,7 +38,6 @@ from src.formats.whu import WhuLayout, load_layout
 from src.geometry import axis_angle_to_matrix
 from src.sim.config import IMU_CALIBRATION_ERRORS, SimConfig
 from src.sim.renderer import Renderer
-from src.sim.rig import scaled_rig
 from src.sim.scene import Scene, generate_corridor, generate_scene, sample_corridor, sample_room
 from src.sim.sensors import ImuData, MocapData, sample_times, simulate_imu, simulate_mocap
 from src.sim.textures import photo_bank, photo_files, photo_texture, texture_bank
@@ -49,6 +47,7 @@ from src.sim.writers import (
     BAG_TOPICS,
     gt_csv_text,
     imu_text,
+    lens_profile,
     times_text,
     whu_texts,
     write_sim_bag,
@@ -134,6 +133,11 @@ def _content_settings(cfg: SimConfig) -> dict[str, Any]:
         d.pop("scene")
     if d["photos"] is None:  # likewise the photo textures
         d.pop("photos")
+    # likewise the camera's field of view and lens (the TUM rig's before they existed)
+    for key, default in (("fov_deg", None), ("distortion_model", "equidistant"),
+                         ("distortion", None)):  # fmt: skip
+        if d[key] == default:
+            d.pop(key)
     return d
 
 
@@ -193,7 +197,7 @@ def plan_sequence(
             "motion.gyro_log and the replayed log go together (python -m src.simulate reads the "
             "log named by motion.gyro_log)"
         )
-    rig: RigCalib = scaled_rig(cfg.raw_resolution)
+    rig: RigCalib = cfg.rig
     spec = cfg.motion_spec
     rng_scene = _rng(cfg, seq, _STREAM_SCENE)
     if cfg.scene == "corridor":
@@ -524,7 +528,8 @@ def _write_gcsv(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
     cam1, presented at the frame stamps: ``src.sim.writers.write_sim_video``), ``seqN.gcsv`` (the
     IMU rotated into Gyroflow's axes, ``orientation`` XYZ, the readout as
     ``frame_readout_time``; the camera's lever arm is dropped, as a log of a camera's own
-    gyro has none) and ``lens.json`` (a Gyroflow lens profile of cam1's equidistant lens)."""
+    gyro has none) and ``lens.json`` (a Gyroflow lens profile of cam1's lens:
+    ``src.sim.writers.lens_profile``)."""
     root = plan.root
     truth = plan.truth
     cam = truth.rig.cam1
@@ -534,8 +539,7 @@ def _write_gcsv(plan: SequencePlan, cfg: SimConfig, pool: _Pool) -> None:
         root / "lens.json",
     )
     if not lens.is_file():
-        doc = lens_profile_doc(f"src.simulate seq{plan.seq}", cam.resolution, cam.intrinsics,
-                               cam.distortion, cfg.readout_s, cfg.fps)  # fmt: skip
+        doc = lens_profile(f"src.simulate seq{plan.seq}", cam, cfg.readout_s, cfg.fps)
         save_json_atomic(lens, doc, indent=1)
     if not log_path.is_file():
         text = camera_imu_gcsv_text(plan.imu.ns, plan.imu.gyro, plan.imu.acc,
@@ -556,7 +560,7 @@ def euroc_camera(
     timeshift_cam_imu: float = 0.0,
     readout_direction: str = "top_to_bottom",
 ) -> RsCamera:
-    """The simulated RS camera as written to the EuRoC camchain (equidistant lens), stating
+    """The simulated RS camera as written to the EuRoC camchain (its lens model), stating
     ``timeshift_cam_imu`` (``imu.time_offset_s`` when ``imu.time_offset_known``, else 0) and
     the readout direction."""
     camera = camera_from_calib(cam, row_delay_s, Path("camchain-imucam.yaml"), "line_delay")

@@ -1,4 +1,5 @@
-"""Vectorised ray-casting renderer of one fisheye camera (global or rolling shutter).
+"""Vectorised ray-casting renderer of one camera (global or rolling shutter; an equidistant
+fisheye or a radial-tangential pinhole lens).
 
 Every image row has its own pose (a global-shutter image is a rolling-shutter one whose rows share
 one pose), so both shutters run through the same code and a camera held still gives bit-identical
@@ -7,7 +8,8 @@ of the pixels on a geometric edge (where the primitive / face changes between ne
 
 Conventions
 - Pixel ``(u, v)`` (column, row) centres at integer coordinates; the ray of a pixel is
-  ``fisheye_unproject(uv)`` (equidistant model of the camera), normalised to unit length.
+  ``lens_unproject(uv)`` (the camera's lens, ``calib.distortion_model``), normalised to unit
+  length.
 - Row poses are ``T_world_cam`` of each row: rotation ``(H, 3, 3)`` and origin ``(H, 3)``.
 """
 
@@ -17,7 +19,7 @@ import numpy as np
 import torch
 
 from src.formats.sensor import CameraCalib
-from src.geometry import fisheye_unproject, pixel_grid
+from src.geometry import lens_unproject, pixel_grid
 from src.sim.scene import Scene
 from src.sim.textures import TEXTURE_SIZE, TextureBank
 
@@ -27,10 +29,11 @@ _SUBPIXEL = ((-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25))
 
 
 def camera_rays(calib: CameraCalib, uv: torch.Tensor) -> torch.Tensor:
-    """Unit camera-frame rays of pixels ``uv`` ``(..., 2)`` -> ``(..., 3)`` (float64 inside)."""
+    """Unit camera-frame rays of pixels ``uv`` ``(..., 2)`` -> ``(..., 3)`` (float64 inside;
+    NaN where the lens has no inverse)."""
     k = torch.as_tensor(calib.intrinsics, dtype=torch.float64)
     D = torch.as_tensor(calib.distortion, dtype=torch.float64)
-    ray = fisheye_unproject(uv.to(torch.float64), k, D)
+    ray = lens_unproject(uv.to(torch.float64), k, calib.distortion_model, D)
     return (ray / ray.norm(dim=-1, keepdim=True)).to(uv.dtype)
 
 
@@ -40,7 +43,7 @@ class Renderer:
     Args:
         scene: the scene.
         bank: the texture bank the scene's texture indices refer to.
-        calib: the camera (resolution, intrinsics, fisheye distortion).
+        calib: the camera (resolution, intrinsics, lens model and distortion).
         supersample_edges: 2 x 2 supersampling of edge pixels.
         dtype: float dtype of the ray casting (float32 is plenty for a few-metre room).
     """
@@ -59,6 +62,11 @@ class Renderer:
         self.width, self.height = calib.resolution
         grid = pixel_grid(self.height, self.width, dtype=torch.float64)
         rays = camera_rays(calib, grid)  # (H, W, 3) float64
+        if not bool(torch.isfinite(rays).all()):
+            raise ValueError(
+                f"Renderer: the {calib.distortion_model} lens {calib.distortion.tolist()} has no "
+                f"inverse at some pixels of the {self.width}x{self.height} image"
+            )
         self.rays_t = rays.to(dtype).permute(2, 0, 1).contiguous()  # (3, H, W)
         # pixel rays with a 1-pixel border extrapolated linearly, for the sub-pixel samples
         pad = torch.cat([2 * rays[:1] - rays[1:2], rays, 2 * rays[-1:] - rays[-2:-1]], dim=0)
@@ -88,7 +96,7 @@ class Renderer:
     def _subpixel_rays(self, uu: torch.Tensor, vv: torch.Tensor) -> torch.Tensor:
         """Unit rays of the ``_SUBPIXEL`` samples of pixels ``(uu, vv)`` ``(M,)``: ``(M * 4, 3)``.
 
-        Bilinear interpolation of the pixel rays (the fisheye ray field is smooth: the direction
+        Bilinear interpolation of the pixel rays (the lens's ray field is smooth: the direction
         error is far below 1e-3 pixel), instead of a Newton inversion per sample.
         """
         offs = torch.tensor(_SUBPIXEL, dtype=torch.float64)

@@ -33,7 +33,7 @@ import torch
 from src.formats.sensor import CameraCalib, RigCalib, row_time_s
 from src.formats.textio import read_table
 from src.geometry import (
-    fisheye_project,
+    lens_project,
     pinhole_project,
     pinhole_unproject,
     pixel_grid,
@@ -69,6 +69,8 @@ def rig_to_dict(rig: RigCalib) -> dict:
             "resolution": list(cam.resolution),
             "T_cam_imu": cam.T_cam_imu.tolist(),
         }
+        if cam.distortion_model != "equidistant":  # written when not the TUM rig's fisheye
+            out[name]["distortion_model"] = cam.distortion_model
     return out
 
 
@@ -80,6 +82,7 @@ def rig_from_dict(d: dict) -> RigCalib:
             distortion=np.asarray(d[name]["distortion"], dtype=np.float64),
             resolution=tuple(int(x) for x in d[name]["resolution"]),
             T_cam_imu=np.asarray(d[name]["T_cam_imu"], dtype=np.float64),
+            distortion_model=str(d[name].get("distortion_model", "equidistant")),
         )
         for name in CAMS
     }
@@ -290,7 +293,7 @@ class SimTruth:
         """True displacement of raw cam1 pixels from the RS image to GS1 (raw pixel units).
 
         GS1 is a global-shutter image of cam1 at its first row's pose; both through cam1's
-        fisheye model. Pixel ``(u, v)`` is read at row ``round(v)``'s time.
+        lens (``rig.cam1.distortion_model``). Pixel ``(u, v)`` is read at row ``round(v)``'s time.
 
         Args:
             frame_ns: the frame.
@@ -314,14 +317,14 @@ class SimTruth:
         X_gs = transform_points(se3_inverse(T0), X_world)
         k = torch.from_numpy(cam.intrinsics)
         D = torch.from_numpy(cam.distortion)
-        return (fisheye_project(X_gs, k, D) - uv).numpy()
+        return (lens_project(X_gs, k, cam.distortion_model, D) - uv).numpy()
 
     def input_epe(self, frames=None, stride: int = 4, width: int = 320) -> float:
         """The "input" EPE of the paper: mean ``|RS -> GS1 flow|`` at ``width``-pixel scale.
 
         For each frame, the true flow of raw cam1 pixels on a grid (every ``stride`` pixels at the
         ``width`` scale) is scaled by ``width / W_raw`` and averaged; the result is the mean over
-        frames. (Raw fisheye pixels, not rectified ones: close to the processed EPE, as the
+        frames. (Raw pixels of the lens, not rectified ones: close to the processed EPE, as the
         distortion is mild.)
 
         Args:

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 import yaml
 
+from src.formats.lens_profile import lens_profile_doc
 from src.formats.recording import RsCamera
 from src.formats.rosbag import (
     CAMERA_INFO,
@@ -28,7 +29,7 @@ from src.formats.rosbag import (
     image_msg,
     imu_msg,
 )
-from src.formats.sensor import RigCalib
+from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout
 
@@ -36,6 +37,7 @@ __all__ = [
     "BAG_TOPICS",
     "gt_csv_text",
     "imu_text",
+    "lens_profile",
     "times_text",
     "whu_texts",
     "write_sim_bag",
@@ -65,6 +67,20 @@ def gt_csv_text(ns: np.ndarray, t: np.ndarray, q_wxyz: np.ndarray) -> str:
         for a, p, q in zip(ns, t, q_wxyz, strict=True)
     ]
     return "\n".join(lines) + "\n"
+
+
+def lens_profile(name: str, cam: CameraCalib, readout_s: float, fps: float) -> dict:
+    """The Gyroflow lens profile (``lens.json``) of camera ``cam``:
+    :func:`src.formats.lens_profile.lens_profile_doc`'s OpenCV fisheye profile for an equidistant
+    lens, its OpenCV standard one (``use_opencv_standard``, ``calib_params``: k1, k2, p1, p2) for
+    a radtan lens; :func:`src.formats.lens_profile.read_lens_profile` reads either back."""
+    doc = lens_profile_doc(name, cam.resolution, cam.intrinsics, cam.distortion, readout_s, fps)
+    if cam.distortion_model == "radtan":
+        doc["calib_params"] = doc.pop("fisheye_params")
+        doc["use_opencv_fisheye"], doc["use_opencv_standard"] = False, True
+    elif cam.distortion_model != "equidistant":
+        raise ValueError(f"lens_profile: no profile of a {cam.distortion_model!r} lens")
+    return doc
 
 
 def times_text(frame_ns: np.ndarray, exposure_ms: float) -> str:
@@ -127,6 +143,8 @@ def whu_texts(
             )
         )
     cam = rig.cam1
+    if cam.distortion_model != "equidistant":
+        raise ValueError("whu writer: the WHU-style calibration states an equidistant lens only")
     scale = {"s": 1.0, "ms": 1e3, "us": 1e6, "ns": 1e9}[layout.row_delay_unit]
     calib = {
         layout.calib_key("intrinsics"): cam.intrinsics.tolist(),
@@ -155,9 +173,10 @@ def write_sim_bag(
 ) -> Path:
     """A bag of ``kind`` (``src.formats.rosbag.BAG_KINDS``) at ``path``: the RS frames (the PNG
     files ``images``) as ``mono8`` ``Image`` messages on ``/cam0/image_raw`` with their
-    ``CameraInfo`` (the equidistant lens) on ``/cam0/camera_info``, and ``imu = (ns, gyro, acc)``
-    (rad/s, m/s^2, IMU frame) as ``Imu`` messages on ``/imu0``; header stamps and bag times are
-    the sample times, all messages written in time order (images before IMU at equal times)."""
+    ``CameraInfo`` (the lens: ``equidistant`` or ``plumb_bob``) on ``/cam0/camera_info``, and
+    ``imu = (ns, gyro, acc)`` (rad/s, m/s^2, IMU frame) as ``Imu`` messages on ``/imu0``; header
+    stamps and bag times are the sample times, all messages written in time order (images before
+    IMU at equal times)."""
     events = [(int(t), 0, i) for i, t in enumerate(frame_ns)]
     events += [(int(t), 1, i) for i, t in enumerate(imu[0])]
     events.sort()
