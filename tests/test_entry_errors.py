@@ -41,18 +41,18 @@ def _cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
             r"resolution=\[300, 256\]: width and height must be positive multiples of 32",
         ),
         "simulate": (
-            ["src.simulate", f"out_dir={tmp / 'sim'}", "raw_resolution=[100,100]",
+            ["src.simulate", f"out_dir={tmp / 'sim'}", "raw_resolution=[1,100]",
              f"hydra.run.dir={tmp / 'simulate'}", *run],
-            r"raw_resolution \[100, 100\] does not match the rig's aspect",
+            r"raw_resolution must be \[W, H\] with W, H >= 2, got \[1, 100\]",
         ),
         "report": (
             ["src.report", str(tmp / "no_multirun")],
             r"no_multirun: multirun folder does not exist",
         ),
         "bench": (
-            ["src.bench", "target=sim", "target.resolutions=[[100,100]]",
+            ["src.bench", "target=sim", "target.resolutions=[[1,100]]",
              f"hydra.run.dir={tmp / 'bench'}"],
-            r"raw_resolution \[100, 100\] does not match the rig's aspect",
+            r"raw_resolution must be \[W, H\] with W, H >= 2, got \[1, 100\]",
         ),
     }  # fmt: skip
 

@@ -126,7 +126,7 @@ def test_other_settings_on_existing_recording_fail_before_writing(
         (dict(mocap=dict(rate_hz=-120.0)), r"mocap\.rate_hz must be a finite number > 0"),
         (dict(readout_s=0.06), r"readout_s .*shorter than the frame interval"),
         (dict(fps=40.0, readout_s=0.03), r"readout_s .*shorter than the frame interval"),
-        (dict(raw_resolution=(640, 480)), r"raw_resolution \[640, 480\] does not match .*5:4"),
+        (dict(raw_resolution=(640, 1)), r"raw_resolution must be \[W, H\] with W, H >= 2"),
         (dict(preset="jogging"), r"preset must be one of"),
         (dict(fmt="kitti"), r"format must be one of"),
         (dict(frames=0), r"frames must be an int > 0"),
@@ -167,7 +167,7 @@ def test_hydra_entry_point_rejects_bad_resolution(make_config, tmp_path: Path):
     from src.simulate import simulate
 
     out = tmp_path / "hydra_raw"
-    cfg = make_config("simulate", [f"out_dir={out}", "raw_resolution=[100,100]"])
+    cfg = make_config("simulate", [f"out_dir={out}", "raw_resolution=[100,1]"])
     with pytest.raises(ValueError, match="raw_resolution"):
         simulate(cfg)
     assert not out.exists()
