@@ -15,8 +15,10 @@ import pytest
 import torch
 import yaml
 
+from src.data.prepare import prepare_dataset
 from src.data.recording import open_recording
 from src.data.rosbag.reader import open_bag
+from src.evaluation.verify import TARGETS, verify_sequence
 from src.formats.rosbag import camera_info_fields
 from src.formats.sensor import TUM_RAW_RESOLUTION
 from src.geometry import lens_project
@@ -31,9 +33,10 @@ RADTAN = dict(distortion_model="radtan", distortion=[-0.25, 0.06, 1e-3, -1e-3])
 WIDE = dict(raw_resolution=(160, 90), fov_deg=100.0)  # 16:9, wider than the TUM rig
 TUM_HFOV_DEG = 97.677216857649  # horizontal_fov_deg(tum_rig().cam1), printed once
 
-# sha256 of rig_to_dict(scaled_rig(size)) (json, sorted keys) and of tiny recordings' text files
-# and PNG frames (not the encoded mp4 / db3 containers), made by the 5:4-only simulator of
-# commit 22dbfc1 (/tmp/i29s_golden2.py of the i29-simcam note): the defaults must not change them
+# sha256 of rig_to_dict(scaled_rig(size)) (json, sorted keys) and _digest of the recordings
+# record_dataset(out, seqs=(1,), frames=2, seed=5, raw_resolution=size, fmt=fmt) (their text
+# files and PNG frames, not the encoded mp4 / db3 / bag containers), made with the 5:4-only
+# simulator of commit 22dbfc1: the defaults must not change a byte of them
 RIG_SHA = {
     (1280, 1024): "eacc15e9a694298c8dd2b56aac3613952c313de826393a2414103b9d33f7f6cb",
     (640, 512): "89d96faf56a3f557ceb4bf7554125e54bc17522252f7c4aa7575fbe795c1ba1d",
@@ -248,3 +251,25 @@ def test_gyro_correction_scores_better_on_any_camera(tmp_path, fmt, lens):
     assert score["epe_input"] > 1.0  # several pixels of rolling-shutter distortion
     assert score["epe_corrected"] < 0.25 * score["epe_input"], score
     assert score["psnr_corrected"] > score["psnr_input"] + 3.0
+
+
+# ------------------------------------------------------------------- src.prepare processes it
+def test_prepare_processes_a_recording_of_another_aspect(tmp_path):
+    """``python -m src.prepare raw_dir=<a 4:3, 100 degree tumrs recording> resolution=[256,192]``
+    meets the verification's targets against the truth; a processed size of another aspect
+    (256 x 256) is no stretched image either: the rectified camera has square pixels (fx = fy)
+    and crops the field of view to the asked aspect, and the truth agrees with it as well."""
+    raw = tmp_path / "raw"
+    record_dataset(raw, seqs=(1,), frames=5, seed=3, raw_resolution=(320, 240), fov_deg=100.0,
+                   progress=False)  # fmt: skip
+    for size in ((256, 192), (256, 256)):
+        out = tmp_path / f"p{size[1]}"
+        prepare_dataset(raw, out, size, progress=False)
+        cam = np.load(out / "seq01" / "cam1" / "camera.npy")
+        assert cam[0] == cam[1]  # fx = fy
+        report = verify_sequence(raw / "dataset-seq1", out / "seq01", image_frames=0)
+        assert report["frames"] == 5
+        for key in ("gs1_flow_error_mean_px", "gt_pixel_share", "depth_rel_error_median"):
+            op, target = TARGETS[key]
+            assert (report[key] <= target) if op == "<=" else (report[key] >= target), key
+        assert report["table1_input_epe_exact_px"] > 3.0  # the motion is the paper's size
