@@ -8,6 +8,12 @@
 # composed in as `sim_config`) is a key of this config, e.g. frames=40 preset=rotation
 # raw_resolution=[640,512] format=whu readout_s=0.02 workers=2 imu.gyro_noise_density=0
 # mocap.rate_hz=240 motion.rot_rate_rms=1.5.
+#
+# The camera (docs/simulator.md, "Cameras"): raw_resolution=[W,H] of any aspect; fov_deg=<cam1's
+# horizontal field of view, degrees> (null: the TUM rig's 97.68); distortion_model=equidistant
+# (the TUM lens) | radtan (format=euroc, the bags and gcsv only); distortion=[k1,k2,k3,k4] or
+# [k1,k2,p1,p2] (null: the TUM rig's, equidistant only), e.g. raw_resolution=[640,360]
+# fov_deg=110 format=euroc distortion_model=radtan distortion=[-0.25,0.06,0,0].
 
 defaults:
   # the simulator's settings with their defaults, from src.sim.config.SimConfig (stored in
