@@ -26,3 +26,6 @@ opset: null
 dynamo: false
 # images in the parity check run after the export
 check_batch: 2
+# [W, H]: the image size to export a network for any camera at (the shipped ones, which record no
+# training camera): the exported graph takes that size only, and src.correct feeds it that size
+size: null

@@ -181,3 +181,39 @@ def test_a_truncated_shipped_file_is_refused_by_name(weights, tmp_path):
 
     with pytest.raises(UserError, match="SHA-256 differs"):
         read_checkpoint("shipped:depth", "ckpt")
+
+
+def test_networks_for_any_camera_export_at_a_size_and_run_in_onnx(btt_recording, tmp_path):
+    """src.export size=[W,H] of networks without a training camera; src.correct feeds the
+    exported pose network its export size's rows and the depth network its own export size,
+    and the correction matches the checkpoints' (same weights)."""
+    from src.inference.model_export import ExportError, run_export
+    from tests.conftest import compose_config
+
+    torch.manual_seed(1)
+    pose = save_checkpoint(tmp_path / "pose.ckpt", RsPoseLitModule(
+        ImuWindowPoseNet(0.3, 0.3, 100.0, knots=4, lever_arm=False),
+        [{"loss": "pose", "epochs": 1, "lr": 1e-3}]), None)  # fmt: skip
+    depth = save_checkpoint(tmp_path / "depth.ckpt", RsDepthLitModule(
+        FastDepthNet(width=4, canonical_focal_px=100.0)), None)  # fmt: skip
+    with pytest.raises(ExportError, match=r"give the image size to export it at, size=\[W,H\]"):
+        run_export(compose_config("export", [f"ckpt={depth}", f"out={tmp_path / 'x.onnx'}"]))
+    for ckpt, size in ((pose, "[160,128]"), (depth, "[96,77]")):
+        out = tmp_path / f"{ckpt.stem}.onnx"
+        written = run_export(compose_config("export", [f"ckpt={ckpt}", f"out={out}",
+                                                       f"size={size}"]))  # fmt: skip
+        assert written["max_abs_diff"] < 1e-4
+        assert [written["input"]["width"], written["input"]["height"]] == json.loads(size)
+    common = [f"input={btt_recording}", "method=network", "score=true", "check=off",
+              "max_frames=4"]  # fmt: skip
+    ref = run(tmp_path, [*common, f"pose_ckpt={pose}", f"depth_ckpt={depth}",
+                         "depth_max_width=96", f"out_dir={tmp_path / 'torch'}"])  # fmt: skip
+    onnx = run(tmp_path, [*common, f"pose_ckpt={tmp_path / 'pose.onnx'}",
+                          f"depth_ckpt={tmp_path / 'depth.onnx'}",
+                          f"out_dir={tmp_path / 'onnx'}"])  # fmt: skip
+    assert onnx["camera"]["size"] == [160, 128]
+    assert onnx["score"]["epe_corrected"] == pytest.approx(ref["score"]["epe_corrected"], rel=1e-3)
+    with pytest.raises(UserError, match=r"was exported at 160x128"):
+        run(tmp_path, [*common, f"pose_ckpt={tmp_path / 'pose.onnx'}",
+                       f"depth_ckpt={tmp_path / 'depth.onnx'}", "size=[80,64]",
+                       f"out_dir={tmp_path / 'bad'}"])  # fmt: skip

@@ -99,6 +99,14 @@ class Network:
         return None if f is None else float(f)
 
     @property
+    def fixed_size(self) -> tuple[int, int] | None:
+        """``(W, H)`` of the images the network takes (its training camera's, or the size an
+        exported network of any camera was exported at: an exported graph has one size), or
+        None (a torch network of any camera: any size)."""
+        cam = self.camera or {}
+        return (int(cam["width"]), int(cam["height"])) if cam.get("width") else None
+
+    @property
     def any_camera(self) -> bool:
         """The network serves images of any camera: a canonical-camera depth network, or an
         IMU-window pose network (its rows' poses come from the IMU and each row's time alone)."""

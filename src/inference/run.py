@@ -96,8 +96,18 @@ def choose_camera(
     canonical-camera depth network with an IMU-window pose network): ``size`` (default the raw
     resolution) with ``intrinsics`` or OpenCV's undistortion camera (``balance``).
     """
-    if networks and all(n.any_camera for n in networks):
-        networks = []  # the recording's own camera, as method=gyro's
+    if networks and all(n.any_camera for n in networks):  # the recording's own camera
+        fixed = [n for n in networks if n.kind == "pose" and n.fixed_size]
+        if fixed:  # an exported pose network takes its export size's rows only
+            net_size = fixed[0].fixed_size
+            if size is not None and tuple(size) != net_size:
+                raise CorrectError(
+                    f"size={list(size)}: {fixed[0].path} was exported at {net_size[0]}x"
+                    f"{net_size[1]} (python -m src.export size=[W,H]); leave size unset or "
+                    "export it at that size"
+                )
+            size = list(net_size)
+        networks = []
     if networks:
         cams = [(n, n.camera) for n in networks if n.camera]
         for (n1, c1), (n2, c2) in itertools.pairwise(cams):

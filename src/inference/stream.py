@@ -609,12 +609,18 @@ def depth_of(
     A canonical-camera network (``Network.canonical_focal_px``, one network for any camera)
     sees the image area-resized to at most ``max_width`` pixels wide (the widths it was trained
     on; the intrinsics scaled with it, ``src.data.rectify.scale_intrinsics``) and its depth is
-    upsampled back bilinearly. Any other depth network sees the image as it is.
+    upsampled back bilinearly; an exported one sees it at the size it was exported at. Any other
+    depth network sees the image as it is.
     """
     b, _, h, w = image.shape
-    if depth.canonical_focal_px is None or max_width is None or w <= int(max_width):
+    if depth.canonical_focal_px is not None and depth.fixed_size is not None:
+        size = depth.fixed_size  # an exported one: the size it was exported at
+    elif depth.canonical_focal_px is None or max_width is None or w <= int(max_width):
         return depth(image, intrinsics=intrinsics.expand(b, 4)).to(image.device)
-    size = (int(max_width), max(2, round(h * int(max_width) / w)))
+    else:
+        size = (int(max_width), max(2, round(h * int(max_width) / w)))
+    if size == (w, h):
+        return depth(image, intrinsics=intrinsics.expand(b, 4)).to(image.device)
     ks = scale_intrinsics(intrinsics[0].double().cpu().numpy(), (w, h), size)
     ks = torch.as_tensor(ks, dtype=torch.float32, device=image.device).expand(b, 4)
     small = F.interpolate(image, size=size[::-1], mode="area")
