@@ -217,3 +217,32 @@ def test_networks_for_any_camera_export_at_a_size_and_run_in_onnx(btt_recording,
         run(tmp_path, [*common, f"pose_ckpt={tmp_path / 'pose.onnx'}",
                        f"depth_ckpt={tmp_path / 'depth.onnx'}", "size=[80,64]",
                        f"out_dir={tmp_path / 'bad'}"])  # fmt: skip
+
+
+# ------------------------------------------------- the committed shipped networks themselves
+@pytest.fixture(scope="module")
+def unseen_camera(tmp_path_factory) -> Path:
+    """A camera no training rig has: 192 x 108 (16:9), 95 deg, read bottom to top in 21 ms, a
+    150 Hz IMU (EuRoC layout)."""
+    return record_dataset(
+        tmp_path_factory.mktemp("unseen"), seqs=(1,), frames=8, seed=13, fmt="euroc",
+        raw_resolution=(192, 108), fov_deg=95.0, readout_s=0.021,
+        readout_direction="bottom_to_top", imu={"rate_hz": 150.0}, progress=False,
+    )[0]  # fmt: skip
+
+
+def test_method_network_without_checkpoints_runs_the_shipped_networks(unseen_camera, tmp_path,
+                                                                      caplog):  # fmt: skip
+    """The issue's "Done when": method=network with no model option corrects a camera it never
+    saw with the committed weights, says so once, and beats gyro integration on a translating
+    handheld camera (the learned velocity)."""
+    common = [f"input={unseen_camera}", "score=true", "check=off"]
+    gyro = run(tmp_path, [*common, "method=gyro", f"out_dir={tmp_path / 'gyro'}"])
+    with caplog.at_level("WARNING"):
+        nets = run(tmp_path, [*common, "method=network", f"out_dir={tmp_path / 'net'}"])
+    said = [r.message for r in caplog.records if "the shipped" in r.message]
+    assert len(said) == 1 and "shipped:pose and shipped:depth" in said[0]
+    assert nets["camera"]["size"] == [192, 108]
+    assert {Path(p).name for p in nets["checkpoints"].values()} == {"pose.ckpt", "depth.ckpt"}
+    n, g = nets["score"], gyro["score"]
+    assert n["epe_corrected"] < g["epe_corrected"] < n["epe_input"]

@@ -47,6 +47,8 @@ __all__ = [
 
 SPEC_KEY = "model_spec"
 SPEC_VERSION = 1
+# pairs of training sequences whose different cameras were already warned about
+_WARNED: set[tuple[str, str]] = set()
 
 
 def plain(value: Any) -> Any:
@@ -104,8 +106,8 @@ def input_camera_of(sequences: Iterable[Any]) -> dict[str, Any] | None:
             ``intrinsics`` and, where known, ``row_delay_s``), e.g. a DataModule's
             ``sequences.values()``.
 
-    Sequences of different sizes or intrinsics (beyond 1e-6 relative) give None, with a warning:
-    the network then has no single input camera.
+    Sequences of different sizes or intrinsics (beyond 1e-6 relative) give None, with a warning
+    (once per process): the network then has no single input camera.
     """
     seqs = list(sequences)
     if not seqs:
@@ -117,10 +119,13 @@ def input_camera_of(sequences: Iterable[Any]) -> dict[str, Any] | None:
         if (seq.width, seq.height) != (first.width, first.height) or not np.allclose(
             k, k0, rtol=1e-6, atol=0.0
         ):
-            log.warning(
-                f"training sequences {first.root} and {seq.root} have different cameras; "
-                "the checkpoint records no input camera"
-            )
+            pair = (str(first.root), str(seq.root))
+            if pair not in _WARNED:  # once per process: every checkpoint save asks again
+                _WARNED.add(pair)
+                log.warning(
+                    f"training sequences {first.root} and {seq.root} have different cameras; "
+                    "the checkpoint records no input camera"
+                )
             return None
     try:
         row_delay = getattr(first, "row_delay_s", None)
