@@ -246,3 +246,30 @@ def test_method_network_without_checkpoints_runs_the_shipped_networks(unseen_cam
     assert {Path(p).name for p in nets["checkpoints"].values()} == {"pose.ckpt", "depth.ckpt"}
     n, g = nets["score"], gyro["score"]
     assert n["epe_corrected"] < g["epe_corrected"] < n["epe_input"]
+
+
+def test_src_eval_scales_a_canonical_depth_to_each_sequence_focal_length(tmp_path):
+    """The pipeline of src.eval feeds the depth network the sequence's intrinsics: a canonical
+    network whose output is 3 m everywhere gives 3 * fx / canonical_focal_px; with fx 10 and a
+    canonical 15 px that is the sequence's true 2 m, so the oracle (true poses) with the
+    predicted depth is exact, and with a canonical 30 px (1 m) it is not."""
+    from src.data.processed import open_processed_sequence
+    from src.evaluation.pipeline import evaluate_sequence
+    from src.models.checkpoints import load_checkpoint_model
+    from tests.evaluation.conftest import DEPTH, FX, H, write_sequence
+
+    poses = np.zeros((2, H, 6))
+    poses[..., 0] = np.array([0.01, 0.02])[:, None] * np.arange(H)[None]
+    seq = open_processed_sequence(write_sequence(tmp_path / "p", 3, poses, np.zeros((2, H, 3))))
+    epe = {}
+    for canonical in (FX * 3.0 / DEPTH, 2 * FX * 3.0 / DEPTH):
+        net = FastDepthNet(width=4, canonical_focal_px=canonical)
+        with torch.no_grad():
+            net.pred.weight.zero_()
+            net.pred.bias.zero_()
+        ckpt = save_checkpoint(tmp_path / f"d{canonical:g}.ckpt", RsDepthLitModule(net), None)
+        model = load_checkpoint_model(ckpt, "depth", "depth_ckpt")
+        run_ = evaluate_sequence(seq, tmp_path / f"run{canonical:g}", depth="pred",
+                                 depth_model=model, row_delay_s=1e-4, progress=False)  # fmt: skip
+        epe[canonical] = float(np.nanmean(run_.scores.epe["oracle"]))
+    assert epe[FX * 3.0 / DEPTH] < 1e-5 < 0.01 < epe[2 * FX * 3.0 / DEPTH]

@@ -185,7 +185,9 @@ def networks_alone(
         win = win.to(device)
         dt = torch.full((batch,), float(row_delay_s or 1e-4), device=device)
     out = {}
-    calls = (("depth_net", lambda: depth(image)), ("pose_net", lambda: pose(image, imu, dt, win)))
+    k = torch.tensor([[float(w), float(w), (w - 1) / 2, (h - 1) / 2]], device=device)
+    calls = (("depth_net", lambda: depth(image, intrinsics=k.expand(batch, 4))),
+             ("pose_net", lambda: pose(image, imu, dt, win)))  # fmt: skip
     for name, call in calls:
         with torch.inference_mode():
             call()

@@ -92,7 +92,7 @@ def evaluate(
                 d, mask = batch["depth"], batch["depth_mask"]
                 flow_mask = batch["flow_mask"] & batch["depth_mask"]
             else:
-                d = depth(batch["image"])
+                d = depth(batch["image"], intrinsics=batch["intrinsics"])
                 mask = torch.ones_like(batch["depth_mask"])
                 flow_mask = batch["flow_mask"]
             flow = predicted_flow(poses, d, mask, batch["intrinsics"], batch["lut"])

@@ -189,7 +189,7 @@ def evaluate_sequence(
             depth_pred = None
             if depth_model is not None:
                 with timer("depth_net", B):
-                    depth_pred = depth_model.module(image)
+                    depth_pred = depth_model.module(image, k)
             depth_used = depth_gt if depth == "gt" else depth_pred
             flows: dict[str, torch.Tensor] = {}
             for name, pm in pose_models.items():

@@ -227,7 +227,7 @@ def evaluate_pose_job(
                 f = rs_to_gs_flow(d_gt.double(), p, k.double(), lut)
                 metrics["true_depth"][name].update(f, flow, mask_gt, batch["seq_id"])
             if depth is not None:
-                d_pred = depth.module(batch["image"]).double()
+                d_pred = depth.module(batch["image"], batch["intrinsics"]).double()
                 for name, p in {"model": p64, **poses}.items():
                     f = rs_to_gs_flow(d_pred, p, k.double(), lut)
                     # pixels without a finite prediction (a zero depth) are left out, as src.eval
