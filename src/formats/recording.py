@@ -64,6 +64,7 @@ __all__ = [
     "truth_dir",
 ]
 
+# the bag kinds (src.formats.rosbag tells them apart and reads them)
 BAG_FORMATS = ("rosbag1", "rosbag2", "mcap")
 FORMATS = ("tumrs", "euroc", "whu", "video", "gcsv", *BAG_FORMATS, "description")
 STAMP_ROWS = ("first", "middle", "exposure_start")

@@ -1,7 +1,7 @@
 """ROS bags (read and written with ``rosbags``, no ROS install): the kinds, how to tell them
 apart by content, and the ``sensor_msgs`` messages this project reads and writes.
 
-Kinds (``Recording.format``):
+Kinds (``Recording.format``, ``src.formats.recording.BAG_FORMATS``):
 
 - ``rosbag1``: a ROS 1 ``.bag`` file (starts with ``#ROSBAG V2.0``);
 - ``rosbag2``: a ROS 2 bag with the sqlite3 storage: a folder with ``metadata.yaml`` and a
@@ -30,10 +30,10 @@ import cv2
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
+from src.formats.recording import BAG_FORMATS
 from src.utils.io import temp_path
 
 __all__ = [
-    "BAG_KINDS",
     "CAMERA_INFO",
     "COMPRESSED_IMAGE",
     "IMAGE",
@@ -53,7 +53,6 @@ __all__ = [
     "typestore",
 ]
 
-BAG_KINDS = ("rosbag1", "rosbag2", "mcap")
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
 IMAGE_TYPES = (IMAGE, COMPRESSED_IMAGE)
@@ -85,7 +84,8 @@ def _magic(path: Path) -> str | None:
 
 
 def bag_kind(path: str | Path) -> str | None:
-    """The kind of bag ``path`` is (one of :data:`BAG_KINDS`), from its content, or None."""
+    """The kind of bag ``path`` is (one of ``src.formats.recording.BAG_FORMATS``), from its
+    content, or None."""
     path = Path(path)
     if path.is_file():
         return _magic(path)
@@ -292,8 +292,8 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, kind: str) -> None:
-        if kind not in BAG_KINDS:
-            raise ValueError(f"bag kind must be one of {list(BAG_KINDS)}, got {kind!r}")
+        if kind not in BAG_FORMATS:
+            raise ValueError(f"bag kind must be one of {list(BAG_FORMATS)}, got {kind!r}")
         self.path, self.kind = Path(path), kind
         self.ts = typestore(kind)
         self._writer = None

@@ -30,8 +30,7 @@ from tqdm import tqdm
 from src.formats.euroc import images_csv_text, imu_csv_text, sensor_yaml_text
 from src.formats.gcsv import camera_imu_gcsv_text
 from src.formats.kalibr import camchain_block, kalibr_camchain_text, rig_camchain_text
-from src.formats.recording import RsCamera, camera_from_calib
-from src.formats.rosbag import BAG_KINDS
+from src.formats.recording import BAG_FORMATS, RsCamera, camera_from_calib
 from src.formats.sensor import CameraCalib, RigCalib
 from src.formats.textio import format_time
 from src.formats.whu import WhuLayout, load_layout
@@ -267,7 +266,7 @@ def plan_sequence(
         meta["whu_layout"] = layout.to_dict()
     if cfg.format == "euroc":
         meta["euroc_cameras"] = dict(EUROC_CAMERAS)
-    if cfg.format in BAG_KINDS:
+    if cfg.format in BAG_FORMATS:
         meta["bag_topics"] = dict(BAG_TOPICS)
     root = sequence_dir(cfg, seq, layout)
     meta_path = root / "sim" / "meta.json"
@@ -598,7 +597,7 @@ def record(
                 _write_tumrs(plan, cfg, pool)
             elif cfg.format == "euroc":
                 _write_euroc(plan, cfg, pool)
-            elif cfg.format in BAG_KINDS:
+            elif cfg.format in BAG_FORMATS:
                 _write_bag(plan, cfg, pool)
             elif cfg.format == "gcsv":
                 _write_gcsv(plan, cfg, pool)

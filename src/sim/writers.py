@@ -171,7 +171,7 @@ def write_sim_bag(
     imu: tuple[np.ndarray, np.ndarray, np.ndarray],
     camera: RsCamera,
 ) -> Path:
-    """A bag of ``kind`` (``src.formats.rosbag.BAG_KINDS``) at ``path``: the RS frames (the PNG
+    """A bag of ``kind`` (``src.formats.recording.BAG_FORMATS``) at ``path``: the RS frames (the PNG
     files ``images``) as ``mono8`` ``Image`` messages on ``/cam0/image_raw`` with their
     ``CameraInfo`` (the lens: ``equidistant`` or ``plumb_bob``) on ``/cam0/camera_info``, and
     ``imu = (ns, gyro, acc)`` (rad/s, m/s^2, IMU frame) as ``Imu`` messages on ``/imu0``; header
