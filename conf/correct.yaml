@@ -6,8 +6,9 @@
 # or networks (overwrite=true redoes them); one run at a time holds out_dir (a lock).
 
 defaults:
-  # the stream's options with their defaults, from src.inference.options.CorrectOptions (stored
-  # in Hydra's ConfigStore by src/correct.py: one home for each default)
+  # the stream's options with their defaults, from src.inference.options.CorrectOptions, and
+  # video_encoder from its VideoEncoder (stored in Hydra's ConfigStore by src/correct.py: one
+  # home for each default)
   - correct_options
   # how to open the recording: format, calib, camera, the readout / offset / T_cam_imu
   # overrides and each reader's options (lens, gyro_log, imu_orientation, allow_stabilized,
@@ -84,9 +85,9 @@ video: false
 # input topic and <image_topic>/rs_corrected) | rosbag1 | rosbag2 | mcap | video (an H.264
 # out_dir/corrected.mp4) | a list of them | null
 export: null
-# export=video's libx264 settings: crf 18 is visually lossless; the preset trades speed for
-# file size (ultrafast: real time at 1920 x 1080 on 2 cores; veryfast .. slow: smaller files)
-video_encoder: {crf: 18, preset: ultrafast}
+# export=video's libx264 settings: video_encoder.crf (18, visually lossless) and
+# video_encoder.preset (ultrafast; veryfast .. slow: smaller files), composed in with
+# `correct_options` (defaults and meanings: src.inference.options.VideoEncoder)
 # simulated recordings only: PSNR / SSIM / EPE against the simulator's truth in summary.json
 score: false
 # quality without ground truth on tracked features (gyro residual at the timing used and at

@@ -4,6 +4,9 @@
 # for `python -m src.correct backend=onnx|torchscript pose_ckpt=<file> depth_ckpt=<file>`.
 
 defaults:
+  # the export's options with their defaults, from src.inference.options.ExportOptions (stored
+  # in Hydra's ConfigStore by src/export.py: one home for each default)
+  - export_options
   - _self_
   - paths: default
   - extras: default
@@ -12,17 +15,9 @@ defaults:
 
 task_name: export
 
-# a pose (RsPoseNet / VelocityNet / ImuWindowPoseNet) or depth (RsDepthNet / FastDepthNet)
-# checkpoint
-ckpt: null
-# onnx | torchscript
-format: onnx
-# the file to write (null = the checkpoint's path with .onnx / .pt)
-out: null
-# ONNX opset (null = the newest that the installed onnx and torch's exporter both support)
-opset: null
-# ONNX exporter: false = torch's TorchScript-based exporter (seconds), true = the
-# torch.export-based one (tens of seconds; needs onnxscript)
-dynamo: false
-# images in the parity check run after the export
-check_batch: 2
+# --- the export's options ---
+# Every field of src.inference.options.ExportOptions (defaults and meanings there, composed in as
+# `export_options`) is a key of this config: ckpt=<pose or depth checkpoint>,
+# format=onnx|torchscript, out=<file> (null: the checkpoint's path with .onnx / .pt),
+# opset=<ONNX opset> (null: the newest both onnx and torch support), dynamo=true|false (the
+# torch.export-based ONNX exporter), check_batch=<images in the parity check after the export>

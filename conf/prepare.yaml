@@ -4,8 +4,9 @@
 # (docs/formats.md). Resumable: a rerun skips finished frames.
 
 defaults:
-  # the processing options with their defaults, from src.data.prepare.PrepareOptions (stored in
-  # Hydra's ConfigStore by src/prepare.py: one home for each default)
+  # the processing options with their defaults, from src.data.prepare.PrepareOptions, and
+  # resolution from src.data.prepare.RESOLUTION (stored in Hydra's ConfigStore by src/prepare.py:
+  # one home for each default)
   - prepare_options
   - _self_
   - flow: dis # optical flow GS0 <-> RS: dis (OpenCV, default) or raft (needs flow.weights=<file>)
@@ -19,8 +20,8 @@ task_name: prepare
 # folder with dataset-seq<N>/dso/... ; the processed set is written to out_dir/seq<NN>/cam1/...
 raw_dir: ${paths.data_dir}/sim_raw
 out_dir: ${paths.data_dir}/sim_processed
-# output size [W, H]
-resolution: [320, 256]
+# the output size: resolution=[W,H] (multiples of 32; default src.data.prepare.RESOLUTION, the
+# paper's, composed in with `prepare_options`)
 # sequence numbers to process, e.g. [1, 2]; null = every dataset-seq* found
 seqs: null
 # compare the output with the simulator's exact truth (simulated sequences only) and write

@@ -24,7 +24,6 @@ torch, Lightning and OpenCV are loaded, so that a bad option is reported at once
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import hydra
@@ -34,14 +33,15 @@ from omegaconf import DictConfig
 from src.data.readers.options import store_input_config
 from src.data.recording import open_input
 from src.formats.recording import Recording
-from src.inference.options import CorrectOptions, check_config, needs_row_delay
+from src.inference.options import check_config, correct_defaults, needs_row_delay
 from src.inference.sweep import expand_input_glob, job_out_dir
 from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
-# conf/correct.yaml composes the stream's options with their defaults from their one home
-ConfigStore.instance().store(name="correct_options", node=asdict(CorrectOptions()))
+# conf/correct.yaml composes the stream's and the video encoder's options with their defaults from
+# their one home (src.inference.options)
+ConfigStore.instance().store(name="correct_options", node=correct_defaults())
 store_input_config()  # the input keys shared with src.calibrate (conf/correct.yaml composes them)
 
 

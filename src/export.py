@@ -11,15 +11,20 @@ the largest difference. ``python -m src.correct pose_ckpt=<pose.onnx> depth_ckpt
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from typing import Any
 
 import hydra
+from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+from src.inference.options import ExportOptions
 from src.utils.cli import checked_command_line, set_project_root
 from src.utils.errors import report_user_errors
 
 set_project_root()
+# conf/export.yaml composes the export's options with their defaults from their one home
+ConfigStore.instance().store(name="export_options", node=asdict(ExportOptions()))
 
 
 def export(cfg: DictConfig) -> dict[str, Any]:

@@ -15,7 +15,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from src.data.prepare import PrepareOptions, prepare_dataset
+from src.data.prepare import RESOLUTION, PrepareOptions, prepare_dataset
 from src.evaluation.verify import verify_dataset
 from src.utils import RankedLogger, extras, set_project_root, task_wrapper
 from src.utils.cli import checked_command_line
@@ -23,8 +23,11 @@ from src.utils.errors import report_user_errors
 
 set_project_root()
 log = RankedLogger(__name__)
-# conf/prepare.yaml composes the processing options' defaults from their one home
-ConfigStore.instance().store(name="prepare_options", node=asdict(PrepareOptions()))
+# conf/prepare.yaml composes the processing options' defaults (and the output size's) from their
+# one home
+ConfigStore.instance().store(
+    name="prepare_options", node={**asdict(PrepareOptions()), "resolution": list(RESOLUTION)}
+)
 
 
 @task_wrapper

@@ -27,6 +27,7 @@ from src.data.video.telemetry import Telemetry, read_telemetry
 from src.formats.imu_orientation import CAMERA_IMU_ORIENTATIONS, orientation_matrix
 from src.formats.lens_profile import read_lens_profile
 from src.formats.recording import RecordingError
+from src.inference.options import VideoEncoder
 from src.inference.stream import CorrectError
 from src.sim import record_dataset
 from src.sim.writers import write_sim_video
@@ -294,7 +295,8 @@ def test_corrected_video_abort_and_encoder_failure_leave_no_file(tmp_path):
     with pytest.raises(VideoExportError, match=r"frame 50000000 is 32x48, the first \(64, 48\)"):
         video(frame(50_000_000, (48, 32)))
     video.abort()
-    bad = CorrectedVideo(tmp_path, fps=20.0, preset="no-such-preset")  # libx264 refuses it
+    # libx264 refuses the preset
+    bad = CorrectedVideo(tmp_path, 20.0, VideoEncoder(preset="no-such-preset"))
     with pytest.raises(VideoExportError, match="encoding failed"):
         for i in range(40):  # the encoder fails on its first frame; the stream learns of it
             bad(frame(i * 50_000_000))

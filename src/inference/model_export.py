@@ -17,6 +17,7 @@ import torch
 from omegaconf import DictConfig
 
 from src.inference.backends import load_network, torch_network
+from src.inference.options import export_options
 from src.models.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.models.export import export_inputs, export_onnx, export_torchscript
 from src.utils.errors import UserError
@@ -103,18 +104,19 @@ def parity(
 
 
 def run_export(cfg: DictConfig) -> dict[str, Any]:
-    """Run the export ``cfg`` (``conf/export.yaml``) describes."""
-    if not cfg.get("ckpt"):
+    """Run the export ``cfg`` (``conf/export.yaml``; keys it lacks take their defaults from
+    :class:`src.inference.options.ExportOptions`) describes."""
+    opts = export_options(cfg)
+    if not opts.ckpt:
         raise ExportError("give ckpt=<checkpoint>")
-    fmt = str(cfg.get("format", "onnx"))
+    fmt = str(opts.format)
     if fmt not in FORMATS:
         raise ExportError(f"format must be one of {list(FORMATS)}, got {fmt!r}")
-    ckpt = Path(cfg.ckpt).expanduser()
-    out = Path(cfg.out).expanduser() if cfg.get("out") else ckpt.with_suffix(FORMATS[fmt])
+    ckpt = Path(opts.ckpt).expanduser()
+    out = Path(opts.out).expanduser() if opts.out else ckpt.with_suffix(FORMATS[fmt])
     loaded = _load(ckpt)  # the one read of the checkpoint: export and parity share it
-    opset, dynamo = cfg.get("opset"), bool(cfg.get("dynamo", False))
-    written = export_checkpoint(ckpt, fmt, out, opset, dynamo, loaded=loaded)
-    diff = parity(loaded, out, written["kind"], int(cfg.get("check_batch", 2)))
+    written = export_checkpoint(ckpt, fmt, out, opts.opset, bool(opts.dynamo), loaded=loaded)
+    diff = parity(loaded, out, written["kind"], int(opts.check_batch))
     opset = f", opset {written['opset']}" if "opset" in written else ""
     log.info(
         f"{out}: {written['label']} ({written['kind']}) as {fmt}{opset}, input "

@@ -1,11 +1,14 @@
-"""The options of ``python -m src.correct``, checked before any work (issue 31, item 4).
+"""The options of ``python -m src.correct`` (and ``python -m src.export``), checked before any
+work (issue 31, item 4).
 
-:class:`CorrectOptions` are the stream's settings (composed into conf/correct.yaml as
-``correct_options``); :func:`check_config` checks every key of the composed config that the run
-reads (types, ranges, choices; the input and ``out_dir`` as paths) before anything is opened,
-created or imported that costs time: this module imports only the standard library, OmegaConf
-and the light ``src.formats`` / ``src.utils`` modules, so that ``src/correct.py`` reports a bad
-option before torch, Lightning or OpenCV are loaded. A refused run creates nothing (no
+:class:`CorrectOptions` are the stream's settings and :class:`VideoEncoder` ``export=video``'s
+(composed into conf/correct.yaml as ``correct_options``, :func:`correct_defaults`);
+:class:`ExportOptions` are ``src.export``'s (conf/export.yaml's ``export_options``): each
+default has its one home here. :func:`check_config` checks every key of the composed config that
+the run reads (types, ranges, choices; the input and ``out_dir`` as paths) before anything is
+opened, created or imported that costs time: this module imports only the standard library,
+OmegaConf and the light ``src.formats`` / ``src.utils`` modules, so that ``src/correct.py`` reports
+a bad option before torch, Lightning or OpenCV are loaded. A refused run creates nothing (no
 ``out_dir``, no lock).
 """
 
@@ -13,7 +16,7 @@ from __future__ import annotations
 
 import glob
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -31,8 +34,12 @@ __all__ = [
     "REF_ROWS",
     "CorrectError",
     "CorrectOptions",
+    "ExportOptions",
+    "VideoEncoder",
     "check_config",
     "check_value",
+    "correct_defaults",
+    "export_options",
     "needs_row_delay",
 ]
 
@@ -43,7 +50,7 @@ ON_BAD_FRAME = ("skip", "stop")
 # check=on: the gyro must explain the tracked image motion of a few frame pairs
 # (src.inference.plausibility); off: not checked
 CHECKS = ("on", "off")
-# libx264's presets (export=video's video_encoder.preset)
+# libx264's presets (export=video's video_encoder.preset, VideoEncoder)
 _PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
             "veryslow", "placebo")  # fmt: skip
 _TIMINGS = ("auto", "stated", "estimate", "check")  # src.calibration.timing.TIMINGS
@@ -113,6 +120,59 @@ class CorrectOptions:
         check_value("on_bad_frame", self.on_bad_frame, choices=ON_BAD_FRAME)
         check_value("min_written", self.min_written, float, low=0.0, high=1.0)
         check_value("depth_max_width", self.depth_max_width, int, low=32, none=True)
+
+
+@dataclass(frozen=True)
+class VideoEncoder:
+    """``export=video``'s libx264 settings (conf/correct.yaml ``video_encoder``).
+
+    Attributes:
+        crf: quality, 0..51 (18 is visually lossless).
+        preset: one of libx264's presets; it trades speed for file size (ultrafast: real time at
+            1920 x 1080 on 2 cores; veryfast .. slow: smaller files).
+    """
+
+    crf: int = 18
+    preset: str = "ultrafast"
+
+
+def correct_defaults() -> dict[str, Any]:
+    """The ConfigStore node ``correct_options`` that conf/correct.yaml composes (stored by
+    src/correct.py): every :class:`CorrectOptions` field and ``video_encoder``
+    (:class:`VideoEncoder`), with their defaults."""
+    return {**asdict(CorrectOptions()), "video_encoder": asdict(VideoEncoder())}
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """Settings of ``python -m src.export`` (conf/export.yaml composes them as
+    ``export_options``, stored by src/export.py).
+
+    Attributes:
+        ckpt: a pose (RsPoseNet / VelocityNet / ImuWindowPoseNet) or depth (RsDepthNet /
+            FastDepthNet) checkpoint.
+        format: ``onnx`` | ``torchscript``.
+        out: the file to write (None = the checkpoint's path with ``.onnx`` / ``.pt``).
+        opset: ONNX opset (None = the newest that the installed onnx and torch's exporter both
+            support).
+        dynamo: ONNX exporter: False = torch's TorchScript-based exporter (seconds), True = the
+            torch.export-based one (tens of seconds; needs onnxscript).
+        check_batch: images in the parity check run after the export.
+    """
+
+    ckpt: str | None = None
+    format: str = "onnx"
+    out: str | None = None
+    opset: int | None = None
+    dynamo: bool = False
+    check_batch: int = 2
+
+
+def export_options(cfg: Any) -> ExportOptions:
+    """The :class:`ExportOptions` of a config (a composed ``export.yaml``, or a mapping of some
+    of its keys: the others take their defaults)."""
+    return ExportOptions(**{f.name: _plain(cfg[f.name]) for f in fields(ExportOptions)
+                            if f.name in cfg})  # fmt: skip
 
 
 _NAMES = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
@@ -186,8 +246,6 @@ def check_config(cfg: Any) -> CorrectOptions:
         CorrectError: the first bad option, one line. InputNotFoundError: ``input`` does not
             exist.
     """
-    from dataclasses import fields
-
     if not cfg.get("input"):
         raise CorrectError("give input=<recording folder or file>")
     many = _plain(cfg.input)

@@ -33,7 +33,7 @@ from src.formats.recording import Recording
 from src.formats.sensor import readout_time_s
 from src.inference.backends import Network, backend_of, load_network
 from src.inference.file_exports import export_files
-from src.inference.options import check_config, needs_row_delay
+from src.inference.options import VideoEncoder, check_config, needs_row_delay
 from src.inference.outdir import (
     OutDirLock,
     check_ours,
@@ -452,8 +452,8 @@ class _Run:
             self.video = SideBySideVideo(out / "video.mp4", undist.size, _frame_rate(rec))
             callbacks.append(self.video)
         if "video" in self.exports:
-            encoder = _plain(cfg.video_encoder)  # conf/correct.yaml: crf, preset
-            self.corrected_video = CorrectedVideo(out, _frame_rate(rec), **encoder)
+            encoder = VideoEncoder(**_plain(cfg.video_encoder))  # crf, preset
+            self.corrected_video = CorrectedVideo(out, _frame_rate(rec), encoder)
             callbacks.append(self.corrected_video)
         if cfg.score:
             from src.inference.score import TruthScorer

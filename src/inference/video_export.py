@@ -9,9 +9,9 @@ callbacks), so the video always holds every corrected frame. The stream's nomina
 input's frame rate; each frame's presentation time is its corrected stamp (``times.txt``)
 relative to the first, on a 1/90000 s clock, so dropped input frames stay gaps instead of
 shifting the rest. Grey frames are coded as ``yuv420p`` (its luma the grey value, chroma
-neutral), colour ones (BGR) converted to it by FFmpeg, with ``crf`` 18 (visually lossless)
-and the ``ultrafast`` preset by default (conf/correct.yaml ``video_encoder``), cropped to even
-sizes (4:2:0). The file is written
+neutral), colour ones (BGR) converted to it by FFmpeg, with the run's ``video_encoder``
+(``src.inference.options.VideoEncoder``: libx264's crf and preset), cropped to even sizes
+(4:2:0). The file is written
 under a temporary name and renamed by :meth:`CorrectedVideo.close`; a run that fails calls
 :meth:`CorrectedVideo.abort`, which deletes it. The encoder's busy seconds are the ``encode``
 stage of ``summary.json``, the wait for its last frames after the stream ``encode_flush``.
@@ -30,6 +30,7 @@ from typing import Any
 import av
 import numpy as np
 
+from src.inference.options import VideoEncoder
 from src.inference.outdir import VIDEO_NAME
 from src.utils.errors import UserError
 from src.utils.io import temp_path
@@ -51,16 +52,18 @@ class CorrectedVideo:
 
     Args:
         out_dir: the run's output folder. fps: the input's frame rate (the stream's nominal
-        rate; 30 when unknown). crf / preset: libx264's quality and speed settings.
+        rate; 30 when unknown). encoder: libx264's quality and speed settings (the run's
+        ``video_encoder``; None: the defaults).
     """
 
     needs_rs = False  # the stream makes no RS image for this callback
 
-    def __init__(self, out_dir: Path, fps: float, crf: int = 18, preset: str = "ultrafast"):
+    def __init__(self, out_dir: Path, fps: float, encoder: VideoEncoder | None = None):
+        encoder = VideoEncoder() if encoder is None else encoder
         self.path = Path(out_dir) / VIDEO_NAME
         self.tmp = temp_path(self.path, keep_suffix=True)
         self.rate = Fraction(fps).limit_denominator(1001) if fps > 0 else Fraction(30)
-        self.crf, self.preset = int(crf), str(preset)
+        self.crf, self.preset = int(encoder.crf), str(encoder.preset)
         self.frames = 0
         self.seconds = 0.0  # the encoder thread's busy time
         self._queue: queue.Queue = queue.Queue(maxsize=_QUEUE)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
+__all__ = ["RESOLUTION", "PrepareOptions", "SeqSummary", "prepare_dataset"]
 
 
 def __getattr__(name: str) -> Any:

@@ -25,7 +25,11 @@ from src.data.tumrs import find_sequences, read_rs_timing, read_sequence
 from src.formats.processed import check_size
 from src.utils.errors import UserError
 
-__all__ = ["PrepareOptions", "SeqSummary", "prepare_dataset"]
+__all__ = ["RESOLUTION", "PrepareOptions", "SeqSummary", "prepare_dataset"]
+
+RESOLUTION: tuple[int, int] = (320, 256)
+"""The processed size (W, H) when none is given: the paper's (conf/prepare.yaml's
+``resolution``, composed from here by src/prepare.py)."""
 
 
 @contextmanager
@@ -46,7 +50,7 @@ def _threads(torch_threads: int | None, cv2_threads: int | None) -> Iterator[Non
 def prepare_dataset(
     raw_dir: str | Path,
     out_dir: str | Path,
-    resolution: tuple[int, int] = (320, 256),
+    resolution: tuple[int, int] = RESOLUTION,
     seqs: Iterable[int] | None = None,
     flow: Mapping[str, Any] | None = None,
     progress: bool = True,
@@ -57,7 +61,8 @@ def prepare_dataset(
     Args:
         raw_dir: folder holding ``dataset-seq<N>`` folders.
         out_dir: root of the processed set (``seq<NN>/cam1/...`` is written below it).
-        resolution: output (W, H), multiples of 32 (:data:`src.formats.processed.SIZE_MULTIPLE`).
+        resolution: output (W, H), multiples of 32 (:data:`src.formats.processed.SIZE_MULTIPLE`;
+            default :data:`RESOLUTION`).
         seqs: sequence numbers to process (default: every ``dataset-seq*`` found).
         flow: flow settings ``{method: dis|raft, ...}`` (conf/flow/*.yaml); default DIS.
         progress: show progress bars and print the closing summary.
