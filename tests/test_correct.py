@@ -22,10 +22,10 @@ import yaml
 from src.benchmarks.correct import random_checkpoints
 from src.correct import correct
 from src.data.recording import open_recording
-from src.data.undistort import build_undistortion, first_row_offset_s
+from src.data.undistort import build_undistortion
 from src.formats.kalibr import camera_from_camchain, read_camchain
-from src.formats.recording import RecordingError, RsCamera
-from src.formats.sensor import TUM_READOUT_S
+from src.formats.recording import RecordingError, RsCamera, first_row_offset_s
+from src.formats.sensor import TUM_READOUT_S, middle_row
 from src.inference.outdir import OutDirError
 from src.inference.score import SCORE_KEYS
 from src.inference.stream import CorrectError
@@ -156,9 +156,13 @@ def test_radtan_undistortion_matches_opencv_points():
 def test_stamp_conventions():
     assert first_row_offset_s("first", 1e-4, 101) == 0.0
     assert first_row_offset_s("middle", 1e-4, 101) == pytest.approx(-5e-3)
+    assert first_row_offset_s("middle", 1e-4, 100) == pytest.approx(-4.95e-3)  # a half row
+    assert (middle_row(101), middle_row(100)) == (50.0, 49.5)
     assert first_row_offset_s("exposure_start", 1e-4, 101, 2.0) == pytest.approx(1e-3)
     with pytest.raises(RecordingError, match="stamp_row=exposure_start needs the exposure"):
         first_row_offset_s("exposure_start", 1e-4, 101)
+    with pytest.raises(RecordingError, match=r"stamp_row must be one of \['first', 'middle', 'exp"):
+        first_row_offset_s("last", 1e-4, 101)
 
 
 # ------------------------------------------------------------------------------ gyro + score

@@ -23,13 +23,14 @@ import cv2
 import numpy as np
 
 from src.data.rectify import remap_raw, scale_intrinsics, scan_line_lut
-from src.formats.recording import RecordingError, RsCamera
-from src.formats.sensor import CameraCalib, processed_row_delay_s, row_time_s
+from src.formats.recording import RecordingError, RsCamera, first_row_offset_s
+from src.formats.sensor import CameraCalib, processed_row_delay_s
 
 __all__ = [
     "Undistortion",
     "build_undistortion",
     "default_intrinsics",
+    # the stamp rule, at home in src.formats.recording (src.calibration.model imports it from here)
     "first_row_offset_s",
     "undistort_maps",
 ]
@@ -176,23 +177,3 @@ def undistort_maps(
     h_raw = camera.resolution[1]
     raw_row, lut = scan_line_lut(np.where(np.isfinite(my), my, 0.0).astype(np.float32), h_raw)
     return np.stack([mx, my], axis=-1).astype(np.float32), valid, raw_row, lut
-
-
-def first_row_offset_s(
-    stamp_row: str, row_delay_s: float, raw_height: int, exposure_ms: float | None = None
-) -> float:
-    """Seconds from a frame's stamp to the capture of its raw row 0 (see
-    ``src.formats.recording``: ``first`` 0, ``middle`` ``-(H_raw - 1) / 2 * row_delay``,
-    ``exposure_start`` half the exposure)."""
-    if stamp_row == "first":
-        return 0.0
-    if stamp_row == "middle":
-        return -row_time_s(0.0, 0.5 * (raw_height - 1), row_delay_s)
-    if stamp_row == "exposure_start":
-        if exposure_ms is None or not np.isfinite(exposure_ms):
-            raise RecordingError(
-                "stamp_row=exposure_start needs the exposure time of each frame (a times.txt "
-                "with an exposure column) or exposure_ms=..."
-            )
-        return 0.5e-3 * float(exposure_ms)
-    raise RecordingError(f"stamp_row must be first, middle or exposure_start, got {stamp_row!r}")

@@ -29,9 +29,10 @@ Conventions
 - A frame's stamp is the capture time of one row, ``stamp_row``: ``first`` (the first-read row,
   row 0 of a top-to-bottom readout; TUM-RS, EuRoC/Kalibr and WHU-style recordings), ``middle``
   (row ``(H - 1) / 2``) or ``exposure_start`` (the start of the first-read row's exposure: it is
-  captured half an exposure later). Row ``r`` of the raw image is captured ``r * row_delay_s``
-  after row 0 (``readout_direction="top_to_bottom"``, the default) or ``(H - 1 - r) *
-  row_delay_s`` after row ``H - 1`` (``"bottom_to_top"``): ``src.formats.sensor.row_time_s``.
+  captured half an exposure later): :func:`first_row_offset_s`. Row ``r`` of the raw image is
+  captured ``r * row_delay_s`` after row 0 (``readout_direction="top_to_bottom"``, the
+  default) or ``(H - 1 - r) * row_delay_s`` after row ``H - 1`` (``"bottom_to_top"``):
+  ``src.formats.sensor.row_time_s``.
 - ``RsCamera.T_cam_imu`` maps IMU-frame points into the camera frame; gyroscope and accelerometer
   are in the IMU frame (rad/s, m/s^2 with gravity).
 """
@@ -44,7 +45,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from src.formats.sensor import READOUT_DIRECTIONS, row_delay_from_readout
+from src.formats.sensor import READOUT_DIRECTIONS, middle_row, row_delay_from_readout, row_time_s
 from src.utils.errors import UserError
 
 __all__ = [
@@ -59,6 +60,7 @@ __all__ = [
     "RsCamera",
     "camera_from_calib",
     "check_camera_model",
+    "first_row_offset_s",
     "parse_T_cam_imu",
     "split_root",
     "truth_dir",
@@ -231,6 +233,31 @@ class Recording:
         """Release the frame source's files (a video or a bag kept open for reading)."""
         if self.frames is not None:
             self.frames.close()
+
+
+def first_row_offset_s(
+    stamp_row: str, row_delay_s: float, raw_height: int, exposure_ms: float | None = None
+) -> float:
+    """Seconds from a frame's stamp to the capture of its first-read row (the stamp rule of the
+    module docstring): ``first`` 0, ``middle`` ``-(H_raw - 1) / 2 * row_delay_s``
+    (:func:`src.formats.sensor.middle_row`), ``exposure_start`` half the exposure.
+
+    Raises:
+        RecordingError: ``exposure_start`` without a finite ``exposure_ms``, or an unknown
+            ``stamp_row``.
+    """
+    if stamp_row == "first":
+        return 0.0
+    if stamp_row == "middle":
+        return -row_time_s(0.0, middle_row(raw_height), row_delay_s)
+    if stamp_row == "exposure_start":
+        if exposure_ms is None or not np.isfinite(exposure_ms):
+            raise RecordingError(
+                "stamp_row=exposure_start needs the exposure time of each frame (a times.txt "
+                "with an exposure column) or exposure_ms=..."
+            )
+        return 0.5e-3 * float(exposure_ms)  # ms -> s, halved
+    raise RecordingError(f"stamp_row must be one of {list(STAMP_ROWS)}, got {stamp_row!r}")
 
 
 def split_root(path: Path, folder: str, layout: str) -> tuple[Path, Path]:

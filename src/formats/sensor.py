@@ -33,6 +33,7 @@ __all__ = [
     "CameraCalib",
     "RigCalib",
     "check_readout_direction",
+    "middle_row",
     "processed_row_delay_s",
     "readout_time_s",
     "resized_row_to_raw",
@@ -126,6 +127,14 @@ def check_readout_direction(direction: str, what: str = "readout_direction") -> 
     if direction not in READOUT_DIRECTIONS:
         raise ValueError(f"{what} must be one of {list(READOUT_DIRECTIONS)}, got {direction!r}")
     return direction
+
+
+def middle_row(rows: int) -> float:
+    """The middle row of an image of ``rows`` rows, ``(rows - 1) / 2`` (a half row when ``rows``
+    is even): the row of a ``middle`` stamp (:func:`src.formats.recording.first_row_offset_s`),
+    of a WHU-style ``gs_instant: mid_row`` and, rounded down, of ``ref_row=middle``
+    (``src.inference.stream``)."""
+    return (int(rows) - 1) / 2
 
 
 def resized_row_to_raw(y, height: int, raw_height: int):

@@ -22,7 +22,8 @@ Per frame: read the raw RS image, resample it to the output pinhole camera
 The
 corrected image is what a global-shutter camera at the reference row's pose would see
 (``ref_row``: ``first`` row 0, the networks' training convention, or ``middle``, row
-``(H - 1) // 2``), stamped with that row's capture time on the camera's clock.
+``(H - 1) // 2``: ``src.formats.sensor.middle_row`` rounded down), stamped with that row's capture
+time on the camera's clock.
 
 Frames stream through in batches (reading in a worker thread one batch ahead, PNG writing in two
 worker threads, the correction in the calling thread: decode, correct and encode overlap on the
@@ -62,9 +63,9 @@ from src.data.imu_window import window_samples
 from src.data.rectify import scale_intrinsics
 from src.data.row_imu import row_imu
 from src.data.row_poses import coverage_drops
-from src.data.undistort import Undistortion, first_row_offset_s
-from src.formats.recording import Recording
-from src.formats.sensor import readout_time_s, row_time_s
+from src.data.undistort import Undistortion
+from src.formats.recording import Recording, first_row_offset_s
+from src.formats.sensor import middle_row, readout_time_s, row_time_s
 from src.geometry import pose6_compose, pose6_inverse, rs_to_gs_flow
 from src.inference.backends import Network
 from src.inference.gyro_remap import GyroRemap, camera_imu
@@ -194,10 +195,8 @@ def frame_plan(
     h = undist.size[1]
     direction = cam.readout_direction
     row0 = row_time_s(first, 0, undist.row_delay_s, direction, h)
-    if direction == "top_to_bottom":
-        ref_index = 0 if opts.ref_row == "first" else (h - 1) // 2
-    else:
-        ref_index = h - 1 if opts.ref_row == "first" else (h - 1) // 2
+    first_read = 0 if direction == "top_to_bottom" else h - 1
+    ref_index = first_read if opts.ref_row == "first" else int(middle_row(h))
     ref_s = row_time_s(offsets, ref_index, undist.row_delay_s, direction, h)
     out_ns = rec.frame_ns[:n] + np.rint(ref_s * 1e9).astype(np.int64)
     reasons: list[str | None] = [None] * n

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from src.formats.sensor import CameraCalib, row_time_s
+from src.formats.sensor import CameraCalib, middle_row, row_time_s
 from src.formats.textio import (
     RawFormatError,
     Table,
@@ -202,7 +202,7 @@ def read_sequence(
     if (np.abs(norm - 1.0) > 1e-3).any():
         i = int(np.argmax(np.abs(norm - 1.0) > 1e-3))
         raise WhuFormatError(f"{root / lay.gt_file}:{gt.lines[i]}: quaternion norm {norm[i]:.6f}")
-    mid_row = (camera.resolution[1] - 1) / 2
+    mid_row = middle_row(camera.resolution[1])
     offset = 0.0 if lay.gs_instant == "first_row" else row_time_s(0.0, mid_row, row_delay)
     gyro, acc = imu_of(imu, lay)
     return WhuSequence(
