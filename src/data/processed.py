@@ -42,7 +42,12 @@ from src.formats.processed import (
     LayoutFile,
     frame_file,
 )
-from src.formats.sensor import TUM_RAW_RESOLUTION, TUM_RAW_ROW_DELAY_S, processed_row_delay_s
+from src.formats.sensor import (
+    TUM_RAW_RESOLUTION,
+    TUM_RAW_ROW_DELAY_S,
+    TUM_READOUT_S,
+    processed_row_delay_s,
+)
 from src.utils.errors import UserError
 from src.utils.io import remove_stray_temps, save_json_atomic, temp_path
 
@@ -59,6 +64,8 @@ PREPARE_HINT = (
     "make it with: python -m src.prepare raw_dir=<raw TUM-RS folder> out_dir=<processed folder>"
 )
 _log = logging.getLogger(__name__)
+# the folders without a prepare_meta.json whose assumed timing has been warned of
+_ASSUMED_TIMING: set[Path] = set()
 PACK_VERSION = 1
 
 
@@ -244,8 +251,8 @@ class ProcessedSequence:
         Read from ``cam1/prepare_meta.json`` (key ``row_delay_s``), which ``python -m src.prepare``,
         the WHU conversion and the synthetic sets write. A folder without that file is the
         authors' processed TUM-RS set: their scripts time rows by the real sensor's
-        ``TUM_RAW_ROW_DELAY_S * (1024 - 1) / (H - 1)`` (:mod:`src.formats.sensor`); that is used
-        and said once in the log.
+        ``TUM_RAW_ROW_DELAY_S * (1024 - 1) / (H - 1)`` (:mod:`src.formats.sensor`); that is used,
+        with a warning naming the folder and the timing assumed (once per folder).
 
         Raises:
             ProcessedFormatError: the meta file exists but holds no valid ``row_delay_s`` (a
@@ -254,12 +261,21 @@ class ProcessedSequence:
         """
         meta = self.meta
         if meta is None:
-            _log.info(
-                f"{self.cam_dir}: no prepare_meta.json (the authors' layout): rows timed as the "
-                f"real TUM-RS sensor's ({TUM_RAW_RESOLUTION[1]} raw rows of "
-                f"{TUM_RAW_ROW_DELAY_S * 1e6:.4f} us)"
+            row_delay = processed_row_delay_s(
+                TUM_RAW_ROW_DELAY_S, TUM_RAW_RESOLUTION[1], self.height
             )
-            return processed_row_delay_s(TUM_RAW_ROW_DELAY_S, TUM_RAW_RESOLUTION[1], self.height)
+            folder = self.cam_dir.resolve()
+            if folder not in _ASSUMED_TIMING:  # said once per folder (and process)
+                _ASSUMED_TIMING.add(folder)
+                _log.warning(
+                    f"{self.cam_dir}: no {META_FILE}, so the timing of its rows is not recorded; "
+                    f"assumed the authors' TUM-RS timing: row_delay_s={row_delay * 1e6:.4f} us "
+                    f"between processed rows (its {self.height} rows span the real sensor's "
+                    f"readout, {TUM_RAW_RESOLUTION[1]} raw rows of "
+                    f"{TUM_RAW_ROW_DELAY_S * 1e6:.4f} us: {TUM_READOUT_S * 1e3:.2f} ms); a folder "
+                    f"of another camera needs its {META_FILE} ({PREPARE_HINT})"
+                )
+            return row_delay
         value = meta.get("row_delay_s")
         if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0:
             raise _fail(

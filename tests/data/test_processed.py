@@ -216,3 +216,27 @@ def test_every_writer_writes_the_one_layout(tiny_root, tmp_path):
     assert listed == {f.name for f in SEQUENCE_FILES.values()} | {
         f"{k}/<i>{FRAME_FILES[k].name}" for k in SPEC_FRAME_KINDS
     }
+
+
+def test_a_folder_without_its_meta_warns_once_of_the_timing_assumed(copy_root, tmp_path, caplog):
+    """The authors' TUM-RS timing is never taken in silence: a warning names the folder and the
+    timing assumed, once per folder however often it is opened."""
+    import logging
+
+    other = tmp_path / "other"
+    shutil.copytree(copy_root / "seq02", other / "seq02")
+    for root in (copy_root, other):
+        (root / "seq02" / "cam1" / "prepare_meta.json").unlink()
+    with caplog.at_level(logging.WARNING, logger="src.data.processed"):
+        for _ in range(3):
+            for root in (copy_root, other):
+                seq = open_processed_sequence(root / "seq02")
+                assert seq.row_delay_s == pytest.approx(29.4737e-6 * 1023 / (seq.height - 1))
+    warned = [r for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warned) == 2, [r.getMessage() for r in warned]
+    h = seq.height
+    for rec, root in zip(warned, (copy_root, other), strict=True):
+        msg = rec.getMessage()
+        assert msg.startswith(f"{root / 'seq02' / 'cam1'}: no prepare_meta.json"), msg
+        assert f"row_delay_s={29.4737e-6 * 1023 / (h - 1) * 1e6:.4f} us" in msg
+        assert "1024 raw rows of 29.4737 us: 30.15 ms" in msg
