@@ -421,17 +421,52 @@ def correct_recording(
     needs_imu = check_inputs(rec, opts, pose, depth)
     state = StreamState() if state is None else state
     state.frames_total, state.options = len(rec), asdict(opts)
-    dev = torch.device(opts.device)
     out = Path(out_dir)
-    if write_frames:
-        (out / "frames").mkdir(parents=True, exist_ok=True)
-    remove_stray_temps(out)
     window = pose.window_offsets if pose is not None and opts.method != "gyro" else None
     plan = frame_plan(rec, undist, opts, needs_imu, window)
     state.plan = plan
     todo = np.nonzero(plan.keep)[0].tolist()
     paths = {i: frame_path(out, plan.out_ns[i]) for i in todo}
-    done = {i for i in todo if write_frames and paths[i].is_file()}
+    done = _begin(
+        rec, out, undist, opts, pose, depth, needs_imu, state, paths, write_frames, colour
+    )
+    timer = state.timer = _Timer(torch.device(opts.device))
+    corrector = _BatchCorrector(rec, undist, opts, plan, timer, pose, depth, needs_imu, window,
+                                colour)  # fmt: skip
+    callbacks = list(on_frame or [])
+    work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
+    batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
+    bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
+               disable=not opts.progress)  # fmt: skip
+    state.t_start = time.perf_counter()
+    try:
+        _stream(corrector, batches, done, paths, state, callbacks, bar, need_all, write_frames)
+    finally:
+        bar.close()
+    return state.result()
+
+
+def _begin(
+    rec: Recording,
+    out: Path,
+    undist: Undistortion,
+    opts: CorrectOptions,
+    pose: Network | None,
+    depth: Network | None,
+    needs_imu: bool,
+    state: StreamState,
+    paths: dict[int, Path],
+    write_frames: bool,
+    colour: bool,
+) -> set[int]:
+    """Before the first frame: ``out/frames`` made, stray temporary files swept, the resume
+    check passed (``src.inference.outdir.check_resume``: frames on disk made otherwise are
+    refused) and the skipped frames reported; returns the frames already on disk."""
+    plan = state.plan
+    if write_frames:
+        (out / "frames").mkdir(parents=True, exist_ok=True)
+    remove_stray_temps(out)
+    done = {i for i in paths if write_frames and paths[i].is_file()}
     key = resume_key(rec, undist, opts, plan.stamp_row, {"pose": pose, "depth": depth}, needs_imu,
                      channels=3 if colour else 1)  # fmt: skip
     info = {
@@ -449,57 +484,87 @@ def correct_recording(
             + "; ".join(f"{n} {r}" for r, n in causes.items())
             + f" (max_imu_gap_s={opts.max_imu_gap_s:g}; the stamps are in summary.json)"
         )
+    return done
 
-    h = undist.size[1]
-    k = torch.tensor(undist.intrinsics, dtype=torch.float32, device=dev)[None]
-    lut = torch.from_numpy(undist.lut).to(dev)
-    dt = float(undist.row_delay_s)
-    # each output row's capture time after raw row 0's (negative bottom-to-top)
-    rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt, rec.camera.readout_direction, h)
-    rows = rows - rows[0]
-    # the time from one output row to the next (negative bottom-to-top: an IMU-window network's
-    # rows' poses follow the rows' times)
-    row_step = float(rows[1] - rows[0]) if h > 1 else dt
-    imu_samples = None
-    if needs_imu and opts.method != "gyro":
-        # rotated into the camera once (row_imu then applies the identity)
-        imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
-    timer = state.timer = _Timer(dev)
-    callbacks = list(on_frame or [])
-    needs_rs = any(getattr(cb, "needs_rs", True) for cb in callbacks)
-    work = todo if (need_all or callbacks) else [i for i in todo if i not in done]
-    batches = [work[j : j + opts.batch_size] for j in range(0, len(work), opts.batch_size)]
 
-    # method=gyro: one remap of each raw image (src.inference.gyro_remap), no undistorted image
-    gyro = None
-    if opts.method == "gyro":
-        gyro = GyroRemap(rec, undist, plan.ref_ns, plan.ref_index, iters=opts.iters)
+class _BatchCorrector:
+    """The correction of one batch of frames, set up once per run: the frames read
+    (:meth:`load`, in the reader thread) and corrected (:meth:`correct`: ``method=gyro``'s one
+    remap of each raw image, ``src.inference.gyro_remap``, or the networks',
+    :meth:`network_batch`)."""
 
-    def load(batch: list[int]) -> tuple[list[int], list[np.ndarray], list[tuple[int, str]]]:
+    def __init__(
+        self,
+        rec: Recording,
+        undist: Undistortion,
+        opts: CorrectOptions,
+        plan: FramePlan,
+        timer: _Timer,
+        pose: Network | None,
+        depth: Network | None,
+        needs_imu: bool,
+        window: np.ndarray | None,
+        colour: bool,
+    ) -> None:
+        self.rec, self.undist, self.opts, self.plan, self.timer = rec, undist, opts, plan, timer
+        self.pose, self.depth, self.window, self.colour = pose, depth, window, colour
+        self.dev = dev = torch.device(opts.device)
+        h = undist.size[1]
+        self.k = torch.tensor(undist.intrinsics, dtype=torch.float32, device=dev)[None]
+        self.lut = torch.from_numpy(undist.lut).to(dev)
+        dt = float(undist.row_delay_s)
+        # each output row's capture time after raw row 0's (negative bottom-to-top)
+        rows = row_time_s(0.0, np.arange(h, dtype=np.float64), dt, rec.camera.readout_direction, h)
+        self.rows = rows - rows[0]
+        # the time from one output row to the next (negative bottom-to-top: an IMU-window
+        # network's rows' poses follow the rows' times)
+        self.row_step = float(self.rows[1] - self.rows[0]) if h > 1 else dt
+        self.imu_samples = None
+        if needs_imu and opts.method != "gyro":
+            # rotated into the camera once (row_imu then applies the identity)
+            self.imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
+        # method=gyro: one remap of each raw image (src.inference.gyro_remap), no undistorted image
+        self.gyro = None
+        if opts.method == "gyro":
+            self.gyro = GyroRemap(rec, undist, plan.ref_ns, plan.ref_index, iters=opts.iters)
+
+    def load(self, batch: list[int]) -> tuple[list[int], list[np.ndarray], list[tuple[int, str]]]:
         """The batch's frames that read, their images (raw for ``method=gyro``, else in the
         output camera), and the failures."""
         ok, images, failed = [], [], []
         for i in batch:
-            with timer("read", 1):
+            with self.timer("read", 1):
                 try:
-                    raw = read_raw_frame(rec, i, colour)
+                    raw = read_raw_frame(self.rec, i, self.colour)
                 except (ImageReadError, FileNotFoundError) as err:
                     failed.append((i, str(err)))
                     continue
-            if gyro is not None:
+            if self.gyro is not None:
                 images.append(raw)
                 ok.append(i)
                 continue
-            with timer("undistort", 1):
-                images.append(undist.apply(raw))
+            with self.timer("undistort", 1):
+                images.append(self.undist.apply(raw))
             ok.append(i)
         return ok, images, failed
 
+    def correct(
+        self, images: list[np.ndarray], batch: list[int], needs_rs: bool, need_all: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """``(corrected, rs, flows)`` of the batch's frames (``method=gyro``: ``rs`` only when
+        ``needs_rs``, ``flows`` only when ``need_all``)."""
+        if self.gyro is not None:
+            return self.gyro.correct_batch(
+                images, self.plan.row0_s[batch], self.timer, rs=needs_rs, flow=need_all
+            )
+        return self.network_batch(images, batch)
+
     def network_batch(
-        images: list[np.ndarray], batch: list[int]
+        self, images: list[np.ndarray], batch: list[int]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``network`` / ``smarsc``: depth and row poses -> forward flow -> corrected frames;
         ``(corrected, rs, flows)``."""
+        dev, timer, opts, plan, colour = self.dev, self.timer, self.opts, self.plan, self.colour
         B = len(batch)
         rs = torch.from_numpy(np.stack(images)).to(dev)
         grey = rs
@@ -507,29 +572,47 @@ def correct_recording(
             grey = torch.from_numpy(np.stack([cv2.cvtColor(im, cv2.COLOR_BGR2GRAY)
                                               for im in images])).to(dev)  # fmt: skip
         imu = imu_window = None
-        if imu_samples is not None:
+        if self.imu_samples is not None:
             with timer("imu", B):
-                times = plan.row0_s[batch][:, None] + rows[None, :]
-                imu_s, gyro, acc, R = imu_samples
-                imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
-                if window is not None:  # the IMU around each frame's first row, float64
-                    win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window)
+                times = plan.row0_s[batch][:, None] + self.rows[None, :]
+                imu_s, gyr, acc, R = self.imu_samples
+                imu = torch.from_numpy(row_imu(imu_s, gyr, acc, R, times)).float().to(dev)
+                if self.window is not None:  # the IMU around each frame's first row, float64
+                    win = window_samples(imu_s, gyr, acc, R, plan.row0_s[batch], self.window)
                     imu_window = torch.from_numpy(win).to(dev)
-        row_delay_s = torch.full((B,), row_step, device=dev)
+        row_delay_s = torch.full((B,), self.row_step, device=dev)
         image = grey[:, None].float() / 255.0
         with timer("depth_net", B):
-            d = depth_of(depth, image, k, opts.depth_max_width)
+            d = depth_of(self.depth, image, self.k, opts.depth_max_width)
         with timer("pose_net", B):
-            poses = pose(image, imu, row_delay_s, imu_window).to(dev)
+            poses = self.pose(image, imu, row_delay_s, imu_window).to(dev)
         with timer("projection", B):
             poses = _rereference(poses, plan.ref_index)
-            flow = rs_to_gs_flow(d, poses, k.expand(B, 4), lut)
+            flow = rs_to_gs_flow(d, poses, self.k.expand(B, 4), self.lut)
         with timer("correction", B):
             source = rs.permute(0, 3, 1, 2) if colour else rs  # (B, 3, H, W): every channel
             corrected = correct_image(source, flow, iters=opts.iters)
             corrected = (corrected.permute(0, 2, 3, 1) if colour else corrected).cpu().numpy()
         return corrected, rs.cpu().numpy(), flow.float().cpu().numpy()
 
+
+def _stream(
+    corrector: _BatchCorrector,
+    batches: list[list[int]],
+    done: set[int],
+    paths: dict[int, Path],
+    state: StreamState,
+    callbacks: list[Callable[[FrameResult], None]],
+    bar: tqdm,
+    need_all: bool,
+    write_frames: bool,
+) -> None:
+    """The batch loop: the next batch read in a worker thread while this one is corrected,
+    every corrected frame handed to the callbacks in order, then written by ``_WRITERS``
+    threads (at most ``2 * batch_size`` writes pending); frames that do not read are skipped
+    with their reason (``on_bad_frame=stop``: :class:`FrameError`)."""
+    rec, plan, opts, timer = corrector.rec, corrector.plan, corrector.opts, corrector.timer
+    needs_rs = any(getattr(cb, "needs_rs", True) for cb in callbacks)
     stored = threading.Lock()  # _WRITERS threads count the frames on disk
 
     def store(i: int, image: np.ndarray | None) -> None:
@@ -540,63 +623,51 @@ def correct_recording(
             state.on_disk.add(i)
             state.written += 1
 
-    bar = tqdm(total=len(todo), initial=len(todo) - len(work), desc="correct", unit="frame",
-               disable=not opts.progress)  # fmt: skip
-    state.t_start = time.perf_counter()
-    try:
-        with (
-            ThreadPoolExecutor(1) as reader,
-            ThreadPoolExecutor(_WRITERS) as writer,
-            torch.inference_mode(),
-        ):
-            pending: list[Future] = []
-            ahead = reader.submit(load, batches[0]) if batches else None
-            for b in range(len(batches)):
-                batch, images, failed = ahead.result()
-                ahead = reader.submit(load, batches[b + 1]) if b + 1 < len(batches) else None
-                for i, reason in failed:
-                    stamp = int(rec.frame_ns[i])
-                    state.failed.append({"stamp_ns": stamp, "cause": "image", "reason": reason})
-                    bar.update(1)
-                    if opts.on_bad_frame == "stop":
-                        raise FrameError(f"{reason} (frame {stamp}; stopped: on_bad_frame=stop)")
-                    log.warning(f"frame {stamp} skipped: {reason}")
-                if not batch:
-                    continue
-                if gyro is not None:
-                    corrected, rs_np, flows = gyro.correct_batch(
-                        images, plan.row0_s[batch], timer, rs=needs_rs, flow=need_all
-                    )
-                else:
-                    corrected, rs_np, flows = network_batch(images, batch)
-                for j, i in enumerate(batch):
-                    fresh = i not in done
-                    result = FrameResult(
-                        index=i,
-                        stamp_ns=int(rec.frame_ns[i]),
-                        out_ns=int(plan.out_ns[i]),
-                        rs=None if rs_np is None else rs_np[j],
-                        corrected=corrected[j],
-                        flow=None if flows is None else flows[j],
-                        row0_s=float(plan.row0_s[i]),
-                        written=fresh,
-                    )
-                    if callbacks:
-                        with timer("callbacks", 1):
-                            for cb in callbacks:
-                                cb(result)
-                    if fresh:  # after the callbacks: no frame on disk that a score lacks
-                        image = corrected[j] if write_frames else None
-                        pending.append(writer.submit(store, i, image))
-                state.processed += len(batch)
-                while len(pending) > 2 * opts.batch_size:
-                    pending.pop(0).result()
-                bar.update(sum(1 for i in batch if i not in done))
-            for fut in pending:
-                fut.result()
-    finally:
-        bar.close()
-    return state.result()
+    with (
+        ThreadPoolExecutor(1) as reader,
+        ThreadPoolExecutor(_WRITERS) as writer,
+        torch.inference_mode(),
+    ):
+        pending: list[Future] = []
+        ahead = reader.submit(corrector.load, batches[0]) if batches else None
+        for b in range(len(batches)):
+            batch, images, failed = ahead.result()
+            ahead = reader.submit(corrector.load, batches[b + 1]) if b + 1 < len(batches) else None
+            for i, reason in failed:
+                stamp = int(rec.frame_ns[i])
+                state.failed.append({"stamp_ns": stamp, "cause": "image", "reason": reason})
+                bar.update(1)
+                if opts.on_bad_frame == "stop":
+                    raise FrameError(f"{reason} (frame {stamp}; stopped: on_bad_frame=stop)")
+                log.warning(f"frame {stamp} skipped: {reason}")
+            if not batch:
+                continue
+            corrected, rs_np, flows = corrector.correct(images, batch, needs_rs, need_all)
+            for j, i in enumerate(batch):
+                fresh = i not in done
+                result = FrameResult(
+                    index=i,
+                    stamp_ns=int(rec.frame_ns[i]),
+                    out_ns=int(plan.out_ns[i]),
+                    rs=None if rs_np is None else rs_np[j],
+                    corrected=corrected[j],
+                    flow=None if flows is None else flows[j],
+                    row0_s=float(plan.row0_s[i]),
+                    written=fresh,
+                )
+                if callbacks:
+                    with timer("callbacks", 1):
+                        for cb in callbacks:
+                            cb(result)
+                if fresh:  # after the callbacks: no frame on disk that a score lacks
+                    image = corrected[j] if write_frames else None
+                    pending.append(writer.submit(store, i, image))
+            state.processed += len(batch)
+            while len(pending) > 2 * opts.batch_size:
+                pending.pop(0).result()
+            bar.update(sum(1 for i in batch if i not in done))
+        for fut in pending:
+            fut.result()
 
 
 def depth_of(
