@@ -40,6 +40,7 @@ import torch
 
 from src.correction import correct_image
 from src.data.images import read_gray
+from src.data.prepare import RESOLUTION
 from src.data.prepare.flow import build_flow
 from src.data.prepare.pipeline import FrameProcessor, PrepareOptions
 from src.data.processed import open_processed_sequence
@@ -177,32 +178,6 @@ def _authors_style_timing(proc: FrameProcessor, inputs, frames: int) -> dict[str
     }
 
 
-# one prepare run in a fresh process; prints its timings and peak memory as JSON
-_CHILD = """
-import json, resource, sys, time, tracemalloc
-tracemalloc.start()
-from src.data.prepare import prepare_dataset
-t0, c0 = time.perf_counter(), time.process_time()
-s = prepare_dataset(sys.argv[1], sys.argv[2], resolution=(320, 256), progress=False,
-                    torch_threads=int(sys.argv[3]), cv2_threads=int(sys.argv[4]))
-wall = time.perf_counter() - t0
-cpu = time.process_time() - c0
-cur, peak = tracemalloc.get_traced_memory()
-s = next(iter(s.values()))
-frame_s = s.seconds - s.step_seconds.get("setup", 0.0)
-print(json.dumps({
-    "frames": s.frames_written,
-    "wall_s": wall,
-    "frames_per_s": s.frames_written / frame_s,
-    "cpu_ms_per_frame_incl_startup": 1e3 * cpu / s.frames_written,
-    "step_ms_per_frame": {k: 1e3 * v / s.frames_written for k, v in s.step_seconds.items()
-                          if k != "setup"},
-    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    "tracemalloc_peak_mb": peak / 2**20,
-}))
-"""
-
-
 def _recording(root: Path, frames: int, cfg) -> Path:
     """A simulated recording of ``frames`` frames (made once; idempotent)."""
     record_dataset(
@@ -218,8 +193,18 @@ def _recording(root: Path, frames: int, cfg) -> Path:
 
 
 def _child_run(raw: Path, out: Path, torch_threads: int, cv2_threads: int) -> dict[str, Any]:
+    """One prepare run in a fresh process (``src.benchmarks.prepare_child``): its timings and
+    peak memory."""
     res = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(raw), str(out), str(torch_threads), str(cv2_threads)],
+        [
+            sys.executable,
+            "-m",
+            "src.benchmarks.prepare_child",
+            str(raw),
+            str(out),
+            str(torch_threads),
+            str(cv2_threads),
+        ],
         capture_output=True,
         text=True,
         check=False,
@@ -286,7 +271,7 @@ def _measure(cfg, raws, lengths, threads, out_root: Path, results: dict) -> dict
 
     # geometry steps on real frames (flows computed once, outside the timing)
     raw = read_sequence(longest / "dataset-seq1")
-    rect = build_rectification(raw.calib, (320, 256))
+    rect = build_rectification(raw.calib, RESOLUTION)
     proc = FrameProcessor(rect, build_flow({"method": "dis"}), PrepareOptions())
     processed = open_processed_sequence(out_root / f"len{lengths[-1]}" / seq_dir_name(1))
     poses = np.load(processed.file("row_poses"))

@@ -32,3 +32,18 @@ def test_per_pixel_baseline_matches_the_vectorised_steps(sim_raw):
     both = known & np.isfinite(d_px)
     np.testing.assert_allclose(d_px[both], depth[both], rtol=1e-9)
     np.testing.assert_allclose(f_px[both], flow[both], atol=1e-7)
+
+
+def test_the_benchmarks_prepare_child_runs_as_a_module(sim_raw, sim_processed, tmp_path):
+    """``target=prepare``'s fresh-process run is a module (``python -m``, seen by ruff and
+    import-linter): it processes the recording at the default size, as ``prepare_dataset`` does,
+    and reports its timings and memory as JSON."""
+    from src.benchmarks.prepare import _child_run
+    from src.data.processed import open_processed_sequence
+
+    res = _child_run(sim_raw, tmp_path / "out", 1, 1)
+    assert res["frames"] == open_processed_sequence(sim_processed / "seq01").n_frames
+    assert res["frames_per_s"] > 0 and res["peak_rss_mb"] > res["tracemalloc_peak_mb"] > 0
+    assert set(res["step_ms_per_frame"]) and "setup" not in res["step_ms_per_frame"]
+    ours = open_processed_sequence(tmp_path / "out" / "seq01")
+    assert (ours.width, ours.height) == (320, 256)
