@@ -942,24 +942,10 @@ def _fit_table(jobs: Sequence[Any], ax_curve, ax_overfit) -> list[str]:
     ]
 
 
-def write_image_only(
-    folder: str | Path,
-    jobs: Sequence[Any],
-    out_dir: str | Path,
-    command: str,
-    fit: tuple[Path, Sequence[Any]] | None = None,
-) -> dict[str, Path]:
-    """Write ``image_only.md``, ``image_only.csv`` and ``image_only.png``.
-
-    Args:
-        folder, jobs: the cue-rich sweep (None and SMARSC jobs; their tests log gyro
-            integration on the same frames).
-        out_dir: where the files go.
-        command: the report's command line.
-        fit: ``(folder, jobs)`` of the fit diagnostics (``sweep=image_only_fit``): training-set
-            curves and 8-frame overfits.
-    """
-    folder, out = Path(folder), Path(out_dir)
+def _image_only_rows(folder: Path, jobs: Sequence[Any]) -> list[dict[str, Any]]:
+    """The rows of ``image_only.csv``: each None / SMARSC job's test sequences, gyro
+    integration on the same frames (once per seed) and the training-mean motion, in method,
+    sequence and seed order."""
     rows: list[dict[str, Any]] = []
     seen_gyro: set[int] = set()
     for job in jobs:
@@ -1008,28 +994,14 @@ def write_image_only(
     rows += _mean_motion_rows(jobs[0])
     order = {m: i for i, m in enumerate(METHOD_LABELS)}
     rows.sort(key=lambda r: (order[r["method"]], r["seq"], r["seed"]))
-    columns = BEYOND_COLUMNS[:7]
-    out.mkdir(parents=True, exist_ok=True)
-    save_text_atomic(
-        out / "image_only.csv", csv_table(columns, [[r[c] for c in columns] for r in rows])
-    )
-    md = _header(
-        "Image-only baselines: None and SMARSC on a setting with strong single-image cues",
-        command,
-        [
-            "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
-            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
-            "input EPE (last section); here they are trained and tested on the `corridor`",
-            "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
-            "edges, an upright camera, a dominant yaw whose direction changes within every",
-            "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
-            "the ground-truth depth, as Table 2. *Training-mean motion*: every test frame",
-            "corrected with the mean ground-truth row poses of the training frames (the motion",
-            "prior alone, no image): what a network that ignores its image would reach.",
-        ],
-    )
-    md += _provenance(jobs, folder)
-    md += ["", "## Cue-rich setting", ""]
+    return rows
+
+
+def _cue_rich_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown lines of the cue-rich section: per test sequence and method the input EPE, the
+    EPE, its share of the input and the ratio (mean +- spread over seeds), then the goal (None
+    and SMARSC at most :data:`IMAGE_ONLY_GOAL` of the input EPE) and each row against it."""
+    md: list[str] = []
     table = []
     for seq in sorted({r["seq"] for r in rows}):
         mine = [r for r in rows if r["seq"] == seq]
@@ -1067,6 +1039,51 @@ def write_image_only(
         "",
         *lines,
     ]
+    return md
+
+
+def write_image_only(
+    folder: str | Path,
+    jobs: Sequence[Any],
+    out_dir: str | Path,
+    command: str,
+    fit: tuple[Path, Sequence[Any]] | None = None,
+) -> dict[str, Path]:
+    """Write ``image_only.md``, ``image_only.csv`` and ``image_only.png``.
+
+    Args:
+        folder, jobs: the cue-rich sweep (None and SMARSC jobs; their tests log gyro
+            integration on the same frames).
+        out_dir: where the files go.
+        command: the report's command line.
+        fit: ``(folder, jobs)`` of the fit diagnostics (``sweep=image_only_fit``): training-set
+            curves and 8-frame overfits.
+    """
+    folder, out = Path(folder), Path(out_dir)
+    rows = _image_only_rows(folder, jobs)
+    columns = BEYOND_COLUMNS[:7]
+    out.mkdir(parents=True, exist_ok=True)
+    save_text_atomic(
+        out / "image_only.csv", csv_table(columns, [[r[c] for c in columns] for r in rows])
+    )
+    md = _header(
+        "Image-only baselines: None and SMARSC on a setting with strong single-image cues",
+        command,
+        [
+            "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
+            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
+            "input EPE (last section); here they are trained and tested on the `corridor`",
+            "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
+            "edges, an upright camera, a dominant yaw whose direction changes within every",
+            "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
+            "the ground-truth depth, as Table 2. *Training-mean motion*: every test frame",
+            "corrected with the mean ground-truth row poses of the training frames (the motion",
+            "prior alone, no image): what a network that ignores its image would reach.",
+        ],
+    )
+    md += _provenance(jobs, folder)
+    md += ["", "## Cue-rich setting", ""]
+    md += _cue_rich_lines(rows)
     written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
     fig = Figure(figsize=(13.0, 3.6))
     axes = fig.subplots(1, 3)
