@@ -111,6 +111,30 @@ def _frames_dataset(seq: ProcessedSequence, cache_dir: str | Path | None) -> Pro
     return ProcessedFrames([seq], [pack], [np.arange(seq.n_frames)], sensors="full", with_gs=True)
 
 
+def _methods(
+    pose_models: Mapping[str, LoadedModel],
+    depth_model: LoadedModel | None,
+    references: Sequence[str],
+    depth: str,
+    save_images: str,
+) -> list[str]:
+    """The methods :func:`evaluate_sequence` scores (the pose models', then the references), its
+    options checked first (one :class:`UserError` naming the bad one)."""
+    unknown = sorted(set(references) - set(REFERENCES))
+    if unknown:
+        raise UserError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
+    if depth not in ("pred", "gt"):
+        raise UserError(f"depth must be 'pred' or 'gt', got {depth!r}")
+    if save_images not in ("primary", "all", "none"):
+        raise UserError(f"save_images must be primary, all or none, got {save_images!r}")
+    if depth == "pred" and depth_model is None and (pose_models or "oracle" in references):
+        raise UserError("depth=pred needs depth_ckpt=<RsDepthNet checkpoint> (or use depth=gt)")
+    methods = [*pose_models, *references]
+    if not methods:
+        raise UserError("nothing to evaluate: give a pose checkpoint or a reference method")
+    return methods
+
+
 def evaluate_sequence(
     seq: ProcessedSequence,
     out_dir: str | Path,
@@ -150,18 +174,7 @@ def evaluate_sequence(
     """
     pose_models = dict(pose_models or {})
     windows = dict(imu_windows or {})
-    unknown = sorted(set(references) - set(REFERENCES))
-    if unknown:
-        raise UserError(f"references: unknown {unknown}, known: {list(REFERENCES)}")
-    if depth not in ("pred", "gt"):
-        raise UserError(f"depth must be 'pred' or 'gt', got {depth!r}")
-    if save_images not in ("primary", "all", "none"):
-        raise UserError(f"save_images must be primary, all or none, got {save_images!r}")
-    if depth == "pred" and depth_model is None and (pose_models or "oracle" in references):
-        raise UserError("depth=pred needs depth_ckpt=<RsDepthNet checkpoint> (or use depth=gt)")
-    methods = [*pose_models, *references]
-    if not methods:
-        raise UserError("nothing to evaluate: give a pose checkpoint or a reference method")
+    methods = _methods(pose_models, depth_model, references, depth, save_images)
     dev = torch.device(device)
     dt = seq.row_delay_s if row_delay_s is None else float(row_delay_s)
     loader = DataLoader(_frames_dataset(seq, cache_dir), batch_size=batch_size, shuffle=False)
