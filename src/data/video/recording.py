@@ -42,7 +42,7 @@ from src.formats.imu_orientation import (
     orientation_matrix,
 )
 from src.formats.kalibr import camera_from_camchain, read_camchain
-from src.formats.lens_profile import check_aspect, read_lens_profile
+from src.formats.lens_profile import LensProfile, check_aspect, read_lens_profile
 from src.formats.recording import ImuSamples, Recording, RecordingError, RsCamera, truth_dir
 from src.formats.sensor import row_delay_from_readout
 from src.formats.video import find_gyro_log
@@ -185,6 +185,89 @@ def lens_or_camchain_camera(
     return chain, profile
 
 
+def _imu_axes(
+    path: Path,
+    cam: RsCamera,
+    tel: Telemetry,
+    gcsv: bool,
+    camera: str,
+    lens: str | Path | None,
+    imu_orientation: str | None,
+    info: dict[str, Any],
+) -> tuple[np.ndarray | None, str, tuple[str, ...]]:
+    """``(T_cam_imu, where it comes from, what is left to estimate)``: the camchain's (unless
+    ``imu_orientation`` is given), else the rotation of ``imu_orientation`` or of the camera
+    model's axis table; a model outside the table leaves it to ``src.calibrate``
+    (``info["estimate_refusal"]`` says how)."""
+    estimate: tuple[str, ...] = ()
+    if cam.T_cam_imu is not None and not imu_orientation:
+        T = np.asarray(cam.T_cam_imu, dtype=np.float64)
+        orient_source = f"{camera}.T_cam_imu in {cam.source.name}"
+    else:
+        try:
+            R, orient_source = camera_orientation(tel, gcsv, imu_orientation)
+            T = np.eye(4)
+            T[:3, :3] = R
+        except RecordingError as err:  # a model outside the axis table: left to src.calibrate
+            T, orient_source, estimate = (
+                None,
+                "unknown (python -m src.calibrate estimates it)",
+                ("T_cam_imu",),
+            )
+            lens_arg = f" lens={lens}" if lens else ""
+            info["estimate_refusal"] = (
+                f"{str(err).split('; give ')[0]}: python -m src.calibrate input={path}{lens_arg} "
+                "out_dir=<dir> estimates them and prints the imu_orientation=<3 letters> to give "
+                "(or give calib=<dir>/camchain-imucam.yaml, or timing=estimate)"
+            )
+    return T, orient_source, estimate
+
+
+def _readout(
+    path: Path, cam: RsCamera, tel: Telemetry, profile: LensProfile | None, gcsv: bool, h: int
+) -> tuple[float | None, str | None]:
+    """``(row_delay_s, its source)``: the camchain's or the overrides', else the file's readout
+    (``frame_readout_time`` of a ``.gcsv``, GoPro ``SROT``), else the lens profile's (warned: it
+    was measured in the profile's mode), else None."""
+    row_delay, readout_source = cam.row_delay_s, cam.row_delay_source
+    if row_delay is None and tel.readout_s:
+        row_delay = row_delay_from_readout(tel.readout_s, h)
+        what = "frame_readout_time" if gcsv else "SROT"
+        readout_source = f"{what} {tel.readout_s * 1e3:.3f} ms in {tel.path.name}"
+    if row_delay is None and profile is not None and profile.readout_s:
+        row_delay = row_delay_from_readout(profile.readout_s, h)
+        readout_source = (
+            f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the lens profile "
+            f"{profile.path.name} (calibrated in {profile.describe()}; this video's mode may "
+            "read out differently)"
+        )
+        log.warning(
+            f"{path}: the file states no readout; using the lens profile's frame_readout_time "
+            f"{profile.readout_s * 1e3:.3f} ms, measured in the mode {profile.describe()}, "
+            "which may not be this video's (readout_s=... overrides it)"
+        )
+    return row_delay, readout_source
+
+
+def _frame_times(tel: Telemetry, n: int, info: dict[str, Any]) -> tuple[np.ndarray | None, str]:
+    """``(exposure_ms, stamp_row)`` of the ``n`` frames: ``exposure_start`` with the file's
+    exposures (GoPro ``SHUT``; too few: the last repeated, noted in ``info``), else ``first``
+    with none."""
+    exposure_ms, stamp_row = None, "first"
+    if tel.exposure_s is not None and len(tel.exposure_s):
+        e = np.asarray(tel.exposure_s, dtype=np.float64) * 1e3
+        if len(e) < n:
+            info["exposure_note"] = (
+                f"{len(e)} exposures for {n} frames: the last {n - len(e)} take the last one"
+            )
+            e = np.concatenate([e, np.full(n - len(e), e[-1])])
+        exposure_ms, stamp_row = e[:n], "exposure_start"
+        info["frame_time"] = "presentation time = start of row 0's exposure (GoPro SHUT)"
+    else:
+        info["frame_time"] = "presentation time = capture of row 0 (the file lists no exposure)"
+    return exposure_ms, stamp_row
+
+
 def read_video_recording(
     path: str | Path,
     lens: str | Path | None = None,
@@ -240,46 +323,12 @@ def read_video_recording(
             "to bottom)"
         )
     cam, profile = lens_or_camchain_camera(path, index.size, lens, calib, camera)
-    estimate: tuple[str, ...] = ()
-    if cam.T_cam_imu is not None and not imu_orientation:
-        T = np.asarray(cam.T_cam_imu, dtype=np.float64)
-        orient_source = f"{camera}.T_cam_imu in {cam.source.name}"
-    else:
-        try:
-            R, orient_source = camera_orientation(tel, gcsv, imu_orientation)
-            T = np.eye(4)
-            T[:3, :3] = R
-        except RecordingError as err:  # a model outside the axis table: left to src.calibrate
-            T, orient_source, estimate = (
-                None,
-                "unknown (python -m src.calibrate estimates it)",
-                ("T_cam_imu",),
-            )
-            lens_arg = f" lens={lens}" if lens else ""
-            info["estimate_refusal"] = (
-                f"{str(err).split('; give ')[0]}: python -m src.calibrate input={path}{lens_arg} "
-                "out_dir=<dir> estimates them and prints the imu_orientation=<3 letters> to give "
-                "(or give calib=<dir>/camchain-imucam.yaml, or timing=estimate)"
-            )
+    T, orient_source, estimate = _imu_axes(
+        path, cam, tel, gcsv, camera, lens, imu_orientation, info
+    )
     shift = cam.timeshift_cam_imu_s
     h = index.size[1]
-    row_delay, readout_source = cam.row_delay_s, cam.row_delay_source
-    if row_delay is None and tel.readout_s:
-        row_delay = row_delay_from_readout(tel.readout_s, h)
-        what = "frame_readout_time" if gcsv else "SROT"
-        readout_source = f"{what} {tel.readout_s * 1e3:.3f} ms in {tel.path.name}"
-    if row_delay is None and profile is not None and profile.readout_s:
-        row_delay = row_delay_from_readout(profile.readout_s, h)
-        readout_source = (
-            f"frame_readout_time {profile.readout_s * 1e3:.3f} ms of the lens profile "
-            f"{profile.path.name} (calibrated in {profile.describe()}; this video's mode may "
-            "read out differently)"
-        )
-        log.warning(
-            f"{path}: the file states no readout; using the lens profile's frame_readout_time "
-            f"{profile.readout_s * 1e3:.3f} ms, measured in the mode {profile.describe()}, "
-            "which may not be this video's (readout_s=... overrides it)"
-        )
+    row_delay, readout_source = _readout(path, cam, tel, profile, gcsv, h)
     cam = replace(cam, T_cam_imu=T, row_delay_s=row_delay, row_delay_source=readout_source,
                   timeshift_cam_imu_s=shift)  # fmt: skip
     info["imu_axes"] = orient_source
@@ -289,18 +338,7 @@ def read_video_recording(
     if shift == 0.0:
         info["timeshift_cam_imu"] = "unknown: 0 assumed (timeshift_cam_imu=... sets it)"
     n = len(index.frame_ns)
-    exposure_ms, stamp_row = None, "first"
-    if tel.exposure_s is not None and len(tel.exposure_s):
-        e = np.asarray(tel.exposure_s, dtype=np.float64) * 1e3
-        if len(e) < n:
-            info["exposure_note"] = (
-                f"{len(e)} exposures for {n} frames: the last {n - len(e)} take the last one"
-            )
-            e = np.concatenate([e, np.full(n - len(e), e[-1])])
-        exposure_ms, stamp_row = e[:n], "exposure_start"
-        info["frame_time"] = "presentation time = start of row 0's exposure (GoPro SHUT)"
-    else:
-        info["frame_time"] = "presentation time = capture of row 0 (the file lists no exposure)"
+    exposure_ms, stamp_row = _frame_times(tel, n, info)
     gaps = frame_gaps(index.frame_ns, index.rate)
     info["frame_gaps"] = gaps
     if gaps:
