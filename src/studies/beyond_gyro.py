@@ -526,6 +526,18 @@ def _goal_lines(
     return [f"Goal ({what}): {'**met**' if ok_all else '**missed**'}", "", *out], ok_all
 
 
+def _goal_section(
+    rows: Sequence[Mapping[str, Any]], methods: Sequence[str], factor: float, goal: str
+) -> list[str]:
+    """Markdown: the :func:`_grid` of ``rows``, then for each model of :data:`MODELS` its goal
+    (``<label>: <goal>``, EPE <= ``factor`` x gyro integration's) and each sequence and seed
+    against it (:func:`_goal_lines`)."""
+    md = _grid(rows, methods)
+    for m in MODELS:
+        md += ["", *_goal_lines(rows, m, factor, f"{METHOD_LABELS[m]}: {goal}")[0]]
+    return md
+
+
 def _findings(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Per data set: each method's EPE over gyro integration's, the mean over sequences and seeds
     (each row against the gyro integration of its own sequence and seed)."""
@@ -635,18 +647,12 @@ def write_beyond_gyro(
     md += _provenance(jobs, folder)
     md += ["", "## Table 2 test sequences", ""]
     t2 = [r for r in rows if r["data"] == "table2"]
-    md += _grid(t2, methods)
-    verdicts = []
-    for m in MODELS:
-        lines, ok = _goal_lines(
-            t2,
-            m,
-            GOAL_FACTOR,
-            f"{METHOD_LABELS[m]}: EPE <= {GOAL_FACTOR:g} x gyro integration, both test sequences, "
-            "every seed, true depth",
-        )
-        md += ["", *lines]
-        verdicts.append((m, "table2", ok, any(r["method"] == m for r in t2)))
+    md += _goal_section(
+        t2,
+        methods,
+        GOAL_FACTOR,
+        f"EPE <= {GOAL_FACTOR:g} x gyro integration, both test sequences, every seed, true depth",
+    )
     fr = [r for r in rows if r["data"] == "fresh"]
     if fresh is not None:
         md += [
@@ -660,18 +666,13 @@ def write_beyond_gyro(
             "jobs' above.",
             "",
         ]
-        md += _grid(fr, methods)
-        for m in MODELS:
-            lines, ok = _goal_lines(
-                fr,
-                m,
-                GOAL_FACTOR,
-                f"{METHOD_LABELS[m]}: EPE <= "
-                f"{GOAL_FACTOR:g} x gyro integration on the fresh sequences, "
-                "every seed, true depth",
-            )
-            md += ["", *lines]
-            verdicts.append((m, "fresh", ok, any(r["method"] == m for r in fr)))
+        md += _goal_section(
+            fr,
+            methods,
+            GOAL_FACTOR,
+            f"EPE <= {GOAL_FACTOR:g} x gyro "
+            "integration on the fresh sequences, every seed, true depth",
+        )
     if realistic is not None:
         rr = [r for r in rows if r["data"] == "realistic"]
         md += [
@@ -686,18 +687,13 @@ def write_beyond_gyro(
             *_provenance(realistic[1], Path(realistic[0])),
             "",
         ]
-        md += _grid(rr, methods)
-        for m in MODELS:
-            lines, ok = _goal_lines(
-                rr,
-                m,
-                1.0,
-                f"{METHOD_LABELS[m]}: EPE <= gyro integration "
-                "with the same calibration, every sequence and seed, true "
-                "depth",
-            )
-            md += ["", *lines]
-            verdicts.append((m, "realistic", ok, any(r["method"] == m for r in rr)))
+        md += _goal_section(
+            rr,
+            methods,
+            1.0,
+            "EPE <= gyro integration with the same "
+            "calibration, every sequence and seed, true depth",
+        )
     md += ["", "## Findings (computed from the rows above, true depth)", ""]
     md += _findings(rows)
     md += ["", "## Gyro integration against the committed Table 2", ""]
