@@ -586,6 +586,31 @@ def _committed_gyro(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines or [f"- `{_shown(path)}` has no gyro-integration row of these sequences."]
 
 
+def _beyond_intro(seeds: Sequence[int], depth_jobs: Mapping[int, Any]) -> list[str]:
+    """The opening paragraphs of ``beyond_gyro.md``: the columns and the methods."""
+    return [
+        "EPE in pixels at the processed size (160 x 128), mean ± standard deviation over the",
+        f"seeds ({', '.join(map(str, seeds))}). *True depth*: the ground-truth depth, as the",
+        "simulated Table 2 (`sim_table2.md`) scores its pose networks. *RsDepthNet depth*:",
+        "the full pipeline, each row's poses projected with the depth of the RsDepthNet job",
+        f"(seed {', '.join(map(str, sorted(depth_jobs))) or '-'}; the same seed's where there",
+        "is one; every pixel with a known flow). *x gyro integration*: the EPE over gyro",
+        "integration's on the same frames and seed. Gyro integration's true-depth EPE and",
+        "each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
+        "sequences and the gyro prior's parts are measured by this report from the jobs'",
+        "`checkpoints/best.ckpt` (each re-evaluation first reproduces its job's logged EPE).",
+        "",
+        "Methods: **IMU window** (`ImuWindowPoseNet`, not in the paper): each row's rotation",
+        "is gyro integration's, its translation the camera velocity at the first row times",
+        "the row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
+        "around the frame (±0.5 s: an offline correction that also uses the IMU after the",
+        "frame; *causal*: the 0.5 s before it only) and a learned lever arm; no image input.",
+        "**Gyro prior**: the gyro-prior RsPoseNet of Table 2, retrained on this data; its",
+        "parts: its rotation with the translation zeroed, and gyro integration with its",
+        "learned translation added. Why translation: `error_budget.md`.",
+    ]
+
+
 def write_beyond_gyro(
     folder: str | Path,
     jobs: Sequence[Any],
@@ -618,31 +643,10 @@ def write_beyond_gyro(
         csv_table(BEYOND_COLUMNS, [[r[c] for c in BEYOND_COLUMNS] for r in rows]),
     )
     methods = [m for m in METHOD_LABELS if any(r["method"] == m for r in rows)]
-    seeds = sorted({r["seed"] for r in rows})
     md = _header(
         "Beyond gyro integration: a model that learns the translation",
         command,
-        [
-            "EPE in pixels at the processed size (160 x 128), mean ± standard deviation over the",
-            f"seeds ({', '.join(map(str, seeds))}). *True depth*: the ground-truth depth, as the",
-            "simulated Table 2 (`sim_table2.md`) scores its pose networks. *RsDepthNet depth*:",
-            "the full pipeline, each row's poses projected with the depth of the RsDepthNet job",
-            f"(seed {', '.join(map(str, sorted(depth_jobs))) or '-'}; the same seed's where there",
-            "is one; every pixel with a known flow). *x gyro integration*: the EPE over gyro",
-            "integration's on the same frames and seed. Gyro integration's true-depth EPE and",
-            "each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
-            "sequences and the gyro prior's parts are measured by this report from the jobs'",
-            "`checkpoints/best.ckpt` (each re-evaluation first reproduces its job's logged EPE).",
-            "",
-            "Methods: **IMU window** (`ImuWindowPoseNet`, not in the paper): each row's rotation",
-            "is gyro integration's, its translation the camera velocity at the first row times",
-            "the row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
-            "around the frame (±0.5 s: an offline correction that also uses the IMU after the",
-            "frame; *causal*: the 0.5 s before it only) and a learned lever arm; no image input.",
-            "**Gyro prior**: the gyro-prior RsPoseNet of Table 2, retrained on this data; its",
-            "parts: its rotation with the translation zeroed, and gyro integration with its",
-            "learned translation added. Why translation: `error_budget.md`.",
-        ],
+        _beyond_intro(sorted({r["seed"] for r in rows}), depth_jobs),
     )
     md += _provenance(jobs, folder)
     md += ["", "## Table 2 test sequences", ""]
