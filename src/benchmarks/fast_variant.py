@@ -169,6 +169,38 @@ def _mean(xs: list[float]) -> float:
     return float(np.mean(xs)) if xs else float("nan")
 
 
+def _speed(file: str) -> dict[str, Any]:
+    """The network runs' frames/s of a ``target=correct`` results file (``speed=``), with its
+    machine, load and whether the fast ONNX networks were int8."""
+    bench = json.loads(Path(file).read_text())
+    res = bench["results"]
+    return {
+        "file": file,
+        "machine": bench.get("machine"),
+        "fast_int8": res.get("fast_int8"),
+        "load_avg": [res.get("load_avg_start"), res.get("load_avg_end")],
+        "fps_total": {
+            key: {"fps": res[key]["fps"]["total"], "threads": res[key]["threads"]}
+            for key in res
+            if key.split("_threads")[0] in ("onnx", "fast_onnx") and "fps" in res[key]
+        },
+    }
+
+
+def _trained_with(runs: list[str]) -> dict[str, str]:
+    """How each training run folder was trained (its ``.hydra/overrides.yaml`` as a
+    ``python -m src.train`` command), for the runs that record it."""
+    trained = {}
+    for run_ in runs:
+        over = Path(run_) / ".hydra" / "overrides.yaml"
+        if run_ not in trained and over.is_file():
+            import yaml
+
+            args = [str(a) for a in yaml.safe_load(over.read_text()) or []]
+            trained[run_] = "python -m src.train " + " ".join(args)
+    return trained
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Measure and write the results (module docstring)."""
     if not cfg.get("fast_runs") or not cfg.get("gyro_prior_runs") or not cfg.get("depth_run"):
@@ -251,31 +283,10 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             "ratio_to_gyro_prior": per,
             "within_goal": all(v <= 1.0 + goal for v in per.values()),
         }
-    speed = None
-    if cfg.get("speed"):
-        bench = json.loads(Path(cfg.speed).read_text())
-        res = bench["results"]
-        speed = {
-            "file": str(cfg.speed),
-            "machine": bench.get("machine"),
-            "fast_int8": res.get("fast_int8"),
-            "load_avg": [res.get("load_avg_start"), res.get("load_avg_end")],
-            "fps_total": {
-                key: {"fps": res[key]["fps"]["total"], "threads": res[key]["threads"]}
-                for key in res
-                if key.split("_threads")[0] in ("onnx", "fast_onnx") and "fps" in res[key]
-            },
-        }
+    speed = _speed(str(cfg.speed)) if cfg.get("speed") else None
     made = provenance()
     command = made["command"]
-    trained = {}
-    for run_ in [*(r["run"] for r in rows), str(depth_run)]:  # how each was trained
-        over = Path(run_) / ".hydra" / "overrides.yaml"
-        if run_ not in trained and over.is_file():
-            import yaml
-
-            args = [str(a) for a in yaml.safe_load(over.read_text()) or []]
-            trained[run_] = "python -m src.train " + " ".join(args)
+    trained = _trained_with([*(r["run"] for r in rows), str(depth_run)])
     report = {
         "command": command,
         "commit": made["commit"],
