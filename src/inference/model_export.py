@@ -14,9 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from src.inference.backends import load_network, torch_network
+from src.inference.options import export_options
 from src.models.checkpoints import CheckpointError, LoadedModel, load_checkpoint_model
 from src.models.export import export_inputs, export_onnx, export_torchscript
 from src.models.shipped import is_shipped
@@ -132,25 +133,26 @@ def parity(
 
 
 def run_export(cfg: DictConfig) -> dict[str, Any]:
-    """Run the export ``cfg`` (``conf/export.yaml``) describes."""
-    if not cfg.get("ckpt"):
+    """Run the export ``cfg`` (``conf/export.yaml``; keys it lacks take their defaults from
+    :class:`src.inference.options.ExportOptions`) describes."""
+    opts = export_options(cfg)
+    if not opts.ckpt:
         raise ExportError("give ckpt=<checkpoint>")
-    fmt = str(cfg.get("format", "onnx"))
+    fmt = str(opts.format)
     if fmt not in FORMATS:
         raise ExportError(f"format must be one of {list(FORMATS)}, got {fmt!r}")
-    shipped = is_shipped(cfg.ckpt)
-    ckpt = str(cfg.ckpt) if shipped else Path(cfg.ckpt).expanduser()
-    if cfg.get("out"):
-        out = Path(cfg.out).expanduser()
+    shipped = is_shipped(opts.ckpt)
+    ckpt = str(opts.ckpt) if shipped else Path(opts.ckpt).expanduser()
+    if opts.out:
+        out = Path(opts.out).expanduser()
     elif shipped:
         raise ExportError(f"ckpt={ckpt}: give out=<file> for a shipped network")
     else:
         out = ckpt.with_suffix(FORMATS[fmt])
     loaded = _load(ckpt)  # the one read of the checkpoint: export and parity share it
-    opset, dynamo = cfg.get("opset"), bool(cfg.get("dynamo", False))
-    size = OmegaConf.to_container(cfg.size) if OmegaConf.is_config(cfg.get("size")) else None
-    written = export_checkpoint(ckpt, fmt, out, opset, dynamo, loaded=loaded, size=size)
-    diff = parity(loaded, out, written["kind"], int(cfg.get("check_batch", 2)), written["input"])
+    written = export_checkpoint(ckpt, fmt, out, opts.opset, bool(opts.dynamo), loaded=loaded,
+                                size=opts.size)  # fmt: skip
+    diff = parity(loaded, out, written["kind"], int(opts.check_batch), written["input"])
     opset = f", opset {written['opset']}" if "opset" in written else ""
     log.info(
         f"{out}: {written['label']} ({written['kind']}) as {fmt}{opset}, input "

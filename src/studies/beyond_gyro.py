@@ -526,6 +526,18 @@ def _goal_lines(
     return [f"Goal ({what}): {'**met**' if ok_all else '**missed**'}", "", *out], ok_all
 
 
+def _goal_section(
+    rows: Sequence[Mapping[str, Any]], methods: Sequence[str], factor: float, goal: str
+) -> list[str]:
+    """Markdown: the :func:`_grid` of ``rows``, then for each model of :data:`MODELS` its goal
+    (``<label>: <goal>``, EPE <= ``factor`` x gyro integration's) and each sequence and seed
+    against it (:func:`_goal_lines`)."""
+    md = _grid(rows, methods)
+    for m in MODELS:
+        md += ["", *_goal_lines(rows, m, factor, f"{METHOD_LABELS[m]}: {goal}")[0]]
+    return md
+
+
 def _findings(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """Per data set: each method's EPE over gyro integration's, the mean over sequences and seeds
     (each row against the gyro integration of its own sequence and seed)."""
@@ -574,6 +586,31 @@ def _committed_gyro(path: Path, rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines or [f"- `{_shown(path)}` has no gyro-integration row of these sequences."]
 
 
+def _beyond_intro(seeds: Sequence[int], depth_jobs: Mapping[int, Any]) -> list[str]:
+    """The opening paragraphs of ``beyond_gyro.md``: the columns and the methods."""
+    return [
+        "EPE in pixels at the processed size (160 x 128), mean ± standard deviation over the",
+        f"seeds ({', '.join(map(str, seeds))}). *True depth*: the ground-truth depth, as the",
+        "simulated Table 2 (`sim_table2.md`) scores its pose networks. *RsDepthNet depth*:",
+        "the full pipeline, each row's poses projected with the depth of the RsDepthNet job",
+        f"(seed {', '.join(map(str, sorted(depth_jobs))) or '-'}; the same seed's where there",
+        "is one; every pixel with a known flow). *x gyro integration*: the EPE over gyro",
+        "integration's on the same frames and seed. Gyro integration's true-depth EPE and",
+        "each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
+        "sequences and the gyro prior's parts are measured by this report from the jobs'",
+        "`checkpoints/best.ckpt` (each re-evaluation first reproduces its job's logged EPE).",
+        "",
+        "Methods: **IMU window** (`ImuWindowPoseNet`, not in the paper): each row's rotation",
+        "is gyro integration's, its translation the camera velocity at the first row times",
+        "the row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
+        "around the frame (±0.5 s: an offline correction that also uses the IMU after the",
+        "frame; *causal*: the 0.5 s before it only) and a learned lever arm; no image input.",
+        "**Gyro prior**: the gyro-prior RsPoseNet of Table 2, retrained on this data; its",
+        "parts: its rotation with the translation zeroed, and gyro integration with its",
+        "learned translation added. Why translation: `error_budget.md`.",
+    ]
+
+
 def write_beyond_gyro(
     folder: str | Path,
     jobs: Sequence[Any],
@@ -606,47 +643,20 @@ def write_beyond_gyro(
         csv_table(BEYOND_COLUMNS, [[r[c] for c in BEYOND_COLUMNS] for r in rows]),
     )
     methods = [m for m in METHOD_LABELS if any(r["method"] == m for r in rows)]
-    seeds = sorted({r["seed"] for r in rows})
     md = _header(
         "Beyond gyro integration: a model that learns the translation",
         command,
-        [
-            "EPE in pixels at the processed size (160 x 128), mean ± standard deviation over the",
-            f"seeds ({', '.join(map(str, seeds))}). *True depth*: the ground-truth depth, as the",
-            "simulated Table 2 (`sim_table2.md`) scores its pose networks. *RsDepthNet depth*:",
-            "the full pipeline, each row's poses projected with the depth of the RsDepthNet job",
-            f"(seed {', '.join(map(str, sorted(depth_jobs))) or '-'}; the same seed's where there",
-            "is one; every pixel with a known flow). *x gyro integration*: the EPE over gyro",
-            "integration's on the same frames and seed. Gyro integration's true-depth EPE and",
-            "each model's are the jobs' own test metrics; the RsDepthNet column, the fresh",
-            "sequences and the gyro prior's parts are measured by this report from the jobs'",
-            "`checkpoints/best.ckpt` (each re-evaluation first reproduces its job's logged EPE).",
-            "",
-            "Methods: **IMU window** (`ImuWindowPoseNet`, not in the paper): each row's rotation",
-            "is gyro integration's, its translation the camera velocity at the first row times",
-            "the row's time, the velocity learned from the dead-reckoned accelerometer of the IMU",
-            "around the frame (±0.5 s: an offline correction that also uses the IMU after the",
-            "frame; *causal*: the 0.5 s before it only) and a learned lever arm; no image input.",
-            "**Gyro prior**: the gyro-prior RsPoseNet of Table 2, retrained on this data; its",
-            "parts: its rotation with the translation zeroed, and gyro integration with its",
-            "learned translation added. Why translation: `error_budget.md`.",
-        ],
+        _beyond_intro(sorted({r["seed"] for r in rows}), depth_jobs),
     )
     md += _provenance(jobs, folder)
     md += ["", "## Table 2 test sequences", ""]
     t2 = [r for r in rows if r["data"] == "table2"]
-    md += _grid(t2, methods)
-    verdicts = []
-    for m in MODELS:
-        lines, ok = _goal_lines(
-            t2,
-            m,
-            GOAL_FACTOR,
-            f"{METHOD_LABELS[m]}: EPE <= {GOAL_FACTOR:g} x gyro integration, both test sequences, "
-            "every seed, true depth",
-        )
-        md += ["", *lines]
-        verdicts.append((m, "table2", ok, any(r["method"] == m for r in t2)))
+    md += _goal_section(
+        t2,
+        methods,
+        GOAL_FACTOR,
+        f"EPE <= {GOAL_FACTOR:g} x gyro integration, both test sequences, every seed, true depth",
+    )
     fr = [r for r in rows if r["data"] == "fresh"]
     if fresh is not None:
         md += [
@@ -660,18 +670,13 @@ def write_beyond_gyro(
             "jobs' above.",
             "",
         ]
-        md += _grid(fr, methods)
-        for m in MODELS:
-            lines, ok = _goal_lines(
-                fr,
-                m,
-                GOAL_FACTOR,
-                f"{METHOD_LABELS[m]}: EPE <= "
-                f"{GOAL_FACTOR:g} x gyro integration on the fresh sequences, "
-                "every seed, true depth",
-            )
-            md += ["", *lines]
-            verdicts.append((m, "fresh", ok, any(r["method"] == m for r in fr)))
+        md += _goal_section(
+            fr,
+            methods,
+            GOAL_FACTOR,
+            f"EPE <= {GOAL_FACTOR:g} x gyro "
+            "integration on the fresh sequences, every seed, true depth",
+        )
     if realistic is not None:
         rr = [r for r in rows if r["data"] == "realistic"]
         md += [
@@ -686,18 +691,13 @@ def write_beyond_gyro(
             *_provenance(realistic[1], Path(realistic[0])),
             "",
         ]
-        md += _grid(rr, methods)
-        for m in MODELS:
-            lines, ok = _goal_lines(
-                rr,
-                m,
-                1.0,
-                f"{METHOD_LABELS[m]}: EPE <= gyro integration "
-                "with the same calibration, every sequence and seed, true "
-                "depth",
-            )
-            md += ["", *lines]
-            verdicts.append((m, "realistic", ok, any(r["method"] == m for r in rr)))
+        md += _goal_section(
+            rr,
+            methods,
+            1.0,
+            "EPE <= gyro integration with the same "
+            "calibration, every sequence and seed, true depth",
+        )
     md += ["", "## Findings (computed from the rows above, true depth)", ""]
     md += _findings(rows)
     md += ["", "## Gyro integration against the committed Table 2", ""]
@@ -942,24 +942,10 @@ def _fit_table(jobs: Sequence[Any], ax_curve, ax_overfit) -> list[str]:
     ]
 
 
-def write_image_only(
-    folder: str | Path,
-    jobs: Sequence[Any],
-    out_dir: str | Path,
-    command: str,
-    fit: tuple[Path, Sequence[Any]] | None = None,
-) -> dict[str, Path]:
-    """Write ``image_only.md``, ``image_only.csv`` and ``image_only.png``.
-
-    Args:
-        folder, jobs: the cue-rich sweep (None and SMARSC jobs; their tests log gyro
-            integration on the same frames).
-        out_dir: where the files go.
-        command: the report's command line.
-        fit: ``(folder, jobs)`` of the fit diagnostics (``sweep=image_only_fit``): training-set
-            curves and 8-frame overfits.
-    """
-    folder, out = Path(folder), Path(out_dir)
+def _image_only_rows(folder: Path, jobs: Sequence[Any]) -> list[dict[str, Any]]:
+    """The rows of ``image_only.csv``: each None / SMARSC job's test sequences, gyro
+    integration on the same frames (once per seed) and the training-mean motion, in method,
+    sequence and seed order."""
     rows: list[dict[str, Any]] = []
     seen_gyro: set[int] = set()
     for job in jobs:
@@ -1008,28 +994,14 @@ def write_image_only(
     rows += _mean_motion_rows(jobs[0])
     order = {m: i for i, m in enumerate(METHOD_LABELS)}
     rows.sort(key=lambda r: (order[r["method"]], r["seq"], r["seed"]))
-    columns = BEYOND_COLUMNS[:7]
-    out.mkdir(parents=True, exist_ok=True)
-    save_text_atomic(
-        out / "image_only.csv", csv_table(columns, [[r[c] for c in columns] for r in rows])
-    )
-    md = _header(
-        "Image-only baselines: None and SMARSC on a setting with strong single-image cues",
-        command,
-        [
-            "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
-            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
-            "input EPE (last section); here they are trained and tested on the `corridor`",
-            "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
-            "edges, an upright camera, a dominant yaw whose direction changes within every",
-            "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
-            "the ground-truth depth, as Table 2. *Training-mean motion*: every test frame",
-            "corrected with the mean ground-truth row poses of the training frames (the motion",
-            "prior alone, no image): what a network that ignores its image would reach.",
-        ],
-    )
-    md += _provenance(jobs, folder)
-    md += ["", "## Cue-rich setting", ""]
+    return rows
+
+
+def _cue_rich_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown lines of the cue-rich section: per test sequence and method the input EPE, the
+    EPE, its share of the input and the ratio (mean +- spread over seeds), then the goal (None
+    and SMARSC at most :data:`IMAGE_ONLY_GOAL` of the input EPE) and each row against it."""
+    md: list[str] = []
     table = []
     for seq in sorted({r["seq"] for r in rows}):
         mine = [r for r in rows if r["seq"] == seq]
@@ -1067,6 +1039,51 @@ def write_image_only(
         "",
         *lines,
     ]
+    return md
+
+
+def write_image_only(
+    folder: str | Path,
+    jobs: Sequence[Any],
+    out_dir: str | Path,
+    command: str,
+    fit: tuple[Path, Sequence[Any]] | None = None,
+) -> dict[str, Path]:
+    """Write ``image_only.md``, ``image_only.csv`` and ``image_only.png``.
+
+    Args:
+        folder, jobs: the cue-rich sweep (None and SMARSC jobs; their tests log gyro
+            integration on the same frames).
+        out_dir: where the files go.
+        command: the report's command line.
+        fit: ``(folder, jobs)`` of the fit diagnostics (``sweep=image_only_fit``): training-set
+            curves and 8-frame overfits.
+    """
+    folder, out = Path(folder), Path(out_dir)
+    rows = _image_only_rows(folder, jobs)
+    columns = BEYOND_COLUMNS[:7]
+    out.mkdir(parents=True, exist_ok=True)
+    save_text_atomic(
+        out / "image_only.csv", csv_table(columns, [[r[c] for c in columns] for r in rows])
+    )
+    md = _header(
+        "Image-only baselines: None and SMARSC on a setting with strong single-image cues",
+        command,
+        [
+            "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
+            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
+            "input EPE (last section); here they are trained and tested on the `corridor`",
+            "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
+            "edges, an upright camera, a dominant yaw whose direction changes within every",
+            "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
+            "the ground-truth depth, as Table 2. *Training-mean motion*: every test frame",
+            "corrected with the mean ground-truth row poses of the training frames (the motion",
+            "prior alone, no image): what a network that ignores its image would reach.",
+        ],
+    )
+    md += _provenance(jobs, folder)
+    md += ["", "## Cue-rich setting", ""]
+    md += _cue_rich_lines(rows)
     written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
     fig = Figure(figsize=(13.0, 3.6))
     axes = fig.subplots(1, 3)
