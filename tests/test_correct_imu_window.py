@@ -109,7 +109,7 @@ def test_window_is_the_imu_around_each_frames_row_times(recording, ckpts, tmp_pa
     assert s["frames_written"] == FRAMES and not s["frames_skipped"]
     assert s["imu_window"] == {"past_s": 0.3, "future_s": 0.3 if kind == "offline" else 0.0,
                                "rate_hz": 100.0, "samples": 61 if kind == "offline" else 31,
-                               "causal": kind == "causal"}  # fmt: skip
+                               "causal": kind == "causal", "lever_arm": False}  # fmt: skip
     windows = torch.cat([w for w, _ in received]).numpy()
     row_imu = torch.cat([r for _, r in received]).numpy()
     assert windows.dtype == np.float64 and windows.shape[0] == FRAMES

@@ -19,7 +19,8 @@ recorded value. The offset-0 sample must equal the processed row 0's IMU: a raw 
 the recording the sequence came from is refused with a :class:`ImuWindowError` naming both.
 
 Array layout (float32): ``(n, K, 7)`` = per processed frame, per window sample: ``gx, gy, gz``
-(rad/s), ``ax, ay, az`` (m/s^2, specific force) and ``valid`` (1 / 0).
+(rad/s), ``ax, ay, az`` (m/s^2, specific force; at the camera centre with ``lever_arm: true``,
+:func:`window_samples`) and ``valid`` (1 / 0).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from src.utils.errors import UserError
 __all__ = [
     "WINDOW_CHANNELS",
     "ImuWindowError",
+    "camera_lever_arm",
     "check_window_options",
     "imu_windows",
     "sequence_imu_windows",
@@ -49,7 +51,7 @@ __all__ = [
 ]
 
 WINDOW_CHANNELS = ("gx", "gy", "gz", "ax", "ay", "az", "valid")
-_OPTIONS = ("past_s", "future_s", "rate_hz", "raw_dir")
+_OPTIONS = ("past_s", "future_s", "rate_hz", "raw_dir", "lever_arm")
 # the offset-0 sample against the processed row 0 (both float64 interpolations of one signal)
 _MATCH_TOL = 1e-5
 
@@ -77,7 +79,10 @@ def check_window_options(options: Mapping[str, Any]) -> dict[str, Any]:
     unknown = sorted(set(opts) - set(_OPTIONS))
     if unknown:
         raise ImuWindowError(f"data.imu_window: unknown key(s) {unknown}; known: {list(_OPTIONS)}")
-    out = {"past_s": 0.5, "future_s": 0.5, "rate_hz": 200.0, "raw_dir": None, **opts}
+    out = {"past_s": 0.5, "future_s": 0.5, "rate_hz": 200.0, "raw_dir": None, "lever_arm": False,
+           **opts}  # fmt: skip
+    if not isinstance(out["lever_arm"], bool):
+        raise ImuWindowError(f"data.imu_window.lever_arm: true or false, got {out['lever_arm']!r}")
     window_offsets(out["past_s"], out["future_s"], out["rate_hz"])  # checks the numbers
     return out
 
@@ -89,6 +94,7 @@ def window_samples(
     R_cam_imu: np.ndarray,
     start_s: np.ndarray,
     offsets: np.ndarray,
+    lever_arm: np.ndarray | None = None,
 ) -> np.ndarray:
     """The IMU window of each frame: the one construction of training (:func:`sequence_imu_windows`)
     and serving (``src.correct``, ``src.inference.stream``).
@@ -99,16 +105,35 @@ def window_samples(
         R_cam_imu: ``(3, 3)`` rotates IMU-frame vectors into the camera frame of the rows.
         start_s: ``(n,)`` time of each frame's first row (the row the poses are relative to).
         offsets: ``(K,)`` seconds relative to it (:func:`window_offsets`).
+        lever_arm: ``(3,)`` the camera centre's position relative to the IMU in the camera frame
+            (m; :func:`camera_lever_arm`), or None. Given, the specific force is moved to the
+            camera centre, ``a + alpha x r + omega x (omega x r)`` (the rigid body's
+            acceleration at ``r``; ``alpha`` the window gyroscope's derivative), so that the
+            dead-reckoned velocity is the camera's and not the IMU's.
 
     Returns:
         ``(n, K, 7)`` float64: the IMU interpolated linearly at ``start_s + offsets`` and rotated
         (:func:`src.data.row_imu.row_imu`), ``valid`` = 1 where the time lies inside the
         samples (else 0, the nearest sample's value held).
     """
-    times = np.asarray(start_s, dtype=np.float64)[:, None] + np.asarray(offsets, np.float64)[None]
+    offsets = np.asarray(offsets, np.float64)
+    times = np.asarray(start_s, dtype=np.float64)[:, None] + offsets[None]
     inside = (times >= imu_s[0]) & (times <= imu_s[-1])
     values = row_imu(imu_s, gyro, acc, R_cam_imu, np.clip(times, imu_s[0], imu_s[-1]))
+    if lever_arm is not None and len(offsets) > 1:
+        r = np.broadcast_to(np.asarray(lever_arm, dtype=np.float64), values[..., :3].shape)
+        omega = values[..., :3]
+        alpha = np.gradient(omega, offsets, axis=1)
+        values[..., 3:6] += np.cross(alpha, r) + np.cross(omega, np.cross(omega, r))
     return np.concatenate([values, inside[..., None].astype(np.float64)], axis=-1)
+
+
+def camera_lever_arm(T_cam_imu: np.ndarray, R_out_cam: np.ndarray | None = None) -> np.ndarray:
+    """``(3,)`` the camera centre relative to the IMU (m) in the camera frame, ``-t`` of
+    ``T_cam_imu`` (``p_cam = R p_imu + t``: the IMU's origin lies at ``t`` in the camera frame),
+    rotated by ``R_out_cam`` into another camera frame (the rectified one) when given."""
+    r = -np.asarray(T_cam_imu, dtype=np.float64)[:3, 3]
+    return r if R_out_cam is None else np.asarray(R_out_cam, dtype=np.float64) @ r
 
 
 def _prepare_settings(seq: ProcessedSequence) -> dict[str, Any]:
@@ -122,7 +147,7 @@ def _prepare_settings(seq: ProcessedSequence) -> dict[str, Any]:
 
 
 def sequence_imu_windows(
-    seq: ProcessedSequence, raw_seq_dir: str | Path, offsets: np.ndarray
+    seq: ProcessedSequence, raw_seq_dir: str | Path, offsets: np.ndarray, lever_arm: bool = False
 ) -> np.ndarray:
     """The IMU window of every frame of ``seq``, cut from its raw recording ``raw_seq_dir``.
 
@@ -130,6 +155,8 @@ def sequence_imu_windows(
         seq: the processed sequence.
         raw_seq_dir: the raw ``dataset-seqN`` folder it was processed from.
         offsets: ``(K,)`` seconds relative to each frame's first row (:func:`window_offsets`).
+        lever_arm: move the specific force to the rectified cam1's centre (the rig's
+            ``T_cam_imu``; :func:`window_samples`).
 
     Returns:
         ``(n, K, 7)`` float32 (module docstring).
@@ -163,12 +190,14 @@ def sequence_imu_windows(
     ref = int(raw.frame_ns[0])
     imu_s = (raw.imu_ns - ref) * 1e-9  # as the processing times its rows (prepare/pipeline.py)
     start = (raw.frame_ns[frames] - ref) * 1e-9
+    lever = camera_lever_arm(raw.calib.cam1.T_cam_imu, rect.R_rect_cam1) if lever_arm else None
     out = window_samples(
-        imu_s, raw.gyro, raw.acc, cam1rect_from_imu(rect, raw.calib), start, offsets
+        imu_s, raw.gyro, raw.acc, cam1rect_from_imu(rect, raw.calib), start, offsets, lever
     )
     zero = int(np.argmin(np.abs(offsets)))
     if abs(float(offsets[zero])) < 1e-12:
-        diff = float(np.max(np.abs(out[:, zero, :6] - seq.row_imu[:, 0])))
+        c = 6 if lever is None else 3  # (the specific force moved to the camera: not the row's)
+        diff = float(np.max(np.abs(out[:, zero, :c] - seq.row_imu[:, 0, :c])))
         if not diff <= _MATCH_TOL:
             raise ImuWindowError(
                 f"{raw_seq_dir}: its IMU at the frames' first rows differs from {seq.root}'s row "
@@ -191,4 +220,7 @@ def imu_windows(
             f"{raw_dir}: no raw recording of sequence(s) {missing} (dataset-seqN folders found: "
             f"{sorted(found)}); data.imu_window.raw_dir names the raw folder"
         )
-    return {s: sequence_imu_windows(q, found[s], offsets) for s, q in sequences.items()}
+    return {
+        s: sequence_imu_windows(q, found[s], offsets, bool(opts["lever_arm"]))
+        for s, q in sequences.items()
+    }

@@ -27,6 +27,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from src.data.images import ImageReadError, ImageSizeError
+from src.data.imu_window import camera_lever_arm
 from src.data.recording import open_input
 from src.data.undistort import Undistortion, build_undistortion, default_intrinsics
 from src.formats.recording import Recording
@@ -393,6 +394,13 @@ def _correct_opened(
                 + ("causal: no IMU after the frame" if w["future_s"] == 0 else "offline")
                 + "); frames the IMU does not cover for it are skipped"
             )
+            if w.get("lever_arm") and rec.camera.T_cam_imu is not None:
+                r = camera_lever_arm(rec.camera.T_cam_imu)
+                log.info(
+                    "pose_ckpt: the window's specific force moved to the camera centre, "
+                    f"[{r[0]:+.4f}, {r[1]:+.4f}, {r[2]:+.4f}] m from the IMU in the camera "
+                    f"(the translation of T_cam_imu, {rec.camera.source})"
+                )
     # refused before out_dir exists: what the method needs, then the gyro's plausibility
     reads_imu = check_inputs(rec, opts, pose, depth)
     # (IMU samples that overlap no frame were refused by check_possible, src.calibration.timing)

@@ -58,7 +58,7 @@ from tqdm import tqdm
 
 from src.correction import correct_image
 from src.data.images import ImageReadError
-from src.data.imu_window import window_samples
+from src.data.imu_window import camera_lever_arm, window_samples
 from src.data.rectify import scale_intrinsics
 from src.data.row_imu import row_imu
 from src.data.row_poses import coverage_drops
@@ -465,6 +465,10 @@ def correct_recording(
     if needs_imu and opts.method != "gyro":
         # rotated into the camera once (row_imu then applies the identity)
         imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
+    # an IMU-window network whose window's specific force is the camera centre's: this rig's
+    lever = None
+    if window is not None and pose.imu_window.get("lever_arm"):
+        lever = camera_lever_arm(rec.camera.T_cam_imu)
     timer = state.timer = _Timer(dev)
     callbacks = list(on_frame or [])
     needs_rs = any(getattr(cb, "needs_rs", True) for cb in callbacks)
@@ -514,7 +518,7 @@ def correct_recording(
                 imu_s, gyro, acc, R = imu_samples
                 imu = torch.from_numpy(row_imu(imu_s, gyro, acc, R, times)).float().to(dev)
                 if window is not None:  # the IMU around each frame's first row, float64
-                    win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window)
+                    win = window_samples(imu_s, gyro, acc, R, plan.row0_s[batch], window, lever)
                     imu_window = torch.from_numpy(win).to(dev)
         row_delay_s = torch.full((B,), row_step, device=dev)
         image = grey[:, None].float() / 255.0

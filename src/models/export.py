@@ -58,9 +58,10 @@ def uses_gyro_prior(net_args: Mapping[str, Any] | None) -> bool:
     return bool((net_args or {}).get("gyro_prior", False))
 
 
-def imu_window_of(net_args: Mapping[str, Any] | None) -> dict[str, float] | None:
-    """The IMU window (``past_s``, ``future_s``, ``rate_hz``) a pose network of these constructor
-    arguments takes, or None: a network whose class names ``imu_window`` in its
+def imu_window_of(net_args: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The IMU window (``past_s``, ``future_s``, ``rate_hz``, and ``lever_arm``: its specific
+    force moved to the camera centre) a pose network of these constructor arguments takes, or
+    None: a network whose class names ``imu_window`` in its
     ``batch_inputs`` (``src.models.components.imu_window_posenet.ImuWindowPoseNet``), the
     window's arguments from ``net_args`` or the class's defaults."""
     import inspect
@@ -81,6 +82,8 @@ def imu_window_of(net_args: Mapping[str, Any] | None) -> dict[str, float] | None
     for key in ("past_s", "future_s", "rate_hz"):
         default = params[key].default if key in params else None
         out[key] = float((net_args or {}).get(key, default))
+    # the window's specific force at the camera centre (ImuWindowPoseNet lever_arm=calibration)
+    out["lever_arm"] = (net_args or {}).get("lever_arm") == "calibration"
     return out
 
 

@@ -82,3 +82,34 @@ def test_the_data_module_serves_the_window(recorded):
                                rtol=1e-5, atol=1e-5)  # fmt: skip
     with pytest.raises(ImuWindowError, match="unknown key"):
         SimTumRsDataModule(raw_dir=root / "raw", root=root / "processed", imu_window={"x": 1})
+
+
+def test_the_lever_arm_moves_the_specific_force_to_the_camera_centre():
+    """A body yawing as theta(t) = A sin(2 pi f t) about its z axis, the IMU at rest at the origin
+    (no gravity), the camera 0.1 m along x: the camera centre's acceleration in the body frame is
+    0.1 (-theta'^2, theta'', 0), differentiated here by hand; the window with the lever arm holds
+    it (the angular acceleration from the window gyroscope's derivative), without it zero."""
+    from src.data.imu_window import camera_lever_arm, window_offsets, window_samples
+
+    a, f = 0.8, 1.3
+    imu_s = np.arange(-1.0, 1.0, 1 / 400)
+    w = 2 * np.pi * f
+    gyro = np.zeros((len(imu_s), 3))
+    gyro[:, 2] = a * w * np.cos(w * imu_s)
+    acc = np.zeros_like(gyro)
+    T = np.eye(4)
+    T[:3, 3] = [-0.1, 0.0, 0.0]  # the IMU's origin at -0.1 m x in the camera: the camera at +0.1
+    r = camera_lever_arm(T)
+    np.testing.assert_allclose(r, [0.1, 0.0, 0.0])
+    offsets = window_offsets(0.3, 0.3, 200.0)
+    start = np.array([0.05, 0.21])
+    win = window_samples(imu_s, gyro, acc, np.eye(3), start, offsets, r)
+    t = start[:, None] + offsets[None]
+    d1, d2 = a * w * np.cos(w * t), -a * w * w * np.sin(w * t)
+    want = np.stack([-0.1 * d1**2, 0.1 * d2, np.zeros_like(t)], axis=-1)
+    inner = slice(1, -1)  # the ends' one-sided derivative is first order
+    np.testing.assert_allclose(win[:, inner, 3:6], want[:, inner], atol=0.02 * np.abs(want).max())
+    assert np.abs(win[:, inner, 3:6] - want[:, inner]).mean() < 2e-3 * np.abs(want).max()
+    plain = window_samples(imu_s, gyro, acc, np.eye(3), start, offsets)
+    assert np.abs(plain[..., 3:6]).max() == 0.0
+    np.testing.assert_allclose(win[..., :3], plain[..., :3])  # the gyroscope is the body's

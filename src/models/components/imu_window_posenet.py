@@ -24,7 +24,10 @@ Per frame (all in the rectified cam1 frame at the first row's time, ``s = 0``):
    the three axes) start at ``-1 / knots`` (the prior that the velocity averages to zero over the
    window: then ``v0 = -mean_s u(s)``) and are learned; ``omega x r`` is the lever arm (the camera
    centre lies ``r`` from the IMU; ``omega`` = the mean row gyroscope of the readout; ``r`` learned,
-   starting at 0).
+   starting at 0). With
+   ``lever_arm="calibration"`` there is no learned ``r``: the window's specific force is the
+   camera centre's (moved there by each recording's own ``T_cam_imu``), so the dead-reckoned
+   velocity already is the camera's.
 6. Row translation ``t_v = v0 * v * row_delay_s``.
 
 Inputs: ``image`` (checked, not used: the image adds nothing that this model could learn here, see
@@ -64,7 +67,11 @@ class ImuWindowPoseNet(nn.Module):
         past_s, future_s, rate_hz: the IMU window (:func:`src.data.imu_window.window_offsets`);
             ``future_s = 0`` uses only the IMU up to the frame (a causal, real-time variant).
         knots: times of the window at which the dead-reckoned velocity is weighted.
-        lever_arm: learn the camera centre's offset from the IMU (``omega x r``).
+        lever_arm: ``True``: learn the camera centre's offset from the IMU (``omega x r``, one
+            rig's); ``False``: none; ``"calibration"``: the window's specific force is already the
+            camera centre's, moved there with each recording's own ``T_cam_imu``
+            (``data.imu_window.lever_arm: true``, :func:`src.data.imu_window.window_samples`;
+            ``src.correct`` does the same), so the network serves any rig.
         gravity: magnitude of gravity (m/s^2).
     """
 
@@ -77,10 +84,14 @@ class ImuWindowPoseNet(nn.Module):
         future_s: float = 0.5,
         rate_hz: float = 200.0,
         knots: int = 24,
-        lever_arm: bool = True,
+        lever_arm: bool | str = True,
         gravity: float = 9.81,
     ) -> None:
         super().__init__()
+        if lever_arm not in (True, False, "calibration"):
+            raise UserError(
+                f"ImuWindowPoseNet: lever_arm must be true, false or calibration, got {lever_arm!r}"
+            )
         offsets = window_offsets(past_s, future_s, rate_hz)
         if len(offsets) < 3:
             raise UserError(
@@ -97,7 +108,7 @@ class ImuWindowPoseNet(nn.Module):
             "interp", torch.from_numpy(_interp_matrix(offsets, knot_s)).float(), persistent=False
         )
         self.weights = nn.Parameter(torch.full((int(knots),), -1.0 / int(knots)))
-        self.lever = nn.Parameter(torch.zeros(3)) if lever_arm else None
+        self.lever = nn.Parameter(torch.zeros(3)) if lever_arm is True else None
 
     @property
     def window_size(self) -> int:
