@@ -300,9 +300,13 @@ def _model_card(cfg: DictConfig, manifest: dict[str, Any], goals: list[str]) -> 
         "(outdoor, sky, people, depth beyond ~10 m) its depth, and so the translation part of "
         "the correction, is unreliable; the rotation part is the gyroscope's and holds. Check "
         "a real result with `quality=true` (docs/calibration.md) before trusting it.",
+        "- The lever arm (the camera centre's offset from the IMU) is the translation of the "
+        "recording's `T_cam_imu`: the window's specific force is moved to the camera centre "
+        "with it. A calibration that states the axes only (a `recording.yaml` with "
+        "`T_cam_imu: yxz`, a video's telemetry) has none, and the camera's velocity then "
+        "misses `omega x r` (for a phone, a few cm times the rotation rate).",
         "- Not for: a recording without an accelerometer (refused), a camera without a "
-        "gyroscope, a rig whose camera centre lies far from the IMU (no lever arm is modelled), "
-        "stabilised video (refused by the readers), or any safety-relevant decision.",
+        "gyroscope, stabilised video (refused by the readers), or any safety-relevant decision.",
         "- Reproduce: `python -m src.bench target=shipped` (trains, writes these files, "
         "measures); `python -m src.export ckpt=shipped:depth format=onnx out=depth.onnx` "
         "exports one for `backend=onnx`.",
