@@ -29,7 +29,7 @@ held_out:
   r512x384_btt_150hz: ["raw_resolution=[512,384]", fov_deg=90, readout_s=0.022, readout_direction=bottom_to_top, imu.rate_hz=150, format=euroc, seed=101]
   r640x360_wide: ["raw_resolution=[640,360]", fov_deg=110, readout_s=0.030, imu.rate_hz=400, seed=102]
   r320x320_fast: ["raw_resolution=[320,320]", fov_deg=75, readout_s=0.012, imu.rate_hz=1000, preset=fast, seed=103]
-  r480x270_radtan: ["raw_resolution=[480,270]", fov_deg=85, distortion_model=radtan, readout_s=0.018, preset=slow, format=euroc, seed=104]
+  r480x270_radtan: ["raw_resolution=[480,270]", fov_deg=85, distortion_model=radtan, "distortion=[-0.25,0.06,0.001,-0.001]", readout_s=0.018, preset=slow, format=euroc, seed=104]
   tum_640x512: ["raw_resolution=[640,512]", seed=105]
   r400x300_btt_pan: ["raw_resolution=[400,300]", fov_deg=100, readout_s=0.035, readout_direction=bottom_to_top, imu.rate_hz=120, preset=pan, format=euroc, seed=106]
 # the held-out rigs to run (names of held_out; null = all)

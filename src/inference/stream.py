@@ -59,7 +59,7 @@ from tqdm import tqdm
 
 from src.correction import correct_image
 from src.data.images import ImageReadError
-from src.data.imu_window import window_samples
+from src.data.imu_window import camera_lever_arm, window_samples
 from src.data.rectify import scale_intrinsics
 from src.data.row_imu import row_imu
 from src.data.row_poses import coverage_drops
@@ -523,6 +523,10 @@ class _BatchCorrector:
         if needs_imu and opts.method != "gyro":
             # rotated into the camera once (row_imu then applies the identity)
             self.imu_samples = (*camera_imu(rec, plan.ref_ns), np.eye(3))
+        # an IMU-window network whose window's specific force is the camera centre's: this rig's
+        self.lever = None
+        if window is not None and pose.imu_window.get("lever_arm"):
+            self.lever = camera_lever_arm(rec.camera.T_cam_imu)
         # method=gyro: one remap of each raw image (src.inference.gyro_remap), no undistorted image
         self.gyro = None
         if opts.method == "gyro":
@@ -578,7 +582,8 @@ class _BatchCorrector:
                 imu_s, gyr, acc, R = self.imu_samples
                 imu = torch.from_numpy(row_imu(imu_s, gyr, acc, R, times)).float().to(dev)
                 if self.window is not None:  # the IMU around each frame's first row, float64
-                    win = window_samples(imu_s, gyr, acc, R, plan.row0_s[batch], self.window)
+                    win = window_samples(imu_s, gyr, acc, R, plan.row0_s[batch], self.window,
+                                         self.lever)  # fmt: skip
                     imu_window = torch.from_numpy(win).to(dev)
         row_delay_s = torch.full((B,), self.row_step, device=dev)
         image = grey[:, None].float() / 255.0
