@@ -90,6 +90,9 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
         path = save_checkpoint(weights / SHIPPED[name][0], loaded.module, camera=None)
         run_cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
         metrics = json.loads((run / "metrics.json").read_text())
+        # the training run's own commit and machine (src.train writes run_info.json)
+        info = json.loads((run / "run_info.json").read_text())
+        commit = info["git_commit"] + (" (with uncommitted changes)" if info["git_dirty"] else "")
         manifest[name] = {
             "file": path.name,
             "sha256": _sha256(path),
@@ -98,9 +101,10 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
             "what": SHIPPED[name][2],
             "net": loaded.net_args,
             "trained_by": t["command"],
-            "train_seconds": t["seconds"],
-            "commit": prov["commit"],
-            "machine": prov["machine"],
+            "train_seconds": info.get("wall_s", t["seconds"]),
+            "commit": commit,
+            "machine": info["machine"],
+            "shipped_at": prov["commit"],
             "data": OmegaConf.to_container(run_cfg.data, resolve=True),
             "test_metrics": {
                 k: v for k, v in metrics.items() if k.startswith("test/") and "/seq" not in k
