@@ -70,6 +70,10 @@ max_rotation_refinement_deg: 2.0
 max_points_per_pair: 100
 # Cauchy loss scale (pixels)
 loss_scale_px: 1.0
+# the uncertainty: the refinement repeated with each of this many blocks of consecutive frame
+# pairs left out, their spread added to the sigma in quadrature (errors neighbouring pairs share;
+# docs/calibration.md "Uncertainty"); 0: off
+jackknife_blocks: 4
 # the tracker (OpenCV Shi-Tomasi corners + pyramidal Lucas-Kanade with a forward-backward check)
 tracker:
   max_corners: 300
@@ -108,8 +112,8 @@ study_cfg:
   check_windows: 3
   check_frames: 10
   check_sigmas: 3.0
-  check_floor_offset_s: 0.0005
-  check_floor_readout: 0.02
+  check_floor_offset_s: 0.0001
+  check_floor_readout: 0.01
   # torch threads (1: many small tensor operations, a shared machine)
   threads: 1
   work_dir: ${paths.data_dir}/calibration_study

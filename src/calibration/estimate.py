@@ -45,6 +45,8 @@ from src.calibration.model import (
     Timing,
     axis_candidates,
     build_problem,
+    middle_row_lever,
+    middle_row_s,
     shift_from_tau,
     small_rotation,
     tau_from_shift,
@@ -103,6 +105,8 @@ class CalibOptions:
             is refused (the permutation is then used as it is).
         max_points_per_pair: at most this many tracked points of each frame pair are used
             (evenly thinned; None: all).
+        jackknife_blocks: the refinement is repeated with each of this many blocks of
+            consecutive frame pairs left out; their spread enters the uncertainty (0: not).
         min_cost_depth: an offset whose cost curve dips less than this share below its median
             (or with a second minimum this close) is refused.
         model: ``rotation``, ``epipolar`` or ``auto`` (epipolar when its median residual is
@@ -135,6 +139,7 @@ class CalibOptions:
     max_rotation_sigma_rad: float = 0.02
     max_rotation_refinement_deg: float = 2.0
     max_points_per_pair: int | None = 100
+    jackknife_blocks: int = 4
     min_cost_depth: float = 0.02
     model: str = "auto"
     translation_ratio: float = 0.6
@@ -157,6 +162,10 @@ class CalibOptions:
             raise CalibrationError(f"model must be auto, rotation or epipolar, got {self.model!r}")
         if int(self.line_delay_steps) < 3:
             raise CalibrationError("line_delay_steps must be >= 3")
+        if int(self.jackknife_blocks) == 1 or int(self.jackknife_blocks) < 0:
+            raise CalibrationError(
+                f"jackknife_blocks must be 0 (off) or >= 2, got {self.jackknife_blocks}"
+            )
         if self.frames is not None and int(self.frames) < 2:
             raise CalibrationError(f"frames must be >= 2 or null, got {self.frames}")
 
@@ -413,6 +422,36 @@ def _sandwich(
     return cov, sd
 
 
+def _jackknife(
+    problem: Problem, est: Timing, layout: _Layout, cost: Cost, s_max: float,
+    tau_bounds: tuple[float, float], blocks: int, shift_of: Callable[[Timing], float],
+    max_nfev: int = 20,
+) -> dict[str, Any]:  # fmt: skip
+    """Delete-one-block jackknife of the refinement (Quenouille-Tukey; blocks of consecutive
+    frame pairs as in Kuensch's block jackknife, Annals of Statistics 1989): the pairs cut into
+    ``blocks`` runs, each left out once and the rest refined from ``est``. Returns the one-sigma
+    ``sqrt((B - 1) / B * sum_b (x_b - mean)^2)`` of the shift (``shift_of`` a timing) and of
+    the signed line delay, and the leave-one-out values."""
+    n = problem.n_pairs
+    edges = np.linspace(0, n, int(blocks) + 1).round().astype(int)
+    shifts, signed = [], []
+    for b in range(int(blocks)):
+        keep = np.r_[0 : edges[b], edges[b + 1] : n]
+        t_b, _ = _refine(problem.subset(keep), est, layout, cost.subset(keep), s_max, tau_bounds,
+                         max_nfev=max_nfev)  # fmt: skip
+        shifts.append(shift_of(t_b))
+        signed.append(t_b.s)
+    k = (blocks - 1) / blocks
+    sh, ss = np.array(shifts), np.array(signed)
+    return {
+        "blocks": int(blocks),
+        "timeshift_s": float(math.sqrt(k * ((sh - sh.mean()) ** 2).sum())),
+        "signed_line_delay_s": float(math.sqrt(k * ((ss - ss.mean()) ** 2).sum())),
+        "timeshift_leave_one_out_s": sh.tolist(),
+        "signed_line_delay_leave_one_out_s": ss.tolist(),
+    }
+
+
 def _shift_sigma(cov: np.ndarray, layout: _Layout, s: float, c_eff: float) -> float:
     """One sigma (s) of ``shift = tau - |s| c_eff (+ const)`` from the packed covariance
     ``cov`` of :func:`_sandwich` (tau in ms, s in us per row), their correlation included."""
@@ -599,6 +638,42 @@ def _competing_minimum(taus: np.ndarray, curve: np.ndarray, width_s: float) -> f
     return float((c2 - curve[i0]) / max(curve[i0], 1e-12))
 
 
+@dataclass
+class _Run:
+    """What the stages of :func:`estimate_from_tracks` share: the recording and its settings,
+    the problem, the search ranges, and the statistics and refusals they collect."""
+
+    rec: Recording
+    opts: CalibOptions
+    stamp_row: str
+    stated: dict[str, Any]
+    stats: dict[str, Any]
+    problem: Problem
+    want_rot: bool
+    refused: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def rows(self) -> int:
+        return self.rec.camera.resolution[1]
+
+    @property
+    def scale(self) -> float:
+        return float(self.opts.loss_scale_px)
+
+    @property
+    def s_max(self) -> float:
+        """The largest line delay: the readout as long as the frame interval."""
+        dt = self.problem.frame_dt
+        return line_delay_s(dt, self.rows) if dt > 0 else 0.0
+
+    @property
+    def stated_s(self) -> float:
+        return _signed(self.stated["line_delay_s"], self.stated["readout_direction"])
+
+    def shift(self, t: Timing) -> float:
+        return shift_from_tau(t.tau, t.s, self.rec, self.stamp_row, self.opts.exposure_ms)
+
+
 def estimate_from_tracks(
     rec: Recording,
     tracks: Tracks,
@@ -611,10 +686,59 @@ def estimate_from_tracks(
         CalibrationError: the recording determines nothing (the message says why).
     """
     note = progress or (lambda stage: None)
+    run = _prepare(rec, tracks, opts)
+    note("coarse")
+    coarse, taus = _coarse_stage(run)
+    note("line_delay")
+    start, s_grid, grid_cost = _line_delay_stage(run, coarse)
+    note("refine")
+    tau_bounds = (float(taus[0]), float(taus[-1]))
+    fit = _refine_stage(run, coarse, start, s_grid, grid_cost, tau_bounds)
+    note("uncertainty")
+    est, cost = fit["est"], fit["cost"]
+    cost_est = cost.mean(run.problem, est)
+    shift = run.shift(est)
+    curves, at0 = _curves(run, est, cost, shift, fit["sig_shift"], taus, coarse, s_grid,
+                          grid_cost)  # fmt: skip
+    note("windows")
+    extra = run.stats.get("model_discrepancy", {})
+    windows = _windows(
+        rec, run.problem, est, cost, run.s_max, tau_bounds, opts, run.stamp_row,
+        (extra.get("timeshift_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
+    )  # fmt: skip
+    uncertainty = _offset_determined(run, fit["sig_shift"], taus, coarse)
+    ld, direction, bias = _parts_determined(run, fit, uncertainty, at0, cost_est)
+    drift, sig_drift, why = _drift(windows, opts)
+    uncertainty["drift_ppm"] = sig_drift
+    if drift is None:
+        run.refused["drift_ppm"] = why
+    # the stated calibration's cost
+    cam = rec.camera
+    cost_stated = None
+    if run.stated["line_delay_s"] is not None and cam.T_cam_imu is not None:
+        tau_stated = tau_from_shift(run.stated["timeshift_cam_imu_s"], run.stated_s, rec,
+                                    run.stamp_row, opts.exposure_ms)  # fmt: skip
+        st = Timing(tau_stated, run.stated_s, np.zeros(3), np.asarray(cam.T_cam_imu)[:3, :3])
+        cost_stated = cost.mean(run.problem, st)
+    run.stats.update(
+        optimizer={"nfev": int(fit["res"].nfev), "status": int(fit["res"].status)},
+        axes_candidate=int(coarse["candidate"]) if run.want_rot else None,
+        bias_from=f"{cost.model} cost",
+    )
+    return Calibration(
+        timeshift_cam_imu_s=shift, line_delay_s=None if ld is None else float(ld),
+        readout_direction=direction, gyro_bias_rad_s=bias, drift_ppm=drift, R_cam_imu=est.M,
+        rotation_estimated=run.want_rot, uncertainty=uncertainty, refused=run.refused,
+        windows=windows, cost_at_estimate=cost_est, cost_at_stated=cost_stated, curves=curves,
+        stats=run.stats, stated=run.stated, options=asdict(opts),
+    )  # fmt: skip
+
+
+def _prepare(rec: Recording, tracks: Tracks, opts: CalibOptions) -> _Run:
+    """The usable pairs' points (thinned) as a :class:`Problem`, the counts, and which IMU
+    rotation is wanted (refused: too few usable pairs, no rotation given and none wanted)."""
     stamp_row = opts.stamp_row or rec.stamp_row
     cam = rec.camera
-    h = cam.resolution[1]
-    stated = stated_timing(rec, stamp_row, opts.exposure_ms)
     counts = tracks.counts()
     usable = np.nonzero(counts >= opts.min_points)[0]
     stats: dict[str, Any] = {
@@ -623,7 +747,7 @@ def estimate_from_tracks(
         "pairs_used": len(usable),
         "points": int(counts[usable].sum()) if len(usable) else 0,
         "median_points_per_pair": float(np.median(counts)) if len(counts) else 0.0,
-        "rows": int(h),
+        "rows": int(cam.resolution[1]),
     }
     if len(usable) < opts.min_pairs:
         raise CalibrationError(
@@ -637,10 +761,6 @@ def estimate_from_tracks(
     problem = build_problem(
         rec, tracks.pair, tracks.xy_a, tracks.xy_b, tracks.pairs, stamp_row, opts.exposure_ms
     )
-    frame_dt = problem.frame_dt
-    s_max = line_delay_s(frame_dt, h) if frame_dt > 0 else 0.0
-    scale = float(opts.loss_scale_px)
-
     # which rotation: given, or searched among the axis permutations
     want_rot = opts.estimate_rotation == "true" or (
         opts.estimate_rotation == "auto" and cam.T_cam_imu is None
@@ -650,26 +770,33 @@ def estimate_from_tracks(
             f"{cam.source}: no T_cam_imu and estimate_rotation=false; give the camera-IMU "
             "rotation or let the calibration estimate it (estimate_rotation=auto)"
         )
+    stated = stated_timing(rec, stamp_row, opts.exposure_ms)
+    return _Run(rec, opts, stamp_row, stated, stats, problem, want_rot)
+
+
+def _coarse_stage(run: _Run) -> tuple[dict[str, Any], np.ndarray]:
+    """Stage 2 (module docstring) over the offsets ``taus`` it returns (``run.problem`` cropped
+    to the gyroscope samples they reach); refuses a recording without motion, whose gyroscope
+    does not explain the images, or whose offset lies at the edge of the search."""
+    rec, opts, stats, stated = run.rec, run.opts, run.stats, run.stated
+    cam = rec.camera
     # the 48 signed axis permutations; the given axes (first) compared with them
     candidates = axis_candidates()
-    if not want_rot:
+    if not run.want_rot:
         candidates = np.concatenate([np.asarray(cam.T_cam_imu)[None, :3, :3], candidates])
-
-    # ---- coarse offset -----------------------------------------------------------------------
-    note("coarse")
-    stated_s = _signed(stated["line_delay_s"], stated["readout_direction"])
-    tau_stated = tau_from_shift(stated["timeshift_cam_imu_s"], stated_s, rec, stamp_row,
+    tau_stated = tau_from_shift(stated["timeshift_cam_imu_s"], run.stated_s, rec, run.stamp_row,
                                 opts.exposure_ms)  # fmt: skip
-    half_readout = 0.5 * abs(s_max) * (h - 1)
+    half_readout = middle_row_s("first", abs(run.s_max), run.rows)
     lo = tau_stated - opts.offset_range_s - half_readout
     hi = tau_stated + opts.offset_range_s + half_readout
     taus = np.arange(lo, hi + 0.5 * opts.coarse_step_s, opts.coarse_step_s)
     # only the gyroscope samples any hypothesis can reach (integrating a long log is most of a
     # cost evaluation otherwise)
-    problem = problem.crop_imu(lo - half_readout - frame_dt, hi + half_readout + frame_dt)
-    coarse = _coarse(problem, taus, candidates, scale, opts.min_motion_px,
-                     pick=None if want_rot else 0)  # fmt: skip
-    _axes_report(coarse, candidates, want_rot, cam, stats)
+    frame_dt = run.problem.frame_dt
+    run.problem = run.problem.crop_imu(lo - half_readout - frame_dt, hi + half_readout + frame_dt)
+    coarse = _coarse(run.problem, taus, candidates, run.scale, opts.min_motion_px,
+                     pick=None if run.want_rot else 0)  # fmt: skip
+    _axes_report(coarse, candidates, run.want_rot, cam, stats)
     moving_image = int((coarse["visual_px"] >= opts.min_motion_px).sum())
     moving_gyro = int((coarse["gyro_px"] >= opts.min_motion_px).sum())
     stats.update(
@@ -683,17 +810,18 @@ def estimate_from_tracks(
     )
     edge = int(np.argmin(coarse["curve"]))
     at_edge = edge <= 1 or edge >= len(taus) - 2
+    n_usable = stats["pairs_used"]
     if moving_image < opts.min_pairs:
         raise CalibrationError(
             f"{rec.root}: no motion to calibrate from: the image turns by at least "
-            f"min_motion_px={opts.min_motion_px} px in {moving_image} of {len(usable)} frame "
+            f"min_motion_px={opts.min_motion_px} px in {moving_image} of {n_usable} frame "
             f"pairs (median {stats['motion_px_per_frame']:.2f} px), fewer than "
             f"min_pairs={opts.min_pairs}; record while turning the camera"
         )
     if moving_gyro < opts.min_pairs:
         raise CalibrationError(
             f"{rec.imu.source}: the gyroscope shows almost no rotation (at least "
-            f"{opts.min_motion_px} px in {moving_gyro} of {len(usable)} frame pairs, median "
+            f"{opts.min_motion_px} px in {moving_gyro} of {n_usable} frame pairs, median "
             f"{stats['gyro_px_per_frame']:.2f} px) while the image moves (median "
             f"{stats['motion_px_per_frame']:.2f} px per frame): too little rotation to "
             "calibrate (a translating camera), or a gyroscope of another recording"
@@ -713,52 +841,60 @@ def estimate_from_tracks(
         )
     if at_edge:
         raise CalibrationError(f"{rec.root}: camera-IMU offset: {widen}")
-    refused: dict[str, str] = {}
-    if want_rot and coarse["second_candidate_cost"] is not None:
+    if run.want_rot and coarse["second_candidate_cost"] is not None:
         margin = coarse["second_candidate_cost"] / max(coarse["best_cost"], 1e-12) - 1.0
         stats["axes_margin"] = float(margin)
         if margin < 0.05:
-            refused["R_cam_imu"] = (
+            run.refused["R_cam_imu"] = (
                 f"two axis assignments explain the motion almost equally well (costs within "
                 f"{100 * margin:.1f}%): the recording turns about too few axes"
             )
+    return coarse, taus
 
-    # ---- line delay grid ---------------------------------------------------------------------
-    note("line_delay")
-    rot_cost = Cost("rotation", scale)
-    zero = np.zeros(3)
-    start = Timing(coarse["tau"], 0.0, zero, coarse["M"])
-    s_grid = np.linspace(-s_max, s_max, int(opts.line_delay_steps))
-    grid_cost = None
-    if opts.estimate_line_delay:
-        grid_cost = np.array([rot_cost.mean(problem, replace(start, s=float(v))) for v in s_grid])
-        start = replace(start, s=float(s_grid[int(np.argmin(grid_cost))]))
-    else:
-        start = replace(start, s=stated_s)
 
-    # ---- refinement: the rotation cost, then (translation) the epipolar one --------------------
-    note("refine")
-    tau_bounds = (float(taus[0]), float(taus[-1]))
+def _line_delay_stage(
+    run: _Run, coarse: dict[str, Any]
+) -> tuple[Timing, np.ndarray, np.ndarray | None]:
+    """Stage 3: the rotation cost over a grid of signed line delays at the coarse offset; the
+    starting timing, the grid and its costs (None: the stated line delay is used)."""
+    rot_cost = Cost("rotation", run.scale)
+    start = Timing(coarse["tau"], 0.0, np.zeros(3), coarse["M"])
+    s_grid = np.linspace(-run.s_max, run.s_max, int(run.opts.line_delay_steps))
+    if not run.opts.estimate_line_delay:
+        return replace(start, s=run.stated_s), s_grid, None
+    grid = np.array([rot_cost.mean(run.problem, replace(start, s=float(v))) for v in s_grid])
+    return replace(start, s=float(s_grid[int(np.argmin(grid))])), s_grid, grid
+
+
+def _refine_stage(
+    run: _Run, coarse: dict[str, Any], start: Timing, s_grid: np.ndarray,
+    grid_cost: np.ndarray | None, tau_bounds: tuple[float, float],
+) -> dict[str, Any]:  # fmt: skip
+    """Stage 4 on the rotation cost (both directions where the grid leaves them close; the IMU
+    rotation's refinement where the model can fix it), the choice of the model, and stage 5's
+    uncertainty (:func:`_uncertainty_stage`, which refines again on the epipolar cost)."""
+    opts, problem, stats = run.opts, run.problem, run.stats
+    rot_cost = Cost("rotation", run.scale)
     # the axis permutation first; its small refinement only where the model can fix it
     layout = _Layout(line_delay=opts.estimate_line_delay, bias=opts.estimate_bias, rot=False)
-    est, res = _refine(problem, start, layout, rot_cost, s_max, tau_bounds)
+    est, res = _refine(problem, start, layout, rot_cost, run.s_max, tau_bounds)
     if grid_cost is not None:
         # the other direction, when its best grid point is nearly as good
         other = s_grid < 0 if est.s >= 0 else s_grid > 0
         if other.any() and grid_cost[other].min() < 1.1 * grid_cost.min():
             mirror = replace(est, s=float(s_grid[other][np.argmin(grid_cost[other])]))
-            alt, res_alt = _refine(problem, mirror, layout, rot_cost, s_max, tau_bounds)
+            alt, res_alt = _refine(problem, mirror, layout, rot_cost, run.s_max, tau_bounds)
             if res_alt.cost < res.cost:
                 est, res = alt, res_alt
     # like with like: the median size of one residual component in both models
     med_rot = float(rot_cost.residuals(problem, est).abs().median())
-    epi = epipolar_cost(problem, est, scale)
+    epi = epipolar_cost(problem, est, run.scale)
     med_epi = float(epi.residuals(problem, est).abs().median())
     stats.update(median_residual_rotation_px=med_rot, median_residual_epipolar_px=med_epi)
     use_epi = opts.model == "epipolar" or (
         opts.model == "auto" and med_epi < opts.translation_ratio * med_rot
     )
-    if want_rot:
+    if run.want_rot:
         if use_epi:
             why = (
                 f"the camera translates (the epipolar cost explains the tracks "
@@ -769,40 +905,56 @@ def estimate_from_tracks(
             )
         else:
             rot_layout = replace(layout, rot=True)
-            est_r, res_r = _refine(problem, est, rot_layout, rot_cost, s_max, tau_bounds)
+            est_r, res_r = _refine(problem, est, rot_layout, rot_cost, run.s_max, tau_bounds)
             why = _refinement_refused(problem, est_r, rot_layout, rot_cost, coarse["M"], opts,
                                       stats)  # fmt: skip
             if not why:
                 est, res, layout = est_r, res_r, rot_layout
         if why:
             # the data do not fix the small rotation: keep the axis permutation alone
-            refused["R_cam_imu_refinement"] = why + "; the axis permutation is used as it is"
+            run.refused["R_cam_imu_refinement"] = why + "; the axis permutation is used as it is"
+    fit = {"est": est, "res": res, "layout": layout, "cost": epi if use_epi else rot_cost,
+           "rot_cost": rot_cost, "med_rot": med_rot, "med_epi": med_epi}  # fmt: skip
+    stats["model"] = fit["cost"].model
+    return _uncertainty_stage(run, fit, tau_bounds)
+
+
+def _uncertainty_stage(
+    run: _Run, fit: dict[str, Any], tau_bounds: tuple[float, float]
+) -> dict[str, Any]:
+    """Stage 5 (docs/calibration.md, "Uncertainty"): the sandwich covariance at the rotation
+    cost's estimate; with the epipolar cost, offset, line delay and bias refined again on it,
+    its sandwich and half the two costs' disagreement; then the block jackknife. Adds ``sigma``
+    (per packed parameter, SI), ``sig_shift`` and, with the epipolar cost, ``bias_rot`` to
+    ``fit``."""
+    opts, problem, stats = run.opts, run.problem, run.stats
+    est, layout, cost = fit["est"], fit["layout"], fit["cost"]
     # an unrefined permutation may be off by the mounting tolerance (max_rotation_refinement_deg
     # as two sigma per axis): its effect on the other unknowns is part of their uncertainty
     fixed = (
-        math.radians(opts.max_rotation_refinement_deg) / 2 if want_rot and not layout.rot else None
+        math.radians(opts.max_rotation_refinement_deg) / 2
+        if run.want_rot and not layout.rot
+        else None
     )
-    cov, sd_rot = _sandwich(problem, est, layout, rot_cost, fixed)
+    cov, sd_rot = _sandwich(problem, est, layout, fit["rot_cost"], fixed)
     sigma = dict(zip(layout.names(), sd_rot, strict=True))
-    cost = epi if use_epi else rot_cost
-    stats["model"] = cost.model
     # shift = tau - mean(o) - |s| c: its uncertainty from the joint covariance of tau and s
     # (they are correlated: the stamp's row is c rows from the middle one)
-    c_eff = 0.5 * (h - 1) if stamp_row != "middle" else 0.0
+    c_eff = middle_row_lever(run.stamp_row, run.rows)
     sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
-    if use_epi:
-        # offset, line delay (and rotation) from the epipolar cost; the bias stays the rotation
-        # cost's (docs/calibration.md: a translation direction per pair absorbs most of it)
-        layout = _Layout(line_delay=opts.estimate_line_delay, bias=False, rot=layout.rot)
+    if cost.model == "epipolar":
+        # offset, line delay (and rotation) from the epipolar cost, the bias with them: held at
+        # the rotation cost's value (biased by parallax) it pulled the offset; free, its
+        # uncertainty enters theirs
+        layout = replace(layout, bias=opts.estimate_bias)
         est_rot = est
-        est, res = _refine(problem, est, layout, epi, s_max, tau_bounds)
-        cov, sd = _sandwich(problem, est, layout, epi, fixed)
+        fit["bias_rot"] = est.bias
+        est, fit["res"] = _refine(problem, est, layout, cost, run.s_max, tau_bounds)
+        cov, sd = _sandwich(problem, est, layout, cost, fixed)
         sigma.update(dict(zip(layout.names(), sd, strict=True)))
         # the translation model's own error: half the two costs' disagreement, in quadrature
-        # (docs/calibration.md, "Uncertainty")
-        shifts = [shift_from_tau(t.tau, t.s, rec, stamp_row, opts.exposure_ms)
-                  for t in (est, est_rot)]  # fmt: skip
-        half = {"shift": 0.5 * abs(shifts[0] - shifts[1]), "s": 0.5 * abs(est.s - est_rot.s)}
+        half = {"shift": 0.5 * abs(run.shift(est) - run.shift(est_rot)),
+                "s": 0.5 * abs(est.s - est_rot.s)}  # fmt: skip
         sig_shift = _shift_sigma(cov, layout, est.s, c_eff)
         stats["model_discrepancy"] = {
             "timeshift_s": half["shift"],
@@ -812,18 +964,33 @@ def estimate_from_tracks(
         sig_shift = math.hypot(sig_shift, half["shift"])
         if "s" in sigma:
             sigma["s"] = math.hypot(float(sigma["s"]), half["s"])
-    cost_est = cost.mean(problem, est)
-    note("uncertainty")
-    shift = shift_from_tau(est.tau, est.s, rec, stamp_row, opts.exposure_ms)
+    if opts.jackknife_blocks:
+        # errors shared by neighbouring frame pairs (the model's, not the noise's): the spread
+        # of the estimate with each block of consecutive pairs left out, in quadrature
+        jack = _jackknife(problem, est, layout, cost, run.s_max, tau_bounds,
+                          opts.jackknife_blocks, run.shift)  # fmt: skip
+        stats["jackknife"] = jack
+        sig_shift = math.hypot(sig_shift, jack["timeshift_s"])
+        if "s" in sigma:
+            sigma["s"] = math.hypot(float(sigma["s"]), jack["signed_line_delay_s"])
+    fit.update(est=est, layout=layout, sigma=sigma, sig_shift=sig_shift)
+    return fit
 
-    # ---- cost profiles for the figure ---------------------------------------------------------
+
+def _curves(
+    run: _Run, est: Timing, cost: Cost, shift: float, sig_shift: float, taus: np.ndarray,
+    coarse: dict[str, Any], s_grid: np.ndarray, grid_cost: np.ndarray | None,
+) -> tuple[dict[str, dict[str, Any]], float | None]:  # fmt: skip
+    """The cost profiles of the figure (against the offset; against the signed line delay
+    where it was estimated) and the cost at readout 0 (None: not estimated)."""
+    problem = run.problem
     near = max(0.005, 5 * sig_shift)
     prof_tau = np.unique(
         np.concatenate(
             [np.linspace(taus[0], taus[-1], 25), est.tau + np.linspace(-near, near, 11)]
         ).clip(taus[0], taus[-1])
     )
-    curves = {
+    curves: dict[str, dict[str, Any]] = {
         "offset": {
             "timeshift_s": [float(x) for x in prof_tau - (est.tau - shift)],
             "cost": [cost.mean(problem, replace(est, tau=float(x))) for x in prof_tau],
@@ -835,28 +1002,25 @@ def estimate_from_tracks(
             "what": "coarse stage: per-pair image rotation vs gyro rotation (line delay 0)",
         },
     }
-    at0 = None
-    if grid_cost is not None:
-        s_prof = s_grid[::2]
-        prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_prof]
-        curves["line_delay"] = {
-            "signed_line_delay_s": [float(x) for x in s_prof],
-            "cost": [float(x) for x in prof],
-            "what": f"{cost.model} cost, other unknowns at the estimate",
-        }
-        at0 = cost.mean(problem, replace(est, s=0.0))
+    if grid_cost is None:
+        return curves, None
+    s_prof = s_grid[::2]
+    prof = [cost.mean(problem, replace(est, s=float(v))) for v in s_prof]
+    curves["line_delay"] = {
+        "signed_line_delay_s": [float(x) for x in s_prof],
+        "cost": [float(x) for x in prof],
+        "what": f"{cost.model} cost, other unknowns at the estimate",
+    }
+    return curves, cost.mean(problem, replace(est, s=0.0))
 
-    # ---- windows -----------------------------------------------------------------------------
-    note("windows")
-    extra = stats.get("model_discrepancy", {})
-    windows = _windows(
-        rec, problem, est, cost, s_max, tau_bounds, opts, stamp_row,
-        (extra.get("timeshift_s", 0.0), extra.get("signed_line_delay_s", 0.0)),
-    )  # fmt: skip
 
-    # ---- what the data determines --------------------------------------------------------------
-    depth = stats["coarse_offset_depth"]
-    uncertainty: dict[str, Any] = {}
+def _offset_determined(
+    run: _Run, sig_shift: float, taus: np.ndarray, coarse: dict[str, Any]
+) -> dict[str, Any]:
+    """The uncertainty dict with the offset's sigma, or :class:`CalibrationError` when the
+    offset is not determined (a flat coarse cost, too uncertain, two equal minima)."""
+    opts, refused = run.opts, run.refused
+    depth = run.stats["coarse_offset_depth"]
     if depth < opts.min_cost_depth:
         refused["timeshift_cam_imu_s"] = (
             f"the cost changes only {100 * depth:.1f}% over the offsets searched: the motion "
@@ -870,23 +1034,34 @@ def estimate_from_tracks(
     else:
         width = max(5 * opts.coarse_step_s, 0.01, 3 * sig_shift)
         comp = _competing_minimum(taus, coarse["curve"], width)
-        stats["competing_minimum"] = comp
+        run.stats["competing_minimum"] = comp
         if comp is not None and comp < opts.min_cost_depth:
             refused["timeshift_cam_imu_s"] = (
                 f"two offsets explain the motion equally well (a second minimum of the cost "
                 f"within {100 * comp:.1f}%)"
             )
     if "timeshift_cam_imu_s" in refused:
-        raise CalibrationError(f"{rec.root}: camera-IMU offset: {refused['timeshift_cam_imu_s']}")
-    uncertainty["timeshift_cam_imu_s"] = sig_shift
+        raise CalibrationError(
+            f"{run.rec.root}: camera-IMU offset: {refused['timeshift_cam_imu_s']}"
+        )
+    return {"timeshift_cam_imu_s": sig_shift}
 
+
+def _parts_determined(
+    run: _Run, fit: dict[str, Any], uncertainty: dict[str, Any], at0: float | None,
+    cost_est: float,
+) -> tuple[float | None, str | None, list[float] | None]:  # fmt: skip
+    """Line delay, direction and bias as reported (None where refused, with the reason in
+    ``run.refused``); their sigmas (and the rotation's) go into ``uncertainty``."""
+    opts, refused, stated, h = run.opts, run.refused, run.stated, run.rows
+    est, sigma = fit["est"], fit["sigma"]
     ld = abs(est.s) if opts.estimate_line_delay else stated["line_delay_s"]
     direction = est.direction if opts.estimate_line_delay else stated["readout_direction"]
     if opts.estimate_line_delay:
         sig_s = float(sigma["s"])
         uncertainty["line_delay_s"] = sig_s
         gain = (at0 - cost_est) / max(at0, 1e-12) if at0 is not None else 0.0
-        stats["line_delay_cost_gain"] = float(gain)
+        run.stats["line_delay_cost_gain"] = float(gain)
         if sig_s > opts.max_line_delay_rel_sigma * max(ld, 1e-12):
             refused["line_delay_s"] = (
                 f"undetermined: {ld * 1e6:.2f} +- {sig_s * 1e6:.2f} us per row (readout "
@@ -906,13 +1081,17 @@ def estimate_from_tracks(
     if opts.estimate_bias:
         sb = [float(sigma[f"bias_{a}"]) for a in "xyz"]
         uncertainty["gyro_bias_rad_s"] = sb
-        if cost.model == "epipolar":
+        if fit["cost"].model == "epipolar":
+            run.stats["gyro_bias_epipolar"] = {"rad_s": bias, "sigma_rad_s": sb}
             refused["gyro_bias_rad_s"] = (
                 "the camera translates (the epipolar cost explains the tracks "
-                f"{med_rot / max(med_epi, 1e-12):.1f}x better than a rotation): the rotation cost "
-                "takes parallax for a rate and the epipolar cost cannot see a constant rate, so "
-                f"the bias ({', '.join(f'{x * 1e3:+.1f}' for x in est.bias)} mrad/s from the "
-                "rotation cost) is not determined"
+                f"{fit['med_rot'] / max(fit['med_epi'], 1e-12):.1f}x better than a rotation): "
+                "the rotation cost takes parallax for a rate and the epipolar cost hardly sees a "
+                "constant rate (a translation direction per pair takes up most of it), so the "
+                f"bias ({', '.join(f'{x * 1e3:+.1f}' for x in fit['bias_rot'])} mrad/s from the "
+                f"rotation cost, {', '.join(f'{x * 1e3:+.1f}' for x in est.bias)} +- "
+                f"{', '.join(f'{x * 1e3:.1f}' for x in sb)} mrad/s from the epipolar one) is not "
+                "determined"
             )
             bias = None
             uncertainty["gyro_bias_rad_s"] = None
@@ -922,44 +1101,11 @@ def estimate_from_tracks(
                 f"{opts.max_bias_sigma * 1e3:g} mrad/s"
             )
             bias = None
-    if want_rot:
+    if run.want_rot:
         uncertainty["R_cam_imu_rad"] = (
-            [float(sigma[f"rot_{a}"]) for a in "xyz"] if layout.rot else None
+            [float(sigma[f"rot_{a}"]) for a in "xyz"] if fit["layout"].rot else None
         )
-
-    drift, sig_drift, why = _drift(windows, opts)
-    uncertainty["drift_ppm"] = sig_drift
-    if drift is None:
-        refused["drift_ppm"] = why
-
-    # ---- the stated calibration's cost ---------------------------------------------------------
-    cost_stated = None
-    if stated["line_delay_s"] is not None and cam.T_cam_imu is not None:
-        st = Timing(tau_stated, stated_s, np.zeros(3), np.asarray(cam.T_cam_imu)[:3, :3])
-        cost_stated = cost.mean(problem, st)
-    stats.update(
-        optimizer={"nfev": int(res.nfev), "status": int(res.status)},
-        axes_candidate=int(coarse["candidate"]) if want_rot else None,
-        bias_from="rotation cost",
-    )
-    return Calibration(
-        timeshift_cam_imu_s=shift,
-        line_delay_s=None if ld is None else float(ld),
-        readout_direction=direction,
-        gyro_bias_rad_s=bias,
-        drift_ppm=drift,
-        R_cam_imu=est.M,
-        rotation_estimated=want_rot,
-        uncertainty=uncertainty,
-        refused=refused,
-        windows=windows,
-        cost_at_estimate=cost_est,
-        cost_at_stated=cost_stated,
-        curves=curves,
-        stats=stats,
-        stated=stated,
-        options=asdict(opts),
-    )
+    return ld, direction, bias
 
 
 def _windows(
@@ -1007,7 +1153,7 @@ def _windows(
             t_w, _ = _refine(sub, est, layout, sub_cost, s_max, tau_bounds, max_nfev=30)
         cov, sd = _sandwich(sub, t_w, layout, sub_cost)
         sig = dict(zip(layout.names(), sd, strict=True))
-        c_eff = 0.5 * (problem.rows - 1) if stamp_row != "middle" else 0.0
+        c_eff = middle_row_lever(stamp_row, problem.rows)
         entry.update(
             timeshift_cam_imu_s=shift_from_tau(t_w.tau, t_w.s, rec, stamp_row, opts.exposure_ms),
             timeshift_sigma_s=math.hypot(_shift_sigma(cov, layout, t_w.s, c_eff), model_sigma[0]),

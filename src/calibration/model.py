@@ -34,6 +34,7 @@ import torch
 
 from src.data.undistort import first_row_offset_s
 from src.formats.recording import Recording, RsCamera
+from src.formats.sensor import row_time_s
 from src.geometry import axis_angle_to_matrix, fisheye_unproject
 from src.geometry.orientation import orientations_at, sample_orientations
 
@@ -44,6 +45,8 @@ __all__ = [
     "axis_candidates",
     "bearings",
     "build_problem",
+    "middle_row_lever",
+    "middle_row_s",
     "problem_from_rays",
     "shift_from_tau",
     "tau_from_shift",
@@ -109,36 +112,44 @@ class Timing:
         return DIRECTIONS[0] if self.s >= 0 else DIRECTIONS[1]
 
 
+def middle_row_s(stamp_row: str, line_delay: float, rows: int, exposure_ms=None) -> float:
+    """Seconds from a frame's stamp to the capture of its middle raw row ``c = (H - 1) / 2``:
+    the stamp's offset to the first-read row (``src.data.undistort.first_row_offset_s``) plus
+    ``c`` rows (``src.formats.sensor.row_time_s``; the same in both directions)."""
+    first = first_row_offset_s(stamp_row, line_delay, rows, exposure_ms)
+    return float(first + row_time_s(0.0, 0.5 * (rows - 1), line_delay))
+
+
+def middle_row_lever(stamp_row: str, rows: int) -> float:
+    """``d middle_row_s / d line_delay`` (rows): how far the middle row moves from the stamp per
+    second of line delay (``c`` for a first-row or exposure-start stamp, 0 for a middle-row
+    one); what ties the offset's uncertainty to the line delay's."""
+    return middle_row_s(stamp_row, 1.0, rows, 0.0) - middle_row_s(stamp_row, 0.0, rows, 0.0)
+
+
 def _mean_offset(rec: Recording, line_delay: float, stamp_row: str, exposure_ms) -> np.ndarray:
-    """``o_i`` of every frame (seconds from the stamp to the first-read row)."""
+    """``o_i`` of every frame (seconds from the stamp to the middle row, :func:`middle_row_s`)."""
     h = rec.camera.resolution[1]
     expo = rec.exposure_ms
     return np.array(
         [
-            first_row_offset_s(
-                stamp_row, line_delay, h, expo[i] if expo is not None else exposure_ms
-            )
+            middle_row_s(stamp_row, line_delay, h, expo[i] if expo is not None else exposure_ms)
             for i in range(len(rec))
         ]
     )
 
 
 def shift_from_tau(tau: float, s: float, rec: Recording, stamp_row: str, exposure_ms=None) -> float:
-    """Kalibr's ``timeshift_cam_imu`` of the hypothesis ``(tau, s)``: ``tau - mean(o) - |s| c``."""
-    h = rec.camera.resolution[1]
-    ld = abs(float(s))
-    o = _mean_offset(rec, ld, stamp_row, exposure_ms).mean()
-    return float(tau - o - ld * 0.5 * (h - 1))
+    """Kalibr's ``timeshift_cam_imu`` of the hypothesis ``(tau, s)``: ``tau`` minus the mean
+    time from the stamp to the middle row (:func:`middle_row_s`, ``mean(o) + |s| c``)."""
+    return float(tau - _mean_offset(rec, abs(float(s)), stamp_row, exposure_ms).mean())
 
 
 def tau_from_shift(
     shift: float, s: float, rec: Recording, stamp_row: str, exposure_ms=None
 ) -> float:
     """The inverse of :func:`shift_from_tau`."""
-    h = rec.camera.resolution[1]
-    ld = abs(float(s))
-    o = _mean_offset(rec, ld, stamp_row, exposure_ms).mean()
-    return float(shift + o + ld * 0.5 * (h - 1))
+    return float(shift + _mean_offset(rec, abs(float(s)), stamp_row, exposure_ms).mean())
 
 
 @dataclass
@@ -257,25 +268,46 @@ class Problem:
         scale_px: float = 1.0,
     ) -> torch.Tensor:  # fmt: skip
         """``(P, 3)`` unit translation direction of every pair that best puts ``f_a`` on the
-        epipolar planes of the predicted rays ``p (N, 3)``: the eigenvector
-        of the smallest eigenvalue of ``sum_j w_j c_j c_j^T`` (``c_j = p_j x f_a,j``; ``w_j``
-        Sampson-style normalisation and Cauchy weights, reweighted ``iters`` times),
-        sign-aligned with ``t_ref``."""
+        epipolar planes of the predicted rays ``p (N, 3)``, sign-aligned with ``t_ref``.
+
+        Each round solves ``sum_j w_j c_j c_j^T`` (``c_j = p_j x f_a,j``; ``w_j`` Sampson-style
+        normalisation and Cauchy weights of the geometric residual) and keeps, per pair, the
+        candidate of lowest robust geometric cost: in the first round all three eigenvectors,
+        then the smallest one and the previous direction. The smallest eigenvector of the
+        unweighted (algebraic) system alone can be far off: its error ``c . t`` shrinks for
+        directions near the rays themselves, and on simulated pure rotation through a 7 cm
+        lever arm it put some pairs' direction 70-80 degrees from the true baseline (median
+        residual 0.6-0.7 px at the true timing, against 0.09 px with the true baseline),
+        which pulled the offset by up to -1 ms."""
         c = torch.cross(p, self.f_a, dim=-1)
         n_p = self.n_pairs
         w = torch.ones(len(c), dtype=c.dtype)
         t = None
-        for _ in range(iters):
+        for it in range(iters):
             outer = (w[:, None, None] * c[:, :, None] * c[:, None, :]).reshape(-1, 9)
             cov = torch.zeros(n_p, 9, dtype=c.dtype).index_add_(0, self.pair, outer)
             _, vec = torch.linalg.eigh(cov.reshape(n_p, 3, 3))
-            t = vec[:, :, 0]
-            ref = t_ref if t_ref is not None else t
-            t = t * torch.where((t * ref).sum(-1) < 0, -1.0, 1.0)[:, None]
+            cands = [vec[:, :, k] for k in range(3)] if it == 0 else [vec[:, :, 0], t]
+            t = self._best_direction(p, c, cands, scale_px)
             n = torch.cross(t[self.pair], p, dim=-1).norm(dim=-1).clamp(min=1e-6)
             r = self.focal_px * (c * t[self.pair]).sum(-1) / n
             w = 1.0 / (n**2 * (1.0 + (r / scale_px) ** 2))
-        return t
+        ref = t_ref if t_ref is not None else t
+        return t * torch.where((t * ref).sum(-1) < 0, -1.0, 1.0)[:, None]
+
+    def _best_direction(
+        self, p: torch.Tensor, c: torch.Tensor, cands: list[torch.Tensor], scale_px: float
+    ) -> torch.Tensor:
+        """Per pair, the direction among ``cands`` (each ``(P, 3)``) of lowest summed Cauchy
+        cost of the geometric epipolar residual of :meth:`translations`."""
+        costs = []
+        for t in cands:
+            n = torch.cross(t[self.pair], p, dim=-1).norm(dim=-1).clamp(min=1e-6)
+            r = self.focal_px * (c * t[self.pair]).sum(-1) / n
+            rho = torch.log1p((r / scale_px) ** 2)
+            costs.append(torch.zeros(self.n_pairs, dtype=c.dtype).index_add_(0, self.pair, rho))
+        best = torch.stack(costs).argmin(0)  # (P,)
+        return torch.stack(cands)[best, torch.arange(self.n_pairs)]
 
     def pair_rotations(self, taus: np.ndarray, rates: torch.Tensor, s: float = 0.0) -> torch.Tensor:
         """``(T, P, 3)`` gyro rotation vector of every pair between the two frames' middle-row

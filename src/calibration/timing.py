@@ -232,8 +232,8 @@ def apply_timing(
     block = int(cfg.pop("check_frames", 10))
     sigmas = float(cfg.pop("check_sigmas", 3.0))
     budget = float(cfg.pop("check_budget", 0.1))
-    floors = (float(cfg.pop("check_floor_offset_s", 0.0005)),
-              float(cfg.pop("check_floor_readout", 0.02)))  # fmt: skip
+    floors = (float(cfg.pop("check_floor_offset_s", 0.0001)),
+              float(cfg.pop("check_floor_readout", 0.01)))  # fmt: skip
     # timing=estimate replaces the stated line delay: only its offset (the search's centre) counts
     stated = replace(rec.camera, row_delay_s=None) if timing == "estimate" else rec.camera
     check_possible(rec, stated, "stated")

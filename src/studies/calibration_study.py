@@ -56,7 +56,8 @@ __all__ = ["run_study"]
 _COLUMNS = [
     "preset", "seed", "noise", "offset_true_ms", "offset_err_ms", "offset_sigma_ms",
     "readout_true_ms", "direction_true", "readout_err_pct", "readout_sigma_pct", "direction_ok",
-    "rotation_err_mrad", "rotation_sigma_mrad", "model", "check_alarm_true",
+    "rotation_err_mrad", "rotation_sigma_mrad", "bias_err_mrad_s", "bias_sigma_mrad_s", "model",
+    "check_alarm_true",
     "check_alarm_wrong", "epe_input", "epe_true", "epe_estimate", "estimate_vs_true_pct",
     "calibrate_s", "refused",
 ]  # fmt: skip
@@ -137,6 +138,23 @@ def _rotation_error(cal: Calibration, M_true: np.ndarray) -> tuple[float | None,
     return err, (None if sig is None else float(np.linalg.norm(sig)) * 1e3)
 
 
+def _bias_error(cal: Calibration, seq: Path, rec) -> tuple[float | None, float | None]:
+    """The gyro bias estimate's error against the simulator's true bias (its mean over the
+    frames; mrad/s, the norm of the difference) and the norm of its per-axis sigmas; where the
+    epipolar cost was chosen (the bias refused) its own estimate
+    (``stats["gyro_bias_epipolar"]``), which says whether the bias is determined there."""
+    from src.sim.truth import SimTruth
+
+    est = cal.stats.get("gyro_bias_epipolar") or {
+        "rad_s": cal.gyro_bias_rad_s, "sigma_rad_s": cal.uncertainty.get("gyro_bias_rad_s")
+    }  # fmt: skip
+    if est.get("rad_s") is None or est.get("sigma_rad_s") is None:
+        return None, None
+    true, _ = SimTruth.load(seq).bias(rec.frame_ns)
+    err = np.asarray(est["rad_s"]) - true.mean(0)
+    return float(np.linalg.norm(err)) * 1e3, float(np.linalg.norm(est["sigma_rad_s"])) * 1e3
+
+
 def _check_alarms(rec, cal_check: Calibration | None, cal: Calibration | None, truth: dict,
                   sigmas: float, floors: tuple[float, float]) -> dict[str, Any]:  # fmt: skip
     """Whether ``timing=check`` (its estimate ``cal_check``) warns with the true timing stated
@@ -203,6 +221,7 @@ def _case(cfg: DictConfig, preset: str, seed: int, work: Path, opts: CalibOption
             )  # fmt: skip
         if cal.rotation_estimated:
             out["rotation_err_mrad"], out["rotation_sigma_mrad"] = _rotation_error(cal, M_true)
+        out["bias_err_mrad_s"], out["bias_sigma_mrad_s"] = _bias_error(cal, seq, rec)
         check = check_options(case_opts, int(cfg.check_frames))
         blocks = check_frames(len(rec), int(cfg.check_windows), int(cfg.check_frames))
         keep = np.nonzero(np.isin(tracks.pairs[:, 1], blocks)
@@ -240,6 +259,7 @@ def _coverage(rows: list[dict], rich: list[str]) -> list[list[Any]]:
         ("offset", "offset_err_ms", "offset_sigma_ms"),
         ("line delay", "readout_err_pct", "readout_sigma_pct"),
         ("rotation", "rotation_err_mrad", "rotation_sigma_mrad"),
+        ("gyro bias (epipolar cost; refused)", "bias_err_mrad_s", "bias_sigma_mrad_s"),
     ):
         z = np.array([abs(r[err]) / r[sig] for r in rows if r["preset"] in rich
                       and r.get(err) is not None and r.get(sig)])  # fmt: skip
@@ -276,7 +296,7 @@ def _goals(rows: list[dict], rich: list[str], coverage: list[list[Any]]) -> list
     out.append(("readout direction right", f"{sum(d is True for d in dirs)}/{len(dirs)}",
                 _verdict(bool(dirs) and all(d is True for d in dirs))))  # fmt: skip
     for name, n, two, _, _ in coverage:
-        if n:
+        if n and not name.startswith("gyro bias"):  # refused: a diagnostic, no goal
             out.append((f"{name}: share within 2 sigma in 90-99 %", f"{two:.1f} % of {n}",
                         _verdict(90 <= two <= 99)))  # fmt: skip
     alarms = [r["check_alarm_true"] for r in rows if "check_alarm_true" in r]
@@ -495,7 +515,9 @@ def run_study(cfg: DictConfig, command: str) -> dict[str, Any]:
         f"{cfg.rotation_every}th seed; calibrated by `src.calibration` from its frames and "
         "gyroscope alone. Errors: estimate minus truth; sigma: the stated one-sigma "
         "uncertainty (readout: in % of the true readout; rotation: the angle of R_est R_true^T "
-        "and the norm of the refinement's per-axis sigmas). EPE (px): `method=gyro` on the "
+        "and the norm of the refinement's per-axis sigmas; gyro bias: the norm of the error "
+        "against the simulator's bias and of the per-axis sigmas, from the epipolar cost where "
+        "it was chosen, although the bias is refused there). EPE (px): `method=gyro` on the "
         f"first {cfg.score_frames} frames against the truth, with the true timing and the "
         "estimate (the gyro bias is not applied in either). `check_alarm_true`: whether "
         f"`timing=check` (its estimate on {cfg.check_windows} blocks of {cfg.check_frames} "
