@@ -1060,6 +1060,8 @@ def _parts_determined(
     if opts.estimate_line_delay:
         sig_s = float(sigma["s"])
         uncertainty["line_delay_s"] = sig_s
+        # kept where it is refused: too uncertain to use, it may still show a stated one wrong
+        run.stats["line_delay_estimate_s"] = float(ld)
         gain = (at0 - cost_est) / max(at0, 1e-12) if at0 is not None else 0.0
         run.stats["line_delay_cost_gain"] = float(gain)
         if sig_s > opts.max_line_delay_rel_sigma * max(ld, 1e-12):

@@ -189,13 +189,19 @@ def disagreements(
             f"timeshift_cam_imu: stated {cam.timeshift_cam_imu_s * 1e3:+.2f} ms, the data say "
             f"{cal.timeshift_cam_imu_s * 1e3:+.2f} +- {s_off * 1e3:.2f} ms"
         )
-    if cal.line_delay_s is not None and cam.row_delay_s is not None:
-        s_ld = math.hypot(cal.uncertainty["line_delay_s"], floor_readout * cal.line_delay_s)
-        if abs(cal.line_delay_s - cam.row_delay_s) > sigmas * s_ld:
+    # a line delay refused as too uncertain to use still shows a stated one far from it
+    ld = cal.line_delay_s
+    if ld is None:
+        ld = cal.stats.get("line_delay_estimate_s")
+    sig = cal.uncertainty.get("line_delay_s")
+    if ld is not None and sig is not None and cam.row_delay_s is not None:
+        s_ld = math.hypot(sig, floor_readout * ld)
+        if abs(ld - cam.row_delay_s) > sigmas * s_ld:
             out.append(
                 f"readout: stated {readout_time_s(cam.row_delay_s, rows) * 1e3:.2f} ms, the data "
-                f"say {readout_time_s(cal.line_delay_s, rows) * 1e3:.2f} +- "
+                f"say {readout_time_s(ld, rows) * 1e3:.2f} +- "
                 f"{readout_time_s(s_ld, rows) * 1e3:.2f} ms"
+                + ("" if cal.line_delay_s is not None else " (too uncertain to use it)")
             )
     if cal.readout_direction is not None and cal.readout_direction != cam.readout_direction:
         out.append(

@@ -59,3 +59,21 @@ def test_the_sigma_holds_the_block_jackknife(tmp_path):
 def test_a_jackknife_of_one_block_is_refused(blocks):
     with pytest.raises(CalibrationError, match="jackknife_blocks must be 0"):
         CalibOptions(jackknife_blocks=blocks).validate()
+
+
+def test_a_refused_line_delay_still_shows_a_stated_one_wrong(tmp_path):
+    """The check compares a stated readout with the estimate even where the estimate is
+    refused as too uncertain to use (its value is kept in ``stats``), and says so."""
+    from dataclasses import replace
+
+    from src.calibration.timing import disagreements
+
+    ld = 25e-3 / (H - 1)
+    rec, tracks, _ = make(tmp_path, line_delay=ld, frames=12, points=60)
+    cal = estimate(rec, tracks, CalibOptions())
+    assert cal.stats["line_delay_estimate_s"] == pytest.approx(cal.line_delay_s)
+    refused = replace(cal, line_delay_s=None, readout_direction=None)
+    true_cam = replace(rec.camera, timeshift_cam_imu_s=cal.timeshift_cam_imu_s, row_delay_s=ld)
+    assert not disagreements(true_cam, refused, 3.0)
+    warned = disagreements(replace(true_cam, row_delay_s=2 * ld), refused, 3.0)
+    assert len(warned) == 1 and "too uncertain to use it" in warned[0]
