@@ -277,17 +277,16 @@ def _status(err: BaseException) -> str:
 
 def correct_config(values: dict[str, Any]) -> DictConfig:
     """A ``src.correct`` config for a library caller, without Hydra: the stream options'
-    defaults (:class:`CorrectOptions`), the input keys' (``src.data.readers.options``) and
-    conf/correct.yaml's own keys, with ``values`` over them (the ``paths``, ``extras`` and
-    ``hydra`` groups are left out; no run folder is made)."""
-    from dataclasses import asdict
-
+    defaults (``src.inference.options.correct_defaults``), the input keys'
+    (``src.data.readers.options``) and conf/correct.yaml's own keys, with ``values`` over them
+    (the ``paths``, ``extras`` and ``hydra`` groups are left out; no run folder is made)."""
     from src.data.readers.options import input_defaults
+    from src.inference.options import correct_defaults
     from src.utils.app_help import CONF_DIR
 
     own = OmegaConf.load(CONF_DIR / "correct.yaml")
     own.pop("defaults", None)
-    base = OmegaConf.create({**asdict(CorrectOptions()), **input_defaults()})
+    base = OmegaConf.create({**correct_defaults(), **input_defaults()})
     return OmegaConf.merge(base, own, values)
 
 
