@@ -189,13 +189,19 @@ def disagreements(
             f"timeshift_cam_imu: stated {cam.timeshift_cam_imu_s * 1e3:+.2f} ms, the data say "
             f"{cal.timeshift_cam_imu_s * 1e3:+.2f} +- {s_off * 1e3:.2f} ms"
         )
-    if cal.row_delay_s is not None and cam.row_delay_s is not None:
-        s_ld = math.hypot(cal.uncertainty["row_delay_s"], floor_readout * cal.row_delay_s)
-        if abs(cal.row_delay_s - cam.row_delay_s) > sigmas * s_ld:
+    # a row delay refused as too uncertain to use still shows a stated one far from it
+    ld = cal.row_delay_s
+    if ld is None:
+        ld = cal.stats.get("row_delay_estimate_s")
+    sig = cal.uncertainty.get("row_delay_s")
+    if ld is not None and sig is not None and cam.row_delay_s is not None:
+        s_ld = math.hypot(sig, floor_readout * ld)
+        if abs(ld - cam.row_delay_s) > sigmas * s_ld:
             out.append(
                 f"readout: stated {readout_time_s(cam.row_delay_s, rows) * 1e3:.2f} ms, the data "
-                f"say {readout_time_s(cal.row_delay_s, rows) * 1e3:.2f} +- "
+                f"say {readout_time_s(ld, rows) * 1e3:.2f} +- "
                 f"{readout_time_s(s_ld, rows) * 1e3:.2f} ms"
+                + ("" if cal.row_delay_s is not None else " (too uncertain to use it)")
             )
     if cal.readout_direction is not None and cal.readout_direction != cam.readout_direction:
         out.append(
@@ -232,8 +238,8 @@ def apply_timing(
     block = int(cfg.pop("check_frames", 10))
     sigmas = float(cfg.pop("check_sigmas", 3.0))
     budget = float(cfg.pop("check_budget", 0.1))
-    floors = (float(cfg.pop("check_floor_offset_s", 0.0005)),
-              float(cfg.pop("check_floor_readout", 0.02)))  # fmt: skip
+    floors = (float(cfg.pop("check_floor_offset_s", 0.0001)),
+              float(cfg.pop("check_floor_readout", 0.01)))  # fmt: skip
     # timing=estimate replaces the stated row delay: only its offset (the search's centre) counts
     stated = replace(rec.camera, row_delay_s=None) if timing == "estimate" else rec.camera
     check_possible(rec, stated, "stated")
