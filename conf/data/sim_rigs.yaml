@@ -9,7 +9,7 @@ defaults:
   - tumrs
   - _self_
 
-_target_: src.data.datamodules.rigs.SimRigsDataModule
+_target_: src.data.datamodules.SimRigsDataModule
 
 raw_dir: ${paths.data_dir}/sim_rigs/raw
 root: ${paths.data_dir}/sim_rigs/processed

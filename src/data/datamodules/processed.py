@@ -549,13 +549,17 @@ class SimTumRsDataModule(ProcessedDataModule):
                     "path (data=tumrs data.root=<folder>)\n  "
                     f"({PREPARE_HINT})"
                 )
-            from src.data.prepare import prepare_dataset
-            from src.sim import record_dataset
-
-            log.info(
-                f"simulated data not (completely) in {self.root}: "
-                f"recording into {self.raw_dir} and processing"
-            )
-            record_dataset(self.raw_dir, **self.sim)
-            prepare_dataset(self.raw_dir, self.root, **self.prepare)
+            self.make()
         super().prepare_data()
+
+    def make(self) -> None:
+        """Record and process the simulated sequences (both steps resume)."""
+        from src.data.prepare import prepare_dataset
+        from src.sim import record_dataset
+
+        log.info(
+            f"simulated data not (completely) in {self.root}: "
+            f"recording into {self.raw_dir} and processing"
+        )
+        record_dataset(self.raw_dir, **self.sim)
+        prepare_dataset(self.raw_dir, self.root, **self.prepare)

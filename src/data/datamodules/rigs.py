@@ -29,7 +29,6 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from src.data.datamodules.processed import SimTumRsDataModule, _plain
-from src.data.processed import PREPARE_HINT, ProcessedFormatError
 from src.utils.errors import UserError
 
 log = logging.getLogger(__name__)
@@ -173,27 +172,15 @@ class SimRigsDataModule(SimTumRsDataModule):
     def required_seqs(self) -> list[int]:
         return sorted(s for rig in self.rigs for s in rig["seqs"])
 
-    def prepare_data(self) -> None:
-        if not self._complete():
-            if not self.root.resolve().is_relative_to(self.sim_dir.resolve()):
-                what = "is incomplete" if self.root.exists() else "does not exist"
-                raise ProcessedFormatError(
-                    f"data.root={self.root} {what}, and simulated data are made only inside "
-                    f"{self.sim_dir} (data.sim_dir) ({PREPARE_HINT})"
-                )
-            from src.data.prepare import prepare_dataset
-            from src.sim import record_dataset
+    def make(self) -> None:
+        """Record and process every rig's sequences (both steps resume)."""
+        from src.data.prepare import prepare_dataset
+        from src.sim import record_dataset
 
-            for i, rig in enumerate(self.rigs):
-                log.info(
-                    f"rig {i + 1}/{len(self.rigs)} (sequences {rig['seqs']}): "
-                    + ", ".join(f"{k}={v}" for k, v in rig["sim"].items() if k != "progress")
-                )
-                record_dataset(self.raw_dir, **{**rig["sim"], "seqs": rig["seqs"]})
-                prepare_dataset(self.raw_dir, self.root, **{**rig["prepare"], "seqs": rig["seqs"]})
-        for seq in self.open_sequences().values():
-            seq.pack(self.hparams.cache_dir)
-
-    def describe(self) -> list[dict[str, Any]]:
-        """The rigs as recorded (for a model card): sequences, sim and prepare settings."""
-        return [dict(r) for r in self.rigs]
+        for i, rig in enumerate(self.rigs):
+            log.info(
+                f"rig {i + 1}/{len(self.rigs)} (sequences {rig['seqs']}): "
+                + ", ".join(f"{k}={v}" for k, v in rig["sim"].items() if k != "progress")
+            )
+            record_dataset(self.raw_dir, **{**rig["sim"], "seqs": rig["seqs"]})
+            prepare_dataset(self.raw_dir, self.root, **{**rig["prepare"], "seqs": rig["seqs"]})
