@@ -240,7 +240,7 @@ def test_method_network_without_checkpoints_runs_the_shipped_networks(unseen_cam
     gyro = run(tmp_path, [*common, "method=gyro", f"out_dir={tmp_path / 'gyro'}"])
     with caplog.at_level("WARNING"):
         nets = run(tmp_path, [*common, "method=network", f"out_dir={tmp_path / 'net'}"])
-    said = [r.message for r in caplog.records if "the shipped" in r.message]
+    said = [r.message for r in caplog.records if "the networks shipped in" in r.message]
     assert len(said) == 1 and "shipped:pose and shipped:depth" in said[0]
     assert nets["camera"]["size"] == [192, 108]
     assert {Path(p).name for p in nets["checkpoints"].values()} == {"pose.ckpt", "depth.ckpt"}

@@ -15,6 +15,8 @@ from src.sim import record_dataset
 from tests.conftest import compose_config
 
 
+# slow (34 s; pytest -m slow runs it)
+@pytest.mark.slow
 def test_correct_benchmark_runs_every_method(tmp_path):
     cfg = compose_config(
         "bench",

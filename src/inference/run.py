@@ -200,10 +200,10 @@ def _shipped_defaults(ckpts: dict[str, Any], shipped: str) -> dict[str, Any]:
     log.warning(
         "method=network without "
         + " and ".join(f"{k}=" for k in missing)
-        + ": the shipped "
+        + ": using "
         + " and ".join(out[k] for k in missing)
-        + f" ({WEIGHTS_DIR}, trained on simulated rigs "
-        "only: docs/model-card.md says what they are not for)"
+        + f", the networks shipped in {WEIGHTS_DIR} (trained on simulated rigs only: "
+        "docs/model-card.md says what they are not for)"
     )
     return out
 

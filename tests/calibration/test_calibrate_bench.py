@@ -9,6 +9,8 @@ from src.bench import run_benchmark
 from tests.conftest import compose_config
 
 
+# slow (12 s; pytest -m slow runs it)
+@pytest.mark.slow
 def test_calibrate_benchmark_times_the_calibration_and_its_baselines(tmp_path):
     cfg = compose_config(
         "bench",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from src.benchmarks.prepare import authors_style_geometry
 from src.data.images import read_gray
@@ -34,6 +35,8 @@ def test_per_pixel_baseline_matches_the_vectorised_steps(sim_raw):
     np.testing.assert_allclose(f_px[both], flow[both], atol=1e-7)
 
 
+# slow (13 s; pytest -m slow runs it)
+@pytest.mark.slow
 def test_the_benchmarks_prepare_child_runs_as_a_module(sim_raw, sim_processed, tmp_path):
     """``target=prepare``'s fresh-process run is a module (``python -m``, seen by ruff and
     import-linter): it processes the recording at the default size, as ``prepare_dataset`` does,
