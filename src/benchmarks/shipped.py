@@ -312,8 +312,11 @@ def _model_card(cfg: DictConfig, manifest: dict[str, Any], goals: list[str]) -> 
         "- Not for: a recording without an accelerometer (refused), a camera without a "
         "gyroscope, stabilised video (refused by the readers), or any safety-relevant decision.",
         "- Reproduce: `python -m src.bench target=shipped` (trains, writes these files, "
-        "measures); `python -m src.export ckpt=shipped:depth format=onnx out=depth.onnx` "
-        "exports one for `backend=onnx`.",
+        "measures). ONNX: `python -m src.export ckpt=shipped:pose size=[W,H] out=pose.onnx` "
+        "and `ckpt=shipped:depth size=[w,h] out=depth.onnx` (an exported graph takes one "
+        "image size: the pose network the output size `[W,H]` that `src.correct` then uses, the "
+        "depth network its working size, e.g. `[256, 205]` for 640 x 512); then "
+        "`src.correct method=network pose_ckpt=pose.onnx depth_ckpt=depth.onnx`.",
     ]
     save_text_atomic(Path(cfg.model_card), "\n".join(lines) + "\n")
 
