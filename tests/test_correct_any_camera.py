@@ -24,6 +24,7 @@ from src.models.depth_module import RsDepthLitModule
 from src.models.pose_module import RsPoseLitModule
 from src.sim import record_dataset
 from src.utils.errors import UserError
+from src.utils.io import file_sha256
 from tests.conftest import correct_run as run
 
 
@@ -155,7 +156,7 @@ def weights(tmp_path, monkeypatch) -> Path:
     """A weights folder with one real depth checkpoint and its manifest entry."""
     folder = tmp_path / "weights"
     path = save_checkpoint(folder / "depth.ckpt", RsDepthLitModule(FastDepthNet(width=4)), None)
-    entry = {"file": path.name, "sha256": shipped._sha256(path)}
+    entry = {"file": path.name, "sha256": file_sha256(path)}
     (folder / shipped.MANIFEST).write_text(json.dumps({"depth": entry}))
     monkeypatch.setattr(shipped, "WEIGHTS_DIR", folder)
     return folder

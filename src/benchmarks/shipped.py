@@ -22,7 +22,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from pathlib import Path
@@ -33,7 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 from src.benchmarks.commands import provenance_lines, run_command, summary_of
 from src.benchmarks.provenance import provenance
 from src.utils.errors import UserError
-from src.utils.io import save_json_atomic, save_text_atomic
+from src.utils.io import file_sha256, save_json_atomic, save_text_atomic
 from src.utils.tables import csv_table, fmt, markdown_table
 
 __all__ = ["run"]
@@ -45,10 +44,6 @@ _METHODS = {
     "network": ["method=network"],
     "network_causal": ["method=network", "shipped=causal"],
 }
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _train(cfg: DictConfig, work: Path) -> dict[str, dict[str, Any]]:
@@ -95,7 +90,7 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
         commit = info["git_commit"] + (" (with uncommitted changes)" if info["git_dirty"] else "")
         manifest[name] = {
             "file": path.name,
-            "sha256": _sha256(path),
+            "sha256": file_sha256(path),
             "bytes": path.stat().st_size,
             "kind": _KINDS[name],
             "what": SHIPPED[name][2],

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from src.utils.errors import UserError
-from src.utils.io import TMP_MARK, FolderLock, save_json_atomic
+from src.utils.io import TMP_MARK, FolderLock, file_sha256, save_json_atomic
 
 if TYPE_CHECKING:  # light at run time: src/correct.py checks out_dir before heavy imports
     from src.data.undistort import Undistortion
@@ -55,7 +55,6 @@ __all__ = [
     "check_out_dir",
     "check_resume",
     "clear_outputs",
-    "file_sha256",
     "frame_path",
     "input_files",
     "prepare_out_dir",
@@ -218,12 +217,6 @@ def clear_outputs(out: Path) -> list[str]:
 
 
 # ------------------------------------------------------------------------------ the resume key
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file's content (hex)."""
-    with open(path, "rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
-
-
 def _array_sha256(*arrays: np.ndarray) -> str:
     h = hashlib.sha256()
     for a in arrays:

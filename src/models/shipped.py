@@ -18,12 +18,12 @@ writes them here and measures them on held-out rigs (docs/results/shipped.md).
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 from typing import Any
 
 from src.utils.errors import UserError
+from src.utils.io import file_sha256
 
 __all__ = ["PREFIX", "SHIPPED", "WEIGHTS_DIR", "is_shipped", "manifest", "shipped_path"]
 
@@ -49,14 +49,6 @@ def manifest() -> dict[str, Any]:
     if not path.is_file():
         return {}
     return json.loads(path.read_text())
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def shipped_path(value: str, arg: str, kind: str | None = None) -> Path:
@@ -86,7 +78,7 @@ def shipped_path(value: str, arg: str, kind: str | None = None) -> Path:
             f"{arg}={value}: {path} or its entry in {WEIGHTS_DIR / MANIFEST} is missing (a "
             "checkout without the shipped weights; python -m src.bench target=shipped makes them)"
         )
-    if _sha256(path) != entry["sha256"]:
+    if file_sha256(path) != entry["sha256"]:
         raise UserError(
             f"{arg}={value}: {path} is not the file {WEIGHTS_DIR / MANIFEST} lists (SHA-256 "
             f"differs: truncated or replaced); restore it (git checkout -- {path.name}) or "
