@@ -688,12 +688,12 @@ def depth_of(
     depth network sees the image as it is.
     """
     b, _, h, w = image.shape
-    if depth.canonical_focal_px is not None and depth.fixed_size is not None:
-        size = depth.fixed_size  # an exported one: the size it was exported at
-    elif depth.canonical_focal_px is None or max_width is None or w <= int(max_width):
-        return depth(image, intrinsics=intrinsics.expand(b, 4)).to(image.device)
-    else:
-        size = (int(max_width), max(2, round(h * int(max_width) / w)))
+    size = (w, h)
+    if depth.canonical_focal_px is not None:
+        if depth.fixed_size is not None:  # an exported one: the size it was exported at
+            size = depth.fixed_size
+        elif max_width is not None and w > int(max_width):
+            size = (int(max_width), max(2, round(h * int(max_width) / w)))
     if size == (w, h):
         return depth(image, intrinsics=intrinsics.expand(b, 4)).to(image.device)
     ks = scale_intrinsics(intrinsics[0].double().cpu().numpy(), (w, h), size)
