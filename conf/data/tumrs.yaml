@@ -18,6 +18,9 @@ train_frames: null
 # validate on the training frames instead of the validation split (an overfit test, e.g. with
 # train_frames=8: can the model fit those frames?)
 val_on_train: false
+# draw this many training frames per epoch (smaller sets repeat in fresh permutations), so runs
+# on sets of different sizes take the same optimiser steps; null = every frame once per epoch
+epoch_frames: null
 # the IMU around each frame, for models that need it (src/data/imu_window.py):
 # {past_s, future_s, rate_hz, raw_dir (null = the simulated data's raw_dir)}; null = none
 imu_window: null

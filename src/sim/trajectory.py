@@ -3,7 +3,8 @@ recorded gyroscope replayed as the rotation (:class:`GyroReplayTrajectory`).
 
 ``p(tau) = p0 + sum_k A_k * sin(2 pi f_k tau + phi_k)`` (per world axis) and
 ``R(tau) = R_base @ exp(r(tau))`` with ``r(tau)`` (a rotation vector in the IMU frame) a sum of
-sinusoids of the same kind. ``tau`` is seconds since the sequence's time origin ``t0_ns``.
+sinusoids of the same kind plus ``rot_drift * tau`` (a steady turn, zero unless a preset asks for
+one: ``walk_pan``). ``tau`` is seconds since the sequence's time origin ``t0_ns``.
 
 Conventions
 - ``T_world_imu(tau) = [[R, p], [0, 1]]`` maps IMU-frame points into the world; world z is up,
@@ -14,7 +15,7 @@ Conventions
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -51,6 +52,9 @@ class MotionSpec:
         rot_axis_weights: relative RMS per IMU axis (x, y, z); IMU z is ~ the optical axis.
         trans_axis_weights: relative RMS per world axis.
         n_components: sinusoids per axis.
+        rot_rate_mean: a steady turn on top of the sinusoids (rad/s per IMU axis; the
+            trajectory's ``rot_drift``): the same in every sequence, so the motion has a
+            non-zero mean a network can learn as a prior.
     """
 
     rot_rate_rms: float
@@ -60,6 +64,7 @@ class MotionSpec:
     rot_axis_weights: tuple[float, float, float] = (1.0, 1.0, 0.5)
     trans_axis_weights: tuple[float, float, float] = (1.0, 1.0, 0.7)
     n_components: int = 4
+    rot_rate_mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 PRESETS: dict[str, MotionSpec] = {
@@ -78,6 +83,10 @@ PRESETS: dict[str, MotionSpec] = {
         rot_freq_hz=(0.3, 0.7),
         rot_axis_weights=(1.0, 0.12, 0.06),
     ),
+    # a walking camera that mostly pans one way (as handheld datasets do): a steady 1.5 rad/s
+    # turn about the camera's vertical axis (IMU x) in every sequence, with a handheld shake of
+    # 1 rad/s RMS on top (the motion-prior experiment of docs/results/image_only.md)
+    "walk_pan": MotionSpec(rot_rate_rms=1.0, trans_speed_rms=0.3, rot_rate_mean=(1.5, 0.0, 0.0)),
 }
 
 
@@ -95,6 +104,9 @@ class SinusoidTrajectory:
         R_base: ``(3, 3)`` base orientation (world <- IMU).
         trans_amp, trans_freq, trans_phase: ``(3, K)`` per world axis (m, Hz, rad).
         rot_amp, rot_freq, rot_phase: ``(3, K)`` rotation-vector components (rad, Hz, rad).
+        rot_drift: ``(3,)`` rate at which the rotation vector grows (rad/s, IMU frame): a turn
+            that keeps its direction over the whole sequence; zero for none (written to
+            ``trajectory.json`` only when non-zero, so older files read unchanged).
     """
 
     t0_ns: int
@@ -106,12 +118,15 @@ class SinusoidTrajectory:
     rot_amp: np.ndarray
     rot_freq: np.ndarray
     rot_phase: np.ndarray
+    rot_drift: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     # ---- serialisation -------------------------------------------------------------------
     def to_dict(self) -> dict:
         """JSON-ready dict (floats written with full precision by ``json``)."""
         d = {"type": "sum_of_sinusoids", "t0_ns": int(self.t0_ns)}
         d.update({k: np.asarray(getattr(self, k)).tolist() for k in _ARRAY_FIELDS})
+        if np.any(self.rot_drift):
+            d["rot_drift"] = np.asarray(self.rot_drift, dtype=np.float64).tolist()
         return d
 
     @classmethod
@@ -120,7 +135,8 @@ class SinusoidTrajectory:
         if d.get("type") != "sum_of_sinusoids":
             raise ValueError(f"trajectory type must be 'sum_of_sinusoids', got {d.get('type')!r}")
         arrays = {k: np.asarray(d[k], dtype=np.float64) for k in _ARRAY_FIELDS}
-        return cls(t0_ns=int(d["t0_ns"]), **arrays)
+        drift = np.asarray(d.get("rot_drift", (0.0, 0.0, 0.0)), dtype=np.float64)
+        return cls(t0_ns=int(d["t0_ns"]), **arrays, rot_drift=drift)
 
     # ---- evaluation (torch float64) ------------------------------------------------------
     @staticmethod
@@ -154,7 +170,8 @@ class SinusoidTrajectory:
 
     def rotvec(self, tau: torch.Tensor) -> torch.Tensor:
         """``(N,)`` -> ``(N, 3)`` the rotation vector ``r(tau)`` (``R = R_base exp(r)``)."""
-        return self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 0)
+        drift = tau[:, None] * _as_tensor(self.rot_drift)
+        return self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 0) + drift
 
     def rotation(self, tau: torch.Tensor) -> torch.Tensor:
         """``(N,)`` -> ``(N, 3, 3)`` ``R_world_imu``."""
@@ -177,6 +194,7 @@ class SinusoidTrajectory:
         """
         r = self.rotvec(tau)
         r_dot = self._series(tau, self.rot_amp, self.rot_freq, self.rot_phase, 1)
+        r_dot = r_dot + _as_tensor(self.rot_drift)
         E, E_dot = torch.autograd.functional.jvp(axis_angle_to_matrix, (r,), (r_dot,))
         W = E.transpose(-1, -2) @ E_dot
         return 0.5 * torch.stack(
@@ -233,6 +251,7 @@ def sample_trajectory(
         rot_amp=r_amp,
         rot_freq=r_freq,
         rot_phase=r_phase,
+        rot_drift=np.asarray(spec.rot_rate_mean, dtype=np.float64),
     )
 
 

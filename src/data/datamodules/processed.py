@@ -49,7 +49,7 @@ import lightning as L
 import numpy as np
 import torch
 from omegaconf import OmegaConf
-from torch.utils.data import DataLoader, Dataset, Sampler
+from torch.utils.data import DataLoader, Dataset, RandomSampler, Sampler
 
 from src.data.processed import (
     PREPARE_HINT,
@@ -285,6 +285,11 @@ class ProcessedDataModule(L.LightningDataModule):
             split (learning curves over the data size); None = all.
         val_on_train: validate on the training frames instead of the validation split (an
             overfit test: with ``train_frames=8``, whether a model can fit 8 frames).
+        epoch_frames: draw this many training frames per epoch, shuffled (a set smaller than it
+            is drawn in several fresh permutations, a larger one subsampled afresh every epoch:
+            :class:`torch.utils.data.RandomSampler` with ``num_samples``), so that runs on
+            training sets of different sizes take the same optimiser steps (the learning curve of
+            ``sweeps/sweep/image_only_curve.yaml``); None = every training frame once per epoch.
         imu_window: serve each frame's IMU window (:mod:`src.data.imu_window`): a mapping with
             ``past_s``, ``future_s``, ``rate_hz`` and ``raw_dir`` (the raw ``dataset-seqN``
             folders the sequences were processed from; the simulated data module's own raw
@@ -307,13 +312,11 @@ class ProcessedDataModule(L.LightningDataModule):
         train_frames: int | None = None,
         val_on_train: bool = False,
         imu_window: dict[str, Any] | None = None,
+        epoch_frames: int | None = None,
     ) -> None:
         super().__init__()
-        if train_frames is not None and (isinstance(train_frames, bool) or int(train_frames) < 1):
-            raise ValueError(
-                f"data.train_frames must be a positive int or null, got {train_frames!r}"
-            )
-        train_frames = None if train_frames is None else int(train_frames)
+        train_frames = _positive_or_none(train_frames, "data.train_frames")
+        epoch_frames = _positive_or_none(epoch_frames, "data.epoch_frames")
         # plain lists in the hyper-parameters (they go into checkpoints)
         test_seqs = [int(s) for s in test_seqs]
         train_seqs = None if train_seqs is None else [int(s) for s in train_seqs]
@@ -442,6 +445,14 @@ class ProcessedDataModule(L.LightningDataModule):
             else (self.hparams.eval_batch_size or self.hparams.batch_size)
         )
         sizes = dataset.sizes
+        epoch_frames = self.hparams.get("epoch_frames") if name == "train" else None
+        if epoch_frames is not None:
+            if sampler is not None or len(np.unique(sizes)) > 1:
+                raise ProcessedFormatError(
+                    f"{self.root}: data.epoch_frames needs one image size and one process "
+                    "(its sampler neither batches by size nor shards)"
+                )
+            sampler, shuffle = RandomSampler(dataset, num_samples=int(epoch_frames)), False
         if len(np.unique(sizes)) > 1:  # several image sizes: batches of one size each
             if sampler is not None:
                 raise ProcessedFormatError(
@@ -473,6 +484,13 @@ class ProcessedDataModule(L.LightningDataModule):
 
     def test_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
+
+
+def _positive_or_none(value: Any, name: str) -> int | None:
+    """``value`` as a positive int, or None; anything else is a ValueError naming the option."""
+    if value is not None and (isinstance(value, bool) or int(value) < 1):
+        raise ValueError(f"{name} must be a positive int or null, got {value!r}")
+    return None if value is None else int(value)
 
 
 def _plain(options: Any) -> dict[str, Any]:
