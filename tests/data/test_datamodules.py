@@ -238,3 +238,30 @@ def test_train_frames_keeps_an_even_subset(tiny_root):
     assert len(dm.splits["train"]) == 7
     with pytest.raises(ValueError, match=r"data\.train_frames must be a positive int"):
         ProcessedDataModule(tiny_root, train_frames=0)
+
+
+def test_epoch_frames_draws_the_same_number_of_frames_from_any_training_set(tiny_root):
+    """data.epoch_frames: a smaller set repeats (every frame as often as the others, up to one),
+    a larger one is subsampled afresh each epoch; either way one epoch = epoch_frames samples."""
+    import torch
+
+    common = dict(sensors="gyr", test_seqs=[2], batch_size=2)
+    dm = ProcessedDataModule(tiny_root, **common, train_frames=3, epoch_frames=8)
+    dm.setup("fit")
+    sampler = dm.train_dataloader().sampler
+    assert len(sampler) == 8 and len(dm.train_dataloader()) == 4  # batches of 2
+    torch.manual_seed(0)
+    drawn = np.bincount(list(iter(sampler)), minlength=3)
+    assert drawn.sum() == 8 and drawn.min() >= 2 and drawn.max() <= 3  # 8 = 2 permutations + 2
+    full = ProcessedDataModule(tiny_root, **common)
+    full.setup("fit")
+    n = len(full.splits["train"])
+    big = ProcessedDataModule(tiny_root, **common, epoch_frames=n - 2)
+    big.setup("fit")
+    first, second = (list(iter(big.train_dataloader().sampler)) for _ in range(2))
+    assert len(first) == n - 2 and len(set(first)) == n - 2  # no frame twice within an epoch
+    assert first != second  # drawn afresh
+    # validation and test are not touched
+    assert len(big.val_dataloader().dataset) == len(full.splits["val"])
+    with pytest.raises(ValueError, match=r"data\.epoch_frames must be a positive int"):
+        ProcessedDataModule(tiny_root, epoch_frames=0)

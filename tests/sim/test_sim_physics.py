@@ -99,3 +99,37 @@ def test_mocap_noise_and_coverage(tiny_recording: Path):
         assert covers != trimmed, n
         assert np.all(np.diff(seq.mocap_ns) > 0)
         np.testing.assert_allclose(np.diff(seq.mocap_ns).mean(), 1e9 / 120, rtol=1e-3)
+
+
+def test_a_steady_turn_reads_as_its_rate_and_round_trips():
+    """walk_pan's rot_drift: the body rate (autograd) equals scipy's finite differences of the
+    rotation, its mean over a sequence is the preset's steady turn, and trajectory.json keeps it
+    (and a trajectory without one writes no such key: older files read unchanged)."""
+    import torch
+
+    from src.sim.trajectory import PRESETS, SinusoidTrajectory, sample_trajectory
+
+    spec = PRESETS["walk_pan"]
+    R_base = Rotation.from_euler("zyx", [0.3, -0.2, 0.1]).as_matrix()
+    traj = sample_trajectory(np.random.default_rng(3), spec, np.zeros(3), R_base, 0)
+    tau = np.linspace(0.0, 3.6, 721)
+    w = traj.angular_velocity(torch.from_numpy(tau)).numpy()
+    r = traj.rotvec(torch.from_numpy(tau)).numpy()
+    rot = Rotation.from_rotvec(r)
+    h = 1e-5
+    r_h = traj.rotvec(torch.from_numpy(tau + h)).numpy()
+    fd = (rot.inv() * Rotation.from_rotvec(r_h)).as_rotvec() / h  # body frame
+    np.testing.assert_allclose(w, fd, atol=5e-4)
+    np.testing.assert_allclose(w.mean(0), spec.rot_rate_mean, atol=0.1)
+    assert abs(w[:, 0].mean() - 1.5) < 0.1 and (w[:, 0] > 0).mean() > 0.8  # mostly one way
+    back = SinusoidTrajectory.from_dict(json_round_trip(traj.to_dict()))
+    np.testing.assert_array_equal(back.rot_drift, traj.rot_drift)
+    still = sample_trajectory(np.random.default_rng(3), PRESETS["handheld"], np.zeros(3), R_base, 0)
+    assert "rot_drift" not in still.to_dict()
+    np.testing.assert_array_equal(SinusoidTrajectory.from_dict(still.to_dict()).rot_drift, 0.0)
+
+
+def json_round_trip(d: dict) -> dict:
+    import json
+
+    return json.loads(json.dumps(d))
