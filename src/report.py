@@ -4,10 +4,12 @@ The command line only: the ablation table (a multirun folder), the data-verifica
 (``--verify``, with ``--eval`` / ``--odometry``), the simulated Table 2 (``--table2``, with
 ``--curve`` / ``--realistic``) and its realistic-IMU row with the timing estimated from the
 recording (``--estimated-timing``) are made by :mod:`src.studies.report`, whose docstring says
-what each holds; the tables beyond gyro integration (``--beyond-gyro``, ``--error-budget``,
-``--image-only``: ``beyond_gyro.md/csv``, ``error_budget.md/csv``, ``image_only.md/csv/png``) by
-:mod:`src.studies.beyond_gyro`, which also evaluates the sweeps' checkpoints (the RsDepthNet
-column, fresh sequences, the error budget). Everything else is read from files; nothing is
+what each holds; the tables beyond gyro integration (``--beyond-gyro``, ``--error-budget``:
+``beyond_gyro.md/csv``, ``error_budget.md/csv``) by :mod:`src.studies.beyond_gyro`, which also
+evaluates the sweeps' checkpoints (the RsDepthNet column, fresh sequences, the error budget); why
+image-only learns nothing here (``--image-only`` on a ``sweep=image_only_curve`` multirun, with
+``--prior`` / ``--cue-rich`` / ``--fit``: ``image_only.md/csv/png``) by
+:mod:`src.studies.image_only`. Everything else is read from files; nothing is
 recomputed.
 """
 
@@ -80,8 +82,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     p.add_argument(
         "--image-only",
         action="store_true",
-        help="image_only.md/csv/png of a cue-rich None / SMARSC multirun (with --fit)",
+        help="image_only.md/csv/png of a sweep=image_only_curve multirun (with --prior, "
+        "--cue-rich, --fit)",
     )
+    p.add_argument("--prior", help="with --image-only: multirun of sweep=motion_prior")
+    p.add_argument("--cue-rich", help="with --image-only: multirun of sweep=cue_rich")
     p.add_argument("--fit", help="with --image-only: multirun of sweep=image_only_fit")
     p.add_argument(
         "--estimated-timing",
@@ -127,8 +132,16 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
                 / "docs" / "results" / "sim_table2.csv",
             )  # fmt: skip
         if args.image_only:
-            fit = (Path(args.fit), find_jobs(args.fit)) if args.fit else None
-            written |= bg.write_image_only(args.multirun, jobs, out, command, fit)
+            from src.studies.image_only import write_image_only
+
+            extra = {
+                name: (Path(folder), find_jobs(folder))
+                for name, folder in (
+                    ("prior", args.prior), ("cue_rich", args.cue_rich), ("fit", args.fit)
+                )
+                if folder
+            }  # fmt: skip
+            written |= write_image_only(args.multirun, jobs, out, command, **extra)
         for name, path in written.items():
             print(f"{name}: {path}")
         return written

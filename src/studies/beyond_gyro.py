@@ -1,5 +1,6 @@
 """Tables of the work beyond gyro integration (``python -m src.report ... --beyond-gyro`` /
-``--error-budget`` / ``--image-only``; results in ``docs/results/``).
+``--error-budget``; results in ``docs/results/``; the image-only study is
+:mod:`src.studies.image_only`, which shares this module's job helpers).
 
 - **Beyond gyro** (``beyond_gyro.md/.csv``): the models that learn what gyro integration misses
   (``ImuWindowPoseNet``, ``src.models.components.imu_window_posenet``), the gyro-prior RsPoseNet and
@@ -11,9 +12,6 @@
   error: the evaluation would not be the job's).
 - **Error budget** (``error_budget.md/.csv``): :mod:`src.studies.error_budget` on the test
   sequences of a sweep's RsDepthNet job, with its depth as the second column.
-- **Image only** (``image_only.md/.csv/.png``): None and SMARSC on a setting with strong single-
-  image cues, with the evidence of whether they can fit their training frames at all (training-set
-  EPE per epoch, 8-frame overfit).
 
 The jobs are the report's (``src.report.find_jobs``: objects with ``folder``, ``metrics``,
 ``config`` = the composed ``.hydra/config.yaml``, ``overrides``, ``run_info``).
@@ -44,13 +42,12 @@ from src.models.metrics import RsCorrectionMetrics
 from src.studies.error_budget import BUDGET_ROWS, score_budget, sim_signals
 from src.studies.report import mean_std, plus_minus
 from src.utils.io import atomic_path, save_text_atomic
-from src.utils.tables import csv_table, fmt, fmt_pct, markdown_table
+from src.utils.tables import csv_table, fmt, markdown_table
 from src.utils.utils import code_version
 
 __all__ = [
     "BEYOND_COLUMNS",
     "GOAL_FACTOR",
-    "IMAGE_ONLY_GOAL",
     "METHOD_LABELS",
     "beyond_gyro_rows",
     "data_config",
@@ -58,7 +55,6 @@ __all__ = [
     "job_method",
     "write_beyond_gyro",
     "write_error_budget",
-    "write_image_only",
 ]
 
 # the sim_table2 CSV's columns, then the RsDepthNet column and which data the row is on
@@ -75,8 +71,6 @@ BEYOND_COLUMNS = (
 )
 # issue 19: a model "clearly beats" gyro integration at <= 0.75x its EPE
 GOAL_FACTOR = 0.75
-# issue 19: the image-only methods must reach <= 70 % of the input EPE on the cue-rich setting
-IMAGE_ONLY_GOAL = 0.70
 METHOD_LABELS = {
     "imu_window": "IMU window ±0.5 s (ours)",
     "imu_window_causal": "IMU window, past 0.5 s (ours, causal)",
@@ -832,286 +826,3 @@ def write_error_budget(
         "error_budget.csv": out / "error_budget.csv",
     }
 
-
-# -------------------------------------------------------------------------------- image only
-def _epoch_curves(job: Any) -> dict[str, list[tuple[int, float]]]:
-    """Per-epoch ``train/epe``, ``val/epe`` and ``val/epe_input`` of a job's CSV logger."""
-    files = sorted(Path(job.folder).glob("csv/version_*/metrics.csv"))
-    if not files:
-        raise ReportError(f"{job.folder}: no csv/version_*/metrics.csv (run with logger=csv)")
-    curves: dict[str, dict[int, float]] = {}
-    with files[-1].open(newline="") as f:
-        for r in csv.DictReader(f):
-            if not r.get("epoch"):
-                continue
-            for key in ("train/epe", "train/epe_input", "val/epe", "val/epe_input"):
-                v = r.get(key)
-                if v not in (None, ""):
-                    curves.setdefault(key, {})[int(float(r["epoch"]))] = float(v)
-    return {k: sorted(v.items()) for k, v in curves.items()}
-
-
-def _mean_motion_rows(job: Any) -> list[dict[str, Any]]:
-    """The training-mean motion reference: every test frame gets the mean of the training
-    frames' ground-truth row poses (the motion prior alone, no image)."""
-    dm = hydra.utils.instantiate(_resolved(job, "data"))
-    dm.prepare_data()
-    dm.setup("fit")  # the splits (train frames) and the test loader
-    train = dm.splits["train"]
-    mean = torch.stack([train.poses[k][f] for k, f in train.index]).double().mean(0)
-    m = RsCorrectionMetrics()
-    for batch in dm.test_dataloader():
-        d = torch.where(batch["depth_mask"], batch["depth"], 1.0).double()
-        poses = mean.expand(batch["image"].shape[0], -1, -1)
-        flow = rs_to_gs_flow(d, poses, batch["intrinsics"].double(), batch["lut"])
-        m.update(flow, batch["flow"], batch["flow_mask"] & batch["depth_mask"], batch["seq_id"])
-    res = _metric_rows(m.compute())
-    return [_row("mean_motion", s, _seed(job), r, "", "cue_rich") for s, r in res.items()]
-
-
-def _fit_table(jobs: Sequence[Any], ax_curve, ax_overfit) -> list[str]:
-    """Markdown lines: per job its training-set EPE (first, last, best epoch), its last
-    validation EPE and its test EPE over the input; the curves drawn on ``ax_curve`` (overfit
-    runs, ``data.val_on_train``, on ``ax_overfit``)."""
-    ftable = []
-    for job in jobs:
-        method = job_method(job.config)
-        data = _resolved(job, "data")
-        kind = "8-frame overfit" if data.get("val_on_train") else "training curve"
-        curves = _epoch_curves(job)
-        train = curves.get("train/epe", [])
-        val = curves.get("val/epe", [])
-        inp = curves.get("train/epe_input", [])
-        if not train:
-            raise ReportError(f"{job.folder}: no train/epe (run with model.train_epe=true)")
-        first, last = train[0][1], train[-1][1]
-        best = min(v for _, v in train)
-        ref = inp[-1][1] if inp else math.nan
-        tests = [
-            fmt_pct(job.metrics[k] / job.metrics[k + "_input"])
-            for k in sorted(job.metrics)
-            if k.startswith("test/seq") and k.endswith("/epe") and k.count("/") == 2
-        ]
-        ftable.append(
-            [
-                METHOD_LABELS[method],
-                kind,
-                str(len(train)),
-                fmt(ref),
-                fmt(first),
-                fmt(last),
-                fmt(best),
-                fmt_pct(best / ref) if math.isfinite(ref) else "-",
-                fmt(val[-1][1]) if val else "-",
-                fmt(curves["val/epe_input"][-1][1]) if curves.get("val/epe_input") else "-",
-                ", ".join(tests),
-            ]
-        )
-        ax = ax_overfit if data.get("val_on_train") and ax_overfit is not None else ax_curve
-        ax.plot(
-            [x + 1 for x, _ in train], [v for _, v in train], label=f"{METHOD_LABELS[method]} train"
-        )
-        if val:
-            ax.plot(
-                [x + 1 for x, _ in val],
-                [v for _, v in val],
-                "--",
-                label=f"{METHOD_LABELS[method]} val",
-            )
-        if math.isfinite(ref):
-            ax.axhline(ref, color="k", lw=0.8, ls=":")
-    header = [
-        "Method",
-        "Run",
-        "epochs",
-        "input EPE (train)",
-        "train EPE, epoch 1",
-        "train EPE, last",
-        "train EPE, best",
-        "best / input",
-        "val EPE, last",
-        "val input EPE",
-        "test EPE / input per test sequence",
-    ]
-    return [
-        *markdown_table(header, ftable).splitlines(),
-        "",
-        "Train EPE: the mean EPE of the training batches as they were trained on "
-        "(`model.train_epe`, train-mode batch norm); in the overfit runs the validation frames "
-        "are the same 8 training frames (`data.val_on_train`), scored in eval mode.",
-    ]
-
-
-def _image_only_rows(folder: Path, jobs: Sequence[Any]) -> list[dict[str, Any]]:
-    """The rows of ``image_only.csv``: each None / SMARSC job's test sequences, gyro
-    integration on the same frames (once per seed) and the training-mean motion, in method,
-    sequence and seed order."""
-    rows: list[dict[str, Any]] = []
-    seen_gyro: set[int] = set()
-    for job in jobs:
-        method = job_method(job.config)
-        if method not in ("none", "smarsc"):
-            raise ReportError(f"{job.folder}: {method!r} is not an image-only method")
-        seed = _seed(job)
-        overrides = shlex.join(job.overrides)
-        seqs = sorted(
-            {
-                int(k.split("/")[1][3:])
-                for k in job.metrics
-                if k.startswith("test/seq") and k.endswith("/epe")
-            }
-        )
-        for seq in seqs:
-            p = f"test/seq{seq:02d}/"
-            rows.append(
-                _row(
-                    method,
-                    seq,
-                    seed,
-                    {k: float(job.metrics[p + k]) for k in ("epe", "epe_input", "ratio")},
-                    overrides,
-                    "cue_rich",
-                )
-            )
-            if seed not in seen_gyro and f"{p}gyro_integration/epe" in job.metrics:
-                rows.append(
-                    _row(
-                        "gyro_integration",
-                        seq,
-                        seed,
-                        {
-                            "epe": float(job.metrics[p + "gyro_integration/epe"]),
-                            "epe_input": float(job.metrics[p + "epe_input"]),
-                            "ratio": float(job.metrics[p + "gyro_integration/ratio"]),
-                        },
-                        overrides,
-                        "cue_rich",
-                    )
-                )
-        seen_gyro.add(seed)
-    if not rows:
-        raise ReportError(f"{folder}: no None or SMARSC job")
-    rows += _mean_motion_rows(jobs[0])
-    order = {m: i for i, m in enumerate(METHOD_LABELS)}
-    rows.sort(key=lambda r: (order[r["method"]], r["seq"], r["seed"]))
-    return rows
-
-
-def _cue_rich_lines(rows: list[dict[str, Any]]) -> list[str]:
-    """Markdown lines of the cue-rich section: per test sequence and method the input EPE, the
-    EPE, its share of the input and the ratio (mean +- spread over seeds), then the goal (None
-    and SMARSC at most :data:`IMAGE_ONLY_GOAL` of the input EPE) and each row against it."""
-    md: list[str] = []
-    table = []
-    for seq in sorted({r["seq"] for r in rows}):
-        mine = [r for r in rows if r["seq"] == seq]
-        for m in [m for m in METHOD_LABELS if any(r["method"] == m for r in mine)]:
-            rs = [r for r in mine if r["method"] == m]
-            table.append(
-                [
-                    f"{seq:02d}",
-                    METHOD_LABELS[m],
-                    plus_minus([r["epe_input"] for r in rs]),
-                    plus_minus([r["epe"] for r in rs]),
-                    plus_minus([r["epe"] / r["epe_input"] for r in rs], pct=True),
-                    plus_minus([r["ratio"] for r in rs], pct=True),
-                ]
-            )
-    md += markdown_table(
-        ["Seq.", "Method", "Input", "EPE", "% of input", "Ratio"], table
-    ).splitlines()
-    ok_all, lines = True, []
-    for r in rows:
-        if r["method"] not in ("none", "smarsc"):
-            continue
-        share = r["epe"] / r["epe_input"]
-        ok = share <= IMAGE_ONLY_GOAL
-        ok_all &= ok
-        lines.append(
-            f"- {METHOD_LABELS[r['method']]}, seq {r['seq']:02d}, seed {r['seed']}: "
-            f"{r['epe']:.3f} / {r['epe_input']:.3f} px = {100 * share:.1f}% "
-            f"{'<=' if ok else '>'} {100 * IMAGE_ONLY_GOAL:.0f}%"
-        )
-    md += [
-        "",
-        f"Goal (None and SMARSC EPE <= {100 * IMAGE_ONLY_GOAL:.0f}% of the input EPE, every "
-        f"test sequence and seed): {'**met**' if ok_all else '**missed**'}",
-        "",
-        *lines,
-    ]
-    return md
-
-
-def write_image_only(
-    folder: str | Path,
-    jobs: Sequence[Any],
-    out_dir: str | Path,
-    command: str,
-    fit: tuple[Path, Sequence[Any]] | None = None,
-) -> dict[str, Path]:
-    """Write ``image_only.md``, ``image_only.csv`` and ``image_only.png``.
-
-    Args:
-        folder, jobs: the cue-rich sweep (None and SMARSC jobs; their tests log gyro
-            integration on the same frames).
-        out_dir: where the files go.
-        command: the report's command line.
-        fit: ``(folder, jobs)`` of the fit diagnostics (``sweep=image_only_fit``): training-set
-            curves and 8-frame overfits.
-    """
-    folder, out = Path(folder), Path(out_dir)
-    rows = _image_only_rows(folder, jobs)
-    columns = BEYOND_COLUMNS[:7]
-    out.mkdir(parents=True, exist_ok=True)
-    save_text_atomic(
-        out / "image_only.csv", csv_table(columns, [[r[c] for c in columns] for r in rows])
-    )
-    md = _header(
-        "Image-only baselines: None and SMARSC on a setting with strong single-image cues",
-        command,
-        [
-            "None (RsPoseNet without IMU) and SMARSC (VelocityNet, constant velocity) learn the",
-            "row motion from the RS image alone. On the simulated Table 2 data they stay near the",
-            "input EPE (last section); here they are trained and tested on the `corridor`",
-            "scene with the `pan` motion (`conf/data/cue_rich.yaml`: long straight vertical",
-            "edges, an upright camera, a dominant yaw whose direction changes within every",
-            "sequence, so that the lean of vertical edges tells the motion). EPE in pixels with",
-            "the ground-truth depth, as Table 2. *Training-mean motion*: every test frame",
-            "corrected with the mean ground-truth row poses of the training frames (the motion",
-            "prior alone, no image): what a network that ignores its image would reach.",
-        ],
-    )
-    md += _provenance(jobs, folder)
-    md += ["", "## Cue-rich setting", ""]
-    md += _cue_rich_lines(rows)
-    written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
-    fig = Figure(figsize=(13.0, 3.6))
-    axes = fig.subplots(1, 3)
-    md += ["", "Training on the cue-rich data (the same runs):", ""]
-    md += _fit_table(jobs, axes[2], None)
-    axes[2].set_title("training curves (cue-rich data)")
-    if fit is not None:
-        fit_folder, fit_jobs = Path(fit[0]), fit[1]
-        md += [
-            "",
-            "## Can they fit their training frames? (Table 2 data)",
-            "",
-            *_provenance(fit_jobs, fit_folder),
-            "",
-        ]
-        md += _fit_table(fit_jobs, axes[0], axes[1])
-        axes[0].set_title("training curves (Table 2 data)")
-        axes[1].set_title("8-frame overfit (Table 2 data)")
-    for ax in axes:
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("EPE (px)")
-        if ax.lines:
-            ax.legend(fontsize=7)
-    fig.tight_layout()
-    written["image_only.png"] = _write_png(out / "image_only.png", fig)
-    md += ["", "## Wall time", "", *_wall_lines(jobs, folder, "Cue-rich sweep")]
-    if fit is not None:
-        md += ["", *_wall_lines(fit[1], Path(fit[0]), "Fit diagnostics")]
-    md.append("")
-    save_text_atomic(out / "image_only.md", "\n".join(md))
-    return written
