@@ -65,6 +65,33 @@ IMAGE_ONLY_COLUMNS = (
     "setting", "method", "train_frames", "seq", "seed", "epe", "epe_input", "ratio", "overrides",
 )  # fmt: skip
 _IMAGE_ONLY = ("none", "smarsc")
+# the sections of the optional sweeps: title, intro, goal (share of the input EPE), the goal's
+# words, the figure panel's title
+_SETTINGS = {
+    "motion_prior": (
+        "(b) A motion prior: motion with a consistent mean",
+        [
+            "The Table 2 sizes with the `walk_pan` motion (`conf/data/motion_prior.yaml`: a",
+            "steady 1.5 rad/s turn about the camera's vertical axis, the same way in every",
+            "sequence, with a 1 rad/s handheld shake on top), trained and tested on it.",
+        ],
+        PAPER_NONE_SHARE,
+        f"None and SMARSC EPE <= {100 * PAPER_NONE_SHARE:.1f}% of the input EPE, the paper's None",
+        "(b) training curves (walk_pan)",
+    ),
+    "cue_rich": (
+        "(c) Single-image cues: the cue-rich setting",
+        [
+            "The `corridor` scene with the `pan` motion (`conf/data/cue_rich.yaml`: long",
+            "straight vertical edges, an upright camera, a dominant yaw whose direction",
+            "changes within every sequence, so that the lean of vertical edges tells the",
+            "motion); twice Table 2's schedule.",
+        ],
+        CUE_RICH_GOAL,
+        f"None and SMARSC EPE <= {100 * CUE_RICH_GOAL:.0f}% of the input EPE",
+        "(c) training curves (cue-rich)",
+    ),
+}
 
 
 def _epoch_curves(job: Any) -> dict[str, list[tuple[int, float]]]:
@@ -387,6 +414,25 @@ def _conclusion(
     return [" ".join(parts)]
 
 
+def _setting_section(
+    title: str,
+    intro: Sequence[str],
+    sweep: tuple[Path, Sequence[Any]],
+    rows: Sequence[dict[str, Any]],
+    goal: float,
+    what: str,
+    ax,
+) -> list[str]:
+    """Markdown lines of one setting's section: its intro, the sweep's provenance, the
+    per-method table, the goal, and the jobs' training curves (drawn on ``ax``)."""
+    folder, jobs = Path(sweep[0]), sweep[1]
+    return [
+        "", f"## {title}", "", *intro, "", *_provenance(jobs, folder), "",
+        *_per_method_table(rows), "", *_goal_lines(rows, goal, what), "",
+        "Training on it (the same runs):", "", *_fit_table(jobs, ax, None),
+    ]  # fmt: skip
+
+
 def write_image_only(
     folder: str | Path,
     jobs: Sequence[Any],
@@ -411,19 +457,11 @@ def write_image_only(
     """
     folder, out = Path(folder), Path(out_dir)
     curve_rows = _with_mean_motion(_job_rows(jobs, "curve", folder), jobs, "curve")
-    rows = list(curve_rows)
-    prior_rows = None
-    if prior is not None:
-        prior_rows = _with_mean_motion(
-            _job_rows(prior[1], "motion_prior", Path(prior[0])), prior[1], "motion_prior"
-        )
-        rows += prior_rows
-    cue_rows = None
-    if cue_rich is not None:
-        cue_rows = _with_mean_motion(
-            _job_rows(cue_rich[1], "cue_rich", Path(cue_rich[0])), cue_rich[1], "cue_rich"
-        )
-        rows += cue_rows
+    sweeps = {k: v for k, v in (("motion_prior", prior), ("cue_rich", cue_rich)) if v is not None}
+    setting_rows = {
+        k: _with_mean_motion(_job_rows(v[1], k, Path(v[0])), v[1], k) for k, v in sweeps.items()
+    }
+    rows = [*curve_rows, *(r for rs in setting_rows.values() for r in rs)]
     out.mkdir(parents=True, exist_ok=True)
     save_text_atomic(
         out / "image_only.csv",
@@ -443,7 +481,7 @@ def write_image_only(
             "ignores its image would reach.",
         ],
     )
-    md += ["", "## Conclusion", "", *_conclusion(curve_rows, prior_rows)]
+    md += ["", "## Conclusion", "", *_conclusion(curve_rows, setting_rows.get("motion_prior"))]
     md += ["", "![learning curve and training curves](image_only.png)"]
     written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
     fig = Figure(figsize=(13.0, 3.6))
@@ -463,54 +501,10 @@ def write_image_only(
         *_curve_lines(curve_rows, jobs, axes[0]),
     ]
     axes[0].set_title("(a) learning curve (Table 2 data)")
-    if prior_rows is not None:
-        goal = _goal_lines(
-            prior_rows, PAPER_NONE_SHARE,
-            f"None and SMARSC EPE <= {fmt_pct(PAPER_NONE_SHARE)} of the input EPE, the paper's "
-            "None",
-        )  # fmt: skip
-        md += [
-            "",
-            "## (b) A motion prior: motion with a consistent mean",
-            "",
-            "The Table 2 sizes with the `walk_pan` motion (`conf/data/motion_prior.yaml`: a",
-            "steady 1.5 rad/s turn about the camera's vertical axis, the same way in every",
-            "sequence, with a 1 rad/s handheld shake on top), trained and tested on it.",
-            "",
-            *_provenance(prior[1], Path(prior[0])),
-            "",
-            *_per_method_table(prior_rows),
-            "",
-            *goal,
-        ]
-        md += ["", "Training on it (the same runs):", ""]
-        md += _fit_table(prior[1], axes[1], None)
-        axes[1].set_title("(b) training curves (walk_pan)")
-    if cue_rows is not None:
-        goal = _goal_lines(
-            cue_rows, CUE_RICH_GOAL,
-            f"None and SMARSC EPE <= {100 * CUE_RICH_GOAL:.0f}% of the input EPE",
-        )  # fmt: skip
-        md += [
-            "",
-            "## (c) Single-image cues: the cue-rich setting",
-            "",
-            "The `corridor` scene with the `pan` motion (`conf/data/cue_rich.yaml`: long",
-            "straight vertical edges, an upright camera, a dominant yaw whose direction changes",
-            "within every sequence, so that the lean of vertical edges tells the motion); twice",
-            "Table 2's schedule.",
-            "",
-            *_provenance(cue_rich[1], Path(cue_rich[0])),
-            "",
-            *_per_method_table(cue_rows),
-            "",
-            *goal,
-            "",
-            "Training on the cue-rich data (the same runs):",
-            "",
-            *_fit_table(cue_rich[1], axes[2], None),
-        ]
-        axes[2].set_title("(c) training curves (cue-rich)")
+    for i, (setting, sweep) in enumerate(sweeps.items(), start=1):
+        title, intro, goal, what, panel = _SETTINGS[setting]
+        md += _setting_section(title, intro, sweep, setting_rows[setting], goal, what, axes[i])
+        axes[i].set_title(panel)
     if fit is not None:
         fig_fit = Figure(figsize=(9.0, 3.6))
         ax_fit = fig_fit.subplots(1, 2)

@@ -59,6 +59,12 @@ def make_job(folder: Path, overrides: list[str], data_root: Path, tweak=None) ->
                         enable_model_summary=False, accelerator="cpu", devices=1)  # fmt: skip
     metrics = trainer.test(module, datamodule=dm, verbose=False)[0]
     save_checkpoint(folder / "checkpoints" / "best.ckpt", module, camera=None)
+    return write_job_files(folder, cfg, args, metrics)
+
+
+def write_job_files(folder: Path, cfg, args: list[str], metrics: dict) -> Path:
+    """What ``python -m src.train`` writes beside the checkpoint: ``.hydra/config.yaml`` and
+    ``overrides.yaml``, ``metrics.json``."""
     config = OmegaConf.to_container(cfg, resolve=False)
     config.pop("hydra")
     (folder / ".hydra").mkdir(parents=True, exist_ok=True)

@@ -13,16 +13,14 @@ from pathlib import Path
 import hydra
 import lightning as L
 import pytest
-import yaml
 from lightning.pytorch.loggers import CSVLogger
-from omegaconf import OmegaConf
 
 from src.models.labels import ReportError
 from src.report import main
 from src.studies.image_only import IMAGE_ONLY_COLUMNS, PAPER_NONE_SHARE
 from src.studies.report import find_jobs
 from tests.conftest import compose_config
-from tests.studies.test_beyond_gyro import _data_overrides, _record
+from tests.studies.test_beyond_gyro import _data_overrides, _record, write_job_files
 
 
 @pytest.fixture(scope="module")
@@ -52,13 +50,7 @@ def make_fit_job(folder: Path, overrides: list[str], data_root: Path, fit: bool 
         dm.setup("fit")
     metrics = trainer.test(module, datamodule=dm, verbose=False)[0]
     metrics["data/train_frames"] = len(dm.splits["train"])
-    config = OmegaConf.to_container(cfg, resolve=False)
-    config.pop("hydra")
-    (folder / ".hydra").mkdir(parents=True, exist_ok=True)
-    (folder / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
-    (folder / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(args))
-    (folder / "metrics.json").write_text(json.dumps({k: float(v) for k, v in metrics.items()}))
-    return folder
+    return write_job_files(folder, cfg, args, metrics)
 
 
 @pytest.fixture(scope="module")
