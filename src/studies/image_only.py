@@ -60,7 +60,8 @@ __all__ = ["CUE_RICH_GOAL", "IMAGE_ONLY_COLUMNS", "PAPER_NONE_SHARE", "write_ima
 CUE_RICH_GOAL = 0.70
 # the paper's None on TUM-RS (docs/paper.md, Table 2): 2.327 / 5.738 px (seq 02) and
 # 1.802 / 6.593 px (seq 07) of the input EPE; the motion-prior goal is the larger share
-PAPER_NONE_SHARE = max(2.327 / 5.738, 1.802 / 6.593)
+PAPER_NONE_SHARES = (2.327 / 5.738, 1.802 / 6.593)
+PAPER_NONE_SHARE = max(PAPER_NONE_SHARES)
 IMAGE_ONLY_COLUMNS = (
     "setting", "method", "train_frames", "seq", "seed", "epe", "epe_input", "ratio", "overrides",
 )  # fmt: skip
@@ -390,24 +391,25 @@ def _conclusion(
     if prior is not None:
         n, mm = share(prior, "none"), share(prior, "mean_motion")
         s = share(prior, "smarsc")
-        beats_prior = n < 0.95 * mm
         parts.append(
-            f"On motion with a consistent mean (walk_pan) None reaches {fmt_pct(n)} of the input "
-            "EPE "
-            f"and SMARSC {fmt_pct(s)}, against {fmt_pct(mm)} for the training-mean motion alone "
-            f"(the paper's None: {fmt_pct(PAPER_NONE_SHARE)} or less)"
-            + (
-                ": the network does better than the prior, so it reads the motion from the image "
-                "too."
-                if beats_prior
-                else ": the network learns the motion prior and little beyond it."
-            )
+            f"On motion with a consistent mean (walk_pan) None's test EPE is {fmt_pct(n)} of the "
+            f"input and SMARSC's {fmt_pct(s)} (means over the test sequences and seeds; the "
+            f"paper's None: {fmt_pct(min(PAPER_NONE_SHARES))} and "
+            f"{fmt_pct(max(PAPER_NONE_SHARES))} on TUM-RS), and the training-mean motion alone, "
+            f"with no image, gives {fmt_pct(mm)}."
         )
+        if min(n, s) < 0.95 * mm:
+            parts.append("The networks beat that prior, so they read motion from the image too.")
+        else:
+            parts.append(
+                "The networks learn that prior and nothing beyond it: an image-only network's "
+                "margin over the input can come from the dataset's mean motion alone."
+            )
         if n <= PAPER_NONE_SHARE:
             parts.append(
-                "So the paper's margin is within reach of an image-only network when the training "
-                "motion has a consistent mean; on the zero-mean simulated motion of Table 2 there "
-                "is no such prior to learn."
+                "A margin like the paper's is thus reached without reading the image, and the "
+                "zero-mean motion of Table 2 has no such prior to learn: that is why None and "
+                "SMARSC stay at the input EPE there."
             )
         else:
             parts.append("Even with a consistent mean the paper's margin is not reached here.")
