@@ -16,7 +16,8 @@ Conventions (processed-format spec)
 
 Cost: per row a 3x3 ``M = K R K^-1`` and ``c = K t`` are formed, then gathered per pixel
 (one ``index_select``) as 12 contiguous ``(B, H, W)`` planes and applied with about 20 elementwise
-ops; no loops over rows or pixels.
+ops; no loops over rows or pixels. On the CPU without autograd (the serving path) the same runs
+over tiles of whole rows with in-place ops, about 4x faster at 640 x 512 (``_project_tiles``).
 """
 
 from __future__ import annotations
@@ -130,6 +131,61 @@ def _project_planes(
     return torch.stack([x[0] / x[2], x[1] / x[2]], dim=-1), x[2]
 
 
+# pixels per tile of the CPU projection without autograd (measured at 640 x 512 on 2 cores:
+# tiles of about 64 k pixels keep the 12 gathered planes and the temporaries in the cache)
+_TILE_PIXELS = 1 << 16
+
+
+def _tiles_apply(depth: torch.Tensor, row_poses: torch.Tensor, maps: torch.Tensor) -> bool:
+    """The projection runs tile by tile (:func:`_project_tiles`): on the CPU, without autograd
+    (no input needs a gradient or grad mode is off), over more than one tile's pixels."""
+    needs_grad = torch.is_grad_enabled() and (
+        depth.requires_grad or row_poses.requires_grad or maps.requires_grad
+    )
+    return depth.device.type == "cpu" and not needs_grad and depth[0].numel() > _TILE_PIXELS
+
+
+def _project_tiles(
+    maps: torch.Tensor, lut: torch.Tensor | None, grid: torch.Tensor, depth: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_project_planes` of ``_per_pixel(maps, lut)`` with a finite ``depth``, computed
+    in tiles of whole rows (about :data:`_TILE_PIXELS` pixels of one image each) with in-place
+    arithmetic: the same values (up to float rounding: the sums are formed in another order),
+    about 4x faster on the CPU at 640 x 512 than the whole-image planes, whose dozens of
+    image-sized temporaries do not fit the cache. No autograd (:func:`_tiles_apply`)."""
+    C, B, R = maps.shape
+    _, H, W = depth.shape
+    dtype = torch.promote_types(maps.dtype, depth.dtype)  # as the planes' arithmetic gives
+    rows = maps.reshape(C, B * R).to(dtype)
+    if lut is None:
+        lut = torch.arange(H, device=depth.device)[:, None].expand(H, W)
+    lut = lut.to(device=depth.device, dtype=torch.long)
+    shared = lut.dim() == 2
+    step = max(1, _TILE_PIXELS // W)
+    uv = depth.new_empty(B, H, W, 2, dtype=dtype)
+    z = depth.new_empty(B, H, W, dtype=dtype)
+    planes = depth.new_empty(C, step * W, dtype=dtype)
+    for b in range(B):
+        for a in range(0, H, step):
+            e = min(H, a + step)
+            n = (e - a) * W
+            idx = (lut[a:e] if shared else lut[b, a:e]).reshape(-1) + b * R
+            p = planes[:, :n]
+            for c in range(C):
+                torch.index_select(rows[c], 0, idx, out=p[c])
+            p = p.view(C, e - a, W)
+            u, v, d = grid[a:e, :, 0], grid[a:e, :, 1], depth[b, a:e]
+            x = []
+            for i in range(3):
+                xi = torch.addcmul(p[3 * i + 2], p[3 * i], u)
+                xi.addcmul_(p[3 * i + 1], v).mul_(d).add_(p[9 + i])
+                x.append(xi)
+            torch.div(x[0], x[2], out=uv[b, a:e, :, 0])
+            torch.div(x[1], x[2], out=uv[b, a:e, :, 1])
+            z[b, a:e] = x[2]
+    return uv, z
+
+
 def _rs_project(
     depth: torch.Tensor,
     row_poses: torch.Tensor,
@@ -150,11 +206,17 @@ def _rs_project(
     elif _check_lut(lut, B, R, fn) != (H, W):
         raise ValueError(f"{fn}: lut must have shape (H, W) = {(H, W)}, got {tuple(lut.shape)}")
 
-    planes = _per_pixel(_row_maps(row_poses[..., 3:], row_poses[..., :3], k), lut)
+    maps = _row_maps(row_poses[..., 3:], row_poses[..., :3], k)
     grid = _grid(H, W, depth.dtype, depth.device)
-    valid = torch.isfinite(depth)
-    if bool(valid.all()):  # a network's depth: no unknown pixel to mask (three passes fewer)
-        return _project_planes(planes, grid, depth)
+    # a network's depth: no unknown pixel to mask (three passes fewer); a finite sum (one pass,
+    # no mask) says so, the mask is made only when it is not (a non-finite or huge value)
+    finite = bool(torch.isfinite(depth.detach().sum()))
+    valid = None if finite else torch.isfinite(depth)
+    if finite or bool(valid.all()):
+        if _tiles_apply(depth, row_poses, maps):
+            return _project_tiles(maps, lut, grid, depth)
+        return _project_planes(_per_pixel(maps, lut), grid, depth)
+    planes = _per_pixel(maps, lut)
     uv, z = _project_planes(planes, grid, torch.where(valid, depth, torch.ones_like(depth)))
     nan = torch.full_like(depth, math.nan)
     z = torch.where(valid, z, nan)
