@@ -156,9 +156,19 @@ class Network:
         return metric_depth(out, intrinsics, self.canonical_focal_px)
 
 
+def _channels_last(net: torch.nn.Module, device: torch.device) -> torch.nn.Module:
+    """On the CPU a network with 2-D convolutions (FastDepthNet, RsDepthNet, the pose networks'
+    encoders) in the channels-last layout: oneDNN's convolutions run without reordering the
+    activations (FastDepthNet at 256 x 205: about 1.4x faster, the same depth to 1e-6 relative,
+    checked by tests/test_serving_speed.py). Its inputs may stay as they are."""
+    if device.type == "cpu" and any(isinstance(m, torch.nn.Conv2d) for m in net.modules()):
+        net.to(memory_format=torch.channels_last)
+    return net
+
+
 def _torch_runner(module: torch.nn.Module, device: torch.device, autocast: str | None):
     net = module.net if hasattr(module, "net") else module
-    net.eval().to(device)
+    _channels_last(net.eval().to(device), device)
     dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(autocast or "")
 
     def run(inputs: dict[str, torch.Tensor]) -> torch.Tensor:
