@@ -38,6 +38,9 @@ rigs: null
 # scoring by method=gyro and method=network (shipped), frames/s end to end
 speed_frames: 60
 speed_size: [640, 512]
+# pairs of speed runs (gyro, then network), each pair's ratio measured back to back: the medians
+# are reported (one pair is at the mercy of the other processes on a shared machine)
+speed_repeats: 3
 goals:
   # EPE of method=network (shipped) over method=gyro's, on every held-out recording
   offline_ratio: 0.75

@@ -16,17 +16,25 @@
    option: the shipped weights) and ``method=network shipped=causal``; EPE against the
    simulator's truth.
 4. **Speed**: a ``speed_size`` recording corrected without scoring by ``method=gyro`` and by
-   ``method=network`` in this run: frames/s end to end and the ratio.
-5. Writes ``out_md`` (+ ``.csv``) and the model card ``model_card``, goals met or missed.
+   ``method=network`` in this run, ``speed_repeats`` pairs back to back: frames/s end to end,
+   each pair's ratio and the medians, the load average around every run, and the network's
+   milliseconds per stage (where the time goes).
+5. Writes ``out_md`` (+ ``.csv``) and the model card ``model_card``, goals met or missed, and
+   each rig's network EPE against the results file it replaces (the same networks: a change
+   of the serving path must leave it within float rounding).
 """
 
 from __future__ import annotations
 
+import csv
 import json
+import os
+import re
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from src.benchmarks.commands import provenance_lines, run_command, summary_of
@@ -147,24 +155,138 @@ def _held_out(cfg: DictConfig, work: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def _load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
 def _speed(cfg: DictConfig, work: Path) -> dict[str, Any]:
-    """Frames/s end to end of method=gyro and method=network (shipped) at ``speed_size``."""
+    """Frames/s end to end of method=gyro and method=network (shipped) at ``speed_size``:
+    ``speed_repeats`` pairs, gyro then network, each pair's ratio measured back to back (on a
+    shared machine the load moves between pairs); the medians, every pair, the load average
+    around each run and the network's seconds per stage (``summary.json``) of its median run."""
     w, h = (int(x) for x in cfg.speed_size)
     raw = work / "speed"
     args = [f"out_dir={raw}", "seqs=[1]", f"frames={cfg.speed_frames}", "progress=false",
             f"raw_resolution=[{w},{h}]", "seed=107"]  # fmt: skip
     run_command("src.simulate", args, work / "logs" / "sim_speed.log", "speed")
-    out = {}
-    for method in ("gyro", "network"):
-        d = work / "speed_out" / method
-        cargs = [f"input={raw / 'dataset-seq1'}", *_METHODS[method], f"out_dir={d}",
-                 "overwrite=true", "progress=false", "check=off"]  # fmt: skip
-        line = run_command("src.correct", cargs, work / "logs" / f"speed_{method}.log", "speed")
-        s = summary_of(d)
-        out[method] = {"fps": s["fps"]["end_to_end"], "threads": s["threads"], "command": line,
-                       "frames": s["frames_written"]}  # fmt: skip
-    out["ratio"] = out["network"]["fps"] / out["gyro"]["fps"]
+    repeats = int(cfg.get("speed_repeats") or 1)
+    if repeats < 1:
+        raise UserError(f"target.speed_repeats: give at least 1, got {repeats}")
+    runs: dict[str, list[dict[str, Any]]] = {"gyro": [], "network": []}
+    for _ in range(repeats):
+        for method in ("gyro", "network"):
+            d = work / "speed_out" / method
+            cargs = [f"input={raw / 'dataset-seq1'}", *_METHODS[method], f"out_dir={d}",
+                     "overwrite=true", "progress=false", "check=off"]  # fmt: skip
+            load0 = _load()
+            line = run_command("src.correct", cargs, work / "logs" / f"speed_{method}.log",
+                               "speed")  # fmt: skip
+            s = summary_of(d)
+            runs[method].append({
+                "fps": s["fps"]["end_to_end"], "threads": s["threads"], "command": line,
+                "frames": s["frames_written"], "seconds": s["seconds"],
+                "load_avg": [load0, _load()],
+            })  # fmt: skip
+    ratios = [n["fps"] / g["fps"] for g, n in zip(runs["gyro"], runs["network"], strict=True)]
+    out: dict[str, Any] = {"repeats": repeats, "pairs": runs, "ratios": ratios}
+    for method, rs in runs.items():
+        order = sorted(range(repeats), key=lambda i: rs[i]["fps"])
+        out[method] = {
+            **rs[order[(repeats - 1) // 2]],
+            "fps": float(np.median([r["fps"] for r in rs])),
+        }
+    out["ratio"] = float(np.median(ratios))
     return out
+
+
+def _previous(cfg: DictConfig) -> dict[str, Any] | None:
+    """The results this run replaces (``out_md``'s ``.csv`` and the commit named in its
+    header), to compare the EPE with; None when there are none."""
+    out = Path(cfg.out_md)
+    csv_path = out.with_suffix(".csv")
+    if not csv_path.is_file():
+        return None
+    with csv_path.open(newline="") as f:
+        rows = {r["rig"]: r for r in csv.DictReader(f)}
+    commit = None
+    if out.is_file():
+        found = re.search(r"at commit `([0-9a-f]+)", out.read_text())
+        commit = found.group(1) if found else None
+    return {"rows": rows, "commit": commit, "file": str(csv_path)}
+
+
+def _changes(rows: list[dict[str, Any]], previous: dict[str, Any] | None) -> list[str]:
+    """Lines comparing each rig's network EPE (offline, causal) with the previous results'."""
+    if not previous:
+        return []
+    lines, worst = [], 0.0
+    for r in rows:
+        old = previous["rows"].get(r["name"])
+        if old is None:
+            continue
+        cells = []
+        for method, col in (("network", "epe_network"), ("network_causal", "epe_network_causal")):
+            new, was = r["scores"][method]["epe"], old.get(col)
+            if new is None or not was:
+                continue
+            change = new / float(was) - 1.0
+            worst = max(worst, abs(change))
+            cells.append(f"{method} {float(was):.4f} -> {new:.4f} px ({100 * change:+.2f} %)")
+        if cells:
+            lines.append(f"- {r['name']}: " + "; ".join(cells))
+    if not lines:
+        return []
+    return [
+        f"EPE against the results this run replaced (`{previous['file']}`, commit "
+        f"`{previous['commit'] or 'unknown'}`): largest change {100 * worst:.2f} %.",
+        "",
+        *lines,
+        "",
+    ]
+
+
+def _speed_lines(cfg: DictConfig, speed: dict[str, Any]) -> list[str]:
+    """The speed section: every pair with its load average, and the network's stages."""
+    w, h = cfg.speed_size
+    lines = [
+        f"`python -m src.correct` on a {speed['network']['frames']}-frame {w} x {h} recording "
+        "(the TUM rig), no scoring, frames/s end to end (from the first frame read to the last "
+        f"PNG written); {speed['repeats']} pair(s) of runs, `method=gyro` then `method=network`, "
+        "the ratio of each pair measured back to back. The machine is shared: the load average "
+        "(1, 5, 15 min) is recorded before and after each run, and absolute frames/s under load "
+        "are lower than on an idle machine; compare the ratios.",
+        "",
+        "| pair | gyro frames/s | network frames/s | network x gyro | load average (gyro start, "
+        "network end) |",
+        "|---|---|---|---|---|",
+    ]
+    for i, (g, n) in enumerate(zip(speed["pairs"]["gyro"], speed["pairs"]["network"],
+                                   strict=True)):  # fmt: skip
+        lines.append(f"| {i + 1} | {g['fps']:.1f} | {n['fps']:.1f} | {speed['ratios'][i]:.3f} | "
+                     f"{g['load_avg'][0]}, {n['load_avg'][1]} |")  # fmt: skip
+    lines += [
+        f"| median | {speed['gyro']['fps']:.1f} | {speed['network']['fps']:.1f} | "
+        f"{speed['ratio']:.3f} | |",
+        "",
+    ]
+    sec = speed["network"]["seconds"]
+    frames = speed["network"]["frames"]
+    stages = [k for k in ("read", "undistort", "imu", "depth_net", "pose_net", "projection",
+                          "correction", "write") if k in sec]  # fmt: skip
+    lines += [
+        f"Where the time goes (`method=network`, its median run, {speed['network']['threads']} "
+        "torch thread(s); `summary.json` `seconds`, ms per frame; reading + undistorting run in "
+        "a reader thread and the PNG writing in two writer threads beside the networks, "
+        "projection and correction of the main thread):",
+        "",
+        "| " + " | ".join(stages) + " | end to end |",
+        "|" + "---|" * (len(stages) + 1),
+        "| "
+        + " | ".join(f"{1e3 * sec[k] / frames:.2f}" for k in stages)
+        + f" | {1e3 * sec['end_to_end'] / frames:.2f} |",
+        "",
+    ]
+    return lines
 
 
 def _ratio(row: dict[str, Any], method: str) -> float | None:
@@ -172,7 +294,7 @@ def _ratio(row: dict[str, Any], method: str) -> float | None:
     return a / b if a is not None and b else None
 
 
-def _write(cfg, manifest, rows, speed) -> dict[str, Any]:
+def _write(cfg, manifest, rows, speed, previous=None, load=None) -> dict[str, Any]:
     g = cfg.goals
     header = ["rig", "simulator options", "output camera", "EPE input", "gyro", "network (offline)",
               "x gyro", "network (causal)", "x gyro"]  # fmt: skip
@@ -202,10 +324,15 @@ def _write(cfg, manifest, rows, speed) -> dict[str, Any]:
         f"- Speed at {cfg.speed_size[0]} x {cfg.speed_size[1]}: `method=network` "
         f"{speed['network']['fps']:.1f} frames/s end to end ({speed['network']['threads']} "
         f"threads), `method=gyro` {speed['gyro']['fps']:.1f} ({speed['gyro']['threads']} "
-        f"threads): {speed['ratio']:.2f}x gyro's; goal >= {g.fps} frames/s: "
-        f"**{verdict[ok_fps]}**",
+        f"threads): {speed['ratio']:.2f}x gyro's (median of {speed['repeats']} pair(s)); goal "
+        f">= {g.fps} frames/s: **{verdict[ok_fps]}** (load average {speed['gyro']['load_avg'][0]}"
+        " at the speed runs' start: the machine was "
+        + ("shared, frames/s under load" if speed["gyro"]["load_avg"][0][0] >= 0.5 else "idle")
+        + ")",
     ]
     lines = ["# The shipped networks on held-out rigs", "", *provenance_lines()]
+    if load:
+        lines += [f"Load average (1, 5, 15 min): {load[0]} at the start, {load[1]} at the end.", ""]
     lines += [
         "The shipped networks (`src/models/weights/`, docs/model-card.md) correct simulated "
         "recordings of rigs that no training rig has (conf/target/shipped.yaml `held_out`): "
@@ -215,10 +342,14 @@ def _write(cfg, manifest, rows, speed) -> dict[str, Any]:
         "`x gyro`: over `method=gyro`'s EPE.",
         "",
         markdown_table(header, table),
+        *_changes(rows, previous),
         "## Goals",
         "",
         *goals,
         "",
+        "## Speed",
+        "",
+        *_speed_lines(cfg, speed),
         "## Commands",
         "",
     ]
@@ -323,6 +454,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     work = Path(cfg.work_dir)
     trained = _train(cfg, work)
     manifest = _ship(cfg, trained)
+    load0 = _load()
     rows = _held_out(cfg, work)
     speed = _speed(cfg, work)
-    return _write(cfg, manifest, rows, speed)
+    return _write(cfg, manifest, rows, speed, _previous(cfg), (load0, _load()))
