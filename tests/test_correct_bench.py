@@ -136,6 +136,93 @@ def test_imu_window_runs_against_the_gyro_at_the_same_size(tmp_path):
     assert "- `imu_window_x_network_size_gyro`: " in md
 
 
+# slow (38 s under load 7; test_int8_onnx_of_the_paper_networks_is_scored is its fast part)
+@pytest.mark.slow
+def test_paper_networks_in_int8_run_and_are_scored_against_float(tmp_path):
+    """target.runs=[onnx, onnx_int8]: the paper's networks exported, their convolutions
+    quantised to int8 (calibrated on the recording), timed end to end, and their EPE against
+    the simulator's truth beside the float ONNX networks' on the same frames; written to its own
+    results file (results_name)."""
+    cfg = compose_config(
+        "bench",
+        ["target=correct", f"target.raw_dir={tmp_path / 'raw'}", "target.sim.frames=3",
+         "target.sim.raw_resolution=[160,128]", "target.size=[64,64]", "target.threads=1",
+         "target.backbone=resnet18", "target.batch_size=2", "target.warmup_frames=1",
+         "target.alone_batch=2", "target.alone_batches=1", "target.thread_variants=[]",
+         "target.startup=false", "target.calibration_frames=2", "target.accuracy_frames=2",
+         "target.runs=[onnx,onnx_int8]", "target.results_name=realtime_int8",
+         f"target.results_dir={tmp_path / 'results'}"],
+        output_dir=tmp_path / "bench",
+    )  # fmt: skip
+    res = run_benchmark(cfg)["results"]
+    assert res["onnx_int8"]["frames"] == 3 and res["onnx_int8"]["goal_fps"] == 10.0
+    assert res["onnx_int8_x_onnx"] == pytest.approx(
+        res["onnx_int8"]["fps"]["total"] / res["onnx"]["fps"]["total"]
+    )
+    acc = res["onnx_int8_accuracy"]
+    assert acc["float"]["frames"] == acc["int8"]["frames"] == 2
+    assert acc["epe_ratio"] == pytest.approx(acc["int8"]["epe"] / acc["float"]["epe"])
+    assert 0 <= acc["flow_diff_px"]["mean"] <= acc["flow_diff_px"]["max"]
+    assert acc["flow_diff_px"]["max"] > 0  # int8 is not the float network
+    md = (tmp_path / "results" / "realtime_int8.md").read_text()
+    assert "paper's networks, ONNX int8 (convolutions), 1 thread, end to end" in md
+    assert "ONNX int8 against float ONNX on the recording's first 2 frames" in md
+    assert (tmp_path / "results" / "realtime_int8.json").is_file()
+    assert not (tmp_path / "results" / "realtime.md").exists()
+
+
+@pytest.fixture(scope="module")
+def paper_int8(tmp_path_factory):
+    """The paper's networks (ResNet-18 here, for time) at 64 x 64 on a tiny recording, exported
+    as float ONNX and as int8 (:func:`src.benchmarks.correct.int8_onnx`)."""
+    from src.benchmarks.correct import int8_onnx, random_checkpoints
+    from src.data.undistort import build_undistortion
+    from src.inference.model_export import export_checkpoint
+
+    tmp = tmp_path_factory.mktemp("paper_int8")
+    seq = record_dataset(tmp / "raw", seqs=(1,), frames=2, seed=1,
+                         raw_resolution=[160, 128], fmt="euroc", progress=False)[0]  # fmt: skip
+    rec = open_recording(seq)
+    und = build_undistortion(rec.camera, (64, 64))
+    ckpts = random_checkpoints(tmp, und.camera_spec(), "resnet18")
+    files = {"float": {}, "int8": {}}
+    for kind in ("pose", "depth"):
+        files["float"][kind] = tmp / f"{kind}.onnx"
+        export_checkpoint(ckpts[kind], "onnx", files["float"][kind])
+        files["int8"][kind] = int8_onnx(ckpts[kind], kind, rec, (64, 64), 2, tmp, f"{kind}_q8")
+    return rec, und, files, tmp
+
+
+# slow (the fixture's export and quantisation: 43 s under load 8 on 2 cores)
+@pytest.mark.slow
+def test_int8_onnx_quantises_the_paper_networks_convolutions(paper_int8):
+    """Calibrated on the recording's frames, the convolutions quantised (QDQ nodes around them);
+    the pose file takes no row_delay_s (the paper's RsPoseNet has no gyro prior) and runs."""
+    import onnx
+
+    from src.inference.backends import load_network
+
+    _, _, files, _ = paper_int8
+    for kind in ("pose", "depth"):
+        graph = onnx.load(str(files["int8"][kind])).graph
+        assert {"QuantizeLinear", "DequantizeLinear"} <= {n.op_type for n in graph.node}
+        assert "row_delay_s" not in {i.name for i in graph.input}
+        net = load_network(files["int8"][kind], kind, "ckpt", threads=1)
+        assert net.backend == "onnx" and net.camera["width"] == 64
+
+
+# slow (56 s under load 7 with the fixture)
+@pytest.mark.slow
+def test_int8_accuracy_scores_both_variants_on_the_same_frames(paper_int8):
+    from src.benchmarks.correct import int8_accuracy
+
+    rec, und, files, tmp = paper_int8
+    acc = int8_accuracy(rec, und, files, frames=2, batch=2, threads=1, work=tmp)
+    assert acc["float"]["frames"] == acc["int8"]["frames"] == 2
+    assert acc["epe_ratio"] == pytest.approx(acc["int8"]["epe"] / acc["float"]["epe"])
+    assert 0 < acc["flow_diff_px"]["mean"] <= acc["flow_diff_px"]["max"]
+
+
 def test_crop_rows_makes_a_recording_of_the_central_rows(tmp_path):
     seq = record_dataset(tmp_path / "raw", seqs=(1,), frames=2, seed=1, raw_resolution=[160, 128],
                          fmt="euroc", progress=False)[0]  # fmt: skip

@@ -25,15 +25,22 @@ batch_size: 4
 # the network runs again at these thread counts (torch and onnxruntime), keys `<run>_threads<N>`:
 # on a shared machine one thread can beat two (the issue's measurement)
 thread_variants: [1]
-# torch | onnx | fast_torch | fast_onnx | gyro runs, in this order (gyro: every gyro_sizes entry);
+# torch | onnx | onnx_int8 | fast_torch | fast_onnx | gyro runs, in this order (gyro: every
+# gyro_sizes entry; onnx_int8: the paper's networks with their convolutions quantised to int8,
+# calibrated on calibration_frames of the recording, graph-optimised, and their EPE against the
+# float ONNX networks' on accuracy_frames frames, onnx_int8_accuracy);
 # also imu_window | imu_window_fast (the IMU-window model with RsDepthNet / FastDepthNet) and
 # network_size_gyro (method=gyro at `size` through the network runs' call: their baseline), e.g.
 # target.runs=[imu_window,imu_window_fast,network_size_gyro]
-runs: [torch, onnx, fast_torch, fast_onnx, gyro]
+runs: [torch, onnx, onnx_int8, fast_torch, fast_onnx, gyro]
 # the fast variant's ONNX files: convolutions quantised to int8 (calibrated on this many of the
 # recording's frames), then onnxruntime's graph optimisation
 fast_int8: true
 calibration_frames: 8
+# onnx_int8: frames scored (untimed) by the float and the int8 paper networks, and the tolerance
+# of the int8 EPE over the float's (goal: int8 EPE <= (1 + tolerance) x float EPE)
+accuracy_frames: 8
+int8_epe_tolerance: 0.05
 # frames of the untimed warm-up run before each timed network / PNG run
 warmup_frames: 4
 # the networks alone: batch size and timed batches (after one warm-up batch)
@@ -73,9 +80,12 @@ video: {codec: libx264, preset: ultrafast, crf: 18, threads: 0}
 goals:
   torch: 5.0
   onnx: 10.0
+  onnx_int8: 10.0
   fast_onnx: 30.0
   gyro_640x512: {total: 200.0}
   gyro_1920x1080: {correction: 60.0, total: 30.0}
 # write realtime.md / realtime.json (every measurement with its goal, the load, command, commit,
-# machine) into this folder, e.g. ${paths.root_dir}/docs/results (null: bench.json only)
+# machine) into this folder, e.g. ${paths.root_dir}/docs/results (null: bench.json only), as
+# <results_name>.md / .json (a run of some of the runs into its own file, e.g. realtime_int8)
 results_dir: null
+results_name: realtime

@@ -7,6 +7,11 @@ fresh folder, after an untimed warm-up run of ``warmup_frames`` frames:
 
 - ``torch`` / ``onnx``: ``method=network`` with the paper's networks (random-weight ResNet-34
   RsPoseNet with the full IMU + RsDepthNet) in PyTorch / exported to ONNX (onnxruntime);
+- ``onnx_int8``: the paper's networks exported with their convolutions quantised to int8
+  (static, calibrated on ``calibration_frames`` of the recording, :func:`int8_onnx`) and
+  graph-optimised; ``onnx_int8_accuracy``: their EPE against the simulator's truth beside the
+  float ONNX networks' on the first ``accuracy_frames`` frames, and the int8 flow's distance
+  from the float flow (:func:`int8_accuracy`; the weights are random, as in every run here);
 - ``fast_torch`` / ``fast_onnx``: the fast variant (``src.models.components.fastnet``:
   FastRsPoseNet + FastDepthNet, random weights), ``fast_onnx`` exported, graph-optimised by
   onnxruntime and, with ``fast_int8``, its convolutions quantised to int8 (calibrated on the
@@ -630,6 +635,65 @@ def _network_feeds(rec: Recording, size: tuple[int, int], kind: str, count: int)
     return feeds
 
 
+def int8_onnx(
+    ckpt: Path, kind: str, rec: Recording, size: tuple[int, int], count: int, work: Path,
+    stem: str,
+) -> Path:  # fmt: skip
+    """``ckpt`` exported to ONNX (``<stem>_plain.onnx``), its convolutions quantised to int8
+    (static, calibrated on ``count`` of the recording's frames: ``src.models.export.
+    quantize_onnx_int8``) and graph-optimised by onnxruntime: ``work/<stem>.onnx``. The
+    calibration inputs are those the exported file takes (a pose network without the gyro prior
+    takes no ``row_delay_s``)."""
+    import onnx
+
+    plain = work / f"{stem}_plain.onnx"
+    export_checkpoint(ckpt, "onnx", plain)
+    names = {i.name for i in onnx.load(str(plain), load_external_data=False).graph.input}
+    feeds = [{k: v for k, v in f.items() if k in names}
+             for f in _network_feeds(rec, size, kind, count)]  # fmt: skip
+    quantize_onnx_int8(plain, work / f"{stem}_q.onnx", feeds)
+    out = work / f"{stem}.onnx"
+    optimize_onnx(work / f"{stem}_q.onnx", out)
+    return out
+
+
+def int8_accuracy(
+    rec: Recording, und: Any, files: dict[str, dict[str, Path]], frames: int, batch: int,
+    threads: int, work: Path,
+) -> dict[str, Any]:  # fmt: skip
+    """The int8 networks against the float ones on the same frames: ``python -m src.correct
+    score=true``'s scoring (``src.inference.score.TruthScorer``: EPE of the corrected flow
+    against the simulator's truth, per network variant of ``files``, ``float`` and ``int8``) and
+    the int8 flow's distance from the float flow (px, over the pixels where both are finite).
+    The first ``frames`` frames, untimed."""
+    from src.inference.score import TruthScorer
+
+    flows: dict[str, np.ndarray] = {}
+    out: dict[str, Any] = {"frames": frames}
+    for variant, nets_files in files.items():
+        nets = {k: load_network(nets_files[k], k, f"{k}_ckpt", threads=threads)
+                for k in ("pose", "depth")}  # fmt: skip
+        scorer = TruthScorer(rec, und)
+        kept: list[np.ndarray] = []
+        opts = CorrectOptions(method="network", batch_size=batch, max_frames=frames,
+                              progress=False)  # fmt: skip
+        correct_recording(rec, work / f"accuracy_{variant}", und, opts, need_all=True,
+                          on_frame=[scorer, lambda f, kept=kept: kept.append(f.flow.copy())],
+                          **nets)  # fmt: skip
+        s = scorer.summary()
+        out[variant] = {"epe": s["epe_corrected"], "epe_input": s["epe_input"],
+                        "psnr": s["psnr_corrected"], "frames": s["frames"]}  # fmt: skip
+        flows[variant] = np.stack(kept)
+    a, b = flows["float"], flows["int8"]
+    ok = np.isfinite(a).all(-1) & np.isfinite(b).all(-1)
+    diff = np.linalg.norm(b - a, axis=-1)[ok]
+    out["flow_diff_px"] = {"mean": float(diff.mean()), "p99": float(np.percentile(diff, 99)),
+                           "max": float(diff.max())}  # fmt: skip
+    out["flow_float_px_mean"] = float(np.linalg.norm(a, axis=-1)[ok].mean())
+    out["epe_ratio"] = out["int8"]["epe"] / out["float"]["epe"]
+    return out
+
+
 def _fmt(x: Any, digits: int = 1) -> str:
     return f"{x:.{digits}f}" if isinstance(x, int | float) else "-"
 
@@ -684,6 +748,7 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             row(f"`method=gyro` {results['raw_resolution']}: {kind}: writing the bag",
                 f["bag_write"], None, load)  # fmt: skip
     labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
+              "onnx_int8": "paper's networks, ONNX int8 (convolutions)",
               "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX",
               "imu_window": "IMU-window model + RsDepthNet, PyTorch",
               "imu_window_fast": "IMU-window model + FastDepthNet, PyTorch"}  # fmt: skip
@@ -756,8 +821,10 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
             f"({x['reader_error']:.2f}x), `--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal "
             "below 1)."
         )
+    ratios += _int8_lines(results, cfg)
     for key in (
         "onnx_x_torch",
+        "onnx_int8_x_onnx",
         "fast_onnx_x_onnx",
         "fast_torch_x_torch",
         "imu_window_x_network_size_gyro",
@@ -788,7 +855,8 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
         "",
         *ratios,
     ]
-    md, js = out / "realtime.md", out / "realtime.json"
+    stem = str(cfg.get("results_name") or "realtime")
+    md, js = out / f"{stem}.md", out / f"{stem}.json"
     atomic_write(md, "\n".join(lines) + "\n")
     save_json_atomic(js, {"command": command, "commit": commit, "machine": machine,
                           "results": results}, indent=1, default=str)  # fmt: skip
@@ -798,7 +866,7 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
 # the IMU-window runs: ImuWindowPoseNet with the paper's RsDepthNet / with FastDepthNet
 _WINDOW_RUNS = {"imu_window": "depth", "imu_window_fast": "fast_depth"}
 # the networks-alone baseline of each network run
-_ALONE = {"torch": "networks_alone", "onnx": "networks_alone",
+_ALONE = {"torch": "networks_alone", "onnx": "networks_alone", "onnx_int8": "networks_alone",
           "fast_torch": "fast_networks_alone", "fast_onnx": "fast_networks_alone",
           **{r: f"{r}_networks_alone" for r in _WINDOW_RUNS}}  # fmt: skip
 
@@ -815,6 +883,43 @@ def _network_size_gyro(
                                 CorrectOptions(**base))  # fmt: skip
     return {"fps": summary["fps"], "frames": summary["frames_written"],
             "threads": torch.get_num_threads()}  # fmt: skip
+
+
+def _paper_int8(
+    ckpts: dict[str, Path], rec: Recording, size: tuple[int, int], cfg: DictConfig, work: Path,
+    files: dict[str, dict[str, Path]], results: dict[str, Any],
+) -> dict[str, Path]:  # fmt: skip
+    """``onnx_int8``: the paper's networks' int8 files (:func:`int8_onnx`) and, into
+    ``results["onnx_int8_accuracy"]``, their EPE against the float ONNX files'
+    (:func:`int8_accuracy`, ``accuracy_frames`` frames; the networks' weights are random)."""
+    out = {kind: int8_onnx(ckpts[kind], kind, rec, size, int(cfg.calibration_frames), work,
+                           f"{kind}_int8") for kind in ("pose", "depth")}  # fmt: skip
+    und = build_undistortion(rec.camera, size)
+    acc = int8_accuracy(rec, und, {"float": files["onnx"], "int8": out},
+                        int(cfg.get("accuracy_frames") or 8), int(cfg.batch_size),
+                        int(cfg.threads or torch.get_num_threads()), work)  # fmt: skip
+    acc["goal_ratio"] = 1.0 + float(cfg.get("int8_epe_tolerance", 0.05))
+    acc["weights"] = "random (the paper's networks untrained, as every run of this bench)"
+    results["onnx_int8_accuracy"] = acc
+    return out
+
+
+def _int8_lines(results: dict[str, Any], cfg: DictConfig) -> list[str]:
+    """The ratio lines of the int8 paper networks' accuracy (``onnx_int8_accuracy``)."""
+    acc = results.get("onnx_int8_accuracy")
+    if not acc:
+        return []
+    fl, q, d = acc["float"], acc["int8"], acc["flow_diff_px"]
+    met = "met" if acc["epe_ratio"] <= acc["goal_ratio"] else "MISSED"
+    return [
+        f"- paper's networks, ONNX int8 against float ONNX on the recording's first "
+        f"{acc['frames']} frames (`score=true`'s scoring against the simulator's truth; weights "
+        f"{acc['weights']}): EPE {fl['epe']:.4f} px float, {q['epe']:.4f} px int8 (input "
+        f"{fl['epe_input']:.4f}): {acc['epe_ratio']:.4f}x, goal <= {acc['goal_ratio']:.2f}x: "
+        f"{met}; the int8 flow is {d['mean']:.4f} px from the float flow on average (99th "
+        f"percentile {d['p99']:.4f}, max {d['max']:.4f}; the float flow's mean length "
+        f"{acc['flow_float_px_mean']:.3f} px).",
+    ]
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -845,7 +950,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         runs = list(cfg.runs)
         cam = und.camera_spec()
         files: dict[str, dict[str, Path]] = {}
-        if any(r in runs for r in ("torch", "onnx")):
+        if any(r in runs for r in ("torch", "onnx", "onnx_int8")):
             ckpts = random_checkpoints(work, cam, str(cfg.backbone))
             nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
             results["networks_alone"] = networks_alone(
@@ -853,11 +958,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                 dev,
             )  # fmt: skip
             files["torch"] = ckpts
-            if "onnx" in runs:
+            if "onnx" in runs or "onnx_int8" in runs:
                 files["onnx"] = {}
                 for kind in ("pose", "depth"):
                     files["onnx"][kind] = work / f"{kind}.onnx"
                     export_checkpoint(ckpts[kind], "onnx", files["onnx"][kind])
+            if "onnx_int8" in runs:
+                files["onnx_int8"] = _paper_int8(ckpts, rec, size, cfg, work, files, results)
         if any(r in runs for r in ("fast_torch", "fast_onnx")):
             ckpts = fast_checkpoints(work, cam)
             nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
@@ -869,12 +976,14 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             if "fast_onnx" in runs:
                 files["fast_onnx"] = {}
                 for kind in ("pose", "depth"):
+                    if cfg.fast_int8:
+                        files["fast_onnx"][kind] = int8_onnx(
+                            ckpts[kind], kind, rec, size, int(cfg.calibration_frames), work,
+                            f"fast_{kind}",
+                        )  # fmt: skip
+                        continue
                     plain = work / f"fast_{kind}_plain.onnx"
                     export_checkpoint(ckpts[kind], "onnx", plain)
-                    if cfg.fast_int8:
-                        feeds = _network_feeds(rec, size, kind, int(cfg.calibration_frames))
-                        quantize_onnx_int8(plain, work / f"fast_{kind}_q.onnx", feeds)
-                        plain = work / f"fast_{kind}_q.onnx"
                     files["fast_onnx"][kind] = work / f"fast_{kind}.onnx"
                     optimize_onnx(plain, files["fast_onnx"][kind])
             results["fast_int8"] = bool(cfg.fast_int8)
@@ -941,7 +1050,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                     results[key]["goal_fps"] = float(goals[name])
                     results[key]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
         torch.set_num_threads(run_threads)
-        ratios = [("onnx", "torch"), ("fast_onnx", "onnx"), ("fast_torch", "torch"),
+        ratios = [("onnx", "torch"), ("onnx_int8", "onnx"), ("fast_onnx", "onnx"),
+                  ("fast_torch", "torch"),
                   *((w, "network_size_gyro") for w in _WINDOW_RUNS)]  # fmt: skip
         for fast, slow in ratios:
             if slow in results and fast in results:
