@@ -151,6 +151,7 @@ def test_paper_networks_in_int8_run_and_are_scored_against_float(tmp_path):
          "target.alone_batch=2", "target.alone_batches=1", "target.thread_variants=[]",
          "target.startup=false", "target.calibration_frames=2", "target.accuracy_frames=2",
          "target.runs=[onnx,onnx_int8]", "target.results_name=realtime_int8",
+         "target.alone_repeats=2",
          f"target.results_dir={tmp_path / 'results'}"],
         output_dir=tmp_path / "bench",
     )  # fmt: skip
@@ -164,9 +165,15 @@ def test_paper_networks_in_int8_run_and_are_scored_against_float(tmp_path):
     assert acc["epe_ratio"] == pytest.approx(acc["int8"]["epe"] / acc["float"]["epe"])
     assert 0 <= acc["flow_diff_px"]["mean"] <= acc["flow_diff_px"]["max"]
     assert acc["flow_diff_px"]["max"] > 0  # int8 is not the float network
+    alone = res["onnx_int8_alone"]
+    assert len(alone["pairs"]) == 2 and alone["ratio"] == pytest.approx(
+        np.median([p["ratio"] for p in alone["pairs"]])
+    )
     md = (tmp_path / "results" / "realtime_int8.md").read_text()
     assert "paper's networks, ONNX int8 (convolutions), 1 thread, end to end" in md
     assert "ONNX int8 against float ONNX on the recording's first 2 frames" in md
+    assert "the EPE goal is not established by this run" in md
+    assert "paper's networks alone in ONNX (1 threads, depth + pose" in md
     assert (tmp_path / "results" / "realtime_int8.json").is_file()
     assert not (tmp_path / "results" / "realtime.md").exists()
 

@@ -40,6 +40,9 @@ calibration_frames: 8
 # onnx_int8: frames scored (untimed) by the float and the int8 paper networks, and the tolerance
 # of the int8 EPE over the float's (goal: int8 EPE <= (1 + tolerance) x float EPE)
 accuracy_frames: 8
+# onnx_int8: the float and the int8 ONNX networks alone, back to back this many times (alone_batch
+# images, alone_batches timed batches each): medians and each pair's ratio (onnx_int8_alone)
+alone_repeats: 3
 int8_epe_tolerance: 0.05
 # frames of the untimed warm-up run before each timed network / PNG run
 warmup_frames: 4

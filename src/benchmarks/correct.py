@@ -901,7 +901,37 @@ def _paper_int8(
     acc["goal_ratio"] = 1.0 + float(cfg.get("int8_epe_tolerance", 0.05))
     acc["weights"] = "random (the paper's networks untrained, as every run of this bench)"
     results["onnx_int8_accuracy"] = acc
+    results["onnx_int8_alone"] = onnx_alone_pairs(
+        {"float": files["onnx"], "int8": out}, size, int(cfg.alone_batch),
+        int(cfg.alone_batches), int(cfg.get("alone_repeats") or 3),
+        int(cfg.threads or torch.get_num_threads()),
+    )  # fmt: skip
     return out
+
+
+def onnx_alone_pairs(
+    files: dict[str, dict[str, Path]], size: tuple[int, int], batch: int, batches: int,
+    repeats: int, threads: int,
+) -> dict[str, Any]:  # fmt: skip
+    """The ONNX networks alone (:func:`networks_alone` on onnxruntime sessions of ``threads``
+    threads), the ``float`` then the ``int8`` files, ``repeats`` times back to back: each pair's
+    combined images/s and ratio, and their medians (the ratio of one pair is at the mercy of the
+    machine's other processes)."""
+    nets = {v: {k: load_network(f[k], k, k, threads=threads) for k in ("pose", "depth")}
+            for v, f in files.items()}  # fmt: skip
+    pairs = []
+    for _ in range(repeats):
+        pair = {v: networks_alone(n["depth"], n["pose"], size, batch, batches,
+                                  torch.device("cpu")) for v, n in nets.items()}  # fmt: skip
+        pair["ratio"] = pair["int8"]["combined"] / pair["float"]["combined"]
+        pairs.append(pair)
+    return {
+        "threads": threads,
+        "pairs": pairs,
+        "float": float(np.median([p["float"]["combined"] for p in pairs])),
+        "int8": float(np.median([p["int8"]["combined"] for p in pairs])),
+        "ratio": float(np.median([p["ratio"] for p in pairs])),
+    }
 
 
 def _int8_lines(results: dict[str, Any], cfg: DictConfig) -> list[str]:
@@ -909,16 +939,30 @@ def _int8_lines(results: dict[str, Any], cfg: DictConfig) -> list[str]:
     acc = results.get("onnx_int8_accuracy")
     if not acc:
         return []
+    alone = results.get("onnx_int8_alone")
+    lines = []
+    if alone:
+        each = ", ".join(f"{p['float']['combined']:.2f} / {p['int8']['combined']:.2f} "
+                         f"({p['ratio']:.2f}x)" for p in alone["pairs"])  # fmt: skip
+        lines.append(
+            f"- paper's networks alone in ONNX ({alone['threads']} threads, depth + pose, "
+            f"images/s), float / int8 back to back: {each}; medians {alone['float']:.2f} / "
+            f"{alone['int8']:.2f}, int8 {alone['ratio']:.2f}x float."
+        )
     fl, q, d = acc["float"], acc["int8"], acc["flow_diff_px"]
-    met = "met" if acc["epe_ratio"] <= acc["goal_ratio"] else "MISSED"
+    within = acc["epe_ratio"] <= acc["goal_ratio"]
     return [
         f"- paper's networks, ONNX int8 against float ONNX on the recording's first "
-        f"{acc['frames']} frames (`score=true`'s scoring against the simulator's truth; weights "
-        f"{acc['weights']}): EPE {fl['epe']:.4f} px float, {q['epe']:.4f} px int8 (input "
-        f"{fl['epe_input']:.4f}): {acc['epe_ratio']:.4f}x, goal <= {acc['goal_ratio']:.2f}x: "
-        f"{met}; the int8 flow is {d['mean']:.4f} px from the float flow on average (99th "
-        f"percentile {d['p99']:.4f}, max {d['max']:.4f}; the float flow's mean length "
-        f"{acc['flow_float_px_mean']:.3f} px).",
+        f"{acc['frames']} frames (`score=true`'s scoring against the simulator's truth): EPE "
+        f"{fl['epe']:.4f} px float, {q['epe']:.4f} px int8 (input {fl['epe_input']:.4f}): "
+        f"{acc['epe_ratio']:.4f}x ({'within' if within else 'beyond'} the goal's "
+        f"{acc['goal_ratio']:.2f}x); the int8 flow is {d['mean']:.4f} px from the float flow on "
+        f"average (99th percentile {d['p99']:.4f}, max {d['max']:.4f}; the float flow's mean "
+        f"length {acc['flow_float_px_mean']:.3f} px). The weights are {acc['weights']}: their "
+        "flow is far from the truth, so this is how closely int8 follows float on these "
+        "networks, NOT the accuracy goal of trained networks (no trained checkpoint of the "
+        "paper's networks exists here): the EPE goal is not established by this run.",
+        *lines,
     ]
 
 
