@@ -17,7 +17,7 @@ Conventions (processed-format spec)
 Cost: per row a 3x3 ``M = K R K^-1`` and ``c = K t`` are formed, then gathered per pixel
 (one ``index_select``) as 12 contiguous ``(B, H, W)`` planes and applied with about 20 elementwise
 ops; no loops over rows or pixels. On the CPU without autograd (the serving path) the same runs
-over tiles of whole rows with in-place ops, about 4x faster at 640 x 512 (``_project_tiles``).
+over tiles of whole rows with in-place ops, 2.5-4x faster at 640 x 512 (``_project_tiles``).
 """
 
 from __future__ import annotations
@@ -151,7 +151,8 @@ def _project_tiles(
     """:func:`_project_planes` of ``_per_pixel(maps, lut)`` with a finite ``depth``, computed
     in tiles of whole rows (about :data:`_TILE_PIXELS` pixels of one image each) with in-place
     arithmetic: the same values (up to float rounding: the sums are formed in another order),
-    about 4x faster on the CPU at 640 x 512 than the whole-image planes, whose dozens of
+    2.5-4x faster on the CPU at 640 x 512 (one thread, batch 4, a loaded 2-core machine) than
+    the whole-image planes, whose dozens of
     image-sized temporaries do not fit the cache. No autograd (:func:`_tiles_apply`)."""
     C, B, R = maps.shape
     _, H, W = depth.shape
