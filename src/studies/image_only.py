@@ -353,6 +353,9 @@ def _curve_lines(rows: Sequence[dict[str, Any]], jobs: Sequence[Any], ax) -> lis
     ax.axhline(100.0, color="k", lw=0.8)
     ax.axhline(100 * PAPER_NONE_SHARE, color="r", lw=0.8, ls="--", label="the paper's None")
     ax.set_xscale("log")
+    ax.minorticks_off()
+    sizes = sorted({r["train_frames"] for r in rows})
+    ax.set_xticks(sizes, labels=[str(n) for n in sizes])
     ax.set_xlabel("training frames")
     ax.set_ylabel("test EPE, % of the input")
     header = ["Method", "training frames", *(f"EPE seq {s:02d}" for s in seqs), "% of input",
@@ -486,8 +489,8 @@ def write_image_only(
     md += ["", "## Conclusion", "", *_conclusion(curve_rows, setting_rows.get("motion_prior"))]
     md += ["", "![learning curve and training curves](image_only.png)"]
     written = {"image_only.md": out / "image_only.md", "image_only.csv": out / "image_only.csv"}
-    fig = Figure(figsize=(13.0, 3.6))
-    axes = fig.subplots(1, 3)
+    fig = Figure(figsize=(4.4 * (1 + len(sweeps)), 3.6))
+    axes = np.atleast_1d(fig.subplots(1, 1 + len(sweeps)))
     md += [
         "",
         "## (a) Data volume: a learning curve",
