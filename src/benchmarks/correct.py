@@ -634,102 +634,135 @@ def _fmt(x: Any, digits: int = 1) -> str:
     return f"{x:.{digits}f}" if isinstance(x, int | float) else "-"
 
 
-def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
-    """``realtime.md`` / ``realtime.json`` in ``cfg.results_dir``: every measurement of this run
-    with its goal (met / MISSED), the load average, the command, the commit and the machine."""
-    out = Path(cfg.results_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    made = provenance()
-    command, commit, machine = made["command"], made["commit"], made["machine"]
-    goals = OmegaConf.to_container(cfg.goals, resolve=True)
-    rows: list[list[str]] = []
+def _row(what: str, fps: Any, goal: Any, load: Any) -> list[str]:
+    """One row of the results table: the measurement, its frames/s, its goal and whether it was
+    met, the load average."""
+    met = "-" if goal is None or fps is None else ("met" if fps >= goal else "MISSED")
+    return [what, _fmt(fps), _fmt(goal, 0) if goal else "-", met, str(load)]
 
-    def row(what: str, fps: Any, goal: Any, load: Any) -> None:
-        met = "-" if goal is None or fps is None else ("met" if fps >= goal else "MISSED")
-        rows.append([what, _fmt(fps), _fmt(goal, 0) if goal else "-", met, str(load)])
 
-    for name, res in results.items():
-        if not name.startswith("gyro_") or not isinstance(res, dict):
-            continue
-        f, g, load = res["fps"], goals.get(name) or {}, res["load_avg"]
-        row(f"`method=gyro` {res['size']}: correction alone", f["correction"],
-            g.get("correction"), load)  # fmt: skip
-        row(f"`method=gyro` {res['size']}: MP4 -> MP4 end to end", f["total"], g.get("total"),
-            load)  # fmt: skip
-        row(f"`method=gyro` {res['size']}: decode + encode alone (baseline)",
-            f["decode_encode"], None, load)  # fmt: skip
-        row(f"`method=gyro` {res['size']}: forward path (before), correction alone", f["forward"],
-            None, load)  # fmt: skip
-        row(f"`method=gyro` {res['size']}: `src.correct` PNG -> PNG", res["png"]["fps"]["total"],
-            None, load)  # fmt: skip
-        if "src_correct" in res:
-            sc = res["src_correct"]
-            row(f"`method=gyro` {res['size']}: `src.correct` MP4 + .gcsv -> MP4 (export=video), "
-                "stream + encode", sc["fps"]["total"], g.get("total"), sc["load_avg"])  # fmt: skip
-            row(f"`method=gyro` {res['size']}: the same, wall clock with the process's start-up",
-                sc["fps_wall"], None, sc["load_avg"])  # fmt: skip
-            if "no_frames" in sc:
-                nf = sc["no_frames"]
-                row(f"`method=gyro` {res['size']}: `src.correct` MP4 + .gcsv -> MP4, frames=false "
-                    "(no PNG), stream + encode", nf["fps"]["total"], g.get("total"),
-                    nf["load_avg"])  # fmt: skip
-    for name, res in results.items():
-        if name.startswith("bag_") and isinstance(res, dict):
-            f, load = res["fps"], res["load_avg"]
-            kind = name.removeprefix("bag_")
-            row(f"`method=gyro` {results['raw_resolution']}: `src.correct` {kind} -> {kind} "
-                "(export=rosbag), end to end", f["total"], None, load)  # fmt: skip
-            row(f"`method=gyro` {results['raw_resolution']}: {kind}: reading the bag (with the "
-                "image decoding)", f["read"], None, load)  # fmt: skip
-            row(f"`method=gyro` {results['raw_resolution']}: {kind}: writing the bag",
-                f["bag_write"], None, load)  # fmt: skip
-    labels = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
-              "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX",
-              "imu_window": "IMU-window model + RsDepthNet, PyTorch",
-              "imu_window_fast": "IMU-window model + FastDepthNet, PyTorch"}  # fmt: skip
-    suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]
-    for suffix in suffixes:
-        for name, label in labels.items():
-            if name + suffix in results:
-                res = results[name + suffix]
-                int8 = " int8" if name == "fast_onnx" and results.get("fast_int8") else ""
-                what = f"{label}{int8}, {res['threads']} thread{'s' * (res['threads'] > 1)}"
-                row(f"`method=network` {results['size']}: {what}, end to end",
-                    res["fps"]["total"], goals.get(name), res["load_avg"])  # fmt: skip
-        if "network_size_gyro" + suffix in results:
-            res = results["network_size_gyro" + suffix]
-            row(f"`method=gyro` {results['size']} (the network runs' call), {res['threads']} "
-                "thread(s), end to end", res["fps"]["total"], None, res["load_avg"])  # fmt: skip
-        for alone, label in (
-            ("networks_alone", "paper's"),
-            ("fast_networks_alone", "fast"),
-            ("imu_window_networks_alone", "IMU-window + RsDepthNet"),
-            ("imu_window_fast_networks_alone", "IMU-window + FastDepthNet"),
-        ):
-            if alone + suffix in results:
-                row(f"{label} networks alone (PyTorch, depth + pose){suffix.replace('_', ' ')}",
-                    results[alone + suffix]["combined"], None, "-")  # fmt: skip
+# the network runs' labels in the results table, in its order
+_NETWORK_LABELS = {"torch": "paper's networks, PyTorch", "onnx": "paper's networks, ONNX",
+                   "fast_torch": "fast variant, PyTorch", "fast_onnx": "fast variant, ONNX",
+                   "imu_window": "IMU-window model + RsDepthNet, PyTorch",
+                   "imu_window_fast": "IMU-window model + FastDepthNet, PyTorch"}  # fmt: skip
+# the networks-alone baselines' labels
+_ALONE_LABELS = (
+    ("networks_alone", "paper's"),
+    ("fast_networks_alone", "fast"),
+    ("imu_window_networks_alone", "IMU-window + RsDepthNet"),
+    ("imu_window_fast_networks_alone", "IMU-window + FastDepthNet"),
+)
+
+
+def _gyro_rows(res: dict[str, Any], goal: dict[str, Any]) -> list[list[str]]:
+    """The rows of one ``gyro_<W>x<H>`` run: its stages, its ``src.correct`` runs."""
+    f, load, size = res["fps"], res["load_avg"], res["size"]
+    rows = [
+        _row(f"`method=gyro` {size}: correction alone", f["correction"], goal.get("correction"),
+             load),
+        _row(f"`method=gyro` {size}: MP4 -> MP4 end to end", f["total"], goal.get("total"), load),
+        _row(f"`method=gyro` {size}: decode + encode alone (baseline)", f["decode_encode"], None,
+             load),
+        _row(f"`method=gyro` {size}: forward path (before), correction alone", f["forward"], None,
+             load),
+        _row(f"`method=gyro` {size}: `src.correct` PNG -> PNG", res["png"]["fps"]["total"], None,
+             load),
+    ]  # fmt: skip
+    if "src_correct" in res:
+        sc = res["src_correct"]
+        rows.append(_row(f"`method=gyro` {size}: `src.correct` MP4 + .gcsv -> MP4 (export=video), "
+                         "stream + encode", sc["fps"]["total"], goal.get("total"),
+                         sc["load_avg"]))  # fmt: skip
+        rows.append(_row(f"`method=gyro` {size}: the same, wall clock with the process's start-up",
+                         sc["fps_wall"], None, sc["load_avg"]))  # fmt: skip
+        if "no_frames" in sc:
+            nf = sc["no_frames"]
+            rows.append(_row(f"`method=gyro` {size}: `src.correct` MP4 + .gcsv -> MP4, "
+                             "frames=false (no PNG), stream + encode", nf["fps"]["total"],
+                             goal.get("total"), nf["load_avg"]))  # fmt: skip
+    return rows
+
+
+def _bag_rows(kind: str, res: dict[str, Any], resolution: str) -> list[list[str]]:
+    """The rows of one ``bag_<kind>`` run: end to end, reading, writing."""
+    f, load = res["fps"], res["load_avg"]
+    return [
+        _row(f"`method=gyro` {resolution}: `src.correct` {kind} -> {kind} (export=rosbag), end to "
+             "end", f["total"], None, load),
+        _row(f"`method=gyro` {resolution}: {kind}: reading the bag (with the image decoding)",
+             f["read"], None, load),
+        _row(f"`method=gyro` {resolution}: {kind}: writing the bag", f["bag_write"], None, load),
+    ]  # fmt: skip
+
+
+def _network_rows(results: dict[str, Any], goals: dict[str, Any], suffix: str) -> list[list[str]]:
+    """The rows of the network runs at one thread count (``suffix``: ``""`` or
+    ``_threads<N>``), their ``method=gyro`` baseline and their networks alone."""
+    rows = []
+    for name, label in _NETWORK_LABELS.items():
+        if name + suffix in results:
+            res = results[name + suffix]
+            int8 = " int8" if name == "fast_onnx" and results.get("fast_int8") else ""
+            what = f"{label}{int8}, {res['threads']} thread{'s' * (res['threads'] > 1)}"
+            rows.append(_row(f"`method=network` {results['size']}: {what}, end to end",
+                             res["fps"]["total"], goals.get(name), res["load_avg"]))  # fmt: skip
+    if "network_size_gyro" + suffix in results:
+        res = results["network_size_gyro" + suffix]
+        rows.append(_row(f"`method=gyro` {results['size']} (the network runs' call), "
+                         f"{res['threads']} thread(s), end to end", res["fps"]["total"], None,
+                         res["load_avg"]))  # fmt: skip
+    for alone, label in _ALONE_LABELS:
+        if alone + suffix in results:
+            rows.append(_row(f"{label} networks alone (PyTorch, depth + pose)"
+                             f"{suffix.replace('_', ' ')}", results[alone + suffix]["combined"],
+                             None, "-"))  # fmt: skip
+    return rows
+
+
+def _gyro_ratios(res: dict[str, Any]) -> list[str]:
+    """The ratios of one ``gyro_<W>x<H>`` run: against decode + encode, the forward path, the
+    benchmark's own streaming; the plausibility check's share."""
+    size = res["size"]
+    ratios = [
+        f"- `method=gyro` {size}: end to end {res['x_decode_encode']:.2f}x the "
+        f"decode + encode alone; correction {res['x_forward']:.1f}x the forward path."
+    ]
+    if "src_correct" in res:
+        sc = res["src_correct"]
+        ratios.append(
+            f"- `method=gyro` {size}: `src.correct` MP4 -> MP4 "
+            f"{sc['fps']['total'] / res['fps']['total']:.2f}x the "
+            "benchmark's own streaming MP4 -> MP4 (it also writes the PNG frames)."
+        )
+        if sc["check"]["seconds"] is not None:
+            ratios.append(
+                f"- `method=gyro` {size}: the plausibility check (check=on) "
+                f"took {sc['check']['seconds']:.3f} s, "
+                f"{100 * sc['check']['share_of_40_frames']:.1f}% of a 40-frame run at "
+                "this rate (goal <= 10%)."
+            )
+    return ratios
+
+
+def _startup_ratio(st: dict[str, Any]) -> str:
+    """The start-up line: ``src.correct``'s error lines and ``--help`` against importing torch."""
+    s, x = st["seconds"], st["x_import_torch"]
+    return (
+        f"- start-up: `src.correct` reports a missing input in {s['input_error']:.2f} s "
+        f'({x["input_error"]:.2f}x `python -c "import torch"`, {s["import_torch"]:.2f} s), '
+        f"a recording its reader refuses in {s['reader_error']:.2f} s "
+        f"({x['reader_error']:.2f}x), `--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal "
+        "below 1)."
+    )
+
+
+def _ratio_lines(results: dict[str, Any], suffixes: list[str]) -> list[str]:
+    """The "Ratios measured in the same run" list, in the order of ``results``' runs."""
     ratios = []
     for name, res in results.items():
         if name.startswith("gyro_") and isinstance(res, dict):
-            ratios.append(
-                f"- `method=gyro` {res['size']}: end to end {res['x_decode_encode']:.2f}x the "
-                f"decode + encode alone; correction {res['x_forward']:.1f}x the forward path."
-            )
-            if "src_correct" in res:
-                ratios.append(
-                    f"- `method=gyro` {res['size']}: `src.correct` MP4 -> MP4 "
-                    f"{res['src_correct']['fps']['total'] / res['fps']['total']:.2f}x the "
-                    "benchmark's own streaming MP4 -> MP4 (it also writes the PNG frames)."
-                )
-                sc = res["src_correct"]
-                if sc["check"]["seconds"] is not None:
-                    ratios.append(
-                        f"- `method=gyro` {res['size']}: the plausibility check (check=on) "
-                        f"took {sc['check']['seconds']:.3f} s, "
-                        f"{100 * sc['check']['share_of_40_frames']:.1f}% of a 40-frame run at "
-                        "this rate (goal <= 10%)."
-                    )
+            ratios += _gyro_ratios(res)
         if name.startswith("bag_") and isinstance(res, dict):
             png = (results.get(f"gyro_{results['raw_resolution']}") or {}).get("png")
             if png:
@@ -739,23 +772,15 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
                     "the same frames."
                 )
     for suffix in suffixes:
-        for name in labels:
+        for name, label in _NETWORK_LABELS.items():
             if name + suffix in results:
                 r = results[name + suffix]
                 ratios.append(
-                    f"- {labels[name]} ({r['threads']} threads): end to end "
+                    f"- {label} ({r['threads']} threads): end to end "
                     f"{r['x_networks_alone']:.2f}x its networks alone."
                 )
     if "startup" in results:
-        st = results["startup"]
-        s, x = st["seconds"], st["x_import_torch"]
-        ratios.append(
-            f"- start-up: `src.correct` reports a missing input in {s['input_error']:.2f} s "
-            f'({x["input_error"]:.2f}x `python -c "import torch"`, {s["import_torch"]:.2f} s), '
-            f"a recording its reader refuses in {s['reader_error']:.2f} s "
-            f"({x['reader_error']:.2f}x), `--help` in {s['help']:.2f} s ({x['help']:.2f}x; goal "
-            "below 1)."
-        )
+        ratios.append(_startup_ratio(results["startup"]))
     for key in (
         "onnx_x_torch",
         "fast_onnx_x_onnx",
@@ -765,6 +790,27 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
     ):
         if key in results:
             ratios.append(f"- `{key}`: {results[key]:.2f}")
+    return ratios
+
+
+def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
+    """``realtime.md`` / ``realtime.json`` in ``cfg.results_dir``: every measurement of this run
+    with its goal (met / MISSED), the load average, the command, the commit and the machine."""
+    out = Path(cfg.results_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    made = provenance()
+    command, commit, machine = made["command"], made["commit"], made["machine"]
+    goals = OmegaConf.to_container(cfg.goals, resolve=True)
+    rows: list[list[str]] = []
+    for name, res in results.items():
+        if name.startswith("gyro_") and isinstance(res, dict):
+            rows += _gyro_rows(res, goals.get(name) or {})
+    for name, res in results.items():
+        if name.startswith("bag_") and isinstance(res, dict):
+            rows += _bag_rows(name.removeprefix("bag_"), res, results["raw_resolution"])
+    suffixes = [""] + [f"_threads{int(t)}" for t in cfg.get("thread_variants") or []]
+    for suffix in suffixes:
+        rows += _network_rows(results, goals, suffix)
     gpu = machine.get("cuda") or "none on this machine (not measured)"
     lines = [
         "# Real-time correction on a CPU: frames/s of every method",
@@ -786,7 +832,7 @@ def write_results(results: dict[str, Any], cfg: DictConfig) -> list[Path]:
         "",
         "Ratios measured in the same run:",
         "",
-        *ratios,
+        *_ratio_lines(results, suffixes),
     ]
     md, js = out / "realtime.md", out / "realtime.json"
     atomic_write(md, "\n".join(lines) + "\n")
@@ -817,6 +863,172 @@ def _network_size_gyro(
             "threads": torch.get_num_threads()}  # fmt: skip
 
 
+@dataclasses.dataclass(frozen=True)
+class _Bench:
+    """What every network run of :func:`run` shares: the config, the ``raw_dir`` recording, its
+    undistortion to the network size ``size``, the device and the scratch folder."""
+
+    cfg: DictConfig
+    rec: Recording
+    und: Any
+    size: tuple[int, int]
+    dev: torch.device
+    work: Path
+
+    def alone(self, ckpts: dict[str, Path], row_delay_s: float | None = None) -> dict[str, float]:
+        """:func:`networks_alone` of the pose and depth networks of ``ckpts``."""
+        nets = {k: load_network(ckpts[k], k, k, device=self.dev) for k in ("pose", "depth")}
+        return networks_alone(
+            nets["depth"], nets["pose"], self.size, int(self.cfg.alone_batch),
+            int(self.cfg.alone_batches), self.dev, row_delay_s=row_delay_s,
+        )  # fmt: skip
+
+
+def _fast_onnx(b: _Bench, ckpts: dict[str, Path]) -> dict[str, Path]:
+    """The fast variant exported to ONNX, quantised to int8 with ``fast_int8`` (calibrated on
+    the recording's first frames), graph-optimised by onnxruntime."""
+    files = {}
+    for kind in ("pose", "depth"):
+        plain = b.work / f"fast_{kind}_plain.onnx"
+        export_checkpoint(ckpts[kind], "onnx", plain)
+        if b.cfg.fast_int8:
+            feeds = _network_feeds(b.rec, b.size, kind, int(b.cfg.calibration_frames))
+            quantize_onnx_int8(plain, b.work / f"fast_{kind}_q.onnx", feeds)
+            plain = b.work / f"fast_{kind}_q.onnx"
+        files[kind] = b.work / f"fast_{kind}.onnx"
+        optimize_onnx(plain, files[kind])
+    return files
+
+
+def _network_files(b: _Bench, runs: list[str], results: dict[str, Any]) -> dict[str, dict]:
+    """The pose and depth network files of each network run of ``runs`` (random checkpoints,
+    their exports), each family's networks alone measured into ``results`` on the way."""
+    cam = b.und.camera_spec()
+    files: dict[str, dict[str, Path]] = {}
+    if any(r in runs for r in ("torch", "onnx")):
+        ckpts = random_checkpoints(b.work, cam, str(b.cfg.backbone))
+        results["networks_alone"] = b.alone(ckpts)
+        files["torch"] = ckpts
+        if "onnx" in runs:
+            files["onnx"] = {}
+            for kind in ("pose", "depth"):
+                files["onnx"][kind] = b.work / f"{kind}.onnx"
+                export_checkpoint(ckpts[kind], "onnx", files["onnx"][kind])
+    if any(r in runs for r in ("fast_torch", "fast_onnx")):
+        ckpts = fast_checkpoints(b.work, cam)
+        results["fast_networks_alone"] = b.alone(ckpts, row_delay_s=b.und.row_delay_s)
+        files["fast_torch"] = ckpts
+        if "fast_onnx" in runs:
+            files["fast_onnx"] = _fast_onnx(b, ckpts)
+        results["fast_int8"] = bool(b.cfg.fast_int8)
+    if any(r in runs for r in _WINDOW_RUNS):
+        ckpts = imu_window_checkpoints(b.work, cam)
+        for name, depth_key in _WINDOW_RUNS.items():
+            if name in runs:
+                files[name] = {"pose": ckpts["pose"], "depth": ckpts[depth_key]}
+                results[_ALONE[name]] = b.alone(files[name], row_delay_s=b.und.row_delay_s)
+    return files
+
+
+def _network_run(b: _Bench, name: str, suffix: str, files: dict[str, Path], n_threads: int,
+                 alone: dict[str, float]) -> dict[str, Any]:  # fmt: skip
+    """One network run ``name``: ``method=network`` through ``correct_recording`` (PNG out)
+    after a warm-up run, at ``n_threads``; its rate against its networks alone."""
+    cfg = b.cfg
+    load0 = _load()
+    nets = {
+        kind: load_network(files[kind], kind, f"{kind}_ckpt", device=b.dev,
+                           autocast=cfg.get("autocast"), threads=n_threads)
+        for kind in ("pose", "depth")
+    }  # fmt: skip
+    base = dict(method="network", batch_size=int(cfg.batch_size), device=str(b.dev),
+                progress=False)  # fmt: skip
+    warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
+    correct_recording(b.rec, b.work / f"{name}{suffix}_warm", b.und, warm, **nets)
+    summary = correct_recording(
+        b.rec, b.work / f"{name}{suffix}", b.und, CorrectOptions(**base), **nets
+    )
+    fps = summary["fps"]
+    out = {
+        "fps": fps,
+        "frames": summary["frames_written"],
+        "threads": torch.get_num_threads(),
+        "x_networks_alone": fps["total"] / alone["combined"],
+        "load_avg": {"start": load0, "end": _load()},
+    }
+    goals = OmegaConf.to_container(cfg.goals, resolve=True)
+    if name in goals:
+        out["goal_fps"] = float(goals[name])
+        out["meets_goal"] = bool(fps["total"] >= float(goals[name]))
+    return out
+
+
+def _network_runs(
+    b: _Bench, runs: list[str], files: dict[str, dict], run_threads: int, results: dict[str, Any]
+) -> None:
+    """The network runs (and ``network_size_gyro``) of ``runs`` into ``results`` at
+    ``run_threads``, then again at each of ``thread_variants`` (suffix ``_threads<N>``, with the
+    networks alone measured again at that count)."""
+    variants = [int(run_threads), *(int(t) for t in b.cfg.get("thread_variants") or [])]
+    for n_threads in variants:
+        suffix = "" if n_threads == run_threads else f"_threads{n_threads}"
+        torch.set_num_threads(n_threads)
+        if suffix:
+            pairs = [("networks_alone", "torch"), ("fast_networks_alone", "fast_torch"),
+                     *((_ALONE[r], r) for r in _WINDOW_RUNS)]  # fmt: skip
+            for alone, nets_of in pairs:
+                if nets_of in files:
+                    results[alone + suffix] = b.alone(
+                        files[nets_of],
+                        row_delay_s=b.und.row_delay_s if nets_of != "torch" else None,
+                    )
+        for name in runs:
+            if name == "gyro":
+                continue
+            if name == "network_size_gyro":  # method=gyro through the same call and size
+                load0 = _load()
+                results[name + suffix] = _network_size_gyro(
+                    b.rec, b.und, b.cfg, b.dev, b.work, suffix
+                )
+                results[name + suffix]["load_avg"] = {"start": load0, "end": _load()}
+                continue
+            alone = results[_ALONE[name] + suffix]
+            results[name + suffix] = _network_run(b, name, suffix, files[name], n_threads, alone)
+    torch.set_num_threads(run_threads)
+
+
+def _speed_ratios(results: dict[str, Any]) -> None:
+    """``<fast>_x_<slow>``: the end-to-end rate of one network run over another's."""
+    ratios = [("onnx", "torch"), ("fast_onnx", "onnx"), ("fast_torch", "torch"),
+              *((w, "network_size_gyro") for w in _WINDOW_RUNS)]  # fmt: skip
+    for fast, slow in ratios:
+        if slow in results and fast in results:
+            results[f"{fast}_x_{slow}"] = (
+                results[fast]["fps"]["total"] / results[slow]["fps"]["total"]
+            )
+
+
+def _gyro_runs(cfg: DictConfig, rec: Recording, work: Path) -> dict[str, Any]:
+    """``method=gyro`` at each of ``gyro_sizes`` (the ``raw_dir`` recording or the ``hd_size``
+    crop) at ``gyro_threads``, then the bag runs of ``file_runs``."""
+    torch.set_num_threads(int(cfg.gyro_threads))
+    results: dict[str, Any] = {}
+    for w, h in cfg.gyro_sizes:
+        name = f"gyro_{int(w)}x{int(h)}"
+        if (int(w), int(h)) == tuple(rec.camera.resolution):
+            gyro_rec = rec
+        elif (int(w), int(h)) == tuple(int(x) for x in cfg.hd_size):
+            gyro_rec = _hd_recording(cfg, work)
+        else:
+            raise ValueError(
+                f"gyro_sizes: {w}x{h} is neither the raw_dir recording's size "
+                f"{rec.camera.resolution} nor hd_size {list(cfg.hd_size)}"
+            )
+        results[name] = _gyro_run(gyro_rec, cfg, work, name)
+    results.update(src_correct_bags(cfg, work))
+    return results
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     """Measure (see the module docstring); returns the numbers, baselines and goals included."""
     sim = OmegaConf.to_container(cfg.sim, resolve=True)
@@ -830,7 +1042,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
     run_threads = torch.get_num_threads()
-    goals = OmegaConf.to_container(cfg.goals, resolve=True)
     results: dict[str, Any] = {
         "size": f"{size[0]}x{size[1]}",
         "frames": len(rec),
@@ -843,126 +1054,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     work = Path(tempfile.mkdtemp(prefix="bench_correct_"))
     try:
         runs = list(cfg.runs)
-        cam = und.camera_spec()
-        files: dict[str, dict[str, Path]] = {}
-        if any(r in runs for r in ("torch", "onnx")):
-            ckpts = random_checkpoints(work, cam, str(cfg.backbone))
-            nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
-            results["networks_alone"] = networks_alone(
-                nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches),
-                dev,
-            )  # fmt: skip
-            files["torch"] = ckpts
-            if "onnx" in runs:
-                files["onnx"] = {}
-                for kind in ("pose", "depth"):
-                    files["onnx"][kind] = work / f"{kind}.onnx"
-                    export_checkpoint(ckpts[kind], "onnx", files["onnx"][kind])
-        if any(r in runs for r in ("fast_torch", "fast_onnx")):
-            ckpts = fast_checkpoints(work, cam)
-            nets = {k: load_network(ckpts[k], k, k, device=dev) for k in ("pose", "depth")}
-            results["fast_networks_alone"] = networks_alone(
-                nets["depth"], nets["pose"], size, int(cfg.alone_batch), int(cfg.alone_batches),
-                dev, row_delay_s=und.row_delay_s,
-            )  # fmt: skip
-            files["fast_torch"] = ckpts
-            if "fast_onnx" in runs:
-                files["fast_onnx"] = {}
-                for kind in ("pose", "depth"):
-                    plain = work / f"fast_{kind}_plain.onnx"
-                    export_checkpoint(ckpts[kind], "onnx", plain)
-                    if cfg.fast_int8:
-                        feeds = _network_feeds(rec, size, kind, int(cfg.calibration_frames))
-                        quantize_onnx_int8(plain, work / f"fast_{kind}_q.onnx", feeds)
-                        plain = work / f"fast_{kind}_q.onnx"
-                    files["fast_onnx"][kind] = work / f"fast_{kind}.onnx"
-                    optimize_onnx(plain, files["fast_onnx"][kind])
-            results["fast_int8"] = bool(cfg.fast_int8)
-        if any(r in runs for r in _WINDOW_RUNS):
-            ckpts = imu_window_checkpoints(work, cam)
-            for name, depth_key in _WINDOW_RUNS.items():
-                if name in runs:
-                    files[name] = {"pose": ckpts["pose"], "depth": ckpts[depth_key]}
-                    nets = {k: load_network(files[name][k], k, k, device=dev)
-                            for k in ("pose", "depth")}  # fmt: skip
-                    results[_ALONE[name]] = networks_alone(
-                        nets["depth"], nets["pose"], size, int(cfg.alone_batch),
-                        int(cfg.alone_batches), dev, row_delay_s=und.row_delay_s,
-                    )  # fmt: skip
-        # the network runs at `threads`, then again at each of `thread_variants` (suffix
-        # `_threads<N>`, with the networks alone measured again at that count)
-        variants = [int(run_threads), *(int(t) for t in cfg.get("thread_variants") or [])]
-        for n_threads in variants:
-            suffix = "" if n_threads == run_threads else f"_threads{n_threads}"
-            torch.set_num_threads(n_threads)
-            if suffix:
-                pairs = [("networks_alone", "torch"), ("fast_networks_alone", "fast_torch"),
-                         *((_ALONE[r], r) for r in _WINDOW_RUNS)]  # fmt: skip
-                for alone, nets_of in pairs:
-                    if nets_of in files:
-                        nets = {k: load_network(files[nets_of][k], k, k, device=dev)
-                                for k in ("pose", "depth")}  # fmt: skip
-                        results[alone + suffix] = networks_alone(
-                            nets["depth"], nets["pose"], size, int(cfg.alone_batch),
-                            int(cfg.alone_batches), dev,
-                            row_delay_s=und.row_delay_s if nets_of != "torch" else None,
-                        )  # fmt: skip
-            for name in runs:
-                if name == "gyro":
-                    continue
-                load0 = _load()
-                if name == "network_size_gyro":  # method=gyro through the same call and size
-                    results[name + suffix] = _network_size_gyro(rec, und, cfg, dev, work, suffix)
-                    results[name + suffix]["load_avg"] = {"start": load0, "end": _load()}
-                    continue
-                nets = {
-                    kind: load_network(files[name][kind], kind, f"{kind}_ckpt", device=dev,
-                                       autocast=cfg.get("autocast"), threads=n_threads)
-                    for kind in ("pose", "depth")
-                }  # fmt: skip
-                base = dict(method="network", batch_size=int(cfg.batch_size), device=str(dev),
-                            progress=False)  # fmt: skip
-                warm = CorrectOptions(**base, max_frames=int(cfg.warmup_frames))
-                correct_recording(rec, work / f"{name}{suffix}_warm", und, warm, **nets)
-                summary = correct_recording(
-                    rec, work / f"{name}{suffix}", und, CorrectOptions(**base), **nets
-                )
-                fps = summary["fps"]
-                alone = results[_ALONE[name] + suffix]
-                key = name + suffix
-                results[key] = {
-                    "fps": fps,
-                    "frames": summary["frames_written"],
-                    "threads": torch.get_num_threads(),
-                    "x_networks_alone": fps["total"] / alone["combined"],
-                    "load_avg": {"start": load0, "end": _load()},
-                }
-                if name in goals:
-                    results[key]["goal_fps"] = float(goals[name])
-                    results[key]["meets_goal"] = bool(fps["total"] >= float(goals[name]))
-        torch.set_num_threads(run_threads)
-        ratios = [("onnx", "torch"), ("fast_onnx", "onnx"), ("fast_torch", "torch"),
-                  *((w, "network_size_gyro") for w in _WINDOW_RUNS)]  # fmt: skip
-        for fast, slow in ratios:
-            if slow in results and fast in results:
-                results[f"{fast}_x_{slow}"] = (
-                    results[fast]["fps"]["total"] / results[slow]["fps"]["total"]
-                )
+        b = _Bench(cfg, rec, und, size, dev, work)
+        files = _network_files(b, runs, results)
+        _network_runs(b, runs, files, run_threads, results)
+        _speed_ratios(results)
         if "gyro" in runs:
-            torch.set_num_threads(int(cfg.gyro_threads))
-            for w, h in cfg.gyro_sizes:
-                name = f"gyro_{int(w)}x{int(h)}"
-                if (int(w), int(h)) == tuple(rec.camera.resolution):
-                    gyro_rec = rec
-                elif (int(w), int(h)) == tuple(int(x) for x in cfg.hd_size):
-                    gyro_rec = _hd_recording(cfg, work)
-                else:
-                    raise ValueError(
-                        f"gyro_sizes: {w}x{h} is neither the raw_dir recording's size "
-                        f"{rec.camera.resolution} nor hd_size {list(cfg.hd_size)}"
-                    )
-                results[name] = _gyro_run(gyro_rec, cfg, work, name)
-            results.update(src_correct_bags(cfg, work))
+            results.update(_gyro_runs(cfg, rec, work))
         if cfg.get("startup", True):
             results["startup"] = startup_times(work, int(cfg.get("startup_repeats", 3)))
         results["load_avg_end"] = _load()
