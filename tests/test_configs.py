@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import hydra
@@ -138,20 +136,6 @@ def test_loggers_instantiate(tmp_path):
         import wandb
 
         wandb.finish()
-
-
-def test_train_help_lists_groups():
-    out = subprocess.run(
-        [sys.executable, "-m", "src.train", "--help"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert out.returncode == 0, out.stderr
-    for group in ("trainer:", "logger:", "callbacks:", "debug:", "data:", "model:"):
-        assert group in out.stdout
-    assert "ddp_sim" in out.stdout
 
 
 def test_wandb_run_continues_under_a_given_id(tmp_path):

@@ -320,15 +320,18 @@ def test_help_lists_the_apps_own_groups(monkeypatch, capsys):
         }
 
     train = groups("train")
+    assert {"trainer", "logger", "callbacks", "debug", "data", "model"} <= set(train)
+    assert "ddp_sim" in train["trainer"]
     assert "imu_ablation" in train["sweep"] and "seed_study" in train["sweep"]
     assert {"slurm", "submitit_slurm", "basic"} <= set(train["hydra/launcher"])
     assert "paper_rsposenet" in train["experiment"]
     assert "generalization_whu" not in train["experiment"]
+    listed = {app: groups(app) for app in ("simulate", "prepare")}
     for app in ("simulate", "prepare"):
-        listed = groups(app)
-        assert not {"model", "trainer", "callbacks", "logger", "experiment", "data"} & set(listed)
-        assert "paths" in listed and "hydra/launcher" in listed
-    assert groups("prepare")["flow"] == ["dis", "raft"]
+        no_training = {"model", "trainer", "callbacks", "logger", "experiment", "data"}
+        assert not no_training & set(listed[app])
+        assert "paths" in listed[app] and "hydra/launcher" in listed[app]
+    assert listed["prepare"]["flow"] == ["dis", "raft"]
     assert groups("eval")["experiment"] == ["generalization_whu"]
     # src.bench needs no target for its help; a run without one asks for it by name
     targets = sorted(p.stem for p in (ROOT / "conf" / "target").glob("*.yaml"))
