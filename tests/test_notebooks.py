@@ -19,7 +19,7 @@ import yaml
 from src.data.prepare import prepare_dataset
 from src.data.processed import find_processed_sequences, open_processed_sequence
 from src.sim import record_dataset
-from tests.conftest import ROOT
+from tests.conftest import ROOT, run_app
 from tests.tiny_runs import job_dirs
 
 NOTEBOOKS = ROOT / "notebooks"
@@ -85,34 +85,26 @@ def _data_root(job: Path) -> str:
     return yaml.safe_load((job / ".hydra" / "config.yaml").read_text())["data"]["root"]
 
 
-def test_results(tiny_multirun, tmp_path):
+def test_results(tiny_multirun, tmp_path, monkeypatch):
     """02_results on a real 2-job multirun and a real evaluation of its first job."""
     first = job_dirs(tiny_multirun)[0]
     ckpt = first / "checkpoints" / "best.ckpt"  # weights only
     assert ckpt.is_file()
     eval_dir = tmp_path / "eval"
-    out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "src.eval",
-            f"pose_ckpt={ckpt}",
-            "depth=gt",
-            "references=[]",
-            "odometry.enabled=false",
-            "data=tumrs",
-            f"data.root={_data_root(first)}",
-            "data.test_seqs=[2]",
-            "data.num_workers=0",
-            "extras.print_config=false",
-            f"hydra.run.dir={eval_dir}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
+    args = [
+        f"pose_ckpt={ckpt}",
+        "depth=gt",
+        "references=[]",
+        "odometry.enabled=false",
+        "data=tumrs",
+        f"data.root={_data_root(first)}",
+        "data.test_seqs=[2]",
+        "data.num_workers=0",
+        "extras.print_config=false",
+        f"hydra.run.dir={eval_dir}",
+    ]
+    # src.eval's main() in this process (the notebook, not the command line, is tested here)
+    assert run_app("eval", args, monkeypatch) == 0
     nb = run_notebook(
         "02_results.ipynb",
         {"RSC_SWEEP_DIR": str(tiny_multirun), "RSC_EVAL_DIR": str(eval_dir)},

@@ -213,7 +213,7 @@ def test_quick_start_end_to_end(tmp_path):
     print(f"quick start: {elapsed:.0f} s, test EPE {epe:.3f} px, input EPE {epe_in:.3f} px")
 
 
-def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
+def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path, monkeypatch):
     """``train=false ckpt_path=<ckpt> data=whu``: the checkpoint's weights, tested on WHU-style
     sequences (converted on the fly) with the training entry point."""
     import torch
@@ -265,13 +265,7 @@ def test_a_checkpoint_is_tested_on_whu_without_training(tiny_root, tmp_path):
     # the same from the command line (no training metric to return to a sweeper)
     cli = [o for o in whu if not o.startswith(("logger=", "extras."))]
     run_dir = tmp_path / "cli"
-    res = subprocess.run(
-        [sys.executable, "-m", "src.train", *cli, "logger=csv", f"hydra.run.dir={run_dir}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert res.returncode == 0, res.stderr[-3000:]
+    # main(), Hydra's command line included, in this process (a fresh one imports torch first)
+    assert run_app("train", [*cli, "logger=csv", f"hydra.run.dir={run_dir}"], monkeypatch) == 0
     again = json.loads((run_dir / "metrics.json").read_text())
     assert again["test/seq01/epe"] == pytest.approx(written["test/seq01/epe"], rel=1e-5)

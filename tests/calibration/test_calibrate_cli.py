@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -18,7 +16,7 @@ from src.calibration.timing import TimingError
 from src.data.recording import open_recording
 from src.formats.sensor import readout_time_s
 from src.sim import record_dataset
-from tests.conftest import ROOT, compose_config
+from tests.conftest import compose_config, run_app
 
 RAW = (320, 256)
 
@@ -99,16 +97,15 @@ def test_bad_recordings_are_refused_and_nothing_is_written(recs, tmp_path, case)
     assert not out.exists()
 
 
-def test_three_frames_exit_2_with_one_error_line(recs, tmp_path):
+def test_three_frames_exit_2_with_one_error_line(recs, tmp_path, monkeypatch, capsys):
+    """The command line's main() in this process (test_entry_errors.py runs the processes)."""
     out = tmp_path / "cal"
-    res = subprocess.run(
-        [sys.executable, "-m", "src.calibrate", f"input={recs['moving']}", f"out_dir={out}",
-         "frames=3", f"hydra.run.dir={tmp_path / 'hydra'}", "extras.print_config=false"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert res.returncode == 2, res.stderr[-2000:]
-    assert "error:" in res.stderr and "3 frames" in res.stderr
-    assert "Traceback" not in res.stderr
+    args = [f"input={recs['moving']}", f"out_dir={out}", "frames=3",
+            f"hydra.run.dir={tmp_path / 'hydra'}", "extras.print_config=false"]  # fmt: skip
+    assert run_app("calibrate", args, monkeypatch) == 2
+    err = capsys.readouterr().err
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert "3 frames" in line and "Traceback" not in err
     assert not out.exists()
 
 
