@@ -122,11 +122,24 @@ def make_config(tmp_path: Path) -> Callable[..., DictConfig]:
 
 @pytest.fixture(scope="session")
 def tiny_multirun(tmp_path_factory) -> Path:
-    """A real 2-job multirun (``model.sensors=none,full``, wandb offline) on tiny data."""
+    """A real 2-job multirun (``model.sensors=none,full``, wandb offline) on tiny data, through
+    ``python -m src.train``'s command line in this process (``run_app``: a fresh process would
+    import torch and Lightning first; the DDP multirun of test_multirun.py runs the process)."""
     from tests.models.tiny_data import write_tiny
-    from tests.tiny_runs import run_train, tiny_args
+    from tests.tiny_runs import tiny_args
 
     root = write_tiny(tmp_path_factory.mktemp("tiny_multirun_data"), seqs=(1, 2), n_frames=8)
     sweep = tmp_path_factory.mktemp("tiny_multirun") / "sweep"
-    run_train(["--multirun", "model.sensors=none,full", "logger=wandb", *tiny_args(root, sweep)])
+    args = ["--multirun", "model.sensors=none,full", "logger=wandb", *tiny_args(root, sweep)]
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        assert run_app("train", args, monkeypatch) == 0
     return sweep
+
+
+@pytest.fixture(scope="session")
+def tiny_trained_runs(tmp_path_factory) -> dict[str, Path]:
+    """One-step RsPoseNet (ResNet-18, gyroscope) and RsDepthNet runs on the tiny processed set
+    (``tests.test_eval.trained_runs``), shared by the tests that read their checkpoints."""
+    from tests.test_eval import trained_runs
+
+    return trained_runs(tmp_path_factory.mktemp("tiny_trained_runs"))

@@ -23,12 +23,11 @@ from src.models.checkpoints import (
 )
 from src.models.spec import SPEC_KEY
 from src.utils.errors import InputNotFoundError
-from tests.test_eval import trained_runs
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    return trained_runs(tmp_path_factory.mktemp("spec_runs"), seqs=(1, 2))
+@pytest.fixture
+def trained(tiny_trained_runs):
+    return tiny_trained_runs  # tests/conftest.py: the runs test_eval.py evaluates
 
 
 def _outputs(module: torch.nn.Module, kind: str) -> torch.Tensor:

@@ -87,9 +87,9 @@ def trained_runs(base: Path, **tiny) -> dict[str, Path]:
     return {"data": data, "pose": pose, "depth": depth, "base": base}
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    return trained_runs(tmp_path_factory.mktemp("eval_runs"))
+@pytest.fixture
+def runs(tiny_trained_runs):
+    return tiny_trained_runs
 
 
 def _eval_cfg(runs, tmp_path, extra=()):
