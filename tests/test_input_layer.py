@@ -524,7 +524,8 @@ def test_mcap_folder_without_its_data_file(sims, tmp_path):
 
 # ------------------------------------------------------------------------------- round trips
 # every layout the simulator writes (the description file: test_the_apply_command_carries_an_
-# estimated_rotation); 2-13 s each on 2 shared cores (measured at load 7-9), so not marked slow
+# estimated_rotation); 2-13 s each on 2 shared cores (measured at load 7-9), so not marked slow;
+# 8 frames: the calibration's least squares and jackknife are most of the time
 ROUND_TRIP = {fmt: [] for fmt in ("mcap", "euroc", "rosbag1", "rosbag2", "gcsv", "tumrs", "whu")}
 
 
@@ -532,7 +533,7 @@ ROUND_TRIP = {fmt: [] for fmt in ("mcap", "euroc", "rosbag1", "rosbag2", "gcsv",
 def test_calibrate_camchain_reads_back_in_both_commands(tmp_path, fmt):
     """src.calibrate's camchain names its block and rostopic as Kalibr does, and src.correct and
     src.calibrate read it back with calib=<it> (their own opening of the recording)."""
-    seq = record_dataset(tmp_path / "sim", seqs=(1,), frames=12, seed=4, preset="rotation",
+    seq = record_dataset(tmp_path / "sim", seqs=(1,), frames=8, seed=4, preset="rotation",
                          raw_resolution=(320, 256), fmt=fmt, progress=False, readout_s=0.02,
                          imu={"time_offset_s": 0.004})[0]  # fmt: skip
     lens = [f"lens={seq / 'lens.json'}"] if fmt == "gcsv" else []
