@@ -68,31 +68,23 @@ def test_busy_processes_are_stopped():
             os.kill(p.pid, 0)
 
 
-def _busy_parent(conn) -> None:
-    """A bench process: starts the busy loops, reports their pids, waits to be killed."""
-    import time
-
-    conn.send([p.pid for p in bench.busy_processes(2)])
-    time.sleep(60)
-
-
-def test_busy_processes_end_with_their_parent():
+def test_busy_processes_end_with_their_parent(tmp_path):
     """Killed, the bench leaves no busy loop behind."""
-    import multiprocessing
-    import signal
+    import subprocess
+    import sys
     import time
 
-    # the parent forked from this process (already importing src.benchmarks.threads): a fresh
-    # interpreter would spend seconds importing torch first
-    ctx = multiprocessing.get_context("fork")
-    ours, theirs = ctx.Pipe()
-    parent = ctx.Process(target=_busy_parent, args=(theirs,))
-    parent.start()
-    assert ours.poll(60)
-    pids = ours.recv()
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.join()
-    assert parent.exitcode == -signal.SIGKILL
+    from tests.conftest import ROOT
+
+    code = (
+        "from src.benchmarks.threads import busy_processes; import time; "
+        "print(' '.join(str(p.pid) for p in busy_processes(2)), flush=True); time.sleep(60)"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE,
+                              text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+    pids = [int(x) for x in parent.stdout.readline().split()]
+    parent.kill()
+    parent.wait()
     deadline = time.time() + 20
     while time.time() < deadline:
         alive = []

@@ -46,11 +46,10 @@ from src.utils.io import atomic_write, save_json_atomic
 
 __all__ = ["busy_processes", "run", "write_results"]
 
-# a busy loop that ends by itself when the bench that started it is gone (killed, crashed);
-# the bench's pid comes on the command line: one died before the loop started is gone too
+# a busy loop that ends by itself when the bench that started it is gone (killed, crashed)
 _BUSY = """
-import os, sys
-parent = int(sys.argv[1])
+import os
+parent = os.getppid()
 i = 0
 while True:
     i += 1
@@ -62,7 +61,7 @@ while True:
 def busy_processes(n: int) -> list[subprocess.Popen]:
     """Start ``n`` busy-loop processes (stop them with :func:`stop`; they also end within a
     fraction of a second of their parent's death)."""
-    return [subprocess.Popen([sys.executable, "-c", _BUSY, str(os.getpid())]) for _ in range(n)]
+    return [subprocess.Popen([sys.executable, "-c", _BUSY]) for _ in range(n)]
 
 
 def stop(procs: list[subprocess.Popen]) -> None:
