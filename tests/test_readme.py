@@ -482,6 +482,14 @@ def test_readme_results_table_numbers_are_the_results_files():
     assert every - linked == set()
 
 
+def test_readme_image_only_paragraph_is_the_results_files_conclusion():
+    """Under the results table, the README says why image-only learns nothing here in the words
+    (and numbers) that docs/results/image_only.md's conclusion was written with."""
+    results = (ROOT / "docs" / "results" / "image_only.md").read_text()
+    conclusion = _section(results, "Conclusion").split("\n\n")[1]
+    assert " ".join(conclusion.split()) in " ".join(_section(README.read_text(), "Results").split())
+
+
 def test_readme_is_short():
     """The front door: at most README_MAX_LINES lines; the rest lives in docs/guide/."""
     lines = README.read_text().splitlines()

@@ -86,6 +86,7 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
 
     weights = Path(cfg.weights_dir)
     prov = provenance()
+    old = json.loads((weights / MANIFEST).read_text()) if (weights / MANIFEST).is_file() else {}
     manifest = {}
     for name, t in trained.items():
         run = t["run"]
@@ -96,9 +97,13 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
         # the training run's own commit and machine (src.train writes run_info.json)
         info = json.loads((run / "run_info.json").read_text())
         commit = info["git_commit"] + (" (with uncommitted changes)" if info["git_dirty"] else "")
+        sha = file_sha256(path)
+        same = (old.get(name) or {}).get(
+            "sha256"
+        ) == sha  # the same weights: shipped when they were
         manifest[name] = {
             "file": path.name,
-            "sha256": file_sha256(path),
+            "sha256": sha,
             "bytes": path.stat().st_size,
             "kind": _KINDS[name],
             "what": SHIPPED[name][2],
@@ -107,7 +112,7 @@ def _ship(cfg: DictConfig, trained: dict[str, dict[str, Any]]) -> dict[str, Any]
             "train_seconds": info.get("wall_s", t["seconds"]),
             "commit": commit,
             "machine": info["machine"],
-            "shipped_at": prov["commit"],
+            "shipped_at": old[name]["shipped_at"] if same else prov["commit"],
             "data": OmegaConf.to_container(run_cfg.data, resolve=True),
             "test_metrics": {
                 k: v for k, v in metrics.items() if k.startswith("test/") and "/seq" not in k
