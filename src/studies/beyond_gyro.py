@@ -825,4 +825,3 @@ def write_error_budget(
         "error_budget.md": out / "error_budget.md",
         "error_budget.csv": out / "error_budget.csv",
     }
-
