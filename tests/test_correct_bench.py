@@ -106,19 +106,26 @@ def test_correct_benchmark_runs_every_method(tmp_path):
     assert (tmp_path / "results" / "realtime.json").is_file()
 
 
-def test_imu_window_runs_against_the_gyro_at_the_same_size(tmp_path):
-    """target.runs=[imu_window, imu_window_fast, network_size_gyro]: the IMU-window model with
-    each depth network through src.correct's call, and method=gyro through the same call."""
-    cfg = compose_config(
+def _tiny_network_bench(tmp_path, *overrides: str):
+    """The correct bench's config for network runs on a 3-frame 160 x 128 recording at 64 x 64,
+    one thread, no thread variants, no start-up runs, plus ``overrides``."""
+    return compose_config(
         "bench",
         ["target=correct", f"target.raw_dir={tmp_path / 'raw'}", "target.sim.frames=3",
          "target.sim.raw_resolution=[160,128]", "target.size=[64,64]", "target.threads=1",
          "target.batch_size=2", "target.warmup_frames=1", "target.alone_batch=2",
          "target.alone_batches=1", "target.thread_variants=[]", "target.startup=false",
-         "target.runs=[imu_window,imu_window_fast,network_size_gyro]",
-         f"target.results_dir={tmp_path / 'results'}"],
+         f"target.results_dir={tmp_path / 'results'}", *overrides],
         output_dir=tmp_path / "bench",
     )  # fmt: skip
+
+
+def test_imu_window_runs_against_the_gyro_at_the_same_size(tmp_path):
+    """target.runs=[imu_window, imu_window_fast, network_size_gyro]: the IMU-window model with
+    each depth network through src.correct's call, and method=gyro through the same call."""
+    cfg = _tiny_network_bench(
+        tmp_path, "target.runs=[imu_window,imu_window_fast,network_size_gyro]"
+    )
     res = run_benchmark(cfg)["results"]
     for name in ("imu_window", "imu_window_fast"):
         assert res[name]["frames"] == 3 and res[name]["fps"]["pose_net"] > 0
@@ -143,17 +150,10 @@ def test_paper_networks_in_int8_run_and_are_scored_against_float(tmp_path):
     quantised to int8 (calibrated on the recording), timed end to end, and their EPE against
     the simulator's truth beside the float ONNX networks' on the same frames; written to its own
     results file (results_name)."""
-    cfg = compose_config(
-        "bench",
-        ["target=correct", f"target.raw_dir={tmp_path / 'raw'}", "target.sim.frames=3",
-         "target.sim.raw_resolution=[160,128]", "target.size=[64,64]", "target.threads=1",
-         "target.backbone=resnet18", "target.batch_size=2", "target.warmup_frames=1",
-         "target.alone_batch=2", "target.alone_batches=1", "target.thread_variants=[]",
-         "target.startup=false", "target.calibration_frames=2", "target.accuracy_frames=2",
-         "target.runs=[onnx,onnx_int8]", "target.results_name=realtime_int8",
-         "target.alone_repeats=2",
-         f"target.results_dir={tmp_path / 'results'}"],
-        output_dir=tmp_path / "bench",
+    cfg = _tiny_network_bench(
+        tmp_path, "target.backbone=resnet18", "target.calibration_frames=2",
+        "target.accuracy_frames=2", "target.runs=[onnx,onnx_int8]",
+        "target.results_name=realtime_int8", "target.alone_repeats=2",
     )  # fmt: skip
     res = run_benchmark(cfg)["results"]
     assert res["onnx_int8"]["frames"] == 3 and res["onnx_int8"]["goal_fps"] == 10.0

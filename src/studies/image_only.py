@@ -326,8 +326,8 @@ def _curve_lines(rows: Sequence[dict[str, Any]], jobs: Sequence[Any], ax) -> lis
     table = []
     fit = {}
     for job in jobs:
-        train = _epoch_curves(job).get("train/epe", [])
-        inp = _epoch_curves(job).get("train/epe_input", [])
+        curves = _epoch_curves(job)
+        train, inp = curves.get("train/epe", []), curves.get("train/epe_input", [])
         if train and inp:
             fit[(job_method(job.config), _train_frames(job), _seed(job))] = (
                 min(v for _, v in train) / inp[-1][1]

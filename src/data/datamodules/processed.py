@@ -445,7 +445,7 @@ class ProcessedDataModule(L.LightningDataModule):
             else (self.hparams.eval_batch_size or self.hparams.batch_size)
         )
         sizes = dataset.sizes
-        epoch_frames = self.hparams.get("epoch_frames") if name == "train" else None
+        epoch_frames = self.hparams.epoch_frames if name == "train" else None
         if epoch_frames is not None:
             if sampler is not None or len(np.unique(sizes)) > 1:
                 raise ProcessedFormatError(
